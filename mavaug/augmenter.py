@@ -1,0 +1,211 @@
+"""The safety wrapper around a law: the only thing the runtime (engine, companion) calls.
+
+What it guarantees, whatever the law or the input does:
+
+- dt clamp: the step length is the real time between samples, clamped to [dt_min_s, dt_max_s];
+  a sample whose time does not advance is ignored (counted).
+- non-finite guard: a sample with NaN/inf in omega or u_b never reaches the law; it counts as a
+  missing sample.
+- u_a limit: |u_a| <= min(u_a_limit_nm, torque limit) per axis, and u_a is always finite.
+- bumpless switching: engage/disengage move a gain between 0 and 1 over ``ramp_s``; while a
+  transition lasts (ramp, stale fade, fault fade) the output also moves at most
+  ``rate_limit_frac_per_s`` * torque limit per second (5/s = 1 % per step at 500 Hz).
+- stale input (no fresh sample for ``stale_s``): adaptation freezes, u_a fades to 0 at the rate
+  limit; when samples return the gain ramps in again from 0.
+- exploding or non-finite law state: the law is reset to its safe state, a fault is latched in
+  the status, and u_a fades to 0. ``engage()`` clears the latch.
+
+The law keeps adapting while disengaged (the predictor is told the applied u_a is 0), so engaging
+ramps in an estimate that is already converged.
+
+Torques in N m, times in s. The plant's saturation u = sat(u_b + u_a) is mirrored here so the
+predictor sees the augmentation that was actually applied.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from mavaug.config import LawFile, VehicleConfig
+from mavaug.laws import LawInput, Vec3, make_law
+
+_ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class AugmenterStatus:
+    """A snapshot for status lines, telemetry and logs."""
+
+    law: str
+    engaged: bool           # commanded state
+    gain: float             # engage ramp position, 0..1
+    stale: bool
+    fault_latched: bool
+    fault_reason: str
+    u_a_nm: Vec3
+    estimates: dict = field(default_factory=dict)
+    samples: int = 0
+    rejected_nonfinite: int = 0
+    rejected_time: int = 0
+    dt_clamped: int = 0
+    law_resets: int = 0
+
+
+def _finite3(v) -> bool:
+    # x - x is 0.0 only for finite x (NaN and inf give NaN)
+    return (v[0] - v[0]) == 0.0 and (v[1] - v[1]) == 0.0 and (v[2] - v[2]) == 0.0
+
+
+class Augmenter:
+    """Wrap a law from ``law_file`` for ``vehicle``; see the module docstring for guarantees."""
+
+    def __init__(self, law_file: LawFile, vehicle: VehicleConfig, engaged: bool = True):
+        self.cfg = law_file.augmenter
+        self.law = make_law(law_file.law, vehicle)
+        self.state = self.law.initial_state()
+        self.torque_limit_nm = tuple(vehicle.torque_limit_nm)
+        self.limit_nm = tuple(min(a, b) for a, b in zip(self.cfg.u_a_limit_nm,
+                                                        vehicle.torque_limit_nm))
+        self.rate_nm_s = tuple(self.cfg.rate_limit_frac_per_s * t for t in self.torque_limit_nm)
+        self.nominal_dt_s = vehicle.control_dt_s
+        self.engaged = engaged
+        self.gain = 0.0
+        self.transition = True
+        self.stale = False
+        self.fault_latched = False
+        self.fault_reason = ""
+        self.u_a_nm: Vec3 = _ZERO3
+        self._u_b_prev: Vec3 = _ZERO3
+        self.t_last_s: float | None = None
+        self._t_out_s: float | None = None
+        self.samples = self.rejected_nonfinite = self.rejected_time = 0
+        self.dt_clamped = self.law_resets = 0
+
+    # -- commands -----------------------------------------------------------------------------
+    def engage(self) -> None:
+        """Ramp the adaptive layer in (clears a latched fault)."""
+        self.engaged = True
+        self.fault_latched = False
+        self.fault_reason = ""
+        self.transition = True
+
+    def disengage(self) -> None:
+        """Ramp the adaptive layer out; the baseline keeps flying."""
+        self.engaged = False
+        self.transition = True
+
+    def reset(self) -> None:
+        """Reset the law to its safe state (estimates at their initial values)."""
+        self.state = self.law.initial_state()
+        self.law_resets += 1
+
+    # -- stepping -----------------------------------------------------------------------------
+    def step(self, t_s: float, omega_rad_s: Vec3, u_b_nm: Vec3) -> Vec3:
+        """Process a fresh sample taken at ``t_s``; return u_a (N m) to apply until the next."""
+        if not (_finite3(omega_rad_s) and _finite3(u_b_nm)) or t_s - t_s != 0.0:
+            self.rejected_nonfinite += 1
+            return self.step_stale(t_s if t_s - t_s == 0.0 else (self._t_out_s or 0.0))
+        if self.t_last_s is None:
+            dt = self.nominal_dt_s
+        else:
+            dt = t_s - self.t_last_s
+            if dt <= 0.0:
+                self.rejected_time += 1
+                return self.u_a_nm
+        if dt < self.cfg.dt_min_s or dt > self.cfg.dt_max_s:
+            self.dt_clamped += 1
+            dt = min(max(dt, self.cfg.dt_min_s), self.cfg.dt_max_s)
+        if self.stale:
+            self.stale = False
+            self.gain = 0.0
+            self.transition = True
+        self.t_last_s = t_s
+        self.samples += 1
+        applied = self._applied(self._u_b_prev, self.u_a_nm)
+        self._u_b_prev = tuple(u_b_nm)
+        try:
+            self.state, out = self.law.step(self.state, LawInput(omega_rad_s, u_b_nm, applied), dt)
+            raw = out.u_a_nm
+            ok = _finite3(raw) and self._state_ok()
+        except (ArithmeticError, ValueError) as exc:   # e.g. overflow inside the law
+            ok, raw = False, _ZERO3
+            self.fault_reason = f"law raised {type(exc).__name__}"
+        if not ok:
+            self._fault(self.fault_reason or "non-finite or exploding law state")
+            raw = _ZERO3
+        target_gain = 1.0 if (self.engaged and not self.fault_latched) else 0.0
+        return self._output(raw, target_gain, dt, t_s)
+
+    def step_stale(self, t_s: float) -> Vec3:
+        """No fresh sample by ``t_s``: once ``stale_s`` has passed, freeze and fade u_a to 0."""
+        if self.t_last_s is None or t_s - self.t_last_s >= self.cfg.stale_s:
+            self.stale = True
+        if not self.stale:
+            return self.u_a_nm
+        dt = self.nominal_dt_s if self._t_out_s is None else max(0.0, t_s - self._t_out_s)
+        dt = min(dt, self.cfg.dt_max_s)
+        self.gain = 0.0
+        self.transition = True
+        return self._output(_ZERO3, 0.0, dt, t_s, fade_only=True)
+
+    # -- internals ----------------------------------------------------------------------------
+    def _applied(self, u_b: Vec3, u_a: Vec3) -> Vec3:
+        """The u_a the plant actually applied: sat(u_b + u_a) - u_b."""
+        out = []
+        for ub, ua, lim in zip(u_b, u_a, self.torque_limit_nm):
+            u = ub + ua
+            u = lim if u > lim else (-lim if u < -lim else u)
+            out.append(u - ub)
+        return (out[0], out[1], out[2])
+
+    def _state_ok(self) -> bool:
+        return self.law.state_ok(self.state, self.cfg.explode_limit)
+
+    def _fault(self, reason: str) -> None:
+        self.fault_latched = True
+        self.fault_reason = reason
+        self.transition = True
+        self.reset()
+
+    def _output(self, raw: Vec3, target_gain: float, dt: float, t_s: float,
+                fade_only: bool = False) -> Vec3:
+        if not fade_only:
+            ramp = self.cfg.ramp_s
+            step = dt / ramp if ramp > 0.0 else 1.0
+            if self.gain < target_gain:
+                self.gain = min(target_gain, self.gain + step)
+            elif self.gain > target_gain:
+                self.gain = max(target_gain, self.gain - step)
+        g = self.gain
+        new = []
+        done = g == target_gain
+        for i in range(3):
+            lim = self.limit_nm[i]
+            r = raw[i]
+            r = lim if r > lim else (-lim if r < -lim else r)
+            tgt = g * r
+            if self.transition:
+                d_max = self.rate_nm_s[i] * dt
+                prev = self.u_a_nm[i]
+                if tgt > prev + d_max:
+                    tgt, done = prev + d_max, False
+                elif tgt < prev - d_max:
+                    tgt, done = prev - d_max, False
+            if tgt - tgt != 0.0:
+                tgt = 0.0
+            new.append(tgt)
+        if done and not self.stale:
+            self.transition = False
+        self.u_a_nm = (new[0], new[1], new[2])
+        self._t_out_s = t_s
+        return self.u_a_nm
+
+    def status(self) -> AugmenterStatus:
+        """The current status: engagement, ramp, stale/fault flags, estimates, counters."""
+        return AugmenterStatus(
+            law=self.law.kind, engaged=self.engaged, gain=self.gain, stale=self.stale,
+            fault_latched=self.fault_latched, fault_reason=self.fault_reason,
+            u_a_nm=self.u_a_nm, estimates=self.law.estimates(self.state), samples=self.samples,
+            rejected_nonfinite=self.rejected_nonfinite, rejected_time=self.rejected_time,
+            dt_clamped=self.dt_clamped, law_resets=self.law_resets)

@@ -1,0 +1,123 @@
+"""The in-process closed loop: Plant -> Augmenter -> Plant, no MAVLink in between.
+
+Used by ``mavaug simulate``, ``mavaug reproduce``, the delay margin, sweeps and most tests. One
+control tick k: ``tel = plant.sense()`` (sensors, reference, baseline u_b), ``u_a =
+augmenter.step(t_k, tel.omega_rad_s, tel.u_b_nm)``, ``plant.advance(u_a)``. The MAVLink path in
+lockstep does exactly the same per tick, so both give the same numbers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from mavaug.augmenter import Augmenter
+from mavaug.config import LawFile, Scenario, ScenarioConfig, VehicleConfig
+from sitl_plant.sim import Plant
+
+AXIS_INDEX = {"roll": 0, "pitch": 1, "yaw": 2}
+
+
+@dataclass
+class RunResult:
+    """Sampled signals of one run, one row per control tick (arrays (n,) or (n, 3))."""
+
+    scenario: str
+    law: str
+    dt_s: float
+    axis: int
+    t_s: np.ndarray
+    euler_rad: np.ndarray          # true attitude
+    ref_rad: np.ndarray            # attitude reference
+    omega_rad_s: np.ndarray        # measured body rate
+    u_b_nm: np.ndarray
+    u_a_nm: np.ndarray
+    u_cmd_nm: np.ndarray           # the saturated sum applied
+    estimates: dict = field(default_factory=dict)   # name -> (n, 3)
+    fault_latched: bool = False
+
+    @property
+    def theta_rad(self) -> np.ndarray:
+        """The attitude angle on the scenario's axis (pitch for the paper's cases)."""
+        return self.euler_rad[:, self.axis]
+
+    @property
+    def theta_ref_rad(self) -> np.ndarray:
+        return self.ref_rad[:, self.axis]
+
+    def column(self, name: str) -> np.ndarray:
+        """An estimate on the scenario's axis."""
+        return self.estimates[name][:, self.axis]
+
+
+def without_events(cfg: ScenarioConfig) -> ScenarioConfig:
+    """The same scenario with no disturbance: what defines the desired response."""
+    return dataclasses.replace(cfg, events=())
+
+
+def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
+        extra_delay_s: float = 0.0, vehicle: VehicleConfig | None = None,
+        duration_s: float | None = None, record: bool = True,
+        progress: Callable[[int], None] | None = None) -> RunResult:
+    """Run ``scenario`` in one process with the law of ``law_file``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The loaded scenario (its vehicle unless ``vehicle`` is given).
+    law_file : LawFile
+        The law and augmenter settings; ``law.kind == "off"`` flies the baseline alone.
+    events : bool
+        False drops the scenario's fault events (the desired response).
+    extra_delay_s : float
+        Extra input delay injected at the plant, s (for the time-delay margin).
+    duration_s : float, optional
+        Override the scenario's duration, s.
+    record : bool
+        False skips the estimates (faster sweeps).
+    progress : callable, optional
+        Called with the number of ticks done, every 1000 ticks.
+    """
+    cfg = scenario.config if events else without_events(scenario.config)
+    if duration_s is not None:
+        cfg = dataclasses.replace(cfg, duration_s=duration_s)
+    veh = vehicle or scenario.vehicle
+    plant = Plant(veh, cfg, rng=np.random.default_rng(veh.sensors.seed))
+    plant.extra_input_delay_s = extra_delay_s
+    aug = Augmenter(law_file, veh, engaged=True)
+    n = int(round(cfg.duration_s / plant.dt_s))
+    t = np.empty(n)
+    eul = np.empty((n, 3))
+    ref = np.empty((n, 3))
+    om = np.empty((n, 3))
+    ub = np.empty((n, 3))
+    ua = np.empty((n, 3))
+    uc = np.empty((n, 3))
+    names = list(aug.status().estimates) if record else []
+    est = {k: np.empty((n, 3)) for k in names}
+    law, state_of = aug.law, (lambda: aug.state)
+    for k in range(n):
+        tel = plant.sense()
+        u_a = aug.step(tel.time_s, tel.omega_rad_s, tel.u_b_nm)
+        truth = plant.truth
+        t[k] = tel.time_s
+        eul[k] = truth.euler_rad
+        ref[k] = tel.ref_euler_rad
+        om[k] = tel.omega_rad_s
+        ub[k] = tel.u_b_nm
+        ua[k] = u_a
+        info = plant.advance(u_a)
+        uc[k] = info.u_cmd_nm
+        if names:
+            e = law.estimates(state_of())
+            for name in names:
+                est[name][k] = e[name]
+        if progress is not None and k % 1000 == 999:
+            progress(1000)
+    axis = AXIS_INDEX[cfg.reference.axis]
+    return RunResult(scenario=cfg.name, law=law_file.law.kind, dt_s=plant.dt_s, axis=axis,
+                     t_s=t, euler_rad=eul, ref_rad=ref, omega_rad_s=om, u_b_nm=ub, u_a_nm=ua,
+                     u_cmd_nm=uc, estimates=est, fault_latched=aug.fault_latched)

@@ -1,0 +1,72 @@
+"""Nominal actuator model G(s) of Eq. 21, discretised from the real dt.
+
+G(s) = 1 / (tau_n s + 1) * (1 - e^{-s t_s}) / (s t_s) * e^{-s t_d}
+
+=========  ==========================================  ====
+symbol     meaning                                     unit
+=========  ==========================================  ====
+tau_n      first-order actuator (motor) lag             s
+t_s        sample period (the zero-order hold)          s
+t_d        pure delay (transport + ESC)                 s
+u          commanded torque                             N m
+g          modelled torque acting on the body           N m
+=========  ==========================================  ====
+
+Discrete form: the input is held over each step (the zero-order hold), delayed by t_d (an integer
+and a fractional number of the current steps, linearly interpolated in a short history), then
+passed through the exact ZOH discretisation of the lag, x_{k+1} = phi x_k + (1 - phi) u_del,
+phi = exp(-dt / tau_n). The state after a step depends only on earlier inputs, as for the real
+actuator. Every axis is independent; the model is vectorised over three axes in plain floats.
+"""
+
+from __future__ import annotations
+
+import math
+
+#: history length of the delay line, in steps (t_d up to HISTORY - 2 steps)
+HISTORY = 32
+
+
+class ActuatorModel:
+    """Three independent copies of G(s). ``step(u, dt)`` returns g at the end of the step."""
+
+    __slots__ = ("lag_s", "delay_s", "hist", "head", "x", "_dt", "_phi", "_n", "_frac")
+
+    def __init__(self, lag_s: float, delay_s: float):
+        self.lag_s = float(lag_s)
+        self.delay_s = float(delay_s)
+        self.reset()
+
+    def reset(self, value: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        """Forget the history; the model sits in steady state at ``value``."""
+        self.hist = [list(value) for _ in range(HISTORY)]
+        self.head = 0
+        self.x = list(value)
+        self._dt = -1.0
+        self._phi = 0.0
+        self._n = 0
+        self._frac = 0.0
+
+    def _coeffs(self, dt_s: float) -> None:
+        self._dt = dt_s
+        self._phi = math.exp(-dt_s / self.lag_s) if self.lag_s > 0.0 else 0.0
+        steps = min(self.delay_s / dt_s, HISTORY - 2.0)
+        self._n = int(steps)
+        self._frac = steps - self._n
+
+    def step(self, u: list[float] | tuple[float, float, float], dt_s: float) -> list[float]:
+        """Advance one step with ``u`` held over it; return the modelled torque g (N m)."""
+        if dt_s != self._dt:
+            self._coeffs(dt_s)
+        self.head = h = (self.head + 1) % HISTORY
+        slot = self.hist[h]
+        slot[0], slot[1], slot[2] = u[0], u[1], u[2]
+        a = self.hist[(h - self._n) % HISTORY]
+        b = self.hist[(h - self._n - 1) % HISTORY]
+        fr = self._frac
+        phi = self._phi
+        x = self.x
+        for i in range(3):
+            ud = a[i] + fr * (b[i] - a[i])
+            x[i] = phi * x[i] + (1.0 - phi) * ud
+        return x

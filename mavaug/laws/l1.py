@@ -1,0 +1,210 @@
+"""L1 adaptive augmentation (Sec. 4) and its observer-based MRAC sibling.
+
+Per axis i (all matrices of the paper are diagonal here: K0, A0, L, and the estimates are per
+axis, so P and P B are diagonal):
+
+==============  ==========================================================  ============
+symbol          meaning                                                     unit
+==============  ==========================================================  ============
+omega           measured body rate                                          rad/s
+omega_hat       predictor state (Eq. 29)                                    rad/s
+e               omega_hat - omega (Eq. 30)                                  rad/s
+K0              nominal input gain 1 / I0                                   1/(kg m^2)
+A0              nominal damping                                             N m s/rad
+L               predictor gain (Hurwitz, < 0)                               1/s
+P               Lyapunov solution of (K0 A0 + L) P + P (K0 A0 + L) = -1     s
+PB              P K0                                                        s/(kg m^2)
+g_b, g_a        G(s) u_b, G(s) u_a: the nominal actuator model of Eq. 21    N m
+f               f(omega) = [q r, p r, p q] (Eq. 4)                          rad^2/s^2
+alpha1          uncertain damping                                           N m s/rad
+alpha2          uncertain gain on the baseline command                      -
+alpha3          uncertain gyroscopic coefficient (nominal -H0, Eq. 14)      kg m^2
+lam             uncertain input gain lambda                                 -
+sigma           lumped disturbance sigma~ (Eq. 15)                          N m
+Gamma_j         adaptation gains (Eqs. 33-37)                               per estimate
+K               L1 filter gain, C(s) = K F D / (1 + K F D), D = 1/s         1/s
+u_a             augmentation torque                                         N m
+==============  ==========================================================  ============
+
+Predictor (Eq. 29):
+  d omega_hat/dt = K0 (A0 omega_hat + g_b) + K0 (alpha1 omega + alpha2 g_b + lam g_a + sigma
+                   + alpha3 f) + L e
+The paper writes lam u_a; we feed the predictor g_a = G(s) u_a, the augmentation torque through
+the same nominal actuator model as u_b, so the predictor sees what the motors do (DESIGN §5:
+feed it the input actually applied). Adaptive laws (Eqs. 33-37): d theta/dt = Proj(theta,
+-Gamma x e P B) with regressor x = omega, g_b, f, g_a, 1. Control (Eq. 32), L1:
+  d u_a/dt = -K eta,  eta = alpha1 omega + alpha2 g_b + lam u_a + sigma + alpha3 f
+discretised exactly for the step (eta is affine in u_a): u_a -> u* + (u_a - u*) exp(-K lam dt),
+u* = -(eta - lam u_a) / lam. MRAC: u_a = u* directly, the estimated uncertainty cancelled with no
+filter (observer-based direct augmentation, Lavretsky and Wise).
+
+Discretisation from the real dt: the predictor's linear part is integrated exactly over the step
+(exp((K0 A0 + L) dt)), with inputs held at their trapezoidal mean over the step; the estimates
+take a projected Euler step with a final clamp (see projection.py). Order within a step k:
+actuator models advanced with the inputs of step k-1, predictor propagated k-1 -> k, e_k formed,
+estimates updated, u_a_k computed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from mavaug.laws.actuator import ActuatorModel
+from mavaug.laws.projection import proj_step
+from mavaug.laws.types import LawInput, LawOutput, Vec3
+
+ESTIMATES = ("alpha1", "alpha2", "alpha3", "lam", "sigma")
+
+
+@dataclass(frozen=True)
+class L1Params:
+    """Everything the step needs; derived once from the law and vehicle configs."""
+
+    k0: Vec3                      # 1/I0, 1/(kg m^2)
+    a0: Vec3                      # nominal damping, N m s/rad
+    l_gain_1_s: float             # predictor gain L (< 0)
+    k_filter_1_s: float           # L1 filter gain K
+    eps: float                    # projection tolerance
+    gamma: tuple[float, float, float, float, float]   # Gamma_1..5 in ESTIMATES order
+    lo: tuple[Vec3, Vec3, Vec3, Vec3, Vec3]           # lower bound per estimate and axis
+    hi: tuple[Vec3, Vec3, Vec3, Vec3, Vec3]           # upper bound per estimate and axis
+    init: tuple[Vec3, Vec3, Vec3, Vec3, Vec3]         # initial (safe) value per estimate and axis
+    actuator_lag_s: float
+    actuator_delay_s: float
+    u_limit_nm: Vec3              # clamp on the filter state (anti-windup), N m
+    direct: bool                  # True = MRAC (no C(s) filter)
+
+    @property
+    def pb(self) -> Vec3:
+        """P B per axis, with P the scalar Lyapunov solution for Q = 1."""
+        return tuple(k / (2.0 * -(k * a + self.l_gain_1_s)) for k, a in zip(self.k0, self.a0))
+
+
+class L1State:
+    """Mutable state of one law instance (three axes, plain floats)."""
+
+    __slots__ = ("omega_hat", "theta", "u_a", "omega_prev", "u_b_prev", "g_b", "g_a",
+                 "f_prev", "e", "act_b", "act_a", "started", "_dt", "_phi")
+
+    def __init__(self, p: L1Params):
+        self.theta = [list(v) for v in p.init]      # theta[j][i]: estimate j, axis i
+        self.omega_hat = [0.0, 0.0, 0.0]
+        self.u_a = [0.0, 0.0, 0.0]
+        self.omega_prev = [0.0, 0.0, 0.0]
+        self.u_b_prev = [0.0, 0.0, 0.0]
+        self.g_b = [0.0, 0.0, 0.0]
+        self.g_a = [0.0, 0.0, 0.0]
+        self.f_prev = [0.0, 0.0, 0.0]
+        self.e = [0.0, 0.0, 0.0]
+        self.act_b = ActuatorModel(p.actuator_lag_s, p.actuator_delay_s)
+        self.act_a = ActuatorModel(p.actuator_lag_s, p.actuator_delay_s)
+        self.started = False
+        self._dt = -1.0
+        self._phi = [0.0, 0.0, 0.0]
+
+
+class L1Law:
+    """L1 (or, with ``params.direct``, observer-based MRAC) augmentation law. Pure: no I/O."""
+
+    def __init__(self, params: L1Params):
+        self.p = params
+        self._pb = params.pb
+        self._a = tuple(k * a + params.l_gain_1_s for k, a in zip(params.k0, params.a0))
+
+    @property
+    def kind(self) -> str:
+        return "mrac" if self.p.direct else "l1"
+
+    def initial_state(self) -> L1State:
+        """The safe state: estimates at their initial values, u_a = 0."""
+        return L1State(self.p)
+
+    def step(self, s: L1State, inp: LawInput, dt_s: float) -> tuple[L1State, LawOutput]:
+        """Advance one control step of length ``dt_s`` (s) and return (state, output).
+
+        ``inp.u_a_applied_nm`` is the augmentation torque that was actually applied over the
+        previous step (after the augmenter's limits and the plant's saturation).
+        """
+        p = self.p
+        w = inp.omega_rad_s
+        ub = inp.u_b_nm
+        ua_prev = inp.u_a_applied_nm
+        f = (w[1] * w[2], w[0] * w[2], w[0] * w[1])
+        th = s.theta
+        a1, a2, a3, lam, sig = th
+        if not s.started:
+            # first sample: start the predictor on the measurement, actuators at rest on u_b
+            s.started = True
+            s.omega_hat[:] = w
+            s.act_b.reset(tuple(ub))
+            s.g_b[:] = ub
+            s.omega_prev[:] = w
+            s.u_b_prev[:] = ub
+            s.f_prev[:] = f
+        if dt_s != s._dt:
+            s._dt = dt_s
+            s._phi = [math.exp(a * dt_s) for a in self._a]
+        gb_old = s.g_b[:]
+        ga_old = s.g_a[:]
+        gb = s.act_b.step(s.u_b_prev, dt_s)
+        ga = s.act_a.step(ua_prev, dt_s)
+        s.g_b[:] = gb
+        s.g_a[:] = ga
+        L = p.l_gain_1_s
+        wh = s.omega_hat
+        wp = s.omega_prev
+        fp = s.f_prev
+        e = s.e
+        gam1, gam2, gam3, gam4, gam5 = p.gamma
+        lo, hi, eps, kf = p.lo, p.hi, p.eps, p.k_filter_1_s
+        out = [0.0, 0.0, 0.0]
+        for i in range(3):
+            k0 = p.k0[i]
+            a = self._a[i]
+            gbm = 0.5 * (gb_old[i] + gb[i])
+            gam = 0.5 * (ga_old[i] + ga[i])
+            # predictor over [k-1, k]: d wh = a wh + c, c held (exact exponential step)
+            c = k0 * (gbm + a1[i] * wp[i] + a2[i] * gbm + lam[i] * gam + sig[i]
+                      + a3[i] * fp[i]) - L * wp[i]
+            phi = s._phi[i]
+            wh[i] = phi * wh[i] + (phi - 1.0) / a * c
+            ei = wh[i] - w[i]
+            e[i] = ei
+            g = -ei * self._pb[i]   # -e P B
+            a1[i] = proj_step(a1[i], gam1 * w[i] * g, dt_s, lo[0][i], hi[0][i], eps)
+            a2[i] = proj_step(a2[i], gam2 * gb[i] * g, dt_s, lo[1][i], hi[1][i], eps)
+            a3[i] = proj_step(a3[i], gam3 * f[i] * g, dt_s, lo[2][i], hi[2][i], eps)
+            lam[i] = proj_step(lam[i], gam4 * ga[i] * g, dt_s, lo[3][i], hi[3][i], eps)
+            sig[i] = proj_step(sig[i], gam5 * g, dt_s, lo[4][i], hi[4][i], eps)
+            # control law (Eq. 32): u* cancels the estimated uncertainty
+            u_star = -(a1[i] * w[i] + a2[i] * gb[i] + sig[i] + a3[i] * f[i]) / lam[i]
+            if p.direct:
+                ua = u_star
+            else:
+                ua = u_star + (s.u_a[i] - u_star) * math.exp(-kf * lam[i] * dt_s)
+            lim = p.u_limit_nm[i]
+            if ua != ua:  # NaN from a degenerate input: the safe value
+                ua = 0.0
+            ua = lim if ua > lim else (-lim if ua < -lim else ua)
+            s.u_a[i] = ua
+            out[i] = ua
+        wp[:] = w
+        s.u_b_prev[:] = ub
+        fp[:] = f
+        return s, LawOutput(u_a_nm=(out[0], out[1], out[2]))
+
+    def state_ok(self, s: L1State, limit: float) -> bool:
+        """True when every state value is finite and at most ``limit`` in magnitude."""
+        for v in (s.omega_hat, s.u_a, *s.theta):
+            for x in v:
+                if not -limit <= x <= limit:   # also False for NaN
+                    return False
+        return True
+
+    def estimates(self, s: L1State) -> dict[str, Vec3]:
+        """Current estimates, predictor state and prediction error per axis."""
+        d = {name: tuple(v) for name, v in zip(ESTIMATES, s.theta)}
+        d["omega_hat"] = tuple(s.omega_hat)
+        d["e"] = tuple(s.e)
+        return d

@@ -1,0 +1,74 @@
+"""The projection operator for scalar bounds, and its exact discrete step.
+
+Symbols
+-------
+============  ====================================================  ======
+symbol        meaning                                               unit
+============  ====================================================  ======
+theta         the estimate                                          any
+y             the unprojected update direction d(theta)/dt          unit/s
+[lo, hi]      the bound; centre c = (lo + hi)/2, half-width h       any
+eps           where the projection starts: |theta - c| = h / sqrt(1 + eps)  -
+f             ((1 + eps)(theta - c)^2 - h^2) / (eps h^2)            -
+============  ====================================================  ======
+
+Proj(theta, y) = y (1 - f) when f > 0 and y (theta - c) > 0, else y (the textbook operator; for a
+scalar the gradient term grad f grad f^T / |grad f|^2 is 1). f = 1 exactly on the bound, so in
+continuous time the estimate never leaves [lo, hi].
+
+An Euler step ``theta + dt * Proj(theta, y)`` can still overshoot when dt * |y| is large, so
+:func:`proj_step` ends with a clamp to [lo, hi]: the bound holds exactly for every finite input,
+including huge Gamma * dt. A non-finite update leaves the estimate where it was.
+"""
+
+from __future__ import annotations
+
+
+def proj(theta: float, y: float, lo: float, hi: float, eps: float) -> float:
+    """Projected update direction Proj(theta, y) for the bound [lo, hi].
+
+    Parameters
+    ----------
+    theta : float
+        Current estimate.
+    y : float
+        Unprojected update direction.
+    lo, hi : float
+        The bound, lo < hi.
+    eps : float
+        Projection tolerance, > 0.
+
+    Returns
+    -------
+    float
+        The projected direction; equals ``y`` inside the inner set or when ``y`` points inwards.
+    """
+    c = 0.5 * (lo + hi)
+    h = 0.5 * (hi - lo)
+    dev = theta - c
+    f = ((1.0 + eps) * dev * dev - h * h) / (eps * h * h)
+    if f > 0.0 and y * dev > 0.0:
+        return y * (1.0 - f) if f < 1.0 else 0.0
+    return y
+
+
+def proj_step(theta: float, y: float, dt_s: float, lo: float, hi: float, eps: float) -> float:
+    """One Euler step of d(theta)/dt = Proj(theta, y), clamped to [lo, hi].
+
+    Returns the new estimate, always inside [lo, hi]; a non-finite ``y`` or ``dt_s`` returns the
+    (clamped) old estimate, and a non-finite old estimate returns the centre.
+    """
+    c = 0.5 * (lo + hi)
+    h = 0.5 * (hi - lo)
+    dev = theta - c
+    f = ((1.0 + eps) * dev * dev - h * h) / (eps * h * h)
+    if f > 0.0 and y * dev > 0.0:
+        y = y * (1.0 - f) if f < 1.0 else 0.0
+    new = theta + dt_s * y
+    if new - new != 0.0:  # NaN or +-inf: keep the old value (or the centre if that is bad too)
+        new = theta if theta - theta == 0.0 else c
+    if new < lo:
+        return lo
+    if new > hi:
+        return hi
+    return new

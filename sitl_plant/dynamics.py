@@ -1,0 +1,293 @@
+"""Rigid-body rotational dynamics of the multirotor (paper Eqs. 1-6), as pure functions.
+
+Euler's equations in the principal axes (Eqs. 1-4) with the external moment of Eq. 5:
+
+    I_n omega_dot = A omega + u + d - H_0 f(omega),   f(omega) = [q r, p r, p q]   (Eq. 6)
+    H_0 = diag(I_zz - I_yy, I_xx - I_zz, I_yy - I_xx)
+
+Two modes (``VehicleConfig.mode``):
+
+- ``"pitch"``: the 1-DOF pitch test-bed. Only pitch rotates; roll and yaw stay 0. Extra moments:
+  the pendulum term ``-m_total g h sin(theta)`` of a centre of mass ``h`` below the pivot, and the
+  gravity moment of point loads on the arms, ``-g cos(theta) sum_i x_i m_i``.
+- ``"attitude"``: 3-DOF rotation, quaternion attitude (body FRD to world NED), gravity moment of
+  the arm loads ``sum_i r_i x (R^T m_i g e_z)``.
+
+Integration is semi-implicit Euler (rates first, then attitude with the new rates), quaternion
+normalised every step.
+
+| symbol     | name here          | meaning                                           | unit        |
+|------------|--------------------|---------------------------------------------------|-------------|
+| I_n        | inertia_kg_m2      | principal moments (I_xx, I_yy, I_zz)              | kg m^2      |
+| A          | damping_nm_s_rad   | diagonal damping, negative = dissipative          | N m s/rad   |
+| omega      | omega_rad_s        | body rates (p, q, r), FRD                         | rad/s       |
+| u          | tau_nm             | moment of the propellers                          | N m         |
+| d          | tau_nm (included)  | external moments (loads, pendulum)                | N m         |
+| theta      | theta_rad          | pitch angle, positive nose up                     | rad         |
+| h          | com_offset_m       | centre of mass below (+) the test-bed pivot       | m           |
+| q_wxyz     | q_wxyz             | attitude quaternion, body to world (NED)          | -           |
+| g          | GRAVITY_M_S2       | standard gravity                                  | m/s^2       |
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+GRAVITY_M_S2 = 9.80665
+
+
+@dataclass(frozen=True)
+class RigidBody:
+    """Constant parameters of the rotational dynamics.
+
+    Attributes
+    ----------
+    inertia_kg_m2 : tuple of float
+        Principal moments of inertia (I_xx, I_yy, I_zz).
+    damping_nm_s_rad : tuple of float
+        Diagonal of A (Eq. 5); negative is dissipative.
+    mass_kg : float
+        Vehicle mass without loads.
+    com_offset_m : float
+        Test-bed only: centre of mass below (+) the pivot.
+    """
+
+    inertia_kg_m2: tuple[float, float, float]
+    damping_nm_s_rad: tuple[float, float, float]
+    mass_kg: float
+    com_offset_m: float = 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+# 1-DOF pitch test-bed
+
+
+def pitch_external_nm(theta_rad: float, pendulum_nm: float, load_moment_nm: float) -> float:
+    """Gravity moments on the pitch test-bed.
+
+    Parameters
+    ----------
+    theta_rad : float
+        Pitch angle, positive nose up.
+    pendulum_nm : float
+        ``m_total g h``: the pendulum moment amplitude (h = centre of mass below the pivot).
+    load_moment_nm : float
+        ``-g sum_i x_i m_i``: the arm loads' pitch moment at theta = 0.
+
+    Returns
+    -------
+    float
+        ``-pendulum_nm sin(theta) + load_moment_nm cos(theta)``, N m.
+    """
+    return -pendulum_nm * math.sin(theta_rad) + load_moment_nm * math.cos(theta_rad)
+
+
+def pitch_accel_rad_s2(q_rad_s: float, tau_nm: float, i_yy_kg_m2: float,
+                       damping_nm_s_rad: float) -> float:
+    """Eq. 2 with Eq. 5 on the test-bed (p = r = 0): ``q_dot = (A q + tau) / I_yy``.
+
+    Parameters
+    ----------
+    q_rad_s : float
+        Pitch rate.
+    tau_nm : float
+        Total pitch moment (propellers + gravity moments).
+    i_yy_kg_m2 : float
+        Pitch inertia.
+    damping_nm_s_rad : float
+        Pitch damping A_yy (negative = dissipative).
+
+    Returns
+    -------
+    float
+        Pitch acceleration, rad/s^2.
+    """
+    return (damping_nm_s_rad * q_rad_s + tau_nm) / i_yy_kg_m2
+
+
+def pitch_step(theta_rad: float, q_rad_s: float, tau_nm: float, dt_s: float,
+               i_yy_kg_m2: float, damping_nm_s_rad: float, pendulum_nm: float = 0.0,
+               load_moment_nm: float = 0.0) -> tuple[float, float]:
+    """One semi-implicit Euler step of the pitch test-bed.
+
+    Parameters
+    ----------
+    theta_rad, q_rad_s : float
+        Pitch angle and rate at the start of the step.
+    tau_nm : float
+        Propeller pitch moment over the step.
+    dt_s : float
+        Physics step.
+    i_yy_kg_m2, damping_nm_s_rad : float
+        Pitch inertia and damping.
+    pendulum_nm, load_moment_nm : float
+        See :func:`pitch_external_nm`.
+
+    Returns
+    -------
+    (float, float)
+        Pitch angle and rate at the end of the step.
+    """
+    tau = tau_nm + pitch_external_nm(theta_rad, pendulum_nm, load_moment_nm)
+    q_rad_s = q_rad_s + dt_s * (damping_nm_s_rad * q_rad_s + tau) / i_yy_kg_m2
+    return theta_rad + dt_s * q_rad_s, q_rad_s
+
+
+# ---------------------------------------------------------------------------------------------
+# 3-DOF attitude
+
+
+def euler_omega_dot(omega_rad_s, tau_nm, inertia_kg_m2, damping_nm_s_rad):
+    """Eq. 4 with Eq. 5: ``omega_dot = I^-1 (A omega + tau - H_0 f(omega))``.
+
+    Parameters
+    ----------
+    omega_rad_s : sequence of 3 float
+        Body rates (p, q, r).
+    tau_nm : sequence of 3 float
+        External moment except damping (propellers, loads, disturbances).
+    inertia_kg_m2, damping_nm_s_rad : sequence of 3 float
+        Principal inertia and diagonal damping.
+
+    Returns
+    -------
+    tuple of 3 float
+        Body angular acceleration, rad/s^2.
+    """
+    p, q, r = omega_rad_s
+    ix, iy, iz = inertia_kg_m2
+    ax, ay, az = damping_nm_s_rad
+    lx, ly, lz = tau_nm
+    return ((ax * p + lx - (iz - iy) * q * r) / ix,
+            (ay * q + ly - (ix - iz) * p * r) / iy,
+            (az * r + lz - (iy - ix) * p * q) / iz)
+
+
+def quat_normalise(q_wxyz):
+    """Unit quaternion in the direction of ``q_wxyz`` (returns a tuple)."""
+    w, x, y, z = q_wxyz
+    n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    return (w * n, x * n, y * n, z * n)
+
+
+def quat_integrate(q_wxyz, omega_rad_s, dt_s):
+    """Advance a body-to-world quaternion by body rates over ``dt_s`` (``q_dot = q (x) [0, omega] / 2``).
+
+    Parameters
+    ----------
+    q_wxyz : sequence of 4 float
+        Attitude at the start of the step.
+    omega_rad_s : sequence of 3 float
+        Body rates held over the step.
+    dt_s : float
+        Step.
+
+    Returns
+    -------
+    tuple of 4 float
+        Normalised attitude at the end of the step.
+    """
+    w, x, y, z = q_wxyz
+    p, q, r = omega_rad_s
+    h = 0.5 * dt_s
+    return quat_normalise((w + h * (-x * p - y * q - z * r),
+                           x + h * (w * p + y * r - z * q),
+                           y + h * (w * q - x * r + z * p),
+                           z + h * (w * r + x * q - y * p)))
+
+
+def quat_to_euler(q_wxyz) -> tuple[float, float, float]:
+    """ZYX Euler angles (roll, pitch, yaw) of a body-to-world quaternion, rad."""
+    w, x, y, z = q_wxyz
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    s = 2.0 * (w * y - z * x)
+    pitch = math.asin(1.0 if s > 1.0 else (-1.0 if s < -1.0 else s))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return (roll, pitch, yaw)
+
+
+def euler_to_quat(euler_rad) -> tuple[float, float, float, float]:
+    """Body-to-world quaternion of ZYX Euler angles (roll, pitch, yaw), rad."""
+    cr, sr = math.cos(0.5 * euler_rad[0]), math.sin(0.5 * euler_rad[0])
+    cp, sp = math.cos(0.5 * euler_rad[1]), math.sin(0.5 * euler_rad[1])
+    cy, sy = math.cos(0.5 * euler_rad[2]), math.sin(0.5 * euler_rad[2])
+    return (cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy)
+
+
+def world_to_body(q_wxyz, v_world):
+    """``R^T v``: a world (NED) vector expressed in the body frame."""
+    w, x, y, z = q_wxyz
+    vx, vy, vz = v_world
+    # R^T = rotation by the conjugate quaternion
+    r00 = 1.0 - 2.0 * (y * y + z * z); r01 = 2.0 * (x * y - w * z); r02 = 2.0 * (x * z + w * y)
+    r10 = 2.0 * (x * y + w * z); r11 = 1.0 - 2.0 * (x * x + z * z); r12 = 2.0 * (y * z - w * x)
+    r20 = 2.0 * (x * z - w * y); r21 = 2.0 * (y * z + w * x); r22 = 1.0 - 2.0 * (x * x + y * y)
+    return (r00 * vx + r10 * vy + r20 * vz,
+            r01 * vx + r11 * vy + r21 * vz,
+            r02 * vx + r12 * vy + r22 * vz)
+
+
+def gravity_body_down(q_wxyz) -> tuple[float, float, float]:
+    """The world down unit vector e_z (NED) in the body frame: third row of R."""
+    w, x, y, z = q_wxyz
+    return (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
+
+
+def load_moment_body_nm(q_wxyz, arm_xy_m, load_kg):
+    """Gravity moment of point loads on the arms: ``sum_i r_i x (R^T m_i g e_z)``.
+
+    Parameters
+    ----------
+    q_wxyz : sequence of 4 float
+        Attitude.
+    arm_xy_m : sequence of (float, float)
+        Arm tip positions (x forward, y right) in the body frame, z = 0.
+    load_kg : sequence of float
+        Mass at each arm tip.
+
+    Returns
+    -------
+    tuple of 3 float
+        Body moment (roll, pitch, yaw), N m.
+    """
+    gx, gy, gz = gravity_body_down(q_wxyz)
+    lx = ly = lz = 0.0
+    for (x, y), m in zip(arm_xy_m, load_kg):
+        if m == 0.0:
+            continue
+        f = m * GRAVITY_M_S2
+        # r = (x, y, 0); F = f (gx, gy, gz)
+        lx += y * f * gz
+        ly -= x * f * gz
+        lz += f * (x * gy - y * gx)
+    return (lx, ly, lz)
+
+
+def attitude_step(q_wxyz, omega_rad_s, tau_nm, dt_s, inertia_kg_m2, damping_nm_s_rad):
+    """One semi-implicit Euler step of the 3-DOF rotation.
+
+    Parameters
+    ----------
+    q_wxyz : sequence of 4 float
+        Attitude at the start of the step.
+    omega_rad_s : sequence of 3 float
+        Body rates at the start of the step.
+    tau_nm : sequence of 3 float
+        External moment except damping (propellers + loads), held over the step.
+    dt_s : float
+        Physics step.
+    inertia_kg_m2, damping_nm_s_rad : sequence of 3 float
+        Principal inertia and diagonal damping.
+
+    Returns
+    -------
+    (tuple of 4 float, tuple of 3 float)
+        Attitude and rates at the end of the step.
+    """
+    a = euler_omega_dot(omega_rad_s, tau_nm, inertia_kg_m2, damping_nm_s_rad)
+    w = (omega_rad_s[0] + dt_s * a[0], omega_rad_s[1] + dt_s * a[1], omega_rad_s[2] + dt_s * a[2])
+    return quat_integrate(q_wxyz, w, dt_s), w

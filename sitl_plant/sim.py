@@ -1,0 +1,388 @@
+"""The plant's stepping loop: sensors, baseline, torque delay, mixer, motors and rigid body.
+
+One control tick k (period dt = 1 / control_rate_hz) is ``substeps`` physics steps
+(dt_phys = dt / substeps):
+
+1. :meth:`Plant.sense` measures the state at t_k = k dt (seeded Gaussian gyro and attitude noise,
+   optional first-order sensor lag), reads the reference at t_k and runs the baseline -> u_b.
+2. :meth:`Plant.advance` saturates u = sat(u_b + u_a) at the torque limit, mixes it to throttles
+   (held over the period), pushes them through a FIFO of N = round(delay / dt_phys) physics steps
+   (delay = input_delay_s + extra_input_delay_s), and integrates motors and rigid body for
+   ``substeps`` physics steps; scenario events fire at their physics step.
+
+The hot path uses plain floats and lists (no numpy per step); noise comes from blocks drawn from
+the passed ``numpy.random.Generator``.
+
+| name                 | meaning                                               | unit  |
+|----------------------|-------------------------------------------------------|-------|
+| dt_s                 | control period                                        | s     |
+| physics_dt_s         | physics step                                          | s     |
+| u_b_nm, u_a_nm       | baseline and augmentation torque                      | N m   |
+| u_cmd_nm             | saturated torque sent to the mixer                    | N m   |
+| input_delay_steps    | FIFO length                                           | steps |
+| accel_m_s2           | specific force of gravity in the body frame R^T[0,0,-g] | m/s^2 |
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from mavaug.config import ScenarioConfig, VehicleConfig
+from sitl_plant import dynamics as dyn
+from sitl_plant.baseline import Baseline
+from sitl_plant.faults import FaultState, apply_event, no_faults, with_engine_fail, with_load, \
+    with_motor_d
+from sitl_plant.mixer import Mixer
+from sitl_plant.motors import MotorBank, motor_params
+from sitl_plant.scenario import EventTimeline, Reference
+
+Vec3 = tuple[float, float, float]
+
+_NOISE_BLOCK = 4096
+
+
+@dataclass(frozen=True, slots=True)
+class Telemetry:
+    """What the flight controller reports at tick k (measured, not true, state).
+
+    ``motor_throttle_pct`` is the throttle the motors see (after delay, SIM_ENGINE_MUL, d and
+    clipping) at the end of the previous physics step.
+    """
+
+    tick: int
+    time_s: float
+    q_wxyz: tuple[float, float, float, float]
+    euler_rad: Vec3
+    omega_rad_s: Vec3
+    accel_m_s2: Vec3
+    u_b_nm: Vec3
+    ref_euler_rad: Vec3
+    motor_speed_rad_s: tuple[float, ...]
+    motor_throttle_pct: tuple[float, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class StepInfo:
+    """What one :meth:`Plant.advance` applied."""
+
+    u_cmd_nm: Vec3
+    u_a_applied_nm: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class TrueState:
+    """The noise-free state."""
+
+    euler_rad: Vec3
+    omega_rad_s: Vec3
+    q_wxyz: tuple[float, float, float, float]
+
+
+class Plant:
+    """The SITL multirotor plant (docs/CONTRACTS.md "Plant").
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        Physics, motors, baseline and sensors.
+    scenario : ScenarioConfig or None
+        Reference and fault events; None = zero reference, no events.
+    rng : numpy.random.Generator or None
+        Sensor-noise source; default ``default_rng(vehicle.sensors.seed)``.
+    """
+
+    def __init__(self, vehicle: VehicleConfig, scenario: ScenarioConfig | None = None,
+                 rng: np.random.Generator | None = None):
+        self.vehicle = vehicle
+        self.scenario = scenario
+        self.rng = rng if rng is not None else np.random.default_rng(vehicle.sensors.seed)
+        self.pitch_mode = vehicle.mode == "pitch"
+        self.dt_s = vehicle.control_dt_s
+        self.substeps = vehicle.substeps
+        self.physics_dt_s = self.dt_s / self.substeps
+        self.tick = 0
+
+        self.motor = motor_params(vehicle)
+        self.mixer = Mixer(vehicle.frame, vehicle.arm_length_m, self.motor,
+                           pitch_only=self.pitch_mode)
+        self.n_motors = self.mixer.n
+        self.motors = MotorBank(self.motor, self.physics_dt_s, self.n_motors)
+        self.thrust_total_n = vehicle.mass_kg * dyn.GRAVITY_M_S2
+        self.torque_limit_nm = tuple(vehicle.torque_limit_nm)
+        self.baseline = Baseline(vehicle.baseline, vehicle.torque_limit_nm, self.dt_s,
+                                 axes=(1,) if self.pitch_mode else (0, 1, 2))
+        self.reference = Reference(scenario.reference if scenario else None)
+        self.timeline = EventTimeline(scenario.events if scenario else (), self.physics_dt_s)
+        #: (time_s, event) of every event applied so far
+        self.fired_events: list[tuple[float, object]] = []
+
+        # rotor moment coefficients: thrust k_T Omega^2 at (x, y), drag s k_Q Omega^2
+        kt, kq = self.motor.k_thrust_n_s2, self.motor.k_drag_nm_s2
+        self._k_roll = [-y * kt for _, y in self.mixer.arm_xy_m]
+        self._k_pitch = [x * kt for x, _ in self.mixer.arm_xy_m]
+        self._k_yaw = [s * kq for s in self.mixer.spin_sign]
+
+        # rigid-body state
+        self._inertia = tuple(vehicle.inertia_kg_m2)
+        self._damping = tuple(vehicle.damping_nm_s_rad)
+        self._theta_rad = 0.0
+        self._q_rad_s = 0.0
+        self._quat = (1.0, 0.0, 0.0, 0.0)
+        self._omega = (0.0, 0.0, 0.0)
+
+        # faults
+        self._faults = no_faults(self.n_motors)
+        self._load_pitch_nm = 0.0
+        self._pendulum_nm = 0.0
+        self._any_load = False
+        self._apply_faults()
+
+        # torque delay FIFO of mixed throttles, one entry per physics step
+        hover = self.mixer.throttle_pct((0.0, 0.0, 0.0), self.thrust_total_n)
+        self._fifo: deque = deque()
+        self._fifo_fill = hover
+        self._extra_delay_s = 0.0
+        self._resize_fifo()
+
+        # sensors
+        sc = vehicle.sensors
+        self._gyro_sigma = sc.gyro_noise_rad_s
+        self._att_sigma = sc.attitude_noise_rad
+        self._sense_gain = 1.0 if sc.lag_s <= 0.0 else 1.0 - math.exp(-self.dt_s / sc.lag_s)
+        self._meas_euler = [0.0, 0.0, 0.0]
+        self._meas_omega = [0.0, 0.0, 0.0]
+        self._noise: list[float] = []
+        self._noise_i = 0
+        self._tel: Telemetry | None = None
+        self._tel_tick = -1
+
+    # -----------------------------------------------------------------------------------------
+    # properties
+
+    @property
+    def time_s(self) -> float:
+        """Time of the current tick, k dt, s."""
+        return self.tick * self.dt_s
+
+    @property
+    def extra_input_delay_s(self) -> float:
+        """Extra delay on the torque command (physics-rate FIFO), s."""
+        return self._extra_delay_s
+
+    @extra_input_delay_s.setter
+    def extra_input_delay_s(self, value: float) -> None:
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ValueError(f"extra_input_delay_s {value!r}: allowed a finite number >= 0")
+        self._extra_delay_s = float(value)
+        self._resize_fifo()
+
+    @property
+    def input_delay_steps(self) -> int:
+        """Length of the torque FIFO, physics steps."""
+        return self._delay_steps
+
+    @property
+    def truth(self) -> TrueState:
+        """The noise-free state."""
+        if self.pitch_mode:
+            th = self._theta_rad
+            return TrueState((0.0, th, 0.0), (0.0, self._q_rad_s, 0.0),
+                             (math.cos(0.5 * th), 0.0, math.sin(0.5 * th), 0.0))
+        return TrueState(dyn.quat_to_euler(self._quat), self._omega, self._quat)
+
+    @property
+    def faults(self) -> FaultState:
+        """The faults acting now."""
+        return self._faults
+
+    # -----------------------------------------------------------------------------------------
+    # faults
+
+    def set_motor_d(self, motor: int, d_pct: float) -> None:
+        """Throttle offset d of ``motor`` (1-based), in [-100, 100] % (Eq. 39)."""
+        self._faults = with_motor_d(self._faults, motor, d_pct)
+        self._apply_faults()
+
+    def set_engine_fail(self, mask: int, mul: float) -> None:
+        """ArduPilot SIM_ENGINE_FAIL (bit i-1 = motor i) and SIM_ENGINE_MUL."""
+        self._faults = with_engine_fail(self._faults, mask, mul)
+        self._apply_faults()
+
+    def set_load(self, arm: int, mass_kg: float) -> None:
+        """A point mass ``mass_kg`` at the tip of ``arm`` (1-based)."""
+        self._faults = with_load(self._faults, arm, mass_kg)
+        self._apply_faults()
+
+    def clear_faults(self) -> None:
+        """Remove every fault."""
+        self._faults = no_faults(self.n_motors)
+        self._apply_faults()
+
+    def _apply_faults(self) -> None:
+        f = self._faults
+        self.motors.set_faults(f.d_pct, f.engine_fail_mask, f.engine_mul)
+        g = dyn.GRAVITY_M_S2
+        self._load_pitch_nm = -g * sum(x * m for (x, _), m in zip(self.mixer.arm_xy_m, f.load_kg))
+        m_total = self.vehicle.mass_kg + sum(f.load_kg)
+        self._pendulum_nm = m_total * g * self.vehicle.com_offset_m
+        self._any_load = any(m > 0.0 for m in f.load_kg)
+
+    def _resize_fifo(self) -> None:
+        n = int(round((self.vehicle.input_delay_s + self._extra_delay_s) / self.physics_dt_s))
+        fifo = self._fifo
+        while len(fifo) > n:
+            fifo.popleft()
+        fill = fifo[0] if fifo else self._fifo_fill
+        while len(fifo) < n:
+            fifo.appendleft(fill)
+        self._delay_steps = n
+
+    # -----------------------------------------------------------------------------------------
+    # stepping
+
+    def _refill_noise(self) -> None:
+        self._noise = self.rng.standard_normal(_NOISE_BLOCK).tolist()
+        self._noise_i = 0
+
+    def sense(self) -> Telemetry:
+        """Measure tick k, read the reference at k dt, run the baseline (idempotent per tick).
+
+        Returns
+        -------
+        Telemetry
+            The flight controller's report of tick k.
+        """
+        if self._tel_tick == self.tick:
+            return self._tel
+        t_s = self.tick * self.dt_s
+        a = self._sense_gain
+        me, mo = self._meas_euler, self._meas_omega
+        gs, asg = self._gyro_sigma, self._att_sigma
+        g = dyn.GRAVITY_M_S2
+        if self.pitch_mode:
+            th = self._theta_rad
+            me[1] += a * (th - me[1])
+            mo[1] += a * (self._q_rad_s - mo[1])
+            th_m, q_m = me[1], mo[1]
+            if gs > 0.0 or asg > 0.0:
+                if self._noise_i + 2 > len(self._noise):
+                    self._refill_noise()
+                i = self._noise_i
+                nz = self._noise
+                th_m += asg * nz[i]
+                q_m += gs * nz[i + 1]
+                self._noise_i = i + 2
+            euler = (0.0, th_m, 0.0)
+            omega = (0.0, q_m, 0.0)
+            quat = (math.cos(0.5 * th_m), 0.0, math.sin(0.5 * th_m), 0.0)
+            accel = (g * math.sin(th), 0.0, -g * math.cos(th))
+        else:
+            e_true = dyn.quat_to_euler(self._quat)
+            w_true = self._omega
+            for k in range(3):
+                me[k] += a * (e_true[k] - me[k])
+                mo[k] += a * (w_true[k] - mo[k])
+            e, w = list(me), list(mo)
+            if gs > 0.0 or asg > 0.0:
+                if self._noise_i + 6 > len(self._noise):
+                    self._refill_noise()
+                i = self._noise_i
+                nz = self._noise
+                for k in range(3):
+                    e[k] += asg * nz[i + k]
+                    w[k] += gs * nz[i + 3 + k]
+                self._noise_i = i + 6
+            euler = (e[0], e[1], e[2])
+            omega = (w[0], w[1], w[2])
+            quat = dyn.euler_to_quat(euler)
+            gx, gy, gz = dyn.gravity_body_down(self._quat)
+            accel = (-g * gx, -g * gy, -g * gz)
+        ref = self.reference.euler_rad(t_s)
+        u_b = self.baseline.step(euler, omega, ref)
+        tel = Telemetry(self.tick, t_s, quat, euler, omega, accel, u_b, ref,
+                        tuple(self.motors.omega_rad_s), tuple(self.motors.throttle_eff_pct))
+        self._tel, self._tel_tick = tel, self.tick
+        return tel
+
+    def advance(self, u_a_nm=(0.0, 0.0, 0.0)) -> StepInfo:
+        """Apply u = sat(u_b + u_a) and integrate one control period; tick += 1.
+
+        Parameters
+        ----------
+        u_a_nm : sequence of 3 float
+            Augmentation torque (roll, pitch, yaw), N m.
+
+        Returns
+        -------
+        StepInfo
+            The saturated command and the part of u_a that was applied.
+        """
+        tel = self._tel if self._tel_tick == self.tick else self.sense()
+        ub = tel.u_b_nm
+        lim = self.torque_limit_nm
+        u = [0.0, 0.0, 0.0]
+        for k in range(3):
+            v = ub[k] + u_a_nm[k]
+            m = lim[k]
+            u[k] = m if v > m else (-m if v < -m else v)
+        u_cmd = (u[0], u[1], u[2])
+        thr = self.mixer.throttle_pct(u_cmd, self.thrust_total_n)
+
+        fifo = self._fifo
+        motors = self.motors
+        step_motors = motors.step
+        tl = self.timeline
+        j0 = self.tick * self.substeps
+        dt = self.physics_dt_s
+        kp = self._k_pitch
+        n = self.n_motors
+        if self.pitch_mode:
+            th, q = self._theta_rad, self._q_rad_s
+            iyy, ayy = self._inertia[1], self._damping[1]
+            for s in range(self.substeps):
+                if j0 + s >= tl.next_step:
+                    self._theta_rad, self._q_rad_s = th, q
+                    self._fire(j0 + s)
+                fifo.append(thr)
+                om = step_motors(fifo.popleft())
+                tau = 0.0
+                for i in range(n):
+                    w = om[i]
+                    tau += kp[i] * w * w
+                th, q = dyn.pitch_step(th, q, tau, dt, iyy, ayy, self._pendulum_nm,
+                                       self._load_pitch_nm)
+            self._theta_rad, self._q_rad_s = th, q
+        else:
+            kr, ky = self._k_roll, self._k_yaw
+            quat, omega = self._quat, self._omega
+            inertia, damping = self._inertia, self._damping
+            for s in range(self.substeps):
+                if j0 + s >= tl.next_step:
+                    self._quat, self._omega = quat, omega
+                    self._fire(j0 + s)
+                fifo.append(thr)
+                om = step_motors(fifo.popleft())
+                tr = tp = ty = 0.0
+                for i in range(n):
+                    w2 = om[i] * om[i]
+                    tr += kr[i] * w2
+                    tp += kp[i] * w2
+                    ty += ky[i] * w2
+                if self._any_load:
+                    lr, lp, ly = dyn.load_moment_body_nm(quat, self.mixer.arm_xy_m,
+                                                         self._faults.load_kg)
+                    tr, tp, ty = tr + lr, tp + lp, ty + ly
+                quat, omega = dyn.attitude_step(quat, omega, (tr, tp, ty), dt, inertia, damping)
+            self._quat, self._omega = quat, omega
+        self.tick += 1
+        return StepInfo(u_cmd, (u_cmd[0] - ub[0], u_cmd[1] - ub[1], u_cmd[2] - ub[2]))
+
+    def _fire(self, physics_step: int) -> None:
+        for ev in self.timeline.pop_due(physics_step):
+            self._faults = apply_event(self._faults, ev)
+            self.fired_events.append((physics_step * self.physics_dt_s, ev))
+        self._apply_faults()
