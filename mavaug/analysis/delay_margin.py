@@ -4,14 +4,18 @@ The instability test (stated, and checked against slow bounded transients in the
 a run with extra delay tau is **unstable** when either
 
 1. the attitude leaves +-``bound_deg`` of the reference or any signal turns non-finite, or
-2. the deviation from the same run without extra delay, dev(t) = theta_tau(t) - theta_0(t),
-   still carries a sustained oscillation at the end: its peak over the last ``window_s`` is above
-   ``amp_deg`` and at least ``growth`` times its peak over the window before.
+2. the body-rate deviation from the same run without extra delay,
+   dev(t) = omega_tau(t) - omega_0(t) on the scenario's axis, still oscillates at the end: its
+   peak over the last ``window_s`` is above ``amp_rad_s``.
 
-A stable loop's delay-induced oscillation decays, so its last-window peak is below the previous
-one (ratio < 1); a slowly converging but bounded transient (integrator wind-down, adaptation
-settling) is common to both runs and cancels in dev(t). A growing or saturated limit cycle keeps
-its amplitude, ratio >= 1. The margin is the smallest unstable delay, bisected between a
+The last window of the paper's scenarios lies 2-4 s after the last reference edge (and far after
+the disturbance). A stable loop's delay-induced ringing has died out there; an unstable loop is
+either diverging or held in a limit cycle by the torque saturation, and keeps oscillating. Both
+runs share every slow bounded transient (integrator wind-down, adaptation settling), so it
+cancels in dev(t); the rate, not the angle, shows a fast cycle clearly (a 45 rad/s cycle of
+0.45 rad/s is only 0.6 deg). A loop just below its margin rings for longer than 2 s, so the test
+errs on the safe side: the margin it finds is, if anything, slightly small.
+The margin is the smallest unstable delay, bisected between a
 stable and an unstable delay until the bracket is narrower than ``tol_s`` (1 ms).
 """
 
@@ -29,9 +33,8 @@ from mavaug.metrics import RAD2DEG
 @dataclass(frozen=True)
 class InstabilityTest:
     bound_deg: float = 90.0
-    amp_deg: float = 0.5
+    amp_rad_s: float = 0.02
     window_s: float = 2.0
-    growth: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -58,13 +61,11 @@ def is_unstable(res: engine.RunResult, ref0: engine.RunResult,
         return True
     if np.max(np.abs(th - res.theta_ref_rad)) * RAD2DEG > test.bound_deg:
         return True
-    dev = np.abs(th - ref0.theta_rad) * RAD2DEG
+    ax = res.axis
+    dev = np.abs(res.omega_rad_s[:, ax] - ref0.omega_rad_s[:, ax])
     t = res.t_s
     t_end = t[-1]
-    last = dev[t > t_end - test.window_s]
-    prev = dev[(t > t_end - 2 * test.window_s) & (t <= t_end - test.window_s)]
-    a_last, a_prev = float(last.max()), float(prev.max())
-    return a_last > test.amp_deg and a_last >= test.growth * a_prev
+    return float(dev[t > t_end - test.window_s].max()) > test.amp_rad_s
 
 
 def delay_margin(scenario: Scenario, law_file: LawFile, *, hi_s: float = 0.2,

@@ -244,12 +244,14 @@ class CanEndpoint:
         self.reader = TransferReader(prefilter, accept)
         self.writer = TransferWriter(node_id) if node_id is not None else None
         self.frames_sent = 0
+        self.data_bytes_sent = 0
 
     def send_frames(self, frames) -> None:
         """Put ``(can_id, data)`` frames on the bus, in order."""
         send = self.driver.send
         for can_id, data in frames:
             send(can_id, data, extended=True)
+            self.data_bytes_sent += len(data)
         self.frames_sent += len(frames)
 
     def receive(self, max_frames: int = 100_000, timeout_s: float = 0.0) -> list[transport.Transfer]:

@@ -265,18 +265,6 @@ class ServoOutput:
     pwm_us: tuple  # servo1..8
 
 
-@dataclass(frozen=True, slots=True)
-class RawFrame:
-    """A CRC-checked frame the caller asked to pass through undecoded (e.g. to forward it)."""
-
-    sysid: int
-    compid: int
-    msgid: int
-    frame: bytes
-    target_system: int
-    target_component: int
-
-
 # --------------------------------------------------------------------------------------------
 # Allow-list
 
@@ -484,8 +472,54 @@ CONVERTERS = {
 }
 
 
-def _target_of(msgtype, frame_payload_decoder=None):
-    return None
+def _crc16(frame, crc_end: int, crc_extra: int) -> int:
+    """MAVLink's CRC-16/MCRF4XX over header and payload plus crc_extra (fastcrc when present)."""
+    mv = memoryview(frame)[1:crc_end]
+    if _m.mcrf4xx is not None:
+        return _m.mcrf4xx(bytes((crc_extra,)), _m.mcrf4xx(mv))
+    c = _m.x25crc(bytes(mv))
+    c.accumulate(bytes((crc_extra,)))
+    return c.crc
+
+
+_LAYOUTS: dict = {}
+
+
+def _layout(msgtype):
+    """How to turn the wire-ordered struct tuple into the constructor's definition-ordered
+    arguments: per definition field, (wire offset, length, is_array). Same rule as pymavlink's
+    ``MAVLink.decode``; cached per message type."""
+    lay = _LAYOUTS.get(msgtype)
+    if lay is None:
+        lens = msgtype.lengths
+        offsets = [sum(lens[:j]) for j in range(len(lens))]
+        lay = tuple((offsets[o], lens[o]) for o in msgtype.orders)
+        lay = (sum(lens) == len(lens), lay)
+        _LAYOUTS[msgtype] = lay
+    return lay
+
+
+def _payload_to_message(msgtype, frame, hlen: int, plen: int):
+    """A pymavlink message object from a CRC-checked frame: pymavlink's own decode without its
+    header re-parse, second CRC and signing side effects (MAVLink 2 zero-truncation restored)."""
+    up = msgtype.unpacker
+    size = up.size
+    payload = bytes(frame[hlen:hlen + plen])
+    if plen < size:
+        payload += bytes(size - plen)
+    t = up.unpack(payload)
+    flat, lay = _layout(msgtype)
+    if flat:
+        args = [t[off] for off, _ in lay]
+    else:
+        args = []
+        for off, ln in lay:
+            f = t[off]
+            args.append(f if (ln == 1 or isinstance(f, bytes)) else list(t[off:off + ln]))
+    for k, a in enumerate(args):
+        if isinstance(a, bytes):
+            args[k] = a.rstrip(b"\x00")
+    return msgtype(*args)
 
 
 class Decoder:
@@ -498,8 +532,6 @@ class Decoder:
     wanted : iterable of int, optional
         Message ids to decode into typed samples (default: every id in :data:`CONVERTERS`).
         Other known ids from allowed sources are counted in :attr:`ignored` and skipped.
-    passthrough : iterable of int, optional
-        Message ids returned as :class:`RawFrame` after the CRC check, undecoded.
 
     Attributes
     ----------
@@ -515,28 +547,30 @@ class Decoder:
         MAVLink 1 frames accepted.
     """
 
-    def __init__(self, allow: AllowList, wanted: Iterable[int] | None = None,
-                 passthrough: Iterable[int] = ()):
+    def __init__(self, allow: AllowList, wanted: Iterable[int] | None = None):
         self.allow = allow
         self.wanted = frozenset(CONVERTERS if wanted is None else wanted)
         unknown = self.wanted - set(CONVERTERS)
         if unknown:
             raise ValueError(f"no converter for message ids {sorted(unknown)}")
-        self.passthrough = frozenset(passthrough)
         self.drops: Counter = Counter()
         self.ignored = 0
         self.accepted = 0
         self.datagrams = 0
         self.mavlink1 = 0
-        self._mav = _m.MAVLink(None)  # used only for its stateless decode(); no stream state
+        self.rebased = 0
         self._last_time: dict = {}
         self._backwards: dict = {}
 
     def drop_total(self) -> int:
         return sum(self.drops.values())
 
-    def decode(self, datagram: bytes) -> list:
-        """Every valid, wanted sample in one datagram, in order."""
+    def decode(self, datagram: bytes, with_frames: bool = False) -> list:
+        """Every valid, wanted sample in one datagram, in order.
+
+        With ``with_frames`` the items are ``(sample, frame_bytes)`` pairs, so a router can
+        forward a frame unchanged (keeping its sender's identity and signature).
+        """
         self.datagrams += 1
         out = []
         n = len(datagram)
@@ -578,28 +612,22 @@ class Decoder:
             if not self.allow.allows(msgid, sysid, compid):
                 drops[DROP_SOURCE] += 1
                 continue
-            pt = msgid in self.passthrough
-            if not pt and msgid not in self.wanted:
+            if msgid not in self.wanted:
                 self.ignored += 1
                 continue
             frame = datagram[start:start + flen]
             crc_end = hlen + plen
             crc = _CRC.unpack_from(frame, crc_end)[0]
-            if _m.x25crc(bytes(frame[1:crc_end]) + bytes((msgtype.crc_extra,))).crc != crc:
+            if _crc16(frame, crc_end, msgtype.crc_extra) != crc:
                 drops[DROP_BAD_CRC] += 1
                 continue
-            if plen > msgtype.unpacker.size or (magic == _V1 and plen != msgtype.unpacker.size):
-                # pymavlink would silently cut a long payload; MAVLink 1 has no truncation
+            if plen > msgtype.unpacker.size:
+                # pymavlink would silently cut a long payload
                 drops[DROP_BAD_LENGTH] += 1
                 continue
-            if pt:
-                ts, tc = _targets(msgtype, frame, hlen, plen)
-                out.append(RawFrame(sysid, compid, msgid, bytes(frame), ts, tc))
-                self.accepted += 1
-                continue
             try:
-                msg = self._mav.decode(bytearray(frame))
-            except Exception:  # pymavlink raises MAVError, struct.error, UnicodeError ...
+                msg = _payload_to_message(msgtype, frame, hlen, plen)
+            except Exception:  # struct.error, UnicodeError, a constructor's TypeError ...
                 drops[DROP_DECODE] += 1
                 continue
             try:
@@ -617,7 +645,7 @@ class Decoder:
             if magic == _V1:
                 self.mavlink1 += 1
             self.accepted += 1
-            out.append(sample)
+            out.append((sample, bytes(frame)) if with_frames else sample)
         return out
 
     def _time_ok(self, sysid, compid, msgid, t) -> bool:
@@ -631,8 +659,7 @@ class Decoder:
         if k >= TIME_REBASE_AFTER:  # the source restarted its clock
             self._last_time[key] = t
             self._backwards.pop(key, None)
-            self.drops["time_rebased"] += 0  # keep the key visible
-            self.rebased = getattr(self, "rebased", 0) + 1
+            self.rebased += 1
             return True
         self._backwards[key] = k
         return False
@@ -646,34 +673,6 @@ class Decoder:
         for d in (self._last_time, self._backwards):
             for k in [k for k in d if k[0] == sysid and (compid is None or k[1] == compid)]:
                 del d[k]
-
-
-def _targets(msgtype, frame, hlen, plen):
-    """(target_system, target_component) of a frame, from the payload, 0 when the message has none."""
-    names = msgtype.ordered_fieldnames if hasattr(msgtype, "ordered_fieldnames") else []
-    if "target_system" not in msgtype.fieldnames:
-        return 0, 0
-    payload = bytes(frame[hlen:hlen + plen]).ljust(msgtype.unpacker.size, b"\x00")
-    vals = msgtype.unpacker.unpack(payload)
-    # unpacker order is the wire order: ordered_fieldnames with array fields expanded
-    idx = 0
-    ts = tc = 0
-    for name, length in zip(names, _wire_lengths(msgtype)):
-        if name == "target_system":
-            ts = vals[idx]
-        elif name == "target_component":
-            tc = vals[idx]
-        idx += length
-    return ts, tc
-
-
-def _wire_lengths(msgtype):
-    # lengths are in field (definition) order; ordered_fieldnames is the wire order
-    order = msgtype.orders  # definition index -> wire index
-    lens = [1] * len(msgtype.lengths)
-    for def_i, wire_i in enumerate(order):
-        lens[wire_i] = msgtype.lengths[def_i] if msgtype.lengths[def_i] else 1
-    return lens
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,0 +1,137 @@
+"""Text tables and figures for the studies (no computation beyond formatting)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from mavaug.engine import RunResult
+from mavaug.metrics import RAD2DEG
+
+
+def _f(x, nd=3):
+    return f"{x:.{nd}f}" if isinstance(x, (int, float)) else str(x)
+
+
+def row_table(title: str, rows: list[tuple[str, dict]]) -> str:
+    """A paper-style table: label, reaction time, maximum error, average error."""
+    out = [title, f"  {'':28s} {'reaction [s]':>13s} {'max err [deg]':>14s} {'avg err [deg]':>14s}"]
+    for label, r in rows:
+        out.append(f"  {label:28s} {_f(r['reaction_s']):>13s} {_f(r['max_error_deg']):>14s} "
+                   f"{_f(r['avg_error_deg']):>14s}")
+    return "\n".join(out)
+
+
+def load_table(title: str, t: dict, law: str) -> str:
+    s = row_table(title, [(f"{law} adaptive (ours)", t["adaptive"]),
+                          (f"{law} adaptive (paper)", t["paper_adaptive"]),
+                          ("adaptive disabled (ours)", t["nominal"]),
+                          ("adaptive disabled (paper)", t["paper_nominal"])])
+    return s + (f"\n  sup e after start-up: {t['sup_e_rad_s']:.4f} rad/s "
+                f"(paper ~{t['paper_sup_e_rad_s']} rad/s)")
+
+
+def experiment_table(title: str, e: dict, paper: dict) -> str:
+    lines = [title]
+    lines.append(f"  MSE vs reference  [deg^2]: adaptive {e['mse_adaptive_deg2']:.3f}  nominal "
+                 f"{e['mse_nominal_deg2']:.3f}  ratio {e['mse_ratio']:.3f}")
+    lines.append(f"  MSE vs desired    [deg^2]: adaptive {e['mse_vs_desired_adaptive_deg2']:.4f}  "
+                 f"nominal {e['mse_vs_desired_nominal_deg2']:.4f}  ratio "
+                 f"{e['mse_vs_desired_ratio']:.3f}")
+    lines.append(f"  control energy ||M||_2:    adaptive {e['energy_adaptive']:.3f}  nominal "
+                 f"{e['energy_nominal']:.3f}  ratio {e['energy_adaptive'] / e['energy_nominal']:.3f}")
+    lines.append(f"  reaction time [s]:         adaptive {e['adaptive']['reaction_s']:.3f}  nominal "
+                 f"{e['nominal']['reaction_s']:.3f}  gain {e['reaction_gain']:.2f}")
+    lines.append("  paper: " + ", ".join(f"{k} {v}" for k, v in paper.items()))
+    return "\n".join(lines)
+
+
+def margin_table(t: dict) -> str:
+    p = t["paper"]
+    return "\n".join([
+        "Table 3 - time-delay margin [s]          ours      paper",
+        f"  L1, nominal case                    {t['l1_nominal_case_s']:7.4f}   {p['l1_nominal_case_s']:6.3f}",
+        f"  L1, min phase-margin case           {t['l1_min_phase_margin_case_s']:7.4f}   "
+        f"{p['l1_min_phase_margin_case_s']:6.3f}",
+        f"  baseline alone                      {t['baseline_s']:7.4f}   {p['baseline_s']:6.3f}",
+        f"  MRAC, nominal case                  {t['mrac_nominal_case_s']:7.4f}      -",
+        f"  L1 / baseline                       {t['l1_over_baseline']:7.3f}   "
+        f"{p['l1_nominal_case_s'] / p['baseline_s']:6.3f}"])
+
+
+def sweep_table(rows: list[dict]) -> str:
+    out = ["K sweep (L1 on paper-load): K [1/s]  delay margin [s]  reaction [s]  max err [deg]  "
+           "avg err [deg]"]
+    for r in rows:
+        out.append(f"  {r['k_filter_1_s']:8.1f}  {r['delay_margin_s']:16.4f}  {r['reaction_s']:12.3f}  "
+                   f"{r['max_error_deg']:13.3f}  {r['avg_error_deg']:13.3f}")
+    return "\n".join(out)
+
+
+def write_csv(path: str | Path, res: RunResult) -> None:
+    """Every tick of a run: time, attitude, reference, rates, torques, estimates (axis values)."""
+    names = sorted(res.estimates)
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t_s", "roll_rad", "pitch_rad", "yaw_rad", "ref_roll_rad", "ref_pitch_rad",
+                    "ref_yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s", "u_b_roll_nm", "u_b_pitch_nm",
+                    "u_b_yaw_nm", "u_a_roll_nm", "u_a_pitch_nm", "u_a_yaw_nm", "u_roll_nm",
+                    "u_pitch_nm", "u_yaw_nm"] + [f"{n}_{a}" for n in names for a in "xyz"])
+        for k in range(len(res.t_s)):
+            row = [res.t_s[k], *res.euler_rad[k], *res.ref_rad[k], *res.omega_rad_s[k],
+                   *res.u_b_nm[k], *res.u_a_nm[k], *res.u_cmd_nm[k]]
+            for n in names:
+                row.extend(res.estimates[n][k])
+            w.writerow([f"{x:.9g}" for x in row])
+    tmp.replace(path)
+
+
+def plot_comparison(path: str | Path, adaptive: RunResult, nominal: RunResult,
+                    desired: RunResult, title: str) -> None:
+    """Like the paper's Figs. 2-3: theta with desired and reference, torque, estimates."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    t = adaptive.t_s
+    ax = axs[0]
+    ax.plot(t, adaptive.theta_ref_rad * RAD2DEG, "k:", lw=1, label="reference")
+    ax.plot(t, desired.theta_rad * RAD2DEG, "g--", lw=1.2, label="desired response")
+    ax.plot(t, nominal.theta_rad * RAD2DEG, "b", lw=1, label="adaptive disabled")
+    ax.plot(t, adaptive.theta_rad * RAD2DEG, "r", lw=1, label=f"{adaptive.law} enabled")
+    ax.set_ylabel("theta [deg]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title)
+    ax = axs[1]
+    i = adaptive.axis
+    ax.plot(t, nominal.u_cmd_nm[:, i], "b", lw=0.8, label="M, adaptive disabled")
+    ax.plot(t, adaptive.u_cmd_nm[:, i], "r", lw=0.8, label="M = u_b + u_a, enabled")
+    ax.plot(t, adaptive.u_a_nm[:, i], "m", lw=0.8, label="u_a")
+    ax.set_ylabel("torque [N m]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axs[2]
+    for name in ("sigma", "alpha1", "alpha2", "lam", "e"):
+        if name in adaptive.estimates:
+            ax.plot(t, adaptive.column(name), lw=0.8, label=name)
+    ax.set_ylabel("estimates")
+    ax.set_xlabel("t [s]")
+    ax.legend(loc="upper right", fontsize=8, ncol=5)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def finite_json(obj):
+    """Replace non-finite floats by None so the JSON stays standard."""
+    if isinstance(obj, dict):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    return obj

@@ -1,0 +1,186 @@
+"""The paper's studies in one process: Tables 1-3, the two experiments and the K sweep.
+
+Each function returns plain dicts (the JSON schema of DESIGN.md §6) built from
+:mod:`mavaug.engine` runs and :mod:`mavaug.metrics`; printing and plotting live in
+:mod:`mavaug.report`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+from mavaug import engine, metrics
+from mavaug.analysis.delay_margin import delay_margin
+from mavaug.analysis.linear import min_phase_margin_vehicle
+from mavaug.config import LawFile, Scenario, law_for, load_scenario
+
+PAPER_NOMINAL = metrics.Row(1.07, 4.61, 2.80)
+PAPER_MRAC = metrics.Row(0.32, 0.91, 0.25)
+PAPER_L1 = metrics.Row(0.35, 0.93, 0.37)
+PAPER_SUP_E = {"mrac": 0.12, "l1": 0.04}
+PAPER_TABLE3 = {"l1_nominal_case_s": 0.03, "l1_min_phase_margin_case_s": 0.02, "baseline_s": 0.03}
+PAPER_EXP = {"exp_hover_thrust_loss": {"mse_ratio": 0.8, "energy_adaptive": 3.42,
+                                       "energy_nominal": 3.49},
+             "exp_pulse_thrust_loss": {"mse_adaptive": 19.43, "mse_nominal": 23.77,
+                                       "energy_adaptive": 4.08, "energy_nominal": 3.90,
+                                       "reaction_gain": 0.25}}
+#: the start-up transient excluded from sup e, s
+STARTUP_S = 0.5
+
+
+@dataclass
+class Comparison:
+    """An adaptive run against the nominal (off) run and the desired response."""
+
+    scenario: Scenario
+    desired: engine.RunResult
+    nominal: engine.RunResult
+    adaptive: engine.RunResult
+
+    def rows(self) -> tuple[metrics.Row, metrics.Row]:
+        c = self.scenario.config
+        t0, w = c.disturbance_t_s, c.window_s
+        d = self.desired.theta_rad
+        return (metrics.indicators(self.adaptive.t_s, self.adaptive.theta_rad, d, t0, w),
+                metrics.indicators(self.nominal.t_s, self.nominal.theta_rad, d, t0, w))
+
+    def sup_e(self) -> float:
+        r = self.adaptive
+        if "e" not in r.estimates:
+            return 0.0
+        return metrics.sup_abs(r.t_s, r.column("e"), STARTUP_S)
+
+
+def compare(scenario: Scenario, kind: str, law_file: LawFile | None = None) -> Comparison:
+    """Run desired (no events, off), nominal (off) and adaptive (``kind``) on ``scenario``."""
+    off = law_for("off", scenario)
+    lf = law_file or law_for(kind, scenario)
+    return Comparison(scenario=scenario, desired=engine.run(scenario, off, events=False),
+                      nominal=engine.run(scenario, off), adaptive=engine.run(scenario, lf))
+
+
+def table_load(cmp: Comparison, paper_adaptive: metrics.Row) -> dict:
+    """Table 1 or 2: indicators adaptive against nominal, beside the paper's."""
+    a, n = cmp.rows()
+    return {"adaptive": a.as_dict(), "nominal": n.as_dict(),
+            "paper_adaptive": paper_adaptive.as_dict(), "paper_nominal": PAPER_NOMINAL.as_dict(),
+            "sup_e_rad_s": cmp.sup_e(), "paper_sup_e_rad_s": PAPER_SUP_E[cmp.adaptive.law]}
+
+
+def experiment(cmp: Comparison) -> dict:
+    """Sec. 6 indicators: MSE ratios, control energy, reaction gain."""
+    a, n, d = cmp.adaptive, cmp.nominal, cmp.desired
+    ax = a.axis
+    mse_a = metrics.mse_deg2(a.theta_rad, a.theta_ref_rad)
+    mse_n = metrics.mse_deg2(n.theta_rad, n.theta_ref_rad)
+    mse_da = metrics.mse_deg2(a.theta_rad, d.theta_rad)
+    mse_dn = metrics.mse_deg2(n.theta_rad, d.theta_rad)
+    ra, rn = cmp.rows()
+    return {"mse_ratio": mse_a / mse_n, "mse_vs_desired_ratio": mse_da / mse_dn,
+            "mse_adaptive_deg2": mse_a, "mse_nominal_deg2": mse_n,
+            "mse_vs_desired_adaptive_deg2": mse_da, "mse_vs_desired_nominal_deg2": mse_dn,
+            "energy_adaptive": metrics.energy(a.t_s, a.u_cmd_nm[:, ax]),
+            "energy_nominal": metrics.energy(n.t_s, n.u_cmd_nm[:, ax]),
+            "reaction_gain": 1.0 - ra.reaction_s / rn.reaction_s if rn.reaction_s > 0 else 0.0,
+            "adaptive": ra.as_dict(), "nominal": rn.as_dict()}
+
+
+def with_k(law_file: LawFile, k: float) -> LawFile:
+    return dataclasses.replace(law_file, law=dataclasses.replace(law_file.law, k_filter_1_s=k))
+
+
+def _margin_job(args):
+    name, kind, k, min_pm = args
+    sc = load_scenario(name)
+    lf = law_for(kind, sc)
+    if k is not None:
+        lf = with_k(lf, k)
+    veh = min_phase_margin_vehicle(sc.vehicle) if min_pm else None
+    return delay_margin(sc, lf, vehicle=veh).as_dict()
+
+
+def _sweep_job(args):
+    name, k = args
+    sc = load_scenario(name)
+    lf = with_k(law_for("l1", sc), k)
+    off = law_for("off", sc)
+    des = engine.run(sc, off, events=False, record=False)
+    r = engine.run(sc, lf, record=False)
+    c = sc.config
+    row = metrics.indicators(r.t_s, r.theta_rad, des.theta_rad, c.disturbance_t_s, c.window_s)
+    dm = delay_margin(sc, lf)
+    return {"k_filter_1_s": k, "delay_margin_s": dm.margin_s, **row.as_dict()}
+
+
+def _pool_map(fn, jobs, workers, progress=None):
+    if workers <= 1:
+        out = []
+        for j in jobs:
+            out.append(fn(j))
+            if progress:
+                progress(1)
+        return out
+    with ProcessPoolExecutor(workers) as ex:
+        out = []
+        for r in ex.map(fn, jobs):
+            out.append(r)
+            if progress:
+                progress(1)
+        return out
+
+
+def delay_margins(name: str, workers: int = 2, progress=None) -> dict:
+    """Table 3, plus MRAC's margin beside it."""
+    jobs = [(name, "l1", None, False), (name, "l1", None, True), (name, "off", None, False),
+            (name, "mrac", None, False)]
+    l1, l1_min, base, mrac = _pool_map(_margin_job, jobs, workers, progress)
+    return {"l1_nominal_case_s": l1["margin_s"], "l1_min_phase_margin_case_s": l1_min["margin_s"],
+            "baseline_s": base["margin_s"], "mrac_nominal_case_s": mrac["margin_s"],
+            "paper": PAPER_TABLE3,
+            "l1_over_baseline": l1["margin_s"] / base["margin_s"]}
+
+
+def k_sweep(name: str, ks=(2.0, 5.0, 10.0, 20.0, 40.0, 80.0), workers: int = 2,
+            progress=None) -> list[dict]:
+    """K against delay margin, peak error and average error (the paper's knob)."""
+    return _pool_map(_sweep_job, [(name, k) for k in ks], workers, progress)
+
+
+DEFAULT_KS = (2.0, 5.0, 10.0, 20.0, 40.0, 80.0)
+
+
+def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None) -> dict:
+    """Everything ``mavaug reproduce`` prints, as the JSON object of DESIGN.md §6."""
+    from pathlib import Path
+
+    from mavaug import report
+
+    def tick(n=1):
+        if progress:
+            progress(n)
+
+    load = load_scenario("paper-load")
+    out = {}
+    cmps = {}
+    for key, kind, paper in (("table1_mrac_load", "mrac", PAPER_MRAC),
+                             ("table2_l1_load", "l1", PAPER_L1)):
+        cmps[key] = compare(load, kind)
+        out[key] = table_load(cmps[key], paper)
+        tick()
+    out["table3_l1_delay_margin"] = delay_margins(str(load.path), progress=tick)
+    for key, name in (("exp_hover_thrust_loss", "paper-hover-thrust-loss"),
+                      ("exp_pulse_thrust_loss", "paper-pulse-thrust-loss")):
+        cmps[key] = compare(load_scenario(name), "l1")
+        out[key] = experiment(cmps[key])
+        tick()
+    if sweep:
+        out["k_sweep"] = k_sweep(str(load.path), DEFAULT_KS, progress=tick)
+    if plots_dir:
+        d = Path(plots_dir)
+        d.mkdir(parents=True, exist_ok=True)
+        for key, c in cmps.items():
+            report.plot_comparison(d / f"{key}.png", c.adaptive, c.nominal, c.desired,
+                                   f"{c.scenario.config.name}: {c.adaptive.law} against off")
+    return out

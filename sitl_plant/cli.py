@@ -1,0 +1,123 @@
+"""``sitl-plant``: the bundled SITL multirotor as a MAVLink vehicle over UDP.
+
+    sitl-plant [--config F] [--scenario F] [--out URL ...] [--lockstep | --realtime]
+               [--duration S] [--log F.tlog] [--csv F.csv] [--wait-companion S]
+
+Defaults follow PX4's habit: ``--out udpout:127.0.0.1:14540`` (companion) and
+``--out udpout:127.0.0.1:14550`` (ground station). ``--out udp:HOST:PORT`` binds a port and
+answers whoever is heard there (handy for ``mavaug inject ... udpout:HOST:PORT``). The wire
+contract and the parameter names are in :mod:`sitl_plant.endpoint`.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+DEFAULT_OUTS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--config", "config_path", type=click.Path(dir_okay=False),
+              help="Vehicle TOML (default: the scenario's vehicle, else configs/vehicle.toml).")
+@click.option("--scenario", "scenario_name",
+              help="Scenario name in configs/ or TOML path (reference and timed events).")
+@click.option("--out", "outs", multiple=True, metavar="URL",
+              help="udpout:HOST:PORT or udp:HOST:PORT; repeatable. "
+                   f"Default: {' '.join(DEFAULT_OUTS)}.")
+@click.option("--lockstep/--realtime", default=False,
+              help="Lockstep: the plant owns time and waits for the companion's u_a each tick "
+                   "(deterministic, faster than real time). Default: real time.")
+@click.option("--duration", "duration_s", type=float, default=None,
+              help="Vehicle seconds to run (default: the scenario's duration, else forever).")
+@click.option("--log", "tlog_path", type=click.Path(dir_okay=False),
+              help="Write every frame sent and received to this .tlog.")
+@click.option("--csv", "csv_path", type=click.Path(dir_okay=False),
+              help="Write one row per tick (true attitude, reference, u_b, u_a, u_cmd).")
+@click.option("--wait-companion", "wait_s", type=float, default=0.0, show_default=True,
+              help="Before tick 0, wait this many wall seconds for a companion heartbeat.")
+@click.option("--ua-timeout", "ua_timeout_s", type=float, default=0.02, show_default=True,
+              help="Real time: drop u_a older than this (vehicle s).")
+@click.option("--lockstep-timeout", "ls_timeout_s", type=float, default=0.5, show_default=True,
+              help="Lockstep: bounded wait for each tick's u_a (wall s).")
+@click.option("--stats-json", "stats_path", type=click.Path(dir_okay=False),
+              help="Write the run's counters as JSON here at exit.")
+@click.option("--quiet", is_flag=True, help="Only errors and the final summary.")
+def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_path, wait_s,
+         ua_timeout_s, ls_timeout_s, stats_path, quiet):
+    """Run the SITL plant and serve it over MAVLink 2 (sysid 1, compid 1)."""
+    from mavaug.config import ConfigError, load_scenario, load_vehicle
+    from mavaug.mavlink.link import LinkError, open_link
+    from mavaug.mavlink.tlog import CsvWriter, LogError, TlogWriter
+    from sitl_plant.endpoint import EndpointConfig, PlantEndpoint
+    from sitl_plant.sim import Plant
+
+    def fail(msg):
+        click.echo(f"sitl-plant: error: {msg}", err=True)
+        sys.exit(2)
+
+    import math
+    for name, v, positive in (("--duration", duration_s, True), ("--ua-timeout", ua_timeout_s, True),
+                              ("--lockstep-timeout", ls_timeout_s, True),
+                              ("--wait-companion", wait_s, False)):
+        if v is not None and not (math.isfinite(v) and (v > 0 if positive else v >= 0)):
+            fail(f"{name} {v!r}: must be a finite number {'> 0' if positive else '>= 0'}")
+    try:
+        scenario = load_scenario(scenario_name) if scenario_name else None
+        if config_path:
+            vehicle = load_vehicle(config_path,
+                                   scenario.config.vehicle_overrides if scenario else None)
+        else:
+            vehicle = scenario.vehicle if scenario else load_vehicle("vehicle")
+    except ConfigError as exc:
+        fail(str(exc))
+    if duration_s is None and scenario is not None:
+        duration_s = scenario.config.duration_s
+    links = []
+    try:
+        for url in outs or DEFAULT_OUTS:
+            links.append(open_link(url))
+    except LinkError as exc:
+        fail(str(exc))
+    tlog = csv = None
+    try:
+        if tlog_path:
+            tlog = TlogWriter(tlog_path)
+        if csv_path:
+            csv = CsvWriter(csv_path, PlantEndpoint.CSV_COLUMNS)
+    except LogError as exc:
+        fail(str(exc))
+
+    plant = Plant(vehicle, scenario.config if scenario else None)
+    cfg = EndpointConfig(lockstep=lockstep, duration_s=duration_s, ua_timeout_s=ua_timeout_s,
+                         lockstep_timeout_s=ls_timeout_s, wait_companion_s=wait_s)
+    log = (lambda s: None) if quiet else (lambda s: click.echo(s, err=True))
+    ep = PlantEndpoint(plant, links, cfg, tlog=tlog, csv=csv, log=log)
+    ep.install_signal_handlers()
+    mode = "lockstep" if lockstep else "realtime"
+    log(f"sitl-plant: {mode}, {1.0 / plant.dt_s:g} Hz control, {vehicle.mode} mode, "
+        f"scenario {scenario.config.name if scenario else '-'}, duration "
+        f"{'forever' if duration_s is None else f'{duration_s:g} s'}; links: "
+        + ", ".join(f"{ln.url} (local {ln.local_address[0]}:{ln.local_address[1]})" for ln in links))
+    try:
+        ep.run()
+    finally:
+        for w in (tlog, csv):
+            if w is not None:
+                w.close()
+                if w.error:
+                    click.echo(f"sitl-plant: log error: {w.error} ({w.dropped} records dropped)",
+                               err=True)
+        for ln in links:
+            ln.close()
+    click.echo(ep.summary(), err=True)
+    if stats_path:
+        with open(stats_path, "w") as fh:
+            json.dump(ep.stats.as_dict(), fh)
+    sys.exit(0)
+
+
+if __name__ == "__main__":
+    main()
