@@ -60,9 +60,10 @@ class EstimatorParams:
     lag_s : float
         Motor time constant tau.
     command_period_s : float
-        Nominal period dt between RawCommands.
+        Nominal period dt between RawCommands (default: VehicleConfig's 500 Hz). A wrong value
+        only slows the transient: the steady state of d_hat does not depend on dt or D.
     command_delay_s : float
-        Delay D from the command to the motor.
+        Delay D from the command to the motor (default: VehicleConfig.input_delay_s).
     filter_s : float
         Time constant tau_f of the d_hat filter.
     fault_threshold_pct : float
@@ -78,8 +79,8 @@ class EstimatorParams:
     slope_rad_s_pct: float = 6.06
     offset_rad_s: float = 78.9
     lag_s: float = 0.015
-    command_period_s: float = 1.0 / 400.0
-    command_delay_s: float = 0.0
+    command_period_s: float = 1.0 / 500.0
+    command_delay_s: float = 0.002
     filter_s: float = 0.03
     fault_threshold_pct: float = 5.0
     fault_clear_pct: float = 3.0

@@ -52,8 +52,6 @@ class RxCounters:
     transfers: int = 0
     malformed: int = 0
     foreign: int = 0
-    #: transfers accepted by the reader but dropped by the caller's ``accept`` filter
-    filtered: int = 0
     reasons: dict = field(default_factory=dict)
 
     def count(self, kind: str, reason: str) -> None:

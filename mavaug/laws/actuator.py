@@ -16,7 +16,8 @@ Discrete form: the input is held over each step (the zero-order hold), delayed b
 and a fractional number of the current steps, linearly interpolated in a short history), then
 passed through the exact ZOH discretisation of the lag, x_{k+1} = phi x_k + (1 - phi) u_del,
 phi = exp(-dt / tau_n). The state after a step depends only on earlier inputs, as for the real
-actuator. Every axis is independent; the model is vectorised over three axes in plain floats.
+actuator. Every channel is independent; the model is vectorised over ``n`` channels (three axes,
+or six when one model carries both u_b and u_a) in plain floats.
 """
 
 from __future__ import annotations
@@ -28,17 +29,19 @@ HISTORY = 32
 
 
 class ActuatorModel:
-    """Three independent copies of G(s). ``step(u, dt)`` returns g at the end of the step."""
+    """``n`` independent copies of G(s). ``step(u, dt)`` returns g at the end of the step."""
 
-    __slots__ = ("lag_s", "delay_s", "hist", "head", "x", "_dt", "_phi", "_n", "_frac")
+    __slots__ = ("lag_s", "delay_s", "n", "hist", "head", "x", "_dt", "_phi", "_n", "_frac")
 
-    def __init__(self, lag_s: float, delay_s: float):
+    def __init__(self, lag_s: float, delay_s: float, n: int = 3):
         self.lag_s = float(lag_s)
         self.delay_s = float(delay_s)
+        self.n = n
         self.reset()
 
-    def reset(self, value: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
-        """Forget the history; the model sits in steady state at ``value``."""
+    def reset(self, value=None) -> None:
+        """Forget the history; the model sits in steady state at ``value`` (default zeros)."""
+        value = [0.0] * self.n if value is None else list(value)
         self.hist = [list(value) for _ in range(HISTORY)]
         self.head = 0
         self.x = list(value)
@@ -54,19 +57,22 @@ class ActuatorModel:
         self._n = int(steps)
         self._frac = steps - self._n
 
-    def step(self, u: list[float] | tuple[float, float, float], dt_s: float) -> list[float]:
-        """Advance one step with ``u`` held over it; return the modelled torque g (N m)."""
+    def step(self, u, dt_s: float) -> list[float]:
+        """Advance one step with ``u`` (n values) held over it; return the modelled torque g.
+
+        The returned list is the model's own state: copy it to keep it past the next step.
+        """
         if dt_s != self._dt:
             self._coeffs(dt_s)
         self.head = h = (self.head + 1) % HISTORY
         slot = self.hist[h]
-        slot[0], slot[1], slot[2] = u[0], u[1], u[2]
+        slot[:] = u
         a = self.hist[(h - self._n) % HISTORY]
         b = self.hist[(h - self._n - 1) % HISTORY]
         fr = self._frac
         phi = self._phi
         x = self.x
-        for i in range(3):
-            ud = a[i] + fr * (b[i] - a[i])
-            x[i] = phi * x[i] + (1.0 - phi) * ud
+        for i in range(self.n):
+            ai = a[i]
+            x[i] = phi * x[i] + (1.0 - phi) * (ai + fr * (b[i] - ai))
         return x

@@ -85,7 +85,7 @@ class L1State:
     """Mutable state of one law instance (three axes, plain floats)."""
 
     __slots__ = ("omega_hat", "theta", "u_a", "omega_prev", "u_b_prev", "g_b", "g_a",
-                 "f_prev", "e", "act_b", "act_a", "started", "_dt", "_phi")
+                 "f_prev", "e", "act", "started", "_dt", "_phi")
 
     def __init__(self, p: L1Params):
         self.theta = [list(v) for v in p.init]      # theta[j][i]: estimate j, axis i
@@ -97,8 +97,8 @@ class L1State:
         self.g_a = [0.0, 0.0, 0.0]
         self.f_prev = [0.0, 0.0, 0.0]
         self.e = [0.0, 0.0, 0.0]
-        self.act_b = ActuatorModel(p.actuator_lag_s, p.actuator_delay_s)
-        self.act_a = ActuatorModel(p.actuator_lag_s, p.actuator_delay_s)
+        # one G(s) for six channels: u_b on 0..2, u_a on 3..5
+        self.act = ActuatorModel(p.actuator_lag_s, p.actuator_delay_s, n=6)
         self.started = False
         self._dt = -1.0
         self._phi = [0.0, 0.0, 0.0]
@@ -111,6 +111,12 @@ class L1Law:
         self.p = params
         self._pb = params.pb
         self._a = tuple(k * a + params.l_gain_1_s for k, a in zip(params.k0, params.a0))
+        # per estimate j and axis i: bound centre, and the inner radius^2 h^2 / (1 + eps) inside
+        # which Proj(theta, y) = y
+        self._centre = tuple(tuple(0.5 * (l + h) for l, h in zip(lo, hi))
+                             for lo, hi in zip(params.lo, params.hi))
+        self._inner2 = tuple(tuple((0.5 * (h - l)) ** 2 / (1.0 + params.eps)
+                                   for l, h in zip(lo, hi)) for lo, hi in zip(params.lo, params.hi))
 
     @property
     def kind(self) -> str:
@@ -137,7 +143,7 @@ class L1Law:
             # first sample: start the predictor on the measurement, actuators at rest on u_b
             s.started = True
             s.omega_hat[:] = w
-            s.act_b.reset(tuple(ub))
+            s.act.reset((ub[0], ub[1], ub[2], 0.0, 0.0, 0.0))
             s.g_b[:] = ub
             s.omega_prev[:] = w
             s.u_b_prev[:] = ub
@@ -145,49 +151,94 @@ class L1Law:
         if dt_s != s._dt:
             s._dt = dt_s
             s._phi = [math.exp(a * dt_s) for a in self._a]
-        gb_old = s.g_b[:]
-        ga_old = s.g_a[:]
-        gb = s.act_b.step(s.u_b_prev, dt_s)
-        ga = s.act_a.step(ua_prev, dt_s)
-        s.g_b[:] = gb
-        s.g_a[:] = ga
+        gb_old = s.g_b
+        ga_old = s.g_a
+        ubp = s.u_b_prev
+        g6 = s.act.step((ubp[0], ubp[1], ubp[2], ua_prev[0], ua_prev[1], ua_prev[2]), dt_s)
+        s.g_b = gb = g6[0:3]
+        s.g_a = ga = g6[3:6]
         L = p.l_gain_1_s
         wh = s.omega_hat
         wp = s.omega_prev
         fp = s.f_prev
         e = s.e
+        sua = s.u_a
         gam1, gam2, gam3, gam4, gam5 = p.gamma
         lo, hi, eps, kf = p.lo, p.hi, p.eps, p.k_filter_1_s
+        cen, r2 = self._centre, self._inner2
+        phis = s._phi
+        direct = p.direct
         out = [0.0, 0.0, 0.0]
         for i in range(3):
             k0 = p.k0[i]
             a = self._a[i]
             gbm = 0.5 * (gb_old[i] + gb[i])
             gam = 0.5 * (ga_old[i] + ga[i])
+            wi = w[i]
+            gbi = gb[i]
+            fi = f[i]
             # predictor over [k-1, k]: d wh = a wh + c, c held (exact exponential step)
             c = k0 * (gbm + a1[i] * wp[i] + a2[i] * gbm + lam[i] * gam + sig[i]
                       + a3[i] * fp[i]) - L * wp[i]
-            phi = s._phi[i]
+            phi = phis[i]
             wh[i] = phi * wh[i] + (phi - 1.0) / a * c
-            ei = wh[i] - w[i]
+            ei = wh[i] - wi
             e[i] = ei
             g = -ei * self._pb[i]   # -e P B
-            a1[i] = proj_step(a1[i], gam1 * w[i] * g, dt_s, lo[0][i], hi[0][i], eps)
-            a2[i] = proj_step(a2[i], gam2 * gb[i] * g, dt_s, lo[1][i], hi[1][i], eps)
-            a3[i] = proj_step(a3[i], gam3 * f[i] * g, dt_s, lo[2][i], hi[2][i], eps)
-            lam[i] = proj_step(lam[i], gam4 * ga[i] * g, dt_s, lo[3][i], hi[3][i], eps)
-            sig[i] = proj_step(sig[i], gam5 * g, dt_s, lo[4][i], hi[4][i], eps)
+            # adaptive laws (Eqs. 33-37). Fast path: inside the inner set the projection is the
+            # identity; anything else (near or past the bound, non-finite) goes to proj_step.
+            x = a1[i]
+            y = gam1 * wi * g
+            d = x - cen[0][i]
+            nx = x + dt_s * y
+            if d * d <= r2[0][i] and lo[0][i] <= nx <= hi[0][i]:
+                a1[i] = nx
+            else:
+                a1[i] = proj_step(x, y, dt_s, lo[0][i], hi[0][i], eps)
+            x = a2[i]
+            y = gam2 * gbi * g
+            d = x - cen[1][i]
+            nx = x + dt_s * y
+            if d * d <= r2[1][i] and lo[1][i] <= nx <= hi[1][i]:
+                a2[i] = nx
+            else:
+                a2[i] = proj_step(x, y, dt_s, lo[1][i], hi[1][i], eps)
+            x = a3[i]
+            y = gam3 * fi * g
+            d = x - cen[2][i]
+            nx = x + dt_s * y
+            if d * d <= r2[2][i] and lo[2][i] <= nx <= hi[2][i]:
+                a3[i] = nx
+            else:
+                a3[i] = proj_step(x, y, dt_s, lo[2][i], hi[2][i], eps)
+            x = lam[i]
+            y = gam4 * ga[i] * g
+            d = x - cen[3][i]
+            nx = x + dt_s * y
+            if d * d <= r2[3][i] and lo[3][i] <= nx <= hi[3][i]:
+                lam[i] = nx
+            else:
+                lam[i] = proj_step(x, y, dt_s, lo[3][i], hi[3][i], eps)
+            x = sig[i]
+            y = gam5 * g
+            d = x - cen[4][i]
+            nx = x + dt_s * y
+            if d * d <= r2[4][i] and lo[4][i] <= nx <= hi[4][i]:
+                sig[i] = nx
+            else:
+                sig[i] = proj_step(x, y, dt_s, lo[4][i], hi[4][i], eps)
             # control law (Eq. 32): u* cancels the estimated uncertainty
-            u_star = -(a1[i] * w[i] + a2[i] * gb[i] + sig[i] + a3[i] * f[i]) / lam[i]
-            if p.direct:
+            li = lam[i]
+            u_star = -(a1[i] * wi + a2[i] * gbi + sig[i] + a3[i] * fi) / li
+            if direct:
                 ua = u_star
             else:
-                ua = u_star + (s.u_a[i] - u_star) * math.exp(-kf * lam[i] * dt_s)
+                ua = u_star + (sua[i] - u_star) * math.exp(-kf * li * dt_s)
             lim = p.u_limit_nm[i]
             if ua != ua:  # NaN from a degenerate input: the safe value
                 ua = 0.0
             ua = lim if ua > lim else (-lim if ua < -lim else ua)
-            s.u_a[i] = ua
+            sua[i] = ua
             out[i] = ua
         wp[:] = w
         s.u_b_prev[:] = ub

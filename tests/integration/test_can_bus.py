@@ -14,6 +14,7 @@ import pytest
 from dronecan import transport
 
 from mavaug.can import EscBusListener, EscParamError, EstimatorParams, get_esc_d, set_esc_d
+from mavaug.can.adapter import make_driver
 from mavaug.config import load_vehicle
 from sitl_plant.can_bus import (ESC_STATUS, GET_SET, RAW_COMMAND, CanEscBus, raw_to_throttle,
                                 throttle_to_raw)
@@ -218,7 +219,7 @@ def test_status_carries_plausible_esc_telemetry(rig):
 
 def test_commands_on_the_wire_are_the_mixer_commands(rig):
     got = []
-    node = dronecan.node.Node(__import__("mavaug.can.adapter", fromlist=["x"]).make_driver(rig.iface))
+    node = dronecan.node.Node(make_driver(rig.iface))
     node.add_handler(RAW_COMMAND, lambda e: got.append([raw_to_throttle(x) for x in e.message.cmd]))
     try:
         rig.plant.set_motor_d(2, -12.0)  # d lives at the motor: not in the command

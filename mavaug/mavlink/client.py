@@ -1,0 +1,172 @@
+"""A small ground-station client: the `mavaug inject / engage / disengage` commands and tests.
+
+It speaks as :data:`~mavaug.mavlink.codec.GCS` (sysid 255, compid 190). On a ``udpout:`` URL it
+sends its heartbeat first so the peer learns its address; on a ``udp:`` URL (e.g. the ground
+station port 14550 the SITL sends to) it listens until it hears the vehicle. Requests are
+retried (MAVLink's command protocol: same command, confirmation + 1) until answered or timed out.
+"""
+
+from __future__ import annotations
+
+import math
+
+from mavaug.mavlink import codec as C
+from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink.link import UdpLink, monotonic
+
+
+class NoAnswer(TimeoutError):
+    """The peer did not answer in time."""
+
+
+class GcsClient:
+    """Parameters
+    ----------
+    url : str
+        ``udp:HOST:PORT`` or ``udpout:HOST:PORT``.
+    retry_s : float
+        Resend interval of an unanswered request.
+    """
+
+    def __init__(self, url: str, retry_s: float = 0.5, identity=C.GCS):
+        self.link = UdpLink(url)
+        self.enc = C.Encoder(*identity)
+        self.dec = C.Decoder(C.AllowList([(1, None)]))  # anything from system 1
+        self.retry_s = retry_s
+        self.addr_of: dict = {}        # (sysid, compid) -> address its heartbeat came from
+        self.heard: list = []          # everything decoded, in order (bounded)
+        self.statustexts: list = []
+        self._next_hb = 0.0
+        self.last_time_usec: int | None = None
+
+    def close(self) -> None:
+        self.link.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- low level
+    def _send(self, frame: bytes, addr=None) -> None:
+        if addr is not None:
+            self.link.sendto(frame, addr)
+        else:
+            self.link.send(frame)
+
+    def poll(self, timeout_s: float) -> list:
+        """Receive for up to ``timeout_s``; return the samples decoded (also kept in ``heard``)."""
+        end = monotonic() + timeout_s
+        out = []
+        while True:
+            now = monotonic()
+            if not self.link.endpoint.binds and now >= self._next_hb:
+                self._send(self.enc.heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID))
+                self._next_hb = now + 1.0
+            left = end - now
+            got = self.link.recv(max(0.0, min(left, 0.1)))
+            if got is not None:
+                data, addr = got
+                evs = self.dec.decode(data)
+                if evs:
+                    self.link.note_peer(addr)
+                for ev in evs:
+                    if type(ev) is C.Heartbeat:
+                        self.addr_of[(ev.sysid, ev.compid)] = addr
+                    elif type(ev) is C.StatusText:
+                        self.statustexts.append(ev)
+                    elif type(ev) is C.Imu and (ev.sysid, ev.compid) == C.PLANT:
+                        self.last_time_usec = ev.time_usec
+                out += evs
+                continue
+            if left <= 0:
+                break
+        self.heard = (self.heard + out)[-10000:]
+        return out
+
+    def wait_heartbeat(self, who=C.PLANT, timeout_s: float = 5.0):
+        """Wait for a HEARTBEAT from ``who``; return the address it came from."""
+        end = monotonic() + timeout_s
+        while who not in self.addr_of:
+            left = end - monotonic()
+            if left <= 0:
+                raise NoAnswer(f"no HEARTBEAT from sysid {who[0]} compid {who[1]} on "
+                               f"{self.link.url} within {timeout_s:g} s")
+            self.poll(min(0.1, left))
+        return self.addr_of[who]
+
+    # -- requests
+    def _request(self, make_frame, match, timeout_s: float, addr):
+        end = monotonic() + timeout_s
+        attempt = 0
+        next_send = 0.0
+        while True:
+            now = monotonic()
+            if now >= end:
+                return None
+            if now >= next_send:
+                self._send(make_frame(attempt), addr)
+                attempt += 1
+                next_send = now + self.retry_s
+            for ev in self.poll(min(0.05, end - now)):
+                if match(ev):
+                    return ev
+
+    def set_param(self, name: str, value: float, timeout_s: float = 5.0, target=C.PLANT,
+                  param_type: int = M.MAV_PARAM_TYPE_REAL32):
+        """PARAM_SET and wait for the PARAM_VALUE of ``name`` (the value the vehicle now holds)."""
+        addr = self.addr_of.get(target)
+        n0 = len(self.statustexts)
+        ev = self._request(lambda _a: self.enc.param_set(target, name, value, param_type),
+                           lambda e: type(e) is C.ParamValue and e.param_id == name
+                           and (e.sysid, e.compid) == target, timeout_s, addr)
+        if ev is None:
+            raise NoAnswer(f"no PARAM_VALUE for {name} from sysid {target[0]} compid {target[1]} "
+                           f"within {timeout_s:g} s")
+        self.poll(0.05)  # a rejection's STATUSTEXT may trail the PARAM_VALUE
+        return ev, [s.text for s in self.statustexts[n0:]]
+
+    def get_param(self, name: str, timeout_s: float = 5.0, target=C.PLANT):
+        addr = self.addr_of.get(target)
+        ev = self._request(lambda _a: self.enc.param_request_read(target, name),
+                           lambda e: type(e) is C.ParamValue and e.param_id == name
+                           and (e.sysid, e.compid) == target, timeout_s, addr)
+        if ev is None:
+            raise NoAnswer(f"no PARAM_VALUE for {name} within {timeout_s:g} s")
+        return ev
+
+    def command(self, target, command: int, params=(), timeout_s: float = 5.0):
+        """COMMAND_LONG to ``target`` and wait for its COMMAND_ACK (returned)."""
+        addr = self.addr_of.get(target)
+        p = list(params) + [0.0] * (7 - len(params))
+        ev = self._request(lambda a: self.enc.command_long(target, command, p, min(a, 255)),
+                           lambda e: type(e) is C.CommandAck and e.command == command
+                           and (e.sysid, e.compid) == target, timeout_s, addr)
+        if ev is None:
+            raise NoAnswer(f"no COMMAND_ACK for command {command} from sysid {target[0]} compid "
+                           f"{target[1]} within {timeout_s:g} s")
+        return ev
+
+    def wait_vehicle_time(self, seconds: float, wall_timeout_s: float) -> bool:
+        """Wait until the vehicle's clock (HIGHRES_IMU time_usec) advanced ``seconds``; if no
+        telemetry reaches this client, fall back to the wall clock. True if vehicle time was used."""
+        self.poll(0.05)
+        start_us = self.last_time_usec
+        end_wall = monotonic() + wall_timeout_s
+        if start_us is None:
+            end = monotonic() + seconds
+            while monotonic() < end:
+                self.poll(min(0.1, max(0.0, end - monotonic())))
+            return False
+        while monotonic() < end_wall:
+            self.poll(0.05)
+            if self.last_time_usec is not None and self.last_time_usec - start_us >= seconds * 1e6:
+                return True
+            if self.last_time_usec is not None and self.last_time_usec < start_us:
+                return True  # vehicle restarted
+        return True
+
+
+def finite(x: float) -> bool:
+    return math.isfinite(x)
