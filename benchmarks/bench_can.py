@@ -48,7 +48,7 @@ def main() -> None:
         plant.sense()
         info = plant.advance()
         t0 = time.perf_counter()
-        bus.service(info)
+        bus.service()
         t1 = time.perf_counter()
         lis.poll(plant.time_s)
         t_bus += t1 - t0

@@ -75,7 +75,8 @@ def simulate(scenario, law, plot_path, log_path, as_json):
     disturbance) and, for the experiment scenarios, the Sec. 6 indicators.
     """
     sc = load_scenario(scenario)
-    cmp = study.compare(sc, law)
+    with _Bar(3 * study.ticks(sc), f"simulating {sc.config.name}", not as_json) as bar:
+        cmp = study.compare(sc, law, progress=bar)
     table = study.table_load(cmp, study.PAPER_L1 if law != "mrac" else study.PAPER_MRAC) \
         if law != "off" else None
     out = {"scenario": sc.config.name, "law": law}

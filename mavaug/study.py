@@ -53,12 +53,23 @@ class Comparison:
         return metrics.sup_abs(r.t_s, r.column("e"), STARTUP_S)
 
 
-def compare(scenario: Scenario, kind: str, law_file: LawFile | None = None) -> Comparison:
-    """Run desired (no events, off), nominal (off) and adaptive (``kind``) on ``scenario``."""
+def compare(scenario: Scenario, kind: str, law_file: LawFile | None = None,
+            progress=None) -> Comparison:
+    """Run desired (no events, off), nominal (off) and adaptive (``kind``) on ``scenario``.
+
+    ``progress`` is called with tick counts (3 runs of ``ticks(scenario)`` ticks in all).
+    """
     off = law_for("off", scenario)
     lf = law_file or law_for(kind, scenario)
-    return Comparison(scenario=scenario, desired=engine.run(scenario, off, events=False),
-                      nominal=engine.run(scenario, off), adaptive=engine.run(scenario, lf))
+    return Comparison(scenario=scenario,
+                      desired=engine.run(scenario, off, events=False, progress=progress),
+                      nominal=engine.run(scenario, off, progress=progress),
+                      adaptive=engine.run(scenario, lf, progress=progress))
+
+
+def ticks(scenario: Scenario) -> int:
+    """Control ticks in one run of ``scenario``."""
+    return int(round(scenario.config.duration_s * scenario.vehicle.control_rate_hz))
 
 
 def table_load(cmp: Comparison, paper_adaptive: metrics.Row) -> dict:

@@ -198,38 +198,19 @@ class CanEscBus:
         self._silenced[motor - 1] = silent
         self.stats.escs[motor - 1].silenced = silent
 
-    def commanded_throttle_pct(self, info=None) -> tuple:
-        """Throttle the mixer commanded for the period just flown (before delay and faults), %.
+    def commanded_throttle_pct(self) -> tuple:
+        """Throttle the mixer commanded for the period just flown (before delay and faults), %."""
+        return self.plant.motor_command_pct
 
-        From ``plant.motor_command_pct`` if the plant has it; else re-mixed from
-        ``info.u_cmd_nm`` (the StepInfo of that advance); else the newest entry of the plant's
-        delay FIFO; else the effective throttle of the telemetry.
-        """
-        p = self.plant
-        cmd = getattr(p, "motor_command_pct", None)
-        if cmd is not None:
-            return tuple(cmd)
-        if info is not None:
-            return tuple(p.mixer.throttle_pct(info.u_cmd_nm, p.thrust_total_n))
-        fifo = getattr(p, "_fifo", None)
-        if fifo:
-            return tuple(fifo[-1])
-        return tuple(p.sense().motor_throttle_pct)
-
-    def service(self, info=None) -> None:
-        """One control tick on the bus: command, ESC reception and parameters, telemetry.
-
-        Parameters
-        ----------
-        info : sitl_plant.sim.StepInfo, optional
-            What the ``advance`` just before applied (gives the commanded throttle exactly).
-        """
+    def service(self) -> None:
+        """One control tick on the bus, after ``plant.advance``: command, ESC reception and
+        parameters, telemetry."""
         p = self.plant
         st = self.stats
         tick = p.tick
         tel = p.sense()
         # 1. flight controller: RawCommand
-        raw = tuple(throttle_to_raw(t) for t in self.commanded_throttle_pct(info))
+        raw = tuple(throttle_to_raw(t) for t in self.commanded_throttle_pct())
         tid, frames = self._fc.writer.broadcast(RAW_COMMAND(cmd=list(raw)), PRIORITY_CONTROL)
         self._fc.send_frames(frames)
         self._pending[tid] = (tick, raw)

@@ -143,6 +143,7 @@ class Plant:
 
         # torque delay FIFO of mixed throttles, one entry per physics step
         hover = self.mixer.throttle_pct((0.0, 0.0, 0.0), self.thrust_total_n)
+        self._motor_command_pct = tuple(hover)
         self._fifo: deque = deque()
         self._fifo_fill = hover
         self._extra_delay_s = 0.0
@@ -193,6 +194,13 @@ class Plant:
             return TrueState((0.0, th, 0.0), (0.0, self._q_rad_s, 0.0),
                              (math.cos(0.5 * th), 0.0, math.sin(0.5 * th), 0.0))
         return TrueState(dyn.quat_to_euler(self._quat), self._omega, self._quat)
+
+    @property
+    def motor_command_pct(self) -> tuple[float, ...]:
+        """The flight controller's per-motor throttle from the last advance, %: the mixer's
+        output before the delay and before any fault (d, SIM_ENGINE_*) acts on it. This is what
+        an ESC bus carries as the command (RawCommand)."""
+        return self._motor_command_pct
 
     @property
     def faults(self) -> FaultState:
@@ -331,6 +339,7 @@ class Plant:
             u[k] = m if v > m else (-m if v < -m else v)
         u_cmd = (u[0], u[1], u[2])
         thr = self.mixer.throttle_pct(u_cmd, self.thrust_total_n)
+        self._motor_command_pct = tuple(thr)
 
         fifo = self._fifo
         motors = self.motors

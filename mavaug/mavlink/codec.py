@@ -451,6 +451,67 @@ def _to_servo(s, c, m):
                                            m.servo5_raw, m.servo6_raw, m.servo7_raw, m.servo8_raw))
 
 
+# Fast paths for the per-tick messages: straight from pymavlink's own wire-order struct to a
+# sample, no message object. The wire field order is checked against pymavlink at import time.
+_FAST_LAYOUT = {
+    _m.MAVLINK_MSG_ID_HIGHRES_IMU: ("time_usec", "xacc", "yacc", "zacc", "xgyro", "ygyro", "zgyro",
+                                    "xmag", "ymag", "zmag", "abs_pressure", "diff_pressure",
+                                    "pressure_alt", "temperature", "fields_updated", "id"),
+    _m.MAVLINK_MSG_ID_ATTITUDE: ("time_boot_ms", "roll", "pitch", "yaw", "rollspeed", "pitchspeed",
+                                 "yawspeed"),
+    _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: ("time_boot_ms", "q1", "q2", "q3", "q4", "rollspeed",
+                                            "pitchspeed", "yawspeed", "repr_offset_q"),
+    _m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: ("time_usec", "controls", "group_mlx"),
+    _m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: ("time_usec", "controls", "group_mlx",
+                                                    "target_system", "target_component"),
+}
+for _id, _names in _FAST_LAYOUT.items():
+    if tuple(_m.mavlink_map[_id].ordered_fieldnames) != _names:  # pragma: no cover
+        raise ImportError(f"pymavlink's wire layout of message {_id} changed: "
+                          f"{_m.mavlink_map[_id].ordered_fieldnames}")
+
+
+def _fast_imu(s, c, t):
+    g = _vec(_fin(t[4], t[5], t[6]), GYRO_MAX_RAD_S)
+    a = _vec(_fin(t[1], t[2], t[3]), ACCEL_MAX_M_S2)
+    return Imu(s, c, t[0], g, a)
+
+
+def _fast_attitude(s, c, t):
+    r, p, y = _fin(t[1], t[2], t[3])
+    lim = math.pi + ANGLE_TOL_RAD
+    if not (abs(r) <= lim and abs(y) <= lim and abs(p) <= 0.5 * math.pi + ANGLE_TOL_RAD):
+        raise _Invalid
+    return Attitude(s, c, t[0], (r, p, y), _vec(_fin(t[4], t[5], t[6]), GYRO_MAX_RAD_S))
+
+
+def _fast_attq(s, c, t):
+    q = _fin(t[1], t[2], t[3], t[4])
+    if abs(math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) - 1.0) > QUAT_NORM_TOL:
+        raise _Invalid
+    return AttitudeQuaternion(s, c, t[0], q, _vec(_fin(t[5], t[6], t[7]), GYRO_MAX_RAD_S))
+
+
+def _fast_act(s, c, t):
+    if t[9] != 0:
+        raise _Invalid
+    return ActuatorTarget(s, c, t[0], _vec(t[1:4], NORMALISED_MAX))
+
+
+def _fast_set_act(s, c, t):
+    if t[9] != 0:
+        raise _Invalid
+    return SetActuatorTarget(s, c, t[0], t[10], t[11], _vec(t[1:4], NORMALISED_MAX))
+
+
+FAST_CONVERTERS = {
+    _m.MAVLINK_MSG_ID_HIGHRES_IMU: _fast_imu,
+    _m.MAVLINK_MSG_ID_ATTITUDE: _fast_attitude,
+    _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _fast_attq,
+    _m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: _fast_act,
+    _m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _fast_set_act,
+}
+
 CONVERTERS = {
     _m.MAVLINK_MSG_ID_HEARTBEAT: _to_heartbeat,
     _m.MAVLINK_MSG_ID_HIGHRES_IMU: _to_imu,
@@ -626,12 +687,20 @@ class Decoder:
                 drops[DROP_BAD_LENGTH] += 1
                 continue
             try:
-                msg = _payload_to_message(msgtype, frame, hlen, plen)
+                fast = FAST_CONVERTERS.get(msgid)
+                if fast is not None:
+                    up = msgtype.unpacker
+                    payload = frame[hlen:hlen + plen]
+                    if plen < up.size:
+                        payload += bytes(up.size - plen)
+                    msg = up.unpack(payload)
+                else:
+                    msg = _payload_to_message(msgtype, frame, hlen, plen)
             except Exception:  # struct.error, UnicodeError, a constructor's TypeError ...
                 drops[DROP_DECODE] += 1
                 continue
             try:
-                sample = CONVERTERS[msgid](sysid, compid, msg)
+                sample = (fast or CONVERTERS[msgid])(sysid, compid, msg)
             except _Invalid:
                 drops[DROP_FIELD] += 1
                 continue
@@ -679,6 +748,13 @@ class Decoder:
 # Encoder
 
 
+_MT_IMU = _m.mavlink_map[_m.MAVLINK_MSG_ID_HIGHRES_IMU]
+_MT_ATT = _m.mavlink_map[_m.MAVLINK_MSG_ID_ATTITUDE]
+_MT_ATTQ = _m.mavlink_map[_m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION]
+_MT_ACT = _m.mavlink_map[_m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET]
+_MT_SET_ACT = _m.mavlink_map[_m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET]
+
+
 def _check(*xs):
     for x in xs:
         if not math.isfinite(x):
@@ -702,6 +778,19 @@ class Encoder:
         self._mav.seq = (self._mav.seq + 1) & 0xFF
         self.frames += 1
         return b
+
+    def _frame(self, mt, *wire_values) -> bytes:
+        """One frame from the wire-ordered field values of message type ``mt``: the same bytes as
+        pymavlink's ``pack`` (MAVLink 2 trailing-zero truncation, CRC with crc_extra), faster."""
+        payload = mt.unpacker.pack(*wire_values)
+        p = payload.rstrip(b"\x00") or payload[:1]
+        mav = self._mav
+        msgid = mt.id
+        body = _H2.pack(_V2, len(p), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
+                        msgid & 0xFFFF, msgid >> 16) + p
+        mav.seq = (mav.seq + 1) & 0xFF
+        self.frames += 1
+        return body + _CRC.pack(_crc16(body, len(body), mt.crc_extra))
 
     # -- both ends
     def heartbeat(self, mav_type: int, autopilot: int, base_mode: int = 0, custom_mode: int = 0,
@@ -747,26 +836,25 @@ class Encoder:
     def highres_imu(self, time_usec: int, gyro_rad_s, accel_m_s2) -> bytes:
         _check(*gyro_rad_s, *accel_m_s2)
         a, g = accel_m_s2, gyro_rad_s
-        return self.pack(_m.MAVLink_highres_imu_message(
-            time_usec, a[0], a[1], a[2], g[0], g[1], g[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-            0b111111, 0))
+        return self._frame(_MT_IMU, time_usec, a[0], a[1], a[2], g[0], g[1], g[2],
+                           0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0b111111, 0)
 
     def attitude(self, time_boot_ms: int, euler_rad, rates_rad_s) -> bytes:
         _check(*euler_rad, *rates_rad_s)
         e, r = euler_rad, rates_rad_s
-        return self.pack(_m.MAVLink_attitude_message(time_boot_ms, e[0], e[1], e[2], r[0], r[1], r[2]))
+        return self._frame(_MT_ATT, time_boot_ms & 0xFFFFFFFF, e[0], e[1], e[2], r[0], r[1], r[2])
 
     def attitude_quaternion(self, time_boot_ms: int, q_wxyz, rates_rad_s) -> bytes:
         _check(*q_wxyz, *rates_rad_s)
         q, r = q_wxyz, rates_rad_s
-        return self.pack(_m.MAVLink_attitude_quaternion_message(
-            time_boot_ms, q[0], q[1], q[2], q[3], r[0], r[1], r[2], [0.0, 0.0, 0.0, 0.0]))
+        return self._frame(_MT_ATTQ, time_boot_ms & 0xFFFFFFFF, q[0], q[1], q[2], q[3],
+                           r[0], r[1], r[2], 0.0, 0.0, 0.0, 0.0)
 
     def actuator_control_target(self, time_usec: int, torque_norm, thrust_norm: float = 0.0) -> bytes:
         _check(*torque_norm, thrust_norm)
-        c = [float(torque_norm[0]), float(torque_norm[1]), float(torque_norm[2]), float(thrust_norm),
-             0.0, 0.0, 0.0, 0.0]
-        return self.pack(_m.MAVLink_actuator_control_target_message(time_usec, 0, c))
+        c = torque_norm
+        return self._frame(_MT_ACT, time_usec, c[0], c[1], c[2], thrust_norm,
+                           0.0, 0.0, 0.0, 0.0, 0)
 
     def sys_status(self, load_permille: int = 0, drop_rate_comm: int = 0, errors_comm: int = 0,
                    errors_count=(0, 0, 0, 0)) -> bytes:
@@ -785,14 +873,12 @@ class Encoder:
 
     # -- companion
     def set_actuator_control_target(self, time_usec: int, torque_norm, target=PLANT) -> bytes:
-        _check(*torque_norm)
-        for x in torque_norm:
-            if abs(x) > 1.0:
-                raise CodecError(f"normalised torque {x!r} outside [-1, 1]")
-        c = [float(torque_norm[0]), float(torque_norm[1]), float(torque_norm[2]), 0.0,
-             0.0, 0.0, 0.0, 0.0]
-        return self.pack(_m.MAVLink_set_actuator_control_target_message(
-            time_usec, 0, target[0], target[1], c))
+        c = torque_norm
+        _check(*c)
+        if not (-1.0 <= c[0] <= 1.0 and -1.0 <= c[1] <= 1.0 and -1.0 <= c[2] <= 1.0):
+            raise CodecError(f"normalised torque {tuple(c)!r} outside [-1, 1]")
+        return self._frame(_MT_SET_ACT, time_usec, c[0], c[1], c[2], 0.0, 0.0, 0.0, 0.0, 0.0,
+                           0, target[0], target[1])
 
     def debug_vect(self, name: str, time_usec: int, xyz) -> bytes:
         _check(*xyz)

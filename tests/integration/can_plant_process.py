@@ -24,7 +24,8 @@ def main(iface: str, duration_s: float) -> None:
         late_ticks = 0
         while plant.time_s < duration_s:
             plant.sense()
-            bus.service(plant.advance())
+            plant.advance()
+            bus.service()
             wait = t0 + plant.time_s - time.monotonic()
             if wait > 0:
                 time.sleep(wait)

@@ -34,8 +34,8 @@ class Rig:
     def step(self) -> None:
         p = self.plant
         p.sense()
-        info = p.advance()
-        self.bus.service(info)
+        p.advance()
+        self.bus.service()
         self.listener.poll(p.time_s)
 
     def run_s(self, seconds: float) -> None:

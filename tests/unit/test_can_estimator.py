@@ -36,7 +36,8 @@ def _run(est, bank, throttles_of_tick, ticks, substeps, delay_steps=0, start_tic
 
 
 def test_d_hat_is_zero_without_fault_under_moving_throttle():
-    est = ThrustLossEstimator(EstimatorParams(command_period_s=1 / 400, lag_s=TAU))
+    est = ThrustLossEstimator(EstimatorParams(command_period_s=1 / 400, lag_s=TAU,
+                                              command_delay_s=0.0))
     bank = _bank(1 / 2000)
     wave = lambda k: [HOVER_PCT + 10 * math.sin(0.05 * k + i) for i in range(4)]  # noqa: E731
     _run(est, bank, wave, 800, 5)
