@@ -77,11 +77,11 @@ def simulate(scenario, law, plot_path, log_path, as_json):
     sc = load_scenario(scenario)
     with _Bar(3 * study.ticks(sc), f"simulating {sc.config.name}", not as_json) as bar:
         cmp = study.compare(sc, law, progress=bar)
-    table = study.table_load(cmp, study.PAPER_L1 if law != "mrac" else study.PAPER_MRAC) \
-        if law != "off" else None
-    out = {"scenario": sc.config.name, "law": law}
-    if table:
-        out["table"] = table
+    a, n = cmp.rows()
+    out = {"scenario": sc.config.name, "law": law, "adaptive": a.as_dict(), "nominal": n.as_dict()}
+    paper = study.PAPER_MRAC if law == "mrac" else study.PAPER_L1
+    if sc.config.kind == "sim" and law != "off":
+        out["table"] = study.table_load(cmp, paper)
     if sc.config.kind == "experiment" and law != "off":
         out["experiment"] = study.experiment(cmp)
     if log_path:
@@ -93,14 +93,15 @@ def simulate(scenario, law, plot_path, log_path, as_json):
         click.echo(json.dumps(report.finite_json(out), indent=2))
         return
     click.echo(f"{sc.config.name}: {sc.config.description}")
-    if table:
-        click.echo(report.load_table(f"{law.upper()} - disturbance at t0 = "
-                                     f"{sc.config.disturbance_t_s} s", table, law.upper()))
+    title = f"{law.upper()} - disturbance at t0 = {sc.config.disturbance_t_s} s"
+    if "table" in out:
+        click.echo(report.load_table(title, out["table"], law.upper()))
     else:
-        a, _ = cmp.rows()
-        click.echo(report.row_table("adaptation off", [("adaptive disabled", a.as_dict())]))
+        click.echo(report.row_table(title, [(f"{law} (ours)", out["adaptive"]),
+                                            ("adaptive disabled (ours)", out["nominal"])]))
     if "experiment" in out:
-        click.echo(report.experiment_table("Sec. 6 indicators", out["experiment"], {}))
+        paper_exp = study.PAPER_EXP.get(study.EXPERIMENT_KEYS.get(sc.config.name, ""), {})
+        click.echo(report.experiment_table("Sec. 6 indicators", out["experiment"], paper_exp))
     for p, what in ((plot_path, "figure"), (log_path, "log")):
         if p:
             click.echo(f"wrote {what}: {p}")
@@ -149,7 +150,7 @@ def delay_margin_cmd(scenario, law, sweep_k, as_json):
 @config_errors
 def reproduce(as_json, plots_dir, no_sweep):
     """Tables 1-3 and both experiments of the paper, our numbers beside the paper's."""
-    with _Bar(8 + (0 if no_sweep else len(study.DEFAULT_KS)), "reproducing", not as_json) as bar:
+    with _Bar(9 + (0 if no_sweep else len(study.DEFAULT_KS)), "reproducing", not as_json) as bar:
         out = study.reproduce(plots_dir=plots_dir, sweep=not no_sweep, progress=bar)
     if as_json:
         click.echo(json.dumps(report.finite_json(out), indent=2))

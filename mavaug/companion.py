@@ -457,8 +457,8 @@ class Companion:
             u_a = aug.step(t_us * 1e-6, omega, u_b)
             answer = enc.set_actuator_control_target(
                 t_us, (_c1(u_a[0] / l0), _c1(u_a[1] / l1), _c1(u_a[2] / l2)))
+            t_tx = monotonic_ns()  # the answer is ready: latency up to the send call
             link.sendto(answer, plant_addr)
-            t_tx = monotonic_ns()
             last_answer = answer
             last_t_us = t_us
             last_fresh_wall = monotonic()

@@ -44,7 +44,8 @@ def experiment_table(title: str, e: dict, paper: dict) -> str:
                  f"{e['energy_nominal']:.3f}  ratio {e['energy_adaptive'] / e['energy_nominal']:.3f}")
     lines.append(f"  reaction time [s]:         adaptive {e['adaptive']['reaction_s']:.3f}  nominal "
                  f"{e['nominal']['reaction_s']:.3f}  gain {e['reaction_gain']:.2f}")
-    lines.append("  paper: " + ", ".join(f"{k} {v}" for k, v in paper.items()))
+    if paper:
+        lines.append("  paper: " + ", ".join(f"{k} {v}" for k, v in paper.items()))
     return "\n".join(lines)
 
 
@@ -56,6 +57,7 @@ def margin_table(t: dict) -> str:
         f"  L1, min phase-margin case           {t['l1_min_phase_margin_case_s']:7.4f}   "
         f"{p['l1_min_phase_margin_case_s']:6.3f}",
         f"  baseline alone                      {t['baseline_s']:7.4f}   {p['baseline_s']:6.3f}",
+        f"  baseline alone, min phase-margin    {t['baseline_min_phase_margin_case_s']:7.4f}      -",
         f"  MRAC, nominal case                  {t['mrac_nominal_case_s']:7.4f}      -",
         f"  L1 / baseline                       {t['l1_over_baseline']:7.3f}   "
         f"{p['l1_nominal_case_s'] / p['baseline_s']:6.3f}"])

@@ -26,6 +26,9 @@ PAPER_EXP = {"exp_hover_thrust_loss": {"mse_ratio": 0.8, "energy_adaptive": 3.42
              "exp_pulse_thrust_loss": {"mse_adaptive": 19.43, "mse_nominal": 23.77,
                                        "energy_adaptive": 4.08, "energy_nominal": 3.90,
                                        "reaction_gain": 0.25}}
+#: scenario name -> its key in PAPER_EXP and in the reproduce JSON
+EXPERIMENT_KEYS = {"paper-hover-thrust-loss": "exp_hover_thrust_loss",
+                   "paper-pulse-thrust-loss": "exp_pulse_thrust_loss"}
 #: the start-up transient excluded from sup e, s
 STARTUP_S = 0.5
 
@@ -145,10 +148,11 @@ def _pool_map(fn, jobs, workers, progress=None):
 def delay_margins(name: str, workers: int = 2, progress=None) -> dict:
     """Table 3, plus MRAC's margin beside it."""
     jobs = [(name, "l1", None, False), (name, "l1", None, True), (name, "off", None, False),
-            (name, "mrac", None, False)]
-    l1, l1_min, base, mrac = _pool_map(_margin_job, jobs, workers, progress)
+            (name, "mrac", None, False), (name, "off", None, True)]
+    l1, l1_min, base, mrac, base_min = _pool_map(_margin_job, jobs, workers, progress)
     return {"l1_nominal_case_s": l1["margin_s"], "l1_min_phase_margin_case_s": l1_min["margin_s"],
             "baseline_s": base["margin_s"], "mrac_nominal_case_s": mrac["margin_s"],
+            "baseline_min_phase_margin_case_s": base_min["margin_s"],
             "paper": PAPER_TABLE3,
             "l1_over_baseline": l1["margin_s"] / base["margin_s"]}
 
@@ -181,8 +185,7 @@ def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None) -
         out[key] = table_load(cmps[key], paper)
         tick()
     out["table3_l1_delay_margin"] = delay_margins(str(load.path), progress=tick)
-    for key, name in (("exp_hover_thrust_loss", "paper-hover-thrust-loss"),
-                      ("exp_pulse_thrust_loss", "paper-pulse-thrust-loss")):
+    for name, key in EXPERIMENT_KEYS.items():
         cmps[key] = compare(load_scenario(name), "l1")
         out[key] = experiment(cmps[key])
         tick()

@@ -602,10 +602,10 @@ class PlantEndpoint:
             st.ua_applied_ticks += 1
         else:
             u_a = (0.0, 0.0, 0.0)
+        tr = plant.truth if self.csv is not None else None  # the state at t_k, as the engine logs
         info = plant.advance(u_a)
         st.ticks += 1
-        if self.csv is not None:
-            tr = plant.truth
+        if tr is not None:
             self.csv.row((tel.tick, tel.time_s, *tr.euler_rad, *tel.ref_euler_rad,
                           *tel.omega_rad_s, *tel.u_b_nm, *u_a, *info.u_cmd_nm,
                           1 if u_norm is not None else 0))

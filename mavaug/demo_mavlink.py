@@ -1,0 +1,207 @@
+"""`mavaug demo`: paper-load over MAVLink in lockstep against a SITL subprocess.
+
+:func:`run_over_mavlink` is one episode: bind a companion link on a free port, start
+``python -m sitl_plant.cli --lockstep --wait-companion ...`` aimed at it, run the
+:class:`~mavaug.companion.Companion` in this process until the SITL exits, and rebuild a
+:class:`mavaug.engine.RunResult` from the SITL's per-tick CSV (true attitude, reference, torques:
+the signals the in-process engine records) and the companion's per-tick estimates.
+
+:func:`run_demo` flies the adaptation off and then L1 (or MRAC) that way, computes the paper's
+table with :mod:`mavaug.study` / :mod:`mavaug.metrics`, puts the in-process numbers beside it
+(the equivalence the design asks for) and optionally writes the figure.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mavaug import engine, metrics, study
+from mavaug.companion import Companion
+from mavaug.config import Scenario, law_for, load_scenario
+from mavaug.mavlink.link import UdpLink
+
+AXIS_INDEX = {"roll": 0, "pitch": 1, "yaw": 2}
+
+
+class DemoError(RuntimeError):
+    """The SITL subprocess failed or the MAVLink run did not complete."""
+
+
+@dataclass
+class MavlinkRun:
+    """One episode over MAVLink: the rebuilt run, and the counters of both ends."""
+
+    result: engine.RunResult
+    plant_stats: dict
+    companion_stats: dict
+    wall_s: float
+
+
+def sitl_command(scenario: str, port: int, csv_path=None, stats_path=None, lockstep=True,
+                 duration_s=None, extra=()) -> list:
+    """The command line of a SITL subprocess sending to 127.0.0.1:``port``."""
+    cmd = [sys.executable, "-m", "sitl_plant.cli", "--scenario", scenario,
+           "--lockstep" if lockstep else "--realtime", "--out", f"udpout:127.0.0.1:{port}",
+           "--wait-companion", "30", "--quiet"]
+    if csv_path:
+        cmd += ["--csv", str(csv_path)]
+    if stats_path:
+        cmd += ["--stats-json", str(stats_path)]
+    if duration_s is not None:
+        cmd += ["--duration", str(duration_s)]
+    return cmd + list(extra)
+
+
+def run_over_mavlink(scenario: Scenario, law: str, workdir, timeout_s: float = 120.0,
+                     scenario_arg: str | None = None) -> MavlinkRun:
+    """Fly ``scenario`` with ``law`` (l1 | mrac | off) over MAVLink UDP in lockstep."""
+    import json
+    workdir = Path(workdir)
+    csv_path = workdir / f"sitl_{law}.csv"
+    stats_path = workdir / f"sitl_{law}.json"
+    lf = law_for(law, scenario)
+    link = UdpLink("udp:127.0.0.1:0")  # bound before the SITL starts: nothing is lost
+    port = link.local_address[1]
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    t0 = time.monotonic()
+    proc = subprocess.Popen(sitl_command(scenario_arg or str(scenario.path), port, csv_path,
+                                         stats_path),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    comp = Companion(link, lf, scenario.vehicle, engaged=True, record=True, quiet=True,
+                     out=lambda s: None)
+    try:
+        comp.connect(timeout_s=30.0)
+        deadline = time.monotonic() + timeout_s
+        comp.run(until=lambda: proc.poll() is not None or time.monotonic() > deadline)
+    except Exception:
+        proc.kill()
+        raise
+    finally:
+        comp.close()
+    try:
+        _, err = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise DemoError("the SITL did not finish") from None
+    if proc.returncode != 0:
+        raise DemoError(f"the SITL exited with {proc.returncode}: {err.decode(errors='replace')}")
+    wall = time.monotonic() - t0
+    plant_stats = json.loads(stats_path.read_text())
+    res = rebuild_result(scenario, law, csv_path, comp.recorder)
+    return MavlinkRun(res, plant_stats, comp.stats.as_dict(), wall)
+
+
+def rebuild_result(scenario: Scenario, law: str, csv_path, recorder) -> engine.RunResult:
+    """An :class:`engine.RunResult` from the SITL's tick CSV and the companion's records."""
+    pl = np.genfromtxt(csv_path, delimiter=",", names=True)
+    if pl.size == 0:
+        raise DemoError(f"{csv_path}: no ticks recorded")
+    t = pl["t_s"]
+    n = len(t)
+
+    def cols(*names):
+        return np.column_stack([pl[c] for c in names])
+
+    est = {}
+    if recorder is not None and recorder.time_usec:
+        idx = np.rint(np.asarray(recorder.time_usec) / (1e6 * (t[1] - t[0]))).astype(int) \
+            if n > 1 else np.zeros(len(recorder.time_usec), int)
+        ok = (idx >= 0) & (idx < n)
+        for name, vals in recorder.estimates.items():
+            arr = np.full((n, 3), np.nan)
+            arr[idx[ok]] = np.asarray(vals, float)[ok]
+            est[name] = arr
+    axis = AXIS_INDEX[scenario.config.reference.axis]
+    return engine.RunResult(
+        scenario=scenario.config.name, law=law, dt_s=float(t[1] - t[0]) if n > 1 else 0.0,
+        axis=axis, t_s=t, euler_rad=cols("roll_rad", "pitch_rad", "yaw_rad"),
+        ref_rad=cols("ref_roll_rad", "ref_pitch_rad", "ref_yaw_rad"),
+        omega_rad_s=cols("p_rad_s", "q_rad_s", "r_rad_s"),
+        u_b_nm=cols("u_b_roll_nm", "u_b_pitch_nm", "u_b_yaw_nm"),
+        u_a_nm=cols("u_a_roll_nm", "u_a_pitch_nm", "u_a_yaw_nm"),
+        u_cmd_nm=cols("u_cmd_roll_nm", "u_cmd_pitch_nm", "u_cmd_yaw_nm"),
+        estimates=est)
+
+
+def _rel(a: float, b: float) -> float:
+    return abs(a - b) / max(abs(b), 1e-12)
+
+
+def run_demo(scenario_name: str = "paper-load", law: str = "l1", plot_path=None,
+             progress=None, workdir=None) -> dict:
+    """Off, then ``law``, over MAVLink in lockstep; the table, the in-process check, counters."""
+    say = progress or (lambda s: None)
+    sc = load_scenario(scenario_name)
+    paper = study.PAPER_L1 if law == "l1" else study.PAPER_MRAC
+    with tempfile.TemporaryDirectory(prefix="mavaug-demo-") as tmp:
+        wd = Path(workdir) if workdir else Path(tmp)
+        runs = {}
+        for kind in ("off", law):
+            say(f"demo: {sc.config.name} over MAVLink UDP in lockstep, adaptation "
+                f"{'off' if kind == 'off' else kind.upper()} ...")
+            runs[kind] = run_over_mavlink(sc, kind, wd)
+            r = runs[kind]
+            say(f"demo:   {r.plant_stats['ticks']} ticks in {r.wall_s:.2f} s "
+                f"({r.plant_stats['ticks_per_s']:.0f} ticks/s in the loop), lockstep misses "
+                f"{r.plant_stats['lockstep_misses']}, latency p50 "
+                f"{r.companion_stats['latency_p50_us']:.0f} us")
+    say("demo: desired response and the in-process runs (mavaug.engine) ...")
+    off = law_for("off", sc)
+    desired = engine.run(sc, off, events=False)
+    mav = study.Comparison(sc, desired, runs["off"].result, runs[law].result)
+    table = study.table_load(mav, paper)
+    inproc = study.Comparison(sc, desired, engine.run(sc, off), engine.run(sc, law_for(law, sc)))
+    table_ip = study.table_load(inproc, paper)
+    diffs = {}
+    for which in ("adaptive", "nominal"):
+        for k, v in table[which].items():
+            diffs[f"{which}.{k}"] = _rel(v, table_ip[which][k])
+    diffs["sup_e_rad_s"] = _rel(table["sup_e_rad_s"], table_ip["sup_e_rad_s"])
+    if plot_path:
+        from mavaug import report
+        report.plot_comparison(plot_path, mav.adaptive, mav.nominal, mav.desired,
+                               f"{sc.config.name} over MAVLink UDP (lockstep): {law.upper()} "
+                               "against adaptive disabled")
+    return {
+        "scenario": sc.config.name, "law": law, "transport": "MAVLink 2 over UDP, lockstep",
+        "table": table,
+        "in_process": {"adaptive": table_ip["adaptive"], "nominal": table_ip["nominal"],
+                       "sup_e_rad_s": table_ip["sup_e_rad_s"]},
+        "max_rel_diff_vs_in_process": max(diffs.values()),
+        "rel_diff_vs_in_process": diffs,
+        "runs": {k: {"ticks": r.plant_stats["ticks"], "wall_s": r.wall_s,
+                     "loop_ticks_per_s": r.plant_stats["ticks_per_s"],
+                     "lockstep_misses": r.plant_stats["lockstep_misses"],
+                     "latency_p50_us": r.companion_stats["latency_p50_us"],
+                     "latency_p99_us": r.companion_stats["latency_p99_us"]}
+                 for k, r in runs.items()},
+    }
+
+
+def format_table(res: dict) -> str:
+    from mavaug import report
+    law = res["law"].upper()
+    t = res["table"]
+    lines = [report.load_table(f"{res['scenario']} over {res['transport']}: {law} against "
+                               "adaptive disabled", t, law)]
+    ip = res["in_process"]
+    lines.append(report.row_table("same scenario in one process (mavaug.engine)",
+                                  [(f"{law} adaptive (in-process)", ip["adaptive"]),
+                                   ("adaptive disabled (in-process)", ip["nominal"])]))
+    lines.append(f"  largest relative difference MAVLink vs in-process: "
+                 f"{res['max_rel_diff_vs_in_process']:.2e}")
+    for k, r in res["runs"].items():
+        lines.append(f"  run {k:4s}: {r['ticks']} ticks, {r['wall_s']:.2f} s wall, loop "
+                     f"{r['loop_ticks_per_s']:.0f} ticks/s, lockstep misses {r['lockstep_misses']}, "
+                     f"latency p50 {r['latency_p50_us']:.0f} us p99 {r['latency_p99_us']:.0f} us")
+    return "\n".join(lines)
