@@ -196,8 +196,8 @@ def format_table(res: dict) -> str:
                                "adaptive disabled", t, law)]
     ip = res["in_process"]
     lines.append(report.row_table("same scenario in one process (mavaug.engine)",
-                                  [(f"{law} adaptive (in-process)", ip["adaptive"]),
-                                   ("adaptive disabled (in-process)", ip["nominal"])]))
+                                  [(f"{law} adaptive, in-process", ip["adaptive"]),
+                                   ("disabled, in-process", ip["nominal"])]))
     lines.append(f"  largest relative difference MAVLink vs in-process: "
                  f"{res['max_rel_diff_vs_in_process']:.2e}")
     for k, r in res["runs"].items():
