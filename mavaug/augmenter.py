@@ -142,6 +142,7 @@ class Augmenter:
         if self.t_last_s is None or t_s - self.t_last_s >= self.cfg.stale_s:
             self.stale = True
         if not self.stale:
+            self._t_out_s = t_s      # the output is held up to now: no rate budget builds up
             return self.u_a_nm
         dt = self.nominal_dt_s if self._t_out_s is None else max(0.0, t_s - self._t_out_s)
         dt = min(dt, self.cfg.dt_max_s)
@@ -178,6 +179,8 @@ class Augmenter:
             elif self.gain > target_gain:
                 self.gain = max(target_gain, self.gain - step)
         g = self.gain
+        # the rate budget is the time since the last output, never the (clamped) law dt
+        dt_out = dt if self._t_out_s is None else min(dt, max(0.0, t_s - self._t_out_s))
         new = []
         done = g == target_gain
         for i in range(3):
@@ -186,7 +189,7 @@ class Augmenter:
             r = lim if r > lim else (-lim if r < -lim else r)
             tgt = g * r
             if self.transition:
-                d_max = self.rate_nm_s[i] * dt
+                d_max = self.rate_nm_s[i] * dt_out
                 prev = self.u_a_nm[i]
                 if tgt > prev + d_max:
                     tgt, done = prev + d_max, False

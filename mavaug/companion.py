@@ -32,8 +32,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import signal
-import sys
-import time
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -164,9 +162,11 @@ class Companion:
         self.estimates_hz = estimates_hz
         self.lockstep_stale_s = lockstep_stale_s
         self.enc = C.Encoder(*C.COMPANION)
+        # ATTITUDE is decoded only to log it (the law needs the rate and u_b alone)
+        logging_attitude = bool(csv_path) or record
         self.dec = C.Decoder(C.companion_allow_list(ground=[(255, None), (245, None)]),
                              wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_HIGHRES_IMU,
-                                     M.MAVLINK_MSG_ID_ATTITUDE,
+                                     *((M.MAVLINK_MSG_ID_ATTITUDE,) if logging_attitude else ()),
                                      M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
                                      M.MAVLINK_MSG_ID_PARAM_VALUE, M.MAVLINK_MSG_ID_COMMAND_LONG,
                                      M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_STATUSTEXT))
@@ -181,6 +181,7 @@ class Companion:
         self._stopping_deadline = None
         self.vehicle_status: C.SysStatus | None = None
         self._params: dict = {}
+        self._gcs: dict = {}             # ground stations heard directly: addr -> last heard
 
     # ------------------------------------------------------------------------------------------
     # helpers
@@ -196,9 +197,11 @@ class Companion:
         if self.tlog is not None:
             self.tlog.write_many(frames)
 
-    def _heartbeat(self) -> bytes:
+    def _heartbeat(self, active: bool = True) -> bytes:
+        # MAV_STATE_BOOT while connecting, MAV_STATE_ACTIVE once it answers ticks: a lockstep
+        # vehicle waits only for an active companion
         return self.enc.heartbeat(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0,
-                                  M.MAV_STATE_ACTIVE)
+                                  M.MAV_STATE_ACTIVE if active else M.MAV_STATE_BOOT)
 
     def _log_rx(self, items) -> None:
         if self.tlog is not None and items:
@@ -226,7 +229,7 @@ class Companion:
                     f"{self.link.url} within {timeout_s:g} s: is sitl-plant (or the autopilot) "
                     f"running and sending to this address?")
             if not self.link.endpoint.binds and now >= next_hb:
-                self._send([self._heartbeat()])  # udpout: let the vehicle learn our address
+                self._send([self._heartbeat(active=False)])  # udpout: let it learn our address
                 next_hb = now + 1.0
             got = self.link.recv(min(0.2, end - now))
             if got is None:
@@ -344,14 +347,20 @@ class Companion:
         hist = st.latency_hist_us
         stale_next = None
 
+        inf = math.inf
+        next_house = t_start
         self._send([self._heartbeat()], plant_addr)
         while True:
             now = monotonic()
-            # -- housekeeping ------------------------------------------------------------------
-            if now >= next_hb:
-                self._send([self._heartbeat()], plant_addr)
+            # -- housekeeping (heartbeat, status line, flushes, end conditions) ----------------
+            house = now >= next_house
+            if house and now >= next_hb:
+                hb = self._heartbeat()
+                self._send([hb], plant_addr)
+                for a in self._live_gcs(now):
+                    link.sendto(hb, a)
                 next_hb = now + 1.0
-            if now >= next_status:
+            if house and now >= next_status:
                 win_lat.sort()
                 span = now - win_start
                 if not self.quiet:
@@ -374,30 +383,37 @@ class Companion:
                     break
             if end is not None and now >= end:
                 break
-            if until is not None and now >= next_until:
+            if house and until is not None and now >= next_until:
                 next_until = now + 0.2
                 if until():
                     break
-            # -- stale input -------------------------------------------------------------------
-            if last_t_us is not None and now - last_fresh_wall >= stale_wall:
-                if stale_next is None:
-                    stale_next = now
-                    st.stale_events += 1
-                if now >= stale_next:
-                    t_est = last_t_us * 1e-6 + (now - last_fresh_wall)
-                    u = aug.step_stale(t_est)
-                    st.stale_steps += 1
-                    echo = last_t_us + int((now - last_fresh_wall) * 1e6)
-                    self._send([enc.set_actuator_control_target(
-                        echo, (_c1(u[0] / l0), _c1(u[1] / l1), _c1(u[2] / l2)))], plant_addr)
-                    stale_next = now + dt_nom
+            if house:
+                next_house = min(next_hb, next_status, next_until if until is not None else inf)
+            # -- receive (what is already waiting is never stale) ----------------------------
+            if last_t_us is None:
+                timeout = 0.05
+            elif stale_next is not None:
                 timeout = max(0.0, min(stale_next - now, 0.05))
             else:
-                timeout = min(0.05, max(0.0, (last_fresh_wall + stale_wall) - now)) \
-                    if last_t_us is not None else 0.05
-            # -- receive -----------------------------------------------------------------------
+                timeout = max(0.0, min(0.05, last_fresh_wall + stale_wall - now))
             got = link.recv(timeout)
             if got is None:
+                # -- stale input: nothing fresh for stale_wall, and the socket is empty --------
+                now = monotonic()
+                if last_t_us is not None and now - last_fresh_wall >= stale_wall:
+                    if stale_next is None:
+                        stale_next = now
+                        st.stale_events += 1
+                    if now >= stale_next:
+                        t_est = last_t_us * 1e-6 + (now - last_fresh_wall)
+                        u = aug.step_stale(t_est)
+                        st.stale_steps += 1
+                        # echo the last tick seen: the vehicle drops it once older than its
+                        # timeout
+                        self._send([enc.set_actuator_control_target(
+                            last_t_us, (_c1(u[0] / l0), _c1(u[1] / l1), _c1(u[2] / l2)))],
+                            plant_addr)
+                        stale_next = now + dt_nom
                 continue
             t_rx = monotonic_ns()
             data, addr = got
@@ -421,14 +437,19 @@ class Companion:
                 elif tp is att_type:
                     euler = ev.euler_rad
                 elif tp is C.CommandLong:
+                    if addr != plant_addr:
+                        self._note_gcs(addr, now)
                     self._on_command(ev, addr)
                 elif tp is C.SysStatus:
                     if (ev.sysid, ev.compid) == C.PLANT:
                         self.vehicle_status = ev
                 elif tp is C.Heartbeat:
-                    if (ev.sysid, ev.compid) == C.PLANT and addr != plant_addr:
-                        plant_addr = addr  # the vehicle moved (e.g. restarted on another port)
-                        self.info = dataclasses.replace(self.info, addr=addr)
+                    if (ev.sysid, ev.compid) == C.PLANT:
+                        if addr != plant_addr:
+                            plant_addr = addr  # the vehicle moved (restarted on another port)
+                            self.info = dataclasses.replace(self.info, addr=addr)
+                    elif addr != plant_addr:
+                        self._note_gcs(addr, now)
                 elif tp is C.StatusText:
                     if (ev.sysid, ev.compid) == C.PLANT and not self.quiet:
                         self.out(f"mavaug: vehicle says: {ev.text}")
@@ -491,6 +512,21 @@ class Companion:
             if w is not None:
                 w.flush()
         return st
+
+    def _note_gcs(self, addr, now) -> None:
+        """A ground station talking to us directly: answer its first heartbeat at once, then
+        include it in the 1 Hz heartbeats while it stays (it needs them to find us)."""
+        new = addr not in self._gcs
+        if new and len(self._gcs) >= 8:
+            del self._gcs[min(self._gcs, key=self._gcs.get)]
+        self._gcs[addr] = now
+        if new:
+            self.link.sendto(self._heartbeat(), addr)
+
+    def _live_gcs(self, now) -> list:
+        for a in [a for a, t in self._gcs.items() if now - t > 10.0]:
+            del self._gcs[a]
+        return list(self._gcs)
 
     def _estimate_frames(self, t_us: int) -> list:
         aug, enc = self.aug, self.enc

@@ -420,9 +420,8 @@ def _merge(base: dict, over: dict) -> dict:
 def resolve(name_or_path: str | Path, base: Path | None = None) -> Path:
     """A config file by path, or by name in ``configs/`` (``paper-load`` -> configs/paper-load.toml)."""
     p = Path(name_or_path)
-    candidates = [p]
-    if base is not None:
-        candidates.append(base / p)
+    # a name given in a file is relative to that file first, then the working directory
+    candidates = [base / p, p] if base is not None and not p.is_absolute() else [p]
     candidates += [CONFIG_DIR / p, CONFIG_DIR / f"{p}.toml"]
     for c in candidates:
         if c.is_file():

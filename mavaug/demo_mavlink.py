@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mavaug import engine, metrics, study
+from mavaug import engine, study
 from mavaug.companion import Companion
 from mavaug.config import Scenario, law_for, load_scenario
 from mavaug.mavlink.link import UdpLink

@@ -8,8 +8,8 @@ a run with extra delay tau is **unstable** when either
    dev(t) = omega_tau(t) - omega_0(t) on the scenario's axis, still oscillates at the end: its
    peak over the last ``window_s`` is above ``amp_rad_s``.
 
-The last window of the paper's scenarios lies 2-4 s after the last reference edge (and far after
-the disturbance). A stable loop's delay-induced ringing has died out there; an unstable loop is
+The last window of paper-load lies 2-4 s after the last reference edge (and far after the
+disturbance); when an edge falls inside the final window, the window ends at that edge instead. A stable loop's delay-induced ringing has died out there; an unstable loop is
 either diverging or held in a limit cycle by the torque saturation, and keeps oscillating. Both
 runs share every slow bounded transient (integrator wind-down, adaptation settling), so it
 cancels in dev(t); the rate, not the angle, shows a fast cycle clearly (a 45 rad/s cycle of
@@ -65,7 +65,13 @@ def is_unstable(res: engine.RunResult, ref0: engine.RunResult,
     dev = np.abs(res.omega_rad_s[:, ax] - ref0.omega_rad_s[:, ax])
     t = res.t_s
     t_end = t[-1]
-    return float(dev[t > t_end - test.window_s].max()) > test.amp_rad_s
+    # a reference edge inside the final window would excite even a stable loop: end the window
+    # at the last edge instead
+    edges = np.flatnonzero(np.diff(res.theta_ref_rad) != 0.0)
+    if edges.size and t[edges[-1]] > t_end - test.window_s:
+        t_end = t[edges[-1]]
+    win = (t > t_end - test.window_s) & (t <= t_end)
+    return float(dev[win].max()) > test.amp_rad_s
 
 
 def delay_margin(scenario: Scenario, law_file: LawFile, *, hi_s: float = 0.2,

@@ -39,7 +39,9 @@ u* = -(eta - lam u_a) / lam. MRAC: u_a = u* directly, the estimated uncertainty 
 filter (observer-based direct augmentation, Lavretsky and Wise).
 
 Discretisation from the real dt: the predictor's linear part is integrated exactly over the step
-(exp((K0 A0 + L) dt)), with inputs held at their trapezoidal mean over the step; the estimates
+(exp((K0 A0 + L) dt)), with its inputs (omega, f, g_b, g_a) held at their trapezoidal mean
+over the step, which keeps the step second-order accurate: a first-order hold of omega alone
+leaves an L * d(omega)/dt * dt / 2 error that the adaptation would read as uncertainty; the estimates
 take a projected Euler step with a final clamp (see projection.py). Order within a step k:
 actuator models advanced with the inputs of step k-1, predictor propagated k-1 -> k, e_k formed,
 estimates updated, u_a_k computed.
@@ -178,8 +180,9 @@ class L1Law:
             gbi = gb[i]
             fi = f[i]
             # predictor over [k-1, k]: d wh = a wh + c, c held (exact exponential step)
-            c = k0 * (gbm + a1[i] * wp[i] + a2[i] * gbm + lam[i] * gam + sig[i]
-                      + a3[i] * fp[i]) - L * wp[i]
+            wm = 0.5 * (wp[i] + wi)
+            c = k0 * (gbm + a1[i] * wm + a2[i] * gbm + lam[i] * gam + sig[i]
+                      + a3[i] * 0.5 * (fp[i] + fi)) - L * wm
             phi = phis[i]
             wh[i] = phi * wh[i] + (phi - 1.0) / a * c
             ei = wh[i] - wi

@@ -43,13 +43,19 @@ def proj(theta: float, y: float, lo: float, hi: float, eps: float) -> float:
     float
         The projected direction; equals ``y`` inside the inner set or when ``y`` points inwards.
     """
-    c = 0.5 * (lo + hi)
-    h = 0.5 * (hi - lo)
-    dev = theta - c
-    f = ((1.0 + eps) * dev * dev - h * h) / (eps * h * h)
-    if f > 0.0 and y * dev > 0.0:
-        return y * (1.0 - f) if f < 1.0 else 0.0
-    return y
+    dev = theta - 0.5 * (lo + hi)
+    if y * dev <= 0.0:           # pointing inwards (or no update): unchanged
+        return y
+    if not lo < theta < hi:      # on (or past) the bound: nothing may go further out
+        return 0.0
+    h2 = 0.25 * (hi - lo) * (hi - lo)
+    den = eps * h2
+    if den <= 0.0:               # a bound so narrow that h^2 underflows: treat as on the bound
+        return 0.0
+    f = ((1.0 + eps) * dev * dev - h2) / den
+    if f <= 0.0:
+        return y
+    return y * (1.0 - f) if f < 1.0 else 0.0
 
 
 def proj_step(theta: float, y: float, dt_s: float, lo: float, hi: float, eps: float) -> float:
@@ -58,15 +64,9 @@ def proj_step(theta: float, y: float, dt_s: float, lo: float, hi: float, eps: fl
     Returns the new estimate, always inside [lo, hi]; a non-finite ``y`` or ``dt_s`` returns the
     (clamped) old estimate, and a non-finite old estimate returns the centre.
     """
-    c = 0.5 * (lo + hi)
-    h = 0.5 * (hi - lo)
-    dev = theta - c
-    f = ((1.0 + eps) * dev * dev - h * h) / (eps * h * h)
-    if f > 0.0 and y * dev > 0.0:
-        y = y * (1.0 - f) if f < 1.0 else 0.0
-    new = theta + dt_s * y
+    new = theta + dt_s * proj(theta, y, lo, hi, eps)
     if new - new != 0.0:  # NaN or +-inf: keep the old value (or the centre if that is bad too)
-        new = theta if theta - theta == 0.0 else c
+        new = theta if theta - theta == 0.0 else 0.5 * (lo + hi)
     if new < lo:
         return lo
     if new > hi:

@@ -147,15 +147,18 @@ class UdpLink:
             del self._peers[a]
         return list(self._peers)
 
-    def note_peer(self, addr, now: float | None = None) -> None:
-        """Tell a bound link that ``addr`` sent something valid: answer it from now on."""
+    def note_peer(self, addr, now: float | None = None) -> bool:
+        """Tell a bound link that ``addr`` sent something valid: answer it from now on.
+        True if ``addr`` is a new peer."""
         if self._fixed is not None or addr is None:
-            return
+            return False
         now = monotonic() if now is None else now
         peers = self._peers
-        if addr not in peers and len(peers) >= self.max_peers:
+        new = addr not in peers
+        if new and len(peers) >= self.max_peers:
             del peers[min(peers, key=peers.get)]
         peers[addr] = now
+        return new
 
     # -- I/O
     def recv(self, timeout_s: float | None = 0.0):
