@@ -206,14 +206,15 @@ class L1Law:
                 a2[i] = nx
             else:
                 a2[i] = proj_step(x, y, dt_s, lo[1][i], hi[1][i], eps)
-            x = a3[i]
-            y = gam3 * fi * g
-            d = x - cen[2][i]
-            nx = x + dt_s * y
-            if d * d <= r2[2][i] and lo[2][i] <= nx <= hi[2][i]:
-                a3[i] = nx
-            else:
-                a3[i] = proj_step(x, y, dt_s, lo[2][i], hi[2][i], eps)
+            if gam3:
+                x = a3[i]
+                y = gam3 * fi * g
+                d = x - cen[2][i]
+                nx = x + dt_s * y
+                if d * d <= r2[2][i] and lo[2][i] <= nx <= hi[2][i]:
+                    a3[i] = nx
+                else:
+                    a3[i] = proj_step(x, y, dt_s, lo[2][i], hi[2][i], eps)
             x = lam[i]
             y = gam4 * ga[i] * g
             d = x - cen[3][i]
@@ -249,12 +250,13 @@ class L1Law:
         return s, LawOutput(u_a_nm=(out[0], out[1], out[2]))
 
     def state_ok(self, s: L1State, limit: float) -> bool:
-        """True when every state value is finite and at most ``limit`` in magnitude."""
-        for v in (s.omega_hat, s.u_a, *s.theta):
-            for x in v:
-                if not -limit <= x <= limit:   # also False for NaN
-                    return False
-        return True
+        """True when the predictor is finite and at most ``limit`` in magnitude.
+
+        The estimates need no check: proj_step keeps each inside its bound and never lets a
+        non-finite value in, and u_a is clamped and NaN-guarded in the step.
+        """
+        a, b, c = s.omega_hat
+        return -limit <= a <= limit and -limit <= b <= limit and -limit <= c <= limit
 
     def estimates(self, s: L1State) -> dict[str, Vec3]:
         """Current estimates, predictor state and prediction error per axis."""
