@@ -71,7 +71,7 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
                 disengaged, hb_timeout_s, status_period, quiet):
     """Run the adaptive augmentation against the vehicle at URL (udp:HOST:PORT binds and answers
     the vehicle; udpout:HOST:PORT sends to it)."""
-    from mavaug.companion import Companion, VehicleNotFound
+    from mavaug.companion import Companion, Interrupted, VehicleNotFound
     from mavaug.mavlink.link import LinkError, UdpLink
     from mavaug.mavlink.tlog import LogError
 
@@ -98,8 +98,9 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     except LogError as exc:
         comp.close()
         _fail(str(exc))
-    if comp._stop_requested:
+    except Interrupted:
         comp.close()
+        click.echo("mavaug: stopped before the vehicle was found")
         sys.exit(0)
     click.echo(f"mavaug: vehicle at {info.addr[0]}:{info.addr[1]}, "
                f"{'lockstep' if info.lockstep else 'real time'}, "

@@ -50,6 +50,10 @@ class VehicleNotFound(TimeoutError):
     """No heartbeat from the vehicle within the timeout."""
 
 
+class Interrupted(Exception):
+    """A stop was requested (Ctrl-C / SIGTERM) before the vehicle was found."""
+
+
 @dataclass(frozen=True)
 class VehicleInfo:
     """What the companion learned about the vehicle at connect."""
@@ -223,6 +227,8 @@ class Companion:
         next_hb = 0.0
         while addr is None:
             now = monotonic()
+            if self._stop_requested:
+                raise Interrupted("stopped before the vehicle was found")
             if now >= end:
                 raise VehicleNotFound(
                     f"no HEARTBEAT from the vehicle (sysid {C.PLANT[0]}, compid {C.PLANT[1]}) on "
@@ -289,7 +295,8 @@ class Companion:
     def csv_columns(self) -> list:
         cols = ["time_usec", "t_s", "latency_us", "omega_x", "omega_y", "omega_z",
                 "u_b_x_nm", "u_b_y_nm", "u_b_z_nm", "u_a_x_nm", "u_a_y_nm", "u_a_z_nm",
-                "roll_rad", "pitch_rad", "yaw_rad", "engaged", "gain", "stale", "fault"]
+                "roll_rad", "pitch_rad", "yaw_rad", "engaged", "gain", "stale", "fault",
+                "stale_events"]
         for name in self.aug.law.estimates(self.aug.state):
             cols += [f"{name}_{a}" for a in _AXES]
         return cols
@@ -489,18 +496,16 @@ class Companion:
             win_lat.append(lat_us)
             win_ticks += 1
             st.ticks += 1
-            frames = [answer]
-            if est_every and st.ticks % est_every == 0:
-                frames += self._estimate_frames(t_us)
-                self._send(frames[1:], plant_addr)
             if self.tlog is not None:
-                self.tlog.write_many(frames)
+                self.tlog.write(answer)
+            if est_every and st.ticks % est_every == 0:
+                self._send(self._estimate_frames(t_us), plant_addr)  # (logged by _send)
             if want_est:
                 est = law.estimates(aug.state)
                 if csv is not None:
                     row = [t_us, t_us * 1e-6, lat_us, *omega, *u_b, *u_a, *euler,
                            1 if aug.engaged else 0, aug.gain, 1 if aug.stale else 0,
-                           1 if aug.fault_latched else 0]
+                           1 if aug.fault_latched else 0, st.stale_events]
                     for v in est.values():
                         row += v
                     csv.row(row)

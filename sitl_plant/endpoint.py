@@ -9,7 +9,8 @@ Published
   measured body rate, accel), ATTITUDE and ATTITUDE_QUATERNION (time_boot_ms = t_k in ms),
   ACTUATOR_CONTROL_TARGET group 0 (time_usec = t_k, controls[0..2] = u_b / TRQ_LIM_*,
   controls[3] = collective thrust / (4 x hover thrust));
-- SERVO_OUTPUT_RAW at ``servo_rate_hz`` of vehicle time (PWM = 1000 + 10 x motor throttle %);
+- SERVO_OUTPUT_RAW at ``servo_rate_hz`` of vehicle time: PWM = 1000 + 10 x the throttle % the
+  motors see (after d and SIM_ENGINE_MUL), so a thrust-loss fault shows in it;
 - HEARTBEAT and SYS_STATUS once a second of wall time. SYS_STATUS: load = loop busy share
   (permille), drop_rate_comm = lockstep misses / ticks (c%), errors_comm = frames dropped by the
   decoder, errors_count1 = lockstep misses, errors_count2 = ticks flown without a valid u_a
@@ -51,7 +52,8 @@ MAVAUG_LS_TOUT     REAL32   [0.001, 10]     lockstep: bounded wait for the tick'
 Modes
 -----
 Lockstep: the plant owns time. For tick k it publishes the tick's datagram, then, if a companion
-is live, waits up to ``lockstep_timeout_s`` (wall) for the SET_ACTUATOR_CONTROL_TARGET whose
+is live (it sent u_a, or a HEARTBEAT with MAV_STATE_ACTIVE; mavaug says MAV_STATE_BOOT while it
+connects), waits up to ``lockstep_timeout_s`` (wall) for the SET_ACTUATOR_CONTROL_TARGET whose
 time_usec echoes t_k. A miss is counted, the tick runs with u_a = 0 and the companion is marked
 lost (no more waiting) until it is heard again; a late echo is dropped (counted). With no
 companion the plant runs free, flying u_b alone.
@@ -67,7 +69,6 @@ from __future__ import annotations
 import math
 import signal
 import sys
-import time
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -77,8 +78,8 @@ from mavaug.mavlink.link import Poller, monotonic
 
 GROUND_SYSIDS = (255, 245)  # QGroundControl / MAVProxy / mavutil use 255, MAVSDK 245
 
-_FORWARD_TO_GCS = (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_STATUSTEXT,
-                   M.MAVLINK_MSG_ID_DEBUG_VECT, M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT)
+_BASE_MODE = (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+              | M.MAV_MODE_FLAG_SAFETY_ARMED)
 
 
 @dataclass
@@ -147,7 +148,9 @@ class PlantEndpoint:
     tlog : mavaug.mavlink.tlog.TlogWriter, optional
         Every frame sent and every valid frame received.
     csv : mavaug.mavlink.tlog.CsvWriter, optional
-        One row per tick (:data:`CSV_COLUMNS`): the same signals as the in-process engine records.
+        One row per tick (:data:`CSV_COLUMNS`): the same signals as the in-process engine records
+        (the true attitude at t_k, before the step), plus whether a u_a was applied and the
+        vehicle time its echo named (-1: none).
     log : callable(str), optional
         Where messages go (default: stderr).
     """
@@ -155,7 +158,8 @@ class PlantEndpoint:
     CSV_COLUMNS = ("tick", "t_s", "roll_rad", "pitch_rad", "yaw_rad", "ref_roll_rad",
                    "ref_pitch_rad", "ref_yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s",
                    "u_b_roll_nm", "u_b_pitch_nm", "u_b_yaw_nm", "u_a_roll_nm", "u_a_pitch_nm",
-                   "u_a_yaw_nm", "u_cmd_roll_nm", "u_cmd_pitch_nm", "u_cmd_yaw_nm", "u_a_valid")
+                   "u_a_yaw_nm", "u_cmd_roll_nm", "u_cmd_pitch_nm", "u_cmd_yaw_nm", "u_a_valid",
+                   "u_a_echo_s")
 
     def __init__(self, plant, links, config: EndpointConfig | None = None, tlog=None, csv=None,
                  log=None):
@@ -183,6 +187,7 @@ class PlantEndpoint:
         self._companion_ids = set(self.cfg.companions)
         self._companion_at = None        # (link, addr) where the companion was last heard
         self._companion_heard = -math.inf
+        self._last_ua_wall = -math.inf   # wall time of the last u_a received
         self._companion_lost = True
         self._t_us = 0
         self._echo_this_tick = None      # lockstep: torque_norm answering this tick
@@ -241,23 +246,24 @@ class PlantEndpoint:
         return float(self.params[self._param_index[name]].get())
 
     def set_param(self, name: str, value: float) -> str | None:
-        """Set ``name``; returns None when accepted, else the reason it was rejected."""
+        """Set ``name``; returns None when accepted, else why it was rejected (fits a STATUSTEXT)."""
         i = self._param_index.get(name)
         if i is None:
-            return f"unknown parameter {name!r}"
+            return f"{name} rejected: unknown parameter"
         q = self.params[i]
+        head = f"{name}={value:g} rejected:"
         if q.set is None:
-            return f"{name} is read-only"
+            return f"{head} read-only"
         if not math.isfinite(value):
-            return f"{name} = {value!r}: not a finite number"
+            return f"{head} not finite"
         if not q.lo <= value <= q.hi:
-            return f"{name} = {value:g} out of range: allowed [{q.lo:g}, {q.hi:g}]"
+            return f"{head} allowed [{q.lo:g}, {q.hi:g}]"
         if q.ptype == M.MAV_PARAM_TYPE_INT32 and value != int(value):
-            return f"{name} = {value!r}: must be an integer"
+            return f"{head} must be an integer"
         try:
             q.set(value)
         except ValueError as exc:
-            return f"{name} = {value:g}: {exc}"
+            return f"{head} {exc}"
         return None
 
     def _param_value_frame(self, i: int) -> bytes:
@@ -290,10 +296,8 @@ class PlantEndpoint:
         self._window_busy = 0.0
         self._window_start = now
         rate = int(10000 * s.lockstep_misses / s.ticks) if s.ticks else 0
-        return [self.enc.heartbeat(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC,
-                                   M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-                                   | M.MAV_MODE_FLAG_STABILIZE_ENABLED
-                                   | M.MAV_MODE_FLAG_SAFETY_ARMED, 0, M.MAV_STATE_ACTIVE),
+        return [self.enc.heartbeat(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC, _BASE_MODE, 0,
+                                   M.MAV_STATE_ACTIVE),
                 self.enc.sys_status(self._load_permille, rate, self.dec.drop_total(),
                                     (s.lockstep_misses, s.ua_timeout_ticks, s.late_u_a,
                                      s.param_rejected))]
@@ -317,31 +321,39 @@ class PlantEndpoint:
     # ------------------------------------------------------------------------------------------
     # receiving
 
-    def _drain(self, links=None) -> None:
+    def _drain(self, links=None, until_echo: bool = False) -> None:
         for ln in (self.links if links is None else links):
             while True:
                 got = ln.recv(0.0)
                 if got is None:
                     break
                 self._handle_datagram(ln, *got)
+                if until_echo and self._echo_this_tick is not None:
+                    return
 
     def _handle_datagram(self, link, data, addr) -> None:
         items = self.dec.decode(data, with_frames=True)
         if not items:
             return
         now = monotonic()
-        link.note_peer(addr, now)
+        if link.note_peer(addr, now):  # a new peer on a bound port: introduce ourselves at once
+            self._reply(link, addr, [self.enc.heartbeat(
+                M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC, _BASE_MODE, 0, M.MAV_STATE_ACTIVE)])
         if self.tlog is not None:
             self.tlog.write_many([f for _, f in items])
         forward = []
         for ev, frame in items:
             src = (ev.sysid, ev.compid)
             is_comp = src in self._companion_ids
+            tp = type(ev)
             if is_comp:
                 self._companion_at = (link, addr)
-                self._companion_heard = now
-                self._companion_lost = False
-            tp = type(ev)
+                # lockstep waits only for a companion that answers ticks: one that sends u_a,
+                # or says MAV_STATE_ACTIVE in its heartbeat (MAV_STATE_BOOT while connecting)
+                if tp is C.SetActuatorTarget or (tp is C.Heartbeat
+                                                 and ev.system_status == M.MAV_STATE_ACTIVE):
+                    self._companion_heard = now
+                    self._companion_lost = False
             if tp is C.SetActuatorTarget:
                 self._on_u_a(ev)
             elif tp is C.Heartbeat:
@@ -371,6 +383,7 @@ class PlantEndpoint:
         if ev.target_system not in (0, C.PLANT[0]) or ev.target_component not in (0, C.PLANT[1]):
             self.stats.drops["not_for_us"] += 1
             return
+        self._last_ua_wall = monotonic()
         t = self._t_us
         e = ev.time_usec
         if e > t:
@@ -422,8 +435,8 @@ class PlantEndpoint:
         i = self._param_index.get(ev.param_id)
         if reason is not None:
             self.stats.param_rejected += 1
-            self.log(f"sitl-plant: PARAM_SET rejected: {reason}")
-            frames.append(self.enc.statustext(M.MAV_SEVERITY_ERROR, f"rejected: {reason}"[:50]))
+            self.log(f"sitl-plant: t={self.plant.time_s:.3f} s PARAM_SET {reason}")
+            frames.append(self.enc.statustext(M.MAV_SEVERITY_ERROR, reason[:50]))
         else:
             self.log(f"sitl-plant: t={self.plant.time_s:.3f} s PARAM_SET {ev.param_id} = "
                      f"{ev.value:g}")
@@ -473,7 +486,7 @@ class PlantEndpoint:
             return None
         msgid = int(msgid)
         if msgid == M.MAVLINK_MSG_ID_HEARTBEAT:
-            return self.enc.heartbeat(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC)
+            return self.enc.heartbeat(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC, _BASE_MODE)
         if msgid == M.MAVLINK_MSG_ID_SYS_STATUS:
             return self.enc.sys_status(self._load_permille)
         if msgid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
@@ -553,6 +566,7 @@ class PlantEndpoint:
         frames = self._periodic(now) + self._tick_frames(tel)
         self._send_all(frames, now)
         u_norm = None
+        echo_us = -1
         if cfg.lockstep:
             self._drain()
             if self._companion_live():
@@ -564,12 +578,13 @@ class PlantEndpoint:
                         break
                     ready = self.poller.wait(left)
                     if ready:
-                        self._drain(ready)
+                        self._drain(ready, until_echo=True)
                 busy0 = monotonic()
                 self._window_busy += busy
                 if self._echo_this_tick is not None:
                     st.lockstep_hits += 1
                     u_norm = self._echo_this_tick
+                    echo_us = t_us
                 else:
                     st.lockstep_misses += 1
                     self._companion_lost = True
@@ -594,7 +609,8 @@ class PlantEndpoint:
             le = self._latest_echo
             if le is not None and t_us - le[0] <= cfg.ua_timeout_s * 1.0e6:
                 u_norm = le[1]
-            elif self._companion_at is not None and monotonic() - self._companion_heard < 1.0:
+                echo_us = le[0]
+            elif monotonic() - self._last_ua_wall < 0.2:  # the companion was answering
                 st.ua_timeout_ticks += 1
         lim = self.lim
         if u_norm is not None:
@@ -608,7 +624,7 @@ class PlantEndpoint:
         if tr is not None:
             self.csv.row((tel.tick, tel.time_s, *tr.euler_rad, *tel.ref_euler_rad,
                           *tel.omega_rad_s, *tel.u_b_nm, *u_a, *info.u_cmd_nm,
-                          1 if u_norm is not None else 0))
+                          1 if u_norm is not None else 0, echo_us * 1e-6 if echo_us >= 0 else -1.0))
         self._window_busy += monotonic() - busy0
 
     def summary(self) -> str:
