@@ -67,8 +67,11 @@ def _load_config(config_path, law: str, law_file_path):
 @click.option("--status-period", type=click.FloatRange(min=0, min_open=True), default=1.0,
               show_default=True, help="Seconds between status lines.")
 @click.option("--quiet", is_flag=True, help="No status lines.")
+@click.option("--can", "can_spec", metavar="IFACE[:CHANNEL]",
+              help="Also listen to the ESCs' DroneCAN esc.Status on this python-can interface "
+                   "(virtual, udp_multicast, socketcan) and estimate each motor's d_hat.")
 def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, duration_s,
-                disengaged, hb_timeout_s, status_period, quiet):
+                disengaged, hb_timeout_s, status_period, quiet, can_spec):
     """Run the adaptive augmentation against the vehicle at URL (udp:HOST:PORT binds and answers
     the vehicle; udpout:HOST:PORT sends to it)."""
     from mavaug.companion import Companion, Interrupted, VehicleNotFound
@@ -80,11 +83,22 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
         link = UdpLink(url)
     except LinkError as exc:
         _fail(str(exc))
+    esc = None
+    if can_spec:
+        from mavaug.can import CanIfaceError, EscBusListener, EstimatorParams
+        try:
+            esc = EscBusListener(can_spec, EstimatorParams.from_vehicle(vehicle))
+        except (CanIfaceError, OSError) as exc:
+            link.close()
+            _fail(f"--can {can_spec!r}: {exc}")
     try:
         comp = Companion(link, lf, vehicle, engaged=not disengaged, tlog_path=tlog_path,
-                         csv_path=csv_path, status_period_s=status_period, quiet=quiet)
+                         csv_path=csv_path, status_period_s=status_period, quiet=quiet,
+                         esc_listener=esc)
     except LogError as exc:
         link.close()
+        if esc is not None:
+            esc.close()
         _fail(str(exc))
     comp.install_signal_handlers()
     click.echo(f"mavaug: {law} on {link.url} (local {link.local_address[0]}:"
@@ -175,10 +189,19 @@ _timeout_opt = click.option("--timeout", "timeout_s", type=click.FloatRange(min=
               help="Throttle offset d, percentage points in [-100, 100] (paper Eq. 39).")
 @click.option("--for", "for_s", type=click.FloatRange(min=0, min_open=True),
               help="Remove it again after this many seconds of vehicle time.")
+@click.option("--via", "via", metavar="can:IFACE[:CHANNEL]",
+              help="Set d at the ESC over DroneCAN (param thr_offset_pct via GetSet, read back) "
+                   "instead of over MAVLink; then URL is not needed.")
 @_timeout_opt
-@_url_arg
-def thrust_loss_cmd(motor, d_pct, for_s, timeout_s, url):
-    """Throttle offset d on one motor (MAVAUG_D<motor>)."""
+@click.argument("url", required=False)
+def thrust_loss_cmd(motor, d_pct, for_s, via, timeout_s, url):
+    """Throttle offset d on one motor: MAVAUG_D<motor> over MAVLink, or the ESC's parameter over
+    DroneCAN with --via can:IFACE."""
+    if via:
+        _thrust_loss_can(via, motor, d_pct, for_s, timeout_s)
+        return
+    if not url:
+        _fail("missing URL (or use --via can:IFACE)")
     from mavaug.mavlink import codec as C
     c = _client(url, timeout_s, C.PLANT)
     name = f"MAVAUG_D{motor}"
@@ -188,6 +211,30 @@ def thrust_loss_cmd(motor, d_pct, for_s, timeout_s, url):
         click.echo(f"after {for_s:g} s of {'vehicle' if vt else 'wall'} time: removing it")
         _set(c, name, 0.0, timeout_s)
     c.close()
+
+
+def _thrust_loss_can(via, motor, d_pct, for_s, timeout_s):
+    import time
+
+    from mavaug.can import CanIfaceError, EscParamError, set_esc_d
+    if not via.startswith("can:"):
+        _fail(f"--via {via!r}: expected can:IFACE[:CHANNEL], e.g. can:virtual or "
+              "can:udp_multicast")
+    try:
+        held = set_esc_d(via, motor, d_pct, timeout_s)
+        click.echo(f"ESC of motor {motor}: thr_offset_pct = {held:g}")
+        if for_s:
+            time.sleep(for_s)
+            click.echo(f"after {for_s:g} s of wall time: removing it")
+            held = set_esc_d(via, motor, 0.0, timeout_s)
+            click.echo(f"ESC of motor {motor}: thr_offset_pct = {held:g}")
+    except CanIfaceError as exc:
+        _fail(f"--via {via!r}: {exc}")
+    except EscParamError as exc:
+        _fail(f"{exc}: the ESC did not acknowledge", 1)
+    if abs(held - (0.0 if for_s else d_pct)) > 1e-3:
+        click.echo(f"ESC of motor {motor}: REJECTED (holds {held:g})", err=True)
+        sys.exit(1)
 
 
 @inject_group.command("load")

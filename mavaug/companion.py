@@ -155,8 +155,11 @@ class Companion:
     def __init__(self, link: UdpLink, law_file: LawFile, vehicle: VehicleConfig,
                  engaged: bool = True, tlog_path=None, csv_path=None, out=None,
                  status_period_s: float = 1.0, estimates_hz: float = 50.0,
-                 lockstep_stale_s: float = 1.0, record: bool = False, quiet: bool = False):
+                 lockstep_stale_s: float = 1.0, record: bool = False, quiet: bool = False,
+                 esc_listener=None):
         self.link = link
+        #: optional DroneCAN ESC listener (mavaug.can.EscBusListener): per-motor d_hat
+        self.esc = esc_listener
         self.law_file = law_file
         self.vehicle = vehicle
         self.start_engaged = engaged
@@ -299,6 +302,9 @@ class Companion:
                 "stale_events"]
         for name in self.aug.law.estimates(self.aug.state):
             cols += [f"{name}_{a}" for a in _AXES]
+        if self.esc is not None:
+            cols += [f"d_hat_{i + 1}_pct" for i in range(len(self.esc.status()["d_hat_pct"]))]
+            cols += ["faulty_motor"]
         return cols
 
     # ------------------------------------------------------------------------------------------
@@ -332,7 +338,7 @@ class Companion:
         stale_wall = self.lockstep_stale_s if info.lockstep else aug.cfg.stale_s
         est_every = max(1, int(round((1.0 / dt_nom) / self.estimates_hz))) if self.estimates_hz > 0 else 0
         want_est = self.csv is not None or self.recorder is not None
-        law, csv, rec = aug.law, self.csv, self.recorder
+        law, csv, rec, esc = aug.law, self.csv, self.recorder, self.esc
         plant_addr = info.addr
         imu_type, act_type, att_type = C.Imu, C.ActuatorTarget, C.Attitude
 
@@ -496,6 +502,8 @@ class Companion:
             win_lat.append(lat_us)
             win_ticks += 1
             st.ticks += 1
+            if esc is not None:
+                esc.poll(t_us * 1e-6)
             if self.tlog is not None:
                 self.tlog.write(answer)
             if est_every and st.ticks % est_every == 0:
@@ -508,6 +516,9 @@ class Companion:
                            1 if aug.fault_latched else 0, st.stale_events]
                     for v in est.values():
                         row += v
+                    if esc is not None:
+                        es = esc.status()
+                        row += [*es["d_hat_pct"], es["faulty_motor"] or 0]
                     csv.row(row)
                 if rec is not None:
                     rec.add(t_us, omega, u_b, u_a, euler, aug.gain, est)
@@ -547,6 +558,11 @@ class Companion:
         frames.append(enc.named_value_float(ms, "mvg_eng", 1.0 if aug.engaged else 0.0))
         frames.append(enc.named_value_float(ms, "mvg_stale", 1.0 if aug.stale else 0.0))
         frames.append(enc.named_value_float(ms, "mvg_fault", 1.0 if aug.fault_latched else 0.0))
+        if self.esc is not None:
+            es = self.esc.status()
+            for i, d in enumerate(es["d_hat_pct"]):
+                frames.append(enc.named_value_float(ms, f"mvg_dhat{i + 1}", d))
+            frames.append(enc.named_value_float(ms, "mvg_dfault", float(es["faulty_motor"] or 0)))
         return frames
 
     def _on_command(self, ev: C.CommandLong, addr) -> None:
@@ -598,13 +614,16 @@ class Companion:
                 f"p99 {p99:6.0f} us  missed {missed}{vmiss}  "
                 f"{'engaged' if aug.engaged else 'disengaged'} gain {aug.gain:4.2f}  "
                 f"u_a [{u[0]:+.3f} {u[1]:+.3f} {u[2]:+.3f}] N m  {dtxt}"
-                + (("  " + " ".join(flags)) if flags else ""))
+                + (("  " + " ".join(flags)) if flags else "")
+                + (("  " + self.esc.status_line()) if self.esc is not None else ""))
 
     def close(self) -> None:
         for w in (self.tlog, self.csv):
             if w is not None:
                 w.close()
         self.link.close()
+        if self.esc is not None:
+            self.esc.close()
 
 
 def _c1(x: float) -> float:

@@ -44,9 +44,13 @@ DEFAULT_OUTS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
               help="Lockstep: bounded wait for each tick's u_a (wall s).")
 @click.option("--stats-json", "stats_path", type=click.Path(dir_okay=False),
               help="Write the run's counters as JSON here at exit.")
+@click.option("--can", "can_spec", metavar="IFACE[:CHANNEL]",
+              help="Put the motors on a DroneCAN bus (python-can interface: virtual, "
+                   "udp_multicast, socketcan): RawCommand from the FC node, esc.Status and a "
+                   "thr_offset_pct (d) parameter from four ESC nodes.")
 @click.option("--quiet", is_flag=True, help="Only errors and the final summary.")
 def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_path, wait_s,
-         ua_timeout_s, ls_timeout_s, stats_path, quiet):
+         ua_timeout_s, ls_timeout_s, stats_path, can_spec, quiet):
     """Run the SITL plant and serve it over MAVLink 2 (sysid 1, compid 1)."""
     from mavaug.config import ConfigError, load_scenario, load_vehicle
     from mavaug.mavlink.link import LinkError, open_link
@@ -91,10 +95,18 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
         fail(str(exc))
 
     plant = Plant(vehicle, scenario.config if scenario else None)
+    can_bus = None
+    if can_spec:
+        from mavaug.can import CanIfaceError
+        from sitl_plant.can_bus import CanEscBus
+        try:
+            can_bus = CanEscBus(plant, can_spec)
+        except (CanIfaceError, OSError) as exc:
+            fail(f"--can {can_spec!r}: {exc}")
     cfg = EndpointConfig(lockstep=lockstep, duration_s=duration_s, ua_timeout_s=ua_timeout_s,
                          lockstep_timeout_s=ls_timeout_s, wait_companion_s=wait_s)
     log = (lambda s: None) if quiet else (lambda s: click.echo(s, err=True))
-    ep = PlantEndpoint(plant, links, cfg, tlog=tlog, csv=csv, log=log)
+    ep = PlantEndpoint(plant, links, cfg, tlog=tlog, csv=csv, log=log, can_bus=can_bus)
     ep.install_signal_handlers()
     mode = "lockstep" if lockstep else "realtime"
     log(f"sitl-plant: {mode}, {1.0 / plant.dt_s:g} Hz control, {vehicle.mode} mode, "
@@ -112,6 +124,8 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
                                err=True)
         for ln in links:
             ln.close()
+        if can_bus is not None:
+            can_bus.close()
     click.echo(ep.summary(), err=True)
     if stats_path:
         with open(stats_path, "w") as fh:

@@ -162,8 +162,10 @@ class PlantEndpoint:
                    "u_a_echo_s")
 
     def __init__(self, plant, links, config: EndpointConfig | None = None, tlog=None, csv=None,
-                 log=None):
+                 log=None, can_bus=None):
         self.plant = plant
+        #: optional ESC bus (sitl_plant.can_bus.CanEscBus), serviced once per tick after advance
+        self.can_bus = can_bus
         self.links = list(links)
         self.cfg = config or EndpointConfig()
         self.tlog = tlog
@@ -620,6 +622,8 @@ class PlantEndpoint:
             u_a = (0.0, 0.0, 0.0)
         tr = plant.truth if self.csv is not None else None  # the state at t_k, as the engine logs
         info = plant.advance(u_a)
+        if self.can_bus is not None:
+            self.can_bus.service()
         st.ticks += 1
         if tr is not None:
             self.csv.row((tel.tick, tel.time_s, *tr.euler_rad, *tel.ref_euler_rad,
