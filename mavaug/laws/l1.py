@@ -113,12 +113,17 @@ class L1Law:
         self.p = params
         self._pb = params.pb
         self._a = tuple(k * a + params.l_gain_1_s for k, a in zip(params.k0, params.a0))
-        # per estimate j and axis i: bound centre, and the inner radius^2 h^2 / (1 + eps) inside
-        # which Proj(theta, y) = y
-        self._centre = tuple(tuple(0.5 * (l + h) for l, h in zip(lo, hi))
-                             for lo, hi in zip(params.lo, params.hi))
-        self._inner2 = tuple(tuple((0.5 * (h - l)) ** 2 / (1.0 + params.eps)
-                                   for l, h in zip(lo, hi)) for lo, hi in zip(params.lo, params.hi))
+        # per axis i: K0, P B, the u_a clamp, and per estimate j the bound's centre, the inner
+        # radius^2 h^2 / (1 + eps) inside which Proj(theta, y) = y, and the bound itself
+        n_est = len(params.lo)
+        self._axis = tuple(
+            (params.k0[i], self._pb[i], params.u_limit_nm[i],
+             tuple(0.5 * (params.lo[j][i] + params.hi[j][i]) for j in range(n_est)),
+             tuple((0.5 * (params.hi[j][i] - params.lo[j][i])) ** 2 / (1.0 + params.eps)
+                   for j in range(n_est)),
+             tuple(params.lo[j][i] for j in range(n_est)),
+             tuple(params.hi[j][i] for j in range(n_est)))
+            for i in range(3))
 
     @property
     def kind(self) -> str:
@@ -152,7 +157,7 @@ class L1Law:
             s.f_prev[:] = f
         if dt_s != s._dt:
             s._dt = dt_s
-            s._phi = [math.exp(a * dt_s) for a in self._a]
+            s._phi = [(math.exp(a * dt_s), (math.exp(a * dt_s) - 1.0) / a) for a in self._a]
         gb_old = s.g_b
         ga_old = s.g_a
         ubp = s.u_b_prev
@@ -166,79 +171,77 @@ class L1Law:
         e = s.e
         sua = s.u_a
         gam1, gam2, gam3, gam4, gam5 = p.gamma
-        lo, hi, eps, kf = p.lo, p.hi, p.eps, p.k_filter_1_s
-        cen, r2 = self._centre, self._inner2
+        eps, kf = p.eps, p.k_filter_1_s
         phis = s._phi
         direct = p.direct
+        exp = math.exp
         out = [0.0, 0.0, 0.0]
-        for i in range(3):
-            k0 = p.k0[i]
-            a = self._a[i]
-            gbm = 0.5 * (gb_old[i] + gb[i])
+        for i, (k0, pb, lim, C, R, LO, HI) in enumerate(self._axis):
+            gbi = gb[i]
+            gbm = 0.5 * (gb_old[i] + gbi)
             gam = 0.5 * (ga_old[i] + ga[i])
             wi = w[i]
-            gbi = gb[i]
             fi = f[i]
             # predictor over [k-1, k]: d wh = a wh + c, c held (exact exponential step)
             wm = 0.5 * (wp[i] + wi)
             c = k0 * (gbm + a1[i] * wm + a2[i] * gbm + lam[i] * gam + sig[i]
                       + a3[i] * 0.5 * (fp[i] + fi)) - L * wm
-            phi = phis[i]
-            wh[i] = phi * wh[i] + (phi - 1.0) / a * c
-            ei = wh[i] - wi
+            phi, psi = phis[i]
+            whi = phi * wh[i] + psi * c
+            wh[i] = whi
+            ei = whi - wi
             e[i] = ei
-            g = -ei * self._pb[i]   # -e P B
+            g = -ei * pb   # -e P B
             # adaptive laws (Eqs. 33-37). Fast path: inside the inner set the projection is the
             # identity; anything else (near or past the bound, non-finite) goes to proj_step.
             x = a1[i]
             y = gam1 * wi * g
-            d = x - cen[0][i]
+            d = x - C[0]
             nx = x + dt_s * y
-            if d * d <= r2[0][i] and lo[0][i] <= nx <= hi[0][i]:
+            if d * d <= R[0] and LO[0] <= nx <= HI[0]:
                 a1[i] = nx
             else:
-                a1[i] = proj_step(x, y, dt_s, lo[0][i], hi[0][i], eps)
+                a1[i] = proj_step(x, y, dt_s, LO[0], HI[0], eps)
             x = a2[i]
             y = gam2 * gbi * g
-            d = x - cen[1][i]
+            d = x - C[1]
             nx = x + dt_s * y
-            if d * d <= r2[1][i] and lo[1][i] <= nx <= hi[1][i]:
+            if d * d <= R[1] and LO[1] <= nx <= HI[1]:
                 a2[i] = nx
             else:
-                a2[i] = proj_step(x, y, dt_s, lo[1][i], hi[1][i], eps)
+                a2[i] = proj_step(x, y, dt_s, LO[1], HI[1], eps)
             if gam3:
                 x = a3[i]
                 y = gam3 * fi * g
-                d = x - cen[2][i]
+                d = x - C[2]
                 nx = x + dt_s * y
-                if d * d <= r2[2][i] and lo[2][i] <= nx <= hi[2][i]:
+                if d * d <= R[2] and LO[2] <= nx <= HI[2]:
                     a3[i] = nx
                 else:
-                    a3[i] = proj_step(x, y, dt_s, lo[2][i], hi[2][i], eps)
+                    a3[i] = proj_step(x, y, dt_s, LO[2], HI[2], eps)
             x = lam[i]
             y = gam4 * ga[i] * g
-            d = x - cen[3][i]
+            d = x - C[3]
             nx = x + dt_s * y
-            if d * d <= r2[3][i] and lo[3][i] <= nx <= hi[3][i]:
+            if d * d <= R[3] and LO[3] <= nx <= HI[3]:
                 lam[i] = nx
             else:
-                lam[i] = proj_step(x, y, dt_s, lo[3][i], hi[3][i], eps)
+                lam[i] = proj_step(x, y, dt_s, LO[3], HI[3], eps)
             x = sig[i]
             y = gam5 * g
-            d = x - cen[4][i]
+            d = x - C[4]
             nx = x + dt_s * y
-            if d * d <= r2[4][i] and lo[4][i] <= nx <= hi[4][i]:
+            if d * d <= R[4] and LO[4] <= nx <= HI[4]:
                 sig[i] = nx
             else:
-                sig[i] = proj_step(x, y, dt_s, lo[4][i], hi[4][i], eps)
+                sig[i] = proj_step(x, y, dt_s, LO[4], HI[4], eps)
             # control law (Eq. 32): u* cancels the estimated uncertainty
             li = lam[i]
             u_star = -(a1[i] * wi + a2[i] * gbi + sig[i] + a3[i] * fi) / li
             if direct:
                 ua = u_star
             else:
-                ua = u_star + (sua[i] - u_star) * math.exp(-kf * li * dt_s)
-            lim = p.u_limit_nm[i]
+                ua = u_star + (sua[i] - u_star) * exp(-kf * li * dt_s)
             if ua != ua:  # NaN from a degenerate input: the safe value
                 ua = 0.0
             ua = lim if ua > lim else (-lim if ua < -lim else ua)
