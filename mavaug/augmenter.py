@@ -9,11 +9,15 @@ What it guarantees, whatever the law or the input does:
 - u_a limit: |u_a| <= min(u_a_limit_nm, torque limit) per axis, and u_a is always finite.
 - bumpless switching: engage/disengage move a gain between 0 and 1 over ``ramp_s``; while a
   transition lasts (ramp, stale fade, fault fade) the output also moves at most
-  ``rate_limit_frac_per_s`` * torque limit per second (5/s = 1 % per step at 500 Hz).
+  ``rate_limit_frac_per_s`` * torque limit per second (5/s = 1 % per step at 500 Hz), and at
+  most that much per nominal control period in any one output, however late the call.
 - stale input (no fresh sample for ``stale_s``): adaptation freezes, u_a fades to 0 at the rate
-  limit; when samples return the gain ramps in again from 0.
+  limit; when samples return before the fade reached 0, u_a moves back from where it got to at
+  the rate limit (a late datagram costs a few steps, not a new ramp); after a fade to 0 the
+  gain ramps in again from 0.
 - exploding or non-finite law state: the law is reset to its safe state, a fault is latched in
-  the status, and u_a fades to 0. ``engage()`` clears the latch.
+  the status, and u_a fades to 0 at the rate limit and stays 0 (the vehicle on its baseline)
+  while the latch holds. ``engage()`` clears the latch.
 
 The law keeps adapting while disengaged (the predictor is told the applied u_a is 0), so engaging
 ramps in an estimate that is already converged.
@@ -117,8 +121,10 @@ class Augmenter:
             self.dt_clamped += 1
             dt = min(max(dt, self.cfg.dt_min_s), self.cfg.dt_max_s)
         if self.stale:
+            # fresh again: from where the fade got to, at the rate limit (a short gap costs a
+            # few steps, not a new ramp); a fade that reached zero left the gain at 0, so after
+            # a real outage the gain ramps in again from 0
             self.stale = False
-            self.gain = 0.0
             self.transition = True
         self.t_last_s = t_s
         self.samples += 1
@@ -134,6 +140,10 @@ class Augmenter:
         if not ok:
             self._fault(self.fault_reason or "non-finite or exploding law state")
             raw = _ZERO3
+        elif self.fault_latched:
+            # latched: the reset law keeps running (engage() ramps in a fresh estimate) but its
+            # output is not used: u_a fades to 0 at the rate limit and stays there
+            raw = _ZERO3
         target_gain = 1.0 if (self.engaged and not self.fault_latched) else 0.0
         return self._output(raw, target_gain, dt, t_s)
 
@@ -146,9 +156,11 @@ class Augmenter:
             return self.u_a_nm
         dt = self.nominal_dt_s if self._t_out_s is None else max(0.0, t_s - self._t_out_s)
         dt = min(dt, self.cfg.dt_max_s)
-        self.gain = 0.0
         self.transition = True
-        return self._output(_ZERO3, 0.0, dt, t_s, fade_only=True)
+        u = self._output(_ZERO3, 0.0, dt, t_s, fade_only=True)
+        if u[0] == 0.0 and u[1] == 0.0 and u[2] == 0.0:
+            self.gain = 0.0  # faded out: like a disengage, fresh samples ramp in from 0
+        return u
 
     # -- internals ----------------------------------------------------------------------------
     def _applied(self, u_b: Vec3, u_a: Vec3) -> Vec3:
@@ -179,8 +191,12 @@ class Augmenter:
             elif self.gain > target_gain:
                 self.gain = max(target_gain, self.gain - step)
         g = self.gain
-        # the rate budget is the time since the last output, never the (clamped) law dt
+        # the rate budget is the time since the last output, never the (clamped) law dt, and at
+        # most one nominal period: a late or missed sample never buys a bigger step (each output
+        # moves at most 1 % of the limit at 500 Hz; the transition then takes a little longer)
         dt_out = dt if self._t_out_s is None else min(dt, max(0.0, t_s - self._t_out_s))
+        if dt_out > self.nominal_dt_s:
+            dt_out = self.nominal_dt_s
         new = []
         done = g == target_gain
         for i in range(3):

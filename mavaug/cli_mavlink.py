@@ -22,6 +22,33 @@ def _fail(msg: str, code: int = 2):
     sys.exit(code)
 
 
+def _remember_key(ctx, _param, value):
+    if value is not None:
+        ctx.meta["mavaug_signing_key"] = value
+    return value
+
+
+#: ``--signing-key FILE`` on connect, inject *, engage, disengage (read by :func:`_signing`)
+_signing_opt = click.option(
+    "--signing-key", type=click.Path(dir_okay=False), expose_value=False, callback=_remember_key,
+    help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits): sign what is sent and "
+         "accept only frames signed with this key (docs/MAVLINK.md, Signing).")
+
+
+def _signing(identity, link_id: int = 0):
+    """The Signing of ``--signing-key`` for ``identity`` (None without the option); a key file
+    that is missing, unreadable or of the wrong size is a usage error (exit 2), its content is
+    never shown."""
+    path = click.get_current_context().meta.get("mavaug_signing_key")
+    if path is None:
+        return None
+    from mavaug.mavlink.signing import SigningKeyError, from_key_file
+    try:
+        return from_key_file(path, identity[0], identity[1], link_id=link_id)
+    except SigningKeyError as exc:
+        _fail(str(exc))
+
+
 def _load_config(config_path, law: str, law_file_path):
     """(vehicle, law_file) from a scenario or vehicle TOML (default configs/vehicle.toml)."""
     from mavaug.config import ConfigError, law_for, load_law, load_scenario, load_vehicle
@@ -56,8 +83,8 @@ def _load_config(config_path, law: str, law_file_path):
               "(default configs/vehicle.toml).")
 @click.option("--law-file", "law_file_path", help="Law TOML (default: the scenario's, else "
               "configs/<law>.toml).")
-@click.option("--log", "tlog_path", type=click.Path(dir_okay=False), help="Write a .tlog.")
-@click.option("--csv", "csv_path", type=click.Path(dir_okay=False), help="One row per tick.")
+@click.option("--log", "tlog_path", type=click.Path(), help="Write a .tlog.")
+@click.option("--csv", "csv_path", type=click.Path(), help="One row per tick.")
 @click.option("--duration", "duration_s", type=click.FloatRange(min=0, min_open=True),
               help="Wall seconds to run (default: until Ctrl-C).")
 @click.option("--disengaged", is_flag=True, help="Start with the adaptive layer off "
@@ -67,6 +94,7 @@ def _load_config(config_path, law: str, law_file_path):
 @click.option("--status-period", type=click.FloatRange(min=0, min_open=True), default=1.0,
               show_default=True, help="Seconds between status lines.")
 @click.option("--quiet", is_flag=True, help="No status lines.")
+@_signing_opt
 @click.option("--can", "can_spec", metavar="IFACE[:CHANNEL]",
               help="Also listen to the ESCs' DroneCAN esc.Status on this python-can interface "
                    "(virtual, udp_multicast, socketcan) and estimate each motor's d_hat.")
@@ -78,7 +106,10 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     from mavaug.mavlink.link import LinkError, UdpLink
     from mavaug.mavlink.tlog import LogError
 
+    from mavaug.mavlink import codec as C
+
     vehicle, lf = _load_config(config_path, law, law_file_path)
+    signing = _signing(C.COMPANION)
     try:
         link = UdpLink(url)
     except LinkError as exc:
@@ -94,7 +125,7 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     try:
         comp = Companion(link, lf, vehicle, engaged=not disengaged, tlog_path=tlog_path,
                          csv_path=csv_path, status_period_s=status_period, quiet=quiet,
-                         esc_listener=esc)
+                         esc_listener=esc, signing=signing)
     except LogError as exc:
         link.close()
         if esc is not None:
@@ -129,10 +160,13 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
         if w is not None and w.error:
             click.echo(f"mavaug: log error: {w.error} ({w.dropped} records dropped)", err=True)
     d = st.as_dict()
+    drops = ", ".join(f"{k} {v}" for k, v in sorted(st.drops.items()) if v)
     click.echo(f"mavaug: done: {st.ticks} ticks in {st.wall_s:.2f} s, latency p50 "
                f"{d['latency_p50_us']:.0f} us p99 {d['latency_p99_us']:.0f} us, missed "
                f"{st.missed_ticks}, stale events {st.stale_events}, drops "
-               f"{sum(st.drops.values())}")
+               f"{sum(st.drops.values())}" + (f" ({drops})" if drops else "")
+               + (f", datagrams {comp.dec.datagrams}" if drops else "")
+               + (f", signing {comp.signing.stats()}" if comp.signing is not None else ""))
     sys.exit(0)
 
 
@@ -141,10 +175,11 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
 
 
 def _client(url, timeout_s, who):
+    from mavaug.mavlink import codec as C
     from mavaug.mavlink.client import GcsClient, NoAnswer
     from mavaug.mavlink.link import LinkError
     try:
-        c = GcsClient(url)
+        c = GcsClient(url, signing=_signing(C.GCS))
     except LinkError as exc:
         _fail(str(exc))
     try:
@@ -179,8 +214,13 @@ def inject_group():
 
 
 _url_arg = click.argument("url")
-_timeout_opt = click.option("--timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True),
-                            default=5.0, show_default=True, help="Seconds to wait for answers.")
+_timeout_only = click.option("--timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True),
+                             default=5.0, show_default=True, help="Seconds to wait for answers.")
+
+
+def _timeout_opt(f):
+    """--timeout and --signing-key: every command that talks to the vehicle or companion."""
+    return _signing_opt(_timeout_only(f))
 
 
 @inject_group.command("thrust-loss")

@@ -40,9 +40,17 @@ from mavaug.config import LawFile, VehicleConfig
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
 from mavaug.mavlink.link import UdpLink, monotonic, monotonic_ns
-from mavaug.mavlink.tlog import CsvWriter, TlogWriter
+from mavaug.mavlink.tlog import CsvWriter, TlogWriter, check_writable, log_status
 
 ESTIMATE_VECTS = ("alpha1", "alpha2", "lam", "sigma", "omega_hat", "e")
+#: the vehicle parameters read at connect, and the values a vehicle can have (anything else is
+#: dropped as ``implausible_param`` and the value still awaited; the codec already dropped
+#: NaN / inf): torque limits in (0, 1000] N m, a lockstep flag 0 or 1, a rate in [1, 20000] Hz
+PARAM_PLAUSIBLE = {
+    **{n: (lambda v: 0.0 < v <= 1000.0) for n in C.TORQUE_LIMIT_PARAMS},
+    "SIM_LOCKSTEP": lambda v: v in (0.0, 1.0),
+    "SIM_RATE_HZ": lambda v: 1.0 <= v <= 20000.0,
+}
 _AXES = ("x", "y", "z")
 
 
@@ -150,14 +158,18 @@ class Companion:
         Where status lines and messages go (default: stdout).
     record : bool
         Keep per-tick records in :attr:`recorder`.
+    signing : mavaug.mavlink.signing.Signing, optional
+        Sign every frame sent, and accept only frames signed with the same key (docs/MAVLINK.md
+        "Signing").
     """
 
     def __init__(self, link: UdpLink, law_file: LawFile, vehicle: VehicleConfig,
                  engaged: bool = True, tlog_path=None, csv_path=None, out=None,
                  status_period_s: float = 1.0, estimates_hz: float = 50.0,
                  lockstep_stale_s: float = 1.0, record: bool = False, quiet: bool = False,
-                 esc_listener=None):
+                 esc_listener=None, signing=None):
         self.link = link
+        self.signing = signing
         #: optional DroneCAN ESC listener (mavaug.can.EscBusListener): per-motor d_hat
         self.esc = esc_listener
         self.law_file = law_file
@@ -168,7 +180,7 @@ class Companion:
         self.status_period_s = status_period_s
         self.estimates_hz = estimates_hz
         self.lockstep_stale_s = lockstep_stale_s
-        self.enc = C.Encoder(*C.COMPANION)
+        self.enc = C.Encoder(*C.COMPANION, signer=signing.signer if signing else None)
         # ATTITUDE is decoded only to log it (the law needs the rate and u_b alone)
         logging_attitude = bool(csv_path) or record
         self.dec = C.Decoder(C.companion_allow_list(ground=[(255, None), (245, None)]),
@@ -176,9 +188,13 @@ class Companion:
                                      *((M.MAVLINK_MSG_ID_ATTITUDE,) if logging_attitude else ()),
                                      M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
                                      M.MAVLINK_MSG_ID_PARAM_VALUE, M.MAVLINK_MSG_ID_COMMAND_LONG,
-                                     M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_STATUSTEXT))
+                                     M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_STATUSTEXT),
+                             verifier=signing.verifier if signing else None)
         self.stats = CompanionStats(drops=self.dec.drops)
-        self.tlog = TlogWriter(tlog_path) if tlog_path else None
+        # a log that cannot be written is an error now; one that fails later stops, not control
+        self.tlog = TlogWriter(tlog_path, on_error=self._log_failed) if tlog_path else None
+        if csv_path:
+            check_writable(csv_path)  # its columns are known at connect, its path now
         self.csv = None
         self._csv_path = csv_path
         self.recorder = Recorder() if record else None
@@ -213,6 +229,9 @@ class Companion:
     def _log_rx(self, items) -> None:
         if self.tlog is not None and items:
             self.tlog.write_many([f for _, f in items])
+
+    def _log_failed(self, msg: str) -> None:
+        self.out(f"mavaug: {msg}")  # shown even with --quiet: the run goes on without that log
 
     # ------------------------------------------------------------------------------------------
     # connect
@@ -271,7 +290,7 @@ class Companion:
         self.aug = Augmenter(self.law_file, veh, engaged=self.start_engaged)
         self.dec.reset_time()
         if self._csv_path:
-            self.csv = CsvWriter(self._csv_path, self.csv_columns())
+            self.csv = CsvWriter(self._csv_path, self.csv_columns(), on_error=self._log_failed)
         return self.info
 
     def _fetch_params(self, addr, names, timeout_s: float) -> dict:
@@ -291,6 +310,11 @@ class Companion:
             self._log_rx(items)
             for ev, _ in items:
                 if type(ev) is C.ParamValue and (ev.sysid, ev.compid) == C.PLANT:
+                    ok = PARAM_PLAUSIBLE.get(ev.param_id)
+                    if ok is not None and not ok(ev.value):
+                        # a value no vehicle has (a forged or corrupt PARAM_VALUE): keep waiting
+                        self.dec.drops["implausible_param"] += 1
+                        continue
                     got[ev.param_id] = ev.value
         self._params.update(got)
         return got
@@ -360,6 +384,25 @@ class Companion:
         hist = st.latency_hist_us
         stale_next = None
 
+        def stale_check(now):
+            # -- stale input: nothing fresh for stale_wall. Called when the socket is empty,
+            # and also after a datagram that completed no tick: a flood of junk (or of anything
+            # but telemetry) must not hide that the telemetry stopped
+            nonlocal stale_next
+            if last_t_us is not None and now - last_fresh_wall >= stale_wall:
+                if stale_next is None:
+                    stale_next = now
+                    st.stale_events += 1
+                if now >= stale_next:
+                    t_est = last_t_us * 1e-6 + (now - last_fresh_wall)
+                    u = aug.step_stale(t_est)
+                    st.stale_steps += 1
+                    # echo the last tick seen: the vehicle drops it once older than its timeout
+                    self._send([enc.set_actuator_control_target(
+                        last_t_us, (_c1(u[0] / l0), _c1(u[1] / l1), _c1(u[2] / l2)))],
+                        plant_addr)
+                    stale_next = now + dt_nom
+
         inf = math.inf
         next_house = t_start
         self._send([self._heartbeat()], plant_addr)
@@ -411,27 +454,13 @@ class Companion:
                 timeout = max(0.0, min(0.05, last_fresh_wall + stale_wall - now))
             got = link.recv(timeout)
             if got is None:
-                # -- stale input: nothing fresh for stale_wall, and the socket is empty --------
-                now = monotonic()
-                if last_t_us is not None and now - last_fresh_wall >= stale_wall:
-                    if stale_next is None:
-                        stale_next = now
-                        st.stale_events += 1
-                    if now >= stale_next:
-                        t_est = last_t_us * 1e-6 + (now - last_fresh_wall)
-                        u = aug.step_stale(t_est)
-                        st.stale_steps += 1
-                        # echo the last tick seen: the vehicle drops it once older than its
-                        # timeout
-                        self._send([enc.set_actuator_control_target(
-                            last_t_us, (_c1(u[0] / l0), _c1(u[1] / l1), _c1(u[2] / l2)))],
-                            plant_addr)
-                        stale_next = now + dt_nom
+                stale_check(monotonic())
                 continue
             t_rx = monotonic_ns()
             data, addr = got
             items = dec.decode(data, with_frames=True)
             if not items:
+                stale_check(monotonic())
                 continue
             if self.tlog is not None:
                 self.tlog.write_many([f for _, f in items])
@@ -467,6 +496,7 @@ class Companion:
                     if (ev.sysid, ev.compid) == C.PLANT and not self.quiet:
                         self.out(f"mavaug: vehicle says: {ev.text}")
             if pend_omega is None or pend_ub is None:
+                stale_check(monotonic())
                 continue
             t_us, omega, ubn = pend_t, pend_omega, pend_ub
             pend_t = pend_omega = pend_ub = None
@@ -610,6 +640,9 @@ class Companion:
             flags.append(f"FAULT({aug.fault_reason})")
         vs = self.vehicle_status
         vmiss = f" vehicle-misses {vs.errors_count[0]}" if vs is not None else ""
+        lst = log_status(self.tlog, self.csv)
+        if lst:
+            flags.append(lst)
         return (f"mavaug: t={t:9.3f} s  rate {rate_hz:7.1f} Hz  latency p50 {p50:6.0f} us "
                 f"p99 {p99:6.0f} us  missed {missed}{vmiss}  "
                 f"{'engaged' if aug.engaged else 'disengaged'} gain {aug.gain:4.2f}  "
@@ -624,6 +657,8 @@ class Companion:
         self.link.close()
         if self.esc is not None:
             self.esc.close()
+        if self.signing is not None:
+            self.signing.close()  # the next run's signing timestamps start above this run's
 
 
 def _c1(x: float) -> float:

@@ -313,8 +313,8 @@ class AugmenterConfig:
     rate_limit_frac_per_s: float = _f(5.0, lo=0.0, lo_open=True)
     dt_min_s: float = _f(1.0e-4, lo=0.0, lo_open=True)
     dt_max_s: float = _f(0.02, lo=0.0, lo_open=True)
-    #: telemetry older than this freezes adaptation and ramps u_a to zero, s
-    stale_s: float = _f(0.01, lo=0.0, lo_open=True)
+    #: telemetry older than this freezes adaptation and ramps u_a to zero, s (2.5 periods at 500 Hz: detected within 3)
+    stale_s: float = _f(0.005, lo=0.0, lo_open=True)
     #: an estimate-state magnitude above this is treated as an exploding law
     explode_limit: float = _f(1.0e6, lo=0.0, lo_open=True)
 

@@ -2,6 +2,7 @@
 
     sitl-plant [--config F] [--scenario F] [--out URL ...] [--lockstep | --realtime]
                [--duration S] [--log F.tlog] [--csv F.csv] [--wait-companion S]
+               [--signing-key KEY]
 
 Defaults follow PX4's habit: ``--out udpout:127.0.0.1:14540`` (companion) and
 ``--out udpout:127.0.0.1:14550`` (ground station). ``--out udp:HOST:PORT`` binds a port and
@@ -32,9 +33,9 @@ DEFAULT_OUTS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
                    "(deterministic, faster than real time). Default: real time.")
 @click.option("--duration", "duration_s", type=float, default=None,
               help="Vehicle seconds to run (default: the scenario's duration, else forever).")
-@click.option("--log", "tlog_path", type=click.Path(dir_okay=False),
+@click.option("--log", "tlog_path", type=click.Path(),
               help="Write every frame sent and received to this .tlog.")
-@click.option("--csv", "csv_path", type=click.Path(dir_okay=False),
+@click.option("--csv", "csv_path", type=click.Path(),
               help="Write one row per tick (true attitude, reference, u_b, u_a, u_cmd).")
 @click.option("--wait-companion", "wait_s", type=float, default=0.0, show_default=True,
               help="Before tick 0, wait this many wall seconds for a companion heartbeat.")
@@ -48,9 +49,12 @@ DEFAULT_OUTS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
               help="Put the motors on a DroneCAN bus (python-can interface: virtual, "
                    "udp_multicast, socketcan): RawCommand from the FC node, esc.Status and a "
                    "thr_offset_pct (d) parameter from four ESC nodes.")
+@click.option("--signing-key", "key_path", type=click.Path(dir_okay=False),
+              help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits): sign every "
+                   "frame, and accept only frames signed with this key (docs/MAVLINK.md).")
 @click.option("--quiet", is_flag=True, help="Only errors and the final summary.")
 def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_path, wait_s,
-         ua_timeout_s, ls_timeout_s, stats_path, can_spec, quiet):
+         ua_timeout_s, ls_timeout_s, stats_path, can_spec, key_path, quiet):
     """Run the SITL plant and serve it over MAVLink 2 (sysid 1, compid 1)."""
     from mavaug.config import ConfigError, load_scenario, load_vehicle
     from mavaug.mavlink.link import LinkError, open_link
@@ -79,6 +83,14 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
         fail(str(exc))
     if duration_s is None and scenario is not None:
         duration_s = scenario.config.duration_s
+    signing = None
+    if key_path:
+        from mavaug.mavlink import codec as C
+        from mavaug.mavlink.signing import SigningKeyError, from_key_file
+        try:
+            signing = from_key_file(key_path, *C.PLANT, link_id=0)
+        except SigningKeyError as exc:
+            fail(str(exc))
     links = []
     try:
         for url in outs or DEFAULT_OUTS:
@@ -86,11 +98,15 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
     except LinkError as exc:
         fail(str(exc))
     tlog = csv = None
+
+    def log_failed(msg):  # even with --quiet: the run goes on without that log
+        click.echo(f"sitl-plant: {msg}", err=True)
+
     try:
         if tlog_path:
-            tlog = TlogWriter(tlog_path)
+            tlog = TlogWriter(tlog_path, on_error=log_failed)
         if csv_path:
-            csv = CsvWriter(csv_path, PlantEndpoint.CSV_COLUMNS)
+            csv = CsvWriter(csv_path, PlantEndpoint.CSV_COLUMNS, on_error=log_failed)
     except LogError as exc:
         fail(str(exc))
 
@@ -106,7 +122,8 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
     cfg = EndpointConfig(lockstep=lockstep, duration_s=duration_s, ua_timeout_s=ua_timeout_s,
                          lockstep_timeout_s=ls_timeout_s, wait_companion_s=wait_s)
     log = (lambda s: None) if quiet else (lambda s: click.echo(s, err=True))
-    ep = PlantEndpoint(plant, links, cfg, tlog=tlog, csv=csv, log=log, can_bus=can_bus)
+    ep = PlantEndpoint(plant, links, cfg, tlog=tlog, csv=csv, log=log, can_bus=can_bus,
+                       signing=signing)
     ep.install_signal_handlers()
     mode = "lockstep" if lockstep else "realtime"
     log(f"sitl-plant: {mode}, {1.0 / plant.dt_s:g} Hz control, {vehicle.mode} mode, "
@@ -126,10 +143,15 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
             ln.close()
         if can_bus is not None:
             can_bus.close()
+        if signing is not None:
+            signing.close()
     click.echo(ep.summary(), err=True)
     if stats_path:
+        d = ep.stats.as_dict()
+        if signing is not None:
+            d["signing"] = signing.stats()
         with open(stats_path, "w") as fh:
-            json.dump(ep.stats.as_dict(), fh)
+            json.dump(d, fh)
     sys.exit(0)
 
 

@@ -75,6 +75,7 @@ from dataclasses import dataclass, field
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
 from mavaug.mavlink.link import Poller, monotonic
+from mavaug.mavlink.tlog import log_status
 
 GROUND_SYSIDS = (255, 245)  # QGroundControl / MAVProxy / mavutil use 255, MAVSDK 245
 
@@ -153,6 +154,10 @@ class PlantEndpoint:
         vehicle time its echo named (-1: none).
     log : callable(str), optional
         Where messages go (default: stderr).
+    signing : mavaug.mavlink.signing.Signing, optional
+        Sign every frame sent; accept only frames signed with the same key (unsigned, MAVLink 1,
+        wrong-key and replayed frames are dropped and counted before any logic sees them, so an
+        unsigned HEARTBEAT never marks the companion live and an unsigned u_a never flies).
     """
 
     CSV_COLUMNS = ("tick", "t_s", "roll_rad", "pitch_rad", "yaw_rad", "ref_roll_rad",
@@ -162,8 +167,9 @@ class PlantEndpoint:
                    "u_a_echo_s")
 
     def __init__(self, plant, links, config: EndpointConfig | None = None, tlog=None, csv=None,
-                 log=None, can_bus=None):
+                 log=None, can_bus=None, signing=None):
         self.plant = plant
+        self.signing = signing
         #: optional ESC bus (sitl_plant.can_bus.CanEscBus), serviced once per tick after advance
         self.can_bus = can_bus
         self.links = list(links)
@@ -171,7 +177,7 @@ class PlantEndpoint:
         self.tlog = tlog
         self.csv = csv
         self.log = log or (lambda s: print(s, file=sys.stderr, flush=True))
-        self.enc = C.Encoder(*C.PLANT)
+        self.enc = C.Encoder(*C.PLANT, signer=signing.signer if signing else None)
         ground = [(s, None) for s in GROUND_SYSIDS]
         self.dec = C.Decoder(
             C.plant_allow_list(companions=self.cfg.companions, ground=ground),
@@ -180,7 +186,8 @@ class PlantEndpoint:
                     M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_COMMAND_LONG,
                     M.MAVLINK_MSG_ID_COMMAND_ACK, M.MAVLINK_MSG_ID_PARAM_VALUE,
                     M.MAVLINK_MSG_ID_STATUSTEXT, M.MAVLINK_MSG_ID_DEBUG_VECT,
-                    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT))
+                    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT),
+            verifier=signing.verifier if signing else None)
         self.stats = EndpointStats(drops=self.dec.drops)
         self.poller = Poller(self.links)
         self.lim = tuple(plant.torque_limit_nm)
@@ -536,6 +543,9 @@ class PlantEndpoint:
             ready = self.poller.wait(min(end - now, max(0.0, self._next_hb - now), 0.05))
             if ready:
                 self._drain(ready)
+            for w in (self.tlog, self.csv):  # idle: what the logs hold goes out within flush_s
+                if w is not None:
+                    w.poll()
         return False
 
     def run(self) -> EndpointStats:
@@ -640,7 +650,8 @@ class PlantEndpoint:
                 f"{s.wall_s:.3f} s wall ({rate:.0f} ticks/s); u_a applied on {s.ua_applied_ticks}"
                 f" ticks; lockstep misses {s.lockstep_misses}; u_a timeouts {s.ua_timeout_ticks}; "
                 f"late u_a {s.late_u_a}; overruns {s.overruns}; PARAM_SET {s.param_sets} "
-                f"(rejected {s.param_rejected}); drops: {drops}")
+                f"(rejected {s.param_rejected}); drops: {drops}"
+                + (f"; {lst}" if (lst := log_status(self.tlog, self.csv)) else ""))
 
 
 def _clip1(x: float) -> float:

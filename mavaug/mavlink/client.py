@@ -26,12 +26,16 @@ class GcsClient:
         ``udp:HOST:PORT`` or ``udpout:HOST:PORT``.
     retry_s : float
         Resend interval of an unanswered request.
+    signing : mavaug.mavlink.signing.Signing, optional
+        Sign what is sent; accept only answers signed with the same key.
     """
 
-    def __init__(self, url: str, retry_s: float = 0.5, identity=C.GCS):
+    def __init__(self, url: str, retry_s: float = 0.5, identity=C.GCS, signing=None):
         self.link = UdpLink(url)
-        self.enc = C.Encoder(*identity)
-        self.dec = C.Decoder(C.AllowList([(1, None)]))  # anything from system 1
+        self.signing = signing
+        self.enc = C.Encoder(*identity, signer=signing.signer if signing else None)
+        self.dec = C.Decoder(C.AllowList([(1, None)]),  # anything from system 1
+                             verifier=signing.verifier if signing else None)
         self.retry_s = retry_s
         self.addr_of: dict = {}        # (sysid, compid) -> address its heartbeat came from
         self.heard: list = []          # everything decoded, in order (bounded)
@@ -41,6 +45,8 @@ class GcsClient:
 
     def close(self) -> None:
         self.link.close()
+        if self.signing is not None:
+            self.signing.close()
 
     def __enter__(self):
         return self

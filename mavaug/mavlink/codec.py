@@ -9,7 +9,11 @@ section 3). Every frame is checked, in this order, before any logic sees it:
 2. the message id is known to the common dialect;
 3. the source (sysid, compid) is on the allow-list for that message id;
 4. the message id is one the caller wants (else ``ignored``, no further work);
-5. CRC (with the message's crc_extra) and payload length no longer than the message;
+5. CRC (with the message's crc_extra);
+5a. with a signing :class:`~mavaug.mavlink.signing.Verifier`: the signature, then the
+    timestamp (unsigned, MAVLink 1, wrong-key and replayed frames are dropped here, and
+    nothing about a frame is remembered before its signature checked out);
+5b. payload length no longer than the message;
 6. pymavlink decodes the payload;
 7. field validation: finite numbers, physical ranges, unit quaternions, and time stamps that do
    not go backwards per (source, message id).
@@ -40,6 +44,7 @@ from dataclasses import dataclass
 from typing import Iterable
 
 from mavaug.mavlink import mavlink2 as _m
+from mavaug.mavlink import signing as _signing
 
 # --------------------------------------------------------------------------------------------
 # Wire constants
@@ -60,8 +65,8 @@ ACCEL_MAX_M_S2 = 2000.0      # ~200 g
 QUAT_NORM_TOL = 1.0e-3       # | |q| - 1 | allowed (float32 on the wire leaves ~1e-7)
 ANGLE_TOL_RAD = 1.0e-3
 NORMALISED_MAX = 1.0 + 1.0e-6  # normalised torque on the wire; float32 rounding of 1.0 is exact
-#: this many consecutive backwards time stamps from one source are taken as a restart of that
-#: source (its clock started again), and the stamp is re-based instead of dropped
+#: this many consecutive backwards time stamps from one source, each above the one before (a
+#: clock that started again), are taken as a restart of that source, and re-based
 TIME_REBASE_AFTER = 25
 
 # Drop reasons
@@ -77,6 +82,9 @@ DROP_FIELD = "invalid_field"
 DROP_TIME = "time_backwards"
 DROP_REASONS = (DROP_BAD_MAGIC, DROP_TRUNCATED, DROP_BAD_INCOMPAT, DROP_UNKNOWN_ID, DROP_SOURCE,
                 DROP_BAD_CRC, DROP_BAD_LENGTH, DROP_DECODE, DROP_FIELD, DROP_TIME)
+# with a signing key (mavaug.mavlink.signing): unsigned, unsigned_mavlink1, bad_signature,
+# replay, old_timestamp
+DROP_REASONS_SIGNING = _signing.DROP_REASONS
 
 _V1, _V2 = _m.PROTOCOL_MARKER_V1, _m.PROTOCOL_MARKER_V2
 _SIGNED = _m.MAVLINK_IFLAG_SIGNED
@@ -608,8 +616,9 @@ class Decoder:
         MAVLink 1 frames accepted.
     """
 
-    def __init__(self, allow: AllowList, wanted: Iterable[int] | None = None):
+    def __init__(self, allow: AllowList, wanted: Iterable[int] | None = None, verifier=None):
         self.allow = allow
+        self.verifier = verifier  # mavaug.mavlink.signing.Verifier, or None: no signing policy
         self.wanted = frozenset(CONVERTERS if wanted is None else wanted)
         unknown = self.wanted - set(CONVERTERS)
         if unknown:
@@ -682,6 +691,12 @@ class Decoder:
             if _crc16(frame, crc_end, msgtype.crc_extra) != crc:
                 drops[DROP_BAD_CRC] += 1
                 continue
+            if self.verifier is not None:
+                why = self.verifier.check(frame, magic == _V2, incompat if magic == _V2 else 0,
+                                          msgid, sysid, compid, hlen, plen)
+                if why is not None:
+                    drops[why] += 1
+                    continue
             if plen > msgtype.unpacker.size:
                 # pymavlink would silently cut a long payload
                 drops[DROP_BAD_LENGTH] += 1
@@ -724,13 +739,18 @@ class Decoder:
             self._last_time[key] = t
             self._backwards.pop(key, None)
             return True
-        k = self._backwards.get(key, 0) + 1
+        # a restarted source sends a new clock that runs forward again: only a run of
+        # backwards stamps that increase among themselves counts towards a re-base (stray old
+        # or random stamps, e.g. a flood, never re-base; any stamp that is not backwards ends
+        # the run)
+        k, prev = self._backwards.get(key, (0, None))
+        k = k + 1 if prev is not None and t > prev else 1
         if k >= TIME_REBASE_AFTER:  # the source restarted its clock
             self._last_time[key] = t
             self._backwards.pop(key, None)
             self.rebased += 1
             return True
-        self._backwards[key] = k
+        self._backwards[key] = (k, t)
         return False
 
     def reset_time(self, sysid: int | None = None, compid: int | None = None) -> None:
@@ -764,19 +784,23 @@ def _check(*xs):
 class Encoder:
     """Typed values -> MAVLink 2 frames (bytes) from one identity, with its own sequence number.
 
-    Non-finite floats are refused (:class:`CodecError`) so they never leave.
+    Non-finite floats are refused (:class:`CodecError`) so they never leave. With a
+    ``signer`` (:class:`mavaug.mavlink.signing.Signer`) every frame is signed.
     """
 
-    def __init__(self, sysid: int, compid: int):
+    def __init__(self, sysid: int, compid: int, signer=None):
         self.sysid, self.compid = sysid, compid
         self._mav = _m.MAVLink(None, sysid, compid)
         self.frames = 0
+        self.signer = signer
 
     def pack(self, msg) -> bytes:
         """One frame from a pymavlink message object (advances the sequence number)."""
         b = msg.pack(self._mav)
         self._mav.seq = (self._mav.seq + 1) & 0xFF
         self.frames += 1
+        if self.signer is not None:
+            b = self.signer.sign(b, msg.crc_extra)
         return b
 
     def _frame(self, mt, *wire_values) -> bytes:
@@ -790,7 +814,10 @@ class Encoder:
                         msgid & 0xFFFF, msgid >> 16) + p
         mav.seq = (mav.seq + 1) & 0xFF
         self.frames += 1
-        return body + _CRC.pack(_crc16(body, len(body), mt.crc_extra))
+        frame = body + _CRC.pack(_crc16(body, len(body), mt.crc_extra))
+        if self.signer is not None:
+            frame = self.signer.sign(frame, mt.crc_extra)
+        return frame
 
     # -- both ends
     def heartbeat(self, mav_type: int, autopilot: int, base_mode: int = 0, custom_mode: int = 0,

@@ -3,80 +3,328 @@
 A ``.tlog`` is what MAVProxy and QGroundControl write and pymavlink's ``mavlogdump.py`` reads:
 for every MAVLink frame, an 8-byte big-endian timestamp (microseconds since the Unix epoch)
 followed by the frame's bytes. Only whole, valid frames are written, so a reader never has to
-resynchronise; records are buffered and flushed every ``flush_s`` (so a SIGKILL loses at most
-that much).
+resynchronise.
 
-A write error (disk full, file removed) does not raise into the caller: logging stops, the
-error is kept in :attr:`error`, and later records are counted in :attr:`dropped`. Opening a path
-that cannot be written raises :class:`LogError` at once, with the reason.
+Crash safety (SIGKILL, or any death that is not the machine's):
+
+- Records are kept whole in memory and handed to the kernel with one ``os.write`` per flush on an
+  ``O_APPEND`` descriptor, at most one flush per ``flush_s``: a record that comes after a quiet
+  spell of ``flush_s`` goes out at once; in a stream, what waits goes out with the first record
+  at or after ``flush_s`` since the last flush (or :meth:`poll` from an idle loop), and early
+  once ``max_buffer_bytes`` wait. Written bytes are in the page cache: a killed process loses
+  only what it had not flushed, at most ``flush_s`` of records plus the gap to the next record
+  or poll. There is no user-space file buffer that could spill half a record.
+- A file therefore always ends at a record boundary, except in one case the kernel allows: a
+  SIGKILL that lands while a multi-page ``write`` is copying may stop it at a page boundary.
+  pymavlink reads such a ``.tlog`` to its last complete frame (checked on 2.4.50 by cutting at
+  every byte: no exception, no BAD_DATA); a CSV reader must drop a last line that does not end in
+  ``\\n`` (``tests/system/conftest.read_csv`` does).
+- No ``fsync`` per flush: the guarantee is against the process dying, not the machine.
+
+Errors:
+
+- At start, a path that cannot be written raises :class:`LogError` with the reason (missing
+  directory, permission denied, a directory, a read-only file system), and so does a full disk:
+  a probe of ``probe_bytes`` is written beside the log (``<log>.probe``, removed at once) and
+  fsynced, so ENOSPC shows before the run, not in it. A device (``/dev/full``) is probed with an
+  empty write, which a full device refuses. An existing log is truncated only once the checks
+  pass; one created for them is removed when they fail.
+- During a run a write error (ENOSPC, EIO, the file system gone read-only) never raises into the
+  caller: the records that reached the file are kept, a torn tail is cut back to the last whole
+  record, logging stops, the reason is kept in :attr:`error` (and passed once to ``on_error``), and
+  every record from then on is counted in :attr:`dropped`. Control goes on.
 """
 
 from __future__ import annotations
 
+import errno
+import os
+import stat
 import struct
 import time
 
 _TS = struct.Struct(">Q")
 
+#: bytes the start-up probe must be able to write (and fsync) beside the log
+PROBE_BYTES = 64 * 1024
+#: flush before the flush interval once this many bytes are waiting
+MAX_BUFFER_BYTES = 256 * 1024
+
+_O_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_APPEND | getattr(os, "O_CLOEXEC", 0)
+
 
 class LogError(OSError):
-    """A log file cannot be opened for writing."""
+    """A log file cannot be opened for writing (or the disk it is on is full).
+
+    ``str()`` is the one-line message; :attr:`errno` the cause's errno, when known.
+    """
+
+    def __init__(self, message: str, errno_: int | None = None):
+        super().__init__(message)
+        self.errno = errno_
+
+
+class _WriteFailed(Exception):
+    def __init__(self, done: int, exc: OSError):
+        super().__init__(done, exc)
+        self.done = done
+        self.exc = exc
+
+
+def _write_all(fd: int, data) -> None:
+    """Write all of ``data``; a short write is retried, and an error raises :class:`_WriteFailed`
+    carrying the count that did reach the file."""
+    view = memoryview(data)
+    done, n_all = 0, len(view)
+    while done < n_all:
+        try:
+            n = os.write(fd, view[done:])
+        except OSError as exc:
+            raise _WriteFailed(done, exc) from None
+        if n <= 0:
+            raise _WriteFailed(done, OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)))
+        done += n
+
+
+def _reason(exc) -> str:
+    return getattr(exc, "strerror", None) or str(exc)
+
+
+def _free_text(path: str) -> str:
+    try:
+        sv = os.statvfs(os.path.dirname(os.path.abspath(path)) or ".")
+    except OSError:
+        return ""
+    free = sv.f_bavail * sv.f_frsize
+    return f"; {free // 1024} KiB free" if free < 1 << 30 else ""
+
+
+def _probe_space(path: str, probe_bytes: int) -> None:
+    """Write and fsync ``probe_bytes`` in a sibling file, then remove it (raises OSError)."""
+    probe = path + ".probe"
+    try:
+        fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_CLOEXEC", 0),
+                     0o600)
+    except (PermissionError, FileExistsError, IsADirectoryError):
+        return  # the log itself opened: a directory we may not add to is not a full disk
+    try:
+        try:
+            _write_all(fd, bytes(probe_bytes))
+            os.fsync(fd)
+        except _WriteFailed as f:
+            raise f.exc from None
+    finally:
+        os.close(fd)
+        try:
+            os.unlink(probe)
+        except OSError:
+            pass
+
+
+def open_log(path, probe_bytes: int = PROBE_BYTES) -> int:
+    """Open ``path`` for a log (created or truncated, ``O_APPEND``) and check it can be written.
+
+    Returns
+    -------
+    int
+        The file descriptor.
+
+    Raises
+    ------
+    LogError
+        The path cannot be written, or the disk it is on cannot take ``probe_bytes``; the
+        message is one line with the path and the reason.
+    """
+    p = os.fspath(path)
+    if isinstance(p, bytes):
+        p = os.fsdecode(p)
+    where = f"cannot write log file {p}"
+    if os.path.isdir(p):
+        raise LogError(f"{where}: it is a directory", errno.EISDIR)
+    existed = os.path.lexists(p)
+    try:
+        fd = os.open(p, _O_FLAGS, 0o644)  # truncated only once the checks pass
+    except OSError as exc:
+        hint = ""
+        parent = os.path.dirname(os.path.abspath(p))
+        if exc.errno == errno.ENOENT and not os.path.isdir(parent):
+            hint = f" (the directory {parent} does not exist)"
+        raise LogError(f"{where}: {_reason(exc)}{hint}", exc.errno) from None
+    regular = False
+    try:
+        regular = stat.S_ISREG(os.fstat(fd).st_mode)
+        if regular:
+            if probe_bytes > 0:
+                _probe_space(p, probe_bytes)
+            os.ftruncate(fd, 0)
+        else:
+            os.write(fd, b"")  # /dev/full refuses even this
+    except OSError as exc:
+        os.close(fd)
+        if not existed:
+            try:
+                os.unlink(p)
+            except OSError:
+                pass
+        more = ""
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            more = (f" (a {probe_bytes // 1024} KiB probe failed at start{_free_text(p)})"
+                    if regular else " (at start)")
+        raise LogError(f"{where}: {_reason(exc)}{more}", exc.errno) from None
+    return fd
+
+
+def check_writable(path, probe_bytes: int = PROBE_BYTES) -> None:
+    """Raise :class:`LogError` now if ``path`` could not be a log (see :func:`open_log`); for a
+    log that is opened later. Leaves an empty file."""
+    os.close(open_log(path, probe_bytes))
 
 
 class _Buffered:
-    def __init__(self, path, flush_s: float, mode: str, clock=time.monotonic):
-        self.path = str(path)
-        self.flush_s = flush_s
+    """Whole records in memory, one ``os.write`` per flush; see the module docstring."""
+
+    def __init__(self, path, flush_s: float, clock=time.monotonic, on_error=None,
+                 probe_bytes: int = PROBE_BYTES, max_buffer_bytes: int = MAX_BUFFER_BYTES):
+        self.path = os.fspath(path) if not isinstance(path, str) else path
+        self.flush_s = float(flush_s)
+        self.max_buffer_bytes = int(max_buffer_bytes)
+        self.on_error = on_error
         self._clock = clock
-        try:
-            self._fh = open(self.path, mode)
-        except OSError as exc:
-            raise LogError(f"cannot write log file {self.path}: {exc.strerror or exc}") from None
-        self._next_flush = clock() + flush_s
+        self._fd = open_log(self.path, probe_bytes)
+        self._regular = stat.S_ISREG(os.fstat(self._fd).st_mode)
+        self._buf: list = []
+        self._buf_bytes = 0
+        self._due = None           # flush due (clock); None while nothing waits
+        self._t_oldest = 0.0
+        self._last_flush = -float("inf")
+        self._size = 0             # bytes in the file
+        #: records that reached the file
         self.records = 0
+        #: records lost to a write error (those buffered when it happened, and every later one)
         self.dropped = 0
+        #: flushes done, and the largest age of a record when flushed, s (what a kill can lose)
+        self.flushes = 0
+        self.max_flush_age_s = 0.0
+        #: why logging stopped (``None`` while it runs)
         self.error: str | None = None
 
-    def _write(self, data) -> None:
-        if self._fh is None:
+    @property
+    def ok(self) -> bool:
+        """Still logging."""
+        return self._fd is not None
+
+    @property
+    def pending(self) -> int:
+        """Records waiting for the next flush."""
+        return len(self._buf)
+
+    # -- the hot path -------------------------------------------------------------------------
+
+    def _write(self, rec: bytes) -> None:
+        if self._fd is None:
             self.dropped += 1
             return
+        self._buf.append(rec)
+        self._buf_bytes += len(rec)
+        now = self._clock()
+        if self._due is None:
+            # at most one write per flush_s: a record after a quiet spell goes out at once, one
+            # in a stream waits for the interval's end
+            self._due = self._last_flush + self.flush_s
+            self._t_oldest = now
+        if now >= self._due or self._buf_bytes >= self.max_buffer_bytes:
+            self._flush(now)
+
+    def _write_recs(self, recs: list) -> None:
+        if self._fd is None:
+            self.dropped += len(recs)
+            return
+        if not recs:
+            return
+        self._buf.extend(recs)
+        self._buf_bytes += sum(map(len, recs))
+        now = self._clock()
+        if self._due is None:
+            self._due = self._last_flush + self.flush_s
+            self._t_oldest = now
+        if now >= self._due or self._buf_bytes >= self.max_buffer_bytes:
+            self._flush(now)
+
+    def _flush(self, now: float) -> None:
+        buf = self._buf
+        if not buf or self._fd is None:
+            return
+        n = len(buf)
+        data = buf[0] if n == 1 else b"".join(buf)
+        self._buf = []
+        self._buf_bytes = 0
+        self._due = None
         try:
-            self._fh.write(data)
-            self.records += 1
-            now = self._clock()
-            if now >= self._next_flush:
-                self._fh.flush()
-                self._next_flush = now + self.flush_s
-        except (OSError, ValueError) as exc:
-            self._fail(exc)
+            _write_all(self._fd, data)
+        except _WriteFailed as f:
+            # keep the whole records that made it, cut a torn one, count the rest
+            kept = kept_bytes = 0
+            for r in buf:
+                if kept_bytes + len(r) > f.done:
+                    break
+                kept_bytes += len(r)
+                kept += 1
+            if self._regular and kept_bytes < f.done:
+                try:
+                    os.ftruncate(self._fd, self._size + kept_bytes)
+                except OSError:
+                    pass
+            self._size += kept_bytes
+            self.records += kept
+            self.dropped += n - kept
+            self._fail(f.exc)
+            return
+        self._size += len(data)
+        self.records += n
+        self.flushes += 1
+        self._last_flush = now
+        age = now - self._t_oldest
+        if age > self.max_flush_age_s:
+            self.max_flush_age_s = age
 
     def _fail(self, exc) -> None:
-        self.error = f"{self.path}: {getattr(exc, 'strerror', None) or exc}"
-        self.dropped += 1
+        self.error = f"{self.path}: {_reason(exc)}"
         try:
-            self._fh.close()
-        except (OSError, ValueError):
+            os.close(self._fd)
+        except OSError:
             pass
-        self._fh = None
+        self._fd = None
+        if self.on_error is not None:
+            try:
+                self.on_error(f"log error: {self.error}: logging to this file stopped, control "
+                              f"goes on (records from now on are counted as dropped)")
+            except Exception:  # a reporting hook must never stop the loop  # noqa: BLE001
+                pass
+
+    # -- public -------------------------------------------------------------------------------
+
+    def poll(self) -> None:
+        """Flush if the oldest waiting record is ``flush_s`` old (for callers with idle loops)."""
+        if self._due is not None and self._clock() >= self._due:
+            self._flush(self._clock())
 
     def flush(self) -> None:
-        if self._fh is None:
-            return
-        try:
-            self._fh.flush()
-        except (OSError, ValueError) as exc:
-            self._fail(exc)
+        """Hand every waiting record to the kernel now."""
+        if self._buf:
+            self._flush(self._clock())
 
     def close(self) -> None:
-        if self._fh is None:
+        """Flush and close (idempotent; errors end in :attr:`error`, never raise)."""
+        if self._fd is None:
+            return
+        self.flush()
+        if self._fd is None:
             return
         try:
-            self._fh.flush()
-            self._fh.close()
-        except (OSError, ValueError) as exc:
-            self.error = f"{self.path}: {getattr(exc, 'strerror', None) or exc}"
-        self._fh = None
+            os.close(self._fd)
+        except OSError as exc:
+            self.error = f"{self.path}: {_reason(exc)}"
+        self._fd = None
 
     def __enter__(self):
         return self
@@ -93,11 +341,21 @@ class TlogWriter(_Buffered):
     path : str or Path
         The file (truncated).
     flush_s : float
-        Flush interval, s.
+        Flush interval, s: at most this long after a record is written it is in the file.
+    on_error : callable(str), optional
+        Called once, with a one-line message, when a write error stops logging.
+    probe_bytes : int
+        Free space the start-up check asks for, bytes.
+
+    Raises
+    ------
+    LogError
+        The path cannot be written or its disk is full.
     """
 
-    def __init__(self, path, flush_s: float = 0.2):
-        super().__init__(path, flush_s, "wb")
+    def __init__(self, path, flush_s: float = 0.2, on_error=None, probe_bytes: int = PROBE_BYTES,
+                 clock=time.monotonic):
+        super().__init__(path, flush_s, clock=clock, on_error=on_error, probe_bytes=probe_bytes)
 
     def write(self, frame: bytes, t_unix_s: float | None = None) -> None:
         """One frame, stamped ``t_unix_s`` (default now)."""
@@ -105,24 +363,47 @@ class TlogWriter(_Buffered):
         self._write(_TS.pack(int(t * 1.0e6)) + frame)
 
     def write_many(self, frames, t_unix_s: float | None = None) -> None:
+        """Several frames with one time stamp."""
         t = time.time() if t_unix_s is None else t_unix_s
         ts = _TS.pack(int(t * 1.0e6))
-        for f in frames:
-            self._write(ts + f)
+        self._write_recs([ts + f for f in frames])
 
 
 class CsvWriter(_Buffered):
-    """A CSV with a header row; one :meth:`row` per record, numbers written with ``repr`` precision."""
+    """A CSV with a header row; one :meth:`row` per record, numbers written with ``repr`` precision.
 
-    def __init__(self, path, columns, flush_s: float = 0.2):
-        super().__init__(path, flush_s, "w")
+    The header is written (and so checked) at once: a device that refuses it raises
+    :class:`LogError`. Every row ends in ``\\n``; a last line without one was cut by a kill.
+    Parameters as :class:`TlogWriter`, plus ``columns``.
+    """
+
+    def __init__(self, path, columns, flush_s: float = 0.2, on_error=None,
+                 probe_bytes: int = PROBE_BYTES, clock=time.monotonic):
+        super().__init__(path, flush_s, clock=clock, on_error=on_error, probe_bytes=probe_bytes)
         self.columns = tuple(columns)
-        self._write(",".join(self.columns) + "\n")
-        self.records = 0
-        self.flush()
+        head = (",".join(self.columns) + "\n").encode()
+        try:
+            _write_all(self._fd, head)
+        except _WriteFailed as f:
+            os.close(self._fd)
+            self._fd = None
+            raise LogError(f"cannot write log file {self.path}: {_reason(f.exc)} (writing the "
+                           f"header at start)", f.exc.errno) from None
+        self._size = len(head)
 
     def row(self, values) -> None:
-        self._write(",".join(_fmt(v) for v in values) + "\n")
+        """One row (floats with ``repr``, bools as 0/1)."""
+        self._write((",".join([_fmt(v) for v in values]) + "\n").encode())
+
+
+def log_status(*writers) -> str:
+    """``""`` while every writer logs; else ``"LOG STOPPED: <reason>, N records dropped"``
+    for the status line and the summary."""
+    bad = [w for w in writers if w is not None and (w.error or w.dropped)]
+    if not bad:
+        return ""
+    return "LOG STOPPED: " + "; ".join(f"{w.error or w.path}, {w.dropped} records dropped"
+                                       for w in bad)
 
 
 def _fmt(v) -> str:

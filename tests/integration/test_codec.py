@@ -186,7 +186,8 @@ def test_time_going_backwards_is_dropped_until_the_source_clearly_restarted():
     accepted = [bool(dec.decode(enc.highres_imu(100 * k, (0, 0, 0), (0, 0, -9.8))))
                 for k in range(1, 2 * C.TIME_REBASE_AFTER)]
     first = accepted.index(True)
-    assert first == C.TIME_REBASE_AFTER - 2 and all(accepted[first:])
+    # 9_000 above does not count: the run of a restarted clock starts at 100 and increases
+    assert first == C.TIME_REBASE_AFTER - 1 and all(accepted[first:])
     assert dec.rebased == 1
 
 

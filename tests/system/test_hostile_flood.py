@@ -1,0 +1,30 @@
+"""A short flood (the long one is benchmarks/bench_flood.py): 8,000 hostile datagrams at both
+programs during a lockstep paper-load run, which then flies exactly as a clean run does."""
+
+from __future__ import annotations
+
+import sys
+
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import bench_flood  # noqa: E402
+
+
+def test_a_flood_changes_nothing_and_every_drop_is_counted_by_reason(tmp_path):
+    kw = dict(duration_s=10.0)  # paper-load's load at 7 s and its 3 s indicator window
+    clean = bench_flood.one_run(tmp_path, "clean", 0, seed=3, **kw)
+    flooded = bench_flood.one_run(tmp_path, "flooded", 8000, seed=3, **kw)
+    checks = bench_flood.compare(clean, flooded)
+    assert all(checks.values()), {k: v for k, v in checks.items() if not v}
+    # the figures behind the checks
+    assert flooded["indicators"] == clean["indicators"]
+    assert clean["plant_drops"] == {} and clean["mavaug_drops"] == {}
+    total = sum(flooded["mavaug_drops"].values()) + sum(flooded["plant_drops"].values())
+    refused = flooded["expected"]["plant"]["accepted"] + flooded["expected"]["companion"]["accepted"]
+    assert total + refused >= 8000
+    for reason in ("bad_magic", "truncated", "bad_crc", "bad_length", "unknown_id",
+                   "bad_incompat_flags", "source_not_allowed", "invalid_field", "time_backwards"):
+        assert flooded["mavaug_drops"].get(reason, 0) > 0, reason
+        assert flooded["plant_drops"].get(reason, 0) > 0, reason
+        assert reason in flooded["mavaug_last_status_line"] and reason in flooded["plant_summary_line"]

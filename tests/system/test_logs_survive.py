@@ -1,0 +1,212 @@
+"""Logs survive (issue 4, item 7): SIGKILL leaves readable logs; a log that cannot be written is a
+clear error at start; a disk that fills mid-run stops logging, not control.
+
+The 100-kill version is ``benchmarks/bench_kill_logs.py``; its trial runner is used here.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import subprocess
+
+import pytest
+
+from conftest import MAVAUG, PLANT, ROOT, _env, free_port
+
+_spec = importlib.util.spec_from_file_location("bench_kill_logs",
+                                               ROOT / "benchmarks" / "bench_kill_logs.py")
+bench = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(bench)
+
+
+# ---------------------------------------------------------------------------------------------
+# SIGKILL
+
+
+@pytest.mark.parametrize("victim,lockstep,extra_s", [("mavaug", False, 0.37),
+                                                     ("mavaug", True, 0.61),
+                                                     ("plant", False, 0.29),
+                                                     ("plant", True, 0.45)])
+def test_sigkill_while_logging_leaves_logs_readable_and_loses_under_1_s(tmp_path, victim, lockstep,
+                                                                       extra_s):
+    r = bench.run_trial(tmp_path, victim, lockstep, extra_s, dump=True, after_logging=True)
+    tl, cv = r["tlog"], r["csv"]
+    # pymavlink (mavutil and mavlogdump.py) reads every complete record, no BAD_DATA, no error
+    assert tl["ok"], tl["error"]
+    assert tl["records"] > 10 and tl["bad_data"] == 0
+    # the csv module reads every complete row with the header's columns, all numbers
+    assert cv["ok"], cv["error"]
+    assert cv["rows"] > 10
+    # the oldest record not on disk at the kill is at most 1 s old (0.2 s flush: ~0.2 s)
+    assert r["tlog_lost_s"] <= 1.0 and r["csv_lost_s"] <= 1.0, r
+    assert r["tlog_gap_s"] is not None and r["tlog_gap_s"] <= 1.0
+    assert r["survivor_rc"] == 0
+
+
+def test_pymavlink_reads_a_tlog_cut_at_any_byte_to_its_last_complete_record(tmp_path):
+    os.environ.setdefault("MAVLINK20", "1")
+    from mavaug.mavlink import codec as C
+    from mavaug.mavlink.tlog import TlogWriter
+    enc = C.Encoder(*C.COMPANION)
+    path = tmp_path / "a.tlog"
+    with TlogWriter(path) as w:
+        for k in range(40):
+            w.write_many([enc.set_actuator_control_target(2000 * k, (0.1, -0.2, 0.0)),
+                          enc.named_value_float(2 * k, "mvg_gain", 1.0)], 1.7e9 + 0.002 * k)
+    data = path.read_bytes()
+    n_all, end = bench.walk_tlog(data)
+    assert n_all == 80 and end == len(data)
+    cut = tmp_path / "cut.tlog"
+    for size in range(len(data) - 3 * 40, len(data) + 1):   # inside the last records
+        cut.write_bytes(data[:size])
+        n, _ = bench.walk_tlog(data[:size])
+        msgs = bench.read_tlog(cut)
+        assert [m[1] for m in msgs].count("BAD_DATA") == 0
+        assert len(msgs) == n
+
+
+# ---------------------------------------------------------------------------------------------
+# start-up checks
+
+
+def _mount_tmpfs(path, opts):
+    path.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(path)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+
+
+def _umount(path):
+    subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+@pytest.fixture
+def small_fs(tmp_path):
+    """A 256 KiB tmpfs (root only)."""
+    d = tmp_path / "small"
+    _mount_tmpfs(d, "size=256k")
+    yield d
+    _umount(d)
+
+
+def _bad_path(case, tmp_path, request):
+    if case == "missing directory":
+        return tmp_path / "no" / "such" / "dir" / "x.log", "No such file or directory", {}
+    if case == "a directory":
+        return tmp_path, "it is a directory", {}
+    if case == "permission denied":
+        d = tmp_path / "locked"
+        d.mkdir(mode=0o555)
+        if os.geteuid() == 0:   # root ignores the mode: run as nobody
+            if not shutil.which("setpriv"):
+                pytest.skip("root, and no setpriv to run as another user")
+            return d / "x.log", "Permission denied", {
+                "prefix": ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"]}
+        return d / "x.log", "Permission denied", {}
+    if case == "read-only file system":
+        d = tmp_path / "ro"
+        _mount_tmpfs(d, "ro,size=64k")
+        request.addfinalizer(lambda: _umount(d))
+        return d / "x.log", "Read-only file system", {}
+    if case == "full disk":
+        d = tmp_path / "full"
+        _mount_tmpfs(d, "size=64k")
+        request.addfinalizer(lambda: _umount(d))
+        with open(d / "filler", "wb") as fh:
+            try:
+                fh.write(bytes(1 << 20))
+                fh.flush()
+            except OSError:
+                pass
+        return d / "x.log", "No space left on device", {}
+    if case == "/dev/full":
+        return "/dev/full", "No space left on device", {}
+    raise AssertionError(case)
+
+
+CASES = ["missing directory", "a directory", "permission denied", "read-only file system",
+         "full disk", "/dev/full"]
+
+
+@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("program", ["mavaug", "sitl-plant"])
+def test_a_log_that_cannot_be_written_is_a_one_line_error_at_start_exit_2(tmp_path, request,
+                                                                         program, case):
+    path, reason, kw = _bad_path(case, tmp_path, request)
+    # --log for one program, --csv for the other, swapped from case to case: both get covered
+    opt = ("--log", "--csv")[(CASES.index(case) + (program == "mavaug")) % 2]
+    port = free_port()
+    if program == "mavaug":
+        argv = MAVAUG + ["connect", f"udp:127.0.0.1:{port}", "--heartbeat-timeout", "5",
+                         opt, str(path)]
+    else:
+        argv = PLANT + ["--realtime", "--duration", "5", "--out", f"udpout:127.0.0.1:{port}",
+                        opt, str(path)]
+    env = _env()
+    if kw.get("prefix"):
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
+        argv = kw["prefix"] + argv
+    r = subprocess.run(argv, capture_output=True, text=True, env=env, cwd=str(ROOT), timeout=60)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert lines[0].startswith(f"{program}: error: cannot write log file {path}"), lines[0]
+    assert reason in lines[0]
+    # it failed before anything ran: mavaug did not start waiting for a vehicle
+    assert "waiting for the vehicle" not in r.stdout
+
+
+# ---------------------------------------------------------------------------------------------
+# the disk fills during the run
+
+
+def _lockstep_pair(tmp_path, tag, mavaug_logs, plant_tlog):
+    port = free_port()
+    pcsv = tmp_path / f"plant_{tag}.csv"
+    plant = subprocess.Popen(PLANT + ["--lockstep", "--wait-companion", "30", "--scenario",
+                                      "paper-load", "--duration", "4",
+                                      "--out", f"udpout:127.0.0.1:{port}", "--csv", str(pcsv),
+                                      "--log", str(plant_tlog), "--quiet"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=_env(), cwd=str(ROOT))
+    m = subprocess.run(MAVAUG + ["connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--config",
+                                 "paper-load", "--duration", "3", "--status-period", "0.25",
+                                 "--log", str(mavaug_logs[0]), "--csv", str(mavaug_logs[1])],
+                       capture_output=True, text=True, env=_env(), cwd=str(ROOT), timeout=60)
+    p_out, p_err = plant.communicate(timeout=60)
+    return m, plant.returncode, p_err, pcsv
+
+
+def test_a_disk_that_fills_mid_run_stops_logging_not_control(tmp_path, small_fs):
+    full = _lockstep_pair(tmp_path, "full", (small_fs / "m.tlog", small_fs / "m.csv"),
+                          small_fs / "plant.tlog")
+    clean = _lockstep_pair(tmp_path, "clean", (tmp_path / "m.tlog", tmp_path / "m.csv"),
+                           tmp_path / "plant.tlog")
+    for m, prc, perr, _ in (full, clean):
+        assert m.returncode == 0 and prc == 0, (m.stdout, m.stderr, perr)
+        assert "ticks (4.000 s vehicle time)" in perr and "lockstep misses 0" in perr, perr
+    m, _, perr, pcsv = full
+    # control went on: the vehicle flew exactly what it flew with room on the disk (lockstep is
+    # deterministic), every tick answered
+    assert pcsv.read_bytes() == clean[3].read_bytes()
+    assert "done: 2000 ticks" in m.stdout
+    # and the failure is said once at the time, in each status line after, and in the summaries
+    assert m.stdout.count("log error: ") >= 1 and "control goes on" in m.stdout
+    assert "No space left on device" in m.stdout
+    assert "LOG STOPPED:" in m.stdout and "records dropped" in m.stdout
+    assert "records dropped)" in m.stderr
+    assert "sitl-plant: log error:" in perr and "LOG STOPPED:" in perr
+    dropped = [int(x.split("(")[-1].split()[0]) for x in m.stderr.splitlines()
+               if "records dropped)" in x]
+    assert dropped and all(d > 100 for d in dropped)
+    # what did reach the small disk reads to its last complete record
+    for f in ("m.tlog", "plant.tlog"):
+        t = bench.check_tlog(small_fs / f, dump=False)
+        assert t["ok"] and t["torn_bytes"] == 0 and t["records"] > 0, t
+    c = bench.check_csv(small_fs / "m.csv", "time_usec")
+    assert c["ok"] and c["torn"] == 0, c
+    # and the clean run's logs did not drop anything
+    assert "LOG STOPPED" not in clean[0].stdout and "LOG STOPPED" not in clean[2]

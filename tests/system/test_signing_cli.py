@@ -1,0 +1,131 @@
+"""Signing end to end (issue 4, item 5): `--signing-key FILE` on sitl-plant, `mavaug connect`,
+`mavaug inject ...`, `mavaug engage / disengage`. With a key, only frames signed with it move
+the vehicle: unsigned and wrong-key commands and replays are dropped (and counted), an unsigned
+companion never flies it; key-file errors are clear and never show the key."""
+
+from __future__ import annotations
+
+import json
+import os
+
+from conftest import csv_last, free_port, load_scenario_file, read_csv, wait_for
+
+from mavaug.mavlink import codec as C
+from mavaug.mavlink import signing as S
+from mavaug.mavlink.client import GcsClient
+
+
+def _key(tmp_path, name="k.key", data=None):
+    p = tmp_path / name
+    p.write_bytes(os.urandom(32) if data is None else data)
+    p.chmod(0o600)
+    return p
+
+
+def test_signed_programs_fly_and_only_signed_commands_move_the_vehicle(procs, tmp_path):
+    key, wrong = _key(tmp_path), _key(tmp_path, "wrong.key")
+    p_comp, p_cmd = free_port(), free_port()
+    scen = load_scenario_file(tmp_path, 14.0, load_at_s=0.3)
+    plant = procs.plant("--realtime", "--scenario", scen, "--out", f"udpout:127.0.0.1:{p_comp}",
+                        "--out", f"udp:127.0.0.1:{p_cmd}", "--signing-key", key,
+                        "--stats-json", tmp_path / "plant.json", "--csv", tmp_path / "plant.csv")
+    csv = tmp_path / "mavaug.csv"
+    m = procs.mavaug("connect", f"udp:127.0.0.1:{p_comp}", "--law", "l1", "--config", scen,
+                     "--csv", csv, "--duration", 13, "--signing-key", key)
+    wait_for(lambda: (csv_last(csv, "t_s") or 0) > 1.0, 30, what="the signed loop to run")
+    vehicle = f"udpout:127.0.0.1:{p_cmd}"
+    # a signed fault injection is accepted
+    r = procs.run_mavaug("inject", "thrust-loss", "--motor", 2, "--d", -12, "--signing-key", key,
+                         vehicle)
+    assert r.returncode == 0 and r.stdout.strip() == "vehicle: MAVAUG_D2 = -12", r.stderr
+    # unsigned, or signed with another key: not even a heartbeat comes back; nothing is set
+    for extra in ([], ["--signing-key", wrong]):
+        r = procs.run_mavaug("inject", "load", "--arm", 3, "--mass", 2.0, "--timeout", 1,
+                             *extra, vehicle)
+        assert r.returncode != 0 and "no HEARTBEAT" in r.stderr, (extra, r.stdout, r.stderr)
+        r = procs.run_mavaug("disengage", "--timeout", 1, *extra, f"udpout:127.0.0.1:{p_comp}")
+        assert r.returncode != 0, (extra, r.stdout)
+    # a replay of a genuine signed PARAM_SET is dropped
+    gcs = GcsClient(vehicle, signing=S.from_key_file(key, *C.GCS, link_id=5))
+    try:
+        gcs.wait_heartbeat(C.PLANT, 5)
+        recorded = gcs.enc.param_set(C.PLANT, "MAVAUG_D3", -7.0)
+        gcs.link.send(recorded)
+        got = [e for e in gcs.poll(1.0) if type(e) is C.ParamValue and e.param_id == "MAVAUG_D3"]
+        assert got and got[0].value == -7.0
+        pv, _ = gcs.set_param("MAVAUG_D3", 0.0, 3.0)
+        assert pv.value == 0.0
+        for _ in range(5):
+            gcs.link.send(recorded)
+        late = [e for e in gcs.poll(0.5) if type(e) is C.ParamValue and e.param_id == "MAVAUG_D3"]
+        assert late == []
+        assert gcs.get_param("MAVAUG_D3", 3.0).value == 0.0
+        assert gcs.get_param("MAVAUG_LOAD3", 3.0).value == 0.5   # the scenario's, not the 2 kg
+        assert gcs.get_param("MAVAUG_D2", 3.0).value == -12.0
+    finally:
+        gcs.close()
+    # a signed disengage through the vehicle's port is routed and acknowledged
+    r = procs.run_mavaug("disengage", "--signing-key", key, vehicle)
+    assert r.returncode == 0 and "mavaug: disengaged (acknowledged" in r.stdout, r.stderr
+    assert m.wait(40) == 0, m.err
+    assert plant.wait(40) == 0, plant.err
+    st = json.loads((tmp_path / "plant.json").read_text())
+    d = st["drops"]
+    assert d.get("unsigned", 0) > 0 and d.get("bad_signature", 0) > 0 and d.get("replay", 0) >= 5
+    assert st["param_sets"] >= 3 and st["param_rejected"] == 0
+    assert st["signing"]["streams"] <= 64
+    comp = read_csv(csv)
+    assert comp["engaged"][-1] == 0.0 and "disengaged by command from 255/190" in m.out
+    assert st["ua_applied_ticks"] > 0.9 * len(comp)
+    # the timestamps are persisted next to the key, per identity
+    for ident in ("1-1-0", "1-191-0"):
+        assert int((tmp_path / f"k.key.ts-{ident}").read_text()) > S.wall_timestamp() - 60 * S.UNITS_PER_S
+    assert not any(key.read_bytes().hex() in x for x in (m.out, m.err, plant.err))
+
+
+def test_an_unsigned_companion_never_flies_a_signed_vehicle(procs, tmp_path):
+    key = _key(tmp_path)
+    port = free_port()
+    plant = procs.plant("--realtime", "--duration", 5.5, "--out", f"udpout:127.0.0.1:{port}",
+                        "--signing-key", key, "--stats-json", tmp_path / "plant.json")
+    # it hears the signed vehicle, but its parameter requests go unanswered (3 s, then it
+    # falls back to the config's torque limits) and its u_a is dropped
+    m = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--duration", 1.5)
+    assert m.wait(30) == 0, m.err
+    assert "did not report TRQ_LIM_R" in m.out
+    ticks = int(m.out.split("mavaug: done: ")[1].split(" ticks")[0])
+    assert ticks > 300                                       # it did answer the ticks
+    assert plant.wait(30) == 0
+    st = json.loads((tmp_path / "plant.json").read_text())
+    assert st["ua_applied_ticks"] == 0 and st["drops"]["unsigned"] >= ticks
+    assert "u_a applied on 0 ticks" in plant.err
+    # and a signed companion finds no vehicle that does not sign
+    port2 = free_port()
+    plant2 = procs.plant("--realtime", "--duration", 2, "--out", f"udpout:127.0.0.1:{port2}",
+                         name="plant2")
+    r = procs.run_mavaug("connect", f"udp:127.0.0.1:{port2}", "--heartbeat-timeout", 1.5,
+                         "--signing-key", key)
+    assert r.returncode == 2 and "no HEARTBEAT from the vehicle" in r.stderr
+    plant2.wait(30)
+
+
+def test_key_file_errors_are_clear_and_never_show_the_key(procs, tmp_path):
+    short = _key(tmp_path, "short.key", b"0123456789abcdef" * 2 + b"X")
+    missing = tmp_path / "missing.key"
+    for bad, why in ((short, "expected 32 raw bytes or 64 hexadecimal digits, found 33 bytes"),
+                     (missing, "not found"), (tmp_path, "is a directory")):
+        for argv in (["connect", "udp:127.0.0.1:0", "--heartbeat-timeout", 0.5],
+                     ["inject", "thrust-loss", "--motor", 2, "--d", -1, "udpout:127.0.0.1:9"],
+                     ["engage", "udpout:127.0.0.1:9"]):
+            r = procs.run_mavaug(*argv, "--signing-key", bad)
+            assert r.returncode == 2, (argv, r.stderr)
+            assert str(bad) in r.stderr and why in r.stderr, r.stderr   # (click's own words for
+            # a directory: "File '...' is a directory")
+            assert "0123456789abcdef" not in r.stderr + r.stdout
+    import subprocess
+    from conftest import PLANT, ROOT, _env
+    for bad, why in ((short, "found 33 bytes"), (missing, "not found")):
+        p = subprocess.run(PLANT + ["--duration", "1", "--signing-key", str(bad)],
+                           capture_output=True, text=True, env=_env(), cwd=str(ROOT), timeout=60)
+        assert p.returncode == 2 and f"sitl-plant: error: signing key file {bad}" in p.stderr
+        assert why in p.stderr and "0123456789abcdef" not in p.stderr
