@@ -221,21 +221,9 @@ class _Buffered:
     # -- the hot path -------------------------------------------------------------------------
 
     def _write(self, rec: bytes) -> None:
-        if self._fd is None:
-            self.dropped += 1
-            return
-        self._buf.append(rec)
-        self._buf_bytes += len(rec)
-        now = self._clock()
-        if self._due is None:
-            # at most one write per flush_s: a record after a quiet spell goes out at once, one
-            # in a stream waits for the interval's end
-            self._due = self._last_flush + self.flush_s
-            self._t_oldest = now
-        if now >= self._due or self._buf_bytes >= self.max_buffer_bytes:
-            self._flush(now)
+        self._write_recs((rec,))
 
-    def _write_recs(self, recs: list) -> None:
+    def _write_recs(self, recs) -> None:
         if self._fd is None:
             self.dropped += len(recs)
             return
@@ -245,6 +233,8 @@ class _Buffered:
         self._buf_bytes += sum(map(len, recs))
         now = self._clock()
         if self._due is None:
+            # at most one write per flush_s: a record after a quiet spell goes out at once, one
+            # in a stream waits for the interval's end
             self._due = self._last_flush + self.flush_s
             self._t_oldest = now
         if now >= self._due or self._buf_bytes >= self.max_buffer_bytes:
