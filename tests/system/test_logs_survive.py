@@ -10,6 +10,7 @@ import importlib.util
 import os
 import shutil
 import subprocess
+import sys
 
 import pytest
 
@@ -103,8 +104,14 @@ def _bad_path(case, tmp_path, request):
         if os.geteuid() == 0:   # root ignores the mode: run as nobody
             if not shutil.which("setpriv"):
                 pytest.skip("root, and no setpriv to run as another user")
-            return d / "x.log", "Permission denied", {
-                "prefix": ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"]}
+            prefix = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"]
+            # nobody must be able to read the checkout (a clone under a 0700 mktemp dir is not)
+            probe = subprocess.run(prefix + [sys.executable, "-c", "import mavaug, sitl_plant"],
+                                   capture_output=True, text=True, cwd="/")
+            if probe.returncode != 0:
+                pytest.skip("user nobody cannot import the project from this checkout: "
+                            + (probe.stderr.strip().splitlines() or ["?"])[-1])
+            return d / "x.log", "Permission denied", {"prefix": prefix}
         return d / "x.log", "Permission denied", {}
     if case == "read-only file system":
         d = tmp_path / "ro"
