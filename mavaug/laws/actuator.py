@@ -71,8 +71,13 @@ class ActuatorModel:
         b = self.hist[(h - self._n - 1) % HISTORY]
         fr = self._frac
         phi = self._phi
+        c = 1.0 - phi
         x = self.x
-        for i in range(self.n):
-            ai = a[i]
-            x[i] = phi * x[i] + (1.0 - phi) * (ai + fr * (b[i] - ai))
+        if fr == 0.0:       # the delay is a whole number of steps: no interpolation
+            for i in range(self.n):
+                x[i] = phi * x[i] + c * a[i]
+        else:
+            for i in range(self.n):
+                ai = a[i]
+                x[i] = phi * x[i] + c * (ai + fr * (b[i] - ai))
         return x

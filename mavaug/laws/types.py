@@ -26,8 +26,12 @@ class LawInput:
     u_a_applied_nm: Vec3 = (0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class LawOutput:
-    """The law's command u_a (N m), before the augmenter's limits and ramp."""
+    """The law's command u_a (N m), before the augmenter's limits and ramp.
+
+    Not frozen: a frozen dataclass's __init__ costs a third more, on the 1 kHz path. The field
+    is a tuple, so the value itself cannot be changed in place.
+    """
 
     u_a_nm: Vec3
