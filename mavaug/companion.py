@@ -83,6 +83,8 @@ class CompanionStats:
     stale_steps: int = 0
     stale_events: int = 0
     vehicle_restarts: int = 0
+    #: datagrams queued while connecting, skipped at the start of the run
+    backlog_skipped: int = 0
     commands: int = 0
     wall_s: float = 0.0
     latency_hist_us: list = field(default_factory=lambda: [0] * 20001)  # 1 us bins, last = more
@@ -405,6 +407,13 @@ class Companion:
 
         inf = math.inf
         next_house = t_start
+        # what queued up while connecting is old: ticks the vehicle has flown already. Stepping
+        # the augmenter through that backlog would ramp its gain on answers nobody applies (in
+        # lockstep the vehicle waits only for the current tick), and the first applied answer
+        # would then be a torque step. Start from the present: skip it, then say ACTIVE (a
+        # lockstep vehicle waits for that before it waits for our answers again).
+        while link.recv(0.0) is not None:
+            st.backlog_skipped += 1
         self._send([self._heartbeat()], plant_addr)
         while True:
             now = monotonic()

@@ -88,6 +88,14 @@ class FakeVehicle:
                     self.link.send(self.enc.param_value(ev.param_id, vals[ev.param_id],
                                                         M.MAV_PARAM_TYPE_REAL32, 20, 0))
         assert len(names) == 5
+        # like sitl-plant --lockstep: tick only once the companion says it is ACTIVE
+        while monotonic() < end:
+            got = self.link.recv(0.05)
+            if got is not None and any(type(ev) is C.Heartbeat
+                                       and ev.system_status == M.MAV_STATE_ACTIVE
+                                       for ev in self.dec.decode(got[0])):
+                return
+        raise AssertionError("the companion never said ACTIVE")
 
     def fly(self):
         for k in range(1, N_TICKS + 1):

@@ -57,3 +57,42 @@ def test_sigkill_in_lockstep_leaves_the_baseline_flying_within_one_tick(procs, t
     steady = err_deg[late & (np.abs(p["ref_pitch_rad"][after]) < 1e-9)]
     assert np.all(np.isfinite(p["pitch_rad"])) and np.max(np.abs(np.degrees(p["pitch_rad"]))) < 40
     assert np.max(steady[-500:]) < 6.0
+
+
+def test_sigkill_then_restart_in_lockstep_engages_again_without_a_torque_step(procs, tmp_path):
+    port = free_port()
+    plant = procs.plant("--lockstep", "--scenario", "paper-load", "--duration", 3600,
+                        "--out", f"udpout:127.0.0.1:{port}", "--wait-companion", 30,
+                        "--csv", tmp_path / "plant.csv", "--quiet")
+    c1, c2 = tmp_path / "first.csv", tmp_path / "second.csv"
+    first = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--config",
+                         "paper-load", "--csv", c1, "--quiet", name="first")
+    wait_for(lambda: (csv_last(c1, "t_s") or 0) > 9.0, 60, what="vehicle time 9 s")
+    first.p.send_signal(SIGKILL)
+    first.wait(10)
+    # the plant misses one tick, then runs on u_b alone until a companion is heard again
+    second = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--config",
+                          "paper-load", "--csv", c2, "--quiet", name="second")
+    wait_for(lambda: len(read_csv(c2)) > 2000 if c2.exists() else False, 60,
+             what="the second companion to fly 4 s")
+    plant.p.terminate()
+    assert plant.wait(30) == 0, plant.err
+    second.p.terminate()
+    assert second.wait(30) == 0, second.err
+    p = read_csv(tmp_path / "plant.csv")
+    t, valid, ua = p["t_s"], p["u_a_valid"], p["u_a_pitch_nm"]
+    k_gap = np.flatnonzero((t > 9.0) & (valid == 0))
+    assert len(k_gap) > 0
+    k_back = int(np.flatnonzero((valid == 1) & (t > t[k_gap[0]]))[0])
+    assert np.all(ua[k_gap[0]:k_back] == 0.0)                 # u_b alone in between
+    # handover and ramp-in: no step of the applied u_a above 1 % of the 2 N m limit; in
+    # lockstep every tick is answered, so every step counts
+    ramp = slice(k_back - 1, k_back + 1000)
+    assert np.max(np.abs(np.diff(ua[ramp]))) <= 0.01 * 2.0 + 1e-9
+    assert np.all(valid[k_back:] == 1)                        # lockstep again: no misses
+    d2 = read_csv(c2)
+    assert d2["engaged"][-1] == 1 and d2["gain"][-1] == 1.0
+    # engaged again: with the 0.5 kg load on arm 3 it holds u_a near the load torque, -1.37 N m
+    level = np.abs(p["ref_pitch_rad"][-500:]) < 1e-9
+    if np.any(level):
+        assert np.median(ua[-500:][level]) < -1.0
