@@ -175,17 +175,10 @@ def reproduce(as_json, plots_dir, no_sweep):
         click.echo(f"\nwrote figures into {plots_dir}/")
 
 
-def _register_link_commands():
-    try:
-        from mavaug.cli_mavlink import register
-    except ImportError as exc:   # the MAVLink commands need pymavlink
-        if "cli_mavlink" not in str(exc) and "pymavlink" not in str(exc):
-            raise
-        return
-    register(main)
+# connect, inject, engage, disengage, demo: the MAVLink commands live in their own module
+from mavaug.cli_mavlink import register as _register_link_commands  # noqa: E402
 
-
-_register_link_commands()
+_register_link_commands(main)
 
 if __name__ == "__main__":
     main()

@@ -98,7 +98,7 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
     uc = np.empty((n, 3))
     names = list(aug.status().estimates) if record else []
     est = {k: np.empty((n, 3)) for k in names}
-    law, state_of = aug.law, (lambda: aug.state)
+    law = aug.law
     for k in range(n):
         tel = plant.sense()
         u_a = aug.step(tel.time_s, tel.omega_rad_s, tel.u_b_nm)
@@ -112,7 +112,7 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
         info = plant.advance(u_a)
         uc[k] = info.u_cmd_nm
         if names:
-            e = law.estimates(state_of())
+            e = law.estimates(aug.state)
             for name in names:
                 est[name][k] = e[name]
         if progress is not None and k % 1000 == 999:
