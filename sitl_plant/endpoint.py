@@ -580,7 +580,8 @@ class PlantEndpoint:
         u_norm = None
         echo_us = -1
         if cfg.lockstep:
-            self._drain()
+            if not self._companion_live():
+                self._drain()        # a companion coming back; while live, the wait drains
             if self._companion_live():
                 deadline = now + cfg.lockstep_timeout_s
                 busy = monotonic() - busy0
