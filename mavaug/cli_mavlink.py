@@ -51,24 +51,18 @@ def _signing(identity, link_id: int = 0):
 
 def _load_config(config_path, law: str, law_file_path):
     """(vehicle, law_file) from a scenario or vehicle TOML (default configs/vehicle.toml)."""
-    from mavaug.config import ConfigError, law_for, load_law, load_scenario, load_vehicle
+    from mavaug.config import (ConfigError, as_off, law_for, load_law, load_scenario_or_vehicle,
+                               load_vehicle)
     try:
         scenario = None
         if config_path:
-            try:
-                scenario = load_scenario(config_path)
-                vehicle = scenario.vehicle
-            except ConfigError as exc:
-                if "unknown table" not in str(exc):
-                    raise
-                vehicle = load_vehicle(config_path)
+            scenario, vehicle = load_scenario_or_vehicle(config_path)
         else:
             vehicle = load_vehicle("vehicle")
         if law_file_path:
             lf = load_law(law_file_path)
             if law == "off":
-                import dataclasses
-                lf = dataclasses.replace(lf, law=dataclasses.replace(lf.law, kind="off"))
+                lf = as_off(lf)
         else:
             lf = law_for(law, scenario)
     except ConfigError as exc:

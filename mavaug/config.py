@@ -448,12 +448,16 @@ def load_law(path: str | Path) -> LawFile:
 def law_for(kind: str, scenario: "Scenario | None" = None) -> LawFile:
     """The law file for ``kind`` (l1 | mrac | off), taking the scenario's per-law choice."""
     if kind == "off":
-        base = load_law(CONFIG_DIR / "l1.toml")
-        return dataclasses.replace(base, law=dataclasses.replace(base.law, kind="off"))
+        return as_off(load_law(CONFIG_DIR / "l1.toml"))
     if scenario is not None:
         name = scenario.config.l1_law if kind == "l1" else scenario.config.mrac_law
         return load_law(resolve(name, scenario.path.parent))
     return load_law(CONFIG_DIR / f"{kind}.toml")
+
+
+def as_off(law_file: LawFile) -> LawFile:
+    """The same settings with the law switched off (the augmenter keeps its limits)."""
+    return dataclasses.replace(law_file, law=dataclasses.replace(law_file.law, kind="off"))
 
 
 def _only(path, raw, *tables):
@@ -491,3 +495,16 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ConfigError(f"{exc.file} (with vehicle_overrides from {path})", exc.key, exc.value,
                           exc.allowed) from None
     return Scenario(path=path, config=cfg, vehicle=vehicle)
+
+
+def load_scenario_or_vehicle(name_or_path: str | Path) -> tuple[Scenario | None, VehicleConfig]:
+    """A file that is either a scenario or a vehicle: (scenario or None, vehicle).
+
+    A file whose only table is ``[vehicle]`` is a vehicle file; anything else loads (and is
+    validated) as a scenario.
+    """
+    path = resolve(name_or_path)
+    if set(_read_toml(path)) == {"vehicle"}:
+        return None, load_vehicle(path)
+    sc = load_scenario(path)
+    return sc, sc.vehicle

@@ -9,14 +9,16 @@ a run with extra delay tau is **unstable** when either
    peak over the last ``window_s`` is above ``amp_rad_s``.
 
 The last window of paper-load lies 2-4 s after the last reference edge (and far after the
-disturbance); when an edge falls inside the final window, the window ends at that edge instead. A stable loop's delay-induced ringing has died out there; an unstable loop is
-either diverging or held in a limit cycle by the torque saturation, and keeps oscillating. Both
-runs share every slow bounded transient (integrator wind-down, adaptation settling), so it
-cancels in dev(t); the rate, not the angle, shows a fast cycle clearly (a 45 rad/s cycle of
-0.45 rad/s is only 0.6 deg). A loop just below its margin rings for longer than 2 s, so the test
-errs on the safe side: the margin it finds is, if anything, slightly small.
-The margin is the smallest unstable delay, bisected between a
-stable and an unstable delay until the bracket is narrower than ``tol_s`` (1 ms).
+disturbance); when an edge falls inside the final window, the window ends at that edge instead.
+A stable loop's delay-induced ringing has died out there; an unstable loop is either diverging or
+held in a limit cycle by the torque saturation, and keeps oscillating. Both runs share every
+slow bounded transient (integrator wind-down, adaptation settling), so it cancels in dev(t); the
+rate, not the angle, shows a fast cycle clearly (a 45 rad/s cycle of 0.45 rad/s is only 0.6
+deg). A loop just below its margin rings for longer than 2 s, so the test errs on the safe
+side: the margin it finds is, if anything, slightly small.
+
+The margin is the smallest unstable delay, bisected between a stable and an unstable delay
+until the bracket is narrower than ``tol_s`` (1 ms).
 """
 
 from __future__ import annotations
