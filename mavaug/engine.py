@@ -9,6 +9,7 @@ lockstep does exactly the same per tick, so both give the same numbers.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -59,8 +60,9 @@ def without_events(cfg: ScenarioConfig) -> ScenarioConfig:
 
 
 def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
-        extra_delay_s: float = 0.0, vehicle: VehicleConfig | None = None,
-        duration_s: float | None = None, record: bool = True,
+        extra_delay_s: float = 0.0, extra_delay_onset_s: float = 0.0,
+        vehicle: VehicleConfig | None = None, duration_s: float | None = None,
+        record: bool = True,
         progress: Callable[[int], None] | None = None) -> RunResult:
     """Run ``scenario`` in one process with the law of ``law_file``.
 
@@ -74,6 +76,8 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
         False drops the scenario's fault events (the desired response).
     extra_delay_s : float
         Extra input delay injected at the plant, s (for the time-delay margin).
+    extra_delay_onset_s : float
+        When that delay starts: from the first tick at or after this time, s (0 = from the start).
     duration_s : float, optional
         Override the scenario's duration, s.
     record : bool
@@ -86,9 +90,9 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
         cfg = dataclasses.replace(cfg, duration_s=duration_s)
     veh = vehicle or scenario.vehicle
     plant = Plant(veh, cfg, rng=np.random.default_rng(veh.sensors.seed))
-    plant.extra_input_delay_s = extra_delay_s
     aug = Augmenter(law_file, veh, engaged=True)
     n = int(round(cfg.duration_s / plant.dt_s))
+    k_delay = max(0, int(math.ceil(extra_delay_onset_s / plant.dt_s - 1e-9)))
     t = np.empty(n)
     eul = np.empty((n, 3))
     ref = np.empty((n, 3))
@@ -100,6 +104,8 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
     est = {k: np.empty((n, 3)) for k in names}
     law = aug.law
     for k in range(n):
+        if k == k_delay:
+            plant.extra_input_delay_s = extra_delay_s
         tel = plant.sense()
         u_a = aug.step(tel.time_s, tel.omega_rad_s, tel.u_b_nm)
         truth = plant.truth

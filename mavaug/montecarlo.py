@@ -35,10 +35,8 @@ of DESIGN.md §6: the same reference flown by the baseline alone on the nominal 
 no noise, no extra delay). theta is the true (noise-free) attitude. The same mean against the raw
 reference is kept beside it.
 
-The loop of :func:`run_episode` is that of :func:`mavaug.engine.run` (sense, augmenter step,
-advance, record), with one addition the engine has no hook for: the extra input delay is switched on
-at its event time (``plant.extra_input_delay_s``) instead of at t = 0. A test checks that, with the
-onset at t = 0, it gives exactly ``engine.run``'s numbers.
+:func:`run_episode` is :func:`mavaug.engine.run` with the extra input delay switched on at its
+event time (``extra_delay_onset_s``) instead of at t = 0.
 """
 
 from __future__ import annotations
@@ -53,11 +51,9 @@ from typing import Callable, Sequence
 import numpy as np
 
 from mavaug import engine
-from mavaug.augmenter import Augmenter
 from mavaug.config import (EventConfig, LawFile, ReferenceConfig, Scenario, VehicleConfig,
                            law_for, load_scenario)
 from mavaug.laws import ESTIMATES, l1_params
-from sitl_plant.sim import Plant
 
 RAD2DEG = 180.0 / math.pi
 LAWS = ("off", "l1", "mrac")
@@ -174,7 +170,7 @@ def episode_setup(base: Scenario, episode: Episode) -> tuple[Scenario, VehicleCo
 
 def run_episode(scenario: Scenario, law_file: LawFile, vehicle: VehicleConfig,
                 extra_delay_s: float, delay_onset_s: float) -> engine.RunResult:
-    """Fly one episode: :func:`mavaug.engine.run`'s loop, the extra delay switched on at its onset.
+    """Fly one episode with :func:`mavaug.engine.run`, the extra delay switched on at its onset.
 
     Parameters
     ----------
@@ -194,38 +190,8 @@ def run_episode(scenario: Scenario, law_file: LawFile, vehicle: VehicleConfig,
     engine.RunResult
         Every signal per tick, estimates included.
     """
-    cfg = scenario.config
-    plant = Plant(vehicle, cfg, rng=np.random.default_rng(vehicle.sensors.seed))
-    aug = Augmenter(law_file, vehicle, engaged=True)
-    n = int(round(cfg.duration_s / plant.dt_s))
-    k_delay = int(math.ceil(delay_onset_s / plant.dt_s - 1e-9))
-    law = aug.law
-    names = list(aug.status().estimates)
-    t, eul, ref, om, ub, ua, uc = [], [], [], [], [], [], []
-    est = {k: [] for k in names}
-    for k in range(n):
-        if k == k_delay:
-            plant.extra_input_delay_s = extra_delay_s
-        tel = plant.sense()
-        u_a = aug.step(tel.time_s, tel.omega_rad_s, tel.u_b_nm)
-        t.append(tel.time_s)
-        eul.append(plant.truth.euler_rad)
-        ref.append(tel.ref_euler_rad)
-        om.append(tel.omega_rad_s)
-        ub.append(tel.u_b_nm)
-        ua.append(u_a)
-        uc.append(plant.advance(u_a).u_cmd_nm)
-        if names:
-            e = law.estimates(aug.state)
-            for name in names:
-                est[name].append(e[name])
-    arr = (lambda x: np.array(x, dtype=float).reshape(n, 3))
-    return engine.RunResult(
-        scenario=cfg.name, law=law_file.law.kind, dt_s=plant.dt_s,
-        axis=engine.AXIS_INDEX[cfg.reference.axis], t_s=np.array(t, dtype=float),
-        euler_rad=arr(eul), ref_rad=arr(ref), omega_rad_s=arr(om), u_b_nm=arr(ub),
-        u_a_nm=arr(ua), u_cmd_nm=arr(uc), estimates={k: arr(v) for k, v in est.items()},
-        fault_latched=aug.fault_latched)
+    return engine.run(scenario, law_file, vehicle=vehicle, extra_delay_s=extra_delay_s,
+                      extra_delay_onset_s=delay_onset_s)
 
 
 @dataclass(frozen=True)
