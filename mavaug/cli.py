@@ -51,8 +51,17 @@ class _Bar:
             self.bar.__exit__(*exc)
 
 
+def _version() -> str:
+    """The installed distribution's version, or a plain word when run from a bare checkout."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("mavaug")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(package_name="mavaug")
+@click.version_option(_version(), "--version", prog_name="mavaug")
 def main():
     """Adaptive (L1 / observer-based MRAC) augmentation of a multirotor attitude controller.
 
@@ -144,7 +153,8 @@ def delay_margin_cmd(scenario, law, sweep_k, as_json):
 
 
 @main.command()
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object (DESIGN.md §6 schema).")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print one JSON object (docs/DESIGN.md §6 schema).")
 @click.option("--plots", "plots_dir", type=click.Path(file_okay=False), help="Write the figures into DIR.")
 @click.option("--no-sweep", is_flag=True, help="Skip the K sweep (faster).")
 @config_errors

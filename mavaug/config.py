@@ -20,9 +20,42 @@ import math
 import tomllib
 import typing
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+def config_dir() -> Path:
+    """The bundled ``configs/`` directory, as a real directory on disk.
+
+    The repository's top-level ``configs/`` is installed as the package ``mavaug.configs``
+    (pyproject.toml), so it is found through :mod:`importlib.resources` in a wheel, an sdist
+    install and an editable install alike. Imported from a checkout that was never installed
+    (``python -m mavaug.cli`` in the repository), the sibling ``configs/`` is used. Should the
+    resources not be plain files (a zip import), they are copied once into a temporary
+    directory, because scenario files name their vehicle and laws by relative path.
+    """
+    try:
+        res = resources.files("mavaug.configs")
+    except ModuleNotFoundError:
+        res = None
+    if isinstance(res, Path) and res.is_dir():
+        return res
+    checkout = Path(__file__).resolve().parent.parent / "configs"
+    if res is None or checkout.is_dir():
+        return checkout
+    import atexit
+    import shutil
+    import tempfile
+    tmp = Path(tempfile.mkdtemp(prefix="mavaug-configs-"))
+    atexit.register(shutil.rmtree, tmp, True)
+    for item in res.iterdir():
+        if item.is_file():
+            (tmp / item.name).write_bytes(item.read_bytes())
+    return tmp
+
+
+#: The bundled configs (``paper-load`` -> CONFIG_DIR / "paper-load.toml"); see :func:`config_dir`.
+CONFIG_DIR = config_dir()
 
 Vec3 = tuple[float, float, float]
 

@@ -60,6 +60,27 @@ def sitl_command(scenario: str, port: int, csv_path=None, stats_path=None, locks
     return cmd + list(extra)
 
 
+def sitl_env(environ=None) -> dict:
+    """The environment of a SITL subprocess: this one, plus a checkout's root if need be.
+
+    Installed (wheel or editable), ``python -m sitl_plant.cli`` finds the package by itself.
+    Only when this process runs from a source tree that is not installed (its root, which holds
+    ``mavaug/``, also holds ``sitl_plant/`` and is not a site directory) is that root put first
+    on PYTHONPATH, so the subprocess runs the same code from any working directory.
+    """
+    import site
+    import sysconfig
+    env = dict(os.environ if environ is None else environ)
+    root = Path(__file__).resolve().parent.parent
+    site_dirs = {Path(p).resolve() for p in (*site.getsitepackages(), site.getusersitepackages(),
+                                            sysconfig.get_path("purelib"),
+                                            sysconfig.get_path("platlib")) if p}
+    if (root / "sitl_plant" / "__init__.py").is_file() and root not in site_dirs:
+        old = env.get("PYTHONPATH")
+        env["PYTHONPATH"] = str(root) + (os.pathsep + old if old else "")
+    return env
+
+
 def run_over_mavlink(scenario: Scenario, law: str, workdir, timeout_s: float = 120.0,
                      scenario_arg: str | None = None) -> MavlinkRun:
     """Fly ``scenario`` with ``law`` (l1 | mrac | off) over MAVLink UDP in lockstep."""
@@ -70,13 +91,10 @@ def run_over_mavlink(scenario: Scenario, law: str, workdir, timeout_s: float = 1
     lf = law_for(law, scenario)
     link = UdpLink("udp:127.0.0.1:0")  # bound before the SITL starts: nothing is lost
     port = link.local_address[1]
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parent.parent)
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     t0 = time.monotonic()
     proc = subprocess.Popen(sitl_command(scenario_arg or str(scenario.path), port, csv_path,
                                          stats_path),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=sitl_env())
     comp = Companion(link, lf, scenario.vehicle, engaged=True, record=True, quiet=True,
                      out=lambda s: None)
     try:

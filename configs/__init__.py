@@ -1,0 +1,1 @@
+"""The bundled configuration files, installed as the package ``mavaug.configs`` (pyproject.toml)."""
