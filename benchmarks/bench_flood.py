@@ -1,4 +1,4 @@
-"""Flood both programs with hostile datagrams during a lockstep paper-load run (issue 4, item 1).
+"""Flood both programs with hostile datagrams during a lockstep paper-load run.
 
     python benchmarks/bench_flood.py [--datagrams 200000] [--signing] [--seed 1] [--json]
 

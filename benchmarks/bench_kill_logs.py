@@ -1,4 +1,4 @@
-"""Logs survive SIGKILL (issue 4, item 7): kill mavaug (and sitl-plant) at random moments, then
+"""Logs survive SIGKILL: kill mavaug (and sitl-plant) at random moments, then
 read what they left.
 
     python benchmarks/bench_kill_logs.py [--kills 50] [--plant-kills 50] [--seed 0] [--json]

@@ -6,7 +6,7 @@
 - us per Augmenter.step with L1 (the law plus the safety wrapper)
 - in-process control ticks per second: engine.run on paper-load with L1 (plant + augmenter)
 
-Targets (issue 2): at most 5 us per law step; at least 20,000 control ticks/s in one process.
+Targets: at most 5 us per law step; at least 20,000 control ticks/s in one process.
 The best of ``--repeat`` runs is reported (the machine is shared; the minimum is the cost).
 """
 

@@ -1,4 +1,4 @@
-"""Monte Carlo of random faults (issue 4, item 8): baseline alone against L1 and MRAC.
+"""Monte Carlo of random faults: baseline alone against L1 and MRAC.
 
 Draws ``--episodes`` episodes from ``numpy.random.default_rng(--seed)`` (thrust losses on random
 pitch motors, load steps on random arms, sensor noise, an extra input delay; each event at a random

@@ -1,10 +1,10 @@
 """Calibrate the baseline gains so the nominal row of paper-load lands on the paper's.
 
 The paper gives neither the inertia, damping, motor lag and delay nor the baseline gains. With the
-plant's unknowns at the DESIGN.md starting point, this grid searches attitude P, rate P and rate I
-and scores the nominal (adaptation off) row against 1.07 s / 4.61 deg / 2.80 deg by the largest
-relative error. It prints the best points; the chosen one is written into configs/vehicle.toml by
-hand, with this script named in its comment. Run: python benchmarks/calibrate.py
+plant's unknowns at the starting point of docs/DESIGN.md §4, this grid searches attitude P, rate P
+and rate I and scores the nominal (adaptation off) row against 1.07 s / 4.61 deg / 2.80 deg by the
+largest relative error. It prints the best points; the chosen one is written by hand into
+configs/vehicle.toml, with this script named in its comment. Run: python benchmarks/calibrate.py
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The paper's indicators (Sec. 5 and 6), on sampled signals.
 
-Definitions (DESIGN.md §6):
+Definitions (docs/DESIGN.md §6):
 
 - reaction time: from t0 to the peak of |theta - theta_desired| in [t0, t0 + window], s
 - maximum error: that peak, deg

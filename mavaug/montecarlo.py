@@ -1,6 +1,6 @@
 """Monte Carlo of random faults on the pitch test-bed: the baseline alone against the adaptive laws.
 
-Issue 4, item 8. Each episode is one random draw of faults, flown once per law ("off" = the
+Each episode is one random draw of faults, flown once per law ("off" = the
 baseline alone, "l1", "mrac") with exactly the same faults, noise sequence and delay.
 
 Episode (drawn by :func:`make_episodes` from a seeded ``numpy.random.Generator``; no global
@@ -31,9 +31,9 @@ Loss of control: |theta - theta_ref| > 45 deg at any tick of the episode, or a n
 
 Average error: mean |theta - theta_desired| over [t_first, end of episode], deg, where t_first is
 the first timed event of the episode (the first fault) and theta_desired is the desired response
-of DESIGN.md §6: the same reference flown by the baseline alone on the nominal vehicle (no faults,
-no noise, no extra delay). theta is the true (noise-free) attitude. The same mean against the raw
-reference is kept beside it.
+of docs/DESIGN.md §6: the same reference flown by the baseline alone on the nominal vehicle (no
+faults, no noise, no extra delay). theta is the true (noise-free) attitude. The same mean against
+the raw reference is kept beside it.
 
 :func:`run_episode` is :func:`mavaug.engine.run` with the extra input delay switched on at its
 event time (``extra_delay_onset_s``) instead of at t = 0.
@@ -458,7 +458,7 @@ def format_summary(s: dict, spec: MonteCarloSpec = MonteCarloSpec()) -> str:
     """The summary as the text the benchmark prints."""
     L = []
     w0, w1 = spec.event_window_s
-    L.append(f"Monte Carlo, issue 4 item 8: {s['episodes']} episodes, seed {s['seed']}, "
+    L.append(f"Monte Carlo: {s['episodes']} episodes, seed {s['seed']}, "
              f"laws {', '.join(s['laws'])}")
     L.append(f"  vehicle {spec.scenario} (pitch test-bed), {spec.duration_s:g} s at 500 Hz; reference "
              f"pulse {spec.reference.amplitude_deg:g} deg, period {spec.reference.period_s:g} s, "
@@ -541,7 +541,7 @@ def default_workers() -> int:
 
 
 def criteria(s: dict) -> list[tuple[str, bool]]:
-    """Issue 4 item 8's pass criteria on a :func:`summarise` dict, as (statement, holds)."""
+    """The Monte Carlo pass criteria on a :func:`summarise` dict, as (statement, holds)."""
     laws = s["laws"]
     off = laws["off"]
     out = []

@@ -1,6 +1,6 @@
 """The paper's studies in one process: Tables 1-3, the two experiments and the K sweep.
 
-Each function returns plain dicts (the JSON schema of DESIGN.md §6) built from
+Each function returns plain dicts (the JSON schema of docs/DESIGN.md §6) built from
 :mod:`mavaug.engine` runs and :mod:`mavaug.metrics`; printing and plotting live in
 :mod:`mavaug.report`.
 """
@@ -167,7 +167,7 @@ DEFAULT_KS = (2.0, 5.0, 10.0, 20.0, 40.0, 80.0)
 
 
 def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None) -> dict:
-    """Everything ``mavaug reproduce`` prints, as the JSON object of DESIGN.md §6."""
+    """Everything ``mavaug reproduce`` prints, as the JSON object of docs/DESIGN.md §6."""
     from pathlib import Path
 
     from mavaug import report

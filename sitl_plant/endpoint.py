@@ -1,7 +1,7 @@
 """The MAVLink UDP endpoint around :class:`sitl_plant.sim.Plant`: the SITL seen as a vehicle.
 
 Identity sysid 1, compid 1 (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC). Wire contract:
-DESIGN.md section 3; codec conventions: :mod:`mavaug.mavlink.codec`.
+docs/DESIGN.md section 3; codec conventions: :mod:`mavaug.mavlink.codec`.
 
 Published
 ---------

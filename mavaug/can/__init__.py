@@ -1,4 +1,4 @@
-"""The ESC bus over DroneCAN (issue 5): adapter, wire codec, estimator, listener, injector.
+"""The ESC bus over DroneCAN: adapter, wire codec, estimator, listener, injector.
 
 - :mod:`mavaug.can.adapter`   interface strings and the dronecan driver that fixes the two
   dronecan 1.0.27 / python-can 4.6 clashes

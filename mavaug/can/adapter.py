@@ -1,7 +1,7 @@
 """The one place where dronecan 1.0.27 meets python-can 4.6: interface strings and a driver.
 
 dronecan's own python-can driver (``dronecan.driver.python_can.PythonCAN``) clashes with
-python-can 4.6 in two ways (DESIGN.md §3); :class:`PythonCanDriver` replaces it:
+python-can 4.6 in two ways (docs/DESIGN.md §3); :class:`PythonCanDriver` replaces it:
 
 1. **flush_tx_buffer.** Its writer thread calls ``bus.flush_tx_buffer()`` after every send. The
    ``virtual`` and ``udp_multicast`` buses raise ``NotImplementedError`` there; the writer thread

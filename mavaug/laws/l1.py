@@ -30,8 +30,8 @@ Predictor (Eq. 29):
   d omega_hat/dt = K0 (A0 omega_hat + g_b) + K0 (alpha1 omega + alpha2 g_b + lam g_a + sigma
                    + alpha3 f) + L e
 The paper writes lam u_a; we feed the predictor g_a = G(s) u_a, the augmentation torque through
-the same nominal actuator model as u_b, so the predictor sees what the motors do (DESIGN §5:
-feed it the input actually applied). Adaptive laws (Eqs. 33-37): d theta/dt = Proj(theta,
+the same nominal actuator model as u_b, so the predictor sees what the motors do (docs/DESIGN.md
+§5: feed it the input actually applied). Adaptive laws (Eqs. 33-37): d theta/dt = Proj(theta,
 -Gamma x e P B) with regressor x = omega, g_b, f, g_a, 1. Control (Eq. 32), L1:
   d u_a/dt = -K eta,  eta = alpha1 omega + alpha2 g_b + lam u_a + sigma + alpha3 f
 discretised exactly for the step (eta is affine in u_a): u_a -> u* + (u_a - u*) exp(-K lam dt),

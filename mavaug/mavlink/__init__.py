@@ -8,7 +8,7 @@
 
 pymavlink picks the protocol version and the dialect from the environment *at import time*, so
 this package sets ``MAVLINK20=1`` and ``MAVLINK_DIALECT=common`` before anything imports it
-(DESIGN.md section 3). Import pymavlink through here: ``from mavaug.mavlink import mavlink2``.
+(docs/DESIGN.md section 3). Import pymavlink through here: ``from mavaug.mavlink import mavlink2``.
 """
 
 from __future__ import annotations

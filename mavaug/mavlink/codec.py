@@ -2,8 +2,8 @@
 
 No sockets, no clock (h11 style). The link hands :meth:`Decoder.decode` one UDP datagram at a
 time; the decoder frames it itself, so a bad datagram can never cost the next one (pymavlink's
-stream parser would carry a corrupted length byte over into the following frames, DESIGN.md
-section 3). Every frame is checked, in this order, before any logic sees it:
+stream parser would carry a corrupted length byte over into the following frames,
+docs/DESIGN.md section 3). Every frame is checked, in this order, before any logic sees it:
 
 1. framing: magic byte, header, incompat flags, length inside the datagram;
 2. the message id is known to the common dialect;
@@ -23,8 +23,8 @@ Each failure drops the frame and counts it under one reason in :attr:`Decoder.dr
 framing failure drops the rest of its datagram, because its frame boundaries can no longer be
 trusted; everything else drops one frame.
 
-Wire conventions (DESIGN.md section 3)
----------------------------------------
+Wire conventions (docs/DESIGN.md section 3)
+--------------------------------------------
 - Identities: plant :data:`PLANT` = (1, 1), companion :data:`COMPANION` = (1, 191); the command
   line tools speak as a ground station, :data:`GCS` = (255, 190).
 - Torques are normalised to [-1, 1] by the plant's per-axis torque limit, published as the

@@ -2,7 +2,7 @@
 
 No sockets (bytes out). :class:`Hostile` makes datagrams aimed at one of the two programs
 (``"plant"``: what sitl-plant reads; ``"companion"``: what ``mavaug connect`` reads), in the
-categories of issue 4:
+categories below:
 
 =================  =========================================================================
 category           what

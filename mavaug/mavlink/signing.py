@@ -1,5 +1,5 @@
 """MAVLink 2 message signing: key files, a signer with a monotonic persisted timestamp, and a
-verifier that checks the signature *before* it accepts anything (DESIGN.md section 3).
+verifier that checks the signature *before* it accepts anything (docs/DESIGN.md section 3).
 
 No sockets here (the codec calls it); SHA-256 from :mod:`hashlib`, constant-time comparison
 from :mod:`hmac`. The wire format is the MAVLink 2 one, so pymavlink peers interoperate::

@@ -20,6 +20,8 @@ from sitl_plant.can_bus import (ESC_STATUS, GET_SET, RAW_COMMAND, CanEscBus, raw
                                 throttle_to_raw)
 from sitl_plant.sim import Plant
 
+pytestmark = pytest.mark.integration
+
 
 class Rig:
     """Plant + CanEscBus + EscBusListener on a fresh virtual channel."""

@@ -12,6 +12,8 @@ from mavaug import engine, study
 from mavaug.analysis.delay_margin import InstabilityTest, is_unstable
 from mavaug.config import law_for, load_scenario
 
+pytestmark = pytest.mark.integration
+
 ADAPTIVE = ("l1", "mrac")
 
 

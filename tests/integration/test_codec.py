@@ -12,6 +12,8 @@ import pytest
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import mavlink2 as M
 
+pytestmark = pytest.mark.integration
+
 
 def _tick(enc, t_us=2000, gyro=(0.01, -0.02, 0.03), ub=(0.1, -0.2, 0.3), q=(1.0, 0.0, 0.0, 0.0),
           euler=(0.0, 0.1, 0.0)):

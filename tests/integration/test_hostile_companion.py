@@ -1,4 +1,4 @@
-"""Field validation end to end (issue 4, item 3): the companion runtime over real UDP against a
+"""Field validation end to end: the companion runtime over real UDP against a
 scripted vehicle that mixes, around every genuine tick, frames with NaN, inf, out-of-range
 values, a wrong actuator group and time stamps going backwards (and, at connect, implausible
 torque limits). Its answers must be exactly those of a clean run: no bad value reaches u_a."""
@@ -15,6 +15,8 @@ from mavaug.config import law_for, load_scenario
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import mavlink2 as M
 from mavaug.mavlink.link import UdpLink, monotonic
+
+pytestmark = pytest.mark.integration
 
 NAN, INF = float("nan"), float("inf")
 LIM = (1.0, 2.0, 0.5)

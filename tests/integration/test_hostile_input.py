@@ -1,4 +1,4 @@
-"""Hostile input at the codec (issue 4, items 1-3): every flood category is dropped for its own
+"""Hostile input at the codec: every flood category is dropped for its own
 reason and counted; a corrupted datagram costs at most itself; NaN, inf, out-of-range values,
 non-unit quaternions and time stamps going backwards, in every field the programs read, never
 come out of the decoder."""
@@ -16,6 +16,8 @@ from hypothesis import strategies as st
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import fuzz as F
 from mavaug.mavlink import mavlink2 as M
+
+pytestmark = pytest.mark.integration
 
 NAN, INF = float("nan"), float("inf")
 
@@ -143,7 +145,7 @@ def test_a_corrupted_datagram_costs_at_most_itself(how, target):
 
 
 def test_pymavlink_stream_parser_loses_the_next_frames_where_ours_does_not():
-    """Why we frame each datagram ourselves (DESIGN.md section 3)."""
+    """Why we frame each datagram ourselves (docs/DESIGN.md section 3)."""
     enc = C.Encoder(*C.PLANT)
     bad = bytearray(_tick(enc, 2000))
     bad[1] = 255  # the first frame's length byte

@@ -6,6 +6,8 @@ import pytest
 
 from mavaug.mavlink.link import LinkError, Poller, UdpLink, parse_url
 
+pytestmark = pytest.mark.integration
+
 
 @pytest.mark.parametrize("url,scheme,host,port", [
     ("udp:127.0.0.1:14540", "udp", "127.0.0.1", 14540),

@@ -1,4 +1,4 @@
-"""Monte Carlo of random faults (issue 4, item 8): a small seeded subset of the benchmark.
+"""Monte Carlo of random faults: a small seeded subset of the benchmark.
 
 The full 1,000-episode run is ``benchmarks/bench_monte_carlo.py``; here 20 episodes (the first 20
 of the benchmark's seed 0) flown by off, L1 and MRAC check the same invariants.
@@ -15,6 +15,8 @@ import pytest
 from mavaug import engine
 from mavaug import montecarlo as mc
 from mavaug.config import law_for
+
+pytestmark = pytest.mark.integration
 
 N_EPISODES = 20
 SEED = 0

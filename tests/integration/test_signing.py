@@ -1,4 +1,4 @@
-"""MAVLink 2 signing (issue 4, item 5) at the codec: key files, interoperation with pymavlink in
+"""MAVLink 2 signing at the codec: key files, interoperation with pymavlink in
 both directions, 100 % rejection of unsigned / MAVLink 1 / wrong-key / replayed frames, a forged
 far-future frame that blocks nothing, a bounded stream table, timestamps that only increase
 across restarts, and liveness that an unsigned HEARTBEAT cannot refresh."""
@@ -14,6 +14,8 @@ from mavaug.mavlink import codec as C
 from mavaug.mavlink import fuzz as F
 from mavaug.mavlink import mavlink2 as M
 from mavaug.mavlink import signing as S
+
+pytestmark = pytest.mark.integration
 
 KEY = bytes(range(1, 33))
 OTHER = bytes(range(101, 133))

@@ -10,6 +10,8 @@ import pytest
 
 from mavaug.mavlink import tlog as T
 
+pytestmark = pytest.mark.integration
+
 
 class Clock:
     def __init__(self):

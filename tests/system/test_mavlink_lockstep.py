@@ -8,6 +8,9 @@ import json
 import numpy as np
 
 from conftest import SIGKILL, csv_last, free_port, read_csv, wait_for
+import pytest
+
+pytestmark = pytest.mark.system
 
 
 def test_demo_flies_paper_load_over_mavlink_with_the_in_process_indicators(procs, tmp_path):

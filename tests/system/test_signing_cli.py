@@ -1,4 +1,4 @@
-"""Signing end to end (issue 4, item 5): `--signing-key FILE` on sitl-plant, `mavaug connect`,
+"""Signing end to end: `--signing-key FILE` on sitl-plant, `mavaug connect`,
 `mavaug inject ...`, `mavaug engage / disengage`. With a key, only frames signed with it move
 the vehicle: unsigned and wrong-key commands and replays are dropped (and counted), an unsigned
 companion never flies it; key-file errors are clear and never show the key."""
@@ -7,12 +7,16 @@ from __future__ import annotations
 
 import json
 import os
+import time
 
-from conftest import csv_last, free_port, load_scenario_file, read_csv, wait_for
+from conftest import SIGINT, csv_last, free_port, load_scenario_file, read_csv, wait_for
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import signing as S
 from mavaug.mavlink.client import GcsClient
+import pytest
+
+pytestmark = pytest.mark.system
 
 
 def _key(tmp_path, name="k.key", data=None):
@@ -22,17 +26,30 @@ def _key(tmp_path, name="k.key", data=None):
     return p
 
 
+def _answers(gcs, name, timeout_s=30.0):
+    """PARAM_VALUEs of ``name`` heard until the first one arrives (or ``timeout_s`` passes)."""
+    end = time.monotonic() + timeout_s
+    got = []
+    while not got and time.monotonic() < end:
+        got = [e for e in gcs.poll(0.1) if type(e) is C.ParamValue and e.param_id == name]
+    return got
+
+
 def test_signed_programs_fly_and_only_signed_commands_move_the_vehicle(procs, tmp_path):
     key, wrong = _key(tmp_path), _key(tmp_path, "wrong.key")
     p_comp, p_cmd = free_port(), free_port()
     scen = load_scenario_file(tmp_path, 14.0, load_at_s=0.3)
-    plant = procs.plant("--realtime", "--scenario", scen, "--out", f"udpout:127.0.0.1:{p_comp}",
+    # both programs run until the test stops them (SIGINT): the commands below each start a
+    # process, which can take seconds on a loaded machine, so no fixed duration may end the
+    # run under them. A generous u_a timeout: this test is about signing, not about timing.
+    plant = procs.plant("--realtime", "--scenario", scen, "--duration", 3600,
+                        "--ua-timeout", 0.5, "--out", f"udpout:127.0.0.1:{p_comp}",
                         "--out", f"udp:127.0.0.1:{p_cmd}", "--signing-key", key,
                         "--stats-json", tmp_path / "plant.json", "--csv", tmp_path / "plant.csv")
     csv = tmp_path / "mavaug.csv"
     m = procs.mavaug("connect", f"udp:127.0.0.1:{p_comp}", "--law", "l1", "--config", scen,
-                     "--csv", csv, "--duration", 13, "--signing-key", key)
-    wait_for(lambda: (csv_last(csv, "t_s") or 0) > 1.0, 30, what="the signed loop to run")
+                     "--csv", csv, "--signing-key", key)
+    wait_for(lambda: (csv_last(csv, "t_s") or 0) > 1.0, 60, what="the signed loop to run")
     vehicle = f"udpout:127.0.0.1:{p_cmd}"
     # a signed fault injection is accepted
     r = procs.run_mavaug("inject", "thrust-loss", "--motor", 2, "--d", -12, "--signing-key", key,
@@ -51,7 +68,7 @@ def test_signed_programs_fly_and_only_signed_commands_move_the_vehicle(procs, tm
         gcs.wait_heartbeat(C.PLANT, 5)
         recorded = gcs.enc.param_set(C.PLANT, "MAVAUG_D3", -7.0)
         gcs.link.send(recorded)
-        got = [e for e in gcs.poll(1.0) if type(e) is C.ParamValue and e.param_id == "MAVAUG_D3"]
+        got = _answers(gcs, "MAVAUG_D3")
         assert got and got[0].value == -7.0
         pv, _ = gcs.set_param("MAVAUG_D3", 0.0, 3.0)
         assert pv.value == 0.0
@@ -67,8 +84,11 @@ def test_signed_programs_fly_and_only_signed_commands_move_the_vehicle(procs, tm
     # a signed disengage through the vehicle's port is routed and acknowledged
     r = procs.run_mavaug("disengage", "--signing-key", key, vehicle)
     assert r.returncode == 0 and "mavaug: disengaged (acknowledged" in r.stdout, r.stderr
-    assert m.wait(40) == 0, m.err
-    assert plant.wait(40) == 0, plant.err
+    wait_for(lambda: csv_last(csv, "engaged") == 0.0, 60, what="the ramp out to finish")
+    m.signal(SIGINT)
+    assert m.wait(60) == 0, m.err
+    plant.signal(SIGINT)
+    assert plant.wait(60) == 0, plant.err
     st = json.loads((tmp_path / "plant.json").read_text())
     d = st["drops"]
     assert d.get("unsigned", 0) > 0 and d.get("bad_signature", 0) > 0 and d.get("replay", 0) >= 5
@@ -86,27 +106,35 @@ def test_signed_programs_fly_and_only_signed_commands_move_the_vehicle(procs, tm
 def test_an_unsigned_companion_never_flies_a_signed_vehicle(procs, tmp_path):
     key = _key(tmp_path)
     port = free_port()
-    plant = procs.plant("--realtime", "--duration", 5.5, "--out", f"udpout:127.0.0.1:{port}",
+    plant = procs.plant("--realtime", "--duration", 3600, "--out", f"udpout:127.0.0.1:{port}",
                         "--signing-key", key, "--stats-json", tmp_path / "plant.json")
     # it hears the signed vehicle, but its parameter requests go unanswered (3 s, then it
     # falls back to the config's torque limits) and its u_a is dropped
-    m = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--duration", 1.5)
-    assert m.wait(30) == 0, m.err
+    csv = tmp_path / "mavaug.csv"
+    m = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--csv", csv)
+    wait_for(lambda: len(read_csv(csv)) > 300 if csv.exists() else False, 60,
+             what="the unsigned companion to answer 300 ticks")
+    m.signal(SIGINT)
+    assert m.wait(60) == 0, m.err
     assert "did not report TRQ_LIM_R" in m.out
     ticks = int(m.out.split("mavaug: done: ")[1].split(" ticks")[0])
     assert ticks > 300                                       # it did answer the ticks
-    assert plant.wait(30) == 0
+    plant.signal(SIGINT)
+    assert plant.wait(60) == 0
     st = json.loads((tmp_path / "plant.json").read_text())
     assert st["ua_applied_ticks"] == 0 and st["drops"]["unsigned"] >= ticks
     assert "u_a applied on 0 ticks" in plant.err
-    # and a signed companion finds no vehicle that does not sign
+    # and a signed companion finds no vehicle that does not sign (the vehicle is up and
+    # sending before the companion starts listening)
     port2 = free_port()
-    plant2 = procs.plant("--realtime", "--duration", 2, "--out", f"udpout:127.0.0.1:{port2}",
-                         name="plant2")
+    plant2 = procs.plant("--realtime", "--duration", 3600, "--out", f"udpout:127.0.0.1:{port2}",
+                         "--csv", tmp_path / "plant2.csv", name="plant2")
+    wait_for(lambda: (csv_last(tmp_path / "plant2.csv", "t_s") or 0) > 0.1, 60,
+             what="the unsigned vehicle to fly")
     r = procs.run_mavaug("connect", f"udp:127.0.0.1:{port2}", "--heartbeat-timeout", 1.5,
                          "--signing-key", key)
     assert r.returncode == 2 and "no HEARTBEAT from the vehicle" in r.stderr
-    plant2.wait(30)
+    assert plant2.poll() is None, "the unsigned vehicle was still flying"
 
 
 def test_key_file_errors_are_clear_and_never_show_the_key(procs, tmp_path):

@@ -16,6 +16,8 @@ from mavaug.config import law_for, load_scenario
 from mavaug.laws import LawInput, make_law
 from sitl_plant.sim import Plant
 
+pytestmark = pytest.mark.unit
+
 ADAPTIVE = ("l1", "mrac")
 DT = 0.002                       # 500 Hz, the vehicle's control rate
 STEP_FRAC = 0.01                 # 1 % of the torque limit per step at 500 Hz

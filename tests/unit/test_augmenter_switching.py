@@ -1,4 +1,4 @@
-"""The augmenter's switching under hostile timing (issue 4, items 4 and 6): a late or missed
+"""The augmenter's switching under hostile timing: a late or missed
 sample never buys a step bigger than 1 % of the limit; a short stale gap costs a few steps, not a
 new ramp; a latched fault keeps u_a at 0 whatever the (reset) law says."""
 
@@ -10,6 +10,8 @@ import pytest
 from mavaug.augmenter import Augmenter
 from mavaug.config import law_for, load_scenario
 from sitl_plant.sim import Plant
+
+pytestmark = pytest.mark.unit
 
 DT = 0.002
 

@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 from mavaug.can.estimator import EstimatorParams, ThrustLossEstimator
 from sitl_plant.motors import MotorBank, MotorParams
 
+pytestmark = pytest.mark.unit
+
 M, Q, TAU = 6.06, 78.9, 0.015
 HOVER_PCT = (387.84 - Q) / M
 

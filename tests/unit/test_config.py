@@ -14,6 +14,8 @@ from mavaug.cli import main
 from mavaug.config import (CONFIG_DIR, ConfigError, LawFile, Scenario, VehicleConfig, law_for,
                            load_law, load_scenario, load_vehicle)
 
+pytestmark = pytest.mark.unit
+
 ROOT = Path(__file__).resolve().parents[2]
 ALL_CONFIGS = sorted(CONFIG_DIR.glob("*.toml"))
 

@@ -1,4 +1,4 @@
-"""mavaug/laws is pure math: no socket, no clock, no logging, no pymavlink (DESIGN.md §2).
+"""mavaug/laws is pure math: no socket, no clock, no logging, no pymavlink (docs/DESIGN.md §2).
 
 The check parses every module with ast (so an import inside a function, a try block or an
 ``if TYPE_CHECKING`` is seen too), follows imports of other mavaug modules transitively, and
@@ -13,6 +13,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+pytestmark = pytest.mark.unit
 
 PKG_ROOT = Path(__file__).resolve().parents[2]
 LAWS = PKG_ROOT / "mavaug" / "laws"

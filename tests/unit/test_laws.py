@@ -24,6 +24,8 @@ from mavaug import engine, metrics
 from mavaug.config import CONFIG_DIR, law_for, load_law, load_scenario
 from mavaug.laws import ESTIMATES, L1Law, LawInput, OffLaw, l1_params, make_law
 
+pytestmark = pytest.mark.unit
+
 ADAPTIVE = ("l1", "mrac")
 G = 9.80665
 

@@ -9,6 +9,8 @@ import pytest
 
 from mavaug.metrics import RAD2DEG, Row, energy, indicators, mse_deg2, sup_abs
 
+pytestmark = pytest.mark.unit
+
 DT = 0.002
 D2R = math.pi / 180.0
 

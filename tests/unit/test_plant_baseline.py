@@ -5,6 +5,8 @@ import pytest
 from mavaug.config import BaselineConfig
 from sitl_plant.baseline import Baseline
 
+pytestmark = pytest.mark.unit
+
 
 def test_rate_setpoint_is_clipped_and_p_term_follows():
     b = Baseline(BaselineConfig(rate_i_nm_rad=(0.0, 0.0, 0.0)), (2.5, 2.5, 0.6), 0.002)

@@ -6,6 +6,8 @@ import pytest
 
 from sitl_plant import dynamics as dyn
 
+pytestmark = pytest.mark.unit
+
 
 def test_load_of_half_kg_on_rear_arm_gives_1_37_nm_nose_up():
     arms = [(0.0, 0.28), (0.28, 0.0), (-0.28, 0.0), (0.0, -0.28)]

@@ -9,6 +9,8 @@ from sitl_plant.dynamics import GRAVITY_M_S2
 from sitl_plant.mixer import Mixer
 from sitl_plant.motors import motor_params, speed_from_throttle_rad_s, thrust_n
 
+pytestmark = pytest.mark.unit
+
 P = motor_params(VehicleConfig())
 HOVER_N = 1.5 * GRAVITY_M_S2
 torque = st.tuples(st.floats(-2.5, 2.5), st.floats(-2.5, 2.5), st.floats(-0.05, 0.05))

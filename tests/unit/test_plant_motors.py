@@ -10,6 +10,8 @@ from sitl_plant.motors import (MotorBank, effective_throttle_pct, motor_params,
                                speed_from_throttle_rad_s, throttle_from_speed_pct, thrust_n,
                                thrust_ratio_from_d)
 
+pytestmark = pytest.mark.unit
+
 P = motor_params(VehicleConfig())
 
 

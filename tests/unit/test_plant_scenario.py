@@ -8,6 +8,8 @@ from mavaug.config import EventConfig, ReferenceConfig
 from sitl_plant.faults import apply_event, no_faults
 from sitl_plant.scenario import EventTimeline, Reference
 
+pytestmark = pytest.mark.unit
+
 
 def test_pulse_wave_is_amplitude_for_duty_of_each_period():
     r = Reference(ReferenceConfig(kind="pulse", axis="pitch", amplitude_deg=30.0, start_s=1.0,

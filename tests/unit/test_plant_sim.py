@@ -10,6 +10,8 @@ from mavaug.config import (BaselineConfig, EventConfig, ReferenceConfig, Scenari
                            SensorConfig, VehicleConfig)
 from sitl_plant.sim import Plant
 
+pytestmark = pytest.mark.unit
+
 V = VehicleConfig()
 
 

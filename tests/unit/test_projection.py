@@ -1,4 +1,4 @@
-"""The projection operator and its discrete step (mavaug/laws/projection.py, DESIGN.md §5).
+"""The projection operator and its discrete step (mavaug/laws/projection.py, docs/DESIGN.md §5).
 
 Invariants driven by Hypothesis: the projected Euler step keeps every estimate inside [lo, hi]
 for any finite input, including huge Gamma * dt; a non-finite update keeps the estimate; Proj is
@@ -15,6 +15,8 @@ from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from mavaug.laws.projection import proj, proj_step
+
+pytestmark = pytest.mark.unit
 
 finite = st.floats(allow_nan=False, allow_infinity=False)
 # moderate magnitudes, where the inner-set geometry is exactly representable enough to test
@@ -160,7 +162,7 @@ def test_proj_scales_outward_update_between_zero_and_y(r, y, b, eps):
 @given(y=st.floats(min_value=1e-300, max_value=1e300), b=moderate_bounds(), eps=eps_st)
 @example(y=1.0, b=(0.0, 3.819374462822452), eps=2.0)
 def test_proj_cancels_outward_update_on_the_bound(y, b, eps):
-    """On the bound f = 1: Proj(theta, outward y) = y (1 - f) = 0 exactly (DESIGN.md §5)."""
+    """On the bound f = 1: Proj(theta, outward y) = y (1 - f) = 0 exactly (docs/DESIGN.md §5)."""
     lo, hi = b
     assert proj(hi, y, lo, hi, eps) == 0.0
     assert proj(lo, -y, lo, hi, eps) == 0.0
