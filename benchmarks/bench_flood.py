@@ -127,7 +127,7 @@ def indicators(plant_csv, companion_csv, duration_s) -> dict:
     """paper-load's indicators from the plant's per-tick CSV (and sup e from mavaug's)."""
     from mavaug import engine, metrics
     from mavaug.config import law_for, load_scenario
-    from mavaug.demo_mavlink import rebuild_result
+    from mavaug.demo import rebuild_result
     sc = load_scenario("paper-load")
     run = rebuild_result(sc, "l1", plant_csv, None)
     des = engine.run(sc, law_for("off", sc), events=False)

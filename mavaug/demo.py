@@ -220,6 +220,7 @@ def format_table(res: dict) -> str:
                  f"{res['max_rel_diff_vs_in_process']:.2e}")
     for k, r in res["runs"].items():
         lines.append(f"  run {k:4s}: {r['ticks']} ticks, {r['wall_s']:.2f} s wall, loop "
-                     f"{r['loop_ticks_per_s']:.0f} ticks/s, lockstep misses {r['lockstep_misses']}, "
+                     f"{r['loop_ticks_per_s']:.0f} ticks/s, lockstep misses "
+                     f"{r['lockstep_misses']}, "
                      f"latency p50 {r['latency_p50_us']:.0f} us p99 {r['latency_p99_us']:.0f} us")
     return "\n".join(lines)

@@ -1,0 +1,25 @@
+"""The ``mavaug`` command line: parse, load the config, call one function, print.
+
+One module per topic, each command attached here with ``main.add_command``:
+
+- :mod:`mavaug.cli.study`: simulate, delay-margin, reproduce (in one process);
+- :mod:`mavaug.cli.link`: connect, engage, disengage (the companion over MAVLink);
+- :mod:`mavaug.cli.inject`: the inject group (thrust-loss, load, clear);
+- :mod:`mavaug.cli.demo`: demo (the SITL as a subprocess, :mod:`mavaug.demo`).
+
+The group is defined in :mod:`mavaug.cli.group`; ``mavaug.cli:main`` is the entry point.
+"""
+
+from __future__ import annotations
+
+from mavaug.cli.demo import demo_cmd
+from mavaug.cli.group import main
+from mavaug.cli.inject import inject_group
+from mavaug.cli.link import connect_cmd, disengage_cmd, engage_cmd
+from mavaug.cli.study import delay_margin_cmd, reproduce, simulate
+
+__all__ = ["main"]
+
+for _cmd in (simulate, delay_margin_cmd, reproduce, connect_cmd, inject_group, engage_cmd,
+             disengage_cmd, demo_cmd):
+    main.add_command(_cmd)

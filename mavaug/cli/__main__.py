@@ -1,0 +1,6 @@
+"""``python -m mavaug.cli``: the same as the ``mavaug`` program."""
+
+from mavaug.cli import main
+
+if __name__ == "__main__":
+    main()

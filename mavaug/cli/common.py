@@ -1,0 +1,108 @@
+"""What several command modules share: error exits, the progress bar, signing and the client.
+
+Exit codes: 0 done; 1 the vehicle or companion refused or did not acknowledge; 2 usage, config or
+connection error (no heartbeat within the timeout, a port that cannot be bound). Errors in
+configuration files end in one line naming the file, key, value and what is allowed, and exit
+status 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+
+import click
+
+from mavaug.config import ConfigError
+
+
+def config_errors(fn):
+    """Turn a ConfigError into one clear line and exit status 2."""
+    @functools.wraps(fn)
+    def wrapper(*a, **kw):
+        try:
+            return fn(*a, **kw)
+        except ConfigError as exc:
+            click.echo(f"mavaug: configuration error: {exc}", err=True)
+            sys.exit(2)
+    return wrapper
+
+
+class Bar:
+    """A click progress bar shown on stderr, only where a run takes more than a moment."""
+
+    def __init__(self, total: int, label: str, show: bool = True):
+        self.bar = click.progressbar(length=total, label=label, file=sys.stderr) if show else None
+
+    def __enter__(self):
+        if self.bar:
+            self.bar.__enter__()
+        return self
+
+    def __call__(self, n: int = 1):
+        if self.bar:
+            self.bar.update(n)
+
+    def __exit__(self, *exc):
+        if self.bar:
+            self.bar.__exit__(*exc)
+
+
+def fail(msg: str, code: int = 2):
+    """Print ``mavaug: error: msg`` on stderr and exit with ``code``."""
+    click.echo(f"mavaug: error: {msg}", err=True)
+    sys.exit(code)
+
+
+def _remember_key(ctx, _param, value):
+    if value is not None:
+        ctx.meta["mavaug_signing_key"] = value
+    return value
+
+
+#: ``--signing-key FILE`` on connect, inject *, engage, disengage (read by :func:`signing_for`)
+signing_opt = click.option(
+    "--signing-key", type=click.Path(dir_okay=False), expose_value=False, callback=_remember_key,
+    help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits): sign what is sent and "
+         "accept only frames signed with this key (docs/MAVLINK.md, Signing).")
+
+
+def signing_for(identity, link_id: int = 0):
+    """The Signing of ``--signing-key`` for ``identity`` (None without the option); a key file
+    that is missing, unreadable or of the wrong size is a usage error (exit 2), its content is
+    never shown."""
+    path = click.get_current_context().meta.get("mavaug_signing_key")
+    if path is None:
+        return None
+    from mavaug.mavlink.signing import SigningKeyError, from_key_file
+    try:
+        return from_key_file(path, identity[0], identity[1], link_id=link_id)
+    except SigningKeyError as exc:
+        fail(str(exc))
+
+
+def client(url, timeout_s, who):
+    """A ground-station client on ``url`` that has heard ``who``'s heartbeat (else exit 2)."""
+    from mavaug.mavlink import codec as C
+    from mavaug.mavlink.client import GcsClient, NoAnswer
+    from mavaug.mavlink.link import LinkError
+    try:
+        c = GcsClient(url, signing=signing_for(C.GCS))
+    except LinkError as exc:
+        fail(str(exc))
+    try:
+        c.wait_heartbeat(who, timeout_s)
+    except NoAnswer as exc:
+        c.close()
+        fail(str(exc))
+    return c
+
+
+url_arg = click.argument("url")
+_timeout_only = click.option("--timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True),
+                             default=5.0, show_default=True, help="Seconds to wait for answers.")
+
+
+def timeout_opt(f):
+    """--timeout and --signing-key: every command that talks to the vehicle or companion."""
+    return signing_opt(_timeout_only(f))

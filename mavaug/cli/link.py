@@ -1,0 +1,169 @@
+"""The companion commands of the ``mavaug`` CLI: connect, engage, disengage.
+
+Parsing and one call each; the work is in :mod:`mavaug.companion` and :mod:`mavaug.mavlink.client`.
+Exit codes as in :mod:`mavaug.cli.common`.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from mavaug.cli.common import client, fail, signing_for, signing_opt, timeout_opt, url_arg
+
+
+def _load_config(config_path, law: str, law_file_path):
+    """(vehicle, law_file) from a scenario or vehicle TOML (default configs/vehicle.toml)."""
+    from mavaug.config import (
+        ConfigError,
+        as_off,
+        law_for,
+        load_law,
+        load_scenario_or_vehicle,
+        load_vehicle,
+    )
+    try:
+        scenario = None
+        if config_path:
+            scenario, vehicle = load_scenario_or_vehicle(config_path)
+        else:
+            vehicle = load_vehicle("vehicle")
+        if law_file_path:
+            lf = load_law(law_file_path)
+            if law == "off":
+                lf = as_off(lf)
+        else:
+            lf = law_for(law, scenario)
+    except ConfigError as exc:
+        fail(str(exc))
+    return vehicle, lf
+
+
+@click.command("connect")
+@click.argument("url")
+@click.option("--law", type=click.Choice(["l1", "mrac", "off"]), default="l1", show_default=True)
+@click.option("--config", "config_path", help="Scenario or vehicle TOML the law is built for "
+              "(default configs/vehicle.toml).")
+@click.option("--law-file", "law_file_path", help="Law TOML (default: the scenario's, else "
+              "configs/<law>.toml).")
+@click.option("--log", "tlog_path", type=click.Path(), help="Write a .tlog.")
+@click.option("--csv", "csv_path", type=click.Path(), help="One row per tick.")
+@click.option("--duration", "duration_s", type=click.FloatRange(min=0, min_open=True),
+              help="Wall seconds to run (default: until Ctrl-C).")
+@click.option("--disengaged", is_flag=True, help="Start with the adaptive layer off "
+              "(engage later with `mavaug engage`).")
+@click.option("--heartbeat-timeout", "hb_timeout_s", type=click.FloatRange(min=0, min_open=True),
+              default=10.0, show_default=True, help="Seconds to wait for the vehicle.")
+@click.option("--status-period", type=click.FloatRange(min=0, min_open=True), default=1.0,
+              show_default=True, help="Seconds between status lines.")
+@click.option("--quiet", is_flag=True, help="No status lines.")
+@signing_opt
+@click.option("--can", "can_spec", metavar="IFACE[:CHANNEL]",
+              help="Also listen to the ESCs' DroneCAN esc.Status on this python-can interface "
+                   "(virtual, udp_multicast, socketcan) and estimate each motor's d_hat.")
+def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, duration_s,
+                disengaged, hb_timeout_s, status_period, quiet, can_spec):
+    """Run the adaptive augmentation against the vehicle at URL (udp:HOST:PORT binds and answers
+    the vehicle; udpout:HOST:PORT sends to it)."""
+    from mavaug.companion import Companion, Interrupted, VehicleNotFound
+    from mavaug.mavlink import codec as C
+    from mavaug.mavlink.link import LinkError, UdpLink
+    from mavaug.mavlink.tlog import LogError
+
+    vehicle, lf = _load_config(config_path, law, law_file_path)
+    signing = signing_for(C.COMPANION)
+    try:
+        link = UdpLink(url)
+    except LinkError as exc:
+        fail(str(exc))
+    esc = None
+    if can_spec:
+        from mavaug.can import CanIfaceError, EscBusListener, EstimatorParams
+        try:
+            esc = EscBusListener(can_spec, EstimatorParams.from_vehicle(vehicle))
+        except (CanIfaceError, OSError) as exc:
+            link.close()
+            fail(f"--can {can_spec!r}: {exc}")
+    try:
+        comp = Companion(link, lf, vehicle, engaged=not disengaged, tlog_path=tlog_path,
+                         csv_path=csv_path, status_period_s=status_period, quiet=quiet,
+                         esc_listener=esc, signing=signing)
+    except LogError as exc:
+        link.close()
+        if esc is not None:
+            esc.close()
+        fail(str(exc))
+    comp.install_signal_handlers()
+    click.echo(f"mavaug: {law} on {link.url} (local {link.local_address[0]}:"
+               f"{link.local_address[1]}): waiting for the vehicle's heartbeat "
+               f"(up to {hb_timeout_s:g} s)")
+    try:
+        info = comp.connect(hb_timeout_s)
+    except VehicleNotFound as exc:
+        comp.close()
+        fail(str(exc))
+    except LogError as exc:
+        comp.close()
+        fail(str(exc))
+    except Interrupted:
+        comp.close()
+        click.echo("mavaug: stopped before the vehicle was found")
+        sys.exit(0)
+    click.echo(f"mavaug: vehicle at {info.addr[0]}:{info.addr[1]}, "
+               f"{'lockstep' if info.lockstep else 'real time'}, "
+               f"{info.rate_hz or vehicle.control_rate_hz:g} Hz, torque limits "
+               f"{'/'.join(f'{x:g}' for x in info.torque_limit_nm)} N m; "
+               f"{'engaging' if not disengaged else 'disengaged'}")
+    try:
+        st = comp.run(duration_s)
+    finally:
+        comp.close()
+    for w in (comp.tlog, comp.csv):
+        if w is not None and w.error:
+            click.echo(f"mavaug: log error: {w.error} ({w.dropped} records dropped)", err=True)
+    d = st.as_dict()
+    drops = ", ".join(f"{k} {v}" for k, v in sorted(st.drops.items()) if v)
+    click.echo(f"mavaug: done: {st.ticks} ticks in {st.wall_s:.2f} s, latency p50 "
+               f"{d['latency_p50_us']:.0f} us p99 {d['latency_p99_us']:.0f} us, missed "
+               f"{st.missed_ticks}, stale events {st.stale_events}, drops "
+               f"{sum(st.drops.values())}" + (f" ({drops})" if drops else "")
+               + (f", datagrams {comp.dec.datagrams}" if drops else "")
+               + (f", signing {comp.signing.stats()}" if comp.signing is not None else ""))
+    sys.exit(0)
+
+
+def _engage(url, on: bool, timeout_s: float):
+    from mavaug.mavlink import codec as C
+    from mavaug.mavlink.client import NoAnswer
+    from mavaug.mavlink.codec import MSG as M
+    c = client(url, timeout_s, C.COMPANION)
+    try:
+        ack = c.command(C.COMPANION, C.CMD_MAVAUG_ENGAGE, (1.0 if on else 0.0,), timeout_s)
+    except NoAnswer as exc:
+        c.close()
+        fail(f"{exc}: mavaug did not acknowledge", 1)
+    c.poll(0.05)
+    texts = [s.text for s in c.statustexts if (s.sysid, s.compid) == C.COMPANION]
+    c.close()
+    if ack.result != M.MAV_RESULT_ACCEPTED:
+        fail(f"mavaug refused (MAV_RESULT {ack.result})" + (f": {texts[-1]}" if texts else ""), 1)
+    state = "engaged" if ack.result_param2 == 1 else "disengaged"
+    click.echo(f"mavaug: {state} (acknowledged" + (f": {texts[-1]}" if texts else "") + ")")
+
+
+@click.command("engage")
+@timeout_opt
+@url_arg
+def engage_cmd(timeout_s, url):
+    """Ramp the running companion's adaptive layer in (URL: the companion's port, or a vehicle
+    port; the SITL routes the command to its companion)."""
+    _engage(url, True, timeout_s)
+
+
+@click.command("disengage")
+@timeout_opt
+@url_arg
+def disengage_cmd(timeout_s, url):
+    """Ramp the running companion's adaptive layer out; the baseline keeps flying."""
+    _engage(url, False, timeout_s)
