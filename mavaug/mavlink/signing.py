@@ -1,8 +1,9 @@
 """MAVLink 2 message signing: key files, a signer with a monotonic persisted timestamp, and a
 verifier that checks the signature *before* it accepts anything (docs/DESIGN.md section 3).
 
-No sockets here (the codec calls it); SHA-256 from :mod:`hashlib`, constant-time comparison
-from :mod:`hmac`. The wire format is the MAVLink 2 one, so pymavlink peers interoperate::
+No sockets here (the codec calls it; the CRC is :func:`mavaug.mavlink.framing.crc16`); SHA-256
+from :mod:`hashlib`, constant-time comparison from :mod:`hmac`. The wire format is the MAVLink 2
+one, so pymavlink peers interoperate::
 
     signed frame = header (incompat_flags bit 0 set) + payload + CRC
                    + link_id (1 byte) + timestamp (6 bytes, little-endian, 10 us since
@@ -49,6 +50,8 @@ import tempfile
 import time
 from collections import OrderedDict
 from pathlib import Path
+
+from mavaug.mavlink.framing import crc16
 
 KEY_LEN = 32
 SIG_BLOCK_LEN = 13           # link_id 1 + timestamp 6 + signature 6
@@ -238,16 +241,11 @@ def sign_frame(frame: bytes, crc_extra: int, key: bytes, link_id: int, timestamp
     body = bytearray(frame[:-2])
     body[2] |= IFLAG_SIGNED
     if crc_fn is None:
-        crc_fn = _codec_crc()
+        crc_fn = crc16
     crc = crc_fn(body, len(body), crc_extra)
     head = bytes(body) + struct.pack("<HB", crc, link_id) + _TS6.pack(timestamp & 0xFFFFFFFF,
                                                                       timestamp >> 32)
     return head + hashlib.sha256(key + head).digest()[:6]
-
-
-def _codec_crc():
-    from mavaug.mavlink.codec import _crc16
-    return _crc16
 
 
 class Signer:
@@ -272,7 +270,7 @@ class Signer:
         self.link_id = link_id
         self.clock = clock or TimestampClock()
         self.signed = 0
-        self._crc = _codec_crc()
+        self._crc = crc16
 
     def sign(self, frame: bytes, crc_extra: int) -> bytes:
         """``frame`` (an unsigned MAVLink 2 frame of a message with ``crc_extra``), signed."""

@@ -1,0 +1,236 @@
+"""Field validation and the converters: a decoded pymavlink payload in, a typed sample out.
+
+Step 7 of the decoder's checks (:mod:`mavaug.mavlink.decoder`): every number finite, inside its
+physical range (the bounds below), quaternions of unit norm, torques normalised, actuator group
+0. A converter raises :class:`InvalidField` for the first field that fails, and the decoder drops
+the frame under ``invalid_field``. :data:`CONVERTERS` maps each message id the programs read to
+its converter, which takes a pymavlink message object; :data:`FAST_CONVERTERS` does the same
+for the per-tick messages straight from pymavlink's wire-ordered struct tuple (no message
+object; their wire field order is checked against pymavlink at import time).
+"""
+
+from __future__ import annotations
+
+import math
+
+from mavaug.mavlink import mavlink2 as _m
+from mavaug.mavlink.messages import (ActuatorTarget, Attitude, AttitudeQuaternion, CommandAck,
+                                     CommandLong, DebugVect, Heartbeat, Imu, NamedValueFloat,
+                                     ParamRequestList, ParamRequestRead, ParamSet, ParamValue,
+                                     ServoOutput, SetActuatorTarget, StatusText, SysStatus)
+
+# Physical plausibility bounds for validation.
+GYRO_MAX_RAD_S = 50.0        # ~2900 deg/s, above any MEMS gyro's range
+ACCEL_MAX_M_S2 = 2000.0      # ~200 g
+QUAT_NORM_TOL = 1.0e-3       # | |q| - 1 | allowed (float32 on the wire leaves ~1e-7)
+ANGLE_TOL_RAD = 1.0e-3
+NORMALISED_MAX = 1.0 + 1.0e-6  # normalised torque on the wire; float32 rounding of 1.0 is exact
+
+
+class InvalidField(Exception):
+    """A field of a decoded message is not plausible (non-finite, out of range, wrong group)."""
+
+
+def _fin(*xs):
+    for x in xs:
+        if not math.isfinite(x):
+            raise InvalidField
+    return xs
+
+
+def _vec(xs, bound):
+    for x in xs:
+        if not (-bound <= x <= bound):  # also false for NaN
+            raise InvalidField
+    return tuple(xs)
+
+
+def _text(b) -> str:
+    if isinstance(b, bytes):
+        b = b.decode("ascii", errors="replace")
+    return b.split("\x00", 1)[0]
+
+
+def _to_heartbeat(s, c, m):
+    return Heartbeat(s, c, m.type, m.autopilot, m.base_mode, m.custom_mode, m.system_status)
+
+
+def _to_imu(s, c, m):
+    g = _vec(_fin(m.xgyro, m.ygyro, m.zgyro), GYRO_MAX_RAD_S)
+    a = _vec(_fin(m.xacc, m.yacc, m.zacc), ACCEL_MAX_M_S2)
+    return Imu(s, c, m.time_usec, g, a)
+
+
+def _to_attitude(s, c, m):
+    _fin(m.roll, m.pitch, m.yaw)
+    lim = math.pi + ANGLE_TOL_RAD
+    if not (abs(m.roll) <= lim and abs(m.yaw) <= lim
+            and abs(m.pitch) <= 0.5 * math.pi + ANGLE_TOL_RAD):
+        raise InvalidField
+    r = _vec(_fin(m.rollspeed, m.pitchspeed, m.yawspeed), GYRO_MAX_RAD_S)
+    return Attitude(s, c, m.time_boot_ms, (m.roll, m.pitch, m.yaw), r)
+
+
+def _to_attq(s, c, m):
+    q = _fin(m.q1, m.q2, m.q3, m.q4)
+    n = math.sqrt(sum(x * x for x in q))
+    if abs(n - 1.0) > QUAT_NORM_TOL:
+        raise InvalidField
+    r = _vec(_fin(m.rollspeed, m.pitchspeed, m.yawspeed), GYRO_MAX_RAD_S)
+    return AttitudeQuaternion(s, c, m.time_boot_ms, tuple(q), r)
+
+
+def _to_act(s, c, m):
+    if m.group_mlx != 0:
+        raise InvalidField
+    u = _vec(m.controls[:3], NORMALISED_MAX)
+    return ActuatorTarget(s, c, m.time_usec, u)
+
+
+def _to_set_act(s, c, m):
+    if m.group_mlx != 0:
+        raise InvalidField
+    u = _vec(m.controls[:3], NORMALISED_MAX)
+    return SetActuatorTarget(s, c, m.time_usec, m.target_system, m.target_component, u)
+
+
+def _to_param_set(s, c, m):
+    _fin(m.param_value)
+    return ParamSet(s, c, m.target_system, m.target_component, _text(m.param_id), m.param_value,
+                    m.param_type)
+
+
+def _to_param_read(s, c, m):
+    return ParamRequestRead(s, c, m.target_system, m.target_component, _text(m.param_id),
+                            m.param_index)
+
+
+def _to_param_list(s, c, m):
+    return ParamRequestList(s, c, m.target_system, m.target_component)
+
+
+def _to_param_value(s, c, m):
+    _fin(m.param_value)
+    return ParamValue(s, c, _text(m.param_id), m.param_value, m.param_type, m.param_count,
+                      m.param_index)
+
+
+def _to_cmd_long(s, c, m):
+    return CommandLong(s, c, m.target_system, m.target_component, m.command, m.confirmation,
+                       (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7))
+
+
+def _to_cmd_ack(s, c, m):
+    return CommandAck(s, c, m.command, m.result, m.progress, m.result_param2, m.target_system,
+                      m.target_component)
+
+
+def _to_statustext(s, c, m):
+    return StatusText(s, c, m.severity, _text(m.text))
+
+
+def _to_debug_vect(s, c, m):
+    return DebugVect(s, c, _text(m.name), m.time_usec, _fin(m.x, m.y, m.z))
+
+
+def _to_nvf(s, c, m):
+    _fin(m.value)
+    return NamedValueFloat(s, c, m.time_boot_ms, _text(m.name), m.value)
+
+
+def _to_sys_status(s, c, m):
+    return SysStatus(s, c, m.load, m.drop_rate_comm, m.errors_comm,
+                     (m.errors_count1, m.errors_count2, m.errors_count3, m.errors_count4))
+
+
+def _to_servo(s, c, m):
+    return ServoOutput(s, c, m.time_usec, (m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw,
+                                           m.servo5_raw, m.servo6_raw, m.servo7_raw, m.servo8_raw))
+
+
+# Fast paths for the per-tick messages: straight from pymavlink's own wire-order struct to a
+# sample, no message object. The wire field order is checked against pymavlink at import time.
+_FAST_LAYOUT = {
+    _m.MAVLINK_MSG_ID_HIGHRES_IMU: ("time_usec", "xacc", "yacc", "zacc", "xgyro", "ygyro", "zgyro",
+                                    "xmag", "ymag", "zmag", "abs_pressure", "diff_pressure",
+                                    "pressure_alt", "temperature", "fields_updated", "id"),
+    _m.MAVLINK_MSG_ID_ATTITUDE: ("time_boot_ms", "roll", "pitch", "yaw", "rollspeed", "pitchspeed",
+                                 "yawspeed"),
+    _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: ("time_boot_ms", "q1", "q2", "q3", "q4", "rollspeed",
+                                            "pitchspeed", "yawspeed", "repr_offset_q"),
+    _m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: ("time_usec", "controls", "group_mlx"),
+    _m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: ("time_usec", "controls", "group_mlx",
+                                                    "target_system", "target_component"),
+}
+
+
+def _check_fast_layout() -> None:
+    for msgid, names in _FAST_LAYOUT.items():
+        if tuple(_m.mavlink_map[msgid].ordered_fieldnames) != names:  # pragma: no cover
+            raise ImportError(f"pymavlink's wire layout of message {msgid} changed: "
+                              f"{_m.mavlink_map[msgid].ordered_fieldnames}")
+
+
+_check_fast_layout()
+
+
+def _fast_imu(s, c, t):
+    g = _vec(_fin(t[4], t[5], t[6]), GYRO_MAX_RAD_S)
+    a = _vec(_fin(t[1], t[2], t[3]), ACCEL_MAX_M_S2)
+    return Imu(s, c, t[0], g, a)
+
+
+def _fast_attitude(s, c, t):
+    r, p, y = _fin(t[1], t[2], t[3])
+    lim = math.pi + ANGLE_TOL_RAD
+    if not (abs(r) <= lim and abs(y) <= lim and abs(p) <= 0.5 * math.pi + ANGLE_TOL_RAD):
+        raise InvalidField
+    return Attitude(s, c, t[0], (r, p, y), _vec(_fin(t[4], t[5], t[6]), GYRO_MAX_RAD_S))
+
+
+def _fast_attq(s, c, t):
+    q = _fin(t[1], t[2], t[3], t[4])
+    if abs(math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) - 1.0) > QUAT_NORM_TOL:
+        raise InvalidField
+    return AttitudeQuaternion(s, c, t[0], q, _vec(_fin(t[5], t[6], t[7]), GYRO_MAX_RAD_S))
+
+
+def _fast_act(s, c, t):
+    if t[9] != 0:
+        raise InvalidField
+    return ActuatorTarget(s, c, t[0], _vec(t[1:4], NORMALISED_MAX))
+
+
+def _fast_set_act(s, c, t):
+    if t[9] != 0:
+        raise InvalidField
+    return SetActuatorTarget(s, c, t[0], t[10], t[11], _vec(t[1:4], NORMALISED_MAX))
+
+
+FAST_CONVERTERS = {
+    _m.MAVLINK_MSG_ID_HIGHRES_IMU: _fast_imu,
+    _m.MAVLINK_MSG_ID_ATTITUDE: _fast_attitude,
+    _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _fast_attq,
+    _m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: _fast_act,
+    _m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _fast_set_act,
+}
+
+CONVERTERS = {
+    _m.MAVLINK_MSG_ID_HEARTBEAT: _to_heartbeat,
+    _m.MAVLINK_MSG_ID_HIGHRES_IMU: _to_imu,
+    _m.MAVLINK_MSG_ID_ATTITUDE: _to_attitude,
+    _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _to_attq,
+    _m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: _to_act,
+    _m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _to_set_act,
+    _m.MAVLINK_MSG_ID_PARAM_SET: _to_param_set,
+    _m.MAVLINK_MSG_ID_PARAM_REQUEST_READ: _to_param_read,
+    _m.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: _to_param_list,
+    _m.MAVLINK_MSG_ID_PARAM_VALUE: _to_param_value,
+    _m.MAVLINK_MSG_ID_COMMAND_LONG: _to_cmd_long,
+    _m.MAVLINK_MSG_ID_COMMAND_ACK: _to_cmd_ack,
+    _m.MAVLINK_MSG_ID_STATUSTEXT: _to_statustext,
+    _m.MAVLINK_MSG_ID_DEBUG_VECT: _to_debug_vect,
+    _m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: _to_nvf,
+    _m.MAVLINK_MSG_ID_SYS_STATUS: _to_sys_status,
+    _m.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: _to_servo,
+}

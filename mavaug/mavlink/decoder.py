@@ -1,0 +1,286 @@
+"""The MAVLink 2 decoder: datagrams in, typed and validated samples out, drops counted.
+
+No sockets, no clock (h11 style). The link hands :meth:`Decoder.decode` one UDP datagram at a
+time; the decoder frames it itself, so a bad datagram can never cost the next one (pymavlink's
+stream parser would carry a corrupted length byte over into the following frames,
+docs/DESIGN.md section 3). Every frame is checked, in this order, before any logic sees it:
+
+1. framing: magic byte, header, incompat flags, length inside the datagram;
+2. the message id is known to the common dialect;
+3. the source (sysid, compid) is on the allow-list for that message id;
+4. the message id is one the caller wants (else ``ignored``, no further work);
+5. CRC (with the message's crc_extra);
+5a. with a signing :class:`~mavaug.mavlink.signing.Verifier`: the signature, then the
+    timestamp (unsigned, MAVLink 1, wrong-key and replayed frames are dropped here, and
+    nothing about a frame is remembered before its signature checked out);
+5b. payload length no longer than the message;
+6. pymavlink decodes the payload;
+7. field validation: finite numbers, physical ranges, unit quaternions, and time stamps that do
+   not go backwards per (source, message id).
+
+Each failure drops the frame and counts it under one reason in :attr:`Decoder.drops`
+(a ``collections.Counter``, reason -> count; the reasons are the ``DROP_*`` constants). A
+framing failure drops the rest of its datagram, because its frame boundaries can no longer be
+trusted; everything else drops one frame.
+
+The framing is :mod:`mavaug.mavlink.framing`, the allow-list :mod:`mavaug.mavlink.identities`,
+the field validation :mod:`mavaug.mavlink.converters`.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterable
+
+from mavaug.mavlink import mavlink2 as _m
+from mavaug.mavlink import signing as _signing
+from mavaug.mavlink.converters import CONVERTERS, FAST_CONVERTERS, InvalidField
+from mavaug.mavlink.framing import (CRC, HEADER_V1, HEADER_V2, IFLAG_SIGNED, SIGNATURE_LEN,
+                                    V1_MAGIC, V2_MAGIC, crc16)
+from mavaug.mavlink.identities import AllowList
+
+#: this many consecutive backwards time stamps from one source, each above the one before (a
+#: clock that started again), are taken as a restart of that source, and re-based
+TIME_REBASE_AFTER = 25
+
+# Drop reasons
+DROP_BAD_MAGIC = "bad_magic"
+DROP_TRUNCATED = "truncated"
+DROP_BAD_INCOMPAT = "bad_incompat_flags"
+DROP_UNKNOWN_ID = "unknown_id"
+DROP_SOURCE = "source_not_allowed"
+DROP_BAD_CRC = "bad_crc"
+DROP_BAD_LENGTH = "bad_length"
+DROP_DECODE = "decode_error"
+DROP_FIELD = "invalid_field"
+DROP_TIME = "time_backwards"
+DROP_REASONS = (DROP_BAD_MAGIC, DROP_TRUNCATED, DROP_BAD_INCOMPAT, DROP_UNKNOWN_ID, DROP_SOURCE,
+                DROP_BAD_CRC, DROP_BAD_LENGTH, DROP_DECODE, DROP_FIELD, DROP_TIME)
+# with a signing key (mavaug.mavlink.signing): unsigned, unsigned_mavlink1, bad_signature,
+# replay, old_timestamp
+DROP_REASONS_SIGNING = _signing.DROP_REASONS
+
+#: message ids whose time stamp must not go backwards per source, and the field that holds it
+_TIMED = {
+    _m.MAVLINK_MSG_ID_HIGHRES_IMU: "time_usec",
+    _m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: "time_usec",
+    _m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: "time_usec",
+    _m.MAVLINK_MSG_ID_ATTITUDE: "time_boot_ms",
+    _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: "time_boot_ms",
+}
+
+
+_LAYOUTS: dict = {}
+
+
+def _layout(msgtype):
+    """How to turn the wire-ordered struct tuple into the constructor's definition-ordered
+    arguments: per definition field, (wire offset, length, is_array). Same rule as pymavlink's
+    ``MAVLink.decode``; cached per message type."""
+    lay = _LAYOUTS.get(msgtype)
+    if lay is None:
+        lens = msgtype.lengths
+        offsets = [sum(lens[:j]) for j in range(len(lens))]
+        lay = tuple((offsets[o], lens[o]) for o in msgtype.orders)
+        lay = (sum(lens) == len(lens), lay)
+        _LAYOUTS[msgtype] = lay
+    return lay
+
+
+def _payload_to_message(msgtype, frame, hlen: int, plen: int):
+    """A pymavlink message object from a CRC-checked frame: pymavlink's own decode without its
+    header re-parse, second CRC and signing side effects (MAVLink 2 zero-truncation restored)."""
+    up = msgtype.unpacker
+    size = up.size
+    payload = bytes(frame[hlen:hlen + plen])
+    if plen < size:
+        payload += bytes(size - plen)
+    t = up.unpack(payload)
+    flat, lay = _layout(msgtype)
+    if flat:
+        args = [t[off] for off, _ in lay]
+    else:
+        args = []
+        for off, ln in lay:
+            f = t[off]
+            args.append(f if (ln == 1 or isinstance(f, bytes)) else list(t[off:off + ln]))
+    for k, a in enumerate(args):
+        if isinstance(a, bytes):
+            args[k] = a.rstrip(b"\x00")
+    return msgtype(*args)
+
+
+class Decoder:
+    """Per-datagram MAVLink framing, allow-list, CRC, decoding and validation.
+
+    Parameters
+    ----------
+    allow : AllowList
+        Which sources may send which message ids.
+    wanted : iterable of int, optional
+        Message ids to decode into typed samples (default: every id in :data:`CONVERTERS`).
+        Other known ids from allowed sources are counted in :attr:`ignored` and skipped.
+
+    Attributes
+    ----------
+    drops : collections.Counter
+        reason -> frames (or datagram remainders) dropped.
+    ignored : int
+        Valid-looking frames of ids nobody asked for.
+    accepted : int
+        Samples returned.
+    datagrams : int
+        Datagrams seen.
+    mavlink1 : int
+        MAVLink 1 frames accepted.
+    """
+
+    def __init__(self, allow: AllowList, wanted: Iterable[int] | None = None, verifier=None):
+        self.allow = allow
+        self.verifier = verifier  # mavaug.mavlink.signing.Verifier, or None: no signing policy
+        self.wanted = frozenset(CONVERTERS if wanted is None else wanted)
+        unknown = self.wanted - set(CONVERTERS)
+        if unknown:
+            raise ValueError(f"no converter for message ids {sorted(unknown)}")
+        self.drops: Counter = Counter()
+        self.ignored = 0
+        self.accepted = 0
+        self.datagrams = 0
+        self.mavlink1 = 0
+        self.rebased = 0
+        self._last_time: dict = {}
+        self._backwards: dict = {}
+
+    def drop_total(self) -> int:
+        return sum(self.drops.values())
+
+    def decode(self, datagram: bytes, with_frames: bool = False) -> list:
+        """Every valid, wanted sample in one datagram, in order.
+
+        With ``with_frames`` the items are ``(sample, frame_bytes)`` pairs, so a router can
+        forward a frame unchanged (keeping its sender's identity and signature).
+        """
+        self.datagrams += 1
+        out = []
+        n = len(datagram)
+        i = 0
+        mmap = _m.mavlink_map
+        drops = self.drops
+        while i < n:
+            magic = datagram[i]
+            if magic == V2_MAGIC:
+                if n - i < 12:
+                    drops[DROP_TRUNCATED] += 1
+                    return out
+                (_, plen, incompat, _compat, _seq, sysid, compid, idlo,
+                 idhi) = HEADER_V2.unpack_from(datagram, i)
+                if incompat & ~IFLAG_SIGNED:
+                    drops[DROP_BAD_INCOMPAT] += 1
+                    return out
+                hlen = 10
+                msgid = idlo | (idhi << 16)
+                flen = hlen + plen + 2 + (SIGNATURE_LEN if incompat & IFLAG_SIGNED else 0)
+            elif magic == V1_MAGIC:
+                if n - i < 8:
+                    drops[DROP_TRUNCATED] += 1
+                    return out
+                _, plen, _seq, sysid, compid, msgid = HEADER_V1.unpack_from(datagram, i)
+                hlen = 6
+                flen = hlen + plen + 2
+            else:
+                drops[DROP_BAD_MAGIC] += 1
+                return out
+            if i + flen > n:
+                drops[DROP_TRUNCATED] += 1
+                return out
+            start = i
+            i += flen
+            msgtype = mmap.get(msgid)
+            if msgtype is None:
+                drops[DROP_UNKNOWN_ID] += 1
+                continue
+            if not self.allow.allows(msgid, sysid, compid):
+                drops[DROP_SOURCE] += 1
+                continue
+            if msgid not in self.wanted:
+                self.ignored += 1
+                continue
+            frame = datagram[start:start + flen]
+            crc_end = hlen + plen
+            crc = CRC.unpack_from(frame, crc_end)[0]
+            if crc16(frame, crc_end, msgtype.crc_extra) != crc:
+                drops[DROP_BAD_CRC] += 1
+                continue
+            if self.verifier is not None:
+                v2 = magic == V2_MAGIC
+                why = self.verifier.check(frame, v2, incompat if v2 else 0, msgid, sysid, compid,
+                                          hlen, plen)
+                if why is not None:
+                    drops[why] += 1
+                    continue
+            if plen > msgtype.unpacker.size:
+                # pymavlink would silently cut a long payload
+                drops[DROP_BAD_LENGTH] += 1
+                continue
+            try:
+                fast = FAST_CONVERTERS.get(msgid)
+                if fast is not None:
+                    up = msgtype.unpacker
+                    payload = frame[hlen:hlen + plen]
+                    if plen < up.size:
+                        payload += bytes(up.size - plen)
+                    msg = up.unpack(payload)
+                else:
+                    msg = _payload_to_message(msgtype, frame, hlen, plen)
+            except Exception:  # struct.error, UnicodeError, a constructor's TypeError ...
+                drops[DROP_DECODE] += 1
+                continue
+            try:
+                sample = (fast or CONVERTERS[msgid])(sysid, compid, msg)
+            except InvalidField:
+                drops[DROP_FIELD] += 1
+                continue
+            except Exception:
+                drops[DROP_DECODE] += 1
+                continue
+            tfield = _TIMED.get(msgid)
+            if tfield is not None and not self._time_ok(sysid, compid, msgid,
+                                                        getattr(sample, tfield)):
+                drops[DROP_TIME] += 1
+                continue
+            if magic == V1_MAGIC:
+                self.mavlink1 += 1
+            self.accepted += 1
+            out.append((sample, bytes(frame)) if with_frames else sample)
+        return out
+
+    def _time_ok(self, sysid, compid, msgid, t) -> bool:
+        key = (sysid, compid, msgid)
+        last = self._last_time.get(key)
+        if last is None or t >= last:
+            self._last_time[key] = t
+            self._backwards.pop(key, None)
+            return True
+        # a restarted source sends a new clock that runs forward again: only a run of
+        # backwards stamps that increase among themselves counts towards a re-base (stray old
+        # or random stamps, e.g. a flood, never re-base; any stamp that is not backwards ends
+        # the run)
+        k, prev = self._backwards.get(key, (0, None))
+        k = k + 1 if prev is not None and t > prev else 1
+        if k >= TIME_REBASE_AFTER:  # the source restarted its clock
+            self._last_time[key] = t
+            self._backwards.pop(key, None)
+            self.rebased += 1
+            return True
+        self._backwards[key] = (k, t)
+        return False
+
+    def reset_time(self, sysid: int | None = None, compid: int | None = None) -> None:
+        """Forget the time stamps seen (all, or those of one source): e.g. after a reconnect."""
+        if sysid is None:
+            self._last_time.clear()
+            self._backwards.clear()
+            return
+        for d in (self._last_time, self._backwards):
+            for k in [k for k in d if k[0] == sysid and (compid is None or k[1] == compid)]:
+                del d[k]

@@ -1,0 +1,184 @@
+"""The typed samples the decoder hands out: one frozen dataclass per MAVLink message we read.
+
+``sysid``/``compid`` are the sender's. Vectors are tuples of floats, in the units their names
+carry (rad/s, m/s^2, rad); torques are normalised to [-1, 1] by the plant's torque limit
+(docs/DESIGN.md section 3). A sample exists only once every field passed validation
+(:mod:`mavaug.mavlink.converters`), so a consumer never sees NaN, inf or an out-of-range value
+(except in ``CommandLong.params``, where NaN is legal MAVLink and the consumer checks what it
+reads).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class Heartbeat:
+    sysid: int
+    compid: int
+    type: int
+    autopilot: int
+    base_mode: int
+    custom_mode: int
+    system_status: int
+
+
+@dataclass(frozen=True, slots=True)
+class Imu:
+    """HIGHRES_IMU: body rates (rad/s) and specific force (m/s^2) of the tick at ``time_usec``."""
+
+    sysid: int
+    compid: int
+    time_usec: int
+    gyro_rad_s: tuple
+    accel_m_s2: tuple
+
+
+@dataclass(frozen=True, slots=True)
+class Attitude:
+    """ATTITUDE: Euler angles (rad) and body rates (rad/s)."""
+
+    sysid: int
+    compid: int
+    time_boot_ms: int
+    euler_rad: tuple
+    rates_rad_s: tuple
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeQuaternion:
+    sysid: int
+    compid: int
+    time_boot_ms: int
+    q_wxyz: tuple
+    rates_rad_s: tuple
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorTarget:
+    """ACTUATOR_CONTROL_TARGET group 0: controls[0..2] normalised torque (the baseline's u_b)."""
+
+    sysid: int
+    compid: int
+    time_usec: int
+    torque_norm: tuple
+
+
+@dataclass(frozen=True, slots=True)
+class SetActuatorTarget:
+    """SET_ACTUATOR_CONTROL_TARGET group 0: controls[0..2] normalised torque (u_a)."""
+
+    sysid: int
+    compid: int
+    time_usec: int
+    target_system: int
+    target_component: int
+    torque_norm: tuple
+
+
+@dataclass(frozen=True, slots=True)
+class ParamSet:
+    sysid: int
+    compid: int
+    target_system: int
+    target_component: int
+    param_id: str
+    value: float
+    param_type: int
+
+
+@dataclass(frozen=True, slots=True)
+class ParamRequestRead:
+    sysid: int
+    compid: int
+    target_system: int
+    target_component: int
+    param_id: str
+    param_index: int
+
+
+@dataclass(frozen=True, slots=True)
+class ParamRequestList:
+    sysid: int
+    compid: int
+    target_system: int
+    target_component: int
+
+
+@dataclass(frozen=True, slots=True)
+class ParamValue:
+    sysid: int
+    compid: int
+    param_id: str
+    value: float
+    param_type: int
+    param_count: int
+    param_index: int
+
+
+@dataclass(frozen=True, slots=True)
+class CommandLong:
+    sysid: int
+    compid: int
+    target_system: int
+    target_component: int
+    command: int
+    confirmation: int
+    params: tuple  # 7 floats; NaN is legal MAVLink ("unused"), the consumer checks what it reads
+
+
+@dataclass(frozen=True, slots=True)
+class CommandAck:
+    sysid: int
+    compid: int
+    command: int
+    result: int
+    progress: int
+    result_param2: int
+    target_system: int
+    target_component: int
+
+
+@dataclass(frozen=True, slots=True)
+class StatusText:
+    sysid: int
+    compid: int
+    severity: int
+    text: str
+
+
+@dataclass(frozen=True, slots=True)
+class DebugVect:
+    sysid: int
+    compid: int
+    name: str
+    time_usec: int
+    xyz: tuple
+
+
+@dataclass(frozen=True, slots=True)
+class NamedValueFloat:
+    sysid: int
+    compid: int
+    time_boot_ms: int
+    name: str
+    value: float
+
+
+@dataclass(frozen=True, slots=True)
+class SysStatus:
+    sysid: int
+    compid: int
+    load_permille: int
+    drop_rate_comm: int
+    errors_comm: int
+    errors_count: tuple  # errors_count1..4
+
+
+@dataclass(frozen=True, slots=True)
+class ServoOutput:
+    sysid: int
+    compid: int
+    time_usec: int
+    pwm_us: tuple  # servo1..8
