@@ -1,4 +1,4 @@
-"""Configuration loading (mavaug/config.py) and the CLI's one-line error for a bad file."""
+"""Configuration loading (mavaug/config/) and the CLI's one-line error for a bad file."""
 
 from __future__ import annotations
 

@@ -1,0 +1,141 @@
+"""The law schema (``configs/l1.toml``, ``configs/mrac.toml`` ...): the law and its augmenter.
+
+A law file holds a ``[law]`` table (:class:`LawConfig`: the kind, the predictor and filter gains,
+the projection bounds, the nominal actuator model) and an ``[augmenter]`` table
+(:class:`AugmenterConfig`: the safety wrapper's limits). Units are in the key names; three-element
+lists are roll, pitch, yaw.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mavaug.config.loader import (
+    CONFIG_DIR,
+    ConfigError,
+    Vec3,
+    _bounds,
+    _build,
+    _f,
+    _k,
+    _read_toml,
+    resolve,
+)
+
+if typing.TYPE_CHECKING:
+    from mavaug.config.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class BoundsConfig:
+    """Projection bounds [lo, hi] of each estimate, shared by the three axes."""
+
+    alpha1_nm_s_rad: tuple[float, float] = _f((-0.5, 0.5))
+    alpha2: tuple[float, float] = _f((-0.5, 0.5))
+    #: alpha3 bounds are relative to its nominal value -H0 (Eq. 14), kg m^2
+    alpha3_kg_m2: tuple[float, float] = _f((-0.1, 0.1))
+    lam: tuple[float, float] = _f((0.1, 2.0))
+    sigma_nm: tuple[float, float] = _f((-3.0, 3.0))
+
+    def validate(self, file, prefix):
+        for f in dataclasses.fields(self):
+            _bounds(file, _k(prefix, f.name), getattr(self, f.name))
+        if self.lam[0] <= 0.0:
+            raise ConfigError(file, _k(prefix, "lam"), list(self.lam),
+                              "lambda must stay positive: lower bound > 0")
+
+
+@dataclass(frozen=True)
+class GammaConfig:
+    """Adaptation gains Gamma_1..Gamma_5 (Eqs. 33-37)."""
+
+    alpha1: float = _f(2000.0, lo=0.0)
+    alpha2: float = _f(2000.0, lo=0.0)
+    alpha3: float = _f(0.0, lo=0.0)
+    lam: float = _f(2000.0, lo=0.0)
+    sigma: float = _f(20000.0, lo=0.0)
+
+
+@dataclass(frozen=True)
+class LawConfig:
+    """An adaptive law: kind, predictor gain L, filter gain K, projection, actuator model G(s)."""
+
+    kind: str = _f("l1", choices=("l1", "mrac", "off"))
+    #: L1 filter gain K in C(s) = K F D / (1 + K F D), D = 1/s (Eqs. 19-20, 32), 1/s
+    k_filter_1_s: float = _f(40.0, lo=0.0, lo_open=True)
+    #: predictor gain L = diag(l), Hurwitz: negative, 1/s (Eq. 29)
+    l_gain_1_s: float = _f(-50.0, hi=0.0, hi_open=True)
+    #: projection epsilon (where the projection starts)
+    eps: float = _f(0.9, lo=0.0, lo_open=True)
+    #: nominal actuator model G(s) (Eq. 21): first-order lag, s
+    actuator_lag_s: float = _f(0.015, lo=0.0, hi=1.0)
+    #: nominal actuator model G(s): pure delay, s (the zero-order hold is implicit in the
+    #: discrete step)
+    actuator_delay_s: float = _f(0.002, lo=0.0, hi=0.05)
+    #: nominal inertia I0 and damping A0 used by the predictor; empty = take the vehicle's
+    inertia_kg_m2: tuple[float, ...] = _f((), lo=0.0, lo_open=True)
+    damping_nm_s_rad: tuple[float, ...] = _f((), hi=0.0)
+    gamma: GammaConfig = field(default_factory=GammaConfig)
+    bounds: BoundsConfig = field(default_factory=BoundsConfig)
+
+    def validate(self, file, prefix):
+        for name in ("inertia_kg_m2", "damping_nm_s_rad"):
+            v = getattr(self, name)
+            if len(v) not in (0, 3):
+                raise ConfigError(file, _k(prefix, name), list(v),
+                                  "expected an empty list (use the vehicle's) or 3 numbers")
+
+
+@dataclass(frozen=True)
+class AugmenterConfig:
+    """Safety wrapper around a law (mavaug/augmenter.py)."""
+
+    #: |u_a| limit per axis, N m
+    u_a_limit_nm: Vec3 = _f((1.5, 2.0, 0.3), lo=0.0)
+    #: engage/disengage ramp duration, s
+    ramp_s: float = _f(0.5, lo=0.0, hi=60.0)
+    #: maximum change of u_a per second as a fraction of the vehicle torque limit
+    #: (1 %/step at 500 Hz = 5/s)
+    rate_limit_frac_per_s: float = _f(5.0, lo=0.0, lo_open=True)
+    dt_min_s: float = _f(1.0e-4, lo=0.0, lo_open=True)
+    dt_max_s: float = _f(0.02, lo=0.0, lo_open=True)
+    #: telemetry older than this freezes adaptation and ramps u_a to zero, s (2.5 periods at
+    #: 500 Hz: detected within 3)
+    stale_s: float = _f(0.005, lo=0.0, lo_open=True)
+    #: an estimate-state magnitude above this is treated as an exploding law
+    explode_limit: float = _f(1.0e6, lo=0.0, lo_open=True)
+
+    def validate(self, file, prefix):
+        if not self.dt_min_s < self.dt_max_s:
+            raise ConfigError(file, _k(prefix, "dt_max_s"), self.dt_max_s,
+                              f"must be above dt_min_s = {self.dt_min_s}")
+
+
+@dataclass(frozen=True)
+class LawFile:
+    law: LawConfig = field(default_factory=LawConfig)
+    augmenter: AugmenterConfig = field(default_factory=AugmenterConfig)
+
+
+def load_law(path: str | Path) -> LawFile:
+    path = resolve(path)
+    raw = _read_toml(path)
+    return _build(str(path), "", raw, LawFile)
+
+
+def law_for(kind: str, scenario: Scenario | None = None) -> LawFile:
+    """The law file for ``kind`` (l1 | mrac | off), taking the scenario's per-law choice."""
+    if kind == "off":
+        return as_off(load_law(CONFIG_DIR / "l1.toml"))
+    if scenario is not None:
+        name = scenario.config.l1_law if kind == "l1" else scenario.config.mrac_law
+        return load_law(resolve(name, scenario.path.parent))
+    return load_law(CONFIG_DIR / f"{kind}.toml")
+
+
+def as_off(law_file: LawFile) -> LawFile:
+    """The same settings with the law switched off (the augmenter keeps its limits)."""
+    return dataclasses.replace(law_file, law=dataclasses.replace(law_file.law, kind="off"))
