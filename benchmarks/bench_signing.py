@@ -28,12 +28,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "tests"))  # the helpers shared with the tests: tests/support/
 
 from mavaug.mavlink import codec as C  # noqa: E402
-from mavaug.mavlink import fuzz as F  # noqa: E402
 from mavaug.mavlink import mavlink2 as M  # noqa: E402
 from mavaug.mavlink import signing as S  # noqa: E402
+from support import fuzz as F  # noqa: E402
 
 KEY = os.urandom(32)
 
@@ -128,7 +128,7 @@ def cost(runs: int) -> dict:
     for f in unsigned:
         plain.decode(f)
     dec_plain_us = (time.perf_counter() - t) / len(unsigned) * 1e6
-    import bench_flood
+    from support import flood
     loops = {"off": [], "on": []}
     with tempfile.TemporaryDirectory() as d:
         wd = Path(d)
@@ -136,7 +136,7 @@ def cost(runs: int) -> dict:
         key.write_bytes(KEY)
         for i in range(runs):
             for mode in ("off", "on"):
-                r = bench_flood.one_run(wd, f"{mode}{i}", 0, key_path=key if mode == "on" else None)
+                r = flood.one_run(wd, f"{mode}{i}", 0, key_path=key if mode == "on" else None)
                 loops[mode].append(r["plant_stats"]["ticks_per_s"])
     return {"sign_us_per_frame": sign_us, "decode_signed_us_per_frame": dec_signed_us,
             "decode_unsigned_us_per_frame": dec_plain_us,

@@ -12,9 +12,9 @@ import struct
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from support import fuzz as F
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import fuzz as F
 from mavaug.mavlink import mavlink2 as M
 
 pytestmark = pytest.mark.integration

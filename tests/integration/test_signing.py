@@ -9,9 +9,9 @@ import os
 import random
 
 import pytest
+from support import fuzz as F
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import fuzz as F
 from mavaug.mavlink import mavlink2 as M
 from mavaug.mavlink import signing as S
 

@@ -1,21 +1,20 @@
-"""A short flood (the long one is benchmarks/bench_flood.py): 8,000 hostile datagrams at both
-programs during a lockstep paper-load run, which then flies exactly as a clean run does."""
+"""A short flood (the long one is benchmarks/bench_flood.py; the run is tests/support/flood.py):
+8,000 hostile datagrams at both programs during a lockstep paper-load run, which then flies
+exactly as a clean run does."""
 
 from __future__ import annotations
 
-import sys
+import pytest
+from support import flood
 
-from conftest import ROOT
-
-sys.path.insert(0, str(ROOT / "benchmarks"))
-import bench_flood  # noqa: E402
+pytestmark = pytest.mark.system
 
 
 def test_a_flood_changes_nothing_and_every_drop_is_counted_by_reason(tmp_path):
     kw = dict(duration_s=10.0)  # paper-load's load at 7 s and its 3 s indicator window
-    clean = bench_flood.one_run(tmp_path, "clean", 0, seed=3, **kw)
-    flooded = bench_flood.one_run(tmp_path, "flooded", 8000, seed=3, **kw)
-    checks = bench_flood.compare(clean, flooded)
+    clean = flood.one_run(tmp_path, "clean", 0, seed=3, **kw)
+    flooded = flood.one_run(tmp_path, "flooded", 8000, seed=3, **kw)
+    checks = flood.compare(clean, flooded)
     assert all(checks.values()), {k: v for k, v in checks.items() if not v}
     # the figures behind the checks
     assert flooded["indicators"] == clean["indicators"]

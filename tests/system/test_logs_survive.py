@@ -1,12 +1,12 @@
-"""Logs survive (issue 4, item 7): SIGKILL leaves readable logs; a log that cannot be written is a
+"""Logs survive: SIGKILL leaves readable logs; a log that cannot be written is a
 clear error at start; a disk that fills mid-run stops logging, not control.
 
-The 100-kill version is ``benchmarks/bench_kill_logs.py``; its trial runner is used here.
+The 100-kill version is ``benchmarks/bench_kill_logs.py``; its trial runner,
+``tests/support/kill_logs.py``, is used here.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import shutil
 import subprocess
@@ -15,11 +15,9 @@ import sys
 import pytest
 
 from conftest import MAVAUG, PLANT, ROOT, _env, free_port
+from support import kill_logs
 
-_spec = importlib.util.spec_from_file_location("bench_kill_logs",
-                                               ROOT / "benchmarks" / "bench_kill_logs.py")
-bench = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bench)
+pytestmark = pytest.mark.system
 
 
 # ---------------------------------------------------------------------------------------------
@@ -32,7 +30,7 @@ _spec.loader.exec_module(bench)
                                                      ("plant", True, 0.45)])
 def test_sigkill_while_logging_leaves_logs_readable_and_loses_under_1_s(tmp_path, victim, lockstep,
                                                                        extra_s):
-    r = bench.run_trial(tmp_path, victim, lockstep, extra_s, dump=True, after_logging=True)
+    r = kill_logs.run_trial(tmp_path, victim, lockstep, extra_s, dump=True, after_logging=True)
     tl, cv = r["tlog"], r["csv"]
     # pymavlink (mavutil and mavlogdump.py) reads every complete record, no BAD_DATA, no error
     assert tl["ok"], tl["error"]
@@ -57,13 +55,13 @@ def test_pymavlink_reads_a_tlog_cut_at_any_byte_to_its_last_complete_record(tmp_
             w.write_many([enc.set_actuator_control_target(2000 * k, (0.1, -0.2, 0.0)),
                           enc.named_value_float(2 * k, "mvg_gain", 1.0)], 1.7e9 + 0.002 * k)
     data = path.read_bytes()
-    n_all, end = bench.walk_tlog(data)
+    n_all, end = kill_logs.walk_tlog(data)
     assert n_all == 80 and end == len(data)
     cut = tmp_path / "cut.tlog"
     for size in range(len(data) - 3 * 40, len(data) + 1):   # inside the last records
         cut.write_bytes(data[:size])
-        n, _ = bench.walk_tlog(data[:size])
-        msgs = bench.read_tlog(cut)
+        n, _ = kill_logs.walk_tlog(data[:size])
+        msgs = kill_logs.read_tlog(cut)
         assert [m[1] for m in msgs].count("BAD_DATA") == 0
         assert len(msgs) == n
 
@@ -211,9 +209,9 @@ def test_a_disk_that_fills_mid_run_stops_logging_not_control(tmp_path, small_fs)
     assert dropped and all(d > 100 for d in dropped)
     # what did reach the small disk reads to its last complete record
     for f in ("m.tlog", "plant.tlog"):
-        t = bench.check_tlog(small_fs / f, dump=False)
+        t = kill_logs.check_tlog(small_fs / f, dump=False)
         assert t["ok"] and t["torn_bytes"] == 0 and t["records"] > 0, t
-    c = bench.check_csv(small_fs / "m.csv", "time_usec")
+    c = kill_logs.check_csv(small_fs / "m.csv", "time_usec")
     assert c["ok"] and c["torn"] == 0, c
     # and the clean run's logs did not drop anything
     assert "LOG STOPPED" not in clean[0].stdout and "LOG STOPPED" not in clean[2]

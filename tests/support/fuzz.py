@@ -28,9 +28,10 @@ another key), ``forged_future`` (a made-up signature with a far-future timestamp
 ``forged_streams`` (made-up signatures on random link ids), and ``replay`` (genuine signed
 frames recorded earlier, given as ``recorded``).
 
-:func:`expected_drops` runs the datagrams through a reference :class:`~mavaug.mavlink.codec.
-Decoder` set up like the target's, so a test can demand that the target counted exactly those
-drops, reason by reason.
+:func:`expected_drops` (from :mod:`support.fuzz_targets`, re-exported here with the targets'
+wanted ids and :func:`target_decoder`) runs the datagrams through a reference
+:class:`~mavaug.mavlink.codec.Decoder` set up like the target's, so a test can demand that the
+target counted exactly those drops, reason by reason.
 
 A shorter payload than the message is *legal* MAVLink 2 (trailing zeros are cut), so frames
 from allowed sources are never shortened: that would be a valid message, not a hostile one.
@@ -47,44 +48,23 @@ from mavaug.mavlink import codec as C
 from mavaug.mavlink import signing as S
 from mavaug.mavlink.codec import MSG as M
 
+from .fuzz_targets import (COMPANION_WANTED, GROUND, PLANT_WANTED, TARGETS,  # noqa: F401
+                           expected_drops, target_decoder)
+
 CATEGORIES = ("random_bytes", "truncated", "bad_crc", "bad_length", "unknown_id", "bad_incompat",
               "wrong_source", "bad_fields", "rejected_values")
 SIGNING_CATEGORIES = ("unsigned", "mavlink1", "wrong_key", "forged_future", "forged_streams",
                       "replay")
-TARGETS = ("plant", "companion")
 
 _H2 = struct.Struct("<BBBBBBBHB")
 NAN, INF = float("nan"), float("inf")
-
-#: what the two programs decode (mavaug.companion.Companion with --csv, sitl_plant.endpoint)
-COMPANION_WANTED = (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_HIGHRES_IMU,
-                    M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
-                    M.MAVLINK_MSG_ID_PARAM_VALUE, M.MAVLINK_MSG_ID_COMMAND_LONG,
-                    M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_STATUSTEXT)
-PLANT_WANTED = (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
-                M.MAVLINK_MSG_ID_PARAM_SET, M.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
-                M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_COMMAND_LONG,
-                M.MAVLINK_MSG_ID_COMMAND_ACK, M.MAVLINK_MSG_ID_PARAM_VALUE,
-                M.MAVLINK_MSG_ID_STATUSTEXT, M.MAVLINK_MSG_ID_DEBUG_VECT,
-                M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT)
-GROUND = ((255, None), (245, None))
-
-
-def target_decoder(target: str, verifier=None) -> C.Decoder:
-    """A decoder with the allow-list and wanted ids of ``target``."""
-    if target == "plant":
-        return C.Decoder(C.plant_allow_list(ground=GROUND), wanted=PLANT_WANTED, verifier=verifier)
-    if target == "companion":
-        return C.Decoder(C.companion_allow_list(ground=GROUND), wanted=COMPANION_WANTED,
-                         verifier=verifier)
-    raise ValueError(f"target {target!r}: expected one of {TARGETS}")
 
 
 def _crc_frame(msgid: int, payload: bytes, sysid: int, compid: int, crc_extra: int,
                incompat: int = 0, seq: int = 0, plen: int | None = None) -> bytes:
     n = len(payload) if plen is None else plen
     body = _H2.pack(0xFD, n, incompat, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16) + payload
-    return body + struct.pack("<H", C._crc16(body, len(body), crc_extra))
+    return body + struct.pack("<H", C.crc16(body, len(body), crc_extra))
 
 
 def _split(frame: bytes):
@@ -371,7 +351,7 @@ class Hostile:
             mt = M.mavlink_map[msgid]
         full = payload + bytes(mt.unpacker.size - len(payload))
         body = struct.pack("<BBBBBB", 0xFE, len(full), self._seq, sysid, compid, msgid) + full
-        return body + struct.pack("<H", C._crc16(body, len(body), mt.crc_extra))
+        return body + struct.pack("<H", C.crc16(body, len(body), mt.crc_extra))
 
     def wrong_key(self) -> bytes:
         f = self.valid_frame()
@@ -405,31 +385,6 @@ class Hostile:
         """``n`` datagrams as ``(category, bytes)``, categories drawn with ``weights``."""
         cats = self.rng.choices(list(categories), weights=weights, k=n)
         return [(c, self.make(c)) for c in cats]
-
-
-def expected_drops(target: str, datagrams, verifier=None, genuine_streams=()) -> dict:
-    """What the target's decoder must do with ``datagrams`` (bytes): drops by reason,
-    ``accepted`` (samples decoded: only ``rejected_values`` should give any) and ``ignored``.
-
-    The reference decoder is primed as a running target is: time stamps of the vehicle /
-    companion already far on (so stamps below ``past_us`` are behind), and with a
-    ``verifier`` the ``genuine_streams`` ((link_id, sysid, compid) -> timestamp) already heard.
-    """
-    dec = target_decoder(target, verifier)
-    big = 1 << 62
-    src = C.PLANT if target == "companion" else C.COMPANION
-    for msgid in (M.MAVLINK_MSG_ID_HIGHRES_IMU, M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
-                  M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, M.MAVLINK_MSG_ID_ATTITUDE,
-                  M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION):
-        dec._last_time[(src[0], src[1], msgid)] = big
-    if verifier is not None:
-        for k, ts in dict(genuine_streams).items():
-            verifier.streams[k] = ts
-    accepted = 0
-    for d in datagrams:
-        accepted += len(dec.decode(d))
-    return {"drops": dict(dec.drops), "accepted": accepted, "ignored": dec.ignored,
-            "datagrams": dec.datagrams}
 
 
 def finite(x) -> bool:
