@@ -1,0 +1,362 @@
+"""The vehicle's MAVLink session: the plant's side of the wire, with no socket and no clock.
+
+:class:`PlantSession` takes decoded samples, the peer they came from and the time, and returns
+what to send where (:class:`Send`). The runner, :class:`sitl_plant.endpoint.PlantEndpoint`, owns
+the sockets, the logs and the two clocks (lockstep and real time) around this one session.
+Identity sysid 1, compid 1 (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC). Wire contract:
+docs/DESIGN.md section 3; codec conventions: :mod:`mavaug.mavlink.codec`; the parameters:
+:mod:`mavaug.mavlink.params` (docs/MAVLINK.md lists the same table).
+
+Published
+---------
+- every control tick k (:meth:`PlantSession.begin_tick`), one datagram to every peer:
+  HIGHRES_IMU (time_usec = t_k, gyro = measured body rate, accel), ATTITUDE and
+  ATTITUDE_QUATERNION (time_boot_ms = t_k in ms), ACTUATOR_CONTROL_TARGET group 0 (time_usec =
+  t_k, controls[0..2] = u_b / TRQ_LIM_*, controls[3] = 0.25, a fixed collective);
+- SERVO_OUTPUT_RAW at ``servo_rate_hz`` of vehicle time: PWM = 1000 + 10 x the throttle % the
+  motors see (after d and SIM_ENGINE_MUL), so a thrust-loss fault shows in it;
+- HEARTBEAT and SYS_STATUS once per ``heartbeat_period_s`` of the time given. SYS_STATUS: load =
+  loop busy share (permille, from :meth:`PlantSession.add_busy`), drop_rate_comm = lockstep
+  misses / ticks (c%), errors_comm = frames dropped by the decoder, errors_count1 = lockstep
+  misses, errors_count2 = ticks flown without a valid u_a while a companion was answering (real
+  time), errors_count3 = late u_a, errors_count4 = rejected PARAM_SETs.
+
+Accepted
+--------
+- SET_ACTUATOR_CONTROL_TARGET group 0 from the companion (1, 191) only: u_a = controls[0..2] x
+  TRQ_LIM_*, added to u_b and saturated by the plant. Lockstep: only the echo of the current
+  tick counts, an older one is late (dropped, counted). Real time: the newest echo no older than
+  ``ua_timeout_s`` of vehicle time flies; an older one is late.
+- PARAM_SET / PARAM_REQUEST_READ / PARAM_REQUEST_LIST. Every PARAM_SET of a known name is
+  answered with PARAM_VALUE (the value now held: unchanged if rejected); a rejection also with a
+  STATUSTEXT giving the reason, and logged.
+- COMMAND_LONG -> COMMAND_ACK: CMD_SIM_CLEAR_FAULTS (MAV_CMD_USER_2) clears every fault;
+  MAV_CMD_REQUEST_MESSAGE (HEARTBEAT, SYS_STATUS, AUTOPILOT_VERSION) and
+  MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES; anything else is MAV_RESULT_UNSUPPORTED.
+- Routing (like PX4's MAVLink forwarding): COMMAND_LONG / PARAM_* addressed to the companion's
+  component go to it and its COMMAND_ACK / PARAM_VALUE back to the asker; its HEARTBEAT,
+  STATUSTEXT, DEBUG_VECT and NAMED_VALUE_FLOAT go to the other peers (so a ground station on
+  14550 can plot mavaug's estimates).
+
+The companion is live (lockstep waits for it) once it sent u_a or a HEARTBEAT with
+MAV_STATE_ACTIVE (mavaug says MAV_STATE_BOOT while it connects), until a lockstep miss.
+"""
+
+from __future__ import annotations
+
+import math
+
+from mavaug.mavlink import codec as C
+from mavaug.mavlink import params as P
+from mavaug.mavlink.codec import MSG as M
+from sitl_plant.session_types import (EVERYONE, TICK_COLUMNS, EndpointConfig, EndpointStats,
+                                      Others, Send, TickResult)
+from sitl_plant.vehicle_params import ParamStore
+
+__all__ = ["EVERYONE", "TICK_COLUMNS", "EndpointConfig", "EndpointStats", "GROUND_SYSIDS",
+           "Others", "PlantSession", "Send", "TickResult"]
+
+GROUND_SYSIDS = (255, 245)  # QGroundControl / MAVProxy / mavutil use 255, MAVSDK 245
+
+_BASE_MODE = (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+              | M.MAV_MODE_FLAG_SAFETY_ARMED)
+# Constants come and go between pymavlink releases (2.4.50 lacks this one): by name, with the
+# MAVLink spec's value as the fallback.
+_CAP_SET_ACTUATOR_TARGET = getattr(M, "MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET", 8)
+_COLLECTIVE_NORM = 0.25        # ACTUATOR_CONTROL_TARGET controls[3]: fixed, mavaug ignores it
+_ANSWERING_S = 0.2             # real time: a companion heard within this (wall) is answering
+
+
+class PlantSession:
+    """The plant's MAVLink session (module docstring): samples and time in, frames out.
+
+    Parameters
+    ----------
+    plant : sitl_plant.sim.Plant
+        The vehicle.
+    config : EndpointConfig
+        Mode and timeouts (MAVAUG_UA_TOUT and MAVAUG_LS_TOUT write into it).
+    signing : mavaug.mavlink.signing.Signing, optional
+        Sign every frame; accept only frames signed with the same key.
+    log : callable(str), optional
+        Where event lines go (PARAM_SET, faults cleared, lockstep miss).
+    """
+
+    def __init__(self, plant, config: EndpointConfig | None = None, signing=None, log=None):
+        self.plant = plant
+        self.cfg = config or EndpointConfig()
+        self.log = log or (lambda s: None)
+        self.enc = C.Encoder(*C.PLANT, signer=signing.signer if signing else None)
+        ground = [(s, None) for s in GROUND_SYSIDS]
+        self.dec = C.Decoder(
+            C.plant_allow_list(companions=self.cfg.companions, ground=ground),
+            wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
+                    M.MAVLINK_MSG_ID_PARAM_SET, M.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                    M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_COMMAND_LONG,
+                    M.MAVLINK_MSG_ID_COMMAND_ACK, M.MAVLINK_MSG_ID_PARAM_VALUE,
+                    M.MAVLINK_MSG_ID_STATUSTEXT, M.MAVLINK_MSG_ID_DEBUG_VECT,
+                    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT),
+            verifier=signing.verifier if signing else None)
+        self.stats = EndpointStats(drops=self.dec.drops)
+        self.lim = tuple(plant.torque_limit_nm)
+        self.params = ParamStore(plant, self.cfg, self.lim)
+        self._companion_ids = set(self.cfg.companions)
+        self._companion_at = None        # the peer where the companion was last heard
+        self._last_ua_at = -math.inf     # time of the last u_a received
+        self._companion_lost = True
+        self._tel = None
+        self._t_us = 0
+        self._echo_this_tick = None      # lockstep: torque_norm answering this tick
+        self._latest_echo = None         # real time: (echo_us, torque_norm)
+        self._routes: dict = {}          # (sysid, compid, command) -> peer, for acks
+        self._param_route = None
+        self.next_heartbeat_s = -math.inf
+        self._servo_every = max(1, int(round((1.0 / plant.dt_s) / self.cfg.servo_rate_hz))) \
+            if self.cfg.servo_rate_hz > 0 else 0
+        self._window_busy = 0.0
+        self._window_start = None
+        self._load_permille = 0
+
+    # ------------------------------------------------------------------------------------------
+    # state
+
+    def companion_live(self) -> bool:
+        """Lockstep waits for the companion: it was heard answering and has not missed since."""
+        return self._companion_at is not None and not self._companion_lost
+
+    @property
+    def echo_ready(self) -> bool:
+        """Lockstep: the u_a echoing the current tick has arrived."""
+        return self._echo_this_tick is not None
+
+    @property
+    def t_us(self) -> int:
+        """Vehicle time of the current tick, us."""
+        return self._t_us
+
+    def add_busy(self, seconds: float) -> None:
+        """Time the loop spent working (not waiting), for SYS_STATUS load."""
+        self._window_busy += seconds
+
+    def param(self, name: str) -> float:
+        """The current value of parameter ``name``."""
+        return self.params.value(name)
+
+    def set_param(self, name: str, value: float) -> str | None:
+        """Set ``name``; None when accepted, else why it was rejected (fits a STATUSTEXT)."""
+        return self.params.set(name, value)
+
+    # ------------------------------------------------------------------------------------------
+    # what goes out on its own
+
+    def hello(self) -> bytes:
+        """The HEARTBEAT that introduces the vehicle to a new peer at once."""
+        return self.enc.heartbeat(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC, _BASE_MODE, 0,
+                                  M.MAV_STATE_ACTIVE)
+
+    def periodic(self, now: float) -> list:
+        """HEARTBEAT and SYS_STATUS if their period has come at ``now`` (s), else []."""
+        if now < self.next_heartbeat_s:
+            return []
+        self.next_heartbeat_s = now + self.cfg.heartbeat_period_s
+        s = self.stats
+        if self._window_start is not None and now > self._window_start:
+            win = now - self._window_start
+            self._load_permille = int(min(1000, 1000.0 * self._window_busy / win))
+        self._window_busy = 0.0
+        self._window_start = now
+        rate = int(10000 * s.lockstep_misses / s.ticks) if s.ticks else 0
+        return [self.hello(),
+                self.enc.sys_status(self._load_permille, rate, self.dec.drop_total(),
+                                    (s.lockstep_misses, s.ua_timeout_ticks, s.late_u_a,
+                                     s.param_rejected))]
+
+    def begin_tick(self, now: float) -> list:
+        """Sense tick k and publish it (with the heartbeat if due): one :class:`Send`."""
+        tel = self._tel = self.plant.sense()
+        self._t_us = t_us = int(round(tel.time_s * 1.0e6))
+        self._echo_this_tick = None
+        ms = t_us // 1000
+        e = self.enc
+        frames = self.periodic(now) + [
+            e.highres_imu(t_us, tel.omega_rad_s, tel.accel_m_s2),
+            e.attitude(ms, tel.euler_rad, tel.omega_rad_s),
+            e.attitude_quaternion(ms, tel.q_wxyz, tel.omega_rad_s),
+            e.actuator_control_target(t_us, P.normalise_torque(tel.u_b_nm, self.lim),
+                                      _COLLECTIVE_NORM)]
+        if self._servo_every and tel.tick % self._servo_every == 0:
+            frames.append(e.servo_output_raw(t_us, [1000.0 + 10.0 * x for x in
+                                                    tel.motor_throttle_pct]))
+        return [Send(EVERYONE, tuple(frames))]
+
+    def end_tick(self, now: float, with_row: bool = False) -> TickResult:
+        """Choose u_a and advance the plant one tick. Call after the clock waited: lockstep,
+        until the echo or ``lockstep_timeout_s`` (a live companion without an echo is a miss);
+        real time, until the tick's end."""
+        cfg, st, tel, t_us = self.cfg, self.stats, self._tel, self._t_us
+        u_norm, echo_us = None, -1
+        if cfg.lockstep:
+            if self.companion_live():
+                if self._echo_this_tick is not None:
+                    st.lockstep_hits += 1
+                    u_norm, echo_us = self._echo_this_tick, t_us
+                else:
+                    st.lockstep_misses += 1
+                    self._companion_lost = True
+                    self.log(f"sitl-plant: t={tel.time_s:.3f} s lockstep miss: no u_a for this "
+                             f"tick within {cfg.lockstep_timeout_s:g} s; flying u_b alone")
+        else:
+            le = self._latest_echo
+            if le is not None and t_us - le[0] <= cfg.ua_timeout_s * 1.0e6:
+                u_norm, echo_us = le[1], le[0]
+            elif now - self._last_ua_at < _ANSWERING_S:
+                st.ua_timeout_ticks += 1
+        if u_norm is not None:
+            u_a = P.denormalise_torque(u_norm, self.lim)
+            st.ua_applied_ticks += 1
+        else:
+            u_a = (0.0, 0.0, 0.0)
+        plant = self.plant
+        tr = plant.truth if with_row else None  # the state at t_k, as the engine logs it
+        info = plant.advance(u_a)
+        st.ticks += 1
+        row = None
+        if tr is not None:
+            row = (tel.tick, tel.time_s, *tr.euler_rad, *tel.ref_euler_rad, *tel.omega_rad_s,
+                   *tel.u_b_nm, *u_a, *info.u_cmd_nm, 1 if u_norm is not None else 0,
+                   echo_us * 1e-6 if echo_us >= 0 else -1.0)
+        return TickResult(tel.tick, tel.time_s, u_a, echo_us, row)
+
+    # ------------------------------------------------------------------------------------------
+    # what comes in
+
+    def decode(self, datagram: bytes) -> list:
+        """Frame, check and decode one datagram: ``[(sample, frame), ...]`` (drops counted)."""
+        return self.dec.decode(datagram, with_frames=True)
+
+    def on_samples(self, peer, items, now: float) -> list:
+        """Handle ``[(sample, frame), ...]`` received from ``peer`` at ``now`` (s); returns the
+        :class:`Send` list, in order."""
+        out: list = []
+        forward = []
+        for ev, frame in items:
+            is_comp = (ev.sysid, ev.compid) in self._companion_ids
+            tp = type(ev)
+            if is_comp:
+                self._companion_at = peer
+                # lockstep waits only for a companion that answers ticks: one that sends u_a,
+                # or says MAV_STATE_ACTIVE in its heartbeat (MAV_STATE_BOOT while connecting)
+                if tp is C.SetActuatorTarget or (tp is C.Heartbeat
+                                                 and ev.system_status == M.MAV_STATE_ACTIVE):
+                    self._companion_lost = False
+            if tp is C.SetActuatorTarget:
+                self._on_u_a(ev, now)
+            elif tp is C.Heartbeat:
+                if is_comp:
+                    forward.append(frame)
+            elif tp is C.ParamSet or tp is C.ParamRequestRead or tp is C.ParamRequestList:
+                self._on_param(peer, ev, frame, out)
+            elif tp is C.CommandLong:
+                self._on_command(peer, ev, frame, out)
+            elif tp is C.CommandAck or tp is C.ParamValue:
+                if is_comp:
+                    self._route_back(ev, frame, out)
+            elif is_comp:  # STATUSTEXT, DEBUG_VECT, NAMED_VALUE_FLOAT from the companion
+                forward.append(frame)
+        if forward:
+            out.append(Send(Others(peer), tuple(forward), True))
+        return out
+
+    def _on_u_a(self, ev, now) -> None:
+        if ev.target_system not in (0, C.PLANT[0]) or ev.target_component not in (0, C.PLANT[1]):
+            self.stats.drops["not_for_us"] += 1
+            return
+        self._last_ua_at = now
+        t = self._t_us
+        e = ev.time_usec
+        if e > t:
+            self.stats.future_u_a += 1
+            return
+        if self.cfg.lockstep:
+            if e == t:
+                self._echo_this_tick = ev.torque_norm
+            else:
+                self.stats.late_u_a += 1
+        else:
+            le = self._latest_echo
+            if le is None or e >= le[0]:
+                self._latest_echo = (e, ev.torque_norm)
+            else:
+                self.stats.late_u_a += 1
+
+    def _to_companion(self, frame, out) -> bool:
+        if self._companion_at is None:
+            return False
+        out.append(Send(self._companion_at, (frame,), True))
+        return True
+
+    def _on_param(self, peer, ev, frame, out) -> None:
+        ts, tc = ev.target_system, ev.target_component
+        if (ts, tc) in self._companion_ids:
+            if self._to_companion(frame, out):
+                self._param_route = peer
+            return
+        if ts not in (0, C.PLANT[0]) or tc not in (0, C.PLANT[1]):
+            return
+        for frames in self.params.answer(self.enc, ev, self.stats, self.plant.time_s, self.log):
+            out.append(Send(peer, frames))
+
+    def _on_command(self, peer, ev, frame, out) -> None:
+        ts, tc = ev.target_system, ev.target_component
+        if (ts, tc) in self._companion_ids or (ev.command == C.CMD_MAVAUG_ENGAGE and tc == 0):
+            self._routes[(ev.sysid, ev.compid, ev.command)] = peer
+            if not self._to_companion(frame, out):
+                out.append(Send(peer, (self.enc.command_ack(
+                    ev.command, M.MAV_RESULT_TEMPORARILY_REJECTED, (ev.sysid, ev.compid)),)))
+                out.append(Send(peer, (self.enc.statustext(
+                    M.MAV_SEVERITY_WARNING, "no companion connected"),)))
+            return
+        if ts not in (0, C.PLANT[0]) or tc not in (0, C.PLANT[1]):
+            return
+        self.stats.commands += 1
+        frames = []
+        cmd = ev.command
+        result = M.MAV_RESULT_UNSUPPORTED
+        if cmd == C.CMD_SIM_CLEAR_FAULTS:
+            self.plant.clear_faults()
+            self.log(f"sitl-plant: t={self.plant.time_s:.3f} s faults cleared")
+            result = M.MAV_RESULT_ACCEPTED
+        elif cmd in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
+            want = (M.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+                    if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES else ev.params[0])
+            msg = self._requested(want)
+            if msg is None:
+                result = M.MAV_RESULT_DENIED
+            else:
+                result = M.MAV_RESULT_ACCEPTED
+                frames.append(msg)
+        frames.insert(0, self.enc.command_ack(cmd, result, (ev.sysid, ev.compid)))
+        out.append(Send(peer, tuple(frames)))
+
+    def _requested(self, msgid):
+        if msgid != msgid:  # NaN
+            return None
+        msgid = int(msgid)
+        if msgid == M.MAVLINK_MSG_ID_HEARTBEAT:
+            return self.enc.heartbeat(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC, _BASE_MODE)
+        if msgid == M.MAVLINK_MSG_ID_SYS_STATUS:
+            return self.enc.sys_status(self._load_permille)
+        if msgid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            caps = (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                    | _CAP_SET_ACTUATOR_TARGET)
+            return self.enc.pack(M.MAVLink_autopilot_version_message(
+                caps, 1, 0, 0, 0, b"\x00" * 8, b"\x00" * 8, b"\x00" * 8, 0, 0, 1))
+        return None
+
+    def _route_back(self, ev, frame, out) -> None:
+        if type(ev) is C.CommandAck:
+            to = self._routes.pop((ev.target_system, ev.target_component, ev.command), None)
+        else:  # PARAM_VALUE carries no target: answer the last asker
+            to = self._param_route
+        if to is not None:
+            out.append(Send(to, (frame,), True))

@@ -1,0 +1,109 @@
+"""The plain data of the vehicle's MAVLink session: its config, its counters, its outputs.
+
+:class:`EndpointConfig` and :class:`EndpointStats` are re-exported by :mod:`sitl_plant.endpoint`
+(their public home); :class:`Send`, :class:`Others` and :data:`EVERYONE` say where a
+:class:`sitl_plant.session.PlantSession` wants its frames to go, :class:`TickResult` what one of
+its ticks flew.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+from mavaug.mavlink import codec as C
+
+
+@dataclass
+class EndpointConfig:
+    """How the endpoint runs (see :mod:`sitl_plant.endpoint`)."""
+
+    lockstep: bool = True
+    duration_s: float | None = None          # vehicle time; None = until stopped
+    ua_timeout_s: float = 0.02
+    lockstep_timeout_s: float = 0.5
+    wait_companion_s: float = 0.0            # before tick 0, wait this long (wall) for a companion
+    heartbeat_period_s: float = 1.0
+    servo_rate_hz: float = 50.0
+    max_lag_s: float = 0.1
+    companions: tuple = (C.COMPANION,)
+
+
+@dataclass
+class EndpointStats:
+    """Counters of one run."""
+
+    ticks: int = 0
+    wall_s: float = 0.0
+    lockstep_hits: int = 0
+    lockstep_misses: int = 0
+    late_u_a: int = 0
+    future_u_a: int = 0
+    ua_applied_ticks: int = 0
+    ua_timeout_ticks: int = 0
+    overruns: int = 0
+    param_sets: int = 0
+    param_rejected: int = 0
+    commands: int = 0
+    forwarded: int = 0
+    busy_s: float = 0.0
+    drops: Counter = field(default_factory=Counter)
+
+    def as_dict(self) -> dict:
+        d = {k: v for k, v in self.__dict__.items() if k != "drops"}
+        d["drops"] = dict(self.drops)
+        d["ticks_per_s"] = self.ticks / self.wall_s if self.wall_s > 0 else 0.0
+        return d
+
+
+class Others(NamedTuple):
+    """Destination: every peer but ``peer`` (what the companion publishes, passed on)."""
+
+    peer: object
+
+
+class _Everyone:
+    __slots__ = ()
+
+    def __repr__(self) -> str:
+        return "EVERYONE"
+
+
+#: Destination: every peer of every link (the tick's datagram, heartbeats)
+EVERYONE = _Everyone()
+
+
+class Send(NamedTuple):
+    """``frames``, joined into one datagram, to ``to``: a peer, :data:`EVERYONE` or
+    :class:`Others`. ``relayed``: frames received from another peer and passed on (counted in
+    ``forwarded``, not logged again)."""
+
+    to: object
+    frames: tuple
+    relayed: bool = False
+
+
+#: one row per tick: the signals the in-process engine records (the true attitude at t_k, before
+#: the step), whether a u_a was applied, and the vehicle time its echo named (-1: none)
+TICK_COLUMNS = ("tick", "t_s", "roll_rad", "pitch_rad", "yaw_rad", "ref_roll_rad",
+                "ref_pitch_rad", "ref_yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s",
+                "u_b_roll_nm", "u_b_pitch_nm", "u_b_yaw_nm", "u_a_roll_nm", "u_a_pitch_nm",
+                "u_a_yaw_nm", "u_cmd_roll_nm", "u_cmd_pitch_nm", "u_cmd_yaw_nm", "u_a_valid",
+                "u_a_echo_s")
+
+
+@dataclass(frozen=True, slots=True)
+class TickResult:
+    """What :meth:`PlantSession.end_tick` flew: u_a (N m), and the echo it answered (-1: none);
+    ``row`` (:data:`TICK_COLUMNS`) when asked for."""
+
+    tick: int
+    t_s: float
+    u_a_nm: tuple
+    echo_us: int
+    row: tuple | None = None
+
+    @property
+    def u_a_applied(self) -> bool:
+        return self.echo_us >= 0

@@ -1,0 +1,136 @@
+"""The vehicle's parameters bound to a :class:`sitl_plant.sim.Plant` and its endpoint's config.
+
+Names, MAVLink types, ranges and access come from the table in :mod:`mavaug.mavlink.params`;
+this module only says how each row reads and writes the plant (the getters and setters). A row
+the table declares read-write gets a setter here, a read-only row none; :func:`bind` refuses a
+table row it has no binding for, so the vehicle serves exactly the table.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from mavaug.mavlink import codec as C
+from mavaug.mavlink import params as P
+from mavaug.mavlink.codec import MSG as M
+
+
+@dataclass(frozen=True, slots=True)
+class BoundParam:
+    """A parameter of the table with its getter and (read-write only) setter."""
+
+    spec: P.ParamSpec
+    get: Callable[[], float]
+    set: Callable[[float], None] | None   # raises ValueError with the reason; None: read-only
+
+
+def _bindings(plant, cfg, limit_nm) -> dict:
+    """table row name -> function(motor) -> (getter, setter or None)."""
+    p = plant
+    b = {
+        "MAVAUG_D{i}": lambda i: ((lambda: p.faults.d_pct[i - 1]),
+                                  (lambda v: p.set_motor_d(i, v))),
+        "MAVAUG_LOAD{i}": lambda i: ((lambda: p.faults.load_kg[i - 1]),
+                                     (lambda v: p.set_load(i, v))),
+        "SIM_ENGINE_FAIL": lambda _: ((lambda: float(p.faults.engine_fail_mask)),
+                                      (lambda v: p.set_engine_fail(int(v), p.faults.engine_mul))),
+        "SIM_ENGINE_MUL": lambda _: ((lambda: p.faults.engine_mul),
+                                     (lambda v: p.set_engine_fail(p.faults.engine_fail_mask, v))),
+        "SIM_LOCKSTEP": lambda _: ((lambda: 1.0 if cfg.lockstep else 0.0), None),
+        "SIM_RATE_HZ": lambda _: ((lambda: 1.0 / p.dt_s), None),
+        "MAVAUG_UA_TOUT": lambda _: ((lambda: cfg.ua_timeout_s),
+                                     (lambda v: setattr(cfg, "ua_timeout_s", float(v)))),
+        "MAVAUG_LS_TOUT": lambda _: ((lambda: cfg.lockstep_timeout_s),
+                                     (lambda v: setattr(cfg, "lockstep_timeout_s", float(v)))),
+    }
+    for k, name in enumerate(C.TORQUE_LIMIT_PARAMS):
+        b[name] = lambda _, k=k: ((lambda: limit_nm[k]), None)
+    return b
+
+
+def bind(plant, cfg, limit_nm) -> list[BoundParam]:
+    """The table's parameters for ``plant`` (its number of motors), in index order.
+
+    Raises
+    ------
+    RuntimeError
+        A table row has no binding, or its access differs from the binding's.
+    """
+    b = _bindings(plant, cfg, limit_nm)
+    out = []
+    for spec in P.vehicle_params(plant.n_motors):
+        make = b.get(spec.key)
+        if make is None:
+            raise RuntimeError(f"parameter {spec.name}: no binding to the plant")
+        get, set_ = make(spec.motor)
+        if (set_ is None) != spec.read_only:
+            raise RuntimeError(f"parameter {spec.name}: the table and the binding disagree "
+                               "on read-only")
+        out.append(BoundParam(spec, get, set_))
+    return out
+
+
+class ParamStore:
+    """The bound parameters: index, read, checked write, and the answers to PARAM_* messages."""
+
+    def __init__(self, plant, cfg, limit_nm):
+        self.params = bind(plant, cfg, limit_nm)
+        self.index = {q.spec.name: i for i, q in enumerate(self.params)}
+
+    def __len__(self) -> int:
+        return len(self.params)
+
+    def value(self, name: str) -> float:
+        """The current value of ``name`` (KeyError if unknown)."""
+        return float(self.params[self.index[name]].get())
+
+    def set(self, name: str, value: float) -> str | None:
+        """Set ``name``; None when accepted, else why it was rejected (fits a STATUSTEXT)."""
+        i = self.index.get(name)
+        if i is None:
+            return f"{name} rejected: unknown parameter"
+        q = self.params[i]
+        head = f"{name}={value:g} rejected:"
+        why = q.spec.refusal(value)
+        if why is not None:
+            return f"{head} {why}"
+        try:
+            q.set(value)
+        except ValueError as exc:
+            return f"{head} {exc}"
+        return None
+
+    def value_frame(self, enc, i: int) -> bytes:
+        """PARAM_VALUE of parameter ``i`` (its name, the value held, type, count, index)."""
+        q = self.params[i]
+        return enc.param_value(q.spec.name, float(q.get()), q.spec.mav_type, len(self.params), i)
+
+
+    def answer(self, enc, ev, stats, time_s: float, log) -> list:
+        """The datagrams (tuples of frames) answering a PARAM_REQUEST_LIST (one PARAM_VALUE
+        each), PARAM_REQUEST_READ (PARAM_VALUE, or a STATUSTEXT for an unknown one) or
+        PARAM_SET (PARAM_VALUE of the value now held; a rejection also a STATUSTEXT, logged and
+        counted in ``stats``) addressed to the vehicle at vehicle time ``time_s``."""
+        tp = type(ev)
+        if tp is C.ParamRequestList:
+            return [(self.value_frame(enc, i),) for i in range(len(self.params))]
+        if tp is C.ParamRequestRead:
+            i = ev.param_index if ev.param_index >= 0 else self.index.get(ev.param_id)
+            if i is None or not 0 <= i < len(self.params):
+                return [(enc.statustext(M.MAV_SEVERITY_WARNING,
+                                        f"PARAM_REQUEST_READ {ev.param_id}: unknown"),)]
+            return [(self.value_frame(enc, i),)]
+        stats.param_sets += 1  # PARAM_SET
+        reason = self.set(ev.param_id, ev.value)
+        frames = []
+        if reason is not None:
+            stats.param_rejected += 1
+            log(f"sitl-plant: t={time_s:.3f} s PARAM_SET {reason}")
+            frames.append(enc.statustext(M.MAV_SEVERITY_ERROR, reason[:50]))
+        else:
+            log(f"sitl-plant: t={time_s:.3f} s PARAM_SET {ev.param_id} = {ev.value:g}")
+        i = self.index.get(ev.param_id)
+        if i is not None:
+            frames.append(self.value_frame(enc, i))
+        return [tuple(frames)]
