@@ -5,6 +5,9 @@ for every MAVLink frame, an 8-byte big-endian timestamp (microseconds since the 
 followed by the frame's bytes. Only whole, valid frames are written, so a reader never has to
 resynchronise.
 
+The descriptor-level writing (whole writes, the count written when one fails) and
+:class:`LogError` are :mod:`mavaug.mavlink.logio`; the start-up checks and the buffering are here.
+
 Crash safety (SIGKILL, or any death that is not the machine's):
 
 - Records are kept whole in memory and handed to the kernel with one ``os.write`` per flush on an
@@ -43,6 +46,8 @@ import stat
 import struct
 import time
 
+from mavaug.mavlink.logio import LogError, WriteFailed, free_space_text, reason, write_all
+
 _TS = struct.Struct(">Q")
 
 #: bytes the start-up probe must be able to write (and fsync) beside the log
@@ -51,52 +56,6 @@ PROBE_BYTES = 64 * 1024
 MAX_BUFFER_BYTES = 256 * 1024
 
 _O_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_APPEND | getattr(os, "O_CLOEXEC", 0)
-
-
-class LogError(OSError):
-    """A log file cannot be opened for writing (or the disk it is on is full).
-
-    ``str()`` is the one-line message; :attr:`errno` the cause's errno, when known.
-    """
-
-    def __init__(self, message: str, errno_: int | None = None):
-        super().__init__(message)
-        self.errno = errno_
-
-
-class _WriteFailed(Exception):
-    def __init__(self, done: int, exc: OSError):
-        super().__init__(done, exc)
-        self.done = done
-        self.exc = exc
-
-
-def _write_all(fd: int, data) -> None:
-    """Write all of ``data``; a short write is retried, and an error raises :class:`_WriteFailed`
-    carrying the count that did reach the file."""
-    view = memoryview(data)
-    done, n_all = 0, len(view)
-    while done < n_all:
-        try:
-            n = os.write(fd, view[done:])
-        except OSError as exc:
-            raise _WriteFailed(done, exc) from None
-        if n <= 0:
-            raise _WriteFailed(done, OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)))
-        done += n
-
-
-def _reason(exc) -> str:
-    return getattr(exc, "strerror", None) or str(exc)
-
-
-def _free_text(path: str) -> str:
-    try:
-        sv = os.statvfs(os.path.dirname(os.path.abspath(path)) or ".")
-    except OSError:
-        return ""
-    free = sv.f_bavail * sv.f_frsize
-    return f"; {free // 1024} KiB free" if free < 1 << 30 else ""
 
 
 def _probe_space(path: str, probe_bytes: int) -> None:
@@ -109,9 +68,9 @@ def _probe_space(path: str, probe_bytes: int) -> None:
         return  # the log itself opened: a directory we may not add to is not a full disk
     try:
         try:
-            _write_all(fd, bytes(probe_bytes))
+            write_all(fd, bytes(probe_bytes))
             os.fsync(fd)
-        except _WriteFailed as f:
+        except WriteFailed as f:
             raise f.exc from None
     finally:
         os.close(fd)
@@ -149,7 +108,7 @@ def open_log(path, probe_bytes: int = PROBE_BYTES) -> int:
         parent = os.path.dirname(os.path.abspath(p))
         if exc.errno == errno.ENOENT and not os.path.isdir(parent):
             hint = f" (the directory {parent} does not exist)"
-        raise LogError(f"{where}: {_reason(exc)}{hint}", exc.errno) from None
+        raise LogError(f"{where}: {reason(exc)}{hint}", exc.errno) from None
     regular = False
     try:
         regular = stat.S_ISREG(os.fstat(fd).st_mode)
@@ -168,9 +127,9 @@ def open_log(path, probe_bytes: int = PROBE_BYTES) -> int:
                 pass
         more = ""
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-            more = (f" (a {probe_bytes // 1024} KiB probe failed at start{_free_text(p)})"
+            more = (f" (a {probe_bytes // 1024} KiB probe failed at start{free_space_text(p)})"
                     if regular else " (at start)")
-        raise LogError(f"{where}: {_reason(exc)}{more}", exc.errno) from None
+        raise LogError(f"{where}: {reason(exc)}{more}", exc.errno) from None
     return fd
 
 
@@ -250,8 +209,8 @@ class _Buffered:
         self._buf_bytes = 0
         self._due = None
         try:
-            _write_all(self._fd, data)
-        except _WriteFailed as f:
+            write_all(self._fd, data)
+        except WriteFailed as f:
             # keep the whole records that made it, cut a torn one, count the rest
             kept = kept_bytes = 0
             for r in buf:
@@ -278,7 +237,7 @@ class _Buffered:
             self.max_flush_age_s = age
 
     def _fail(self, exc) -> None:
-        self.error = f"{self.path}: {_reason(exc)}"
+        self.error = f"{self.path}: {reason(exc)}"
         try:
             os.close(self._fd)
         except OSError:
@@ -313,7 +272,7 @@ class _Buffered:
         try:
             os.close(self._fd)
         except OSError as exc:
-            self.error = f"{self.path}: {_reason(exc)}"
+            self.error = f"{self.path}: {reason(exc)}"
         self._fd = None
 
     def __enter__(self):
@@ -373,11 +332,11 @@ class CsvWriter(_Buffered):
         self.columns = tuple(columns)
         head = (",".join(self.columns) + "\n").encode()
         try:
-            _write_all(self._fd, head)
-        except _WriteFailed as f:
+            write_all(self._fd, head)
+        except WriteFailed as f:
             os.close(self._fd)
             self._fd = None
-            raise LogError(f"cannot write log file {self.path}: {_reason(f.exc)} (writing the "
+            raise LogError(f"cannot write log file {self.path}: {reason(f.exc)} (writing the "
                            f"header at start)", f.exc.errno) from None
         self._size = len(head)
 
