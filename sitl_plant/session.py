@@ -60,9 +60,8 @@ GROUND_SYSIDS = (255, 245)  # QGroundControl / MAVProxy / mavutil use 255, MAVSD
 
 _BASE_MODE = (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
               | M.MAV_MODE_FLAG_SAFETY_ARMED)
-# Constants come and go between pymavlink releases (2.4.50 lacks this one): by name, with the
-# MAVLink spec's value as the fallback.
-_CAP_SET_ACTUATOR_TARGET = getattr(M, "MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET", 8)
+# pymavlink 2.4.50 lacks this constant: by name, with the MAVLink definition's value as fallback
+_CAP_SET_ACTUATOR_TARGET = C.mav_const("MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET", 8)
 _COLLECTIVE_NORM = 0.25        # ACTUATOR_CONTROL_TARGET controls[3]: fixed, mavaug ignores it
 _ANSWERING_S = 0.2             # real time: a companion heard within this (wall) is answering
 

@@ -1,0 +1,196 @@
+"""The vehicle's MAVLink session without a socket: typed samples and a fake clock in, frames out.
+
+Peers are plain tokens here ("companion", "gcs"); the session only hands them back as
+destinations. Frames it sends are parsed with pymavlink, as a ground station would.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from mavaug.mavlink import codec as C
+from mavaug.mavlink import params as P
+from mavaug.mavlink.codec import MSG as M
+from sitl_plant.session import EVERYONE, EndpointConfig, Others, PlantSession, Send
+
+pytestmark = pytest.mark.unit
+
+COMP, GCS = "companion", "gcs"
+UA = (0.1, -0.2, 0.3)
+
+
+def _session(lockstep=True, **kw):
+    from mavaug.config import load_scenario
+    from sitl_plant.sim import Plant
+    lines = []
+    s = PlantSession(Plant(load_scenario("paper-load").vehicle),
+                     EndpointConfig(lockstep=lockstep, **kw), log=lines.append)
+    return s, lines
+
+
+def _parse(frames) -> list:
+    mav = M.MAVLink(None, *C.GCS)
+    return mav.parse_buffer(b"".join(frames)) or []
+
+
+def _types(frames) -> list:
+    return [m.get_type() for m in _parse(frames)]
+
+
+def _u_a(t_us, u=UA):
+    return C.SetActuatorTarget(*C.COMPANION, t_us, *C.PLANT, u), b""
+
+
+def _cmd(target, command, params=(0.0,) * 7, src=C.GCS):
+    return C.CommandLong(*src, *target, command, 0, tuple(params))
+
+
+def test_each_tick_publishes_imu_attitude_quaternion_and_actuator_target_at_its_time():
+    s, _ = _session()
+    now = 100.0
+    for k in range(3):
+        (send,) = s.begin_tick(now)
+        assert send.to is EVERYONE and not send.relayed
+        t_us = int(round(k * s.plant.dt_s * 1e6))
+        assert s.t_us == t_us
+        msgs = {m.get_type(): m for m in _parse(send.frames)}
+        assert {"HIGHRES_IMU", "ATTITUDE", "ATTITUDE_QUATERNION",
+                "ACTUATOR_CONTROL_TARGET"} <= set(msgs)
+        assert ("HEARTBEAT" in msgs) == (k == 0)  # 1 Hz of the clock given, due at the start
+        assert msgs["HIGHRES_IMU"].time_usec == msgs["ACTUATOR_CONTROL_TARGET"].time_usec == t_us
+        assert msgs["ATTITUDE"].time_boot_ms == msgs["ATTITUDE_QUATERNION"].time_boot_ms \
+            == t_us // 1000
+        tel = s.plant.sense()
+        want = P.normalise_torque(tel.u_b_nm, s.lim)
+        assert list(msgs["ACTUATOR_CONTROL_TARGET"].controls[:3]) == pytest.approx(want, abs=1e-6)
+        res = s.end_tick(now)
+        assert res.tick == k and not res.u_a_applied
+        now += 0.001
+    assert s.stats.ticks == 3
+
+
+def test_lockstep_applies_the_echo_of_tick_k_to_tick_k_and_drops_a_late_one():
+    s, lines = _session(lockstep=True)
+    s.begin_tick(0.0)
+    t0 = s.t_us
+    assert s.on_samples(COMP, [_u_a(t0)], 0.0) == [] and s.echo_ready
+    res = s.end_tick(0.0, with_row=True)
+    assert res.echo_us == t0 and res.u_a_nm == P.denormalise_torque(UA, s.lim)
+    assert res.row[-2:] == (1, t0 * 1e-6) and res.row[14:17] == res.u_a_nm
+    assert s.stats.lockstep_hits == 1 and s.stats.ua_applied_ticks == 1
+
+    s.begin_tick(0.01)                     # tick 1: only the echo of tick 0 comes (late)
+    s.on_samples(COMP, [_u_a(t0)], 0.01)
+    assert not s.echo_ready and s.stats.late_u_a == 1
+    res = s.end_tick(0.5)                  # the clock waited the timeout: a miss
+    assert res.u_a_nm == (0.0, 0.0, 0.0) and res.echo_us == -1
+    assert s.stats.lockstep_misses == 1 and not s.companion_live()
+    assert any("lockstep miss" in ln for ln in lines)
+
+    s.begin_tick(0.6)                      # no companion live: no wait, no miss
+    s.end_tick(0.6)
+    assert s.stats.lockstep_misses == 1
+    s.begin_tick(0.7)                      # an echo from the future is not applied
+    s.on_samples(COMP, [_u_a(s.t_us + 2000)], 0.7)
+    assert not s.echo_ready and s.stats.future_u_a == 1
+
+
+def test_real_time_applies_the_newest_u_a_within_the_timeout_and_not_an_older_one():
+    s, _ = _session(lockstep=False, ua_timeout_s=0.02)
+    dt_us = int(round(s.plant.dt_s * 1e6))
+    now = 0.0
+    s.begin_tick(now)
+    s.end_tick(now)
+    s.begin_tick(now)
+    t1 = s.t_us
+    s.end_tick(now)
+    s.begin_tick(now)                      # tick 2: the answer to tick 1, then one to tick 0
+    s.on_samples(COMP, [_u_a(t1, (0.5, 0.0, 0.0)), _u_a(0, (0.9, 0.0, 0.0))], now)
+    assert s.stats.late_u_a == 1
+    res = s.end_tick(now)
+    assert res.echo_us == t1 and res.u_a_nm[0] == pytest.approx(0.5 * s.lim[0])
+    applied = [res]
+    while True:                            # nothing new: t1's u_a flies while it is fresh
+        now += s.plant.dt_s
+        s.begin_tick(now)
+        res = s.end_tick(now)
+        if not res.u_a_applied:
+            break
+        applied.append(res)
+    assert s.t_us - t1 > 0.02e6 >= s.t_us - dt_us - t1
+    assert all(r.echo_us == t1 for r in applied)
+    assert s.stats.ua_timeout_ticks == 1   # the companion was answering (within 0.2 s)
+    s.begin_tick(1.0)
+    s.end_tick(1.0)                        # a companion silent for long: not a timeout tick
+    assert s.stats.ua_timeout_ticks == 1
+
+
+def test_a_param_set_out_of_range_is_answered_with_the_value_held_and_the_reason():
+    s, lines = _session()
+    ev = C.ParamSet(*C.GCS, *C.PLANT, "MAVAUG_D2", 150.0, P.REAL32)
+    (send,) = s.on_samples(GCS, [(ev, b"")], 0.0)
+    assert send.to == GCS and not send.relayed
+    st, pv = _parse(send.frames)
+    assert st.get_type() == "STATUSTEXT" and "allowed [-100, 100]" in st.text
+    assert pv.get_type() == "PARAM_VALUE" and pv.param_id == "MAVAUG_D2" and pv.param_value == 0.0
+    assert pv.param_count == 17 and pv.param_index == 1
+    assert s.stats.param_rejected == 1 and s.stats.param_sets == 1
+    assert lines == ["sitl-plant: t=0.000 s PARAM_SET MAVAUG_D2=150 rejected: "
+                     "allowed [-100, 100]"]
+    (send,) = s.on_samples(GCS, [(C.ParamSet(*C.GCS, *C.PLANT, "MAVAUG_D2", -12.0, P.REAL32),
+                                  b"")], 0.0)
+    assert _types(send.frames) == ["PARAM_VALUE"] and s.plant.faults.d_pct[1] == -12.0
+
+
+def test_the_parameter_list_is_the_table_one_datagram_each():
+    s, _ = _session()
+    sends = s.on_samples(GCS, [(C.ParamRequestList(*C.GCS, *C.PLANT), b"")], 0.0)
+    assert all(x.to == GCS and len(x.frames) == 1 for x in sends)
+    got = [_parse(x.frames)[0] for x in sends]
+    assert [m.param_id for m in got] == [p.name for p in P.vehicle_params(4)]
+    assert [m.param_type for m in got] == [p.mav_type for p in P.vehicle_params(4)]
+
+
+def test_a_command_for_the_companion_is_routed_to_it_and_its_ack_back():
+    s, _ = _session()
+    engage = _cmd(C.COMPANION, C.CMD_MAVAUG_ENGAGE, (1.0,) + (0.0,) * 6)
+    sends = s.on_samples(GCS, [(engage, b"cmd")], 0.0)   # no companion yet: refused at once
+    assert [(x.to, _types(x.frames)) for x in sends] == [(GCS, ["COMMAND_ACK"]),
+                                                         (GCS, ["STATUSTEXT"])]
+    assert _parse(sends[0].frames)[0].result == M.MAV_RESULT_TEMPORARILY_REJECTED
+
+    hb = C.Heartbeat(*C.COMPANION, M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0,
+                     M.MAV_STATE_BOOT)
+    assert s.on_samples(COMP, [(hb, b"hb")], 0.0) == [Send(Others(COMP), (b"hb",), True)]
+    assert not s.companion_live()          # connecting (BOOT): lockstep does not wait for it
+    assert s.on_samples(GCS, [(engage, b"cmd")], 0.0) == [Send(COMP, (b"cmd",), True)]
+    ack = C.CommandAck(*C.COMPANION, C.CMD_MAVAUG_ENGAGE, M.MAV_RESULT_ACCEPTED, 0, 1, *C.GCS)
+    assert s.on_samples(COMP, [(ack, b"ack")], 0.0) == [Send(GCS, (b"ack",), True)]
+    assert s.on_samples(COMP, [(ack, b"ack")], 0.0) == []   # answered once: the route is gone
+    s.on_samples(COMP, [(hb.__class__(*C.COMPANION, hb.type, hb.autopilot, 0, 0,
+                                      M.MAV_STATE_ACTIVE), b"hb")], 0.0)
+    assert s.companion_live()
+
+
+@pytest.mark.parametrize("command, params", [
+    (M.MAV_CMD_REQUEST_MESSAGE, (float(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION),) + (0.0,) * 6),
+    (M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1.0,) + (0.0,) * 6)])
+def test_autopilot_version_is_acknowledged_and_sent(command, params):
+    s, _ = _session()
+    (send,) = s.on_samples(GCS, [(_cmd(C.PLANT, command, params), b"")], 0.0)
+    ack, ver = _parse(send.frames)
+    assert ack.get_type() == "COMMAND_ACK" and ack.command == command
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert ver.get_type() == "AUTOPILOT_VERSION"
+    assert ver.capabilities & 8 and ver.capabilities & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+
+def test_clear_faults_and_unknown_commands_are_answered():
+    s, lines = _session()
+    s.plant.set_motor_d(2, -12.0)
+    (send,) = s.on_samples(GCS, [(_cmd(C.PLANT, C.CMD_SIM_CLEAR_FAULTS), b"")], 0.0)
+    assert _parse(send.frames)[0].result == M.MAV_RESULT_ACCEPTED
+    assert s.plant.faults.d_pct == (0.0,) * 4 and lines[-1].endswith("faults cleared")
+    (send,) = s.on_samples(GCS, [(_cmd(C.PLANT, M.MAV_CMD_NAV_TAKEOFF), b"")], 0.0)
+    assert _parse(send.frames)[0].result == M.MAV_RESULT_UNSUPPORTED
+    assert s.on_samples(GCS, [(_cmd((7, 1), C.CMD_SIM_CLEAR_FAULTS), b"")], 0.0) == []
