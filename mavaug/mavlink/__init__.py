@@ -1,10 +1,15 @@
 """MAVLink 2 (common dialect) for mavaug and the bundled SITL: a codec and a UDP link.
 
 - :mod:`mavaug.mavlink.codec`: bytes <-> typed samples, per-datagram framing, validation and
-  drop counting; no sockets, no clock.
+  drop counting; no sockets, no clock. The namespace callers import; it re-exports
+  :mod:`~mavaug.mavlink.identities`, :mod:`~mavaug.mavlink.messages`,
+  :mod:`~mavaug.mavlink.converters`, :mod:`~mavaug.mavlink.framing`,
+  :mod:`~mavaug.mavlink.decoder` and :mod:`~mavaug.mavlink.encoder`.
+- :mod:`mavaug.mavlink.signing` (with :mod:`~mavaug.mavlink.signing_keys`): MAVLink 2 signing.
 - :mod:`mavaug.mavlink.link`: connection strings (``udp:HOST:PORT`` binds and answers whoever it
   hears, ``udpout:HOST:PORT`` sends to a fixed peer), real UDP sockets, a monotonic clock.
-- :mod:`mavaug.mavlink.tlog`: a ``.tlog`` writer readable by pymavlink's ``mavlogdump.py``.
+- :mod:`mavaug.mavlink.tlog` (over :mod:`~mavaug.mavlink.logio`): a ``.tlog`` writer readable by
+  pymavlink's ``mavlogdump.py``, and the CSV writer.
 
 pymavlink picks the protocol version and the dialect from the environment *at import time*, so
 this package sets ``MAVLINK20=1`` and ``MAVLINK_DIALECT=common`` before anything imports it
