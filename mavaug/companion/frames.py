@@ -1,0 +1,93 @@
+"""What the companion says, frame by frame: pure functions of the encoder and the augmenter.
+
+- :func:`heartbeat`: MAV_TYPE_ONBOARD_CONTROLLER, MAV_STATE_BOOT while connecting and
+  MAV_STATE_ACTIVE once it answers ticks (a lockstep vehicle waits only for an active companion).
+- :func:`normalised`: a torque in N m as the wire carries it, divided per axis by the vehicle's
+  torque limit and clipped to [-1, 1].
+- :func:`telemetry`: DEBUG_VECT of the law's estimates (:data:`ESTIMATE_VECTS`) and u_a (N m),
+  NAMED_VALUE_FLOAT ``mvg_gain`` (engage ramp 0..1), ``mvg_eng``, ``mvg_stale``, ``mvg_fault``
+  and, with a DroneCAN ESC listener, ``mvg_dhat1..n`` and ``mvg_dfault``.
+- :func:`for_companion` and :func:`engage_command`: COMMAND_LONG
+  :data:`~mavaug.mavlink.codec.CMD_MAVAUG_ENGAGE` (param1 1 engage, 0 disengage; the augmenter
+  ramps) is answered by COMMAND_ACK (result_param2 1 when engaged after it) and a STATUSTEXT;
+  another command to the companion by MAV_RESULT_UNSUPPORTED.
+"""
+
+from __future__ import annotations
+
+from mavaug.mavlink import codec as C
+from mavaug.mavlink.codec import MSG as M
+
+ESTIMATE_VECTS = ("alpha1", "alpha2", "lam", "sigma", "omega_hat", "e")
+
+
+def heartbeat(enc, active: bool = True) -> bytes:
+    """The companion's HEARTBEAT (MAV_STATE_ACTIVE, or MAV_STATE_BOOT while connecting)."""
+    return enc.heartbeat(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0,
+                         M.MAV_STATE_ACTIVE if active else M.MAV_STATE_BOOT)
+
+
+def normalised(u_nm, limit_nm) -> tuple:
+    """``u_nm`` (roll, pitch, yaw) divided by ``limit_nm`` per axis, clipped to [-1, 1]."""
+    x, y, z = u_nm[0] / limit_nm[0], u_nm[1] / limit_nm[1], u_nm[2] / limit_nm[2]
+    return (1.0 if x > 1.0 else (-1.0 if x < -1.0 else x),
+            1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
+            1.0 if z > 1.0 else (-1.0 if z < -1.0 else z))
+
+
+def telemetry(enc, aug, t_us: int, esc_status=None) -> tuple:
+    """The estimates telemetry of the tick at ``t_us`` (``esc_status``: the ESC listener's)."""
+    est = aug.law.estimates(aug.state)
+    frames = []
+    for name in ESTIMATE_VECTS:
+        v = est.get(name)
+        if v is not None:
+            frames.append(enc.debug_vect(name, t_us, v))
+    frames.append(enc.debug_vect("u_a", t_us, aug.u_a_nm))
+    ms = t_us // 1000
+    frames.append(enc.named_value_float(ms, "mvg_gain", aug.gain))
+    frames.append(enc.named_value_float(ms, "mvg_eng", 1.0 if aug.engaged else 0.0))
+    frames.append(enc.named_value_float(ms, "mvg_stale", 1.0 if aug.stale else 0.0))
+    frames.append(enc.named_value_float(ms, "mvg_fault", 1.0 if aug.fault_latched else 0.0))
+    if esc_status is not None:
+        es = esc_status()
+        for i, d in enumerate(es["d_hat_pct"]):
+            frames.append(enc.named_value_float(ms, f"mvg_dhat{i + 1}", d))
+        frames.append(enc.named_value_float(ms, "mvg_dfault", float(es["faulty_motor"] or 0)))
+    return tuple(frames)
+
+
+def for_companion(ev: C.CommandLong) -> bool:
+    """Addressed to the companion: to 1/191, or the engage command to its system (or all)."""
+    ts, tc = ev.target_system, ev.target_component
+    return (ts, tc) == C.COMPANION or (ts in (0, C.COMPANION[0]) and tc == 0
+                                       and ev.command == C.CMD_MAVAUG_ENGAGE)
+
+
+def engage_command(enc, aug, ev: C.CommandLong):
+    """Carry out a command :func:`for_companion` on ``aug``.
+
+    Returns
+    -------
+    frames : tuple of bytes
+        The COMMAND_ACK to the sender (and a STATUSTEXT for the engage command).
+    note : str or None
+        A line for the operator when the engagement was switched.
+    """
+    to = (ev.sysid, ev.compid)
+    if ev.command != C.CMD_MAVAUG_ENGAGE:
+        return (enc.command_ack(ev.command, M.MAV_RESULT_UNSUPPORTED, to),), None
+    p1 = ev.params[0]
+    if p1 not in (0.0, 1.0):  # also refuses NaN / inf
+        return (enc.command_ack(ev.command, M.MAV_RESULT_DENIED, to, 1 if aug.engaged else 0),
+                enc.statustext(M.MAV_SEVERITY_WARNING,
+                               "mavaug: engage param1 must be 0 or 1")), None
+    if p1 == 1.0:
+        aug.engage()
+    else:
+        aug.disengage()
+    state = "engaged" if aug.engaged else "disengaged"
+    note = (f"mavaug: {state} by command from {ev.sysid}/{ev.compid} "
+            f"(ramp {aug.cfg.ramp_s:g} s)")
+    return (enc.command_ack(ev.command, M.MAV_RESULT_ACCEPTED, to, 1 if aug.engaged else 0),
+            enc.statustext(M.MAV_SEVERITY_INFO, f"mavaug: {aug.law.kind} {state}")), note

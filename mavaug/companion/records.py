@@ -1,0 +1,228 @@
+"""What the companion learns, counts and logs: plain values, no I/O.
+
+- :class:`VehicleInfo` and :func:`vehicle_from_params`: the vehicle as read at connect (its
+  ``TRQ_LIM_*``, ``SIM_LOCKSTEP`` and ``SIM_RATE_HZ``), and the vehicle config the augmenter
+  is built for.
+- :class:`CompanionStats`: the counters of one run.
+- :class:`TickLog`: one answered tick, as the runner writes it (a CSV row, the in-memory
+  :class:`Recorder`); :func:`csv_columns` names the row's columns.
+- :class:`StatusNumbers`: what one status line shows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+
+from mavaug.config import VehicleConfig
+from mavaug.mavlink import codec as C
+
+#: the vehicle parameters read at connect, and the values a vehicle can have (anything else is
+#: dropped as ``implausible_param`` and the value still awaited; the codec already dropped
+#: NaN / inf): torque limits in (0, 1000] N m, a lockstep flag 0 or 1, a rate in [1, 20000] Hz
+PARAM_PLAUSIBLE = {
+    **{n: (lambda v: 0.0 < v <= 1000.0) for n in C.TORQUE_LIMIT_PARAMS},
+    "SIM_LOCKSTEP": lambda v: v in (0.0, 1.0),
+    "SIM_RATE_HZ": lambda v: 1.0 <= v <= 20000.0,
+}
+CONNECT_PARAMS = (*C.TORQUE_LIMIT_PARAMS, "SIM_LOCKSTEP", "SIM_RATE_HZ")
+_AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class VehicleInfo:
+    """What the companion learned about the vehicle at connect."""
+
+    addr: tuple
+    torque_limit_nm: tuple
+    lockstep: bool
+    rate_hz: float | None
+    params_from_vehicle: bool
+
+
+def vehicle_from_params(addr, params: dict, vehicle: VehicleConfig):
+    """The vehicle as its parameters describe it.
+
+    Parameters
+    ----------
+    addr : tuple
+        Where its HEARTBEAT came from.
+    params : dict
+        name -> value of the :data:`CONNECT_PARAMS` it reported (plausible values only).
+    vehicle : VehicleConfig
+        The nominal vehicle of the config.
+
+    Returns
+    -------
+    info : VehicleInfo
+    vehicle : VehicleConfig
+        ``vehicle`` with the vehicle's torque limits and, if it reported one, its control rate
+        (the law's nominal dt follows the vehicle; the physics rate is set equal to it).
+    notes : list of str
+        Lines for the operator: the limits were missing (the config's are used) or differ.
+    """
+    notes = []
+    lim = tuple(params.get(n) for n in C.TORQUE_LIMIT_PARAMS)
+    from_vehicle = all(v is not None and v > 0 for v in lim)
+    if not from_vehicle:
+        lim = tuple(vehicle.torque_limit_nm)
+        notes.append(f"mavaug: warning: the vehicle did not report "
+                     f"{', '.join(C.TORQUE_LIMIT_PARAMS)}; normalising with the config's torque "
+                     f"limits {lim}")
+    elif any(abs(a - b) > 1e-6 * max(1.0, b) for a, b in zip(lim, vehicle.torque_limit_nm)):
+        notes.append(f"mavaug: note: vehicle torque limits {lim} N m differ from the config's "
+                     f"{tuple(vehicle.torque_limit_nm)}; using the vehicle's")
+    lockstep = bool(params.get("SIM_LOCKSTEP") or 0.0)
+    rate = params.get("SIM_RATE_HZ")
+    veh = dataclasses.replace(vehicle, torque_limit_nm=tuple(float(x) for x in lim))
+    if rate and abs(rate - veh.control_rate_hz) > 1e-6:
+        veh = dataclasses.replace(veh, control_rate_hz=float(rate), physics_rate_hz=float(rate))
+    info = VehicleInfo(addr, tuple(float(x) for x in lim), lockstep, rate, from_vehicle)
+    return info, veh, notes
+
+
+@dataclass
+class CompanionStats:
+    """Counters of one run (cumulative)."""
+
+    ticks: int = 0
+    duplicates: int = 0
+    missed_ticks: int = 0
+    stale_steps: int = 0
+    stale_events: int = 0
+    vehicle_restarts: int = 0
+    #: datagrams queued while connecting, skipped at the start of the run
+    backlog_skipped: int = 0
+    commands: int = 0
+    wall_s: float = 0.0
+    latency_hist_us: list = field(default_factory=lambda: [0] * 20001)  # 1 us bins, last = more
+    drops: Counter = field(default_factory=Counter)
+
+    def latency_percentile_us(self, p: float) -> float:
+        """The ``p``-th percentile of the receive-to-send latency, us (NaN before a tick)."""
+        return hist_percentile(self.latency_hist_us, p)
+
+    def as_dict(self) -> dict:
+        """The counters, the drops and the latency p50 / p99 and tick rate, as plain types."""
+        d = {k: v for k, v in self.__dict__.items() if k not in ("latency_hist_us", "drops")}
+        d["drops"] = dict(self.drops)
+        d["latency_p50_us"] = self.latency_percentile_us(50)
+        d["latency_p99_us"] = self.latency_percentile_us(99)
+        d["ticks_per_s"] = self.ticks / self.wall_s if self.wall_s > 0 else 0.0
+        return d
+
+
+def hist_percentile(hist, p) -> float:
+    """The ``p``-th percentile of a histogram of 1-wide bins (NaN if empty)."""
+    total = sum(hist)
+    if total == 0:
+        return float("nan")
+    want = p / 100.0 * total
+    acc = 0
+    for us, n in enumerate(hist):
+        acc += n
+        if acc >= want:
+            return float(us)
+    return float(len(hist) - 1)
+
+
+def percentile(sorted_vals, p) -> float:
+    """The ``p``-th percentile (nearest rank) of sorted values (NaN if empty)."""
+    if not sorted_vals:
+        return float("nan")
+    k = min(len(sorted_vals) - 1, max(0, int(math.ceil(p / 100.0 * len(sorted_vals))) - 1))
+    return sorted_vals[k]
+
+
+def csv_columns(estimate_names, n_motors_esc: int | None) -> list:
+    """The columns of the tick CSV: :meth:`TickLog.csv_row` fills them in this order.
+
+    Parameters
+    ----------
+    estimate_names : iterable of str
+        The law's estimates (one vector of 3 each).
+    n_motors_esc : int, optional
+        Motors of the DroneCAN ESC listener, or None without one.
+    """
+    cols = ["time_usec", "t_s", "latency_us", "omega_x", "omega_y", "omega_z",
+            "u_b_x_nm", "u_b_y_nm", "u_b_z_nm", "u_a_x_nm", "u_a_y_nm", "u_a_z_nm",
+            "roll_rad", "pitch_rad", "yaw_rad", "engaged", "gain", "stale", "fault",
+            "stale_events"]
+    for name in estimate_names:
+        cols += [f"{name}_{a}" for a in _AXES]
+    if n_motors_esc is not None:
+        cols += [f"d_hat_{i + 1}_pct" for i in range(n_motors_esc)]
+        cols += ["faulty_motor"]
+    return cols
+
+
+@dataclass(slots=True)
+class TickLog:
+    """One answered tick: what the runner logs (vectors are roll / pitch / yaw tuples)."""
+
+    time_usec: int
+    omega_rad_s: tuple
+    u_b_nm: tuple
+    u_a_nm: tuple
+    euler_rad: tuple
+    engaged: bool
+    gain: float
+    stale: bool
+    fault: bool
+    stale_events: int
+    estimates: dict          # name -> 3 floats, the law's estimates after the step
+    esc: dict | None         # the ESC listener's status(), or None without one
+
+    def csv_row(self, latency_us: float) -> list:
+        """The values of :func:`csv_columns`, with the receive-to-send ``latency_us``."""
+        t_us = self.time_usec
+        row = [t_us, t_us * 1e-6, latency_us, *self.omega_rad_s, *self.u_b_nm, *self.u_a_nm,
+               *self.euler_rad, 1 if self.engaged else 0, self.gain, 1 if self.stale else 0,
+               1 if self.fault else 0, self.stale_events]
+        for v in self.estimates.values():
+            row += v
+        es = self.esc
+        if es is not None:
+            row += [*es["d_hat_pct"], es["faulty_motor"] or 0]
+        return row
+
+
+class Recorder:
+    """Per-tick records kept in memory (for the demo and tests): lists of floats / tuples."""
+
+    def __init__(self):
+        self.time_usec, self.omega, self.u_b, self.u_a, self.euler = [], [], [], [], []
+        self.gain, self.estimates = [], {}
+
+    def add(self, tick: TickLog) -> None:
+        """Append one tick."""
+        self.time_usec.append(tick.time_usec)
+        self.omega.append(tick.omega_rad_s)
+        self.u_b.append(tick.u_b_nm)
+        self.u_a.append(tick.u_a_nm)
+        self.euler.append(tick.euler_rad)
+        self.gain.append(tick.gain)
+        for k, v in tick.estimates.items():
+            self.estimates.setdefault(k, []).append(v)
+
+
+@dataclass(frozen=True, slots=True)
+class StatusNumbers:
+    """What a status line shows, taken at the end of a status period.
+
+    ``rate_hz`` and ``missed`` are over the period; the rest is the state at its end
+    (``t_s``: vehicle time of the last step; ``vehicle_misses``: the vehicle's SYS_STATUS
+    errors_count1, None before one arrived; ``fault_reason``: None unless a fault is latched).
+    """
+
+    t_s: float
+    rate_hz: float
+    missed: int
+    engaged: bool
+    gain: float
+    u_a_nm: tuple
+    stale: bool
+    fault_reason: str | None
+    vehicle_misses: int | None

@@ -1,0 +1,392 @@
+"""The companion's runner: the link, the clock, the logs and the loop around the session.
+
+:class:`Companion` owns the I/O: the :class:`~mavaug.mavlink.link.UdpLink`, the decoding of
+each datagram (:class:`~mavaug.mavlink.codec.Decoder`), the tlog and the tick CSV, the status
+lines, the signal handlers and :meth:`Companion.connect` (the heartbeat wait and the parameter
+reads). The protocol is :class:`~mavaug.companion.session.CompanionSession`'s. The loop::
+
+    poll the session (timers), send what it returns, print its status and notes
+    wait on the socket, at most until the session's next timer
+    decode the datagram, log it, hand the samples to the session, send what it returns
+
+The receive-to-send latency runs from the return of ``recvfrom`` to the call of ``sendto`` of
+the tick's answer.
+"""
+
+from __future__ import annotations
+
+import signal
+
+from mavaug.companion import frames as F
+from mavaug.companion.records import (
+    CONNECT_PARAMS,
+    PARAM_PLAUSIBLE,
+    CompanionStats,
+    Recorder,
+    VehicleInfo,
+    csv_columns,
+    percentile,
+    vehicle_from_params,
+)
+from mavaug.companion.session import CompanionSession, Outgoing
+from mavaug.config import LawFile, VehicleConfig
+from mavaug.mavlink import codec as C
+from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink.link import UdpLink, monotonic, monotonic_ns
+from mavaug.mavlink.tlog import CsvWriter, TlogWriter, check_writable, log_status
+
+
+class VehicleNotFound(TimeoutError):
+    """No heartbeat from the vehicle within the timeout."""
+
+
+class Interrupted(Exception):
+    """A stop was requested (Ctrl-C / SIGTERM) before the vehicle was found."""
+
+
+class Companion:
+    """The runtime around one :class:`~mavaug.augmenter.Augmenter`.
+
+    Parameters
+    ----------
+    link : UdpLink
+        Towards the vehicle (``udp:`` binds and answers the vehicle; ``udpout:`` aims at it).
+    law_file : LawFile
+        Law and augmenter settings.
+    vehicle : VehicleConfig
+        The nominal vehicle the law is built for; its torque limits are replaced by the
+        vehicle's published TRQ_LIM_* at connect.
+    engaged : bool
+        Start engaged (ramping in) or not.
+    tlog_path, csv_path : str, optional
+        Logs: every frame in and out; one CSV row per tick (flushed every 0.2 s).
+    out : callable(str)
+        Where status lines and messages go (default: stdout).
+    record : bool
+        Keep per-tick records in :attr:`recorder`.
+    signing : mavaug.mavlink.signing.Signing, optional
+        Sign every frame sent, and accept only frames signed with the same key (docs/MAVLINK.md
+        "Signing").
+    """
+
+    def __init__(self, link: UdpLink, law_file: LawFile, vehicle: VehicleConfig,
+                 engaged: bool = True, tlog_path=None, csv_path=None, out=None,
+                 status_period_s: float = 1.0, estimates_hz: float = 50.0,
+                 lockstep_stale_s: float = 1.0, record: bool = False, quiet: bool = False,
+                 esc_listener=None, signing=None):
+        self.link = link
+        self.signing = signing
+        #: optional DroneCAN ESC listener (mavaug.can.EscBusListener): per-motor d_hat
+        self.esc = esc_listener
+        self.law_file = law_file
+        self.vehicle = vehicle
+        self.start_engaged = engaged
+        self.out = out or (lambda s: print(s, flush=True))
+        self.quiet = quiet
+        self.status_period_s = status_period_s
+        self.estimates_hz = estimates_hz
+        self.lockstep_stale_s = lockstep_stale_s
+        self.enc = C.Encoder(*C.COMPANION, signer=signing.signer if signing else None)
+        # ATTITUDE is decoded only to log it (the law needs the rate and u_b alone)
+        logging_attitude = bool(csv_path) or record
+        self.dec = C.Decoder(C.companion_allow_list(ground=[(255, None), (245, None)]),
+                             wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_HIGHRES_IMU,
+                                     *((M.MAVLINK_MSG_ID_ATTITUDE,) if logging_attitude else ()),
+                                     M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
+                                     M.MAVLINK_MSG_ID_PARAM_VALUE, M.MAVLINK_MSG_ID_COMMAND_LONG,
+                                     M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_STATUSTEXT),
+                             verifier=signing.verifier if signing else None)
+        self.stats = CompanionStats(drops=self.dec.drops)
+        # a log that cannot be written is an error now; one that fails later stops, not control
+        self.tlog = TlogWriter(tlog_path, on_error=self._log_failed) if tlog_path else None
+        if csv_path:
+            check_writable(csv_path)  # its columns are known at connect, its path now
+        self.csv = None
+        self._csv_path = csv_path
+        self.recorder = Recorder() if record else None
+        #: the protocol session, from connect() on
+        self.session: CompanionSession | None = None
+        self._info: VehicleInfo | None = None
+        self._stop_requested = False
+        self._params: dict = {}
+
+    @property
+    def info(self) -> VehicleInfo | None:
+        """The vehicle found at connect (its address follows a vehicle that moved)."""
+        return self.session.info if self.session is not None else self._info
+
+    @property
+    def aug(self):
+        """The augmenter (from connect() on; a vehicle restart replaces it)."""
+        return self.session.aug if self.session is not None else None
+
+    @property
+    def vehicle_status(self) -> C.SysStatus | None:
+        """The vehicle's last SYS_STATUS."""
+        return self.session.vehicle_status if self.session is not None else None
+
+    # ------------------------------------------------------------------------------------------
+    # sending and logging
+
+    def _emit(self, items) -> None:
+        link, tlog = self.link, self.tlog
+        for o in items:
+            frames = o.frames
+            data = frames[0] if len(frames) == 1 else b"".join(frames)
+            if o.to is None:
+                link.send(data)
+            else:
+                link.sendto(data, o.to)
+            if o.log and tlog is not None:
+                tlog.write_many(frames)
+
+    def _log_rx(self, items) -> None:
+        if self.tlog is not None and items:
+            self.tlog.write_many([f for _, f in items])
+
+    def _log_failed(self, msg: str) -> None:
+        self.out(f"mavaug: {msg}")  # shown even with --quiet: the run goes on without that log
+
+    def _print_notes(self) -> None:
+        notes = self.session.notes
+        for line in notes:
+            self.out(line)
+        notes.clear()
+
+    # ------------------------------------------------------------------------------------------
+    # connect
+
+    def connect(self, timeout_s: float = 10.0) -> VehicleInfo:
+        """Wait for the vehicle's HEARTBEAT, read its torque limits and mode; build the session.
+
+        Raises
+        ------
+        VehicleNotFound
+            No heartbeat from sysid 1 / compid 1 within ``timeout_s``.
+        Interrupted
+            A stop was requested before the vehicle was found.
+        """
+        end = monotonic() + timeout_s
+        addr = None
+        next_hb = 0.0
+        while addr is None:
+            now = monotonic()
+            if self._stop_requested:
+                raise Interrupted("stopped before the vehicle was found")
+            if now >= end:
+                raise VehicleNotFound(
+                    f"no HEARTBEAT from the vehicle (sysid {C.PLANT[0]}, compid {C.PLANT[1]}) on "
+                    f"{self.link.url} within {timeout_s:g} s: is sitl-plant (or the autopilot) "
+                    f"running and sending to this address?")
+            if not self.link.endpoint.binds and now >= next_hb:
+                # udpout: let it learn our address
+                self._emit([Outgoing((F.heartbeat(self.enc, active=False),), None)])
+                next_hb = now + 1.0
+            got = self.link.recv(min(0.2, end - now))
+            if got is None:
+                continue
+            items = self.dec.decode(got[0], with_frames=True)
+            self._log_rx(items)
+            for ev, _ in items:
+                if type(ev) is C.Heartbeat and (ev.sysid, ev.compid) == C.PLANT:
+                    addr = got[1]
+        self.link.note_peer(addr)
+        got_params = self._fetch_params(addr, CONNECT_PARAMS,
+                                        timeout_s=min(3.0, max(1.0, end - monotonic())))
+        info, self.vehicle, notes = vehicle_from_params(addr, got_params, self.vehicle)
+        for line in notes:
+            self.out(line)
+        self._info = info
+        self.session = CompanionSession(
+            info, self.law_file, self.vehicle, self.enc, engaged=self.start_engaged,
+            estimates_hz=self.estimates_hz, lockstep_stale_s=self.lockstep_stale_s,
+            status_period_s=self.status_period_s,
+            esc_status=self.esc.status if self.esc is not None else None, stats=self.stats,
+            report_vehicle_text=not self.quiet)
+        if self._stop_requested:  # asked while the parameters were read
+            self.session.request_stop()
+        self.dec.reset_time()
+        if self._csv_path:
+            self.csv = CsvWriter(self._csv_path, self.csv_columns(), on_error=self._log_failed)
+        return info
+
+    def _fetch_params(self, addr, names, timeout_s: float) -> dict:
+        want = set(names)
+        got: dict = {}
+        end = monotonic() + timeout_s
+        next_req = 0.0
+        while want - set(got) and monotonic() < end:
+            now = monotonic()
+            if now >= next_req:
+                self._emit([Outgoing(tuple(self.enc.param_request_read(C.PLANT, n)
+                                           for n in want - set(got)), addr)])
+                next_req = now + 0.3
+            r = self.link.recv(min(0.05, max(0.0, end - now)))
+            if r is None:
+                continue
+            items = self.dec.decode(r[0], with_frames=True)
+            self._log_rx(items)
+            for ev, _ in items:
+                if type(ev) is C.ParamValue and (ev.sysid, ev.compid) == C.PLANT:
+                    ok = PARAM_PLAUSIBLE.get(ev.param_id)
+                    if ok is not None and not ok(ev.value):
+                        # a value no vehicle has (a forged or corrupt PARAM_VALUE): keep waiting
+                        self.dec.drops["implausible_param"] += 1
+                        continue
+                    got[ev.param_id] = ev.value
+        self._params.update(got)
+        return got
+
+    def csv_columns(self) -> list:
+        """The columns of the tick CSV (known from connect() on)."""
+        n_esc = len(self.esc.status()["d_hat_pct"]) if self.esc is not None else None
+        return csv_columns(self.session.estimate_names(), n_esc)
+
+    # ------------------------------------------------------------------------------------------
+    # run
+
+    def request_stop(self, *_args) -> None:
+        """Disengage with the ramp and finish (safe from a signal handler)."""
+        self._stop_requested = True
+        if self.session is not None:
+            self.session.request_stop()
+
+    def install_signal_handlers(self) -> None:
+        """SIGINT and SIGTERM call :meth:`request_stop`."""
+        signal.signal(signal.SIGINT, self.request_stop)
+        signal.signal(signal.SIGTERM, self.request_stop)
+
+    def run(self, duration_s: float | None = None, until=None) -> CompanionStats:
+        """Serve ticks until ``duration_s`` of wall time, ``until()`` is true, or a stop request.
+
+        Parameters
+        ----------
+        duration_s : float, optional
+            Wall seconds to run.
+        until : callable() -> bool, optional
+            Polled a few times a second; True ends the run (e.g. the SITL process exited).
+
+        Returns
+        -------
+        CompanionStats
+            The counters (also :attr:`stats`).
+        """
+        ses = self.session
+        if ses is None:
+            raise RuntimeError("connect() first")
+        link, dec, st, tlog, csv, rec, esc = (self.link, self.dec, self.stats, self.tlog,
+                                              self.csv, self.recorder, self.esc)
+        want_log = csv is not None or rec is not None
+        hist = st.latency_hist_us
+        poll, receive, take_status = ses.poll, ses.receive, ses.take_status
+        t_start = monotonic()
+        end = None if duration_s is None else t_start + duration_s
+        next_until = t_start + 0.2
+        win_lat = []
+        # what queued up while connecting is old: ticks the vehicle has flown already. Stepping
+        # the augmenter through that backlog would ramp its gain on answers nobody applies (in
+        # lockstep the vehicle waits only for the current tick), and the first applied answer
+        # would then be a torque step. Start from the present: skip it, then say ACTIVE (a
+        # lockstep vehicle waits for that before it waits for our answers again).
+        while link.recv(0.0) is not None:
+            st.backlog_skipped += 1
+        self._emit(ses.open(t_start))
+        while True:
+            now = monotonic()
+            sends = poll(now)
+            if sends:
+                self._emit(sends)
+            status = take_status()
+            if status is not None:
+                win_lat.sort()
+                if not self.quiet:
+                    self.out(self._status_line(status, percentile(win_lat, 50),
+                                               percentile(win_lat, 99)))
+                win_lat = []
+                for w in (tlog, csv):
+                    if w is not None:
+                        w.flush()
+            if ses.notes:
+                self._print_notes()
+            if ses.done or (end is not None and now >= end):
+                break
+            if until is not None and now >= next_until:
+                next_until = now + 0.2
+                if until():
+                    break
+            # -- receive (what is already waiting is never stale) ----------------------------
+            got = link.recv(ses.timeout_s(now))
+            if got is None:
+                continue
+            t_rx = monotonic_ns()
+            data, addr = got
+            if tlog is None:
+                samples = dec.decode(data)
+            else:
+                items = dec.decode(data, with_frames=True)
+                if items:
+                    tlog.write_many([f for _, f in items])
+                samples = [ev for ev, _ in items]
+            if not samples:
+                continue
+            for o in receive(samples, addr, t_rx * 1e-9):
+                if not o.answer:
+                    self._emit((o,))
+                    continue
+                answer = o.frames[0]
+                t_tx = monotonic_ns()  # the answer is ready: latency up to the send call
+                link.sendto(answer, o.to)
+                lat_us = (t_tx - t_rx) / 1000.0
+                hist[min(20000, int(lat_us))] += 1
+                win_lat.append(lat_us)
+                if esc is not None:
+                    esc.poll(ses.last_t_us * 1e-6)
+                if tlog is not None:
+                    tlog.write(answer)
+                if want_log:
+                    tick = ses.last_tick()
+                    if csv is not None:
+                        csv.row(tick.csv_row(lat_us))
+                    if rec is not None:
+                        rec.add(tick)
+            if ses.notes:
+                self._print_notes()
+        # -- finish ----------------------------------------------------------------------------
+        st.wall_s = monotonic() - t_start
+        for w in (self.tlog, self.csv):
+            if w is not None:
+                w.flush()
+        return st
+
+    def _status_line(self, s, p50: float, p99: float) -> str:
+        drops = self.dec.drops
+        d = sum(drops.values())
+        dtxt = f"drops {d}" + (" (" + ", ".join(f"{k} {v}" for k, v in sorted(drops.items()) if v)
+                               + ")" if d else "")
+        flags = []
+        if s.stale:
+            flags.append("STALE")
+        if s.fault_reason is not None:
+            flags.append(f"FAULT({s.fault_reason})")
+        vmiss = f" vehicle-misses {s.vehicle_misses}" if s.vehicle_misses is not None else ""
+        lst = log_status(self.tlog, self.csv)
+        if lst:
+            flags.append(lst)
+        u = s.u_a_nm
+        return (f"mavaug: t={s.t_s:9.3f} s  rate {s.rate_hz:7.1f} Hz  latency p50 {p50:6.0f} us "
+                f"p99 {p99:6.0f} us  missed {s.missed}{vmiss}  "
+                f"{'engaged' if s.engaged else 'disengaged'} gain {s.gain:4.2f}  "
+                f"u_a [{u[0]:+.3f} {u[1]:+.3f} {u[2]:+.3f}] N m  {dtxt}"
+                + (("  " + " ".join(flags)) if flags else "")
+                + (("  " + self.esc.status_line()) if self.esc is not None else ""))
+
+    def close(self) -> None:
+        """Close the logs, the link, the ESC listener and the signing state."""
+        for w in (self.tlog, self.csv):
+            if w is not None:
+                w.close()
+        self.link.close()
+        if self.esc is not None:
+            self.esc.close()
+        if self.signing is not None:
+            self.signing.close()  # the next run's signing timestamps start above this run's

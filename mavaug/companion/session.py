@@ -1,0 +1,344 @@
+"""The companion's protocol session: typed samples and the time in, frames to send out.
+
+No socket, file, clock, signal or print. The runner reads the socket and the clock, decodes,
+and calls :meth:`CompanionSession.receive` with the samples of one datagram (where from, when),
+and :meth:`CompanionSession.poll` with the time once per turn of its loop; it sends the
+:class:`Outgoing` items they return, in order. What it logs or prints is read apart:
+:meth:`~CompanionSession.last_tick`, :meth:`~CompanionSession.take_status`,
+:attr:`~CompanionSession.notes`. A unit test drives it the same way with a fake clock.
+
+The protocol (docs/DESIGN.md section 3): a tick is complete when HIGHRES_IMU and
+ACTUATOR_CONTROL_TARGET with the same ``time_usec`` have arrived; it is answered at once by
+SET_ACTUATOR_CONTROL_TARGET echoing ``time_usec``, u_a divided by the vehicle's torque limits.
+The same tick again gets the same answer and no second step; a tick more than 1.5 periods after
+the last counts the ticks between as missed; time going backwards is a vehicle restart (the
+augmenter is rebuilt). With no complete tick for ``stale_s`` of wall time (the augmenter's in
+real time, ``lockstep_stale_s`` in lockstep, where the plant owns time) ``step_stale`` runs once
+per nominal period, echoing the last tick: adaptation freezes, u_a ramps to zero at the rate
+limit. A stop request disengages with the ramp; the session is ``done`` when u_a is 0 or
+``ramp_s`` + 1 s passed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+from mavaug.augmenter import Augmenter
+from mavaug.companion import frames as F
+from mavaug.companion.records import CompanionStats, StatusNumbers, TickLog, VehicleInfo
+from mavaug.config import LawFile, VehicleConfig
+from mavaug.mavlink import codec as C
+
+#: how long a ground station heard directly keeps getting heartbeats, s; at most this many
+GCS_TIMEOUT_S = 10.0
+GCS_MAX = 8
+#: the longest the runner waits on its socket before it polls again, s
+MAX_WAIT_S = 0.05
+_NOTHING = ()
+_NO_TICK = (None, None, None)
+_normalised = F.normalised
+_Imu, _Act, _Att, _Cmd = C.Imu, C.ActuatorTarget, C.Attitude, C.CommandLong
+_SysStatus, _Heartbeat, _StatusText = C.SysStatus, C.Heartbeat, C.StatusText
+
+
+class Outgoing(NamedTuple):
+    """Frames to send as one datagram.
+
+    Attributes
+    ----------
+    frames : tuple of bytes
+    to : tuple or None
+        The address; None: every peer of the link.
+    log : bool
+        Write the frames to the tlog too.
+    answer : bool
+        The answer to a fresh tick (the runner's latency clock stops at its send).
+    """
+
+    frames: tuple
+    to: tuple | None
+    log: bool = True
+    answer: bool = False
+
+
+class CompanionSession:
+    """The protocol state of one run around one :class:`~mavaug.augmenter.Augmenter`.
+
+    Parameters
+    ----------
+    info : VehicleInfo
+        The vehicle found at connect (address, torque limits, lockstep, rate).
+    law_file : LawFile
+    vehicle : VehicleConfig
+        The vehicle the law is built for, with the vehicle's torque limits and rate.
+    encoder : mavaug.mavlink.codec.Encoder
+        The companion's (it numbers and signs the frames).
+    engaged : bool
+        Start engaged (ramping in) or not.
+    estimates_hz : float
+        Telemetry rate in vehicle time (0: none).
+    lockstep_stale_s : float
+        Stale time in lockstep, wall s.
+    status_period_s : float
+        Period of :meth:`take_status`, wall s.
+    esc_status : callable() -> dict, optional
+        The DroneCAN ESC listener's ``status`` (a read; the runner polls the bus).
+    stats : CompanionStats, optional
+        Counters to add to (the runner's, which also holds the latency and the drops).
+    report_vehicle_text : bool
+        Put the vehicle's STATUSTEXT in :attr:`notes`.
+    """
+
+    def __init__(self, info: VehicleInfo, law_file: LawFile, vehicle: VehicleConfig, encoder,
+                 *, engaged: bool = True, estimates_hz: float = 50.0,
+                 lockstep_stale_s: float = 1.0, status_period_s: float = 1.0,
+                 esc_status=None, stats: CompanionStats | None = None,
+                 report_vehicle_text: bool = True):
+        self.info = info
+        self.law_file = law_file
+        self.vehicle = vehicle
+        self.enc = encoder
+        self.aug = Augmenter(law_file, vehicle, engaged=engaged)
+        self.stats = stats if stats is not None else CompanionStats()
+        self.esc_status = esc_status
+        self.report_vehicle_text = report_vehicle_text
+        #: lines for the operator, oldest first; the runner prints and clears them
+        self.notes: list = []
+        #: the vehicle's last SYS_STATUS
+        self.vehicle_status: C.SysStatus | None = None
+        #: the stop's ramp-out is over
+        self.done = False
+        self._lim = info.torque_limit_nm
+        self._plant = info.addr
+        self.dt_nom_s = 1.0 / (info.rate_hz or vehicle.control_rate_hz)
+        self._dt_us = self.dt_nom_s * 1e6
+        self.stale_s = lockstep_stale_s if info.lockstep else self.aug.cfg.stale_s
+        # telemetry every this many ticks (none: never)
+        self._est_every = (max(1, int(round((1.0 / self.dt_nom_s) / estimates_hz)))
+                           if estimates_hz > 0 else float("inf"))
+        self.status_period_s = status_period_s
+        self._pend = _NO_TICK            # the tick being assembled: time_usec, omega, u_b norm
+        self._euler = (0.0, 0.0, 0.0)
+        self.last_t_us: int | None = None                       # the last tick answered
+        self._last_answer = None
+        self._last_io = None                                    # its omega, u_b, u_a
+        self._last_fresh_s = 0.0
+        self._stale_next_s = None
+        self._after_duplicate = False
+        self._telemetry_t_us = None
+        self._next_hb_s = self._next_status_s = 0.0
+        self._win = (0.0, 0, 0)          # the status period: start, ticks and missed then
+        self._status = None
+        self._gcs: dict = {}                                    # addr -> last heard, s
+        self._stop_requested = False
+        self._stopping_deadline_s = None
+
+    # ------------------------------------------------------------------------------------------
+    # the runner's calls
+
+    def open(self, now_s: float) -> list:
+        """Start the run at ``now_s``: the timers start, and the HEARTBEAT that says ACTIVE."""
+        self._last_fresh_s = self._next_hb_s = now_s
+        self._next_status_s = now_s + self.status_period_s
+        self._win = (now_s, self.stats.ticks, self.stats.missed_ticks)
+        return [Outgoing((F.heartbeat(self.enc),), self._plant)]
+
+    def request_stop(self) -> None:
+        """Disengage with the ramp at the next :meth:`poll`, then be :attr:`done`."""
+        self._stop_requested = True
+
+    def timeout_s(self, now_s: float) -> float:
+        """How long the runner may wait for a datagram before it must :meth:`poll` again."""
+        if self.last_t_us is None:
+            return MAX_WAIT_S
+        due = self._stale_next_s if self._stale_next_s is not None \
+            else self._last_fresh_s + self.stale_s
+        return max(0.0, min(due - now_s, MAX_WAIT_S))
+
+    def receive(self, samples, addr, now_s: float) -> list:
+        """The samples of one datagram from ``addr``, arrived at ``now_s``; what to send back.
+
+        A tick completed by them is answered (the item with ``answer`` set, after any answers
+        to commands in the datagram); its telemetry follows at the next :meth:`poll`.
+        """
+        out = []
+        plant = self._plant
+        pend_t, omega, ubn = self._pend
+        for ev in samples:
+            tp = type(ev)
+            if tp is _Imu:
+                if ev.time_usec != pend_t:
+                    pend_t, omega, ubn = ev.time_usec, ev.gyro_rad_s, None
+                else:
+                    omega = ev.gyro_rad_s
+            elif tp is _Act:
+                if ev.time_usec != pend_t:
+                    pend_t, omega, ubn = ev.time_usec, None, ev.torque_norm
+                else:
+                    ubn = ev.torque_norm
+            elif tp is _Att:
+                self._euler = ev.euler_rad
+            elif tp is _Cmd:
+                if addr != plant:
+                    self._note_gcs(addr, now_s, out)
+                self._on_command(ev, addr, out)
+            elif tp is _SysStatus:
+                if (ev.sysid, ev.compid) == C.PLANT:
+                    self.vehicle_status = ev
+            elif tp is _Heartbeat:
+                if (ev.sysid, ev.compid) == C.PLANT:
+                    if addr != plant:  # the vehicle moved (restarted on another port)
+                        plant = self._plant = addr
+                        self.info = dataclasses.replace(self.info, addr=addr)
+                elif addr != plant:
+                    self._note_gcs(addr, now_s, out)
+            elif tp is _StatusText:
+                if (ev.sysid, ev.compid) == C.PLANT and self.report_vehicle_text:
+                    self.notes.append(f"mavaug: vehicle says: {ev.text}")
+        if omega is None or ubn is None:
+            self._pend = (pend_t, omega, ubn)
+            return out
+        t_us = pend_t
+        self._pend = _NO_TICK
+        st, last = self.stats, self.last_t_us
+        if last is not None:
+            if t_us == last:       # the same tick again: the same answer, no new step
+                st.duplicates += 1
+                self._after_duplicate = True
+                if self._last_answer is not None:
+                    out.append(Outgoing((self._last_answer,), plant, False))
+                return out
+            if t_us < last:        # the vehicle restarted its clock
+                st.vehicle_restarts += 1
+                self.notes.append("mavaug: vehicle time went backwards: vehicle restarted; "
+                                  "resetting the augmenter")
+                self.aug = Augmenter(self.law_file, self.vehicle, engaged=self.aug.engaged)
+            elif t_us - last > 1.5 * self._dt_us:
+                st.missed_ticks += int(round((t_us - last) / self._dt_us)) - 1
+        l0, l1, l2 = self._lim
+        u_b = (ubn[0] * l0, ubn[1] * l1, ubn[2] * l2)
+        u_a = self.aug.step(t_us * 1e-6, omega, u_b)
+        answer = self.enc.set_actuator_control_target(t_us, _normalised(u_a, self._lim))
+        out.append(Outgoing((answer,), plant, True, True))
+        self._last_answer = answer
+        self.last_t_us = t_us
+        self._last_io = (omega, u_b, u_a)
+        self._last_fresh_s = now_s
+        self._stale_next_s = None
+        st.ticks += 1
+        if st.ticks % self._est_every == 0:
+            self._telemetry_t_us = t_us
+        return out
+
+    def poll(self, now_s: float):
+        """The timers at ``now_s``; what to send (often nothing).
+
+        In order: the telemetry of the tick just answered, a stale step, the 1 Hz heartbeat,
+        the status numbers (:meth:`take_status`), the stop's disengage and ramp-out.
+        """
+        out = None
+        if self._telemetry_t_us is not None:
+            out = [Outgoing(F.telemetry(self.enc, self.aug, self._telemetry_t_us,
+                                        self.esc_status), self._plant)]
+            self._telemetry_t_us = None
+        if self._after_duplicate:  # a repeated tick is neither fresh input nor a stale check
+            self._after_duplicate = False
+        elif self.last_t_us is not None and now_s - self._last_fresh_s >= self.stale_s:
+            out = self._stale_step(now_s, out)
+        if now_s >= self._next_hb_s:
+            hb = F.heartbeat(self.enc)
+            out = out if out is not None else []
+            out.append(Outgoing((hb,), self._plant))
+            out.extend(Outgoing((hb,), a, False) for a in self._live_gcs(now_s))
+            self._next_hb_s = now_s + 1.0
+        if now_s >= self._next_status_s:
+            self._status = self._status_numbers(now_s)
+            self._next_status_s = now_s + self.status_period_s
+        if self._stop_requested:
+            self._ramp_out(now_s)
+        return out if out is not None else _NOTHING
+
+    # ------------------------------------------------------------------------------------------
+    # what the runner logs
+
+    def last_tick(self) -> TickLog:
+        """The tick answered last (call it right after the :meth:`receive` that answered it)."""
+        aug = self.aug
+        omega, u_b, u_a = self._last_io
+        return TickLog(self.last_t_us, omega, u_b, u_a, self._euler,
+                       aug.engaged, aug.gain, aug.stale, aug.fault_latched,
+                       self.stats.stale_events, aug.law.estimates(aug.state),
+                       self.esc_status() if self.esc_status is not None else None)
+
+    def take_status(self) -> StatusNumbers | None:
+        """The status numbers of the period that ended at the last :meth:`poll`, once."""
+        s, self._status = self._status, None
+        return s
+
+    def estimate_names(self) -> list:
+        """The law's estimates, in the order of the CSV columns."""
+        return list(self.aug.law.estimates(self.aug.state))
+
+    # ------------------------------------------------------------------------------------------
+    # inside
+
+    def _stale_step(self, now_s: float, out):
+        if self._stale_next_s is None:
+            self._stale_next_s = now_s
+            self.stats.stale_events += 1
+        if now_s >= self._stale_next_s:
+            u = self.aug.step_stale(self.last_t_us * 1e-6 + (now_s - self._last_fresh_s))
+            self.stats.stale_steps += 1
+            # echo the last tick seen: the vehicle drops it once older than its timeout
+            out = out if out is not None else []
+            out.append(Outgoing((self.enc.set_actuator_control_target(
+                self.last_t_us, F.normalised(u, self._lim)),), self._plant))
+            self._stale_next_s = now_s + self.dt_nom_s
+        return out
+
+    def _ramp_out(self, now_s: float) -> None:
+        aug = self.aug
+        if self._stopping_deadline_s is None:
+            aug.disengage()
+            self._stopping_deadline_s = now_s + aug.cfg.ramp_s + 1.0
+            self.notes.append("mavaug: stop requested: disengaging with the ramp")
+        ua = aug.u_a_nm
+        if (ua[0] == 0.0 and ua[1] == 0.0 and ua[2] == 0.0 and aug.gain == 0.0) \
+                or now_s >= self._stopping_deadline_s:
+            self.done = True
+
+    def _status_numbers(self, now_s: float) -> StatusNumbers:
+        aug, st, vs = self.aug, self.stats, self.vehicle_status
+        start_s, ticks, missed = self._win
+        span = now_s - start_s
+        self._win = (now_s, st.ticks, st.missed_ticks)
+        return StatusNumbers(aug.t_last_s if aug.t_last_s is not None else 0.0,
+                             (st.ticks - ticks) / span if span > 0 else 0.0,
+                             st.missed_ticks - missed, aug.engaged, aug.gain, aug.u_a_nm,
+                             aug.stale, aug.fault_reason if aug.fault_latched else None,
+                             vs.errors_count[0] if vs is not None else None)
+
+    def _note_gcs(self, addr, now_s: float, out: list) -> None:
+        """A ground station talking to us directly: answer its first heartbeat at once, then
+        include it in the 1 Hz heartbeats while it stays (it needs them to find us)."""
+        new = addr not in self._gcs
+        if new and len(self._gcs) >= GCS_MAX:
+            del self._gcs[min(self._gcs, key=self._gcs.get)]
+        self._gcs[addr] = now_s
+        if new:
+            out.append(Outgoing((F.heartbeat(self.enc),), addr, False))
+
+    def _live_gcs(self, now_s: float) -> list:
+        for a in [a for a, t in self._gcs.items() if now_s - t > GCS_TIMEOUT_S]:
+            del self._gcs[a]
+        return list(self._gcs)
+
+    def _on_command(self, ev: C.CommandLong, addr, out: list) -> None:
+        if not F.for_companion(ev):
+            return
+        self.stats.commands += 1
+        frames, note = F.engage_command(self.enc, self.aug, ev)
+        if note is not None:
+            self.notes.append(note)
+        out.append(Outgoing(frames, addr))

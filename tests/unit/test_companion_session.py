@@ -1,0 +1,277 @@
+"""The companion's protocol session (mavaug/companion/session.py) driven frame by frame with a
+fake clock and no socket: tick pairing and answers, duplicates, missed ticks, vehicle restarts,
+stale input and its rate-limited fade, the engage command and its acknowledgement, heartbeats,
+telemetry, the status numbers and the stop's ramp-out."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from mavaug.augmenter import Augmenter
+from mavaug.companion.records import csv_columns, vehicle_from_params
+from mavaug.companion.session import CompanionSession
+from mavaug.config import law_for, load_scenario
+from mavaug.mavlink import codec as C
+
+pytestmark = pytest.mark.unit
+
+M = C.MSG
+PLANT_ADDR = ("127.0.0.1", 14580)
+GCS_ADDR = ("127.0.0.1", 14550)
+LIM = (1.0, 2.0, 0.5)            # the vehicle's TRQ_LIM_R/P/Y, N m
+DT_US = 2000                     # 500 Hz
+STEP_NORM = 0.01                 # the rate limit: 1 % of the torque limit per 500 Hz period
+F32 = 1e-6                       # float32 on the wire
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario("paper-load")
+
+
+def _session(scenario, lockstep=False, engaged=True, **kw):
+    params = {"TRQ_LIM_R": LIM[0], "TRQ_LIM_P": LIM[1], "TRQ_LIM_Y": LIM[2],
+              "SIM_LOCKSTEP": 1.0 if lockstep else 0.0, "SIM_RATE_HZ": 500.0}
+    info, veh, _ = vehicle_from_params(PLANT_ADDR, params, scenario.vehicle)
+    assert info.torque_limit_nm == LIM and info.lockstep is lockstep
+    ses = CompanionSession(info, law_for("l1", scenario), veh, C.Encoder(*C.COMPANION),
+                           engaged=engaged, **kw)
+    return ses, veh
+
+
+_PLANT_ENC = C.Encoder(*C.PLANT)
+_GCS_ENC = C.Encoder(*C.GCS)
+
+
+def _decode_for_companion(datagram: bytes) -> list:
+    dec = C.Decoder(C.companion_allow_list(ground=[(255, None), (245, None)]))
+    return dec.decode(datagram)
+
+
+def _decode_sent(frames) -> list:
+    return C.Decoder(C.AllowList([C.COMPANION])).decode(b"".join(frames))
+
+
+def _signal(k):
+    t = k * DT_US * 1e-6
+    return (0.0, 0.3 * math.sin(3.0 * t), 0.0), (0.0, -0.35 + 0.1 * math.cos(2.0 * t), 0.0)
+
+
+def _tick(t_us, omega=(0.0, 0.0, 0.0), u_b_nm=(0.0, 0.0, 0.0), parts=("imu", "att", "act")):
+    """The samples of a plant's tick datagram, through the codec."""
+    e = _PLANT_ENC
+    frames = {"imu": e.highres_imu(t_us, omega, (0.0, 0.0, -9.81)),
+              "att": e.attitude(t_us // 1000, (0.0, 0.01, 0.0), omega),
+              "act": e.actuator_control_target(t_us, tuple(u / li for u, li in zip(u_b_nm, LIM)))}
+    return _decode_for_companion(b"".join(frames[p] for p in parts))
+
+
+def _fly(ses, k0, n, now0=1.0):
+    """Ticks k0..k0+n-1 at their wall times (one period apart from now0); the answers."""
+    answers = []
+    for k in range(k0, k0 + n):
+        now = now0 + (k - k0) * DT_US * 1e-6
+        out = ses.receive(_tick(k * DT_US, *_signal(k)), PLANT_ADDR, now)
+        answers += [o for o in out if o.answer]
+        ses.poll(now)
+    return answers, now0 + (n - 1) * DT_US * 1e-6
+
+
+def _set_act(outgoing) -> C.SetActuatorTarget:
+    (ev,) = _decode_sent(outgoing.frames)
+    assert type(ev) is C.SetActuatorTarget
+    return ev
+
+
+def test_a_tick_gets_exactly_one_answer_echoing_its_time_usec(scenario):
+    ses, veh = _session(scenario)
+    (hello,) = ses.open(0.0)
+    (hb,) = _decode_sent(hello.frames)
+    assert type(hb) is C.Heartbeat and hb.system_status == M.MAV_STATE_ACTIVE
+    ref = Augmenter(law_for("l1", scenario), veh, engaged=True)
+    for k in range(1, 61):
+        samples = _tick(k * DT_US, *_signal(k))
+        out = ses.receive(samples, PLANT_ADDR, k * 0.002)
+        assert len(out) == 1 and out[0].answer and out[0].log and out[0].to == PLANT_ADDR
+        ev = _set_act(out[0])
+        assert ev.time_usec == k * DT_US and (ev.target_system, ev.target_component) == C.PLANT
+        # u_a as the augmenter computes it from the wire's values (u_b back in N m), normalised
+        imu, act = (next(s for s in samples if type(s) is tp) for tp in (C.Imu, C.ActuatorTarget))
+        u_a = ref.step(k * DT_US * 1e-6, imu.gyro_rad_s,
+                       tuple(u * li for u, li in zip(act.torque_norm, LIM)))
+        assert ev.torque_norm == pytest.approx([u / li for u, li in zip(u_a, LIM)], abs=F32)
+    assert abs(u_a[1]) > 0.01 and ses.aug.u_a_nm == u_a
+    assert ses.stats.ticks == 60 and ses.last_t_us == 60 * DT_US
+
+
+def test_a_tick_split_over_datagrams_pairs_by_time_usec(scenario):
+    ses, _ = _session(scenario)
+    ses.open(0.0)
+    assert ses.receive(_tick(2000, parts=("imu",)), PLANT_ADDR, 0.0) == []
+    assert ses.receive(_tick(4000, parts=("act",)), PLANT_ADDR, 0.0) == []   # not the same tick
+    assert ses.receive(_tick(4000, parts=("att",)), PLANT_ADDR, 0.0) == []
+    (ans,) = ses.receive(_tick(4000, parts=("imu",)), PLANT_ADDR, 0.0)
+    assert _set_act(ans).time_usec == 4000 and ses.stats.ticks == 1
+
+
+def test_a_duplicate_tick_gets_the_same_answer_again_and_no_second_step(scenario):
+    ses, _ = _session(scenario)
+    ses.open(0.0)
+    (first,) = ses.receive(_tick(2000, *_signal(1)), PLANT_ADDR, 0.0)
+    (again,) = ses.receive(_tick(2000, *_signal(1)), PLANT_ADDR, 0.001)
+    assert again.frames == first.frames and not again.answer and not again.log
+    assert ses.stats.ticks == 1 and ses.stats.duplicates == 1 and ses.aug.samples == 1
+
+
+def test_a_gap_counts_the_missed_ticks(scenario):
+    ses, _ = _session(scenario, lockstep=True)
+    ses.open(0.0)
+    for t_us, now in ((2000, 0.002), (4000, 0.004), (12000, 0.012), (14000, 0.014)):
+        (ans,) = ses.receive(_tick(t_us), PLANT_ADDR, now)
+        assert _set_act(ans).time_usec == t_us
+    assert ses.stats.missed_ticks == 3 and ses.stats.ticks == 4
+    ses.poll(1.0)
+    s = ses.take_status()
+    assert s.missed == 3 and s.rate_hz == pytest.approx(4.0) and ses.take_status() is None
+
+
+def test_time_going_backwards_is_a_vehicle_restart_with_a_fresh_augmenter(scenario):
+    ses, _ = _session(scenario)
+    ses.open(0.0)
+    _fly(ses, 1, 50, now0=0.0)
+    old = ses.aug
+    (ans,) = ses.receive(_tick(2000), PLANT_ADDR, 0.2)
+    assert _set_act(ans).time_usec == 2000
+    assert ses.stats.vehicle_restarts == 1 and ses.aug is not old and ses.aug.samples == 1
+    assert ses.notes == ["mavaug: vehicle time went backwards: vehicle restarted; "
+                         "resetting the augmenter"]
+
+
+def test_no_tick_for_the_stale_time_fades_u_a_to_zero_at_the_rate_limit(scenario):
+    ses, _ = _session(scenario)        # real time: stale after the augmenter's 5 ms
+    assert ses.stale_s == 0.005
+    ses.open(1.0)
+    answers, t_last_wall = _fly(ses, 1, 400, now0=1.0)
+    u0, u0_nm = _set_act(answers[-1]).torque_norm[1], ses.aug.u_a_nm[1]
+    assert u0 < -0.05                                  # the law holds a real u_a
+    assert ses.timeout_s(t_last_wall + 0.001) == pytest.approx(0.004)
+    assert ses.poll(t_last_wall + 0.0049) == ()        # not yet stale
+    assert ses.stats.stale_events == 0
+    fade, now = [], t_last_wall + 0.0051
+    for _ in range(200):
+        (o,) = ses.poll(now)
+        fade.append(_set_act(o))
+        now += 0.002
+        if fade[-1].torque_norm[1] == 0.0:
+            break
+    assert ses.aug.stale and ses.stats.stale_events == 1 and ses.stats.stale_steps == len(fade)
+    assert all(ev.time_usec == 400 * DT_US for ev in fade)   # they echo the last tick
+    u = [u0] + [ev.torque_norm[1] for ev in fade]
+    steps = [b - a for a, b in zip(u, u[1:])]
+    assert all(0.0 < s <= STEP_NORM + F32 for s in steps)    # towards 0, never faster
+    assert all(abs(s - STEP_NORM) < F32 for s in steps[:-1])  # and at the limit until there
+    assert u[-1] == 0.0 and len(fade) == math.ceil(-u0_nm / (STEP_NORM * LIM[1]) - 1e-9)
+    (o,) = ses.poll(now)                                      # then held at 0, still echoing
+    assert _set_act(o).torque_norm == (0.0, 0.0, 0.0) and _set_act(o).time_usec == 400 * DT_US
+
+
+def test_engage_and_disengage_commands_are_acknowledged_with_the_result(scenario):
+    ses, _ = _session(scenario, engaged=False)
+    ses.open(0.0)
+
+    def command(param1, command=C.CMD_MAVAUG_ENGAGE, addr=GCS_ADDR):
+        cmd = _GCS_ENC.command_long(C.COMPANION, command, (param1, 0, 0, 0, 0, 0, 0))
+        out = ses.receive(_decode_for_companion(cmd), addr, 0.1)
+        reply = [o for o in out if o.to == addr and o.log]
+        assert len(reply) == 1
+        return out, _decode_sent(reply[0].frames)
+
+    out, (ack, text) = command(1.0)
+    # a ground station heard directly first gets a heartbeat, then the acknowledgement
+    assert len(out) == 2 and type(_decode_sent(out[0].frames)[0]) is C.Heartbeat
+    assert (ack.command, ack.result, ack.result_param2) == (C.CMD_MAVAUG_ENGAGE,
+                                                            M.MAV_RESULT_ACCEPTED, 1)
+    assert (ack.target_system, ack.target_component) == C.GCS
+    assert text.text == "mavaug: l1 engaged" and ses.aug.engaged
+    out, (ack, text) = command(0.0)
+    assert len(out) == 1                                   # known now: no second heartbeat
+    assert (ack.result, ack.result_param2) == (M.MAV_RESULT_ACCEPTED, 0)
+    assert text.text == "mavaug: l1 disengaged" and not ses.aug.engaged
+    _, (ack, text) = command(0.5)
+    assert (ack.result, ack.result_param2) == (M.MAV_RESULT_DENIED, 0)
+    assert text.severity == M.MAV_SEVERITY_WARNING and not ses.aug.engaged
+    _, (ack,) = command(0.0, command=C.CMD_SIM_CLEAR_FAULTS)
+    assert ack.result == M.MAV_RESULT_UNSUPPORTED
+    out, (ack, _) = command(1.0, addr=PLANT_ADDR)           # routed by the vehicle
+    assert len(out) == 1 and ack.result == M.MAV_RESULT_ACCEPTED and ses.aug.engaged
+    assert ses.stats.commands == 5
+    assert ses.notes == ["mavaug: engaged by command from 255/190 (ramp 0.5 s)",
+                         "mavaug: disengaged by command from 255/190 (ramp 0.5 s)",
+                         "mavaug: engaged by command from 255/190 (ramp 0.5 s)"]
+
+
+def test_a_stop_request_ramps_u_a_out_then_reports_done(scenario):
+    ses, _ = _session(scenario, lockstep=True)
+    ses.open(0.0)
+    answers, now = _fly(ses, 1, 400, now0=0.0)
+    assert abs(_set_act(answers[-1]).torque_norm[1]) > 0.05 and ses.aug.gain == 1.0
+    ses.request_stop()
+    ses.poll(now)
+    assert not ses.aug.engaged and not ses.done
+    assert ses.notes == ["mavaug: stop requested: disengaging with the ramp"]
+    n = 0
+    while not ses.done:
+        n += 1
+        assert n <= 400
+        out, now = _fly(ses, 400 + n, 1, now0=now + 0.002)
+    assert _set_act(out[0]).torque_norm == (0.0, 0.0, 0.0) and ses.aug.gain == 0.0
+    gain, ramp_ticks = 1.0, 0                          # ramp_s 0.5 s at 500 Hz: 250 ticks
+    while gain > 0.0:
+        gain, ramp_ticks = max(0.0, gain - 0.002 / 0.5), ramp_ticks + 1
+    assert n == ramp_ticks and 250 <= n <= 251
+
+
+def test_a_stop_with_no_ticks_ends_at_ramp_time_plus_one_second(scenario):
+    ses, _ = _session(scenario, lockstep=True)
+    ses.open(0.0)
+    _fly(ses, 1, 400, now0=0.0)
+    ses.request_stop()
+    ses.poll(1.0)
+    ses.poll(2.49)
+    assert not ses.done
+    ses.poll(2.51)
+    assert ses.done and ses.aug.u_a_nm != (0.0, 0.0, 0.0)
+
+
+def test_heartbeats_at_1_hz_and_telemetry_every_tenth_tick(scenario):
+    ses, _ = _session(scenario, lockstep=True)
+    ses.open(0.0)
+    (hb,) = ses.poll(0.0)                       # the timer starts due, like the old loop
+    assert type(_decode_sent(hb.frames)[0]) is C.Heartbeat
+    assert ses.poll(0.5) == ()
+    assert [type(e) for o in ses.poll(1.0) for e in _decode_sent(o.frames)] == [C.Heartbeat]
+    for k in range(1, 11):
+        ses.receive(_tick(k * DT_US, *_signal(k)), PLANT_ADDR, 1.0 + k * 1e-4)
+        sent = ses.poll(1.0 + k * 1e-4)
+        if k < 10:
+            assert sent == ()
+    (tel,) = sent
+    evs = _decode_sent(tel.frames)
+    assert [e.name for e in evs if type(e) is C.DebugVect] == [
+        "alpha1", "alpha2", "lam", "sigma", "omega_hat", "e", "u_a"]
+    assert all(e.time_usec == 10 * DT_US for e in evs if type(e) is C.DebugVect)
+    nvf = {e.name: e.value for e in evs if type(e) is C.NamedValueFloat}
+    assert nvf == {"mvg_gain": pytest.approx(ses.aug.gain), "mvg_eng": 1.0, "mvg_stale": 0.0,
+                   "mvg_fault": 0.0}
+
+
+def test_the_tick_record_fills_every_csv_column(scenario):
+    ses, _ = _session(scenario)
+    ses.open(0.0)
+    ses.receive(_tick(2000, *_signal(1)), PLANT_ADDR, 0.0)
+    tick = ses.last_tick()
+    row = tick.csv_row(42.0)
+    assert len(row) == len(csv_columns(ses.estimate_names(), None))
+    assert row[:3] == [2000, 0.002, 42.0] and tick.u_a_nm == ses.aug.u_a_nm
