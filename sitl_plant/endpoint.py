@@ -271,7 +271,7 @@ class PlantEndpoint:
         tick = self.plant.tick
         self._execute(s.begin_tick(now), now)
         resumed = self.clock.wait(now, tick)
-        res = s.end_tick(monotonic(), with_row=self.csv is not None)
+        res = s.end_tick(resumed, with_row=self.csv is not None)
         if self.can_bus is not None:
             self.can_bus.service()
         if res.row is not None:

@@ -93,10 +93,9 @@ TICK_COLUMNS = ("tick", "t_s", "roll_rad", "pitch_rad", "yaw_rad", "ref_roll_rad
                 "u_a_echo_s")
 
 
-@dataclass(frozen=True, slots=True)
-class TickResult:
+class TickResult(NamedTuple):
     """What :meth:`PlantSession.end_tick` flew: u_a (N m), and the echo it answered (-1: none);
-    ``row`` (:data:`TICK_COLUMNS`) when asked for."""
+    ``row`` (:data:`TICK_COLUMNS`) when asked for. (A named tuple: one is made per tick.)"""
 
     tick: int
     t_s: float
