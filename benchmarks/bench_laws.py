@@ -52,10 +52,10 @@ def bench_law(kind: str, vehicle, inputs, repeat: int) -> float:
     dt = vehicle.control_dt_s
 
     def run():
-        s = law.initial_state()
+        law.reset()
         step = law.step
         for inp in inputs:
-            s, _ = step(s, inp, dt)
+            step(inp, dt)
 
     return _best(run, repeat) / len(inputs) * 1e6
 

@@ -28,11 +28,13 @@ predictor sees the augmentation that was actually applied.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-from mavaug.config import LawFile, VehicleConfig
-from mavaug.laws import LawInput, Vec3, make_law
+from mavaug.laws import Law, LawInput, Vec3, make_law
+
+if TYPE_CHECKING:
+    from mavaug.config import AugmenterConfig, LawFile, VehicleConfig
 
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
@@ -61,17 +63,60 @@ def _finite3(v) -> bool:
     return (v[0] - v[0]) == 0.0 and (v[1] - v[1]) == 0.0 and (v[2] - v[2]) == 0.0
 
 
+class _CompatLaw:
+    """The law as mavaug/companion.py reads it today: ``aug.law.estimates(aug.state)``.
+
+    A transition shim: it forwards every attribute (read, write, delete) to the law and accepts
+    (and ignores) the state argument of the old functional API, so that a law written to the
+    :class:`~mavaug.laws.Law` protocol (``estimates()`` with no argument) works under the
+    companion unchanged. Delete it, with :attr:`Augmenter.state` and :attr:`Augmenter.cfg`, once
+    the companion calls :meth:`Augmenter.estimates`, :attr:`Augmenter.stale_s` and
+    :attr:`Augmenter.ramp_s`; :attr:`Augmenter.law` then returns the law itself.
+    """
+
+    __slots__ = ("_law",)
+
+    def __init__(self, law: Law):
+        self._law = law
+
+    def estimates(self, state: object = None) -> dict:
+        return self._law.estimates()
+
+    def __getattr__(self, name: str):
+        return getattr(self._law, name)
+
+    def __setattr__(self, name: str, value) -> None:
+        if name == "_law":
+            object.__setattr__(self, name, value)
+        else:
+            setattr(self._law, name, value)
+
+    def __delattr__(self, name: str) -> None:
+        delattr(self._law, name)
+
+
 class Augmenter:
-    """Wrap a law from ``law_file`` for ``vehicle``; see the module docstring for guarantees."""
+    """Wrap a law from ``law_file`` for ``vehicle``; see the module docstring for guarantees.
+
+    Parameters
+    ----------
+    law_file : mavaug.config.LawFile
+        The law (``law_file.law``, built through :func:`mavaug.laws.make_law`) and the
+        augmenter's own limits (``law_file.augmenter``).
+    vehicle : mavaug.config.VehicleConfig
+        Torque limits (N m) and the nominal control period.
+    engaged : bool
+        Start ramping in (True) or disengaged.
+    """
 
     def __init__(self, law_file: LawFile, vehicle: VehicleConfig, engaged: bool = True):
-        self.cfg = law_file.augmenter
-        self.law = make_law(law_file.law, vehicle)
-        self.state = self.law.initial_state()
+        self._cfg = law_file.augmenter
+        self._law = make_law(law_file.law, vehicle)
+        self._law_compat = _CompatLaw(self._law)
         self.torque_limit_nm = tuple(vehicle.torque_limit_nm)
-        self.limit_nm = tuple(min(a, b) for a, b in zip(self.cfg.u_a_limit_nm,
+        self.limit_nm = tuple(min(a, b) for a, b in zip(self._cfg.u_a_limit_nm,
                                                         vehicle.torque_limit_nm))
-        self.rate_nm_s = tuple(self.cfg.rate_limit_frac_per_s * t for t in self.torque_limit_nm)
+        self.rate_nm_s = tuple(self._cfg.rate_limit_frac_per_s * t for t in self.torque_limit_nm)
         self.nominal_dt_s = vehicle.control_dt_s
         self.engaged = engaged
         self.gain = 0.0
@@ -85,6 +130,49 @@ class Augmenter:
         self._t_out_s: float | None = None
         self.samples = self.rejected_nonfinite = self.rejected_time = 0
         self.dt_clamped = self.law_resets = 0
+
+    # -- what the runtime reads ---------------------------------------------------------------
+    @property
+    def config(self) -> AugmenterConfig:
+        """The augmenter's settings (the ``[augmenter]`` table of the law file), read-only."""
+        return self._cfg
+
+    @property
+    def kind(self) -> str:
+        """The wrapped law's name (``l1``, ``mrac``, ``off`` ...)."""
+        return self._law.kind
+
+    @property
+    def stale_s(self) -> float:
+        """Input older than this freezes adaptation and fades u_a out, s."""
+        return self._cfg.stale_s
+
+    @property
+    def ramp_s(self) -> float:
+        """Duration of the engage and disengage ramps, s."""
+        return self._cfg.ramp_s
+
+    def estimates(self) -> dict[str, Vec3]:
+        """The law's current estimates, name -> (roll, pitch, yaw); empty for the off law."""
+        return self._law.estimates()
+
+    @property
+    def law(self):
+        """The wrapped law. For now wrapped once more in a shim that also takes the old
+        ``law.estimates(state)`` call of mavaug/companion.py (see :class:`_CompatLaw`)."""
+        return self._law_compat
+
+    # -- transition shims for mavaug/companion.py: delete once it reads config / estimates() --
+    @property
+    def cfg(self) -> AugmenterConfig:
+        """Old name of :attr:`config`."""
+        return self._cfg
+
+    @property
+    def state(self):
+        """The law's state object, for the old ``aug.law.estimates(aug.state)`` call (the law
+        owns its state; nothing reads this but that call, which ignores it)."""
+        return getattr(self._law, "state", None)
 
     # -- commands -----------------------------------------------------------------------------
     def engage(self) -> None:
@@ -101,7 +189,7 @@ class Augmenter:
 
     def reset(self) -> None:
         """Reset the law to its safe state (estimates at their initial values)."""
-        self.state = self.law.initial_state()
+        self._law.reset()
         self.law_resets += 1
 
     # -- stepping -----------------------------------------------------------------------------
@@ -117,9 +205,10 @@ class Augmenter:
             if dt <= 0.0:
                 self.rejected_time += 1
                 return self.u_a_nm
-        if dt < self.cfg.dt_min_s or dt > self.cfg.dt_max_s:
+        cfg = self._cfg
+        if dt < cfg.dt_min_s or dt > cfg.dt_max_s:
             self.dt_clamped += 1
-            dt = min(max(dt, self.cfg.dt_min_s), self.cfg.dt_max_s)
+            dt = min(max(dt, cfg.dt_min_s), cfg.dt_max_s)
         if self.stale:
             # fresh again: from where the fade got to, at the rate limit (a short gap costs a
             # few steps, not a new ramp); a fade that reached zero left the gain at 0, so after
@@ -131,9 +220,8 @@ class Augmenter:
         applied = self._applied(self._u_b_prev, self.u_a_nm)
         self._u_b_prev = tuple(u_b_nm)
         try:
-            self.state, out = self.law.step(self.state, LawInput(omega_rad_s, u_b_nm, applied), dt)
-            raw = out.u_a_nm
-            ok = _finite3(raw) and self._state_ok()
+            raw = self._law.step(LawInput(omega_rad_s, u_b_nm, applied), dt).u_a_nm
+            ok = _finite3(raw) and self._law.state_ok(cfg.explode_limit)
         except (ArithmeticError, ValueError) as exc:   # e.g. overflow inside the law
             ok, raw = False, _ZERO3
             self.fault_reason = f"law raised {type(exc).__name__}"
@@ -149,13 +237,13 @@ class Augmenter:
 
     def step_stale(self, t_s: float) -> Vec3:
         """No fresh sample by ``t_s``: once ``stale_s`` has passed, freeze and fade u_a to 0."""
-        if self.t_last_s is None or t_s - self.t_last_s >= self.cfg.stale_s:
+        if self.t_last_s is None or t_s - self.t_last_s >= self._cfg.stale_s:
             self.stale = True
         if not self.stale:
             self._t_out_s = t_s      # the output is held up to now: no rate budget builds up
             return self.u_a_nm
         dt = self.nominal_dt_s if self._t_out_s is None else max(0.0, t_s - self._t_out_s)
-        dt = min(dt, self.cfg.dt_max_s)
+        dt = min(dt, self._cfg.dt_max_s)
         self.transition = True
         u = self._output(_ZERO3, 0.0, dt, t_s, fade_only=True)
         if u[0] == 0.0 and u[1] == 0.0 and u[2] == 0.0:
@@ -172,9 +260,6 @@ class Augmenter:
             out.append(u - ub)
         return (out[0], out[1], out[2])
 
-    def _state_ok(self) -> bool:
-        return self.law.state_ok(self.state, self.cfg.explode_limit)
-
     def _fault(self, reason: str) -> None:
         self.fault_latched = True
         self.fault_reason = reason
@@ -184,7 +269,7 @@ class Augmenter:
     def _output(self, raw: Vec3, target_gain: float, dt: float, t_s: float,
                 fade_only: bool = False) -> Vec3:
         if not fade_only:
-            ramp = self.cfg.ramp_s
+            ramp = self._cfg.ramp_s
             step = dt / ramp if ramp > 0.0 else 1.0
             if self.gain < target_gain:
                 self.gain = min(target_gain, self.gain + step)
@@ -223,8 +308,8 @@ class Augmenter:
     def status(self) -> AugmenterStatus:
         """The current status: engagement, ramp, stale/fault flags, estimates, counters."""
         return AugmenterStatus(
-            law=self.law.kind, engaged=self.engaged, gain=self.gain, stale=self.stale,
+            law=self._law.kind, engaged=self.engaged, gain=self.gain, stale=self.stale,
             fault_latched=self.fault_latched, fault_reason=self.fault_reason,
-            u_a_nm=self.u_a_nm, estimates=self.law.estimates(self.state), samples=self.samples,
+            u_a_nm=self.u_a_nm, estimates=self._law.estimates(), samples=self.samples,
             rejected_nonfinite=self.rejected_nonfinite, rejected_time=self.rejected_time,
             dt_clamped=self.dt_clamped, law_resets=self.law_resets)

@@ -26,6 +26,7 @@ import numpy as np
 from mavaug import engine, study
 from mavaug.companion import Companion
 from mavaug.config import Scenario, law_for, load_scenario
+from mavaug.laws import DEFAULT_LAW, OFF_LAW
 from mavaug.mavlink.link import UdpLink
 
 AXIS_INDEX = {"roll": 0, "pitch": 1, "yaw": 2}
@@ -83,7 +84,7 @@ def sitl_env(environ=None) -> dict:
 
 def run_over_mavlink(scenario: Scenario, law: str, workdir, timeout_s: float = 120.0,
                      scenario_arg: str | None = None) -> MavlinkRun:
-    """Fly ``scenario`` with ``law`` (l1 | mrac | off) over MAVLink UDP in lockstep."""
+    """Fly ``scenario`` with ``law`` (a registered law name) over MAVLink UDP in lockstep."""
     import json
     workdir = Path(workdir)
     csv_path = workdir / f"sitl_{law}.csv"
@@ -155,18 +156,18 @@ def _rel(a: float, b: float) -> float:
     return abs(a - b) / max(abs(b), 1e-12)
 
 
-def run_demo(scenario_name: str = "paper-load", law: str = "l1", plot_path=None,
+def run_demo(scenario_name: str = "paper-load", law: str = DEFAULT_LAW, plot_path=None,
              progress=None, workdir=None) -> dict:
     """Off, then ``law``, over MAVLink in lockstep; the table, the in-process check, counters."""
     say = progress or (lambda s: None)
     sc = load_scenario(scenario_name)
-    paper = study.PAPER_L1 if law == "l1" else study.PAPER_MRAC
+    paper = study.paper_row(law)
     with tempfile.TemporaryDirectory(prefix="mavaug-demo-") as tmp:
         wd = Path(workdir) if workdir else Path(tmp)
         runs = {}
-        for kind in ("off", law):
+        for kind in (OFF_LAW, law):
             say(f"demo: {sc.config.name} over MAVLink UDP in lockstep, adaptation "
-                f"{'off' if kind == 'off' else kind.upper()} ...")
+                f"{'off' if kind == OFF_LAW else kind.upper()} ...")
             runs[kind] = run_over_mavlink(sc, kind, wd)
             r = runs[kind]
             say(f"demo:   {r.plant_stats['ticks']} ticks in {r.wall_s:.2f} s "
@@ -174,9 +175,9 @@ def run_demo(scenario_name: str = "paper-load", law: str = "l1", plot_path=None,
                 f"{r.plant_stats['lockstep_misses']}, latency p50 "
                 f"{r.companion_stats['latency_p50_us']:.0f} us")
     say("demo: desired response and the in-process runs (mavaug.engine) ...")
-    off = law_for("off", sc)
+    off = law_for(OFF_LAW, sc)
     desired = engine.run(sc, off, events=False)
-    mav = study.Comparison(sc, desired, runs["off"].result, runs[law].result)
+    mav = study.Comparison(sc, desired, runs[OFF_LAW].result, runs[law].result)
     table = study.table_load(mav, paper)
     inproc = study.Comparison(sc, desired, engine.run(sc, off), engine.run(sc, law_for(law, sc)))
     table_ip = study.table_load(inproc, paper)

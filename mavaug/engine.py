@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -100,9 +100,9 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
     ub = np.empty((n, 3))
     ua = np.empty((n, 3))
     uc = np.empty((n, 3))
-    names = list(aug.status().estimates) if record else []
+    names = list(aug.estimates()) if record else []
     est = {k: np.empty((n, 3)) for k in names}
-    law = aug.law
+    estimates = aug.estimates
     for k in range(n):
         if k == k_delay:
             plant.extra_input_delay_s = extra_delay_s
@@ -118,7 +118,7 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
         info = plant.advance(u_a)
         uc[k] = info.u_cmd_nm
         if names:
-            e = law.estimates(aug.state)
+            e = estimates()
             for name in names:
                 est[name][k] = e[name]
         if progress is not None and k % 1000 == 999:

@@ -1,7 +1,8 @@
 """Monte Carlo of random faults on the pitch test-bed: the baseline alone against the adaptive laws.
 
 Each episode is one random draw of faults, flown once per law ("off" = the
-baseline alone, "l1", "mrac") with exactly the same faults, noise sequence and delay.
+baseline alone, and the adaptive laws: by default every law in the registry, "l1" and "mrac"
+among them) with exactly the same faults, noise sequence and delay.
 
 Episode (drawn by :func:`make_episodes` from a seeded ``numpy.random.Generator``; no global
 random state):
@@ -21,7 +22,9 @@ random state):
 Checks on every control tick ("sample") of every run (:func:`check_run`):
 
 - bounds: each of the 15 estimates (alpha1, alpha2, alpha3, lam, sigma on 3 axes) lies inside its
-  projection bound [lo, hi] of :func:`mavaug.laws.l1_params`, compared exactly (no tolerance);
+  projection bound [lo, hi] of :func:`mavaug.laws.l1_params`, compared exactly (no tolerance),
+  for every law that records them (L1 and MRAC; a law without these estimates has nothing to
+  check);
 - limit: |u_a| <= min(u_a_limit_nm, torque_limit_nm) per axis, exactly; and the command sent to
   the mixer stays inside the torque limit;
 - finite: no NaN or inf in any recorded signal (attitude, reference, rate, u_b, u_a, u_cmd and every
@@ -46,17 +49,36 @@ import math
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from mavaug import engine
 from mavaug.config import (EventConfig, LawFile, ReferenceConfig, Scenario, VehicleConfig,
                            law_for, load_scenario)
-from mavaug.laws import ESTIMATES, l1_params
+from mavaug.laws import DEFAULT_LAW, ESTIMATES, OFF_LAW, l1_params, law_names
 
 RAD2DEG = 180.0 / math.pi
-LAWS = ("off", "l1", "mrac")
+
+
+class _RegisteredLaws(Sequence):
+    """The registered law names, the baseline ("off") first: a live view of the registry."""
+
+    def _now(self) -> tuple[str, ...]:
+        return (OFF_LAW,) + tuple(n for n in law_names() if n != OFF_LAW)
+
+    def __getitem__(self, i):
+        return self._now()[i]
+
+    def __len__(self) -> int:
+        return len(self._now())
+
+    def __repr__(self) -> str:
+        return repr(self._now())
+
+
+#: the laws an episode is flown with by default: off, then every other registered law
+LAWS: Sequence[str] = _RegisteredLaws()
 
 
 @dataclass(frozen=True)
@@ -201,7 +223,8 @@ class Outcome:
     law: str
     episode: int
     ticks: int
-    #: ticks at which all 15 estimates lie inside their bounds (= ticks for "off": nothing to check)
+    #: ticks at which all 15 estimates lie inside their bounds (= ticks for a law without them,
+    #: such as "off": nothing to check)
     bound_ok_ticks: int
     #: ticks at which |u_a| <= limit on all axes
     limit_ok_ticks: int
@@ -232,7 +255,7 @@ def check_run(result: engine.RunResult, law_file: LawFile, vehicle: VehicleConfi
     result : engine.RunResult
         A run (from :func:`run_episode` or :func:`mavaug.engine.run`).
     law_file : LawFile
-        The law it flew (for the projection bounds and the u_a limit).
+        The law it flew (for the projection bounds of L1 / MRAC and the u_a limit).
     vehicle : VehicleConfig
         The vehicle it flew (torque limit).
     theta_desired_rad : array (n,)
@@ -252,7 +275,7 @@ def check_run(result: engine.RunResult, law_file: LawFile, vehicle: VehicleConfi
     bound_ok = n
     worst = 0.0
     at_bound = 0
-    if law_file.law.kind != "off":
+    if all(name in result.estimates for name in ESTIMATES):
         p = l1_params(law_file.law, vehicle)
         tick_ok = np.ones(n, dtype=bool)
         on_bound = np.zeros(n, dtype=bool)
@@ -295,7 +318,7 @@ def check_run(result: engine.RunResult, law_file: LawFile, vehicle: VehicleConfi
 def desired_response(spec: MonteCarloSpec = MonteCarloSpec()) -> np.ndarray:
     """theta_desired (n,): the spec's reference, baseline alone, nominal vehicle, no faults."""
     sc = base_scenario(spec)
-    r = engine.run(sc, law_for("off", sc), events=False, record=False)
+    r = engine.run(sc, law_for(OFF_LAW, sc), events=False, record=False)
     return r.theta_rad.copy()
 
 
@@ -350,7 +373,8 @@ def run_monte_carlo(n_episodes: int, seed: int, laws: Sequence[str] = LAWS, work
     seed : int
         Seed of the episode generator (the results do not depend on ``workers``).
     laws : sequence of str
-        Law kinds; ``"off"`` must be among them (it is the comparison).
+        Law kinds (registered names; default: all of them); ``"off"`` must be among them (it
+        is the comparison).
     workers : int
         Processes; 1 runs in this process.
     progress : callable, optional
@@ -359,8 +383,8 @@ def run_monte_carlo(n_episodes: int, seed: int, laws: Sequence[str] = LAWS, work
     import time
 
     laws = tuple(laws)
-    if "off" not in laws:
-        raise ValueError(f"laws {laws!r}: 'off' (the baseline alone) must be among them")
+    if OFF_LAW not in laws:
+        raise ValueError(f"laws {laws!r}: {OFF_LAW!r} (the baseline alone) must be among them")
     t0 = time.perf_counter()
     episodes = make_episodes(n_episodes, np.random.default_rng(seed), spec)
     theta_des = desired_response(spec)
@@ -381,7 +405,7 @@ def run_monte_carlo(n_episodes: int, seed: int, laws: Sequence[str] = LAWS, work
                     progress(1)
     outcomes = {k: [row[i] for row in per_episode] for i, k in enumerate(laws)}
     base = base_scenario(spec)
-    aug = law_for("l1", base).augmenter
+    aug = law_for(DEFAULT_LAW, base).augmenter
     lim = tuple(min(a, b) for a, b in zip(aug.u_a_limit_nm, base.vehicle.torque_limit_nm))
     return MonteCarloResult(spec=spec, seed=seed, laws=laws, episodes=episodes,
                             outcomes=outcomes, wall_s=time.perf_counter() - t0,
@@ -406,7 +430,7 @@ def summarise(res: MonteCarloResult) -> dict:
     and, for the adaptive laws, the paired comparison with "off" on the same episodes."""
     out: dict = {"episodes": len(res.episodes), "seed": res.seed, "wall_s": res.wall_s,
                  "workers": res.workers, "u_a_limit_nm": list(res.u_a_limit_nm), "laws": {}}
-    off = res.outcomes["off"]
+    off = res.outcomes[OFF_LAW]
     off_avg = np.array([o.avg_error_deg for o in off])
     off_lost = np.array([o.lost_control for o in off])
     for kind in res.laws:
@@ -429,7 +453,7 @@ def summarise(res: MonteCarloResult) -> dict:
             "avg_error_deg": _dist(avg),
             "avg_error_ref_deg": _dist([o.avg_error_ref_deg for o in oc]),
         }
-        if kind != "off":
+        if kind != OFF_LAW:
             row["better_than_off_share"] = float(np.mean(avg < off_avg))
             row["diff_vs_off_deg"] = _dist(avg - off_avg)
             both = ~lost & ~off_lost
@@ -482,8 +506,8 @@ def format_summary(s: dict, spec: MonteCarloSpec = MonteCarloSpec()) -> str:
              f"{'|u|<=lim':>9} {'non-finite':>10} {'latched':>7} {'max|u_a|':>9} "
              f"{'on bound':>9} {'at limit':>9}")
     for k, r in s["laws"].items():
-        b = "n/a" if k == "off" else f"{100 * r['bounds_ok_share']:.3f}%"
-        ob = "n/a" if k == "off" else f"{100 * r['at_bound_share']:.2f}%"
+        b = "n/a" if k == OFF_LAW else f"{100 * r['bounds_ok_share']:.3f}%"
+        ob = "n/a" if k == OFF_LAW else f"{100 * r['at_bound_share']:.2f}%"
         L.append(f"  {k:<5} {r['runs']:>5} {r['samples']:>9} {b:>10} "
                  f"{100 * r['limit_ok_share']:>9.3f}% {100 * r['cmd_ok_share']:>8.3f}% "
                  f"{r['nonfinite_values']:>10} {r['faults_latched']:>7} "
@@ -495,7 +519,7 @@ def format_summary(s: dict, spec: MonteCarloSpec = MonteCarloSpec()) -> str:
              "non-finite theta):")
     for k, r in s["laws"].items():
         extra = ""
-        if k != "off":
+        if k != OFF_LAW:
             extra = (f"   (lost only with {k}: {r['lost_only_with_law']}, "
                      f"only with off: {r['lost_only_with_off']})")
         L.append(f"  {k:<5} {r['lost_control']:>5} / {r['runs']}  = "
@@ -515,12 +539,12 @@ def format_summary(s: dict, spec: MonteCarloSpec = MonteCarloSpec()) -> str:
         d = r["avg_error_deg"]
         vals = "".join(f"{d['p' + str(p)]:>8.3f}" for p in PERCENTILES)
         extra = ""
-        if k != "off":
+        if k != OFF_LAW:
             extra = (f"  {100 * r['better_than_off_share']:>13.1f} %  "
                      f"{r['ratio_vs_off_median']:>10.3f}")
         L.append(f"  {k:<5}{vals}{d['mean']:>8.3f}{extra}")
     for k, r in s["laws"].items():
-        if k == "off":
+        if k == OFF_LAW:
             continue
         d = r["diff_vs_off_deg"]
         vals = "".join(f"{d['p' + str(p)]:>8.3f}" for p in PERCENTILES)
@@ -543,16 +567,16 @@ def default_workers() -> int:
 def criteria(s: dict) -> list[tuple[str, bool]]:
     """The Monte Carlo pass criteria on a :func:`summarise` dict, as (statement, holds)."""
     laws = s["laws"]
-    off = laws["off"]
+    off = laws[OFF_LAW]
     out = []
     for k, r in laws.items():
-        if k != "off":
+        if k != OFF_LAW:
             out.append((f"{k}: every estimate inside its projection bound in 100 % of samples",
                         r["bounds_ok_share"] == 1.0))
         out.append((f"{k}: |u_a| <= limit in 100 % of samples", r["limit_ok_share"] == 1.0))
         out.append((f"{k}: 0 non-finite values", r["nonfinite_values"] == 0))
     for k, r in laws.items():
-        if k == "off":
+        if k == OFF_LAW:
             continue
         out.append((f"{k}: loss-of-control share {100 * r['lost_control_share']:.2f} % <= off "
                     f"{100 * off['lost_control_share']:.2f} %",

@@ -15,11 +15,14 @@ from mavaug import engine, metrics
 from mavaug.analysis.delay_margin import delay_margin
 from mavaug.analysis.linear import min_phase_margin_vehicle
 from mavaug.config import LawFile, Scenario, law_for, load_scenario
+from mavaug.laws import OFF_LAW
 
 PAPER_NOMINAL = metrics.Row(1.07, 4.61, 2.80)
 PAPER_MRAC = metrics.Row(0.32, 0.91, 0.25)
 PAPER_L1 = metrics.Row(0.35, 0.93, 0.37)
 PAPER_SUP_E = {"mrac": 0.12, "l1": 0.04}
+#: law -> the paper's adaptive row it is compared with (Table 1 MRAC, Table 2 L1)
+PAPER_ROWS = {"mrac": PAPER_MRAC, "l1": PAPER_L1}
 PAPER_TABLE3 = {"l1_nominal_case_s": 0.03, "l1_min_phase_margin_case_s": 0.02, "baseline_s": 0.03}
 PAPER_EXP = {"exp_hover_thrust_loss": {"mse_ratio": 0.8, "energy_adaptive": 3.42,
                                        "energy_nominal": 3.49},
@@ -62,7 +65,7 @@ def compare(scenario: Scenario, kind: str, law_file: LawFile | None = None,
 
     ``progress`` is called with tick counts (3 runs of ``ticks(scenario)`` ticks in all).
     """
-    off = law_for("off", scenario)
+    off = law_for(OFF_LAW, scenario)
     lf = law_file or law_for(kind, scenario)
     return Comparison(scenario=scenario,
                       desired=engine.run(scenario, off, events=False, progress=progress),
@@ -75,12 +78,22 @@ def ticks(scenario: Scenario) -> int:
     return int(round(scenario.config.duration_s * scenario.vehicle.control_rate_hz))
 
 
+def paper_row(law: str) -> metrics.Row:
+    """The paper's adaptive row for ``law``: Table 1 for MRAC, Table 2 (L1) for any other law."""
+    return PAPER_ROWS.get(law, PAPER_L1)
+
+
+def paper_sup_e(law: str) -> float:
+    """The paper's sup |e| (rad/s) for ``law``: MRAC's, or L1's for any other law."""
+    return PAPER_SUP_E.get(law, PAPER_SUP_E["l1"])
+
+
 def table_load(cmp: Comparison, paper_adaptive: metrics.Row) -> dict:
     """Table 1 or 2: indicators adaptive against nominal, beside the paper's."""
     a, n = cmp.rows()
     return {"adaptive": a.as_dict(), "nominal": n.as_dict(),
             "paper_adaptive": paper_adaptive.as_dict(), "paper_nominal": PAPER_NOMINAL.as_dict(),
-            "sup_e_rad_s": cmp.sup_e(), "paper_sup_e_rad_s": PAPER_SUP_E[cmp.adaptive.law]}
+            "sup_e_rad_s": cmp.sup_e(), "paper_sup_e_rad_s": paper_sup_e(cmp.adaptive.law)}
 
 
 def experiment(cmp: Comparison) -> dict:
@@ -119,7 +132,7 @@ def _sweep_job(args):
     name, k = args
     sc = load_scenario(name)
     lf = with_k(law_for("l1", sc), k)
-    off = law_for("off", sc)
+    off = law_for(OFF_LAW, sc)
     des = engine.run(sc, off, events=False, record=False)
     r = engine.run(sc, lf, record=False)
     c = sc.config
@@ -147,8 +160,8 @@ def _pool_map(fn, jobs, workers, progress=None):
 
 def delay_margins(name: str, workers: int = 2, progress=None) -> dict:
     """Table 3, plus MRAC's margin beside it."""
-    jobs = [(name, "l1", None, False), (name, "l1", None, True), (name, "off", None, False),
-            (name, "mrac", None, False), (name, "off", None, True)]
+    jobs = [(name, "l1", None, False), (name, "l1", None, True), (name, OFF_LAW, None, False),
+            (name, "mrac", None, False), (name, OFF_LAW, None, True)]
     l1, l1_min, base, mrac, base_min = _pool_map(_margin_job, jobs, workers, progress)
     return {"l1_nominal_case_s": l1["margin_s"], "l1_min_phase_margin_case_s": l1_min["margin_s"],
             "baseline_s": base["margin_s"], "mrac_nominal_case_s": mrac["margin_s"],

@@ -14,6 +14,7 @@ import sys
 import click
 
 from mavaug.config import ConfigError
+from mavaug.laws import law_names
 
 
 def config_errors(fn):
@@ -46,6 +47,32 @@ class Bar:
     def __exit__(self, *exc):
         if self.bar:
             self.bar.__exit__(*exc)
+
+
+class LawChoice(click.Choice):
+    """``--law``: the names in the law registry (:mod:`mavaug.laws.registry`).
+
+    Read when the option is parsed or its help is shown, not when this module is imported, so a
+    law registered later (by a plugin or a test) is offered and accepted too.
+
+    Parameters
+    ----------
+    exclude : tuple of str
+        Registered names not offered here (the demo flies an adaptive law against off).
+    """
+
+    def __init__(self, exclude: tuple[str, ...] = ()):
+        self.exclude = tuple(exclude)
+        super().__init__((), case_sensitive=True)
+
+    @property
+    def choices(self) -> tuple[str, ...]:
+        return tuple(n for n in law_names() if n not in self.exclude)
+
+    @choices.setter
+    def choices(self, _value) -> None:
+        # click.Choice.__init__ assigns the choices; the registry is the only source here
+        pass
 
 
 def fail(msg: str, code: int = 2):

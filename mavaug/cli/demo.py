@@ -7,14 +7,16 @@ from __future__ import annotations
 
 import click
 
-from mavaug.cli.common import fail
+from mavaug.cli.common import LawChoice, fail
+from mavaug.laws import DEFAULT_LAW, OFF_LAW
 
 
 @click.command("demo")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), help="Write the figure.")
 @click.option("--scenario", default="paper-load", show_default=True)
-@click.option("--law", type=click.Choice(["l1", "mrac"]), default="l1", show_default=True)
+@click.option("--law", type=LawChoice(exclude=(OFF_LAW,)), default=DEFAULT_LAW,
+              show_default=True)
 def demo_cmd(as_json, plot_path, scenario, law):
     """Start the SITL as a subprocess and fly paper-load over MAVLink in lockstep, first with the
     adaptation off, then with L1; print the table and write the figure."""

@@ -10,7 +10,16 @@ import sys
 
 import click
 
-from mavaug.cli.common import client, fail, signing_for, signing_opt, timeout_opt, url_arg
+from mavaug.cli.common import (
+    LawChoice,
+    client,
+    fail,
+    signing_for,
+    signing_opt,
+    timeout_opt,
+    url_arg,
+)
+from mavaug.laws import DEFAULT_LAW, OFF_LAW
 
 
 def _load_config(config_path, law: str, law_file_path):
@@ -31,7 +40,7 @@ def _load_config(config_path, law: str, law_file_path):
             vehicle = load_vehicle("vehicle")
         if law_file_path:
             lf = load_law(law_file_path)
-            if law == "off":
+            if law == OFF_LAW:
                 lf = as_off(lf)
         else:
             lf = law_for(law, scenario)
@@ -42,7 +51,7 @@ def _load_config(config_path, law: str, law_file_path):
 
 @click.command("connect")
 @click.argument("url")
-@click.option("--law", type=click.Choice(["l1", "mrac", "off"]), default="l1", show_default=True)
+@click.option("--law", type=LawChoice(), default=DEFAULT_LAW, show_default=True)
 @click.option("--config", "config_path", help="Scenario or vehicle TOML the law is built for "
               "(default configs/vehicle.toml).")
 @click.option("--law-file", "law_file_path", help="Law TOML (default: the scenario's, else "

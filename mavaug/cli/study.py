@@ -11,15 +11,14 @@ import json
 import click
 
 from mavaug import report, study
-from mavaug.cli.common import Bar, config_errors
+from mavaug.cli.common import Bar, LawChoice, config_errors
 from mavaug.config import law_for, load_scenario
-
-LAWS = click.Choice(["l1", "mrac", "off"])
+from mavaug.laws import DEFAULT_LAW, OFF_LAW
 
 
 @click.command()
 @click.argument("scenario")
-@click.option("--law", type=LAWS, default="l1", show_default=True,
+@click.option("--law", type=LawChoice(), default=DEFAULT_LAW, show_default=True,
               help="Adaptive law to compare against off.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
               help="Write a figure (PNG) like the paper's Figs. 2-3.")
@@ -38,10 +37,10 @@ def simulate(scenario, law, plot_path, log_path, as_json):
         cmp = study.compare(sc, law, progress=bar)
     a, n = cmp.rows()
     out = {"scenario": sc.config.name, "law": law, "adaptive": a.as_dict(), "nominal": n.as_dict()}
-    paper = study.PAPER_MRAC if law == "mrac" else study.PAPER_L1
-    if sc.config.kind == "sim" and law != "off":
+    paper = study.paper_row(law)
+    if sc.config.kind == "sim" and law != OFF_LAW:
         out["table"] = study.table_load(cmp, paper)
-    if sc.config.kind == "experiment" and law != "off":
+    if sc.config.kind == "experiment" and law != OFF_LAW:
         out["experiment"] = study.experiment(cmp)
     if log_path:
         report.write_csv(log_path, cmp.adaptive)
@@ -68,7 +67,7 @@ def simulate(scenario, law, plot_path, log_path, as_json):
 
 @click.command("delay-margin")
 @click.argument("scenario")
-@click.option("--law", type=LAWS, default="l1", show_default=True)
+@click.option("--law", type=LawChoice(), default=DEFAULT_LAW, show_default=True)
 @click.option("--sweep-k", is_flag=True,
               help="Print K against delay margin, peak and average error (L1).")
 @click.option("--json", "as_json", is_flag=True)
@@ -86,7 +85,7 @@ def delay_margin_cmd(scenario, law, sweep_k, as_json):
         ks = study.DEFAULT_KS
         with Bar(len(ks), "K sweep", not as_json) as bar:
             rows = study.k_sweep(str(sc.path), ks, progress=bar)
-        base = delay_margin(sc, law_for("off", sc)).margin_s
+        base = delay_margin(sc, law_for(OFF_LAW, sc)).margin_s
         if as_json:
             click.echo(json.dumps({"k_sweep": rows, "baseline_margin_s": base}, indent=2))
         else:

@@ -26,6 +26,7 @@ from mavaug.config.law import (
     GammaConfig,
     LawConfig,
     LawFile,
+    as_kind,
     as_off,
     law_for,
     load_law,
@@ -50,7 +51,7 @@ from mavaug.config.vehicle import (
 __all__ = [
     "CONFIG_DIR", "AugmenterConfig", "BaselineConfig", "BoundsConfig", "ConfigError",
     "EventConfig", "GammaConfig", "LawConfig", "LawFile", "MotorConfig", "ReferenceConfig",
-    "Scenario", "ScenarioConfig", "SensorConfig", "Vec3", "VehicleConfig", "as_off",
+    "Scenario", "ScenarioConfig", "SensorConfig", "Vec3", "VehicleConfig", "as_kind", "as_off",
     "config_dir", "law_for", "load_law", "load_scenario", "load_scenario_or_vehicle",
     "load_vehicle", "resolve",
 ]

@@ -24,6 +24,8 @@ from mavaug.config.loader import (
     _read_toml,
     resolve,
 )
+from mavaug.laws.registry import DEFAULT_LAW, OFF_LAW
+from mavaug.laws.registry import names as law_names
 
 if typing.TYPE_CHECKING:
     from mavaug.config.scenario import Scenario
@@ -63,7 +65,8 @@ class GammaConfig:
 class LawConfig:
     """An adaptive law: kind, predictor gain L, filter gain K, projection, actuator model G(s)."""
 
-    kind: str = _f("l1", choices=("l1", "mrac", "off"))
+    #: the law's name in the law registry (mavaug/laws/registry.py)
+    kind: str = _f(DEFAULT_LAW, choices=law_names)
     #: L1 filter gain K in C(s) = K F D / (1 + K F D), D = 1/s (Eqs. 19-20, 32), 1/s
     k_filter_1_s: float = _f(40.0, lo=0.0, lo_open=True)
     #: predictor gain L = diag(l), Hurwitz: negative, 1/s (Eq. 29)
@@ -127,15 +130,43 @@ def load_law(path: str | Path) -> LawFile:
 
 
 def law_for(kind: str, scenario: Scenario | None = None) -> LawFile:
-    """The law file for ``kind`` (l1 | mrac | off), taking the scenario's per-law choice."""
-    if kind == "off":
-        return as_off(load_law(CONFIG_DIR / "l1.toml"))
+    """The law file for ``kind`` (a registered law name), taking the scenario's per-law choice.
+
+    The file is the scenario's choice for ``kind`` (``l1_law``, ``mrac_law``), else
+    ``configs/<kind>.toml``; a law with neither (the off law, or a registered law without a file
+    of its own) gets the settings of ``configs/l1.toml`` with its kind switched to ``kind``, so
+    the augmenter keeps its limits.
+
+    Parameters
+    ----------
+    kind : str
+        A name in the law registry (:func:`mavaug.laws.law_names`).
+    scenario : Scenario, optional
+        The scenario whose law files are looked up first (relative to the scenario file).
+
+    Raises
+    ------
+    ConfigError
+        ``kind`` is not registered, or the file does not load.
+    """
+    known = law_names()
+    if kind not in known:
+        raise ConfigError("<law>", "kind", kind, "one of " + ", ".join(repr(n) for n in known))
     if scenario is not None:
-        name = scenario.config.l1_law if kind == "l1" else scenario.config.mrac_law
-        return load_law(resolve(name, scenario.path.parent))
-    return load_law(CONFIG_DIR / f"{kind}.toml")
+        name = scenario.config.law_files().get(kind)
+        if name is not None:
+            return load_law(resolve(name, scenario.path.parent))
+    own = CONFIG_DIR / f"{kind}.toml"
+    if own.is_file():
+        return load_law(own)
+    return as_kind(load_law(CONFIG_DIR / f"{DEFAULT_LAW}.toml"), kind)
+
+
+def as_kind(law_file: LawFile, kind: str) -> LawFile:
+    """The same settings with the law ``kind`` (the augmenter keeps its limits)."""
+    return dataclasses.replace(law_file, law=dataclasses.replace(law_file.law, kind=kind))
 
 
 def as_off(law_file: LawFile) -> LawFile:
     """The same settings with the law switched off (the augmenter keeps its limits)."""
-    return dataclasses.replace(law_file, law=dataclasses.replace(law_file.law, kind="off"))
+    return as_kind(law_file, OFF_LAW)

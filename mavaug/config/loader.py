@@ -6,8 +6,9 @@ is allowed, so the CLI can print one line instead of a traceback.
 A schema (:mod:`mavaug.config.vehicle`, :mod:`~mavaug.config.law`,
 :mod:`~mavaug.config.scenario`) is a frozen dataclass whose fields are made with :func:`_f`: the
 default plus its range or choices, kept in the field's metadata so that :func:`_build` checks
-every value generically; a ``validate(file, prefix)`` method adds the checks across fields. The
-underscored helpers are shared by the schema modules of this package only.
+every value generically (choices may be a function returning them, read at load time: the law
+kinds come from the law registry); a ``validate(file, prefix)`` method adds the checks across
+fields. The underscored helpers are shared by the schema modules of this package only.
 
 Files are found by :func:`resolve`: a path, or a name in the bundled ``configs/``
 (:data:`CONFIG_DIR`).
@@ -73,6 +74,9 @@ class ConfigError(ValueError):
 
 
 def _f(default, lo=None, hi=None, lo_open=False, hi_open=False, choices=None, doc=""):
+    """A dataclass field with its default and what is allowed: a number range [lo, hi] (open
+    ends with ``lo_open`` / ``hi_open``), or ``choices`` (a tuple, or a function returning one
+    when a file is loaded)."""
     meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open, "choices": choices,
             "doc": doc}
     if isinstance(default, (list, dict)):
@@ -80,9 +84,14 @@ def _f(default, lo=None, hi=None, lo_open=False, hi_open=False, choices=None, do
     return field(default=default, metadata=meta)
 
 
+def _choices(m):
+    c = m["choices"]
+    return c() if callable(c) else c
+
+
 def _range_text(m) -> str:
     if m["choices"] is not None:
-        return "one of " + ", ".join(repr(c) for c in m["choices"])
+        return "one of " + ", ".join(repr(c) for c in _choices(m))
     lo = "(" if m["lo_open"] else "["
     hi = ")" if m["hi_open"] else "]"
     a = "-inf" if m["lo"] is None else repr(m["lo"])
@@ -123,7 +132,7 @@ def _coerce(file: str, key: str, raw, tp, m):
     if tp is str:
         if not isinstance(raw, str):
             raise ConfigError(file, key, raw, "expected a string")
-        if m["choices"] is not None and raw not in m["choices"]:
+        if m["choices"] is not None and raw not in _choices(m):
             raise ConfigError(file, key, raw, _range_text(m))
         return raw
     if origin is tuple:

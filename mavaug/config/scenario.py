@@ -61,6 +61,10 @@ class ScenarioConfig:
     #: vehicle keys replaced for this scenario (a sub-table with VehicleConfig's keys)
     vehicle_overrides: dict = _f({})
 
+    def law_files(self) -> dict[str, str]:
+        """Law name -> the law file this scenario names for it (relative to the scenario)."""
+        return {"l1": self.l1_law, "mrac": self.mrac_law}
+
     @property
     def disturbance_t_s(self) -> float:
         if self.t0_s >= 0.0:

@@ -1,4 +1,4 @@
-"""L1 adaptive augmentation (Sec. 4) and its observer-based MRAC sibling.
+"""L1 adaptive augmentation (Sec. 4); the predictor and adaptive laws it shares with MRAC.
 
 Per axis i (all matrices of the paper are diagonal here: K0, A0, L, and the estimates are per
 axis, so P and P B are diagonal):
@@ -35,14 +35,15 @@ the same nominal actuator model as u_b, so the predictor sees what the motors do
 -Gamma x e P B) with regressor x = omega, g_b, f, g_a, 1. Control (Eq. 32), L1:
   d u_a/dt = -K eta,  eta = alpha1 omega + alpha2 g_b + lam u_a + sigma + alpha3 f
 discretised exactly for the step (eta is affine in u_a): u_a -> u* + (u_a - u*) exp(-K lam dt),
-u* = -(eta - lam u_a) / lam. MRAC: u_a = u* directly, the estimated uncertainty cancelled with no
-filter (observer-based direct augmentation, Lavretsky and Wise).
+u* = -(eta - lam u_a) / lam. MRAC (:class:`mavaug.laws.mrac.MracLaw`, ``L1Params.direct``):
+u_a = u* directly, the estimated uncertainty cancelled with no filter (observer-based direct
+augmentation, Lavretsky and Wise).
 
 Discretisation from the real dt: the predictor's linear part is integrated exactly over the step
 (exp((K0 A0 + L) dt)), with its inputs (omega, f, g_b, g_a) held at their trapezoidal mean
 over the step, which keeps the step second-order accurate: a first-order hold of omega alone
-leaves an L * d(omega)/dt * dt / 2 error that the adaptation would read as uncertainty; the estimates
-take a projected Euler step with a final clamp (see projection.py). Order within a step k:
+leaves an L * d(omega)/dt * dt / 2 error that the adaptation would read as uncertainty; the
+estimates take a projected Euler step with a final clamp (see projection.py). Order within a step k:
 actuator models advanced with the inputs of step k-1, predictor propagated k-1 -> k, e_k formed,
 estimates updated, u_a_k computed.
 """
@@ -83,8 +84,50 @@ class L1Params:
         return tuple(k / (2.0 * -(k * a + self.l_gain_1_s)) for k, a in zip(self.k0, self.a0))
 
 
+def l1_params(law, vehicle, direct: bool = False) -> L1Params:
+    """Derive :class:`L1Params` from a ``LawConfig`` and a ``VehicleConfig``.
+
+    The nominal inertia and damping default to the vehicle's; alpha3 starts at its nominal value
+    -H0 (Eq. 14) with its bounds taken relative to it; every other estimate starts at 0 (lambda
+    at 1), the values of a plant that matches its nominal model.
+
+    Parameters
+    ----------
+    law : mavaug.config.LawConfig
+        Gains, bounds, the nominal actuator model; empty inertia / damping take the vehicle's.
+    vehicle : mavaug.config.VehicleConfig
+        Inertia (kg m^2), damping (N m s/rad) and torque limits (N m).
+    direct : bool
+        True for the MRAC control law (:class:`mavaug.laws.mrac.MracLaw` sets it).
+    """
+    inertia = law.inertia_kg_m2 or vehicle.inertia_kg_m2
+    damping = law.damping_nm_s_rad or vehicle.damping_nm_s_rad
+    ixx, iyy, izz = inertia
+    h0 = (izz - iyy, ixx - izz, iyy - ixx)
+    a3_nom = tuple(-h for h in h0)
+    b = law.bounds
+    g = law.gamma
+
+    def span(pair, centre=(0.0, 0.0, 0.0)):
+        return tuple(c + pair[0] for c in centre), tuple(c + pair[1] for c in centre)
+
+    bounds = [span(b.alpha1_nm_s_rad), span(b.alpha2), span(b.alpha3_kg_m2, a3_nom),
+              span(b.lam), span(b.sigma_nm)]
+    init = [(0.0,) * 3, (0.0,) * 3, a3_nom, (1.0,) * 3, (0.0,) * 3]
+    # a start value outside a bound starts on the bound
+    init = [tuple(min(max(v, lo), hi) for v, lo, hi in zip(iv, bd[0], bd[1]))
+            for iv, bd in zip(init, bounds)]
+    return L1Params(
+        k0=tuple(1.0 / i for i in inertia), a0=tuple(damping),
+        l_gain_1_s=law.l_gain_1_s, k_filter_1_s=law.k_filter_1_s, eps=law.eps,
+        gamma=(g.alpha1, g.alpha2, g.alpha3, g.lam, g.sigma),
+        lo=tuple(bd[0] for bd in bounds), hi=tuple(bd[1] for bd in bounds), init=tuple(init),
+        actuator_lag_s=law.actuator_lag_s, actuator_delay_s=law.actuator_delay_s,
+        u_limit_nm=tuple(vehicle.torque_limit_nm), direct=direct)
+
+
 class L1State:
-    """Mutable state of one law instance (three axes, plain floats)."""
+    """Mutable state of one law instance (three axes, plain floats), owned by the law."""
 
     __slots__ = ("omega_hat", "theta", "u_a", "omega_prev", "u_b_prev", "g_b", "g_a",
                  "f_prev", "e", "act", "started", "_dt", "_phi")
@@ -107,7 +150,21 @@ class L1State:
 
 
 class L1Law:
-    """L1 (or, with ``params.direct``, observer-based MRAC) augmentation law. Pure: no I/O."""
+    """L1 (or, with ``params.direct``, observer-based MRAC) augmentation law. Pure: no I/O.
+
+    The law owns its state (:attr:`state`, an :class:`L1State`); :meth:`reset` replaces it with
+    the safe one, :meth:`step` advances it in place.
+
+    Parameters
+    ----------
+    params : L1Params
+        The derived parameters (:func:`l1_params`).
+    """
+
+    @classmethod
+    def from_config(cls, law_config, vehicle) -> L1Law:
+        """The registry's factory: the law of ``law_config`` (a LawConfig) for ``vehicle``."""
+        return cls(l1_params(law_config, vehicle))
 
     def __init__(self, params: L1Params):
         self.p = params
@@ -124,21 +181,23 @@ class L1Law:
              tuple(params.lo[j][i] for j in range(n_est)),
              tuple(params.hi[j][i] for j in range(n_est)))
             for i in range(3))
+        self.reset()
 
     @property
     def kind(self) -> str:
         return "mrac" if self.p.direct else "l1"
 
-    def initial_state(self) -> L1State:
-        """The safe state: estimates at their initial values, u_a = 0."""
-        return L1State(self.p)
+    def reset(self) -> None:
+        """Go to the safe state: estimates at their initial values, u_a = 0."""
+        self.state = L1State(self.p)
 
-    def step(self, s: L1State, inp: LawInput, dt_s: float) -> tuple[L1State, LawOutput]:
-        """Advance one control step of length ``dt_s`` (s) and return (state, output).
+    def step(self, inp: LawInput, dt_s: float) -> LawOutput:
+        """Advance one control step of length ``dt_s`` (s) and return the output u_a (N m).
 
         ``inp.u_a_applied_nm`` is the augmentation torque that was actually applied over the
         previous step (after the augmenter's limits and the plant's saturation).
         """
+        s = self.state
         p = self.p
         w = inp.omega_rad_s
         ub = inp.u_b_nm
@@ -250,19 +309,20 @@ class L1Law:
         wp[:] = w
         s.u_b_prev[:] = ub
         fp[:] = f
-        return s, LawOutput(u_a_nm=(out[0], out[1], out[2]))
+        return LawOutput(u_a_nm=(out[0], out[1], out[2]))
 
-    def state_ok(self, s: L1State, limit: float) -> bool:
+    def state_ok(self, limit: float) -> bool:
         """True when the predictor is finite and at most ``limit`` in magnitude.
 
         The estimates need no check: proj_step keeps each inside its bound and never lets a
         non-finite value in, and u_a is clamped and NaN-guarded in the step.
         """
-        a, b, c = s.omega_hat
+        a, b, c = self.state.omega_hat
         return -limit <= a <= limit and -limit <= b <= limit and -limit <= c <= limit
 
-    def estimates(self, s: L1State) -> dict[str, Vec3]:
+    def estimates(self) -> dict[str, Vec3]:
         """Current estimates, predictor state and prediction error per axis."""
+        s = self.state
         d = {name: tuple(v) for name, v in zip(ESTIMATES, s.theta)}
         d["omega_hat"] = tuple(s.omega_hat)
         d["e"] = tuple(s.e)

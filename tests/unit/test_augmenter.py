@@ -91,7 +91,6 @@ def test_augmenter_and_pure_step_agree(kind, vehicle, samples):
     lf = dataclasses.replace(lf, augmenter=dataclasses.replace(lf.augmenter, ramp_s=0.01))
     aug = Augmenter(lf, vehicle)
     law = make_law(lf.law, vehicle)
-    s = law.initial_state()
     lim_t = vehicle.torque_limit_nm
     lim_a = aug.limit_nm
     warm = [((0.0, 0.1, 0.0), (0.0, 0.05, 0.0), DT)] * 10
@@ -102,13 +101,13 @@ def test_augmenter_and_pure_step_agree(kind, vehicle, samples):
         if k:
             t_prev, t = t, t + dt
         dt_law = vehicle.control_dt_s if k == 0 else t - t_prev   # the real dt, as measured
-        applied = tuple(_clip(b + a, l) - b for a, b, l in zip(ua_prev, ub_prev, lim_t))
-        s, out = law.step(s, LawInput(omega, ub, applied), dt_law)
+        applied = tuple(_clip(b + a, lm) - b for a, b, lm in zip(ua_prev, ub_prev, lim_t))
+        out = law.step(LawInput(omega, ub, applied), dt_law)
         ua = aug.step(t, omega, ub)
         st_ = aug.status()
-        assert st_.estimates == law.estimates(s)
+        assert st_.estimates == law.estimates() == aug.estimates()
         if st_.gain == 1.0 and not aug.transition:
-            assert ua == tuple(_clip(x, l) for x, l in zip(out.u_a_nm, lim_a))
+            assert ua == tuple(_clip(x, lm) for x, lm in zip(out.u_a_nm, lim_a))
             compared += 1
         ua_prev, ub_prev = ua, ub
     assert compared >= len(samples)
@@ -119,15 +118,14 @@ def test_dt_is_the_real_time_between_samples_and_is_clamped(vehicle):
     lf = law_for("l1")
     aug = Augmenter(lf, vehicle)
     law = make_law(lf.law, vehicle)
-    s = law.initial_state()
     times = [0.0, 0.003, 0.0035, 0.5, 0.50001]             # the 0.4965 s gap is clamped to 0.02
     expect_dt = [vehicle.control_dt_s, 0.003, 0.0005, lf.augmenter.dt_max_s,
                  lf.augmenter.dt_min_s]
     ua = (0.0, 0.0, 0.0)
     for t, dt in zip(times, expect_dt):
-        s, _ = law.step(s, LawInput((0.0, 0.5, 0.0), (0.0, 0.1, 0.0), ua), dt)
+        law.step(LawInput((0.0, 0.5, 0.0), (0.0, 0.1, 0.0), ua), dt)
         ua = aug.step(t, (0.0, 0.5, 0.0), (0.0, 0.1, 0.0))
-        assert aug.status().estimates == law.estimates(s)
+        assert aug.status().estimates == law.estimates()
     assert aug.status().dt_clamped == 2
 
 
@@ -162,10 +160,10 @@ def test_output_is_finite_and_limited_whatever_the_input(kind, vehicle, samples)
         bad += is_bad
         ua = aug.step(t_s, omega, ub)
         assert all(math.isfinite(x) for x in ua)
-        assert all(abs(x) <= l for x, l in zip(ua, lim))
+        assert all(abs(x) <= lm for x, lm in zip(ua, lim))
         ua = aug.step_stale(t + 1e-3)
         assert all(math.isfinite(x) for x in ua)
-        assert all(abs(x) <= l for x, l in zip(ua, lim))
+        assert all(abs(x) <= lm for x, lm in zip(ua, lim))
     assert aug.status().rejected_nonfinite == bad
 
 
@@ -322,7 +320,7 @@ def test_exploding_state_resets_law_latches_fault_and_fades_out(kind, poison, ve
     assert abs(ua[-1, 1]) > 1.0
     assert not aug.status().fault_latched
 
-    aug.state.omega_hat[1] = poison
+    aug.law.state.omega_hat[1] = poison
     fade = _fly(plant, aug, 1.0)
     st_ = aug.status()
     assert st_.fault_latched
@@ -333,7 +331,7 @@ def test_exploding_state_resets_law_latches_fault_and_fades_out(kind, poison, ve
     n_ramp = int(round((lf.augmenter.ramp_s + 0.1) / DT))
     assert np.all(fade[n_ramp:] == 0.0)                        # faded to exactly zero
     # the reset law is healthy again (finite, bounded state)
-    assert aug.law.state_ok(aug.state, lf.augmenter.explode_limit)
+    assert aug.law.state_ok(lf.augmenter.explode_limit)
 
     aug.engage()                                               # clears the latch
     st_ = aug.status()

@@ -103,7 +103,7 @@ def test_a_full_fade_ramps_the_gain_in_again_from_zero(vehicle):
 def test_a_latched_fault_holds_u_a_at_zero_while_the_reset_law_runs_on(vehicle):
     plant, aug = _plant(vehicle), Augmenter(law_for("l1"), vehicle)
     seq = _fly(plant, aug, 2.0)
-    aug.state.omega_hat[1] = float("nan")                    # the law's state goes bad
+    aug.law.state.omega_hat[1] = float("nan")                # the law's state goes bad
     after = _fly(plant, aug, 1.0)
     st = aug.status()
     assert st.fault_latched and st.law_resets == 1
@@ -111,7 +111,7 @@ def test_a_latched_fault_holds_u_a_at_zero_while_the_reset_law_runs_on(vehicle):
     z = np.flatnonzero(np.all(after == 0.0, axis=1))
     assert len(z) and np.all(after[z[0]:] == 0.0)            # 0 and staying there
     assert z[0] * DT <= 0.2
-    assert aug.law.estimates(aug.state)["sigma"][1] != 0.0   # the reset law adapts again
+    assert aug.estimates()["sigma"][1] != 0.0                # the reset law adapts again
     aug.engage()                                            # clears the latch: ramps in again
     again = _fly(plant, aug, 1.0)
     assert _max_step_frac(again, vehicle) <= 0.01 + 1e-12 and again[-1, 1] < -1.0

@@ -11,8 +11,17 @@ import pytest
 from click.testing import CliRunner
 
 from mavaug.cli import main
-from mavaug.config import (CONFIG_DIR, ConfigError, LawFile, Scenario, VehicleConfig, law_for,
-                           load_law, load_scenario, load_vehicle)
+from mavaug.config import (
+    CONFIG_DIR,
+    ConfigError,
+    LawFile,
+    Scenario,
+    VehicleConfig,
+    law_for,
+    load_law,
+    load_scenario,
+    load_vehicle,
+)
 
 pytestmark = pytest.mark.unit
 

@@ -7,7 +7,8 @@
 (c) sigma converges to the load torque of paper-load and u_a cancels it;
 (d) the discretisation comes from the real dt: 250 / 500 / 1000 Hz give the same indicators;
 (e) the f(omega) term: the predictor carries alpha3 f with alpha3 at its nominal -H0;
-(f) pitch-only is a special case of the three-axis law.
+(f) pitch-only is a special case of the three-axis law;
+(g) the registry builds each law by name (MRAC is its own class, the direct L1 control law).
 """
 
 from __future__ import annotations
@@ -22,7 +23,17 @@ from hypothesis import strategies as st
 
 from mavaug import engine, metrics
 from mavaug.config import CONFIG_DIR, law_for, load_law, load_scenario
-from mavaug.laws import ESTIMATES, L1Law, LawInput, OffLaw, l1_params, make_law
+from mavaug.laws import (
+    ESTIMATES,
+    L1Law,
+    Law,
+    LawInput,
+    MracLaw,
+    OffLaw,
+    l1_params,
+    law_names,
+    make_law,
+)
 
 pytestmark = pytest.mark.unit
 
@@ -76,16 +87,16 @@ dt_st = st.floats(min_value=1e-4, max_value=0.02)
 
 
 def _check_step_sequence(law, vehicle, steps):
-    state = law.initial_state()
+    law.reset()
     lim = vehicle.torque_limit_nm
     p = law.p
     for inp, dt in steps:
-        state, out = law.step(state, inp, dt)
+        out = law.step(inp, dt)
         for i in range(3):
             u = out.u_a_nm[i]
             assert math.isfinite(u), (inp, dt, out)
             assert abs(u) <= lim[i]
-        est = law.estimates(state)
+        est = law.estimates()
         for j, name in enumerate(ESTIMATES):
             for i in range(3):
                 v = est[name][i]
@@ -118,35 +129,57 @@ def test_step_is_pure_given_the_state(kind, steps):
     vehicle = load_scenario("paper-load").vehicle
     lf = law_for(kind)
     a, b = make_law(lf.law, vehicle), make_law(lf.law, vehicle)
-    sa, sb = a.initial_state(), b.initial_state()
     for inp, dt in steps:
-        sa, oa = a.step(sa, inp, dt)
-        sb, ob = b.step(sb, inp, dt)
+        oa = a.step(inp, dt)
+        ob = b.step(inp, dt)
         assert oa == ob
-    assert a.estimates(sa) == b.estimates(sb)
+    assert a.estimates() == b.estimates()
+
+
+@pytest.mark.parametrize("kind", ADAPTIVE)
+@settings(max_examples=20, deadline=None)
+@given(steps=st.lists(st.tuples(law_input, dt_st), min_size=1, max_size=40))
+def test_reset_returns_the_law_to_a_fresh_instance(kind, steps):
+    """After reset() a used law steps exactly like a new one: the reset is the whole state."""
+    vehicle = load_scenario("paper-load").vehicle
+    lf = law_for(kind)
+    used, fresh = make_law(lf.law, vehicle), make_law(lf.law, vehicle)
+    for inp, dt in steps:
+        used.step(inp, dt)
+    used.reset()
+    assert used.estimates() == fresh.estimates()
+    for inp, dt in steps:
+        assert used.step(inp, dt) == fresh.step(inp, dt)
+    assert used.estimates() == fresh.estimates()
 
 
 def test_make_law_kinds(scenario):
     v = scenario.vehicle
     assert isinstance(make_law(law_for("off").law, v), OffLaw)
-    assert make_law(law_for("l1").law, v).kind == "l1"
-    assert make_law(law_for("mrac").law, v).kind == "mrac"
+    l1 = make_law(law_for("l1").law, v)
+    mrac = make_law(law_for("mrac").law, v)
+    assert type(l1) is L1Law and l1.kind == "l1"
+    assert type(mrac) is MracLaw and mrac.kind == "mrac"
+    for law in (l1, mrac, OffLaw()):
+        assert isinstance(law, Law)
 
 
 def test_off_law_never_augments():
     law = OffLaw()
-    s = law.initial_state()
-    for k in range(10):
-        s, out = law.step(s, LawInput((1.0, -2.0, 3.0), (0.5, 0.5, 0.1), (0.1, 0.1, 0.1)), 0.002)
+    for _ in range(10):
+        out = law.step(LawInput((1.0, -2.0, 3.0), (0.5, 0.5, 0.1), (0.1, 0.1, 0.1)), 0.002)
         assert out.u_a_nm == (0.0, 0.0, 0.0)
-    assert law.estimates(s) == {}
+        assert law.state_ok(1.0)
+    assert law.estimates() == {}
+    law.reset()
+    assert law.estimates() == {}
 
 
 def test_initial_state_is_the_nominal_model(scenario):
     """The safe state: alpha1 = alpha2 = sigma = 0, lambda = 1, alpha3 = -H0 (Eq. 14)."""
     v = _attitude_vehicle(scenario.vehicle)
     law = make_law(law_for("l1").law, v)
-    est = law.estimates(law.initial_state())
+    est = law.estimates()
     ixx, iyy, izz = v.inertia_kg_m2
     h0 = (izz - iyy, ixx - izz, iyy - ixx)
     assert est["alpha1"] == (0.0, 0.0, 0.0)
@@ -230,7 +263,6 @@ def _nominal_plant_loop(kind, rate_hz, amp_deg=10.0, t_end_s=3.0, substeps=20):
     v = sc.vehicle
     lf = law_for(kind, sc)
     law = make_law(lf.law, v)
-    s = law.initial_state()
     inertia, damp = v.inertia_kg_m2[1], v.damping_nm_s_rad[1]
     tau, td = lf.law.actuator_lag_s, lf.law.actuator_delay_s
     b = v.baseline
@@ -246,7 +278,7 @@ def _nominal_plant_loop(kind, rate_hz, amp_deg=10.0, t_end_s=3.0, substeps=20):
         ref = math.radians(amp_deg) if t >= 1.0 else 0.0
         ub = b.rate_p_nm_s_rad[1] * (b.attitude_p_1_s[1] * (ref - th) - w)
         ub = max(-2.0, min(2.0, ub))
-        s, out = law.step(s, LawInput((0.0, w, 0.0), (0.0, ub, 0.0), (0.0, ua_applied, 0.0)), dt)
+        out = law.step(LawInput((0.0, w, 0.0), (0.0, ub, 0.0), (0.0, ua_applied, 0.0)), dt)
         ua = out.u_a_nm[1]
         if t > 0.5:
             worst = max(worst, abs(ua))
@@ -345,8 +377,8 @@ def test_predictor_discretisation_converges_with_rate(kind):
 
 def _tumble(law, inertia, damping, omega0, t_end_s=1.0, dt=0.002, sub=10):
     """A torque-free rigid body (Euler's equations, Eq. 4, with damping A0 w) tumbling with
-    all three rates nonzero; the law watches it with u_b = u_a = 0. Returns (max |e|, state,
-    last omega)."""
+    all three rates nonzero; the law watches it with u_b = u_a = 0. Returns (max |e|, last
+    omega, last output); the law's state is left where the run ended."""
     ix, iy, iz = inertia
     ax, ay, az = damping
 
@@ -357,13 +389,12 @@ def _tumble(law, inertia, damping, omega0, t_end_s=1.0, dt=0.002, sub=10):
                 (az * r + (ix - iy) * p * q) / iz)
 
     w = tuple(omega0)
-    s = law.initial_state()
     h = dt / sub
     worst = 0.0
     for k in range(int(t_end_s / dt)):
-        s, out = law.step(s, LawInput(w, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), dt)
+        out = law.step(LawInput(w, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), dt)
         if k > 0:
-            worst = max(worst, max(abs(x) for x in law.estimates(s)["e"]))
+            worst = max(worst, max(abs(x) for x in law.estimates()["e"]))
         for _ in range(sub):           # RK4
             k1 = deriv(w)
             k2 = deriv(tuple(a + 0.5 * h * b for a, b in zip(w, k1)))
@@ -371,7 +402,7 @@ def _tumble(law, inertia, damping, omega0, t_end_s=1.0, dt=0.002, sub=10):
             k4 = deriv(tuple(a + h * b for a, b in zip(w, k3)))
             w = tuple(a + h / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
                       for a, b1, b2, b3, b4 in zip(w, k1, k2, k3, k4))
-    return worst, s, w, out
+    return worst, w, out
 
 
 def _without_f_term(law):
@@ -393,11 +424,11 @@ def test_predictor_carries_gyroscopic_term_through_alpha3(kind, scenario):
     ixx, iyy, izz = v.inertia_kg_m2
     law = make_law(law_for(kind).law, v)
     omega0 = (2.0, -1.5, 1.0)
-    _, s, w, _ = _tumble(law, v.inertia_kg_m2, v.damping_nm_s_rad, omega0)
-    sigma = law.estimates(s)["sigma"]
+    _, w, _ = _tumble(law, v.inertia_kg_m2, v.damping_nm_s_rad, omega0)
+    sigma = law.estimates()["sigma"]
     no_f = _without_f_term(law)
-    _, s_no_f, _, _ = _tumble(no_f, v.inertia_kg_m2, v.damping_nm_s_rad, omega0)
-    sigma_no_f = no_f.estimates(s_no_f)["sigma"]
+    _tumble(no_f, v.inertia_kg_m2, v.damping_nm_s_rad, omega0)
+    sigma_no_f = no_f.estimates()["sigma"]
     gyro_pitch_nm = -(ixx - izz) * w[0] * w[2]          # -H0_y f_y at the end, N m
     assert abs(gyro_pitch_nm) > 0.1
     assert sigma_no_f[1] == pytest.approx(gyro_pitch_nm, rel=0.25)
@@ -409,12 +440,12 @@ def test_control_law_cancels_alpha3_f(scenario):
     filter): with alpha3 at -H0 and nothing else estimated, u_a ~ H0 f(omega)."""
     v = _attitude_vehicle(scenario.vehicle)
     law = make_law(law_for("mrac").law, v)
-    _, s, w, _ = _tumble(law, v.inertia_kg_m2, v.damping_nm_s_rad, (2.0, -1.5, 1.0),
-                         t_end_s=0.2)
+    _, w, _ = _tumble(law, v.inertia_kg_m2, v.damping_nm_s_rad, (2.0, -1.5, 1.0),
+                      t_end_s=0.2)
     ixx, iyy, izz = v.inertia_kg_m2
     h0 = (izz - iyy, ixx - izz, iyy - ixx)
-    s, out = law.step(s, LawInput(w, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), 0.002)
-    est = law.estimates(s)
+    out = law.step(LawInput(w, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), 0.002)
+    est = law.estimates()
     f = (w[1] * w[2], w[0] * w[2], w[0] * w[1])
     rest = tuple(-(est["alpha1"][i] * w[i] + est["sigma"][i]) / est["lam"][i] for i in range(3))
     f_part = tuple(u - r for u, r in zip(out.u_a_nm, rest))
@@ -430,9 +461,9 @@ def test_control_law_cancels_alpha3_f(scenario):
 def test_alpha3_adaptation_does_not_drift_when_model_is_exact(kind, scenario):
     v = _attitude_vehicle(scenario.vehicle)
     law = make_law(_law_file(kind, alpha3_gamma=50.0).law, v)
-    a3_nom = law.estimates(law.initial_state())["alpha3"]
-    _, s, _, _ = _tumble(law, v.inertia_kg_m2, v.damping_nm_s_rad, (2.0, -1.5, 1.0))
-    a3 = law.estimates(s)["alpha3"]
+    a3_nom = law.estimates()["alpha3"]
+    _tumble(law, v.inertia_kg_m2, v.damping_nm_s_rad, (2.0, -1.5, 1.0))
+    a3 = law.estimates()["alpha3"]
     assert a3 == pytest.approx(a3_nom, abs=2e-3)
 
 
@@ -451,12 +482,11 @@ pitch_input = st.builds(
 def test_pitch_only_inputs_leave_roll_and_yaw_exactly_zero(kind, steps):
     v = load_scenario("paper-load").vehicle
     law = make_law(_law_file(kind, alpha3_gamma=50.0).law, v)
-    s = law.initial_state()
-    init = law.estimates(s)
+    init = law.estimates()
     for inp, dt in steps:
-        s, out = law.step(s, inp, dt)
+        out = law.step(inp, dt)
         assert out.u_a_nm[0] == 0.0 and out.u_a_nm[2] == 0.0
-    est = law.estimates(s)
+    est = law.estimates()
     for name in ESTIMATES:
         assert est[name][0] == init[name][0]
         assert est[name][2] == init[name][2]
@@ -466,13 +496,12 @@ def test_pitch_only_inputs_leave_roll_and_yaw_exactly_zero(kind, steps):
 def test_pitch_axis_does_not_depend_on_the_other_axes_when_f_is_zero(scenario):
     """With roll moving but yaw zero, f_pitch = p r = 0: the pitch channel is unchanged."""
     v = scenario.vehicle
-    law = make_law(law_for("l1").law, v)
-    sa, sb = law.initial_state(), law.initial_state()
+    la, lb = make_law(law_for("l1").law, v), make_law(law_for("l1").law, v)
     rng = np.random.default_rng(3)
     for _ in range(200):
         q, ub, p = rng.normal(0, 1), rng.normal(0, 0.5), rng.normal(0, 1)
-        sa, oa = law.step(sa, LawInput((0.0, q, 0.0), (0.0, ub, 0.0)), 0.002)
-        sb, ob = law.step(sb, LawInput((p, q, 0.0), (0.3 * p, ub, 0.0)), 0.002)
+        oa = la.step(LawInput((0.0, q, 0.0), (0.0, ub, 0.0)), 0.002)
+        ob = lb.step(LawInput((p, q, 0.0), (0.3 * p, ub, 0.0)), 0.002)
         assert ob.u_a_nm[1] == oa.u_a_nm[1]
 
 
@@ -485,4 +514,52 @@ def test_l1_params_derive_from_vehicle_when_law_leaves_them_empty(scenario):
     assert p.a0 == pytest.approx(v.damping_nm_s_rad)
     assert p.u_limit_nm == tuple(v.torque_limit_nm)
     assert not p.direct
-    assert l1_params(law_for("mrac").law, v).direct
+    assert l1_params(lf.law, v, direct=True).direct
+    assert make_law(law_for("mrac").law, v).p.direct
+    assert not make_law(law_for("l1").law, v).p.direct
+
+
+# --------------------------------------------------------------------------------------------
+# (g) the registry
+
+
+def test_registry_holds_the_built_in_laws_in_order():
+    assert law_names()[:3] == ("l1", "mrac", "off")
+
+
+def test_mrac_is_the_direct_l1_control_law_bit_for_bit(scenario):
+    """MracLaw is L1's predictor and adaptive laws with u_a = u*: the same numbers as an L1Law
+    built on the same parameters with direct set."""
+    v = _attitude_vehicle(scenario.vehicle)
+    lf = _law_file("mrac", alpha3_gamma=50.0)
+    mrac = make_law(lf.law, v)
+    direct_l1 = L1Law(l1_params(lf.law, v, direct=True))
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        inp = LawInput(tuple(rng.normal(0, 1, 3)), tuple(rng.normal(0, 0.5, 3)),
+                       tuple(rng.normal(0, 0.2, 3)))
+        assert mrac.step(inp, 0.002) == direct_l1.step(inp, 0.002)
+    assert mrac.estimates() == direct_l1.estimates()
+
+
+def test_register_rejects_a_taken_or_malformed_name():
+    from mavaug.laws import register, unregister
+    with pytest.raises(ValueError, match="already registered"):
+        register("l1", L1Law.from_config)
+    for bad in ("", "Toy", "1law", "two words"):
+        with pytest.raises(ValueError, match="lowercase word"):
+            register(bad, OffLaw.from_config)
+    with pytest.raises(TypeError):
+        register("not-callable", 3)
+    register("unit-off", OffLaw.from_config)
+    try:
+        assert law_names()[-1] == "unit-off"
+    finally:
+        unregister("unit-off")
+    assert "unit-off" not in law_names()
+
+
+def test_make_law_of_an_unregistered_kind_names_the_registered_ones(scenario):
+    law = dataclasses.replace(law_for("l1").law, kind="nope")
+    with pytest.raises(ValueError, match="unknown law 'nope'; registered: 'l1', 'mrac', 'off'"):
+        make_law(law, scenario.vehicle)

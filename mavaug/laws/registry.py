@@ -1,0 +1,104 @@
+"""The law registry: law name -> factory, in one place.
+
+Everything that offers a choice of law reads it from here: the law file's ``[law] kind``
+(checked when the file is loaded), the CLI's ``--law`` options, :func:`mavaug.config.law_for`,
+the Monte Carlo and the Augmenter (through :func:`make_law`). Adding a law is one new file in
+``mavaug/laws/`` and one :func:`register` line at the bottom of this module (docs/LAWS.md); a
+program or a test may also register a law of its own at run time, before it is used.
+
+A factory is called as ``factory(law_config, vehicle)`` with the ``LawConfig`` of the law file
+and the ``VehicleConfig``, and returns a :class:`~mavaug.laws.base.Law`.
+"""
+
+from __future__ import annotations
+
+from mavaug.laws.base import Law, LawFactory
+from mavaug.laws.l1 import L1Law
+from mavaug.laws.mrac import MracLaw
+from mavaug.laws.off import OffLaw
+
+#: the law a command flies when none is named
+DEFAULT_LAW = "l1"
+#: the law that never augments: the baseline alone, the comparison for every adaptive law
+OFF_LAW = "off"
+
+_FACTORIES: dict[str, LawFactory] = {}
+
+
+def register(name: str, factory: LawFactory) -> None:
+    """File ``factory`` under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The law's name: what ``--law`` and ``[law] kind`` accept, and the law's ``kind``. A
+        lowercase word (letters, digits, ``-``, ``_``), not yet registered.
+    factory : callable
+        ``factory(law_config, vehicle) -> Law``.
+
+    Raises
+    ------
+    ValueError
+        The name is taken or not a lowercase word.
+    TypeError
+        ``factory`` is not callable.
+    """
+    if not (isinstance(name, str) and name and name == name.lower() and name[0].isalpha()
+            and all(c.isalnum() or c in "-_" for c in name)):
+        raise ValueError(f"law name {name!r}: expected a lowercase word (letters, digits, - _)")
+    if name in _FACTORIES:
+        raise ValueError(f"law {name!r} is already registered")
+    if not callable(factory):
+        raise TypeError(f"law {name!r}: the factory {factory!r} is not callable")
+    _FACTORIES[name] = factory
+
+
+def unregister(name: str) -> None:
+    """Remove the law ``name`` (a law registered for a test or a session); KeyError if absent."""
+    del _FACTORIES[name]
+
+
+def names() -> tuple[str, ...]:
+    """The registered law names, in the order they were registered."""
+    return tuple(_FACTORIES)
+
+
+def _unknown(name: str) -> ValueError:
+    return ValueError(f"unknown law {name!r}; registered: "
+                      + ", ".join(repr(n) for n in _FACTORIES))
+
+
+def factory(name: str) -> LawFactory:
+    """The factory registered under ``name`` (ValueError naming the registered laws if none)."""
+    try:
+        return _FACTORIES[name]
+    except KeyError:
+        raise _unknown(name) from None
+
+
+def make_law(law_config, vehicle) -> Law:
+    """The law named by ``law_config.kind``, built by its factory for ``vehicle``.
+
+    Parameters
+    ----------
+    law_config : mavaug.config.LawConfig
+        The ``[law]`` table of a law file.
+    vehicle : mavaug.config.VehicleConfig
+        The vehicle the law flies.
+
+    Returns
+    -------
+    Law
+        A new law in its safe state.
+    """
+    law = factory(law_config.kind)(law_config, vehicle)
+    if not isinstance(law, Law):
+        raise TypeError(f"law {law_config.kind!r}: the factory returned {law!r}, which lacks "
+                        "kind, reset, step, estimates or state_ok")
+    return law
+
+
+# The built-in laws. A new law: its file in mavaug/laws/, and one line here.
+register("l1", L1Law.from_config)
+register("mrac", MracLaw.from_config)
+register("off", OffLaw.from_config)
