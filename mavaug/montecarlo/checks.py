@@ -1,0 +1,126 @@
+"""Monte Carlo checks: every sample of a run against its invariants, and its indicators.
+
+See the :mod:`mavaug.montecarlo` docstring for the checks (projection bounds, the u_a limit,
+finiteness), loss of control and the average error. Angles in deg where the name says so,
+torques in N m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mavaug import engine
+from mavaug.config import LawFile, VehicleConfig, law_for
+from mavaug.laws import ESTIMATES, OFF_LAW, l1_params
+from mavaug.montecarlo.episodes import DEFAULT_SPEC, MonteCarloSpec, base_scenario
+
+RAD2DEG = 180.0 / math.pi
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The checks and indicators of one law on one episode."""
+
+    law: str
+    episode: int
+    ticks: int
+    #: ticks at which all 15 estimates lie inside their bounds (= ticks for a law without them,
+    #: such as "off": nothing to check)
+    bound_ok_ticks: int
+    #: ticks at which |u_a| <= limit on all axes
+    limit_ok_ticks: int
+    #: ticks at which |u_cmd| <= torque limit on all axes
+    cmd_ok_ticks: int
+    nonfinite_values: int
+    fault_latched: bool
+    lost_control: bool
+    max_error_ref_deg: float
+    avg_error_deg: float          # against the desired response, after the first fault
+    avg_error_ref_deg: float      # against the reference, after the first fault
+    max_abs_u_a_nm: float
+    #: the largest excursion of any estimate past its bound, in bound half-widths (0 = inside)
+    worst_bound_excess: float = 0.0
+    #: ticks with some estimate exactly on its bound (the projection's clamp at work)
+    at_bound_ticks: int = 0
+    #: ticks with |u_a| exactly at the limit on some axis (the limit at work)
+    at_limit_ticks: int = 0
+
+
+def check_run(result: engine.RunResult, law_file: LawFile, vehicle: VehicleConfig,
+              theta_desired_rad: np.ndarray, first_fault_s: float, episode: int = -1,
+              loss_error_deg: float = MonteCarloSpec.loss_error_deg) -> Outcome:
+    """Check every sample of ``result`` and compute its indicators (see the module docstring).
+
+    Parameters
+    ----------
+    result : engine.RunResult
+        A run (from :func:`run_episode` or :func:`mavaug.engine.run`).
+    law_file : LawFile
+        The law it flew (for the projection bounds of L1 / MRAC and the u_a limit).
+    vehicle : VehicleConfig
+        The vehicle it flew (torque limit).
+    theta_desired_rad : array (n,)
+        The desired response on the run's axis.
+    first_fault_s : float
+        Start of the average-error window, s.
+    """
+    n = len(result.t_s)
+    aug_cfg = law_file.augmenter
+    lim = np.minimum(np.asarray(aug_cfg.u_a_limit_nm, float), np.asarray(vehicle.torque_limit_nm,
+                                                                         float))
+    tl = np.asarray(vehicle.torque_limit_nm, float)
+    ua = result.u_a_nm
+    limit_ok = int(np.sum(np.all(np.abs(ua) <= lim, axis=1)))
+    at_limit = int(np.sum(np.any(np.abs(ua) == lim, axis=1)))
+    cmd_ok = int(np.sum(np.all(np.abs(result.u_cmd_nm) <= tl, axis=1)))
+    bound_ok = n
+    worst = 0.0
+    at_bound = 0
+    if all(name in result.estimates for name in ESTIMATES):
+        p = l1_params(law_file.law, vehicle)
+        tick_ok = np.ones(n, dtype=bool)
+        on_bound = np.zeros(n, dtype=bool)
+        for j, name in enumerate(ESTIMATES):
+            x = result.estimates[name]
+            lo = np.asarray(p.lo[j], float)
+            hi = np.asarray(p.hi[j], float)
+            ok = (x >= lo) & (x <= hi)          # NaN compares False: counts as outside
+            tick_ok &= np.all(ok, axis=1)
+            on_bound |= np.any((x == lo) | (x == hi), axis=1)
+            half = 0.5 * (hi - lo)
+            with np.errstate(invalid="ignore"):
+                exc = np.maximum(lo - x, x - hi) / half
+            exc = np.where(np.isfinite(exc), exc, np.inf)
+            worst = max(worst, float(np.max(exc, initial=0.0)))
+        bound_ok = int(np.sum(tick_ok))
+        at_bound = int(np.sum(on_bound))
+    arrays = [result.euler_rad, result.ref_rad, result.omega_rad_s, result.u_b_nm, ua,
+              result.u_cmd_nm, *result.estimates.values()]
+    nonfinite = int(sum(np.size(a) - np.count_nonzero(np.isfinite(a)) for a in arrays))
+    theta = result.theta_rad
+    with np.errstate(invalid="ignore"):
+        err_ref = np.abs(theta - result.theta_ref_rad) * RAD2DEG
+        err_des = np.abs(theta - theta_desired_rad) * RAD2DEG
+    finite_theta = bool(np.all(np.isfinite(theta)))
+    max_err_ref = float(np.max(err_ref)) if finite_theta else math.inf
+    mask = result.t_s >= first_fault_s
+    return Outcome(
+        law=result.law, episode=episode, ticks=n, bound_ok_ticks=bound_ok,
+        limit_ok_ticks=limit_ok, cmd_ok_ticks=cmd_ok, nonfinite_values=nonfinite,
+        fault_latched=bool(result.fault_latched),
+        lost_control=(not finite_theta) or max_err_ref > loss_error_deg,
+        max_error_ref_deg=max_err_ref,
+        avg_error_deg=float(np.mean(err_des[mask])) if finite_theta else math.inf,
+        avg_error_ref_deg=float(np.mean(err_ref[mask])) if finite_theta else math.inf,
+        max_abs_u_a_nm=float(np.max(np.abs(ua))) if np.all(np.isfinite(ua)) else math.inf,
+        worst_bound_excess=worst, at_bound_ticks=at_bound, at_limit_ticks=at_limit)
+
+
+def desired_response(spec: MonteCarloSpec = DEFAULT_SPEC) -> np.ndarray:
+    """theta_desired (n,): the spec's reference, baseline alone, nominal vehicle, no faults."""
+    sc = base_scenario(spec)
+    r = engine.run(sc, law_for(OFF_LAW, sc), events=False, record=False)
+    return r.theta_rad.copy()

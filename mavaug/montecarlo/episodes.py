@@ -1,0 +1,163 @@
+"""Monte Carlo episodes: the ranges they are drawn from, the draw, and one episode's flight.
+
+:func:`make_episodes` draws from a seeded ``numpy.random.Generator`` (no global random state);
+:func:`run_episode` is :func:`mavaug.engine.run` with the extra input delay switched on at its
+event time. Times in s, torques in N m, throttle offsets d in %, masses in kg, noise in rad/s and
+rad (see the :mod:`mavaug.montecarlo` docstring for the episode).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from mavaug import engine
+from mavaug.config import (
+    EventConfig,
+    LawFile,
+    ReferenceConfig,
+    Scenario,
+    VehicleConfig,
+    load_scenario,
+)
+
+
+@dataclass(frozen=True)
+class MonteCarloSpec:
+    """The ranges episodes are drawn from (uniform unless said otherwise)."""
+
+    scenario: str = "paper-load"
+    duration_s: float = 8.0
+    reference: ReferenceConfig = ReferenceConfig(kind="pulse", axis="pitch", amplitude_deg=30.0,
+                                                 start_s=1.0, period_s=4.0, duty=0.5)
+    #: every timed event (thrust loss, load, delay onset) falls in this window, s
+    event_window_s: tuple[float, float] = (1.5, 6.0)
+    #: how many thrust losses / loads per episode, inclusive range (distinct motors / arms)
+    thrust_losses: tuple[int, int] = (1, 2)
+    loads: tuple[int, int] = (1, 2)
+    d_pct: tuple[float, float] = (-20.0, 0.0)
+    mass_kg: tuple[float, float] = (0.0, 0.6)
+    #: motors and arms drawn from (plus frame: 2 front, 3 rear act on pitch)
+    motors: tuple[int, ...] = (2, 3)
+    arms: tuple[int, ...] = (2, 3)
+    gyro_noise_rad_s: tuple[float, float] = (0.0, 0.02)
+    attitude_noise_rad: tuple[float, float] = (0.0, 0.004)
+    extra_delay_s: tuple[float, float] = (0.0, 0.006)
+    #: loss of control: |theta - theta_ref| above this at any time, deg
+    loss_error_deg: float = 45.0
+
+
+#: the spec every function here uses unless given another (frozen: shared safely)
+DEFAULT_SPEC = MonteCarloSpec()
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One random draw of faults (all laws fly the same episode)."""
+
+    index: int
+    sensor_seed: int
+    gyro_noise_rad_s: float
+    attitude_noise_rad: float
+    extra_delay_s: float
+    delay_onset_s: float
+    #: thrust losses and loads, sorted by time
+    events: tuple[EventConfig, ...]
+
+    @property
+    def first_fault_s(self) -> float:
+        """Time of the first timed event (thrust loss, load or delay onset), s."""
+        return min([self.delay_onset_s] + [e.t_s for e in self.events])
+
+    @property
+    def order(self) -> str:
+        """The kinds of the timed events in time order, e.g. ``load>delay>thrust_loss``."""
+        items = [(e.t_s, e.kind) for e in self.events] + [(self.delay_onset_s, "delay")]
+        return ">".join(k for _, k in sorted(items))
+
+
+def make_episodes(n: int, rng: np.random.Generator,
+                  spec: MonteCarloSpec = DEFAULT_SPEC) -> list[Episode]:
+    """Draw ``n`` episodes from ``spec`` with ``rng`` (the only source of randomness).
+
+    Parameters
+    ----------
+    n : int
+        Number of episodes.
+    rng : numpy.random.Generator
+        Seeded generator; the same seed gives the same episodes.
+    spec : MonteCarloSpec
+        The ranges.
+
+    Returns
+    -------
+    list of Episode
+    """
+    lo_t, hi_t = spec.event_window_s
+    out = []
+    for i in range(n):
+        events = []
+        n_thrust = int(rng.integers(spec.thrust_losses[0], spec.thrust_losses[1] + 1))
+        for m in rng.choice(spec.motors, size=min(n_thrust, len(spec.motors)), replace=False):
+            events.append(EventConfig(t_s=float(rng.uniform(lo_t, hi_t)), kind="thrust_loss",
+                                      motor=int(m), d_pct=float(rng.uniform(*spec.d_pct))))
+        n_load = int(rng.integers(spec.loads[0], spec.loads[1] + 1))
+        for a in rng.choice(spec.arms, size=min(n_load, len(spec.arms)), replace=False):
+            events.append(EventConfig(t_s=float(rng.uniform(lo_t, hi_t)), kind="load",
+                                      arm=int(a), mass_kg=float(rng.uniform(*spec.mass_kg))))
+        events.sort(key=lambda e: e.t_s)
+        out.append(Episode(
+            index=i, sensor_seed=int(rng.integers(0, 2**31 - 1)),
+            gyro_noise_rad_s=float(rng.uniform(*spec.gyro_noise_rad_s)),
+            attitude_noise_rad=float(rng.uniform(*spec.attitude_noise_rad)),
+            extra_delay_s=float(rng.uniform(*spec.extra_delay_s)),
+            delay_onset_s=float(rng.uniform(lo_t, hi_t)),
+            events=tuple(events)))
+    return out
+
+
+def base_scenario(spec: MonteCarloSpec = DEFAULT_SPEC) -> Scenario:
+    """The spec's scenario with its reference and duration, and no events."""
+    sc = load_scenario(spec.scenario)
+    cfg = dataclasses.replace(sc.config, name=f"{sc.config.name}-montecarlo",
+                              duration_s=spec.duration_s, reference=spec.reference, events=(),
+                              t0_s=-1.0)
+    return dataclasses.replace(sc, config=cfg)
+
+
+def episode_setup(base: Scenario, episode: Episode) -> tuple[Scenario, VehicleConfig]:
+    """The episode's scenario (its events) and vehicle (its sensor noise and noise seed)."""
+    cfg = dataclasses.replace(base.config, events=episode.events)
+    veh = base.vehicle
+    veh = dataclasses.replace(veh, sensors=dataclasses.replace(
+        veh.sensors, gyro_noise_rad_s=episode.gyro_noise_rad_s,
+        attitude_noise_rad=episode.attitude_noise_rad, seed=episode.sensor_seed))
+    return dataclasses.replace(base, config=cfg), veh
+
+
+def run_episode(scenario: Scenario, law_file: LawFile, vehicle: VehicleConfig,
+                extra_delay_s: float, delay_onset_s: float) -> engine.RunResult:
+    """Fly one episode with :func:`mavaug.engine.run`, the extra delay switched on at its onset.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The episode's scenario (reference, events, duration).
+    law_file : LawFile
+        The law; ``off`` flies the baseline alone.
+    vehicle : VehicleConfig
+        The episode's vehicle (sensor noise and seed).
+    extra_delay_s : float
+        Extra input delay, s, applied from the first tick at or after ``delay_onset_s``.
+    delay_onset_s : float
+        When the extra delay starts, s.
+
+    Returns
+    -------
+    engine.RunResult
+        Every signal per tick, estimates included.
+    """
+    return engine.run(scenario, law_file, vehicle=vehicle, extra_delay_s=extra_delay_s,
+                      extra_delay_onset_s=delay_onset_s)
