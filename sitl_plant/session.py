@@ -26,7 +26,10 @@ Accepted
 - SET_ACTUATOR_CONTROL_TARGET group 0 from the companion (1, 191) only: u_a = controls[0..2] x
   TRQ_LIM_*, added to u_b and saturated by the plant. Lockstep: only the echo of the current
   tick counts, an older one is late (dropped, counted). Real time: the newest echo no older than
-  ``ua_timeout_s`` of vehicle time flies; an older one is late.
+  ``ua_timeout_s`` of vehicle time flies; an older one is late. A tick with no valid u_a flies
+  u_b plus what :class:`~sitl_plant.ua_guard.AppliedTorqueGuard` leaves of the last u_a: every
+  transition (fallback, resume, companion death) moves the applied u_a by at most
+  ``ua_slew_frac_per_s`` of the torque limit per second, 1 % a tick at 500 Hz.
 - PARAM_SET / PARAM_REQUEST_READ / PARAM_REQUEST_LIST. Every PARAM_SET of a known name is
   answered with PARAM_VALUE (the value now held: unchanged if rejected); a rejection also with a
   STATUSTEXT giving the reason, and logged.
@@ -52,6 +55,7 @@ from mavaug.mavlink.codec import MSG as M
 from sitl_plant.session_types import (EVERYONE, TICK_COLUMNS, EndpointConfig, EndpointStats,
                                       Others, Send, TickResult)
 from sitl_plant.vehicle_params import ParamStore
+from sitl_plant.ua_guard import AppliedTorqueGuard
 
 __all__ = ["EVERYONE", "TICK_COLUMNS", "EndpointConfig", "EndpointStats", "GROUND_SYSIDS",
            "Others", "PlantSession", "Send", "TickResult"]
@@ -99,6 +103,8 @@ class PlantSession:
         self.stats = EndpointStats(drops=self.dec.drops)
         self.lim = tuple(plant.torque_limit_nm)
         self.params = ParamStore(plant, self.cfg, self.lim)
+        #: the last word on u_a: fallback, resume and death are ramps, never steps
+        self.guard = AppliedTorqueGuard(self.lim, plant.dt_s, self.cfg.ua_slew_frac_per_s)
         self._companion_ids = set(self.cfg.companions)
         self._companion_at = None        # the peer where the companion was last heard
         self._last_ua_at = -math.inf     # time of the last u_a received
@@ -211,10 +217,11 @@ class PlantSession:
             elif now - self._last_ua_at < _ANSWERING_S:
                 st.ua_timeout_ticks += 1
         if u_norm is not None:
-            u_a = P.denormalise_torque(u_norm, self.lim)
+            u_a = self.guard.apply(P.denormalise_torque(u_norm, self.lim))
             st.ua_applied_ticks += 1
         else:
-            u_a = (0.0, 0.0, 0.0)
+            u_a = self.guard.apply(None)
+        st.ua_limited_ticks = self.guard.limited_ticks
         plant = self.plant
         tr = plant.truth if with_row else None  # the state at t_k, as the engine logs it
         info = plant.advance(u_a)

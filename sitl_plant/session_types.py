@@ -28,6 +28,9 @@ class EndpointConfig:
     servo_rate_hz: float = 50.0
     max_lag_s: float = 0.1
     companions: tuple = (C.COMPANION,)
+    #: every transition of the applied u_a (fallback, resume, companion death) moves at most
+    #: this fraction of the torque limit per second (sitl_plant.ua_guard): 1 % a tick at 500 Hz
+    ua_slew_frac_per_s: float = 5.0
 
 
 @dataclass
@@ -42,6 +45,7 @@ class EndpointStats:
     future_u_a: int = 0
     ua_applied_ticks: int = 0
     ua_timeout_ticks: int = 0
+    ua_limited_ticks: int = 0        # ticks on which a transition's rate limit held u_a back
     overruns: int = 0
     param_sets: int = 0
     param_rejected: int = 0

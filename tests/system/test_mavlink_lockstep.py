@@ -32,9 +32,12 @@ def test_demo_flies_paper_load_over_mavlink_with_the_in_process_indicators(procs
     assert png.stat().st_size > 20000
 
 
-def test_sigkill_in_lockstep_leaves_the_baseline_flying_within_one_tick(procs, tmp_path):
+def test_sigkill_in_lockstep_hands_over_to_the_baseline_in_a_ramp(procs, tmp_path):
     port = free_port()
+    # a lockstep timeout long enough that a loaded machine never misses a tick by accident:
+    # the one miss counted is the companion's death
     plant = procs.plant("--lockstep", "--scenario", "paper-load", "--duration", 30,
+                        "--lockstep-timeout", 5,
                         "--out", f"udpout:127.0.0.1:{port}", "--wait-companion", 30,
                         "--csv", tmp_path / "plant.csv", "--stats-json", tmp_path / "plant.json")
     csv = tmp_path / "mavaug.csv"
@@ -51,9 +54,15 @@ def test_sigkill_in_lockstep_leaves_the_baseline_flying_within_one_tick(procs, t
     k_last = int(np.flatnonzero(valid == 1)[-1])
     assert p["t_s"][k_last] > 9.0 and p["u_a_pitch_nm"][k_last] < -1.0
     after = slice(k_last + 1, None)
-    # the very next tick flies u_b alone (the design allows 3 control periods)
-    assert np.all(valid[after] == 0) and np.all(p["u_a_pitch_nm"][after] == 0.0)
-    assert np.array_equal(p["u_cmd_pitch_nm"][after], np.clip(p["u_b_pitch_nm"][after], -2, 2))
+    # no valid u_a after the death; the plant ramps what it applied to 0 at 1 % of the 2 N m
+    # limit a tick (a step of 1.4 N m in one tick was the old behaviour), then flies u_b alone
+    ua = p["u_a_pitch_nm"]
+    assert np.all(valid[after] == 0)
+    assert np.max(np.abs(np.diff(ua[k_last:]))) <= 0.01 * 2.0 + 1e-6
+    n_ramp = int(np.ceil(abs(ua[k_last]) / 0.02)) + 1
+    zero = slice(k_last + 1 + n_ramp, None)
+    assert np.all(ua[zero] == 0.0)
+    assert np.array_equal(p["u_cmd_pitch_nm"][zero], np.clip(p["u_b_pitch_nm"][zero], -2, 2))
     # and the attitude stays bounded: the baseline alone holds the 0.5 kg load within a few deg
     err_deg = np.degrees(np.abs(p["pitch_rad"][after] - p["ref_pitch_rad"][after]))
     late = p["t_s"][after] > p["t_s"][k_last] + 2.0          # away from the reference steps
@@ -65,6 +74,7 @@ def test_sigkill_in_lockstep_leaves_the_baseline_flying_within_one_tick(procs, t
 def test_sigkill_then_restart_in_lockstep_engages_again_without_a_torque_step(procs, tmp_path):
     port = free_port()
     plant = procs.plant("--lockstep", "--scenario", "paper-load", "--duration", 3600,
+                        "--lockstep-timeout", 5,
                         "--out", f"udpout:127.0.0.1:{port}", "--wait-companion", 30,
                         "--csv", tmp_path / "plant.csv", "--quiet")
     c1, c2 = tmp_path / "first.csv", tmp_path / "second.csv"
@@ -87,11 +97,11 @@ def test_sigkill_then_restart_in_lockstep_engages_again_without_a_torque_step(pr
     k_gap = np.flatnonzero((t > 9.0) & (valid == 0))
     assert len(k_gap) > 0
     k_back = int(np.flatnonzero((valid == 1) & (t > t[k_gap[0]]))[0])
-    assert np.all(ua[k_gap[0]:k_back] == 0.0)                 # u_b alone in between
-    # handover and ramp-in: no step of the applied u_a above 1 % of the 2 N m limit; in
-    # lockstep every tick is answered, so every step counts
-    ramp = slice(k_back - 1, k_back + 1000)
-    assert np.max(np.abs(np.diff(ua[ramp]))) <= 0.01 * 2.0 + 1e-9
+    # the death, the baseline alone in between, the handover and the ramp-in: no step of the
+    # applied u_a above 1 % of the 2 N m limit; in lockstep every tick counts
+    assert ua[k_back - 1] == 0.0                              # u_b alone before it came back
+    ramp = slice(k_gap[0] - 1, k_back + 1000)
+    assert np.max(np.abs(np.diff(ua[ramp]))) <= 0.01 * 2.0 + 1e-6
     assert np.all(valid[k_back:] == 1)                        # lockstep again: no misses
     d2 = read_csv(c2)
     assert d2["engaged"][-1] == 1 and d2["gain"][-1] == 1.0

@@ -69,8 +69,13 @@ def test_each_tick_publishes_imu_attitude_quaternion_and_actuator_target_at_its_
     assert s.stats.ticks == 3
 
 
+#: a slew rate so high that the transition guard never holds u_a back: these tests are about
+#: which u_a is chosen; the guard's ramps have tests of their own below and in test_ua_guard.py
+NO_SLEW = {"ua_slew_frac_per_s": 1e12}
+
+
 def test_lockstep_applies_the_echo_of_tick_k_to_tick_k_and_drops_a_late_one():
-    s, lines = _session(lockstep=True)
+    s, lines = _session(lockstep=True, **NO_SLEW)
     s.begin_tick(0.0)
     t0 = s.t_us
     assert s.on_samples(COMP, [_u_a(t0)], 0.0) == [] and s.echo_ready
@@ -96,7 +101,7 @@ def test_lockstep_applies_the_echo_of_tick_k_to_tick_k_and_drops_a_late_one():
 
 
 def test_real_time_applies_the_newest_u_a_within_the_timeout_and_not_an_older_one():
-    s, _ = _session(lockstep=False, ua_timeout_s=0.02)
+    s, _ = _session(lockstep=False, ua_timeout_s=0.02, **NO_SLEW)
     dt_us = int(round(s.plant.dt_s * 1e6))
     now = 0.0
     s.begin_tick(now)
@@ -123,6 +128,31 @@ def test_real_time_applies_the_newest_u_a_within_the_timeout_and_not_an_older_on
     s.begin_tick(1.0)
     s.end_tick(1.0)                        # a companion silent for long: not a timeout tick
     assert s.stats.ua_timeout_ticks == 1
+
+
+def test_a_lockstep_miss_ramps_the_applied_u_a_to_zero_at_1_percent_a_tick():
+    s, _ = _session(lockstep=True)
+    step = [0.01 * x for x in s.lim]        # 5 /s of the limit at 500 Hz
+    s.begin_tick(0.0)
+    s.on_samples(COMP, [_u_a(s.t_us, (0.0, 0.0, 0.0))], 0.0)
+    assert s.end_tick(0.0).u_a_nm == (0.0, 0.0, 0.0)
+    held = None
+    for k in range(1, 80):                  # the companion ramps in at 1 % a tick
+        s.begin_tick(0.0)
+        s.on_samples(COMP, [_u_a(s.t_us, (0.0, -0.01 * k, 0.0))], 0.0)
+        held = s.end_tick(0.0).u_a_nm
+    assert held[1] == pytest.approx(-0.79 * s.lim[1]) and s.guard.limited_ticks == 0
+    s.begin_tick(0.0)
+    res = s.end_tick(0.5)                   # the companion died: a miss
+    assert not res.u_a_applied and s.stats.lockstep_misses == 1
+    assert res.u_a_nm[1] == pytest.approx(held[1] + step[1])   # not 0: one step towards it
+    prev = res.u_a_nm
+    for _ in range(100):
+        s.begin_tick(0.0)
+        u = s.end_tick(0.0).u_a_nm
+        assert abs(u[1] - prev[1]) <= step[1] + 1e-12
+        prev = u
+    assert prev == (0.0, 0.0, 0.0) and s.stats.ua_limited_ticks >= 78   # all but the last step
 
 
 def test_a_param_set_out_of_range_is_answered_with_the_value_held_and_the_reason():

@@ -1,0 +1,89 @@
+"""The plant's last word on the augmentation: no transition of the applied u_a is a step.
+
+The companion may be stalled, late, restarted or dead, so the vehicle itself limits how the u_a
+it applies changes across a transition. Per axis i, with the torque limit T_i (N m), the control
+period dt (s) and the slew rate r (fraction of the torque limit per second):
+
+==============  ============================================================  ======
+symbol          meaning                                                       unit
+==============  ============================================================  ======
+u_cmd           the companion's u_a for this tick, or None (no valid u_a)     N m
+u_app           the u_a the plant applies this tick                           N m
+s_i = r T_i dt  the largest change of u_app per tick while in a transition    N m
+==============  ============================================================  ======
+
+- **Tracking**: the companion's u_a is applied as it is, so the law's own response to a
+  disturbance (several per cent of T per tick at a load onset) is not slowed.
+- **Fallback**: a tick with no valid u_a (lockstep miss, real-time timeout, companion dead or
+  not yet heard) starts a transition: u_app moves towards 0 by at most s_i per tick.
+- **Resume**: while in a transition, a valid u_cmd is approached by at most s_i per tick; once
+  u_app is within s_i of u_cmd on every axis it is taken as it is, and tracking resumes.
+
+At r = 5 /s and 500 Hz, s_i is 1 % of T_i per tick: a companion killed while it holds 70 % of
+the limit hands over to the baseline in 70 ticks (0.14 s), never in one. Pure: no clock, no I/O.
+"""
+
+from __future__ import annotations
+
+Vec3 = tuple[float, float, float]
+_ZERO: Vec3 = (0.0, 0.0, 0.0)
+
+
+class AppliedTorqueGuard:
+    """Rate-limit every transition of the applied u_a (module docstring).
+
+    Parameters
+    ----------
+    torque_limit_nm : Vec3
+        T_i per axis, N m.
+    dt_s : float
+        The control period, s.
+    slew_frac_per_s : float
+        r: the largest change per second in a transition, as a fraction of T_i.
+
+    Attributes
+    ----------
+    applied_nm : Vec3
+        u_app of the last tick, N m.
+    tracking : bool
+        True while the companion's u_a passes unchanged.
+    limited_ticks : int
+        Ticks on which the guard moved u_app less far than asked (a transition in progress).
+    """
+
+    __slots__ = ("step_nm", "applied_nm", "tracking", "limited_ticks")
+
+    def __init__(self, torque_limit_nm: Vec3, dt_s: float, slew_frac_per_s: float = 5.0):
+        if not slew_frac_per_s > 0.0:
+            raise ValueError(f"slew_frac_per_s {slew_frac_per_s!r}: must be > 0")
+        self.step_nm = tuple(slew_frac_per_s * t * dt_s for t in torque_limit_nm)
+        self.applied_nm: Vec3 = _ZERO
+        self.tracking = False
+        self.limited_ticks = 0
+
+    def apply(self, u_cmd_nm: Vec3 | None) -> Vec3:
+        """u_app for this tick, given the companion's u_a (None: no valid u_a), N m."""
+        if u_cmd_nm is not None and self.tracking:
+            self.applied_nm = u_cmd_nm
+            return u_cmd_nm
+        target = _ZERO if u_cmd_nm is None else u_cmd_nm
+        if u_cmd_nm is None:
+            self.tracking = False
+        out = []
+        limited = False
+        for x, t, s in zip(self.applied_nm, target, self.step_nm):
+            d = t - x
+            if d > s:
+                out.append(x + s)
+                limited = True
+            elif d < -s:
+                out.append(x - s)
+                limited = True
+            else:
+                out.append(t)
+        if limited:
+            self.limited_ticks += 1
+        elif u_cmd_nm is not None:
+            self.tracking = True
+        self.applied_nm = applied = (out[0], out[1], out[2])
+        return applied
