@@ -46,12 +46,23 @@ class MavlinkRun:
     wall_s: float
 
 
+#: the SITL's bounded wait for each tick's u_a in the demo's lockstep runs, wall s
+LOCKSTEP_TIMEOUT_S = 10.0
+
+
 def sitl_command(scenario: str, port: int, csv_path=None, stats_path=None, lockstep=True,
                  duration_s=None, extra=()) -> list:
-    """The command line of a SITL subprocess sending to 127.0.0.1:``port``."""
+    """The command line of a SITL subprocess sending to 127.0.0.1:``port``.
+
+    In lockstep the SITL waits up to ``LOCKSTEP_TIMEOUT_S`` of wall time for each tick's u_a: the
+    demo compares the MAVLink loop with the in-process one, so a companion descheduled for a
+    moment on a loaded machine must cost time, not a tick flown without it.
+    """
     cmd = [sys.executable, "-m", "sitl_plant.cli", "--scenario", scenario,
            "--lockstep" if lockstep else "--realtime", "--out", f"udpout:127.0.0.1:{port}",
            "--wait-companion", "30", "--quiet"]
+    if lockstep:
+        cmd += ["--lockstep-timeout", str(LOCKSTEP_TIMEOUT_S)]
     if csv_path:
         cmd += ["--csv", str(csv_path)]
     if stats_path:
