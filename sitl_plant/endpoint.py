@@ -27,6 +27,7 @@ from __future__ import annotations
 import signal
 import sys
 
+from mavaug.mavlink.gate import SourceGate
 from mavaug.mavlink.link import Poller, monotonic
 from mavaug.mavlink.tlog import log_status
 from sitl_plant.session import (EVERYONE, GROUND_SYSIDS, TICK_COLUMNS, EndpointConfig,
@@ -61,7 +62,7 @@ class LockstepClock:
                 break
             ready = poller.wait(left)
             if ready:
-                ep._drain(ready, until_echo=True)
+                ep._drain(ready, until_echo=True, deadline=deadline)
         s.add_busy(busy)
         return monotonic()
 
@@ -82,7 +83,7 @@ class RealtimeClock:
         deadline = self._start + (tick - self._tick0 + 1) * self.dt_s
         s.add_busy(monotonic() - t0)
         while True:
-            ep._drain()
+            ep._drain(deadline=deadline)
             left = deadline - monotonic()
             if left <= 0.0:
                 break
@@ -122,6 +123,9 @@ class PlantEndpoint:
     """
 
     CSV_COLUMNS = TICK_COLUMNS
+    #: datagrams one drain serves at most (all links together); with the decoder's frame budget
+    #: per datagram this bounds the work a flood can put into one tick
+    max_datagrams_per_drain = 256
 
     def __init__(self, plant, links, config: EndpointConfig | None = None, tlog=None, csv=None,
                  log=None, can_bus=None, signing=None):
@@ -136,6 +140,8 @@ class PlantEndpoint:
         self.cfg = self.session.cfg
         self.stats = self.session.stats
         self.poller = Poller(self.links)
+        #: sources that send nothing but garbage are turned away before the decoder
+        self.gate = SourceGate()
         self._stop = False
         self.clock = LockstepClock(self) if self.cfg.lockstep else RealtimeClock(self)
 
@@ -182,23 +188,40 @@ class PlantEndpoint:
             if not relayed and tlog is not None:
                 tlog.write_many(frames)
 
-    def _drain(self, links=None, until_echo: bool = False) -> None:
+    def _drain(self, links=None, until_echo: bool = False, deadline: float | None = None) -> None:
+        """Serve what waits on ``links`` (default all), one datagram a link in turn, so a flood
+        on one port never starves another. Bounded: at most :attr:`max_datagrams_per_drain`
+        datagrams, and none started after ``deadline`` (monotonic s); what is left waits for the
+        next drain (or the kernel drops it), and the tick keeps its schedule. With
+        ``until_echo``, stop as soon as the current tick's u_a has arrived."""
         s = self.session
-        for ln in (self.links if links is None else links):
-            while True:
+        live = list(self.links if links is None else links)
+        budget = self.max_datagrams_per_drain
+        while live:
+            for ln in tuple(live):
                 got = ln.recv(0.0)
                 if got is None:
-                    break
+                    live.remove(ln)
+                    continue
                 self._handle_datagram(ln, *got)
+                budget -= 1
                 if until_echo and s.echo_ready:
                     return
+            if live and (budget <= 0 or (deadline is not None and monotonic() >= deadline)):
+                self.stats.drain_cut += 1
+                return
 
     def _handle_datagram(self, link, data, addr) -> None:
         s = self.session
+        gate, dec = self.gate, s.dec
+        now = monotonic()
+        if not gate.admit(addr, now):
+            return
+        seen = dec.accepted + dec.ignored
         items = s.decode(data)
+        gate.report(addr, dec.accepted + dec.ignored != seen, now)
         if not items:
             return
-        now = monotonic()
         if link.note_peer(addr, now):  # a new peer on a bound port: introduce ourselves at once
             hello = s.hello()
             link.sendto(hello, addr)
@@ -260,6 +283,7 @@ class PlantEndpoint:
                 self._one_tick()
         finally:
             st.wall_s = monotonic() - t0
+            st.turned_away, st.sources_blocked = self.gate.turned_away, self.gate.blocks
             for w in (self.tlog, self.csv):
                 if w is not None:
                     w.flush()

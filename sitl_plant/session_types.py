@@ -46,6 +46,9 @@ class EndpointStats:
     ua_applied_ticks: int = 0
     ua_timeout_ticks: int = 0
     ua_limited_ticks: int = 0        # ticks on which a transition's rate limit held u_a back
+    drain_cut: int = 0               # drains that left datagrams waiting (their budget spent)
+    turned_away: int = 0             # datagrams dropped unread: their source sent only garbage
+    sources_blocked: int = 0         # times a source was blocked (mavaug.mavlink.gate)
     overruns: int = 0
     param_sets: int = 0
     param_rejected: int = 0

@@ -26,7 +26,8 @@ from mavaug.mavlink.converters import (ACCEL_MAX_M_S2, ANGLE_TOL_RAD, CONVERTERS
                                        GYRO_MAX_RAD_S, NORMALISED_MAX, QUAT_NORM_TOL,
                                        InvalidField)
 from mavaug.mavlink.decoder import (DROP_BAD_CRC, DROP_BAD_INCOMPAT, DROP_BAD_LENGTH,
-                                    DROP_BAD_MAGIC, DROP_DECODE, DROP_FIELD, DROP_REASONS,
+                                    DROP_BAD_MAGIC, DROP_BUDGET, DROP_DECODE, DROP_FIELD,
+                                    DROP_REASONS, MAX_FRAMES_PER_DATAGRAM,
                                     DROP_REASONS_SIGNING, DROP_SOURCE, DROP_TIME, DROP_TRUNCATED,
                                     DROP_UNKNOWN_ID, TIME_REBASE_AFTER, Decoder)
 from mavaug.mavlink.encoder import CodecError, Encoder
@@ -57,7 +58,8 @@ __all__ = [
     # decoder
     "TIME_REBASE_AFTER", "DROP_BAD_MAGIC", "DROP_TRUNCATED", "DROP_BAD_INCOMPAT",
     "DROP_UNKNOWN_ID", "DROP_SOURCE", "DROP_BAD_CRC", "DROP_BAD_LENGTH", "DROP_DECODE",
-    "DROP_FIELD", "DROP_TIME", "DROP_REASONS", "DROP_REASONS_SIGNING", "Decoder",
+    "DROP_FIELD", "DROP_TIME", "DROP_BUDGET", "MAX_FRAMES_PER_DATAGRAM", "DROP_REASONS",
+    "DROP_REASONS_SIGNING", "Decoder",
     # encoder
     "CodecError", "Encoder",
 ]

@@ -54,8 +54,14 @@ DROP_BAD_LENGTH = "bad_length"
 DROP_DECODE = "decode_error"
 DROP_FIELD = "invalid_field"
 DROP_TIME = "time_backwards"
+#: the rest of a datagram past :attr:`Decoder.max_frames` frames (one count per datagram)
+DROP_BUDGET = "datagram_budget"
 DROP_REASONS = (DROP_BAD_MAGIC, DROP_TRUNCATED, DROP_BAD_INCOMPAT, DROP_UNKNOWN_ID, DROP_SOURCE,
-                DROP_BAD_CRC, DROP_BAD_LENGTH, DROP_DECODE, DROP_FIELD, DROP_TIME)
+                DROP_BAD_CRC, DROP_BAD_LENGTH, DROP_DECODE, DROP_FIELD, DROP_TIME, DROP_BUDGET)
+#: frames looked at in one datagram: a tick's datagram holds about 5, the companion's answer
+#: with its telemetry under 20, pymavlink and the ground stations send one message a datagram;
+#: a 64 KB datagram can hold 2,800 HEARTBEATs, and each costs a CRC (and a SHA-256 if signed)
+MAX_FRAMES_PER_DATAGRAM = 64
 # with a signing key (mavaug.mavlink.signing): unsigned, unsigned_mavlink1, bad_signature,
 # replay, old_timestamp
 DROP_REASONS_SIGNING = _signing.DROP_REASONS
@@ -120,6 +126,9 @@ class Decoder:
     wanted : iterable of int, optional
         Message ids to decode into typed samples (default: every id in :data:`CONVERTERS`).
         Other known ids from allowed sources are counted in :attr:`ignored` and skipped.
+    max_frames : int
+        Frames looked at per datagram; the rest of a longer datagram is dropped unread (counted
+        once as ``datagram_budget``), so one datagram costs a bounded amount of work.
 
     Attributes
     ----------
@@ -135,8 +144,10 @@ class Decoder:
         MAVLink 1 frames accepted.
     """
 
-    def __init__(self, allow: AllowList, wanted: Iterable[int] | None = None, verifier=None):
+    def __init__(self, allow: AllowList, wanted: Iterable[int] | None = None, verifier=None,
+                 max_frames: int = MAX_FRAMES_PER_DATAGRAM):
         self.allow = allow
+        self.max_frames = max_frames
         self.verifier = verifier  # mavaug.mavlink.signing.Verifier, or None: no signing policy
         self.wanted = frozenset(CONVERTERS if wanted is None else wanted)
         unknown = self.wanted - set(CONVERTERS)
@@ -166,7 +177,12 @@ class Decoder:
         i = 0
         mmap = _m.mavlink_map
         drops = self.drops
+        budget = self.max_frames
         while i < n:
+            if budget == 0:
+                drops[DROP_BUDGET] += 1
+                return out
+            budget -= 1
             magic = datagram[i]
             if magic == V2_MAGIC:
                 if n - i < 12:
