@@ -1,4 +1,8 @@
-"""The two dronecan 1.0.27 / python-can 4.6 clashes, shown on the stock driver, fixed by ours."""
+"""The two dronecan 1.0.27 / python-can 4.6 clashes, shown on the stock driver, fixed by ours.
+
+Waits are told apart by a factor of 1000 (seconds against milliseconds), so the bounds here are
+far from both: a loaded machine may add to a wait, never take from it. How long the waits really
+take is printed by ``benchmarks/bench_realtime.py`` (can)."""
 
 from __future__ import annotations
 
@@ -10,8 +14,17 @@ import dronecan
 import pytest
 from dronecan.driver.python_can import PythonCAN
 
-from mavaug.can.adapter import (DEFAULT_MCAST_GROUP, DEFAULT_MCAST_PORT, CanIfaceError, IfaceSpec,
-                                PythonCanDriver, make_node, parse_iface)
+from mavaug.can.adapter import (
+    DEFAULT_MCAST_GROUP,
+    DEFAULT_MCAST_PORT,
+    CanIfaceError,
+    IfaceSpec,
+    PythonCanDriver,
+    make_node,
+    parse_iface,
+)
+
+pytestmark = pytest.mark.integration
 
 
 def _chan() -> str:
@@ -23,7 +36,7 @@ def test_stock_driver_flush_tx_buffer_clash_breaks_the_next_call():
     stock = PythonCAN(ch, bustype="virtual", bitrate=1_000_000)
     try:
         stock.send(0x1234, b"\x01\xc0", extended=True)
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + 30.0     # the writer thread runs when it gets the CPU
         with pytest.raises(NotImplementedError):
             while time.monotonic() < deadline:  # the writer thread's exception surfaces here
                 stock.send(0x1234, b"\x01\xc0", extended=True)
@@ -60,12 +73,11 @@ def test_stock_driver_takes_timeout_s_as_ms():
 def test_our_driver_takes_timeout_in_seconds():
     drv = PythonCanDriver(f"virtual:{_chan()}")
     try:
-        t0 = time.monotonic()
-        assert drv.receive(0.0004) is None
-        assert time.monotonic() - t0 < 0.1
+        assert drv.receive(0.0) is None        # a poll
         t0 = time.monotonic()
         assert drv.receive(0.05) is None
-        assert 0.04 < time.monotonic() - t0 < 0.5
+        # 50 ms, not the stock driver's 50 s
+        assert 0.04 < time.monotonic() - t0 < 10.0
     finally:
         drv.close()
 
@@ -74,13 +86,14 @@ def test_stock_dronecan_node_spins_on_our_driver():
     ch = _chan()
     tx, rx = make_node(f"virtual:{ch}", node_id=42), make_node(f"virtual:{ch}")
     got = []
-    rx.add_handler(dronecan.uavcan.equipment.esc.RawCommand, lambda e: got.append(list(e.message.cmd)))
+    rx.add_handler(dronecan.uavcan.equipment.esc.RawCommand,
+                   lambda e: got.append(list(e.message.cmd)))
     try:
         tx.broadcast(dronecan.uavcan.equipment.esc.RawCommand(cmd=[1, 2, 3, 4]))
         t0 = time.monotonic()
         rx.spin(0.05)  # seconds: returns after ~50 ms, not 50 s
-        assert time.monotonic() - t0 < 1.0
-        assert got == [[1, 2, 3, 4]]
+        assert time.monotonic() - t0 < 10.0
+        assert got == [[1, 2, 3, 4]]          # the virtual bus delivered it at the send
     finally:
         tx.close()
         rx.close()

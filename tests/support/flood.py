@@ -150,8 +150,13 @@ def make_flood(flood: int, seed: int, key_path=None, recorded=None, weights=None
 
 
 def one_run(workdir: Path, name: str, flood: int = 0, seed: int = 1, key_path=None,
-            recorded=None, duration_s: float | None = None, weights=None, pace: bool = True) -> dict:
-    """One lockstep paper-load run, flooded with ``flood`` datagrams (0: clean)."""
+            recorded=None, duration_s: float | None = None, weights=None, pace: bool = True,
+            lockstep_timeout_s: float | None = None) -> dict:
+    """One lockstep paper-load run, flooded with ``flood`` datagrams (0: clean).
+
+    ``pace``: spread the flood over the run (else send it as fast as the targets' queues allow,
+    from 0.1 s of vehicle time on); ``lockstep_timeout_s``: the plant's wall-clock wait for each
+    tick's answer (default: the plant's own)."""
     wd = workdir / name
     wd.mkdir(parents=True, exist_ok=True)
     res = {"name": name, "flood_requested": flood}
@@ -162,15 +167,18 @@ def one_run(workdir: Path, name: str, flood: int = 0, seed: int = 1, key_path=No
     pcsv, pjson, ccsv, ctlog = wd / "plant.csv", wd / "plant.json", wd / "mavaug.csv", wd / "mavaug.tlog"
     key = ["--signing-key", str(key_path)] if key_path else []
     dur = ["--duration", str(duration_s)] if duration_s else []
+    if lockstep_timeout_s is not None:
+        dur += ["--lockstep-timeout", str(lockstep_timeout_s)]
     perr, pout = open(wd / "plant.err", "wb"), open(wd / "plant.out", "wb")
     cerr, cout = open(wd / "mavaug.err", "wb"), open(wd / "mavaug.out", "wb")
     mav = subprocess.Popen(MAVAUG + ["connect", f"udp:127.0.0.1:{comp_port}", "--law", "l1",
                                      "--config", "paper-load", "--csv", str(ccsv), "--log",
-                                     str(ctlog), "--status-period", "0.5"] + key,
+                                     str(ctlog), "--status-period", "0.5",
+                                     "--heartbeat-timeout", "60"] + key,
                            stdout=cout, stderr=cerr, env=_env(), cwd=str(ROOT))
     plant = subprocess.Popen(PLANT + ["--lockstep", "--scenario", "paper-load", "--out",
                                       f"udpout:127.0.0.1:{comp_port}", "--out",
-                                      f"udp:127.0.0.1:{cmd_port}", "--wait-companion", "30",
+                                      f"udp:127.0.0.1:{cmd_port}", "--wait-companion", "60",
                                       "--csv", str(pcsv), "--stats-json", str(pjson)] + dur + key,
                              stdout=pout, stderr=perr, env=_env(), cwd=str(ROOT))
     try:

@@ -183,10 +183,10 @@ def _sizes(paths):
 
 
 def run_trial(work: Path, victim: str, lockstep: bool, kill_at_s: float, dump: bool = True,
-              after_logging: bool = False) -> dict:
+              after_logging: bool = False, after_flushes: int = 1) -> dict:
     """One pair of processes, one SIGKILL of ``victim`` ("mavaug" or "plant") at ``kill_at_s``
-    after its start (``after_logging``: after both its files first grew past their header);
-    returns the checks and figures."""
+    after its start (``after_logging``: after both its files grew past their header
+    ``after_flushes`` times, seen from outside); returns the checks and figures."""
     work.mkdir(parents=True, exist_ok=True)
     port = free_port()
     pt, pc, mt, mc = (work / "plant.tlog", work / "plant.csv", work / "mavaug.tlog",
@@ -216,7 +216,8 @@ def run_trial(work: Path, victim: str, lockstep: bool, kill_at_s: float, dump: b
             if t_kill_plan is not None and now >= t_kill_plan:
                 break
             if now > t_spawn + 60.0:
-                raise RuntimeError(f"{victim} did not start logging within 60 s")
+                raise RuntimeError(f"{victim}'s logs did not grow {after_flushes} times within "
+                                   f"60 s (they grew {len(growth[0])} and {len(growth[1])} times)")
             time.sleep(0.002 if t_kill_plan is None else min(0.002, t_kill_plan - now))
             cur = _sizes(watch)
             t = time.time()
@@ -224,7 +225,7 @@ def run_trial(work: Path, victim: str, lockstep: bool, kill_at_s: float, dump: b
                 if cur[i] > last[i] and last[i] > 0:   # grew past its (possibly empty) start
                     growth[i].append(t)
             last = cur
-            if t_kill_plan is None and growth[0] and growth[1]:
+            if t_kill_plan is None and min(len(growth[0]), len(growth[1])) >= after_flushes:
                 t_kill_plan = t + kill_at_s
         early_exit = vp.poll()
         t_kill = time.time()

@@ -157,3 +157,34 @@ def load_scenario_file(tmp_path, duration_s: float, load_at_s: float = 0.5) -> P
 SIGKILL = signal.SIGKILL
 SIGINT = signal.SIGINT
 SIGTERM = signal.SIGTERM
+
+
+def csv_ends(path):
+    """``(first, last)``: the first and the last complete data row of a CSV that may still be
+    being written, each a dict column -> float; None while it has no complete data row (or does
+    not exist). Reads the header, the first row and the file's last 64 KiB only: cheap to poll
+    while a process writes at 500 rows/s (``read_csv`` parses every row)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.readline()
+            first = fh.readline()
+            if not head.endswith(b"\n") or not first.endswith(b"\n"):
+                return None
+            size = fh.seek(0, 2)
+            start = max(len(head), size - 65536)
+            fh.seek(start)
+            tail = fh.read(size - start)
+    except FileNotFoundError:
+        return None
+    lines = tail.split(b"\n")[:-1]          # what follows the last "\n" is not complete yet
+    if start > len(head):
+        lines = lines[1:]                   # the first one may be cut by the seek
+    names = head.decode().rstrip("\n").split(",")
+
+    def row(line):
+        vals = line.decode().split(",")
+        return dict(zip(names, map(float, vals))) if len(vals) == len(names) else None
+
+    last = next((r for r in map(row, reversed(lines)) if r is not None), None)
+    a = row(first.rstrip(b"\n"))
+    return (a, last) if a is not None and last is not None else None

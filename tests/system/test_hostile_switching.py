@@ -1,22 +1,42 @@
-"""Safe switching end to end (issue 4, item 6), over UDP in lockstep, where mavaug's CSV has
+"""Safe switching end to end, over UDP in lockstep, where mavaug's CSV has
 every tick: engage, disengage, a stop, and a fallback on a law fault each move u_a by at most
 1 % of the torque limit per step; the fault resets the law, latches a flag in the status line
-and in NAMED_VALUE_FLOAT mvg_fault, and leaves the vehicle on its baseline."""
+and in NAMED_VALUE_FLOAT mvg_fault, and leaves the vehicle on its baseline.
+
+Lockstep makes every figure here vehicle time, so the runs are deterministic as long as the plant
+waits for each answer: its --lockstep-timeout is generous (10 s of wall time for one tick's
+answer), and the runs last until the test stops them, however slowly the machine gets there."""
 
 from __future__ import annotations
 
 import json
 
 import numpy as np
-
-from conftest import (ROOT, SIGINT, csv_last, free_port, load_scenario_file, read_csv,
-                      scenario_file, wait_for)
+import pytest
+from conftest import (
+    ROOT,
+    SIGINT,
+    csv_ends,
+    free_port,
+    load_scenario_file,
+    read_csv,
+    scenario_file,
+    wait_for,
+)
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.client import GcsClient
 
+pytestmark = pytest.mark.system
+
 STEP = 0.01               # 1 % of the limit per step
 AX = ("x", "y", "z")
+LOCKSTEP_TIMEOUT_S = 10   # wall; the default 0.5 s would make a loaded machine's stall a miss
+
+
+def _t_last(path) -> float:
+    ends = csv_ends(path)
+    return ends[1]["t_s"] if ends else 0.0
 
 
 def _limits():
@@ -35,29 +55,29 @@ def _assert_steps(d, lim, what):
 def test_engage_disengage_and_stop_move_u_a_by_at_most_1_percent_per_step(procs, tmp_path):
     lim = _limits()
     port = free_port()
-    scen = load_scenario_file(tmp_path, 30.0, load_at_s=0.3)
+    scen = load_scenario_file(tmp_path, 3600.0, load_at_s=0.3)   # until the test stops it
     plant = procs.plant("--lockstep", "--scenario", scen, "--out", f"udpout:127.0.0.1:{port}",
-                        "--wait-companion", 30, "--csv", tmp_path / "plant.csv",
-                        "--stats-json", tmp_path / "plant.json")
+                        "--wait-companion", 60, "--lockstep-timeout", LOCKSTEP_TIMEOUT_S,
+                        "--csv", tmp_path / "plant.csv", "--stats-json", tmp_path / "plant.json")
     csv = tmp_path / "mavaug.csv"
     m = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--config", scen,
                      "--csv", csv, "--quiet")
     gcs = GcsClient(f"udpout:127.0.0.1:{port}")
     try:
-        gcs.wait_heartbeat(C.COMPANION, 20)
+        gcs.wait_heartbeat(C.COMPANION, 60)
         t = 2.0
         for on in (0.0, 1.0, 0.0, 1.0):        # disengage, engage, disengage, engage
-            wait_for(lambda: (csv_last(csv, "t_s") or 0) > t, 60, what=f"vehicle time {t}")
-            ack = gcs.command(C.COMPANION, C.CMD_MAVAUG_ENGAGE, (on,), 5.0)
+            wait_for(lambda t=t: _t_last(csv) > t, 60, what=f"vehicle time {t}")
+            ack = gcs.command(C.COMPANION, C.CMD_MAVAUG_ENGAGE, (on,), 30.0)
             assert ack.result == 0 and ack.result_param2 == int(on)
-            t = csv_last(csv, "t_s") + 2.5
-        wait_for(lambda: (csv_last(csv, "t_s") or 0) > t, 60, what="the last ramp in")
+            t = _t_last(csv) + 2.5
+        wait_for(lambda t=t: _t_last(csv) > t, 60, what="the last ramp in")
     finally:
         gcs.close()
     m.signal(SIGINT)                            # a stop: ramps out, then exits
-    assert m.wait(30) == 0, m.err
-    plant.signal(SIGINT)
-    assert plant.wait(30) == 0
+    assert m.wait(60) == 0, m.err
+    plant.signal(SIGINT)                        # (it may first wait out the tick mavaug left)
+    assert plant.wait(60) == 0
     d = read_csv(csv)
     assert np.all(np.diff(d["time_usec"]) == 2000)          # every tick is in the CSV
     _assert_steps(d, lim, "the whole run")
@@ -107,21 +127,23 @@ def test_an_exploding_law_state_resets_the_law_latches_a_fault_and_leaves_the_ba
                          'mass_kg = 0.5\n')
     port = free_port()
     plant = procs.plant("--lockstep", "--scenario", scen, "--out", f"udpout:127.0.0.1:{port}",
-                        "--wait-companion", 30, "--csv", tmp_path / "plant.csv")
+                        "--wait-companion", 60, "--lockstep-timeout", LOCKSTEP_TIMEOUT_S,
+                        "--csv", tmp_path / "plant.csv")
     csv, tlog = tmp_path / "mavaug.csv", tmp_path / "mavaug.tlog"
     m = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--config", scen,
                      "--law-file", law, "--csv", csv, "--log", tlog, "--status-period", 0.05)
     assert plant.wait(60) == 0, plant.err
-    wait_for(lambda: "STALE" in m.out, 10, what="mavaug to notice the vehicle is gone")
+    wait_for(lambda: "STALE" in m.out, 60, what="mavaug to notice the vehicle is gone")
     m.signal(SIGINT)
-    assert m.wait(30) == 0, m.err
+    assert m.wait(60) == 0, m.err
     d = read_csv(csv)
     fault = d["fault"]
     k = int(np.flatnonzero(fault == 1)[0])
     t_fault = d["t_s"][k]
     assert 2.0 < t_fault < 2.5                              # at the pulse's edge
     assert np.all(fault[k:] == 1)                           # latched
-    assert d["lam_y"][k] == 1.0 and d["sigma_y"][k] == 0.0   # the law was reset to its initial state
+    # the law was reset to its initial state
+    assert d["lam_y"][k] == 1.0 and d["sigma_y"][k] == 0.0
     assert d["alpha1_y"][k] == 0.0 and d["alpha2_y"][k] == 0.0
     # before the fault u_a was working; after it fades at <= 1 % a step to 0 and stays there
     assert d["u_a_y_nm"][k - 1] < -1.0
@@ -140,6 +162,7 @@ def test_an_exploding_law_state_resets_the_law_latches_a_fault_and_leaves_the_ba
     p = read_csv(tmp_path / "plant.csv")
     after = p["t_s"] >= d["t_s"][k0]
     assert np.all(p["u_a_pitch_nm"][after] == 0.0)
-    assert np.array_equal(p["u_cmd_pitch_nm"][after], np.clip(p["u_b_pitch_nm"][after], -lim[1], lim[1]))
+    assert np.array_equal(p["u_cmd_pitch_nm"][after],
+                          np.clip(p["u_b_pitch_nm"][after], -lim[1], lim[1]))
     err = np.degrees(np.abs(p["pitch_rad"] - p["ref_pitch_rad"]))[after & (p["t_s"] > 4.0)]
     assert np.max(err) < 6.0                                 # and holds the attitude

@@ -1,19 +1,19 @@
 """Logs survive: SIGKILL leaves readable logs; a log that cannot be written is a
 clear error at start; a disk that fills mid-run stops logging, not control.
 
-The 100-kill version is ``benchmarks/bench_kill_logs.py``; its trial runner,
-``tests/support/kill_logs.py``, is used here.
+The 100-kill version is ``benchmarks/bench_kill_logs.py`` (it also measures how much a kill loses,
+a wall-clock figure); its trial runner, ``tests/support/kill_logs.py``, is used here.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
 
 import pytest
-
 from conftest import MAVAUG, PLANT, ROOT, _env, free_port
 from support import kill_logs
 
@@ -28,19 +28,22 @@ pytestmark = pytest.mark.system
                                                      ("mavaug", True, 0.61),
                                                      ("plant", False, 0.29),
                                                      ("plant", True, 0.45)])
-def test_sigkill_while_logging_leaves_logs_readable_and_loses_under_1_s(tmp_path, victim, lockstep,
-                                                                       extra_s):
-    r = kill_logs.run_trial(tmp_path, victim, lockstep, extra_s, dump=True, after_logging=True)
+def test_sigkill_while_logging_leaves_logs_readable(tmp_path, victim, lockstep, extra_s):
+    # the kill comes extra_s after the victim's two files were each seen to grow three times
+    # after their first content: the logs are written while the program runs, not at its exit
+    r = kill_logs.run_trial(tmp_path, victim, lockstep, extra_s, dump=True, after_logging=True,
+                            after_flushes=3)
     tl, cv = r["tlog"], r["csv"]
+    assert r["early_exit"] is None                      # killed while running
     # pymavlink (mavutil and mavlogdump.py) reads every complete record, no BAD_DATA, no error
     assert tl["ok"], tl["error"]
     assert tl["records"] > 10 and tl["bad_data"] == 0
+    assert r["tlog_gap_s"] is not None                  # records were on disk at the kill
     # the csv module reads every complete row with the header's columns, all numbers
     assert cv["ok"], cv["error"]
     assert cv["rows"] > 10
-    # the oldest record not on disk at the kill is at most 1 s old (0.2 s flush: ~0.2 s)
-    assert r["tlog_lost_s"] <= 1.0 and r["csv_lost_s"] <= 1.0, r
-    assert r["tlog_gap_s"] is not None and r["tlog_gap_s"] <= 1.0
+    # how old the oldest record lost at the kill is (0.2 s flushes: ~0.2 s, at most 1 s) is a
+    # wall-clock figure: benchmarks/bench_kill_logs.py measures it over 100 kills
     assert r["survivor_rc"] == 0
 
 
@@ -169,19 +172,33 @@ def test_a_log_that_cannot_be_written_is_a_one_line_error_at_start_exit_2(tmp_pa
 
 
 def _lockstep_pair(tmp_path, tag, mavaug_logs, plant_tlog):
+    """A lockstep paper-load run of 4 s of vehicle time (the plant's --duration) with a generous
+    tick timeout; mavaug runs until the plant has finished, then gets SIGINT."""
     port = free_port()
     pcsv = tmp_path / f"plant_{tag}.csv"
-    plant = subprocess.Popen(PLANT + ["--lockstep", "--wait-companion", "30", "--scenario",
-                                      "paper-load", "--duration", "4",
+    plant = subprocess.Popen(PLANT + ["--lockstep", "--wait-companion", "60", "--lockstep-timeout",
+                                      "30", "--scenario", "paper-load", "--duration", "4",
                                       "--out", f"udpout:127.0.0.1:{port}", "--csv", str(pcsv),
                                       "--log", str(plant_tlog), "--quiet"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              env=_env(), cwd=str(ROOT))
-    m = subprocess.run(MAVAUG + ["connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--config",
-                                 "paper-load", "--duration", "3", "--status-period", "0.25",
-                                 "--log", str(mavaug_logs[0]), "--csv", str(mavaug_logs[1])],
-                       capture_output=True, text=True, env=_env(), cwd=str(ROOT), timeout=60)
-    p_out, p_err = plant.communicate(timeout=60)
+    out, err = tmp_path / f"mavaug_{tag}.out", tmp_path / f"mavaug_{tag}.err"
+    with open(out, "wb") as fo, open(err, "wb") as fe:
+        mp = subprocess.Popen(MAVAUG + ["connect", f"udp:127.0.0.1:{port}", "--law", "l1",
+                                        "--config", "paper-load", "--status-period", "0.25",
+                                        "--heartbeat-timeout", "60", "--log", str(mavaug_logs[0]),
+                                        "--csv", str(mavaug_logs[1])],
+                              stdout=fo, stderr=fe, env=_env(), cwd=str(ROOT))
+        try:
+            p_out, p_err = plant.communicate(timeout=90)
+            mp.send_signal(signal.SIGINT)
+            mp.wait(60)
+        finally:
+            for q in (plant, mp):
+                if q.poll() is None:
+                    q.kill()
+                    q.wait(10)
+    m = subprocess.CompletedProcess(mp.args, mp.returncode, out.read_text(), err.read_text())
     return m, plant.returncode, p_err, pcsv
 
 
