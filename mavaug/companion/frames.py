@@ -2,8 +2,8 @@
 
 - :func:`heartbeat`: MAV_TYPE_ONBOARD_CONTROLLER, MAV_STATE_BOOT while connecting and
   MAV_STATE_ACTIVE once it answers ticks (a lockstep vehicle waits only for an active companion).
-- :func:`normalised`: a torque in N m as the wire carries it, divided per axis by the vehicle's
-  torque limit and clipped to [-1, 1].
+- :data:`normalised`: a torque in N m as the wire carries it, divided per axis by the vehicle's
+  torque limit and clipped to [-1, 1] (:func:`mavaug.mavlink.params.normalise_torque`).
 - :func:`telemetry`: DEBUG_VECT of the law's estimates (:data:`ESTIMATE_VECTS`) and u_a (N m),
   NAMED_VALUE_FLOAT ``mvg_gain`` (engage ramp 0..1), ``mvg_eng``, ``mvg_stale``, ``mvg_fault``
   and, with a DroneCAN ESC listener, ``mvg_dhat1..n`` and ``mvg_dfault``.
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink.params import normalise_torque
 
 ESTIMATE_VECTS = ("alpha1", "alpha2", "lam", "sigma", "omega_hat", "e")
 
@@ -27,17 +28,13 @@ def heartbeat(enc, active: bool = True) -> bytes:
                          M.MAV_STATE_ACTIVE if active else M.MAV_STATE_BOOT)
 
 
-def normalised(u_nm, limit_nm) -> tuple:
-    """``u_nm`` (roll, pitch, yaw) divided by ``limit_nm`` per axis, clipped to [-1, 1]."""
-    x, y, z = u_nm[0] / limit_nm[0], u_nm[1] / limit_nm[1], u_nm[2] / limit_nm[2]
-    return (1.0 if x > 1.0 else (-1.0 if x < -1.0 else x),
-            1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
-            1.0 if z > 1.0 else (-1.0 if z < -1.0 else z))
+#: ``(u_nm, limit_nm) -> tuple``: the wire's torque normalisation (the vehicle's parameter table)
+normalised = normalise_torque
 
 
 def telemetry(enc, aug, t_us: int, esc_status=None) -> tuple:
     """The estimates telemetry of the tick at ``t_us`` (``esc_status``: the ESC listener's)."""
-    est = aug.law.estimates(aug.state)
+    est = aug.estimates()
     frames = []
     for name in ESTIMATE_VECTS:
         v = est.get(name)
@@ -88,6 +85,6 @@ def engage_command(enc, aug, ev: C.CommandLong):
         aug.disengage()
     state = "engaged" if aug.engaged else "disengaged"
     note = (f"mavaug: {state} by command from {ev.sysid}/{ev.compid} "
-            f"(ramp {aug.cfg.ramp_s:g} s)")
+            f"(ramp {aug.ramp_s:g} s)")
     return (enc.command_ack(ev.command, M.MAV_RESULT_ACCEPTED, to, 1 if aug.engaged else 0),
-            enc.statustext(M.MAV_SEVERITY_INFO, f"mavaug: {aug.law.kind} {state}")), note
+            enc.statustext(M.MAV_SEVERITY_INFO, f"mavaug: {aug.kind} {state}")), note

@@ -18,16 +18,14 @@ from dataclasses import dataclass, field
 
 from mavaug.config import VehicleConfig
 from mavaug.mavlink import codec as C
+from mavaug.mavlink.params import is_plausible
 
-#: the vehicle parameters read at connect, and the values a vehicle can have (anything else is
-#: dropped as ``implausible_param`` and the value still awaited; the codec already dropped
-#: NaN / inf): torque limits in (0, 1000] N m, a lockstep flag 0 or 1, a rate in [1, 20000] Hz
-PARAM_PLAUSIBLE = {
-    **{n: (lambda v: 0.0 < v <= 1000.0) for n in C.TORQUE_LIMIT_PARAMS},
-    "SIM_LOCKSTEP": lambda v: v in (0.0, 1.0),
-    "SIM_RATE_HZ": lambda v: 1.0 <= v <= 20000.0,
-}
+#: the vehicle parameters read at connect
 CONNECT_PARAMS = (*C.TORQUE_LIMIT_PARAMS, "SIM_LOCKSTEP", "SIM_RATE_HZ")
+#: name -> test of a value read at connect: the values a vehicle can hold, from the parameter
+#: table (torque limits in (0, 1000] N m, a lockstep flag 0 or 1, a rate in [1, 20000] Hz).
+#: Anything else is dropped as ``implausible_param`` and the value still awaited.
+PARAM_PLAUSIBLE = {n: (lambda v, n=n: is_plausible(n, v)) for n in CONNECT_PARAMS}
 _AXES = ("x", "y", "z")
 
 

@@ -278,7 +278,7 @@ class Companion:
                                               self.csv, self.recorder, self.esc)
         want_log = csv is not None or rec is not None
         hist = st.latency_hist_us
-        poll, receive, take_status = ses.poll, ses.receive, ses.take_status
+        poll, receive, notes = ses.poll, ses.receive, ses.notes
         t_start = monotonic()
         end = None if duration_s is None else t_start + duration_s
         next_until = t_start + 0.2
@@ -296,7 +296,7 @@ class Companion:
             sends = poll(now)
             if sends:
                 self._emit(sends)
-            status = take_status()
+            status = ses.status
             if status is not None:
                 win_lat.sort()
                 if not self.quiet:
@@ -306,7 +306,7 @@ class Companion:
                 for w in (tlog, csv):
                     if w is not None:
                         w.flush()
-            if ses.notes:
+            if notes:
                 self._print_notes()
             if ses.done or (end is not None and now >= end):
                 break
@@ -315,7 +315,7 @@ class Companion:
                 if until():
                     break
             # -- receive (what is already waiting is never stale) ----------------------------
-            got = link.recv(ses.timeout_s(now))
+            got = link.recv(ses.wait_s)
             if got is None:
                 continue
             t_rx = monotonic_ns()
@@ -330,14 +330,15 @@ class Companion:
             if not samples:
                 continue
             for o in receive(samples, addr, t_rx * 1e-9):
-                if not o.answer:
+                frames, to, _, is_answer = o
+                if not is_answer:
                     self._emit((o,))
                     continue
-                answer = o.frames[0]
+                answer = frames[0]
                 t_tx = monotonic_ns()  # the answer is ready: latency up to the send call
-                link.sendto(answer, o.to)
+                link.sendto(answer, to)
                 lat_us = (t_tx - t_rx) / 1000.0
-                hist[min(20000, int(lat_us))] += 1
+                hist[int(lat_us) if lat_us < 20000.0 else 20000] += 1
                 win_lat.append(lat_us)
                 if esc is not None:
                     esc.poll(ses.last_t_us * 1e-6)
@@ -349,7 +350,7 @@ class Companion:
                         csv.row(tick.csv_row(lat_us))
                     if rec is not None:
                         rec.add(tick)
-            if ses.notes:
+            if notes:
                 self._print_notes()
         # -- finish ----------------------------------------------------------------------------
         st.wall_s = monotonic() - t_start

@@ -4,7 +4,7 @@ No socket, file, clock, signal or print. The runner reads the socket and the clo
 and calls :meth:`CompanionSession.receive` with the samples of one datagram (where from, when),
 and :meth:`CompanionSession.poll` with the time once per turn of its loop; it sends the
 :class:`Outgoing` items they return, in order. What it logs or prints is read apart:
-:meth:`~CompanionSession.last_tick`, :meth:`~CompanionSession.take_status`,
+:meth:`~CompanionSession.last_tick`, :attr:`~CompanionSession.status`,
 :attr:`~CompanionSession.notes`. A unit test drives it the same way with a fake clock.
 
 The protocol (docs/DESIGN.md section 3): a tick is complete when HIGHRES_IMU and
@@ -37,7 +37,6 @@ GCS_MAX = 8
 MAX_WAIT_S = 0.05
 _NOTHING = ()
 _NO_TICK = (None, None, None)
-_normalised = F.normalised
 _Imu, _Act, _Att, _Cmd = C.Imu, C.ActuatorTarget, C.Attitude, C.CommandLong
 _SysStatus, _Heartbeat, _StatusText = C.SysStatus, C.Heartbeat, C.StatusText
 
@@ -81,7 +80,7 @@ class CompanionSession:
     lockstep_stale_s : float
         Stale time in lockstep, wall s.
     status_period_s : float
-        Period of :meth:`take_status`, wall s.
+        Period of the :attr:`status` numbers, wall s.
     esc_status : callable() -> dict, optional
         The DroneCAN ESC listener's ``status`` (a read; the runner polls the bus).
     stats : CompanionStats, optional
@@ -113,24 +112,28 @@ class CompanionSession:
         self._plant = info.addr
         self.dt_nom_s = 1.0 / (info.rate_hz or vehicle.control_rate_hz)
         self._dt_us = self.dt_nom_s * 1e6
-        self.stale_s = lockstep_stale_s if info.lockstep else self.aug.cfg.stale_s
+        self.stale_s = lockstep_stale_s if info.lockstep else self.aug.stale_s
         # telemetry every this many ticks (none: never)
         self._est_every = (max(1, int(round((1.0 / self.dt_nom_s) / estimates_hz)))
                            if estimates_hz > 0 else float("inf"))
         self.status_period_s = status_period_s
-        self._pend = _NO_TICK            # the tick being assembled: time_usec, omega, u_b norm
-        self._euler = (0.0, 0.0, 0.0)
-        self.last_t_us: int | None = None                       # the last tick answered
+        #: set by :meth:`poll`: the status numbers when it ended a status period, else None
+        self.status: StatusNumbers | None = None
+        #: set by :meth:`poll`: how long the runner may wait for a datagram, s
+        self.wait_s = MAX_WAIT_S
+        #: the last tick answered (vehicle time, us)
+        self.last_t_us: int | None = None
         self._last_answer = None
-        self._last_io = None                                    # its omega, u_b, u_a
-        self._last_fresh_s = 0.0
-        self._stale_next_s = None
+        self._last_io = None             # that tick's omega, u_b (N m), u_a (N m)
+        self._pend = _NO_TICK            # the tick being assembled: time_usec, omega, u_b norm
+        self._euler = (0.0, 0.0, 0.0)    # the last ATTITUDE (logged, not used)
+        self._last_fresh_s = 0.0         # wall time of the last fresh tick
+        self._stale_next_s = None        # wall time of the next stale step, while stale
         self._after_duplicate = False
-        self._telemetry_t_us = None
-        self._next_hb_s = self._next_status_s = 0.0
+        self._telemetry_t_us = None      # the tick whose telemetry the next poll sends
+        self._next_hb_s = self._next_status_s = self._next_timer_s = 0.0
         self._win = (0.0, 0, 0)          # the status period: start, ticks and missed then
-        self._status = None
-        self._gcs: dict = {}                                    # addr -> last heard, s
+        self._gcs: dict = {}             # ground stations heard directly: addr -> wall s
         self._stop_requested = False
         self._stopping_deadline_s = None
 
@@ -139,7 +142,7 @@ class CompanionSession:
 
     def open(self, now_s: float) -> list:
         """Start the run at ``now_s``: the timers start, and the HEARTBEAT that says ACTIVE."""
-        self._last_fresh_s = self._next_hb_s = now_s
+        self._last_fresh_s = self._next_hb_s = self._next_timer_s = now_s
         self._next_status_s = now_s + self.status_period_s
         self._win = (now_s, self.stats.ticks, self.stats.missed_ticks)
         return [Outgoing((F.heartbeat(self.enc),), self._plant)]
@@ -147,14 +150,6 @@ class CompanionSession:
     def request_stop(self) -> None:
         """Disengage with the ramp at the next :meth:`poll`, then be :attr:`done`."""
         self._stop_requested = True
-
-    def timeout_s(self, now_s: float) -> float:
-        """How long the runner may wait for a datagram before it must :meth:`poll` again."""
-        if self.last_t_us is None:
-            return MAX_WAIT_S
-        due = self._stale_next_s if self._stale_next_s is not None \
-            else self._last_fresh_s + self.stale_s
-        return max(0.0, min(due - now_s, MAX_WAIT_S))
 
     def receive(self, samples, addr, now_s: float) -> list:
         """The samples of one datagram from ``addr``, arrived at ``now_s``; what to send back.
@@ -219,7 +214,11 @@ class CompanionSession:
         l0, l1, l2 = self._lim
         u_b = (ubn[0] * l0, ubn[1] * l1, ubn[2] * l2)
         u_a = self.aug.step(t_us * 1e-6, omega, u_b)
-        answer = self.enc.set_actuator_control_target(t_us, _normalised(u_a, self._lim))
+        x, y, z = u_a[0] / l0, u_a[1] / l1, u_a[2] / l2     # params.normalise_torque, inline
+        answer = self.enc.set_actuator_control_target(t_us, (
+            1.0 if x > 1.0 else (-1.0 if x < -1.0 else x),
+            1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
+            1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)))
         out.append(Outgoing((answer,), plant, True, True))
         self._last_answer = answer
         self.last_t_us = t_us
@@ -235,28 +234,39 @@ class CompanionSession:
         """The timers at ``now_s``; what to send (often nothing).
 
         In order: the telemetry of the tick just answered, a stale step, the 1 Hz heartbeat,
-        the status numbers (:meth:`take_status`), the stop's disengage and ramp-out.
+        the end of a status period (:attr:`status`), the stop's disengage and ramp-out. Then
+        :attr:`wait_s` says how long the runner may wait for a datagram before it polls again.
         """
         out = None
+        self.status = None
         if self._telemetry_t_us is not None:
             out = [Outgoing(F.telemetry(self.enc, self.aug, self._telemetry_t_us,
                                         self.esc_status), self._plant)]
             self._telemetry_t_us = None
+        last = self.last_t_us
         if self._after_duplicate:  # a repeated tick is neither fresh input nor a stale check
             self._after_duplicate = False
-        elif self.last_t_us is not None and now_s - self._last_fresh_s >= self.stale_s:
+        elif last is not None and now_s - self._last_fresh_s >= self.stale_s:
             out = self._stale_step(now_s, out)
-        if now_s >= self._next_hb_s:
-            hb = F.heartbeat(self.enc)
-            out = out if out is not None else []
-            out.append(Outgoing((hb,), self._plant))
-            out.extend(Outgoing((hb,), a, False) for a in self._live_gcs(now_s))
-            self._next_hb_s = now_s + 1.0
-        if now_s >= self._next_status_s:
-            self._status = self._status_numbers(now_s)
-            self._next_status_s = now_s + self.status_period_s
+        if now_s >= self._next_timer_s:
+            if now_s >= self._next_hb_s:
+                hb = F.heartbeat(self.enc)
+                out = out if out is not None else []
+                out.append(Outgoing((hb,), self._plant))
+                out.extend(Outgoing((hb,), a, False) for a in self._live_gcs(now_s))
+                self._next_hb_s = now_s + 1.0
+            if now_s >= self._next_status_s:
+                self.status = self._status_numbers(now_s)
+                self._next_status_s = now_s + self.status_period_s
+            self._next_timer_s = min(self._next_hb_s, self._next_status_s)
         if self._stop_requested:
             self._ramp_out(now_s)
+        if last is None:
+            self.wait_s = MAX_WAIT_S
+        else:  # until the next stale step is due
+            nxt = self._stale_next_s
+            w = (nxt if nxt is not None else self._last_fresh_s + self.stale_s) - now_s
+            self.wait_s = MAX_WAIT_S if w > MAX_WAIT_S else (w if w > 0.0 else 0.0)
         return out if out is not None else _NOTHING
 
     # ------------------------------------------------------------------------------------------
@@ -268,17 +278,12 @@ class CompanionSession:
         omega, u_b, u_a = self._last_io
         return TickLog(self.last_t_us, omega, u_b, u_a, self._euler,
                        aug.engaged, aug.gain, aug.stale, aug.fault_latched,
-                       self.stats.stale_events, aug.law.estimates(aug.state),
+                       self.stats.stale_events, aug.estimates(),
                        self.esc_status() if self.esc_status is not None else None)
-
-    def take_status(self) -> StatusNumbers | None:
-        """The status numbers of the period that ended at the last :meth:`poll`, once."""
-        s, self._status = self._status, None
-        return s
 
     def estimate_names(self) -> list:
         """The law's estimates, in the order of the CSV columns."""
-        return list(self.aug.law.estimates(self.aug.state))
+        return list(self.aug.estimates())
 
     # ------------------------------------------------------------------------------------------
     # inside
@@ -301,7 +306,7 @@ class CompanionSession:
         aug = self.aug
         if self._stopping_deadline_s is None:
             aug.disengage()
-            self._stopping_deadline_s = now_s + aug.cfg.ramp_s + 1.0
+            self._stopping_deadline_s = now_s + aug.ramp_s + 1.0
             self.notes.append("mavaug: stop requested: disengaging with the ramp")
         ua = aug.u_a_nm
         if (ua[0] == 0.0 and ua[1] == 0.0 and ua[2] == 0.0 and aug.gain == 0.0) \

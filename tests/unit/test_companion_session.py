@@ -133,8 +133,10 @@ def test_a_gap_counts_the_missed_ticks(scenario):
         assert _set_act(ans).time_usec == t_us
     assert ses.stats.missed_ticks == 3 and ses.stats.ticks == 4
     ses.poll(1.0)
-    s = ses.take_status()
-    assert s.missed == 3 and s.rate_hz == pytest.approx(4.0) and ses.take_status() is None
+    s = ses.status
+    assert s.missed == 3 and s.rate_hz == pytest.approx(4.0)
+    ses.poll(1.001)
+    assert ses.status is None                         # once per period
 
 
 def test_time_going_backwards_is_a_vehicle_restart_with_a_fresh_augmenter(scenario):
@@ -156,7 +158,7 @@ def test_no_tick_for_the_stale_time_fades_u_a_to_zero_at_the_rate_limit(scenario
     answers, t_last_wall = _fly(ses, 1, 400, now0=1.0)
     u0, u0_nm = _set_act(answers[-1]).torque_norm[1], ses.aug.u_a_nm[1]
     assert u0 < -0.05                                  # the law holds a real u_a
-    assert ses.timeout_s(t_last_wall + 0.001) == pytest.approx(0.004)
+    assert ses.poll(t_last_wall + 0.001) == () and ses.wait_s == pytest.approx(0.004)
     assert ses.poll(t_last_wall + 0.0049) == ()        # not yet stale
     assert ses.stats.stale_events == 0
     fade, now = [], t_last_wall + 0.0051
