@@ -56,11 +56,11 @@ class LockstepClock:
         deadline = t0 + s.cfg.lockstep_timeout_s
         busy = monotonic() - t0
         poller = ep.poller
-        while not s.echo_ready:
+        while not s.echo_ready and not ep._stop:   # SIGINT ends the wait, not the timeout
             left = deadline - monotonic()
             if left <= 0.0:
                 break
-            ready = poller.wait(left)
+            ready = poller.wait(min(left, 0.1))  # select resumes after a signal (PEP 475)
             if ready:
                 ep._drain(ready, until_echo=True, deadline=deadline)
         s.add_busy(busy)
@@ -295,6 +295,9 @@ class PlantEndpoint:
         tick = self.plant.tick
         self._execute(s.begin_tick(now), now)
         resumed = self.clock.wait(now, tick)
+        if self._stop and self.cfg.lockstep and s.companion_live() and not s.echo_ready:
+            return   # stopped while waiting for the echo: the run ends before this tick, not
+            # with a tick counted as a miss
         res = s.end_tick(resumed, with_row=self.csv is not None)
         if self.can_bus is not None:
             self.can_bus.service()

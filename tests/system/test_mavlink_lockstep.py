@@ -97,9 +97,9 @@ def test_sigkill_then_restart_in_lockstep_engages_again_without_a_torque_step(pr
     k_gap = np.flatnonzero((t > 9.0) & (valid == 0))
     assert len(k_gap) > 0
     k_back = int(np.flatnonzero((valid == 1) & (t > t[k_gap[0]]))[0])
-    # the death, the baseline alone in between, the handover and the ramp-in: no step of the
-    # applied u_a above 1 % of the 2 N m limit; in lockstep every tick counts
-    assert ua[k_back - 1] == 0.0                              # u_b alone before it came back
+    # the death, the ramp towards the baseline alone, the handover and the ramp-in (from
+    # wherever the ramp out had got to): no step of the applied u_a above 1 % of the 2 N m
+    # limit; in lockstep every tick counts
     ramp = slice(k_gap[0] - 1, k_back + 1000)
     assert np.max(np.abs(np.diff(ua[ramp]))) <= 0.01 * 2.0 + 1e-6
     assert np.all(valid[k_back:] == 1)                        # lockstep again: no misses
