@@ -1,6 +1,6 @@
 """The companion's tick path in this process, with no socket: per-tick cost, with a calibration.
 
-    python benchmarks/bench_session.py [--ticks 10000] [--repeats 5] [--json]
+    python benchmarks/bench_session.py [--ticks 10000] [--repeats 5] [--json] [--baseline FILE]
 
 Each figure is the best of ``--repeats`` runs of ``--ticks`` lockstep ticks (the paper-load
 vehicle at 500 Hz, L1 engaged, no logs), in microseconds of this process's CPU time per tick:
@@ -17,6 +17,7 @@ vehicle at 500 Hz, L1 engaged, no logs), in microseconds of this process's CPU t
    link whose far end answers like ``sitl-plant --lockstep``: each answer releases the next
    tick's datagram (HIGHRES_IMU, ATTITUDE, ATTITUDE_QUATERNION, ACTUATOR_CONTROL_TARGET). This is
    the whole tick path of the runtime but the socket calls: decode, session, encode, the loop.
+5. ``baseline`` (with ``--baseline FILE``): the same for the ``Companion`` of another file.
 
 The in-memory plant's own work (a deque pop and a message id per answer) is included in 4.
 """
@@ -24,6 +25,7 @@ The in-memory plant's own work (a deque pop and a message id per answer) is incl
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
 import os
@@ -184,12 +186,12 @@ def bench_session(sc, datagrams) -> float | None:
     return dt / len(samples) * 1e6
 
 
-def bench_runner(sc, datagrams) -> float:
+def bench_runner(sc, datagrams, companion=Companion) -> float:
     lim = tuple(sc.vehicle.torque_limit_nm)
     params = {**dict(zip(C.TORQUE_LIMIT_PARAMS, lim)), "SIM_LOCKSTEP": 1.0,
               "SIM_RATE_HZ": sc.vehicle.control_rate_hz}
     link = InMemoryPlantLink(datagrams, params)
-    comp = Companion(link, law_for("l1", sc), sc.vehicle, quiet=True, out=lambda s: None)
+    comp = companion(link, law_for("l1", sc), sc.vehicle, quiet=True, out=lambda s: None)
     comp.connect(5.0)
     comp.run(until=lambda: link.done)
     comp.close()
@@ -202,10 +204,16 @@ def main():
     ap.add_argument("--ticks", type=int, default=10_000)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--baseline", metavar="FILE",
+                    help="A Python file with another Companion (e.g. `git show REV:mavaug/"
+                         "companion.py > old.py`): its runner is timed too, interleaved in this "
+                         "process (between processes the spread on this machine is larger than "
+                         "a few percent)")
     a = ap.parse_args()
+    baseline = _load_companion(a.baseline) if a.baseline else None
     sc = load_scenario("paper-load")
     datagrams = tick_datagrams(a.ticks, sc.vehicle.torque_limit_nm)
-    runs = {"calibration": [], "augmenter": [], "session": [], "runner": []}
+    runs = {"calibration": [], "augmenter": [], "session": [], "runner": [], "baseline": []}
     for _ in range(a.repeats):  # interleaved, so a slow spell hits every figure alike
         runs["calibration"].append(calibration_ns())
         runs["augmenter"].append(bench_augmenter(sc, a.ticks))
@@ -213,6 +221,8 @@ def main():
         if s is not None:
             runs["session"].append(s)
         runs["runner"].append(bench_runner(sc, datagrams))
+        if baseline is not None:
+            runs["baseline"].append(bench_runner(sc, datagrams, baseline))
     best = {k: min(v) for k, v in runs.items() if v}
     calib = best["calibration"]
     res = {"ticks": a.ticks, "repeats": a.repeats, "calibration_ns_per_iter": calib,
@@ -225,12 +235,27 @@ def main():
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; best of "
           f"{a.repeats} x {a.ticks} lockstep ticks, L1 engaged, no logs")
     print(f"  calibration  {calib:7.1f} ns per plain-float loop iteration")
-    for k in ("augmenter", "session", "runner"):
+    for k in ("augmenter", "session", "runner", "baseline"):
         if k in best:
             print(f"  {k:<11} {best[k]:7.2f} us per tick  = {best[k] * 1000.0 / calib:6.0f} "
                   f"calibration iterations")
-        else:
+        elif k == "session":
             print(f"  {k:<11}     n/a (no mavaug.companion.session in this tree)")
+    if "baseline" in best:
+        print(f"  runner - baseline {best['runner'] - best['baseline']:+.2f} us per tick (best "
+              f"of each); medians {_median(runs['runner']) - _median(runs['baseline']):+.2f}")
+
+
+def _median(v) -> float:
+    return sorted(v)[len(v) // 2]
+
+
+def _load_companion(path):
+    spec = importlib.util.spec_from_file_location("baseline_companion", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod.Companion
 
 
 if __name__ == "__main__":

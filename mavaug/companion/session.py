@@ -112,6 +112,7 @@ class CompanionSession:
         self._plant = info.addr
         self.dt_nom_s = 1.0 / (info.rate_hz or vehicle.control_rate_hz)
         self._dt_us = self.dt_nom_s * 1e6
+        self._gap_us = 1.5 * self._dt_us  # a tick later than this after the last: a gap
         self.stale_s = lockstep_stale_s if info.lockstep else self.aug.stale_s
         # telemetry every this many ticks (none: never)
         self._est_every = (max(1, int(round((1.0 / self.dt_nom_s) / estimates_hz)))
@@ -209,7 +210,7 @@ class CompanionSession:
                 self.notes.append("mavaug: vehicle time went backwards: vehicle restarted; "
                                   "resetting the augmenter")
                 self.aug = Augmenter(self.law_file, self.vehicle, engaged=self.aug.engaged)
-            elif t_us - last > 1.5 * self._dt_us:
+            elif t_us - last > self._gap_us:
                 st.missed_ticks += int(round((t_us - last) / self._dt_us)) - 1
         l0, l1, l2 = self._lim
         u_b = (ubn[0] * l0, ubn[1] * l1, ubn[2] * l2)
