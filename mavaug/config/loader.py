@@ -12,12 +12,19 @@ fields. The underscored helpers are shared by the schema modules of this package
 
 Files are found by :func:`resolve`: a path, or a name in the bundled ``configs/``
 (:data:`CONFIG_DIR`).
+
+Limits, so that no file can make a program hang or crash instead of answering with one line: a
+file holds at most :data:`MAX_FILE_BYTES` (1 MiB; the bundled ones hold a few KiB), tables and
+arrays nest at most :data:`MAX_DEPTH` levels (the schemas use 3), and an error message shows at
+most :data:`VALUE_CHARS` characters of a value (a longer one is cut and its length given).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import reprlib
 import tomllib
 import typing
 from dataclasses import field
@@ -61,12 +68,54 @@ CONFIG_DIR = config_dir()
 Vec3 = tuple[float, float, float]
 
 
+#: the largest config file read, bytes (1 MiB)
+MAX_FILE_BYTES = 1 << 20
+#: tables and arrays nested at most this deep (``[law.gamma]`` is 2 levels, ``[[events]]`` 2)
+MAX_DEPTH = 16
+#: characters of a value shown at most in an error message
+VALUE_CHARS = 80
+#: characters of a file name or key shown at most in an error message
+NAME_CHARS = 200
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxdict, _REPR.maxlist, _REPR.maxtuple = 3, 6, 6, 6
+_REPR.maxstring = _REPR.maxother = VALUE_CHARS
+
+
+def shown(value, limit: int = VALUE_CHARS) -> str:
+    """``value`` as an error message shows it: its repr (control characters escaped), cut to
+    ``limit`` characters with ``... (N characters)`` (a string) or ``... (N items)`` (a list or
+    table) when longer. Never builds the full repr of a large or deeply nested value."""
+    if isinstance(value, str):
+        if len(value) <= limit:
+            return repr(value)
+        return f"{value[:limit]!r}... ({len(value)} characters)"
+    text = _REPR.repr(value)
+    if len(text) <= limit:
+        return text
+    size = f" ({len(value)} items)" if isinstance(value, (list, tuple, dict)) else ""
+    return text[:limit] + "..." + size
+
+
+def _name(text: str) -> str:
+    """A file name or key path for a message: printable, at most :data:`NAME_CHARS`."""
+    text = str(text)
+    if len(text) <= NAME_CHARS and text.isprintable():
+        return text
+    body = repr(text[:NAME_CHARS])[1:-1]
+    return body + (f"... ({len(text)} characters)" if len(text) > NAME_CHARS else "")
+
+
 class ConfigError(ValueError):
-    """A configuration file, key or value is not allowed."""
+    """A configuration file, key or value is not allowed.
+
+    The message is one line: the file, the key, the value (see :func:`shown`) and what is
+    allowed; ``file``, ``key`` and ``value`` keep what was given, in full.
+    """
 
     def __init__(self, file: str, key: str, value: object, allowed: str):
         self.file, self.key, self.value, self.allowed = file, key, value, allowed
-        super().__init__(f"{file}: key '{key}' = {value!r}: {allowed}")
+        super().__init__(f"{_name(file)}: key '{_name(key)}' = {shown(value)}: {allowed}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -196,15 +245,87 @@ def _k(prefix, name):
 
 
 def _read_toml(path: Path) -> dict:
+    """The TOML table of ``path``, within the limits (:data:`MAX_FILE_BYTES`,
+    :data:`MAX_DEPTH`); every failure is a :class:`ConfigError`."""
+    f = str(path)
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            data = fh.read(MAX_FILE_BYTES + 1)
+            if len(data) > MAX_FILE_BYTES:
+                size = os.fstat(fh.fileno()).st_size
+                raise ConfigError(f, "<file>", f"{max(size, len(data))} bytes",
+                                  f"a config file may hold at most {MAX_FILE_BYTES} bytes (1 MiB)")
     except FileNotFoundError:
-        raise ConfigError(str(path), "<file>", str(path), "file not found") from None
+        raise ConfigError(f, "<file>", f, "file not found") from None
     except OSError as exc:
-        raise ConfigError(str(path), "<file>", str(path), f"cannot read: {exc.strerror}") from None
+        raise ConfigError(f, "<file>", f, f"cannot read: {exc.strerror}") from None
+    try:
+        raw = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f, "<file>", f, f"not valid TOML: not UTF-8 at byte {exc.start}") \
+            from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(path), "<file>", str(path), f"not valid TOML: {exc}") from None
+        raise ConfigError(f, "<file>", f, f"not valid TOML: {exc}") from None
+    except RecursionError:
+        line, key = _deep_line(data.decode("utf-8"))
+        raise ConfigError(f, key or "<file>", f"line {line}" if line else "?", _TOO_DEEP) \
+            from None
+    deep = _too_deep(raw)
+    if deep is not None:
+        raise ConfigError(f, deep[0], deep[1], _TOO_DEEP)
+    return raw
+
+
+_TOO_DEEP = (f"nested deeper than {MAX_DEPTH} levels; allowed: tables and arrays nested at most "
+             f"{MAX_DEPTH} levels deep")
+
+
+def _too_deep(raw: dict, bound: int = MAX_DEPTH):
+    """(key path, value) of a table or array nested deeper than ``bound``, or None. Iterative:
+    a file nested hundreds of levels deep costs no recursion."""
+    stack = [(raw, "", 0)]
+    while stack:
+        node, path, depth = stack.pop()
+        items = node.items() if isinstance(node, dict) else enumerate(node)
+        for k, v in items:
+            if isinstance(v, (dict, list)):
+                p = f"{path}[{k}]" if isinstance(node, list) else (f"{path}.{k}" if path else k)
+                if depth + 1 > bound:
+                    return p, v
+                stack.append((v, p, depth + 1))
+    return None
+
+
+def _deep_line(text: str, bound: int = MAX_DEPTH):
+    """(line, top-level key) where ``[`` / ``{`` outside strings and comments first nest deeper
+    than ``bound``: where to look in a file too deep for the TOML parser itself."""
+    depth, line, key, start, i, n = 0, 1, None, 0, 0, len(text)
+    while i < n:
+        c = text[i]
+        if c == "\n":
+            line, start = line + 1, i + 1
+        elif c == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        elif c in "\"'":
+            q = c * 3 if text.startswith(c * 3, i) else c
+            j = i + len(q)
+            while j < n and not text.startswith(q, j):
+                j += 2 if (c == '"' and text[j] == "\\") else 1
+            line += text.count("\n", i, j)
+            i = j + len(q)
+            continue
+        elif c == "=" and depth == 0:
+            key = text[start:i].strip() or None
+        elif c in "[{":
+            depth += 1
+            if depth > bound:
+                return line, key
+        elif c in "]}":
+            depth = max(0, depth - 1)
+        i += 1
+    return None, key
 
 
 def _merge(base: dict, over: dict) -> dict:

@@ -13,6 +13,10 @@ from pathlib import Path
 from mavaug.config.loader import ConfigError, _build, _f, _only, _read_toml, resolve
 from mavaug.config.vehicle import VehicleConfig, load_vehicle
 
+#: events a scenario may hold at most (the paper's scenarios hold one or two); more would only
+#: make a run slow to load and to replay, never a different experiment
+MAX_EVENTS = 10_000
+
 
 @dataclass(frozen=True)
 class ReferenceConfig:
@@ -91,12 +95,18 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     path = resolve(name_or_path)
     raw = _read_toml(path)
     _only(path, raw, "scenario", "reference", "events", "vehicle_overrides")
-    data = dict(raw.get("scenario", {}))
+    data = raw.get("scenario", {})
+    if not isinstance(data, dict):
+        raise ConfigError(str(path), "scenario", data, "expected a [scenario] table")
+    data = dict(data)
     for k in ("reference", "events", "vehicle_overrides"):
         if k in raw:
             data[k] = raw[k]
     if "events" in data and not isinstance(data["events"], list):
         raise ConfigError(str(path), "events", data["events"], "expected [[events]] tables")
+    if len(data.get("events", ())) > MAX_EVENTS:
+        raise ConfigError(str(path), "events", f"{len(data['events'])} events",
+                          f"allowed: at most {MAX_EVENTS} events in a scenario")
     cfg = _build(str(path), "", data, ScenarioConfig)
     vpath = resolve(cfg.vehicle, path.parent)
     try:

@@ -113,5 +113,8 @@ def load_vehicle(path: str | Path, overrides: dict | None = None) -> VehicleConf
     path = resolve(path)
     raw = _read_toml(path)
     _only(path, raw, "vehicle")
-    data = _merge(raw.get("vehicle", {}), overrides or {})
+    base = raw.get("vehicle", {})
+    if not isinstance(base, dict):
+        raise ConfigError(str(path), "vehicle", base, "expected a [vehicle] table")
+    data = _merge(base, overrides or {})
     return _build(str(path), "vehicle", data, VehicleConfig)

@@ -150,7 +150,7 @@ def test_value_out_of_range_names_the_range(tmp_path):
     exc = _error(load_law, p)
     assert exc.key == "law.l_gain_1_s"
     assert exc.value == 5.0
-    assert "(-inf, 0.0)" in exc.allowed
+    assert "[-10000.0, 0.0)" in exc.allowed
 
 
 def test_bound_with_lower_end_above_upper_end(tmp_path):
@@ -280,3 +280,131 @@ def test_cli_console_script_bad_file_exits_2_without_traceback(tmp_path):
     assert "Traceback" not in res.stderr + res.stdout
     assert len(res.stderr.strip().splitlines()) == 1
     assert "duration_s" in res.stderr
+
+
+# --------------------------------------------------------------------------------------------
+# the caps: size, nesting, events, the value shown, the law's ranges
+
+
+def test_a_file_over_the_size_cap_is_refused_with_its_size(tmp_path):
+    from mavaug.config.loader import MAX_FILE_BYTES
+    p = _write(tmp_path, "huge.toml", "[scenario]\nname = '" + "x" * MAX_FILE_BYTES + "'\n")
+    exc = _error(load_scenario, p)
+    assert exc.key == "<file>"
+    assert f"{p.stat().st_size} bytes" in str(exc) and str(MAX_FILE_BYTES) in exc.allowed
+
+
+def test_a_file_at_the_size_cap_still_loads(tmp_path):
+    from mavaug.config.loader import MAX_FILE_BYTES
+    text = (CONFIG_DIR / "paper-load.toml").read_text()
+    p = _write(tmp_path, "padded.toml", text + "#" * (MAX_FILE_BYTES - len(text) - 1) + "\n")
+    assert p.stat().st_size == MAX_FILE_BYTES
+    assert load_scenario(p).config.name == "paper-load"
+
+
+@pytest.mark.parametrize("text, key", [
+    ("[" + ".".join(["a"] * 600) + "]\nx = 1\n", "a." * 16 + "a"),      # headers: parsed
+    ("a = " + "{b = " * 600 + "1" + "}" * 600 + "\n", "a"),             # inline: the parser's
+    ("a = " + "[" * 600 + "1" + "]" * 600 + "\n", "a"),                 # own recursion
+    ("a = " + "[" * 17 + "1" + "]" * 17 + "\n", "a" + "[0]" * 16),
+], ids=["headers", "inline-tables", "arrays", "17-arrays"])
+def test_nesting_deeper_than_the_cap_is_refused_with_the_key_path(tmp_path, text, key):
+    from mavaug.config.loader import MAX_DEPTH
+    p = _write(tmp_path, "deep.toml", text)
+    for load in (load_scenario, load_law, load_vehicle):
+        exc = _error(load, p)
+        assert exc.key == key
+        assert f"nested deeper than {MAX_DEPTH} levels" in exc.allowed
+        assert len(str(exc)) < 600
+
+
+def test_nesting_at_the_cap_is_not_refused_for_depth(tmp_path):
+    p = _write(tmp_path, "deep.toml", "a = " + "[" * 16 + "1" + "]" * 16 + "\n")
+    exc = _error(load_scenario, p)
+    assert exc.key == "a" and "unknown table" in exc.allowed
+
+
+def test_more_events_than_the_cap_are_refused_with_the_cap(tmp_path):
+    from mavaug.config.scenario import MAX_EVENTS
+    head = "[scenario]\nduration_s = 20.0\n"
+    p = _write(tmp_path, "many.toml", head + "events = [" + ", ".join(["{}"] * (MAX_EVENTS + 1))
+               + "]\n")
+    exc = _error(load_scenario, p)
+    assert exc.key == "events" and exc.value == f"{MAX_EVENTS + 1} events"
+    assert f"at most {MAX_EVENTS} events" in exc.allowed
+    ok = _write(tmp_path, "cap.toml", head + "events = [" + ", ".join(["{}"] * MAX_EVENTS) + "]\n")
+    assert len(load_scenario(ok).config.events) == MAX_EVENTS
+
+
+def test_a_long_value_is_cut_in_the_message_with_its_length(tmp_path):
+    from mavaug.config.loader import VALUE_CHARS
+    p = _write(tmp_path, "long.toml", "[scenario]\nkind = '" + "x" * 500_000 + "'\n")
+    exc = _error(load_scenario, p)
+    assert exc.value == "x" * 500_000                        # kept in full on the exception
+    msg = str(exc)
+    assert "x" * VALUE_CHARS in msg and "x" * (VALUE_CHARS + 1) not in msg
+    assert "... (500000 characters)" in msg and len(msg) < 400
+
+
+def test_control_characters_in_a_value_or_key_are_escaped_in_the_message(tmp_path):
+    p = _write(tmp_path, "esc.toml", '[scenario]\n"k\\u001b[2J" = "v\\u001b]0;x\\u0007"\n')
+    with pytest.raises(ConfigError) as ei:
+        load_scenario(p)
+    assert ei.value.key == "k\x1b[2J"                       # kept as given on the exception
+    msg = str(ei.value)
+    assert "\x1b" not in msg and "\x07" not in msg
+    assert "\\x1b[2J" in msg and "\\x07" in msg
+
+
+@pytest.mark.parametrize("value", [[list(range(100_000))], {"a": {"b": {"c": {"d": 1}}}}])
+def test_a_large_or_nested_value_is_shown_short(value):
+    from mavaug.config.loader import shown
+    text = shown(value)
+    assert len(text) <= 100
+
+
+def test_gamma_beyond_its_range_is_refused(tmp_path):
+    from mavaug.config.law import GAMMA_MAX
+    p = _write(tmp_path, "law.toml", _set(GOOD_LAW, "sigma", "1e300", "law.gamma"))
+    exc = _error(load_law, p)
+    assert exc.key == "law.gamma.sigma" and exc.value == 1e300
+    assert f"[0.0, {GAMMA_MAX}]" in exc.allowed
+    p = _write(tmp_path, "law.toml", _set(GOOD_LAW, "sigma", str(GAMMA_MAX), "law.gamma"))
+    assert load_law(p).law.gamma.sigma == GAMMA_MAX
+
+
+@pytest.mark.parametrize("key, value, table", [
+    ("k_filter_1_s", "1e300", "law"), ("l_gain_1_s", "-1e300", "law"), ("eps", "1e300", "law"),
+    ("sigma_nm", "[-1e300, 1e300]", "law.bounds"), ("lam", "[0.1, 1e300]", "law.bounds"),
+    ("explode_limit", "1e300", "augmenter"), ("u_a_limit_nm", "[1e300, 2.0, 0.3]", "augmenter"),
+    ("stale_s", "1e300", "augmenter"), ("rate_limit_frac_per_s", "1e300", "augmenter"),
+])
+def test_law_numbers_outside_a_sane_range_are_refused(tmp_path, key, value, table):
+    p = _write(tmp_path, "law.toml", _set(GOOD_LAW, key, value, table))
+    exc = _error(load_law, p)
+    assert exc.key.startswith(f"{table}.{key}") and "allowed: a number in" in exc.allowed
+
+
+def test_the_bundled_law_files_sit_inside_the_ranges():
+    for name in ("l1", "l1-experiment", "mrac"):
+        lf = load_law(name)
+        assert lf.law.gamma.sigma <= 2.0e5
+
+
+@pytest.mark.parametrize("text, key", [("scenario = 5\n", "scenario"),
+                                       ("[scenario]\nevents = 3\n", "events")])
+def test_a_table_that_is_not_a_table_is_named(tmp_path, text, key):
+    exc = _error(load_scenario, _write(tmp_path, "s.toml", text))
+    assert exc.key == key
+
+
+def test_a_vehicle_table_that_is_not_a_table_is_named(tmp_path):
+    exc = _error(load_vehicle, _write(tmp_path, "v.toml", "vehicle = 5\n"))
+    assert exc.key == "vehicle"
+
+
+def test_a_file_that_is_not_utf8_is_named(tmp_path):
+    p = tmp_path / "bin.toml"
+    p.write_bytes(b"[scenario]\nname = '\xff\xfe'\n")
+    exc = _error(load_scenario, p)
+    assert "not valid TOML" in exc.allowed
