@@ -14,6 +14,10 @@ from typing import Callable
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import params as P
 from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink.text import printable
+
+#: characters of a received parameter id shown at most in a log line or STATUSTEXT (16 on the wire)
+NAME_CHARS = 40
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,10 +90,12 @@ class ParamStore:
         return float(self.params[self.index[name]].get())
 
     def set(self, name: str, value: float) -> str | None:
-        """Set ``name``; None when accepted, else why it was rejected (fits a STATUSTEXT)."""
+        """Set ``name``; None when accepted, else why it was rejected (fits a STATUSTEXT; a
+        received name is shown with its control characters escaped, a NaN or inf value is
+        refused as not finite)."""
         i = self.index.get(name)
         if i is None:
-            return f"{name} rejected: unknown parameter"
+            return f"{printable(name, NAME_CHARS)} rejected: unknown parameter"
         q = self.params[i]
         head = f"{name}={value:g} rejected:"
         why = q.spec.refusal(value)
@@ -118,8 +124,8 @@ class ParamStore:
         if tp is C.ParamRequestRead:
             i = ev.param_index if ev.param_index >= 0 else self.index.get(ev.param_id)
             if i is None or not 0 <= i < len(self.params):
-                return [(enc.statustext(M.MAV_SEVERITY_WARNING,
-                                        f"PARAM_REQUEST_READ {ev.param_id}: unknown"),)]
+                return [(enc.statustext(M.MAV_SEVERITY_WARNING, f"PARAM_REQUEST_READ "
+                                        f"{printable(ev.param_id, NAME_CHARS)}: unknown"),)]
             return [(self.value_frame(enc, i),)]
         stats.param_sets += 1  # PARAM_SET
         reason = self.set(ev.param_id, ev.value)

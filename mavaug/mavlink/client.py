@@ -4,6 +4,11 @@ It speaks as :data:`~mavaug.mavlink.codec.GCS` (sysid 255, compid 190). On a ``u
 sends its heartbeat first so the peer learns its address; on a ``udp:`` URL (e.g. the ground
 station port 14550 the SITL sends to) it listens until it hears the vehicle. Requests are
 retried (MAVLink's command protocol: same command, confirmation + 1) until answered or timed out.
+
+Received text is kept as received (``statustexts``, ``heard``); what the client hands out for
+display, the STATUSTEXT reasons of :meth:`GcsClient.set_param`, :meth:`GcsClient.texts_from`
+and the messages of :class:`NoAnswer`, has its control characters escaped
+(:func:`mavaug.mavlink.text.printable`).
 """
 
 from __future__ import annotations
@@ -13,6 +18,10 @@ import math
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
 from mavaug.mavlink.link import UdpLink, monotonic
+from mavaug.mavlink.text import printable
+
+#: characters of a received STATUSTEXT shown at most (the message holds 50)
+TEXT_CHARS = 200
 
 
 class NoAnswer(TimeoutError):
@@ -121,17 +130,26 @@ class GcsClient:
 
     def set_param(self, name: str, value: float, timeout_s: float = 5.0, target=C.PLANT,
                   param_type: int = M.MAV_PARAM_TYPE_REAL32):
-        """PARAM_SET and wait for the PARAM_VALUE of ``name`` (the value the vehicle now holds)."""
+        """PARAM_SET and wait for the PARAM_VALUE of ``name`` (the value the vehicle now holds).
+
+        Returns the PARAM_VALUE and the STATUSTEXTs that came with it (a refusal's reason),
+        made printable."""
         addr = self.addr_of.get(target)
         n0 = len(self.statustexts)
         ev = self._request(lambda _a: self.enc.param_set(target, name, value, param_type),
                            lambda e: type(e) is C.ParamValue and e.param_id == name
                            and (e.sysid, e.compid) == target, timeout_s, addr)
         if ev is None:
-            raise NoAnswer(f"no PARAM_VALUE for {name} from sysid {target[0]} compid {target[1]} "
-                           f"within {timeout_s:g} s")
+            raise NoAnswer(f"no PARAM_VALUE for {printable(name)} from sysid {target[0]} compid "
+                           f"{target[1]} within {timeout_s:g} s")
         self.poll(0.05)  # a rejection's STATUSTEXT may trail the PARAM_VALUE
-        return ev, [s.text for s in self.statustexts[n0:]]
+        return ev, [printable(s.text, TEXT_CHARS) for s in self.statustexts[n0:]]
+
+    def texts_from(self, who, start: int = 0) -> list[str]:
+        """The STATUSTEXTs heard from ``who`` (sysid, compid) since index ``start`` of
+        ``statustexts``, made printable for display."""
+        return [printable(s.text, TEXT_CHARS) for s in self.statustexts[start:]
+                if (s.sysid, s.compid) == tuple(who)]
 
     def get_param(self, name: str, timeout_s: float = 5.0, target=C.PLANT):
         addr = self.addr_of.get(target)
@@ -139,7 +157,7 @@ class GcsClient:
                            lambda e: type(e) is C.ParamValue and e.param_id == name
                            and (e.sysid, e.compid) == target, timeout_s, addr)
         if ev is None:
-            raise NoAnswer(f"no PARAM_VALUE for {name} within {timeout_s:g} s")
+            raise NoAnswer(f"no PARAM_VALUE for {printable(name)} within {timeout_s:g} s")
         return ev
 
     def command(self, target, command: int, params=(), timeout_s: float = 5.0):
@@ -156,7 +174,8 @@ class GcsClient:
 
     def wait_vehicle_time(self, seconds: float, wall_timeout_s: float) -> bool:
         """Wait until the vehicle's clock (HIGHRES_IMU time_usec) advanced ``seconds``; if no
-        telemetry reaches this client, fall back to the wall clock. True if vehicle time was used."""
+        telemetry reaches this client, fall back to the wall clock. True if vehicle time was
+        used."""
         self.poll(0.05)
         start_us = self.last_time_usec
         end_wall = monotonic() + wall_timeout_s

@@ -2,7 +2,11 @@
 
 Step 7 of the decoder's checks (:mod:`mavaug.mavlink.decoder`): every number finite, inside its
 physical range (the bounds below), quaternions of unit norm, torques normalised, actuator group
-0. A converter raises :class:`InvalidField` for the first field that fails, and the decoder drops
+0. Two values are passed on as sent, for their consumer to refuse and answer: COMMAND_LONG's
+params (NaN is legal MAVLink there) and the value of a PARAM_SET (the vehicle answers every
+PARAM_SET with PARAM_VALUE, a refused one also with a STATUSTEXT giving the reason, "not finite"
+included: a PARAM_SET dropped here would go unanswered and its sender would only time out).
+A converter raises :class:`InvalidField` for the first field that fails, and the decoder drops
 the frame under ``invalid_field``. :data:`CONVERTERS` maps each message id the programs read to
 its converter, which takes a pymavlink message object; :data:`FAST_CONVERTERS` does the same
 for the per-tick messages straight from pymavlink's wire-ordered struct tuple (no message
@@ -95,7 +99,7 @@ def _to_set_act(s, c, m):
 
 
 def _to_param_set(s, c, m):
-    _fin(m.param_value)
+    # not checked here: the vehicle refuses a non-finite value itself and answers it
     return ParamSet(s, c, m.target_system, m.target_component, _text(m.param_id), m.param_value,
                     m.param_type)
 

@@ -4,8 +4,10 @@
 carry (rad/s, m/s^2, rad); torques are normalised to [-1, 1] by the plant's torque limit
 (docs/DESIGN.md section 3). A sample exists only once every field passed validation
 (:mod:`mavaug.mavlink.converters`), so a consumer never sees NaN, inf or an out-of-range value
-(except in ``CommandLong.params``, where NaN is legal MAVLink and the consumer checks what it
-reads).
+(except in ``CommandLong.params``, where NaN is legal MAVLink, and in ``ParamSet.value``, which
+the vehicle must answer even when it refuses it; their consumers check what they read).
+Text fields (``param_id``, ``StatusText.text``, ``name``) are as the peer sent them, control
+characters included: print them through :func:`mavaug.mavlink.text.printable`.
 """
 
 from __future__ import annotations
@@ -84,7 +86,7 @@ class ParamSet:
     target_system: int
     target_component: int
     param_id: str
-    value: float
+    value: float  # as sent, NaN and inf included: the vehicle refuses and answers them
     param_type: int
 
 

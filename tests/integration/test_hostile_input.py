@@ -1,7 +1,8 @@
 """Hostile input at the codec: every flood category is dropped for its own
 reason and counted; a corrupted datagram costs at most itself; NaN, inf, out-of-range values,
 non-unit quaternions and time stamps going backwards, in every field the programs read, never
-come out of the decoder."""
+come out of the decoder, except in the two values their consumer refuses and answers itself
+(COMMAND_LONG's params, a PARAM_SET's value)."""
 
 from __future__ import annotations
 
@@ -232,9 +233,7 @@ def _plant_cases():
             cases.append((f"SET_ACTUATOR_CONTROL_TARGET.controls[{i}]={v}",
                           _set_act(u=_with((0, 0, 0), i, v))))
     cases.append(("SET_ACTUATOR_CONTROL_TARGET.group_mlx=2", _set_act(group=2)))
-    for v in BAD:
-        cases.append((f"PARAM_SET.param_value={v}",
-                      M.MAVLink_param_set_message(1, 1, b"MAVAUG_D2", v, M.MAV_PARAM_TYPE_REAL32)))
+    for v in BAD:  # (a non-finite PARAM_SET decodes: the vehicle refuses and answers it)
         cases.append((f"DEBUG_VECT.y={v}", M.MAVLink_debug_vect_message(b"sigma", 1, 0.0, v, 0.0)))
         cases.append((f"NAMED_VALUE_FLOAT.value={v}",
                       M.MAVLink_named_value_float_message(1, b"mvg_gain", v)))

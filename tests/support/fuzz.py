@@ -18,8 +18,8 @@ wrong_source       valid messages (valid fields) from a sysid/compid the target 
 bad_fields         messages from an allowed source with NaN, inf or out-of-range fields, a
                    group other than 0, or a time stamp behind the run's (``past_us``)
 rejected_values    messages that decode but that the consumer must refuse: PARAM_SET outside
-                   a parameter's range or of a read-only / unknown name (plant), an engage
-                   command whose param1 is not 0 or 1 (companion)
+                   a parameter's range, not finite, or of a read-only / unknown name (plant),
+                   an engage command whose param1 is not 0 or 1 (companion)
 =================  =========================================================================
 
 With a signing key (``key``) there are more, all from allowed sources with valid fields:
@@ -260,9 +260,11 @@ class Hostile:
                     u[1] = 0.1
                 msg = M.MAVLink_set_actuator_control_target_message(t, group, 1, 1, u)
             elif kind == "param_set":
-                mav.srcSystem, mav.srcComponent = C.GCS
-                msg = M.MAVLink_param_set_message(1, 1, b"MAVAUG_D2", r.choice((NAN, INF, -INF)),
-                                                  M.MAV_PARAM_TYPE_REAL32)
+                # a non-finite PARAM_SET decodes (the vehicle refuses and answers it: see
+                # rejected_values); the companion's answer to a routed read does not
+                mav.srcSystem, mav.srcComponent = C.COMPANION
+                msg = M.MAVLink_param_value_message(b"MVG_K", r.choice((NAN, INF, -INF)),
+                                                    M.MAV_PARAM_TYPE_REAL32, 1, 0)
             elif kind == "debug":
                 mav.srcSystem, mav.srcComponent = C.COMPANION
                 msg = M.MAVLink_debug_vect_message(b"sigma", 1, 0.0, r.choice((NAN, INF)), 0.0)
@@ -328,7 +330,12 @@ class Hostile:
                                     ("MAVAUG_LOAD3", r.choice((-5.0, 11.0))),
                                     ("SIM_ENGINE_MUL", 7.0), ("SIM_ENGINE_FAIL", 0.5),
                                     ("TRQ_LIM_P", 99.0), ("SIM_LOCKSTEP", 0.0),
-                                    ("NO_SUCH_PARAM", 1.0)))
+                                    ("NO_SUCH_PARAM", 1.0), ("MAVAUG_D1", NAN)))
+            if not math.isfinite(value):  # our encoder refuses it: pymavlink's own
+                mav = M.MAVLink(None, *C.GCS)
+                mav.seq = self._seq = (self._seq + 1) & 0xFF
+                return M.MAVLink_param_set_message(*C.PLANT, name.encode(), value,
+                                                   M.MAV_PARAM_TYPE_REAL32).pack(mav)
             return (e.param_set(C.PLANT, name, value))
         mav = M.MAVLink(None, *C.GCS)
         mav.seq = self._seq = (self._seq + 1) & 0xFF
