@@ -19,39 +19,38 @@ lets its stream table grow with every forged (link, sysid, compid), and an
 1. unsigned (or MAVLink 1) frame: accepted only for message ids in ``unsigned_ok``;
 2. the signature is recomputed and compared (``hmac.compare_digest``); a mismatch changes
    nothing;
-3. only then the timestamp: strictly above the last one of its stream (link_id, sysid,
-   compid), else a replay; a stream not seen before must not be older than ``new_stream_window_s``
-   before the local wall clock (the MAVLink rule: one minute), nor at or below the highest
-   timestamp of a stream evicted from the table;
-4. the stream table keeps at most ``max_streams`` (64) streams, least recently heard evicted.
-   Only frames with a valid signature ever enter it, so forged frames cannot grow or churn it.
+3. only then the timestamp, against its stream (link_id, sysid, compid): more than a minute
+   ahead of the local wall clock is refused and changes nothing; at or below the stream's floor
+   is a replay; a new stream must not start more than a minute behind the wall clock, nor at or
+   below the highest timestamp of a stream evicted from the table. A frame up to a second ahead
+   of the wall clock raises its stream's floor; one further ahead is accepted but only
+   remembered (the stream's "ahead band"), so a key holder's early timestamp cannot lock the
+   genuine sender out (:class:`Verifier` says what is bounded and how);
+4. the stream table keeps at most ``max_streams`` (64) streams, least recently heard evicted,
+   except the first few streams of each reserved identity (the wire identities), which no flood
+   can evict. Only frames with a valid signature ever enter it;
+5. with a state file (:func:`from_key_file`: ``KEY.rx-SYSID-COMPID``) the table survives a
+   restart, so a frame accepted before it is a replay after it, crashes included.
 
-Key files (:func:`load_key`) and the timestamp clock (:class:`TimestampClock`) are
-:mod:`mavaug.mavlink.signing_keys`; their names are re-exported here.
+Key files (:func:`load_key`), the timestamp clock (:class:`TimestampClock`) and the state files
+are :mod:`mavaug.mavlink.signing_keys`, the verifier :mod:`mavaug.mavlink.signing_verify`; their
+names are re-exported here.
 """
 
 from __future__ import annotations
 
 import hashlib
-import hmac
 import struct
-from collections import OrderedDict
 
 from mavaug.mavlink.framing import crc16
-from mavaug.mavlink.signing_keys import (EPOCH_UNIX_S, KEY_LEN, MAX_TIMESTAMP,  # noqa: F401
-                                         UNITS_PER_S, SigningKeyError, TimestampClock,
+from mavaug.mavlink.signing_keys import (EPOCH_UNIX_S, KEY_LEN, MAX_KEY_FILE_BYTES,  # noqa: F401
+                                         MAX_TIMESTAMP, UNITS_PER_S, KeyFileWarning,
+                                         SigningKeyError, TimestampClock, default_rx_state_path,
                                          default_state_path, load_key, wall_timestamp)
-
-SIG_BLOCK_LEN = 13           # link_id 1 + timestamp 6 + signature 6
-IFLAG_SIGNED = 0x01
-
-# drop reasons (added to the codec's DROP_* reasons)
-DROP_UNSIGNED = "unsigned"
-DROP_UNSIGNED_V1 = "unsigned_mavlink1"
-DROP_BAD_SIGNATURE = "bad_signature"
-DROP_REPLAY = "replay"
-DROP_OLD_STREAM = "old_timestamp"
-DROP_REASONS = (DROP_UNSIGNED, DROP_UNSIGNED_V1, DROP_BAD_SIGNATURE, DROP_REPLAY, DROP_OLD_STREAM)
+from mavaug.mavlink.signing_verify import (DROP_BAD_SIGNATURE, DROP_FUTURE,  # noqa: F401
+                                           DROP_OLD_STREAM, DROP_REASONS, DROP_REPLAY,
+                                           DROP_UNSIGNED, DROP_UNSIGNED_V1, IFLAG_SIGNED,
+                                           RESERVED_IDENTITIES, SIG_BLOCK_LEN, Verifier)
 
 _TS6 = struct.Struct("<IH")  # a 48-bit little-endian integer as low 32 + high 16 bits
 
@@ -118,121 +117,45 @@ class Signer:
         return f"Signer(link_id={self.link_id}, signed={self.signed})"
 
 
-# --------------------------------------------------------------------------------------------
-# verifying
-
-
-class Verifier:
-    """Checks incoming frames against one key: verify first, then accept (module docstring).
-
-    Parameters
-    ----------
-    key : bytes
-        The 32-byte secret.
-    unsigned_ok : iterable of int
-        Message ids accepted unsigned (default none: with a key everything must be signed).
-    max_streams : int
-        Bound of the stream table.
-    new_stream_window_s : float
-        How far behind the local wall clock a new stream's first timestamp may be, s.
-    wall : callable() -> int
-        The wall clock in signing units (for tests).
-
-    Attributes
-    ----------
-    streams : OrderedDict
-        (link_id, sysid, compid) -> last timestamp accepted, least recently heard first.
-    accepted : int
-        Signed frames accepted.
-    evicted : int
-        Streams evicted from the table.
-    """
-
-    def __init__(self, key: bytes, unsigned_ok=(), max_streams: int = 64,
-                 new_stream_window_s: float = 60.0, wall=wall_timestamp):
-        if len(key) != KEY_LEN:
-            raise SigningKeyError(f"a signing key has {KEY_LEN} bytes, not {len(key)}")
-        self._key = key
-        self.unsigned_ok = frozenset(unsigned_ok)
-        self.max_streams = max_streams
-        self.window = int(new_stream_window_s * UNITS_PER_S)
-        self._wall = wall
-        self.streams: OrderedDict = OrderedDict()
-        self.floor = -1
-        self.accepted = 0
-        self.evicted = 0
-
-    def check(self, frame, v2: bool, incompat: int, msgid: int, sysid: int, compid: int,
-              hlen: int, plen: int) -> str | None:
-        """None if the frame may be accepted (and its stream updated), else the drop reason.
-
-        ``frame`` is the whole frame (CRC already checked); for a signed frame it ends with
-        the 13-byte signature block.
-        """
-        if not v2:
-            return None if msgid in self.unsigned_ok else DROP_UNSIGNED_V1
-        if not incompat & IFLAG_SIGNED:
-            return None if msgid in self.unsigned_ok else DROP_UNSIGNED
-        end = hlen + plen + 2
-        blk = frame[end:end + SIG_BLOCK_LEN]
-        if len(blk) != SIG_BLOCK_LEN:
-            return DROP_BAD_SIGNATURE
-        want = hashlib.sha256(self._key + bytes(frame[:end + 7])).digest()[:6]
-        if not hmac.compare_digest(want, bytes(blk[7:13])):
-            return DROP_BAD_SIGNATURE
-        # the signature is genuine: now the timestamp
-        lo, hi = _TS6.unpack_from(blk, 1)
-        ts = lo | (hi << 32)
-        key = (blk[0], sysid, compid)
-        streams = self.streams
-        last = streams.get(key)
-        if last is not None:
-            if ts <= last:
-                return DROP_REPLAY
-            streams.move_to_end(key)
-        else:
-            if ts <= self.floor or ts + self.window < self._wall():
-                return DROP_OLD_STREAM
-            if len(streams) >= self.max_streams:
-                _, old = streams.popitem(last=False)
-                self.evicted += 1
-                if old > self.floor:
-                    self.floor = old
-        streams[key] = ts
-        self.accepted += 1
-        return None
-
-    def __repr__(self) -> str:  # never show the key
-        return (f"Verifier(streams={len(self.streams)}, accepted={self.accepted}, "
-                f"unsigned_ok={sorted(self.unsigned_ok)})")
-
-
 class Signing:
     """Both halves for one program: a :class:`Signer` and a :class:`Verifier` on one key.
 
-    Built by :func:`from_key_file`; handed to the codec's Encoder and Decoder.
+    Built by :func:`from_key_file`; handed to the codec's Encoder and Decoder. ``warnings``:
+    one-line warnings about the key file (its mode), for the program to print.
     """
 
-    def __init__(self, signer: Signer, verifier: Verifier, key_path=None):
+    def __init__(self, signer: Signer, verifier: Verifier, key_path=None, warnings=()):
         self.signer = signer
         self.verifier = verifier
         self.key_path = key_path
+        self.warnings = list(warnings)
 
     def stats(self) -> dict:
         v = self.verifier
         return {"signed": self.signer.signed, "verified": v.accepted, "streams": len(v.streams),
                 "streams_evicted": v.evicted, "timestamp_persists": self.signer.clock.persists,
-                "timestamp_persist_errors": self.signer.clock.persist_errors}
+                "timestamp_persist_errors": self.signer.clock.persist_errors,
+                "stream_persists": v.persists, "stream_persist_errors": v.persist_errors}
 
     def close(self) -> None:
         self.signer.close()
+        self.verifier.close()
 
 
 def from_key_file(path, sysid: int, compid: int, link_id: int = 0, state_path=None,
-                  unsigned_ok=()) -> Signing:
-    """Signer + verifier from a key file, with the timestamp state at ``state_path`` (default:
-    :func:`default_state_path`). Raises :class:`SigningKeyError` with a clear message."""
-    key = load_key(path)
+                  unsigned_ok=(), reserved=(), rx_state_path=None) -> Signing:
+    """Signer + verifier from a key file, for the program ``sysid``/``compid``.
+
+    The sender's timestamp state is at ``state_path`` (default :func:`default_state_path`), the
+    verifier's stream table at ``rx_state_path`` (default :func:`default_rx_state_path`);
+    ``reserved``: identities whose streams no flood can evict (the programs pass
+    :data:`RESERVED_IDENTITIES`). Raises :class:`SigningKeyError` with a clear message; a key
+    file its group or others may read or write is a line in ``Signing.warnings``.
+    """
+    warned: list = []
+    key = load_key(path, on_warning=warned.append)
     sp = default_state_path(path, sysid, compid, link_id) if state_path is None else state_path
+    rp = default_rx_state_path(path, sysid, compid) if rx_state_path is None else rx_state_path
     clock = TimestampClock(sp)
-    return Signing(Signer(key, link_id, clock), Verifier(key, unsigned_ok), key_path=path)
+    verifier = Verifier(key, unsigned_ok, reserved=reserved, state_path=rp)
+    return Signing(Signer(key, link_id, clock), verifier, key_path=path, warnings=warned)

@@ -39,10 +39,13 @@ def test_a_key_file_of_32_raw_bytes_or_64_hex_digits_is_read(tmp_path):
     raw.write_bytes(KEY)
     hx = tmp_path / "hex.key"
     hx.write_text(KEY.hex() + "\n")
+    raw.chmod(0o600)
+    hx.chmod(0o600)
     assert S.load_key(raw) == KEY and S.load_key(hx) == KEY
 
 
-@pytest.mark.parametrize("content", [b"", b"\x01" * 31, b"\x01" * 33, b"z" * 64, KEY.hex()[:-1].encode()])
+@pytest.mark.parametrize("content", [b"", b"\x01" * 31, b"\x01" * 33, b"z" * 64,
+                                     KEY.hex()[:-1].encode()])
 def test_a_key_file_of_the_wrong_size_is_a_clear_error_that_never_shows_the_key(tmp_path, content):
     p = tmp_path / "bad.key"
     p.write_bytes(content)
@@ -92,7 +95,8 @@ def test_frames_signed_by_pymavlink_with_an_explicit_link_id_are_accepted():
     mav.signing.timestamp, mav.signing.sign_outgoing = S.wall_timestamp(), True
     dec = _plant_dec()
     for k in range(50):
-        f = M.MAVLink_set_actuator_control_target_message(1000 + k, 0, 1, 1, [0.1] + [0.0] * 7).pack(mav)
+        f = M.MAVLink_set_actuator_control_target_message(1000 + k, 0, 1, 1,
+                                                          [0.1] + [0.0] * 7).pack(mav)
         assert f[2] & 1 and len(dec.decode(f)) == 1
     assert list(dec.verifier.streams) == [(7, 1, 191)]
     assert dec.drop_total() == 0
@@ -152,8 +156,10 @@ def test_every_command_id_needs_a_signature_commands_and_heartbeats_included():
     dec = _plant_dec()
     e = C.Encoder(*C.GCS)
     c = C.Encoder(*C.COMPANION)
-    for f in (e.param_set(C.PLANT, "MAVAUG_D2", -12.0), e.command_long(C.PLANT, C.CMD_SIM_CLEAR_FAULTS),
-              M.MAVLink_command_int_message(1, 1, 0, C.CMD_SIM_CLEAR_FAULTS, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+    for f in (e.param_set(C.PLANT, "MAVAUG_D2", -12.0),
+              e.command_long(C.PLANT, C.CMD_SIM_CLEAR_FAULTS),
+              M.MAVLink_command_int_message(1, 1, 0, C.CMD_SIM_CLEAR_FAULTS,
+                                            0, 0, 0, 0, 0, 0, 0, 0, 0)
               .pack(M.MAVLink(None, *C.GCS)),
               c.set_actuator_control_target(1, (0.5, 0.0, 0.0)),
               c.heartbeat(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID)):
@@ -278,6 +284,7 @@ def test_a_bad_state_file_is_a_clear_error(tmp_path):
 def test_from_key_file_keeps_one_state_file_per_identity_next_to_the_key(tmp_path):
     k = tmp_path / "k"
     k.write_bytes(KEY)
+    k.chmod(0o600)
     a = S.from_key_file(k, *C.COMPANION)
     b = S.from_key_file(k, *C.PLANT)
     assert a.signer.clock.state_path != b.signer.clock.state_path
@@ -307,8 +314,8 @@ def test_an_unsigned_heartbeat_never_makes_the_plant_wait_for_a_companion(tmp_pa
             assert not ep._companion_live()
         assert ep.stats.drops[S.DROP_UNSIGNED] == 1 and ep.stats.drops[S.DROP_BAD_SIGNATURE] == 1
         assert ep.stats.drops[S.DROP_UNSIGNED_V1] == 1
-        ep._handle_datagram(link, C.Encoder(*C.COMPANION, signer=S.Signer(KEY, 0)).heartbeat(*active),
-                            addr)
+        signed_hb = C.Encoder(*C.COMPANION, signer=S.Signer(KEY, 0)).heartbeat(*active)
+        ep._handle_datagram(link, signed_hb, addr)
         assert ep._companion_live()
     finally:
         link.close()
