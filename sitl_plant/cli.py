@@ -96,11 +96,13 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
     signing = None
     if key_path:
         from mavaug.mavlink import codec as C
-        from mavaug.mavlink.signing import SigningKeyError, from_key_file
+        from mavaug.mavlink.signing import RESERVED_IDENTITIES, SigningKeyError, from_key_file
         try:
-            signing = from_key_file(key_path, *C.PLANT, link_id=0)
+            signing = from_key_file(key_path, *C.PLANT, link_id=0, reserved=RESERVED_IDENTITIES)
         except SigningKeyError as exc:
             fail(str(exc))
+        for w in signing.warnings:
+            click.echo(f"sitl-plant: warning: {w}", err=True)
     links = []
     try:
         for url in outs or DEFAULT_OUTS:

@@ -96,16 +96,20 @@ signing_opt = click.option(
 
 def signing_for(identity, link_id: int = 0):
     """The Signing of ``--signing-key`` for ``identity`` (None without the option); a key file
-    that is missing, unreadable or of the wrong size is a usage error (exit 2), its content is
-    never shown."""
+    that is missing, unreadable, not a regular file or of the wrong size is a usage error (exit
+    2), its content is never shown; a key file others may read gives a one-line warning."""
     path = click.get_current_context().meta.get("mavaug_signing_key")
     if path is None:
         return None
-    from mavaug.mavlink.signing import SigningKeyError, from_key_file
+    from mavaug.mavlink.signing import RESERVED_IDENTITIES, SigningKeyError, from_key_file
     try:
-        return from_key_file(path, identity[0], identity[1], link_id=link_id)
+        s = from_key_file(path, identity[0], identity[1], link_id=link_id,
+                          reserved=RESERVED_IDENTITIES)
     except SigningKeyError as exc:
         fail(str(exc))
+    for w in s.warnings:
+        click.echo(f"mavaug: warning: {w}", err=True)
+    return s
 
 
 def client(url, timeout_s, who):
