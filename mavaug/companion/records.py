@@ -224,3 +224,40 @@ class StatusNumbers:
     stale: bool
     fault_reason: str | None
     vehicle_misses: int | None
+
+
+def status_line(s: StatusNumbers, p50_us: float, p99_us: float, drops, log_text: str = "",
+                esc=None) -> str:
+    """The once-a-period status line of ``mavaug connect``.
+
+    Parameters
+    ----------
+    s : StatusNumbers
+        The session's numbers for the period.
+    p50_us, p99_us : float
+        Receive-to-send latency percentiles over the period, us.
+    drops : Mapping
+        Decoder drops by reason (totals since the start).
+    log_text : str
+        What the log writers report (empty when all is well).
+    esc : mavaug.can.EscBusListener, optional
+        Its own short status is appended.
+    """
+    d = sum(drops.values())
+    dtxt = f"drops {d}" + (" (" + ", ".join(f"{k} {v}" for k, v in sorted(drops.items()) if v)
+                           + ")" if d else "")
+    flags = []
+    if s.stale:
+        flags.append("STALE")
+    if s.fault_reason is not None:
+        flags.append(f"FAULT({s.fault_reason})")
+    vmiss = f" vehicle-misses {s.vehicle_misses}" if s.vehicle_misses is not None else ""
+    if log_text:
+        flags.append(log_text)
+    u = s.u_a_nm
+    return (f"mavaug: t={s.t_s:9.3f} s  rate {s.rate_hz:7.1f} Hz  latency p50 {p50_us:6.0f} us "
+            f"p99 {p99_us:6.0f} us  missed {s.missed}{vmiss}  "
+            f"{'engaged' if s.engaged else 'disengaged'} gain {s.gain:4.2f}  "
+            f"u_a [{u[0]:+.3f} {u[1]:+.3f} {u[2]:+.3f}] N m  {dtxt}"
+            + (("  " + " ".join(flags)) if flags else "")
+            + (("  " + esc.status_line()) if esc is not None else ""))

@@ -18,16 +18,9 @@ from __future__ import annotations
 import signal
 
 from mavaug.companion import frames as F
-from mavaug.companion.records import (
-    CONNECT_PARAMS,
-    PARAM_PLAUSIBLE,
-    CompanionStats,
-    Recorder,
-    VehicleInfo,
-    csv_columns,
-    percentile,
-    vehicle_from_params,
-)
+from mavaug.companion.records import (CONNECT_PARAMS, PARAM_PLAUSIBLE, CompanionStats, Recorder,
+                                      VehicleInfo, csv_columns, percentile, status_line,
+                                      vehicle_from_params)
 from mavaug.companion.session import CompanionSession, Outgoing
 from mavaug.config import LawFile, VehicleConfig
 from mavaug.mavlink import codec as C
@@ -283,6 +276,8 @@ class Companion:
         end = None if duration_s is None else t_start + duration_s
         next_until = t_start + 0.2
         win_lat = []
+        lockstep = ses.info.lockstep
+        ahead = t_ahead = None    # real time: the datagram read behind the one in hand
         # what queued up while connecting is old: ticks the vehicle has flown already. Stepping
         # the augmenter through that backlog would ramp its gain on answers nobody applies (in
         # lockstep the vehicle waits only for the current tick), and the first applied answer
@@ -300,8 +295,9 @@ class Companion:
             if status is not None:
                 win_lat.sort()
                 if not self.quiet:
-                    self.out(self._status_line(status, percentile(win_lat, 50),
-                                               percentile(win_lat, 99)))
+                    self.out(status_line(status, percentile(win_lat, 50), percentile(win_lat, 99),
+                                         self.dec.drops, log_status(self.tlog, self.csv),
+                                         self.esc))
                 win_lat = []
                 for w in (tlog, csv):
                     if w is not None:
@@ -315,11 +311,20 @@ class Companion:
                 if until():
                     break
             # -- receive (what is already waiting is never stale) ----------------------------
-            got = link.recv(ses.wait_s)
-            if got is None:
-                continue
-            t_rx = monotonic_ns()
+            if ahead is not None:
+                got, t_rx, ahead = ahead, t_ahead, None
+            else:
+                got = link.recv(ses.wait_s)
+                if got is None:
+                    continue
+                t_rx = monotonic_ns()
             data, addr = got
+            newer = False
+            if not lockstep:  # real time: answer only the newest tick (read one ahead)
+                ahead = link.recv(0.0)
+                if ahead is not None:
+                    t_ahead = monotonic_ns()
+                    newer = ahead[1] == ses.info.addr
             if tlog is None:
                 samples = dec.decode(data)
             else:
@@ -329,7 +334,7 @@ class Companion:
                 samples = [ev for ev, _ in items]
             if not samples:
                 continue
-            for o in receive(samples, addr, t_rx * 1e-9):
+            for o in receive(samples, addr, t_rx * 1e-9, newer):
                 frames, to, _, is_answer = o
                 if not is_answer:
                     self._emit((o,))
@@ -358,28 +363,6 @@ class Companion:
             if w is not None:
                 w.flush()
         return st
-
-    def _status_line(self, s, p50: float, p99: float) -> str:
-        drops = self.dec.drops
-        d = sum(drops.values())
-        dtxt = f"drops {d}" + (" (" + ", ".join(f"{k} {v}" for k, v in sorted(drops.items()) if v)
-                               + ")" if d else "")
-        flags = []
-        if s.stale:
-            flags.append("STALE")
-        if s.fault_reason is not None:
-            flags.append(f"FAULT({s.fault_reason})")
-        vmiss = f" vehicle-misses {s.vehicle_misses}" if s.vehicle_misses is not None else ""
-        lst = log_status(self.tlog, self.csv)
-        if lst:
-            flags.append(lst)
-        u = s.u_a_nm
-        return (f"mavaug: t={s.t_s:9.3f} s  rate {s.rate_hz:7.1f} Hz  latency p50 {p50:6.0f} us "
-                f"p99 {p99:6.0f} us  missed {s.missed}{vmiss}  "
-                f"{'engaged' if s.engaged else 'disengaged'} gain {s.gain:4.2f}  "
-                f"u_a [{u[0]:+.3f} {u[1]:+.3f} {u[2]:+.3f}] N m  {dtxt}"
-                + (("  " + " ".join(flags)) if flags else "")
-                + (("  " + self.esc.status_line()) if self.esc is not None else ""))
 
     def close(self) -> None:
         """Close the logs, the link, the ESC listener and the signing state."""

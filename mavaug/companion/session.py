@@ -114,6 +114,8 @@ class CompanionSession:
         self._dt_us = self.dt_nom_s * 1e6
         self._gap_us = 1.5 * self._dt_us  # a tick later than this after the last: a gap
         self.stale_s = lockstep_stale_s if info.lockstep else self.aug.stale_s
+        #: real time: a tick more than this after the last is a jump (stale first), us
+        self._jump_us = max(2.0 * self._dt_us, self.stale_s * 1e6)
         # telemetry every this many ticks (none: never)
         self._est_every = (max(1, int(round((1.0 / self.dt_nom_s) / estimates_hz)))
                            if estimates_hz > 0 else float("inf"))
@@ -152,11 +154,19 @@ class CompanionSession:
         """Disengage with the ramp at the next :meth:`poll`, then be :attr:`done`."""
         self._stop_requested = True
 
-    def receive(self, samples, addr, now_s: float) -> list:
+    def receive(self, samples, addr, now_s: float, newer_waiting: bool = False) -> list:
         """The samples of one datagram from ``addr``, arrived at ``now_s``; what to send back.
 
         A tick completed by them is answered (the item with ``answer`` set, after any answers
         to commands in the datagram); its telemetry follows at the next :meth:`poll`.
+
+        In real time only the newest tick is answered: with ``newer_waiting`` (the runner has
+        another datagram from the vehicle queued behind this one) a completed tick is skipped,
+        neither stepped nor answered (counted in ``backlog_skipped``), since the vehicle has
+        flown it already. A tick that comes after a stall the timers did not see (the process
+        was stopped: ``stale_s`` of wall time since the last fresh tick) or after a jump in
+        vehicle time of more than ``stale_s`` makes the session stale first, so the augmenter
+        freezes and moves u_a back at the rate limit instead of replaying what it missed.
         """
         out = []
         plant = self._plant
@@ -212,6 +222,13 @@ class CompanionSession:
                 self.aug = Augmenter(self.law_file, self.vehicle, engaged=self.aug.engaged)
             elif t_us - last > self._gap_us:
                 st.missed_ticks += int(round((t_us - last) / self._dt_us)) - 1
+            if not self.info.lockstep:
+                if newer_waiting:          # an old tick: the vehicle has flown it already
+                    st.backlog_skipped += 1
+                    return out
+                if self._stale_next_s is None and (now_s - self._last_fresh_s >= self.stale_s
+                                                   or t_us - last > self._jump_us):
+                    self._stale_step(now_s, None)
         l0, l1, l2 = self._lim
         u_b = (ubn[0] * l0, ubn[1] * l1, ubn[2] * l2)
         u_a = self.aug.step(t_us * 1e-6, omega, u_b)

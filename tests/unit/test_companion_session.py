@@ -277,3 +277,64 @@ def test_the_tick_record_fills_every_csv_column(scenario):
     row = tick.csv_row(42.0)
     assert len(row) == len(csv_columns(ses.estimate_names(), None))
     assert row[:3] == [2000, 0.002, 42.0] and tick.u_a_nm == ses.aug.u_a_nm
+
+
+def _u_pitch(answer) -> float:
+    (m,) = _decode_sent(answer.frames)
+    return m.torque_norm[1]
+
+
+def _loaded(k):
+    """A tick of the loaded vehicle: u_a settles near -0.7 of the pitch limit."""
+    return _tick(k * DT_US, (0.0, 0.0, 0.0), (0.0, -0.2, 0.0))
+
+
+def test_real_time_a_stall_the_timers_never_saw_resumes_at_the_rate_limit(scenario):
+    ses, _ = _session(scenario)
+    ses.open(0.0)
+    prev = None
+    for k in range(1, 3000):           # ramp in and settle on a held u_a
+        (a,) = [o for o in ses.receive(_loaded(k), PLANT_ADDR, k * 0.002) if o.answer]
+        prev = _u_pitch(a)
+    assert abs(prev) > 0.1 and ses.stats.stale_events == 0
+    # the process was stopped for 0.3 s (SIGSTOP): no poll ran, then the next tick comes;
+    # 150 ticks of vehicle time went by
+    k, now = 3000 + 150, 2999 * 0.002 + 0.3
+    (a,) = [o for o in ses.receive(_loaded(k), PLANT_ADDR, now) if o.answer]
+    assert ses.stats.stale_events == 1                      # stale first ...
+    assert abs(_u_pitch(a) - prev) <= STEP_NORM + F32       # ... so no step on the resume
+    for j in range(1, 200):
+        (b,) = [o for o in ses.receive(_loaded(k + j), PLANT_ADDR, now + j * 0.002) if o.answer]
+        assert abs(_u_pitch(b) - _u_pitch(a)) <= STEP_NORM + F32
+        a = b
+
+
+def test_real_time_a_jump_in_vehicle_time_is_stale_too(scenario):
+    ses, _ = _session(scenario)
+    ses.open(0.0)
+    for k in range(1, 50):
+        ses.receive(_loaded(k), PLANT_ADDR, k * 0.002)
+    ses.receive(_loaded(50 + 10), PLANT_ADDR, 50 * 0.002)   # 10 ticks of vehicle time later
+    assert ses.stats.stale_events == 1 and ses.stats.missed_ticks == 10
+    ses.receive(_loaded(61), PLANT_ADDR, 51 * 0.002)        # the next tick: no new event
+    assert ses.stats.stale_events == 1
+
+
+def test_real_time_an_old_tick_with_a_newer_one_waiting_is_not_answered(scenario):
+    ses, _ = _session(scenario)
+    ses.open(0.0)
+    ses.receive(_loaded(1), PLANT_ADDR, 0.002)
+    steps = ses.aug.status().samples
+    out = ses.receive(_loaded(2), PLANT_ADDR, 0.004, newer_waiting=True)
+    assert not [o for o in out if o.answer] and ses.stats.backlog_skipped == 1
+    assert ses.aug.status().samples == steps                 # not stepped either
+    (a,) = [o for o in ses.receive(_loaded(3), PLANT_ADDR, 0.004) if o.answer]
+    assert _decode_sent(a.frames)[0].time_usec == 3 * DT_US
+
+
+def test_lockstep_answers_every_tick_even_with_more_waiting(scenario):
+    ses, _ = _session(scenario, lockstep=True)
+    ses.open(0.0)
+    ses.receive(_loaded(1), PLANT_ADDR, 0.002)
+    out = ses.receive(_loaded(2), PLANT_ADDR, 0.002, newer_waiting=True)
+    assert [o for o in out if o.answer] and ses.stats.backlog_skipped == 0
