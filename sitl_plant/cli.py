@@ -8,6 +8,10 @@ Defaults follow PX4's habit: ``--out udpout:127.0.0.1:14540`` (companion) and
 ``--out udpout:127.0.0.1:14550`` (ground station). ``--out udp:HOST:PORT`` binds a port and
 answers whoever is heard there (handy for ``mavaug inject ... udpout:HOST:PORT``). The wire
 contract and the parameter names are in :mod:`sitl_plant.endpoint`.
+
+Bad input ends in one line on stderr and exit status 2 before the vehicle starts: a float option
+that is not finite or out of its range (the shared :class:`~mavaug.config.cli_types.FiniteFloat`),
+an output file (``--log``, ``--csv``, ``--stats-json``) that could not be written, a bad config.
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ import json
 import sys
 
 import click
+
+from mavaug.config import cli_types as T
 
 DEFAULT_OUTS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 
@@ -31,7 +37,7 @@ def _version() -> str:
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(_version(), "--version", prog_name="sitl-plant")
-@click.option("--config", "config_path", type=click.Path(dir_okay=False),
+@click.option("--config", "config_path", type=T.Path(dir_okay=False),
               help="Vehicle TOML (default: the scenario's vehicle, else configs/vehicle.toml).")
 @click.option("--scenario", "scenario_name",
               help="Scenario name in configs/ or TOML path (reference and timed events).")
@@ -41,25 +47,27 @@ def _version() -> str:
 @click.option("--lockstep/--realtime", default=False,
               help="Lockstep: the plant owns time and waits for the companion's u_a each tick "
                    "(deterministic, faster than real time). Default: real time.")
-@click.option("--duration", "duration_s", type=float, default=None,
+@click.option("--duration", "duration_s", type=T.duration_type(), default=None,
               help="Vehicle seconds to run (default: the scenario's duration, else forever).")
-@click.option("--log", "tlog_path", type=click.Path(),
+@click.option("--log", "tlog_path", type=T.Path(),
               help="Write every frame sent and received to this .tlog.")
-@click.option("--csv", "csv_path", type=click.Path(),
+@click.option("--csv", "csv_path", type=T.Path(),
               help="Write one row per tick (true attitude, reference, u_b, u_a, u_cmd).")
-@click.option("--wait-companion", "wait_s", type=float, default=0.0, show_default=True,
+@click.option("--wait-companion", "wait_s", type=T.wait_type(lo_open=False), default=0.0,
+              show_default=True,
               help="Before tick 0, wait this many wall seconds for a companion heartbeat.")
-@click.option("--ua-timeout", "ua_timeout_s", type=float, default=0.02, show_default=True,
+@click.option("--ua-timeout", "ua_timeout_s", type=T.wait_type(), default=0.02, show_default=True,
               help="Real time: drop u_a older than this (vehicle s).")
-@click.option("--lockstep-timeout", "ls_timeout_s", type=float, default=0.5, show_default=True,
+@click.option("--lockstep-timeout", "ls_timeout_s", type=T.wait_type(), default=0.5,
+              show_default=True,
               help="Lockstep: bounded wait for each tick's u_a (wall s).")
-@click.option("--stats-json", "stats_path", type=click.Path(dir_okay=False),
+@click.option("--stats-json", "stats_path", type=T.Path(dir_okay=False),
               help="Write the run's counters as JSON here at exit.")
 @click.option("--can", "can_spec", metavar="IFACE[:CHANNEL]",
               help="Put the motors on a DroneCAN bus (python-can interface: virtual, "
                    "udp_multicast, socketcan): RawCommand from the FC node, esc.Status and a "
                    "thr_offset_pct (d) parameter from four ESC nodes.")
-@click.option("--signing-key", "key_path", type=click.Path(dir_okay=False),
+@click.option("--signing-key", "key_path", type=T.Path(dir_okay=False),
               help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits): sign every "
                    "frame, and accept only frames signed with this key (docs/MAVLINK.md).")
 @click.option("--quiet", is_flag=True, help="Only errors and the final summary.")
@@ -76,12 +84,6 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
         click.echo(f"sitl-plant: error: {msg}", err=True)
         sys.exit(2)
 
-    import math
-    for name, v, positive in (("--duration", duration_s, True), ("--ua-timeout", ua_timeout_s, True),
-                              ("--lockstep-timeout", ls_timeout_s, True),
-                              ("--wait-companion", wait_s, False)):
-        if v is not None and not (math.isfinite(v) and (v > 0 if positive else v >= 0)):
-            fail(f"{name} {v!r}: must be a finite number {'> 0' if positive else '>= 0'}")
     try:
         scenario = load_scenario(scenario_name) if scenario_name else None
         if config_path:
@@ -93,6 +95,9 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
         fail(str(exc))
     if duration_s is None and scenario is not None:
         duration_s = scenario.config.duration_s
+    T.check_output("--stats-json", stats_path)  # written at exit: checked before the run
+    T.check_output("--log", tlog_path)
+    T.check_output("--csv", csv_path)
     signing = None
     if key_path:
         from mavaug.mavlink import codec as C
@@ -141,7 +146,8 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
     log(f"sitl-plant: {mode}, {1.0 / plant.dt_s:g} Hz control, {vehicle.mode} mode, "
         f"scenario {scenario.config.name if scenario else '-'}, duration "
         f"{'forever' if duration_s is None else f'{duration_s:g} s'}; links: "
-        + ", ".join(f"{ln.url} (local {ln.local_address[0]}:{ln.local_address[1]})" for ln in links))
+        + ", ".join(f"{ln.url} (local {ln.local_address[0]}:{ln.local_address[1]})"
+                    for ln in links))
     try:
         ep.run()
     finally:

@@ -3,7 +3,9 @@
 Exit codes: 0 done; 1 the vehicle or companion refused or did not acknowledge; 2 usage, config or
 connection error (no heartbeat within the timeout, a port that cannot be bound). Errors in
 configuration files end in one line naming the file, key, value and what is allowed, and exit
-status 2; no traceback.
+status 2; no traceback. So do a float option that is not finite or out of its range, and an
+output path that could not be written (:mod:`mavaug.config.cli_types`, shared with sitl-plant),
+both checked before any work starts.
 """
 
 from __future__ import annotations
@@ -14,7 +16,19 @@ import sys
 import click
 
 from mavaug.config import ConfigError
+from mavaug.config import cli_types as T
+from mavaug.config.cli_types import (  # the command modules take them from here
+    FiniteFloat,
+    check_output,
+    check_output_dir,
+    duration_type,
+    wait_type,
+)
 from mavaug.laws import law_names
+
+__all__ = ["Bar", "FiniteFloat", "LawChoice", "check_output", "check_output_dir", "check_plot",
+           "client", "config_errors", "duration_type", "fail", "signing_for", "signing_opt",
+           "timeout_opt", "url_arg", "wait_type"]
 
 
 def config_errors(fn):
@@ -27,6 +41,23 @@ def config_errors(fn):
             click.echo(f"mavaug: configuration error: {exc}", err=True)
             sys.exit(2)
     return wrapper
+
+
+def check_plot(option: str, path) -> None:
+    """Refuse now (one line, exit status 2) a figure ``path`` that could not be written: as
+    :func:`check_output`, and a file name extension matplotlib cannot write (``.png``, ``.pdf``,
+    ``.svg`` ... ; none means PNG)."""
+    if path is None:
+        return
+    import os
+    ext = os.path.splitext(os.fspath(path))[1].lower().lstrip(".")
+    if ext:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        known = FigureCanvasAgg.get_supported_filetypes()
+        if ext not in known:
+            T.refuse_path(option, path, f"matplotlib cannot write a figure as .{ext[:20]}; "
+                          "allowed: " + ", ".join(f".{k}" for k in sorted(known)))
+    check_output(option, path)
 
 
 class Bar:
@@ -49,7 +80,7 @@ class Bar:
             self.bar.__exit__(*exc)
 
 
-class LawChoice(click.Choice):
+class LawChoice(T.Choice):
     """``--law``: the names in the law registry (:mod:`mavaug.laws.registry`).
 
     Read when the option is parsed or its help is shown, not when this module is imported, so a
@@ -89,7 +120,7 @@ def _remember_key(ctx, _param, value):
 
 #: ``--signing-key FILE`` on connect, inject *, engage, disengage (read by :func:`signing_for`)
 signing_opt = click.option(
-    "--signing-key", type=click.Path(dir_okay=False), expose_value=False, callback=_remember_key,
+    "--signing-key", type=T.Path(dir_okay=False), expose_value=False, callback=_remember_key,
     help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits): sign what is sent and "
          "accept only frames signed with this key (docs/MAVLINK.md, Signing).")
 
@@ -130,8 +161,8 @@ def client(url, timeout_s, who):
 
 
 url_arg = click.argument("url")
-_timeout_only = click.option("--timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True),
-                             default=5.0, show_default=True, help="Seconds to wait for answers.")
+_timeout_only = click.option("--timeout", "timeout_s", type=wait_type(), default=5.0,
+                             show_default=True, help="Seconds to wait for answers.")
 
 
 def timeout_opt(f):

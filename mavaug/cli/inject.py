@@ -3,6 +3,11 @@
 PARAM_SET / COMMAND_LONG through :mod:`mavaug.mavlink.client` (or DroneCAN through
 :mod:`mavaug.can` with ``--via``), each waiting for the acknowledgement. Exit codes as in
 :mod:`mavaug.cli.common`.
+
+The motor and arm numbers and the ranges of d and of the mass are the vehicle's parameter table
+(:mod:`mavaug.mavlink.params`): a value the vehicle would refuse, NaN and inf included, is
+refused here before anything is sent. What the vehicle answers (a STATUSTEXT reason) is printed
+with its control characters escaped (:func:`mavaug.mavlink.text.printable`).
 """
 
 from __future__ import annotations
@@ -11,10 +16,14 @@ import sys
 
 import click
 
-from mavaug.cli.common import client, fail, timeout_opt, url_arg
+from mavaug.cli.common import FiniteFloat, client, fail, timeout_opt, url_arg, wait_type
+from mavaug.config import cli_types as T
+from mavaug.mavlink import params as P
 
-# A quad has four motors and four arms (both the plus and the x frame).
-N_MOTORS = 4
+#: motors (and arms) of the quad the vehicle flies, and what MAVAUG_D<i> / MAVAUG_LOAD<i> take
+N_MOTORS = P.N_MOTORS
+D_RANGE = P.settable_range("MAVAUG_D{i}")
+LOAD_RANGE = P.settable_range("MAVAUG_LOAD{i}")
 
 
 def _set(c, name, value, timeout_s, param_type=None):
@@ -27,7 +36,7 @@ def _set(c, name, value, timeout_s, param_type=None):
         c.close()
         fail(f"{exc}: the vehicle did not acknowledge", 1)
     ok = abs(pv.value - value) <= 1e-6 * max(1.0, abs(value))
-    reason = "; ".join(texts)
+    reason = "; ".join(texts)  # the client made them printable
     click.echo(f"vehicle: {name} = {pv.value:g}"
                + ("" if ok else f" (REJECTED: {reason or 'the value was not taken'})"))
     if not ok:
@@ -42,10 +51,11 @@ def inject_group():
 
 
 @inject_group.command("thrust-loss")
-@click.option("--motor", type=click.IntRange(1, N_MOTORS), required=True, help="Motor 1..4.")
-@click.option("--d", "d_pct", type=click.FloatRange(-100.0, 100.0), required=True,
-              help="Throttle offset d, percentage points in [-100, 100] (paper Eq. 39).")
-@click.option("--for", "for_s", type=click.FloatRange(min=0, min_open=True),
+@click.option("--motor", type=T.IntRange(1, N_MOTORS), required=True,
+              help=f"Motor 1..{N_MOTORS}.")
+@click.option("--d", "d_pct", type=FiniteFloat.within(D_RANGE), required=True,
+              help=f"Throttle offset d, percentage points in {D_RANGE} (paper Eq. 39).")
+@click.option("--for", "for_s", type=wait_type(),
               help="Remove it again after this many seconds of vehicle time.")
 @click.option("--via", "via", metavar="can:IFACE[:CHANNEL]",
               help="Set d at the ESC over DroneCAN (param thr_offset_pct via GetSet, read back) "
@@ -96,9 +106,10 @@ def _thrust_loss_can(via, motor, d_pct, for_s, timeout_s):
 
 
 @inject_group.command("load")
-@click.option("--arm", type=click.IntRange(1, N_MOTORS), required=True, help="Arm 1..4.")
-@click.option("--mass", "mass_kg", type=click.FloatRange(0.0, 10.0), required=True,
-              help="Point mass at the arm tip, kg (0 removes it).")
+@click.option("--arm", type=T.IntRange(1, N_MOTORS), required=True,
+              help=f"Arm 1..{N_MOTORS}.")
+@click.option("--mass", "mass_kg", type=FiniteFloat.within(LOAD_RANGE), required=True,
+              help=f"Point mass at the arm tip, kg in {LOAD_RANGE} (0 removes it).")
 @timeout_opt
 @url_arg
 def load_cmd(arm, mass_kg, timeout_s, url):

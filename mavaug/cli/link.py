@@ -12,13 +12,17 @@ import click
 
 from mavaug.cli.common import (
     LawChoice,
+    check_output,
     client,
+    duration_type,
     fail,
     signing_for,
     signing_opt,
     timeout_opt,
     url_arg,
+    wait_type,
 )
+from mavaug.config import cli_types as T
 from mavaug.laws import DEFAULT_LAW, OFF_LAW
 
 
@@ -56,16 +60,16 @@ def _load_config(config_path, law: str, law_file_path):
               "(default configs/vehicle.toml).")
 @click.option("--law-file", "law_file_path", help="Law TOML (default: the scenario's, else "
               "configs/<law>.toml).")
-@click.option("--log", "tlog_path", type=click.Path(), help="Write a .tlog.")
-@click.option("--csv", "csv_path", type=click.Path(), help="One row per tick.")
-@click.option("--duration", "duration_s", type=click.FloatRange(min=0, min_open=True),
+@click.option("--log", "tlog_path", type=T.Path(), help="Write a .tlog.")
+@click.option("--csv", "csv_path", type=T.Path(), help="One row per tick.")
+@click.option("--duration", "duration_s", type=duration_type(),
               help="Wall seconds to run (default: until Ctrl-C).")
 @click.option("--disengaged", is_flag=True, help="Start with the adaptive layer off "
               "(engage later with `mavaug engage`).")
-@click.option("--heartbeat-timeout", "hb_timeout_s", type=click.FloatRange(min=0, min_open=True),
-              default=10.0, show_default=True, help="Seconds to wait for the vehicle.")
-@click.option("--status-period", type=click.FloatRange(min=0, min_open=True), default=1.0,
-              show_default=True, help="Seconds between status lines.")
+@click.option("--heartbeat-timeout", "hb_timeout_s", type=wait_type(), default=10.0,
+              show_default=True, help="Seconds to wait for the vehicle.")
+@click.option("--status-period", type=wait_type(), default=1.0, show_default=True,
+              help="Seconds between status lines.")
 @click.option("--quiet", is_flag=True, help="No status lines.")
 @signing_opt
 @click.option("--can", "can_spec", metavar="IFACE[:CHANNEL]",
@@ -81,6 +85,8 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     from mavaug.mavlink.tlog import LogError
 
     vehicle, lf = _load_config(config_path, law, law_file_path)
+    check_output("--log", tlog_path)  # before the link is bound
+    check_output("--csv", csv_path)
     signing = signing_for(C.COMPANION)
     try:
         link = UdpLink(url)
@@ -153,7 +159,7 @@ def _engage(url, on: bool, timeout_s: float):
         c.close()
         fail(f"{exc}: mavaug did not acknowledge", 1)
     c.poll(0.05)
-    texts = [s.text for s in c.statustexts if (s.sysid, s.compid) == C.COMPANION]
+    texts = c.texts_from(C.COMPANION)  # control characters escaped
     c.close()
     if ack.result != M.MAV_RESULT_ACCEPTED:
         fail(f"mavaug refused (MAV_RESULT {ack.result})" + (f": {texts[-1]}" if texts else ""), 1)

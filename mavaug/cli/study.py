@@ -11,7 +11,15 @@ import json
 import click
 
 from mavaug import report, study
-from mavaug.cli.common import Bar, LawChoice, config_errors
+from mavaug.cli.common import (
+    Bar,
+    LawChoice,
+    check_output,
+    check_output_dir,
+    check_plot,
+    config_errors,
+)
+from mavaug.config import cli_types as T
 from mavaug.config import law_for, load_scenario
 from mavaug.laws import DEFAULT_LAW, OFF_LAW
 
@@ -20,9 +28,9 @@ from mavaug.laws import DEFAULT_LAW, OFF_LAW
 @click.argument("scenario")
 @click.option("--law", type=LawChoice(), default=DEFAULT_LAW, show_default=True,
               help="Adaptive law to compare against off.")
-@click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
+@click.option("--plot", "plot_path", type=T.Path(dir_okay=False),
               help="Write a figure (PNG) like the paper's Figs. 2-3.")
-@click.option("--log", "log_path", type=click.Path(dir_okay=False),
+@click.option("--log", "log_path", type=T.Path(dir_okay=False),
               help="Write every tick of the adaptive run as CSV.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of the table.")
 @config_errors
@@ -33,6 +41,8 @@ def simulate(scenario, law, plot_path, log_path, as_json):
     disturbance) and, for the experiment scenarios, the Sec. 6 indicators.
     """
     sc = load_scenario(scenario)
+    check_plot("--plot", plot_path)  # before the run, not after it
+    check_output("--log", log_path)
     with Bar(3 * study.ticks(sc), f"simulating {sc.config.name}", not as_json) as bar:
         cmp = study.compare(sc, law, progress=bar)
     a, n = cmp.rows()
@@ -106,12 +116,13 @@ def delay_margin_cmd(scenario, law, sweep_k, as_json):
 @click.command()
 @click.option("--json", "as_json", is_flag=True,
               help="Print one JSON object (docs/DESIGN.md §6 schema).")
-@click.option("--plots", "plots_dir", type=click.Path(file_okay=False),
+@click.option("--plots", "plots_dir", type=T.Path(file_okay=False),
               help="Write the figures into DIR.")
 @click.option("--no-sweep", is_flag=True, help="Skip the K sweep (faster).")
 @config_errors
 def reproduce(as_json, plots_dir, no_sweep):
     """Tables 1-3 and both experiments of the paper, our numbers beside the paper's."""
+    check_output_dir("--plots", plots_dir)  # before the runs, not after them
     with Bar(9 + (0 if no_sweep else len(study.DEFAULT_KS)), "reproducing", not as_json) as bar:
         out = study.reproduce(plots_dir=plots_dir, sweep=not no_sweep, progress=bar)
     if as_json:
