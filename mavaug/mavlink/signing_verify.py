@@ -8,6 +8,7 @@ and the state file is written from there, at most about once per ``persist_s``.
 
 from __future__ import annotations
 
+import bisect
 import hashlib
 import hmac
 import struct
@@ -42,11 +43,14 @@ _TS6 = struct.Struct("<IH")  # a 48-bit little-endian integer as low 32 + high 1
 # verifying
 
 # a stream's state, a list changed in place on the hot path: the floor (every timestamp at or
-# below it is refused), the ahead band lo..hi (-1: none), when the next accepted timestamp
-# must be persisted, whether the stream is reserved, and, for a stream loaded from the state
-# file and not heard since, the floor it was loaded with and its persisted mark (else -1)
-_LAST, _LO, _HI, _DUE, _PROT, _R0, _RM = range(7)
+# below it is refused), the ahead band (None, or the runs [lo, hi, lo, hi, ...] of accepted
+# timestamps above the floor, sorted) and its highest timestamp (-1: none), when the next
+# accepted timestamp must be persisted, whether the stream is reserved, and, for a stream loaded
+# from the state file and not heard since, the floor it was loaded with and its mark (else -1)
+_LAST, _BAND, _HI, _DUE, _PROT, _R0, _RM = range(7)
 _NEVER = 1 << 62
+_JOIN = UNITS_PER_S // 100   # ahead timestamps closer than 10 ms are one run of the band
+_RUNS = 16                   # runs kept; beyond, the two closest are joined
 
 
 class _Streams(dict):
@@ -56,7 +60,7 @@ class _Streams(dict):
     def __setitem__(self, key, value):
         if not isinstance(value, list):
             v = self.owner
-            value = [int(value), -1, -1, v._due_new, False, -1, -1]
+            value = [int(value), None, -1, v._due_new, False, -1, -1]
             v._lru[key] = None
         dict.__setitem__(self, key, value)
 
@@ -67,16 +71,17 @@ class Verifier:
     Timestamps ahead of the wall clock. A frame more than ``max_future_s`` (60 s, the MAVLink
     one-minute window applied forward) ahead is refused (``future_timestamp``) and changes
     nothing, so one frame at 2^48 - 1 blocks nothing. A frame at most ``future_tolerance_s``
-    (1 s) ahead is an ordinary frame: it raises its stream's floor, so a key holder's frame
-    locks the genuine sender of that stream out for at most 1 s, and the post-crash
-    reservation of a sender (:class:`TimestampClock`) or a clock a little fast costs nothing. A
-    frame between the two is accepted but does not raise the floor: it goes into the stream's
-    ahead band [lo, hi], whose timestamps stay replays, while frames below the band (a genuine
-    sender on the wall clock) go on being accepted. A genuine sender is refused only while its
-    own timestamps are inside the band: never for one ahead frame (but for its exact
-    timestamp), for the spread of a burst, and at worst until ``max_future_s`` after a key
-    holder's last ahead frame. A sender whose clock is up to ``max_future_s`` fast keeps
-    working (its frames extend the band). The local clock is read about once a tolerance.
+    (1 s) ahead is an ordinary frame: it raises its stream's floor, so one key holder's frame
+    locks the genuine sender of that stream out for at most 1 s. A frame between the two is
+    accepted but does not raise the floor: it goes into the stream's ahead band, runs of
+    accepted timestamps that stay replays, while the frames around them (a genuine sender on the
+    wall clock) go on being accepted, and a sender whose clock is up to ``max_future_s`` fast,
+    or that restarted after a crash ahead of the clock (:class:`TimestampClock`'s reservation),
+    keeps working. A genuine sender is refused only on timestamps the band covers: the key
+    holder's own ones, gaps under 10 ms between them, and once there are more than 16 runs the
+    smallest gaps between runs. So a few ahead frames cost it a frame at most, and at worst (a
+    key holder who keeps sending ahead frames) it is refused until ``max_future_s`` after the
+    last of them. The local clock is read about once per ``future_tolerance_s``.
 
     Persistence (``state_path``, by :func:`from_key_file` ``KEY.rx-SYSID-COMPID``, JSON written
     atomically). It holds each stream's mark (the highest timestamp accepted on it), the floors
@@ -90,8 +95,8 @@ class Verifier:
     + ``persist_s`` and, on streams not in the file, up to the newest mark + ``persist_s``:
     no frame accepted before a crash is accepted after it. The price: after a crash a genuine
     sender on the wall clock is refused until about ``persist_s`` after the crash (less the
-    restart time); a sender whose timestamps ran ahead (a fast clock, a key holder's band)
-    moves the newest mark, and new streams after a crash wait for it too. A write that fails
+    restart time); a sender whose timestamps ran ahead (a fast clock, an ahead band) moves the
+    newest mark, and new streams after a crash wait for it too. A write that fails
     during a run is counted (``persist_errors``) and retried; the crash guarantee then covers
     what was last written. Not fsynced during a run: against the process dying, not the
     machine. Two processes with one identity and key share the file: run one at a time.
@@ -125,7 +130,7 @@ class Verifier:
     Attributes
     ----------
     streams : dict
-        (link_id, sysid, compid) -> stream state (a list: the floor first).
+        (link_id, sysid, compid) -> stream state (a list: the floor first, then the ahead band).
     accepted, evicted, persists, persist_errors : int
         Signed frames accepted, streams evicted, state files written, writes that failed.
     """
@@ -218,24 +223,10 @@ class Verifier:
                 self._cap = now + self.tolerance
                 if ts > now + self.max_future:
                     return DROP_FUTURE
-            band_hi = st[_HI]
-            if band_hi < 0:
-                if ts <= self._cap:
-                    st[_LAST] = ts
-                else:
-                    st[_LO] = st[_HI] = ts
-            elif ts > band_hi:
-                if ts <= self._cap:          # above everything accepted: the band is below it
-                    st[_LAST] = ts
-                    st[_LO] = st[_HI] = -1
-                else:
-                    st[_HI] = ts
-            elif ts >= st[_LO]:
-                return DROP_REPLAY
-            elif ts <= self._cap:
+            if st[_HI] < 0 and ts <= self._cap:
                 st[_LAST] = ts
-            else:
-                st[_LO] = ts
+            elif self._band(st, ts):
+                return DROP_REPLAY
             if not st[_PROT]:
                 self._lru.move_to_end(key)
         else:
@@ -264,11 +255,47 @@ class Verifier:
             self.evicted += 1
             self._raise_floor(old, max(ost[_LAST], ost[_HI]))
         if ts <= cap:
-            st = [ts, -1, -1, self._due_new, False, -1, -1]
+            st = [ts, None, -1, self._due_new, False, -1, -1]
         else:   # a new stream ahead of the clock: frames below it, down to the window, go on
-            st = [max(floor, now - self.window), ts, ts, self._due_new, False, -1, -1]
+            st = [max(floor, now - self.window), [ts, ts], ts, self._due_new, False, -1, -1]
         self._insert(key, st)
         return st
+
+    def _band(self, st, ts: int) -> bool:
+        """A timestamp above the floor of a stream with an ahead band, or itself ahead of the
+        tolerance: True if it is one the band holds (a replay), else it is taken in."""
+        band = st[_BAND]
+        if ts <= self._cap:   # an ordinary timestamp: it raises the floor past the runs below
+            while band:
+                if ts < band[0]:
+                    break
+                if ts <= band[1]:
+                    return True
+                del band[:2]
+            st[_LAST] = ts
+            if not band:
+                st[_BAND], st[_HI] = None, -1
+            return False
+        if band is None:      # ahead: remembered in the band, the floor stays
+            st[_BAND], st[_HI] = [ts, ts], ts
+            return False
+        i = bisect.bisect_right(band, ts)
+        if i % 2 or (i and band[i - 1] == ts):
+            return True
+        if i and ts - band[i - 1] < _JOIN:
+            band[i - 1] = ts
+            if i < len(band) and band[i] - ts < _JOIN:
+                del band[i - 1:i + 1]
+        elif i < len(band) and band[i] - ts < _JOIN:
+            band[i] = ts
+        else:
+            band[i:i] = (ts, ts)
+            if len(band) > 2 * _RUNS:
+                gaps = [band[j + 1] - band[j] for j in range(1, len(band) - 1, 2)]
+                j = 2 * gaps.index(min(gaps)) + 1
+                del band[j:j + 2]
+        st[_HI] = band[-1]
+        return False
 
     # -- persistence ------------------------------------------------------------------------
 
@@ -292,7 +319,7 @@ class Verifier:
             if len(self.streams) >= self.max_streams:
                 self._raise_floor(key, floor)
                 continue
-            self._insert(key, [floor, -1, -1, _NEVER, False, floor, mark])
+            self._insert(key, [floor, None, -1, _NEVER, False, floor, mark])
 
     def _persist(self, clean: bool, strict: bool = False) -> bool:
         rows, newest = [], self.newest

@@ -177,6 +177,25 @@ def test_a_frame_5_s_ahead_is_accepted_once_and_locks_nobody_out():
     assert ok == 4999 and dec.drops == {S.DROP_REPLAY: 5001}
 
 
+@pytest.mark.parametrize("every_s, n", [(0.5, 10), (0.25, 40)])
+def test_ahead_frames_every_fraction_of_a_second_cost_the_genuine_sender_little(every_s, n):
+    wall = Wall()
+    dec = plant(wall)
+    ahead, ok, ticks = [], 0, 0
+    step = int(every_s * U) // TICK
+    for k in range(10_000):                # 20 s at 500 Hz
+        wall.t += TICK
+        if k % step == 0 and len(ahead) < n:  # a key holder, 5 s (and 30 us, off the ticks) ahead
+            ahead.append(signed(wall.t + 5 * U + 3))
+            assert dec.decode(ahead[-1])
+        ok += len(dec.decode(signed(wall.t)))
+        ticks += 1
+    assert all(dec.decode(f) == [] for f in ahead)
+    # up to 16 runs: nothing is lost; beyond, the closest runs are joined and their gaps lost
+    lost = ticks - ok
+    assert lost == 0 if n <= 16 else 0 < lost * TICK <= (n - 16) * int(every_s * U) + n * TICK
+
+
 def test_a_frame_within_the_tolerance_locks_the_genuine_sender_out_for_less_than_it():
     wall = Wall()
     dec = plant(wall)
