@@ -122,7 +122,10 @@ def test_an_unsigned_companion_never_flies_a_signed_vehicle(procs, tmp_path):
     plant.signal(SIGINT)
     assert plant.wait(60) == 0
     st = json.loads((tmp_path / "plant.json").read_text())
-    assert st["ua_applied_ticks"] == 0 and st["drops"]["unsigned"] >= ticks
+    # every u_a dropped: as unsigned until the source gate has seen 32 datagrams of nothing
+    # else from it, then turned away unread
+    assert st["ua_applied_ticks"] == 0
+    assert st["drops"]["unsigned"] + st["turned_away"] >= ticks and st["sources_blocked"] >= 1
     assert "u_a applied on 0 ticks" in plant.err
     # and a signed companion finds no vehicle that does not sign (the vehicle is up and
     # sending before the companion starts listening)

@@ -1,0 +1,20 @@
+"""A stalled or killed companion never puts a torque step on the motors: every step of the
+applied u_a during a transition is at most 1 % of the torque limit. The short version of
+``benchmarks/bench_stall.py`` (see tests/support/stall.py for the measure)."""
+
+from __future__ import annotations
+
+import pytest
+
+from support.stall import trial
+
+pytestmark = pytest.mark.system
+
+
+@pytest.mark.parametrize("mode, action, stop_s", [("realtime", "stop", 0.3),
+                                                  ("lockstep", "kill", 0.0)])
+def test_no_transition_step_above_1_percent_of_the_limit(tmp_path, mode, action, stop_s):
+    r = trial(mode, action, stop_s, tmp_path)
+    assert r["held_nm"] < -1.0                       # it was holding the 0.5 kg load
+    assert r["invalid_ticks"] > 0 and r["transition_steps"] > 0   # a transition happened
+    assert r["max_step_pct"] <= 1.005, r             # CSV rounding: 7 significant digits
