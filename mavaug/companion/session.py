@@ -35,6 +35,8 @@ GCS_TIMEOUT_S = 10.0
 GCS_MAX = 8
 #: the longest the runner waits on its socket before it polls again, s
 MAX_WAIT_S = 0.05
+#: the vehicle's default u_a timeout (MAVAUG_UA_TOUT): it flies our last u_a this long, s
+VEHICLE_UA_TIMEOUT_S = 0.02
 _NOTHING = ()
 _NO_TICK = (None, None, None)
 _Imu, _Act, _Att, _Cmd = C.Imu, C.ActuatorTarget, C.Attitude, C.CommandLong
@@ -114,8 +116,11 @@ class CompanionSession:
         self._dt_us = self.dt_nom_s * 1e6
         self._gap_us = 1.5 * self._dt_us  # a tick later than this after the last: a gap
         self.stale_s = lockstep_stale_s if info.lockstep else self.aug.stale_s
-        #: real time: a tick more than this after the last is a jump (stale first), us
-        self._jump_us = max(2.0 * self._dt_us, self.stale_s * 1e6)
+        #: real time: a stall (wall) or a jump in vehicle time longer than this makes the session
+        #: stale first. Below the vehicle's u_a timeout it flew our last u_a meanwhile, so the
+        #: law may step on as if it was applied; beyond it the vehicle dropped it.
+        self._stall_s = max(self.stale_s, VEHICLE_UA_TIMEOUT_S)
+        self._jump_us = self._stall_s * 1e6
         # telemetry every this many ticks (none: never)
         self._est_every = (max(1, int(round((1.0 / self.dt_nom_s) / estimates_hz)))
                            if estimates_hz > 0 else float("inf"))
@@ -161,12 +166,13 @@ class CompanionSession:
         to commands in the datagram); its telemetry follows at the next :meth:`poll`.
 
         In real time only the newest tick is answered: with ``newer_waiting`` (the runner has
-        another datagram from the vehicle queued behind this one) a completed tick is skipped,
-        neither stepped nor answered (counted in ``backlog_skipped``), since the vehicle has
-        flown it already. A tick that comes after a stall the timers did not see (the process
-        was stopped: ``stale_s`` of wall time since the last fresh tick) or after a jump in
-        vehicle time of more than ``stale_s`` makes the session stale first, so the augmenter
-        freezes and moves u_a back at the rate limit instead of replaying what it missed.
+        another datagram from the vehicle queued behind this one) a completed tick steps the
+        augmenter, so the law keeps up with vehicle time, but is not answered (counted in
+        ``backlog_skipped``): the vehicle has flown it already, on our last answer. A tick that comes after a stall the timers did not see (the process
+        was stopped: more than the vehicle's u_a timeout, 20 ms, of wall time since the last
+        fresh tick) or after a jump in vehicle time that long makes the session stale first,
+        so the augmenter freezes and moves u_a back at the rate limit instead of replaying
+        what it missed.
         """
         out = []
         plant = self._plant
@@ -223,15 +229,20 @@ class CompanionSession:
             elif t_us - last > self._gap_us:
                 st.missed_ticks += int(round((t_us - last) / self._dt_us)) - 1
             if not self.info.lockstep:
-                if newer_waiting:          # an old tick: the vehicle has flown it already
-                    st.backlog_skipped += 1
-                    return out
-                if self._stale_next_s is None and (now_s - self._last_fresh_s >= self.stale_s
+                if self._stale_next_s is None and (now_s - self._last_fresh_s >= self._stall_s
                                                    or t_us - last > self._jump_us):
                     self._stale_step(now_s, None)
         l0, l1, l2 = self._lim
         u_b = (ubn[0] * l0, ubn[1] * l1, ubn[2] * l2)
         u_a = self.aug.step(t_us * 1e-6, omega, u_b)
+        self.last_t_us = t_us
+        self._last_fresh_s = now_s
+        self._stale_next_s = None
+        if newer_waiting and not self.info.lockstep:
+            # an old tick, which the vehicle has flown on our last answer: the law steps on it
+            # (so it keeps up with vehicle time) but only the newest tick is answered
+            st.backlog_skipped += 1
+            return out
         x, y, z = u_a[0] / l0, u_a[1] / l1, u_a[2] / l2     # params.normalise_torque, inline
         answer = self.enc.set_actuator_control_target(t_us, (
             1.0 if x > 1.0 else (-1.0 if x < -1.0 else x),
@@ -239,10 +250,7 @@ class CompanionSession:
             1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)))
         out.append(Outgoing((answer,), plant, True, True))
         self._last_answer = answer
-        self.last_t_us = t_us
         self._last_io = (omega, u_b, u_a)
-        self._last_fresh_s = now_s
-        self._stale_next_s = None
         st.ticks += 1
         if st.ticks % self._est_every == 0:
             self._telemetry_t_us = t_us

@@ -64,8 +64,11 @@ def test_thrust_loss_via_can_is_estimated_by_the_companion(procs):
     bef = d[:n_before]                        # before the inject: no fault seen
     assert on >= n_before
     assert np.all(np.abs(bef["d_hat_2_pct"]) < 1.0) and np.all(bef["faulty_motor"] == 0)
-    after = d[on + 500:]                      # 1 s after the estimate started to move
-    assert len(after) > 500
+    # from 1 s of vehicle time after the estimate started to move (rows are the ticks mavaug
+    # answered: in real time on a loaded machine it answers only the newest, so fewer than 500
+    # a second)
+    after = d[d["t_s"] >= t_on + 1.0]
+    assert len(after) > 50 and after["t_s"][-1] - after["t_s"][0] > 1.0
     assert np.all(np.abs(after["d_hat_2_pct"] + 12.0) < 1.0)
     for m in (1, 3, 4):
         assert np.all(np.abs(after[f"d_hat_{m}_pct"]) < 1.0)

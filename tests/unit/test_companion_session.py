@@ -314,9 +314,11 @@ def test_real_time_a_jump_in_vehicle_time_is_stale_too(scenario):
     ses.open(0.0)
     for k in range(1, 50):
         ses.receive(_loaded(k), PLANT_ADDR, k * 0.002)
-    ses.receive(_loaded(50 + 10), PLANT_ADDR, 50 * 0.002)   # 10 ticks of vehicle time later
-    assert ses.stats.stale_events == 1 and ses.stats.missed_ticks == 10
-    ses.receive(_loaded(61), PLANT_ADDR, 51 * 0.002)        # the next tick: no new event
+    ses.receive(_loaded(50 + 5), PLANT_ADDR, 50 * 0.002)    # 10 ms: the vehicle flew our u_a
+    assert ses.stats.stale_events == 0 and ses.stats.missed_ticks == 5
+    ses.receive(_loaded(55 + 11), PLANT_ADDR, 51 * 0.002)   # 22 ms: beyond its u_a timeout
+    assert ses.stats.stale_events == 1 and ses.stats.missed_ticks == 15
+    ses.receive(_loaded(67), PLANT_ADDR, 52 * 0.002)        # the next tick: no new event
     assert ses.stats.stale_events == 1
 
 
@@ -327,7 +329,7 @@ def test_real_time_an_old_tick_with_a_newer_one_waiting_is_not_answered(scenario
     steps = ses.aug.status().samples
     out = ses.receive(_loaded(2), PLANT_ADDR, 0.004, newer_waiting=True)
     assert not [o for o in out if o.answer] and ses.stats.backlog_skipped == 1
-    assert ses.aug.status().samples == steps                 # not stepped either
+    assert ses.aug.status().samples == steps + 1             # the law steps on it all the same
     (a,) = [o for o in ses.receive(_loaded(3), PLANT_ADDR, 0.004) if o.answer]
     assert _decode_sent(a.frames)[0].time_usec == 3 * DT_US
 
