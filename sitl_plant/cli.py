@@ -174,4 +174,4 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
 
 
 if __name__ == "__main__":
-    main()
+    main(prog_name="sitl-plant")  # as the console script, also under python -m

@@ -3,4 +3,4 @@
 from mavaug.cli import main
 
 if __name__ == "__main__":
-    main()
+    main(prog_name="mavaug")  # as the console script, also under python -m

@@ -161,7 +161,8 @@ def test_a_log_that_cannot_be_written_is_a_one_line_error_at_start_exit_2(tmp_pa
     assert r.returncode == 2, (r.stdout, r.stderr)
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
-    assert lines[0].startswith(f"{program}: error: cannot write log file {path}"), lines[0]
+    # the output paths are checked before anything starts, and the line names the option
+    assert lines[0].startswith(f"{program}: error: {opt} '{path}': cannot write"), lines[0]
     assert reason in lines[0]
     # it failed before anything ran: mavaug did not start waiting for a vehicle
     assert "waiting for the vehicle" not in r.stdout
