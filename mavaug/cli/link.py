@@ -70,13 +70,16 @@ def _load_config(config_path, law: str, law_file_path):
               show_default=True, help="Seconds to wait for the vehicle.")
 @click.option("--status-period", type=wait_type(), default=1.0, show_default=True,
               help="Seconds between status lines.")
+@click.option("--vehicle-timeout", "vehicle_timeout_s", type=wait_type(), default=10.0,
+              show_default=True, help="Exit (status 3) once no tick has come from the vehicle "
+              "for this many seconds.")
 @click.option("--quiet", is_flag=True, help="No status lines.")
 @signing_opt
 @click.option("--can", "can_spec", metavar="IFACE[:CHANNEL]",
               help="Also listen to the ESCs' DroneCAN esc.Status on this python-can interface "
                    "(virtual, udp_multicast, socketcan) and estimate each motor's d_hat.")
 def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, duration_s,
-                disengaged, hb_timeout_s, status_period, quiet, can_spec):
+                disengaged, hb_timeout_s, status_period, vehicle_timeout_s, quiet, can_spec):
     """Run the adaptive augmentation against the vehicle at URL (udp:HOST:PORT binds and answers
     the vehicle; udpout:HOST:PORT sends to it)."""
     from mavaug.companion import Companion, Interrupted, VehicleNotFound
@@ -131,7 +134,7 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
                f"{'/'.join(f'{x:g}' for x in info.torque_limit_nm)} N m; "
                f"{'engaging' if not disengaged else 'disengaged'}")
     try:
-        st = comp.run(duration_s)
+        st = comp.run(duration_s, vehicle_timeout_s=vehicle_timeout_s)
     finally:
         comp.close()
     for w in (comp.tlog, comp.csv):
@@ -145,6 +148,10 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
                f"{sum(st.drops.values())}" + (f" ({drops})" if drops else "")
                + (f", datagrams {comp.dec.datagrams}" if drops else "")
                + (f", signing {comp.signing.stats()}" if comp.signing is not None else ""))
+    if st.vehicle_gone:
+        click.echo(f"mavaug: error: no tick from the vehicle for {vehicle_timeout_s:g} s: it is "
+                   "gone (u_a had faded to 0)", err=True)
+        sys.exit(3)
     sys.exit(0)
 
 

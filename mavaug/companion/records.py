@@ -91,8 +91,11 @@ class CompanionStats:
     stale_steps: int = 0
     stale_events: int = 0
     vehicle_restarts: int = 0
-    #: datagrams queued while connecting, skipped at the start of the run
+    #: datagrams queued while connecting, skipped at the start of the run; in real time also
+    #: the ticks stepped but not answered because a newer one was queued
     backlog_skipped: int = 0
+    #: the run ended because no tick came from the vehicle for ``vehicle_timeout_s``
+    vehicle_gone: bool = False
     commands: int = 0
     wall_s: float = 0.0
     latency_hist_us: list = field(default_factory=lambda: [0] * 20001)  # 1 us bins, last = more

@@ -249,8 +249,11 @@ class Companion:
         signal.signal(signal.SIGINT, self.request_stop)
         signal.signal(signal.SIGTERM, self.request_stop)
 
-    def run(self, duration_s: float | None = None, until=None) -> CompanionStats:
-        """Serve ticks until ``duration_s`` of wall time, ``until()`` is true, or a stop request.
+    def run(self, duration_s: float | None = None, until=None,
+            vehicle_timeout_s: float | None = None) -> CompanionStats:
+        """Serve ticks until ``duration_s`` of wall time, ``until()`` is true, a stop request,
+        or no tick from the vehicle for ``vehicle_timeout_s`` (``stats.vehicle_gone``; u_a has
+        faded to 0 long before, on the stale rule).
 
         Parameters
         ----------
@@ -305,6 +308,9 @@ class Companion:
             if notes:
                 self._print_notes()
             if ses.done or (end is not None and now >= end):
+                break
+            if vehicle_timeout_s is not None and ses.silent_s(now) >= vehicle_timeout_s:
+                st.vehicle_gone = True
                 break
             if until is not None and now >= next_until:
                 next_until = now + 0.2

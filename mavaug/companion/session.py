@@ -155,6 +155,10 @@ class CompanionSession:
         self._win = (now_s, self.stats.ticks, self.stats.missed_ticks)
         return [Outgoing((F.heartbeat(self.enc),), self._plant)]
 
+    def silent_s(self, now_s: float) -> float:
+        """Wall time since the last fresh tick (or since :meth:`open`), s."""
+        return now_s - self._last_fresh_s
+
     def request_stop(self) -> None:
         """Disengage with the ramp at the next :meth:`poll`, then be :attr:`done`."""
         self._stop_requested = True
