@@ -35,7 +35,6 @@ FRAME_OVERHEAD_BITS = 67
 
 def two_process(trials: int) -> None:
     """The real-time figures of the two-process setup (module docstring)."""
-    import json
     import os
     import random
     import subprocess
@@ -56,7 +55,7 @@ def two_process(trials: int) -> None:
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
         assert proc.stdout.readline().strip() == "ready"
 
-        def until(pred, timeout_s=30.0):
+        def until(pred, timeout_s=30.0, lis=lis):
             end = time.monotonic() + timeout_s
             while time.monotonic() < end:
                 lis.poll(time.monotonic(), timeout_s=0.002)
@@ -111,7 +110,7 @@ def main() -> None:
     def step():
         nonlocal t_bus, t_lis
         plant.sense()
-        info = plant.advance()
+        plant.advance()
         t0 = time.perf_counter()
         bus.service()
         t1 = time.perf_counter()

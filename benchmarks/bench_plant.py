@@ -24,7 +24,7 @@ def _fake_law_us(target_us: float):
 
     def law(omega, u_b):
         acc = 0.0
-        for i in range(n[0]):
+        for _ in range(n[0]):
             acc = acc * 0.999 + omega[1] * 1e-9
         return (0.0, acc, 0.0)
 

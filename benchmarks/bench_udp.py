@@ -35,7 +35,8 @@ from mavaug.mavlink.link import UdpLink, free_udp_port  # noqa: E402
 
 def _env():
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"]
+                                     if env.get("PYTHONPATH") else "")
     return env
 
 
@@ -79,7 +80,8 @@ def realtime_1khz(tmp: Path, seconds: float) -> dict:
     port = free_udp_port()
     mav = subprocess.Popen([sys.executable, "-c",
                             "import sys; from mavaug.cli import main; sys.argv[0]='mavaug'; main()",
-                            "connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--config", str(scen),
+                            "connect", f"udp:127.0.0.1:{port}", "--law", "l1",
+                            "--config", str(scen),
                             "--duration", str(seconds + 5.5)],
                            env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(0.5)
@@ -116,7 +118,8 @@ def main():
         rt = realtime_1khz(tmp, a.rt_seconds)
     best = max(ls, key=lambda r: r["loop_ticks_per_s"])
     res = {"lockstep": {"runs": ls, "best_loop_ticks_per_s": best["loop_ticks_per_s"],
-                        "median_loop_ticks_per_s": sorted(r["loop_ticks_per_s"] for r in ls)[len(ls) // 2]},
+                        "median_loop_ticks_per_s":
+                            sorted(r["loop_ticks_per_s"] for r in ls)[len(ls) // 2]},
            "realtime_1khz": rt, "cpus": os.cpu_count(), "load_avg": os.getloadavg()}
     if a.json:
         print(json.dumps(res, indent=2))
@@ -124,7 +127,8 @@ def main():
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}")
     print("lockstep over UDP, paper-load 20 s at 500 Hz (10,000 ticks), L1 engaged:")
     for r in ls:
-        print(f"  loop {r['loop_ticks_per_s']:7.0f} ticks/s   run incl. start-up {r['run_wall_s']:.2f} s"
+        print(f"  loop {r['loop_ticks_per_s']:7.0f} ticks/s   run incl. start-up "
+              f"{r['run_wall_s']:.2f} s"
               f"   misses {r['lockstep_misses']}   latency p50 {r['latency_p50_us']:.0f} us"
               f" p99 {r['latency_p99_us']:.0f} us")
     print(f"  median {res['lockstep']['median_loop_ticks_per_s']:.0f} ticks/s (target >= 5000)")

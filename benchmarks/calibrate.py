@@ -28,11 +28,13 @@ def main():
     off = law_for("off", sc)
     t0, win = sc.config.disturbance_t_s, sc.config.window_s
     results = []
-    for ap, rp, ri in itertools.product((2.4, 2.7, 3.0, 3.3), (5.7, 6.5, 7.5, 8.5), (1.0, 1.25, 1.5, 1.75)):
+    for ap, rp, ri in itertools.product((2.4, 2.7, 3.0, 3.3), (5.7, 6.5, 7.5, 8.5),
+                                        (1.0, 1.25, 1.5, 1.75)):
         base = dataclasses.replace(sc.vehicle.baseline, attitude_p_1_s=(ap, ap, 2.0),
                                    rate_p_nm_s_rad=(rp, rp, 1.0), rate_i_nm_rad=(ri, ri, 0.3))
         veh = dataclasses.replace(sc.vehicle, baseline=base)
-        des = engine.run(sc, off, events=False, vehicle=veh, duration_s=t0 + win + 0.1, record=False)
+        des = engine.run(sc, off, events=False, vehicle=veh, duration_s=t0 + win + 0.1,
+                         record=False)
         r = engine.run(sc, off, vehicle=veh, duration_s=t0 + win + 0.1, record=False)
         row = metrics.indicators(r.t_s, r.theta_rad, des.theta_rad, t0, win)
         results.append((score(row), ap, rp, ri, row))

@@ -41,9 +41,10 @@ def experiment_table(title: str, e: dict, paper: dict) -> str:
                  f"nominal {e['mse_vs_desired_nominal_deg2']:.4f}  ratio "
                  f"{e['mse_vs_desired_ratio']:.3f}")
     lines.append(f"  control energy ||M||_2:    adaptive {e['energy_adaptive']:.3f}  nominal "
-                 f"{e['energy_nominal']:.3f}  ratio {e['energy_adaptive'] / e['energy_nominal']:.3f}")
-    lines.append(f"  reaction time [s]:         adaptive {e['adaptive']['reaction_s']:.3f}  nominal "
-                 f"{e['nominal']['reaction_s']:.3f}  gain {e['reaction_gain']:.2f}")
+                 f"{e['energy_nominal']:.3f}  ratio "
+                 f"{e['energy_adaptive'] / e['energy_nominal']:.3f}")
+    lines.append(f"  reaction time [s]:         adaptive {e['adaptive']['reaction_s']:.3f}  "
+                 f"nominal {e['nominal']['reaction_s']:.3f}  gain {e['reaction_gain']:.2f}")
     if paper:
         lines.append("  paper: " + ", ".join(f"{k} {v}" for k, v in paper.items()))
     return "\n".join(lines)
@@ -53,11 +54,13 @@ def margin_table(t: dict) -> str:
     p = t["paper"]
     return "\n".join([
         "Table 3 - time-delay margin [s]          ours      paper",
-        f"  L1, nominal case                    {t['l1_nominal_case_s']:7.4f}   {p['l1_nominal_case_s']:6.3f}",
+        f"  L1, nominal case                    {t['l1_nominal_case_s']:7.4f}   "
+        f"{p['l1_nominal_case_s']:6.3f}",
         f"  L1, min phase-margin case           {t['l1_min_phase_margin_case_s']:7.4f}   "
         f"{p['l1_min_phase_margin_case_s']:6.3f}",
         f"  baseline alone                      {t['baseline_s']:7.4f}   {p['baseline_s']:6.3f}",
-        f"  baseline alone, min phase-margin    {t['baseline_min_phase_margin_case_s']:7.4f}      -",
+        f"  baseline alone, min phase-margin    "
+        f"{t['baseline_min_phase_margin_case_s']:7.4f}      -",
         f"  MRAC, nominal case                  {t['mrac_nominal_case_s']:7.4f}      -",
         f"  L1 / baseline                       {t['l1_over_baseline']:7.3f}   "
         f"{p['l1_nominal_case_s'] / p['baseline_s']:6.3f}"])
@@ -67,7 +70,8 @@ def sweep_table(rows: list[dict]) -> str:
     out = ["K sweep (L1 on paper-load): K [1/s]  delay margin [s]  reaction [s]  max err [deg]  "
            "avg err [deg]"]
     for r in rows:
-        out.append(f"  {r['k_filter_1_s']:8.1f}  {r['delay_margin_s']:16.4f}  {r['reaction_s']:12.3f}  "
+        out.append(f"  {r['k_filter_1_s']:8.1f}  {r['delay_margin_s']:16.4f}  "
+                   f"{r['reaction_s']:12.3f}  "
                    f"{r['max_error_deg']:13.3f}  {r['avg_error_deg']:13.3f}")
     return "\n".join(out)
 

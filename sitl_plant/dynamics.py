@@ -16,17 +16,17 @@ Two modes (``VehicleConfig.mode``):
 Integration is semi-implicit Euler (rates first, then attitude with the new rates), quaternion
 normalised every step.
 
-| symbol     | name here          | meaning                                           | unit        |
-|------------|--------------------|---------------------------------------------------|-------------|
-| I_n        | inertia_kg_m2      | principal moments (I_xx, I_yy, I_zz)              | kg m^2      |
-| A          | damping_nm_s_rad   | diagonal damping, negative = dissipative          | N m s/rad   |
-| omega      | omega_rad_s        | body rates (p, q, r), FRD                         | rad/s       |
-| u          | tau_nm             | moment of the propellers                          | N m         |
-| d          | tau_nm (included)  | external moments (loads, pendulum)                | N m         |
-| theta      | theta_rad          | pitch angle, positive nose up                     | rad         |
-| h          | com_offset_m       | centre of mass below (+) the test-bed pivot       | m           |
-| q_wxyz     | q_wxyz             | attitude quaternion, body to world (NED)          | -           |
-| g          | GRAVITY_M_S2       | standard gravity                                  | m/s^2       |
+| symbol     | name here          | meaning                                          | unit        |
+|------------|--------------------|--------------------------------------------------|-------------|
+| I_n        | inertia_kg_m2      | principal moments (I_xx, I_yy, I_zz)             | kg m^2      |
+| A          | damping_nm_s_rad   | diagonal damping, negative = dissipative         | N m s/rad   |
+| omega      | omega_rad_s        | body rates (p, q, r), FRD                        | rad/s       |
+| u          | tau_nm             | moment of the propellers                         | N m         |
+| d          | tau_nm (included)  | external moments (loads, pendulum)               | N m         |
+| theta      | theta_rad          | pitch angle, positive nose up                    | rad         |
+| h          | com_offset_m       | centre of mass below (+) the test-bed pivot      | m           |
+| q_wxyz     | q_wxyz             | attitude quaternion, body to world (NED)         | -           |
+| g          | GRAVITY_M_S2       | standard gravity                                 | m/s^2       |
 """
 
 from __future__ import annotations
@@ -172,7 +172,8 @@ def quat_normalise(q_wxyz):
 
 
 def quat_integrate(q_wxyz, omega_rad_s, dt_s):
-    """Advance a body-to-world quaternion by body rates over ``dt_s`` (``q_dot = q (x) [0, omega] / 2``).
+    """Advance a body-to-world quaternion by body rates over ``dt_s``
+    (``q_dot = q (x) [0, omega] / 2``).
 
     Parameters
     ----------
@@ -223,9 +224,15 @@ def world_to_body(q_wxyz, v_world):
     w, x, y, z = q_wxyz
     vx, vy, vz = v_world
     # R^T = rotation by the conjugate quaternion
-    r00 = 1.0 - 2.0 * (y * y + z * z); r01 = 2.0 * (x * y - w * z); r02 = 2.0 * (x * z + w * y)
-    r10 = 2.0 * (x * y + w * z); r11 = 1.0 - 2.0 * (x * x + z * z); r12 = 2.0 * (y * z - w * x)
-    r20 = 2.0 * (x * z - w * y); r21 = 2.0 * (y * z + w * x); r22 = 1.0 - 2.0 * (x * x + y * y)
+    r00 = 1.0 - 2.0 * (y * y + z * z)
+    r01 = 2.0 * (x * y - w * z)
+    r02 = 2.0 * (x * z + w * y)
+    r10 = 2.0 * (x * y + w * z)
+    r11 = 1.0 - 2.0 * (x * x + z * z)
+    r12 = 2.0 * (y * z - w * x)
+    r20 = 2.0 * (x * z - w * y)
+    r21 = 2.0 * (y * z + w * x)
+    r22 = 1.0 - 2.0 * (x * x + y * y)
     return (r00 * vx + r10 * vy + r20 * vz,
             r01 * vx + r11 * vy + r21 * vz,
             r02 * vx + r12 * vy + r22 * vz)

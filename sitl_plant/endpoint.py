@@ -40,7 +40,7 @@ __all__ = ["EndpointConfig", "EndpointStats", "GROUND_SYSIDS", "LockstepClock", 
 class LockstepClock:
     """After publishing a tick, wait (bounded, wall) for the live companion's echo of it."""
 
-    def __init__(self, ep: "PlantEndpoint"):
+    def __init__(self, ep: PlantEndpoint):
         self.ep = ep
 
     def start(self, now: float, tick: int) -> None:
@@ -70,7 +70,7 @@ class LockstepClock:
 class RealtimeClock:
     """Pace ticks by wall time: tick k ends at t_start + (k+1) dt, serving links meanwhile."""
 
-    def __init__(self, ep: "PlantEndpoint"):
+    def __init__(self, ep: PlantEndpoint):
         self.ep = ep
         self.dt_s = ep.plant.dt_s
         self.start(monotonic(), 0)
@@ -158,7 +158,8 @@ class PlantEndpoint:
         return self.session.param(name)
 
     def set_param(self, name: str, value: float) -> str | None:
-        """Set ``name``; returns None when accepted, else why it was rejected (fits a STATUSTEXT)."""
+        """Set ``name``; returns None when accepted, else why it was rejected (fits a
+        STATUSTEXT)."""
         return self.session.set_param(name, value)
 
     # ------------------------------------------------------------------------------------------

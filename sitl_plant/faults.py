@@ -54,7 +54,8 @@ def with_motor_d(state: FaultState, motor: int, d_pct: float) -> FaultState:
 def with_engine_fail(state: FaultState, mask: int, mul: float) -> FaultState:
     """``state`` with SIM_ENGINE_FAIL = ``mask`` and SIM_ENGINE_MUL = ``mul`` (>= 0)."""
     if mask < 0 or mask >= 1 << len(state.d_pct):
-        raise ValueError(f"engine fail mask {mask!r} out of range: allowed 0..{(1 << len(state.d_pct)) - 1}")
+        raise ValueError(f"engine fail mask {mask!r} out of range: allowed "
+                         f"0..{(1 << len(state.d_pct)) - 1}")
     if not (math.isfinite(mul) and mul >= 0.0):
         raise ValueError(f"engine mul {mul!r} out of range: allowed a finite number >= 0")
     return dataclasses.replace(state, engine_fail_mask=int(mask), engine_mul=float(mul))

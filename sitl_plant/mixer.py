@@ -5,13 +5,15 @@ F_i along -z gives the moment ``(-y_i F_i, x_i F_i, s_i (k_Q / k_T) F_i)``. The 
 ``B F = [F_total, tau_roll, tau_pitch, tau_yaw]`` has orthogonal rows for the plus and x frames, so
 its inverse is ``B^T diag(1 / |row|^2)`` and the mixer is an exact inversion (no allocation).
 Thrust goes to throttle by the exact inverse of the nominal throttle map: ``Omega = sqrt(F / k_T)``,
-``T = (Omega - q) / m``, clipped to the throttle limits. So the nominal plant is linear in the torque
-command; only d, saturation, motor lag and delay make it differ.
+``T = (Omega - q) / m``, clipped to the throttle limits. So the nominal plant is linear in the
+torque command; only d, saturation, motor lag and delay make it differ.
 
 Numbering (docs/CONTRACTS.md):
 
-- ``plus``: 1 right (+y), 2 front (+x), 3 rear (-x), 4 left (-y); spin sign s = +1 for 1, 4, -1 for 2, 3.
-- ``x``: 1 front-right, 2 rear-left, 3 front-left, 4 rear-right (PX4); s = +1 for 1, 2 (CCW), -1 for 3, 4.
+- ``plus``: 1 right (+y), 2 front (+x), 3 rear (-x), 4 left (-y); spin sign s = +1 for 1, 4,
+  -1 for 2, 3.
+- ``x``: 1 front-right, 2 rear-left, 3 front-left, 4 rear-right (PX4); s = +1 for 1, 2 (CCW),
+  -1 for 3, 4.
 
 | symbol | name here        | meaning                              | unit        |
 |--------|------------------|--------------------------------------|-------------|

@@ -150,7 +150,8 @@ def lag_gain(dt_s: float, lag_s: float) -> float:
 
 
 def engine_multipliers(n_motors: int, mask: int, mul: float) -> list[float]:
-    """Per-motor throttle multipliers of SIM_ENGINE_FAIL = ``mask`` (bit i-1 = motor i), SIM_ENGINE_MUL = ``mul``."""
+    """Per-motor throttle multipliers of SIM_ENGINE_FAIL = ``mask`` (bit i-1 = motor i),
+    SIM_ENGINE_MUL = ``mul``."""
     return [mul if (mask >> i) & 1 else 1.0 for i in range(n_motors)]
 
 

@@ -9,7 +9,7 @@ table row it has no binding for, so the vehicle serves exactly the table.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from collections.abc import Callable
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import params as P

@@ -14,8 +14,8 @@ L(s)       C(s) G(s) P(s)                                                 -
 The phase margin is 180 deg + arg L at the gain crossover |L(j w_c)| = 1, found on a log grid.
 The paper reports the L1 delay margin also for the case in which the phase margin phi_m is
 minimised; it does not say over what set. Ours is the grid UNCERTAINTY_GRID (inertia scaled by
-0.9..1.1, motor lag by 1..1.5: the test-bed's plausible spread); the case is the vehicle of that grid
-whose baseline loop has the smallest phase margin.
+0.9..1.1, motor lag by 1..1.5: the test-bed's plausible spread); the case is the vehicle of that
+grid whose baseline loop has the smallest phase margin.
 """
 
 from __future__ import annotations

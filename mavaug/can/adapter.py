@@ -18,15 +18,15 @@ string, reports the real ``extended`` flag, and counts remote and error frames i
 
 Interface strings (an optional leading ``can:`` is accepted, as in ``--via can:IFACE``):
 
-==========================================  =========================================================
-string                                      bus
-==========================================  =========================================================
-``virtual`` / ``virtual:CHANNEL``           python-can ``virtual`` bus, one process (default channel
-                                            ``mavaug``)
-``udp_multicast[:GROUP][@PORT]``            python-can ``udp_multicast``, across processes (default
-                                            group 239.74.163.2, port 43113); needs ``msgpack``
-``socketcan:IFACE``                         Linux SocketCAN (``can0``, ``vcan0``)
-==========================================  =========================================================
+======================================  =========================================================
+string                                  bus
+======================================  =========================================================
+``virtual`` / ``virtual:CHANNEL``       python-can ``virtual`` bus, one process (default channel
+                                        ``mavaug``)
+``udp_multicast[:GROUP][@PORT]``        python-can ``udp_multicast``, across processes (default
+                                        group 239.74.163.2, port 43113); needs ``msgpack``
+``socketcan:IFACE``                     Linux SocketCAN (``can0``, ``vcan0``)
+======================================  =========================================================
 """
 
 from __future__ import annotations

@@ -105,7 +105,7 @@ class EstimatorParams:
                 raise ValueError(f"EstimatorParams.{name} = {v!r} is not allowed")
 
     @classmethod
-    def from_vehicle(cls, vehicle, **overrides) -> "EstimatorParams":
+    def from_vehicle(cls, vehicle, **overrides) -> EstimatorParams:
         """Parameters from a ``mavaug.config.VehicleConfig`` (map, lag, rate, input delay)."""
         mc = vehicle.motors
         kw = dict(slope_rad_s_pct=mc.throttle_slope_rad_s_pct,

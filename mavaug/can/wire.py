@@ -24,7 +24,7 @@ malformed  DroneCAN framing or content that is wrong: empty frame, continuation 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from collections.abc import Callable
 
 import can
 import dronecan
@@ -191,7 +191,8 @@ class TransferWriter:
         self._tid[key] = (tid + 1) & 0x1F
         return tid
 
-    def broadcast(self, payload, priority: int = PRIORITY_TELEMETRY, source_node_id: int | None = None,
+    def broadcast(self, payload, priority: int = PRIORITY_TELEMETRY,
+                  source_node_id: int | None = None,
                   transfer_id: int | None = None) -> tuple[int, list[tuple[int, bytes]]]:
         """Frames of a message broadcast; returns ``(transfer_id, frames)``."""
         src = self.node_id if source_node_id is None else source_node_id
@@ -252,8 +253,10 @@ class CanEndpoint:
             self.data_bytes_sent += len(data)
         self.frames_sent += len(frames)
 
-    def receive(self, max_frames: int = 100_000, timeout_s: float = 0.0) -> list[transport.Transfer]:
-        """Read what is waiting (the first read may wait ``timeout_s``); return completed transfers."""
+    def receive(self, max_frames: int = 100_000,
+                timeout_s: float = 0.0) -> list[transport.Transfer]:
+        """Read what is waiting (the first read may wait ``timeout_s``); return completed
+        transfers."""
         out = []
         recv, feed = self.driver.receive, self.reader.feed
         frame = recv(timeout_s)

@@ -172,11 +172,11 @@ class CompanionSession:
         In real time only the newest tick is answered: with ``newer_waiting`` (the runner has
         another datagram from the vehicle queued behind this one) a completed tick steps the
         augmenter, so the law keeps up with vehicle time, but is not answered (counted in
-        ``backlog_skipped``): the vehicle has flown it already, on our last answer. A tick that comes after a stall the timers did not see (the process
-        was stopped: more than the vehicle's u_a timeout, 20 ms, of wall time since the last
-        fresh tick) or after a jump in vehicle time that long makes the session stale first,
-        so the augmenter freezes and moves u_a back at the rate limit instead of replaying
-        what it missed.
+        ``backlog_skipped``): the vehicle has flown it already, on our last answer. A tick that
+        comes after a stall the timers did not see (the process was stopped: more than the
+        vehicle's u_a timeout, 20 ms, of wall time since the last fresh tick) or after a jump in
+        vehicle time that long makes the session stale first, so the augmenter freezes and moves
+        u_a back at the rate limit instead of replaying what it missed.
         """
         out = []
         plant = self._plant

@@ -120,7 +120,8 @@ def test_esc_refuses_non_finite_and_out_of_range_writes(rig):
                                     transfer_priority=24, service_not_message=True,
                                     request_not_response=True)
             for f in tr.to_frames():
-                raw.send(can.Message(arbitration_id=f.message_id, data=f.bytes, is_extended_id=True))
+                raw.send(can.Message(arbitration_id=f.message_id, data=f.bytes,
+                                     is_extended_id=True))
             rig.step()
         assert rig.plant.faults.d_pct == (0.0, 0.0, 0.0, 0.0)
         assert rig.bus.stats.escs[1].param_rejected == 2
@@ -213,7 +214,7 @@ def test_status_carries_plausible_esc_telemetry(rig):
     rig.run_s(0.1)
     esc = rig.listener.status()["esc"]
     assert sorted(esc) == [1, 2, 3, 4]
-    for m, e in esc.items():
+    for _m, e in esc.items():
         assert abs(e["rpm"] - 387.84 * 60 / (2 * math.pi)) < 5
         assert 14.0 < e["voltage_v"] < 16.8 and 0.5 < e["current_a"] < 10.0
         assert 280.0 < e["temperature_k"] < 350.0 and e["power_rating_pct"] == 51

@@ -1,11 +1,11 @@
 """Plant and companion in two processes over python-can's udp_multicast bus (real time).
 
-The plant process (can_plant_process.py) runs the Plant and its ESC bus paced at 500 Hz until
-this process tells it to stop; this process listens, injects d = -12 % through GetSet and checks
-d_hat. Each step waits for the event it needs with a deadline a loaded machine meets; how fast
-the estimate settles and a silent bus is seen are figures of ``benchmarks/bench_can.py
---two-process``. Each test picks its own UDP port, so parallel runs do not hear each other. Needs ``msgpack`` (python-can's udp_multicast
-serialiser); skipped with the reason when the bus cannot be opened here.
+The plant process (can_plant_process.py) runs the Plant and its ESC bus paced at 500 Hz until this
+process tells it to stop; this process listens, injects d = -12 % through GetSet and checks d_hat.
+Each step waits for the event it needs with a deadline a loaded machine meets; how fast the estimate
+settles and a silent bus is seen are figures of ``benchmarks/bench_can.py --two-process``. Each test
+picks its own UDP port, so parallel runs do not hear each other. Needs ``msgpack`` (python-can's
+udp_multicast serialiser); skipped with the reason when the bus cannot be opened here.
 """
 
 from __future__ import annotations
@@ -83,7 +83,8 @@ def test_d_hat_across_two_processes_on_udp_multicast(motor):
     proc = _start_plant(iface)
     try:
         s = _poll_until(lis, lambda s: s["commands"] > 100 and None not in s["d_hat_pct"])
-        assert s is not None, f"no RawCommands and esc.Status from the other process: {lis.status()}"
+        assert s is not None, ("no RawCommands and esc.Status from the other process: "
+                               f"{lis.status()}")
         assert all(abs(d) < 1.0 for d in s["d_hat_pct"]), s     # healthy motors: d_hat ~ 0
         held = set_esc_d(iface, motor, -12.0, timeout_s=DEADLINE_S)
         assert held == -12.0

@@ -32,7 +32,8 @@ def test_fast_encoder_frames_are_byte_identical_to_pymavlink():
               M.MAVLink_attitude_message(2, 0.0, 0.1, 0.0, 0.01, -0.02, 0.03),
               M.MAVLink_attitude_quaternion_message(2, 1.0, 0.0, 0.0, 0.0, 0.01, -0.02, 0.03,
                                                     [0.0] * 4),
-              M.MAVLink_actuator_control_target_message(2000, 0, [0.1, -0.2, 0.3, 0.25] + [0.0] * 4),
+              M.MAVLink_actuator_control_target_message(2000, 0,
+                                                        [0.1, -0.2, 0.3, 0.25] + [0.0] * 4),
               M.MAVLink_set_actuator_control_target_message(2000, 0, 1, 1,
                                                             [0.5, -1.0, 1.0] + [0.0] * 5)]
     for i, (a, msg) in enumerate(zip(ours, theirs)):
@@ -50,8 +51,9 @@ def test_pymavlink_parses_what_the_encoder_writes():
                      enc.command_ack(C.CMD_MAVAUG_ENGAGE, 0, C.GCS, 1),
                      enc.statustext(M.MAV_SEVERITY_INFO, "hello")])
     msgs = parser.parse_buffer(data)
-    assert [m.get_type() for m in msgs] == ["SET_ACTUATOR_CONTROL_TARGET", "HEARTBEAT", "DEBUG_VECT",
-                                            "NAMED_VALUE_FLOAT", "COMMAND_ACK", "STATUSTEXT"]
+    assert [m.get_type() for m in msgs] == ["SET_ACTUATOR_CONTROL_TARGET", "HEARTBEAT",
+                                            "DEBUG_VECT", "NAMED_VALUE_FLOAT", "COMMAND_ACK",
+                                            "STATUSTEXT"]
     assert all((m.get_srcSystem(), m.get_srcComponent()) == C.COMPANION for m in msgs)
     assert msgs[0].controls[:3] == [0.25, -0.5, 0.0] and msgs[0].time_usec == 123456
     assert msgs[2].y == 1.25 and msgs[4].result_param2 == 1

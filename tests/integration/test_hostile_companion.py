@@ -105,7 +105,8 @@ class FakeVehicle:
             g, ub = _signal(k)
             tick = [self.enc.highres_imu(t_us, g, (0.0, 0.0, -9.81)),
                     self.enc.attitude(t_us // 1000, (0.0, 0.01, 0.0), g),
-                    self.enc.actuator_control_target(t_us, tuple(u / lim for u, lim in zip(ub, LIM)))]
+                    self.enc.actuator_control_target(t_us,
+                                                     tuple(u / lim for u, lim in zip(ub, LIM)))]
             if self.hostile:
                 b1, b2 = _bad_frames(k, t_us)
                 self.quaternions += (b1[7] == M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION) \

@@ -207,7 +207,8 @@ def _companion_cases():
         for v in BAD + (2001.0, -1.0e6):
             cases.append((f"HIGHRES_IMU.{ax}acc={v}", _imu(a=_with((0, 0, -9.81), i, v))))
         for v in BAD + (1.000002, -1.5, 1.0e9):
-            cases.append((f"ACTUATOR_CONTROL_TARGET.controls[{i}]={v}", _act(u=_with((0, 0, 0), i, v))))
+            cases.append((f"ACTUATOR_CONTROL_TARGET.controls[{i}]={v}",
+                          _act(u=_with((0, 0, 0), i, v))))
         for v in BAD + (51.0,):
             cases.append((f"ATTITUDE.rate[{i}]={v}", _att(r=_with((0, 0, 0), i, v))))
             cases.append((f"ATTITUDE_QUATERNION.rate[{i}]={v}", _attq(r=_with((0, 0, 0), i, v))))
@@ -217,12 +218,14 @@ def _companion_cases():
     for i in range(4):
         for v in BAD:
             cases.append((f"ATTITUDE_QUATERNION.q{i + 1}={v}", _attq(q=_with((1, 0, 0, 0), i, v))))
-    for q in ((0.9, 0.1, 0.0, 0.0), (1.01, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0), (0.7, 0.7, 0.7, 0.0)):
+    for q in ((0.9, 0.1, 0.0, 0.0), (1.01, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0),
+              (0.7, 0.7, 0.7, 0.0)):
         cases.append((f"ATTITUDE_QUATERNION.q={q} (not unit)", _attq(q=q)))
     cases.append(("ACTUATOR_CONTROL_TARGET.group_mlx=1", _act(group=1)))
     for v in BAD:
         cases.append((f"PARAM_VALUE.param_value={v}",
-                      M.MAVLink_param_value_message(b"TRQ_LIM_P", v, M.MAV_PARAM_TYPE_REAL32, 1, 0)))
+                      M.MAVLink_param_value_message(b"TRQ_LIM_P", v, M.MAV_PARAM_TYPE_REAL32,
+                                                    1, 0)))
     return cases
 
 
@@ -291,12 +294,15 @@ def test_a_restarted_vehicle_clock_is_believed_after_a_run_of_increasing_stamps(
 def test_a_valid_tick_mixed_with_bad_frames_in_one_datagram_keeps_only_the_valid_ones():
     enc = C.Encoder(*C.PLANT)
     mav = M.MAVLink(None, *C.PLANT)
-    data = b"".join([_imu(t=3000, g=(NAN, 0, 0)).pack(mav), enc.highres_imu(3000, (0.1, 0, 0), (0, 0, -9.8)),
-                     _act(t=3000, u=(1.5, 0, 0)).pack(mav), enc.actuator_control_target(3000, (0.2, 0, 0)),
+    data = b"".join([_imu(t=3000, g=(NAN, 0, 0)).pack(mav),
+                     enc.highres_imu(3000, (0.1, 0, 0), (0, 0, -9.8)),
+                     _act(t=3000, u=(1.5, 0, 0)).pack(mav),
+                     enc.actuator_control_target(3000, (0.2, 0, 0)),
                      _imu(t=1000).pack(mav)])
     out = F.target_decoder("companion").decode(data)
     assert [type(s) for s in out] == [C.Imu, C.ActuatorTarget]
-    assert out[0].gyro_rad_s[0] == pytest.approx(0.1) and out[1].torque_norm[0] == pytest.approx(0.2)
+    assert (out[0].gyro_rad_s[0] == pytest.approx(0.1)
+            and out[1].torque_norm[0] == pytest.approx(0.2))
     for s in out:
         assert all(math.isfinite(v) for v in s.gyro_rad_s + s.accel_m_s2) if type(s) is C.Imu \
             else all(abs(v) <= 1.0 for v in s.torque_norm)

@@ -34,7 +34,8 @@ from mavaug.mavlink.link import free_udp_port
 from . import fuzz as F
 
 ROOT = Path(__file__).resolve().parents[2]  # the checkout: tests/support/flood.py
-MAVAUG = [sys.executable, "-c", "import sys; from mavaug.cli import main; sys.argv[0] = 'mavaug'; main()"]
+MAVAUG = [sys.executable, "-c",
+          "import sys; from mavaug.cli import main; sys.argv[0] = 'mavaug'; main()"]
 PLANT = [sys.executable, "-m", "sitl_plant.cli"]
 #: the plant CSV columns compared number for number
 COMPARED = ("t_s", "roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s",
@@ -45,7 +46,8 @@ PAST_US = 100_000  # the flood starts once vehicle time passed this: stamps belo
 
 def _env():
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"]
+                                     if env.get("PYTHONPATH") else "")
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
@@ -164,7 +166,8 @@ def one_run(workdir: Path, name: str, flood: int = 0, seed: int = 1, key_path=No
         datagrams, res["expected"], res["categories"] = make_flood(flood, seed, key_path,
                                                                     recorded, weights)
     comp_port, cmd_port = free_udp_port(), free_udp_port()
-    pcsv, pjson, ccsv, ctlog = wd / "plant.csv", wd / "plant.json", wd / "mavaug.csv", wd / "mavaug.tlog"
+    pcsv, pjson, ccsv, ctlog = (wd / "plant.csv", wd / "plant.json", wd / "mavaug.csv",
+                                wd / "mavaug.tlog")
     key = ["--signing-key", str(key_path)] if key_path else []
     dur = ["--duration", str(duration_s)] if duration_s else []
     if lockstep_timeout_s is not None:
@@ -225,7 +228,7 @@ def one_run(workdir: Path, name: str, flood: int = 0, seed: int = 1, key_path=No
             total = len(plan)
             t_v = t_v0
             next_csv = 0.0
-            for i, (addr, d, tgt, cat) in enumerate(plan):
+            for i, (addr, d, tgt, _cat) in enumerate(plan):
                 if i % 64 == 0:
                     while pace:
                         now = time.monotonic()
@@ -345,7 +348,8 @@ def compare(clean: dict, flooded: dict) -> dict:
         "mavaug drops by reason as predicted": got_c == exp_c,
         "PARAM_SETs refused as predicted":
             flooded["plant_stats"]["param_rejected"] - clean["plant_stats"]["param_rejected"]
-            == (flooded["expected"]["plant"]["accepted"] if not flooded.get("plant_signing") else 0),
+            == (flooded["expected"]["plant"]["accepted"]
+                if not flooded.get("plant_signing") else 0),
         "drops shown in status lines": flooded["status_lines_with_drops"] > 0,
     }
     return checks

@@ -99,7 +99,8 @@ def test_signed_programs_fly_and_only_signed_commands_move_the_vehicle(procs, tm
     assert st["ua_applied_ticks"] > 0.9 * len(comp)
     # the timestamps are persisted next to the key, per identity
     for ident in ("1-1-0", "1-191-0"):
-        assert int((tmp_path / f"k.key.ts-{ident}").read_text()) > S.wall_timestamp() - 60 * S.UNITS_PER_S
+        assert (int((tmp_path / f"k.key.ts-{ident}").read_text())
+                > S.wall_timestamp() - 60 * S.UNITS_PER_S)
     assert not any(key.read_bytes().hex() in x for x in (m.out, m.err, plant.err))
 
 

@@ -46,7 +46,7 @@ def test_wrong_key_frames_past_the_budget_are_not_even_verified():
 def test_a_source_of_only_garbage_is_blocked_then_given_a_clean_slate():
     g = SourceGate(strikes=4, block_s=1.0)
     bad, good = ("127.0.0.1", 1), ("127.0.0.1", 2)
-    for k in range(4):
+    for _ in range(4):
         assert g.admit(bad, 0.0)
         g.report(bad, False, 0.0)
     assert not g.admit(bad, 0.5) and g.turned_away == 1 and g.blocks == 1

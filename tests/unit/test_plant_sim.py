@@ -89,7 +89,8 @@ def test_input_delay_is_a_physics_rate_fifo(extra_s, steps):
 
 
 def test_seeded_noise_is_reproducible_and_seed_dependent():
-    v = dataclasses.replace(V, sensors=SensorConfig(gyro_noise_rad_s=0.01, attitude_noise_rad=0.002))
+    v = dataclasses.replace(V, sensors=SensorConfig(gyro_noise_rad_s=0.01,
+                                                    attitude_noise_rad=0.002))
 
     def trace(seed):
         p = Plant(v, rng=np.random.default_rng(seed))
@@ -131,7 +132,8 @@ def test_baseline_tracks_30_deg_pitch_step(mode):
 
 def test_attitude_mode_free_rotation_keeps_angular_momentum():
     zero = (0.0, 0.0, 0.0)
-    v = dataclasses.replace(V, mode="attitude", damping_nm_s_rad=zero, inertia_kg_m2=(0.08, 0.1, 0.18),
+    v = dataclasses.replace(V, mode="attitude", damping_nm_s_rad=zero,
+                            inertia_kg_m2=(0.08, 0.1, 0.18),
                             baseline=BaselineConfig(attitude_p_1_s=zero, rate_p_nm_s_rad=zero,
                                                     rate_i_nm_rad=zero))
     p = Plant(v)
