@@ -84,22 +84,24 @@ class Verifier:
     last of them. The local clock is read about once per ``future_tolerance_s``.
 
     Persistence (``state_path``, by :func:`from_key_file` ``KEY.rx-SYSID-COMPID``, JSON written
-    atomically). It holds each stream's mark (the highest timestamp accepted on it), the floors
-    of evicted streams, the newest mark, and whether the last run closed cleanly. It is written
-    at start (fsynced, marked unclean), at :meth:`close` (marked clean, exact), and when an
-    accepted frame's timestamp reaches its stream's persisted mark + ``persist_s`` (2 s; a
-    stream not in the file: the newest mark + ``persist_s``): at most about one write per
-    ``persist_s`` per stream that moves on its own, one integer comparison per frame. So every
+    atomically). It holds each stream's mark (the highest timestamp accepted on it; an ahead
+    band is folded in), the floors of evicted streams, the newest mark, and whether the last run
+    closed cleanly. It is written at start (fsynced, marked unclean), at :meth:`close` (marked
+    clean, exact), and when an accepted frame's timestamp reaches its stream's persisted mark +
+    ``persist_s`` (0.5 s; a stream not in the file: the newest mark + ``persist_s``): about
+    two small writes a second while frames arrive (0.3 ms each), one integer comparison per
+    frame. So every
     accepted frame the file lacks is less than ``persist_s`` above its stream's mark (or the
     newest mark), and after a crash the verifier refuses, per stream, everything up to its mark
-    + ``persist_s`` and, on streams not in the file, up to the newest mark + ``persist_s``:
-    no frame accepted before a crash is accepted after it. The price: after a crash a genuine
-    sender on the wall clock is refused until about ``persist_s`` after the crash (less the
-    restart time); a sender whose timestamps ran ahead (a fast clock, an ahead band) moves the
-    newest mark, and new streams after a crash wait for it too. A write that fails
-    during a run is counted (``persist_errors``) and retried; the crash guarantee then covers
-    what was last written. Not fsynced during a run: against the process dying, not the
-    machine. Two processes with one identity and key share the file: run one at a time.
+    + ``persist_s`` and, on streams not in the file, up to the newest mark + ``persist_s``: no
+    frame accepted before a crash is accepted after it, a command sent just before it included.
+    The price: after a crash a genuine sender on the wall clock is refused until at most
+    ``persist_s`` after the crash (less the restart time); a sender whose timestamps ran ahead
+    (a fast clock, an ahead band) moves the newest mark, and new streams after a crash wait for
+    it too. A write that fails during a run is counted (``persist_errors``) and retried; the
+    crash guarantee then covers what was last written. Not fsynced during a run: against the
+    process dying, not the machine. Two processes with one identity and key share the file:
+    run one at a time.
 
     Parameters
     ----------
@@ -138,7 +140,7 @@ class Verifier:
     def __init__(self, key: bytes, unsigned_ok=(), max_streams: int = 64,
                  new_stream_window_s: float = 60.0, wall=wall_timestamp, *,
                  max_future_s: float = 60.0, future_tolerance_s: float = 1.0, reserved=(),
-                 links_per_reserved: int = 4, state_path=None, persist_s: float = 2.0):
+                 links_per_reserved: int = 4, state_path=None, persist_s: float = 0.5):
         if len(key) != KEY_LEN:
             raise SigningKeyError(f"a signing key has {KEY_LEN} bytes, not {len(key)}")
         if not 0 <= future_tolerance_s <= max_future_s:

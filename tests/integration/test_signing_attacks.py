@@ -97,20 +97,20 @@ def test_no_frame_accepted_before_a_crash_is_accepted_after_it(tmp_path):
             recorded.append(signed(wall.t, C.GCS))
     assert sum(len(dec.decode(f)) for f in recorded) == len(recorded)
     writes = v.persists
-    assert 5 <= writes <= 1 + 10 / 2 + 2      # one at start, then one per 2 s of timestamps
+    assert 20 <= writes <= 1 + 10 / 0.5 + 2   # one at start, then one per 0.5 s of timestamps
     # the process dies: no close(); a new one starts from what was written
     v2 = S.Verifier(KEY, wall=wall, state_path=state, reserved=S.RESERVED_IDENTITIES)
     d2 = F.target_decoder("plant", v2)
     assert all(d2.decode(f) == [] for f in recorded)
     assert d2.drops[S.DROP_REPLAY] == len(recorded)
-    # the genuine sender is accepted again at most persist_s (2 s) after its last frame
+    # the genuine sender is accepted again at most persist_s (0.5 s) after its last frame
     first = None
     for k in range(1, 2000):
         wall.t += TICK
         if d2.decode(signed(wall.t)) and first is None:
             first = k
-    assert first is not None and first * TICK <= 2 * U + TICK
-    # and so is a stream the file did not know (it waits for the newest mark + 2 s too)
+    assert first is not None and first * TICK <= U // 2 + TICK
+    # and so is a stream the file did not know (it waits for the newest mark + 0.5 s too)
     assert d2.decode(signed(wall.t, (245, 17)))
 
 
@@ -123,10 +123,10 @@ def test_crash_after_crash_does_not_push_the_floor_ahead_of_the_clock(tmp_path):
     for _ in range(10):                    # ten crashes in a row, nothing heard in between
         v = S.Verifier(KEY, wall=wall, state_path=state)
         floors.append(v.streams[(0, 1, 191)][0])
-    assert floors == [floors[0]] * 10 and floors[0] == wall.t + 2 * U
+    assert floors == [floors[0]] * 10 and floors[0] == wall.t + U // 2
     v.close()                              # a clean exit keeps the crash floor
     v = S.Verifier(KEY, wall=wall, state_path=state)
-    assert v.streams[(0, 1, 191)][0] == wall.t + 2 * U
+    assert v.streams[(0, 1, 191)][0] == wall.t + U // 2
 
 
 def test_a_bad_receiver_state_file_is_a_clear_error(tmp_path):
