@@ -44,20 +44,14 @@ from mavaug.mavlink import codec as C
 from mavaug.mavlink import signing as S
 from mavaug.mavlink.link import free_udp_port
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/support
+from support.calibration import calibration_ns  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 MAVAUG = [PY, "-c", "import sys; from mavaug.cli import main; sys.argv[0] = 'mavaug'; main()"]
 PLANT = [PY, "-m", "sitl_plant.cli"]
 M = C.MSG
-
-
-def calibration_ns(n: int = 1_000_000) -> float:
-    """ns per iteration of a plain-float loop (this machine's speed right now)."""
-    t = time.perf_counter()
-    x = 0.0
-    for i in range(n):
-        x = x * 0.5 + i
-    return (time.perf_counter() - t) / n * 1e9
 
 
 def _heartbeat_frames(n: int, signer=None) -> bytes:

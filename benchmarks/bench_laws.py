@@ -15,12 +15,17 @@ from __future__ import annotations
 import argparse
 import math
 import platform
+import sys
 import time
+from pathlib import Path
 
 from mavaug import engine
 from mavaug.augmenter import Augmenter
 from mavaug.config import law_for, load_scenario
 from mavaug.laws import LawInput, make_law
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/support
+from support.calibration import calibration_ns  # noqa: E402
 
 LAW_TARGET_US = 5.0
 TICKS_TARGET = 20_000.0
@@ -90,6 +95,7 @@ def main() -> None:
 
     vehicle = load_scenario("paper-load").vehicle
     inputs = _inputs(args.steps)
+    print(f"calibration: {calibration_ns():.1f} ns per plain-float loop iteration")
     print(f"mavaug law benchmarks  (python {platform.python_version()}, "
           f"{platform.machine()}, best of {args.repeat})")
     print(f"{'what':44s} {'measured':>14s}   target")

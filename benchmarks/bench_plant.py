@@ -13,9 +13,13 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
+from pathlib import Path
 
 from mavaug.config import EventConfig, ReferenceConfig, ScenarioConfig, SensorConfig, VehicleConfig
 from sitl_plant.sim import Plant
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/support
+from support.calibration import calibration_ns  # noqa: E402
 
 
 def _fake_law_us(target_us: float):
@@ -67,6 +71,7 @@ def main() -> None:
     sim_s = float(sys.argv[1]) if len(sys.argv) > 1 else 20.0
     ticks = int(sim_s * VehicleConfig().control_rate_hz)
     law, law_us = _fake_law_us(5.0)
+    print(f"calibration: {calibration_ns():.1f} ns per plain-float loop iteration")
     print(f"{ticks} control ticks (500 Hz control, 2000 Hz physics, noise on, pulse reference)")
     for mode in ("pitch", "attitude"):
         us = run(mode, ticks)

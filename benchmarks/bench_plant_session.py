@@ -25,13 +25,14 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # tests/support
 
-CALIB_N = 1_000_000
+from support.calibration import CALIB_N  # noqa: E402
+from support.calibration import calibration_ns as _calibration_ns  # noqa: E402
 
 FREE_RUN = """
 import json, time
@@ -48,14 +49,8 @@ print(json.dumps({{"ticks": st.ticks, "ticks_per_s": st.ticks / st.wall_s}}))
 
 
 def calibration_ns() -> float:
-    """ns per iteration of a plain-float loop (one multiply-add and a compare)."""
-    x = 0.0
-    t0 = time.perf_counter()
-    for _ in range(CALIB_N):
-        x = x * 0.5 + 1.0
-        if x > 3.0:
-            x = 0.0
-    return (time.perf_counter() - t0) / CALIB_N * 1e9
+    """The same-run calibration figure (tests/support/calibration.py), by the wall clock."""
+    return _calibration_ns(CALIB_N)
 
 
 def _env(tree: Path) -> dict:

@@ -37,7 +37,10 @@ from types import SimpleNamespace
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # tests/support
 
+from support.calibration import CALIB_N  # noqa: E402
+from support.calibration import calibration_ns as _calibration_ns  # noqa: E402
 from mavaug.augmenter import Augmenter  # noqa: E402
 from mavaug.companion import Companion  # noqa: E402
 from mavaug.config import law_for, load_scenario  # noqa: E402
@@ -49,18 +52,11 @@ M = C.MSG
 _clock = time.process_time
 PLANT_ADDR = ("127.0.0.1", 14999)
 DT_US = 2000
-CALIB_N = 1_000_000
 
 
 def calibration_ns() -> float:
-    """ns per iteration of a plain-float loop (one multiply-add and a compare)."""
-    x = 0.0
-    t0 = _clock()
-    for _ in range(CALIB_N):
-        x = x * 0.5 + 1.0
-        if x > 3.0:
-            x = 0.0
-    return (_clock() - t0) / CALIB_N * 1e9
+    """The same-run calibration figure (tests/support/calibration.py), in CPU time."""
+    return _calibration_ns(CALIB_N, _clock)
 
 
 def _signal(k: int, lim):

@@ -24,20 +24,12 @@ import argparse
 import random
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/support
 
+from support.calibration import calibration_ns  # noqa: E402
 from support.stall import trial  # noqa: E402
-
-
-def calibration_ns(n: int = 1_000_000) -> float:
-    t = time.perf_counter()
-    x = 0.0
-    for i in range(n):
-        x = x * 0.5 + i
-    return (time.perf_counter() - t) / n * 1e9
 
 
 def main() -> None:

@@ -27,8 +27,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # tests/support
 
 from mavaug.companion import Companion  # noqa: E402
+from support.calibration import calibration_ns  # noqa: E402
 from mavaug.config import law_for, load_scenario  # noqa: E402
 from mavaug.mavlink.link import UdpLink, free_udp_port  # noqa: E402
 
@@ -124,7 +126,8 @@ def main():
     if a.json:
         print(json.dumps(res, indent=2))
         return
-    print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}")
+    print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; calibration "
+          f"{calibration_ns():.1f} ns per plain-float loop iteration")
     print("lockstep over UDP, paper-load 20 s at 500 Hz (10,000 ticks), L1 engaged:")
     for r in ls:
         print(f"  loop {r['loop_ticks_per_s']:7.0f} ticks/s   run incl. start-up "
