@@ -34,7 +34,6 @@ import json
 import os
 import re
 import signal
-import struct
 import subprocess
 import sys
 import tempfile
@@ -45,9 +44,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # tests/support
 
 from mavaug.mavlink import codec as C  # noqa: E402
 from mavaug.mavlink.link import free_udp_port  # noqa: E402
+from support.tlog_read import tlog_records  # noqa: E402
 
 PY = sys.executable
 MAVAUG = [PY, "-c", "import sys; from mavaug.cli import main; sys.argv[0] = 'mavaug'; main()"]
@@ -140,24 +141,6 @@ def _wait(pred, timeout_s=60.0, what="condition"):
     raise RuntimeError(f"timed out after {timeout_s} s waiting for {what}")
 
 
-def _tlog_records(path):
-    """[(t_unix_s, sample)] of every frame in a .tlog that the codec reads."""
-    data = Path(path).read_bytes()
-    dec = C.Decoder(C.AllowList([(1, None)]))
-    out, i, n = [], 0, len(data)
-    while i + 8 < n:
-        (t_us,) = struct.unpack_from(">Q", data, i)
-        j = i + 8
-        if data[j] != 0xFD:
-            break
-        ln = 12 + data[j + 1] + (13 if data[j + 2] & 1 else 0)
-        dec.reset_time()
-        for s in dec.decode(data[j:j + ln]):
-            out.append((t_us * 1e-6, s))
-        i = j + ln
-    return out
-
-
 def _pct(xs, q):
     xs = sorted(xs)
     return xs[min(len(xs) - 1, int(round(q / 100.0 * (len(xs) - 1))))] if xs else float("nan")
@@ -186,7 +169,7 @@ def stale(work: Path, episodes: int) -> dict:
     finally:
         plant.stop()
         m.stop()
-    recs = _tlog_records(tlog)
+    recs = tlog_records(tlog)
     rx = [(t, s) for t, s in recs if type(s) is C.Imu and (s.sysid, s.compid) == C.PLANT]
     tx = [(t, s) for t, s in recs if type(s) is C.SetActuatorTarget]
     t_rx = np.array([t for t, _ in rx])

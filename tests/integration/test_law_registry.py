@@ -19,40 +19,13 @@ from click.testing import CliRunner
 from mavaug import montecarlo as mc
 from mavaug.cli import main
 from mavaug.config import ConfigError, load_law
-from mavaug.laws import LawInput, LawOutput, Vec3, law_names, register, unregister
+from mavaug.laws import law_names, register, unregister
+from support.damper import K_D, DamperLaw
 
 pytestmark = pytest.mark.integration
 
-#: the toy's damping gain, N m s/rad (the baseline's own rate P gain is 0.5 on pitch)
-K_D = 0.2
 #: after this the engage ramp (ramp_s = 0.5 s, then the rate limit) is over, s
 RAMPED_S = 1.0
-
-
-class DamperLaw:
-    """u_a = -K_D omega on every axis; its one estimate is the last rate it saw (rad/s)."""
-
-    kind = "damper"
-
-    @classmethod
-    def from_config(cls, law_config, vehicle) -> DamperLaw:
-        return cls()
-
-    def __init__(self) -> None:
-        self.reset()
-
-    def reset(self) -> None:
-        self._omega: Vec3 = (0.0, 0.0, 0.0)
-
-    def step(self, inp: LawInput, dt_s: float) -> LawOutput:
-        w = self._omega = inp.omega_rad_s
-        return LawOutput(u_a_nm=(-K_D * w[0], -K_D * w[1], -K_D * w[2]))
-
-    def estimates(self) -> dict[str, Vec3]:
-        return {"omega_seen": self._omega}
-
-    def state_ok(self, limit: float) -> bool:
-        return all(-limit <= x <= limit for x in self._omega)
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""A toy law for the system tests, registered on import: u_a = -K_D omega (a rate damper).
+"""The toy damper law (tests/support/damper.py), registered on import.
 
 Not a test module: a companion process imports it before it runs ``mavaug connect``, the way a
 program that brings its own law would (one ``register`` call; docs/LAWS.md).
@@ -6,36 +6,13 @@ program that brings its own law would (one ``register`` call; docs/LAWS.md).
 
 from __future__ import annotations
 
-from mavaug.laws import LawInput, LawOutput, Vec3, register
+import sys
+from pathlib import Path
 
-#: damping gain, N m s/rad
-K_D = 0.2
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/, for support
 
+from support.damper import DamperLaw  # noqa: E402
 
-class DamperLaw:
-    """u_a = -K_D omega on every axis; its one estimate is the last rate it saw (rad/s)."""
-
-    kind = "damper"
-
-    @classmethod
-    def from_config(cls, law_config, vehicle) -> DamperLaw:
-        return cls()
-
-    def __init__(self) -> None:
-        self.reset()
-
-    def reset(self) -> None:
-        self._omega: Vec3 = (0.0, 0.0, 0.0)
-
-    def step(self, inp: LawInput, dt_s: float) -> LawOutput:
-        w = self._omega = inp.omega_rad_s
-        return LawOutput(u_a_nm=(-K_D * w[0], -K_D * w[1], -K_D * w[2]))
-
-    def estimates(self) -> dict[str, Vec3]:
-        return {"omega_seen": self._omega}
-
-    def state_ok(self, limit: float) -> bool:
-        return all(-limit <= x <= limit for x in self._omega)
-
+from mavaug.laws import register  # noqa: E402
 
 register("damper", DamperLaw.from_config)

@@ -10,7 +10,6 @@ loaded machine only makes it longer. How fast: detection within 3 input periods 
 
 from __future__ import annotations
 
-import struct
 import time
 
 import numpy as np
@@ -18,29 +17,12 @@ import pytest
 from conftest import SIGINT, csv_ends, free_port, load_scenario_file, read_csv, wait_for
 
 from mavaug.mavlink import codec as C
+from support.tlog_read import tlog_records
 
 pytestmark = pytest.mark.system
 
 LIMIT_NM = 2.0          # pitch torque limit (configs/vehicle.toml)
 SIGSTOP, SIGCONT = 19, 18
-
-
-def tlog_records(path):
-    """[(t_unix_s, sample)] of every frame in a .tlog that the codec can read."""
-    data = open(path, "rb").read()
-    dec = C.Decoder(C.AllowList([(1, None)]))
-    out, i, n = [], 0, len(data)
-    while i + 8 < n:
-        (t_us,) = struct.unpack_from(">Q", data, i)
-        j = i + 8
-        if data[j] != 0xFD:
-            break
-        ln = 12 + data[j + 1] + (13 if data[j + 2] & 1 else 0)
-        dec.reset_time()
-        for s in dec.decode(data[j:j + ln]):
-            out.append((t_us * 1e-6, s))
-        i = j + ln
-    return out
 
 
 def _last(path):
