@@ -1,6 +1,7 @@
 """MAVLink 2 signing: rejection rates, pymavlink's own check for comparison, and the cost.
 
     python benchmarks/bench_signing.py [--frames 100000] [--runs 2] [--json]
+                                       [--attacks-only] [--e2e] [--tree DIR]
 
 1. Rejection at the plant's decoder (mavaug.mavlink.signing.Verifier), ``--frames`` frames per
    category, every one a command that moves the vehicle (SET_ACTUATOR_CONTROL_TARGET from the
@@ -13,11 +14,18 @@
    ``allow_unsigned_callback`` that returns True.
 3. Cost: microseconds to sign and to verify a frame, and the lockstep paper-load loop's ticks/s
    with and without a key (``--runs`` runs each, the median).
+4. A key holder's attacks at the plant's decoder, 20 s at 500 Hz on a clock the bench moves
+   (frames far ahead, frames 5 s ahead, 1,000 new streams, replays after a restart): the share
+   of ticks whose genuine u_a frame was accepted, by the rules now and before (emulated).
+5. ``--e2e``: the same against sitl-plant --realtime and mavaug connect, signed: the share of
+   ticks with the companion's u_a applied, MAVAUG_D2 after a replayed PARAM_SET. ``--tree
+   DIR`` runs the programs of another checkout (e.g. one from before these rules).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -50,11 +58,10 @@ def _genuine_stream(n):
 
 
 def rejection(n: int) -> dict:
-    res = {}
     dec = F.target_decoder("plant", S.Verifier(KEY))
     recorded, comp = _genuine_stream(min(n, 20000))
     ok = sum(len(dec.decode(f)) for f in recorded)
-    res["genuine"] = {"sent": len(recorded), "accepted": ok}
+    res = {"genuine": {"sent": len(recorded), "accepted": ok}}
     h = F.Hostile("plant", seed=11, key=KEY, recorded=recorded)
     for cat in F.SIGNING_CATEGORIES:
         before = dict(dec.drops)
@@ -77,9 +84,13 @@ def pymavlink_holes(n: int) -> dict:
         except M.MAVError:
             return False
 
+    def keyed():
+        m = M.MAVLink(None)
+        m.signing.secret_key = KEY
+        return m
+
     # one forged far-future frame, then genuine ones
-    mav = M.MAVLink(None)
-    mav.signing.secret_key = KEY
+    mav = keyed()
     accepts(mav, enc.set_actuator_control_target(1, (0.0, 0.0, 0.0)))
     accepts(mav, h.forged_future())
     blocked = sum(not accepts(mav, enc.set_actuator_control_target(2 + k, (0.0, 0.0, 0.0)))
@@ -90,20 +101,18 @@ def pymavlink_holes(n: int) -> dict:
     ours_blocked = sum(not ours.decode(enc.set_actuator_control_target(5001 + k, (0.0, 0.0, 0.0)))
                        for k in range(1000))
     # forged streams: the table
-    mav2 = M.MAVLink(None)
-    mav2.signing.secret_key = KEY
+    mav2 = keyed()
     for _ in range(n):
         accepts(mav2, h.forged_streams())
     ver = F.target_decoder("plant", S.Verifier(KEY))
     for _ in range(n):
         ver.decode(h.forged_streams())
     # allow_unsigned_callback returning True: wrong-key frames
-    mav3 = M.MAVLink(None)
-    mav3.signing.secret_key = KEY
+    mav3 = keyed()
     mav3.signing.allow_unsigned_callback = lambda _m, _id: True
     wrong_ok = sum(accepts(mav3, h.wrong_key()) for _ in range(1000))
-    return {"genuine_blocked_after_one_forged_future_frame": {"pymavlink": blocked, "mavaug": ours_blocked,
-                                                              "of": 1000},
+    return {"genuine_blocked_after_one_forged_future_frame": {
+                "pymavlink": blocked, "mavaug": ours_blocked, "of": 1000},
             "stream_table_after_forged_streams": {"pymavlink": len(mav2.signing.stream_timestamps),
                                                   "mavaug": len(ver.verifier.streams), "frames": n},
             "wrong_key_accepted_with_allow_unsigned_true": {"pymavlink": wrong_ok, "of": 1000}}
@@ -111,29 +120,27 @@ def pymavlink_holes(n: int) -> dict:
 
 def cost(runs: int) -> dict:
     frames, _ = _genuine_stream(20000)
-    unsigned = [C.Encoder(*C.COMPANION).set_actuator_control_target(k, (0.1, 0, 0)) for k in range(20000)]
-    signer = S.Signer(KEY, 0)
+    unsigned = [C.Encoder(*C.COMPANION).set_actuator_control_target(k, (0.1, 0, 0))
+                for k in range(20000)]
     crc = M.mavlink_map[M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET].crc_extra
-    t = time.perf_counter()
-    for f in unsigned:
-        signer.sign(f, crc)
-    sign_us = (time.perf_counter() - t) / len(unsigned) * 1e6
-    dec = F.target_decoder("plant", S.Verifier(KEY))
-    plain = F.target_decoder("plant")
-    t = time.perf_counter()
-    for f in frames:
-        dec.decode(f)
-    dec_signed_us = (time.perf_counter() - t) / len(frames) * 1e6
-    t = time.perf_counter()
-    for f in unsigned:
-        plain.decode(f)
-    dec_plain_us = (time.perf_counter() - t) / len(unsigned) * 1e6
+
+    def us(fn, items):
+        t = time.perf_counter()
+        for f in items:
+            fn(f)
+        return (time.perf_counter() - t) / len(items) * 1e6
+
+    signer = S.Signer(KEY, 0)
+    sign_us = us(lambda f: signer.sign(f, crc), unsigned)
+    dec_signed_us = us(F.target_decoder("plant", S.Verifier(KEY)).decode, frames)
+    dec_plain_us = us(F.target_decoder("plant").decode, unsigned)
     from support import flood
     loops = {"off": [], "on": []}
     with tempfile.TemporaryDirectory() as d:
         wd = Path(d)
         key = wd / "k.key"
         key.write_bytes(KEY)
+        key.chmod(0o600)
         for i in range(runs):
             for mode in ("off", "on"):
                 r = flood.one_run(wd, f"{mode}{i}", 0, key_path=key if mode == "on" else None)
@@ -144,46 +151,248 @@ def cost(runs: int) -> dict:
             "lockstep_runs": loops}
 
 
+# --------------------------------------------------------------------------------------------
+# 4. the attacks, at the plant's decoder: the rules now, and the rules before (emulated)
+
+HZ, TICK = 500, S.UNITS_PER_S // 500
+OLD = {"max_future_s": 1e9, "future_tolerance_s": 1e9}  # every timestamp raised the floor
+
+
+def _frame(ts, ident=C.COMPANION, link=0):
+    """A key holder's frame at ``ts``: HEARTBEAT as the companion, else PARAM_REQUEST_READ."""
+    e = C.Encoder(*ident)
+    f = (e.heartbeat(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID) if ident == C.COMPANION
+         else e.param_request_read(C.PLANT, "TRQ_LIM_P"))
+    crc = M.mavlink_map[f[7] | (f[8] << 8) | (f[9] << 16)].crc_extra
+    return S.sign_frame(f, crc, KEY, link, ts)
+
+
+ATTACKS = {  # tick -> the key holder's frames, from 2 s on
+    "one frame at 2^48-1 and one 61 s ahead": lambda k, now: [
+        _frame(S.MAX_TIMESTAMP), _frame(now + 61 * S.UNITS_PER_S)] if k == 2 * HZ else [],
+    "10 frames 5 s ahead, every 0.5 s": lambda k, now: [_frame(now + 5 * S.UNITS_PER_S + 3)]
+        if 2 * HZ <= k < 7 * HZ and (k - 2 * HZ) % (HZ // 2) == 0 else [],
+    "1000 new streams 30 s ahead": lambda k, now: [  # (255, 1..4) on every link id
+        _frame(now + 30 * S.UNITS_PER_S + i, (255, 1 + i // 256), i % 256) for i in range(1000)]
+        if k == 2 * HZ else [],
+}
+
+
+def _plant(wall, rules, state_path=None):
+    kw = {"reserved": S.RESERVED_IDENTITIES} if rules == "new" else OLD
+    return F.target_decoder("plant", S.Verifier(KEY, wall=wall, state_path=state_path, **kw))
+
+
+def _sender(ident, now):
+    return C.Encoder(*ident, signer=S.Signer(KEY, 0, S.TimestampClock(None, wall=lambda: now[0])))
+
+
+def _ticks(dec, comp, now, n, attack=None, k0=0) -> float:
+    """n ticks of genuine u_a (and the attack's frames): the share accepted."""
+    ok = 0
+    for k in range(n):
+        now[0] += TICK
+        for f in attack(k, now[0]) if attack else ():
+            dec.decode(f)
+        ok += len(dec.decode(comp.set_actuator_control_target(1000 * (k0 + k + 1), (0.1, 0, 0))))
+    return ok / n
+
+
+def codec_attacks(seconds: float = 20.0) -> dict:
+    """Share of ticks on which the genuine companion's u_a frame is accepted, per attack."""
+    res = {}
+    for name, attack in ATTACKS.items():
+        res[name] = {}
+        for rules in ("old", "new"):
+            now = [S.wall_timestamp()]
+            res[name][rules] = _ticks(_plant(lambda now=now: now[0], rules),
+                                      _sender(C.COMPANION, now), now, int(seconds * HZ), attack)
+    res["replay after a restart"] = out = {}
+    # 5 s of genuine frames (u_a, a GCS PARAM_SET every 0.2 s), the plant restarted (cleanly or
+    # after a crash; 0.5 s down), all replayed: how many accepted, and the u_a share after it
+    for rules, how in (("old", "clean"), ("new", "clean"), ("new", "crash")):
+        with tempfile.TemporaryDirectory() as d:
+            now = [S.wall_timestamp()]
+            sp = Path(d) / "rx" if rules == "new" else None
+            dec = _plant(lambda now=now: now[0], rules, sp)
+            comp, gcs = _sender(C.COMPANION, now), _sender(C.GCS, now)
+            rec = []
+            for k in range(5 * HZ):
+                now[0] += TICK
+                rec.append(comp.set_actuator_control_target(1000 * (k + 1), (0.1, 0, 0)))
+                if k % 100 == 0:
+                    rec.append(gcs.param_set(C.PLANT, "MAVAUG_D2", -12.0))
+                dec.decode(rec[-1])
+            if how == "clean":
+                dec.verifier.close()
+            now[0] += S.UNITS_PER_S // 2
+            dec = _plant(lambda now=now: now[0], rules, sp)
+            out[f"{rules} rules, {how} restart"] = {
+                "replays_accepted": sum(len(dec.decode(f)) for f in rec), "replayed": len(rec),
+                "u_a_share": _ticks(dec, comp, now, 5 * HZ, k0=10 ** 4)}
+    return res
+
+
+# --------------------------------------------------------------------------------------------
+# 5. the same attacks end to end: sitl-plant (real time, 500 Hz) and mavaug connect, signed
+
+
+def e2e(tree: Path | None = None) -> dict:
+    """Each attack on a freshly started plant (mavaug connect runs throughout), then a genuine
+    PARAM_SET replayed after a clean and after a crash restart; ``u_a_valid`` from the CSV."""
+    import signal
+    import subprocess
+    from support import flood as FL
+    from mavaug.mavlink.client import GcsClient
+    from mavaug.mavlink.link import UdpLink
+    env = dict(FL._env(), **({"PYTHONPATH": str(tree)} if tree else {}))
+    res, runs, procs = {}, [], {}
+    with tempfile.TemporaryDirectory() as d:
+        wd, (comp_port, cmd_port) = Path(d), (FL.free_udp_port(), FL.free_udp_port())
+        key, vehicle = wd / "k.key", f"udpout:127.0.0.1:{cmd_port}"
+        key.write_bytes(KEY)
+        key.chmod(0o600)
+
+        def start(name, argv):
+            procs[name] = subprocess.Popen(argv + ["--signing-key", str(key)], env=env,
+                                           cwd=str(tree or ROOT), stdout=subprocess.DEVNULL,
+                                           stderr=open(wd / f"{name}.err", "ab"))
+
+        def new_plant(sig=signal.SIGINT):
+            if runs:
+                procs["plant"].send_signal(sig)
+                procs["plant"].wait(30)
+            runs.append(wd / f"run{len(runs)}.csv")
+            start("plant", FL.PLANT + ["--realtime", "--duration", "3600", "--csv", str(runs[-1]),
+                                       "--out", f"udpout:127.0.0.1:{comp_port}",
+                                       "--out", f"udp:127.0.0.1:{cmd_port}"])
+
+        skip = contextlib.suppress(OSError, ValueError, IndexError)
+
+        def until(t):
+            end = time.monotonic() + 60  # vehicle time of the run, from its CSV's last lines
+            while time.monotonic() < end:
+                with skip, open(runs[-1], "rb") as fh:
+                    fh.seek(max(0, fh.seek(0, 2) - 2000))
+                    if float(fh.read().splitlines()[-2].split(b",")[1]) >= t:
+                        return
+                time.sleep(0.005)
+            raise RuntimeError(f"the run did not reach t = {t} s")
+
+        def share(t0, t1):
+            a = FL.read_csv(runs[-1])
+            return float(a["u_a_valid"][(a["t_s"] >= t0) & (a["t_s"] < t1)].mean())
+
+        def gcs(wait_s=10.0):  # a GCS on a new stream (link 5), and how long until it is heard
+            c, t = GcsClient(vehicle, signing=S.from_key_file(key, *C.GCS, 5)), time.monotonic()
+            c.wait_heartbeat(C.PLANT, wait_s)
+            return c, time.monotonic() - t
+
+        sock = UdpLink(vehicle)
+        try:
+            new_plant()
+            start("mavaug", FL.MAVAUG + ["connect", f"udp:127.0.0.1:{comp_port}", "--law", "l1",
+                                         "--config", "paper-load"])
+            for i, (name, attack) in enumerate(ATTACKS.items()):
+                if i:
+                    new_plant()
+                until(3.0)
+                res[f"{name}: before it (1..3 s)"] = share(1.0, 3.0)
+                for k in range(0, 9 * HZ, HZ // 10):  # its 9 s, paced by the vehicle's clock
+                    until(3.0 + k / HZ)
+                    for f in attack(k + 2 * HZ, S.wall_timestamp()):
+                        sock.send(f)
+                until(16.0)
+                res[name] = share(3.0, 16.0)
+            c, res["after the flood, a new GCS stream answered after (s)"] = gcs(60.0)
+            for how, sig in (("clean", signal.SIGINT), ("crash", signal.SIGKILL)):
+                c = c or gcs()[0]
+                recorded = c.enc.param_set(C.PLANT, "MAVAUG_D2", -12.0)
+                c.link.send(recorded)
+                c.set_param("MAVAUG_D2", 0.0, 5.0)
+                c = c.close()
+                new_plant(sig)
+                until(0.5)
+                sock.send(recorded * 5)  # five copies in one datagram
+                c = gcs()[0]
+                res[f"restart ({how}): MAVAUG_D2 after the replay (-12: accepted)"] = \
+                    c.get_param("MAVAUG_D2", 10.0).value
+                c = c.close()
+                until(6.0)
+                res[f"restart ({how}): u_a share, its first 6 s"] = share(0.0, 6.0)
+        finally:
+            sock.close()
+            for q in procs.values():
+                q.send_signal(signal.SIGINT)
+                q.wait(30)
+    return res
+
+
+def _print_attacks(res: dict, end_to_end: dict | None) -> None:
+    print("4. the plant's decoder, 20 s at 500 Hz: share of ticks whose genuine u_a was accepted")
+    for name in ATTACKS:
+        print(f"   {name:40s} before {100 * res[name]['old']:6.2f} %   now "
+              f"{100 * res[name]['new']:6.2f} %")
+    for name, r in res["replay after a restart"].items():
+        print(f"   {name:26s}: {r['replays_accepted']} of {r['replayed']} recorded genuine "
+              f"frames accepted again; u_a share, next 5 s {100 * r['u_a_share']:.2f} %")
+    if end_to_end:
+        print("5. end to end (sitl-plant --realtime and mavaug connect, signed; this process the "
+              "key holder):")
+        for name, v in end_to_end.items():
+            pct = "share" in name or "before it" in name or name in ATTACKS
+            print(f"   {name:62s} " + (f"{100 * v:6.2f} %" if pct else f"{v:.3g}"))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=100_000)
     ap.add_argument("--runs", type=int, default=2)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--attacks-only", action="store_true", help="only sections 4 and 5")
+    ap.add_argument("--e2e", action="store_true", help="also section 5 (about 90 s)")
+    ap.add_argument("--tree", type=Path, help="section 5 runs the programs of this checkout")
     a = ap.parse_args()
-    res = {"rejection": rejection(a.frames), "pymavlink": pymavlink_holes(min(a.frames, 20000)),
-           "cost": cost(a.runs)}
+    res = {} if a.attacks_only else {
+        "rejection": rejection(a.frames), "pymavlink": pymavlink_holes(min(a.frames, 20000)),
+        "cost": cost(a.runs)}
+    res["attacks"] = codec_attacks()
+    if a.e2e or a.tree:
+        res["end_to_end"] = e2e(a.tree)
     if a.json:
         print(json.dumps(res, indent=2))
         return
-    rj = res["rejection"]
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}")
+    if not a.attacks_only:
+        _print_codec(res, a)
+    _print_attacks(res["attacks"], res.get("end_to_end"))
+
+
+def _print_codec(res: dict, a) -> None:
+    rj = res["rejection"]
     print(f"1. the plant's decoder with a key, {a.frames} frames per category:")
-    g = rj["genuine"]
-    print(f"   genuine signed commands     accepted {g['accepted']}/{g['sent']}")
+    print("   genuine signed commands     accepted {accepted}/{sent}".format(**rj["genuine"]))
     for cat in F.SIGNING_CATEGORIES:
         r = rj[cat]
         rate = 100.0 * (1 - r["accepted"] / r["sent"])
         print(f"   {cat:15s} rejected {rate:7.3f} % ({r['accepted']} accepted of {r['sent']}); "
               f"drops {r['drops']}; next genuine frame accepted: {r['genuine_after_accepted']}")
     print(f"   stream table after all that: {rj['stream_table']} stream(s) (bound 64)")
-    p = res["pymavlink"]
-    b = p["genuine_blocked_after_one_forged_future_frame"]
-    s = p["stream_table_after_forged_streams"]
-    w = p["wrong_key_accepted_with_allow_unsigned_true"]
+    b, s, w = res["pymavlink"].values()
     print("2. pymavlink's own check, same attacks:")
-    print(f"   genuine frames blocked after ONE forged far-future frame: pymavlink {b['pymavlink']}/"
-          f"{b['of']}, mavaug {b['mavaug']}/{b['of']}")
+    print(f"   genuine frames blocked after ONE forged far-future frame: pymavlink "
+          f"{b['pymavlink']}/{b['of']}, mavaug {b['mavaug']}/{b['of']}")
     print(f"   stream table after {s['frames']} forged-stream frames: pymavlink {s['pymavlink']}, "
           f"mavaug {s['mavaug']}")
     print(f"   wrong-key frames accepted with allow_unsigned_callback -> True: pymavlink "
           f"{w['pymavlink']}/{w['of']} (mavaug has no such switch)")
     c = res["cost"]
-    print("3. cost:")
-    print(f"   sign {c['sign_us_per_frame']:.2f} us/frame; decode a signed command "
-          f"{c['decode_signed_us_per_frame']:.2f} us vs unsigned {c['decode_unsigned_us_per_frame']:.2f} us")
+    print(f"3. cost: sign {c['sign_us_per_frame']:.2f} us/frame; decode a signed command "
+          f"{c['decode_signed_us_per_frame']:.2f} us vs unsigned "
+          f"{c['decode_unsigned_us_per_frame']:.2f} us")
     lt = c["lockstep_ticks_per_s"]
-    print(f"   lockstep paper-load loop: {lt['off']:.0f} ticks/s without a key, {lt['on']:.0f} with "
-          f"(median of {a.runs}; runs {c['lockstep_runs']})")
+    print(f"   lockstep paper-load loop: {lt['off']:.0f} ticks/s without a key, {lt['on']:.0f} "
+          f"with (median of {a.runs}; runs {c['lockstep_runs']})")
 
 
 if __name__ == "__main__":
