@@ -8,7 +8,8 @@ is stopped (SIGSTOP) for a while and continued (SIGCONT), or killed (SIGKILL). F
 per-tick CSV, the largest change of the applied pitch u_a from one tick to the next over the
 steps of a transition, as a share of the torque limit: a step is a transition's when either of
 its ticks flew without a valid u_a, or with a u_a other than the one the companion logged for
-that tick (the vehicle's guard, sitl_plant/ua_guard.py, was holding it back). Steps where the
+the tick that u_a echoes (the vehicle's guard, sitl_plant/ua_guard.py, was holding it back; in
+real time the vehicle may fly an earlier tick's answer, which is not a transition). Steps where the
 vehicle applied exactly what the companion asked on both ticks are the law's own response
 (several per cent a tick at a reference edge or a load onset is right) and are printed apart.
 The target is that no transition step exceeds 1 % of the limit.

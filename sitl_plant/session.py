@@ -111,8 +111,8 @@ class PlantSession:
         self._companion_lost = True
         self._tel = None
         self._t_us = 0
-        self._echo_this_tick = None      # lockstep: torque_norm answering this tick
-        self._latest_echo = None         # real time: (echo_us, torque_norm)
+        self._echo_this_tick = None      # lockstep: (torque_norm, transition) answering this tick
+        self._latest_echo = None         # real time: (echo_us, (torque_norm, transition))
         self._routes: dict = {}          # (sysid, compid, command) -> peer, for acks
         self._param_route = None
         self.next_heartbeat_s = -math.inf
@@ -217,7 +217,8 @@ class PlantSession:
             elif now - self._last_ua_at < _ANSWERING_S:
                 st.ua_timeout_ticks += 1
         if u_norm is not None:
-            u_a = self.guard.apply(P.denormalise_torque(u_norm, self.lim))
+            u_norm, transition = u_norm
+            u_a = self.guard.apply(P.denormalise_torque(u_norm, self.lim), transition)
             st.ua_applied_ticks += 1
         else:
             u_a = self.guard.apply(None)
@@ -285,13 +286,13 @@ class PlantSession:
             return
         if self.cfg.lockstep:
             if e == t:
-                self._echo_this_tick = ev.torque_norm
+                self._echo_this_tick = (ev.torque_norm, ev.transition)
             else:
                 self.stats.late_u_a += 1
         else:
             le = self._latest_echo
             if le is None or e >= le[0]:
-                self._latest_echo = (e, ev.torque_norm)
+                self._latest_echo = (e, (ev.torque_norm, ev.transition))
             else:
                 self.stats.late_u_a += 1
 

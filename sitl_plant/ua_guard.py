@@ -18,6 +18,10 @@ s_i = r T_i dt  the largest change of u_app per tick while in a transition    N 
   not yet heard) starts a transition: u_app moves towards 0 by at most s_i per tick.
 - **Resume**: while in a transition, a valid u_cmd is approached by at most s_i per tick; once
   u_app is within s_i of u_cmd on every axis it is taken as it is, and tracking resumes.
+- **The companion's own transitions**: a u_cmd flagged as in a transition (controls[7] = 1:
+  its engage or disengage ramp, stale fade or fault fade) is approached by at most s_i per tick
+  too, and never resumes tracking: the companion limits its outputs, but in real time the
+  vehicle may fly only every other one, and this keeps each tick's change within s_i.
 
 At r = 5 /s and 500 Hz, s_i is 1 % of T_i per tick: a companion killed while it holds 70 % of
 the limit hands over to the baseline in 70 ticks (0.14 s), never in one. Pure: no clock, no I/O.
@@ -61,13 +65,14 @@ class AppliedTorqueGuard:
         self.tracking = False
         self.limited_ticks = 0
 
-    def apply(self, u_cmd_nm: Vec3 | None) -> Vec3:
-        """u_app for this tick, given the companion's u_a (None: no valid u_a), N m."""
-        if u_cmd_nm is not None and self.tracking:
+    def apply(self, u_cmd_nm: Vec3 | None, transition: bool = False) -> Vec3:
+        """u_app for this tick, given the companion's u_a (None: no valid u_a) and whether it
+        says that u_a is in a transition, N m."""
+        if u_cmd_nm is not None and self.tracking and not transition:
             self.applied_nm = u_cmd_nm
             return u_cmd_nm
         target = _ZERO if u_cmd_nm is None else u_cmd_nm
-        if u_cmd_nm is None:
+        if u_cmd_nm is None or transition:
             self.tracking = False
         out = []
         limited = False
@@ -83,7 +88,7 @@ class AppliedTorqueGuard:
                 out.append(t)
         if limited:
             self.limited_ticks += 1
-        elif u_cmd_nm is not None:
+        elif u_cmd_nm is not None and not transition:
             self.tracking = True
         self.applied_nm = applied = (out[0], out[1], out[2])
         return applied

@@ -251,7 +251,7 @@ class CompanionSession:
         answer = self.enc.set_actuator_control_target(t_us, (
             1.0 if x > 1.0 else (-1.0 if x < -1.0 else x),
             1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
-            1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)))
+            1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)), C.PLANT, self.aug.transition)
         out.append(Outgoing((answer,), plant, True, True))
         self._last_answer = answer
         self._last_io = (omega, u_b, u_a)
@@ -328,7 +328,7 @@ class CompanionSession:
             # echo the last tick seen: the vehicle drops it once older than its timeout
             out = out if out is not None else []
             out.append(Outgoing((self.enc.set_actuator_control_target(
-                self.last_t_us, F.normalised(u, self._lim)),), self._plant))
+                self.last_t_us, F.normalised(u, self._lim), C.PLANT, True),), self._plant))
             self._stale_next_s = now_s + self.dt_nom_s
         return out
 

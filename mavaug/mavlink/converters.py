@@ -95,7 +95,9 @@ def _to_set_act(s, c, m):
     if m.group_mlx != 0:
         raise InvalidField
     u = _vec(m.controls[:3], NORMALISED_MAX)
-    return SetActuatorTarget(s, c, m.time_usec, m.target_system, m.target_component, u)
+    # controls[7] is the transition flag; anything but a clear 0 (NaN included) counts as set
+    return SetActuatorTarget(s, c, m.time_usec, m.target_system, m.target_component, u,
+                             not m.controls[7] < 0.5)
 
 
 def _to_param_set(s, c, m):
@@ -208,7 +210,8 @@ def _fast_act(s, c, t):
 def _fast_set_act(s, c, t):
     if t[9] != 0:
         raise InvalidField
-    return SetActuatorTarget(s, c, t[0], t[10], t[11], _vec(t[1:4], NORMALISED_MAX))
+    return SetActuatorTarget(s, c, t[0], t[10], t[11], _vec(t[1:4], NORMALISED_MAX),
+                             not t[8] < 0.5)
 
 
 FAST_CONVERTERS = {

@@ -154,13 +154,15 @@ class Encoder:
         return self.pack(_m.MAVLink_servo_output_raw_message(time_usec & 0xFFFFFFFF, 0, *p[:8]))
 
     # -- companion
-    def set_actuator_control_target(self, time_usec: int, torque_norm, target=PLANT) -> bytes:
+    def set_actuator_control_target(self, time_usec: int, torque_norm, target=PLANT,
+                                    transition: bool = False) -> bytes:
+        """u_a normalised in controls[0..2]; controls[7] = 1 while it is in a transition."""
         c = torque_norm
         _check(*c)
         if not (-1.0 <= c[0] <= 1.0 and -1.0 <= c[1] <= 1.0 and -1.0 <= c[2] <= 1.0):
             raise CodecError(f"normalised torque {tuple(c)!r} outside [-1, 1]")
-        return self._frame(_MT_SET_ACT, time_usec, c[0], c[1], c[2], 0.0, 0.0, 0.0, 0.0, 0.0,
-                           0, target[0], target[1])
+        return self._frame(_MT_SET_ACT, time_usec, c[0], c[1], c[2], 0.0, 0.0, 0.0, 0.0,
+                           1.0 if transition else 0.0, 0, target[0], target[1])
 
     def debug_vect(self, name: str, time_usec: int, xyz) -> bytes:
         _check(*xyz)

@@ -69,7 +69,9 @@ class ActuatorTarget:
 
 @dataclass(frozen=True, slots=True)
 class SetActuatorTarget:
-    """SET_ACTUATOR_CONTROL_TARGET group 0: controls[0..2] normalised torque (u_a)."""
+    """SET_ACTUATOR_CONTROL_TARGET group 0: controls[0..2] normalised torque (u_a);
+    ``transition`` (controls[7] = 1) says the companion's u_a is in a transition (engage or
+    disengage ramp, stale fade, fault fade), which the vehicle rate-limits tick by tick."""
 
     sysid: int
     compid: int
@@ -77,6 +79,7 @@ class SetActuatorTarget:
     target_system: int
     target_component: int
     torque_norm: tuple
+    transition: bool = False
 
 
 @dataclass(frozen=True, slots=True)

@@ -81,9 +81,11 @@ def trial(mode: str, action: str, stop_s: float, work: Path) -> dict:
     # what the companion asked for each tick (its last answer to that tick)
     asked = dict(zip(np.round(c["time_usec"]).astype(np.int64).tolist(), c["u_a_y_nm"]))
     w = d["t_s"] >= 8.5
-    t_us = np.round(d["t_s"][w] * 1e6).astype(np.int64)
+    # the tick whose answer the vehicle flew: in real time the newest answer within its timeout,
+    # which may be an earlier tick's (u_a_echo_s), in lockstep always this tick's
+    echo_us = np.round(d["u_a_echo_s"][w] * 1e6).astype(np.int64)
     ua, valid = d["u_a_pitch_nm"][w], d["u_a_valid"][w] == 1
-    want = np.array([asked.get(int(t), np.nan) for t in t_us])
+    want = np.array([asked.get(int(t), np.nan) for t in echo_us])
     as_asked = valid & (np.abs(ua - want) <= 1e-5)   # float32 on the wire
     steps = np.abs(np.diff(ua))
     trans = ~(as_asked[1:] & as_asked[:-1])

@@ -83,3 +83,19 @@ def test_no_step_above_the_rate_except_while_tracking(seq):
 def test_a_slew_rate_that_is_not_positive_is_refused():
     with pytest.raises(ValueError, match="slew_frac_per_s"):
         AppliedTorqueGuard(LIM, DT, 0.0)
+
+
+def test_the_companions_own_transition_is_limited_per_tick_even_when_outputs_are_skipped():
+    g = AppliedTorqueGuard(LIM, DT)
+    g.apply((0.0, 0.0, 0.0))
+    g.apply((0.0, -1.0, 0.0))
+    assert g.tracking
+    # the companion fades out at 1 % an output, but the vehicle flies only every other output
+    u = g.apply((0.0, -1.0 + 2 * STEP[1], 0.0), transition=True)
+    assert u[1] == pytest.approx(-1.0 + STEP[1]) and not g.tracking
+    u = g.apply((0.0, -1.0 + 4 * STEP[1], 0.0), transition=True)
+    assert u[1] == pytest.approx(-1.0 + 2 * STEP[1])
+    # the transition over (flag clear) and caught up: tracking, unlimited again
+    u = g.apply((0.0, -1.0 + 2.5 * STEP[1], 0.0))
+    assert u[1] == pytest.approx(-1.0 + 2.5 * STEP[1]) and g.tracking
+    assert g.apply((0.0, -0.5, 0.0)) == (0.0, -0.5, 0.0)
