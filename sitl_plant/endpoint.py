@@ -218,9 +218,13 @@ class PlantEndpoint:
         now = monotonic()
         if not gate.admit(addr, now):
             return
-        seen = dec.accepted + dec.ignored
+        ver = dec.verifier
+        seen = dec.accepted + dec.ignored + (ver.authentic if ver is not None else 0)
         items = s.decode(data)
-        gate.report(addr, dec.accepted + dec.ignored != seen, now)
+        # good: a frame accepted, validly ignored, or signed with the key (a genuine peer whose
+        # timestamps a restarted vehicle still refuses is not a garbage source)
+        gate.report(addr, dec.accepted + dec.ignored
+                    + (ver.authentic if ver is not None else 0) != seen, now)
         if not items:
             return
         if link.note_peer(addr, now):  # a new peer on a bound port: introduce ourselves at once

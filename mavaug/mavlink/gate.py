@@ -5,9 +5,10 @@ that fail the checks (a wrong key, say, at 100k datagrams a second) would make t
 the loop's work, and queue the genuine datagrams on the same socket behind it. The gate keeps one
 record per source address (no MAVLink here, only how the decoder fared):
 
-- a datagram in which the decoder found nothing but drops is *bad* (a frame it accepted, or a
-  valid frame of a message nobody asked for, makes it good); a good datagram resets the source's
-  count and marks the source as known good;
+- a datagram in which the decoder found nothing but drops is *bad* (a frame it accepted, a
+  valid frame of a message nobody asked for, or a frame signed with the key, even one refused as
+  a replay, makes it good: a genuine peer that a restarted vehicle still refuses for a moment is
+  not garbage); a good datagram resets the source's count and marks the source as known good;
 - a source that was never good and sends ``strikes`` bad datagrams in a row is *blocked* for
   ``block_s``: its datagrams are counted and dropped without being decoded;
 - after ``block_s`` the source gets a clean slate (a peer that restarted, or a ground station

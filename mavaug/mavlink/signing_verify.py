@@ -167,6 +167,9 @@ class Verifier:
         self.newest = -1
         self._cap = -1           # a past wall clock + tolerance: below it, no clock is read
         self.accepted = self.evicted = self.persists = self.persist_errors = 0
+        #: frames whose signature was genuine, accepted or not (replays, stale or future
+        #: timestamps): their source has the key, and is not garbage to the source gate
+        self.authentic = 0
         self.state_path = state_path
         self._due_new = _NEVER
         if state_path is not None:
@@ -213,6 +216,7 @@ class Verifier:
         if not hmac.compare_digest(want, bytes(blk[7:13])):
             return DROP_BAD_SIGNATURE
         # the signature is genuine: now the timestamp
+        self.authentic += 1
         lo, hi = _TS6.unpack_from(blk, 1)
         ts = lo | (hi << 32)
         key = (blk[0], sysid, compid)

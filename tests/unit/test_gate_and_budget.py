@@ -63,3 +63,17 @@ def test_the_gate_table_is_bounded():
     for p in range(1000):
         g.report(("10.0.0.1", p), False, 0.0)
     assert len(g._bad) <= 16
+
+
+def test_frames_signed_with_the_key_but_refused_count_as_authentic_not_garbage():
+    key = os.urandom(32)
+    enc = C.Encoder(255, 190, signer=S.Signer(key, link_id=1))
+    frame = enc.heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID)
+    v = S.Verifier(key)
+    dec = _plant_decoder(v)
+    assert len(dec.decode(frame)) == 1 and v.authentic == 1
+    assert dec.decode(frame) == [] and dec.drops[S.DROP_REPLAY] == 1   # the same frame again
+    assert v.authentic == 2                   # a genuine signature: the gate must not block it
+    wrong = C.Encoder(255, 190, signer=S.Signer(os.urandom(32), link_id=1))
+    dec.decode(wrong.heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID))
+    assert v.authentic == 2 and dec.drops[S.DROP_BAD_SIGNATURE] == 1
