@@ -63,38 +63,6 @@ def _finite3(v) -> bool:
     return (v[0] - v[0]) == 0.0 and (v[1] - v[1]) == 0.0 and (v[2] - v[2]) == 0.0
 
 
-class _CompatLaw:
-    """The law as mavaug/companion.py reads it today: ``aug.law.estimates(aug.state)``.
-
-    A transition shim: it forwards every attribute (read, write, delete) to the law and accepts
-    (and ignores) the state argument of the old functional API, so that a law written to the
-    :class:`~mavaug.laws.Law` protocol (``estimates()`` with no argument) works under the
-    companion unchanged. Delete it, with :attr:`Augmenter.state` and :attr:`Augmenter.cfg`, once
-    the companion calls :meth:`Augmenter.estimates`, :attr:`Augmenter.stale_s` and
-    :attr:`Augmenter.ramp_s`; :attr:`Augmenter.law` then returns the law itself.
-    """
-
-    __slots__ = ("_law",)
-
-    def __init__(self, law: Law):
-        self._law = law
-
-    def estimates(self, state: object = None) -> dict:
-        return self._law.estimates()
-
-    def __getattr__(self, name: str):
-        return getattr(self._law, name)
-
-    def __setattr__(self, name: str, value) -> None:
-        if name == "_law":
-            object.__setattr__(self, name, value)
-        else:
-            setattr(self._law, name, value)
-
-    def __delattr__(self, name: str) -> None:
-        delattr(self._law, name)
-
-
 class Augmenter:
     """Wrap a law from ``law_file`` for ``vehicle``; see the module docstring for guarantees.
 
@@ -112,7 +80,6 @@ class Augmenter:
     def __init__(self, law_file: LawFile, vehicle: VehicleConfig, engaged: bool = True):
         self._cfg = law_file.augmenter
         self._law = make_law(law_file.law, vehicle)
-        self._law_compat = _CompatLaw(self._law)
         self.torque_limit_nm = tuple(vehicle.torque_limit_nm)
         self.limit_nm = tuple(min(a, b) for a, b in zip(self._cfg.u_a_limit_nm,
                                                         vehicle.torque_limit_nm))
@@ -157,22 +124,9 @@ class Augmenter:
         return self._law.estimates()
 
     @property
-    def law(self):
-        """The wrapped law. For now wrapped once more in a shim that also takes the old
-        ``law.estimates(state)`` call of mavaug/companion.py (see :class:`_CompatLaw`)."""
-        return self._law_compat
-
-    # -- transition shims for mavaug/companion.py: delete once it reads config / estimates() --
-    @property
-    def cfg(self) -> AugmenterConfig:
-        """Old name of :attr:`config`."""
-        return self._cfg
-
-    @property
-    def state(self):
-        """The law's state object, for the old ``aug.law.estimates(aug.state)`` call (the law
-        owns its state; nothing reads this but that call, which ignores it)."""
-        return getattr(self._law, "state", None)
+    def law(self) -> Law:
+        """The wrapped law (for tests and tools; the runtime goes through this class)."""
+        return self._law
 
     # -- commands -----------------------------------------------------------------------------
     def engage(self) -> None:
