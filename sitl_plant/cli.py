@@ -26,17 +26,8 @@ from mavaug.config import cli_types as T
 DEFAULT_OUTS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 
 
-def _version() -> str:
-    """The installed distribution's version (sitl_plant ships in the "mavaug" one)."""
-    from importlib.metadata import PackageNotFoundError, version
-    try:
-        return version("mavaug")
-    except PackageNotFoundError:
-        return "unknown (not installed)"
-
-
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(_version(), "--version", prog_name="sitl-plant")
+@click.version_option(T.distribution_version(), "--version", prog_name="sitl-plant")
 @click.option("--config", "config_path", type=T.Path(dir_okay=False),
               help="Vehicle TOML (default: the scenario's vehicle, else configs/vehicle.toml).")
 @click.option("--scenario", "scenario_name",

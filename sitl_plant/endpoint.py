@@ -37,6 +37,14 @@ __all__ = ["EndpointConfig", "EndpointStats", "GROUND_SYSIDS", "LockstepClock", 
            "RealtimeClock"]
 
 
+def _good_frames(dec) -> int:
+    """Frames the decoder accepted, validly ignored, or found signed with the key (a genuine peer
+    whose timestamps a restarted vehicle still refuses is not a garbage source): the count whose
+    growth over a datagram makes it good to the source gate."""
+    ver = dec.verifier
+    return dec.accepted + dec.ignored + (ver.authentic if ver is not None else 0)
+
+
 class LockstepClock:
     """After publishing a tick, wait (bounded, wall) for the live companion's echo of it."""
 
@@ -218,13 +226,9 @@ class PlantEndpoint:
         now = monotonic()
         if not gate.admit(addr, now):
             return
-        ver = dec.verifier
-        seen = dec.accepted + dec.ignored + (ver.authentic if ver is not None else 0)
+        seen = _good_frames(dec)
         items = s.decode(data)
-        # good: a frame accepted, validly ignored, or signed with the key (a genuine peer whose
-        # timestamps a restarted vehicle still refuses is not a garbage source)
-        gate.report(addr, dec.accepted + dec.ignored
-                    + (ver.authentic if ver is not None else 0) != seen, now)
+        gate.report(addr, _good_frames(dec) != seen, now)
         if not items:
             return
         if link.note_peer(addr, now):  # a new peer on a bound port: introduce ourselves at once

@@ -8,18 +8,11 @@ from __future__ import annotations
 
 import click
 
-
-def _version() -> str:
-    """The installed distribution's version, or a plain word when run from a bare checkout."""
-    from importlib.metadata import PackageNotFoundError, version
-    try:
-        return version("mavaug")
-    except PackageNotFoundError:
-        return "unknown (not installed)"
+from mavaug.config.cli_types import distribution_version
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(_version(), "--version", prog_name="mavaug")
+@click.version_option(distribution_version(), "--version", prog_name="mavaug")
 def main():
     """Adaptive (L1 / observer-based MRAC) augmentation of a multirotor attitude controller.
 

@@ -33,6 +33,16 @@ MAX_DURATION_S = 1.0e7
 SHOWN_CHARS = 80
 
 
+def distribution_version() -> str:
+    """The installed "mavaug" distribution's version (both programs ship in it), or a plain
+    word when run from a checkout that was never installed."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("mavaug")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def _shown(value) -> str:
     from mavaug.mavlink.text import printable
     return repr(value) if isinstance(value, float) else f"'{printable(str(value), SHOWN_CHARS)}'"
