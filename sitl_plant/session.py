@@ -12,7 +12,11 @@ Published
 - every control tick k (:meth:`PlantSession.begin_tick`), one datagram to every peer:
   HIGHRES_IMU (time_usec = t_k, gyro = measured body rate, accel), ATTITUDE and
   ATTITUDE_QUATERNION (time_boot_ms = t_k in ms), ACTUATOR_CONTROL_TARGET group 0 (time_usec =
-  t_k, controls[0..2] = u_b / TRQ_LIM_*, controls[3] = 0.25, a fixed collective);
+  t_k, controls[0..2] = u_b / TRQ_LIM_*, controls[3] = 0.25, a fixed collective; controls[4..6]
+  = the augmentation applied over the previous tick, sat(u_b + u_a) - u_b over TRQ_LIM_*, and
+  controls[7] = 2 if the companion's u_a flew then (shaped by the guard), 3 if it did not: the
+  companion's predictor sees what was really applied, and a companion whose frames are refused
+  learns it);
 - SERVO_OUTPUT_RAW at ``servo_rate_hz`` of vehicle time: PWM = 1000 + 10 x the throttle % the
   motors see (after d and SIM_ENGINE_MUL), so a thrust-loss fault shows in it;
 - HEARTBEAT and SYS_STATUS once per ``heartbeat_period_s`` of the time given. SYS_STATUS: load =
@@ -113,6 +117,9 @@ class PlantSession:
         self._t_us = 0
         self._echo_this_tick = None      # lockstep: (torque_norm, transition) answering this tick
         self._latest_echo = None         # real time: (echo_us, (torque_norm, transition))
+        #: the report on the last tick flown (ACTUATOR_CONTROL_TARGET controls[4..7]): whether
+        #: the companion's u_a flew, and the augmentation applied, sat(u_b + u_a) - u_b, normalised
+        self._applied_report = (C.APPLIED_DROPPED, (0.0, 0.0, 0.0))
         self._routes: dict = {}          # (sysid, compid, command) -> peer, for acks
         self._param_route = None
         self.next_heartbeat_s = -math.inf
@@ -188,7 +195,7 @@ class PlantSession:
             e.attitude(ms, tel.euler_rad, tel.omega_rad_s),
             e.attitude_quaternion(ms, tel.q_wxyz, tel.omega_rad_s),
             e.actuator_control_target(t_us, P.normalise_torque(tel.u_b_nm, self.lim),
-                                      _COLLECTIVE_NORM)]
+                                      _COLLECTIVE_NORM, *self._applied_report)]
         if self._servo_every and tel.tick % self._servo_every == 0:
             frames.append(e.servo_output_raw(t_us, [1000.0 + 10.0 * x for x in
                                                     tel.motor_throttle_pct]))
@@ -227,6 +234,9 @@ class PlantSession:
         tr = plant.truth if with_row else None  # the state at t_k, as the engine logs it
         info = plant.advance(u_a)
         st.ticks += 1
+        applied = [min(max(a / m, -1.0), 1.0) for a, m in zip(info.u_a_applied_nm, self.lim)]
+        self._applied_report = (C.APPLIED_COMPANION if u_norm is not None else C.APPLIED_DROPPED,
+                                (applied[0], applied[1], applied[2]))
         row = None
         if tr is not None:
             row = (tel.tick, tel.time_s, *tr.euler_rad, *tel.ref_euler_rad, *tel.omega_rad_s,

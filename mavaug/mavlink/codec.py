@@ -36,7 +36,8 @@ from mavaug.mavlink.framing import crc16 as _crc16  # noqa: F401  (the old name)
 from mavaug.mavlink.identities import (CMD_MAVAUG_ENGAGE, CMD_SIM_CLEAR_FAULTS, COMPANION, GCS,
                                        MSG, PLANT, TORQUE_LIMIT_PARAMS, AllowList,
                                        companion_allow_list, mav_const, plant_allow_list)
-from mavaug.mavlink.messages import (ActuatorTarget, Attitude, AttitudeQuaternion, CommandAck,
+from mavaug.mavlink.messages import (APPLIED_COMPANION, APPLIED_DROPPED, ActuatorTarget,
+                                     Attitude, AttitudeQuaternion, CommandAck,
                                      CommandLong, DebugVect, Heartbeat, Imu, NamedValueFloat,
                                      ParamRequestList, ParamRequestRead, ParamSet, ParamValue,
                                      ServoOutput, SetActuatorTarget, StatusText, SysStatus)
@@ -50,6 +51,7 @@ __all__ = [
     "Heartbeat", "Imu", "Attitude", "AttitudeQuaternion", "ActuatorTarget", "SetActuatorTarget",
     "ParamSet", "ParamRequestRead", "ParamRequestList", "ParamValue", "CommandLong", "CommandAck",
     "StatusText", "DebugVect", "NamedValueFloat", "SysStatus", "ServoOutput",
+    "APPLIED_COMPANION", "APPLIED_DROPPED",
     # converters
     "GYRO_MAX_RAD_S", "ACCEL_MAX_M_S2", "QUAT_NORM_TOL", "ANGLE_TOL_RAD", "NORMALISED_MAX",
     "InvalidField", "CONVERTERS", "FAST_CONVERTERS",

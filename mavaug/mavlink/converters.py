@@ -18,7 +18,8 @@ from __future__ import annotations
 import math
 
 from mavaug.mavlink import mavlink2 as _m
-from mavaug.mavlink.messages import (ActuatorTarget, Attitude, AttitudeQuaternion, CommandAck,
+from mavaug.mavlink.messages import (APPLIED_COMPANION, APPLIED_DROPPED, ActuatorTarget,
+                                     Attitude, AttitudeQuaternion, CommandAck,
                                      CommandLong, DebugVect, Heartbeat, Imu, NamedValueFloat,
                                      ParamRequestList, ParamRequestRead, ParamSet, ParamValue,
                                      ServoOutput, SetActuatorTarget, StatusText, SysStatus)
@@ -84,11 +85,19 @@ def _to_attq(s, c, m):
     return AttitudeQuaternion(s, c, m.time_boot_ms, tuple(q), r)
 
 
+def _applied(code, xs):
+    """The vehicle's applied-u_a report (controls[7] code, controls[4..6]); (None, None) when
+    controls[7] holds no code. A code with an invalid value is an invalid field."""
+    if code == APPLIED_COMPANION or code == APPLIED_DROPPED:
+        return int(code), _vec(xs, NORMALISED_MAX)
+    return None, None
+
+
 def _to_act(s, c, m):
     if m.group_mlx != 0:
         raise InvalidField
     u = _vec(m.controls[:3], NORMALISED_MAX)
-    return ActuatorTarget(s, c, m.time_usec, u)
+    return ActuatorTarget(s, c, m.time_usec, u, *_applied(m.controls[7], tuple(m.controls[4:7])))
 
 
 def _to_set_act(s, c, m):
@@ -204,7 +213,7 @@ def _fast_attq(s, c, t):
 def _fast_act(s, c, t):
     if t[9] != 0:
         raise InvalidField
-    return ActuatorTarget(s, c, t[0], _vec(t[1:4], NORMALISED_MAX))
+    return ActuatorTarget(s, c, t[0], _vec(t[1:4], NORMALISED_MAX), *_applied(t[8], t[5:8]))
 
 
 def _fast_set_act(s, c, t):

@@ -131,12 +131,16 @@ class Encoder:
         return self._frame(_MT_ATTQ, time_boot_ms & 0xFFFFFFFF, q[0], q[1], q[2], q[3],
                            r[0], r[1], r[2], 0.0, 0.0, 0.0, 0.0)
 
-    def actuator_control_target(self, time_usec: int, torque_norm,
-                                thrust_norm: float = 0.0) -> bytes:
-        _check(*torque_norm, thrust_norm)
+    def actuator_control_target(self, time_usec: int, torque_norm, thrust_norm: float = 0.0,
+                                applied: int = 0, applied_norm=(0.0, 0.0, 0.0)) -> bytes:
+        """u_b normalised in controls[0..2], the collective in controls[3]; with ``applied``
+        (APPLIED_COMPANION or APPLIED_DROPPED, in controls[7]) the augmentation applied over the
+        previous tick, normalised, in controls[4..6] (see messages.ActuatorTarget)."""
+        a = applied_norm
+        _check(*torque_norm, thrust_norm, *a)
         c = torque_norm
         return self._frame(_MT_ACT, time_usec, c[0], c[1], c[2], thrust_norm,
-                           0.0, 0.0, 0.0, 0.0, 0)
+                           a[0], a[1], a[2], float(applied), 0)
 
     def sys_status(self, load_permille: int = 0, drop_rate_comm: int = 0, errors_comm: int = 0,
                    errors_count=(0, 0, 0, 0)) -> bytes:

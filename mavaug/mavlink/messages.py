@@ -59,12 +59,28 @@ class AttitudeQuaternion:
 
 @dataclass(frozen=True, slots=True)
 class ActuatorTarget:
-    """ACTUATOR_CONTROL_TARGET group 0: controls[0..2] normalised torque (the baseline's u_b)."""
+    """ACTUATOR_CONTROL_TARGET group 0: controls[0..2] normalised torque (the baseline's u_b).
+
+    ``applied`` is the vehicle's report on the previous tick (controls[7] a code, controls[4..6]
+    the augmentation it applied, normalised): :data:`APPLIED_COMPANION` (the companion's u_a
+    flew, shaped by the vehicle's guard), :data:`APPLIED_DROPPED` (no valid u_a: the vehicle
+    flew its fallback), or None where controls[7] holds no code (a vehicle that does not report;
+    the codes lie outside [-1, 1], so a normalised control can never look like one).
+    ``applied_norm`` is the applied augmentation sat(u_b + u_a) - u_b over the torque limit, or
+    None with ``applied``.
+    """
 
     sysid: int
     compid: int
     time_usec: int
     torque_norm: tuple
+    applied: int | None = None
+    applied_norm: tuple | None = None
+
+
+#: ACTUATOR_CONTROL_TARGET controls[7] codes: the report on the u_a applied over the last tick
+APPLIED_COMPANION = 2
+APPLIED_DROPPED = 3
 
 
 @dataclass(frozen=True, slots=True)
