@@ -56,6 +56,7 @@ from mavaug.montecarlo.episodes import (
     Episode,
     MonteCarloSpec,
     base_scenario,
+    draw_episode,
     episode_setup,
     make_episodes,
     run_episode,
@@ -65,5 +66,5 @@ from mavaug.montecarlo.summary import PERCENTILES, criteria, format_summary, sum
 
 __all__ = ["DEFAULT_SPEC", "LAWS", "PERCENTILES", "RAD2DEG", "Episode", "MonteCarloResult",
            "MonteCarloSpec", "Outcome", "base_scenario", "check_run", "criteria",
-           "default_workers", "desired_response", "episode_setup", "format_summary",
+           "default_workers", "desired_response", "draw_episode", "episode_setup", "format_summary",
            "make_episodes", "run_episode", "run_monte_carlo", "summarise"]

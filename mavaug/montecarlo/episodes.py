@@ -1,6 +1,6 @@
 """Monte Carlo episodes: the ranges they are drawn from, the draw, and one episode's flight.
 
-:func:`make_episodes` draws from a seeded ``numpy.random.Generator`` (no global random state);
+:func:`make_episodes` draws from a seeded ``np.random.Generator`` (no global random state);
 :func:`run_episode` is :func:`mavaug.engine.run` with the extra input delay switched on at its
 event time. Times in s, torques in N m, throttle offsets d in %, masses in kg, noise in rad/s and
 rad (see the :mod:`mavaug.montecarlo` docstring for the episode).
@@ -47,6 +47,10 @@ class MonteCarloSpec:
     extra_delay_s: tuple[float, float] = (0.0, 0.006)
     #: loss of control: |theta - theta_ref| above this at any time, deg
     loss_error_deg: float = 45.0
+    #: own windows of the thrust losses, the loads and the delay onset, s (None = event_window_s)
+    thrust_window_s: tuple[float, float] | None = None
+    load_window_s: tuple[float, float] | None = None
+    delay_window_s: tuple[float, float] | None = None
 
 
 #: the spec every function here uses unless given another (frozen: shared safely)
@@ -86,7 +90,7 @@ def make_episodes(n: int, rng: np.random.Generator,
     ----------
     n : int
         Number of episodes.
-    rng : numpy.random.Generator
+    rng : np.random.Generator
         Seeded generator; the same seed gives the same episodes.
     spec : MonteCarloSpec
         The ranges.
@@ -95,27 +99,40 @@ def make_episodes(n: int, rng: np.random.Generator,
     -------
     list of Episode
     """
-    lo_t, hi_t = spec.event_window_s
-    out = []
-    for i in range(n):
-        events = []
-        n_thrust = int(rng.integers(spec.thrust_losses[0], spec.thrust_losses[1] + 1))
-        for m in rng.choice(spec.motors, size=min(n_thrust, len(spec.motors)), replace=False):
-            events.append(EventConfig(t_s=float(rng.uniform(lo_t, hi_t)), kind="thrust_loss",
-                                      motor=int(m), d_pct=float(rng.uniform(*spec.d_pct))))
-        n_load = int(rng.integers(spec.loads[0], spec.loads[1] + 1))
-        for a in rng.choice(spec.arms, size=min(n_load, len(spec.arms)), replace=False):
-            events.append(EventConfig(t_s=float(rng.uniform(lo_t, hi_t)), kind="load",
-                                      arm=int(a), mass_kg=float(rng.uniform(*spec.mass_kg))))
-        events.sort(key=lambda e: e.t_s)
-        out.append(Episode(
-            index=i, sensor_seed=int(rng.integers(0, 2**31 - 1)),
-            gyro_noise_rad_s=float(rng.uniform(*spec.gyro_noise_rad_s)),
-            attitude_noise_rad=float(rng.uniform(*spec.attitude_noise_rad)),
-            extra_delay_s=float(rng.uniform(*spec.extra_delay_s)),
-            delay_onset_s=float(rng.uniform(lo_t, hi_t)),
-            events=tuple(events)))
-    return out
+    return [draw_episode(i, rng, spec) for i in range(n)]
+
+
+def _window(spec: MonteCarloSpec, own: tuple[float, float] | None) -> tuple[float, float]:
+    return spec.event_window_s if own is None else own
+
+
+def draw_episode(index: int, rng: np.random.Generator,
+                 spec: MonteCarloSpec = DEFAULT_SPEC) -> Episode:
+    """Draw one episode (number ``index``) from ``spec`` with ``rng``.
+
+    :func:`make_episodes` calls it once per episode on one generator; a campaign
+    (:mod:`mavaug.campaign`) calls it on a generator of the episode's own. Times in s.
+    """
+    lo_t, hi_t = _window(spec, spec.thrust_window_s)
+    events = []
+    n_thrust = int(rng.integers(spec.thrust_losses[0], spec.thrust_losses[1] + 1))
+    for m in rng.choice(spec.motors, size=min(n_thrust, len(spec.motors)), replace=False):
+        events.append(EventConfig(t_s=float(rng.uniform(lo_t, hi_t)), kind="thrust_loss",
+                                  motor=int(m), d_pct=float(rng.uniform(*spec.d_pct))))
+    lo_t, hi_t = _window(spec, spec.load_window_s)
+    n_load = int(rng.integers(spec.loads[0], spec.loads[1] + 1))
+    for a in rng.choice(spec.arms, size=min(n_load, len(spec.arms)), replace=False):
+        events.append(EventConfig(t_s=float(rng.uniform(lo_t, hi_t)), kind="load",
+                                  arm=int(a), mass_kg=float(rng.uniform(*spec.mass_kg))))
+    events.sort(key=lambda e: e.t_s)
+    lo_t, hi_t = _window(spec, spec.delay_window_s)
+    return Episode(
+        index=index, sensor_seed=int(rng.integers(0, 2**31 - 1)),
+        gyro_noise_rad_s=float(rng.uniform(*spec.gyro_noise_rad_s)),
+        attitude_noise_rad=float(rng.uniform(*spec.attitude_noise_rad)),
+        extra_delay_s=float(rng.uniform(*spec.extra_delay_s)),
+        delay_onset_s=float(rng.uniform(lo_t, hi_t)),
+        events=tuple(events))
 
 
 def base_scenario(spec: MonteCarloSpec = DEFAULT_SPEC) -> Scenario:
