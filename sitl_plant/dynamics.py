@@ -7,11 +7,20 @@ Euler's equations in the principal axes (Eqs. 1-4) with the external moment of E
 
 Two modes (``VehicleConfig.mode``):
 
-- ``"pitch"``: the 1-DOF pitch test-bed. Only pitch rotates; roll and yaw stay 0. Extra moments:
-  the pendulum term ``-m_total g h sin(theta)`` of a centre of mass ``h`` below the pivot, and the
-  gravity moment of point loads on the arms, ``-g cos(theta) sum_i x_i m_i``.
-- ``"attitude"``: 3-DOF rotation, quaternion attitude (body FRD to world NED), gravity moment of
-  the arm loads ``sum_i r_i x (R^T m_i g e_z)``.
+- ``"pitch"``: the 1-DOF pitch test-bed. Only pitch rotates; roll and yaw stay 0. The vehicle's
+  I_yy is about the pivot, and the arm plane (the vehicle's centre of mass) sits ``h`` below it.
+  Extra moments: the pendulum term ``-m_total g h sin(theta)`` and the gravity moment of point
+  loads on the arms, ``-g cos(theta) sum_i x_i m_i``. A load m_i at arm tip (x_i, y_i) adds its
+  inertia about the pivot, ``m_i (x_i^2 + h^2)``.
+- ``"attitude"``: 3-DOF rotation about the centre of mass, quaternion attitude (body FRD to world
+  NED). Point loads m_i at r_i = (x_i, y_i, 0) move the centre of mass to
+  ``c = sum_i m_i r_i / (M + sum_i m_i)``; the inertia about c follows from the parallel-axis
+  theorem, ``J = I_n + M (|c|^2 E - c c^T) + sum_i m_i (|r_i - c|^2 E - (r_i - c)(r_i - c)^T)``,
+  a full symmetric matrix. Gravity acts at the centre of mass and has no moment about it: a load
+  acts through the shift of the centre of mass, the rotors' thrust now acting at r_i - c. With
+  loads, ``J omega_dot = A omega + tau - omega x (J omega)`` (:func:`euler_omega_dot_matrix`).
+
+sitl_plant/faults.py computes the loads' inertia and c.
 
 Integration is semi-implicit Euler (rates first, then attitude with the new rates), quaternion
 normalised every step.
@@ -26,6 +35,10 @@ normalised every step.
 | theta      | theta_rad          | pitch angle, positive nose up                    | rad         |
 | h          | com_offset_m       | centre of mass below (+) the test-bed pivot      | m           |
 | q_wxyz     | q_wxyz             | attitude quaternion, body to world (NED)         | -           |
+| M          | mass_kg            | vehicle mass without loads                       | kg          |
+| m_i, r_i   | load_kg, arm_xy_m  | point load and the position of its arm tip       | kg, m       |
+| c          | com_xy_m           | centre of mass of vehicle and loads (body x, y)  | m           |
+| J          | inertia_matrix     | inertia about c, loads included (row-major 3x3)  | kg m^2      |
 | g          | GRAVITY_M_S2       | standard gravity                                 | m/s^2       |
 """
 
@@ -244,37 +257,59 @@ def gravity_body_down(q_wxyz) -> tuple[float, float, float]:
     return (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
 
 
-def load_moment_body_nm(q_wxyz, arm_xy_m, load_kg):
-    """Gravity moment of point loads on the arms: ``sum_i r_i x (R^T m_i g e_z)``.
+# ---------------------------------------------------------------------------------------------
+# a full inertia matrix (a vehicle with loads; sitl_plant/faults.py gives J)
+
+
+def inverse3(m):
+    """Inverse of a row-major 3x3 matrix (tuple of 9 float), by the adjugate."""
+    a, b, c, d, e, f, g, h, i = m
+    co = (e * i - f * h, -(d * i - f * g), d * h - e * g)
+    det = a * co[0] + b * co[1] + c * co[2]
+    if det == 0.0 or not math.isfinite(det):
+        raise ValueError(f"singular inertia matrix {m!r}: allowed a positive-definite matrix")
+    k = 1.0 / det
+    return (co[0] * k, -(b * i - c * h) * k, (b * f - c * e) * k,
+            co[1] * k, (a * i - c * g) * k, -(a * f - c * d) * k,
+            co[2] * k, -(a * h - b * g) * k, (a * e - b * d) * k)
+
+
+def euler_omega_dot_matrix(omega_rad_s, tau_nm, inertia_matrix, inertia_inv, damping_nm_s_rad):
+    """Euler's equation with a full inertia matrix: ``J^-1 (A omega + tau - omega x (J omega))``.
 
     Parameters
     ----------
-    q_wxyz : sequence of 4 float
-        Attitude.
-    arm_xy_m : sequence of (float, float)
-        Arm tip positions (x forward, y right) in the body frame, z = 0.
-    load_kg : sequence of float
-        Mass at each arm tip.
+    omega_rad_s : sequence of 3 float
+        Body rates (p, q, r).
+    tau_nm : sequence of 3 float
+        External moment about the centre of mass except damping.
+    inertia_matrix, inertia_inv : tuple of 9 float
+        J and J^-1, row-major.
+    damping_nm_s_rad : sequence of 3 float
+        Diagonal damping A.
 
     Returns
     -------
     tuple of 3 float
-        Body moment (roll, pitch, yaw), N m.
+        Body angular acceleration, rad/s^2.
     """
-    gx, gy, gz = gravity_body_down(q_wxyz)
-    lx = ly = lz = 0.0
-    for (x, y), m in zip(arm_xy_m, load_kg):
-        if m == 0.0:
-            continue
-        f = m * GRAVITY_M_S2
-        # r = (x, y, 0); F = f (gx, gy, gz)
-        lx += y * f * gz
-        ly -= x * f * gz
-        lz += f * (x * gy - y * gx)
-    return (lx, ly, lz)
+    p, q, r = omega_rad_s
+    j = inertia_matrix
+    hx = j[0] * p + j[1] * q + j[2] * r
+    hy = j[3] * p + j[4] * q + j[5] * r
+    hz = j[6] * p + j[7] * q + j[8] * r
+    ax, ay, az = damping_nm_s_rad
+    mx = ax * p + tau_nm[0] - (q * hz - r * hy)
+    my = ay * q + tau_nm[1] - (r * hx - p * hz)
+    mz = az * r + tau_nm[2] - (p * hy - q * hx)
+    v = inertia_inv
+    return (v[0] * mx + v[1] * my + v[2] * mz,
+            v[3] * mx + v[4] * my + v[5] * mz,
+            v[6] * mx + v[7] * my + v[8] * mz)
 
 
-def attitude_step(q_wxyz, omega_rad_s, tau_nm, dt_s, inertia_kg_m2, damping_nm_s_rad):
+def attitude_step(q_wxyz, omega_rad_s, tau_nm, dt_s, inertia_kg_m2, damping_nm_s_rad,
+                  inertia_matrix=None, inertia_inv=None):
     """One semi-implicit Euler step of the 3-DOF rotation.
 
     Parameters
@@ -289,12 +324,19 @@ def attitude_step(q_wxyz, omega_rad_s, tau_nm, dt_s, inertia_kg_m2, damping_nm_s
         Physics step.
     inertia_kg_m2, damping_nm_s_rad : sequence of 3 float
         Principal inertia and diagonal damping.
+    inertia_matrix, inertia_inv : tuple of 9 float, optional
+        J and J^-1 (``sitl_plant.faults.loaded_body``, :func:`inverse3`): when given they replace
+        ``inertia_kg_m2`` (a vehicle with loads).
 
     Returns
     -------
     (tuple of 4 float, tuple of 3 float)
         Attitude and rates at the end of the step.
     """
-    a = euler_omega_dot(omega_rad_s, tau_nm, inertia_kg_m2, damping_nm_s_rad)
+    if inertia_matrix is None:
+        a = euler_omega_dot(omega_rad_s, tau_nm, inertia_kg_m2, damping_nm_s_rad)
+    else:
+        a = euler_omega_dot_matrix(omega_rad_s, tau_nm, inertia_matrix, inertia_inv,
+                                   damping_nm_s_rad)
     w = (omega_rad_s[0] + dt_s * a[0], omega_rad_s[1] + dt_s * a[1], omega_rad_s[2] + dt_s * a[2])
     return quat_integrate(q_wxyz, w, dt_s), w

@@ -1,6 +1,9 @@
 """Faults: per-motor throttle offset d (Eq. 39), ArduPilot SIM_ENGINE_FAIL / SIM_ENGINE_MUL, point
 loads on the arms. A :class:`FaultState` is immutable; the ``with_*`` functions compose new ones,
-and :func:`apply_event` maps a scenario event onto a state.
+and :func:`apply_event` maps a scenario event onto a state. :func:`pitch_load_inertia_kg_m2`,
+:func:`loaded_body` and :func:`thrust_moment_shift_nm` say what loads do to the rigid body: the
+inertia they add (about the test-bed's pivot, or about the shifted centre of mass in 3-DOF), and
+the shift c of the centre of mass (sitl_plant/dynamics.py gives the equations).
 
 | name              | meaning                                                   | unit |
 |-------------------|-----------------------------------------------------------|------|
@@ -8,6 +11,9 @@ and :func:`apply_event` maps a scenario event onto a state.
 | engine_fail_mask  | SIM_ENGINE_FAIL: bit i-1 selects motor i                  | -    |
 | engine_mul        | SIM_ENGINE_MUL: throttle multiplier of the masked motors  | -    |
 | load_kg           | point mass at the tip of each arm (arm i at index i-1)    | kg   |
+| arm_xy_m          | arm tip positions (x forward, y right), body frame        | m    |
+| com_xy_m          | c: centre of mass of vehicle and loads                    | m    |
+| J                 | inertia about c, loads included, row-major 3x3            | kg m^2 |
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import math
 from dataclasses import dataclass
 
 from mavaug.config import EventConfig
+from sitl_plant.dynamics import inverse3
 
 
 @dataclass(frozen=True)
@@ -94,3 +101,111 @@ def apply_event(state: FaultState, event: EventConfig) -> FaultState:
     if event.kind == "clear":
         return no_faults(len(state.d_pct))
     raise ValueError(f"unknown event kind {event.kind!r}; allowed: thrust_loss, load, clear")
+
+
+# ---------------------------------------------------------------------------------------------
+# what a point load does to the rigid body (docs/DESIGN.md §4; sitl_plant/dynamics.py)
+
+
+def pitch_load_inertia_kg_m2(arm_xy_m, load_kg, com_offset_m: float = 0.0) -> float:
+    """Pitch inertia that point loads add about the test-bed's pivot.
+
+    Parameters
+    ----------
+    arm_xy_m : sequence of (float, float)
+        Arm tip positions (x forward, y right) in the body frame, in the arm plane.
+    load_kg : sequence of float
+        Mass at each arm tip.
+    com_offset_m : float
+        h: the arm plane (the vehicle's centre of mass) below (+) the pivot.
+
+    Returns
+    -------
+    float
+        ``sum_i m_i (x_i^2 + h^2)``, kg m^2 (a point at (x_i, h) in the pitch plane).
+    """
+    h2 = com_offset_m * com_offset_m
+    return sum(m * (x * x + h2) for (x, _), m in zip(arm_xy_m, load_kg))
+
+
+def loaded_body(inertia_kg_m2, mass_kg: float, arm_xy_m, load_kg):
+    """Centre of mass and inertia about it of the vehicle with point loads (3-DOF).
+
+    Parameters
+    ----------
+    inertia_kg_m2 : sequence of 3 float
+        The unloaded vehicle's principal moments about its own centre of mass (the body origin).
+    mass_kg : float
+        M, the unloaded vehicle's mass.
+    arm_xy_m : sequence of (float, float)
+        Arm tip positions r_i = (x_i, y_i, 0), body frame.
+    load_kg : sequence of float
+        m_i at each arm tip.
+
+    Returns
+    -------
+    ((float, float), tuple of 9 float)
+        ``c = (c_x, c_y)``, m, and ``J`` about c, row-major, kg m^2 (see the module docstring).
+    """
+    m_tot = mass_kg + sum(load_kg)
+    cx = sum(m * x for (x, _), m in zip(arm_xy_m, load_kg)) / m_tot
+    cy = sum(m * y for (_, y), m in zip(arm_xy_m, load_kg)) / m_tot
+    points = [(-cx, -cy, mass_kg)] + [(x - cx, y - cy, m) for (x, y), m in zip(arm_xy_m, load_kg)]
+    jxx = jyy = jzz = jxy = 0.0
+    for x, y, m in points:
+        # a point at (x, y, 0): |r|^2 E - r r^T
+        jxx += m * y * y
+        jyy += m * x * x
+        jzz += m * (x * x + y * y)
+        jxy -= m * x * y
+    ix, iy, iz = inertia_kg_m2
+    return (cx, cy), (ix + jxx, jxy, 0.0,
+                      jxy, iy + jyy, 0.0,
+                      0.0, 0.0, iz + jzz)
+
+
+def thrust_moment_shift_nm(com_xy_m, thrust_total_n: float) -> tuple[float, float]:
+    """The change of the rotors' roll and pitch moment when taken about c instead of the origin.
+
+    Rotor thrust F_i acts along -z at r_i; about c its moment is ``sum_i (r_i - c) x (0, 0, -F_i)``,
+    i.e. the moment about the origin plus ``(c_y F, -c_x F)`` with F = sum_i F_i.
+
+    Parameters
+    ----------
+    com_xy_m : (float, float)
+        c, m.
+    thrust_total_n : float
+        F, N.
+
+    Returns
+    -------
+    (float, float)
+        The roll and pitch moment to add, N m.
+    """
+    return (com_xy_m[1] * thrust_total_n, -com_xy_m[0] * thrust_total_n)
+
+
+def loaded_rigid_body(vehicle, arm_xy_m, load_kg):
+    """The rigid body a plant integrates with the loads ``load_kg`` on its arms.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The true vehicle (mode, inertia, mass, com_offset_m).
+    arm_xy_m : sequence of (float, float)
+        Arm tip positions, body frame, m.
+    load_kg : sequence of float
+        Mass at each arm tip, kg.
+
+    Returns
+    -------
+    (float, (float, float), tuple of 9 float or None, tuple of 9 float or None)
+        The test-bed's pitch inertia about the pivot, loads included (kg m^2); in 3-DOF with a
+        load, c (m), J and J^-1 (row-major, kg m^2 and its inverse), else (0, 0), None, None.
+    """
+    iyy = vehicle.inertia_kg_m2[1] + pitch_load_inertia_kg_m2(arm_xy_m, load_kg,
+                                                              vehicle.com_offset_m)
+    if vehicle.mode == "pitch" or not any(m > 0.0 for m in load_kg):
+        return iyy, (0.0, 0.0), None, None
+    com_xy, j = loaded_body(vehicle.inertia_kg_m2, vehicle.mass_kg, arm_xy_m, load_kg)
+    return iyy, com_xy, j, inverse3(j)

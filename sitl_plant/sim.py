@@ -8,7 +8,8 @@ One control tick k (period dt = 1 / control_rate_hz) is ``substeps`` physics ste
 2. :meth:`Plant.advance` saturates u = sat(u_b + u_a) at the torque limit, mixes it to throttles
    (held over the period), pushes them through a FIFO of N = round(delay / dt_phys) physics steps
    (delay = input_delay_s + extra_input_delay_s), and integrates motors and rigid body for
-   ``substeps`` physics steps; scenario events fire at their physics step.
+   ``substeps`` physics steps; scenario events fire at their physics step. An arm load adds its
+   weight and inertia (about the pivot, or about the shifted centre of mass: dynamics.py).
 
 The hot path uses plain floats and lists (no numpy per step); noise comes from blocks drawn from
 the passed ``numpy.random.Generator``.
@@ -34,8 +35,8 @@ import numpy as np
 from mavaug.config import ScenarioConfig, VehicleConfig
 from sitl_plant import dynamics as dyn
 from sitl_plant.baseline import Baseline
-from sitl_plant.faults import FaultState, apply_event, no_faults, with_engine_fail, with_load, \
-    with_motor_d
+from sitl_plant.faults import FaultState, apply_event, loaded_rigid_body, no_faults, \
+    thrust_moment_shift_nm, with_engine_fail, with_load, with_motor_d
 from sitl_plant.mixer import Mixer
 from sitl_plant.motors import MotorBank, motor_params
 from sitl_plant.scenario import EventTimeline, Reference
@@ -136,10 +137,7 @@ class Plant:
 
         # faults
         self._faults = no_faults(self.n_motors)
-        self._load_pitch_nm = 0.0
-        self._pendulum_nm = 0.0
-        self._any_load = False
-        self._apply_faults()
+        self._apply_faults()  # sets the load and pendulum moments and the loaded rigid body
 
         # torque delay FIFO of mixed throttles, one entry per physics step
         hover = self.mixer.throttle_pct((0.0, 0.0, 0.0), self.thrust_total_n)
@@ -237,7 +235,9 @@ class Plant:
         self._load_pitch_nm = -g * sum(x * m for (x, _), m in zip(self.mixer.arm_xy_m, f.load_kg))
         m_total = self.vehicle.mass_kg + sum(f.load_kg)
         self._pendulum_nm = m_total * g * self.vehicle.com_offset_m
-        self._any_load = any(m > 0.0 for m in f.load_kg)
+        # test-bed: I_yy about the pivot; 3-DOF: c, J about c and J^-1 (None when unloaded)
+        self._iyy, self._com_xy, self._j, self._j_inv = loaded_rigid_body(
+            self.vehicle, self.mixer.arm_xy_m, f.load_kg)
 
     def _resize_fifo(self) -> None:
         n = int(round((self.vehicle.input_delay_s + self._extra_delay_s) / self.physics_dt_s))
@@ -351,11 +351,12 @@ class Plant:
         n = self.n_motors
         if self.pitch_mode:
             th, q = self._theta_rad, self._q_rad_s
-            iyy, ayy = self._inertia[1], self._damping[1]
+            iyy, ayy = self._iyy, self._damping[1]
             for s in range(self.substeps):
                 if j0 + s >= tl.next_step:
                     self._theta_rad, self._q_rad_s = th, q
                     self._fire(j0 + s)
+                    iyy = self._iyy
                 fifo.append(thr)
                 om = step_motors(fifo.popleft())
                 tau = 0.0
@@ -375,17 +376,18 @@ class Plant:
                     self._fire(j0 + s)
                 fifo.append(thr)
                 om = step_motors(fifo.popleft())
-                tr = tp = ty = 0.0
+                tr = tp = ty = w2_sum = 0.0
                 for i in range(n):
                     w2 = om[i] * om[i]
                     tr += kr[i] * w2
                     tp += kp[i] * w2
                     ty += ky[i] * w2
-                if self._any_load:
-                    lr, lp, ly = dyn.load_moment_body_nm(quat, self.mixer.arm_xy_m,
-                                                         self._faults.load_kg)
-                    tr, tp, ty = tr + lr, tp + lp, ty + ly
-                quat, omega = dyn.attitude_step(quat, omega, (tr, tp, ty), dt, inertia, damping)
+                    w2_sum += w2
+                if self._j is not None:  # rotor moments about the shifted centre of mass
+                    dr, dp = thrust_moment_shift_nm(self._com_xy, self.motor.k_thrust_n_s2 * w2_sum)
+                    tr, tp = tr + dr, tp + dp
+                quat, omega = dyn.attitude_step(quat, omega, (tr, tp, ty), dt, inertia, damping,
+                                                self._j, self._j_inv)
             self._quat, self._omega = quat, omega
         self.tick += 1
         return StepInfo(u_cmd, (u_cmd[0] - ub[0], u_cmd[1] - ub[1], u_cmd[2] - ub[2]))

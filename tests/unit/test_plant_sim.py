@@ -46,14 +46,34 @@ def test_sense_is_idempotent_within_a_tick():
     assert p.sense().tick == 1
 
 
-def test_load_on_arm_3_accelerates_nose_up_by_1_37_nm():
-    p = Plant(V)
+@pytest.mark.parametrize("mode, tau_nm, i_yy", [
+    ("pitch", 1.37293, 0.1 + 0.5 * 0.28 ** 2),        # weight m g x, inertia m x^2 about the pivot
+    ("attitude", 1.02970, 0.1 + 0.375 * 0.28 ** 2),   # M g c_x about c; mu x^2 (mu = M m/(M+m))
+])
+def test_load_on_arm_3_adds_its_moment_and_its_inertia(mode, tau_nm, i_yy):
+    """Over the first period u_b = 0 and the motors hover, so q = tau dt / I_yy (the loaded
+    inertia: 0.1392 kg m^2 on the test-bed, 0.1294 about the shifted centre of mass in 3-DOF)."""
+    p = Plant(dataclasses.replace(V, mode=mode))
     p.set_load(3, 0.5)
     assert p.faults.load_kg == (0.0, 0.0, 0.5, 0.0)
     p.sense()
-    p.advance()  # u_b = 0 at tick 0, so only the load acts over the first period
-    q_expected = 1.373 * p.dt_s / V.inertia_kg_m2[1]
-    assert p.truth.omega_rad_s[1] == pytest.approx(q_expected, rel=0.01)
+    p.advance()
+    q_expected = tau_nm * p.dt_s / i_yy
+    assert p.truth.omega_rad_s[1] == pytest.approx(q_expected, rel=0.005)
+    assert abs(p.truth.omega_rad_s[0]) < 1e-12 and abs(p.truth.omega_rad_s[2]) < 1e-12
+    p.clear_faults()  # the unloaded inertia again (white box)
+    assert p._iyy == V.inertia_kg_m2[1] and p._j is None
+
+
+def test_load_event_mid_period_uses_the_loaded_inertia_from_its_physics_step():
+    """A load event at 1 ms fires at physics step 2 of the first period (4 steps of 0.5 ms):
+    two steps at hover, then two with the load, q = 2 * 0.0005 * 1.37293 / 0.1392 = 9.863e-3
+    rad/s (the unloaded I_yy would give 1.373e-2)."""
+    scen = ScenarioConfig(events=(EventConfig(t_s=0.001, kind="load", arm=3, mass_kg=0.5),))
+    p = Plant(V, scen)
+    p.sense()
+    p.advance()
+    assert p.truth.omega_rad_s[1] == pytest.approx(2 * 0.0005 * 1.37293 / 0.1392, rel=0.005)
 
 
 @pytest.mark.parametrize("mode", ["pitch", "attitude"])
