@@ -147,8 +147,13 @@ class Augmenter:
         self.law_resets += 1
 
     # -- stepping -----------------------------------------------------------------------------
-    def step(self, t_s: float, omega_rad_s: Vec3, u_b_nm: Vec3) -> Vec3:
-        """Process a fresh sample taken at ``t_s``; return u_a (N m) to apply until the next."""
+    def step(self, t_s: float, omega_rad_s: Vec3, u_b_nm: Vec3,
+             u_a_applied_nm: Vec3 | None = None) -> Vec3:
+        """Process a fresh sample taken at ``t_s``; return u_a (N m) to apply until the next.
+
+        ``u_a_applied_nm``: the augmentation the vehicle reports it applied over the previous
+        step, sat(u_b + u_a) - u_b, N m; the predictor integrates that. None (a vehicle that does
+        not report, or a non-finite report): the saturation mirror of the last u_a."""
         if not (_finite3(omega_rad_s) and _finite3(u_b_nm)) or t_s - t_s != 0.0:
             self.rejected_nonfinite += 1
             return self.step_stale(t_s if t_s - t_s == 0.0 else (self._t_out_s or 0.0))
@@ -171,7 +176,10 @@ class Augmenter:
             self.transition = True
         self.t_last_s = t_s
         self.samples += 1
-        applied = self._applied(self._u_b_prev, self.u_a_nm)
+        if u_a_applied_nm is not None and _finite3(u_a_applied_nm):
+            applied = (u_a_applied_nm[0], u_a_applied_nm[1], u_a_applied_nm[2])
+        else:
+            applied = self._applied(self._u_b_prev, self.u_a_nm)
         self._u_b_prev = tuple(u_b_nm)
         try:
             raw = self._law.step(LawInput(omega_rad_s, u_b_nm, applied), dt).u_a_nm
@@ -189,9 +197,10 @@ class Augmenter:
         target_gain = 1.0 if (self.engaged and not self.fault_latched) else 0.0
         return self._output(raw, target_gain, dt, t_s)
 
-    def step_stale(self, t_s: float) -> Vec3:
-        """No fresh sample by ``t_s``: once ``stale_s`` has passed, freeze and fade u_a to 0."""
-        if self.t_last_s is None or t_s - self.t_last_s >= self._cfg.stale_s:
+    def step_stale(self, t_s: float, force: bool = False) -> Vec3:
+        """No fresh sample by ``t_s``: once ``stale_s`` has passed, freeze and fade u_a to 0.
+        ``force``: stale now, whatever the time (the vehicle says it is not applying u_a)."""
+        if force or self.t_last_s is None or t_s - self.t_last_s >= self._cfg.stale_s:
             self.stale = True
         if not self.stale:
             self._t_out_s = t_s      # the output is held up to now: no rate budget builds up

@@ -91,6 +91,10 @@ class CompanionStats:
     stale_steps: int = 0
     stale_events: int = 0
     vehicle_restarts: int = 0
+    #: times the vehicle's reports said it refuses our u_a (companion.applied), and the ticks
+    #: flown stale because of it
+    refused_events: int = 0
+    refused_ticks: int = 0
     #: datagrams queued while connecting, skipped at the start of the run; in real time also
     #: the ticks stepped but not answered because a newer one was queued
     backlog_skipped: int = 0
@@ -227,6 +231,8 @@ class StatusNumbers:
     stale: bool
     fault_reason: str | None
     vehicle_misses: int | None
+    #: the vehicle reports it is not flying our u_a (companion.applied): stale for that reason
+    refused: bool = False
 
 
 def status_line(s: StatusNumbers, p50_us: float, p99_us: float, drops, log_text: str = "",
@@ -251,7 +257,7 @@ def status_line(s: StatusNumbers, p50_us: float, p99_us: float, drops, log_text:
                            + ")" if d else "")
     flags = []
     if s.stale:
-        flags.append("STALE")
+        flags.append("STALE(vehicle refuses u_a)" if s.refused else "STALE")
     if s.fault_reason is not None:
         flags.append(f"FAULT({s.fault_reason})")
     vmiss = f" vehicle-misses {s.vehicle_misses}" if s.vehicle_misses is not None else ""

@@ -15,8 +15,11 @@ the last counts the ticks between as missed; time going backwards is a vehicle r
 augmenter is rebuilt). With no complete tick for ``stale_s`` of wall time (the augmenter's in
 real time, ``lockstep_stale_s`` in lockstep, where the plant owns time) ``step_stale`` runs once
 per nominal period, echoing the last tick: adaptation freezes, u_a ramps to zero at the rate
-limit. A stop request disengages with the ramp; the session is ``done`` when u_a is 0 or
-``ramp_s`` + 1 s passed.
+limit. A stop request disengages with the ramp; the session is ``done`` when u_a is 0, or
+``ramp_s`` + 1 s of vehicle time passed, or as much wall time with no tick for the last 1 s
+(at most ``ramp_s`` + 10 s of wall time in all).
+The vehicle's applied-u_a report feeds the predictor, and says when the vehicle refuses our u_a
+(:mod:`mavaug.companion.applied`): the session then goes stale and says why.
 """
 
 from __future__ import annotations
@@ -26,19 +29,20 @@ from typing import NamedTuple
 
 from mavaug.augmenter import Augmenter
 from mavaug.companion import frames as F
+from mavaug.companion.applied import AppliedWatch
+from mavaug.companion.peers import GroundStations
 from mavaug.companion.records import CompanionStats, StatusNumbers, TickLog, VehicleInfo
 from mavaug.config import LawFile, VehicleConfig
 from mavaug.mavlink import codec as C
 
-#: how long a ground station heard directly keeps getting heartbeats, s; at most this many
-GCS_TIMEOUT_S = 10.0
-GCS_MAX = 8
 #: the longest the runner waits on its socket before it polls again, s
 MAX_WAIT_S = 0.05
 #: the vehicle's default u_a timeout (MAVAUG_UA_TOUT): it flies our last u_a this long, s
 VEHICLE_UA_TIMEOUT_S = 0.02
+#: a stop's ramp-out ends after ramp_s + this of wall time even if no tick comes, s
+STOP_WALL_CAP_S = 10.0
 _NOTHING = ()
-_NO_TICK = (None, None, None)
+_NO_TICK = (None, None, None, None)
 _Imu, _Act, _Att, _Cmd = C.Imu, C.ActuatorTarget, C.Attitude, C.CommandLong
 _SysStatus, _Heartbeat, _StatusText = C.SysStatus, C.Heartbeat, C.StatusText
 
@@ -133,7 +137,10 @@ class CompanionSession:
         self.last_t_us: int | None = None
         self._last_answer = None
         self._last_io = None             # that tick's omega, u_b (N m), u_a (N m)
-        self._pend = _NO_TICK            # the tick being assembled: time_usec, omega, u_b norm
+        self._pend = _NO_TICK            # the tick being assembled: time_usec, omega, u_b norm,
+        #                                  and the vehicle's ActuatorTarget (its applied report)
+        #: the vehicle's applied-u_a reports: is it flying our u_a?
+        self.applied_watch = AppliedWatch(self._dt_us)
         self._euler = (0.0, 0.0, 0.0)    # the last ATTITUDE (logged, not used)
         self._last_fresh_s = 0.0         # wall time of the last fresh tick
         self._stale_next_s = None        # wall time of the next stale step, while stale
@@ -141,7 +148,7 @@ class CompanionSession:
         self._telemetry_t_us = None      # the tick whose telemetry the next poll sends
         self._next_hb_s = self._next_status_s = self._next_timer_s = 0.0
         self._win = (0.0, 0, 0)          # the status period: start, ticks and missed then
-        self._gcs: dict = {}             # ground stations heard directly: addr -> wall s
+        self._gcs = GroundStations()     # ground stations heard directly
         self._stop_requested = False
         self._stopping_deadline_s = None
 
@@ -180,19 +187,19 @@ class CompanionSession:
         """
         out = []
         plant = self._plant
-        pend_t, omega, ubn = self._pend
+        pend_t, omega, ubn, act = self._pend
         for ev in samples:
             tp = type(ev)
             if tp is _Imu:
                 if ev.time_usec != pend_t:
-                    pend_t, omega, ubn = ev.time_usec, ev.gyro_rad_s, None
+                    pend_t, omega, ubn, act = ev.time_usec, ev.gyro_rad_s, None, None
                 else:
                     omega = ev.gyro_rad_s
             elif tp is _Act:
                 if ev.time_usec != pend_t:
-                    pend_t, omega, ubn = ev.time_usec, None, ev.torque_norm
+                    pend_t, omega, ubn, act = ev.time_usec, None, ev.torque_norm, ev
                 else:
-                    ubn = ev.torque_norm
+                    ubn, act = ev.torque_norm, ev
             elif tp is _Att:
                 self._euler = ev.euler_rad
             elif tp is _Cmd:
@@ -213,7 +220,7 @@ class CompanionSession:
                 if (ev.sysid, ev.compid) == C.PLANT and self.report_vehicle_text:
                     self.notes.append(f"mavaug: vehicle says: {ev.text}")
         if omega is None or ubn is None:
-            self._pend = (pend_t, omega, ubn)
+            self._pend = (pend_t, omega, ubn, act)
             return out
         t_us = pend_t
         self._pend = _NO_TICK
@@ -238,7 +245,19 @@ class CompanionSession:
                     self._stale_step(now_s, None)
         l0, l1, l2 = self._lim
         u_b = (ubn[0] * l0, ubn[1] * l1, ubn[2] * l2)
-        u_a = self.aug.step(t_us * 1e-6, omega, u_b)
+        watch = self.applied_watch
+        note = watch.observe(t_us, act.applied)
+        if note is not None:
+            self.notes.append(note)
+            if watch.refused:
+                st.refused_events += 1
+        if watch.refused:    # stale by the vehicle's word: freeze, fade out, keep answering
+            st.refused_ticks += 1
+            u_a = self.aug.step_stale(t_us * 1e-6, force=True)
+        else:
+            an = act.applied_norm
+            u_a = self.aug.step(t_us * 1e-6, omega, u_b, None if an is None else
+                                (an[0] * l0, an[1] * l1, an[2] * l2))
         self.last_t_us = t_us
         self._last_fresh_s = now_s
         self._stale_next_s = None
@@ -254,6 +273,7 @@ class CompanionSession:
             1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)), C.PLANT, self.aug.transition)
         out.append(Outgoing((answer,), plant, True, True))
         self._last_answer = answer
+        watch.answered(t_us)
         self._last_io = (omega, u_b, u_a)
         st.ticks += 1
         if st.ticks % self._est_every == 0:
@@ -283,7 +303,7 @@ class CompanionSession:
                 hb = F.heartbeat(self.enc)
                 out = out if out is not None else []
                 out.append(Outgoing((hb,), self._plant))
-                out.extend(Outgoing((hb,), a, False) for a in self._live_gcs(now_s))
+                out.extend(Outgoing((hb,), a, False) for a in self._gcs.live(now_s))
                 self._next_hb_s = now_s + 1.0
             if now_s >= self._next_status_s:
                 self.status = self._status_numbers(now_s)
@@ -333,14 +353,21 @@ class CompanionSession:
         return out
 
     def _ramp_out(self, now_s: float) -> None:
+        # the ramp runs on vehicle time (lockstep may fly slower than the wall): done when u_a
+        # is 0, or ramp_s + 1 s of vehicle time passed, or ramp_s + 1 s of wall time passed with
+        # no tick for 1 s, or ramp_s + STOP_WALL_CAP_S of wall time passed
         aug = self.aug
+        t_us = self.last_t_us if self.last_t_us is not None else 0
         if self._stopping_deadline_s is None:
             aug.disengage()
-            self._stopping_deadline_s = now_s + aug.ramp_s + 1.0
+            self._stopping_deadline_s = (t_us + (aug.ramp_s + 1.0) * 1e6, now_s + aug.ramp_s
+                                         + 1.0, now_s + aug.ramp_s + STOP_WALL_CAP_S)
             self.notes.append("mavaug: stop requested: disengaging with the ramp")
         ua = aug.u_a_nm
+        t_end_us, quiet_end_s, wall_end_s = self._stopping_deadline_s
         if (ua[0] == 0.0 and ua[1] == 0.0 and ua[2] == 0.0 and aug.gain == 0.0) \
-                or now_s >= self._stopping_deadline_s:
+                or t_us >= t_end_us or now_s >= wall_end_s \
+                or (now_s >= quiet_end_s and now_s - self._last_fresh_s >= 1.0):
             self.done = True
 
     def _status_numbers(self, now_s: float) -> StatusNumbers:
@@ -352,22 +379,13 @@ class CompanionSession:
                              (st.ticks - ticks) / span if span > 0 else 0.0,
                              st.missed_ticks - missed, aug.engaged, aug.gain, aug.u_a_nm,
                              aug.stale, aug.fault_reason if aug.fault_latched else None,
-                             vs.errors_count[0] if vs is not None else None)
+                             vs.errors_count[0] if vs is not None else None,
+                             self.applied_watch.refused)
 
     def _note_gcs(self, addr, now_s: float, out: list) -> None:
-        """A ground station talking to us directly: answer its first heartbeat at once, then
-        include it in the 1 Hz heartbeats while it stays (it needs them to find us)."""
-        new = addr not in self._gcs
-        if new and len(self._gcs) >= GCS_MAX:
-            del self._gcs[min(self._gcs, key=self._gcs.get)]
-        self._gcs[addr] = now_s
-        if new:
+        """A ground station talking to us directly (:mod:`mavaug.companion.peers`)."""
+        if self._gcs.note(addr, now_s):
             out.append(Outgoing((F.heartbeat(self.enc),), addr, False))
-
-    def _live_gcs(self, now_s: float) -> list:
-        for a in [a for a, t in self._gcs.items() if now_s - t > GCS_TIMEOUT_S]:
-            del self._gcs[a]
-        return list(self._gcs)
 
     def _on_command(self, ev: C.CommandLong, addr, out: list) -> None:
         if not F.for_companion(ev):
