@@ -1,6 +1,13 @@
-"""UDP links from connection strings, and the monotonic clock both programs run on.
+"""Links from connection strings, UDP here, and the monotonic clock both programs run on.
 
-Connection strings (the MAVProxy / mavutil spelling):
+Connection strings (the MAVProxy / mavutil spelling); the byte-stream ones open the links of
+:mod:`mavaug.mavlink.link_stream` and :mod:`mavaug.mavlink.link_serial` (docs/INTEGRATION.md,
+Links):
+
+- ``tcp:HOST:PORT``: connect, and reconnect with backoff when the peer goes;
+- ``tcpin:[HOST:]PORT``: listen (one or more clients);
+- ``serial:DEVICE[:BAUD]``, or a plain device path (``/dev/ttyACM0``) with the baud apart;
+- ``pty:[BAUD]``: a pseudo-terminal pair, the vehicle's side (``sitl-plant``);
 
 - ``udp:HOST:PORT`` (alias ``udpin:``): bind HOST:PORT and answer whoever is heard. A peer is
   *learned* only when the caller says a datagram from it was valid (:meth:`UdpLink.note_peer`),
@@ -25,8 +32,14 @@ from dataclasses import dataclass
 monotonic = time.monotonic
 monotonic_ns = time.monotonic_ns
 
-SCHEMES = {"udp": "bind", "udpin": "bind", "udpout": "out"}
+SCHEMES = {"udp": "bind", "udpin": "bind", "udpout": "out", "tcp": "out", "tcpin": "bind",
+           "serial": "out", "pty": "bind"}
+STREAM_SCHEMES = ("tcp", "tcpin", "serial", "pty")
 MAX_DATAGRAM = 65535
+#: a serial link's baud when none is given (the usual companion port's)
+DEFAULT_BAUD = 921600
+#: the bauds a serial URL may name (pyserial takes any on Linux; these bound typos)
+BAUD_RANGE = (1200, 20_000_000)
 
 
 class LinkError(ConnectionError):
@@ -37,30 +50,77 @@ class LinkError(ConnectionError):
 class Endpoint:
     """A parsed connection string."""
 
-    scheme: str  # "udp" (bind) or "udpout"
-    host: str
-    port: int
+    scheme: str  # "udp" (bind), "udpout", "tcp", "tcpin", "serial", "pty"
+    host: str    # serial: the device; pty: ""
+    port: int    # serial and pty: the baud
 
     @property
     def binds(self) -> bool:
         return SCHEMES[self.scheme] == "bind"
 
+    @property
+    def stream(self) -> bool:
+        return self.scheme in STREAM_SCHEMES
+
     def __str__(self) -> str:
+        if self.scheme == "pty":
+            return f"pty:{self.port}"
         return f"{self.scheme}:{self.host}:{self.port}"
 
 
-def parse_url(url: str) -> Endpoint:
-    """``udp:HOST:PORT`` / ``udpin:HOST:PORT`` / ``udpout:HOST:PORT`` -> :class:`Endpoint`.
+_FORMS = ("udp:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:[HOST:]PORT, "
+          "serial:DEVICE[:BAUD] or a device path")
+
+
+def _baud(url, text, baud) -> int:
+    if text is None or text == "":
+        return DEFAULT_BAUD if baud is None else _baud(url, str(baud), None)
+    try:
+        b = int(text)
+    except ValueError:
+        raise LinkError(f"connection string {url!r}: baud {text!r} is not a number") from None
+    lo, hi = BAUD_RANGE
+    if not lo <= b <= hi:
+        raise LinkError(f"connection string {url!r}: baud {b} outside {lo}..{hi}")
+    return b
+
+
+def parse_url(url: str, baud: int | None = None) -> Endpoint:
+    """A connection string (module docstring) -> :class:`Endpoint`.
+
+    Parameters
+    ----------
+    baud : int, optional
+        A serial link's baud when the string names none (``--baud``); default 921600.
 
     Raises
     ------
     LinkError
-        The string is not one of those forms, or the port is not in 1..65535 (0 is allowed
-        for ``udp:`` and means any free port).
+        The string is not one of those forms, the port is not in 1..65535 (0 is allowed for
+        ``udp:`` and ``tcpin:`` and means any free port), or the baud is not a number in
+        1200..20000000.
     """
-    parts = str(url).split(":")
+    url = str(url)
+    low = url.lower()
+    if url.startswith("/") or low.startswith("serial:"):
+        dev = url[7:] if low.startswith("serial:") else url
+        head, sep, tail = dev.rpartition(":")
+        if sep and tail.isdigit():
+            dev, b = head, _baud(url, tail, None)
+            if baud is not None and b != baud:
+                raise LinkError(f"connection string {url!r}: baud {b} differs from --baud {baud}")
+        else:
+            b = _baud(url, None, baud)
+        if not dev:
+            raise LinkError(f"connection string {url!r}: no serial device named")
+        return Endpoint("serial", dev, b)
+    if low.startswith("pty:") or low == "pty":
+        return Endpoint("pty", "", _baud(url, url[4:], baud))
+    parts = url.split(":")
+    if parts[0].lower() == "tcpin" and len(parts) == 2:
+        parts = ["tcpin", "0.0.0.0", parts[1]]
     if len(parts) != 3 or parts[0].lower() not in SCHEMES:
-        raise LinkError(f"connection string {url!r}: expected udp:HOST:PORT or udpout:HOST:PORT")
+        raise LinkError(f"connection string {url!r}: expected {_FORMS}")
     scheme, host, port_s = parts[0].lower(), parts[1] or "0.0.0.0", parts[2]
     if scheme == "udpin":
         scheme = "udp"
@@ -68,7 +128,7 @@ def parse_url(url: str) -> Endpoint:
         port = int(port_s)
     except ValueError:
         raise LinkError(f"connection string {url!r}: port {port_s!r} is not a number") from None
-    lo = 0 if scheme == "udp" else 1
+    lo = 0 if scheme in ("udp", "tcpin") else 1
     if not lo <= port <= 65535:
         raise LinkError(f"connection string {url!r}: port {port} outside {lo}..65535")
     return Endpoint(scheme, host, port)
@@ -217,25 +277,66 @@ class UdpLink:
         return f"UdpLink({self.url!s}, local={self.local_address})"
 
 
-def open_link(url, **kw) -> UdpLink:
-    """:class:`UdpLink` from a connection string (raises :class:`LinkError` with the reason)."""
-    return UdpLink(url, **kw)
+    def wait_fds(self) -> list:
+        return [self.sock]
+
+    def has_pending(self) -> bool:
+        return False
+
+    def wants_flush(self) -> bool:
+        return False
+
+
+def open_link(url, baud: int | None = None, **kw):
+    """The link for a connection string: :class:`UdpLink`, or a stream link (TCP client or
+    server, serial port, pseudo-terminal); raises :class:`LinkError` with the reason.
+    ``kw`` goes to :class:`UdpLink`."""
+    ep = url if isinstance(url, Endpoint) else parse_url(url, baud)
+    if not ep.stream:
+        return UdpLink(ep, **kw)
+    from mavaug.mavlink import link_serial, link_tcp
+    if ep.scheme == "tcp":
+        return link_tcp.TcpClientLink(ep)
+    if ep.scheme == "tcpin":
+        return link_tcp.TcpServerLink(ep)
+    if ep.scheme == "serial":
+        return link_serial.SerialLink(ep)
+    return link_serial.PtyLink(ep)
 
 
 class Poller:
-    """Wait on several links at once (the plant's ``--out`` links)."""
+    """Wait on several links at once (the plant's ``--out`` links), datagram or stream."""
 
     def __init__(self, links):
         self.links = list(links)
-        self._socks = [ln.sock for ln in self.links]
-        self._by_sock = {ln.sock: ln for ln in self.links}
+        self._static = all(type(ln) is UdpLink for ln in self.links)
+        self._socks = [ln.sock for ln in self.links] if self._static else []
+        self._by_fd = {ln.sock: ln for ln in self.links} if self._static else {}
 
     def wait(self, timeout_s: float | None) -> list:
-        """The links with a datagram waiting (empty list on timeout); sub-millisecond timeouts
-        are honoured (select, not poll)."""
+        """The links with something to read (empty list on timeout); sub-millisecond timeouts
+        are honoured (select, not poll). A stream link with whole frames in user space is
+        ready at once; one with a TX queue to pace out wakes the wait every millisecond."""
         if timeout_s is not None and timeout_s < 0.0:
             timeout_s = 0.0
-        return [self._by_sock[s] for s in select.select(self._socks, (), (), timeout_s)[0]]
+        if self._static:
+            return [self._by_fd[s] for s in select.select(self._socks, (), (), timeout_s)[0]]
+        ready = [ln for ln in self.links if ln.has_pending()]
+        if ready:
+            return ready
+        by_fd = {}
+        for ln in self.links:
+            for fd in ln.wait_fds():
+                by_fd[fd] = ln
+            if ln.wants_flush():
+                timeout_s = 0.001 if timeout_s is None else min(timeout_s, 0.001)
+        got = select.select(list(by_fd), (), (), timeout_s)[0]
+        out = []
+        for fd in got:
+            ln = by_fd[fd]
+            if ln not in out:
+                out.append(ln)
+        return out
 
 
 def sleep_until(deadline_s: float, clock=monotonic) -> None:

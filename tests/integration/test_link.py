@@ -1,4 +1,5 @@
-"""UDP links over real loopback sockets: connection strings, bind/out pairs, peer learning."""
+"""UDP links over real loopback sockets: connection strings, bind/out pairs, peer learning.
+(The stream links: tests/integration/test_link_stream.py.)"""
 
 from __future__ import annotations
 
@@ -14,14 +15,25 @@ pytestmark = pytest.mark.integration
     ("udpin:0.0.0.0:14550", "udp", "0.0.0.0", 14550),
     ("udpout:127.0.0.1:14540", "udpout", "127.0.0.1", 14540),
     ("UDP::0", "udp", "0.0.0.0", 0),
+    ("tcp:127.0.0.1:5760", "tcp", "127.0.0.1", 5760),
+    ("tcpin:5760", "tcpin", "0.0.0.0", 5760),
+    ("tcpin:127.0.0.1:0", "tcpin", "127.0.0.1", 0),
+    ("serial:/dev/ttyACM0:921600", "serial", "/dev/ttyACM0", 921600),
+    ("serial:/dev/serial0", "serial", "/dev/serial0", 921600),
+    ("/dev/ttyUSB0", "serial", "/dev/ttyUSB0", 921600),
+    ("/dev/ttyUSB0:57600", "serial", "/dev/ttyUSB0", 57600),
+    ("pty:", "pty", "", 921600),
+    ("pty:115200", "pty", "", 115200),
 ])
 def test_connection_strings_parse(url, scheme, host, port):
     ep = parse_url(url)
     assert (ep.scheme, ep.host, ep.port) == (scheme, host, port)
 
 
-@pytest.mark.parametrize("url", ["tcp:127.0.0.1:5760", "udp:127.0.0.1", "udpout:h:0",
-                                 "udp:127.0.0.1:70000", "udp:127.0.0.1:x", "/dev/ttyUSB0"])
+@pytest.mark.parametrize("url", ["tcp:127.0.0.1", "udp:127.0.0.1", "udpout:h:0", "tcp:h:0",
+                                 "udp:127.0.0.1:70000", "udp:127.0.0.1:x", "serial:",
+                                 "serial:/dev/ttyS0:12", "pty:fast", "tcpin:x",
+                                 "ftp:127.0.0.1:21"])
 def test_bad_connection_strings_are_refused_with_the_reason(url):
     with pytest.raises(LinkError, match="connection string"):
         parse_url(url)

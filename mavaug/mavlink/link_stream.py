@@ -1,0 +1,313 @@
+"""Byte-stream links (TCP, serial ports, pseudo-terminals) with the datagram links' interface.
+
+A stream link looks to its caller like :class:`~mavaug.mavlink.link.UdpLink`: :meth:`recv`
+returns ``(data, addr)`` where ``data`` is whole MAVLink frames (found by
+:class:`~mavaug.mavlink.stream.StreamFramer`, at most one of each message per call, so one
+call holds at most one of the vehicle's ticks), and :meth:`send` / :meth:`sendto` /
+:meth:`peers` / :meth:`note_peer` mean what they mean there. The decoder is handed those frames
+unchanged: its counters, allow-list, signing and field validation apply as on UDP.
+
+- ``addr`` is fixed per connection: ``("tcp", HOST, PORT)`` for a TCP client (the same across
+  reconnects), the client's ``(HOST, PORT)`` on a TCP server, ``("serial", DEVICE)`` on a port.
+- Writes are non-blocking. What the kernel does not take waits in a per-connection queue of at
+  most ``tx_queue_bytes``; a write that would overflow it is dropped whole (``tx_dropped``), as
+  a flight controller's MAVLink sender skips a message its TX buffer has no room for. The
+  queue goes out on the next call of any method (and :meth:`service`).
+- A paced link (``bytes_per_s``) hands the kernel at most that many bytes a second (a token
+  bucket of ``tx_queue_bytes``): the pseudo-terminal of ``sitl-plant --out pty:BAUD`` uses it
+  to send no faster than a UART at BAUD (8N1: BAUD/10 bytes/s), because a pty itself has no
+  speed.
+
+Subclasses: the TCP client and server in :mod:`mavaug.mavlink.link_tcp`, the serial port and
+the pseudo-terminal in :mod:`mavaug.mavlink.link_serial`.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import select
+import time
+from collections import Counter
+
+from mavaug.mavlink.stream import MAX_BUFFER_BYTES, StreamFramer
+
+monotonic = time.monotonic
+
+#: how much one read takes from the kernel at most (bytes)
+READ_BYTES = 1 << 16
+#: TCP client reconnect: first wait and the longest (s)
+BACKOFF_FIRST_S = 0.1
+BACKOFF_MAX_S = 2.0
+_WOULD_BLOCK = (errno.EAGAIN, errno.EWOULDBLOCK, errno.EINTR)
+
+
+class StreamConn:
+    """One byte stream (a socket or a descriptor): its framer, its TX queue and its pacing."""
+
+    def __init__(self, fd: int, addr, drops: Counter, tx_queue_bytes: int,
+                 bytes_per_s: float | None = None, sock=None):
+        self.fd = fd
+        self.sock = sock
+        self.addr = addr
+        self.framer = StreamFramer(drops=drops, max_buffer_bytes=MAX_BUFFER_BYTES)
+        self.out = bytearray()
+        self.tx_queue_bytes = int(tx_queue_bytes)
+        self.bytes_per_s = bytes_per_s
+        self._tokens = float(tx_queue_bytes)
+        self._t_tokens = monotonic()
+        self.closed = False
+
+    def read(self, stats: dict) -> bool:
+        """Take what the kernel has into the framer; False once the peer has gone (EOF, EIO)."""
+        try:
+            data = os.read(self.fd, READ_BYTES)
+        except BlockingIOError:
+            return True
+        except OSError as exc:
+            if exc.errno in _WOULD_BLOCK:
+                return True
+            return False       # EIO: a pty whose other side closed; ECONNRESET
+        if not data:
+            return False
+        stats["rx_bytes"] += len(data)
+        self.framer.feed(data)
+        return True
+
+    def write(self, data: bytes, stats: dict) -> bool:
+        """Queue ``data`` whole, or drop it whole if the queue has no room; then flush."""
+        if len(self.out) + len(data) > self.tx_queue_bytes:
+            stats["tx_dropped"] += 1
+            stats["tx_dropped_bytes"] += len(data)
+            self.flush(stats)
+            return False
+        self.out += data
+        stats["tx"] += 1
+        self.flush(stats)
+        return True
+
+    def flush(self, stats: dict) -> bool:
+        """Hand the queue to the kernel (as far as it and the pacing allow); False when the
+        connection failed."""
+        out = self.out
+        if not out:
+            return True
+        n = len(out)
+        if self.bytes_per_s is not None:
+            now = monotonic()
+            self._tokens = min(float(self.tx_queue_bytes),
+                               self._tokens + (now - self._t_tokens) * self.bytes_per_s)
+            self._t_tokens = now
+            n = min(n, int(self._tokens))
+            if n <= 0:
+                return True
+        try:
+            k = os.write(self.fd, out[:n])
+        except BlockingIOError:
+            return True
+        except OSError as exc:
+            if exc.errno in _WOULD_BLOCK:
+                return True
+            stats["tx_errors"] += 1
+            return False
+        del out[:k]
+        if self.bytes_per_s is not None:
+            self._tokens -= k
+        stats["tx_bytes"] += k
+        return True
+
+
+class StreamLink:
+    """The common part of the stream links: connections, framing, rates; see the module.
+
+    Attributes
+    ----------
+    stats : dict
+        ``rx`` calls that returned frames, ``tx`` writes queued, ``rx_bytes``, ``tx_bytes``,
+        ``tx_errors``, ``tx_dropped`` writes (and their ``tx_dropped_bytes``), ``connects``.
+    drops : collections.Counter
+        Where the framers count ``stream_resync`` / ``stream_overflow`` bytes; the caller may
+        replace it with its decoder's ``drops`` before the first read (:meth:`use_drops`).
+    capacity_bytes_s : float or None
+        The link's nominal capacity (a serial port: baud / 10), for the status line.
+    """
+
+    endpoint = None
+    capacity_bytes_s: float | None = None
+    #: the longest a wait sleeps while a TX queue waits for its tokens (s)
+    flush_poll_s = 0.001
+
+    def __init__(self, tx_queue_bytes: int = 4096, bytes_per_s: float | None = None):
+        self.tx_queue_bytes = int(tx_queue_bytes)
+        self.bytes_per_s = bytes_per_s
+        self.drops: Counter = Counter()
+        self.stats = {"rx": 0, "tx": 0, "rx_bytes": 0, "tx_bytes": 0, "tx_errors": 0,
+                      "tx_dropped": 0, "tx_dropped_bytes": 0, "connects": 0}
+        self.conns: list = []
+        self._noted: set = set()
+        self._rr = 0
+        self._rate_mark = (monotonic(), 0, 0)
+
+    # -- what subclasses provide
+    def service(self, now: float | None = None) -> None:
+        """Accept, reconnect, flush the TX queues (called by every I/O method)."""
+        self._flush_all()
+
+    def _extra_wait(self) -> list:
+        """Descriptors to wait on besides the connections (a listening socket)."""
+        return []
+
+    def _lost(self, conn: StreamConn) -> None:
+        """A connection has gone."""
+        self._drop_conn(conn)
+
+    # -- introspection
+    @property
+    def url(self) -> str:
+        return str(self.endpoint)
+
+    @property
+    def local_address(self) -> tuple:
+        return (str(self.endpoint), 0)
+
+    def use_drops(self, drops: Counter) -> None:
+        """Count the framing drops in ``drops`` (e.g. the decoder's) from now on."""
+        drops.update(self.drops)
+        self.drops = drops
+        for c in self.conns:
+            c.framer.drops = drops
+
+    def peers(self, now: float | None = None) -> list:
+        return [c.addr for c in self.conns if not c.closed]
+
+    def note_peer(self, addr, now: float | None = None) -> bool:
+        if addr is None or addr in self._noted or addr not in self.peers():
+            return False
+        self._noted.add(addr)
+        return True
+
+    def wait_fds(self) -> list:
+        """What a poller waits on for this link."""
+        return [c.fd for c in self.conns if not c.closed] + self._extra_wait()
+
+    def has_pending(self) -> bool:
+        """A whole frame waits in user space (a poller must not sleep on the descriptors)."""
+        return any(c.framer.has_frames() for c in self.conns)
+
+    def wants_flush(self) -> bool:
+        return any(c.out for c in self.conns)
+
+    def rate(self) -> tuple:
+        """``(rx_bytes_s, tx_bytes_s)`` since the last call."""
+        t0, rx0, tx0 = self._rate_mark
+        now = monotonic()
+        rx, tx = self.stats["rx_bytes"], self.stats["tx_bytes"]
+        self._rate_mark = (now, rx, tx)
+        dt = max(now - t0, 1e-9)
+        return (rx - rx0) / dt, (tx - tx0) / dt
+
+    def rate_text(self) -> str:
+        """``link rx 113.9 kB/s tx 31.0 kB/s of 92.2 kB/s (124 %)``, the status line's part."""
+        rx, tx = self.rate()
+        s = f"link rx {rx / 1000:.1f} kB/s tx {tx / 1000:.1f} kB/s"
+        cap = self.capacity_bytes_s
+        if cap:
+            s += f" of {cap / 1000:.1f} kB/s ({100.0 * max(rx, tx) / cap:.0f} %)"
+        if self.stats["tx_dropped"]:
+            s += f" tx dropped {self.stats['tx_dropped']}"
+        return s
+
+    # -- I/O
+    def _add_conn(self, fd: int, addr, sock=None) -> StreamConn:
+        c = StreamConn(fd, addr, self.drops, self.tx_queue_bytes, self.bytes_per_s, sock=sock)
+        self.conns.append(c)
+        self.stats["connects"] += 1
+        return c
+
+    def _drop_conn(self, conn: StreamConn) -> None:
+        if conn in self.conns:
+            self.conns.remove(conn)
+        self._noted.discard(conn.addr)
+        conn.closed = True
+        try:
+            if conn.sock is not None:
+                conn.sock.close()
+            else:
+                os.close(conn.fd)
+        except OSError:
+            pass
+
+    def _flush_all(self) -> None:
+        for c in tuple(self.conns):
+            if c.out and not c.flush(self.stats):
+                self._lost(c)
+
+    def _take(self):
+        conns = self.conns
+        k = len(conns)
+        for j in range(k):
+            c = conns[(self._rr + j) % k]
+            frames = c.framer.take()
+            if frames:
+                self._rr = (self._rr + j + 1) % max(k, 1)
+                self.stats["rx"] += 1
+                return b"".join(frames), c.addr
+        return None
+
+    def _read_ready(self, fds) -> None:
+        for c in tuple(self.conns):
+            if c.fd in fds and not c.read(self.stats):
+                self._lost(c)
+
+    def recv(self, timeout_s: float | None = 0.0):
+        """Whole frames as ``(bytes, addr)``, or None if none came within ``timeout_s``
+        (0 = do not wait, None = wait forever)."""
+        end = None if timeout_s is None else monotonic() + max(0.0, timeout_s)
+        while True:
+            self.service()
+            got = self._take()
+            if got is not None:
+                return got
+            fds = self.wait_fds()
+            left = None if end is None else end - monotonic()
+            if left is not None and left < 0.0:
+                left = 0.0
+            if self.wants_flush():
+                left = self.flush_poll_s if left is None else min(left, self.flush_poll_s)
+            ready = select.select(fds, (), (), left)[0] if fds else (
+                time.sleep(left if left is not None else 0.05) or [])
+            if ready:
+                self._read_ready(set(ready))
+                self.service()
+                got = self._take()
+                if got is not None:
+                    return got
+            if end is not None and monotonic() >= end:
+                return None
+
+    def sendto(self, data: bytes, addr) -> bool:
+        self.service()
+        for c in self.conns:
+            if c.addr == addr:
+                return c.write(data, self.stats)
+        self.stats["tx_errors"] += 1
+        return False
+
+    def send(self, data: bytes, now: float | None = None) -> int:
+        self.service()
+        return sum(c.write(data, self.stats) for c in tuple(self.conns))
+
+    def close(self) -> None:
+        for c in tuple(self.conns):
+            if c.out:
+                c.flush(self.stats)
+            self._drop_conn(c)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.url})"
