@@ -5,13 +5,15 @@ One module per topic, each command attached here with ``main.add_command``:
 - :mod:`mavaug.cli.study`: simulate, delay-margin, reproduce (in one process);
 - :mod:`mavaug.cli.link`: connect, engage, disengage (the companion over MAVLink);
 - :mod:`mavaug.cli.inject`: the inject group (thrust-loss, load, clear);
-- :mod:`mavaug.cli.demo`: demo (the SITL as a subprocess, :mod:`mavaug.demo`).
+- :mod:`mavaug.cli.demo`: demo (the SITL as a subprocess, :mod:`mavaug.demo`);
+- :mod:`mavaug.cli.campaign`: campaign (run, report; :mod:`mavaug.campaign`).
 
 The group is defined in :mod:`mavaug.cli.group`; ``mavaug.cli:main`` is the entry point.
 """
 
 from __future__ import annotations
 
+from mavaug.cli.campaign import campaign_group
 from mavaug.cli.demo import demo_cmd
 from mavaug.cli.group import main
 from mavaug.cli.inject import inject_group
@@ -21,5 +23,5 @@ from mavaug.cli.study import delay_margin_cmd, reproduce, simulate
 __all__ = ["main"]
 
 for _cmd in (simulate, delay_margin_cmd, reproduce, connect_cmd, inject_group, engage_cmd,
-             disengage_cmd, demo_cmd):
+             disengage_cmd, demo_cmd, campaign_group):
     main.add_command(_cmd)

@@ -32,6 +32,8 @@ ALL_CONFIGS = sorted(CONFIG_DIR.glob("*.toml"))
 def _kind(path: Path) -> str:
     import tomllib
     raw = tomllib.loads(path.read_text())
+    if "campaign" in raw:
+        return "campaign"
     if "law" in raw:
         return "law"
     if "vehicle" in raw:
@@ -48,7 +50,10 @@ def test_there_are_configs_for_the_paper():
 @pytest.mark.parametrize("path", ALL_CONFIGS, ids=lambda p: p.name)
 def test_every_config_file_loads(path):
     kind = _kind(path)
-    if kind == "law":
+    if kind == "campaign":
+        from mavaug.campaign.spec import load_spec
+        assert load_spec(path).campaign.episodes >= 1
+    elif kind == "law":
         lf = load_law(path)
         assert isinstance(lf, LawFile)
         assert lf.law.kind in ("l1", "mrac")

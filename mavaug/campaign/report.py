@@ -1,0 +1,198 @@
+"""``mavaug campaign report DIR``: the summary of a campaign's table, its figures and replays.
+
+Summary (:func:`summarise`), per law:
+
+- loss of control: k of n episodes, the rate k / n and its 95 % Wilson interval
+  (``scipy.stats.binomtest(k, n).proportion_ci(0.95, "wilson")``);
+- the share of runs whose estimates stayed inside their bounds, and whose u_a and command stayed
+  inside their limits, on every tick;
+- median, p95 and p99 of each indicator (:data:`INDICATORS`), and for an adaptive law the same
+  of its difference to ``off`` paired on the episode (negative = the law did better).
+
+Figures (:func:`figures`): ``cdf_avg_error.png`` (the CDF of the average error per law),
+``loss_vs_fault.png`` (the loss-of-control rate against the fault size: the summed abs(d) of the
+thrust losses, %, and the loads' moment about the pivot, N m), ``worst_episodes.png`` (the 10
+worst episodes: their peak and average error per law). The worst episodes are those with the
+largest peak error abs(theta - theta_ref) of any adaptive law; for each the report writes a
+scenario file that ``mavaug simulate`` replays (:mod:`mavaug.campaign.replay`).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from mavaug.campaign import store
+from mavaug.campaign.replay import spec_from_dict, write_replay
+from mavaug.laws import OFF_LAW
+
+#: the indicators summarised: column -> (what, unit)
+INDICATORS = {"avg_error_deg": ("mean abs(theta - theta_desired) after the first fault", "deg"),
+              "avg_error_ref_deg": ("mean abs(theta - theta_ref) after the first fault", "deg"),
+              "max_error_ref_deg": ("peak abs(theta - theta_ref)", "deg"),
+              "max_abs_u_a_nm": ("peak abs(u_a)", "N m")}
+QUANTILES = (50, 95, 99)
+WORST = 10
+
+
+def _q(x: np.ndarray) -> dict:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)] if np.isfinite(x).any() else x
+    return {f"p{p}": float(np.percentile(x, p)) for p in QUANTILES}
+
+
+def load(out_dir: Path) -> tuple[dict, dict]:
+    """(the table's columns as numpy arrays, the manifest) of a campaign directory."""
+    table = store.read_table(out_dir)
+    cols = {k: np.asarray(table.column(k).to_pylist()) for k in table.column_names}
+    return cols, store.read_manifest(out_dir) or {}
+
+
+def summarise(cols: dict, laws: list[str]) -> dict:
+    """The summary (see the module docstring) of a table's columns."""
+    from scipy.stats import binomtest
+
+    out = {"episodes": int(len(np.unique(cols["episode"]))), "laws": {}}
+    law_col = cols["law"]
+    sel = {k: law_col == k for k in laws}
+    ep_off = cols["episode"][sel[OFF_LAW]] if OFF_LAW in sel else None
+    for k in laws:
+        m = sel[k]
+        n = int(m.sum())
+        lost = int(cols["lost_control"][m].sum())
+        ci = binomtest(lost, n).proportion_ci(0.95, method="wilson") if n else None
+        row = {"runs": n, "lost_control": lost, "rate": lost / n if n else math.nan,
+               "ci95": [float(ci.low), float(ci.high)] if ci else [math.nan, math.nan],
+               "bounds_held_share": float(cols["bounds_held"][m].mean()) if n else math.nan,
+               "limit_held_share": float(cols["limit_held"][m].mean()) if n else math.nan,
+               "faults_latched": int(cols["fault_latched"][m].sum()),
+               "indicators": {c: _q(cols[c][m]) for c in INDICATORS}}
+        if k != OFF_LAW and ep_off is not None and n:
+            assert np.array_equal(cols["episode"][m], ep_off)   # sorted by episode, then law
+            row["vs_off"] = {c: _q(cols[c][m] - cols[c][sel[OFF_LAW]]) for c in INDICATORS}
+        out["laws"][k] = row
+    return out
+
+
+def format_summary(s: dict) -> str:
+    """The summary as text."""
+    L = [f"{s['episodes']} episodes", "",
+         "Loss of control (abs(theta - theta_ref) above the limit at any tick), 95 % Wilson "
+         "interval:"]
+    for k, r in s["laws"].items():
+        lo, hi = r["ci95"]
+        bh, lh = 100 * r["bounds_held_share"], 100 * r["limit_held_share"]
+        L.append(f"  {k:<5} {r['lost_control']:>7} / {r['runs']:<7} = {100 * r['rate']:7.3f} %  "
+                 f"[{100 * lo:.3f}, {100 * hi:.3f}] %   bounds held {bh:.2f} %, "
+                 f"limits held {lh:.2f} %, latched {r['faults_latched']}")
+    L.append("")
+    hdr = "".join(f"{'p' + str(p):>9}" for p in QUANTILES)
+    for c, (what, unit) in INDICATORS.items():
+        L.append(f"{c}: {what}, {unit}")
+        L.append(f"  {'law':<13}{hdr}")
+        for k, r in s["laws"].items():
+            L.append(f"  {k:<13}" + "".join(f"{r['indicators'][c][f'p{p}']:>9.3f}"
+                                           for p in QUANTILES))
+        for k, r in s["laws"].items():
+            if "vs_off" in r:
+                L.append(f"  {k + ' - off':<13}" + "".join(f"{r['vs_off'][c][f'p{p}']:>9.3f}"
+                                                         for p in QUANTILES))
+    return "\n".join(L)
+
+
+def worst_episodes(cols: dict, laws: list[str], n: int = WORST) -> list[int]:
+    """The ``n`` episodes with the largest peak error of any adaptive law (off if alone)."""
+    adaptive = [k for k in laws if k != OFF_LAW] or [OFF_LAW]
+    m = np.isin(cols["law"], adaptive)
+    peak: dict = {}
+    for e, v in zip(cols["episode"][m], cols["max_error_ref_deg"][m]):
+        v = float(v) if np.isfinite(v) else math.inf
+        peak[int(e)] = max(peak.get(int(e), -math.inf), v)
+    return sorted(peak, key=lambda e: (-peak[e], e))[:n]
+
+
+def figures(cols: dict, laws: list[str], worst: list[int], out_dir: Path) -> list[Path]:
+    """Draw the three figures into ``out_dir``; return their paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    paths = []
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for k in laws:
+        x = np.sort(cols["avg_error_deg"][cols["law"] == k])
+        ax.step(x, np.arange(1, len(x) + 1) / max(1, len(x)), where="post", label=k)
+    ax.set_xlabel("average error after the first fault, deg")
+    ax.set_ylabel("share of episodes")
+    ax.set_title("CDF of the average error")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    paths.append(out_dir / "cdf_avg_error.png")
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, col, label in ((axes[0], "thrust_loss_pct", "summed abs(d) of the thrust losses, %"),
+                           (axes[1], "load_moment_nm", "moment of the loads, N m")):
+        x = cols[col]
+        edges = np.unique(np.quantile(x, np.linspace(0, 1, 9)))
+        if len(edges) < 2:
+            edges = np.array([x.min(), x.min() + 1.0])
+        for k in laws:
+            m = cols["law"] == k
+            idx = np.clip(np.searchsorted(edges, x[m], side="right") - 1, 0, len(edges) - 2)
+            lost = cols["lost_control"][m].astype(float)
+            rate = [lost[idx == b].mean() if np.any(idx == b) else np.nan
+                    for b in range(len(edges) - 1)]
+            ax.plot(0.5 * (edges[:-1] + edges[1:]), 100 * np.array(rate), "o-", label=k)
+        ax.set_xlabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("loss of control, % of episodes")
+    axes[0].legend()
+    fig.suptitle("Loss of control against fault size")
+    paths.append(out_dir / "loss_vs_fault.png")
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    w = 0.8 / max(1, len(laws))
+    xs = np.arange(len(worst))
+    for j, k in enumerate(laws):
+        m = cols["law"] == k
+        by = dict(zip(cols["episode"][m].tolist(), range(int(m.sum()))))
+        for ax, col in ((axes[0], "max_error_ref_deg"), (axes[1], "avg_error_deg")):
+            v = cols[col][m]
+            ax.bar(xs + (j - (len(laws) - 1) / 2) * w,
+                   [min(float(v[by[e]]), 180.0) for e in worst], w, label=k)
+    axes[0].set_ylabel("peak error, deg")
+    axes[1].set_ylabel("average error, deg")
+    axes[1].set_xticks(xs, [str(e) for e in worst], rotation=45)
+    axes[1].set_xlabel("episode")
+    axes[0].legend()
+    axes[0].set_title(f"The {len(worst)} worst episodes")
+    paths.append(out_dir / "worst_episodes.png")
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths
+
+
+def report(out_dir: Path, plots: bool = True) -> dict:
+    """Summarise ``out_dir``, draw its figures and write the worst episodes' scenario files
+    (into ``out_dir/worst/``); return the summary with the paths written."""
+    out_dir = Path(out_dir)
+    cols, man = load(out_dir)
+    laws = man.get("laws") or sorted(set(cols["law"].tolist()))
+    s = summarise(cols, laws)
+    s["worst"] = worst_episodes(cols, laws)
+    s["figures"] = [str(p) for p in figures(cols, laws, s["worst"], out_dir)] if plots else []
+    s["replays"] = []
+    if "spec" in man:
+        spec = spec_from_dict(man["spec"], str(out_dir / store.MANIFEST))
+        s["replays"] = [str(write_replay(spec, e, out_dir / "worst")) for e in s["worst"]]
+    return s

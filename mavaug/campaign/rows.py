@@ -1,0 +1,108 @@
+"""One batch of episodes flown by every law, as table rows (one row per episode and law).
+
+Columns (units in the names): the seed and the episode index, every drawn parameter (up to
+``count[1]`` thrust losses and loads, NaN / 0 where an episode has fewer), two fault-size
+summaries, the indicators and checks of :func:`mavaug.montecarlo.check_run`, the
+loss-of-control flag, whether the bounds and the u_a limit held on every tick, and the run time.
+
+``core="scalar"`` flies each run with :func:`mavaug.montecarlo.run_episode` (the engine of
+:mod:`mavaug.engine`); ``core="batch"`` flies the whole batch at once with
+:mod:`mavaug.campaign.batch` (numpy over the episode axis; pinned to the scalar engine by a test).
+Both check every run with the same :func:`mavaug.montecarlo.check_run`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from mavaug.campaign.episodes import CampaignEpisode, context, draw
+from mavaug.campaign.spec import CampaignSpec
+from mavaug.montecarlo import check_run, run_episode
+
+GRAVITY_M_S2 = 9.80665
+CORES = ("batch", "scalar")
+
+
+def drawn(spec: CampaignSpec, ep: CampaignEpisode, arm_length_m: float) -> dict:
+    """The drawn parameters of ``ep`` as flat columns."""
+    mc = ep.mc
+    row = {"seed": spec.campaign.seed, "episode": ep.index, "sensor_seed": mc.sensor_seed,
+           "ref_kind": ep.ref_kind, "ref_amplitude_deg": ep.ref_amplitude_deg,
+           "inertia_scale": ep.inertia_scale, "motor_lag_s": ep.motor_lag_s,
+           "extra_delay_s": mc.extra_delay_s, "delay_onset_s": mc.delay_onset_s,
+           "gyro_noise_rad_s": mc.gyro_noise_rad_s, "attitude_noise_rad": mc.attitude_noise_rad,
+           "first_fault_s": mc.first_fault_s}
+    thrust = [e for e in mc.events if e.kind == "thrust_loss"]
+    loads = [e for e in mc.events if e.kind == "load"]
+    for i in range(int(spec.thrust_loss.count[1])):
+        e = thrust[i] if i < len(thrust) else None
+        row[f"thrust_motor_{i + 1}"] = e.motor if e else 0
+        row[f"thrust_d_pct_{i + 1}"] = e.d_pct if e else math.nan
+        row[f"thrust_t_s_{i + 1}"] = e.t_s if e else math.nan
+    for i in range(int(spec.load.count[1])):
+        e = loads[i] if i < len(loads) else None
+        row[f"load_arm_{i + 1}"] = e.arm if e else 0
+        row[f"load_mass_kg_{i + 1}"] = e.mass_kg if e else math.nan
+        row[f"load_t_s_{i + 1}"] = e.t_s if e else math.nan
+    row["n_thrust_losses"] = len(thrust)
+    row["n_loads"] = len(loads)
+    row["thrust_loss_pct"] = float(sum(abs(e.d_pct) for e in thrust))
+    row["load_moment_nm"] = float(sum(GRAVITY_M_S2 * e.mass_kg * arm_length_m for e in loads))
+    return row
+
+
+def outcome_columns(o, run_s: float) -> dict:
+    """The checks and indicators of one run (an :class:`mavaug.montecarlo.Outcome`)."""
+    return {"law": o.law, "ticks": o.ticks, "lost_control": o.lost_control,
+            "bounds_held": o.bound_ok_ticks == o.ticks,
+            "limit_held": o.limit_ok_ticks == o.ticks and o.cmd_ok_ticks == o.ticks,
+            "bound_ok_ticks": o.bound_ok_ticks, "limit_ok_ticks": o.limit_ok_ticks,
+            "cmd_ok_ticks": o.cmd_ok_ticks, "nonfinite_values": o.nonfinite_values,
+            "fault_latched": o.fault_latched, "max_error_ref_deg": o.max_error_ref_deg,
+            "avg_error_deg": o.avg_error_deg, "avg_error_ref_deg": o.avg_error_ref_deg,
+            "max_abs_u_a_nm": o.max_abs_u_a_nm, "worst_bound_excess": o.worst_bound_excess,
+            "at_bound_ticks": o.at_bound_ticks, "at_limit_ticks": o.at_limit_ticks,
+            "run_s": run_s}
+
+
+def batch_rows(spec: CampaignSpec, lo: int, hi: int, core: str = "batch") -> list[dict]:
+    """Episodes ``lo`` .. ``hi - 1`` of ``spec``, each with every law: the rows, in episode then
+    law order (the laws of ``spec.laws``)."""
+    ctx = context(spec)
+    eps = [draw(spec, i) for i in range(lo, hi)]
+    setups = [ctx.setup(ep) for ep in eps]
+    arm = ctx.base.vehicle.arm_length_m
+    rows = []
+    if core == "batch":
+        from mavaug.campaign import batch
+        results = {}
+        for law in spec.laws:
+            t0 = time.perf_counter()
+            runs = batch.run_batch([s.scenario for s in setups], ctx.law_files[law],
+                                   [s.vehicle for s in setups],
+                                   [ep.mc.extra_delay_s for ep in eps],
+                                   [ep.mc.delay_onset_s for ep in eps])
+            results[law] = (runs, (time.perf_counter() - t0) / max(1, len(eps)))
+        for j, (ep, st) in enumerate(zip(eps, setups)):
+            des = ctx.desired(st.scenario.config.reference)
+            base = drawn(spec, ep, arm)
+            for law in spec.laws:
+                runs, run_s = results[law]
+                o = check_run(runs[j], ctx.law_files[law], st.vehicle, des, ep.first_fault_s,
+                              ep.index, spec.campaign.loss_error_deg)
+                rows.append({**base, **outcome_columns(o, run_s)})
+        return rows
+    if core != "scalar":
+        raise ValueError(f"core {core!r}: allowed one of {CORES}")
+    for ep, st in zip(eps, setups):
+        des = ctx.desired(st.scenario.config.reference)
+        base = drawn(spec, ep, arm)
+        for law in spec.laws:
+            lf = ctx.law_files[law]
+            t0 = time.perf_counter()
+            r = run_episode(st.scenario, lf, st.vehicle, ep.mc.extra_delay_s, ep.mc.delay_onset_s)
+            o = check_run(r, lf, st.vehicle, des, ep.first_fault_s, ep.index,
+                          spec.campaign.loss_error_deg)
+            rows.append({**base, **outcome_columns(o, time.perf_counter() - t0)})
+    return rows

@@ -1,0 +1,211 @@
+"""A campaign on Dask distributed: batches of episodes as tasks, partitions as they come back.
+
+- Cluster: by default an embedded ``LocalCluster`` with ``workers`` worker processes of one
+  thread each (one per core); with ``scheduler="tcp://HOST:PORT"`` the workers of that
+  scheduler (started with ``dask scheduler`` and ``dask worker``).
+- Tasks: batch b holds episodes [b B, (b + 1) B) (B = ``batch_episodes``, fixed by the
+  manifest so a resume cuts the same batches). A task draws its episodes from the seed and
+  their indices alone (:mod:`mavaug.campaign.episodes`), so the table does not depend on the
+  worker count or on the order tasks run in.
+- Results: the client writes each batch's rows as one Parquet partition when its task ends
+  (:mod:`mavaug.campaign.store`); the workers need no shared disk.
+- Cost (:class:`Cost`): every task reports its worker, its wall start and end (s, the epoch
+  clock of its host) and its CPU time (s). The scheduler's overhead share is the time a worker
+  sat between two of its tasks (the scheduler's round trip, moving the spec in and the rows
+  out) over its span from its first task's start to its last task's end, summed over workers;
+  the tail (workers idle while the last tasks run) is given apart.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mavaug.campaign import store
+from mavaug.campaign.rows import batch_rows
+from mavaug.campaign.spec import CampaignSpec
+
+#: test hook: after writing this many partitions, hold (sleep) until killed
+HOLD_ENV = "MAVAUG_CAMPAIGN_HOLD_AFTER"
+#: episodes a batch holds at most when sized automatically
+MAX_AUTO_BATCH = 256
+#: episodes of the projection in the final line
+PROJECTED_EPISODES = 100_000
+
+
+class CampaignError(ValueError):
+    """A campaign cannot start (an output directory in the way, a manifest that differs)."""
+
+
+def auto_batch(episodes: int, workers: int) -> int:
+    """Episodes per batch: about 8 tasks per worker, at most :data:`MAX_AUTO_BATCH`."""
+    return max(1, min(MAX_AUTO_BATCH, math.ceil(episodes / (8 * max(1, workers)))))
+
+
+def plan(episodes: int, batch: int) -> list[tuple[int, int, int]]:
+    """(batch index, first episode, end) of every batch."""
+    return [(b, lo, min(lo + batch, episodes)) for b, lo in enumerate(range(0, episodes, batch))]
+
+
+def run_task(spec: CampaignSpec, b: int, lo: int, hi: int, core: str) -> dict:
+    """One task: the rows of batch ``b`` and what it cost (runs on a worker)."""
+    t0, c0 = time.time(), time.process_time()
+    rows = batch_rows(spec, lo, hi, core)
+    try:
+        from distributed import get_worker
+        who = get_worker().address
+    except (ImportError, ValueError):
+        who = f"pid{os.getpid()}"
+    return {"batch": b, "rows": rows, "worker": who, "t0": t0, "t1": time.time(),
+            "cpu_s": time.process_time() - c0, "episodes": hi - lo}
+
+
+@dataclass
+class Cost:
+    """What the run cost; times in s."""
+
+    workers: int
+    episodes: int
+    laws: int
+    wall_s: float = 0.0
+    startup_s: float = 0.0
+    cpu_s: float = 0.0
+    tasks: list = field(default_factory=list)    # (worker, t0, t1, cpu_s, episodes)
+
+    def overhead(self) -> tuple[float, float]:
+        """(the scheduler's share between tasks, the tail's share), of the workers' time."""
+        by: dict = {}
+        for w, t0, t1, _, _ in self.tasks:
+            by.setdefault(w, []).append((t0, t1))
+        if not by:
+            return math.nan, math.nan
+        end = max(t1 for v in by.values() for _, t1 in v)
+        gaps = span = tail = 0.0
+        for v in by.values():
+            v.sort()
+            busy = sum(t1 - t0 for t0, t1 in v)
+            s = v[-1][1] - v[0][0]
+            gaps += s - busy
+            span += s
+            tail += end - v[-1][1]
+        total = span + tail
+        return (gaps / span if span > 0 else 0.0), (tail / total if total > 0 else 0.0)
+
+    def final_line(self) -> str:
+        """Total CPU-seconds, episodes per CPU-second, and the projected wall time of
+        :data:`PROJECTED_EPISODES` episodes on this many workers."""
+        rate = self.episodes / self.cpu_s if self.cpu_s > 0 else math.inf
+        proj_s = PROJECTED_EPISODES / rate / max(1, self.workers)
+        gap, _ = self.overhead()
+        if gap == gap:
+            proj_s /= max(1e-9, 1.0 - gap)
+        return (f"cost: {self.cpu_s:.1f} CPU-s for {self.episodes} episodes x {self.laws} laws, "
+                f"{rate:.2f} episodes per CPU-s; {PROJECTED_EPISODES} episodes on "
+                f"{self.workers} worker(s): {_hms(proj_s)} projected")
+
+
+def _hms(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m{s % 60:02d}s"
+
+
+def prepare(spec: CampaignSpec, out_dir: Path, resume: bool, batch: int) -> tuple[int, set]:
+    """Check or write the manifest of ``out_dir``; return (batch size, batches already done)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    man = store.read_manifest(out_dir)
+    want = {"spec": spec.as_dict(), "episodes": spec.campaign.episodes,
+            "laws": list(spec.laws)}
+    if man is None:
+        if store.done_batches(out_dir):
+            raise CampaignError(f"{out_dir}: holds partitions but no {store.MANIFEST}; "
+                                "allowed: an empty or new directory")
+        store.write_json_atomic(out_dir / store.MANIFEST, {**want, "batch_episodes": batch})
+        return batch, set()
+    if not resume:
+        raise CampaignError(f"{out_dir}: already holds a campaign ({store.MANIFEST}); allowed: "
+                            "--resume to finish it, or another --out")
+    for key in want:
+        if man.get(key) != want[key]:
+            raise CampaignError(f"{out_dir}: --resume with a different {key} than the campaign "
+                                f"there; allowed: the same spec, episodes and laws")
+    store.remove_temporaries(out_dir)
+    return int(man["batch_episodes"]), store.done_batches(out_dir)
+
+
+def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
+                 scheduler: str | None = None, resume: bool = False, core: str = "batch",
+                 info: Callable[[str], None] = print,
+                 progress: Callable[[int, int, float], None] | None = None) -> Cost:
+    """Run ``spec`` into ``out_dir`` on Dask; return its :class:`Cost`.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes of the embedded cluster (0 = one per core); ignored with ``scheduler``.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running scheduler.
+    resume : bool
+        Finish the campaign in ``out_dir``, skipping the partitions written.
+    info : callable
+        Called with each line to print (the dashboard, the plan, the overhead).
+    progress : callable, optional
+        Called with (episodes done, episodes to do, s since the first task was sent).
+    """
+    import logging
+
+    from distributed import Client, LocalCluster, as_completed
+
+    t_start = time.perf_counter()
+    cluster = None
+    if scheduler:
+        client = Client(scheduler, timeout="30s")
+    else:
+        n = workers or os.cpu_count() or 1
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+        client = Client(cluster)
+    try:
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+        info(f"dask: scheduler {client.scheduler.address}, {n_workers} worker(s), "
+             f"dashboard {client.dashboard_link}")
+        batch, done = prepare(spec, out_dir, resume,
+                              spec.campaign.batch_episodes or
+                              auto_batch(spec.campaign.episodes, n_workers))
+        todo = [p for p in plan(spec.campaign.episodes, batch) if p[0] not in done]
+        n_todo = sum(hi - lo for _, lo, hi in todo)
+        info(f"campaign {spec.campaign.name}: {spec.campaign.episodes} episodes x "
+             f"{len(spec.laws)} laws ({', '.join(spec.laws)}), batches of {batch}: "
+             f"{len(todo)} to run" + (f", {len(done)} already written" if done else ""))
+        cost = Cost(workers=n_workers, episodes=n_todo, laws=len(spec.laws))
+        cost.startup_s = time.perf_counter() - t_start
+        hold = int(os.environ.get(HOLD_ENV, "0") or 0)
+        t0 = time.perf_counter()
+        futures = [client.submit(run_task, spec, b, lo, hi, core, key=f"campaign-batch-{b}",
+                                 pure=False) for b, lo, hi in todo]
+        finished = written = 0
+        for fut in as_completed(futures):
+            res = fut.result()
+            store.write_partition(out_dir, res["batch"], res["rows"])
+            fut.release()
+            written += 1
+            finished += res["episodes"]
+            cost.cpu_s += res["cpu_s"]
+            cost.tasks.append((res["worker"], res["t0"], res["t1"], res["cpu_s"],
+                               res["episodes"]))
+            if progress:
+                progress(finished, n_todo, time.perf_counter() - t0)
+            if hold and written >= hold:
+                info(f"holding after {written} partition(s) ({HOLD_ENV})")
+                while True:
+                    time.sleep(3600)
+        cost.wall_s = time.perf_counter() - t0
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return cost

@@ -1,0 +1,132 @@
+"""``mavaug campaign SPEC``: a campaign on Dask into Parquet; ``mavaug campaign report DIR``.
+
+Parsing and printing only: :mod:`mavaug.campaign.runner` runs it, :mod:`mavaug.campaign.report`
+summarises it (docs/CAMPAIGNS.md).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+import time
+
+import click
+
+from mavaug.cli.common import config_errors
+from mavaug.config import cli_types as T
+
+_SCHEDULER = re.compile(r"^tcp://[A-Za-z0-9.\-\[\]:]+:\d{1,5}$")
+
+
+class _Group(click.Group):
+    """``campaign SPEC ...`` runs SPEC (the ``run`` command); ``campaign report DIR`` reports."""
+
+    def parse_args(self, ctx, args):
+        if args and args[0] not in self.commands and args[0] not in ("-h", "--help"):
+            args = ["run", *args]
+        return super().parse_args(ctx, args)
+
+
+class _Progress:
+    """One status line on stderr: episodes done, episodes per second, the time left."""
+
+    def __init__(self, show: bool):
+        self.show = show and sys.stderr is not None
+        self.last = 0.0
+
+    def __call__(self, done: int, total: int, elapsed_s: float) -> None:
+        now = time.monotonic()
+        if not self.show or (now - self.last < 0.5 and done < total):
+            return
+        self.last = now
+        rate = done / elapsed_s if elapsed_s > 0 else 0.0
+        left = (total - done) / rate if rate > 0 else float("inf")
+        width = 30
+        fill = int(width * done / max(1, total))
+        eta = f"{left:6.0f} s left" if left != float("inf") else "     ? s left"
+        sys.stderr.write(f"\r  [{'#' * fill}{'.' * (width - fill)}] {done}/{total} episodes, "
+                         f"{rate:7.1f} episodes/s, {eta}")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _scheduler(ctx, param, value):
+    if value is not None and not _SCHEDULER.match(value):
+        raise T.OneLineBadParameter(f"{value!r}: allowed: tcp://HOST:PORT", ctx=ctx, param=param)
+    return value
+
+
+@click.group("campaign", cls=_Group)
+def campaign_group():
+    """Campaigns: ``mavaug campaign SPEC`` runs one, ``mavaug campaign report DIR`` reads it."""
+
+
+@campaign_group.command("run")
+@click.argument("spec")
+@click.option("--episodes", type=T.IntRange(1, 10_000_000), help="Override the spec's count.")
+@click.option("--workers", type=T.IntRange(0, 1024), default=0, show_default=True,
+              help="Worker processes of the embedded cluster (0 = one per core).")
+@click.option("--scheduler", callback=_scheduler,
+              help="tcp://HOST:PORT of a running Dask scheduler instead of the embedded one.")
+@click.option("--out", "out_dir", type=T.Path(file_okay=False), default="campaign-out",
+              show_default=True, help="Output directory (Parquet partitions, manifest).")
+@click.option("--resume", is_flag=True, help="Finish the campaign in --out.")
+@click.option("--core", type=T.Choice(["batch", "scalar"]), default="batch", show_default=True,
+              help="batch: many episodes stepped at once; scalar: the engine of simulate.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@config_errors
+def run_cmd(spec, episodes, workers, scheduler, out_dir, resume, core, quiet):
+    """Run the campaign of SPEC (a TOML path or a name in configs/, e.g. campaign-load)."""
+    from mavaug.campaign.runner import CampaignError, run_campaign
+    from mavaug.campaign.spec import load_spec
+
+    s = load_spec(spec)
+    if episodes:
+        s = s.with_episodes(episodes)
+    T.check_output_dir("--out", out_dir)
+    try:
+        cost = run_campaign(s, out_dir, workers=workers, scheduler=scheduler, resume=resume,
+                            core=core, info=click.echo, progress=_Progress(not quiet))
+    except CampaignError as exc:
+        click.echo(f"mavaug: error: {exc}", err=True)
+        sys.exit(2)
+    except OSError as exc:
+        click.echo(f"mavaug: error: {scheduler or 'cluster'}: {exc}", err=True)
+        sys.exit(2)
+    gap, tail = cost.overhead()
+    click.echo(f"wall {cost.wall_s:.1f} s for {cost.episodes} episodes on {cost.workers} "
+               f"worker(s) (cluster start {cost.startup_s:.1f} s); scheduler overhead "
+               f"{100 * gap:.2f} % of the workers' time between their first and last task, "
+               f"tail {100 * tail:.1f} %")
+    click.echo(cost.final_line())
+    click.echo(f"wrote {out_dir}")
+
+
+@campaign_group.command("report")
+@click.argument("out_dir", type=T.Path(file_okay=False, exists=True))
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@click.option("--no-plots", is_flag=True, help="Skip the figures.")
+@config_errors
+def report_cmd(out_dir, as_json, no_plots):
+    """Summarise the campaign in OUT_DIR: loss of control, indicators, figures, replays."""
+    from mavaug.campaign.report import format_summary, report
+
+    try:
+        s = report(out_dir, plots=not no_plots)
+    except FileNotFoundError as exc:
+        click.echo(f"mavaug: error: {exc}", err=True)
+        sys.exit(2)
+    if as_json:
+        from mavaug.report import finite_json
+        click.echo(json.dumps(finite_json(s), indent=2))
+        return
+    click.echo(format_summary(s))
+    click.echo("")
+    click.echo("worst episodes: " + ", ".join(str(e) for e in s["worst"]))
+    for p in s["figures"] + s["replays"][:1]:
+        click.echo(f"wrote {p}")
+    if len(s["replays"]) > 1:
+        click.echo(f"wrote {len(s['replays'])} replay scenarios in "
+                   f"{s['replays'][0].rsplit('/', 1)[0]}")
