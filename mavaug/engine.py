@@ -4,6 +4,12 @@ Used by ``mavaug simulate``, ``mavaug reproduce``, the delay margin, sweeps and 
 control tick k: ``tel = plant.sense()`` (sensors, reference, baseline u_b), ``u_a =
 augmenter.step(t_k, tel.omega_rad_s, tel.u_b_nm)``, ``plant.advance(u_a)``. The MAVLink path in
 lockstep does exactly the same per tick, so both give the same numbers.
+
+Nominal model and true vehicle are kept apart: the plant flies the true vehicle (the scenario's
+vehicle with its overrides, or the ``vehicle`` argument); the law is built from the nominal
+vehicle (the vehicle file alone, ``Scenario.nominal``), of which only what the companion learns
+from the vehicle over the wire is replaced by the true vehicle's: the torque limits and the
+control rate (:func:`law_vehicle`, as ``mavaug.companion.records.vehicle_from_params`` does).
 """
 
 from __future__ import annotations
@@ -59,10 +65,41 @@ def without_events(cfg: ScenarioConfig) -> ScenarioConfig:
     return dataclasses.replace(cfg, events=())
 
 
+def law_vehicle(nominal: VehicleConfig, true: VehicleConfig) -> VehicleConfig:
+    """The vehicle a law is built for: ``nominal`` (inertia, damping: the nominal model) with the
+    torque limits (N m) and the control and physics rates (Hz) of ``true``, which a companion
+    reads from the vehicle."""
+    return dataclasses.replace(nominal, torque_limit_nm=tuple(true.torque_limit_nm),
+                               control_rate_hz=true.control_rate_hz,
+                               physics_rate_hz=true.physics_rate_hz)
+
+
+def setup(scenario: Scenario, law_file: LawFile, cfg: ScenarioConfig | None = None,
+          vehicle: VehicleConfig | None = None,
+          nominal_vehicle: VehicleConfig | None = None) -> tuple[Plant, Augmenter]:
+    """The plant (the true vehicle) and the augmenter (the nominal model) of one run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its ``vehicle`` is the true vehicle, its ``nominal`` the law's nominal vehicle.
+    law_file : LawFile
+        The law and augmenter settings.
+    cfg : ScenarioConfig, optional
+        Reference and events for the plant; default the scenario's.
+    vehicle, nominal_vehicle : VehicleConfig, optional
+        Replace the true vehicle (the plant only) and the nominal vehicle (the law only).
+    """
+    veh = vehicle or scenario.vehicle
+    plant = Plant(veh, cfg or scenario.config, rng=np.random.default_rng(veh.sensors.seed))
+    nominal = law_vehicle(nominal_vehicle or scenario.nominal, veh)
+    return plant, Augmenter(law_file, nominal, engaged=True)
+
+
 def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
         extra_delay_s: float = 0.0, extra_delay_onset_s: float = 0.0,
         vehicle: VehicleConfig | None = None, duration_s: float | None = None,
-        record: bool = True,
+        record: bool = True, nominal_vehicle: VehicleConfig | None = None,
         progress: Callable[[int], None] | None = None) -> RunResult:
     """Run ``scenario`` in one process with the law of ``law_file``.
 
@@ -78,19 +115,22 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
         Extra input delay injected at the plant, s (for the time-delay margin).
     extra_delay_onset_s : float
         When that delay starts: from the first tick at or after this time, s (0 = from the start).
+    vehicle : VehicleConfig, optional
+        The true vehicle the plant flies instead of the scenario's; the law's nominal model
+        does not follow it (:func:`setup`).
     duration_s : float, optional
         Override the scenario's duration, s.
     record : bool
         False skips the estimates (faster sweeps).
+    nominal_vehicle : VehicleConfig, optional
+        The law's nominal vehicle instead of ``scenario.nominal``.
     progress : callable, optional
         Called with the number of ticks done, every 1000 ticks.
     """
     cfg = scenario.config if events else without_events(scenario.config)
     if duration_s is not None:
         cfg = dataclasses.replace(cfg, duration_s=duration_s)
-    veh = vehicle or scenario.vehicle
-    plant = Plant(veh, cfg, rng=np.random.default_rng(veh.sensors.seed))
-    aug = Augmenter(law_file, veh, engaged=True)
+    plant, aug = setup(scenario, law_file, cfg, vehicle, nominal_vehicle)
     n = int(round(cfg.duration_s / plant.dt_s))
     k_delay = max(0, int(math.ceil(extra_delay_onset_s / plant.dt_s - 1e-9)))
     t = np.empty(n)

@@ -84,11 +84,23 @@ class ScenarioConfig:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A loaded scenario with its resolved vehicle."""
+    """A loaded scenario with its resolved vehicles.
+
+    ``vehicle`` is the true vehicle, the plant that flies: the vehicle file with the scenario's
+    ``vehicle_overrides``. ``nominal_vehicle`` is the vehicle file alone, what the law's nominal
+    model is built from (the law file may still replace its inertia and damping); None = the same
+    as ``vehicle``. A scenario describes the true vehicle and never moves the nominal model.
+    """
 
     path: Path
     config: ScenarioConfig
     vehicle: VehicleConfig
+    nominal_vehicle: VehicleConfig | None = None
+
+    @property
+    def nominal(self) -> VehicleConfig:
+        """The vehicle the law's nominal model is built from (the vehicle file, no overrides)."""
+        return self.vehicle if self.nominal_vehicle is None else self.nominal_vehicle
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -116,7 +128,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise
         raise ConfigError(f"{exc.file} (with vehicle_overrides from {path})", exc.key, exc.value,
                           exc.allowed) from None
-    return Scenario(path=path, config=cfg, vehicle=vehicle)
+    nominal = load_vehicle(vpath) if cfg.vehicle_overrides else None
+    return Scenario(path=path, config=cfg, vehicle=vehicle, nominal_vehicle=nominal)
 
 
 def load_scenario_or_vehicle(name_or_path: str | Path) -> tuple[Scenario | None, VehicleConfig]:

@@ -168,3 +168,58 @@ def test_delay_margin_indicator_window_holds_no_reference_edge_on_paper_load():
     assert all(e.t_s < cfg.duration_s - InstabilityTest().window_s for e in cfg.events)
     assert dataclasses.asdict(InstabilityTest()) == {"bound_deg": 90.0, "amp_rad_s": 0.02,
                                                      "window_s": 2.0}
+
+
+# --------------------------------------------------------------------------------------------
+# nominal model and true vehicle kept apart
+
+HEAVY_SCENARIO = """
+[scenario]
+name = "heavy-pitch"
+duration_s = 4.0
+vehicle = "vehicle.toml"
+
+[reference]
+kind = "pulse"
+axis = "pitch"
+amplitude_deg = 20.0
+start_s = 0.5
+period_s = 1.0
+duty = 0.5
+
+[vehicle_overrides]
+inertia_kg_m2 = [0.1, 0.15, 0.18]
+damping_nm_s_rad = [-0.02, -0.05, -0.02]
+"""
+
+
+@pytest.mark.parametrize("kind", ADAPTIVE)
+def test_inertia_override_changes_the_plant_and_not_the_laws_nominal_model(kind, tmp_path):
+    """The scenario says the true I_yy is 0.15 kg m^2 (the vehicle file's is 0.1) and the true
+    pitch damping -0.05 N m s/rad (file: -0.02). The plant flies 0.15; the law keeps the vehicle
+    file's nominal model: K0 = 1 / 0.1 = 10 1/(kg m^2) on pitch, A0 = -0.02, alpha3 starting at
+    -H0 = (I_yy - I_zz, I_zz - I_xx, I_xx - I_yy) = (-0.08, 0.08, 0) of the nominal inertia. Every
+    derived parameter equals that of paper-load (no override). In flight the mismatch is there
+    to adapt to: with the true inertia 1.5 x the nominal one, alpha2 (true value 1/1.5 - 1 =
+    -0.33) leaves 0 by more than 0.02 in 4 s, where the same run on the nominal vehicle keeps
+    it within 0.01."""
+    path = tmp_path / "heavy.toml"
+    path.write_text(HEAVY_SCENARIO)
+    sc = load_scenario(path)
+    base = load_scenario("paper-load")
+    plant, aug = engine.setup(sc, law_for(kind, sc))
+    assert plant.vehicle.inertia_kg_m2 == (0.1, 0.15, 0.18)
+    assert plant.vehicle.damping_nm_s_rad == (-0.02, -0.05, -0.02)
+    p = aug.law.p
+    assert p.k0 == pytest.approx((10.0, 10.0, 1.0 / 0.18), rel=1e-12)
+    assert p.a0 == (-0.02, -0.02, -0.02)
+    assert p.init[2] == pytest.approx((-0.08, 0.08, 0.0), abs=1e-12)
+    assert p == engine.setup(base, law_for(kind, base))[1].law.p
+    # a vehicle passed to run() is the true vehicle too
+    _, aug2 = engine.setup(base, law_for(kind, base), vehicle=sc.vehicle)
+    assert aug2.law.p == p
+
+    heavy = engine.run(sc, law_for(kind, sc))
+    matched = engine.run(sc, law_for(kind, sc), vehicle=sc.nominal)
+    assert heavy.column("alpha2")[-1] < -0.02
+    assert np.abs(matched.column("alpha2")).max() < 0.01
