@@ -37,9 +37,19 @@ Accepted
 - PARAM_SET / PARAM_REQUEST_READ / PARAM_REQUEST_LIST. Every PARAM_SET of a known name is
   answered with PARAM_VALUE (the value now held: unchanged if rejected); a rejection also with a
   STATUSTEXT giving the reason, and logged.
-- COMMAND_LONG -> COMMAND_ACK: CMD_SIM_CLEAR_FAULTS (MAV_CMD_USER_2) clears every fault;
-  MAV_CMD_REQUEST_MESSAGE (HEARTBEAT, SYS_STATUS, AUTOPILOT_VERSION) and
-  MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES; anything else is MAV_RESULT_UNSUPPORTED.
+- COMMAND_LONG and COMMAND_INT -> COMMAND_ACK: CMD_SIM_CLEAR_FAULTS (MAV_CMD_USER_2) clears
+  every fault; MAV_CMD_REQUEST_MESSAGE (HEARTBEAT, SYS_STATUS, AUTOPILOT_VERSION,
+  PROTOCOL_VERSION; another id DENIED), MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+  MAV_CMD_REQUEST_PROTOCOL_VERSION, MAV_CMD_GET_MESSAGE_INTERVAL (ACCEPTED + MESSAGE_INTERVAL)
+  and MAV_CMD_SET_MESSAGE_INTERVAL (the streams' intervals are fixed: ACCEPTED only when it
+  changes nothing, else DENIED with a STATUSTEXT); anything else is MAV_RESULT_UNSUPPORTED.
+- What ground stations ask on connect (:mod:`sitl_plant.gcs`): MISSION_REQUEST_LIST ->
+  MISSION_COUNT 0 (mission_type echoed), MISSION_COUNT -> MISSION_ACK UNSUPPORTED,
+  MISSION_CLEAR_ALL -> MISSION_ACK ACCEPTED, FILE_TRANSFER_PROTOCOL -> a NAK
+  (ERR_UnknownCommand: no MAVFTP), TIMESYNC (tc1 = 0) -> TIMESYNC, PING (target 0) -> PING.
+  HEARTBEAT and SYS_STATUS describe the vehicle as :mod:`sitl_plant.gcs` says (a simulation:
+  MAV_MODE_FLAG_HIL_ENABLED; no custom mode; no fence). Other messages are not answered
+  (docs/MAVLINK.md, "What the vehicle answers").
 - Routing (like PX4's MAVLink forwarding): COMMAND_LONG / PARAM_* addressed to the companion's
   component go to it and its COMMAND_ACK / PARAM_VALUE back to the asker; its HEARTBEAT,
   STATUSTEXT, DEBUG_VECT and NAMED_VALUE_FLOAT go to the other peers (so a ground station on
@@ -56,6 +66,7 @@ import math
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import params as P
 from mavaug.mavlink.codec import MSG as M
+from sitl_plant import gcs as G
 from sitl_plant.session_types import (EVERYONE, TICK_COLUMNS, EndpointConfig, EndpointStats,
                                       Others, Send, TickResult)
 from sitl_plant.vehicle_params import ParamStore
@@ -66,10 +77,11 @@ __all__ = ["EVERYONE", "TICK_COLUMNS", "EndpointConfig", "EndpointStats", "GROUN
 
 GROUND_SYSIDS = (255, 245)  # QGroundControl / MAVProxy / mavutil use 255, MAVSDK 245
 
-_BASE_MODE = (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
-              | M.MAV_MODE_FLAG_SAFETY_ARMED)
-# pymavlink 2.4.50 lacks this constant: by name, with the MAVLink definition's value as fallback
-_CAP_SET_ACTUATOR_TARGET = C.mav_const("MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET", 8)
+#: what ground stations send on connect, answered by sitl_plant.gcs
+_GROUND_REQUEST_IDS = (M.MAVLINK_MSG_ID_COMMAND_INT, M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
+                       M.MAVLINK_MSG_ID_MISSION_COUNT, M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
+                       M.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL, M.MAVLINK_MSG_ID_TIMESYNC,
+                       M.MAVLINK_MSG_ID_PING)
 _COLLECTIVE_NORM = 0.25        # ACTUATOR_CONTROL_TARGET controls[3]: fixed, mavaug ignores it
 _ANSWERING_S = 0.2             # real time: a companion heard within this (wall) is answering
 
@@ -102,7 +114,7 @@ class PlantSession:
                     M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_COMMAND_LONG,
                     M.MAVLINK_MSG_ID_COMMAND_ACK, M.MAVLINK_MSG_ID_PARAM_VALUE,
                     M.MAVLINK_MSG_ID_STATUSTEXT, M.MAVLINK_MSG_ID_DEBUG_VECT,
-                    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT),
+                    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, *_GROUND_REQUEST_IDS),
             verifier=signing.verifier if signing else None)
         self.stats = EndpointStats(drops=self.dec.drops)
         self.lim = tuple(plant.torque_limit_nm)
@@ -125,6 +137,7 @@ class PlantSession:
         self.next_heartbeat_s = -math.inf
         self._servo_every = max(1, int(round((1.0 / plant.dt_s) / self.cfg.servo_rate_hz))) \
             if self.cfg.servo_rate_hz > 0 else 0
+        self.streams = G.Streams(plant.dt_s, self._servo_every, self.cfg.heartbeat_period_s)
         self._window_busy = 0.0
         self._window_start = None
         self._load_permille = 0
@@ -163,8 +176,7 @@ class PlantSession:
 
     def hello(self) -> bytes:
         """The HEARTBEAT that introduces the vehicle to a new peer at once."""
-        return self.enc.heartbeat(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC, _BASE_MODE, 0,
-                                  M.MAV_STATE_ACTIVE)
+        return G.heartbeat(self.enc)
 
     def periodic(self, now: float) -> list:
         """HEARTBEAT and SYS_STATUS if their period has come at ``now`` (s), else []."""
@@ -179,9 +191,9 @@ class PlantSession:
         self._window_start = now
         rate = int(10000 * s.lockstep_misses / s.ticks) if s.ticks else 0
         return [self.hello(),
-                self.enc.sys_status(self._load_permille, rate, self.dec.drop_total(),
-                                    (s.lockstep_misses, s.ua_timeout_ticks, s.late_u_a,
-                                     s.param_rejected))]
+                G.sys_status(self.enc, self._load_permille, rate, self.dec.drop_total(),
+                             (s.lockstep_misses, s.ua_timeout_ticks, s.late_u_a,
+                              s.param_rejected))]
 
     def begin_tick(self, now: float) -> list:
         """Sense tick k and publish it (with the heartbeat if due): one :class:`Send`."""
@@ -273,8 +285,12 @@ class PlantSession:
                     forward.append(frame)
             elif tp is C.ParamSet or tp is C.ParamRequestRead or tp is C.ParamRequestList:
                 self._on_param(peer, ev, frame, out)
-            elif tp is C.CommandLong:
+            elif tp is C.CommandLong or tp is G.Msg.CommandInt:
                 self._on_command(peer, ev, frame, out)
+            elif tp in G.REQUESTS:
+                frames = G.answer_request(self.enc, ev, int(now * 1e9), C.PLANT)
+                if frames:
+                    out.append(Send(peer, tuple(frames)))
             elif tp is C.CommandAck or tp is C.ParamValue:
                 if is_comp:
                     self._route_back(ev, frame, out)
@@ -325,7 +341,8 @@ class PlantSession:
 
     def _on_command(self, peer, ev, frame, out) -> None:
         ts, tc = ev.target_system, ev.target_component
-        if (ts, tc) in self._companion_ids or (ev.command == C.CMD_MAVAUG_ENGAGE and tc == 0):
+        if (ts, tc) in self._companion_ids or (ev.command == C.CMD_MAVAUG_ENGAGE and tc == 0
+                                                and type(ev) is C.CommandLong):
             self._routes[(ev.sysid, ev.compid, ev.command)] = peer
             if not self._to_companion(frame, out):
                 out.append(Send(peer, (self.enc.command_ack(
@@ -336,39 +353,23 @@ class PlantSession:
         if ts not in (0, C.PLANT[0]) or tc not in (0, C.PLANT[1]):
             return
         self.stats.commands += 1
-        frames = []
         cmd = ev.command
-        result = M.MAV_RESULT_UNSUPPORTED
+        why = None
         if cmd == C.CMD_SIM_CLEAR_FAULTS:
             self.plant.clear_faults()
             self.log(f"sitl-plant: t={self.plant.time_s:.3f} s faults cleared")
-            result = M.MAV_RESULT_ACCEPTED
-        elif cmd in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
-            want = (M.MAVLINK_MSG_ID_AUTOPILOT_VERSION
-                    if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES else ev.params[0])
-            msg = self._requested(want)
-            if msg is None:
-                result = M.MAV_RESULT_DENIED
-            else:
-                result = M.MAV_RESULT_ACCEPTED
-                frames.append(msg)
+            result, frames = M.MAV_RESULT_ACCEPTED, []
+        else:
+            result, frames, why = G.answer_command(self.enc, cmd, ev.params, self.streams,
+                                                   self._requested)
         frames.insert(0, self.enc.command_ack(cmd, result, (ev.sysid, ev.compid)))
+        if why is not None:
+            frames.append(self.enc.statustext(M.MAV_SEVERITY_WARNING, why))
         out.append(Send(peer, tuple(frames)))
 
-    def _requested(self, msgid):
-        if msgid != msgid:  # NaN
-            return None
-        msgid = int(msgid)
-        if msgid == M.MAVLINK_MSG_ID_HEARTBEAT:
-            return self.enc.heartbeat(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC, _BASE_MODE)
-        if msgid == M.MAVLINK_MSG_ID_SYS_STATUS:
-            return self.enc.sys_status(self._load_permille)
-        if msgid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            caps = (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                    | _CAP_SET_ACTUATOR_TARGET)
-            return self.enc.pack(M.MAVLink_autopilot_version_message(
-                caps, 1, 0, 0, 0, b"\x00" * 8, b"\x00" * 8, b"\x00" * 8, 0, 0, 1))
-        return None
+    def _requested(self, msgid: int):
+        return G.requested_message(self.enc, msgid, lambda: G.sys_status(
+            self.enc, self._load_permille))
 
     def _route_back(self, ev, frame, out) -> None:
         if type(ev) is C.CommandAck:

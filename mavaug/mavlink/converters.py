@@ -23,6 +23,8 @@ from mavaug.mavlink.messages import (APPLIED_COMPANION, APPLIED_DROPPED, Actuato
                                      CommandLong, DebugVect, Heartbeat, Imu, NamedValueFloat,
                                      ParamRequestList, ParamRequestRead, ParamSet, ParamValue,
                                      ServoOutput, SetActuatorTarget, StatusText, SysStatus)
+from mavaug.mavlink.messages import (CommandInt, FileTransfer, MissionClearAll, MissionCount,
+                                     MissionRequestList, Ping, Timesync)
 
 # Physical plausibility bounds for validation.
 GYRO_MAX_RAD_S = 50.0        # ~2900 deg/s, above any MEMS gyro's range
@@ -176,6 +178,8 @@ _FAST_LAYOUT = {
     _m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: ("time_usec", "controls", "group_mlx"),
     _m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: ("time_usec", "controls", "group_mlx",
                                                     "target_system", "target_component"),
+    _m.MAVLINK_MSG_ID_DEBUG_VECT: ("time_usec", "x", "y", "z", "name"),
+    _m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: ("time_boot_ms", "value", "name"),
 }
 
 
@@ -189,38 +193,88 @@ def _check_fast_layout() -> None:
 _check_fast_layout()
 
 
+# Each fast converter gives the sample (or the InvalidField) its generic twin above gives for
+# the same frame. A bound test ``-b <= x <= b`` is false for NaN and for +-inf, so it is also the
+# finiteness check; unbounded floats are checked with one isfinite of their sum (float32 values
+# from the wire cannot overflow a double's sum, and a NaN or an inf makes the sum non-finite).
+_isfinite = math.isfinite
+_ATT_LIM = math.pi + ANGLE_TOL_RAD
+_ATT_LIM_PITCH = 0.5 * math.pi + ANGLE_TOL_RAD
+_G, _A, _N = GYRO_MAX_RAD_S, ACCEL_MAX_M_S2, NORMALISED_MAX
+
+
 def _fast_imu(s, c, t):
-    g = _vec(_fin(t[4], t[5], t[6]), GYRO_MAX_RAD_S)
-    a = _vec(_fin(t[1], t[2], t[3]), ACCEL_MAX_M_S2)
-    return Imu(s, c, t[0], g, a)
+    _, ax, ay, az, gx, gy, gz = t[:7]
+    if not (-_G <= gx <= _G and -_G <= gy <= _G and -_G <= gz <= _G
+            and -_A <= ax <= _A and -_A <= ay <= _A and -_A <= az <= _A):
+        raise InvalidField
+    return Imu(s, c, t[0], (gx, gy, gz), (ax, ay, az))
 
 
 def _fast_attitude(s, c, t):
-    r, p, y = _fin(t[1], t[2], t[3])
-    lim = math.pi + ANGLE_TOL_RAD
-    if not (abs(r) <= lim and abs(y) <= lim and abs(p) <= 0.5 * math.pi + ANGLE_TOL_RAD):
+    ms, r, p, y, rr, pr, yr = t
+    if not (-_ATT_LIM <= r <= _ATT_LIM and -_ATT_LIM <= y <= _ATT_LIM
+            and -_ATT_LIM_PITCH <= p <= _ATT_LIM_PITCH
+            and -_G <= rr <= _G and -_G <= pr <= _G and -_G <= yr <= _G):
         raise InvalidField
-    return Attitude(s, c, t[0], (r, p, y), _vec(_fin(t[4], t[5], t[6]), GYRO_MAX_RAD_S))
+    return Attitude(s, c, ms, (r, p, y), (rr, pr, yr))
 
 
 def _fast_attq(s, c, t):
-    q = _fin(t[1], t[2], t[3], t[4])
-    if abs(math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) - 1.0) > QUAT_NORM_TOL:
+    q = t[1:5]
+    q0, q1, q2, q3 = q
+    if not _isfinite(q0 + q1 + q2 + q3):
         raise InvalidField
-    return AttitudeQuaternion(s, c, t[0], q, _vec(_fin(t[5], t[6], t[7]), GYRO_MAX_RAD_S))
+    if abs(math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3) - 1.0) > QUAT_NORM_TOL:
+        raise InvalidField
+    rr, pr, yr = t[5:8]
+    if not (-_G <= rr <= _G and -_G <= pr <= _G and -_G <= yr <= _G):
+        raise InvalidField
+    return AttitudeQuaternion(s, c, t[0], q, (rr, pr, yr))
 
 
 def _fast_act(s, c, t):
     if t[9] != 0:
         raise InvalidField
-    return ActuatorTarget(s, c, t[0], _vec(t[1:4], NORMALISED_MAX), *_applied(t[8], t[5:8]))
+    u = t[1:4]
+    if not (-_N <= u[0] <= _N and -_N <= u[1] <= _N and -_N <= u[2] <= _N):
+        raise InvalidField
+    code = t[8]
+    if code == APPLIED_COMPANION or code == APPLIED_DROPPED:
+        a = t[5:8]
+        if not (-_N <= a[0] <= _N and -_N <= a[1] <= _N and -_N <= a[2] <= _N):
+            raise InvalidField
+        return ActuatorTarget(s, c, t[0], u, int(code), a)
+    return ActuatorTarget(s, c, t[0], u, None, None)
 
 
 def _fast_set_act(s, c, t):
     if t[9] != 0:
         raise InvalidField
-    return SetActuatorTarget(s, c, t[0], t[10], t[11], _vec(t[1:4], NORMALISED_MAX),
-                             not t[8] < 0.5)
+    u = t[1:4]
+    if not (-_N <= u[0] <= _N and -_N <= u[1] <= _N and -_N <= u[2] <= _N):
+        raise InvalidField
+    return SetActuatorTarget(s, c, t[0], t[10], t[11], u, not t[8] < 0.5)
+
+
+def _fast_name(b: bytes) -> str:
+    """A char[] field as pymavlink's message object and :func:`_text` make it: up to the first
+    NUL, ASCII with replacement."""
+    return b.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+
+
+def _fast_debug_vect(s, c, t):
+    tu, x, y, z, name = t
+    if not _isfinite(x + y + z):
+        raise InvalidField
+    return DebugVect(s, c, _fast_name(name), tu, (x, y, z))
+
+
+def _fast_nvf(s, c, t):
+    ms, value, name = t
+    if not _isfinite(value):
+        raise InvalidField
+    return NamedValueFloat(s, c, ms, _fast_name(name), value)
 
 
 FAST_CONVERTERS = {
@@ -229,6 +283,8 @@ FAST_CONVERTERS = {
     _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _fast_attq,
     _m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: _fast_act,
     _m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _fast_set_act,
+    _m.MAVLINK_MSG_ID_DEBUG_VECT: _fast_debug_vect,
+    _m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: _fast_nvf,
 }
 
 CONVERTERS = {
@@ -250,3 +306,50 @@ CONVERTERS = {
     _m.MAVLINK_MSG_ID_SYS_STATUS: _to_sys_status,
     _m.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: _to_servo,
 }
+
+
+# -- what ground stations send on connect (answered by the vehicle, sitl_plant/gcs.py)
+
+def _to_cmd_int(s, c, m):
+    return CommandInt(s, c, m.target_system, m.target_component, m.frame, m.command,
+                      (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z))
+
+
+def _mission_type(m) -> int:
+    return getattr(m, "mission_type", 0) or 0  # a MAVLink 1 frame has no extension: MISSION
+
+
+def _to_mission_request_list(s, c, m):
+    return MissionRequestList(s, c, m.target_system, m.target_component, _mission_type(m))
+
+
+def _to_mission_count(s, c, m):
+    return MissionCount(s, c, m.target_system, m.target_component, m.count, _mission_type(m))
+
+
+def _to_mission_clear_all(s, c, m):
+    return MissionClearAll(s, c, m.target_system, m.target_component, _mission_type(m))
+
+
+def _to_ftp(s, c, m):
+    return FileTransfer(s, c, m.target_network, m.target_system, m.target_component,
+                        bytes(m.payload))
+
+
+def _to_timesync(s, c, m):
+    return Timesync(s, c, m.tc1, m.ts1)
+
+
+def _to_ping(s, c, m):
+    return Ping(s, c, m.time_usec, m.seq, m.target_system, m.target_component)
+
+
+CONVERTERS.update({
+    _m.MAVLINK_MSG_ID_COMMAND_INT: _to_cmd_int,
+    _m.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: _to_mission_request_list,
+    _m.MAVLINK_MSG_ID_MISSION_COUNT: _to_mission_count,
+    _m.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: _to_mission_clear_all,
+    _m.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: _to_ftp,
+    _m.MAVLINK_MSG_ID_TIMESYNC: _to_timesync,
+    _m.MAVLINK_MSG_ID_PING: _to_ping,
+})

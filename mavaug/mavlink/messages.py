@@ -203,3 +203,87 @@ class ServoOutput:
     compid: int
     time_usec: int
     pwm_us: tuple  # servo1..8
+
+
+# -- what ground stations send on connect (answered by the vehicle, sitl_plant/gcs.py)
+
+@dataclass(frozen=True, slots=True)
+class CommandInt:
+    """COMMAND_INT. ``params`` are (param1..param4, x, y, z) as floats, so a consumer reads them
+    as it reads :class:`CommandLong`'s; NaN is legal in param1..4 and z (the consumer checks)."""
+
+    sysid: int
+    compid: int
+    target_system: int
+    target_component: int
+    frame: int
+    command: int
+    params: tuple
+
+
+@dataclass(frozen=True, slots=True)
+class MissionRequestList:
+    """MISSION_REQUEST_LIST: a download of the plan of ``mission_type`` (MAV_MISSION_TYPE)."""
+
+    sysid: int
+    compid: int
+    target_system: int
+    target_component: int
+    mission_type: int
+
+
+@dataclass(frozen=True, slots=True)
+class MissionCount:
+    """MISSION_COUNT received: the start of an upload of ``count`` items of ``mission_type``."""
+
+    sysid: int
+    compid: int
+    target_system: int
+    target_component: int
+    count: int
+    mission_type: int
+
+
+@dataclass(frozen=True, slots=True)
+class MissionClearAll:
+    sysid: int
+    compid: int
+    target_system: int
+    target_component: int
+    mission_type: int
+
+
+@dataclass(frozen=True, slots=True)
+class FileTransfer:
+    """FILE_TRANSFER_PROTOCOL (MAVFTP): ``payload`` is the 251-byte FTP packet as sent (header:
+    seq uint16, session, opcode, size, req_opcode, burst_complete, padding, offset uint32)."""
+
+    sysid: int
+    compid: int
+    target_network: int
+    target_system: int
+    target_component: int
+    payload: bytes
+
+
+@dataclass(frozen=True, slots=True)
+class Timesync:
+    """TIMESYNC: ``tc1_ns`` 0 in a request, the responder's time (ns) in an answer; ``ts1_ns``
+    the requester's time (ns), echoed in the answer."""
+
+    sysid: int
+    compid: int
+    tc1_ns: int
+    ts1_ns: int
+
+
+@dataclass(frozen=True, slots=True)
+class Ping:
+    """PING: a request has target_system 0; the answer echoes time_usec and seq to the sender."""
+
+    sysid: int
+    compid: int
+    time_usec: int
+    seq: int
+    target_system: int
+    target_component: int

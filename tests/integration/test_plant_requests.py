@@ -65,6 +65,6 @@ def test_a_ground_station_asking_for_autopilot_version_gets_ack_and_message(comm
     assert (ack.target_system, ack.target_component) == MAVSDK
     ver = next(m for m in got if m.get_type() == "AUTOPILOT_VERSION")
     assert ver.get_srcSystem() == 1 and ver.get_srcComponent() == 1
-    assert ver.capabilities & 8  # MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET
+    assert ver.capabilities & 1024  # SET_ACTUATOR_TARGET in the MAVLink definition
     assert ver.capabilities & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert ep.stats.commands == 1
