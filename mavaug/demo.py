@@ -23,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from mavaug import engine, study
+from mavaug import engine, pipe, study
 from mavaug.companion import Companion
 from mavaug.config import Scenario, law_for, load_scenario
 from mavaug.laws import DEFAULT_LAW, OFF_LAW
 from mavaug.mavlink.link import UdpLink
+from sitl_plant.session import TICK_COLUMNS
 
 AXIS_INDEX = {"roll": 0, "pitch": 1, "yaw": 2}
 
@@ -44,6 +45,8 @@ class MavlinkRun:
     plant_stats: dict
     companion_stats: dict
     wall_s: float
+    #: the SITL's per-tick rows (its --csv, columns sitl_plant.session.TICK_COLUMNS)
+    rows: np.ndarray | None = None
 
 
 #: the SITL's bounded wait for each tick's u_a in the demo's lockstep runs, wall s
@@ -128,7 +131,9 @@ def run_over_mavlink(scenario: Scenario, law: str, workdir, timeout_s: float = 1
     wall = time.monotonic() - t0
     plant_stats = json.loads(stats_path.read_text())
     res = rebuild_result(scenario, law, csv_path, comp.recorder)
-    return MavlinkRun(res, plant_stats, comp.stats.as_dict(), wall)
+    pl = np.genfromtxt(csv_path, delimiter=",", names=True)
+    rows = np.column_stack([pl[c] for c in TICK_COLUMNS])
+    return MavlinkRun(res, plant_stats, comp.stats.as_dict(), wall, rows)
 
 
 def rebuild_result(scenario: Scenario, law: str, csv_path, recorder) -> engine.RunResult:
@@ -185,6 +190,12 @@ def run_demo(scenario_name: str = "paper-load", law: str = DEFAULT_LAW, plot_pat
                 f"({r.plant_stats['ticks_per_s']:.0f} ticks/s in the loop), lockstep misses "
                 f"{r.plant_stats['lockstep_misses']}, latency p50 "
                 f"{r.companion_stats['latency_p50_us']:.0f} us")
+    say("demo: the same sessions through an in-memory pipe (mavaug.pipe) ...")
+    pipe_diff = {}
+    for kind, r in runs.items():
+        rows = pipe.fly_over_pipe(sc, kind).rows
+        same = rows.shape == r.rows.shape
+        pipe_diff[kind] = float(np.max(np.abs(rows - r.rows))) if same else float("inf")
     say("demo: desired response and the in-process runs (mavaug.engine) ...")
     off = law_for(OFF_LAW, sc)
     desired = engine.run(sc, off, events=False)
@@ -208,6 +219,7 @@ def run_demo(scenario_name: str = "paper-load", law: str = DEFAULT_LAW, plot_pat
         "in_process": {"adaptive": table_ip["adaptive"], "nominal": table_ip["nominal"],
                        "sup_e_rad_s": table_ip["sup_e_rad_s"]},
         "max_rel_diff_vs_in_process": max(diffs.values()),
+        "max_abs_diff_vs_pipe": pipe_diff,
         "rel_diff_vs_in_process": diffs,
         "runs": {k: {"ticks": r.plant_stats["ticks"], "wall_s": r.wall_s,
                      "loop_ticks_per_s": r.plant_stats["ticks_per_s"],
@@ -230,6 +242,9 @@ def format_table(res: dict) -> str:
                                    ("disabled, in-process", ip["nominal"])]))
     lines.append(f"  largest relative difference MAVLink vs in-process: "
                  f"{res['max_rel_diff_vs_in_process']:.2e}")
+    lines.append("  largest difference of any per-tick value, UDP vs the same sessions through "
+                 "an in-memory pipe: " + ", ".join(f"{k} {v:g}"
+                                                   for k, v in res["max_abs_diff_vs_pipe"].items()))
     for k, r in res["runs"].items():
         lines.append(f"  run {k:4s}: {r['ticks']} ticks, {r['wall_s']:.2f} s wall, loop "
                      f"{r['loop_ticks_per_s']:.0f} ticks/s, lockstep misses "

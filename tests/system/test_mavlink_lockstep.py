@@ -24,6 +24,9 @@ def test_demo_flies_paper_load_over_mavlink_with_the_in_process_indicators(procs
     for which in ("adaptive", "nominal"):
         for k, v in t[which].items():
             assert abs(v - ip[which][k]) <= 0.02 * abs(ip[which][k]) + 1e-9, (which, k)
+    # by construction: the same two sessions through an in-memory pipe (mavaug.pipe) give the
+    # same per-tick rows as the two processes over UDP, bit for bit
+    assert res["max_abs_diff_vs_pipe"] == {"off": 0.0, "l1": 0.0}
     # and L1 helps: the paper's qualitative result
     assert t["adaptive"]["max_error_deg"] < 0.5 * t["nominal"]["max_error_deg"]
     assert t["adaptive"]["reaction_s"] < t["nominal"]["reaction_s"]
