@@ -14,6 +14,7 @@ The group is defined in :mod:`mavaug.cli.group`; ``mavaug.cli:main`` is the entr
 from __future__ import annotations
 
 from mavaug.cli.campaign import campaign_group
+from mavaug.cli.certify import certify_cmd
 from mavaug.cli.demo import demo_cmd
 from mavaug.cli.group import main
 from mavaug.cli.inject import inject_group
@@ -22,6 +23,7 @@ from mavaug.cli.study import delay_margin_cmd, reproduce, simulate
 
 __all__ = ["main"]
 
+main.add_command(certify_cmd)
 for _cmd in (simulate, delay_margin_cmd, reproduce, connect_cmd, inject_group, engage_cmd,
              disengage_cmd, demo_cmd, campaign_group):
     main.add_command(_cmd)

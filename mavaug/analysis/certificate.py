@@ -1,0 +1,228 @@
+"""The L1 certificate of the paper (Sec. 4.1, Eqs. 19-28) for one axis, with scipy.signal.
+
+Transfer functions, per axis (s in 1/s; omega rad/s, torques N m):
+
+=========  ==============================================================  ===============
+symbol     meaning                                                         unit
+=========  ==============================================================  ===============
+K0, A0     nominal input gain 1 / I0 and damping (the law's nominal model)  1/(kg m^2), N m s/rad
+G(s)       actuator: 1 / (tau_n s + 1) e^{-s (t_d + T/2)} (Eq. 21; the ZOH  -
+           as half a sample of delay, as in linear.py), Pade order PADE
+R_PID(s)   baseline, rate domain: (k_p + k_i / s)(1 + k_att / s)            N m s/rad
+           + k_d s / (t_f s + 1)  (u_b = -R_PID omega for omega_r = 0)
+R(s)       G(s) R_PID(s) (Eq. 23)                                          N m s/rad
+H(s)       K0 / (s - K0 A0 + K0 R(s)) (Eq. 24)                             rad/(N m s)
+C(s)       K lam / (s + K lam): the law's filter u_a' = -K (lam u_a + ...)   -
+           (Eq. 19 with F = 1), at the estimate lam
+M(s)       1 - C(s), or 1 - G(s) C(s) with the actuator in the loop        -
+           (the plant receives G u_a while the filter holds u_a)
+G2, G3     H M R and H M (Eqs. 26-27)                                      -, rad/(N m s)
+G_d(s)     (1 + G2 alpha2 - G3 alpha1)^{-1} (Eq. 28)                        -
+=========  ==============================================================  ===============
+
+Two checks, each with the number it rests on:
+
+- **L1-norm (small-gain) condition**: ||G3||_L1 max|alpha1| + ||G2||_L1 max|alpha2| < 1, the
+  sufficient condition of L1 adaptive control for the projection bounds; reported without and
+  with the actuator in the loop, at lam = 1 and at the lower bound of lam.
+- **Eq. 28, exact**: G_d is stable at every corner of the bounds (alpha1, alpha2 at their ends,
+  lam at its ends and at 1): the largest real part of its poles, the roots of
+  D_H D_C + K0 s F_d (alpha2 R_n - alpha1 R_d) (numerators n, denominators d), must be < 0.
+  This holds for the reference system; the small-gain form is only sufficient.
+
+The L1 norm is the integral of |h(t)|, h the impulse response (state space, eigenvalues),
+on a grid fine at the fastest pole and long enough for the slowest to decay by e^-30.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+#: order of the Pade approximant of the delay
+PADE = 6
+
+
+def pade(delay_s: float, order: int = PADE) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of the [order/order] Pade approximant of e^{-s delay_s}, highest power first."""
+    if delay_s <= 0.0:
+        return np.array([1.0]), np.array([1.0])
+    n = order
+    f = math.factorial
+    c = [f(2 * n - k) * f(n) / (f(2 * n) * f(k) * f(n - k)) for k in range(n + 1)]
+    den = np.array([c[k] * delay_s ** k for k in range(n + 1)])[::-1]
+    num = np.array([c[k] * (-delay_s) ** k for k in range(n + 1)])[::-1]
+    return num / den[0], den / den[0]
+
+
+def _mul(*polys):
+    out = np.array([1.0])
+    for p in polys:
+        out = np.polymul(out, p)
+    return out
+
+
+@dataclass(frozen=True)
+class Loop:
+    """The numbers of one axis that the certificate needs (units as in the module docstring)."""
+
+    k0: float
+    a0: float
+    lag_s: float
+    delay_s: float          # t_d + T/2
+    kp: float
+    ki: float
+    katt: float
+    kd: float
+    tf_s: float
+
+
+def loop_for(law, vehicle, axis: int = 1) -> Loop:
+    """The :class:`Loop` of ``axis`` from a LawConfig (nominal model, actuator model) and the
+    VehicleConfig (baseline gains, control rate); the law's nominal model as in
+    :func:`mavaug.laws.l1.l1_params`."""
+    inertia = law.inertia_kg_m2 or vehicle.inertia_kg_m2
+    damping = law.damping_nm_s_rad or vehicle.damping_nm_s_rad
+    b = vehicle.baseline
+    return Loop(k0=1.0 / inertia[axis], a0=damping[axis], lag_s=law.actuator_lag_s,
+                delay_s=law.actuator_delay_s + 0.5 / vehicle.control_rate_hz,
+                kp=b.rate_p_nm_s_rad[axis], ki=b.rate_i_nm_rad[axis], katt=b.attitude_p_1_s[axis],
+                kd=b.rate_d_nm_s2_rad[axis], tf_s=b.d_filter_s)
+
+
+def _tfs(lp: Loop, k_1_s: float, lam: float, actuator: bool):
+    """Numerator / denominator polynomials of G (actuator), R and M."""
+    pn, pd = pade(lp.delay_s)
+    gn, gd = pn, np.polymul([lp.lag_s, 1.0], pd)
+    # R_PID = (kp s + ki)(s + katt) / s^2 + kd s / (tf s + 1)
+    rn = np.polyadd(np.polymul(_mul([lp.kp, lp.ki], [1.0, lp.katt]), [lp.tf_s, 1.0]),
+                    _mul([lp.kd, 0.0, 0.0, 0.0]))
+    rd = _mul([1.0, 0.0, 0.0], [lp.tf_s, 1.0])
+    r_n, r_d = np.polymul(gn, rn), np.polymul(gd, rd)
+    kl = k_1_s * lam
+    if actuator:    # M = 1 - G kl / (s + kl) = ((s + kl) gd - kl gn) / ((s + kl) gd)
+        mn = np.polysub(np.polymul([1.0, kl], gd), kl * gn)
+        md = np.polymul([1.0, kl], gd)
+    else:           # M = s / (s + kl)
+        mn, md = np.array([1.0, 0.0]), np.array([1.0, kl])
+    return r_n, r_d, mn, md
+
+
+def _strip(p):
+    p = np.trim_zeros(np.asarray(p, dtype=float), "f")
+    return p if p.size else np.array([0.0])
+
+
+def g2_g3(lp: Loop, k_1_s: float, lam: float = 1.0, actuator: bool = False):
+    """(num, den) of G2 = H M R and of G3 = H M (Eqs. 26-27)."""
+    r_n, r_d, mn, md = _tfs(lp, k_1_s, lam, actuator)
+    # H = K0 r_d / (r_d (s - K0 A0) + K0 r_n)
+    hd = np.polyadd(np.polymul(r_d, [1.0, -lp.k0 * lp.a0]), lp.k0 * r_n)
+    den = np.polymul(hd, md)
+    g3n = lp.k0 * np.polymul(r_d, mn)
+    g2n = lp.k0 * np.polymul(r_n, mn)
+    # H's r_d and R's r_d cancel in G2: G2 = K0 r_n mn / (hd md)
+    return (_strip(g2n), _strip(den)), (_strip(g3n), _strip(den))
+
+
+def l1_norm(num, den) -> float:
+    """||num / den||_L1 = integral of |h(t)| dt (inf for an unstable or improper system)."""
+    num, den = _strip(num), _strip(den)
+    if num.size > den.size:
+        return math.inf
+    a, b, c, d = signal.tf2ss(num, den)
+    ev, vec = np.linalg.eig(a)
+    if ev.size == 0:
+        return abs(float(d[0, 0])) if d.size else 0.0
+    if np.max(ev.real) >= 0.0:
+        return math.inf
+    slow = -np.max(ev.real)
+    fast = np.max(np.abs(ev))
+    t_end = 30.0 / slow
+    t = np.unique(np.concatenate([np.linspace(0.0, min(t_end, 20.0 / fast * 50), 20001),
+                                  np.geomspace(1e-3 / fast, t_end, 60001)]))
+    left = (c @ vec).ravel()
+    right = np.linalg.solve(vec, b).ravel()
+    h = np.real(np.exp(np.outer(t, ev)) @ (left * right))
+    return float(np.trapezoid(np.abs(h), t)) + abs(float(d[0, 0]) if d.size else 0.0)
+
+
+def eq28_poles(lp: Loop, k_1_s: float, alpha1: float, alpha2: float, lam: float,
+               actuator: bool = False) -> np.ndarray:
+    """The poles (1/s) of G_d (Eq. 28) at one point of the bounds."""
+    (g2n, den), (g3n, _) = g2_g3(lp, k_1_s, lam, actuator)
+    char = np.polyadd(den, np.polysub(alpha2 * g2n, alpha1 * g3n))
+    return np.roots(_strip(char))
+
+
+def eq28_max_real(lp: Loop, k_1_s: float, alpha1: float, alpha2: float, lam: float,
+                  actuator: bool = False) -> float:
+    """Largest real part (1/s) of the poles of G_d (Eq. 28) at one point of the bounds."""
+    return float(np.max(eq28_poles(lp, k_1_s, alpha1, alpha2, lam, actuator).real))
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The certificate's numbers for one K (see the module docstring)."""
+
+    k_filter_1_s: float
+    alpha1_max: float
+    alpha2_max: float
+    lam_lo: float
+    small_gain: float                # lam = 1, no actuator in the loop
+    small_gain_actuator: float       # lam = 1, actuator in the loop
+    small_gain_actuator_lam_lo: float
+    eq28_max_real_1_s: float         # worst corner, actuator in the loop
+    eq28_worst_corner: tuple
+
+    @property
+    def small_gain_holds(self) -> bool:
+        """The small-gain condition with the actuator in the loop, over the lam bounds."""
+        return max(self.small_gain_actuator, self.small_gain_actuator_lam_lo) < 1.0
+
+    @property
+    def eq28_holds(self) -> bool:
+        return self.eq28_max_real_1_s < 0.0
+
+    def as_dict(self) -> dict:
+        return {"k_filter_1_s": self.k_filter_1_s, "alpha1_max": self.alpha1_max,
+                "alpha2_max": self.alpha2_max, "lam_lo": self.lam_lo,
+                "small_gain": self.small_gain, "small_gain_actuator": self.small_gain_actuator,
+                "small_gain_actuator_lam_lo": self.small_gain_actuator_lam_lo,
+                "small_gain_holds": self.small_gain_holds,
+                "eq28_max_real_1_s": self.eq28_max_real_1_s,
+                "eq28_worst_corner": list(self.eq28_worst_corner),
+                "eq28_holds": self.eq28_holds}
+
+
+def small_gain(lp: Loop, k_1_s: float, a1_max: float, a2_max: float, lam: float = 1.0,
+               actuator: bool = False) -> float:
+    """||G3||_L1 max|alpha1| + ||G2||_L1 max|alpha2| (the condition holds when < 1)."""
+    (g2n, g2d), (g3n, g3d) = g2_g3(lp, k_1_s, lam, actuator)
+    return l1_norm(g3n, g3d) * a1_max + l1_norm(g2n, g2d) * a2_max
+
+
+def certify(law, vehicle, k_1_s: float | None = None, axis: int = 1) -> Certificate:
+    """Both checks for a LawConfig ``law`` (its K unless ``k_1_s``) on ``vehicle``'s baseline."""
+    lp = loop_for(law, vehicle, axis)
+    k = law.k_filter_1_s if k_1_s is None else k_1_s
+    b = law.bounds
+    a1 = max(abs(x) for x in b.alpha1_nm_s_rad)
+    a2 = max(abs(x) for x in b.alpha2)
+    lam_lo, lam_hi = b.lam
+    worst, corner = -math.inf, ()
+    for c1, c2, cl in itertools.product(b.alpha1_nm_s_rad, b.alpha2,
+                                        sorted({lam_lo, 1.0, lam_hi})):
+        m = eq28_max_real(lp, k, c1, c2, cl, actuator=True)
+        if m > worst:
+            worst, corner = m, (c1, c2, cl)
+    return Certificate(
+        k_filter_1_s=k, alpha1_max=a1, alpha2_max=a2, lam_lo=lam_lo,
+        small_gain=small_gain(lp, k, a1, a2),
+        small_gain_actuator=small_gain(lp, k, a1, a2, actuator=True),
+        small_gain_actuator_lam_lo=small_gain(lp, k, a1, a2, lam=lam_lo, actuator=True),
+        eq28_max_real_1_s=worst, eq28_worst_corner=corner)
