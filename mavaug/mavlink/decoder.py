@@ -25,18 +25,26 @@ trusted; everything else drops one frame.
 
 The framing is :mod:`mavaug.mavlink.framing`, the allow-list :mod:`mavaug.mavlink.identities`,
 the field validation :mod:`mavaug.mavlink.converters`.
+
+The per-tick messages (the ids of :data:`~mavaug.mavlink.converters.FAST_CONVERTERS`) take a
+fast path with the same checks in the same order: one CRC call over bytes ending in the
+precomputed ``crc_extra`` byte, pymavlink's payload struct unpacked straight into the sample (no
+pymavlink message object). ``Decoder(..., fast=False)`` decodes every message the generic way,
+through pymavlink's message objects and :data:`~mavaug.mavlink.converters.CONVERTERS`; both give
+the same samples and the same drops.
 """
 
 from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Iterable
+from typing import NamedTuple
 
 from mavaug.mavlink import mavlink2 as _m
 from mavaug.mavlink import signing as _signing
 from mavaug.mavlink.converters import CONVERTERS, FAST_CONVERTERS, InvalidField
 from mavaug.mavlink.framing import (CRC, HEADER_V1, HEADER_V2, IFLAG_SIGNED, SIGNATURE_LEN,
-                                    V1_MAGIC, V2_MAGIC, crc16)
+                                    V1_MAGIC, V2_MAGIC, crc16, crc16_seeded)
 from mavaug.mavlink.identities import AllowList
 
 #: this many consecutive backwards time stamps from one source, each above the one before (a
@@ -74,6 +82,27 @@ _TIMED = {
     _m.MAVLINK_MSG_ID_ATTITUDE: "time_boot_ms",
     _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: "time_boot_ms",
 }
+
+
+class _Hot(NamedTuple):
+    """A wanted per-tick message type, precomputed: the CRC seed as one byte, the payload size,
+    pymavlink's payload struct's ``unpack``, the fast converter, the time field (or None)."""
+
+    extra: bytes
+    size: int
+    unpack: object
+    convert: object
+    time_field: str | None
+
+
+def _hot_table(wanted) -> dict:
+    out = {}
+    for msgid, conv in FAST_CONVERTERS.items():
+        if msgid in wanted:
+            mt = _m.mavlink_map[msgid]
+            out[msgid] = _Hot(bytes((mt.crc_extra,)), mt.unpacker.size, mt.unpacker.unpack, conv,
+                              _TIMED.get(msgid))
+    return out
 
 
 _LAYOUTS: dict = {}
@@ -129,6 +158,9 @@ class Decoder:
     max_frames : int
         Frames looked at per datagram; the rest of a longer datagram is dropped unread (counted
         once as ``datagram_budget``), so one datagram costs a bounded amount of work.
+    fast : bool
+        Decode the per-tick messages on the fast path (default); False: every message the
+        generic way (the reference the fast path is tested against).
 
     Attributes
     ----------
@@ -145,7 +177,7 @@ class Decoder:
     """
 
     def __init__(self, allow: AllowList, wanted: Iterable[int] | None = None, verifier=None,
-                 max_frames: int = MAX_FRAMES_PER_DATAGRAM):
+                 max_frames: int = MAX_FRAMES_PER_DATAGRAM, fast: bool = True):
         self.allow = allow
         self.max_frames = max_frames
         self.verifier = verifier  # mavaug.mavlink.signing.Verifier, or None: no signing policy
@@ -153,6 +185,7 @@ class Decoder:
         unknown = self.wanted - set(CONVERTERS)
         if unknown:
             raise ValueError(f"no converter for message ids {sorted(unknown)}")
+        self._hot = _hot_table(self.wanted) if fast else {}
         self.drops: Counter = Counter()
         self.ignored = 0
         self.accepted = 0
@@ -172,12 +205,16 @@ class Decoder:
         forward a frame unchanged (keeping its sender's identity and signature).
         """
         self.datagrams += 1
+        if type(datagram) is not bytes:
+            datagram = bytes(datagram)
         out = []
         n = len(datagram)
         i = 0
-        mmap = _m.mavlink_map
         drops = self.drops
         budget = self.max_frames
+        hot_table = self._hot
+        allows = self.allow.allows
+        verifier = self.verifier
         while i < n:
             if budget == 0:
                 drops[DROP_BUDGET] += 1
@@ -211,55 +248,45 @@ class Decoder:
                 return out
             start = i
             i += flen
-            msgtype = mmap.get(msgid)
-            if msgtype is None:
-                drops[DROP_UNKNOWN_ID] += 1
+            hot = hot_table.get(msgid)
+            if hot is None:
+                item = self._generic(datagram, start, flen, magic, hlen, plen, msgid, sysid,
+                                     compid, incompat if magic == V2_MAGIC else 0, with_frames)
+                if item is not None:
+                    out.append(item)
                 continue
-            if not self.allow.allows(msgid, sysid, compid):
+            # a wanted per-tick message (so a known id): the generic checks, in their order
+            if not allows(msgid, sysid, compid):
                 drops[DROP_SOURCE] += 1
                 continue
-            if msgid not in self.wanted:
-                self.ignored += 1
-                continue
-            frame = datagram[start:start + flen]
+            frame = datagram[start:i]
             crc_end = hlen + plen
-            crc = CRC.unpack_from(frame, crc_end)[0]
-            if crc16(frame, crc_end, msgtype.crc_extra) != crc:
+            if crc16_seeded(frame[1:crc_end] + hot.extra) != (frame[crc_end]
+                                                               | frame[crc_end + 1] << 8):
                 drops[DROP_BAD_CRC] += 1
                 continue
-            if self.verifier is not None:
+            if verifier is not None:
                 v2 = magic == V2_MAGIC
-                why = self.verifier.check(frame, v2, incompat if v2 else 0, msgid, sysid, compid,
-                                          hlen, plen)
+                why = verifier.check(frame, v2, incompat if v2 else 0, msgid, sysid, compid,
+                                     hlen, plen)
                 if why is not None:
                     drops[why] += 1
                     continue
-            if plen > msgtype.unpacker.size:
-                # pymavlink would silently cut a long payload
+            size = hot.size
+            if plen > size:
                 drops[DROP_BAD_LENGTH] += 1
                 continue
+            payload = frame[hlen:crc_end]
             try:
-                fast = FAST_CONVERTERS.get(msgid)
-                if fast is not None:
-                    up = msgtype.unpacker
-                    payload = frame[hlen:hlen + plen]
-                    if plen < up.size:
-                        payload += bytes(up.size - plen)
-                    msg = up.unpack(payload)
-                else:
-                    msg = _payload_to_message(msgtype, frame, hlen, plen)
-            except Exception:  # struct.error, UnicodeError, a constructor's TypeError ...
-                drops[DROP_DECODE] += 1
-                continue
-            try:
-                sample = (fast or CONVERTERS[msgid])(sysid, compid, msg)
+                sample = hot.convert(sysid, compid, hot.unpack(
+                    payload if plen == size else payload + bytes(size - plen)))
             except InvalidField:
                 drops[DROP_FIELD] += 1
                 continue
-            except Exception:
+            except Exception:  # the generic path's decode_error (a fast converter has none)
                 drops[DROP_DECODE] += 1
                 continue
-            tfield = _TIMED.get(msgid)
+            tfield = hot.time_field
             if tfield is not None and not self._time_ok(sysid, compid, msgid,
                                                         getattr(sample, tfield)):
                 drops[DROP_TIME] += 1
@@ -267,15 +294,69 @@ class Decoder:
             if magic == V1_MAGIC:
                 self.mavlink1 += 1
             self.accepted += 1
-            out.append((sample, bytes(frame)) if with_frames else sample)
+            out.append((sample, frame) if with_frames else sample)
         return out
+
+    def _generic(self, datagram, start, flen, magic, hlen, plen, msgid, sysid, compid, incompat,
+                 with_frames):
+        """Checks 2-7 of one framed message the generic way; the item, or None (counted)."""
+        drops = self.drops
+        msgtype = _m.mavlink_map.get(msgid)
+        if msgtype is None:
+            drops[DROP_UNKNOWN_ID] += 1
+            return None
+        if not self.allow.allows(msgid, sysid, compid):
+            drops[DROP_SOURCE] += 1
+            return None
+        if msgid not in self.wanted:
+            self.ignored += 1
+            return None
+        frame = datagram[start:start + flen]
+        crc_end = hlen + plen
+        crc = CRC.unpack_from(frame, crc_end)[0]
+        if crc16(frame, crc_end, msgtype.crc_extra) != crc:
+            drops[DROP_BAD_CRC] += 1
+            return None
+        if self.verifier is not None:
+            why = self.verifier.check(frame, magic == V2_MAGIC, incompat, msgid, sysid, compid,
+                                      hlen, plen)
+            if why is not None:
+                drops[why] += 1
+                return None
+        if plen > msgtype.unpacker.size:
+            # pymavlink would silently cut a long payload
+            drops[DROP_BAD_LENGTH] += 1
+            return None
+        try:
+            msg = _payload_to_message(msgtype, frame, hlen, plen)
+        except Exception:  # struct.error, UnicodeError, a constructor's TypeError ...
+            drops[DROP_DECODE] += 1
+            return None
+        try:
+            sample = CONVERTERS[msgid](sysid, compid, msg)
+        except InvalidField:
+            drops[DROP_FIELD] += 1
+            return None
+        except Exception:
+            drops[DROP_DECODE] += 1
+            return None
+        tfield = _TIMED.get(msgid)
+        if tfield is not None and not self._time_ok(sysid, compid, msgid,
+                                                    getattr(sample, tfield)):
+            drops[DROP_TIME] += 1
+            return None
+        if magic == V1_MAGIC:
+            self.mavlink1 += 1
+        self.accepted += 1
+        return (sample, frame) if with_frames else sample
 
     def _time_ok(self, sysid, compid, msgid, t) -> bool:
         key = (sysid, compid, msgid)
         last = self._last_time.get(key)
         if last is None or t >= last:
             self._last_time[key] = t
-            self._backwards.pop(key, None)
+            if self._backwards:
+                self._backwards.pop(key, None)
             return True
         # a restarted source sends a new clock that runs forward again: only a run of
         # backwards stamps that increase among themselves counts towards a re-base (stray old

@@ -2,35 +2,64 @@
 
 No sockets, no clock. Non-finite floats and out-of-range normalised torques are refused with
 :class:`CodecError` so they never leave. The per-tick messages (HIGHRES_IMU, ATTITUDE,
-ATTITUDE_QUATERNION, ACTUATOR_CONTROL_TARGET, SET_ACTUATOR_CONTROL_TARGET) are framed here
-directly (:mod:`mavaug.mavlink.framing`), byte for byte what pymavlink's ``pack`` writes; the
-others go through pymavlink's message objects. With a signer
-(:class:`mavaug.mavlink.signing.Signer`) every frame is signed.
+ATTITUDE_QUATERNION, ACTUATOR_CONTROL_TARGET, SERVO_OUTPUT_RAW, SET_ACTUATOR_CONTROL_TARGET,
+and the telemetry's DEBUG_VECT and NAMED_VALUE_FLOAT) are framed here directly
+(:mod:`mavaug.mavlink.framing`: pymavlink's own payload struct, a precomputed header and CRC
+seed), byte for byte what pymavlink's ``pack`` writes; the others go through pymavlink's
+message objects. With a signer (:class:`mavaug.mavlink.signing.Signer`) every frame is signed.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from mavaug.mavlink import mavlink2 as _m
-from mavaug.mavlink.framing import CRC, HEADER_V2, V2_MAGIC, crc16
+from mavaug.mavlink.framing import CRC, crc16_seeded
 from mavaug.mavlink.identities import PLANT
+
+_isfinite = math.isfinite
 
 
 class CodecError(ValueError):
     """A value cannot be encoded (non-finite, out of range, too long)."""
 
 
-_MT_IMU = _m.mavlink_map[_m.MAVLINK_MSG_ID_HIGHRES_IMU]
-_MT_ATT = _m.mavlink_map[_m.MAVLINK_MSG_ID_ATTITUDE]
-_MT_ATTQ = _m.mavlink_map[_m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION]
-_MT_ACT = _m.mavlink_map[_m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET]
-_MT_SET_ACT = _m.mavlink_map[_m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET]
+class _Hot(NamedTuple):
+    """What framing one message type needs, precomputed: pymavlink's payload struct's ``pack``,
+    the header's message id bytes (low 16 bits, high 8), and the CRC seed as one byte."""
+
+    pack: object
+    id_lo: int
+    id_hi: int
+    extra: bytes
+    crc_extra: int
+
+
+def _hot(msgid: int) -> _Hot:
+    mt = _m.mavlink_map[msgid]
+    return _Hot(mt.unpacker.pack, msgid & 0xFFFF, msgid >> 16, bytes((mt.crc_extra,)),
+                mt.crc_extra)
+
+
+_MT_IMU = _hot(_m.MAVLINK_MSG_ID_HIGHRES_IMU)
+_MT_ATT = _hot(_m.MAVLINK_MSG_ID_ATTITUDE)
+_MT_ATTQ = _hot(_m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION)
+_MT_ACT = _hot(_m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET)
+_MT_SET_ACT = _hot(_m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET)
+_MT_SERVO = _hot(_m.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW)
+_MT_DEBUG_VECT = _hot(_m.MAVLINK_MSG_ID_DEBUG_VECT)
+_MT_NVF = _hot(_m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT)
+# the MAVLink 2 header after the magic byte: len, incompat, compat, seq, sysid, compid, msgid
+_HEADER9 = __import__("struct").Struct("<BBBBBBHB")
+_pack_header9 = _HEADER9.pack
+_pack_crc = CRC.pack
+_NO_SERVOS_9_16 = (0,) * 8
 
 
 def _check(*xs):
     for x in xs:
-        if not math.isfinite(x):
+        if not _isfinite(x):
             raise CodecError(f"refusing to encode a non-finite value {x!r}")
 
 
@@ -56,20 +85,21 @@ class Encoder:
             b = self.signer.sign(b, msg.crc_extra)
         return b
 
-    def _frame(self, mt, *wire_values) -> bytes:
-        """One frame from the wire-ordered field values of message type ``mt``: the same bytes as
-        pymavlink's ``pack`` (MAVLink 2 trailing-zero truncation, CRC with crc_extra), faster."""
-        payload = mt.unpacker.pack(*wire_values)
+    def _frame(self, hot: _Hot, *wire_values) -> bytes:
+        """One frame from the wire-ordered field values of a precomputed message type: the same
+        bytes as pymavlink's ``pack`` (MAVLink 2 trailing-zero truncation, CRC with crc_extra),
+        in a few C calls."""
+        payload = hot.pack(*wire_values)
         p = payload.rstrip(b"\x00") or payload[:1]
         mav = self._mav
-        msgid = mt.id
-        body = HEADER_V2.pack(V2_MAGIC, len(p), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
-                        msgid & 0xFFFF, msgid >> 16) + p
-        mav.seq = (mav.seq + 1) & 0xFF
+        seq = mav.seq
+        body = _pack_header9(len(p), 0, 0, seq, self.sysid, self.compid, hot.id_lo,
+                             hot.id_hi) + p
+        mav.seq = (seq + 1) & 0xFF
         self.frames += 1
-        frame = body + CRC.pack(crc16(body, len(body), mt.crc_extra))
+        frame = b"\xfd" + body + _pack_crc(crc16_seeded(body + hot.extra))
         if self.signer is not None:
-            frame = self.signer.sign(frame, mt.crc_extra)
+            frame = self.signer.sign(frame, hot.crc_extra)
         return frame
 
     # -- both ends
@@ -114,33 +144,46 @@ class Encoder:
         return self.pack(_m.MAVLink_param_request_list_message(target[0], target[1]))
 
     # -- plant
+    # The per-tick methods check finiteness with one isfinite of the sum (finite values sum to a
+    # finite number unless it overflows, and a NaN or an inf makes the sum non-finite); only a
+    # non-finite sum looks at each value, so the error and the refusal are those of _check.
     def highres_imu(self, time_usec: int, gyro_rad_s, accel_m_s2) -> bytes:
-        _check(*gyro_rad_s, *accel_m_s2)
-        a, g = accel_m_s2, gyro_rad_s
-        return self._frame(_MT_IMU, time_usec, a[0], a[1], a[2], g[0], g[1], g[2],
+        """HIGHRES_IMU: gyro (rad/s) and accel (m/s^2) of the tick at ``time_usec`` (us)."""
+        g0, g1, g2 = gyro_rad_s
+        a0, a1, a2 = accel_m_s2
+        if not _isfinite(g0 + g1 + g2 + a0 + a1 + a2):
+            _check(g0, g1, g2, a0, a1, a2)
+        return self._frame(_MT_IMU, time_usec, a0, a1, a2, g0, g1, g2,
                            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0b111111, 0)
 
     def attitude(self, time_boot_ms: int, euler_rad, rates_rad_s) -> bytes:
-        _check(*euler_rad, *rates_rad_s)
-        e, r = euler_rad, rates_rad_s
-        return self._frame(_MT_ATT, time_boot_ms & 0xFFFFFFFF, e[0], e[1], e[2], r[0], r[1], r[2])
+        """ATTITUDE: Euler angles (rad) and body rates (rad/s) at ``time_boot_ms`` (ms)."""
+        e0, e1, e2 = euler_rad
+        r0, r1, r2 = rates_rad_s
+        if not _isfinite(e0 + e1 + e2 + r0 + r1 + r2):
+            _check(e0, e1, e2, r0, r1, r2)
+        return self._frame(_MT_ATT, time_boot_ms & 0xFFFFFFFF, e0, e1, e2, r0, r1, r2)
 
     def attitude_quaternion(self, time_boot_ms: int, q_wxyz, rates_rad_s) -> bytes:
-        _check(*q_wxyz, *rates_rad_s)
-        q, r = q_wxyz, rates_rad_s
-        return self._frame(_MT_ATTQ, time_boot_ms & 0xFFFFFFFF, q[0], q[1], q[2], q[3],
-                           r[0], r[1], r[2], 0.0, 0.0, 0.0, 0.0)
+        """ATTITUDE_QUATERNION: q (w, x, y, z) and body rates (rad/s) at ``time_boot_ms``."""
+        q0, q1, q2, q3 = q_wxyz
+        r0, r1, r2 = rates_rad_s
+        if not _isfinite(q0 + q1 + q2 + q3 + r0 + r1 + r2):
+            _check(q0, q1, q2, q3, r0, r1, r2)
+        return self._frame(_MT_ATTQ, time_boot_ms & 0xFFFFFFFF, q0, q1, q2, q3,
+                           r0, r1, r2, 0.0, 0.0, 0.0, 0.0)
 
     def actuator_control_target(self, time_usec: int, torque_norm, thrust_norm: float = 0.0,
                                 applied: int = 0, applied_norm=(0.0, 0.0, 0.0)) -> bytes:
         """u_b normalised in controls[0..2], the collective in controls[3]; with ``applied``
         (APPLIED_COMPANION or APPLIED_DROPPED, in controls[7]) the augmentation applied over the
         previous tick, normalised, in controls[4..6] (see messages.ActuatorTarget)."""
-        a = applied_norm
-        _check(*torque_norm, thrust_norm, *a)
-        c = torque_norm
-        return self._frame(_MT_ACT, time_usec, c[0], c[1], c[2], thrust_norm,
-                           a[0], a[1], a[2], float(applied), 0)
+        c0, c1, c2 = torque_norm
+        a0, a1, a2 = applied_norm
+        if not _isfinite(c0 + c1 + c2 + thrust_norm + a0 + a1 + a2):
+            _check(c0, c1, c2, thrust_norm, a0, a1, a2)
+        return self._frame(_MT_ACT, time_usec, c0, c1, c2, thrust_norm,
+                           a0, a1, a2, float(applied), 0)
 
     def sys_status(self, load_permille: int = 0, drop_rate_comm: int = 0, errors_comm: int = 0,
                    errors_count=(0, 0, 0, 0)) -> bytes:
@@ -155,25 +198,28 @@ class Encoder:
 
     def servo_output_raw(self, time_usec: int, pwm_us) -> bytes:
         p = [int(min(max(x, 0), 0xFFFF)) for x in pwm_us] + [0] * (8 - len(pwm_us))
-        return self.pack(_m.MAVLink_servo_output_raw_message(time_usec & 0xFFFFFFFF, 0, *p[:8]))
+        return self._frame(_MT_SERVO, time_usec & 0xFFFFFFFF, *p[:8], 0, *_NO_SERVOS_9_16)
 
     # -- companion
     def set_actuator_control_target(self, time_usec: int, torque_norm, target=PLANT,
                                     transition: bool = False) -> bytes:
         """u_a normalised in controls[0..2]; controls[7] = 1 while it is in a transition."""
-        c = torque_norm
-        _check(*c)
-        if not (-1.0 <= c[0] <= 1.0 and -1.0 <= c[1] <= 1.0 and -1.0 <= c[2] <= 1.0):
-            raise CodecError(f"normalised torque {tuple(c)!r} outside [-1, 1]")
-        return self._frame(_MT_SET_ACT, time_usec, c[0], c[1], c[2], 0.0, 0.0, 0.0, 0.0,
+        c0, c1, c2 = torque_norm
+        if not (-1.0 <= c0 <= 1.0 and -1.0 <= c1 <= 1.0 and -1.0 <= c2 <= 1.0):
+            _check(c0, c1, c2)   # NaN fails the range test too: say which it is
+            raise CodecError(f"normalised torque {tuple(torque_norm)!r} outside [-1, 1]")
+        return self._frame(_MT_SET_ACT, time_usec, c0, c1, c2, 0.0, 0.0, 0.0, 0.0,
                            1.0 if transition else 0.0, 0, target[0], target[1])
 
     def debug_vect(self, name: str, time_usec: int, xyz) -> bytes:
-        _check(*xyz)
-        return self.pack(_m.MAVLink_debug_vect_message(name.encode("ascii")[:10], time_usec,
-                                                       xyz[0], xyz[1], xyz[2]))
+        """DEBUG_VECT ``name`` (ASCII, cut at 10 characters) of x, y, z at ``time_usec``."""
+        x, y, z = xyz
+        if not _isfinite(x + y + z):
+            _check(x, y, z)
+        return self._frame(_MT_DEBUG_VECT, time_usec, x, y, z, name.encode("ascii")[:10])
 
     def named_value_float(self, time_boot_ms: int, name: str, value: float) -> bytes:
-        _check(value)
-        return self.pack(_m.MAVLink_named_value_float_message(time_boot_ms & 0xFFFFFFFF,
-                                                              name.encode("ascii")[:10], value))
+        """NAMED_VALUE_FLOAT ``name`` (ASCII, cut at 10 characters) at ``time_boot_ms``."""
+        if not _isfinite(value):
+            _check(value)
+        return self._frame(_MT_NVF, time_boot_ms & 0xFFFFFFFF, value, name.encode("ascii")[:10])

@@ -11,7 +11,8 @@ The CRC is CRC-16/MCRF4XX over everything after the magic byte up to the CRC, th
 byte: the message's ``crc_extra``, which pymavlink's dialect carries per message type
 (``mavlink_map[msgid].crc_extra``, the seed derived from the message definition). The
 decoder and the encoder share these definitions; :mod:`mavaug.mavlink.signing` uses
-:func:`crc16` to redo the CRC of a frame it signs.
+:func:`crc16` to redo the CRC of a frame it signs. :func:`crc16_seeded` is the per-tick form:
+one call over bytes that already end with the ``crc_extra`` byte.
 """
 
 from __future__ import annotations
@@ -56,3 +57,30 @@ def crc16(frame, crc_end: int, crc_extra: int) -> int:
     c = _m.x25crc(bytes(mv))
     c.accumulate(bytes((crc_extra,)))
     return c.crc
+
+
+def _crc_table() -> tuple:
+    """CRC-16/MCRF4XX (reflected polynomial 0x8408) of each byte value, for the fallback."""
+    out = []
+    for b in range(256):
+        c = b
+        for _ in range(8):
+            c = (c >> 1) ^ 0x8408 if c & 1 else c >> 1
+        out.append(c)
+    return tuple(out)
+
+
+def _crc16_table(data) -> int:
+    """CRC-16/MCRF4XX of ``data`` by table, when pymavlink has no fastcrc."""
+    tab = _CRC_TABLE
+    c = 0xFFFF
+    for b in data:
+        c = (c >> 8) ^ tab[(c ^ b) & 0xFF]
+    return c
+
+
+_CRC_TABLE = _crc_table()
+
+#: ``crc16_seeded(data) -> int``: MAVLink's CRC of ``data`` = everything after the magic byte up
+#: to the CRC, followed by the one ``crc_extra`` byte (fastcrc's C function when pymavlink has it)
+crc16_seeded = _m.mcrf4xx if _m.mcrf4xx is not None else _crc16_table
