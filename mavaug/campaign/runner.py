@@ -18,6 +18,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import time
@@ -118,8 +119,8 @@ def prepare(spec: CampaignSpec, out_dir: Path, resume: bool, batch: int) -> tupl
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     man = store.read_manifest(out_dir)
-    want = {"spec": spec.as_dict(), "episodes": spec.campaign.episodes,
-            "laws": list(spec.laws)}
+    want = json.loads(json.dumps({"spec": spec.as_dict(), "episodes": spec.campaign.episodes,
+                                  "laws": list(spec.laws)}))   # as the manifest reads back
     if man is None:
         if store.done_batches(out_dir):
             raise CampaignError(f"{out_dir}: holds partitions but no {store.MANIFEST}; "
@@ -138,7 +139,7 @@ def prepare(spec: CampaignSpec, out_dir: Path, resume: bool, batch: int) -> tupl
 
 
 def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
-                 scheduler: str | None = None, resume: bool = False, core: str = "batch",
+                 scheduler: str | None = None, resume: bool = False, core: str = "scalar",
                  info: Callable[[str], None] = print,
                  progress: Callable[[int, int, float], None] | None = None) -> Cost:
     """Run ``spec`` into ``out_dir`` on Dask; return its :class:`Cost`.
