@@ -1,4 +1,4 @@
-"""``sitl-plant``: the bundled SITL multirotor as a MAVLink vehicle over UDP.
+"""``sitl-plant``: the bundled SITL multirotor as a MAVLink vehicle over UDP, TCP or a serial line.
 
     sitl-plant [--config F] [--scenario F] [--out URL ...] [--lockstep | --realtime]
                [--duration S] [--log F.tlog] [--csv F.csv] [--wait-companion S]
@@ -6,7 +6,10 @@
 
 Defaults follow PX4's habit: ``--out udpout:127.0.0.1:14540`` (companion) and
 ``--out udpout:127.0.0.1:14550`` (ground station). ``--out udp:HOST:PORT`` binds a port and
-answers whoever is heard there (handy for ``mavaug inject ... udpout:HOST:PORT``). The wire
+answers whoever is heard there (handy for ``mavaug inject ... udpout:HOST:PORT``).
+``--out tcpin:127.0.0.1:5760`` listens for TCP clients; ``--out pty:921600`` makes a
+pseudo-terminal pair, prints the device the companion opens as its serial port, and paces the
+vehicle's writes to 921600 baud (docs/INTEGRATION.md, Links). The wire
 contract and the parameter names are in :mod:`sitl_plant.endpoint`.
 
 Bad input ends in one line on stderr and exit status 2 before the vehicle starts: a float option
@@ -33,7 +36,9 @@ DEFAULT_OUTS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 @click.option("--scenario", "scenario_name",
               help="Scenario name in configs/ or TOML path (reference and timed events).")
 @click.option("--out", "outs", multiple=True, metavar="URL",
-              help="udpout:HOST:PORT or udp:HOST:PORT; repeatable. "
+              help="udpout:HOST:PORT, udp:HOST:PORT, tcpin:[HOST:]PORT (listen), tcp:HOST:PORT, "
+                   "serial:DEVICE[:BAUD], or pty:[BAUD] (a pseudo-terminal, writes paced to "
+                   "BAUD/10 bytes/s, default 921600; its device is printed); repeatable. "
                    f"Default: {' '.join(DEFAULT_OUTS)}.")
 @click.option("--lockstep/--realtime", default=False,
               help="Lockstep: the plant owns time and waits for the companion's u_a each tick "
@@ -104,7 +109,13 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
         for url in outs or DEFAULT_OUTS:
             links.append(open_link(url))
     except LinkError as exc:
+        for ln in links:
+            ln.close()
         fail(str(exc))
+    for ln in links:  # even with --quiet: the companion needs the device to open
+        if ln.endpoint.scheme == "pty":
+            click.echo(f"sitl-plant: pty {ln.slave_path} ({ln.baud} baud): connect with "
+                       f"serial:{ln.slave_path}:{ln.baud}", err=True)
     tlog = csv = None
 
     def log_failed(msg):  # even with --quiet: the run goes on without that log

@@ -2,10 +2,12 @@
 
 A thin runner around one :class:`sitl_plant.session.PlantSession`, which holds the whole wire
 behaviour (what is published, accepted, routed, the parameters, the choice of u_a; see its
-module). This module owns what the session must not: the sockets (one
-:class:`~mavaug.mavlink.link.UdpLink` per ``--out``, waited on with a
-:class:`~mavaug.mavlink.link.Poller`), the .tlog and the per-tick CSV, the signal handlers, the
-optional ESC bus, and the clock. There are two clocks around the same session:
+module). This module owns what the session must not: the links (one per ``--out``: a
+:class:`~mavaug.mavlink.link.UdpLink` or a TCP, serial or pty stream link, all waited on with
+one :class:`~mavaug.mavlink.link.Poller`), the .tlog (every frame sent, relayed ones too, and
+every whole frame with a good CRC received from a source the gate admits, decoded or not),
+the per-tick CSV, the signal handlers, the optional ESC bus, and the clock. There are two
+clocks around the same session:
 
 Lockstep (:class:`LockstepClock`): the plant owns time. After tick k is published, if the
 companion is live, the clock waits up to ``lockstep_timeout_s`` (wall) for the
@@ -29,6 +31,8 @@ import sys
 
 from mavaug.mavlink.gate import SourceGate
 from mavaug.mavlink.link import Poller, monotonic
+from mavaug.mavlink.link_budget import TelemetryBudget
+from mavaug.mavlink.stream import split_frames
 from mavaug.mavlink.tlog import log_status
 from sitl_plant.session import (EVERYONE, GROUND_SYSIDS, TICK_COLUMNS, EndpointConfig,
                                 EndpointStats, Others, PlantSession)
@@ -115,7 +119,8 @@ class PlantEndpoint:
     config : EndpointConfig
         Mode and timeouts.
     tlog : mavaug.mavlink.tlog.TlogWriter, optional
-        Every frame sent and every valid frame received.
+        Every frame sent (relayed ones too) and every whole frame with a good CRC received,
+        decoded or not.
     csv : mavaug.mavlink.tlog.CsvWriter, optional
         One row per tick (:data:`CSV_COLUMNS`): the same signals as the in-process engine records
         (the true attitude at t_k, before the step), plus whether a u_a was applied and the
@@ -148,6 +153,9 @@ class PlantEndpoint:
         self.cfg = self.session.cfg
         self.stats = self.session.stats
         self.poller = Poller(self.links)
+        #: links with a capacity (serial, pty): the telemetry that does not fit is sent less
+        self.budgets = {ln: TelemetryBudget(ln.capacity_bytes_s) for ln in self.links
+                        if getattr(ln, "capacity_bytes_s", None)}
         #: sources that send nothing but garbage are turned away before the decoder
         self.gate = SourceGate()
         self._stop = False
@@ -179,8 +187,10 @@ class PlantEndpoint:
         for to, frames, relayed in sends:
             data = b"".join(frames)
             if to is EVERYONE:
+                budgets = self.budgets
                 for ln in self.links:
-                    ln.send(data, now)
+                    b = budgets.get(ln) if budgets else None
+                    ln.send(data if b is None else b"".join(b.select(frames, now)), now)
             elif type(to) is Others:
                 from_link, from_addr = to.peer
                 for ln in self.links:
@@ -189,12 +199,13 @@ class PlantEndpoint:
                             continue
                         ln.sendto(data, a)
                         self.stats.forwarded += 1
-                continue
             else:
                 to[0].sendto(data, to[1])
+                if self.budgets and to[0] in self.budgets:
+                    self.budgets[to[0]].charge(len(data), now)
                 if relayed:
                     self.stats.forwarded += 1
-            if not relayed and tlog is not None:
+            if tlog is not None:
                 tlog.write_many(frames)
 
     def _drain(self, links=None, until_echo: bool = False, deadline: float | None = None) -> None:
@@ -227,6 +238,8 @@ class PlantEndpoint:
         if not gate.admit(addr, now):
             return
         seen = _good_frames(dec)
+        if self.tlog is not None:  # a complete record: decoded or not
+            self.tlog.write_many(split_frames(data))
         items = s.decode(data)
         gate.report(addr, _good_frames(dec) != seen, now)
         if not items:
@@ -236,8 +249,6 @@ class PlantEndpoint:
             link.sendto(hello, addr)
             if self.tlog is not None:
                 self.tlog.write_many([hello])
-        if self.tlog is not None:
-            self.tlog.write_many([f for _, f in items])
         sends = s.on_samples((link, addr), items, now)
         if sends:
             self._execute(sends, now)
@@ -324,4 +335,7 @@ class PlantEndpoint:
                 f" ticks; lockstep misses {s.lockstep_misses}; u_a timeouts {s.ua_timeout_ticks}; "
                 f"late u_a {s.late_u_a}; overruns {s.overruns}; PARAM_SET {s.param_sets} "
                 f"(rejected {s.param_rejected}); drops: {drops}"
-                + (f"; {lst}" if (lst := log_status(self.tlog, self.csv)) else ""))
+                + (f"; {lst}" if (lst := log_status(self.tlog, self.csv)) else "")
+                + "".join(f"; {ln.url}: {ln.rate_text()}"
+                          + (f", sent {b.text()}" if (b := self.budgets.get(ln)) else "")
+                          for ln in self.links if hasattr(ln, "rate_text")))

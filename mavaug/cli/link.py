@@ -74,17 +74,22 @@ def _load_config(config_path, law: str, law_file_path):
               show_default=True, help="Exit (status 3) once no tick has come from the vehicle "
               "for this many seconds.")
 @click.option("--quiet", is_flag=True, help="No status lines.")
+@click.option("--baud", type=T.IntRange(1200, 20_000_000), default=None,
+              help="A serial link's baud when URL is a plain device path (default 921600).")
 @signing_opt
 @click.option("--can", "can_spec", metavar="IFACE[:CHANNEL]",
               help="Also listen to the ESCs' DroneCAN esc.Status on this python-can interface "
                    "(virtual, udp_multicast, socketcan) and estimate each motor's d_hat.")
 def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, duration_s,
-                disengaged, hb_timeout_s, status_period, vehicle_timeout_s, quiet, can_spec):
-    """Run the adaptive augmentation against the vehicle at URL (udp:HOST:PORT binds and answers
-    the vehicle; udpout:HOST:PORT sends to it)."""
+                disengaged, hb_timeout_s, status_period, vehicle_timeout_s, quiet, baud,
+                can_spec):
+    """Run the adaptive augmentation against the vehicle at URL: udp:HOST:PORT binds and
+    answers the vehicle; udpout:HOST:PORT sends to it; tcp:HOST:PORT connects (and
+    reconnects); tcpin:[HOST:]PORT listens; serial:DEVICE[:BAUD] or a device path with
+    --baud opens a serial port (docs/INTEGRATION.md, Links)."""
     from mavaug.companion import Companion, Interrupted, VehicleNotFound
     from mavaug.mavlink import codec as C
-    from mavaug.mavlink.link import LinkError, UdpLink
+    from mavaug.mavlink.link import LinkError, open_link
     from mavaug.mavlink.tlog import LogError
 
     vehicle, lf = _load_config(config_path, law, law_file_path)
@@ -92,7 +97,7 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     check_output("--csv", csv_path)
     signing = signing_for(C.COMPANION)
     try:
-        link = UdpLink(url)
+        link = open_link(url, baud=baud)
     except LinkError as exc:
         fail(str(exc))
     esc = None

@@ -26,6 +26,7 @@ from mavaug.config import LawFile, VehicleConfig
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
 from mavaug.mavlink.link import UdpLink, monotonic, monotonic_ns
+from mavaug.mavlink.stream import split_frames
 from mavaug.mavlink.tlog import CsvWriter, TlogWriter, check_writable, log_status
 
 
@@ -42,8 +43,10 @@ class Companion:
 
     Parameters
     ----------
-    link : UdpLink
-        Towards the vehicle (``udp:`` binds and answers the vehicle; ``udpout:`` aims at it).
+    link : UdpLink or a stream link
+        Towards the vehicle (``udp:`` binds and answers the vehicle; ``udpout:`` aims at it;
+        ``tcp:``, ``tcpin:`` and ``serial:`` are the byte-stream links of
+        :func:`mavaug.mavlink.link.open_link`, whose framing drops count with the decoder's).
     law_file : LawFile
         Law and augmenter settings.
     vehicle : VehicleConfig
@@ -52,7 +55,8 @@ class Companion:
     engaged : bool
         Start engaged (ramping in) or not.
     tlog_path, csv_path : str, optional
-        Logs: every frame in and out; one CSV row per tick (flushed every 0.2 s).
+        Logs: every frame in and out, decoded or not (any whole frame with a good CRC); one
+        CSV row per tick (flushed every 0.2 s).
     out : callable(str)
         Where status lines and messages go (default: stdout).
     record : bool
@@ -90,6 +94,8 @@ class Companion:
                                      M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_STATUSTEXT),
                              verifier=signing.verifier if signing else None)
         self.stats = CompanionStats(drops=self.dec.drops)
+        if hasattr(link, "use_drops"):  # a stream link: stream_resync / stream_overflow bytes
+            link.use_drops(self.dec.drops)
         # a log that cannot be written is an error now; one that fails later stops, not control
         self.tlog = TlogWriter(tlog_path, on_error=self._log_failed) if tlog_path else None
         if csv_path:
@@ -130,12 +136,12 @@ class Companion:
                 link.send(data)
             else:
                 link.sendto(data, o.to)
-            if o.log and tlog is not None:
+            if tlog is not None:  # every frame sent (o.log aside: a complete record)
                 tlog.write_many(frames)
 
-    def _log_rx(self, items) -> None:
-        if self.tlog is not None and items:
-            self.tlog.write_many([f for _, f in items])
+    def _log_rx(self, data) -> None:
+        if self.tlog is not None:  # every frame received, decoded or not
+            self.tlog.write_many(split_frames(data))
 
     def _log_failed(self, msg: str) -> None:
         self.out(f"mavaug: {msg}")  # shown even with --quiet: the run goes on without that log
@@ -178,8 +184,8 @@ class Companion:
             got = self.link.recv(min(0.2, end - now))
             if got is None:
                 continue
+            self._log_rx(got[0])
             items = self.dec.decode(got[0], with_frames=True)
-            self._log_rx(items)
             for ev, _ in items:
                 if type(ev) is C.Heartbeat and (ev.sysid, ev.compid) == C.PLANT:
                     addr = got[1]
@@ -217,8 +223,8 @@ class Companion:
             r = self.link.recv(min(0.05, max(0.0, end - now)))
             if r is None:
                 continue
+            self._log_rx(r[0])
             items = self.dec.decode(r[0], with_frames=True)
-            self._log_rx(items)
             for ev, _ in items:
                 if type(ev) is C.ParamValue and (ev.sysid, ev.compid) == C.PLANT:
                     ok = PARAM_PLAUSIBLE.get(ev.param_id)
@@ -273,6 +279,7 @@ class Companion:
         link, dec, st, tlog, csv, rec, esc = (self.link, self.dec, self.stats, self.tlog,
                                               self.csv, self.recorder, self.esc)
         want_log = csv is not None or rec is not None
+        link_rate = getattr(link, "rate_text", None)
         hist = st.latency_hist_us
         poll, receive, notes = ses.poll, ses.receive, ses.notes
         t_start = monotonic()
@@ -298,9 +305,11 @@ class Companion:
             if status is not None:
                 win_lat.sort()
                 if not self.quiet:
-                    self.out(status_line(status, percentile(win_lat, 50), percentile(win_lat, 99),
-                                         self.dec.drops, log_status(self.tlog, self.csv),
-                                         self.esc))
+                    line = status_line(status, percentile(win_lat, 50), percentile(win_lat, 99),
+                                       self.dec.drops, log_status(self.tlog, self.csv), self.esc)
+                    if link_rate is not None:  # a stream link: bytes/s against its capacity
+                        line += "  " + link_rate()
+                    self.out(line)
                 win_lat = []
                 for w in (tlog, csv):
                     if w is not None:
@@ -331,13 +340,9 @@ class Companion:
                 if ahead is not None:
                     t_ahead = monotonic_ns()
                     newer = ahead[1] == ses.info.addr
-            if tlog is None:
-                samples = dec.decode(data)
-            else:
-                items = dec.decode(data, with_frames=True)
-                if items:
-                    tlog.write_many([f for _, f in items])
-                samples = [ev for ev, _ in items]
+            if tlog is not None:
+                tlog.write_many(split_frames(data))
+            samples = dec.decode(data)
             if not samples:
                 continue
             for o in receive(samples, addr, t_rx * 1e-9, newer):
