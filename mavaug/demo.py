@@ -30,8 +30,6 @@ from mavaug.laws import DEFAULT_LAW, OFF_LAW
 from mavaug.mavlink.link import UdpLink
 from sitl_plant.session import TICK_COLUMNS
 
-AXIS_INDEX = {"roll": 0, "pitch": 1, "yaw": 2}
-
 
 class DemoError(RuntimeError):
     """The SITL subprocess failed or the MAVLink run did not complete."""
@@ -130,42 +128,22 @@ def run_over_mavlink(scenario: Scenario, law: str, workdir, timeout_s: float = 1
         raise DemoError(f"the SITL exited with {proc.returncode}: {err.decode(errors='replace')}")
     wall = time.monotonic() - t0
     plant_stats = json.loads(stats_path.read_text())
-    res = rebuild_result(scenario, law, csv_path, comp.recorder)
-    pl = np.genfromtxt(csv_path, delimiter=",", names=True)
-    rows = np.column_stack([pl[c] for c in TICK_COLUMNS])
+    rows = read_rows(csv_path)
+    res = pipe.result_from_rows(scenario, law, rows, comp.recorder)
     return MavlinkRun(res, plant_stats, comp.stats.as_dict(), wall, rows)
 
 
 def rebuild_result(scenario: Scenario, law: str, csv_path, recorder) -> engine.RunResult:
     """An :class:`engine.RunResult` from the SITL's tick CSV and the companion's records."""
+    return pipe.result_from_rows(scenario, law, read_rows(csv_path), recorder)
+
+
+def read_rows(csv_path) -> np.ndarray:
+    """The SITL's per-tick CSV as rows (columns ``sitl_plant.session.TICK_COLUMNS``)."""
     pl = np.genfromtxt(csv_path, delimiter=",", names=True)
     if pl.size == 0:
         raise DemoError(f"{csv_path}: no ticks recorded")
-    t = pl["t_s"]
-    n = len(t)
-
-    def cols(*names):
-        return np.column_stack([pl[c] for c in names])
-
-    est = {}
-    if recorder is not None and recorder.time_usec:
-        idx = np.rint(np.asarray(recorder.time_usec) / (1e6 * (t[1] - t[0]))).astype(int) \
-            if n > 1 else np.zeros(len(recorder.time_usec), int)
-        ok = (idx >= 0) & (idx < n)
-        for name, vals in recorder.estimates.items():
-            arr = np.full((n, 3), np.nan)
-            arr[idx[ok]] = np.asarray(vals, float)[ok]
-            est[name] = arr
-    axis = AXIS_INDEX[scenario.config.reference.axis]
-    return engine.RunResult(
-        scenario=scenario.config.name, law=law, dt_s=float(t[1] - t[0]) if n > 1 else 0.0,
-        axis=axis, t_s=t, euler_rad=cols("roll_rad", "pitch_rad", "yaw_rad"),
-        ref_rad=cols("ref_roll_rad", "ref_pitch_rad", "ref_yaw_rad"),
-        omega_rad_s=cols("p_rad_s", "q_rad_s", "r_rad_s"),
-        u_b_nm=cols("u_b_roll_nm", "u_b_pitch_nm", "u_b_yaw_nm"),
-        u_a_nm=cols("u_a_roll_nm", "u_a_pitch_nm", "u_a_yaw_nm"),
-        u_cmd_nm=cols("u_cmd_roll_nm", "u_cmd_pitch_nm", "u_cmd_yaw_nm"),
-        estimates=est)
+    return np.column_stack([np.atleast_1d(pl[c]) for c in TICK_COLUMNS])
 
 
 def _rel(a: float, b: float) -> float:

@@ -39,8 +39,8 @@ class PipeRun:
     Attributes
     ----------
     result : mavaug.engine.RunResult
-        Built from the vehicle's per-tick rows, as :func:`mavaug.demo.rebuild_result` builds it
-        from the SITL's CSV, with the companion's estimates.
+        Built from the vehicle's per-tick rows by :func:`result_from_rows` (as ``mavaug demo``
+        builds it from the SITL's CSV), with the companion's estimates.
     rows : numpy.ndarray
         The vehicle's per-tick rows, columns ``TICK_COLUMNS`` (the SITL's ``--csv``).
     datagrams : int
@@ -102,27 +102,34 @@ def fly_over_pipe(scenario: Scenario, law: str, duration_s: float | None = None)
         to_vehicle(cs.poll(now_s), now_s)
         rows.append(ps.end_tick(now_s, with_row=True).row)
     table = np.array(rows, dtype=float)
-    return PipeRun(_result(scenario, law, table, recorder, plant.dt_s), table, counted[0])
+    return PipeRun(result_from_rows(scenario, law, table, recorder), table, counted[0])
 
 
-def _result(scenario: Scenario, law: str, table: np.ndarray, recorder: Recorder,
-            dt_s: float) -> engine.RunResult:
+def result_from_rows(scenario: Scenario, law: str, rows: np.ndarray,
+                     recorder: Recorder | None) -> engine.RunResult:
+    """An :class:`engine.RunResult` from the vehicle's per-tick rows (columns
+    ``TICK_COLUMNS``, as the SITL's --csv writes them) and the companion's records (its
+    estimates; None: none)."""
     col = {name: i for i, name in enumerate(TICK_COLUMNS)}
 
     def cols(*names):
-        return np.column_stack([table[:, col[c]] for c in names])
+        return np.column_stack([rows[:, col[c]] for c in names])
 
-    n = len(table)
+    t = rows[:, col["t_s"]]
+    n = len(t)
+    dt_s = float(t[1] - t[0]) if n > 1 else 0.0
     est = {}
-    idx = np.rint(np.asarray(recorder.time_usec, float) / (1e6 * dt_s)).astype(int)
-    ok = (idx >= 0) & (idx < n)
-    for name, vals in recorder.estimates.items():
-        arr = np.full((n, 3), np.nan)
-        arr[idx[ok]] = np.asarray(vals, float)[ok]
-        est[name] = arr
-    axis = {"roll": 0, "pitch": 1, "yaw": 2}[scenario.config.reference.axis]
+    if recorder is not None and recorder.time_usec:
+        idx = np.rint(np.asarray(recorder.time_usec) / (1e6 * dt_s)).astype(int) \
+            if n > 1 else np.zeros(len(recorder.time_usec), int)
+        ok = (idx >= 0) & (idx < n)
+        for name, vals in recorder.estimates.items():
+            arr = np.full((n, 3), np.nan)
+            arr[idx[ok]] = np.asarray(vals, float)[ok]
+            est[name] = arr
+    axis = engine.AXIS_INDEX[scenario.config.reference.axis]
     return engine.RunResult(
-        scenario=scenario.config.name, law=law, dt_s=dt_s, axis=axis, t_s=table[:, col["t_s"]],
+        scenario=scenario.config.name, law=law, dt_s=dt_s, axis=axis, t_s=t,
         euler_rad=cols("roll_rad", "pitch_rad", "yaw_rad"),
         ref_rad=cols("ref_roll_rad", "ref_pitch_rad", "ref_yaw_rad"),
         omega_rad_s=cols("p_rad_s", "q_rad_s", "r_rad_s"),
