@@ -51,8 +51,10 @@ def experiment_table(title: str, e: dict, paper: dict) -> str:
 
 
 def margin_table(t: dict) -> str:
+    """Table 3: each margin is the smallest unstable extra delay, a whole number of physics
+    steps (mavaug/analysis/delay_margin.py)."""
     p = t["paper"]
-    return "\n".join([
+    lines = [
         "Table 3 - time-delay margin [s]          ours      paper",
         f"  L1, nominal case                    {t['l1_nominal_case_s']:7.4f}   "
         f"{p['l1_nominal_case_s']:6.3f}",
@@ -63,16 +65,32 @@ def margin_table(t: dict) -> str:
         f"{t['baseline_min_phase_margin_case_s']:7.4f}      -",
         f"  MRAC, nominal case                  {t['mrac_nominal_case_s']:7.4f}      -",
         f"  L1 / baseline                       {t['l1_over_baseline']:7.3f}   "
-        f"{p['l1_nominal_case_s'] / p['baseline_s']:6.3f}"])
+        f"{p['l1_nominal_case_s'] / p['baseline_s']:6.3f}"]
+    if "resolution_s" in t:
+        lines.append(f"  (resolution {t['resolution_s'] * 1e3:g} ms: the plant's physics step)")
+    return "\n".join(lines)
 
 
 def sweep_table(rows: list[dict]) -> str:
-    out = ["K sweep (L1 on paper-load): K [1/s]  delay margin [s]  reaction [s]  max err [deg]  "
-           "avg err [deg]"]
+    """K against the delay margin, the indicators and the L1 certificate (small-gain form with
+    C(s) alone, with the actuator in the loop, and that at the lower bound of lambda; Eq. 28)."""
+    yn = {True: "yes", False: "no"}
+    out = ["K sweep (L1 on paper-load): delay margin [s] (stable at), indicators, L1 certificate",
+           f"  {'K [1/s]':>8s}  {'margin':>7s} {'(stable)':>8s}  {'react [s]':>9s}  "
+           f"{'max [deg]':>9s}  {'avg [deg]':>9s}  {'||.||C':>6s} {'+act':>6s} {'+lam_lo':>7s} "
+           f"{'holds':>5s}  {'Eq.28':>5s}"]
     for r in rows:
-        out.append(f"  {r['k_filter_1_s']:8.1f}  {r['delay_margin_s']:16.4f}  "
-                   f"{r['reaction_s']:12.3f}  "
-                   f"{r['max_error_deg']:13.3f}  {r['avg_error_deg']:13.3f}")
+        cert = ""
+        if "cert_small_gain" in r:
+            cert = (f"  {r['cert_small_gain']:6.3f} {r['cert_small_gain_actuator']:6.3f} "
+                    f"{r['cert_small_gain_actuator_lam_lo']:7.3f} "
+                    f"{yn[bool(r['cert_small_gain_holds'])]:>5s}  "
+                    f"{yn[bool(r['cert_eq28_holds'])]:>5s}")
+        stable = r.get("delay_stable_s")
+        stable = f"({stable:.4f})" if isinstance(stable, float) else ""
+        out.append(f"  {r['k_filter_1_s']:8.1f}  {r['delay_margin_s']:7.4f} {stable:>8s}  "
+                   f"{r['reaction_s']:9.3f}  {r['max_error_deg']:9.3f}  "
+                   f"{r['avg_error_deg']:9.3f}{cert}")
     return "\n".join(out)
 
 

@@ -12,6 +12,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 from mavaug import engine, metrics
+from mavaug.analysis.certificate import certify
 from mavaug.analysis.delay_margin import delay_margin
 from mavaug.analysis.linear import min_phase_margin_vehicle
 from mavaug.config import LawFile, Scenario, law_for, load_scenario
@@ -129,6 +130,7 @@ def _margin_job(args):
 
 
 def _sweep_job(args):
+    """One row of the K sweep: indicators, the delay margin and the L1 certificate at K."""
     name, k = args
     sc = load_scenario(name)
     lf = with_k(law_for("l1", sc), k)
@@ -138,7 +140,10 @@ def _sweep_job(args):
     c = sc.config
     row = metrics.indicators(r.t_s, r.theta_rad, des.theta_rad, c.disturbance_t_s, c.window_s)
     dm = delay_margin(sc, lf)
-    return {"k_filter_1_s": k, "delay_margin_s": dm.margin_s, **row.as_dict()}
+    cert = certify(lf.law, sc.nominal, k).as_dict()     # the law's nominal model
+    return {"k_filter_1_s": k, "delay_margin_s": dm.margin_s,
+            "delay_stable_s": dm.stable_s, **row.as_dict(),
+            **{f"cert_{key}": v for key, v in cert.items() if key != "k_filter_1_s"}}
 
 
 def _pool_map(fn, jobs, workers, progress=None):
@@ -172,7 +177,8 @@ def delay_margins(name: str, workers: int = 2, progress=None) -> dict:
 
 def k_sweep(name: str, ks=(2.0, 5.0, 10.0, 20.0, 40.0, 80.0), workers: int = 2,
             progress=None) -> list[dict]:
-    """K against delay margin, peak error and average error (the paper's knob)."""
+    """K against delay margin, peak error, average error and the L1 certificate (the paper's
+    knob): one row per K (:func:`_sweep_job`)."""
     return _pool_map(_sweep_job, [(name, k) for k in ks], workers, progress)
 
 

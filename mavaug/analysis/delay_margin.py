@@ -1,28 +1,42 @@
 """Time-delay margin by bisection on an extra input delay injected at the plant.
 
-The instability test (stated, and checked against slow bounded transients in the tests):
-a run with extra delay tau is **unstable** when either
+Resolution: the plant applies its input delay (the vehicle's own plus the extra one) as a FIFO
+of whole physics steps, the total rounded to the nearest step (``sitl_plant/sim.py``). A delay
+between two steps is therefore one of them, and the bisection runs on whole physics steps: the
+margin is reported at that resolution (``tol_s``, 0.5 ms at 2 kHz), the smallest unstable
+multiple of the step with the largest stable one beside it.
+
+The instability test judges growth, not residual amplitude. A run with extra delay tau is
+**unstable** when either
 
 1. the attitude leaves +-``bound_deg`` of the reference or any signal turns non-finite, or
 2. the body-rate deviation from the same run without extra delay,
-   dev(t) = omega_tau(t) - omega_0(t) on the scenario's axis, still oscillates at the end: its
-   peak over the last ``window_s`` is above ``amp_rad_s``.
+   dev(t) = omega_tau(t) - omega_0(t) on the scenario's axis, does not decay over the last
+   ``window_s`` of the run: that span is cut into ``n_windows`` windows, each window's linear
+   trend is removed (the slow parts both runs share, integrator wind-down and adaptation, which
+   differ only by a slowly decaying offset), and the peak |residual| p_k of each is the envelope
+   of the oscillation. The growth rate r (1/s) is the least-squares slope of ln p_k against the
+   window centres. Unstable when r > -``min_decay_1_s``, unless every p_k is below
+   ``floor_rad_s`` (0.005 rad/s = 0.3 deg/s: the deviation has died out, or is a small cycle
+   the delay did not cause: on paper-pulse-thrust-loss the runs at 0 and at 1-2 ms differ by
+   a steady 5e-4 rad/s after the last edge), or
+3. a p_k is above ``big_rad_s`` (0.5 rad/s, 2 s and more after the last edge): a large
+   oscillation, whose slow cycle (its period grows with the delay, 0.5 s and more at 0.05 s)
+   windows of 0.5 s cannot resolve. Without this the verdict at large delays is erratic and
+   the bisection, which assumes it monotone, can land there.
 
-The last window of paper-load lies 2-4 s after the last reference edge (and far after the
-disturbance); when an edge falls inside the final window, the window ends at that edge instead.
-A stable loop's delay-induced ringing has died out there; an unstable loop is either diverging or
-held in a limit cycle by the torque saturation, and keeps oscillating. Both runs share every
-slow bounded transient (integrator wind-down, adaptation settling), so it cancels in dev(t); the
-rate, not the angle, shows a fast cycle clearly (a 45 rad/s cycle of 0.45 rad/s is only 0.6
-deg). A loop just below its margin rings for longer than 2 s, so the test errs on the safe
-side: the margin it finds is, if anything, slightly small.
-
-The margin is the smallest unstable delay, bisected between a stable and an unstable delay
-until the bracket is narrower than ``tol_s`` (1 ms).
+A loop below its margin rings with an envelope that falls exponentially (r < 0); one at or past
+it grows, or is held in a limit cycle by the torque saturation (r ~ 0: the envelope stays). The
+threshold min_decay_1_s = 0.2 1/s separates the two with room for the scatter of a limit
+cycle's window peaks (|r| < 0.1 1/s on paper-load); a loop that decays more slowly than e^-0.2t
+counts as unstable, which errs on the safe side by well under one resolution step on paper-load.
+When a reference edge falls inside the final span, the span ends at that edge. tau = 0 is
+checked too (dev = 0: stable); if even tau = 0 were unstable, the margin is 0.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,14 +48,20 @@ from mavaug.metrics import RAD2DEG
 
 @dataclass(frozen=True)
 class InstabilityTest:
+    """The thresholds of the test (see the module docstring); angles deg, rates rad/s, s."""
+
     bound_deg: float = 90.0
-    amp_rad_s: float = 0.02
     window_s: float = 2.0
+    n_windows: int = 4
+    min_decay_1_s: float = 0.2
+    floor_rad_s: float = 0.005
+    big_rad_s: float = 0.5
 
 
 @dataclass(frozen=True)
 class DelayMargin:
-    """The result: margin_s is the smallest delay found unstable (to within tol_s)."""
+    """The result: margin_s is the smallest delay found unstable, stable_s the largest found
+    stable, both whole multiples of the physics step tol_s (s)."""
 
     margin_s: float
     stable_s: float
@@ -49,65 +69,120 @@ class DelayMargin:
     evaluations: int
     law: str
     capped: bool          # True when even the largest delay tried was stable
+    growth_at_margin_1_s: float = math.nan
+    growth_at_stable_1_s: float = math.nan
 
     def as_dict(self) -> dict:
         return {"margin_s": self.margin_s, "stable_s": self.stable_s, "tol_s": self.tol_s,
-                "evaluations": self.evaluations, "law": self.law, "capped": self.capped}
+                "evaluations": self.evaluations, "law": self.law, "capped": self.capped,
+                "growth_at_margin_1_s": self.growth_at_margin_1_s,
+                "growth_at_stable_1_s": self.growth_at_stable_1_s}
+
+
+def envelope(t_s: np.ndarray, dev: np.ndarray, t_end_s: float,
+             test: InstabilityTest = InstabilityTest()) -> tuple[np.ndarray, np.ndarray]:
+    """Window centres (s) and detrended peak |dev| per window over [t_end - window_s, t_end]."""
+    edges = np.linspace(t_end_s - test.window_s, t_end_s, test.n_windows + 1)
+    cen, pk = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        w = (t_s > a) & (t_s <= b)
+        if np.count_nonzero(w) < 3:
+            continue
+        x, y = t_s[w], dev[w]
+        c = np.polyfit(x - x[0], y, 1)
+        pk.append(float(np.max(np.abs(y - np.polyval(c, x - x[0])))))
+        cen.append(0.5 * (a + b))
+    return np.array(cen), np.array(pk)
+
+
+def growth_rate(cen: np.ndarray, pk: np.ndarray) -> float:
+    """Least-squares slope of ln(peak) against time, 1/s (-inf when every peak is 0)."""
+    if pk.size < 2 or not np.all(np.isfinite(pk)):
+        return math.inf
+    if np.max(pk) <= 0.0:
+        return -math.inf
+    return float(np.polyfit(cen, np.log(np.maximum(pk, 1e-300)), 1)[0])
+
+
+def growth(res: engine.RunResult, ref0: engine.RunResult,
+           test: InstabilityTest = InstabilityTest()) -> tuple[float, float]:
+    """(growth rate r in 1/s, largest window peak in rad/s) of dev(t) over the final span."""
+    ax = res.axis
+    dev = res.omega_rad_s[:, ax] - ref0.omega_rad_s[:, ax]
+    t = res.t_s
+    t_end = float(t[-1])
+    # a reference edge inside the final span would excite even a stable loop: end it there
+    edges = np.flatnonzero(np.diff(res.theta_ref_rad) != 0.0)
+    if edges.size and t[edges[-1]] > t_end - test.window_s:
+        t_end = float(t[edges[-1]])
+    cen, pk = envelope(t, dev, t_end, test)
+    return growth_rate(cen, pk), float(np.max(pk)) if pk.size else math.inf
 
 
 def is_unstable(res: engine.RunResult, ref0: engine.RunResult,
                 test: InstabilityTest = InstabilityTest()) -> bool:
     """Apply the stated instability test to ``res`` against the no-delay run ``ref0``."""
+    return _judge(res, ref0, test)[0]
+
+
+def _judge(res, ref0, test) -> tuple[bool, float]:
     th = res.theta_rad
-    if not np.all(np.isfinite(th)) or not np.all(np.isfinite(res.u_cmd_nm)):
-        return True
+    if not np.all(np.isfinite(th)) or not np.all(np.isfinite(res.u_cmd_nm)) \
+            or not np.all(np.isfinite(res.omega_rad_s)):
+        return True, math.inf
     if np.max(np.abs(th - res.theta_ref_rad)) * RAD2DEG > test.bound_deg:
-        return True
-    ax = res.axis
-    dev = np.abs(res.omega_rad_s[:, ax] - ref0.omega_rad_s[:, ax])
-    t = res.t_s
-    t_end = t[-1]
-    # a reference edge inside the final window would excite even a stable loop: end the window
-    # at the last edge instead
-    edges = np.flatnonzero(np.diff(res.theta_ref_rad) != 0.0)
-    if edges.size and t[edges[-1]] > t_end - test.window_s:
-        t_end = t[edges[-1]]
-    win = (t > t_end - test.window_s) & (t <= t_end)
-    return float(dev[win].max()) > test.amp_rad_s
+        return True, math.inf
+    r, peak = growth(res, ref0, test)
+    if peak > test.big_rad_s:
+        return True, r
+    if peak < test.floor_rad_s:
+        return False, r
+    return r > -test.min_decay_1_s, r
 
 
 def delay_margin(scenario: Scenario, law_file: LawFile, *, hi_s: float = 0.2,
-                 tol_s: float = 0.001, test: InstabilityTest = InstabilityTest(),
-                 vehicle=None, progress=None) -> DelayMargin:
-    """Bisect the extra input delay at which the closed loop turns unstable.
+                 test: InstabilityTest = InstabilityTest(), vehicle=None,
+                 progress=None) -> DelayMargin:
+    """Bisect, in whole physics steps, the extra input delay at which the loop turns unstable.
 
     Parameters
     ----------
     scenario, law_file
         What to run (the scenario's events are kept: the margin is of the disturbed loop).
     hi_s : float
-        Largest delay tried, s. If that is stable the result is ``capped``.
-    tol_s : float
-        Bisection tolerance, s.
+        Largest delay tried, s (rounded down to a whole step). If that is stable the result is
+        ``capped``.
+    vehicle : VehicleConfig, optional
+        The true vehicle instead of the scenario's (the law's nominal model does not follow).
     """
+    veh = vehicle or scenario.vehicle
+    step_s = 1.0 / veh.physics_rate_hz
     ref0 = engine.run(scenario, law_file, vehicle=vehicle, record=False)
     evals = 1
+    rates: dict[int, float] = {}
 
-    def unstable(tau):
+    def unstable(n: int) -> bool:
         nonlocal evals
         evals += 1
         if progress is not None:
             progress(1)
-        r = engine.run(scenario, law_file, extra_delay_s=tau, vehicle=vehicle, record=False)
-        return is_unstable(r, ref0, test)
+        r = engine.run(scenario, law_file, extra_delay_s=n * step_s, vehicle=vehicle,
+                       record=False)
+        bad, rates[n] = _judge(r, ref0, test)
+        return bad
 
-    lo, hi = 0.0, hi_s
+    kind = law_file.law.kind
+    if unstable(0):
+        return DelayMargin(0.0, 0.0, step_s, evals, kind, False, rates[0], math.nan)
+    lo, hi = 0, max(1, int(math.floor(hi_s / step_s + 1e-9)))
     if not unstable(hi):
-        return DelayMargin(hi, hi, tol_s, evals, law_file.law.kind, True)
-    while hi - lo > tol_s:
-        mid = 0.5 * (lo + hi)
+        return DelayMargin(hi * step_s, hi * step_s, step_s, evals, kind, True, math.nan,
+                           rates[hi])
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
         if unstable(mid):
             hi = mid
         else:
             lo = mid
-    return DelayMargin(hi, lo, tol_s, evals, law_file.law.kind, False)
+    return DelayMargin(hi * step_s, lo * step_s, step_s, evals, kind, False, rates[hi],
+                       rates[lo])

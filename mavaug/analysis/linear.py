@@ -52,6 +52,37 @@ def phase_margin(vehicle: VehicleConfig, axis: int = 1) -> tuple[float, float]:
     return float(pm), float(w[k])
 
 
+def linear_delay_margin_s(vehicle: VehicleConfig, axis: int = 1,
+                          extra_inertia_kg_m2: float = 0.0) -> float:
+    """The baseline's extra input delay at which the linear loop loses its phase margin, s:
+    phi_m (rad) / w_c, with ``extra_inertia_kg_m2`` added on ``axis`` (a load's, for the loop
+    after the load event)."""
+    if extra_inertia_kg_m2:
+        inertia = list(vehicle.inertia_kg_m2)
+        inertia[axis] += extra_inertia_kg_m2
+        vehicle = dataclasses.replace(vehicle, inertia_kg_m2=tuple(inertia))
+    pm, wc = phase_margin(vehicle, axis)
+    return float(np.radians(pm) / wc)
+
+
+def final_load_inertia_kg_m2(scenario) -> float:
+    """Pitch inertia the scenario's load events leave on the test-bed at the end of the run,
+    kg m^2: sum m_i x_i^2 over the arms (a ``clear`` event removes every load; the same
+    geometry as the plant's, sitl_plant/faults.py)."""
+    from sitl_plant.faults import pitch_load_inertia_kg_m2
+    from sitl_plant.mixer import frame_geometry
+
+    v = scenario.vehicle
+    arms, _ = frame_geometry(v.frame, v.arm_length_m)
+    load = [0.0] * len(arms)
+    for e in sorted(scenario.config.events, key=lambda e: e.t_s):
+        if e.kind == "load" and 1 <= e.arm <= len(arms):
+            load[e.arm - 1] += e.mass_kg
+        elif e.kind == "clear":
+            load = [0.0] * len(arms)
+    return pitch_load_inertia_kg_m2(arms, load, v.com_offset_m)
+
+
 def min_phase_margin_vehicle(vehicle: VehicleConfig, axis: int = 1) -> VehicleConfig:
     """The vehicle of UNCERTAINTY_GRID whose baseline loop has the smallest phase margin."""
     best = None

@@ -38,7 +38,7 @@ def certify_cmd(scenario, law, k_1_s, as_json):
     sc = load_scenario(scenario)
     lf = law_for(law, sc)
     axis = AXES.index(sc.config.reference.axis)
-    c = certify(lf.law, sc.vehicle, k_1_s, axis=axis)
+    c = certify(lf.law, sc.nominal, k_1_s, axis=axis)     # the law's nominal model
     out = {"scenario": sc.config.name, "law": law, "axis": AXES[axis], **c.as_dict()}
     if as_json:
         click.echo(json.dumps(out, indent=2))

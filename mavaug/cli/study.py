@@ -79,25 +79,36 @@ def simulate(scenario, law, plot_path, log_path, as_json):
 @click.argument("scenario")
 @click.option("--law", type=LawChoice(), default=DEFAULT_LAW, show_default=True)
 @click.option("--sweep-k", is_flag=True,
-              help="Print K against delay margin, peak and average error (L1).")
+              help="Print K against delay margin, peak and average error and the L1 "
+                   "certificate (L1).")
 @click.option("--json", "as_json", is_flag=True)
 @config_errors
 def delay_margin_cmd(scenario, law, sweep_k, as_json):
-    """Time-delay margin of SCENARIO with LAW: bisect an injected input delay to 1 ms.
+    """Time-delay margin of SCENARIO with LAW: bisect an injected input delay in whole physics
+    steps (the resolution the plant applies a delay at).
 
-    Unstable means the attitude leaves +-90 deg, or the body-rate deviation from the no-delay run
-    still exceeds 0.02 rad/s over the last 2 s (see mavaug/analysis/delay_margin.py).
+    Unstable means the attitude leaves +-90 deg, or the envelope of the body-rate deviation from
+    the no-delay run does not decay over the last 2 s (growth rate above -0.2 1/s), or stays
+    above 0.5 rad/s there (see mavaug/analysis/delay_margin.py). The baseline's linear
+    estimate (phase margin / crossover, mavaug/analysis/linear.py) is printed beside it.
     """
     from mavaug.analysis.delay_margin import delay_margin
+    from mavaug.analysis.linear import final_load_inertia_kg_m2, linear_delay_margin_s
 
     sc = load_scenario(scenario)
+    axis = ("roll", "pitch", "yaw").index(sc.config.reference.axis)
+    load_i = final_load_inertia_kg_m2(sc) if sc.vehicle.mode == "pitch" else 0.0
+    linear = {"baseline_linear_unloaded_s": linear_delay_margin_s(sc.vehicle, axis),
+              "baseline_linear_loaded_s": linear_delay_margin_s(sc.vehicle, axis, load_i),
+              "load_inertia_kg_m2": load_i}
     if sweep_k:
         ks = study.DEFAULT_KS
         with Bar(len(ks), "K sweep", not as_json) as bar:
             rows = study.k_sweep(str(sc.path), ks, progress=bar)
         base = delay_margin(sc, law_for(OFF_LAW, sc)).margin_s
         if as_json:
-            click.echo(json.dumps({"k_sweep": rows, "baseline_margin_s": base}, indent=2))
+            click.echo(json.dumps(report.finite_json({"k_sweep": rows, "baseline_margin_s": base,
+                                                      **linear}), indent=2))
         else:
             click.echo(report.sweep_table(rows))
             click.echo(f"  baseline alone: delay margin {base:.4f} s; "
@@ -106,11 +117,19 @@ def delay_margin_cmd(scenario, law, sweep_k, as_json):
     with Bar(12, f"bisecting ({law})", not as_json) as bar:
         dm = delay_margin(sc, law_for(law, sc), progress=bar)
     if as_json:
-        click.echo(json.dumps(dm.as_dict(), indent=2))
+        click.echo(json.dumps(report.finite_json({**dm.as_dict(), **linear}), indent=2))
     else:
         cap = " (capped: stable at the largest delay tried)" if dm.capped else ""
         click.echo(f"{sc.config.name}, {law}: time-delay margin {dm.margin_s:.4f} s "
-                   f"(stable at {dm.stable_s:.4f} s, {dm.evaluations} runs){cap}")
+                   f"(stable at {dm.stable_s:.4f} s, resolution {dm.tol_s * 1e3:g} ms, "
+                   f"{dm.evaluations} runs){cap}")
+        click.echo(f"  envelope growth rate: {dm.growth_at_stable_1_s:.3f} 1/s at "
+                   f"{dm.stable_s:.4f} s, {dm.growth_at_margin_1_s:.3f} 1/s at "
+                   f"{dm.margin_s:.4f} s (unstable above -0.2)")
+        click.echo(f"  baseline, linear estimate phi_m / w_c: "
+                   f"{linear['baseline_linear_unloaded_s']:.4f} s unloaded, "
+                   f"{linear['baseline_linear_loaded_s']:.4f} s with the scenario's load "
+                   f"(+{load_i:.4f} kg m^2)")
 
 
 @click.command()
