@@ -198,6 +198,42 @@ _check_fast_layout()
 # finiteness check; unbounded floats are checked with one isfinite of their sum (float32 values
 # from the wire cannot overflow a double's sum, and a NaN or an inf makes the sum non-finite).
 _isfinite = math.isfinite
+_new = object.__new__
+
+
+def _maker(cls):
+    """A constructor of the frozen, slotted sample ``cls`` from its fields in order, faster than
+    its ``__init__`` (which goes through ``object.__setattr__`` once per field): the instance's
+    slots are set through their descriptors. Same object, same equality (a test compares them);
+    only for samples whose fields the converter has already validated."""
+    sets = tuple(getattr(cls, f).__set__ for f in cls.__dataclass_fields__)
+    if len(sets) == 5:
+        s0, s1, s2, s3, s4 = sets
+
+        def make(a, b, c, d, e):
+            o = _new(cls)
+            s0(o, a), s1(o, b), s2(o, c), s3(o, d), s4(o, e)
+            return o
+    elif len(sets) == 6:
+        s0, s1, s2, s3, s4, s5 = sets
+
+        def make(a, b, c, d, e, f):
+            o = _new(cls)
+            s0(o, a), s1(o, b), s2(o, c), s3(o, d), s4(o, e), s5(o, f)
+            return o
+    else:
+        s0, s1, s2, s3, s4, s5, s6 = sets
+
+        def make(a, b, c, d, e, f, g):
+            o = _new(cls)
+            s0(o, a), s1(o, b), s2(o, c), s3(o, d), s4(o, e), s5(o, f), s6(o, g)
+            return o
+    return make
+
+
+_Imu, _Attitude, _AttQ = _maker(Imu), _maker(Attitude), _maker(AttitudeQuaternion)
+_ActTarget, _SetActTarget = _maker(ActuatorTarget), _maker(SetActuatorTarget)
+_DebugVect, _NamedValueFloat = _maker(DebugVect), _maker(NamedValueFloat)
 _ATT_LIM = math.pi + ANGLE_TOL_RAD
 _ATT_LIM_PITCH = 0.5 * math.pi + ANGLE_TOL_RAD
 _G, _A, _N = GYRO_MAX_RAD_S, ACCEL_MAX_M_S2, NORMALISED_MAX
@@ -208,7 +244,7 @@ def _fast_imu(s, c, t):
     if not (-_G <= gx <= _G and -_G <= gy <= _G and -_G <= gz <= _G
             and -_A <= ax <= _A and -_A <= ay <= _A and -_A <= az <= _A):
         raise InvalidField
-    return Imu(s, c, t[0], (gx, gy, gz), (ax, ay, az))
+    return _Imu(s, c, t[0], (gx, gy, gz), (ax, ay, az))
 
 
 def _fast_attitude(s, c, t):
@@ -217,7 +253,7 @@ def _fast_attitude(s, c, t):
             and -_ATT_LIM_PITCH <= p <= _ATT_LIM_PITCH
             and -_G <= rr <= _G and -_G <= pr <= _G and -_G <= yr <= _G):
         raise InvalidField
-    return Attitude(s, c, ms, (r, p, y), (rr, pr, yr))
+    return _Attitude(s, c, ms, (r, p, y), (rr, pr, yr))
 
 
 def _fast_attq(s, c, t):
@@ -230,7 +266,7 @@ def _fast_attq(s, c, t):
     rr, pr, yr = t[5:8]
     if not (-_G <= rr <= _G and -_G <= pr <= _G and -_G <= yr <= _G):
         raise InvalidField
-    return AttitudeQuaternion(s, c, t[0], q, (rr, pr, yr))
+    return _AttQ(s, c, t[0], q, (rr, pr, yr))
 
 
 def _fast_act(s, c, t):
@@ -244,8 +280,8 @@ def _fast_act(s, c, t):
         a = t[5:8]
         if not (-_N <= a[0] <= _N and -_N <= a[1] <= _N and -_N <= a[2] <= _N):
             raise InvalidField
-        return ActuatorTarget(s, c, t[0], u, int(code), a)
-    return ActuatorTarget(s, c, t[0], u, None, None)
+        return _ActTarget(s, c, t[0], u, int(code), a)
+    return _ActTarget(s, c, t[0], u, None, None)
 
 
 def _fast_set_act(s, c, t):
@@ -254,7 +290,7 @@ def _fast_set_act(s, c, t):
     u = t[1:4]
     if not (-_N <= u[0] <= _N and -_N <= u[1] <= _N and -_N <= u[2] <= _N):
         raise InvalidField
-    return SetActuatorTarget(s, c, t[0], t[10], t[11], u, not t[8] < 0.5)
+    return _SetActTarget(s, c, t[0], t[10], t[11], u, not t[8] < 0.5)
 
 
 def _fast_name(b: bytes) -> str:
@@ -267,14 +303,14 @@ def _fast_debug_vect(s, c, t):
     tu, x, y, z, name = t
     if not _isfinite(x + y + z):
         raise InvalidField
-    return DebugVect(s, c, _fast_name(name), tu, (x, y, z))
+    return _DebugVect(s, c, _fast_name(name), tu, (x, y, z))
 
 
 def _fast_nvf(s, c, t):
     ms, value, name = t
     if not _isfinite(value):
         raise InvalidField
-    return NamedValueFloat(s, c, ms, _fast_name(name), value)
+    return _NamedValueFloat(s, c, ms, _fast_name(name), value)
 
 
 FAST_CONVERTERS = {

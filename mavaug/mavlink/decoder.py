@@ -215,6 +215,7 @@ class Decoder:
         hot_table = self._hot
         allows = self.allow.allows
         verifier = self.verifier
+        last_time = self._last_time
         while i < n:
             if budget == 0:
                 drops[DROP_BUDGET] += 1
@@ -287,10 +288,15 @@ class Decoder:
                 drops[DROP_DECODE] += 1
                 continue
             tfield = hot.time_field
-            if tfield is not None and not self._time_ok(sysid, compid, msgid,
-                                                        getattr(sample, tfield)):
-                drops[DROP_TIME] += 1
-                continue
+            if tfield is not None:
+                t = getattr(sample, tfield)
+                key = (sysid, compid, msgid)
+                last = last_time.get(key)
+                if last is not None and t >= last and not self._backwards:
+                    last_time[key] = t       # _time_ok's common case, inline
+                elif not self._time_ok(sysid, compid, msgid, t):
+                    drops[DROP_TIME] += 1
+                    continue
             if magic == V1_MAGIC:
                 self.mavlink1 += 1
             self.accepted += 1

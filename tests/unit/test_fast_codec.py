@@ -255,3 +255,15 @@ def test_decoded_hot_samples_carry_the_encoded_values():
         assert all(math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-6)
                    for a, b in zip(imu.gyro_rad_s + act.torque_norm, g + u))
         assert act.applied == C.APPLIED_DROPPED and act.applied_norm == act.torque_norm
+
+
+def test_the_fast_samples_are_the_sample_classes_own_objects():
+    dec = C.Decoder(C.AllowList([C.PLANT, C.COMPANION]), wanted=HOT_IDS)
+    samples = dec.decode(b"".join(_frames_of_every_hot_id(random.Random(10))))
+    assert len(samples) == 7
+    for s in samples:
+        cls = type(s)
+        twin = cls(*(getattr(s, f) for f in cls.__dataclass_fields__))   # through __init__
+        assert s == twin and hash(s) == hash(twin) and repr(s) == repr(twin)
+        with pytest.raises(AttributeError):   # frozen (FrozenInstanceError is one)
+            s.sysid = 99
