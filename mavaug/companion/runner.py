@@ -280,6 +280,7 @@ class Companion:
                                               self.csv, self.recorder, self.esc)
         want_log = csv is not None or rec is not None
         link_rate = getattr(link, "rate_text", None)
+        slow_said = link_rate is None or not getattr(link, "capacity_bytes_s", None)
         hist = st.latency_hist_us
         poll, receive, notes = ses.poll, ses.receive, ses.notes
         t_start = monotonic()
@@ -310,6 +311,12 @@ class Companion:
                     if link_rate is not None:  # a stream link: bytes/s against its capacity
                         line += "  " + link_rate()
                     self.out(line)
+                    if not slow_said and link.last_use >= 0.95 and status.missed > 0:
+                        slow_said = True  # once: the status lines go on saying it
+                        self.out(f"mavaug: the link is too slow: {link.last_use:.0%} of "
+                                 f"{link.url}'s capacity in use and {status.missed} vehicle "
+                                 "ticks missed in the period; the augmentation goes stale "
+                                 "and the vehicle flies its baseline")
                 win_lat = []
                 for w in (tlog, csv):
                     if w is not None:

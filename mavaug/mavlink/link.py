@@ -286,6 +286,9 @@ class UdpLink:
     def wants_flush(self) -> bool:
         return False
 
+    def service(self, now: float | None = None) -> None:
+        pass
+
 
 def open_link(url, baud: int | None = None, **kw):
     """The link for a connection string: :class:`UdpLink`, or a stream link (TCP client or
@@ -321,22 +324,32 @@ class Poller:
             timeout_s = 0.0
         if self._static:
             return [self._by_fd[s] for s in select.select(self._socks, (), (), timeout_s)[0]]
-        ready = [ln for ln in self.links if ln.has_pending()]
-        if ready:
-            return ready
-        by_fd = {}
-        for ln in self.links:
-            for fd in ln.wait_fds():
-                by_fd[fd] = ln
-            if ln.wants_flush():
-                timeout_s = 0.001 if timeout_s is None else min(timeout_s, 0.001)
-        got = select.select(list(by_fd), (), (), timeout_s)[0]
-        out = []
-        for fd in got:
-            ln = by_fd[fd]
-            if ln not in out:
-                out.append(ln)
-        return out
+        end = None if timeout_s is None else monotonic() + timeout_s
+        while True:
+            flushing = False
+            for ln in self.links:
+                if ln.wants_flush():
+                    ln.service()  # a paced TX queue goes out while we wait
+                    flushing = flushing or ln.wants_flush()
+            ready = [ln for ln in self.links if ln.has_pending()]
+            if ready:
+                return ready
+            by_fd = {}
+            for ln in self.links:
+                for fd in ln.wait_fds():
+                    by_fd[fd] = ln
+            left = None if end is None else max(0.0, end - monotonic())
+            if flushing:
+                left = 0.001 if left is None else min(left, 0.001)
+            got = select.select(list(by_fd), (), (), left)[0]
+            if got:
+                out = []
+                for fd in got:
+                    if by_fd[fd] not in out:
+                        out.append(by_fd[fd])
+                return out
+            if end is not None and monotonic() >= end:
+                return []
 
 
 def sleep_until(deadline_s: float, clock=monotonic) -> None:

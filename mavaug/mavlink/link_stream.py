@@ -14,9 +14,10 @@ unchanged: its counters, allow-list, signing and field validation apply as on UD
   a flight controller's MAVLink sender skips a message its TX buffer has no room for. The
   queue goes out on the next call of any method (and :meth:`service`).
 - A paced link (``bytes_per_s``) hands the kernel at most that many bytes a second (a token
-  bucket of ``tx_queue_bytes``): the pseudo-terminal of ``sitl-plant --out pty:BAUD`` uses it
-  to send no faster than a UART at BAUD (8N1: BAUD/10 bytes/s), because a pty itself has no
-  speed.
+  bucket of ``tx_queue_bytes``) and takes at most that many from it (a bucket of 4 ms of the
+  rate; the rest waits in the kernel, whose buffer then fills, so the peer's writes back up):
+  the pseudo-terminal of ``sitl-plant --out pty:BAUD`` uses it to move bytes no faster than a
+  UART at BAUD (8N1: BAUD/10 bytes/s) either way, because a pty itself has no speed.
 
 Subclasses: the TCP client and server in :mod:`mavaug.mavlink.link_tcp`, the serial port and
 the pseudo-terminal in :mod:`mavaug.mavlink.link_serial`.
@@ -56,12 +57,28 @@ class StreamConn:
         self.bytes_per_s = bytes_per_s
         self._tokens = float(tx_queue_bytes)
         self._t_tokens = monotonic()
+        self._rx_depth = None if bytes_per_s is None else max(64.0, bytes_per_s * 0.004)
+        self._rx_tokens = self._rx_depth
+        self._t_rx = self._t_tokens
         self.closed = False
+
+    def rx_allowance(self) -> int:
+        """Bytes a read may take now (a paced link's bucket; else :data:`READ_BYTES`)."""
+        if self._rx_depth is None:
+            return READ_BYTES
+        now = monotonic()
+        self._rx_tokens = min(self._rx_depth,
+                              self._rx_tokens + (now - self._t_rx) * self.bytes_per_s)
+        self._t_rx = now
+        return int(self._rx_tokens)
 
     def read(self, stats: dict) -> bool:
         """Take what the kernel has into the framer; False once the peer has gone (EOF, EIO)."""
+        n = self.rx_allowance()
+        if n <= 0:
+            return True
         try:
-            data = os.read(self.fd, READ_BYTES)
+            data = os.read(self.fd, n)
         except BlockingIOError:
             return True
         except OSError as exc:
@@ -70,6 +87,8 @@ class StreamConn:
             return False       # EIO: a pty whose other side closed; ECONNRESET
         if not data:
             return False
+        if self._rx_depth is not None:
+            self._rx_tokens -= len(data)
         stats["rx_bytes"] += len(data)
         self.framer.feed(data)
         return True
@@ -134,6 +153,8 @@ class StreamLink:
 
     endpoint = None
     capacity_bytes_s: float | None = None
+    #: the larger of rx and tx over the capacity at the last :meth:`rate_text` (0..)
+    last_use = 0.0
     #: the longest a wait sleeps while a TX queue waits for its tokens (s)
     flush_poll_s = 0.001
 
@@ -187,15 +208,18 @@ class StreamLink:
         return True
 
     def wait_fds(self) -> list:
-        """What a poller waits on for this link."""
-        return [c.fd for c in self.conns if not c.closed] + self._extra_wait()
+        """What a poller waits on for this link (not a paced connection whose read bucket is
+        empty: it would be ready at once and read nothing)."""
+        return [c.fd for c in self.conns
+                if not c.closed and c.rx_allowance() > 0] + self._extra_wait()
 
     def has_pending(self) -> bool:
         """A whole frame waits in user space (a poller must not sleep on the descriptors)."""
         return any(c.framer.has_frames() for c in self.conns)
 
     def wants_flush(self) -> bool:
-        return any(c.out for c in self.conns)
+        """A TX queue waits, or a paced read bucket is empty: wake again within 1 ms."""
+        return any(c.out or c.rx_allowance() <= 0 for c in self.conns)
 
     def rate(self) -> tuple:
         """``(rx_bytes_s, tx_bytes_s)`` since the last call."""
@@ -212,7 +236,8 @@ class StreamLink:
         s = f"link rx {rx / 1000:.1f} kB/s tx {tx / 1000:.1f} kB/s"
         cap = self.capacity_bytes_s
         if cap:
-            s += f" of {cap / 1000:.1f} kB/s ({100.0 * max(rx, tx) / cap:.0f} %)"
+            self.last_use = max(rx, tx) / cap
+            s += f" of {cap / 1000:.1f} kB/s ({100.0 * self.last_use:.0f} %)"
         if self.stats["tx_dropped"]:
             s += f" tx dropped {self.stats['tx_dropped']}"
         return s

@@ -72,8 +72,11 @@ def _wait_text(path: Path, pattern: str, deadline_s: float, proc) -> re.Match:
 
 
 def one_run(wd: Path, transport: str, duration_s: float = 3.0, load_at_s: float = 1.5,
-            baud: int = 921600, deadline_s: float = 60.0, tlog: bool = False) -> dict:
-    """Run the pair over ``transport`` (``udp``, ``tcp`` or ``pty``); returns the figures."""
+            baud: int = 921600, deadline_s: float = 60.0, tlog: bool = False,
+            lockstep: bool = False) -> dict:
+    """Run the pair over ``transport`` (``udp``, ``tcp`` or ``pty``), in real time or in
+    lockstep (the vehicle waits up to 30 s for each answer: no miss on a loaded machine);
+    returns the figures."""
     wd.mkdir(parents=True, exist_ok=True)
     sc = scenario(wd / "scenario.toml", duration_s, load_at_s)
     if transport == "udp":
@@ -89,7 +92,8 @@ def one_run(wd: Path, transport: str, duration_s: float = 3.0, load_at_s: float 
     files = {k: open(wd / f"{k}", "wb") for k in ("plant.out", "plant.err", "mavaug.out",
                                                   "mavaug.err")}
     extra = ["--log", str(wd / "plant.tlog")] if tlog else []
-    plant = subprocess.Popen(PLANT + ["--realtime", "--scenario", str(sc), "--out", plant_url,
+    mode = ["--lockstep", "--lockstep-timeout", "30"] if lockstep else ["--realtime"]
+    plant = subprocess.Popen(PLANT + [*mode, "--scenario", str(sc), "--out", plant_url,
                                       "--csv", str(wd / "plant.csv"), "--wait-companion", "60",
                                       *extra],
                              stdout=files["plant.out"], stderr=files["plant.err"], env=_env(),
@@ -122,7 +126,8 @@ def one_run(wd: Path, transport: str, duration_s: float = 3.0, load_at_s: float 
     res.update(indicators(wd / "plant.csv", sc, load_at_s, duration_s - load_at_s))
     res["link_rates"] = link_rates(res["mavaug_out"])
     res["summary"] = next((ln for ln in res["plant_err"].splitlines()
-                           if ln.startswith("sitl-plant: realtime:")), "")
+                           if ln.startswith(("sitl-plant: realtime:",
+                                             "sitl-plant: lockstep:"))), "")
     return res
 
 
@@ -143,6 +148,20 @@ def indicators(plant_csv: Path, sc_path: Path, t0_s: float, window_s: float) -> 
     return {**row.as_dict(), "ticks": int(len(run.t_s)),
             "energy_u_a": metrics.energy(run.t_s[m], run.u_a_nm[m, run.axis]),
             "ua_applied_share": float(np.mean(applied > 0.5))}
+
+
+def engine_indicators(sc_path: Path, t0_s: float, window_s: float) -> dict:
+    """The same indicators of the in-process engine's run (no wire), which lockstep over UDP
+    matches to float32 rounding (tests/system/test_mavlink_lockstep.py)."""
+    from mavaug import engine, metrics
+    from mavaug.config import law_for, load_scenario
+    sc = load_scenario(str(sc_path))
+    run = engine.run(sc, law_for("l1", sc))
+    des = engine.run(sc, law_for("off", sc), events=False)
+    row = metrics.indicators(run.t_s, run.theta_rad, des.theta_rad, t0_s, window_s)
+    m = (run.t_s >= t0_s) & (run.t_s <= t0_s + window_s)
+    return {**row.as_dict(), "ticks": int(len(run.t_s)),
+            "energy_u_a": metrics.energy(run.t_s[m], run.u_a_nm[m, run.axis])}
 
 
 def link_rates(mavaug_out: str) -> list:
