@@ -64,7 +64,6 @@ from __future__ import annotations
 import math
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import params as P
 from mavaug.mavlink.codec import MSG as M
 from sitl_plant import gcs as G
 from sitl_plant.session_types import (EVERYONE, TICK_COLUMNS, EndpointConfig, EndpointStats,
@@ -202,12 +201,17 @@ class PlantSession:
         self._echo_this_tick = None
         ms = t_us // 1000
         e = self.enc
-        frames = self.periodic(now) + [
-            e.highres_imu(t_us, tel.omega_rad_s, tel.accel_m_s2),
-            e.attitude(ms, tel.euler_rad, tel.omega_rad_s),
-            e.attitude_quaternion(ms, tel.q_wxyz, tel.omega_rad_s),
-            e.actuator_control_target(t_us, P.normalise_torque(tel.u_b_nm, self.lim),
-                                      _COLLECTIVE_NORM, *self._applied_report)]
+        w = tel.omega_rad_s
+        ub, (l0, l1, l2) = tel.u_b_nm, self.lim
+        x, y, z = ub[0] / l0, ub[1] / l1, ub[2] / l2    # params.normalise_torque, inline
+        tick = [e.highres_imu(t_us, w, tel.accel_m_s2),
+                e.attitude(ms, tel.euler_rad, w),
+                e.attitude_quaternion(ms, tel.q_wxyz, w),
+                e.actuator_control_target(t_us, (1.0 if x > 1.0 else (-1.0 if x < -1.0 else x),
+                                                 1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
+                                                 1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)),
+                                          _COLLECTIVE_NORM, *self._applied_report)]
+        frames = tick if now < self.next_heartbeat_s else self.periodic(now) + tick
         if self._servo_every and tel.tick % self._servo_every == 0:
             frames.append(e.servo_output_raw(t_us, [1000.0 + 10.0 * x for x in
                                                     tel.motor_throttle_pct]))
@@ -235,9 +239,11 @@ class PlantSession:
                 u_norm, echo_us = le[1], le[0]
             elif now - self._last_ua_at < _ANSWERING_S:
                 st.ua_timeout_ticks += 1
+        l0, l1, l2 = self.lim
         if u_norm is not None:
             u_norm, transition = u_norm
-            u_a = self.guard.apply(P.denormalise_torque(u_norm, self.lim), transition)
+            u_a = self.guard.apply((u_norm[0] * l0, u_norm[1] * l1, u_norm[2] * l2),
+                                   transition)  # params.denormalise_torque, inline
             st.ua_applied_ticks += 1
         else:
             u_a = self.guard.apply(None)
@@ -246,9 +252,11 @@ class PlantSession:
         tr = plant.truth if with_row else None  # the state at t_k, as the engine logs it
         info = plant.advance(u_a)
         st.ticks += 1
-        applied = [min(max(a / m, -1.0), 1.0) for a, m in zip(info.u_a_applied_nm, self.lim)]
+        a = info.u_a_applied_nm
+        x, y, z = a[0] / l0, a[1] / l1, a[2] / l2
         self._applied_report = (C.APPLIED_COMPANION if u_norm is not None else C.APPLIED_DROPPED,
-                                (applied[0], applied[1], applied[2]))
+                                (min(max(x, -1.0), 1.0), min(max(y, -1.0), 1.0),
+                                 min(max(z, -1.0), 1.0)))
         row = None
         if tr is not None:
             row = (tel.tick, tel.time_s, *tr.euler_rad, *tel.ref_euler_rad, *tel.omega_rad_s,
