@@ -1,0 +1,70 @@
+"""The linear estimates beside the delay margin (mavaug/analysis/linear.py), checked by other
+means: the crossover and phase from the loop's formula evaluated at one frequency by hand, the
+delay margin as the delay that closes the phase at crossover, the minimum phase-margin vehicle
+as the minimum over the grid, and a load's inertia m l^2."""
+
+from __future__ import annotations
+
+import cmath
+import dataclasses
+import itertools
+import math
+
+import pytest
+
+from mavaug.analysis import linear
+from mavaug.config import load_scenario
+
+pytestmark = pytest.mark.unit
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    return load_scenario("paper-load").vehicle
+
+
+def _loop(v, w, extra_delay_s=0.0, axis=1):
+    s = 1j * w
+    b = v.baseline
+    td = v.input_delay_s + 0.5 / v.control_rate_hz + extra_delay_s
+    p = 1.0 / (v.inertia_kg_m2[axis] * s * s - v.damping_nm_s_rad[axis] * s)
+    g = cmath.exp(-s * td) / (v.motors.lag_s * s + 1.0)
+    c = (b.rate_p_nm_s_rad[axis] + b.rate_i_nm_rad[axis] / s) * (b.attitude_p_1_s[axis] + s)
+    return c * g * p
+
+
+def test_phase_margin_at_the_crossover(vehicle):
+    pm, wc = linear.phase_margin(vehicle)
+    assert abs(_loop(vehicle, wc)) == pytest.approx(1.0, abs=0.002)
+    assert pm == pytest.approx(180.0 + math.degrees(cmath.phase(_loop(vehicle, wc))), abs=0.05)
+    assert 20.0 < pm < 70.0
+
+
+def test_linear_delay_margin_closes_the_phase(vehicle):
+    """At the crossover, the extra delay phi_m / w_c turns the loop's phase to -180 deg."""
+    tau = linear.linear_delay_margin_s(vehicle)
+    _, wc = linear.phase_margin(vehicle)
+    ph = math.degrees(cmath.phase(_loop(vehicle, wc, tau)))
+    assert abs(abs(ph) - 180.0) < 0.2
+    # more inertia (a load) lowers the crossover and raises the margin
+    assert linear.linear_delay_margin_s(vehicle, 1, 0.0392) > tau * 1.2
+
+
+def test_min_phase_margin_vehicle_is_the_grid_minimum(vehicle):
+    got = linear.min_phase_margin_vehicle(vehicle)
+    pms = []
+    for si, sl in itertools.product(*linear.UNCERTAINTY_GRID.values()):
+        v = dataclasses.replace(
+            vehicle, inertia_kg_m2=tuple(x * si for x in vehicle.inertia_kg_m2),
+            motors=dataclasses.replace(vehicle.motors, lag_s=vehicle.motors.lag_s * sl))
+        pms.append(linear.phase_margin(v)[0])
+    assert linear.phase_margin(got)[0] == pytest.approx(min(pms))
+    assert linear.phase_margin(got)[0] < linear.phase_margin(vehicle)[0]
+
+
+def test_final_load_inertia_of_paper_load():
+    sc = load_scenario("paper-load")
+    assert linear.final_load_inertia_kg_m2(sc) == pytest.approx(0.5 * 0.28 ** 2)
+    cleared = dataclasses.replace(sc.config, events=sc.config.events + (
+        dataclasses.replace(sc.config.events[0], t_s=9.0, kind="clear"),))
+    assert linear.final_load_inertia_kg_m2(dataclasses.replace(sc, config=cleared)) == 0.0
