@@ -182,31 +182,43 @@ class PlantEndpoint:
     # I/O
 
     def _execute(self, sends, now) -> None:
-        """Put the session's :class:`~sitl_plant.session.Send` list on the wire, in order."""
+        """Put the session's :class:`~sitl_plant.session.Send` list on the wire, in order. The
+        tlog gets the frames that went out on at least one link (a link with a byte budget may
+        leave out telemetry; a stream link's full TX queue drops a whole write)."""
         tlog = self.tlog
+        budgets = self.budgets
         for to, frames, relayed in sends:
             data = b"".join(frames)
+            logged = ()
             if to is EVERYONE:
-                budgets = self.budgets
                 for ln in self.links:
                     b = budgets.get(ln) if budgets else None
-                    ln.send(data if b is None else b"".join(b.select(frames, now)), now)
+                    if b is None:
+                        if ln.send(data, now):
+                            logged = frames
+                        continue
+                    sel = b.select(frames, now)
+                    if ln.send(b"".join(sel), now) and logged is not frames:
+                        logged = sel if not logged else [f for f in frames
+                                                         if f in logged or f in sel]
             elif type(to) is Others:
                 from_link, from_addr = to.peer
                 for ln in self.links:
                     for a in ln.peers():
                         if ln is from_link and a == from_addr:
                             continue
-                        ln.sendto(data, a)
+                        if ln.sendto(data, a):
+                            logged = frames
                         self.stats.forwarded += 1
             else:
-                to[0].sendto(data, to[1])
-                if self.budgets and to[0] in self.budgets:
-                    self.budgets[to[0]].charge(len(data), now)
+                if to[0].sendto(data, to[1]):
+                    logged = frames
+                if budgets and to[0] in budgets:
+                    budgets[to[0]].charge(len(data), now)
                 if relayed:
                     self.stats.forwarded += 1
-            if tlog is not None:
-                tlog.write_many(frames)
+            if tlog is not None and logged:
+                tlog.write_many(logged)
 
     def _drain(self, links=None, until_echo: bool = False, deadline: float | None = None) -> None:
         """Serve what waits on ``links`` (default all), one datagram a link in turn, so a flood
@@ -246,8 +258,7 @@ class PlantEndpoint:
             return
         if link.note_peer(addr, now):  # a new peer on a bound port: introduce ourselves at once
             hello = s.hello()
-            link.sendto(hello, addr)
-            if self.tlog is not None:
+            if link.sendto(hello, addr) and self.tlog is not None:
                 self.tlog.write_many([hello])
         sends = s.on_samples((link, addr), items, now)
         if sends:

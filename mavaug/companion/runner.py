@@ -15,6 +15,7 @@ the tick's answer.
 
 from __future__ import annotations
 
+import select
 import signal
 
 from mavaug.companion import frames as F
@@ -132,11 +133,8 @@ class Companion:
         for o in items:
             frames = o.frames
             data = frames[0] if len(frames) == 1 else b"".join(frames)
-            if o.to is None:
-                link.send(data)
-            else:
-                link.sendto(data, o.to)
-            if tlog is not None:  # every frame sent (o.log aside: a complete record)
+            sent = link.send(data) if o.to is None else link.sendto(data, o.to)
+            if sent and tlog is not None:  # every frame sent (o.log aside: a complete record)
                 tlog.write_many(frames)
 
     def _log_rx(self, data) -> None:
@@ -289,13 +287,16 @@ class Companion:
         win_lat = []
         lockstep = ses.info.lockstep
         ahead = t_ahead = None    # real time: the datagram read behind the one in hand
+        wait_first = select.select if lockstep and type(link) is UdpLink else None
+        udp_fd = (link.fileno(),) if wait_first is not None else None
         # what queued up while connecting is old: ticks the vehicle has flown already. Stepping
         # the augmenter through that backlog would ramp its gain on answers nobody applies (in
         # lockstep the vehicle waits only for the current tick), and the first applied answer
         # would then be a torque step. Start from the present: skip it, then say ACTIVE (a
         # lockstep vehicle waits for that before it waits for our answers again).
-        while link.recv(0.0) is not None:
+        while (old := link.recv(0.0)) is not None:
             st.backlog_skipped += 1
+            self._log_rx(old[0])  # not acted on, but received: the tlog has it
         self._emit(ses.open(t_start))
         while True:
             now = monotonic()
@@ -336,7 +337,11 @@ class Companion:
             if ahead is not None:
                 got, t_rx, ahead = ahead, t_ahead, None
             else:
-                got = link.recv(ses.wait_s)
+                # lockstep on UDP: the vehicle's next tick is never in yet (it waits for this
+                # answer), so wait first and read once: one syscall fewer than recv's try-read
+                if wait_first is not None and not wait_first(udp_fd, (), (), ses.wait_s)[0]:
+                    continue
+                got = link.recv(0.0 if wait_first is not None else ses.wait_s)
                 if got is None:
                     continue
                 t_rx = monotonic_ns()
@@ -359,13 +364,13 @@ class Companion:
                     continue
                 answer = frames[0]
                 t_tx = monotonic_ns()  # the answer is ready: latency up to the send call
-                link.sendto(answer, to)
+                sent = link.sendto(answer, to)
                 lat_us = (t_tx - t_rx) / 1000.0
                 hist[int(lat_us) if lat_us < 20000.0 else 20000] += 1
                 win_lat.append(lat_us)
                 if esc is not None:
                     esc.poll(ses.last_t_us * 1e-6)
-                if tlog is not None:
+                if tlog is not None and sent:
                     tlog.write(answer)
                 if want_log:
                     tick = ses.last_tick()
@@ -377,6 +382,8 @@ class Companion:
                 self._print_notes()
         # -- finish ----------------------------------------------------------------------------
         st.wall_s = monotonic() - t_start
+        if ahead is not None:  # read ahead, never handled: still received
+            self._log_rx(ahead[0])
         for w in (self.tlog, self.csv):
             if w is not None:
                 w.flush()
