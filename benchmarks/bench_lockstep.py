@@ -9,9 +9,15 @@ Each round runs, alternating so that the machine's drift hits both alike:
 - the same loop from ``--old DIR`` (a checkout of an older commit, e.g. made with
   ``git worktree add /tmp/old_main <commit>``), run from that tree's own bench_udp.py;
 - the floor: a raw ping-pong between two processes over UDP on 127.0.0.1, a 64-byte
-  ``struct``-packed datagram each way per round trip (what one lockstep tick needs at least).
+  ``struct``-packed datagram each way per round trip (what one lockstep tick needs at least);
+- with ``--cpu``, the CPU time per tick of each of the two processes (user + system, from
+  getrusage), for this tree and the old one: the plant's process less its start-up (a one-tick
+  run of the same command, measured alike), the companion's over its ``run`` only. CPU time
+  depends less on the machine's load than ticks/s do (a tick waits for the other process, and,
+  on a busy machine, for the cores).
 
-Printed: the calibration figure, the medians, and the ratios new / old and new / floor.
+Printed: the calibration figure, the medians, and the ratios new / old and new / floor (and
+with ``--cpu`` the CPU us/tick of both processes and their ratio new / old).
 """
 
 from __future__ import annotations
@@ -61,6 +67,53 @@ def ping_pong(n: int = 10_000) -> float:
     return rate
 
 
+CPU_RUN = r"""
+import json, os, resource, subprocess, sys, tempfile
+from mavaug.companion import Companion
+from mavaug.config import law_for, load_scenario
+from mavaug.mavlink.link import UdpLink
+
+def plant(port, extra, stats):
+    return subprocess.Popen([sys.executable, "-m", "sitl_plant.cli", "--scenario", "paper-load",
+                             "--lockstep", "--out", f"udpout:127.0.0.1:{port}", "--quiet",
+                             "--stats-json", stats] + extra,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+def cpu(ru):
+    return ru.ru_utime + ru.ru_stime
+
+with tempfile.TemporaryDirectory() as d:
+    stats = os.path.join(d, "plant.json")
+    c0 = cpu(resource.getrusage(resource.RUSAGE_CHILDREN))
+    plant(9, ["--duration", "0.002", "--wait-companion", "0"], stats).wait(120)
+    c1 = cpu(resource.getrusage(resource.RUSAGE_CHILDREN))
+    sc = load_scenario("paper-load")
+    link = UdpLink("udp:127.0.0.1:0")
+    proc = plant(link.local_address[1], ["--wait-companion", "30"], stats)
+    comp = Companion(link, law_for("l1", sc), sc.vehicle, quiet=True, out=lambda s: None)
+    comp.connect(30.0)
+    r0 = cpu(resource.getrusage(resource.RUSAGE_SELF))
+    comp.run(until=lambda: proc.poll() is not None)
+    r1 = cpu(resource.getrusage(resource.RUSAGE_SELF))
+    comp.close()
+    proc.wait(60)
+    c2 = cpu(resource.getrusage(resource.RUSAGE_CHILDREN))
+    ticks = json.load(open(stats))["ticks"]
+print(json.dumps({"plant_us": 1e6 * ((c2 - c1) - (c1 - c0)) / ticks,
+                  "companion_us": 1e6 * (r1 - r0) / ticks, "ticks": ticks}))
+"""
+
+
+def cpu_per_tick(tree: Path) -> dict:
+    """CPU us per lockstep tick of the plant's and the companion's processes, ``tree``'s code."""
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    r = subprocess.run([sys.executable, "-c", CPU_RUN], cwd=tree, env=env, capture_output=True,
+                       text=True, timeout=600)
+    if r.returncode != 0:
+        raise RuntimeError(f"{tree}: {r.stderr.strip().splitlines()[-1:]}")
+    return json.loads(r.stdout)
+
+
 def lockstep(tree: Path) -> float:
     """One lockstep run of ``tree``'s bench_udp.py: its loop's ticks/s."""
     env = dict(os.environ, PYTHONPATH=str(tree))
@@ -76,13 +129,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--old", type=Path, default=None)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--cpu", action="store_true", help="also CPU us/tick of both processes")
     a = ap.parse_args()
-    new, old, floor = [], [], []
+    new, old, floor, cpu_new, cpu_old = [], [], [], [], []
     for _ in range(a.rounds):
         new.append(lockstep(ROOT))
         if a.old is not None:
             old.append(lockstep(a.old))
         floor.append(ping_pong())
+        if a.cpu:
+            cpu_new.append(cpu_per_tick(ROOT))
+            if a.old is not None:
+                cpu_old.append(cpu_per_tick(a.old))
 
     def med(v):
         return sorted(v)[len(v) // 2]
@@ -97,6 +155,15 @@ def main() -> None:
     if old:
         print(f"ratio new / old: {med(new) / med(old):.2f}")
     print(f"ratio new / floor: {med(new) / med(floor):.3f}")
+    for label, runs in (("this tree", cpu_new), (str(a.old), cpu_old)):
+        if runs:
+            p, c = med([r["plant_us"] for r in runs]), med([r["companion_us"] for r in runs])
+            print(f"CPU per tick, {label}: plant {p:.1f} us, companion {c:.1f} us, "
+                  f"both {p + c:.1f} us (median of {len(runs)})")
+    if cpu_new and cpu_old:
+        both = [r["plant_us"] + r["companion_us"] for r in cpu_new]
+        both_old = [r["plant_us"] + r["companion_us"] for r in cpu_old]
+        print(f"ratio of CPU per tick, old / new: {med(both_old) / med(both):.2f}")
 
 
 if __name__ == "__main__":
