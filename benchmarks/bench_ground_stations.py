@@ -1,6 +1,6 @@
 """Real ground stations against `sitl-plant --realtime`: how long each takes to get going.
 
-    python benchmarks/bench_ground_stations.py [--runs 5] [--goal 3.0] [--json]
+    python benchmarks/bench_ground_stations.py [--runs 5] [--goal 3.0] [--json] [--tree DIR]
 
 Starts one vehicle sending to one UDP port per client, then:
 
@@ -12,8 +12,9 @@ Starts one vehicle sending to one UDP port per client, then:
 - the QGroundControl-style connect (tests/support/qgc_handshake.py): each step's answer time.
 
 Pass: every MAVProxy run has all parameters within ``--goal`` s of detecting the vehicle, and
-every QGC step is answered. Before the vehicle answered MAVFTP, MAVProxy waited for its FTP
-request to time out and took 15 to 20 s.
+every QGC step is answered. ``--tree DIR`` runs the vehicle of another checkout (e.g. ``git
+archive COMMIT | tar -x -C DIR`` of the tree before the vehicle answered ground stations) with
+the same clients, for the figures before: there MAVProxy waited for its FTP request to time out.
 """
 
 from __future__ import annotations
@@ -39,9 +40,9 @@ from mavaug.mavlink.link import free_udp_port  # noqa: E402
 from mavaug.mavlink.params import vehicle_params  # noqa: E402
 
 
-def _env():
+def _env(tree: Path = ROOT):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
+    env["PYTHONPATH"] = str(tree) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
                                      else "")
     return env
 
@@ -49,10 +50,10 @@ def _env():
 class Lines:
     """A child process whose stdout lines are stamped (monotonic s) as they arrive."""
 
-    def __init__(self, argv):
+    def __init__(self, argv, tree: Path = ROOT):
         self.t0 = time.monotonic()
         self.p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                  stdin=subprocess.DEVNULL, env=_env(), cwd=str(ROOT))
+                                  stdin=subprocess.DEVNULL, env=_env(tree), cwd=str(tree))
         self.lines: list = []
         threading.Thread(target=self._read, daemon=True).start()
 
@@ -83,7 +84,7 @@ def _mavproxy() -> str | None:
     return str(p) if p.exists() else shutil.which("mavproxy.py")
 
 
-def mavproxy_runs(port: int, runs: int, workdir: Path) -> list:
+def mavproxy_runs(port: int, runs: int, workdir: Path, timeout_s: float = 60.0) -> list:
     out = []
     for k in range(runs):
         state = workdir / f"mavproxy{k}"
@@ -92,7 +93,7 @@ def mavproxy_runs(port: int, runs: int, workdir: Path) -> list:
                     str(state), "--non-interactive"])
         try:
             det = mp.when(r"Detected vehicle 1:1")
-            got = mp.when(r"Received (\d+) parameters( \(ftp\))?") if det else None
+            got = mp.when(r"Received (\d+) parameters( \(ftp\))?", timeout_s) if det else None
         finally:
             mp.stop()
         text = "".join(line for _, line in mp.lines)
@@ -124,17 +125,21 @@ def main(argv=None) -> int:
     ap.add_argument("--goal", type=float, default=3.0,
                     help="seconds from detecting the vehicle to every parameter (MAVProxy)")
     ap.add_argument("--json", action="store_true", help="one JSON object instead of the table")
+    ap.add_argument("--step-timeout", type=float, default=30.0,
+                    help="seconds each QGC step waits for its answer")
+    ap.add_argument("--tree", type=Path, default=ROOT,
+                    help="the checkout whose sitl_plant runs (default: this one)")
     a = ap.parse_args(argv)
     from support.qgc_handshake import run as qgc_run
     ports = {c: free_udp_port() for c in ("mavproxy", "mavsdk", "qgc")}
     outs = [x for p in ports.values() for x in ("--out", f"udpout:127.0.0.1:{p}")]
     plant = Lines([PY, "-m", "sitl_plant.cli", "--realtime", "--scenario", "paper-load",
-                   "--duration", "3600", "--quiet", *outs])
-    res: dict = {"n_params": len(vehicle_params())}
+                   "--duration", "3600", "--quiet", *outs], tree=a.tree.resolve())
+    res: dict = {"n_params": len(vehicle_params()), "tree": str(a.tree)}
     try:
         time.sleep(1.0)
         res["qgc"] = [{"step": s.name, "answered": s.answered, "latency_s": s.latency_s}
-                      for s in qgc_run(ports["qgc"])]
+                      for s in qgc_run(ports["qgc"], a.step_timeout)]
         res["mavsdk"] = mavsdk_run(ports["mavsdk"])
         with tempfile.TemporaryDirectory(prefix="mavaug-gcs-bench-") as tmp:
             res["mavproxy"] = mavproxy_runs(ports["mavproxy"], a.runs, Path(tmp)) \
@@ -150,6 +155,7 @@ def main(argv=None) -> int:
     if a.json:
         print(json.dumps(res))
         return 0 if ok else 1
+    print(f"vehicle: sitl_plant of {a.tree}")
     print(f"QGC-style connect ({len(res['qgc'])} steps):")
     for s in res["qgc"]:
         ans = f"{s['latency_s'] * 1e3:8.1f} ms" if s["answered"] else "  NO ANSWER"
@@ -163,8 +169,10 @@ def main(argv=None) -> int:
               f"{m['wall_s']:.2f} s; MAVAUG_D2 read back {m['d2_read_back']}")
     print(f"MAVProxy, default modules (FTP on), {len(mp)} runs:")
     for k, r in enumerate(mp):
+        later = (f"{r['detect_to_params_s']:.2f} s later" if r["detect_to_params_s"] is not None
+                 else "not within 60 s")
         print(f"  run {k + 1}: detected {r['detected_s']:.2f} s after launch, "
-              f"{r['count']} params {r['detect_to_params_s']:.2f} s later"
+              f"{r['count']} params {later}"
               f"{' (by FTP)' if r['by_ftp'] else ''}"
               f"{'; FTP timed out' if r['ftp_timed_out'] else ''}"
               f"{'; fence breach' if r['fence_breach'] else ''}")

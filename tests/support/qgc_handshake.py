@@ -1,11 +1,14 @@
 """A QGroundControl-style connect, scripted with pymavlink over a real UDP socket.
 
-The requests QGC sends a new vehicle, in its order: a GCS HEARTBEAT from 255/190, REQUEST_MESSAGE
-AUTOPILOT_VERSION, MAV_CMD_REQUEST_PROTOCOL_VERSION, the parameter download (MAVFTP first, then
-PARAM_REQUEST_LIST), the mission, fence and rally downloads (MISSION_REQUEST_LIST x 3), message
-intervals (SET / GET), TIMESYNC, REQUEST_MESSAGE HOME_POSITION, and a COMMAND_INT. Each step
-waits for its answer up to a deadline and records what came and how long it took (s);
-:func:`run` returns them. A step whose answer never came has ``answered`` False.
+The requests QGC sends a new vehicle, in the order of its InitialConnectStateMachine: a GCS
+HEARTBEAT from 255/190 and SYSTEM_TIME, REQUEST_MESSAGE AUTOPILOT_VERSION, REQUEST_MESSAGE
+PROTOCOL_VERSION (older QGC and MAVSDK: MAV_CMD_REQUEST_PROTOCOL_VERSION), REQUEST_MESSAGE
+COMPONENT_METADATA, COMPONENT_INFORMATION and AVAILABLE_MODES (refused: QGC goes on at a
+refusal), the parameter download (MAVFTP first, then PARAM_REQUEST_LIST), the mission, fence and
+rally downloads (MISSION_REQUEST_LIST x 3, each closed with MISSION_ACK), then what its vehicle
+code sends later: message intervals (SET / GET), TIMESYNC, REQUEST_MESSAGE HOME_POSITION, and a
+COMMAND_INT. Each step waits for its answer up to a deadline and records what came and how long
+it took (s); :func:`run` returns them. A step whose answer never came has ``answered`` False.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ from pymavlink.dialects.v20 import common as M  # noqa: E402
 
 QGC = (255, 190)
 VEHICLE = (1, 1)
+# message ids pymavlink 2.4.50's common dialect does not name (the MAVLink definition's values)
+COMPONENT_INFORMATION, COMPONENT_METADATA, AVAILABLE_MODES = 395, 397, 435
 
 
 @dataclass
@@ -133,12 +138,20 @@ def run(port: int, step_timeout_s: float = 30.0) -> list:
              base_mode=lambda m: m.base_mode)
         c.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
                                            M.MAV_STATE_ACTIVE, 3))
+        c.send(M.MAVLink_system_time_message(int(time.time() * 1e6), 0))  # never answered
         step("AUTOPILOT_VERSION", _cmd(M.MAV_CMD_REQUEST_MESSAGE,
                                        float(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)),
              _msg("AUTOPILOT_VERSION"), capabilities=lambda m: m.capabilities,
              uid=lambda m: m.uid)
-        step("PROTOCOL_VERSION", _cmd(M.MAV_CMD_REQUEST_PROTOCOL_VERSION, 1.0),
+        step("PROTOCOL_VERSION", _cmd(M.MAV_CMD_REQUEST_MESSAGE, 300.0),
              lambda data, _m: protocol_version_in(data), version=lambda v: v[0])
+        step("MAV_CMD_REQUEST_PROTOCOL_VERSION", _cmd(M.MAV_CMD_REQUEST_PROTOCOL_VERSION, 1.0),
+             lambda data, _m: protocol_version_in(data), version=lambda v: v[0])
+        for name, msgid in (("COMPONENT_METADATA", COMPONENT_METADATA),
+                            ("COMPONENT_INFORMATION", COMPONENT_INFORMATION),
+                            ("AVAILABLE_MODES", AVAILABLE_MODES)):
+            step(f"REQUEST_MESSAGE {name}", _cmd(M.MAV_CMD_REQUEST_MESSAGE, float(msgid)),
+                 _ack_for(M.MAV_CMD_REQUEST_MESSAGE), result=lambda m: m.result)
         step("MAVFTP @PARAM/param.pack", _ftp_open(b"@PARAM/param.pack"),
              _msg("FILE_TRANSFER_PROTOCOL", lambda m: m.target_system == QGC[0]),
              opcode=lambda m: m.payload[3], error=lambda m: m.payload[12])
@@ -159,6 +172,7 @@ def run(port: int, step_timeout_s: float = 30.0) -> list:
                  M.MAVLink_mission_request_list_message(*VEHICLE, mt),
                  _msg("MISSION_COUNT", lambda m, mt=mt: m.mission_type == mt),
                  count=lambda m: m.count)
+            c.send(M.MAVLink_mission_ack_message(*VEHICLE, M.MAV_MISSION_ACCEPTED, mt))
         step("SET_MESSAGE_INTERVAL ATTITUDE 10 Hz",
              _cmd(M.MAV_CMD_SET_MESSAGE_INTERVAL, float(M.MAVLINK_MSG_ID_ATTITUDE), 1e5),
              _ack_for(M.MAV_CMD_SET_MESSAGE_INTERVAL), result=lambda m: m.result)

@@ -118,6 +118,9 @@ def test_a_qgroundcontrol_style_connect_gets_an_answer_at_every_step(vehicle):
     assert by["vehicle HEARTBEAT"]["base_mode"] & M.MAV_MODE_FLAG_HIL_ENABLED
     assert by["AUTOPILOT_VERSION"]["capabilities"] & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert by["PROTOCOL_VERSION"]["version"] == 200
+    assert by["MAV_CMD_REQUEST_PROTOCOL_VERSION"]["version"] == 200
+    for name in ("COMPONENT_METADATA", "COMPONENT_INFORMATION", "AVAILABLE_MODES"):
+        assert by[f"REQUEST_MESSAGE {name}"]["result"] == M.MAV_RESULT_DENIED   # QGC goes on
     assert by["MAVFTP @PARAM/param.pack"] == {"opcode": 129, "error": 7}
     assert by["PARAM_REQUEST_LIST"]["count"] == N_PARAMS
     assert [by[f"MISSION_REQUEST_LIST {t}"]["count"] for t in ("mission", "fence", "rally")] \
