@@ -1,4 +1,5 @@
-"""Pure adaptive-law math: projection, the actuator model G(s), L1 (Eqs. 29-37), MRAC, off.
+"""Pure adaptive-law math: projection, the actuator model G(s), L1 (Eqs. 29-37), the paper's
+direct observer-based MRAC (``mrac``), off.
 
 No I/O, no clock, no logging, no pymavlink here (a test enforces it). A law owns its state:
 ``out = law.step(LawInput(...), dt_s)``, ``law.reset()`` is the explicit reset,
@@ -11,12 +12,13 @@ from __future__ import annotations
 
 from mavaug.laws.base import Law, LawFactory
 from mavaug.laws.l1 import ESTIMATES, L1Law, L1Params, L1State, l1_params
-from mavaug.laws.mrac import MracLaw
+from mavaug.laws.mrac_observer import GAINS, MracObserverLaw, MracParams, mrac_params
 from mavaug.laws.off import OffLaw
 from mavaug.laws.registry import DEFAULT_LAW, OFF_LAW, make_law, register, unregister
 from mavaug.laws.registry import names as law_names
 from mavaug.laws.types import LawInput, LawOutput, Vec3
 
-__all__ = ["DEFAULT_LAW", "ESTIMATES", "L1Law", "L1Params", "L1State", "Law", "LawFactory",
-           "LawInput", "LawOutput", "MracLaw", "OFF_LAW", "OffLaw", "Vec3", "l1_params",
-           "law_names", "make_law", "register", "unregister"]
+__all__ = ["DEFAULT_LAW", "ESTIMATES", "GAINS", "L1Law", "L1Params", "L1State", "Law",
+           "LawFactory", "LawInput", "LawOutput", "MracObserverLaw", "MracParams",
+           "OFF_LAW", "OffLaw", "Vec3", "l1_params", "law_names", "make_law", "mrac_params",
+           "register", "unregister"]

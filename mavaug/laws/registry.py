@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from mavaug.laws.base import Law, LawFactory
 from mavaug.laws.l1 import L1Law
-from mavaug.laws.mrac import MracLaw
+from mavaug.laws.mrac_observer import MracObserverLaw
 from mavaug.laws.off import OffLaw
 
 #: the law a command flies when none is named
@@ -100,5 +100,5 @@ def make_law(law_config, vehicle) -> Law:
 
 # The built-in laws. A new law: its file in mavaug/laws/, and one line here.
 register("l1", L1Law.from_config)
-register("mrac", MracLaw.from_config)
+register("mrac", MracObserverLaw.from_config)          # the paper's: direct, observer-based
 register("off", OffLaw.from_config)

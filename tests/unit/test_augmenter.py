@@ -18,7 +18,9 @@ from sitl_plant.sim import Plant
 
 pytestmark = pytest.mark.unit
 
-ADAPTIVE = ("l1", "mrac")
+# L1; the direct MRAC ("mrac") has its own test under the augmenter in
+# tests/unit/test_mrac_observer.py (its estimates are gains, theta_*)
+ADAPTIVE = ("l1",)
 DT = 0.002                       # 500 Hz, the vehicle's control rate
 STEP_FRAC = 0.01                 # 1 % of the torque limit per step at 500 Hz
 TOL = 1e-12

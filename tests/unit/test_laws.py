@@ -1,14 +1,16 @@
-"""The law core (mavaug/laws): L1 (Eqs. 29-37), observer-based MRAC and off.
+"""The law core (mavaug/laws): L1 (Eqs. 29-37), the paper's direct MRAC with an observer
+("mrac"; its gains are pinned in tests/unit/test_mrac_observer.py), L1's predictor with the
+direct control law (L1Params.direct) and off.
 
 (a) any finite input gives a finite u_a within the torque limit and keeps every estimate inside
     its projection bound (Hypothesis);
 (b) with no uncertainty u_a stays near zero and the baseline response is unchanged (the paper's
     "adaptation only when necessary"), on the real plant and on an exact nominal plant;
-(c) sigma converges to the load torque of paper-load and u_a cancels it;
+(c) sigma (MRAC: theta_sigma) converges to the load torque of paper-load and u_a cancels it;
 (d) the discretisation comes from the real dt: 250 / 500 / 1000 Hz give the same indicators;
 (e) the f(omega) term: the predictor carries alpha3 f with alpha3 at its nominal -H0;
 (f) pitch-only is a special case of the three-axis law;
-(g) the registry builds each law by name (MRAC is its own class, the direct L1 control law).
+(g) the registry builds each law by name (MRAC is its own class).
 """
 
 from __future__ import annotations
@@ -25,10 +27,11 @@ from mavaug import engine, metrics
 from mavaug.config import CONFIG_DIR, law_for, load_law, load_scenario
 from mavaug.laws import (
     ESTIMATES,
+    GAINS,
     L1Law,
     Law,
     LawInput,
-    MracLaw,
+    MracObserverLaw,
     OffLaw,
     l1_params,
     law_names,
@@ -38,6 +41,11 @@ from mavaug.laws import (
 pytestmark = pytest.mark.unit
 
 ADAPTIVE = ("l1", "mrac")
+#: the estimate of the lumped constant torque: L1's sigma, the direct MRAC's theta_sigma (with
+#: lambda = 1 in the plant's model sigma / lambda = d, the load torque)
+SIGMA = {"l1": "sigma", "mrac": "theta_sigma"}
+#: the estimate that carries the gyroscopic term f (starting at -H0)
+ALPHA3 = {"l1": "alpha3", "mrac": "theta_f"}
 G = 9.80665
 
 
@@ -97,7 +105,9 @@ def _check_step_sequence(law, vehicle, steps):
             assert math.isfinite(u), (inp, dt, out)
             assert abs(u) <= lim[i]
         est = law.estimates()
-        for j, name in enumerate(ESTIMATES):
+        # the bounded estimates, in the order of the params' lo / hi
+        names = GAINS if isinstance(law, MracObserverLaw) else ESTIMATES
+        for j, name in enumerate(names):
             for i in range(3):
                 v = est[name][i]
                 assert p.lo[j][i] <= v <= p.hi[j][i], (name, i, v, inp, dt)
@@ -159,7 +169,7 @@ def test_make_law_kinds(scenario):
     l1 = make_law(law_for("l1").law, v)
     mrac = make_law(law_for("mrac").law, v)
     assert type(l1) is L1Law and l1.kind == "l1"
-    assert type(mrac) is MracLaw and mrac.kind == "mrac"
+    assert type(mrac) is MracObserverLaw and mrac.kind == "mrac"
     for law in (l1, mrac, OffLaw()):
         assert isinstance(law, Law)
 
@@ -322,14 +332,14 @@ def test_sigma_converges_to_load_torque_and_u_a_cancels_it(kind, scenario, load_
     r = load_runs[kind]
     # theta_ref = 0 on [6, 11) s: 2 s after the load at 7 s the estimate has settled
     m = (r.t_s >= 9.0) & (r.t_s < 11.0)
-    sigma = r.column("sigma")[m]
+    sigma = r.column(SIGMA[kind])[m]
     u_a = r.u_a_nm[m, 1]
     assert np.mean(sigma) == pytest.approx(tau_load, rel=0.05)
     assert np.ptp(sigma) < 0.02 * tau_load
     assert np.mean(u_a) == pytest.approx(-tau_load, rel=0.02)
     # before the load nothing to estimate
     before = (r.t_s >= 3.0) & (r.t_s < 6.0)
-    assert np.abs(r.column("sigma")[before]).max() < 0.05
+    assert np.abs(r.column(SIGMA[kind])[before]).max() < 0.05
     assert np.abs(r.u_a_nm[before, 1]).max() < 0.05
 
 
@@ -415,7 +425,7 @@ def _without_f_term(law):
         hi=(p.hi[0], p.hi[1], tiny, p.hi[3], p.hi[4])))
 
 
-@pytest.mark.parametrize("kind", ADAPTIVE)
+@pytest.mark.parametrize("kind", ["l1"])
 def test_predictor_carries_gyroscopic_term_through_alpha3(kind, scenario):
     """A torque-free tumbling body: the predictor's alpha3 f with alpha3 = -H0 is the whole
     gyroscopic torque, so there is nothing for sigma to estimate. Drop the f term and sigma has
@@ -436,10 +446,11 @@ def test_predictor_carries_gyroscopic_term_through_alpha3(kind, scenario):
 
 
 def test_control_law_cancels_alpha3_f(scenario):
-    """MRAC cancels eta = alpha1 w + alpha2 g_b + sigma + alpha3 f directly (Eq. 18 with no
-    filter): with alpha3 at -H0 and nothing else estimated, u_a ~ H0 f(omega)."""
+    """L1's direct control law (L1Params.direct) cancels eta = alpha1 w + alpha2 g_b + sigma +
+    alpha3 f with no filter (Eq. 18): with alpha3 at -H0 and nothing else estimated, u_a ~ H0
+    f(omega)."""
     v = _attitude_vehicle(scenario.vehicle)
-    law = make_law(law_for("mrac").law, v)
+    law = L1Law(l1_params(law_for("l1").law, v, direct=True))
     _, w, _ = _tumble(law, v.inertia_kg_m2, v.damping_nm_s_rad, (2.0, -1.5, 1.0),
                       t_end_s=0.2)
     ixx, iyy, izz = v.inertia_kg_m2
@@ -459,11 +470,19 @@ def test_control_law_cancels_alpha3_f(scenario):
 
 @pytest.mark.parametrize("kind", ADAPTIVE)
 def test_alpha3_adaptation_does_not_drift_when_model_is_exact(kind, scenario):
+    """The tumbling plant has no actuator and is never given u_a. L1 is told g_a = 0 and its
+    predictor carries alpha3 f itself; the direct MRAC cancels f only through u_a, so its
+    observer learns of the cancellation through the hedge G(s) (0 - u_a): with the law's G(s)
+    that of the plant (none here), theta_f stays at -H0 too."""
     v = _attitude_vehicle(scenario.vehicle)
-    law = make_law(_law_file(kind, alpha3_gamma=50.0).law, v)
-    a3_nom = law.estimates()["alpha3"]
+    lf = _law_file(kind, alpha3_gamma=50.0)
+    if kind == "mrac":
+        lf = dataclasses.replace(lf, law=dataclasses.replace(lf.law, actuator_lag_s=0.0,
+                                                             actuator_delay_s=0.0))
+    law = make_law(lf.law, v)
+    a3_nom = law.estimates()[ALPHA3[kind]]
     _tumble(law, v.inertia_kg_m2, v.damping_nm_s_rad, (2.0, -1.5, 1.0))
-    a3 = law.estimates()["alpha3"]
+    a3 = law.estimates()[ALPHA3[kind]]
     assert a3 == pytest.approx(a3_nom, abs=2e-3)
 
 
@@ -487,7 +506,7 @@ def test_pitch_only_inputs_leave_roll_and_yaw_exactly_zero(kind, steps):
         out = law.step(inp, dt)
         assert out.u_a_nm[0] == 0.0 and out.u_a_nm[2] == 0.0
     est = law.estimates()
-    for name in ESTIMATES:
+    for name in GAINS if kind == "mrac" else ESTIMATES:
         assert est[name][0] == init[name][0]
         assert est[name][2] == init[name][2]
     assert est["omega_hat"][0] == 0.0 and est["omega_hat"][2] == 0.0
@@ -515,7 +534,6 @@ def test_l1_params_derive_from_vehicle_when_law_leaves_them_empty(scenario):
     assert p.u_limit_nm == tuple(v.torque_limit_nm)
     assert not p.direct
     assert l1_params(lf.law, v, direct=True).direct
-    assert make_law(law_for("mrac").law, v).p.direct
     assert not make_law(law_for("l1").law, v).p.direct
 
 
@@ -525,21 +543,6 @@ def test_l1_params_derive_from_vehicle_when_law_leaves_them_empty(scenario):
 
 def test_registry_holds_the_built_in_laws_in_order():
     assert law_names()[:3] == ("l1", "mrac", "off")
-
-
-def test_mrac_is_the_direct_l1_control_law_bit_for_bit(scenario):
-    """MracLaw is L1's predictor and adaptive laws with u_a = u*: the same numbers as an L1Law
-    built on the same parameters with direct set."""
-    v = _attitude_vehicle(scenario.vehicle)
-    lf = _law_file("mrac", alpha3_gamma=50.0)
-    mrac = make_law(lf.law, v)
-    direct_l1 = L1Law(l1_params(lf.law, v, direct=True))
-    rng = np.random.default_rng(7)
-    for _ in range(300):
-        inp = LawInput(tuple(rng.normal(0, 1, 3)), tuple(rng.normal(0, 0.5, 3)),
-                       tuple(rng.normal(0, 0.2, 3)))
-        assert mrac.step(inp, 0.002) == direct_l1.step(inp, 0.002)
-    assert mrac.estimates() == direct_l1.estimates()
 
 
 def test_register_rejects_a_taken_or_malformed_name():

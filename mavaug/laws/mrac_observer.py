@@ -1,0 +1,238 @@
+"""The paper's MRAC augmentation: direct, with an observer in place of the reference model.
+
+The paper flies Table 1 with "a similar MRAC adaptive augmentation scheme" beside L1 and names it
+direct, against the indirect L1; its reference model is an observer "placed where the
+uncertainty lies". In the matched form of Eq. 16, with theta = (alpha1, alpha2, alpha3, sigma) /
+lambda,
+
+    d omega/dt = K0 (A0 omega + g_b) + K0 lambda (g_a + theta^T Phi),  Phi = (omega, g_b, f, 1),
+
+the direct law adapts the controller's gains theta_hat themselves (no lambda_hat, no division by
+it, no C(s)) and cancels with them:
+
+    u_a = -(theta_omega omega + theta_ub u_b + theta_f f + theta_sigma)
+
+The observer is the nominal closed loop, the baseline's own response, with an error injection L:
+
+    d omega_hat/dt = K0 (A0 omega_hat + g_b + g_h) + L e,   e = omega_hat - omega,
+
+so e measures how far the vehicle is from its nominal behaviour. g_h = G(s) (u_a,applied -
+u_a,commanded) hedges what the augmenter did not let through (ramps, limits, disengaged): the
+observer is told the part of the command that did not act, and the gains do not wind up on it.
+With V = P e^2 + lambda |theta_hat - theta|^2 / Gamma the adaptive laws are those of Eqs. 33-35
+and 37 with this regressor: d theta_hat/dt = Proj(theta_hat, -Gamma Phi e P B), B = K0, which
+need only lambda > 0, not its value. u_b (not g_b) multiplies theta_ub in u_a, so the
+cancellation reaches the body through the actuator together with the baseline's torque:
+G(s) theta_ub u_b = theta_ub g_b.
+
+L follows the paper's remark: L1's smaller sup e (0.04 against MRAC's 0.12 rad/s) is "due to
+the fact that the matrix L was changed so to quicken the error dynamics", so the MRAC observer is
+slower than L1's L = -50 (configs/mrac.toml gives the value and how it was chosen).
+
+==============  ==========================================================  ============
+symbol          meaning                                                     unit
+==============  ==========================================================  ============
+omega           measured body rate                                          rad/s
+omega_hat       observer state                                              rad/s
+e               omega_hat - omega                                           rad/s
+K0, A0          nominal input gain 1 / I0 and nominal damping               1/(kg m^2),
+                                                                            N m s/rad
+L               observer gain (Hurwitz, < 0)                                1/s
+P, PB           scalar Lyapunov solution of (K0 A0 + L); P K0               s, s/(kg m^2)
+g_b, g_h        G(s) u_b and G(s) (u_a,applied - u_a,commanded)             N m
+f               f(omega) = [q r, p r, p q]                                  rad^2/s^2
+theta_omega     gain on omega (alpha1 / lambda)                             N m s/rad
+theta_ub        gain on u_b (alpha2 / lambda)                               -
+theta_f         gain on f (alpha3 / lambda; starts at -H0, as alpha3)       kg m^2
+theta_sigma     constant term (sigma / lambda)                              N m
+Gamma           adaptation gains, one per gain                              per gain
+u_a             augmentation torque (clamped to the torque limit)           N m
+==============  ==========================================================  ============
+
+The law file's keys: ``[law.gamma]`` alpha1, alpha2, alpha3, sigma are Gamma of theta_omega,
+theta_ub, theta_f, theta_sigma, and ``[law.bounds]`` alpha1_nm_s_rad, alpha2, alpha3_kg_m2,
+sigma_nm their bounds (theta_f's relative to -H0); lam and k_filter_1_s are not used.
+Discretisation as in :mod:`mavaug.laws.l1`: G(s) advanced with the inputs of step k-1, the
+observer's linear part integrated exactly with its inputs at their trapezoidal mean, e_k formed,
+the gains take a projected Euler step, u_a_k computed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from mavaug.laws.actuator import ActuatorModel
+from mavaug.laws.l1 import l1_params
+from mavaug.laws.projection import proj_step
+from mavaug.laws.types import LawInput, LawOutput, Vec3
+
+#: the direct law's gains, in the order of the regressor (omega, u_b, f, 1)
+GAINS = ("theta_omega", "theta_ub", "theta_f", "theta_sigma")
+#: which of the L1 estimates' gains, bounds and start values each gain takes (ESTIMATES order)
+_FROM_L1 = (0, 1, 2, 4)
+
+
+@dataclass(frozen=True)
+class MracParams:
+    """Everything the step needs; derived once from the law and vehicle configs."""
+
+    k0: Vec3                      # 1/I0, 1/(kg m^2)
+    a0: Vec3                      # nominal damping, N m s/rad
+    l_gain_1_s: float             # observer gain L (< 0), 1/s
+    eps: float                    # projection tolerance
+    gamma: tuple[float, float, float, float]        # Gamma per gain, GAINS order
+    lo: tuple[Vec3, Vec3, Vec3, Vec3]               # lower bound per gain and axis
+    hi: tuple[Vec3, Vec3, Vec3, Vec3]               # upper bound per gain and axis
+    init: tuple[Vec3, Vec3, Vec3, Vec3]             # start value per gain and axis
+    actuator_lag_s: float
+    actuator_delay_s: float
+    u_limit_nm: Vec3              # clamp of u_a, N m
+
+    @property
+    def pb(self) -> Vec3:
+        """P B per axis, with P the scalar Lyapunov solution for Q = 1."""
+        return tuple(k / (2.0 * -(k * a + self.l_gain_1_s)) for k, a in zip(self.k0, self.a0))
+
+
+def mrac_params(law, vehicle) -> MracParams:
+    """Derive :class:`MracParams` from a ``LawConfig`` and a ``VehicleConfig``.
+
+    The nominal model, the bounds and the start values are derived as for L1
+    (:func:`mavaug.laws.l1.l1_params`: theta_f starts at -H0, the others at 0); the module
+    docstring says which law-file keys apply.
+    """
+    p = l1_params(law, vehicle)
+    pick = _FROM_L1
+    return MracParams(
+        k0=p.k0, a0=p.a0, l_gain_1_s=p.l_gain_1_s, eps=p.eps,
+        gamma=tuple(p.gamma[j] for j in pick), lo=tuple(p.lo[j] for j in pick),
+        hi=tuple(p.hi[j] for j in pick), init=tuple(p.init[j] for j in pick),
+        actuator_lag_s=p.actuator_lag_s, actuator_delay_s=p.actuator_delay_s,
+        u_limit_nm=p.u_limit_nm)
+
+
+class MracState:
+    """Mutable state of one law instance (three axes, plain floats), owned by the law."""
+
+    __slots__ = ("omega_hat", "theta", "u_cmd", "omega_prev", "u_b_prev", "g_b", "g_h",
+                 "e", "act", "started", "_dt", "_phi")
+
+    def __init__(self, p: MracParams):
+        self.theta = [list(v) for v in p.init]      # theta[j][i]: gain j, axis i
+        self.omega_hat = [0.0, 0.0, 0.0]
+        self.u_cmd = [0.0, 0.0, 0.0]
+        self.omega_prev = [0.0, 0.0, 0.0]
+        self.u_b_prev = [0.0, 0.0, 0.0]
+        self.g_b = [0.0, 0.0, 0.0]
+        self.g_h = [0.0, 0.0, 0.0]
+        self.e = [0.0, 0.0, 0.0]
+        # one G(s) for six channels: u_b on 0..2, the hedge on 3..5
+        self.act = ActuatorModel(p.actuator_lag_s, p.actuator_delay_s, n=6)
+        self.started = False
+        self._dt = -1.0
+        self._phi = [(0.0, 0.0)] * 3
+
+
+class MracObserverLaw:
+    """The paper's direct MRAC with an observer as reference model (module docstring).
+
+    Parameters
+    ----------
+    params : MracParams
+        The derived parameters (:func:`mrac_params`).
+    """
+
+    kind = "mrac"
+
+    @classmethod
+    def from_config(cls, law_config, vehicle) -> MracObserverLaw:
+        """The registry's factory: the law of ``law_config`` (a LawConfig) for ``vehicle``."""
+        return cls(mrac_params(law_config, vehicle))
+
+    def __init__(self, params: MracParams):
+        self.p = params
+        self._pb = params.pb
+        self._a = tuple(k * a + params.l_gain_1_s for k, a in zip(params.k0, params.a0))
+        self.reset()
+
+    def reset(self) -> None:
+        """Go to the safe state: gains at their start values, u_a = 0."""
+        self.state = MracState(self.p)
+
+    def step(self, inp: LawInput, dt_s: float) -> LawOutput:
+        """Advance one control step of ``dt_s`` (s) and return u_a (N m).
+
+        ``inp.u_a_applied_nm`` is the augmentation torque actually applied over the previous
+        step; its difference from the previous command is the hedge g_h.
+        """
+        s = self.state
+        p = self.p
+        w = inp.omega_rad_s
+        ub = inp.u_b_nm
+        ua_app = inp.u_a_applied_nm
+        f = (w[1] * w[2], w[0] * w[2], w[0] * w[1])
+        if not s.started:
+            # first sample: the observer starts on the measurement, the actuator at rest on u_b
+            s.started = True
+            s.omega_hat[:] = w
+            s.act.reset((ub[0], ub[1], ub[2], 0.0, 0.0, 0.0))
+            s.g_b[:] = ub
+            s.omega_prev[:] = w
+            s.u_b_prev[:] = ub
+        if dt_s != s._dt:
+            s._dt = dt_s
+            s._phi = [(math.exp(a * dt_s), (math.exp(a * dt_s) - 1.0) / a) for a in self._a]
+        gb_old, gh_old = s.g_b, s.g_h
+        ubp, uc = s.u_b_prev, s.u_cmd
+        g6 = s.act.step((ubp[0], ubp[1], ubp[2], ua_app[0] - uc[0], ua_app[1] - uc[1],
+                         ua_app[2] - uc[2]), dt_s)
+        s.g_b = gb = g6[0:3]
+        s.g_h = gh = g6[3:6]
+        lgain = p.l_gain_1_s
+        wh, wp, e = s.omega_hat, s.omega_prev, s.e
+        t_w, t_u, t_f, t_s = s.theta
+        lo, hi, eps = p.lo, p.hi, p.eps
+        g_w, g_u, g_f, g_s = p.gamma
+        out = [0.0, 0.0, 0.0]
+        for i in range(3):
+            k0 = p.k0[i]
+            wi, fi = w[i], f[i]
+            # observer over [k-1, k]: d wh = a wh + c, c held at the mean (exact step)
+            wm = 0.5 * (wp[i] + wi)
+            c = k0 * (0.5 * (gb_old[i] + gb[i]) + 0.5 * (gh_old[i] + gh[i])) - lgain * wm
+            phi, psi = s._phi[i]
+            whi = phi * wh[i] + psi * c
+            wh[i] = whi
+            ei = whi - wi
+            e[i] = ei
+            g = -ei * self._pb[i]   # -e P B
+            t_w[i] = proj_step(t_w[i], g_w * wi * g, dt_s, lo[0][i], hi[0][i], eps)
+            t_u[i] = proj_step(t_u[i], g_u * gb[i] * g, dt_s, lo[1][i], hi[1][i], eps)
+            if g_f:
+                t_f[i] = proj_step(t_f[i], g_f * fi * g, dt_s, lo[2][i], hi[2][i], eps)
+            t_s[i] = proj_step(t_s[i], g_s * g, dt_s, lo[3][i], hi[3][i], eps)
+            ua = -(t_w[i] * wi + t_u[i] * ub[i] + t_f[i] * fi + t_s[i])
+            if ua != ua:  # NaN from a degenerate input: the safe value
+                ua = 0.0
+            lim = p.u_limit_nm[i]
+            ua = lim if ua > lim else (-lim if ua < -lim else ua)
+            uc[i] = ua
+            out[i] = ua
+        wp[:] = w
+        s.u_b_prev[:] = ub
+        return LawOutput(u_a_nm=(out[0], out[1], out[2]))
+
+    def state_ok(self, limit: float) -> bool:
+        """True when the observer is finite and at most ``limit`` in magnitude (the gains stay
+        inside their bounds by proj_step; u_a is clamped and NaN-guarded in the step)."""
+        a, b, c = self.state.omega_hat
+        return -limit <= a <= limit and -limit <= b <= limit and -limit <= c <= limit
+
+    def estimates(self) -> dict[str, Vec3]:
+        """The gains, the observer state and its error per axis."""
+        s = self.state
+        d = {name: tuple(v) for name, v in zip(GAINS, s.theta)}
+        d["omega_hat"] = tuple(s.omega_hat)
+        d["e"] = tuple(s.e)
+        return d
