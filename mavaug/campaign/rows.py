@@ -66,7 +66,7 @@ def outcome_columns(o, run_s: float) -> dict:
             "run_s": run_s}
 
 
-def batch_rows(spec: CampaignSpec, lo: int, hi: int, core: str = "scalar") -> list[dict]:
+def batch_rows(spec: CampaignSpec, lo: int, hi: int, core: str = "batch") -> list[dict]:
     """Episodes ``lo`` .. ``hi - 1`` of ``spec``, each with every law: the rows, in episode then
     law order (the laws of ``spec.laws``)."""
     ctx = context(spec)

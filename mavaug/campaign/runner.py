@@ -114,6 +114,20 @@ def _hms(s: float) -> str:
     return f"{s // 3600}h{s % 3600 // 60:02d}m{s % 60:02d}s"
 
 
+def precheck(out_dir: Path, resume: bool) -> None:
+    """Refuse now what :func:`prepare` would refuse for the directory alone."""
+    out_dir = Path(out_dir)
+    if not out_dir.is_dir():
+        return
+    man = store.read_manifest(out_dir)
+    if man is None and store.done_batches(out_dir):
+        raise CampaignError(f"{out_dir}: holds partitions but no {store.MANIFEST}; "
+                            "allowed: an empty or new directory")
+    if man is not None and not resume:
+        raise CampaignError(f"{out_dir}: already holds a campaign ({store.MANIFEST}); allowed: "
+                            "--resume to finish it, or another --out")
+
+
 def prepare(spec: CampaignSpec, out_dir: Path, resume: bool, batch: int) -> tuple[int, set]:
     """Check or write the manifest of ``out_dir``; return (batch size, batches already done)."""
     out_dir = Path(out_dir)
@@ -139,7 +153,7 @@ def prepare(spec: CampaignSpec, out_dir: Path, resume: bool, batch: int) -> tupl
 
 
 def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
-                 scheduler: str | None = None, resume: bool = False, core: str = "scalar",
+                 scheduler: str | None = None, resume: bool = False, core: str = "batch",
                  info: Callable[[str], None] = print,
                  progress: Callable[[int, int, float], None] | None = None) -> Cost:
     """Run ``spec`` into ``out_dir`` on Dask; return its :class:`Cost`.
@@ -162,6 +176,7 @@ def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
     from distributed import Client, LocalCluster, as_completed
 
     t_start = time.perf_counter()
+    precheck(out_dir, resume)                 # refuse before any cluster starts
     cluster = None
     if scheduler:
         client = Client(scheduler, timeout="30s")

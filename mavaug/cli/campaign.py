@@ -73,7 +73,7 @@ def campaign_group():
 @click.option("--out", "out_dir", type=T.Path(file_okay=False), default="campaign-out",
               show_default=True, help="Output directory (Parquet partitions, manifest).")
 @click.option("--resume", is_flag=True, help="Finish the campaign in --out.")
-@click.option("--core", type=T.Choice(["batch", "scalar"]), default="scalar", show_default=True,
+@click.option("--core", type=T.Choice(["batch", "scalar"]), default="batch", show_default=True,
               help="batch: many episodes stepped at once; scalar: the engine of simulate.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @config_errors

@@ -1,0 +1,332 @@
+"""The compiled per-tick loop of the batch core (numba): plant, augmenter and law, one episode
+after another, each exactly as the scalar code steps it.
+
+:func:`fly` is ``mavaug.engine.run``'s loop for the pitch test-bed written once more in plain
+scalar code that numba compiles (no fastmath: the same IEEE operations in the same order, and
+``math.exp`` / ``sin`` / ``cos`` from the same libm), with every constant prepared by
+:mod:`mavaug.campaign.batch` from the scalar objects. What depends only on the time step (the
+augmenter's dt, ramp gain and output dt, the predictor's exp((K0 A0 + L) dt), the actuator
+model's coefficients) is the same for every episode and is computed before, in Python, per tick.
+Symbols and units: ``sitl_plant/sim.py``, ``mavaug/augmenter.py``, ``mavaug/laws/l1.py``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _proj_step(theta, y, dt_s, lo, hi, eps):
+    """mavaug.laws.projection.proj_step."""
+    dev = theta - 0.5 * (lo + hi)
+    if y * dev <= 0.0:
+        pr = y
+    elif not (lo < theta and theta < hi):
+        pr = 0.0
+    else:
+        h2 = 0.25 * (hi - lo) * (hi - lo)
+        den = eps * h2
+        if den <= 0.0:
+            pr = 0.0
+        else:
+            f = ((1.0 + eps) * dev * dev - h2) / den
+            if f <= 0.0:
+                pr = y
+            elif f < 1.0:
+                pr = y * (1.0 - f)
+            else:
+                pr = 0.0
+    new = theta + dt_s * pr
+    if new - new != 0.0:
+        new = theta if theta - theta == 0.0 else 0.5 * (lo + hi)
+    if new < lo:
+        return lo
+    if new > hi:
+        return hi
+    return new
+
+
+@njit(cache=True)
+def _clamp(v, m):
+    return m if v > m else (-m if v < -m else v)
+
+
+@njit(cache=True)
+def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev_f, ev_m, tick, aug, law_kind, LP, LA,
+        rec, est, redo):
+    """Fly every episode b of the batch; fill ``rec`` (6, B, n, 3), ``est`` (7, B, n, 3) and
+    ``redo`` (B,) (True: the episode left the common path, to be flown by the scalar engine).
+
+    P (B, 25 + 3 nm) per-episode scalars (see batch.py), M (B, 6, nm) per-motor rows (k_pitch,
+    the mixer's inverse rows, the FIFO fill), tlim (B, 3), ref (B, n), noise (B, n, 2), the
+    events (ev_ptr (B + 1,), ev_step (E,), ev_f (E, 3): I_yy, pendulum, load moment; ev_m
+    (E, 2, nm): d, mul, the state after the events due at that physics step), tick (n, 13)
+    per-tick values shared by all episodes (t, dt, gain, dt_out, the actuator model's phi, n,
+    frac, the predictor's phi x3 and psi x3), aug (12,) the augmenter's u_a limit x3, rate
+    x3, torque limit x3, substeps, physics dt, explode limit; LP and LA the law's
+    (:func:`_law_step`).
+    """
+    B, n = ref.shape
+    nm = M.shape[2]
+    subs = int(aug[9])
+    phys_dt = aug[10]
+    for b in range(B):
+        (a_s, asg, gs, k_att, rmax, bkp, ki_dt, kd_dt, i_max, u_max, d_gain, ayy, thrust,
+         k_inv, m_q, m_slope, t_lo, t_hi, m_gain, iyy, pend, loadm) = P[b, :22]
+        n_fifo0, n_new, k_delay = int(P[b, 22]), int(P[b, 23]), int(P[b, 24])
+        kp, inv_a, inv_b, inv_c, inv_d, fill = M[b, 0], M[b, 1], M[b, 2], M[b, 3], M[b, 4], M[b, 5]
+        d_pct = np.zeros(nm)
+        mul = np.ones(nm)
+        for m in range(nm):
+            d_pct[m] = P[b, 25 + m]
+            mul[m] = P[b, 25 + nm + m]
+        om = np.empty(nm)
+        for m in range(nm):
+            om[m] = P[b, 25 + 2 * nm + m]
+        R = 1
+        while R < n_fifo0 + n_new + subs + 4:
+            R *= 2
+        ring = np.empty((R, nm))
+        for r in range(R):
+            ring[r] = fill
+        wp, rp = n_fifo0, 0
+        th = q = me = mo = 0.0
+        integ = omf = 0.0
+        sat = 0
+        ptr, ptr_end = ev_ptr[b], ev_ptr[b + 1]
+        # law state
+        theta = LP[4].copy()          # init (5, 3)
+        wh = np.zeros(3)
+        sua = np.zeros(3)
+        wprev = np.zeros(3)
+        ubprev_l = np.zeros(3)
+        gb = np.zeros(3)
+        ga = np.zeros(3)
+        fprev = np.zeros(3)
+        ee = np.zeros(3)
+        hist = np.zeros((32, 6))
+        head = 0
+        xa = np.zeros(6)
+        # augmenter state
+        ua = np.zeros(3)
+        ubp = np.zeros(3)
+        trans = True
+        ub = np.zeros(3)
+        w = np.zeros(3)
+        raw = np.zeros(3)
+        thr = np.empty(nm)
+        for k in range(n):
+            if k == k_delay:
+                cur = wp - rp
+                if n_new > cur:
+                    src = ring[rp % R].copy() if cur > 0 else fill.copy()
+                    for _ in range(n_new - cur):
+                        rp -= 1
+                        ring[rp % R] = src
+                elif n_new < cur:
+                    rp += cur - n_new
+            # sense
+            me += a_s * (th - me)
+            mo += a_s * (q - mo)
+            th_m, q_m = me, mo
+            if gs > 0.0 or asg > 0.0:
+                th_m += asg * noise[b, k, 0]
+                q_m += gs * noise[b, k, 1]
+            # baseline (pitch axis)
+            err = ref[b, k] - th_m
+            sp = _clamp(k_att * err, rmax)
+            e = sp - q_m
+            wf_old = q_m if k == 0 else omf
+            wf = wf_old + d_gain * (q_m - wf_old)
+            omf = wf
+            d_term = -kd_dt * (wf - wf_old)
+            if not (sat > 0 and e > 0.0) and not (sat < 0 and e < 0.0):
+                integ += ki_dt * e
+                integ = _clamp(integ, i_max)
+            u = bkp * e + integ + d_term
+            if u > u_max:
+                u, sat = u_max, 1
+            elif u < -u_max:
+                u, sat = -u_max, -1
+            else:
+                sat = 0
+            ub[0], ub[1], ub[2] = 0.0, u, 0.0
+            w[0], w[1], w[2] = 0.0, q_m, 0.0
+            if q_m - q_m != 0.0 or u - u != 0.0:
+                redo[b] = True
+                break
+            # augmenter.step
+            dt = tick[k, 1]
+            applied = np.empty(3)
+            for i in range(3):
+                v = _clamp(ubp[i] + ua[i], aug[6 + i])
+                applied[i] = v - ubp[i]
+            for i in range(3):
+                ubp[i] = ub[i]
+            if law_kind == 1:
+                _law_step(k, w, ub, applied, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev_l,
+                          gb, ga, fprev, ee, hist, head, xa, raw)
+                head = (head + 1) % 32
+                lim_e = aug[11]
+                ok = True
+                for i in range(3):
+                    if raw[i] - raw[i] != 0.0 or not (-lim_e <= wh[i] <= lim_e):
+                        ok = False
+                if not ok:
+                    redo[b] = True
+                    break
+            gain, dt_out = tick[k, 2], tick[k, 3]
+            done = gain == 1.0
+            for i in range(3):
+                tgt = gain * _clamp(raw[i], aug[i])
+                if trans:
+                    d_max = aug[3 + i] * dt_out
+                    prev = ua[i]
+                    if tgt > prev + d_max:
+                        tgt, done = prev + d_max, False
+                    elif tgt < prev - d_max:
+                        tgt, done = prev - d_max, False
+                if tgt - tgt != 0.0:
+                    tgt = 0.0
+                ua[i] = tgt
+            if done:
+                trans = False
+            # record
+            rec[0, b, k, 1] = th
+            rec[1, b, k, 1] = ref[b, k]
+            for i in range(3):
+                rec[2, b, k, i] = w[i]
+                rec[3, b, k, i] = ub[i]
+                rec[4, b, k, i] = ua[i]
+            if law_kind == 1:
+                for j in range(5):
+                    est[j, b, k] = theta[j]
+                est[5, b, k] = wh
+                est[6, b, k] = ee
+            # advance
+            for i in range(3):
+                rec[5, b, k, i] = _clamp(ub[i] + ua[i], tlim[b, i])
+            p_cmd = rec[5, b, k, 1]
+            for m in range(nm):
+                f = thrust * inv_a[m] + 0.0 * inv_b[m] + p_cmd * inv_c[m] + 0.0 * inv_d[m]
+                t = (math.sqrt(f * k_inv) - m_q) * (1.0 / m_slope) if f > 0.0 else t_lo
+                thr[m] = t_lo if t < t_lo else (t_hi if t > t_hi else t)
+            j0 = k * subs
+            for s in range(subs):
+                while ptr < ptr_end and ev_step[ptr] <= j0 + s:
+                    iyy, pend, loadm = ev_f[ptr, 0], ev_f[ptr, 1], ev_f[ptr, 2]
+                    for m in range(nm):
+                        d_pct[m] = ev_m[ptr, 0, m]
+                        mul[m] = ev_m[ptr, 1, m]
+                    ptr += 1
+                ring[wp % R] = thr
+                wp += 1
+                cmd = ring[rp % R]
+                rp += 1
+                tau = 0.0
+                for m in range(nm):
+                    t = mul[m] * cmd[m] + d_pct[m]
+                    t = t_lo if t < t_lo else (t_hi if t > t_hi else t)
+                    wm = om[m]
+                    om[m] = wm + m_gain * (m_slope * t + m_q - wm)
+                for m in range(nm):
+                    wm = om[m]
+                    tau += kp[m] * wm * wm
+                tau = tau + (-pend * math.sin(th) + loadm * math.cos(th))
+                q = q + phys_dt * (ayy * q + tau) / iyy
+                th = th + phys_dt * q
+
+
+@njit(cache=True)
+def _law_step(k, w, ub, ua_prev, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev, gb, ga,
+              fprev, ee, hist, head, xa, out):
+    """L1Law.step into ``out``. LP (5, 5, 3): hi, centre, inner radius^2, lo, init per
+    estimate j and axis i; LA: L, eps, K, direct, Gamma_1..5, K0 x3, P B x3, u_a clamp x3."""
+    L, eps, kf, direct = LA[0], LA[1], LA[2], LA[3]
+    f = np.empty(3)
+    f[0], f[1], f[2] = w[1] * w[2], w[0] * w[2], w[0] * w[1]
+    if k == 0:
+        for i in range(3):
+            wh[i] = w[i]
+            gb[i] = ub[i]
+            wprev[i] = w[i]
+            ubprev[i] = ub[i]
+            fprev[i] = f[i]
+        for r in range(32):
+            for c in range(3):
+                hist[r, c] = ub[c]
+                hist[r, 3 + c] = 0.0
+        for c in range(3):
+            xa[c] = ub[c]
+            xa[3 + c] = 0.0
+    # the actuator model G(s) on u_b (0..2) and u_a (3..5), coefficients of this tick's dt
+    h = (head + 1) % 32
+    for c in range(3):
+        hist[h, c] = ubprev[c]
+        hist[h, 3 + c] = ua_prev[c]
+    phi, nd, fr = tick[k, 4], int(tick[k, 5]), tick[k, 6]
+    ia = (h - nd) % 32
+    ib = (h - nd - 1) % 32
+    cc = 1.0 - phi
+    gb_old = gb.copy()
+    ga_old = ga.copy()
+    for c in range(6):
+        ai = hist[ia, c]
+        if fr == 0.0:
+            xa[c] = phi * xa[c] + cc * ai
+        else:
+            xa[c] = phi * xa[c] + cc * (ai + fr * (hist[ib, c] - ai))
+    for i in range(3):
+        gb[i] = xa[i]
+        ga[i] = xa[3 + i]
+    ys = np.empty(5)
+    for i in range(3):
+        k0, pb, lim = LA[9 + i], LA[12 + i], LA[15 + i]
+        gbi = gb[i]
+        gbm = 0.5 * (gb_old[i] + gbi)
+        gam = 0.5 * (ga_old[i] + ga[i])
+        wi = w[i]
+        fi = f[i]
+        wm = 0.5 * (wprev[i] + wi)
+        c = k0 * (gbm + theta[0, i] * wm + theta[1, i] * gbm + theta[3, i] * gam + theta[4, i]
+                  + theta[2, i] * 0.5 * (fprev[i] + fi)) - L * wm
+        whi = tick[k, 7 + i] * wh[i] + tick[k, 10 + i] * c
+        wh[i] = whi
+        ei = whi - wi
+        ee[i] = ei
+        g = -ei * pb
+        ys[0] = LA[4] * wi * g
+        ys[1] = LA[5] * gbi * g
+        ys[2] = LA[6] * fi * g
+        ys[3] = LA[7] * ga[i] * g
+        ys[4] = LA[8] * g
+        for j in range(5):
+            if j == 2 and LA[6] == 0.0:
+                continue
+            x = theta[j, i]
+            y = ys[j]
+            d = x - LP[1, j, i]
+            nx = x + dt * y
+            lo, hi = LP[3, j, i], LP[0, j, i]
+            if d * d <= LP[2, j, i] and lo <= nx and nx <= hi:
+                theta[j, i] = nx
+            else:
+                theta[j, i] = _proj_step(x, y, dt, lo, hi, eps)
+        u_star = -(theta[0, i] * wi + theta[1, i] * gbi + theta[4, i] + theta[2, i] * fi) \
+            / theta[3, i]
+        if direct != 0.0:
+            u = u_star
+        else:
+            u = u_star + (sua[i] - u_star) * math.exp(-kf * theta[3, i] * dt)
+        if u != u:
+            u = 0.0
+        u = _clamp(u, lim)
+        sua[i] = u
+        out[i] = u
+    for i in range(3):
+        wprev[i] = w[i]
+        ubprev[i] = ub[i]
+        fprev[i] = f[i]
