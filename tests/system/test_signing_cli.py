@@ -118,6 +118,9 @@ def test_an_unsigned_companion_never_flies_a_signed_vehicle(procs, tmp_path):
     m.signal(SIGINT)
     assert m.wait(60) == 0, m.err
     assert "did not report TRQ_LIM_R" in m.out
+    # the vehicle's applied-u_a report tells the companion that none of its u_a flew: it goes
+    # stale and says why (mavaug/companion/applied.py)
+    assert "refuses our SET_ACTUATOR_CONTROL_TARGET" in m.out, m.out
     ticks = int(m.out.split("mavaug: done: ")[1].split(" ticks")[0])
     assert ticks > 300                                       # it did answer the ticks
     plant.signal(SIGINT)

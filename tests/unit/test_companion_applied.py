@@ -1,4 +1,4 @@
-"""The vehicle's applied-u_a report (ACTUATOR_CONTROL_TARGET controls[4..7]) on the companion's side:
+"""The vehicle's applied-u_a report (ACTUATOR_CONTROL_TARGET controls[4..7]) at the companion:
 the predictor integrates what the vehicle says it applied, and a vehicle that says it flies u_b
 alone on every answered tick makes the session stale, with the reason, until it applies u_a
 again (mavaug/companion/applied.py, mavaug/companion/session.py, mavaug/augmenter.py)."""
@@ -11,7 +11,7 @@ import pytest
 
 from mavaug.augmenter import Augmenter
 from mavaug.companion.applied import REFUSE_TICKS, AppliedWatch
-from mavaug.companion.records import vehicle_from_params
+from mavaug.companion.records import status_line, vehicle_from_params
 from mavaug.companion.session import CompanionSession
 from mavaug.config import law_for, load_scenario
 from mavaug.mavlink import codec as C
@@ -131,6 +131,7 @@ def test_a_vehicle_that_refuses_our_u_a_makes_the_session_stale_with_the_reason(
     assert ua[-1] == 0.0 and ev.transition
     status = ses._status_numbers(10.0)
     assert status.refused and status.stale
+    assert "STALE(vehicle refuses u_a)" in status_line(status, 50.0, 90.0, {})
     # the vehicle applies our (zero) u_a again: the refusal ends and the law steps again
     k += 1
     ses.receive(_tick(k, C.APPLIED_COMPANION), PLANT_ADDR, k * 0.002)
