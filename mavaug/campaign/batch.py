@@ -36,10 +36,22 @@ FLOWN = {"compiled": 0, "scalar": 0}
 CHUNK = 32
 
 
+def _observer():
+    try:
+        from mavaug.laws import mrac_observer
+    except ImportError:
+        return None
+    return mrac_observer
+
+
 def _known(law) -> str | None:
-    """'l1' for the L1 / MRAC step this core mirrors, 'off' for the off law, else None."""
+    """'l1' for the L1Law step (L1 and the MRAC built on it), 'obs' for the observer MRAC's
+    step, 'off' for the off law: the steps the kernel mirrors; None for any other."""
     if isinstance(law, L1Law) and type(law).step is L1Law.step:
         return "l1"
+    obs = _observer()
+    if obs is not None and type(law) is obs.MracObserverLaw:
+        return "obs"
     if isinstance(law, OffLaw) and type(law).step is OffLaw.step:
         return "off"
     return None
@@ -65,8 +77,8 @@ def run_batch(scenarios: list[Scenario], law_file: LawFile, vehicles: list[Vehic
     same = all(p.pitch_mode and p.dt_s == p0.dt_s and p.substeps == p0.substeps
                and p.n_motors == p0.n_motors and sc.config.duration_s ==
                scenarios[0].config.duration_s for p, sc in zip(plants, scenarios))
-    if kind == "l1":
-        same = same and all(_known(a.law) == "l1" and a.law.p == a0.law.p for a in augs)
+    if kind in ("l1", "obs"):
+        same = same and all(_known(a.law) == kind and a.law.p == a0.law.p for a in augs)
     if kind is None or not same or not a0.engaged:
         return [_scalar(*x) for x in zip(scenarios, [law_file] * B, vehicles, extra_delay_s,
                                          delay_onset_s)]
@@ -117,9 +129,17 @@ def _ticks(n: int, dt_ctl: float, aug, law) -> np.ndarray:
     return out
 
 
-def _law_arrays(law):
+def _law_arrays(law, kind):
     if law is None:
         return np.zeros((5, 5, 3)), np.zeros(18)
+    if kind == "obs":
+        p = law.p
+        LP = np.zeros((5, 5, 3))
+        for j in range(4):
+            LP[0, j], LP[3, j], LP[4, j] = p.hi[j], p.lo[j], p.init[j]
+        LA = np.array([p.l_gain_1_s, p.eps, 0.0, 0.0, *p.gamma, 0.0, *p.k0, *law._pb,
+                       *p.u_limit_nm])
+        return LP, LA
     p, ax = law.p, law._axis
     LP = np.zeros((5, 5, 3))
     for i in range(3):
@@ -139,7 +159,7 @@ def _compiled(scenarios, plants, augs, kind, extra_delay_s, delay_onset_s):
     p0, a0 = plants[0], augs[0]
     dt_ctl, subs, nm = p0.dt_s, p0.substeps, p0.n_motors
     n = int(round(scenarios[0].config.duration_s / dt_ctl))
-    law = a0.law if kind == "l1" else None
+    law = a0.law if kind in ("l1", "obs") else None
     bl = [p.baseline for p in plants]
     k_delay = [max(0, int(math.ceil(o / dt_ctl - 1e-9))) for o in delay_onset_s]
     n_fifo0 = [p.input_delay_steps for p in plants]
@@ -197,16 +217,20 @@ def _compiled(scenarios, plants, augs, kind, extra_delay_s, delay_onset_s):
         P[b, 23] = p.input_delay_steps
     aug = np.array([*a0.limit_nm, *a0.rate_nm_s, *a0.torque_limit_nm, subs, p0.physics_dt_s,
                     a0.config.explode_limit])
-    LP, LA = _law_arrays(law)
+    LP, LA = _law_arrays(law, kind)
     tick = _ticks(n, dt_ctl, a0, law)
     rec = np.zeros((6, B, n, 3))
-    est = np.zeros((7, B, n, 3))
+    names = ()
+    if kind == "l1":
+        names = (*ESTIMATES, "omega_hat", "e")
+    elif kind == "obs":
+        names = (*_observer().GAINS, "omega_hat", "e")
+    est = np.zeros((max(1, len(names)), B, n, 3))
     redo = np.zeros(B, dtype=np.bool_)
     fly(P, M, tlim, ref, noise, np.array(ev_ptr, dtype=np.int64),
         np.array(ev_step, dtype=np.int64), np.array(ev_f, float).reshape(-1, 3),
-        np.array(ev_m, float).reshape(-1, 2, nm), tick, aug, 1 if law else 0, LP, LA,
-        rec, est, redo)
-    names = (*ESTIMATES, "omega_hat", "e") if law else ()
+        np.array(ev_m, float).reshape(-1, 2, nm), tick, aug, {"l1": 1, "obs": 2}.get(kind, 0),
+        LP, LA, rec, est, redo)
     out = []
     for b in range(B):
         if redo[b]:

@@ -169,6 +169,10 @@ def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev_f, ev_m, tick, aug, law_kind
             if law_kind == 1:
                 _law_step(k, w, ub, applied, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev_l,
                           gb, ga, fprev, ee, hist, head, xa, raw)
+            elif law_kind == 2:
+                _obs_step(k, w, ub, applied, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev_l,
+                          gb, ga, ee, hist, head, xa, raw)
+            if law_kind != 0:
                 head = (head + 1) % 32
                 lim_e = aug[11]
                 ok = True
@@ -201,11 +205,12 @@ def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev_f, ev_m, tick, aug, law_kind
                 rec[2, b, k, i] = w[i]
                 rec[3, b, k, i] = ub[i]
                 rec[4, b, k, i] = ua[i]
-            if law_kind == 1:
-                for j in range(5):
+            if law_kind != 0:
+                ne = est.shape[0] - 2
+                for j in range(ne):
                     est[j, b, k] = theta[j]
-                est[5, b, k] = wh
-                est[6, b, k] = ee
+                est[ne, b, k] = wh
+                est[ne + 1, b, k] = ee
             # advance
             for i in range(3):
                 rec[5, b, k, i] = _clamp(ub[i] + ua[i], tlim[b, i])
@@ -330,3 +335,72 @@ def _law_step(k, w, ub, ua_prev, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev
         wprev[i] = w[i]
         ubprev[i] = ub[i]
         fprev[i] = f[i]
+
+
+@njit(cache=True)
+def _obs_step(k, w, ub, ua_app, dt, tick, LP, LA, theta, wh, ucmd, wprev, ubprev, gb, gh,
+              ee, hist, head, xa, out):
+    """MracObserverLaw.step (mavaug/laws/mrac_observer.py) into ``out``: LP rows 0 hi, 3 lo,
+    4 init for the gains j = 0..3 (theta_omega, theta_ub, theta_f, theta_sigma); LA as for
+    :func:`_law_step`, Gamma of the four gains in LA[4..7]."""
+    L, eps = LA[0], LA[1]
+    f = np.empty(3)
+    f[0], f[1], f[2] = w[1] * w[2], w[0] * w[2], w[0] * w[1]
+    if k == 0:
+        for i in range(3):
+            wh[i] = w[i]
+            gb[i] = ub[i]
+            wprev[i] = w[i]
+            ubprev[i] = ub[i]
+        for r in range(32):
+            for c in range(3):
+                hist[r, c] = ub[c]
+                hist[r, 3 + c] = 0.0
+        for c in range(3):
+            xa[c] = ub[c]
+            xa[3 + c] = 0.0
+    h = (head + 1) % 32
+    for c in range(3):
+        hist[h, c] = ubprev[c]
+        hist[h, 3 + c] = ua_app[c] - ucmd[c]
+    phi, nd, fr = tick[k, 4], int(tick[k, 5]), tick[k, 6]
+    ia = (h - nd) % 32
+    ib = (h - nd - 1) % 32
+    cc = 1.0 - phi
+    gb_old = gb.copy()
+    gh_old = gh.copy()
+    for c in range(6):
+        ai = hist[ia, c]
+        if fr == 0.0:
+            xa[c] = phi * xa[c] + cc * ai
+        else:
+            xa[c] = phi * xa[c] + cc * (ai + fr * (hist[ib, c] - ai))
+    for i in range(3):
+        gb[i] = xa[i]
+        gh[i] = xa[3 + i]
+    for i in range(3):
+        k0, pb, lim = LA[9 + i], LA[12 + i], LA[15 + i]
+        wi, fi = w[i], f[i]
+        wm = 0.5 * (wprev[i] + wi)
+        c = k0 * (0.5 * (gb_old[i] + gb[i]) + 0.5 * (gh_old[i] + gh[i])) - L * wm
+        whi = tick[k, 7 + i] * wh[i] + tick[k, 10 + i] * c
+        wh[i] = whi
+        ei = whi - wi
+        ee[i] = ei
+        g = -ei * pb
+        theta[0, i] = _proj_step(theta[0, i], LA[4] * wi * g, dt, LP[3, 0, i], LP[0, 0, i], eps)
+        theta[1, i] = _proj_step(theta[1, i], LA[5] * gb[i] * g, dt, LP[3, 1, i], LP[0, 1, i],
+                                 eps)
+        if LA[6] != 0.0:
+            theta[2, i] = _proj_step(theta[2, i], LA[6] * fi * g, dt, LP[3, 2, i], LP[0, 2, i],
+                                     eps)
+        theta[3, i] = _proj_step(theta[3, i], LA[7] * g, dt, LP[3, 3, i], LP[0, 3, i], eps)
+        u = -(theta[0, i] * wi + theta[1, i] * ub[i] + theta[2, i] * fi + theta[3, i])
+        if u != u:
+            u = 0.0
+        u = _clamp(u, lim)
+        ucmd[i] = u
+        out[i] = u
+    for i in range(3):
+        wprev[i] = w[i]
+        ubprev[i] = ub[i]

@@ -28,15 +28,16 @@ def test_two_worker_cluster_table_report_and_replay(tmp_path):
     # no extra delay: a replay scenario then carries the episode exactly (docs/CAMPAIGNS.md)
     spec = load_spec(write_spec(tmp_path / "spec.toml", episodes=6, seed=21, batch=2,
                                 delay=(0.0, 0.0)))
+    # the batches flown here, one by one in reverse order (this also puts the compiled loop in
+    # numba's cache before the workers start, so they load it instead of compiling it twice)
+    here = [r for lo in (4, 2, 0) for r in batch_rows(spec, lo, lo + 2)]
+    here.sort(key=lambda r: (r["episode"], spec.laws.index(r["law"])))
     lines = []
     cost = run_campaign(spec, tmp_path / "out", workers=2, info=lines.append)
     assert any("2 worker(s)" in ln and "dashboard http://127.0.0.1:" in ln for ln in lines)
     assert sorted(store.done_batches(tmp_path / "out")) == [0, 1, 2]
     table = store.read_table(tmp_path / "out")
     assert table.num_rows == 6 * 3
-    # the same rows as every batch flown here, in one process, in reverse order
-    here = [r for lo in (4, 2, 0) for r in batch_rows(spec, lo, lo + 2)]
-    here.sort(key=lambda r: (r["episode"], spec.laws.index(r["law"])))
     assert comparable(table) == rows_comparable(here)
     # two workers ran tasks; the cost is counted and the overhead is a share
     assert len({t[0] for t in cost.tasks}) == 2
