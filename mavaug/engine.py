@@ -100,6 +100,7 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
         extra_delay_s: float = 0.0, extra_delay_onset_s: float = 0.0,
         vehicle: VehicleConfig | None = None, duration_s: float | None = None,
         record: bool = True, nominal_vehicle: VehicleConfig | None = None,
+        controller: Callable[[Plant], Callable] | None = None,
         progress: Callable[[int], None] | None = None) -> RunResult:
     """Run ``scenario`` in one process with the law of ``law_file``.
 
@@ -124,6 +125,10 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
         False skips the estimates (faster sweeps).
     nominal_vehicle : VehicleConfig, optional
         The law's nominal vehicle instead of ``scenario.nominal``.
+    controller : callable, optional
+        ``controller(plant)`` returns ``u_a(telemetry) -> (3 floats, N m)``, which then replaces
+        the augmenter's output (the oracle of :mod:`mavaug.oracle`; the augmenter still runs,
+        its law told nothing was applied). None = the augmenter flies.
     progress : callable, optional
         Called with the number of ticks done, every 1000 ticks.
     """
@@ -131,6 +136,7 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
     if duration_s is not None:
         cfg = dataclasses.replace(cfg, duration_s=duration_s)
     plant, aug = setup(scenario, law_file, cfg, vehicle, nominal_vehicle)
+    override = controller(plant) if controller is not None else None
     n = int(round(cfg.duration_s / plant.dt_s))
     k_delay = max(0, int(math.ceil(extra_delay_onset_s / plant.dt_s - 1e-9)))
     t = np.empty(n)
@@ -148,6 +154,8 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
             plant.extra_input_delay_s = extra_delay_s
         tel = plant.sense()
         u_a = aug.step(tel.time_s, tel.omega_rad_s, tel.u_b_nm)
+        if override is not None:
+            u_a = override(tel)
         truth = plant.truth
         t[k] = tel.time_s
         eul[k] = truth.euler_rad

@@ -24,11 +24,24 @@ def row_table(title: str, rows: list[tuple[str, dict]]) -> str:
     return "\n".join(out)
 
 
+def floor_line(label: str, m: dict) -> str:
+    """One row's indicators as multiples of the oracle's (the floor)."""
+    return (f"  {label:28s} {m['reaction_s']:12.2f}x {m['max_error_deg']:13.2f}x "
+            f"{m['avg_error_deg']:13.2f}x")
+
+
 def load_table(title: str, t: dict, law: str) -> str:
-    s = row_table(title, [(f"{law} adaptive (ours)", t["adaptive"]),
-                          (f"{law} adaptive (paper)", t["paper_adaptive"]),
-                          ("adaptive disabled (ours)", t["nominal"]),
-                          ("adaptive disabled (paper)", t["paper_nominal"])])
+    rows = [(f"{law} adaptive (ours)", t["adaptive"]),
+            (f"{law} adaptive (paper)", t["paper_adaptive"]),
+            ("adaptive disabled (ours)", t["nominal"]),
+            ("adaptive disabled (paper)", t["paper_nominal"])]
+    if "oracle" in t:
+        rows.append(("oracle (the floor)", t["oracle"]))
+    s = row_table(title, rows)
+    if "oracle" in t:
+        s += ("\n  as multiples of the floor\n"
+              + floor_line(f"{law} adaptive (ours)", t["adaptive_over_oracle"]) + "\n"
+              + floor_line("adaptive disabled (ours)", t["nominal_over_oracle"]))
     return s + (f"\n  sup e after start-up: {t['sup_e_rad_s']:.4f} rad/s "
                 f"(paper ~{t['paper_sup_e_rad_s']} rad/s)")
 
@@ -45,9 +58,29 @@ def experiment_table(title: str, e: dict, paper: dict) -> str:
                  f"{e['energy_adaptive'] / e['energy_nominal']:.3f}")
     lines.append(f"  reaction time [s]:         adaptive {e['adaptive']['reaction_s']:.3f}  "
                  f"nominal {e['nominal']['reaction_s']:.3f}  gain {e['reaction_gain']:.2f}")
+    if "oracle" in e:
+        o = e["oracle"]
+        lines.append(f"  oracle (the floor):        reaction {o['reaction_s']:.3f} s  max "
+                     f"{o['max_error_deg']:.3f} deg  avg {o['avg_error_deg']:.3f} deg  MSE vs "
+                     f"desired {e['mse_vs_desired_oracle_deg2']:.4f} deg^2")
+        lines.append("  as multiples of the floor (reaction, max, avg)")
+        lines.append(floor_line("adaptive", e["adaptive_over_oracle"]))
+        lines.append(floor_line("nominal", e["nominal_over_oracle"]))
     if paper:
         lines.append("  paper: " + ", ".join(f"{k} {v}" for k, v in paper.items()))
     return "\n".join(lines)
+
+
+def sweep_floor_table(rows: list[dict]) -> str:
+    """The K sweep's indicators as multiples of the oracle's on paper-load (the floor)."""
+    out = ["K sweep as multiples of the floor (the oracle on paper-load)",
+           f"  {'K [1/s]':>8s}  {'react':>7s} {'max':>7s} {'avg':>7s}"]
+    for r in rows:
+        if "max_error_deg_over_oracle" in r:
+            out.append(f"  {r['k_filter_1_s']:8.1f}  {r['reaction_s_over_oracle']:6.2f}x "
+                       f"{r['max_error_deg_over_oracle']:6.2f}x "
+                       f"{r['avg_error_deg_over_oracle']:6.2f}x")
+    return "\n".join(out)
 
 
 def margin_table(t: dict) -> str:

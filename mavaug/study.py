@@ -11,7 +11,7 @@ import dataclasses
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
-from mavaug import engine, metrics
+from mavaug import engine, metrics, oracle
 from mavaug.analysis.certificate import certify
 from mavaug.analysis.delay_margin import delay_margin
 from mavaug.analysis.linear import min_phase_margin_vehicle
@@ -39,19 +39,26 @@ STARTUP_S = 0.5
 
 @dataclass
 class Comparison:
-    """An adaptive run against the nominal (off) run and the desired response."""
+    """An adaptive run against the nominal (off) run, the desired response and the oracle (the
+    floor: :mod:`mavaug.oracle`; None when not flown)."""
 
     scenario: Scenario
     desired: engine.RunResult
     nominal: engine.RunResult
     adaptive: engine.RunResult
+    oracle: engine.RunResult | None = None
+
+    def _row(self, r: engine.RunResult) -> metrics.Row:
+        c = self.scenario.config
+        return metrics.indicators(r.t_s, r.theta_rad, self.desired.theta_rad, c.disturbance_t_s,
+                                  c.window_s)
 
     def rows(self) -> tuple[metrics.Row, metrics.Row]:
-        c = self.scenario.config
-        t0, w = c.disturbance_t_s, c.window_s
-        d = self.desired.theta_rad
-        return (metrics.indicators(self.adaptive.t_s, self.adaptive.theta_rad, d, t0, w),
-                metrics.indicators(self.nominal.t_s, self.nominal.theta_rad, d, t0, w))
+        return self._row(self.adaptive), self._row(self.nominal)
+
+    def oracle_row(self) -> metrics.Row:
+        """The oracle's indicators: the floor of this comparison."""
+        return self._row(self.oracle)
 
     def sup_e(self) -> float:
         r = self.adaptive
@@ -61,17 +68,28 @@ class Comparison:
 
 
 def compare(scenario: Scenario, kind: str, law_file: LawFile | None = None,
-            progress=None) -> Comparison:
-    """Run desired (no events, off), nominal (off) and adaptive (``kind``) on ``scenario``.
+            progress=None, with_oracle: bool = False) -> Comparison:
+    """Run desired (no events, off), nominal (off) and adaptive (``kind``) on ``scenario``, and
+    with ``with_oracle`` the oracle too.
 
-    ``progress`` is called with tick counts (3 runs of ``ticks(scenario)`` ticks in all).
+    ``progress`` is called with tick counts (3 or 4 runs of ``ticks(scenario)`` ticks in all).
     """
     off = law_for(OFF_LAW, scenario)
     lf = law_file or law_for(kind, scenario)
     return Comparison(scenario=scenario,
                       desired=engine.run(scenario, off, events=False, progress=progress),
                       nominal=engine.run(scenario, off, progress=progress),
-                      adaptive=engine.run(scenario, lf, progress=progress))
+                      adaptive=engine.run(scenario, lf, progress=progress),
+                      oracle=(oracle.run(scenario, off, progress=progress) if with_oracle
+                              else None))
+
+
+def over_floor(row: metrics.Row | dict, floor: metrics.Row | dict) -> dict:
+    """``row``'s indicators as multiples of the oracle's (the floor): reaction, peak, average."""
+    r = row if isinstance(row, dict) else row.as_dict()
+    f = floor if isinstance(floor, dict) else floor.as_dict()
+    return {k: (r[k] / f[k] if f[k] > 0.0 else float("inf"))
+            for k in ("reaction_s", "max_error_deg", "avg_error_deg")}
 
 
 def ticks(scenario: Scenario) -> int:
@@ -90,11 +108,17 @@ def paper_sup_e(law: str) -> float:
 
 
 def table_load(cmp: Comparison, paper_adaptive: metrics.Row) -> dict:
-    """Table 1 or 2: indicators adaptive against nominal, beside the paper's."""
+    """Table 1 or 2: indicators adaptive against nominal, beside the paper's, and with the
+    oracle flown its row and each row as multiples of it."""
     a, n = cmp.rows()
-    return {"adaptive": a.as_dict(), "nominal": n.as_dict(),
-            "paper_adaptive": paper_adaptive.as_dict(), "paper_nominal": PAPER_NOMINAL.as_dict(),
-            "sup_e_rad_s": cmp.sup_e(), "paper_sup_e_rad_s": paper_sup_e(cmp.adaptive.law)}
+    out = {"adaptive": a.as_dict(), "nominal": n.as_dict(),
+           "paper_adaptive": paper_adaptive.as_dict(), "paper_nominal": PAPER_NOMINAL.as_dict(),
+           "sup_e_rad_s": cmp.sup_e(), "paper_sup_e_rad_s": paper_sup_e(cmp.adaptive.law)}
+    if cmp.oracle is not None:
+        o = cmp.oracle_row()
+        out.update(oracle=o.as_dict(), adaptive_over_oracle=over_floor(a, o),
+                   nominal_over_oracle=over_floor(n, o))
+    return out
 
 
 def experiment(cmp: Comparison) -> dict:
@@ -106,7 +130,14 @@ def experiment(cmp: Comparison) -> dict:
     mse_da = metrics.mse_deg2(a.theta_rad, d.theta_rad)
     mse_dn = metrics.mse_deg2(n.theta_rad, d.theta_rad)
     ra, rn = cmp.rows()
-    return {"mse_ratio": mse_a / mse_n, "mse_vs_desired_ratio": mse_da / mse_dn,
+    floor = {}
+    if cmp.oracle is not None:
+        o = cmp.oracle_row()
+        mse_do = metrics.mse_deg2(cmp.oracle.theta_rad, d.theta_rad)
+        floor = {"oracle": o.as_dict(), "mse_vs_desired_oracle_deg2": mse_do,
+                 "adaptive_over_oracle": over_floor(ra, o),
+                 "nominal_over_oracle": over_floor(rn, o)}
+    return {**floor, "mse_ratio": mse_a / mse_n, "mse_vs_desired_ratio": mse_da / mse_dn,
             "mse_adaptive_deg2": mse_a, "mse_nominal_deg2": mse_n,
             "mse_vs_desired_adaptive_deg2": mse_da, "mse_vs_desired_nominal_deg2": mse_dn,
             "energy_adaptive": metrics.energy(a.t_s, a.u_cmd_nm[:, ax]),
@@ -200,16 +231,20 @@ def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None) -
     cmps = {}
     for key, kind, paper in (("table1_mrac_load", "mrac", PAPER_MRAC),
                              ("table2_l1_load", "l1", PAPER_L1)):
-        cmps[key] = compare(load, kind)
+        cmps[key] = compare(load, kind, with_oracle=True)
         out[key] = table_load(cmps[key], paper)
         tick()
-    out["table3_l1_delay_margin"] = delay_margins(str(load.path), progress=tick)
+    t3 = delay_margins(str(load.path), progress=tick)
+    t3["mrac_over_baseline"] = t3["mrac_nominal_case_s"] / t3["baseline_s"]
+    out["table3_l1_delay_margin"] = t3
     for name, key in EXPERIMENT_KEYS.items():
-        cmps[key] = compare(load_scenario(name), "l1")
+        cmps[key] = compare(load_scenario(name), "l1", with_oracle=True)
         out[key] = experiment(cmps[key])
         tick()
     if sweep:
-        out["k_sweep"] = k_sweep(str(load.path), DEFAULT_KS, progress=tick)
+        floor = out["table2_l1_load"]["oracle"]
+        out["k_sweep"] = [{**r, **{f"{k}_over_oracle": v for k, v in over_floor(r, floor).items()}}
+                          for r in k_sweep(str(load.path), DEFAULT_KS, progress=tick)]
     if plots_dir:
         d = Path(plots_dir)
         d.mkdir(parents=True, exist_ok=True)

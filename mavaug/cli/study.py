@@ -164,5 +164,6 @@ def reproduce(as_json, plots_dir, no_sweep):
     if "k_sweep" in out:
         click.echo()
         click.echo(report.sweep_table(out["k_sweep"]))
+        click.echo(report.sweep_floor_table(out["k_sweep"]))
     if plots_dir:
         click.echo(f"\nwrote figures into {plots_dir}/")
