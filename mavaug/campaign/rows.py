@@ -76,22 +76,22 @@ def batch_rows(spec: CampaignSpec, lo: int, hi: int, core: str = "batch") -> lis
     rows = []
     if core == "batch":
         from mavaug.campaign import batch
-        results = {}
-        for law in spec.laws:
+        per_law = {}
+        for law in spec.laws:         # checked law by law: the runs of one law in memory at once
+            lf = ctx.law_files[law]
             t0 = time.perf_counter()
-            runs = batch.run_batch([s.scenario for s in setups], ctx.law_files[law],
-                                   [s.vehicle for s in setups],
+            runs = batch.run_batch([s.scenario for s in setups], lf, [s.vehicle for s in setups],
                                    [ep.mc.extra_delay_s for ep in eps],
                                    [ep.mc.delay_onset_s for ep in eps])
-            results[law] = (runs, (time.perf_counter() - t0) / max(1, len(eps)))
-        for j, (ep, st) in enumerate(zip(eps, setups)):
-            des = ctx.desired(st.scenario.config.reference)
+            run_s = (time.perf_counter() - t0) / max(1, len(eps))
+            per_law[law] = [outcome_columns(check_run(
+                r, lf, st.vehicle, ctx.desired(st.scenario.config.reference), ep.first_fault_s,
+                ep.index, spec.campaign.loss_error_deg), run_s)
+                for r, ep, st in zip(runs, eps, setups)]
+            del runs
+        for j, ep in enumerate(eps):
             base = drawn(spec, ep, arm)
-            for law in spec.laws:
-                runs, run_s = results[law]
-                o = check_run(runs[j], ctx.law_files[law], st.vehicle, des, ep.first_fault_s,
-                              ep.index, spec.campaign.loss_error_deg)
-                rows.append({**base, **outcome_columns(o, run_s)})
+            rows += [{**base, **per_law[law][j]} for law in spec.laws]
         return rows
     if core != "scalar":
         raise ValueError(f"core {core!r}: allowed one of {CORES}")
