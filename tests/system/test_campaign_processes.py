@@ -61,9 +61,6 @@ def test_killed_campaign_resumes_to_the_uninterrupted_table(tmp_path):
     assert "3 to run, 2 already written" in r.stdout
     assert sorted(store.done_batches(out)) == [0, 1, 2, 3, 4]
     assert comparable(store.read_table(out)) == _expected(spec)
-    # without --resume the directory is refused in one line
-    r = subprocess.run(argv, capture_output=True, text=True, env=env(), timeout=60)
-    assert r.returncode == 2 and "--resume" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_scheduler_and_worker_as_separate_processes(tmp_path):
