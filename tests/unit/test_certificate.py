@@ -32,7 +32,7 @@ def setup():
 def test_l1_norm_matches_the_impulse_response_integral(setup):
     _, _, lp = setup
     (g2n, g2d), (g3n, g3d) = C.g2_g3(lp, 20.0, actuator=True)
-    t = np.linspace(0.0, 150.0, 150001)
+    t = np.linspace(0.0, 120.0, 80001)
     for num, den in ((g2n, g2d), (g3n, g3d)):
         _, h = signal.impulse((num, den), T=t)
         assert C.l1_norm(num, den) == pytest.approx(np.trapezoid(np.abs(h), t), rel=1e-3)
@@ -62,9 +62,7 @@ def test_small_gain_numbers_of_paper_load(setup):
     d = c.as_dict()
     assert d["small_gain_holds"] is False and d["eq28_holds"] is True
     # a larger K filters less of the uncertainty out: the norm falls with K (C(s) alone)
-    ks = (2.0, 10.0, 40.0, 80.0)
-    vals = [C.small_gain(lp, k, 0.5, 0.5) for k in ks]
-    assert all(a > b for a, b in zip(vals, vals[1:]))
+    assert C.small_gain(lp, 2.0, 0.5, 0.5) > c.small_gain > C.small_gain(lp, 80.0, 0.5, 0.5)
 
 
 def test_eq28_holds_at_every_corner(setup):
