@@ -216,6 +216,7 @@ class Decoder:
         allows = self.allow.allows
         verifier = self.verifier
         last_time = self._last_time
+        known, wanted = _m.mavlink_map, self.wanted
         while i < n:
             if budget == 0:
                 drops[DROP_BUDGET] += 1
@@ -251,6 +252,9 @@ class Decoder:
             i += flen
             hot = hot_table.get(msgid)
             if hot is None:
+                if msgid not in wanted and msgid in known and allows(msgid, sysid, compid):
+                    self.ignored += 1   # known, allowed, not wanted: _generic's answer, inline
+                    continue
                 item = self._generic(datagram, start, flen, magic, hlen, plen, msgid, sysid,
                                      compid, incompat if magic == V2_MAGIC else 0, with_frames)
                 if item is not None:
