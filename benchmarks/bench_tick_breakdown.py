@@ -1,6 +1,6 @@
 """Where one lockstep tick's time goes: per-stage us/tick on both sides of the wire, in one run.
 
-    python benchmarks/bench_tick_breakdown.py [--ticks 5000] [--rounds 3]
+    python benchmarks/bench_tick_breakdown.py [--ticks 5000] [--rounds 3] [--old DIR]
 
 The vehicle's session (:class:`sitl_plant.session.PlantSession` around paper-load's
 :class:`sitl_plant.sim.Plant`) and the companion's (:class:`mavaug.companion.session.
@@ -23,6 +23,12 @@ subtracted). The stages:
 Printed: the calibration figure, then us/tick per stage and the totals. The sum of the stages
 plus the floor's round trip is what a lockstep tick over UDP costs at least, leaving out the
 runners' loops (``link.recv``, the poller, the clocks), which bench_lockstep.py's run includes.
+
+With ``--old DIR`` (a checkout of an older commit, e.g. ``git worktree add /tmp/old_main
+cf529b3``) the wire's share alone, this tree's codec against DIR's, alternating in one run
+(each in its own process, the best of the rounds): per tick, the vehicle's four tick frames
+encoded and the answer decoded, the companion's tick datagram decoded and its answer encoded,
+and the 50 Hz telemetry (seven DEBUG_VECT, four NAMED_VALUE_FLOAT) encoded and decoded, over 10.
 """
 
 from __future__ import annotations
@@ -164,6 +170,70 @@ def one_round(ticks: int) -> tuple[dict, int]:
     return ns, n_calls
 
 
+CODEC_RUN = r"""
+import json, sys, time
+from mavaug.mavlink import codec as C
+M = C.MSG
+N = int(sys.argv[1])
+pe, ce = C.Encoder(*C.PLANT), C.Encoder(*C.COMPANION)
+cdec = C.Decoder(C.companion_allow_list(ground=[(255, None), (245, None)]),
+                 wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_HIGHRES_IMU,
+                         M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET, M.MAVLINK_MSG_ID_PARAM_VALUE,
+                         M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_SYS_STATUS,
+                         M.MAVLINK_MSG_ID_STATUSTEXT))
+pdec = C.Decoder(C.plant_allow_list(ground=[(255, None), (245, None)]),
+                 wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
+                         M.MAVLINK_MSG_ID_DEBUG_VECT, M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT))
+pc = time.perf_counter
+w, a, e, q = (0.01, -0.02, 0.03), (0.1, 0.2, -9.8), (0.0, 0.1, 0.0), (1.0, 0.0, 0.0, 0.0)
+t0 = pc()
+ticks = [b"".join([pe.highres_imu(2000 * k, w, a), pe.attitude(2 * k, e, w),
+                   pe.attitude_quaternion(2 * k, q, w),
+                   pe.actuator_control_target(2000 * k, (0.1, 0.2, 0.3), 0.25)])
+         for k in range(1, N + 1)]
+t1 = pc()
+for d in ticks:
+    cdec.decode(d)
+t2 = pc()
+answers = [ce.set_actuator_control_target(2000 * k, (0.1, -0.2, 0.3), C.PLANT)
+           for k in range(1, N + 1)]
+t3 = pc()
+for d in answers:
+    pdec.decode(d, with_frames=True)
+t4 = pc()
+n_tel = N // 10
+tel = [b"".join([ce.debug_vect(nm, 20000 * k, (0.1, 0.2, 0.3)) for nm in
+                 ("alpha1", "alpha2", "lam", "sigma", "omega_hat", "e", "u_a")]
+                + [ce.named_value_float(20 * k, nm, 0.5) for nm in
+                   ("mvg_gain", "mvg_eng", "mvg_stale", "mvg_fault")]) for k in range(1, n_tel + 1)]
+t5 = pc()
+for d in tel:
+    pdec.decode(d, with_frames=True)
+t6 = pc()
+assert cdec.accepted == 2 * N and pdec.accepted == N + 11 * n_tel, (cdec.drops, pdec.drops)
+us = 1e6 / N
+print(json.dumps({"vehicle: encode the tick's frames": (t1 - t0) * us,
+                  "companion: decode the tick": (t2 - t1) * us,
+                  "companion: encode the answer": (t3 - t2) * us,
+                  "vehicle: decode the answer": (t4 - t3) * us,
+                  "companion: encode telemetry (50 Hz)": (t5 - t4) * us,
+                  "vehicle: decode telemetry (50 Hz)": (t6 - t5) * us}))
+"""
+
+
+def codec_us(tree: Path, n: int) -> dict:
+    """us per tick of the wire's work with ``tree``'s codec (its own process)."""
+    import json
+    import os
+    import subprocess
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    r = subprocess.run([sys.executable, "-c", CODEC_RUN, str(n)], cwd=tree, env=env,
+                       capture_output=True, text=True, timeout=600)
+    if r.returncode != 0:
+        raise RuntimeError(f"{tree}: {r.stderr.strip().splitlines()[-1:]}")
+    return json.loads(r.stdout)
+
+
 def self_sendto_recvfrom(n: int = 20_000) -> float:
     """us of one sendto + recvfrom of a 200-byte datagram to oneself on 127.0.0.1."""
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -182,6 +252,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=5000)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--old", type=Path, default=None,
+                    help="an older checkout: compare the codec's share with its codec")
     a = ap.parse_args()
     cal = calibration_ns()
     outside, inside = wrapper_cost_ns()
@@ -209,6 +281,22 @@ def main() -> None:
           f"{self_us:7.2f} us")
     s = tot["vehicle"] + tot["companion"] + floor_us
     print(f"  {'stages + floor':62s} {s:7.2f} us/tick  = {1e6 / s:.0f} ticks/s at most")
+    if a.old is None:
+        return
+    best_new: dict = {}
+    best_old: dict = {}
+    rounds, n = max(a.rounds, 5), max(a.ticks, 10_000)
+    for _ in range(rounds):
+        for tree, best in ((ROOT, best_new), (a.old, best_old)):
+            for k, v in codec_us(tree, n).items():
+                best[k] = min(best.get(k, float("inf")), v)
+    print(f"the codec's share per tick, {n} ticks, best of {rounds} alternating rounds "
+          f"(this tree | {a.old} | old / new):")
+    for k in best_new:
+        o, v = best_old[k], best_new[k]
+        print(f"  {k:44s} {v:7.2f} | {o:7.2f} us | {o / v:5.2f}")
+    tn, to = sum(best_new.values()), sum(best_old.values())
+    print(f"  {'total':44s} {tn:7.2f} | {to:7.2f} us | {to / tn:5.2f}")
 
 
 if __name__ == "__main__":
