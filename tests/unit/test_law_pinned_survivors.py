@@ -1,0 +1,116 @@
+"""Behaviour the mutation run (docs/TESTING.md) found unpinned: each test names the survivor it
+kills (mutmut's mutant of that function), so a rerun shows it killed.
+
+mavaug/laws: the registry files the factory it is given and says why it refuses one; state_ok
+holds exactly at the limit on every axis. mavaug/metrics: the indicators' default window and
+their error message, sup |x| from after_s on inclusive, and the energy's last rectangle.
+mavaug/augmenter: the counters and flags a status reports after engage, disengage, reset and a
+non-finite sample.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from mavaug import metrics
+from mavaug.augmenter import Augmenter
+from mavaug.config import law_for, load_scenario
+from mavaug.laws import L1Law, l1_params, registry
+
+pytestmark = pytest.mark.unit
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    return load_scenario("paper-load").vehicle
+
+
+# -- mavaug/laws ------------------------------------------------------------------------------
+
+def test_register_files_the_factory_and_names_a_bad_one(vehicle):
+    """register: _FACTORIES[name] = factory (not None); the TypeError names law and factory."""
+    made = []
+
+    def factory(law_config, veh):
+        made.append(law_config.kind)
+        return L1Law.from_config(law_config, veh)
+
+    registry.register("pinned-probe", factory)
+    try:
+        assert registry.factory("pinned-probe") is factory
+        lf = law_for("l1")
+        law = registry.make_law(dataclasses.replace(lf.law, kind="pinned-probe"), vehicle)
+        assert made == ["pinned-probe"] and law.kind == "l1"
+    finally:
+        registry.unregister("pinned-probe")
+    with pytest.raises(TypeError, match=r"law 'pinned-probe2': the factory 3 is not callable"):
+        registry.register("pinned-probe2", 3)
+    assert "pinned-probe2" not in registry.names()
+
+
+def test_state_ok_holds_exactly_at_the_limit_on_every_axis(vehicle):
+    """state_ok: -limit <= omega_hat_i <= limit, both ends included, each axis."""
+    law = L1Law(l1_params(law_for("l1").law, vehicle))
+    lim = 7.0
+    for i in range(3):
+        for v, ok in ((lim, True), (-lim, True), (math.nextafter(lim, 9.0), False),
+                      (math.nextafter(-lim, -9.0), False)):
+            law.state.omega_hat = [0.0, 0.0, 0.0]
+            law.state.omega_hat[i] = v
+            assert law.state_ok(lim) is ok, (i, v)
+
+
+# -- mavaug/metrics ---------------------------------------------------------------------------
+
+def test_indicators_default_window_is_3_s_and_the_message_names_it():
+    t = np.arange(0.0, 10.0, 0.01)
+    err = np.where((t > 3.5) & (t < 3.6), 1.0, 0.0) + np.where(t > 6.5, 2.0, 0.0)
+    row = metrics.indicators(t, np.radians(err), np.zeros_like(t), 3.0)
+    # the 2 deg after 6.5 s lies outside [3, 6]: only the pulse at 3.5 s counts
+    assert row.max_error_deg == pytest.approx(1.0)
+    assert row.reaction_s == pytest.approx(0.51, abs=0.011)
+    with pytest.raises(ValueError, match=r"indicator window \[20.0, 23.0\] s holds no samples"):
+        metrics.indicators(t, t, t, 20.0)
+
+
+def test_sup_abs_includes_after_s_and_energy_has_a_last_rectangle():
+    t = np.array([0.0, 1.0, 2.0])
+    assert metrics.sup_abs(t, np.array([9.0, 5.0, 1.0]), 1.0) == 5.0
+    # ||M||_2 with rectangles of dt = 1 s, the last one too: sqrt(1 + 4 + 9)
+    assert metrics.energy(t, np.array([1.0, 2.0, 3.0])) == pytest.approx(math.sqrt(14.0))
+    two = np.array([0.0, 0.5])
+    assert metrics.energy(two, np.array([2.0, 2.0])) == pytest.approx(math.sqrt(4.0))
+    assert metrics.energy(np.array([3.0]), np.array([2.0])) == 0.0
+
+
+# -- mavaug/augmenter -------------------------------------------------------------------------
+
+def _aug(vehicle):
+    return Augmenter(law_for("l1"), vehicle, engaged=True)
+
+
+def test_status_counters_and_flags(vehicle):
+    aug = _aug(vehicle)
+    w, ub = (0.0, 0.1, 0.0), (0.0, 0.2, 0.0)
+    aug.step(0.0, w, ub)
+    aug.step(0.002, w, ub)
+    st = aug.status()
+    assert st.law == "l1" and st.u_a_nm == aug.u_a_nm and st.samples == 2
+    aug.reset()
+    aug.reset()
+    assert aug.status().law_resets == 2
+    aug.step(0.004, (math.nan, 0.0, 0.0), ub)
+    aug.step(0.006, (math.inf, 0.0, 0.0), ub)
+    assert aug.status().rejected_nonfinite == 2
+    aug.disengage()
+    assert aug.status().engaged is False and aug.transition is True
+    aug._fault("probe")
+    assert aug.status().fault_latched is True
+    aug.engage()
+    st = aug.status()
+    assert st.engaged is True and st.fault_latched is False and st.fault_reason == ""
+    assert aug.transition is True
