@@ -42,8 +42,13 @@ def load_table(title: str, t: dict, law: str) -> str:
         s += ("\n  as multiples of the floor\n"
               + floor_line(f"{law} adaptive (ours)", t["adaptive_over_oracle"]) + "\n"
               + floor_line("adaptive disabled (ours)", t["nominal_over_oracle"]))
-    return s + (f"\n  sup e after start-up: {t['sup_e_rad_s']:.4f} rad/s "
-                f"(paper ~{t['paper_sup_e_rad_s']} rad/s)")
+    s += (f"\n  sup e after start-up: {t['sup_e_rad_s']:.4f} rad/s "
+          f"(paper ~{t['paper_sup_e_rad_s']} rad/s)")
+    for name, v in t.get("estimates", {}).items():
+        s += (f"\n  {name:12s} before t0 {v['before_t0']:+.4f}  end of window "
+              f"{v['end_of_window']:+.4f}  after t0 in [{v['min_after_t0']:+.4f}, "
+              f"{v['max_after_t0']:+.4f}]")
+    return s
 
 
 def experiment_table(title: str, e: dict, paper: dict) -> str:

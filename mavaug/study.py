@@ -11,6 +11,8 @@ import dataclasses
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
+import numpy as np
+
 from mavaug import engine, metrics, oracle
 from mavaug.analysis.certificate import certify
 from mavaug.analysis.delay_margin import delay_margin
@@ -107,13 +109,31 @@ def paper_sup_e(law: str) -> float:
     return PAPER_SUP_E.get(law, PAPER_SUP_E["l1"])
 
 
+def estimate_summary(cmp: Comparison) -> dict:
+    """Each adaptive estimate on the scenario's axis (not the observer state or its error):
+    its value just before t0, at the end of the window and its range from t0 to the end."""
+    r, c = cmp.adaptive, cmp.scenario.config
+    t0, t1 = c.disturbance_t_s, c.disturbance_t_s + c.window_s
+    k0 = max(0, int(np.searchsorted(r.t_s, t0)) - 1)
+    k1 = min(len(r.t_s) - 1, int(np.searchsorted(r.t_s, t1)))
+    out = {}
+    for name in r.estimates:
+        if name in ("omega_hat", "e"):
+            continue
+        x = r.column(name)
+        out[name] = {"before_t0": float(x[k0]), "end_of_window": float(x[k1]),
+                     "min_after_t0": float(x[k0:].min()), "max_after_t0": float(x[k0:].max())}
+    return out
+
+
 def table_load(cmp: Comparison, paper_adaptive: metrics.Row) -> dict:
     """Table 1 or 2: indicators adaptive against nominal, beside the paper's, and with the
     oracle flown its row and each row as multiples of it."""
     a, n = cmp.rows()
     out = {"adaptive": a.as_dict(), "nominal": n.as_dict(),
            "paper_adaptive": paper_adaptive.as_dict(), "paper_nominal": PAPER_NOMINAL.as_dict(),
-           "sup_e_rad_s": cmp.sup_e(), "paper_sup_e_rad_s": paper_sup_e(cmp.adaptive.law)}
+           "sup_e_rad_s": cmp.sup_e(), "paper_sup_e_rad_s": paper_sup_e(cmp.adaptive.law),
+           "estimates": estimate_summary(cmp)}
     if cmp.oracle is not None:
         o = cmp.oracle_row()
         out.update(oracle=o.as_dict(), adaptive_over_oracle=over_floor(a, o),
