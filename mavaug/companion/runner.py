@@ -277,8 +277,8 @@ class Companion:
         link, dec, st, tlog, csv, rec, esc = (self.link, self.dec, self.stats, self.tlog,
                                               self.csv, self.recorder, self.esc)
         want_log = csv is not None or rec is not None
-        link_rate = getattr(link, "rate_text", None)
-        slow_said = link_rate is None or not getattr(link, "capacity_bytes_s", None)
+        link_rate = getattr(link, "rate_text", None)  # a stream link's; a serial one says
+        slow_said = not getattr(link, "capacity_bytes_s", None)  # when it is too slow
         hist = st.latency_hist_us
         poll, receive, notes = ses.poll, ses.receive, ses.notes
         t_start = monotonic()
@@ -312,12 +312,10 @@ class Companion:
                     if link_rate is not None:  # a stream link: bytes/s against its capacity
                         line += "  " + link_rate()
                     self.out(line)
-                    if not slow_said and link.last_use >= 0.95 and status.missed > 0:
-                        slow_said = True  # once: the status lines go on saying it
-                        self.out(f"mavaug: the link is too slow: {link.last_use:.0%} of "
-                                 f"{link.url}'s capacity in use and {status.missed} vehicle "
-                                 "ticks missed in the period; the augmentation goes stale "
-                                 "and the vehicle flies its baseline")
+                    slow = None if slow_said else link.too_slow(status.missed)
+                    if slow:  # once: the status lines go on showing the rate
+                        slow_said = True
+                        self.out(slow)
                 win_lat = []
                 for w in (tlog, csv):
                     if w is not None:

@@ -60,8 +60,10 @@ class SerialLink(StreamLink):
             port = serial.Serial(self.device, self.baud, timeout=0, write_timeout=0)
         except (serial.SerialException, OSError, ValueError) as exc:
             if first:
+                code = getattr(exc, "errno", None)
+                why = os.strerror(code) if isinstance(code, int) and code > 0 else str(exc)
                 raise _link_error(f"{self.endpoint}: cannot open the serial port "
-                                  f"{self.device}: {exc}") from None
+                                  f"{self.device}: {why}") from None
             self._next_try = monotonic() + self._backoff
             self._backoff = min(BACKOFF_MAX_S, self._backoff * 2.0)
             return

@@ -242,6 +242,15 @@ class StreamLink:
             s += f" tx dropped {self.stats['tx_dropped']}"
         return s
 
+    def too_slow(self, missed: int) -> str | None:
+        """The line the companion prints once when this link is too slow: 95 % of the capacity
+        in use at the last :meth:`rate_text` and ``missed`` vehicle ticks lost; else None."""
+        if not self.capacity_bytes_s or self.last_use < 0.95 or missed <= 0:
+            return None
+        return (f"mavaug: the link is too slow: {self.last_use:.0%} of {self.url}'s capacity in "
+                f"use and {missed} vehicle ticks missed in the period; the augmentation goes "
+                "stale and the vehicle flies its baseline")
+
     # -- I/O
     def _add_conn(self, fd: int, addr, sock=None) -> StreamConn:
         c = StreamConn(fd, addr, self.drops, self.tx_queue_bytes, self.bytes_per_s, sock=sock)

@@ -3,7 +3,9 @@
 A ``.tlog`` is what MAVProxy and QGroundControl write and pymavlink's ``mavlogdump.py`` reads:
 for every MAVLink frame, an 8-byte big-endian timestamp (microseconds since the Unix epoch)
 followed by the frame's bytes. Only whole, valid frames are written, so a reader never has to
-resynchronise.
+resynchronise. The programs write every frame they send and every whole frame with a good CRC
+they receive, decoded or not (found by :func:`mavaug.mavlink.stream.split_frames`), so a .tlog
+holds what a capture of the link holds (tests/system/test_tlog_complete.py).
 
 The descriptor-level writing (whole writes, the count written when one fails) and
 :class:`LogError` are :mod:`mavaug.mavlink.logio`; the start-up checks and the buffering are here.
