@@ -242,6 +242,18 @@ class Augmenter:
         # the rate budget is the time since the last output, never the (clamped) law dt, and at
         # most one nominal period: a late or missed sample never buys a bigger step (each output
         # moves at most 1 % of the limit at 500 Hz; the transition then takes a little longer)
+        if not self.transition:
+            # no transition: no rate limit, so the loop below reduces to this (the same
+            # operations, unrolled: the steady per-tick case)
+            l0, l1, l2 = self.limit_nm
+            r0, r1, r2 = raw
+            t0 = g * (l0 if r0 > l0 else (-l0 if r0 < -l0 else r0))
+            t1 = g * (l1 if r1 > l1 else (-l1 if r1 < -l1 else r1))
+            t2 = g * (l2 if r2 > l2 else (-l2 if r2 < -l2 else r2))
+            self.u_a_nm = (0.0 if t0 - t0 != 0.0 else t0, 0.0 if t1 - t1 != 0.0 else t1,
+                           0.0 if t2 - t2 != 0.0 else t2)
+            self._t_out_s = t_s
+            return self.u_a_nm
         dt_out = dt if self._t_out_s is None else min(dt, max(0.0, t_s - self._t_out_s))
         if dt_out > self.nominal_dt_s:
             dt_out = self.nominal_dt_s
