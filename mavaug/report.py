@@ -177,8 +177,9 @@ def plot_comparison(path: str | Path, adaptive: RunResult, nominal: RunResult,
     ax.set_ylabel("torque [N m]")
     ax.legend(loc="upper right", fontsize=8)
     ax = axs[2]
-    for name in ("sigma", "alpha1", "alpha2", "lam", "e"):
-        if name in adaptive.estimates:
+    # every estimate but the observer state and the (here constant) gyroscopic one
+    for name in adaptive.estimates:
+        if name not in ("omega_hat", "alpha3", "theta_f"):
             ax.plot(t, adaptive.column(name), lw=0.8, label=name)
     ax.set_ylabel("estimates")
     ax.set_xlabel("t [s]")
