@@ -32,6 +32,8 @@ from mavaug.laws.off import OffLaw
 
 #: episodes flown so far in this process by the compiled kernel and by the scalar engine
 FLOWN = {"compiled": 0, "scalar": 0}
+#: what depends on the time step or the reference alone, per process (small: a few keys)
+_CACHE: dict = {}
 #: episodes flown per kernel call (bounds the memory of the per-tick records)
 CHUNK = 32
 
@@ -193,11 +195,11 @@ def _compiled(scenarios, plants, augs, kind, extra_delay_s, delay_onset_s):
     # the reference per tick (the scalar Reference), the noise (the plant's generator, in its
     # blocks), the events (fired on the scalar plant: the state after those due at a step)
     ref = np.empty((B, n))
-    cache: dict = {}
     for b, p in enumerate(plants):
-        if p.reference.cfg not in cache:
-            cache[p.reference.cfg] = [p.reference.euler_rad(k * p.dt_s)[1] for k in range(n)]
-        ref[b] = cache[p.reference.cfg]
+        key = ("ref", p.reference.cfg, n, p.dt_s)
+        if key not in _CACHE:
+            _CACHE[key] = np.array([p.reference.euler_rad(k * p.dt_s)[1] for k in range(n)])
+        ref[b] = _CACHE[key]
     noise = np.zeros((B, n, 2))
     for b, p in enumerate(plants):
         if p._gyro_sigma > 0.0 or p._att_sigma > 0.0:
@@ -218,7 +220,10 @@ def _compiled(scenarios, plants, augs, kind, extra_delay_s, delay_onset_s):
     aug = np.array([*a0.limit_nm, *a0.rate_nm_s, *a0.torque_limit_nm, subs, p0.physics_dt_s,
                     a0.config.explode_limit])
     LP, LA = _law_arrays(law, kind)
-    tick = _ticks(n, dt_ctl, a0, law)
+    key = ("tick", n, dt_ctl, a0.nominal_dt_s, a0.config, kind, law.p if law else None)
+    if key not in _CACHE:
+        _CACHE[key] = _ticks(n, dt_ctl, a0, law)
+    tick = _CACHE[key]
     rec = np.zeros((6, B, n, 3))
     names = ()
     if kind == "l1":

@@ -221,7 +221,11 @@ def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
                     time.sleep(3600)
         cost.wall_s = time.perf_counter() - t0
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        if cluster is not None:     # ours: stop the scheduler and workers with the client
+            t_close = time.perf_counter()
+            client.shutdown()
+            cluster.close(timeout=30)
+            info(f"dask: cluster closed in {time.perf_counter() - t_close:.1f} s")
+        else:
+            client.close()
     return cost
