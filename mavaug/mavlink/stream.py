@@ -25,10 +25,14 @@ Bounds (as :data:`~mavaug.mavlink.decoder.MAX_FRAMES_PER_DATAGRAM` bounds a data
 buffer holds at most ``max_buffer_bytes`` (older bytes beyond it are dropped, counted as
 ``stream_overflow``), and :meth:`StreamFramer.take` returns at most ``max_frames`` frames a call
 and never two frames of the same (sysid, compid, msgid), so one call holds at most one of the
-vehicle's ticks, like one of its datagrams; what is left waits for the next call.
+vehicle's ticks, like one of its datagrams; what is left waits for the next call. One call gives
+up at most :data:`MAX_FALSE_STARTS` false starts (each costs at most one CRC over 280 bytes), so
+a stream of crafted garbage costs a bounded amount of work a call; the rest of the buffer waits
+for the next call (and, if the reader falls behind, is dropped as ``stream_overflow``).
 
-:func:`split_frames` is the same test on one datagram: the frames of it that a stream reader
-would take (used to write every frame received to the .tlog, decoded or not).
+:func:`split_frames` is the same test on one datagram, within the same bounds: the frames of it
+that a stream reader would take (used to write every frame received to the .tlog, decoded or
+not).
 """
 
 from __future__ import annotations
@@ -47,8 +51,10 @@ DROP_STREAM_OVERFLOW = "stream_overflow"
 MAX_FRAME_BYTES = 10 + 255 + 2 + SIGNATURE_LEN
 #: the buffer's bound (bytes): about 35 ms of a 921600-baud link, 200 of the vehicle's ticks
 MAX_BUFFER_BYTES = 1 << 16
-#: frames one :meth:`StreamFramer.take` returns at most
+#: frames one :meth:`StreamFramer.take` returns at most (and :func:`split_frames` a datagram)
 MAX_FRAMES_PER_TAKE = 64
+#: candidate frame starts that are not frames, given up per call before the work stops
+MAX_FALSE_STARTS = 256
 
 _MAGICS = (V2_MAGIC, V1_MAGIC)
 
@@ -92,19 +98,25 @@ def frame_at(buf, i: int, n: int):
     return flen, (sysid, compid, msgid)
 
 
-def split_frames(datagram) -> list:
+def split_frames(datagram, max_frames: int = MAX_FRAMES_PER_TAKE,
+                 max_false: int = MAX_FALSE_STARTS) -> list:
     """The valid frames of one datagram (known id, good CRC), found with the stream rule, as
-    ``bytes``; garbage between them is skipped."""
+    ``bytes``; garbage between them is skipped. At most ``max_frames`` frames, and the search
+    ends after ``max_false`` false starts."""
     out = []
     n = len(datagram)
     i = 0
-    while i < n:
+    false = 0
+    while i < n and len(out) < max_frames:
         b = datagram[i]
         if b != V2_MAGIC and b != V1_MAGIC:
             i = _next_magic(datagram, i + 1, n)
             continue
         flen, _ = frame_at(datagram, i, n)
         if flen <= 0:
+            false += 1
+            if false > max_false:
+                break
             i += 1
             continue
         out.append(bytes(datagram[i:i + flen]))
@@ -183,6 +195,7 @@ class StreamFramer:
         buf, i, n = self._buf, self._pos, len(self._buf)
         ready = self._ready
         skipped = 0
+        false = 0
         while i < n and len(ready) < limit:
             b = buf[i]
             if b != V2_MAGIC and b != V1_MAGIC:
@@ -196,6 +209,9 @@ class StreamFramer:
             if flen < 0:
                 skipped += 1
                 i += 1
+                false += 1
+                if false >= MAX_FALSE_STARTS:
+                    break      # bounded work a call: the rest waits
                 continue
             ready.append((bytes(buf[i:i + flen]), key))
             i += flen

@@ -7,8 +7,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink.stream import (DROP_STREAM_OVERFLOW, DROP_STREAM_RESYNC, StreamFramer,
-                                   split_frames)
+from mavaug.mavlink.stream import (DROP_STREAM_OVERFLOW, DROP_STREAM_RESYNC, MAX_FALSE_STARTS,
+                                   StreamFramer, split_frames)
 
 pytestmark = pytest.mark.unit
 
@@ -126,3 +126,22 @@ def test_frames_pass_the_decoder_unchanged():
                                                    "ActuatorTarget"]
     assert samples[0].time_usec == 1000
     assert dec.drops[DROP_STREAM_RESYNC] == 2
+
+
+def test_crafted_garbage_costs_bounded_work_a_call_and_the_frame_behind_it_still_comes():
+    # false starts with a known message id (HEARTBEAT) and a length that is there: each costs a
+    # CRC; one call gives up after MAX_FALSE_STARTS of them
+    fake = b"\xfd\x09\x00\x00\x00\x01\x01\x00\x00\x00" + bytes(11)
+    fr = StreamFramer()
+    fr.feed(fake * 1000 + POOL[3])
+    calls = 0
+    got = []
+    while not got and calls < 1000:
+        got = fr.take()
+        calls += 1
+    assert got == [POOL[3]]
+    assert calls > 1000 // MAX_FALSE_STARTS  # the work was spread over several calls
+    assert fr.drops[DROP_STREAM_RESYNC] == len(fake) * 1000
+    # one datagram: at most 64 frames taken, and the search ends after the false-start budget
+    assert len(split_frames(POOL[0] * 100)) == 64
+    assert split_frames(fake * 1000 + POOL[3]) == []
