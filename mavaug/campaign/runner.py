@@ -104,9 +104,12 @@ class Cost:
         gap, _ = self.overhead()
         if gap == gap:
             proj_s /= max(1e-9, 1.0 - gap)
+        wall = (f", {_hms(PROJECTED_EPISODES * self.wall_s / self.episodes)} at this run's "
+                "wall rate (a shared machine gives its workers less than a core each)"
+                if self.wall_s > 0 and self.episodes else "")
         return (f"cost: {self.cpu_s:.1f} CPU-s for {self.episodes} episodes x {self.laws} laws, "
                 f"{rate:.2f} episodes per CPU-s; {PROJECTED_EPISODES} episodes on "
-                f"{self.workers} worker(s): {_hms(proj_s)} projected")
+                f"{self.workers} worker(s): {_hms(proj_s)} projected from the CPU rate{wall}")
 
 
 def _hms(s: float) -> str:
