@@ -142,3 +142,26 @@ def test_gravity_in_body_frame_when_pitched_nose_up():
     assert dyn.world_to_body(q, (0.0, 0.0, 1.0)) == pytest.approx(
         (-math.sin(0.3), 0.0, math.cos(0.3)), abs=1e-12)
     assert dyn.gravity_body_down(q) == pytest.approx(dyn.world_to_body(q, (0.0, 0.0, 1.0)))
+
+
+@pytest.mark.parametrize("arm, x_m, y_m", [(1, 0.0, 0.28), (2, 0.28, 0.0), (3, -0.28, 0.0),
+                                           (4, 0.0, -0.28)])
+def test_load_on_each_arm_in_both_models(arm, x_m, y_m):
+    """0.5 kg at the tip r = (x, y) of each arm of the plus frame (M = 1.5 kg).
+    Test-bed: inertia m x^2 about the pivot (0.0392 on arms 2, 3; 0 on 1, 4) and moment
+    -g x m = -4.9033 x N m (nose up for the rear arm 3). 3-DOF: c = m r / (M + m) = r / 4,
+    J - I = mu (|r|^2 E - r r^T) with mu = M m / (M + m) = 0.375 kg, so I_xx + mu y^2, I_yy +
+    mu x^2, I_zz + mu (x^2 + y^2), and at the hover thrust M g the moment (c_y, -c_x) M g."""
+    loads = _arm_load(arm)
+    g, mu = dyn.GRAVITY_M_S2, 0.375
+    assert faults.pitch_load_inertia_kg_m2(PLUS, loads) == pytest.approx(0.5 * x_m ** 2,
+                                                                         abs=1e-15)
+    load0 = -g * sum(x * m for (x, _), m in zip(PLUS, loads))
+    assert dyn.pitch_external_nm(0.0, 0.0, load0) == pytest.approx(-g * 0.5 * x_m, abs=1e-12)
+    com, j = faults.loaded_body((0.1, 0.1, 0.18), M_KG, PLUS, loads)
+    assert com == pytest.approx((x_m / 4, y_m / 4), abs=1e-15)
+    assert j == pytest.approx((0.1 + mu * y_m ** 2, -mu * x_m * y_m, 0.0,
+                               -mu * x_m * y_m, 0.1 + mu * x_m ** 2, 0.0,
+                               0.0, 0.0, 0.18 + mu * (x_m ** 2 + y_m ** 2)), abs=1e-12)
+    assert faults.thrust_moment_shift_nm(com, M_KG * g) == pytest.approx(
+        (y_m / 4 * M_KG * g, -x_m / 4 * M_KG * g), abs=1e-12)
