@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from mavaug import engine, metrics, oracle
-from mavaug.analysis.certificate import certify
 from mavaug.analysis.delay_margin import delay_margin
 from mavaug.analysis.linear import min_phase_margin_vehicle
 from mavaug.config import LawFile, Scenario, law_for, load_scenario
@@ -191,6 +190,8 @@ def _sweep_job(args):
     c = sc.config
     row = metrics.indicators(r.t_s, r.theta_rad, des.theta_rad, c.disturbance_t_s, c.window_s)
     dm = delay_margin(sc, lf)
+    # imported here: scipy.signal costs about 0.9 s, and every mavaug command imports this module
+    from mavaug.analysis.certificate import certify
     cert = certify(lf.law, sc.nominal, k).as_dict()     # the law's nominal model
     return {"k_filter_1_s": k, "delay_margin_s": dm.margin_s,
             "delay_stable_s": dm.stable_s, **row.as_dict(),
