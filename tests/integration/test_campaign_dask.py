@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 
 import pytest
-from support.campaign import MAVAUG, comparable, env, rows_comparable, write_spec
+from click.testing import CliRunner
+from support.campaign import comparable, rows_comparable, write_spec
 
 from mavaug import engine
 from mavaug.campaign import store
@@ -18,6 +18,7 @@ from mavaug.campaign.report import report
 from mavaug.campaign.rows import batch_rows
 from mavaug.campaign.runner import run_campaign
 from mavaug.campaign.spec import load_spec
+from mavaug.cli import main
 from mavaug.config import law_for, load_scenario
 from mavaug.montecarlo import check_run
 
@@ -66,9 +67,8 @@ def test_two_worker_cluster_table_report_and_replay(tmp_path):
     assert o.ticks == row["ticks"] and o.lost_control == row["lost_control"]
     for k in ("max_error_ref_deg", "avg_error_deg", "max_abs_u_a_nm"):
         assert math.isclose(getattr(o, k), row[k], rel_tol=0, abs_tol=1e-9), k
-    r = subprocess.run([*MAVAUG, "simulate", path, "--law", "l1", "--json"], capture_output=True,
-                       text=True, env=env(), timeout=120)
-    assert r.returncode == 0, r.stderr
+    # and mavaug simulate flies the file (the command itself, in this process)
+    r = CliRunner().invoke(main, ["simulate", path, "--law", "l1", "--json"])
+    assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
     assert out["law"] == "l1" and out["scenario"] == f"episode-{ep:06d}"
-
