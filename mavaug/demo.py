@@ -108,7 +108,7 @@ def run_over_mavlink(scenario: Scenario, law: str, workdir, timeout_s: float = 1
     proc = subprocess.Popen(sitl_command(scenario_arg or str(scenario.path), port, csv_path,
                                          stats_path),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=sitl_env())
-    comp = Companion(link, lf, scenario.vehicle, engaged=True, record=True, quiet=True,
+    comp = Companion(link, lf, scenario.nominal, engaged=True, record=True, quiet=True,
                      out=lambda s: None)
     try:
         comp.connect(timeout_s=30.0)

@@ -70,7 +70,8 @@ def fly_over_pipe(scenario: Scenario, law: str, duration_s: float | None = None)
     n_ticks = int(round(duration_s / plant.dt_s))
     ps = PlantSession(plant, EndpointConfig(lockstep=True, duration_s=duration_s))
     params = {name: ps.param(name) for name in CONNECT_PARAMS}
-    info, veh, _ = vehicle_from_params(VEHICLE_ADDR, params, vehicle)
+    # the law is built for the nominal vehicle, with what the vehicle reports (limits, rate)
+    info, veh, _ = vehicle_from_params(VEHICLE_ADDR, params, scenario.nominal)
     cs = CompanionSession(info, law_for(law, scenario), veh, C.Encoder(*C.COMPANION),
                           engaged=True, report_vehicle_text=False)
     dec = C.Decoder(C.companion_allow_list())

@@ -133,13 +133,15 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 
 def load_scenario_or_vehicle(name_or_path: str | Path) -> tuple[Scenario | None, VehicleConfig]:
-    """A file that is either a scenario or a vehicle: (scenario or None, vehicle).
+    """A file that is either a scenario or a vehicle: (scenario or None, the vehicle a law is
+    built for).
 
     A file whose only table is ``[vehicle]`` is a vehicle file; anything else loads (and is
-    validated) as a scenario.
+    validated) as a scenario, and the vehicle is its nominal one (the vehicle file without the
+    scenario's overrides, which describe the true vehicle only).
     """
     path = resolve(name_or_path)
     if set(_read_toml(path)) == {"vehicle"}:
         return None, load_vehicle(path)
     sc = load_scenario(path)
-    return sc, sc.vehicle
+    return sc, sc.nominal
