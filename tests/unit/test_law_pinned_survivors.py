@@ -2,8 +2,10 @@
 kills (mutmut's mutant of that function), so a rerun shows it killed.
 
 mavaug/laws: the registry files the factory it is given and says why it refuses one; state_ok
-holds exactly at the limit on every axis. mavaug/metrics: the indicators' default window and
-their error message, sup |x| from after_s on inclusive, and the energy's last rectangle.
+holds exactly at the limit on every axis; G(s)'s fractional delay, its cap and its lag; the L1
+law's actuator model starting at rest on the first u_b. mavaug/metrics: the indicators'
+default window and their error message, sup |x| from after_s on inclusive, and the energy's
+last rectangle.
 mavaug/augmenter: the counters and flags a status reports after engage, disengage, reset and a
 non-finite sample.
 """
@@ -19,7 +21,8 @@ import pytest
 from mavaug import metrics
 from mavaug.augmenter import Augmenter
 from mavaug.config import law_for, load_scenario
-from mavaug.laws import L1Law, l1_params, registry
+from mavaug.laws import L1Law, LawInput, l1_params, registry
+from mavaug.laws.actuator import HISTORY, ActuatorModel
 
 pytestmark = pytest.mark.unit
 
@@ -62,6 +65,42 @@ def test_state_ok_holds_exactly_at_the_limit_on_every_axis(vehicle):
             law.state.omega_hat = [0.0, 0.0, 0.0]
             law.state.omega_hat[i] = v
             assert law.state_ok(lim) is ok, (i, v)
+
+
+def test_actuator_fractional_delay_interpolates_and_a_long_delay_is_capped():
+    """G(s) with lag 0: a delay of 1.5 steps gives u_(k-1) + 0.5 (u_(k-2) - u_(k-1)) (the input
+    of step k is u_(k-1)); a delay of 40 steps is capped at HISTORY - 2 = 30 steps."""
+    u = [float(k * k % 17) for k in range(80)]
+    m = ActuatorModel(0.0, 0.0015, n=1)
+    out = [m.step([x], 0.001)[0] for x in u]
+    for k in range(3, 80):
+        assert out[k] == pytest.approx(u[k - 1] + 0.5 * (u[k - 2] - u[k - 1]), abs=1e-12)
+    m = ActuatorModel(0.0, 0.040, n=1)
+    out = [m.step([x], 0.001)[0] for x in u]
+    cap = HISTORY - 2
+    assert cap == 30
+    for k in range(cap, 80):
+        assert out[k] == u[k - cap]
+
+
+def test_actuator_lag_is_the_exact_zoh_step():
+    lag, dt = 0.015, 0.002
+    phi = math.exp(-dt / lag)
+    m = ActuatorModel(lag, 0.0, n=2)
+    x = [0.0, 0.0]
+    for k in range(50):
+        u = [1.0, -0.5 * k]
+        x = [phi * x[i] + (1.0 - phi) * u[i] for i in range(2)]
+        assert m.step(u, dt) == pytest.approx(x, abs=1e-12)
+
+
+def test_l1_starts_its_actuator_model_at_rest_on_the_first_u_b(vehicle):
+    """The first sample: G(s) sits in steady state on that u_b, axis by axis, and u_a's at 0."""
+    law = L1Law(l1_params(law_for("l1").law, vehicle))
+    ub = (0.3, -0.2, 0.1)
+    law.step(LawInput((0.0, 0.0, 0.0), ub, (0.0, 0.0, 0.0)), 0.002)
+    assert law.state.g_b == pytest.approx(list(ub), abs=1e-12)
+    assert law.state.g_a == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
 
 
 # -- mavaug/metrics ---------------------------------------------------------------------------
