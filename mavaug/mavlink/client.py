@@ -17,7 +17,7 @@ import math
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
-from mavaug.mavlink.link import UdpLink, monotonic
+from mavaug.mavlink.link import monotonic, open_link
 from mavaug.mavlink.text import printable
 
 #: characters of a received STATUSTEXT shown at most (the message holds 50)
@@ -32,7 +32,8 @@ class GcsClient:
     """Parameters
     ----------
     url : str
-        ``udp:HOST:PORT`` or ``udpout:HOST:PORT``.
+        ``udp:HOST:PORT``, ``udpout:HOST:PORT``, ``tcp:HOST:PORT``, ``tcpin:PORT`` or
+        ``serial:DEVICE[:BAUD]`` (:func:`mavaug.mavlink.link.open_link`).
     retry_s : float
         Resend interval of an unanswered request.
     signing : mavaug.mavlink.signing.Signing, optional
@@ -40,7 +41,7 @@ class GcsClient:
     """
 
     def __init__(self, url: str, retry_s: float = 0.5, identity=C.GCS, signing=None):
-        self.link = UdpLink(url)
+        self.link = open_link(url)
         self.signing = signing
         self.enc = C.Encoder(*identity, signer=signing.signer if signing else None)
         self.dec = C.Decoder(C.AllowList([(1, None)]),  # anything from system 1
