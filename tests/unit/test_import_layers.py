@@ -43,3 +43,19 @@ def test_an_upward_import_breaks_the_contract(tmp_path, module, upward):
     r = _lint(tmp_path)
     assert r.returncode != 0 and "BROKEN" in r.stdout, r.stdout + r.stderr
     assert upward.split()[-1] in r.stdout
+
+
+def test_every_module_of_the_packages_sits_in_a_layer():
+    """A module in no layer escapes the contract: every top-level module and subpackage of
+    mavaug (and sitl_plant itself) must be named in one."""
+    import tomllib
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    named = set()
+    for contract in cfg["contracts"]:
+        for layer in contract.get("layers", []):
+            named.update(n.strip() for n in layer.replace("|", ":").split(":"))
+    mods = {f"mavaug.{p.stem}" for p in (ROOT / "mavaug").iterdir()
+            if (p.suffix == ".py" and p.stem != "__init__")
+            or (p.is_dir() and (p / "__init__.py").exists())}
+    missing = sorted((mods | {"sitl_plant"}) - named - {"mavaug.configs"})
+    assert missing == [], f"in no layer of pyproject.toml: {missing}"
