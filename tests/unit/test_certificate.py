@@ -12,6 +12,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -103,3 +105,36 @@ def test_eq28_without_augmentation_is_the_perturbed_baseline(setup):
     # damping of +5 N m s/rad or a baseline gain of -0.2 is beyond the loop: unstable at K = 20
     assert C.eq28_max_real(lp, 20.0, 5.0, 0.0, 1.0, actuator=True) > 0.0
     assert C.eq28_max_real(lp, 20.0, 0.0, -1.2, 1.0, actuator=True) > 0.0
+
+
+def test_certificate_fields_defaults_and_axis(setup):
+    """What mutation testing found unpinned: the record's fields and dict, eq28's default
+    (C(s) alone), the actuator at the lower lambda bound, and the axis reaching the loop."""
+    law, vehicle, lp = setup
+    assert C.eq28_max_real(lp, 20.0, 0.5, 0.5, 1.0) == C.eq28_max_real(lp, 20.0, 0.5, 0.5, 1.0,
+                                                                        False)
+    assert C.eq28_max_real(lp, 20.0, 0.5, 0.5, 1.0) != C.eq28_max_real(lp, 20.0, 0.5, 0.5, 1.0,
+                                                                        True)
+    assert np.array_equal(C.eq28_poles(lp, 20.0, 0.5, 0.5, 1.0),
+                          C.eq28_poles(lp, 20.0, 0.5, 0.5, 1.0, False))
+    bounds = dataclasses.replace(law.bounds, alpha1_nm_s_rad=(-0.2, 0.4), alpha2=(-0.3, 0.1),
+                                 lam=(0.2, 1.5))
+    c = C.certify(dataclasses.replace(law, bounds=bounds), vehicle, 20.0)
+    assert (c.alpha1_max, c.alpha2_max, c.lam_lo) == (0.4, 0.3, 0.2)
+    assert c.small_gain_actuator_lam_lo == pytest.approx(
+        C.small_gain(lp, 20.0, 0.4, 0.3, lam=0.2, actuator=True), rel=1e-12)
+    assert c.small_gain_actuator == pytest.approx(
+        C.small_gain(lp, 20.0, 0.4, 0.3, actuator=True), rel=1e-12)
+    d = c.as_dict()
+    assert d == {"k_filter_1_s": 20.0, "alpha1_max": 0.4, "alpha2_max": 0.3, "lam_lo": 0.2,
+                 "small_gain": c.small_gain, "small_gain_actuator": c.small_gain_actuator,
+                 "small_gain_actuator_lam_lo": c.small_gain_actuator_lam_lo,
+                 "small_gain_holds": c.small_gain_holds,
+                 "eq28_max_real_1_s": c.eq28_max_real_1_s,
+                 "eq28_worst_corner": list(c.eq28_worst_corner), "eq28_holds": c.eq28_holds}
+    assert c.small_gain_holds is (max(c.small_gain_actuator, c.small_gain_actuator_lam_lo) < 1)
+    # the roll axis of a vehicle whose roll inertia differs is another loop
+    v2 = dataclasses.replace(vehicle, inertia_kg_m2=(0.2, 0.1, 0.18))
+    roll = C.certify(law, v2, 20.0, axis=0)
+    assert C.loop_for(law, v2, 0).k0 == pytest.approx(5.0)
+    assert roll.small_gain != pytest.approx(C.certify(law, v2, 20.0, axis=1).small_gain)

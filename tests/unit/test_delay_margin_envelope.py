@@ -106,3 +106,47 @@ def test_attitude_leaving_the_bound_or_turning_non_finite_is_unstable():
     assert is_unstable(_run(np.radians(100.0) * (T > 5.0), np.zeros_like(T)), ZERO)
     assert is_unstable(_run(np.where(T > 5.0, np.nan, 0.0), np.zeros_like(T)), ZERO)
     assert is_unstable(_run(np.zeros_like(T), np.where(T > 5.0, np.inf, 0.0)), ZERO)
+
+
+def test_mutation_found_edges_of_the_test():
+    """What mutation testing found unpinned (docs/TESTING.md)."""
+    # windows without samples are skipped, the later ones still measured
+    t = np.arange(1.0, 3.0, 0.002)
+    cen, pk = envelope(t, np.sin(45.0 * t), 3.0, InstabilityTest(window_s=4.0))
+    assert cen.tolist() == [1.5, 2.5] and np.all(pk > 0.9)
+    # growth_rate: a single window, or a non-finite peak, cannot say it decays
+    assert growth_rate(np.array([1.0]), np.array([0.5])) == np.inf
+    assert growth_rate(np.array([1.0, 2.0]), np.array([0.5, np.nan])) == np.inf
+    # the deviation is the difference: a cycle both runs share is not the delay's
+    cycle = 0.1 * np.sin(45.0 * T)
+    both = _run(np.zeros_like(T), cycle)
+    assert not is_unstable(both, both)
+    # the attitude bound is on theta - theta_ref: following a 60 deg reference is fine
+    ref = np.full_like(T, np.radians(60.0))
+    assert not is_unstable(_run(ref, np.zeros_like(T), ref), _run(ref, np.zeros_like(T), ref))
+    # a non-finite rate anywhere is instability, even outside the final span
+    om = np.zeros_like(T)
+    om[500] = np.nan
+    assert is_unstable(_run(np.zeros_like(T), om), ZERO)
+    # a run too short for any window: no decay shown, unstable
+    t2 = np.array([0.0, 0.002])
+    short = _run(np.zeros(2), np.zeros(2), t=t2)
+    assert is_unstable(short, short)
+    # the thresholds and windows of the test passed in are the ones used: an envelope rising
+    # over [18, 19] s and falling over [19, 20] s is no decay over 2 s, a decay over 1 s
+    amp = np.interp(T, [0.0, 18.0, 19.0, 20.0], [0.0, 0.01, 0.2, 0.05])
+    dev = amp * np.sin(45.0 * T)
+    res = _run(np.zeros_like(T), dev)
+    assert is_unstable(res, ZERO)
+    assert not is_unstable(res, ZERO, InstabilityTest(window_s=1.0, n_windows=2))
+    assert not is_unstable(_run(np.zeros_like(T), cycle), ZERO, InstabilityTest(floor_rad_s=0.2))
+    assert is_unstable(_run(np.zeros_like(T), cycle), ZERO, InstabilityTest(big_rad_s=0.05))
+
+
+def test_delay_margin_record_as_dict():
+    from mavaug.analysis.delay_margin import DelayMargin
+
+    d = DelayMargin(0.0165, 0.016, 0.0005, 12, "l1", False, -0.03, -0.44)
+    assert d.as_dict() == {"margin_s": 0.0165, "stable_s": 0.016, "tol_s": 0.0005,
+                           "evaluations": 12, "law": "l1", "capped": False,
+                           "growth_at_margin_1_s": -0.03, "growth_at_stable_1_s": -0.44}

@@ -30,14 +30,27 @@ def _loop(v, w, extra_delay_s=0.0, axis=1):
     p = 1.0 / (v.inertia_kg_m2[axis] * s * s - v.damping_nm_s_rad[axis] * s)
     g = cmath.exp(-s * td) / (v.motors.lag_s * s + 1.0)
     c = (b.rate_p_nm_s_rad[axis] + b.rate_i_nm_rad[axis] / s) * (b.attitude_p_1_s[axis] + s)
+    c += b.rate_d_nm_s2_rad[axis] * s * s
     return c * g * p
 
 
+def _variants(v):
+    """The vehicle, one with a rate D term, one with a delay that leaves no phase margin, and one
+    whose roll axis differs from its pitch axis."""
+    kd = dataclasses.replace(v.baseline, rate_d_nm_s2_rad=(0.05, 0.05, 0.0))
+    roll = dataclasses.replace(v, inertia_kg_m2=(0.2, 0.1, 0.18))
+    return [(v, 1), (dataclasses.replace(v, baseline=kd), 1),
+            (dataclasses.replace(v, input_delay_s=0.03), 1), (roll, 0), (roll, 1)]
+
+
 def test_phase_margin_at_the_crossover(vehicle):
-    pm, wc = linear.phase_margin(vehicle)
-    assert abs(_loop(vehicle, wc)) == pytest.approx(1.0, abs=0.002)
-    assert pm == pytest.approx(180.0 + math.degrees(cmath.phase(_loop(vehicle, wc))), abs=0.05)
-    assert 20.0 < pm < 70.0
+    for v, axis in _variants(vehicle):
+        pm, wc = linear.phase_margin(v, axis)
+        assert abs(_loop(v, wc, axis=axis)) == pytest.approx(1.0, abs=0.002)
+        want = math.remainder(180.0 + math.degrees(cmath.phase(_loop(v, wc, axis=axis))), 360.0)
+        assert pm == pytest.approx(want, abs=0.05)
+    assert 20.0 < linear.phase_margin(vehicle)[0] < 70.0
+    assert linear.phase_margin(dataclasses.replace(vehicle, input_delay_s=0.03))[0] < 0.0
 
 
 def test_linear_delay_margin_closes_the_phase(vehicle):
@@ -48,6 +61,10 @@ def test_linear_delay_margin_closes_the_phase(vehicle):
     assert abs(abs(ph) - 180.0) < 0.2
     # more inertia (a load) lowers the crossover and raises the margin
     assert linear.linear_delay_margin_s(vehicle, 1, 0.0392) > tau * 1.2
+    roll = dataclasses.replace(vehicle, inertia_kg_m2=(0.2, 0.1, 0.18))
+    pm0, wc0 = linear.phase_margin(roll, 0)
+    assert linear.linear_delay_margin_s(roll, 0) == pytest.approx(math.radians(pm0) / wc0)
+    assert linear.linear_delay_margin_s(roll, 0) != pytest.approx(tau)
 
 
 def test_min_phase_margin_vehicle_is_the_grid_minimum(vehicle):
@@ -65,6 +82,13 @@ def test_min_phase_margin_vehicle_is_the_grid_minimum(vehicle):
 def test_final_load_inertia_of_paper_load():
     sc = load_scenario("paper-load")
     assert linear.final_load_inertia_kg_m2(sc) == pytest.approx(0.5 * 0.28 ** 2)
+    # an x frame (every arm tip at x = +-l / sqrt 2), loads on arms 1 and 4, two on arm 1
+    xv = dataclasses.replace(sc.vehicle, frame="x")
+    ev = sc.config.events[0]
+    loads = tuple(dataclasses.replace(ev, arm=a, mass_kg=m) for a, m in ((1, 0.2), (4, 0.3),
+                                                                         (1, 0.1)))
+    xs = dataclasses.replace(sc, vehicle=xv, config=dataclasses.replace(sc.config, events=loads))
+    assert linear.final_load_inertia_kg_m2(xs) == pytest.approx(0.6 * 0.28 ** 2 / 2.0)
     cleared = dataclasses.replace(sc.config, events=sc.config.events + (
         dataclasses.replace(sc.config.events[0], t_s=9.0, kind="clear"),))
     assert linear.final_load_inertia_kg_m2(dataclasses.replace(sc, config=cleared)) == 0.0
