@@ -21,10 +21,11 @@ random state):
 
 Checks on every control tick ("sample") of every run (:func:`check_run`):
 
-- bounds: each of the 15 estimates (alpha1, alpha2, alpha3, lam, sigma on 3 axes) lies inside its
-  projection bound [lo, hi] of :func:`mavaug.laws.l1_params`, compared exactly (no tolerance),
-  for every law that records them (L1 and MRAC; a law without these estimates has nothing to
-  check);
+- bounds: each projected estimate lies inside its bound [lo, hi], compared exactly (no
+  tolerance): L1's 15 (alpha1, alpha2, alpha3, lam, sigma on 3 axes, bounds of
+  :func:`mavaug.laws.l1_params`), the observer MRAC's 12 gains (theta_omega, theta_ub, theta_f,
+  theta_sigma, bounds of :func:`mavaug.laws.mrac_observer.mrac_params`); a law without such
+  estimates (off) has nothing to check (:func:`~mavaug.montecarlo.checks.projected_estimates`);
 - limit: |u_a| <= min(u_a_limit_nm, torque_limit_nm) per axis, exactly; and the command sent to
   the mixer stays inside the torque limit;
 - finite: no NaN or inf in any recorded signal (attitude, reference, rate, u_b, u_a, u_cmd and every

@@ -15,6 +15,8 @@ import numpy as np
 from mavaug import engine
 from mavaug.config import LawFile, VehicleConfig, law_for
 from mavaug.laws import ESTIMATES, OFF_LAW, l1_params
+from mavaug.laws.mrac_observer import GAINS as MRAC_GAINS
+from mavaug.laws.mrac_observer import mrac_params
 from mavaug.montecarlo.episodes import DEFAULT_SPEC, MonteCarloSpec, base_scenario
 
 RAD2DEG = 180.0 / math.pi
@@ -79,14 +81,14 @@ def check_run(result: engine.RunResult, law_file: LawFile, vehicle: VehicleConfi
     bound_ok = n
     worst = 0.0
     at_bound = 0
-    if all(name in result.estimates for name in ESTIMATES):
-        p = l1_params(law_file.law, vehicle)
+    bounded = projected_estimates(law_file, vehicle, result.estimates)
+    if bounded:
         tick_ok = np.ones(n, dtype=bool)
         on_bound = np.zeros(n, dtype=bool)
-        for j, name in enumerate(ESTIMATES):
+        for name, lo, hi in bounded:
             x = result.estimates[name]
-            lo = np.asarray(p.lo[j], float)
-            hi = np.asarray(p.hi[j], float)
+            lo = np.asarray(lo, float)
+            hi = np.asarray(hi, float)
             ok = (x >= lo) & (x <= hi)          # NaN compares False: counts as outside
             tick_ok &= np.all(ok, axis=1)
             on_bound |= np.any((x == lo) | (x == hi), axis=1)
@@ -117,6 +119,20 @@ def check_run(result: engine.RunResult, law_file: LawFile, vehicle: VehicleConfi
         avg_error_ref_deg=float(np.mean(err_ref[mask])) if finite_theta else math.inf,
         max_abs_u_a_nm=float(np.max(np.abs(ua))) if np.all(np.isfinite(ua)) else math.inf,
         worst_bound_excess=worst, at_bound_ticks=at_bound, at_limit_ticks=at_limit)
+
+
+def projected_estimates(law_file: LawFile, vehicle: VehicleConfig, estimates) -> list:
+    """``[(name, lo, hi), ...]``: the recorded estimates that a projection keeps inside
+    [lo, hi] (per axis), for the laws that have them: L1's alpha1, alpha2, alpha3, lam, sigma
+    (:func:`mavaug.laws.l1_params`), the observer MRAC's gains theta_* (:func:`mrac_params`);
+    [] for a law with none (off, or one whose estimates were not recorded)."""
+    if all(name in estimates for name in ESTIMATES):
+        p = l1_params(law_file.law, vehicle)
+        return [(name, p.lo[j], p.hi[j]) for j, name in enumerate(ESTIMATES)]
+    if all(name in estimates for name in MRAC_GAINS):
+        p = mrac_params(law_file.law, vehicle)
+        return [(name, p.lo[j], p.hi[j]) for j, name in enumerate(MRAC_GAINS)]
+    return []
 
 
 def desired_response(spec: MonteCarloSpec = DEFAULT_SPEC) -> np.ndarray:
