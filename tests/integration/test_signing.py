@@ -164,8 +164,10 @@ def test_every_command_id_needs_a_signature_commands_and_heartbeats_included():
               c.set_actuator_control_target(1, (0.5, 0.0, 0.0)),
               c.heartbeat(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID)):
         assert dec.decode(f) == []
-    assert dec.drops[S.DROP_UNSIGNED] == 4  # COMMAND_INT is not decoded by the plant: ignored
-    assert dec.ignored == 1
+    # all five, COMMAND_INT included: the vehicle decodes it (it answers a ground station's
+    # COMMAND_INT as its COMMAND_LONG), so it needs a signature like every other command
+    assert dec.drops[S.DROP_UNSIGNED] == 5
+    assert dec.ignored == 0
 
 
 def test_a_forged_far_future_frame_does_not_block_the_next_genuine_one():
