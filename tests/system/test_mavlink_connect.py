@@ -102,7 +102,9 @@ def test_ctrl_c_disengages_with_the_ramp_flushes_and_exits_0(procs, tmp_path):
     csv = tmp_path / "mavaug.csv"
     m = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--csv", csv,
                      "--config", scen)
-    wait_for(lambda: _last(csv).get("t_s", 0) > 2.5, 60, what="the load to be compensated")
+    # the event itself, not a vehicle time: on a loaded machine the companion may connect
+    # seconds after the load landed, and then needs its ramp-in before it compensates
+    wait_for(lambda: _last(csv).get("u_a_y_nm", 0) < -1.0, 60, what="the load to be compensated")
     m.signal(SIGINT)
     assert m.wait(60) == 0, m.err
     assert "stop requested: disengaging with the ramp" in m.out
@@ -117,6 +119,9 @@ def test_ctrl_c_disengages_with_the_ramp_flushes_and_exits_0(procs, tmp_path):
     after_stale = np.diff(d["stale_events"]) > 0
     k_stop = int(np.flatnonzero(d["engaged"] == 0)[0])     # the stop request
     steps[after_stale] = 0.0
-    assert np.max(steps[k_stop - 1:]) <= 0.01 * 2.0 + 1e-9   # the ramp, 1 % of the limit a step
+    # the ramp, 1 % of the limit a vehicle tick: in real time only the newest tick is answered
+    # (and logged), so two rows may be several ticks apart, each tick one step of the ramp
+    ticks = np.maximum(1.0, np.round(np.diff(d["t_s"]) / 0.002))
+    assert np.max((steps / ticks)[k_stop - 1:]) <= 0.01 * 2.0 + 1e-9
     plant.signal(SIGINT)
     assert plant.wait(60) == 0
