@@ -134,10 +134,10 @@ def l1_norm(num, den) -> float:
     num, den = _strip(num), _strip(den)
     if num.size > den.size:
         return math.inf
+    if den.size == 1:            # a static gain (tf2ss would give it a pole at 0)
+        return abs(float(num[0] / den[0]))
     a, b, c, d = signal.tf2ss(num, den)
     ev, vec = np.linalg.eig(a)
-    if ev.size == 0:
-        return abs(float(d[0, 0])) if d.size else 0.0
     if np.max(ev.real) >= 0.0:
         return math.inf
     slow = -np.max(ev.real)

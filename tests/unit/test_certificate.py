@@ -138,3 +138,27 @@ def test_certificate_fields_defaults_and_axis(setup):
     roll = C.certify(law, v2, 20.0, axis=0)
     assert C.loop_for(law, v2, 0).k0 == pytest.approx(5.0)
     assert roll.small_gain != pytest.approx(C.certify(law, v2, 20.0, axis=1).small_gain)
+
+
+def test_l1_norm_of_simple_systems():
+    """By hand: ||(s + 2) / (s + 1)||_1 = 1 (the direct term) + 1; ||3||_1 = 3;
+    ||1 / (s + 0.1)||_1 = 10 (a slow pole: the horizon must reach it); an integrator, an
+    unstable pole and an improper system have none."""
+    assert C.l1_norm([1.0, 2.0], [1.0, 1.0]) == pytest.approx(2.0, rel=1e-4)
+    assert C.l1_norm([3.0], [1.0]) == pytest.approx(3.0)
+    assert C.l1_norm([1.0], [1.0, 0.1]) == pytest.approx(10.0, rel=1e-4)
+    assert C.l1_norm([1.0], [1.0, 0.0]) == float("inf")
+    assert C.l1_norm([1.0], [1.0, -0.5]) == float("inf")
+    assert C.l1_norm([1.0, 0.0, 1.0], [1.0, 1.0]) == float("inf")
+    np.testing.assert_array_equal(C._strip([0.0, 0.0]), [0.0])
+    np.testing.assert_array_equal(C._strip([0.0, 2.0, 0.0]), [2.0, 0.0])
+
+
+def test_g2_g3_defaults_are_lambda_1_and_c_alone(setup):
+    _, _, lp = setup
+    a = C.g2_g3(lp, 20.0)
+    b = C.g2_g3(lp, 20.0, 1.0, False)
+    for (n1, d1), (n2, d2) in zip(a, b):
+        np.testing.assert_array_equal(n1, n2)
+        np.testing.assert_array_equal(d1, d2)
+    assert C.g2_g3(lp, 20.0, 2.0)[0][1].tolist() != b[0][1].tolist()

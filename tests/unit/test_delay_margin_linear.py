@@ -77,6 +77,11 @@ def test_min_phase_margin_vehicle_is_the_grid_minimum(vehicle):
         pms.append(linear.phase_margin(v)[0])
     assert linear.phase_margin(got)[0] == pytest.approx(min(pms))
     assert linear.phase_margin(got)[0] < linear.phase_margin(vehicle)[0]
+    # on another axis, that axis's margins are compared
+    roll = dataclasses.replace(vehicle, inertia_kg_m2=(0.3, 0.1, 0.18))
+    got0 = linear.min_phase_margin_vehicle(roll, 0)
+    assert linear.phase_margin(got0, 0)[0] < linear.phase_margin(roll, 0)[0]
+    assert got0.inertia_kg_m2[0] == pytest.approx(0.27)
 
 
 def test_final_load_inertia_of_paper_load():
@@ -89,6 +94,12 @@ def test_final_load_inertia_of_paper_load():
                                                                          (1, 0.1)))
     xs = dataclasses.replace(sc, vehicle=xv, config=dataclasses.replace(sc.config, events=loads))
     assert linear.final_load_inertia_kg_m2(xs) == pytest.approx(0.6 * 0.28 ** 2 / 2.0)
+    # plus frame: arm 2 is on the pitch axis (arm 1 is not); the arm plane h below the pivot
+    # adds m h^2
+    pv = dataclasses.replace(sc.vehicle, com_offset_m=0.1)
+    ps = dataclasses.replace(sc, vehicle=pv, config=dataclasses.replace(
+        sc.config, events=(dataclasses.replace(ev, arm=2, mass_kg=0.5),)))
+    assert linear.final_load_inertia_kg_m2(ps) == pytest.approx(0.5 * (0.28 ** 2 + 0.1 ** 2))
     cleared = dataclasses.replace(sc.config, events=sc.config.events + (
         dataclasses.replace(sc.config.events[0], t_s=9.0, kind="clear"),))
     assert linear.final_load_inertia_kg_m2(dataclasses.replace(sc, config=cleared)) == 0.0
