@@ -55,7 +55,9 @@ def test_sigkill_in_lockstep_hands_over_to_the_baseline_in_a_ramp(procs, tmp_pat
     p = read_csv(tmp_path / "plant.csv")
     valid = p["u_a_valid"]
     k_last = int(np.flatnonzero(valid == 1)[-1])
-    assert p["t_s"][k_last] > 9.0 and p["u_a_pitch_nm"][k_last] < -1.0
+    # about -1.37 N m; less if a >= 1 s wall stall on a loaded machine made the companion stale
+    # and it was ramping back in when it died (-0.96 once): still a step the ramp must take
+    assert p["t_s"][k_last] > 9.0 and p["u_a_pitch_nm"][k_last] < -0.5
     after = slice(k_last + 1, None)
     # no valid u_a after the death; the plant ramps what it applied to 0 at 1 % of the 2 N m
     # limit a tick (a step of 1.4 N m in one tick was the old behaviour), then flies u_b alone
