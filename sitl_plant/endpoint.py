@@ -209,12 +209,19 @@ class PlantEndpoint:
                             continue
                         if ln.sendto(data, a):
                             logged = frames
-                        self.stats.forwarded += 1
+                        if relayed:
+                            self.stats.forwarded += 1
             else:
-                if to[0].sendto(data, to[1]):
-                    logged = frames
-                if budgets and to[0] in budgets:
-                    budgets[to[0]].charge(len(data), now)
+                b = budgets.get(to[0]) if budgets else None
+                if b is not None and not relayed:    # a byte budget: the tick's telemetry
+                    sel = b.select(frames, now)      # may be thinned, as for EVERYONE
+                    if to[0].sendto(b"".join(sel), to[1]):
+                        logged = sel
+                else:
+                    if to[0].sendto(data, to[1]):
+                        logged = frames
+                    if b is not None:
+                        b.charge(len(data), now)
                 if relayed:
                     self.stats.forwarded += 1
             if tlog is not None and logged:

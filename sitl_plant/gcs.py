@@ -53,6 +53,10 @@ ID_AUTOPILOT_VERSION = _k("MAVLINK_MSG_ID_AUTOPILOT_VERSION", 148)
 ID_HIGHRES_IMU = _k("MAVLINK_MSG_ID_HIGHRES_IMU", 105)
 ID_PROTOCOL_VERSION = _k("MAVLINK_MSG_ID_PROTOCOL_VERSION", 300)
 #: the per-tick streams: the companion's inputs, one datagram a tick to every peer
+#: what ground stations send on connect, answered here (the session decodes these too)
+GROUND_REQUEST_IDS = tuple(_k(f"MAVLINK_MSG_ID_{n}", i) for n, i in (
+    ("COMMAND_INT", 75), ("MISSION_REQUEST_LIST", 43), ("MISSION_COUNT", 44),
+    ("MISSION_CLEAR_ALL", 45), ("FILE_TRANSFER_PROTOCOL", 110), ("TIMESYNC", 111), ("PING", 4)))
 TICK_STREAMS = (ID_HIGHRES_IMU, ID_ATTITUDE, ID_ATTITUDE_QUATERNION, ID_ACTUATOR_CONTROL_TARGET)
 
 # Commands
@@ -251,9 +255,10 @@ class Streams:
     """What the vehicle sends on its own, and at which interval (us of vehicle time).
 
     The intervals are fixed: the per-tick streams (:data:`TICK_STREAMS`) are the companion's
-    inputs and go out in one datagram a tick to every peer, so a ground station must not be
-    able to slow them (the companion would see missed ticks and fade u_a out); HEARTBEAT,
-    SYS_STATUS and SERVO_OUTPUT_RAW are shared by all peers the same way. So
+    inputs and go out every tick to it, so a ground station must not be able to slow them (the
+    companion would see missed ticks and fade u_a out); a ground station gets them every
+    ``tick_every`` ticks (``EndpointConfig.gcs_stream_hz``, 50 Hz), the interval it is told.
+    HEARTBEAT, SYS_STATUS and SERVO_OUTPUT_RAW go to all peers alike. So
     MAV_CMD_SET_MESSAGE_INTERVAL is ACCEPTED only when it changes nothing (the interval in
     force, or 0 = "default"), else DENIED with a STATUSTEXT saying why; a message the vehicle
     does not stream is DENIED. MAV_CMD_GET_MESSAGE_INTERVAL is ACCEPTED and answered with
@@ -263,11 +268,12 @@ class Streams:
     dt_s: float
     servo_every: int          # ticks between SERVO_OUTPUT_RAW; 0 = not sent
     heartbeat_period_s: float
+    tick_every: int = 1       # ticks between the per-tick streams (a ground station's, slower)
 
     def interval_us(self, msgid: int) -> int:
         """The interval of ``msgid`` (us), 0 if the vehicle does not stream it."""
         if msgid in TICK_STREAMS:
-            return int(round(self.dt_s * 1e6))
+            return int(round(self.tick_every * self.dt_s * 1e6))
         if msgid == ID_SERVO_OUTPUT_RAW:
             return int(round(self.servo_every * self.dt_s * 1e6)) if self.servo_every else 0
         if msgid in (ID_HEARTBEAT, ID_SYS_STATUS):

@@ -9,14 +9,13 @@ docs/DESIGN.md section 3; codec conventions: :mod:`mavaug.mavlink.codec`; the pa
 
 Published
 ---------
-- every control tick k (:meth:`PlantSession.begin_tick`), one datagram to every peer:
+- every control tick k (:meth:`PlantSession.begin_tick`), one datagram to the companion (the
+  other peers, all of them until a companion is heard, get these at ``gcs_stream_hz``):
   HIGHRES_IMU (time_usec = t_k, gyro = measured body rate, accel), ATTITUDE and
   ATTITUDE_QUATERNION (time_boot_ms = t_k in ms), ACTUATOR_CONTROL_TARGET group 0 (time_usec =
   t_k, controls[0..2] = u_b / TRQ_LIM_*, controls[3] = 0.25, a fixed collective; controls[4..6]
   = the augmentation applied over the previous tick, sat(u_b + u_a) - u_b over TRQ_LIM_*, and
-  controls[7] = 2 if the companion's u_a flew then (shaped by the guard), 3 if it did not: the
-  companion's predictor sees what was really applied, and a companion whose frames are refused
-  learns it);
+  controls[7] = 2 if the companion's u_a flew then (shaped by the guard), 3 if it did not);
 - SERVO_OUTPUT_RAW at ``servo_rate_hz`` of vehicle time: PWM = 1000 + 10 x the throttle % the
   motors see (after d and SIM_ENGINE_MUL), so a thrust-loss fault shows in it;
 - HEARTBEAT and SYS_STATUS once per ``heartbeat_period_s`` of the time given. SYS_STATUS: load =
@@ -38,11 +37,8 @@ Accepted
   answered with PARAM_VALUE (the value now held: unchanged if rejected); a rejection also with a
   STATUSTEXT giving the reason, and logged.
 - COMMAND_LONG and COMMAND_INT -> COMMAND_ACK: CMD_SIM_CLEAR_FAULTS (MAV_CMD_USER_2) clears
-  every fault; MAV_CMD_REQUEST_MESSAGE (HEARTBEAT, SYS_STATUS, AUTOPILOT_VERSION,
-  PROTOCOL_VERSION; another id DENIED), MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
-  MAV_CMD_REQUEST_PROTOCOL_VERSION, MAV_CMD_GET_MESSAGE_INTERVAL (ACCEPTED + MESSAGE_INTERVAL)
-  and MAV_CMD_SET_MESSAGE_INTERVAL (the streams' intervals are fixed: ACCEPTED only when it
-  changes nothing, else DENIED with a STATUSTEXT); anything else is MAV_RESULT_UNSUPPORTED.
+  every fault; the requests and intervals of :func:`sitl_plant.gcs.answer_command`; anything
+  else is MAV_RESULT_UNSUPPORTED.
 - What ground stations ask on connect (:mod:`sitl_plant.gcs`): MISSION_REQUEST_LIST ->
   MISSION_COUNT 0 (mission_type echoed), MISSION_COUNT -> MISSION_ACK UNSUPPORTED,
   MISSION_CLEAR_ALL -> MISSION_ACK ACCEPTED, FILE_TRANSFER_PROTOCOL -> a NAK
@@ -76,11 +72,6 @@ __all__ = ["EVERYONE", "TICK_COLUMNS", "EndpointConfig", "EndpointStats", "GROUN
 
 GROUND_SYSIDS = (255, 245)  # QGroundControl / MAVProxy / mavutil use 255, MAVSDK 245
 
-#: what ground stations send on connect, answered by sitl_plant.gcs
-_GROUND_REQUEST_IDS = (M.MAVLINK_MSG_ID_COMMAND_INT, M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
-                       M.MAVLINK_MSG_ID_MISSION_COUNT, M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
-                       M.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL, M.MAVLINK_MSG_ID_TIMESYNC,
-                       M.MAVLINK_MSG_ID_PING)
 _COLLECTIVE_NORM = 0.25        # ACTUATOR_CONTROL_TARGET controls[3]: fixed, mavaug ignores it
 _ANSWERING_S = 0.2             # real time: a companion heard within this (wall) is answering
 
@@ -113,7 +104,7 @@ class PlantSession:
                     M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_COMMAND_LONG,
                     M.MAVLINK_MSG_ID_COMMAND_ACK, M.MAVLINK_MSG_ID_PARAM_VALUE,
                     M.MAVLINK_MSG_ID_STATUSTEXT, M.MAVLINK_MSG_ID_DEBUG_VECT,
-                    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, *_GROUND_REQUEST_IDS),
+                    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, *G.GROUND_REQUEST_IDS),
             verifier=signing.verifier if signing else None)
         self.stats = EndpointStats(drops=self.dec.drops)
         self.lim = tuple(plant.torque_limit_nm)
@@ -137,6 +128,11 @@ class PlantSession:
         self._servo_every = max(1, int(round((1.0 / plant.dt_s) / self.cfg.servo_rate_hz))) \
             if self.cfg.servo_rate_hz > 0 else 0
         self.streams = G.Streams(plant.dt_s, self._servo_every, self.cfg.heartbeat_period_s)
+        #: ticks between the per-tick streams a ground station gets once a companion is heard
+        self._gcs_every = (max(1, int(round((1.0 / plant.dt_s) / self.cfg.gcs_stream_hz)))
+                           if self.cfg.gcs_stream_hz > 0 else 1)
+        self.streams_gcs = G.Streams(plant.dt_s, self._servo_every, self.cfg.heartbeat_period_s,
+                                     self._gcs_every)
         self._window_busy = 0.0
         self._window_start = None
         self._load_permille = 0
@@ -195,7 +191,9 @@ class PlantSession:
                               s.param_rejected))]
 
     def begin_tick(self, now: float) -> list:
-        """Sense tick k and publish it (with the heartbeat if due): one :class:`Send`."""
+        """Sense tick k and publish it, with the heartbeat and SERVO_OUTPUT_RAW if due: to the
+        companion every tick, to the other peers (all peers while no companion has been heard)
+        every ``_gcs_every``-th tick's streams (``gcs_stream_hz``; 0: every tick to all)."""
         tel = self._tel = self.plant.sense()
         self._t_us = t_us = int(round(tel.time_s * 1.0e6))
         self._echo_this_tick = None
@@ -211,11 +209,18 @@ class PlantSession:
                                                  1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
                                                  1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)),
                                           _COLLECTIVE_NORM, *self._applied_report)]
-        frames = tick if now < self.next_heartbeat_s else self.periodic(now) + tick
-        if self._servo_every and tel.tick % self._servo_every == 0:
-            frames.append(e.servo_output_raw(t_us, [1000.0 + 10.0 * x for x in
-                                                    tel.motor_throttle_pct]))
-        return [Send(EVERYONE, tuple(frames))]
+        hb = () if now < self.next_heartbeat_s else tuple(self.periodic(now))
+        servo = ((e.servo_output_raw(t_us, [1000.0 + 10.0 * x for x in tel.motor_throttle_pct]),)
+                 if self._servo_every and tel.tick % self._servo_every == 0 else ())
+        full = (*hb, *tick, *servo)
+        if self._gcs_every == 1:
+            return [Send(EVERYONE, full)]
+        # the companion gets every tick; the others every _gcs_every-th (and hb, servo)
+        comp = self._companion_at
+        rest = full if tel.tick % self._gcs_every == 0 else (*hb, *servo)
+        if comp is None:
+            return [Send(EVERYONE, rest)] if rest else []
+        return [Send(comp, full), Send(Others(comp), rest)] if rest else [Send(comp, full)]
 
     def end_tick(self, now: float, with_row: bool = False) -> TickResult:
         """Choose u_a and advance the plant one tick. Call after the clock waited: lockstep,
@@ -368,7 +373,9 @@ class PlantSession:
             self.log(f"sitl-plant: t={self.plant.time_s:.3f} s faults cleared")
             result, frames = M.MAV_RESULT_ACCEPTED, []
         else:
-            result, frames, why = G.answer_command(self.enc, cmd, ev.params, self.streams,
+            # the intervals this asker gets (a ground station's per-tick streams are slower)
+            streams = self.streams if peer == self._companion_at else self.streams_gcs
+            result, frames, why = G.answer_command(self.enc, cmd, ev.params, streams,
                                                    self._requested)
         frames.insert(0, self.enc.command_ack(cmd, result, (ev.sysid, ev.compid)))
         if why is not None:

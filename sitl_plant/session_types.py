@@ -26,6 +26,10 @@ class EndpointConfig:
     wait_companion_s: float = 0.0            # before tick 0, wait this long (wall) for a companion
     heartbeat_period_s: float = 1.0
     servo_rate_hz: float = 50.0
+    #: the peers other than the companion (ground stations; all peers until a companion is
+    #: heard) get the per-tick streams at this rate of vehicle time, Hz, like PX4's "normal"
+    #: links beside its "onboard" one; the companion gets every tick. 0: all get every tick
+    gcs_stream_hz: float = 50.0
     max_lag_s: float = 0.1
     companions: tuple = (C.COMPANION,)
     #: every transition of the applied u_a (fallback, resume, companion death) moves at most

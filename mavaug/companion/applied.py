@@ -3,11 +3,13 @@
 Pure: no I/O, no clock. The vehicle reports, with each tick k's ACTUATOR_CONTROL_TARGET, what
 it applied over tick k-1 (docs/MAVLINK.md): the code ``APPLIED_COMPANION`` (a u_a of ours
 flew) or ``APPLIED_DROPPED`` (none did: it flew its fallback). :class:`AppliedWatch` counts the
-ticks reported dropped although we had answered one of the two ticks before (in lockstep the
+ticks reported dropped although we had answered the tick we heard before it (in lockstep the
 vehicle flies the answer to the same tick; in real time the newest answer no older than its u_a
-timeout, 20 ms, 10 ticks at 500 Hz). After ``refuse_ticks`` of them in a row the vehicle is
-*refusing* our frames (a wrong signing key, a source it does not allow, a link that delivers
-too late) and the session goes stale and says so; the first tick reported applied again ends it.
+timeout, 20 ms; a tick we stepped but did not answer, as after a stall, is not counted). After
+``refuse_ticks`` of them in a row the vehicle is *refusing* our frames (a wrong signing key, a
+source it does not allow, a link that delivers too late) and the session goes stale and says
+so; the first tick reported applied again ends it. A vehicle that never accepted a frame of
+ours streams to us as to a ground station (every 10th tick at 500 Hz), and is judged the same.
 
 A vehicle that does not report (``applied`` None) is never judged.
 """
@@ -34,7 +36,7 @@ class AppliedWatch:
     """
 
     def __init__(self, dt_us: float, refuse_ticks: int = REFUSE_TICKS):
-        self._window_us = 2.5 * dt_us          # the answer to k-1 or k-2 could have flown at k
+        self.dt_us = dt_us
         self.refuse_ticks = max(1, int(refuse_ticks))
         #: the vehicle is refusing our u_a now
         self.refused = False
@@ -43,6 +45,7 @@ class AppliedWatch:
         #: dropped reports in a row on answered ticks
         self.run = 0
         self._answered_us = -math.inf        # the last tick we answered, us
+        self._heard_us = None                # the last tick observed, us
 
     def answered(self, t_us: int) -> None:
         """We sent the answer to the tick at ``t_us``."""
@@ -51,6 +54,7 @@ class AppliedWatch:
     def observe(self, t_us: int, applied: int | None) -> str | None:
         """The report carried by the tick at ``t_us``; returns a line for the operator when a
         refusal starts or ends, else None."""
+        before, self._heard_us = self._heard_us, t_us
         if applied is None:
             return None
         if applied == C.APPLIED_COMPANION:
@@ -59,8 +63,8 @@ class AppliedWatch:
                 self.refused = False
                 return "mavaug: the vehicle applies u_a again; the augmentation resumes"
             return None
-        if t_us - self._answered_us > self._window_us:
-            return None  # we had not answered in time for it (a stall, a backlog): not refusal
+        if before is None or self._answered_us != before:
+            return None  # we had not answered the tick before (a stall's backlog): not refusal
         self.run += 1
         if self.run >= self.refuse_ticks and not self.refused:
             self.refused = True

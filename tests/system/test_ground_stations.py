@@ -126,7 +126,8 @@ def test_a_qgroundcontrol_style_connect_gets_an_answer_at_every_step(vehicle):
     assert [by[f"MISSION_REQUEST_LIST {t}"]["count"] for t in ("mission", "fence", "rally")] \
         == [0, 0, 0]
     assert by["SET_MESSAGE_INTERVAL ATTITUDE 10 Hz"]["result"] == M.MAV_RESULT_DENIED
-    assert by["GET_MESSAGE_INTERVAL ATTITUDE"]["interval_us"] == 2000   # 500 Hz, unchanged
+    # a ground station gets the per-tick streams at 50 Hz (the companion at 500), unchanged
+    assert by["GET_MESSAGE_INTERVAL ATTITUDE"]["interval_us"] == 20000
     assert by["TIMESYNC"]["tc1"] > 0
     assert by["REQUEST_MESSAGE HOME_POSITION"]["result"] == M.MAV_RESULT_DENIED
     assert by["COMMAND_INT DO_REPOSITION"]["result"] == M.MAV_RESULT_UNSUPPORTED

@@ -146,7 +146,8 @@ def test_timesync_and_ping_are_answered_and_answers_are_not():
 
 def test_message_intervals_are_reported_and_the_companions_streams_cannot_be_slowed():
     s = _session()
-    dt_us = int(round(s.plant.dt_s * 1e6))
+    # a ground station gets the per-tick streams at gcs_stream_hz (50 Hz), the companion at 500
+    dt_us = int(round(1e6 / s.cfg.gcs_stream_hz))
     want = {M.MAVLINK_MSG_ID_HIGHRES_IMU: dt_us, M.MAVLINK_MSG_ID_ATTITUDE: dt_us,
             M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: dt_us,
             M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: dt_us,
@@ -162,7 +163,7 @@ def test_message_intervals_are_reported_and_the_companions_streams_cannot_be_slo
     assert _cmd(s, M.MAV_CMD_SET_MESSAGE_INTERVAL, imu, float(dt_us))[0].result == \
         M.MAV_RESULT_ACCEPTED
     assert _cmd(s, M.MAV_CMD_SET_MESSAGE_INTERVAL, imu, 0.0)[0].result == M.MAV_RESULT_ACCEPTED
-    for interval in (100000.0, -1.0, float("nan")):
+    for interval in (100000.0, 2000.0, -1.0, float("nan")):
         got = _cmd(s, M.MAV_CMD_SET_MESSAGE_INTERVAL, imu, interval)
         assert got[0].result == M.MAV_RESULT_DENIED
         if interval == interval:
@@ -242,7 +243,7 @@ def test_a_pymavlink_without_the_constants_still_answers(monkeypatch):
         data = _ask(s, M.MAVLink_command_long_message(1, 1, 519, 0, 1, 0, 0, 0, 0, 0, 0))
         assert _parse(data)[0].result == 0 and _protocol_version(data) == (200, 200, 200)
         ack, mi = _cmd(s, 510, float(M.MAVLINK_MSG_ID_HIGHRES_IMU))
-        assert ack.result == 0 and mi.interval_us == int(round(s.plant.dt_s * 1e6))
+        assert ack.result == 0 and mi.interval_us == int(round(1e6 / s.cfg.gcs_stream_hz))
         ack, ver = _cmd(s, M.MAV_CMD_REQUEST_MESSAGE, 148.0)
         assert ver.capabilities == before[0] and ver.flight_sw_version != 0
         (count,) = _parse(_ask(s, M.MAVLink_mission_count_message(1, 1, 2, 1)))

@@ -46,7 +46,7 @@ def _cmd(target, command, params=(0.0,) * 7, src=C.GCS):
 
 
 def test_each_tick_publishes_imu_attitude_quaternion_and_actuator_target_at_its_time():
-    s, _ = _session()
+    s, _ = _session(gcs_stream_hz=0.0)     # every tick to every peer (test_plant_streams.py)
     now = 100.0
     for k in range(3):
         (send,) = s.begin_tick(now)
