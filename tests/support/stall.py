@@ -40,22 +40,25 @@ def _last_t(path: Path) -> float:
     return 0.0
 
 
-def trial(mode: str, action: str, stop_s: float, work: Path) -> dict:
-    """One run; ``action`` is "stop" (SIGSTOP for ``stop_s``, then SIGCONT) or "kill"."""
+def trial(mode: str, action: str, stop_s: float, work: Path, scenario: str = "paper-load",
+          event_at_s: float = 9.0, after_s: float = 3.0) -> dict:
+    """One run; ``action`` is "stop" (SIGSTOP for ``stop_s``, then SIGCONT) or "kill", at
+    ``event_at_s`` of vehicle time (the load must be held by then); measured from 0.5 s before
+    it to ``after_s`` after it."""
     port = free_udp_port()
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     csv = work / "plant.csv"
-    plant = subprocess.Popen(PLANT + [f"--{mode}", "--scenario", "paper-load", "--duration",
+    plant = subprocess.Popen(PLANT + [f"--{mode}", "--scenario", scenario, "--duration",
                                       "3600", "--out", f"udpout:127.0.0.1:{port}",
                                       "--wait-companion", "60", "--csv", str(csv), "--quiet"],
                              env=env, stderr=subprocess.DEVNULL)
     comp_csv = work / "mavaug.csv"
     comp = subprocess.Popen(MAVAUG + ["connect", f"udp:127.0.0.1:{port}", "--law", "l1",
-                                      "--config", "paper-load", "--quiet", "--csv", str(comp_csv)],
+                                      "--config", scenario, "--quiet", "--csv", str(comp_csv)],
                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         end = time.monotonic() + 120
-        while _last_t(csv) < 9.0 and time.monotonic() < end:
+        while _last_t(csv) < event_at_s and time.monotonic() < end:
             time.sleep(0.02)
         if action == "kill":
             comp.send_signal(signal.SIGKILL)
@@ -65,7 +68,7 @@ def trial(mode: str, action: str, stop_s: float, work: Path) -> dict:
             comp.send_signal(signal.SIGCONT)
         t_event = _last_t(csv)
         end = time.monotonic() + 120
-        while _last_t(csv) < t_event + 3.0 and time.monotonic() < end:
+        while _last_t(csv) < t_event + after_s and time.monotonic() < end:
             time.sleep(0.02)
     finally:
         comp.send_signal(signal.SIGCONT)
@@ -80,7 +83,7 @@ def trial(mode: str, action: str, stop_s: float, work: Path) -> dict:
     c = _read(comp_csv)
     # what the companion asked for each tick (its last answer to that tick)
     asked = dict(zip(np.round(c["time_usec"]).astype(np.int64).tolist(), c["u_a_y_nm"]))
-    w = d["t_s"] >= 8.5
+    w = d["t_s"] >= event_at_s - 0.5
     # the tick whose answer the vehicle flew: in real time the newest answer within its timeout,
     # which may be an earlier tick's (u_a_echo_s), in lockstep always this tick's
     echo_us = np.round(d["u_a_echo_s"][w] * 1e6).astype(np.int64)
@@ -93,7 +96,7 @@ def trial(mode: str, action: str, stop_s: float, work: Path) -> dict:
     law = float(np.max(np.where(~trans, steps, 0.0)))
     return {"max_step_pct": 100 * steps[k] / LIMIT_NM, "at_s": float(d["t_s"][w][k + 1]),
             "law_step_pct": 100 * law / LIMIT_NM, "transition_steps": int(trans.sum()),
-            "held_nm": float(d["u_a_pitch_nm"][d["t_s"] < 9.0][-1]),
+            "held_nm": float(d["u_a_pitch_nm"][d["t_s"] < event_at_s][-1]),
             "invalid_ticks": int(np.sum(~valid))}
 
 

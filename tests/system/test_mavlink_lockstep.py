@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from conftest import SIGKILL, csv_last, free_port, read_csv, wait_for
+from conftest import SIGKILL, csv_ends, csv_last, free_port, read_csv, wait_for
 import pytest
 
 pytestmark = pytest.mark.system
@@ -91,7 +91,8 @@ def test_sigkill_then_restart_in_lockstep_engages_again_without_a_torque_step(pr
     # the plant misses one tick, then runs on u_b alone until a companion is heard again
     second = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--config",
                           "paper-load", "--csv", c2, "--quiet", name="second")
-    wait_for(lambda: len(read_csv(c2)) > 2000 if c2.exists() else False, 60,
+    # csv_ends reads the file's two ends, not every row, so polling does not load the machine
+    wait_for(lambda: (e := csv_ends(c2)) is not None and e[1]["t_s"] - e[0]["t_s"] > 4.0, 60,
              what="the second companion to fly 4 s")
     plant.p.terminate()
     assert plant.wait(30) == 0, plant.err

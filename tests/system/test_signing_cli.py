@@ -113,16 +113,16 @@ def test_an_unsigned_companion_never_flies_a_signed_vehicle(procs, tmp_path):
     # falls back to the config's torque limits) and its u_a is dropped
     csv = tmp_path / "mavaug.csv"
     m = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--csv", csv)
-    wait_for(lambda: len(read_csv(csv)) > 300 if csv.exists() else False, 60,
-             what="the unsigned companion to answer 300 ticks")
+    # the vehicle's applied-u_a report tells the companion that none of its u_a flew: it goes
+    # stale and says why (mavaug/companion/applied.py). Never heard by the vehicle, it gets the
+    # ticks as a ground station does, at 50 Hz.
+    wait_for(lambda: "refuses our SET_ACTUATOR_CONTROL_TARGET" in m.out, 60,
+             what="the unsigned companion to learn that its u_a is refused")
     m.signal(SIGINT)
     assert m.wait(60) == 0, m.err
     assert "did not report TRQ_LIM_R" in m.out
-    # the vehicle's applied-u_a report tells the companion that none of its u_a flew: it goes
-    # stale and says why (mavaug/companion/applied.py)
-    assert "refuses our SET_ACTUATOR_CONTROL_TARGET" in m.out, m.out
     ticks = int(m.out.split("mavaug: done: ")[1].split(" ticks")[0])
-    assert ticks > 300                                       # it did answer the ticks
+    assert ticks >= 25                                       # it did answer the ticks
     plant.signal(SIGINT)
     assert plant.wait(60) == 0
     st = json.loads((tmp_path / "plant.json").read_text())
