@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import shutil
 import statistics
@@ -34,6 +33,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
+from support.procenv import child_env  # noqa: E402
 PY = sys.executable
 
 from mavaug.mavlink.link import free_udp_port  # noqa: E402
@@ -41,10 +41,7 @@ from mavaug.mavlink.params import vehicle_params  # noqa: E402
 
 
 def _env(tree: Path = ROOT):
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    env["PYTHONPATH"] = str(tree) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
-                                     else "")
-    return env
+    return child_env(tree)
 
 
 class Lines:

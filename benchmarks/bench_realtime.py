@@ -49,6 +49,7 @@ sys.path.insert(0, str(ROOT / "tests"))  # tests/support
 from mavaug.mavlink import codec as C  # noqa: E402
 from mavaug.mavlink.link import free_udp_port  # noqa: E402
 from support.tlog_read import tlog_records  # noqa: E402
+from support.procenv import child_env  # noqa: E402
 
 PY = sys.executable
 MAVAUG = [PY, "-c", "import sys; from mavaug.cli import main; sys.argv[0] = 'mavaug'; main()"]
@@ -58,11 +59,7 @@ DT = 0.002         # 500 Hz
 
 
 def _env():
-    env = dict(os.environ)
-    extra = env.get("PYTHONPATH")
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + extra if extra else "")
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
+    return child_env(ROOT)
 
 
 class _Proc:

@@ -31,15 +31,13 @@ sys.path.insert(0, str(ROOT / "tests"))  # tests/support
 
 from mavaug.companion import Companion  # noqa: E402
 from support.calibration import calibration_ns  # noqa: E402
+from support.procenv import child_env  # noqa: E402
 from mavaug.config import law_for, load_scenario  # noqa: E402
 from mavaug.mavlink.link import UdpLink, free_udp_port  # noqa: E402
 
 
 def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"]
-                                     if env.get("PYTHONPATH") else "")
-    return env
+    return child_env(ROOT)
 
 
 def lockstep_run(tmp: Path, law: str = "l1") -> dict:

@@ -15,7 +15,6 @@ docstring for what they demand).
 from __future__ import annotations
 
 import json
-import os
 import random
 import re
 import signal
@@ -33,6 +32,8 @@ from mavaug.mavlink.link import free_udp_port
 
 from . import fuzz as F
 
+from support.procenv import child_env
+
 ROOT = Path(__file__).resolve().parents[2]  # the checkout: tests/support/flood.py
 MAVAUG = [sys.executable, "-c",
           "import sys; from mavaug.cli import main; sys.argv[0] = 'mavaug'; main()"]
@@ -45,11 +46,7 @@ PAST_US = 100_000  # the flood starts once vehicle time passed this: stamps belo
 
 
 def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"]
-                                     if env.get("PYTHONPATH") else "")
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
+    return child_env(ROOT)
 
 
 def udp_sockets() -> dict:

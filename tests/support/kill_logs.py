@@ -22,6 +22,8 @@ from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
 
+from support.procenv import child_env
+
 ROOT = Path(__file__).resolve().parents[2]  # the checkout: tests/support/kill_logs.py
 
 PY = sys.executable
@@ -32,11 +34,7 @@ SLACK_S = 0.005          # a frame's stamp in the two logs differs by the UDP tr
 
 
 def _env():
-    env = dict(os.environ)
-    extra = env.get("PYTHONPATH")
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + extra if extra else "")
-    env["MAVLINK20"] = "1"
-    return env
+    return child_env(ROOT, MAVLINK20="1")
 
 
 def free_port() -> int:

@@ -11,7 +11,6 @@ over ``window_s`` after it, from the vehicle's per-tick CSV; the energy of u_a o
 
 from __future__ import annotations
 
-import os
 import re
 import signal
 import socket
@@ -22,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from support.procenv import child_env
+
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
 MAVAUG = [PY, "-c", "import sys; from mavaug.cli import main; sys.argv[0] = 'mavaug'; main()"]
@@ -30,11 +31,7 @@ VEHICLE_TOML = ROOT / "configs" / "vehicle.toml"
 
 
 def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"]
-                                     if env.get("PYTHONPATH") else "")
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
+    return child_env(ROOT)
 
 
 def free_tcp_port() -> int:
