@@ -153,3 +153,46 @@ def test_status_counters_and_flags(vehicle):
     st = aug.status()
     assert st.engaged is True and st.fault_latched is False and st.fault_reason == ""
     assert aug.transition is True
+
+
+@pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_each_adaptive_law_steps_as_its_own_projection(side):
+    """The fast path of each estimate's update (inside the inner set: Proj = identity) must give
+    what proj_step gives, with five different, asymmetric bounds, estimates placed in the
+    projection band near one end and updates of either sign: every estimate j moves by
+    proj_step(theta_j, Gamma_j x_j (-e PB), dt, lo_j, hi_j, eps), x = omega, g_b, f, g_a, 1."""
+    from support import pinned as P
+
+    from mavaug.laws.projection import proj_step
+
+    base = P.params(gamma=(300.0, 400.0, 500.0, 600.0, 700.0))
+    a3 = base.init[2]
+    lo = ((-0.3,) * 3, (-0.6,) * 3, tuple(a - 0.05 for a in a3), (0.2,) * 3, (-1.0,) * 3)
+    hi = ((0.7,) * 3, (0.2,) * 3, tuple(a + 0.15 for a in a3), (1.9,) * 3, (2.5,) * 3)
+    p = dataclasses.replace(base, lo=lo, hi=hi)
+    law = L1Law(p)
+    dt = 0.002
+    law.step(LawInput((0.3, -0.2, 0.4), (0.1, 0.2, -0.1), (0.0, 0.0, 0.0)), dt)
+    # put each estimate 3 % of its width inside the end chosen by side (the projection band)
+    for j in range(5):
+        for i in range(3):
+            end = hi[j][i] if side > 0 else lo[j][i]
+            law.state.theta[j][i] = end - side * 0.03 * (hi[j][i] - lo[j][i])
+    # and a few inside the inner set, where the update is the plain Euler step
+    law.state.theta[0][2] = 0.5 * (lo[0][2] + hi[0][2])
+    law.state.theta[4][2] = 0.5 * (lo[4][2] + hi[4][2])
+    before = [list(v) for v in law.state.theta]
+    w = (1.1, -0.9, 0.8)
+    law.step(LawInput(w, (0.4, -0.3, 0.2), (0.05, -0.1, 0.02)), dt)
+    s = law.state
+    f = (w[1] * w[2], w[0] * w[2], w[0] * w[1])
+    moved = 0
+    for i in range(3):
+        g = -s.e[i] * p.pb[i]
+        x = (w[i], s.g_b[i], f[i], s.g_a[i], 1.0)
+        for j in range(5):
+            want = proj_step(before[j][i], p.gamma[j] * x[j] * g, dt, lo[j][i], hi[j][i],
+                             p.eps)
+            assert s.theta[j][i] == pytest.approx(want, rel=1e-12, abs=1e-15), (j, i)
+            moved += want != before[j][i]
+    assert moved >= 12
