@@ -196,3 +196,34 @@ def test_each_adaptive_law_steps_as_its_own_projection(side):
             assert s.theta[j][i] == pytest.approx(want, rel=1e-12, abs=1e-15), (j, i)
             moved += want != before[j][i]
     assert moved >= 12
+
+
+def test_control_law_cancels_the_estimates_and_is_clamped():
+    """Eq. 32, direct form: u_a = -(alpha1 omega + alpha2 g_b + sigma + alpha3 f) / lambda with
+    the estimates held (Gamma = 0), every term present; then clamped to +-u_limit both ways."""
+    from support import pinned as P
+
+    p = dataclasses.replace(P.params(gamma=(0.0,) * 5, direct=True), u_limit_nm=(50.0,) * 3)
+    law = L1Law(p)
+    th = law.state.theta
+    vals = (0.2, -0.3, None, 0.7, 0.4)
+    for j, v in enumerate(vals):
+        if v is not None:
+            th[j][:] = [v, -v, 0.5 * v]
+    th[2][:] = [x + 0.05 for x in th[2]]
+    w, ub = (0.5, -1.2, 0.8), (0.3, 0.6, -0.4)
+    law.step(LawInput(w, ub, (0.0, 0.0, 0.0)), 0.002)
+    out = law.step(LawInput(w, ub, (0.0, 0.0, 0.0)), 0.002).u_a_nm
+    f = (w[1] * w[2], w[0] * w[2], w[0] * w[1])
+    gb = law.state.g_b
+    for i in range(3):
+        a1, a2, a3, lam, sig = (th[j][i] for j in range(5))
+        want = -(a1 * w[i] + a2 * gb[i] + sig + a3 * f[i]) / lam
+        assert out[i] == pytest.approx(want, rel=1e-12)
+    for sign in (1.0, -1.0):
+        q = dataclasses.replace(p, u_limit_nm=(0.01, 0.02, 0.03))
+        law = L1Law(q)
+        law.state.theta[4][:] = [-sign * 2.0] * 3        # sigma: u* = +-2 / lambda
+        law.step(LawInput((0.0,) * 3, (0.0,) * 3, (0.0,) * 3), 0.002)
+        out = law.step(LawInput((0.0,) * 3, (0.0,) * 3, (0.0,) * 3), 0.002).u_a_nm
+        assert out == (sign * 0.01, sign * 0.02, sign * 0.03)
