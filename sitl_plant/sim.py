@@ -8,11 +8,10 @@ One control tick k (period dt = 1 / control_rate_hz) is ``substeps`` physics ste
 2. :meth:`Plant.advance` saturates u = sat(u_b + u_a) at the torque limit, mixes it to throttles
    (held over the period), pushes them through a FIFO of N = round(delay / dt_phys) physics steps
    (delay = input_delay_s + extra_input_delay_s), and integrates motors and rigid body for
-   ``substeps`` physics steps; scenario events fire at their physics step. An arm load adds its
-   weight and inertia (about the pivot, or about the shifted centre of mass: dynamics.py).
-
-The hot path uses plain floats and lists (no numpy per step); noise comes from blocks drawn from
-the passed ``numpy.random.Generator``.
+   ``substeps`` physics steps; scenario events fire at their physics step (a delay event resizes
+   the FIFO). An arm load adds its weight and inertia (about the pivot, or about the shifted
+   centre of mass: dynamics.py). Plain floats on the hot path; noise in blocks from the
+   ``numpy.random.Generator``.
 
 | name                 | meaning                                               | unit  |
 |----------------------|-------------------------------------------------------|-------|
@@ -159,9 +158,7 @@ class Plant:
         self._tel: Telemetry | None = None
         self._tel_tick = -1
 
-    # -----------------------------------------------------------------------------------------
-    # properties
-
+    # -- properties ---------------------------------------------------------------------------
     @property
     def time_s(self) -> float:
         """Time of the current tick, k dt, s."""
@@ -394,6 +391,9 @@ class Plant:
 
     def _fire(self, physics_step: int) -> None:
         for ev in self.timeline.pop_due(physics_step):
-            self._faults = apply_event(self._faults, ev)
+            if ev.kind == "delay":           # the torque FIFO grows (or shrinks) from here
+                self.extra_input_delay_s = ev.delay_s
+            else:
+                self._faults = apply_event(self._faults, ev)
             self.fired_events.append((physics_step * self.physics_dt_s, ev))
         self._apply_faults()

@@ -1,14 +1,11 @@
 """Scenario files that replay one campaign episode alone with ``mavaug simulate``.
 
 For episode i the report writes ``episode-NNNNNN.toml`` (the scenario: the episode's reference,
-its thrust losses and loads at their times, the plant's inertia, motor lag, sensor noise and
-noise seed as vehicle overrides) and one law file per adaptive law beside it (the campaign's law
-file with the nominal inertia pinned, so the laws keep their nominal model under an inertia
-mismatch). ``mavaug simulate episode-NNNNNN.toml --law l1`` flies it.
-
-One difference, written in the file's header: a scenario has no event that switches an extra
-input delay on, so the replay carries the episode's extra delay in ``input_delay_s`` from t = 0
-instead of from its onset. With no extra delay drawn the replay is the campaign's run exactly.
+its thrust losses and loads at their times, its extra input delay as a ``delay`` event at the
+engine's onset tick, the plant's inertia, motor lag, sensor noise and noise seed as vehicle
+overrides) and one law file per adaptive law beside it (the campaign's law file with the
+nominal inertia pinned, so the laws keep their nominal model under an inertia mismatch).
+``mavaug simulate episode-NNNNNN.toml --law l1`` flies it: the campaign's run exactly.
 """
 
 from __future__ import annotations
@@ -95,7 +92,6 @@ def write_replay(spec: CampaignSpec, episode: int, out_dir: Path) -> Path:
     extra = ep.mc.extra_delay_s
     over = _merge(dict(base.config.vehicle_overrides), {
         "inertia_kg_m2": list(veh.inertia_kg_m2),
-        "input_delay_s": base.vehicle.input_delay_s + extra,
         "motors": {"lag_s": veh.motors.lag_s},
         "sensors": {"gyro_noise_rad_s": veh.sensors.gyro_noise_rad_s,
                     "attitude_noise_rad": veh.sensors.attitude_noise_rad,
@@ -112,14 +108,17 @@ def write_replay(spec: CampaignSpec, episode: int, out_dir: Path) -> Path:
         "mrac_law": names.get("mrac_law", str(resolve(base.config.mrac_law,
                                                       base.path.parent).resolve()))},
         "reference": dataclasses.asdict(cfg.reference)}
+    keep = {"thrust_loss": ("motor", "d_pct"), "load": ("arm", "mass_kg"), "clear": ()}
     events = "".join("\n[[events]]\n" + toml_text(
         {k: v for k, v in dataclasses.asdict(e).items()
-         if k in ("t_s", "kind") or k in (("motor", "d_pct") if e.kind == "thrust_loss"
-                                          else ("arm", "mass_kg"))}) for e in cfg.events)
+         if k in ("t_s", "kind") or k in keep[e.kind]}) for e in cfg.events)
+    if extra > 0.0:     # the engine's onset: the first tick at or after delay_onset_s
+        dt_s = veh.control_dt_s
+        k_on = max(0, int(math.ceil(ep.mc.delay_onset_s / dt_s - 1e-9)))
+        events += "\n[[events]]\n" + toml_text({"t_s": k_on * dt_s, "kind": "delay",
+                                                "delay_s": extra})
     head = (f"# Replays episode {episode} of campaign {spec.campaign.name} (seed "
-            f"{spec.campaign.seed}) alone: mavaug simulate {stem}.toml --law l1\n"
-            f"# The extra input delay ({extra * 1e3:.3f} ms, from {ep.mc.delay_onset_s:.3f} s in "
-            "the campaign) acts from t = 0 here: a scenario has no delay event.\n")
+            f"{spec.campaign.seed}) alone: mavaug simulate {stem}.toml --law l1\n")
     path = out_dir / f"{stem}.toml"
     path.write_text(head + toml_text(scen) + events + "\n"
                     + toml_text({"vehicle_overrides": over}))

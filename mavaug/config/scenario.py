@@ -32,14 +32,17 @@ class ReferenceConfig:
 
 @dataclass(frozen=True)
 class EventConfig:
-    """A timed fault: thrust loss d on a motor, a load on an arm, or clear."""
+    """A timed fault: thrust loss d on a motor, a load on an arm, an extra input delay
+    (``delay_s``, s, on the torque command from ``t_s`` on, as ``mavaug.engine.run``'s
+    ``extra_delay_s`` at ``extra_delay_onset_s``), or clear (the thrust losses and loads)."""
 
     t_s: float = _f(0.0, lo=0.0)
-    kind: str = _f("thrust_loss", choices=("thrust_loss", "load", "clear"))
+    kind: str = _f("thrust_loss", choices=("thrust_loss", "load", "delay", "clear"))
     motor: int = _f(1, lo=1, hi=8)
     d_pct: float = _f(0.0, lo=-100.0, hi=100.0)
     arm: int = _f(1, lo=1, hi=8)
     mass_kg: float = _f(0.0, lo=0.0, hi=10.0)
+    delay_s: float = _f(0.0, lo=0.0, hi=1.0)
 
 
 @dataclass(frozen=True)
