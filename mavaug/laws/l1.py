@@ -35,9 +35,10 @@ the same nominal actuator model as u_b, so the predictor sees what the motors do
 -Gamma x e P B) with regressor x = omega, g_b, f, g_a, 1. Control (Eq. 32), L1:
   d u_a/dt = -K eta,  eta = alpha1 omega + alpha2 g_b + lam u_a + sigma + alpha3 f
 discretised exactly for the step (eta is affine in u_a): u_a -> u* + (u_a - u*) exp(-K lam dt),
-u* = -(eta - lam u_a) / lam. MRAC (:class:`mavaug.laws.mrac.MracLaw`, ``L1Params.direct``):
-u_a = u* directly, the estimated uncertainty cancelled with no filter (observer-based direct
-augmentation, Lavretsky and Wise).
+u* = -(eta - lam u_a) / lam. The direct form (``L1Params.direct``, not registered: the tests
+and the campaign core use it to show what C(s) does): u_a = u* at once, the L1 predictor with
+certainty-equivalence cancellation and no filter. The paper's MRAC is
+:mod:`mavaug.laws.mrac_observer`.
 
 Discretisation from the real dt: the predictor's linear part is integrated exactly over the step
 (exp((K0 A0 + L) dt)), with its inputs (omega, f, g_b, g_a) held at their trapezoidal mean
@@ -76,7 +77,7 @@ class L1Params:
     actuator_lag_s: float
     actuator_delay_s: float
     u_limit_nm: Vec3              # clamp on the filter state (anti-windup), N m
-    direct: bool                  # True = MRAC (no C(s) filter)
+    direct: bool                  # True = the direct form (u_a = u*, no C(s) filter)
 
     @property
     def pb(self) -> Vec3:
@@ -98,7 +99,7 @@ def l1_params(law, vehicle, direct: bool = False) -> L1Params:
     vehicle : mavaug.config.VehicleConfig
         Inertia (kg m^2), damping (N m s/rad) and torque limits (N m).
     direct : bool
-        True for the MRAC control law (:class:`mavaug.laws.mrac.MracLaw` sets it).
+        True for the direct form: u_a = u*, no C(s) (module docstring).
     """
     inertia = law.inertia_kg_m2 or vehicle.inertia_kg_m2
     damping = law.damping_nm_s_rad or vehicle.damping_nm_s_rad
@@ -150,7 +151,7 @@ class L1State:
 
 
 class L1Law:
-    """L1 (or, with ``params.direct``, observer-based MRAC) augmentation law. Pure: no I/O.
+    """L1 (or, with ``params.direct``, its direct form) augmentation law. Pure: no I/O.
 
     The law owns its state (:attr:`state`, an :class:`L1State`); :meth:`reset` replaces it with
     the safe one, :meth:`step` advances it in place.
@@ -185,7 +186,7 @@ class L1Law:
 
     @property
     def kind(self) -> str:
-        return "mrac" if self.p.direct else "l1"
+        return "l1-direct" if self.p.direct else "l1"
 
     def reset(self) -> None:
         """Go to the safe state: estimates at their initial values, u_a = 0."""

@@ -167,5 +167,6 @@ def open_loop(law, t_end_s: float, dt_s: float = DT_S) -> History:
 
 
 def l1(**kw) -> L1Law:
-    """An L1 (``direct=True``: MRAC) law on the nominal model; keywords as :func:`params`."""
+    """An L1 law (``direct=True``: its direct form, no C(s)) on the nominal model; keywords as
+    :func:`params`."""
     return L1Law(params(**kw))
