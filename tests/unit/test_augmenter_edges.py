@@ -95,6 +95,11 @@ def test_the_limit_holds_on_each_axis_outside_and_inside_a_transition(toy, sign)
     assert aug.transition
     for i in range(3):
         assert sign * u[i] <= lim[i] and sign * u[i] > 0.9 * lim[i]
+    for k in range(2, 20):                     # the ramp follows gain x the clamped output
+        u = aug.step(t + k * DT, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        assert aug.transition and 0.0 < aug.gain < 1.0
+        for i in range(3):
+            assert u[i] == pytest.approx(sign * aug.gain * lim[i], rel=1e-9)
 
 
 def test_a_zero_ramp_time_engages_in_one_step_under_the_rate_limit(toy):
