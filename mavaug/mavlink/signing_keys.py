@@ -130,6 +130,19 @@ def atomic_write(path, text: str, fsync: bool = False) -> None:
         raise
 
 
+def write_state_file(path, text: str, strict: bool) -> bool:
+    """Write a signing state file with :func:`atomic_write` (fsync'd when ``strict``); False if
+    it could not be written, or, when ``strict``, SigningKeyError naming the file and why."""
+    try:
+        atomic_write(path, text, fsync=strict)
+    except OSError as exc:
+        if strict:
+            raise SigningKeyError(f"signing state file {path}: cannot be "
+                                  f"written: {exc.strerror or exc}") from None
+        return False
+    return True
+
+
 def read_state_file(path, limit: int = 1 << 16) -> str | None:
     """The text of a signing state file, or None when there is none yet (SigningKeyError when
     it cannot be read, is not a regular file, or is larger than ``limit``)."""
@@ -263,12 +276,7 @@ class TimestampClock:
         return v
 
     def _persist(self, value: int, strict: bool = False) -> bool:
-        try:
-            atomic_write(self.state_path, f"{value}\n", fsync=strict)
-        except OSError as exc:
-            if strict:
-                raise SigningKeyError(f"signing state file {self.state_path}: cannot be "
-                                      f"written: {exc.strerror or exc}") from None
+        if not write_state_file(self.state_path, f"{value}\n", strict):
             self.persist_errors += 1
             return False
         self._reserved = value

@@ -15,9 +15,9 @@ import struct
 from collections import OrderedDict
 
 from mavaug.mavlink.identities import COMPANION, GCS, PLANT
-from mavaug.mavlink.signing_keys import (KEY_LEN, UNITS_PER_S, SigningKeyError, atomic_write,
+from mavaug.mavlink.signing_keys import (KEY_LEN, UNITS_PER_S, SigningKeyError,
                                          format_rx_state, parse_rx_state, read_state_file,
-                                         wall_timestamp)
+                                         wall_timestamp, write_state_file)
 
 SIG_BLOCK_LEN = 13           # link_id 1 + timestamp 6 + signature 6
 IFLAG_SIGNED = 0x01
@@ -340,12 +340,7 @@ class Verifier:
             rows.append((k, f, mark))
             newest = max(newest, mark)
         text = format_rx_state(clean, newest, self.floor, self._floors.items(), rows)
-        try:
-            atomic_write(self.state_path, text, fsync=strict)
-        except OSError as exc:
-            if strict:
-                raise SigningKeyError(f"signing state file {self.state_path}: cannot be "
-                                      f"written: {exc.strerror or exc}") from None
+        if not write_state_file(self.state_path, text, strict):
             self.persist_errors += 1
             return False
         self.persists += 1
