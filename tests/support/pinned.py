@@ -113,17 +113,30 @@ def _rk4(p: Plant, w, tau, h):
     return [w[i] + h / 6.0 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in range(3)]
 
 
+class _Trace:
+    """The per-step records of a drive of ``law`` over ``n`` steps of ``dt_s``."""
+
+    def __init__(self, law, n: int, dt_s: float):
+        self.law = law
+        self.t = np.arange(n) * dt_s
+        self.om, self.ua, self.ub = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        self.est = {k: np.empty((n, 3)) for k in law.estimates()}
+
+    def add(self, k: int, w, ub, ua) -> None:
+        self.om[k], self.ub[k], self.ua[k] = w, ub, ua
+        for name, v in self.law.estimates().items():
+            self.est[name][k] = v
+
+    def history(self) -> History:
+        return History(self.t, self.om, self.ua, self.ub, self.est)
+
+
 def run(law, plant: Plant, t_end_s: float, dt_s: float = DT_S) -> History:
     """Close the loop of ``law`` (any Law) around ``plant`` for ``t_end_s`` seconds."""
     n = int(round(t_end_s / dt_s))
-    t = np.arange(n) * dt_s
+    tr = _Trace(law, n, dt_s)
     w = [0.0, 0.0, 0.0]
     ua_prev = (0.0, 0.0, 0.0)
-    om = np.empty((n, 3))
-    ua_h = np.empty((n, 3))
-    ub_h = np.empty((n, 3))
-    names = list(law.estimates())
-    est = {k: np.empty((n, 3)) for k in names}
     for k in range(n):
         tk = k * dt_s
         ref = [sum(a * math.sin(f * tk) for a, f in axis_ref) for axis_ref in plant.ref]
@@ -131,39 +144,26 @@ def run(law, plant: Plant, t_end_s: float, dt_s: float = DT_S) -> History:
         ua = law.step(LawInput(tuple(w), ub, ua_prev), dt_s).u_a_nm
         ua = tuple(ua[i] + sum(a * math.sin(f * tk) for a, f in plant.probe[i])
                    for i in range(3))
-        om[k] = w
-        ua_h[k] = ua
-        ub_h[k] = ub
-        for name, v in law.estimates().items():
-            est[name][k] = v
+        tr.add(k, w, ub, ua)
         d = plant.d_nm if tk >= plant.d_on_s else (0.0, 0.0, 0.0)
         tau = [plant.b_b[i] * ub[i] + plant.b_a[i] * ua[i] + d[i] for i in range(3)]
         w = _rk4(plant, w, tau, dt_s)
         ua_prev = ua
-    return History(t, om, ua_h, ub_h, est)
+    return tr.history()
 
 
 def open_loop(law, t_end_s: float, dt_s: float = DT_S) -> History:
     """Drive ``law`` with a fixed input sequence (omega, u_b sums of sines, u_a applied 0): the
     estimates then depend on the inputs only, not on the law's own output."""
     n = int(round(t_end_s / dt_s))
-    t = np.arange(n) * dt_s
-    om = np.empty((n, 3))
-    ua_h = np.empty((n, 3))
-    ub_h = np.empty((n, 3))
-    names = list(law.estimates())
-    est = {k: np.empty((n, 3)) for k in names}
+    tr = _Trace(law, n, dt_s)
     for k in range(n):
         tk = k * dt_s
         w = (0.0, 0.5 * math.sin(2.1 * tk) + 0.2 * math.sin(9.0 * tk), 0.0)
         ub = (0.0, 0.3 * math.cos(1.7 * tk) - 0.1 * math.sin(6.3 * tk), 0.0)
         ua = law.step(LawInput(w, ub, (0.0, 0.0, 0.0)), dt_s).u_a_nm
-        om[k] = w
-        ub_h[k] = ub
-        ua_h[k] = ua
-        for name, v in law.estimates().items():
-            est[name][k] = v
-    return History(t, om, ua_h, ub_h, est)
+        tr.add(k, w, ub, ua)
+    return tr.history()
 
 
 def l1(**kw) -> L1Law:
