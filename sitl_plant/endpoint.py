@@ -30,7 +30,7 @@ import signal
 import sys
 
 from mavaug.mavlink.gate import SourceGate
-from mavaug.mavlink.link import Poller, monotonic
+from mavaug.mavlink.link import Poller, UdpLink, monotonic, spin_budget_s
 from mavaug.mavlink.link_budget import TelemetryBudget
 from mavaug.mavlink.stream import split_frames
 from mavaug.mavlink.tlog import log_status
@@ -50,10 +50,14 @@ def _good_frames(dec) -> int:
 
 
 class LockstepClock:
-    """After publishing a tick, wait (bounded, wall) for the live companion's echo of it."""
+    """After publishing a tick, wait (bounded, wall) for the live companion's echo of it: first
+    by polling the UDP sockets for up to ``lockstep_spin_s`` (no sleep, so no wake-up on the
+    tick's critical path; with two or more CPUs only), then in select."""
 
     def __init__(self, ep: PlantEndpoint):
         self.ep = ep
+        udp = all(type(ln) is UdpLink for ln in ep.links)
+        self.spin_s = spin_budget_s(ep.cfg.lockstep_spin_s) if udp else 0.0
 
     def start(self, now: float, tick: int) -> None:
         pass
@@ -66,7 +70,24 @@ class LockstepClock:
         if not s.companion_live():
             return t0
         deadline = t0 + s.cfg.lockstep_timeout_s
-        busy = monotonic() - t0
+        now = monotonic()
+        busy = now - t0
+        if self.spin_s > 0.0:   # one datagram a link in turn, as _drain
+            spin_end = min(now + self.spin_s, deadline)
+            links, handle = ep.links, ep._handle_datagram
+            one = links[0] if len(links) == 1 else None
+            while not s.echo_ready and not ep._stop and now < spin_end:
+                if one is not None:
+                    got = one.recv_polling(spin_end)
+                    if got is None:
+                        break
+                    handle(one, *got)
+                else:
+                    for ln in links:
+                        got = ln.recv_polling(0.0)   # one try
+                        if got is not None:
+                            handle(ln, *got)
+                now = monotonic()
         poller = ep.poller
         while not s.echo_ready and not ep._stop:   # SIGINT ends the wait, not the timeout
             left = deadline - monotonic()

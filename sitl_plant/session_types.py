@@ -23,6 +23,10 @@ class EndpointConfig:
     duration_s: float | None = None          # vehicle time; None = until stopped
     ua_timeout_s: float = 0.02
     lockstep_timeout_s: float = 0.5
+    #: lockstep: after publishing a tick, poll the UDP sockets without sleeping for up to this
+    #: (wall) before waiting in select; the echo usually comes well within it, so no wake-up is
+    #: paid for. Only with two or more usable CPUs (mavaug.mavlink.link.spin_budget_s); 0: never
+    lockstep_spin_s: float = 0.0005
     wait_companion_s: float = 0.0            # before tick 0, wait this long (wall) for a companion
     heartbeat_period_s: float = 1.0
     servo_rate_hz: float = 50.0

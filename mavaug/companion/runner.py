@@ -26,7 +26,7 @@ from mavaug.companion.session import CompanionSession, Outgoing
 from mavaug.config import LawFile, VehicleConfig
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
-from mavaug.mavlink.link import UdpLink, monotonic, monotonic_ns
+from mavaug.mavlink.link import UdpLink, monotonic, monotonic_ns, spin_budget_s
 from mavaug.mavlink.stream import split_frames
 from mavaug.mavlink.tlog import CsvWriter, TlogWriter, check_writable, log_status
 
@@ -71,7 +71,7 @@ class Companion:
                  engaged: bool = True, tlog_path=None, csv_path=None, out=None,
                  status_period_s: float = 1.0, estimates_hz: float = 50.0,
                  lockstep_stale_s: float = 1.0, record: bool = False, quiet: bool = False,
-                 esc_listener=None, signing=None):
+                 esc_listener=None, signing=None, lockstep_spin_s: float = 0.0005):
         self.link = link
         self.signing = signing
         #: optional DroneCAN ESC listener (mavaug.can.EscBusListener): per-motor d_hat
@@ -84,6 +84,7 @@ class Companion:
         self.status_period_s = status_period_s
         self.estimates_hz = estimates_hz
         self.lockstep_stale_s = lockstep_stale_s
+        self.lockstep_spin_s = lockstep_spin_s  # lockstep on UDP: poll this long, then select
         self.enc = C.Encoder(*C.COMPANION, signer=signing.signer if signing else None)
         # ATTITUDE is decoded only to log it (the law needs the rate and u_b alone)
         logging_attitude = bool(csv_path) or record
@@ -257,7 +258,7 @@ class Companion:
             vehicle_timeout_s: float | None = None) -> CompanionStats:
         """Serve ticks until ``duration_s`` of wall time, ``until()`` is true, a stop request,
         or no tick from the vehicle for ``vehicle_timeout_s`` (``stats.vehicle_gone``; u_a has
-        faded to 0 long before, on the stale rule).
+        faded to 0 long before, on the stale rule). Returns the counters (also :attr:`stats`).
 
         Parameters
         ----------
@@ -265,11 +266,6 @@ class Companion:
             Wall seconds to run.
         until : callable() -> bool, optional
             Polled a few times a second; True ends the run (e.g. the SITL process exited).
-
-        Returns
-        -------
-        CompanionStats
-            The counters (also :attr:`stats`).
         """
         ses = self.session
         if ses is None:
@@ -287,8 +283,8 @@ class Companion:
         win_lat = []
         lockstep = ses.info.lockstep
         ahead = t_ahead = None    # real time: the datagram read behind the one in hand
-        wait_first = select.select if lockstep and type(link) is UdpLink else None
-        udp_fd = (link.fileno(),) if wait_first is not None else None
+        udp_fd = (link.fileno(),) if lockstep and type(link) is UdpLink else None
+        spin_s = spin_budget_s(self.lockstep_spin_s) if udp_fd is not None else 0.0
         # what queued up while connecting is old: ticks the vehicle has flown already. Stepping
         # the augmenter through that backlog would ramp its gain on answers nobody applies (in
         # lockstep the vehicle waits only for the current tick), and the first applied answer
@@ -335,13 +331,14 @@ class Companion:
             if ahead is not None:
                 got, t_rx, ahead = ahead, t_ahead, None
             else:
-                # lockstep on UDP: the vehicle's next tick is never in yet (it waits for this
-                # answer), so wait first and read once: one syscall fewer than recv's try-read
-                if wait_first is not None and not wait_first(udp_fd, (), (), ses.wait_s)[0]:
-                    continue
-                got = link.recv(0.0 if wait_first is not None else ses.wait_s)
+                # lockstep on UDP: poll for the next tick without sleeping (it comes within tens
+                # of us: no wake-up on its path) up to spin_s, then select, then read once
+                got = link.recv_polling(now + min(spin_s, ses.wait_s)) if spin_s else None
                 if got is None:
-                    continue
+                    if udp_fd is not None and not select.select(udp_fd, (), (), ses.wait_s)[0]:
+                        continue
+                    if (got := link.recv(0.0 if udp_fd is not None else ses.wait_s)) is None:
+                        continue
                 t_rx = monotonic_ns()
             data, addr = got
             newer = False

@@ -24,6 +24,7 @@ returns how many peers it reached (0 = none known yet). Sockets are non-blocking
 from __future__ import annotations
 
 import errno
+import os
 import select
 import socket
 import time
@@ -243,6 +244,21 @@ class UdpLink:
         self.stats["rx_bytes"] += len(data)
         return data, addr
 
+    def recv_polling(self, until_s: float):
+        """One datagram as ``(bytes, addr)``, polling the socket without sleeping until the
+        monotonic clock reaches ``until_s`` (:func:`spin_budget_s`); None if none came."""
+        recvfrom, stats = self.sock.recvfrom, self.stats
+        while True:
+            try:
+                data, addr = recvfrom(MAX_DATAGRAM)
+            except (BlockingIOError, ConnectionRefusedError):
+                if monotonic() >= until_s:
+                    return None
+                continue
+            stats["rx"] += 1
+            stats["rx_bytes"] += len(data)
+            return data, addr
+
     def sendto(self, data: bytes, addr) -> bool:
         """Send one datagram to ``addr``; False (counted) if the kernel refused it."""
         try:
@@ -275,7 +291,6 @@ class UdpLink:
 
     def __repr__(self) -> str:
         return f"UdpLink({self.url!s}, local={self.local_address})"
-
 
     def wait_fds(self) -> list:
         return [self.sock]
@@ -350,6 +365,15 @@ class Poller:
                 return out
             if end is not None and monotonic() >= end:
                 return []
+
+
+def spin_budget_s(spin_s: float) -> float:
+    """How long a lockstep peer may poll its socket without sleeping, s: ``spin_s`` with two or
+    more usable CPUs (the peer it waits for runs on the other), else 0 (a spinning process would
+    keep its only CPU from the peer). Polling saves the two wake-ups of a lockstep round trip,
+    tens of us each on a virtual machine (benchmarks/bench_lockstep.py)."""
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return spin_s if spin_s > 0.0 and (cpus or 1) >= 2 else 0.0
 
 
 def sleep_until(deadline_s: float, clock=monotonic) -> None:
