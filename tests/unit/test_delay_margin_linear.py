@@ -82,6 +82,11 @@ def test_min_phase_margin_vehicle_is_the_grid_minimum(vehicle):
     got0 = linear.min_phase_margin_vehicle(roll, 0)
     assert linear.phase_margin(got0, 0)[0] < linear.phase_margin(roll, 0)[0]
     assert got0.inertia_kg_m2[0] == pytest.approx(0.27)
+    # a heavy roll axis: its worst corner is the largest inertia, while the pitch axis's (the
+    # default axis) is the smallest, so the axis must reach phase_margin
+    heavy = dataclasses.replace(vehicle, inertia_kg_m2=(1.0, 0.1, 0.18))
+    assert linear.min_phase_margin_vehicle(heavy, 0).inertia_kg_m2[0] == pytest.approx(1.1)
+    assert linear.min_phase_margin_vehicle(heavy, 1).inertia_kg_m2[0] == pytest.approx(0.9)
 
 
 def test_final_load_inertia_of_paper_load():
