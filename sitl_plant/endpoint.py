@@ -30,7 +30,8 @@ import signal
 import sys
 
 from mavaug.mavlink.gate import SourceGate
-from mavaug.mavlink.link import Poller, UdpLink, monotonic, spin_budget_s
+from mavaug.mavlink.link import Poller, UdpLink, monotonic
+from mavaug.mavlink.spin import Spinner
 from mavaug.mavlink.link_budget import TelemetryBudget
 from mavaug.mavlink.stream import split_frames
 from mavaug.mavlink.tlog import log_status
@@ -57,7 +58,7 @@ class LockstepClock:
     def __init__(self, ep: PlantEndpoint):
         self.ep = ep
         udp = all(type(ln) is UdpLink for ln in ep.links)
-        self.spin_s = spin_budget_s(ep.cfg.lockstep_spin_s) if udp else 0.0
+        self.spinner = Spinner(ep.cfg.lockstep_spin_s if udp else 0.0)
 
     def start(self, now: float, tick: int) -> None:
         pass
@@ -72,13 +73,14 @@ class LockstepClock:
         deadline = t0 + s.cfg.lockstep_timeout_s
         now = monotonic()
         busy = now - t0
-        if self.spin_s > 0.0:   # one datagram a link in turn, as _drain
-            spin_end = min(now + self.spin_s, deadline)
+        until = self.spinner.window(now)
+        if until > now:   # poll first: one datagram a link in turn, as _drain
+            until = min(until, deadline)
             links, handle = ep.links, ep._handle_datagram
             one = links[0] if len(links) == 1 else None
-            while not s.echo_ready and not ep._stop and now < spin_end:
+            while not s.echo_ready and not ep._stop and now < until:
                 if one is not None:
-                    got = one.recv_polling(spin_end)
+                    got = one.recv_polling(until)
                     if got is None:
                         break
                     handle(one, *got)
@@ -88,6 +90,7 @@ class LockstepClock:
                         if got is not None:
                             handle(ln, *got)
                 now = monotonic()
+            self.spinner.outcome(s.echo_ready)
         poller = ep.poller
         while not s.echo_ready and not ep._stop:   # SIGINT ends the wait, not the timeout
             left = deadline - monotonic()

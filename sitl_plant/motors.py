@@ -173,6 +173,8 @@ class MotorBank:
         self.n = n_motors
         self.dt_s = dt_s
         self.gain = lag_gain(dt_s, p.lag_s)
+        #: the throttle map's constants (p is frozen): min, max %, slope rad/s/%, offset rad/s
+        self._map = (p.throttle_min_pct, p.throttle_max_pct, p.slope_rad_s_pct, p.offset_rad_s)
         self.omega_rad_s = [p.hover_speed_rad_s] * n_motors
         self.throttle_eff_pct = [throttle_from_speed_pct(p.hover_speed_rad_s, p)] * n_motors
         self.d_pct = [0.0] * n_motors
@@ -196,9 +198,8 @@ class MotorBank:
         list of float
             Rotor speeds at the end of the step (the bank's own list, updated in place).
         """
-        p = self.p
-        lo, hi = p.throttle_min_pct, p.throttle_max_pct
-        m, q, g = p.slope_rad_s_pct, p.offset_rad_s, self.gain
+        lo, hi, m, q = self._map
+        g = self.gain
         om, te, d, mul = self.omega_rad_s, self.throttle_eff_pct, self.d_pct, self.mul
         for i in range(self.n):
             t = mul[i] * throttle_pct[i] + d[i]

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,12 +45,12 @@ Vec3 = tuple[float, float, float]
 _NOISE_BLOCK = 4096
 
 
-@dataclass(frozen=True, slots=True)
-class Telemetry:
+class Telemetry(NamedTuple):
     """What the flight controller reports at tick k (measured, not true, state).
 
     ``motor_throttle_pct`` is the throttle the motors see (after delay, SIM_ENGINE_MUL, d and
-    clipping) at the end of the previous physics step.
+    clipping) at the end of the previous physics step. (Immutable; a named tuple because one is
+    made every tick: a frozen dataclass costs about 2 us more.)
     """
 
     tick: int
@@ -65,16 +65,14 @@ class Telemetry:
     motor_throttle_pct: tuple[float, ...]
 
 
-@dataclass(frozen=True, slots=True)
-class StepInfo:
+class StepInfo(NamedTuple):
     """What one :meth:`Plant.advance` applied."""
 
     u_cmd_nm: Vec3
     u_a_applied_nm: Vec3
 
 
-@dataclass(frozen=True, slots=True)
-class TrueState:
+class TrueState(NamedTuple):
     """The noise-free state."""
 
     euler_rad: Vec3
@@ -349,19 +347,24 @@ class Plant:
         if self.pitch_mode:
             th, q = self._theta_rad, self._q_rad_s
             iyy, ayy = self._iyy, self._damping[1]
+            pend, load = self._pendulum_nm, self._load_pitch_nm
+            sin, cos = math.sin, math.cos
             for s in range(self.substeps):
                 if j0 + s >= tl.next_step:
                     self._theta_rad, self._q_rad_s = th, q
                     self._fire(j0 + s)
-                    iyy = self._iyy
+                    iyy, pend, load = self._iyy, self._pendulum_nm, self._load_pitch_nm
                 fifo.append(thr)
                 om = step_motors(fifo.popleft())
                 tau = 0.0
                 for i in range(n):
                     w = om[i]
                     tau += kp[i] * w * w
-                th, q = dyn.pitch_step(th, q, tau, dt, iyy, ayy, self._pendulum_nm,
-                                       self._load_pitch_nm)
+                # dyn.pitch_step, inline: the same operations in the same order (bit for bit;
+                # tests/unit/test_lean_tick.py checks it against dyn.pitch_step)
+                tau = tau + (-pend * sin(th) + load * cos(th))
+                q = q + dt * (ayy * q + tau) / iyy
+                th = th + dt * q
             self._theta_rad, self._q_rad_s = th, q
         else:
             kr, ky = self._k_roll, self._k_yaw

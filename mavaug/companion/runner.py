@@ -26,7 +26,8 @@ from mavaug.companion.session import CompanionSession, Outgoing
 from mavaug.config import LawFile, VehicleConfig
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
-from mavaug.mavlink.link import UdpLink, monotonic, monotonic_ns, spin_budget_s
+from mavaug.mavlink.link import UdpLink, monotonic, monotonic_ns
+from mavaug.mavlink.spin import Spinner
 from mavaug.mavlink.stream import split_frames
 from mavaug.mavlink.tlog import CsvWriter, TlogWriter, check_writable, log_status
 
@@ -284,7 +285,7 @@ class Companion:
         lockstep = ses.info.lockstep
         ahead = t_ahead = None    # real time: the datagram read behind the one in hand
         udp_fd = (link.fileno(),) if lockstep and type(link) is UdpLink else None
-        spin_s = spin_budget_s(self.lockstep_spin_s) if udp_fd is not None else 0.0
+        spin = Spinner(self.lockstep_spin_s if udp_fd is not None else 0.0)
         # what queued up while connecting is old: ticks the vehicle has flown already. Stepping
         # the augmenter through that backlog would ramp its gain on answers nobody applies (in
         # lockstep the vehicle waits only for the current tick), and the first applied answer
@@ -331,9 +332,11 @@ class Companion:
             if ahead is not None:
                 got, t_rx, ahead = ahead, t_ahead, None
             else:
-                # lockstep on UDP: poll for the next tick without sleeping (it comes within tens
-                # of us: no wake-up on its path) up to spin_s, then select, then read once
-                got = link.recv_polling(now + min(spin_s, ses.wait_s)) if spin_s else None
+                # lockstep on UDP: poll first (no wake-up on the path; mavaug.mavlink.spin)
+                got = None
+                if (poll_end := spin.window(now)) > now:
+                    got = link.recv_polling(min(poll_end, now + ses.wait_s))
+                    spin.outcome(got is not None)
                 if got is None:
                     if udp_fd is not None and not select.select(udp_fd, (), (), ses.wait_s)[0]:
                         continue

@@ -24,7 +24,6 @@ returns how many peers it reached (0 = none known yet). Sockets are non-blocking
 from __future__ import annotations
 
 import errno
-import os
 import select
 import socket
 import time
@@ -246,7 +245,7 @@ class UdpLink:
 
     def recv_polling(self, until_s: float):
         """One datagram as ``(bytes, addr)``, polling the socket without sleeping until the
-        monotonic clock reaches ``until_s`` (:func:`spin_budget_s`); None if none came."""
+        monotonic clock reaches ``until_s`` (:mod:`mavaug.mavlink.spin`); None if none came."""
         recvfrom, stats = self.sock.recvfrom, self.stats
         while True:
             try:
@@ -365,15 +364,6 @@ class Poller:
                 return out
             if end is not None and monotonic() >= end:
                 return []
-
-
-def spin_budget_s(spin_s: float) -> float:
-    """How long a lockstep peer may poll its socket without sleeping, s: ``spin_s`` with two or
-    more usable CPUs (the peer it waits for runs on the other), else 0 (a spinning process would
-    keep its only CPU from the peer). Polling saves the two wake-ups of a lockstep round trip,
-    tens of us each on a virtual machine (benchmarks/bench_lockstep.py)."""
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return spin_s if spin_s > 0.0 and (cpus or 1) >= 2 else 0.0
 
 
 def sleep_until(deadline_s: float, clock=monotonic) -> None:
