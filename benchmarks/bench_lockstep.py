@@ -16,8 +16,18 @@ Each round runs, alternating so that the machine's drift hits both alike:
   depends less on the machine's load than ticks/s do (a tick waits for the other process, and,
   on a busy machine, for the cores).
 
+- with ``--path``, the critical path of a tick, for this tree and the old one: the plant's
+  time from the return of the ``recvfrom`` that brought the echo to the ``sendto`` of the next
+  tick, and the companion's from the tick's ``recvfrom`` to its answer's ``sendto`` (a timing
+  wrapper around ``UdpLink``'s receive and send methods in both processes, which adds its own
+  small cost; the first 10 % of the ticks left out), as p10 / p50 / p90 / mean, and what is
+  left of the tick's wall time: the two transits with their wake-ups. Whatever either process
+  does after its send overlaps with the other's work; whatever it does between receiving and
+  sending is on the path.
+
 Printed: the calibration figure, the medians, and the ratios new / old and new / floor (and
-with ``--cpu`` the CPU us/tick of both processes and their ratio new / old).
+with ``--cpu`` the CPU us/tick of both processes and their ratio new / old; with ``--path``
+the critical path's parts).
 """
 
 from __future__ import annotations
@@ -104,6 +114,78 @@ print(json.dumps({"plant_us": 1e6 * ((c2 - c1) - (c1 - c0)) / ticks,
 """
 
 
+PATH_PATCH = r"""
+import atexit, json, os, time
+from mavaug.mavlink import link as _L
+_ns, EV = time.monotonic_ns, []
+_ap = EV.append
+def _wrap_recv(f):
+    def g(self, *a):
+        r = f(self, *a)
+        if r is not None:
+            _ap((0, _ns()))
+        return r
+    return g
+def _sendto(self, data, addr, _f=_L.UdpLink.sendto):
+    _ap((1, _ns()))
+    return _f(self, data, addr)
+_L.UdpLink.recv, _L.UdpLink.sendto = _wrap_recv(_L.UdpLink.recv), _sendto
+if hasattr(_L.UdpLink, "recv_polling"):
+    _L.UdpLink.recv_polling = _wrap_recv(_L.UdpLink.recv_polling)
+atexit.register(lambda: json.dump(EV, open(os.environ["PATH_EVENTS"], "w")))
+"""
+PATH_PLANT = PATH_PATCH + r"""
+import sys
+from sitl_plant.cli import main
+sys.argv = ["sitl-plant"] + sys.argv[1:]
+main()
+"""
+PATH_RUN = PATH_PATCH + r"""
+import json, os, subprocess, sys
+from mavaug.companion import Companion
+from mavaug.config import law_for, load_scenario
+from mavaug.mavlink.link import UdpLink
+d = sys.argv[1]
+sc = load_scenario("paper-load")
+link = UdpLink("udp:127.0.0.1:0")
+env = dict(os.environ, PATH_EVENTS=os.path.join(d, "plant.json"))
+proc = subprocess.Popen([sys.executable, "-c", sys.argv[2], "--scenario", "paper-load",
+                         "--lockstep", "--out", f"udpout:127.0.0.1:{link.local_address[1]}",
+                         "--wait-companion", "30", "--quiet", "--stats-json",
+                         os.path.join(d, "stats.json")], env=env,
+                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+comp = Companion(link, law_for("l1", sc), sc.vehicle, quiet=True, out=lambda s: None)
+comp.connect(30.0)
+comp.run(until=lambda: proc.poll() is not None)
+comp.close()
+proc.wait(60)
+"""
+
+
+def _recv_to_send_us(events: list) -> list:
+    """us from each receive to the send right after it (no other event between), sorted."""
+    d = [(t1 - t0) / 1000.0 for (k0, t0), (k1, t1) in zip(events, events[1:])
+         if k0 == 0 and k1 == 1]
+    return sorted(d[len(d) // 10:])
+
+
+def critical_path(tree: Path) -> dict:
+    """The parts of a lockstep tick's critical path with ``tree``'s code (module docstring)."""
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, PYTHONPATH=str(tree), PATH_EVENTS=os.path.join(d, "comp.json"))
+        r = subprocess.run([sys.executable, "-c", PATH_RUN, d, PATH_PLANT], cwd=tree, env=env,
+                           capture_output=True, text=True, timeout=600)
+        if r.returncode != 0:
+            raise RuntimeError(f"{tree}: {r.stderr.strip().splitlines()[-1:]}")
+        out = {"tick_us": 1e6 / json.loads(Path(d, "stats.json").read_text())["ticks_per_s"]}
+        for who in ("plant", "comp"):
+            v = _recv_to_send_us(json.loads(Path(d, f"{who}.json").read_text()))
+            out[who] = {"p10": v[len(v) // 10], "p50": v[len(v) // 2],
+                        "p90": v[9 * len(v) // 10], "mean": sum(v) / len(v)}
+        return out
+
+
 def cpu_per_tick(tree: Path) -> dict:
     """CPU us per lockstep tick of the plant's and the companion's processes, ``tree``'s code."""
     env = dict(os.environ, PYTHONPATH=str(tree))
@@ -130,8 +212,9 @@ def main() -> None:
     ap.add_argument("--old", type=Path, default=None)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--cpu", action="store_true", help="also CPU us/tick of both processes")
+    ap.add_argument("--path", action="store_true", help="also the critical path of a tick")
     a = ap.parse_args()
-    new, old, floor, cpu_new, cpu_old = [], [], [], [], []
+    new, old, floor, cpu_new, cpu_old, path_new, path_old = [], [], [], [], [], [], []
     for _ in range(a.rounds):
         new.append(lockstep(ROOT))
         if a.old is not None:
@@ -141,6 +224,10 @@ def main() -> None:
             cpu_new.append(cpu_per_tick(ROOT))
             if a.old is not None:
                 cpu_old.append(cpu_per_tick(a.old))
+        if a.path:
+            path_new.append(critical_path(ROOT))
+            if a.old is not None:
+                path_old.append(critical_path(a.old))
 
     def med(v):
         return sorted(v)[len(v) // 2]
@@ -160,6 +247,19 @@ def main() -> None:
             p, c = med([r["plant_us"] for r in runs]), med([r["companion_us"] for r in runs])
             print(f"CPU per tick, {label}: plant {p:.1f} us, companion {c:.1f} us, "
                   f"both {p + c:.1f} us (median of {len(runs)})")
+    for label, runs in (("this tree", path_new), (str(a.old), path_old)):
+        if runs:
+            tick = med([r["tick_us"] for r in runs])
+            parts = []
+            for who, name in (("plant", "plant echo-in -> tick-out"),
+                              ("comp", "companion tick-in -> answer-out")):
+                p = {k: med([r[who][k] for r in runs]) for k in ("p10", "p50", "p90", "mean")}
+                parts.append(p["mean"])
+                print(f"critical path, {label}: {name}: p10 {p['p10']:.1f} p50 {p['p50']:.1f} "
+                      f"p90 {p['p90']:.1f} mean {p['mean']:.1f} us")
+            print(f"critical path, {label}: tick {tick:.1f} us = plant {parts[0]:.1f} + "
+                  f"companion {parts[1]:.1f} + transits and wake-ups "
+                  f"{tick - parts[0] - parts[1]:.1f} us (median of {len(runs)})")
     if cpu_new and cpu_old:
         both = [r["plant_us"] + r["companion_us"] for r in cpu_new]
         both_old = [r["plant_us"] + r["companion_us"] for r in cpu_old]
