@@ -140,8 +140,11 @@ class Mixer:
         k_inv, q, m_inv = self._k_t_inv, mp.offset_rad_s, 1.0 / mp.slope_rad_s_pct
         lo, hi = mp.throttle_min_pct, mp.throttle_max_pct
         sqrt = math.sqrt
+        r, p, y = (0.0, tau_nm[1], 0.0) if self.pitch_only else tau_nm
+        a, b, c, d = self.inv_thrust, self.inv_roll, self.inv_pitch, self.inv_yaw
         out = []
-        for f in self.thrusts_n(tau_nm, thrust_total_n):
+        for i in range(self.n):   # thrusts_n, inline: the same sums in the same order
+            f = thrust_total_n * a[i] + r * b[i] + p * c[i] + y * d[i]
             t = (sqrt(f * k_inv) - q) * m_inv if f > 0.0 else lo
             out.append(lo if t < lo else (hi if t > hi else t))
         return out

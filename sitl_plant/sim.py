@@ -349,17 +349,18 @@ class Plant:
             iyy, ayy = self._iyy, self._damping[1]
             pend, load = self._pendulum_nm, self._load_pitch_nm
             sin, cos = math.sin, math.cos
+            nxt = tl.next_step           # changes only when an event fires
             for s in range(self.substeps):
-                if j0 + s >= tl.next_step:
+                if j0 + s >= nxt:
                     self._theta_rad, self._q_rad_s = th, q
                     self._fire(j0 + s)
                     iyy, pend, load = self._iyy, self._pendulum_nm, self._load_pitch_nm
+                    nxt = tl.next_step
                 fifo.append(thr)
                 om = step_motors(fifo.popleft())
                 tau = 0.0
-                for i in range(n):
-                    w = om[i]
-                    tau += kp[i] * w * w
+                for k, w in zip(kp, om):
+                    tau += k * w * w
                 # dyn.pitch_step, inline: the same operations in the same order (bit for bit;
                 # tests/unit/test_lean_tick.py checks it against dyn.pitch_step)
                 tau = tau + (-pend * sin(th) + load * cos(th))
@@ -370,10 +371,12 @@ class Plant:
             kr, ky = self._k_roll, self._k_yaw
             quat, omega = self._quat, self._omega
             inertia, damping = self._inertia, self._damping
+            nxt = tl.next_step
             for s in range(self.substeps):
-                if j0 + s >= tl.next_step:
+                if j0 + s >= nxt:
                     self._quat, self._omega = quat, omega
                     self._fire(j0 + s)
+                    nxt = tl.next_step
                 fifo.append(thr)
                 om = step_motors(fifo.popleft())
                 tr = tp = ty = w2_sum = 0.0
