@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import signal
 import sys
+from time import time as wall_time
 
 from mavaug.mavlink.gate import SourceGate
 from mavaug.mavlink.link import Poller, UdpLink, monotonic
@@ -77,18 +78,12 @@ class LockstepClock:
         if until > now:   # poll first: one datagram a link in turn, as _drain
             until = min(until, deadline)
             links, handle = ep.links, ep._handle_datagram
-            one = links[0] if len(links) == 1 else None
+            last = until if len(links) == 1 else 0.0   # one link: poll it; several: a try each
             while not s.echo_ready and not ep._stop and now < until:
-                if one is not None:
-                    got = one.recv_polling(until)
-                    if got is None:
-                        break
-                    handle(one, *got)
-                else:
-                    for ln in links:
-                        got = ln.recv_polling(0.0)   # one try
-                        if got is not None:
-                            handle(ln, *got)
+                for ln in links:
+                    got = ln.recv_polling(last)
+                    if got is not None:
+                        handle(ln, *got)
                 now = monotonic()
             self.spinner.outcome(s.echo_ready)
         poller = ep.poller
@@ -183,6 +178,8 @@ class PlantEndpoint:
         #: sources that send nothing but garbage are turned away before the decoder
         self.gate = SourceGate()
         self._stop = False
+        self._rx_log: list = []   # (wall time, datagram) received, for the tlog
+        self._row = None          # the CSV row of the tick flown last, written after the next send
         self.clock = LockstepClock(self) if self.cfg.lockstep else RealtimeClock(self)
 
     # ------------------------------------------------------------------------------------------
@@ -249,6 +246,8 @@ class PlantEndpoint:
                 if relayed:
                     self.stats.forwarded += 1
             if tlog is not None and logged:
+                if self._rx_log:
+                    self._log_rx()
                 tlog.write_many(logged)
 
     def _drain(self, links=None, until_echo: bool = False, deadline: float | None = None) -> None:
@@ -281,8 +280,8 @@ class PlantEndpoint:
         if not gate.admit(addr, now):
             return
         seen = _good_frames(dec)
-        if self.tlog is not None:  # a complete record: decoded or not
-            self.tlog.write_many(split_frames(data))
+        if self.tlog is not None:  # a complete record, decoded or not: written after the next
+            self._rx_log.append((wall_time(), data))   # send (_log_rx), in the same order
         items = s.decode(data)
         gate.report(addr, _good_frames(dec) != seen, now)
         if not items:
@@ -290,10 +289,19 @@ class PlantEndpoint:
         if link.note_peer(addr, now):  # a new peer on a bound port: introduce ourselves at once
             hello = s.hello()
             if link.sendto(hello, addr) and self.tlog is not None:
+                self._log_rx()
                 self.tlog.write_many([hello])
         sends = s.on_samples((link, addr), items, now)
         if sends:
             self._execute(sends, now)
+
+    def _log_rx(self) -> None:
+        """The datagrams received since the last tlog write, each frame stamped when it came."""
+        if self._rx_log:
+            tlog = self.tlog
+            for t, data in self._rx_log:
+                tlog.write_many(split_frames(data), t)
+            self._rx_log.clear()
 
     def _companion_live(self) -> bool:
         return self.session.companion_live()
@@ -325,6 +333,7 @@ class PlantEndpoint:
             ready = self.poller.wait(min(end - now, max(0.0, s.next_heartbeat_s - now), 0.05))
             if ready:
                 self._drain(ready)
+            self._log_rx()
             for w in (self.tlog, self.csv):  # idle: what the logs hold goes out within flush_s
                 if w is not None:
                     w.poll()
@@ -346,6 +355,10 @@ class PlantEndpoint:
         finally:
             st.wall_s = monotonic() - t0
             st.turned_away, st.sources_blocked = self.gate.turned_away, self.gate.blocks
+            self._log_rx()
+            if self._row is not None:
+                self.csv.row(self._row)
+                self._row = None
             for w in (self.tlog, self.csv):
                 if w is not None:
                     w.flush()
@@ -356,6 +369,9 @@ class PlantEndpoint:
         now = monotonic()
         tick = self.plant.tick
         self._execute(s.begin_tick(now), now)
+        if self._row is not None:   # the last tick's row, off the path: after this tick went out
+            self.csv.row(self._row)
+            self._row = None
         resumed = self.clock.wait(now, tick)
         if self._stop and self.cfg.lockstep and s.companion_live() and not s.echo_ready:
             return   # stopped while waiting for the echo: the run ends before this tick, not
@@ -363,8 +379,7 @@ class PlantEndpoint:
         res = s.end_tick(resumed, with_row=self.csv is not None)
         if self.can_bus is not None:
             self.can_bus.service()
-        if res.row is not None:
-            self.csv.row(res.row)
+        self._row = res.row
         s.add_busy(monotonic() - resumed)
 
     def summary(self) -> str:
