@@ -28,7 +28,7 @@ import os
 #: at most this many waits in a row sleep at once after windows that caught nothing
 MAX_SKIP = 1023
 #: waits between two looks at the machine's runnable tasks
-CHECK_EVERY = 200
+CHECK_EVERY = 50
 #: where Linux says how many tasks are runnable now (the 4th field: running/total)
 LOADAVG = "/proc/loadavg"
 
