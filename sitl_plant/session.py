@@ -260,8 +260,9 @@ class PlantSession:
         a = info.u_a_applied_nm
         x, y, z = a[0] / l0, a[1] / l1, a[2] / l2
         self._applied_report = (C.APPLIED_COMPANION if u_norm is not None else C.APPLIED_DROPPED,
-                                (min(max(x, -1.0), 1.0), min(max(y, -1.0), 1.0),
-                                 min(max(z, -1.0), 1.0)))
+                                (1.0 if x > 1.0 else (-1.0 if x < -1.0 else x),
+                                 1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
+                                 1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)))
         row = None
         if tr is not None:
             row = (tel.tick, tel.time_s, *tr.euler_rad, *tel.ref_euler_rad, *tel.omega_rad_s,
