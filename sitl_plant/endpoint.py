@@ -13,7 +13,8 @@ Lockstep (:class:`LockstepClock`): the plant owns time. After tick k is publishe
 companion is live, the clock waits up to ``lockstep_timeout_s`` (wall) for the
 SET_ACTUATOR_CONTROL_TARGET whose time_usec echoes t_k; the session counts a miss (the tick
 runs with u_a = 0 and the companion counts as lost, no more waiting, until it is heard again)
-and drops a late echo. With no companion the plant runs free, flying u_b alone.
+and drops a late echo. With no companion the plant runs free, flying u_b alone. The wait polls
+first (``lockstep_spin_s``, with a CPU to spare: :mod:`mavaug.mavlink.spin`), no wake-up.
 
 Real time (:class:`RealtimeClock`): tick k is published at wall time t_start + k dt and advanced
 at t_start + (k+1) dt with the newest u_a whose echo is no older than ``ua_timeout_s`` (vehicle

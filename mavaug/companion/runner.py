@@ -6,7 +6,7 @@ lines, the signal handlers and :meth:`Companion.connect` (the heartbeat wait and
 reads). The protocol is :class:`~mavaug.companion.session.CompanionSession`'s. The loop::
 
     poll the session (timers), send what it returns, print its status and notes
-    wait on the socket, at most until the session's next timer
+    wait on the socket (lockstep: poll it first, mavaug.mavlink.spin), until the next timer
     decode the datagram, log it, hand the samples to the session, send what it returns
 
 The receive-to-send latency runs from the return of ``recvfrom`` to the call of ``sendto`` of
