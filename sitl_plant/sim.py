@@ -49,8 +49,7 @@ class Telemetry(NamedTuple):
     """What the flight controller reports at tick k (measured, not true, state).
 
     ``motor_throttle_pct`` is the throttle the motors see (after delay, SIM_ENGINE_MUL, d and
-    clipping) at the end of the previous physics step. (Immutable; a named tuple because one is
-    made every tick: a frozen dataclass costs about 2 us more.)
+    clipping) at the end of the previous physics step. (A named tuple: one is made per tick.)
     """
 
     tick: int
@@ -312,17 +311,13 @@ class Plant:
         return tel
 
     def advance(self, u_a_nm=(0.0, 0.0, 0.0)) -> StepInfo:
-        """Apply u = sat(u_b + u_a) and integrate one control period; tick += 1.
+        """Apply u = sat(u_b + u_a) and integrate one control period; tick += 1. Returns the
+        :class:`StepInfo`: the saturated command and the part of u_a that was applied.
 
         Parameters
         ----------
         u_a_nm : sequence of 3 float
             Augmentation torque (roll, pitch, yaw), N m.
-
-        Returns
-        -------
-        StepInfo
-            The saturated command and the part of u_a that was applied.
         """
         tel = self._tel if self._tel_tick == self.tick else self.sense()
         ub = tel.u_b_nm
@@ -361,8 +356,7 @@ class Plant:
                 tau = 0.0
                 for k, w in zip(kp, om):
                     tau += k * w * w
-                # dyn.pitch_step, inline: the same operations in the same order (bit for bit;
-                # tests/unit/test_lean_tick.py checks it against dyn.pitch_step)
+                # dyn.pitch_step inline, the same operations in order (tests/unit/test_lean_tick)
                 tau = tau + (-pend * sin(th) + load * cos(th))
                 q = q + dt * (ayy * q + tau) / iyy
                 th = th + dt * q
