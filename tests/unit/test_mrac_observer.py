@@ -11,6 +11,7 @@ theta_sigma = d.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -162,3 +163,21 @@ def test_augmenter_ramps_and_fault_latch_with_the_direct_law():
     back = _fly(plant, aug, 3.0)
     assert _max_step_frac(back[:250], fade[-1], v) <= 0.01 + 1e-9
     assert back[-1, 1] == pytest.approx(-1.373, rel=0.05)
+
+
+@pytest.mark.parametrize("offset, lo_w, hi_w", [(-0.2, -0.1, 0.5), (0.2, -0.5, 0.1)])
+def test_theta_omega_stops_at_its_own_bound(offset, lo_w, hi_w):
+    """theta_omega is projected onto its own bound, not theta_ub's: with a damping offset of
+    -0.2 (+0.2) N m s/rad it would settle on the offset, but its lower (upper) bound is 0.1 away
+    from 0, tighter than theta_ub's [-0.5, 0.5] on that side, so it stays within its bound and
+    ends on it."""
+    m = law((300.0, 0.0, 0.0, 0.0))
+    p = m.p
+    lo, hi = list(p.lo), list(p.hi)
+    lo[0], hi[0] = (lo_w,) * 3, (hi_w,) * 3
+    m = MracObserverLaw(dataclasses.replace(p, lo=tuple(lo), hi=tuple(hi)))
+    h = run(m, Plant(damping_nm_s_rad=(-0.02, -0.02 + offset, -0.02)), 3.0)
+    tw = h.est["theta_omega"][:, 1]
+    assert lo_w <= tw.min() and tw.max() <= hi_w
+    edge = lo_w if offset < 0 else hi_w
+    assert tw[-1] == pytest.approx(edge, abs=0.02)
