@@ -181,3 +181,17 @@ def test_theta_omega_stops_at_its_own_bound(offset, lo_w, hi_w):
     assert lo_w <= tw.min() and tw.max() <= hi_w
     edge = lo_w if offset < 0 else hi_w
     assert tw[-1] == pytest.approx(edge, abs=0.02)
+
+
+def test_a_fresh_law_reports_its_start_values_and_no_error():
+    """Before the first step (and after reset) the estimates are the start values of the
+    bounds' table, the observer state and its error e are 0 on every axis."""
+    m = law((300.0, 300.0, 0.0, 450.0))
+    for _ in range(2):
+        est = m.estimates()
+        assert est["e"] == (0.0, 0.0, 0.0) and est["omega_hat"] == (0.0, 0.0, 0.0)
+        for name, start in zip(GAINS, m.p.init):
+            assert est[name] == tuple(start), name
+        run(m, Plant(d_nm=(0.0, 0.3, 0.0), d_on_s=0.0), 0.2)
+        assert m.estimates()["e"] != (0.0, 0.0, 0.0)
+        m.reset()
