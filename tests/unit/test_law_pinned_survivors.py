@@ -227,3 +227,21 @@ def test_control_law_cancels_the_estimates_and_is_clamped():
         law.step(LawInput((0.0,) * 3, (0.0,) * 3, (0.0,) * 3), 0.002)
         out = law.step(LawInput((0.0,) * 3, (0.0,) * 3, (0.0,) * 3), 0.002).u_a_nm
         assert out == (sign * 0.01, sign * 0.02, sign * 0.03)
+
+
+@pytest.mark.parametrize("direct", [False, True])
+def test_an_overflowing_finite_input_gives_the_safe_u_a(direct):
+    """u* is NaN when a finite but absurd input overflows: rates of 1e200 rad/s make the
+    coupling f = (w_y w_z, w_x w_z, w_x w_y) infinite, so alpha3 f is -+inf on roll and pitch
+    and 0 inf = NaN on yaw (alpha3_z starts at 0). The NaN guard then gives the safe value
+    u_a = 0 on that axis (and C(s) turns the infinite u* of the other axes into NaN too:
+    inf + (u_prev - inf) e); the direct form clamps the infinite ones to the limit."""
+    from support import pinned as P
+
+    law = L1Law(P.params(gamma=(0.0,) * 5, direct=direct))
+    lim = law.p.u_limit_nm
+    big = (1e200, 1e200, 1e200)
+    for _ in range(2):
+        out = law.step(LawInput(big, (0.0,) * 3, (0.0,) * 3), 0.002).u_a_nm
+        assert all(math.isfinite(x) for x in out)
+        assert out == ((lim[0], -lim[1], 0.0) if direct else (0.0, 0.0, 0.0))
