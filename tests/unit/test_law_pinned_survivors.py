@@ -245,3 +245,21 @@ def test_an_overflowing_finite_input_gives_the_safe_u_a(direct):
         out = law.step(LawInput(big, (0.0,) * 3, (0.0,) * 3), 0.002).u_a_nm
         assert all(math.isfinite(x) for x in out)
         assert out == ((lim[0], -lim[1], 0.0) if direct else (0.0, 0.0, 0.0))
+
+
+def test_l1_params_bounds_are_the_configured_spans_and_alpha3s_is_centred_on_minus_h0():
+    """l1_params: alpha1, alpha2, lambda and sigma are bounded by the law file's pairs as they
+    are; alpha3's pair is relative to its nominal value -H0 = (I_y - I_z, I_z - I_x, I_x - I_y),
+    where it starts (an asymmetric inertia makes all three components differ)."""
+    veh = dataclasses.replace(load_scenario("paper-load").vehicle,
+                              inertia_kg_m2=(0.05, 0.1, 0.18))
+    lf = law_for("l1")
+    p = l1_params(lf.law, veh)
+    b = lf.law.bounds
+    a3 = (0.1 - 0.18, 0.18 - 0.05, 0.05 - 0.1)
+    for j, pair in ((0, b.alpha1_nm_s_rad), (1, b.alpha2), (3, b.lam), (4, b.sigma_nm)):
+        assert p.lo[j] == (pair[0],) * 3 and p.hi[j] == (pair[1],) * 3, j
+    assert p.lo[2] == pytest.approx(tuple(a + b.alpha3_kg_m2[0] for a in a3), abs=1e-15)
+    assert p.hi[2] == pytest.approx(tuple(a + b.alpha3_kg_m2[1] for a in a3), abs=1e-15)
+    assert p.init[2] == pytest.approx(a3, abs=1e-15)
+    assert p.init[3] == (1.0,) * 3 and p.init[0] == p.init[1] == p.init[4] == (0.0,) * 3
