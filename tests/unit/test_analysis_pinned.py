@@ -1,24 +1,19 @@
-"""Behaviour of the analysis helpers and the observer MRAC's state check that the mutation run
-(docs/TESTING.md) found unpinned, each on a synthetic input whose answer is known exactly.
+"""Behaviour of the analysis helpers that the mutation run (docs/TESTING.md) found unpinned,
+each on a synthetic input whose answer is known exactly.
 
 - envelope(): each window is detrended by its own least-squares line, so a pure ramp leaves a
   peak of 0 (to rounding) in every window; a window with fewer than 3 samples is skipped, one with
   exactly 3 is kept; a window is (a, b], its left edge out and its right edge in.
 - l1_norm() of a static gain num/den is |num/den|.
-- MracObserverLaw.state_ok(): -limit <= omega_hat_i <= limit, both ends included, each axis.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
 
 from mavaug.analysis.certificate import l1_norm
 from mavaug.analysis.delay_margin import InstabilityTest, envelope
-from mavaug.config import law_for, load_scenario
-from mavaug.laws import make_law
 
 pytestmark = pytest.mark.unit
 
@@ -59,14 +54,3 @@ def test_l1_norm_of_a_static_gain():
     assert l1_norm([-3.0], [4.0]) == pytest.approx(0.75, rel=1e-15)
     assert l1_norm([0.0, 3.0], [0.0, 0.0, 2.0]) == pytest.approx(1.5, rel=1e-15)  # leading 0s
 
-
-def test_mrac_state_ok_holds_exactly_at_the_limit_on_every_axis():
-    sc = load_scenario("paper-load")
-    law = make_law(law_for("mrac", sc).law, sc.vehicle)
-    lim = 7.0
-    for i in range(3):
-        for v, ok in ((lim, True), (-lim, True), (math.nextafter(lim, 9.0), False),
-                      (math.nextafter(-lim, -9.0), False)):
-            law.state.omega_hat = [0.0, 0.0, 0.0]
-            law.state.omega_hat[i] = v
-            assert law.state_ok(lim) is ok, (i, v)

@@ -55,9 +55,11 @@ def test_register_files_the_factory_and_names_a_bad_one(vehicle):
     assert "pinned-probe2" not in registry.names()
 
 
-def test_state_ok_holds_exactly_at_the_limit_on_every_axis(vehicle):
-    """state_ok: -limit <= omega_hat_i <= limit, both ends included, each axis."""
-    law = L1Law(l1_params(law_for("l1").law, vehicle))
+@pytest.mark.parametrize("kind", ["l1", "mrac"])
+def test_state_ok_holds_exactly_at_the_limit_on_every_axis(vehicle, kind):
+    """state_ok: -limit <= omega_hat_i <= limit, both ends included, each axis (the L1
+    predictor's state and the observer MRAC's)."""
+    law = registry.make_law(law_for(kind).law, vehicle)
     lim = 7.0
     for i in range(3):
         for v, ok in ((lim, True), (-lim, True), (math.nextafter(lim, 9.0), False),
