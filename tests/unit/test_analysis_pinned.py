@@ -5,6 +5,7 @@ each on a synthetic input whose answer is known exactly.
   peak of 0 (to rounding) in every window; a window with fewer than 3 samples is skipped, one with
   exactly 3 is kept; a window is (a, b], its left edge out and its right edge in.
 - l1_norm() of a static gain num/den is |num/den|.
+- proj() on a bound so narrow that its half-width squared underflows stops an outward update.
 """
 
 from __future__ import annotations
@@ -54,3 +55,13 @@ def test_l1_norm_of_a_static_gain():
     assert l1_norm([-3.0], [4.0]) == pytest.approx(0.75, rel=1e-15)
     assert l1_norm([0.0, 3.0], [0.0, 0.0, 2.0]) == pytest.approx(1.5, rel=1e-15)  # leading 0s
 
+
+
+def test_projection_of_a_bound_so_narrow_that_its_square_underflows():
+    """proj() on [0, 1e-170]: h^2 = (5e-171)^2 underflows to 0, so the bound is treated as
+    reached: an outward update is stopped (0.0, not a division by zero), an inward one passes."""
+    from mavaug.laws.projection import proj
+
+    assert proj(0.75e-170, 1.0, 0.0, 1e-170, 0.1) == 0.0
+    assert proj(0.75e-170, -1.0, 0.0, 1e-170, 0.1) == -1.0
+    assert proj(0.25e-170, -1.0, 0.0, 1e-170, 0.1) == 0.0
