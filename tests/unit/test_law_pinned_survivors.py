@@ -265,3 +265,14 @@ def test_l1_params_bounds_are_the_configured_spans_and_alpha3s_is_centred_on_min
     assert p.hi[2] == pytest.approx(tuple(a + b.alpha3_kg_m2[1] for a in a3), abs=1e-15)
     assert p.init[2] == pytest.approx(a3, abs=1e-15)
     assert p.init[3] == (1.0,) * 3 and p.init[0] == p.init[1] == p.init[4] == (0.0,) * 3
+
+
+def test_an_overflowing_finite_input_gives_the_observer_mracs_safe_u_a(vehicle):
+    """The observer MRAC's u_a = -(theta_omega w + theta_ub u_b + theta_f f + theta_sigma): with
+    rates of 1e200 rad/s theta_f f is -+inf on roll and pitch (clamped to the limit) and
+    0 inf = NaN on yaw, where the NaN guard gives the safe value 0."""
+    law = registry.make_law(law_for("mrac").law, vehicle)
+    lim = law.p.u_limit_nm
+    for _ in range(2):
+        out = law.step(LawInput((1e200,) * 3, (0.0,) * 3, (0.0,) * 3), 0.002).u_a_nm
+        assert out == (lim[0], -lim[1], 0.0)
