@@ -53,6 +53,16 @@ def test_register_files_the_factory_and_names_a_bad_one(vehicle):
     with pytest.raises(TypeError, match=r"law 'pinned-probe2': the factory 3 is not callable"):
         registry.register("pinned-probe2", 3)
     assert "pinned-probe2" not in registry.names()
+    # a factory that returns something that is not a law: make_law says what it lacks
+    registry.register("pinned-probe3", lambda law_config, veh: object())
+    try:
+        with pytest.raises(TypeError, match=r"law 'pinned-probe3': the factory returned <object "
+                           r"object at \w+>, which lacks kind, reset, step, estimates or "
+                           r"state_ok$"):
+            registry.make_law(dataclasses.replace(law_for("l1").law, kind="pinned-probe3"),
+                              vehicle)
+    finally:
+        registry.unregister("pinned-probe3")
 
 
 @pytest.mark.parametrize("kind", ["l1", "mrac"])
