@@ -45,7 +45,7 @@ def test_baseline_margin_is_sound_and_matches_the_linear_estimate(paper_load):
     off = law_for("off", sc)
     dm = delay_margin(sc, off, hi_s=0.032)
     step = 1.0 / sc.vehicle.physics_rate_hz
-    assert not dm.capped and dm.tol_s == step
+    assert dm.capped is False and dm.tol_s == step and dm.law == "off"
     n = dm.margin_s / step
     assert n == pytest.approx(round(n), abs=1e-9)
     assert dm.margin_s - dm.stable_s == pytest.approx(step, abs=1e-12)

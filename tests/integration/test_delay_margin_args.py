@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import pytest
 
@@ -35,7 +36,7 @@ def test_the_true_vehicle_reaches_the_reference_run():
     calls = []
     dm = delay_margin(sc, law_for("off", sc), hi_s=0.002, vehicle=noisy, progress=calls.append)
     assert calls == [1, 1] and dm.law == "off" and dm.tol_s == 0.0005
-    assert dm.growth_at_stable_1_s == dm.growth_at_stable_1_s     # the 2 ms run was judged
+    assert math.isfinite(dm.growth_at_stable_1_s)     # the 2 ms run was judged
     assert dm.stable_s == pytest.approx(0.002, abs=1e-12)   # tau = 0 and tau = 2 ms stable
     assert dm.capped and dm.evaluations == 3
     assert dm.margin_s == dm.stable_s    # capped: no unstable run, so no growth at a margin
@@ -52,6 +53,9 @@ def test_the_largest_delay_tried_defaults_to_0_2_s():
     assert dm.margin_s == dm.stable_s == pytest.approx(400 * step, abs=1e-12)
     assert dm.margin_s == pytest.approx(0.2, abs=1e-12)
     assert dm.law == "off" and dm.tol_s == step
+    # a largest delay under two steps is one step (rounded down), not two
+    one = delay_margin(quiet, law_for("off", quiet), hi_s=0.0007)
+    assert one.capped and one.margin_s == pytest.approx(step, abs=1e-12) and one.evaluations == 3
 
 
 def test_a_loop_unstable_without_delay_has_margin_0():
