@@ -43,13 +43,13 @@ def test_small_delay_rings_but_is_stable_and_large_delay_is_unstable(paper_load)
 def test_baseline_margin_is_sound_and_matches_the_linear_estimate(paper_load):
     sc = paper_load
     off = law_for("off", sc)
-    dm = delay_margin(sc, off, hi_s=0.032)
+    dm = delay_margin(sc, off, hi_s=0.030)   # 60 steps: not a power of two
     step = 1.0 / sc.vehicle.physics_rate_hz
     assert dm.capped is False and dm.tol_s == step and dm.law == "off"
     n = dm.margin_s / step
     assert n == pytest.approx(round(n), abs=1e-9)
     assert dm.margin_s - dm.stable_s == pytest.approx(step, abs=1e-12)
-    # tau = 0 and tau = hi, then the bisection of 64 steps: 6 halvings
+    # tau = 0 and tau = hi, then the bisection of 60 steps: 6 halvings
     assert dm.evaluations == 1 + 2 + 6
     thr = -InstabilityTest().min_decay_1_s
     assert dm.growth_at_stable_1_s < thr < dm.growth_at_margin_1_s
