@@ -25,7 +25,7 @@ class EndpointConfig:
     lockstep_timeout_s: float = 0.5
     #: lockstep: after publishing a tick, poll the UDP sockets without sleeping for up to this
     #: (wall) before waiting in select; the echo usually comes well within it, so no wake-up is
-    #: paid for. Only with two or more usable CPUs (mavaug.mavlink.link.spin_budget_s); 0: never
+    #: paid for. Only with a CPU to spare (mavaug.mavlink.spin.Spinner); 0: never
     lockstep_spin_s: float = 0.0005
     wait_companion_s: float = 0.0            # before tick 0, wait this long (wall) for a companion
     heartbeat_period_s: float = 1.0
