@@ -56,3 +56,21 @@ def test_saturated_command_clips_throttle_to_limits():
     thr = mix.throttle_pct((0.0, 50.0, 0.0), HOVER_N)
     assert thr[1] == 100.0 and thr[2] == 0.0
     assert thr[0] == pytest.approx(thr[3])
+
+
+@pytest.mark.parametrize("frame, pitch_only", [("plus", True), ("plus", False), ("x", False)])
+@settings(max_examples=40, deadline=None)
+@given(tau=torque)
+def test_throttle_pct_maps_exactly_the_thrusts_of_thrusts_n(frame, pitch_only, tau):
+    """throttle_pct computes the thrusts inline (the 1 kHz path); they must be thrusts_n's, bit
+    for bit, then mapped through the inverse thrust curve and clipped."""
+    import math
+
+    mix = Mixer(frame, 0.28, P, pitch_only=pitch_only)
+    lo, hi = P.throttle_min_pct, P.throttle_max_pct
+    want = []
+    for f in mix.thrusts_n((0.0, tau[1], 0.0) if pitch_only else tau, HOVER_N):
+        t = (math.sqrt(f * mix._k_t_inv) - P.offset_rad_s) * (1.0 / P.slope_rad_s_pct) \
+            if f > 0.0 else lo
+        want.append(min(max(t, lo), hi))
+    assert mix.throttle_pct(tau, HOVER_N) == want
