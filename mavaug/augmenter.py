@@ -141,6 +141,14 @@ class Augmenter:
         self.engaged = False
         self.transition = True
 
+    def latch_fault(self, reason: str) -> None:
+        """Latch a fault from outside the law (an attitude limit, a chatter guard, an abort).
+
+        u_a fades to 0 at the rate limit and stays 0 while the latch holds; ``reason`` is one
+        line for the status (what was seen, and what to change). ``engage()`` clears it.
+        """
+        self._fault(reason)
+
     def reset(self) -> None:
         """Reset the law to its safe state (estimates at their initial values)."""
         self._law.reset()
