@@ -13,6 +13,7 @@ and the ``VehicleConfig``, and returns a :class:`~mavaug.laws.base.Law`.
 from __future__ import annotations
 
 from mavaug.laws.base import Law, LawFactory
+from mavaug.laws.excitation import ExcitationLaw
 from mavaug.laws.l1 import L1Law
 from mavaug.laws.mrac_observer import MracObserverLaw
 from mavaug.laws.off import OffLaw
@@ -102,3 +103,4 @@ def make_law(law_config, vehicle) -> Law:
 register("l1", L1Law.from_config)
 register("mrac", MracObserverLaw.from_config)          # the paper's: direct, observer-based
 register("off", OffLaw.from_config)
+register("sysid", ExcitationLaw.from_config)       # mavaug sysid: u_a is the excitation
