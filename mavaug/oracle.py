@@ -35,7 +35,7 @@ from __future__ import annotations
 from mavaug import engine
 from mavaug.config import LawFile, Scenario, as_off
 from sitl_plant import dynamics as dyn
-from sitl_plant.faults import apply_event, loaded_body, thrust_moment_shift_nm
+from sitl_plant.faults import apply_event, load_points_m, loaded_body, thrust_moment_shift_nm
 from sitl_plant.motors import MotorBank
 from sitl_plant.sim import Plant
 
@@ -93,7 +93,7 @@ class Oracle:
         om, om0 = self.twin.bank.omega_rad_s, self.twin.omega_free_rad_s
         d = [sum(k[i] * (om[i] * om[i] - om0[i] * om0[i]) for i in range(len(om)))
              for k in self._k]
-        arms, loads = p.mixer.arm_xy_m, faults.load_kg
+        arms, loads = load_points_m(p.mixer.arm_xy_m, faults), faults.load_kg
         if p.pitch_mode:
             th = p.truth.euler_rad[1]
             load0 = -dyn.GRAVITY_M_S2 * sum(x * m for (x, _), m in zip(arms, loads))

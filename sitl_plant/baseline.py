@@ -11,6 +11,10 @@
 In attitude mode the attitude error is taken per Euler axis (small-angle), the rate set point as
 body rates. In pitch mode only the pitch axis is computed; roll and yaw outputs are 0.
 
+``kind = "pd"`` is the same cascade with K_i = 0: the integrator stays at 0 (``rate_i_nm_rad``
+and ``integrator_limit_nm`` are not read). ``kind = "geometric"`` is the SO(3) controller of
+sitl_plant/baseline_geometric.py; :func:`make_baseline` builds the one a vehicle names.
+
 | symbol    | name here            | meaning                                   | unit        |
 |-----------|----------------------|-------------------------------------------|-------------|
 | K_att     | attitude_p_1_s       | attitude gain                             | 1/s         |
@@ -27,13 +31,39 @@ from __future__ import annotations
 
 import math
 
-from mavaug.config import BaselineConfig
+from mavaug.config import BaselineConfig, VehicleConfig
 
 _TWO_PI = 2.0 * math.pi
 
 
+def make_baseline(vehicle: VehicleConfig, dt_s: float, axes=(0, 1, 2)):
+    """The baseline ``vehicle.baseline.kind`` names, for ``vehicle``.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        Its ``baseline`` (gains, kind), ``torque_limit_nm`` (output clamp, N m) and, for the
+        geometric baseline, ``inertia_kg_m2`` (J, kg m^2).
+    dt_s : float
+        Control period, s.
+    axes : sequence of int
+        The axes the cascade computes (pitch mode: ``(1,)``); the geometric baseline is 3-DOF.
+
+    Returns
+    -------
+    Baseline or GeometricBaseline
+        An object with ``step(euler_rad, omega_rad_s, ref_euler_rad) -> u_b_nm`` and ``reset()``.
+    """
+    cfg = vehicle.baseline
+    if cfg.kind == "geometric":
+        from sitl_plant.baseline_geometric import GeometricBaseline
+        return GeometricBaseline(cfg, vehicle.inertia_kg_m2, vehicle.torque_limit_nm, dt_s)
+    return Baseline(cfg, vehicle.torque_limit_nm, dt_s, axes=axes)
+
+
 class Baseline:
-    """Attitude P -> rate PID with D on measurement and anti-windup.
+    """Attitude P -> rate PID with D on measurement and anti-windup (``cfg.kind`` "pid"), or
+    rate P + D with no integrator (``cfg.kind`` "pd").
 
     Parameters
     ----------
@@ -54,7 +84,8 @@ class Baseline:
         self.k_att = list(cfg.attitude_p_1_s)
         self.rate_max = list(cfg.rate_limit_rad_s)
         self.kp = list(cfg.rate_p_nm_s_rad)
-        self.ki_dt = [k * dt_s for k in cfg.rate_i_nm_rad]
+        # pd: K_i = 0, so the integrator never leaves 0 (the same step, bit for bit)
+        self.ki_dt = [0.0, 0.0, 0.0] if cfg.kind == "pd" else [k * dt_s for k in cfg.rate_i_nm_rad]
         self.kd_dt = [k / dt_s for k in cfg.rate_d_nm_s2_rad]
         self.i_max = list(cfg.integrator_limit_nm)
         self.u_max = list(torque_limit_nm)

@@ -1,16 +1,20 @@
 """Faults: per-motor throttle offset d (Eq. 39), ArduPilot SIM_ENGINE_FAIL / SIM_ENGINE_MUL, point
-loads on the arms. A :class:`FaultState` is immutable; the ``with_*`` functions compose new ones,
-and :func:`apply_event` maps a scenario event onto a state. :func:`pitch_load_inertia_kg_m2`,
-:func:`loaded_body` and :func:`thrust_moment_shift_nm` say what loads do to the rigid body: the
-inertia they add (about the test-bed's pivot, or about the shifted centre of mass in 3-DOF), and
-the shift c of the centre of mass (sitl_plant/dynamics.py gives the equations).
+loads on the arms (at the tip, or at a fraction of the arm: :func:`load_points_m`). A
+:class:`FaultState` is immutable; the ``with_*`` functions compose new ones, and
+:func:`apply_event` maps a scenario event onto a state; :func:`resolved_event` first turns a
+thrust loss given as a share of hover thrust into the d that gives it.
+:func:`pitch_load_inertia_kg_m2`, :func:`loaded_body` and :func:`thrust_moment_shift_nm` say
+what loads do to the rigid body: the inertia they add (about the test-bed's pivot, or about the
+shifted centre of mass in 3-DOF), and the shift c of the centre of mass (sitl_plant/dynamics.py
+gives the equations).
 
 | name              | meaning                                                   | unit |
 |-------------------|-----------------------------------------------------------|------|
 | d_pct             | throttle offset per motor (motor i at index i-1)          | %    |
 | engine_fail_mask  | SIM_ENGINE_FAIL: bit i-1 selects motor i                  | -    |
 | engine_mul        | SIM_ENGINE_MUL: throttle multiplier of the masked motors  | -    |
-| load_kg           | point mass at the tip of each arm (arm i at index i-1)    | kg   |
+| load_kg           | point mass on each arm (arm i at index i-1)               | kg   |
+| load_arm_fraction | where each load sits: a fraction of its arm from the centre | -  |
 | arm_xy_m          | arm tip positions (x forward, y right), body frame        | m    |
 | com_xy_m          | c: centre of mass of vehicle and loads                    | m    |
 | J                 | inertia about c, loads included, row-major 3x3            | kg m^2 |
@@ -24,6 +28,7 @@ from dataclasses import dataclass
 
 from mavaug.config import EventConfig
 from sitl_plant.dynamics import inverse3
+from sitl_plant.motors import MotorParams
 
 
 @dataclass(frozen=True)
@@ -34,12 +39,32 @@ class FaultState:
     engine_fail_mask: int = 0
     engine_mul: float = 1.0
     load_kg: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    load_arm_fraction: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
 
 
 def no_faults(n_motors: int = 4) -> FaultState:
     """The fault-free state of an ``n_motors`` vehicle."""
     z = (0.0,) * n_motors
-    return FaultState(d_pct=z, engine_fail_mask=0, engine_mul=1.0, load_kg=z)
+    return FaultState(d_pct=z, engine_fail_mask=0, engine_mul=1.0, load_kg=z,
+                      load_arm_fraction=(1.0,) * n_motors)
+
+
+def load_points_m(arm_xy_m, state: FaultState) -> list[tuple[float, float]]:
+    """Where the loads of ``state`` sit: arm tip i scaled by its ``load_arm_fraction``, m.
+
+    Parameters
+    ----------
+    arm_xy_m : sequence of (float, float)
+        Arm tip positions (x forward, y right), body frame, m.
+    state : FaultState
+        Its ``load_arm_fraction`` (1 = the tip: the tip itself, bit for bit).
+
+    Returns
+    -------
+    list of (float, float)
+        ``(f_i x_i, f_i y_i)`` per arm, m.
+    """
+    return [(x * f, y * f) for (x, y), f in zip(arm_xy_m, state.load_arm_fraction)]
 
 
 def _index(n: int, one_based: int, what: str) -> int:
@@ -68,14 +93,64 @@ def with_engine_fail(state: FaultState, mask: int, mul: float) -> FaultState:
     return dataclasses.replace(state, engine_fail_mask=int(mask), engine_mul=float(mul))
 
 
-def with_load(state: FaultState, arm: int, mass_kg: float) -> FaultState:
-    """``state`` with a point mass of ``mass_kg`` (>= 0) at the tip of ``arm`` (1-based)."""
+def with_load(state: FaultState, arm: int, mass_kg: float,
+              arm_fraction: float = 1.0) -> FaultState:
+    """``state`` with a point mass of ``mass_kg`` (>= 0) on ``arm`` (1-based), at
+    ``arm_fraction`` (in [0, 1]) of the arm from the centre (1 = the tip)."""
     i = _index(len(state.load_kg), arm, "arm")
     if not (math.isfinite(mass_kg) and mass_kg >= 0.0):
         raise ValueError(f"load mass {mass_kg!r} out of range: allowed a finite number >= 0")
+    if not (math.isfinite(arm_fraction) and 0.0 <= arm_fraction <= 1.0):
+        raise ValueError(f"arm fraction {arm_fraction!r} out of range: allowed [0, 1]")
     m = list(state.load_kg)
     m[i] = float(mass_kg)
-    return dataclasses.replace(state, load_kg=tuple(m))
+    f = list(state.load_arm_fraction)
+    f[i] = float(arm_fraction)
+    return dataclasses.replace(state, load_kg=tuple(m), load_arm_fraction=tuple(f))
+
+
+def d_for_thrust_loss_pct(thrust_loss_pct: float, motor: MotorParams) -> float:
+    """The throttle offset d that takes ``thrust_loss_pct`` % of a motor's thrust at hover.
+
+    With Omega = m (T + d) + q (Eq. 39) and F = k_T Omega^2, a loss p at hover speed Omega_0
+    needs Omega_0 + m d = sqrt(1 - p / 100) Omega_0:
+
+        d = (sqrt(1 - p / 100) - 1) Omega_0 / m
+
+    Exact at hover while T_hover + d stays within the throttle limits (below T_min the motor
+    loses more); at other operating points the loss differs (Eq. 43).
+
+    Parameters
+    ----------
+    thrust_loss_pct : float
+        p, in [0, 100], %.
+    motor : MotorParams
+        Its ``hover_speed_rad_s`` (Omega_0) and ``slope_rad_s_pct`` (m).
+
+    Returns
+    -------
+    float
+        d, % (<= 0).
+    """
+    if not (math.isfinite(thrust_loss_pct) and 0.0 <= thrust_loss_pct <= 100.0):
+        raise ValueError(f"thrust loss {thrust_loss_pct!r} % out of range: allowed [0, 100]")
+    ratio = math.sqrt(1.0 - thrust_loss_pct / 100.0)
+    return max(-100.0, (ratio - 1.0) * motor.hover_speed_rad_s / motor.slope_rad_s_pct)
+
+
+def resolved_event(event: EventConfig, motor: MotorParams) -> EventConfig:
+    """``event`` with a thrust loss given as ``thrust_loss_pct`` turned into its ``d_pct``
+    (:func:`d_for_thrust_loss_pct`; ``thrust_loss_pct`` then 0); any other event as it is."""
+    if event.kind != "thrust_loss" or event.thrust_loss_pct == 0.0:
+        return event
+    return dataclasses.replace(event, d_pct=d_for_thrust_loss_pct(event.thrust_loss_pct, motor),
+                               thrust_loss_pct=0.0)
+
+
+def resolved_events(scenario, motor: MotorParams) -> list[EventConfig]:
+    """The events of ``scenario`` (a ScenarioConfig, or None: no events), each through
+    :func:`resolved_event`: what a plant's timeline fires."""
+    return [resolved_event(e, motor) for e in (scenario.events if scenario else ())]
 
 
 def apply_event(state: FaultState, event: EventConfig) -> FaultState:
@@ -86,8 +161,9 @@ def apply_event(state: FaultState, event: EventConfig) -> FaultState:
     state : FaultState
         Faults before the event.
     event : EventConfig
-        ``thrust_loss`` (sets d of ``motor`` to ``d_pct``), ``load`` (sets the load of ``arm`` to
-        ``mass_kg``) or ``clear`` (removes every fault).
+        ``thrust_loss`` (sets d of ``motor`` to ``d_pct``; one given as ``thrust_loss_pct``
+        must go through :func:`resolved_event` first), ``load`` (sets the load of ``arm`` to
+        ``mass_kg`` at ``arm_fraction`` of the arm) or ``clear`` (removes every fault).
 
     Returns
     -------
@@ -95,9 +171,13 @@ def apply_event(state: FaultState, event: EventConfig) -> FaultState:
         Faults after the event.
     """
     if event.kind == "thrust_loss":
+        if event.thrust_loss_pct != 0.0:
+            raise ValueError(f"thrust loss of {event.thrust_loss_pct!r} % of hover thrust: "
+                             "needs the motor's throttle map; allowed: resolved_event(event, "
+                             "motor) first")
         return with_motor_d(state, event.motor, event.d_pct)
     if event.kind == "load":
-        return with_load(state, event.arm, event.mass_kg)
+        return with_load(state, event.arm, event.mass_kg, event.arm_fraction)
     if event.kind == "clear":
         return no_faults(len(state.d_pct))
     raise ValueError(f"unknown event kind {event.kind!r}; allowed: thrust_loss, load, clear")

@@ -33,9 +33,9 @@ import numpy as np
 
 from mavaug.config import ScenarioConfig, VehicleConfig
 from sitl_plant import dynamics as dyn
-from sitl_plant.baseline import Baseline
-from sitl_plant.faults import FaultState, apply_event, loaded_rigid_body, no_faults, \
-    thrust_moment_shift_nm, with_engine_fail, with_load, with_motor_d
+from sitl_plant.baseline import make_baseline
+from sitl_plant.faults import FaultState, apply_event, load_points_m, loaded_rigid_body, \
+    no_faults, resolved_events, thrust_moment_shift_nm, with_engine_fail, with_load, with_motor_d
 from sitl_plant.mixer import Mixer
 from sitl_plant.motors import MotorBank, motor_params
 from sitl_plant.scenario import EventTimeline, Reference
@@ -110,10 +110,10 @@ class Plant:
         self.motors = MotorBank(self.motor, self.physics_dt_s, self.n_motors)
         self.thrust_total_n = vehicle.mass_kg * dyn.GRAVITY_M_S2
         self.torque_limit_nm = tuple(vehicle.torque_limit_nm)
-        self.baseline = Baseline(vehicle.baseline, vehicle.torque_limit_nm, self.dt_s,
-                                 axes=(1,) if self.pitch_mode else (0, 1, 2))
+        self.baseline = make_baseline(vehicle, self.dt_s,
+                                      axes=(1,) if self.pitch_mode else (0, 1, 2))
         self.reference = Reference(scenario.reference if scenario else None)
-        self.timeline = EventTimeline(scenario.events if scenario else (), self.physics_dt_s)
+        self.timeline = EventTimeline(resolved_events(scenario, self.motor), self.physics_dt_s)
         #: (time_s, event) of every event applied so far
         self.fired_events: list[tuple[float, object]] = []
 
@@ -212,9 +212,9 @@ class Plant:
         self._faults = with_engine_fail(self._faults, mask, mul)
         self._apply_faults()
 
-    def set_load(self, arm: int, mass_kg: float) -> None:
-        """A point mass ``mass_kg`` at the tip of ``arm`` (1-based)."""
-        self._faults = with_load(self._faults, arm, mass_kg)
+    def set_load(self, arm: int, mass_kg: float, arm_fraction: float = 1.0) -> None:
+        """A point mass ``mass_kg`` on ``arm`` (1-based), at ``arm_fraction`` of it (1 = tip)."""
+        self._faults = with_load(self._faults, arm, mass_kg, arm_fraction)
         self._apply_faults()
 
     def clear_faults(self) -> None:
@@ -226,12 +226,13 @@ class Plant:
         f = self._faults
         self.motors.set_faults(f.d_pct, f.engine_fail_mask, f.engine_mul)
         g = dyn.GRAVITY_M_S2
-        self._load_pitch_nm = -g * sum(x * m for (x, _), m in zip(self.mixer.arm_xy_m, f.load_kg))
+        at = load_points_m(self.mixer.arm_xy_m, f)   # the arm tips, bit for bit, at fraction 1
+        self._load_pitch_nm = -g * sum(x * m for (x, _), m in zip(at, f.load_kg))
         m_total = self.vehicle.mass_kg + sum(f.load_kg)
         self._pendulum_nm = m_total * g * self.vehicle.com_offset_m
         # test-bed: I_yy about the pivot; 3-DOF: c, J about c and J^-1 (None when unloaded)
         self._iyy, self._com_xy, self._j, self._j_inv = loaded_rigid_body(
-            self.vehicle, self.mixer.arm_xy_m, f.load_kg)
+            self.vehicle, at, f.load_kg)
 
     def _resize_fifo(self) -> None:
         n = int(round((self.vehicle.input_delay_s + self._extra_delay_s) / self.physics_dt_s))

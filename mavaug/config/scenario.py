@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mavaug.config.loader import ConfigError, _build, _f, _only, _read_toml, resolve
+from mavaug.config.loader import ConfigError, _build, _f, _k, _only, _read_toml, resolve
 from mavaug.config.vehicle import VehicleConfig, load_vehicle
 
 #: events a scenario may hold at most (the paper's scenarios hold one or two); more would only
@@ -34,7 +34,13 @@ class ReferenceConfig:
 class EventConfig:
     """A timed fault: thrust loss d on a motor, a load on an arm, an extra input delay
     (``delay_s``, s, on the torque command from ``t_s`` on, as ``mavaug.engine.run``'s
-    ``extra_delay_s`` at ``extra_delay_onset_s``), or clear (the thrust losses and loads)."""
+    ``extra_delay_s`` at ``extra_delay_onset_s``), or clear (the thrust losses and loads).
+
+    A thrust loss is given either as the throttle offset ``d_pct`` (Eq. 39) or as
+    ``thrust_loss_pct``, the share of the motor's hover thrust it loses: the plant then sets
+    d = (sqrt(1 - thrust_loss_pct / 100) - 1) Omega_0 / m from its throttle map
+    (sitl_plant/faults.py ``resolved_event``), exact at hover. A load sits at ``arm_fraction``
+    of the arm from the centre (1 = the tip)."""
 
     t_s: float = _f(0.0, lo=0.0)
     kind: str = _f("thrust_loss", choices=("thrust_loss", "load", "delay", "clear"))
@@ -43,6 +49,23 @@ class EventConfig:
     arm: int = _f(1, lo=1, hi=8)
     mass_kg: float = _f(0.0, lo=0.0, hi=10.0)
     delay_s: float = _f(0.0, lo=0.0, hi=1.0)
+    #: load: where the mass sits on its arm, a fraction of the arm length from the centre
+    arm_fraction: float = _f(1.0, lo=0.0, hi=1.0)
+    #: thrust_loss: the motor's thrust loss at hover, % of its hover thrust (0 = use d_pct)
+    thrust_loss_pct: float = _f(0.0, lo=0.0, hi=100.0)
+
+    def validate(self, file, prefix):
+        if self.thrust_loss_pct != 0.0:
+            if self.kind != "thrust_loss":
+                raise ConfigError(file, _k(prefix, "thrust_loss_pct"), self.thrust_loss_pct,
+                                  f"only a thrust_loss event takes it (kind is {self.kind!r})")
+            if self.d_pct != 0.0:
+                raise ConfigError(file, _k(prefix, "d_pct"), self.d_pct,
+                                  "give d_pct or thrust_loss_pct, not both: allowed d_pct = 0 "
+                                  "with thrust_loss_pct > 0")
+        if self.arm_fraction != 1.0 and self.kind != "load":
+            raise ConfigError(file, _k(prefix, "arm_fraction"), self.arm_fraction,
+                              f"only a load event takes it (kind is {self.kind!r})")
 
 
 @dataclass(frozen=True)

@@ -44,9 +44,23 @@ class MotorConfig:
                               f"must be above throttle_min_pct = {self.throttle_min_pct}")
 
 
+#: the baseline structures (sitl_plant/baseline.py, sitl_plant/baseline_geometric.py)
+BASELINE_KINDS = ("pid", "pd", "geometric")
+
+
 @dataclass(frozen=True)
 class BaselineConfig:
-    """Onboard baseline: attitude P -> rate PID (D on measurement, anti-windup)."""
+    """Onboard baseline, by ``kind``:
+
+    - ``"pid"`` (the default): attitude P -> rate PID (D on measurement, anti-windup);
+    - ``"pd"``: attitude P -> rate P + D, no integrator (``rate_i_nm_rad`` and
+      ``integrator_limit_nm`` are not used);
+    - ``"geometric"``: the SO(3) attitude controller ``tau = -k_R e_R - k_Omega Omega +
+      Omega x J Omega`` with the vehicle's inertia J (``geometric_kr_nm_rad``,
+      ``geometric_komega_nm_s_rad``; the cascade's keys are not used); 3-DOF only.
+
+    sitl_plant/baseline_rules.py gives every kind's gains from the vehicle (docs/VEHICLES.md).
+    """
 
     attitude_p_1_s: Vec3 = _f((3.0, 3.0, 2.0), lo=0.0)
     rate_p_nm_s_rad: Vec3 = _f((0.5, 0.5, 0.3), lo=0.0)
@@ -57,6 +71,13 @@ class BaselineConfig:
     #: anti-windup: clamp on the integrator contribution, N m
     integrator_limit_nm: Vec3 = _f((1.0, 1.0, 0.3), lo=0.0)
     rate_limit_rad_s: Vec3 = _f((4.0, 4.0, 2.0), lo=0.0, lo_open=True)
+    #: the structure: "pid", "pd" or "geometric" (see the class docstring)
+    kind: str = _f("pid", choices=BASELINE_KINDS)
+    #: geometric: attitude gain k_R on e_R, N m/rad (the default: the default cascade's
+    #: rate_p * attitude_p, the same rigid-body poles)
+    geometric_kr_nm_rad: Vec3 = _f((1.5, 1.5, 0.6), lo=0.0)
+    #: geometric: rate gain k_Omega on e_Omega = Omega, N m s/rad (default: the cascade's rate_p)
+    geometric_komega_nm_s_rad: Vec3 = _f((0.5, 0.5, 0.3), lo=0.0)
 
 
 @dataclass(frozen=True)
@@ -102,6 +123,10 @@ class VehicleConfig:
         return int(round(self.physics_rate_hz / self.control_rate_hz))
 
     def validate(self, file, prefix):
+        if self.baseline.kind == "geometric" and self.mode != "attitude":
+            raise ConfigError(file, _k(prefix, "baseline.kind"), self.baseline.kind,
+                              f"the geometric baseline needs mode = 'attitude' (mode is "
+                              f"{self.mode!r}); allowed in pitch mode: 'pid', 'pd'")
         ratio = self.physics_rate_hz / self.control_rate_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ConfigError(file, _k(prefix, "physics_rate_hz"), self.physics_rate_hz,
