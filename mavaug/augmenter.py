@@ -6,7 +6,7 @@ What it guarantees, whatever the law or the input does:
   a sample whose time does not advance is ignored (counted).
 - non-finite guard: a sample with NaN/inf in omega or u_b never reaches the law; it counts as a
   missing sample.
-- u_a limit: |u_a| <= min(u_a_limit_nm, torque limit) per axis, and u_a is always finite.
+- u_a limit: |u_a| <= u_a_limit_frac * torque limit per axis, and u_a is always finite.
 - bumpless switching: engage/disengage move a gain between 0 and 1 over ``ramp_s``; while a
   transition lasts (ramp, stale fade, fault fade) the output also moves at most
   ``rate_limit_frac_per_s`` * torque limit per second (5/s = 1 % per step at 500 Hz), and at
@@ -81,8 +81,8 @@ class Augmenter:
         self._cfg = law_file.augmenter
         self._law = make_law(law_file.law, vehicle)
         self.torque_limit_nm = tuple(vehicle.torque_limit_nm)
-        self.limit_nm = tuple(min(a, b) for a, b in zip(self._cfg.u_a_limit_nm,
-                                                        vehicle.torque_limit_nm))
+        self.limit_nm = tuple(f * t for f, t in zip(self._cfg.u_a_limit_frac,
+                                                    vehicle.torque_limit_nm))
         self.rate_nm_s = tuple(self._cfg.rate_limit_frac_per_s * t for t in self.torque_limit_nm)
         self.nominal_dt_s = vehicle.control_dt_s
         self.engaged = engaged

@@ -43,6 +43,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
+from mavaug.laws.l1 import l1_params
+from mavaug.laws.settings import nominal_model
+
 #: order of the Pade approximant of the delay
 PADE = 6
 
@@ -81,15 +84,23 @@ class Loop:
     tf_s: float
 
 
+def l1_params_of(law, vehicle):
+    """The law's :class:`mavaug.laws.L1Params` (SI units per axis): ``law`` itself when it is
+    one, else derived from the law's settings for ``vehicle`` (:func:`mavaug.laws.l1_params`,
+    the same conversion the flying law makes)."""
+    from mavaug.laws import L1Params, l1_params
+
+    return law if isinstance(law, L1Params) else l1_params(law, vehicle)
+
+
 def loop_for(law, vehicle, axis: int = 1) -> Loop:
-    """The :class:`Loop` of ``axis`` from a LawConfig (nominal model, actuator model) and the
-    VehicleConfig (baseline gains, control rate); the law's nominal model as in
-    :func:`mavaug.laws.l1.l1_params`."""
-    inertia = law.inertia_kg_m2 or vehicle.inertia_kg_m2
-    damping = law.damping_nm_s_rad or vehicle.damping_nm_s_rad
+    """The :class:`Loop` of ``axis`` from the law (its settings, or its L1Params: the nominal
+    model K0, A0 and the actuator model it flies with) and the VehicleConfig (baseline gains,
+    control rate)."""
+    p = l1_params_of(law, vehicle)
     b = vehicle.baseline
-    return Loop(k0=1.0 / inertia[axis], a0=damping[axis], lag_s=law.actuator_lag_s,
-                delay_s=law.actuator_delay_s + 0.5 / vehicle.control_rate_hz,
+    return Loop(k0=p.k0[axis], a0=p.a0[axis], lag_s=p.actuator_lag_s,
+                delay_s=p.actuator_delay_s + 0.5 / vehicle.control_rate_hz,
                 kp=b.rate_p_nm_s_rad[axis], ki=b.rate_i_nm_rad[axis], katt=b.attitude_p_1_s[axis],
                 kd=b.rate_d_nm_s2_rad[axis], tf_s=b.d_filter_s)
 
@@ -102,6 +113,11 @@ def _tfs(lp: Loop, k_1_s: float, lam: float, actuator: bool):
     rn = np.polyadd(np.polymul(_mul([lp.kp, lp.ki], [1.0, lp.katt]), [lp.tf_s, 1.0]),
                     _mul([lp.kd, 0.0, 0.0, 0.0]))
     rd = _mul([1.0, 0.0, 0.0], [lp.tf_s, 1.0])
+    # without a rate integrator (ki = 0), or without an attitude loop (katt = 0), R_PID has one
+    # integrator (or none): the s^2 written above shares a factor s with the numerator. Left in,
+    # it is a pole at 0 in H, G2, G3 and Eq. 28 that no loop can move (||.||_L1 = inf, a pole
+    # at exactly 0); cancelled, the loop is R_PID's true one.
+    rn, rd = cancel_origin(rn, rd)
     r_n, r_d = np.polymul(gn, rn), np.polymul(gd, rd)
     kl = k_1_s * lam
     if actuator:    # M = 1 - G kl / (s + kl) = ((s + kl) gd - kl gn) / ((s + kl) gd)
@@ -110,6 +126,16 @@ def _tfs(lp: Loop, k_1_s: float, lam: float, actuator: bool):
     else:           # M = s / (s + kl)
         mn, md = np.array([1.0, 0.0]), np.array([1.0, kl])
     return r_n, r_d, mn, md
+
+
+def cancel_origin(num, den) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) with their common factors s removed (the zero trailing coefficients both
+    share: poles at the origin cancelled by zeros there), highest power first."""
+    num, den = _strip(num), _strip(den)
+    n = 0
+    while n < min(num.size, den.size) - 1 and num[-1 - n] == 0.0 and den[-1 - n] == 0.0:
+        n += 1
+    return (num[:num.size - n], den[:den.size - n]) if n else (num, den)
 
 
 def _strip(p):
@@ -131,7 +157,9 @@ def g2_g3(lp: Loop, k_1_s: float, lam: float = 1.0, actuator: bool = False):
 
 def l1_norm(num, den) -> float:
     """||num / den||_L1 = integral of |h(t)| dt (inf for an unstable or improper system)."""
-    num, den = _strip(num), _strip(den)
+    num, den = cancel_origin(num, den)
+    if not np.any(num):          # the zero system (whatever its denominator)
+        return 0.0
     if num.size > den.size:
         return math.inf
     if den.size == 1:            # a static gain (tf2ss would give it a pole at 0)
@@ -207,16 +235,22 @@ def small_gain(lp: Loop, k_1_s: float, a1_max: float, a2_max: float, lam: float 
 
 
 def certify(law, vehicle, k_1_s: float | None = None, axis: int = 1) -> Certificate:
-    """Both checks for a LawConfig ``law`` (its K unless ``k_1_s``) on ``vehicle``'s baseline."""
-    lp = loop_for(law, vehicle, axis)
-    k = law.k_filter_1_s if k_1_s is None else k_1_s
-    b = law.bounds
-    a1 = max(abs(x) for x in b.alpha1_nm_s_rad)
-    a2 = max(abs(x) for x in b.alpha2)
-    lam_lo, lam_hi = b.lam
+    """Both checks for the L1 law ``law`` (its settings, or its L1Params) on ``vehicle``'s
+    baseline, on ``axis``: K is the law's unless ``k_1_s``; the bounds of alpha1 (N m s/rad),
+    alpha2 and lambda are the law's on that axis, in SI units (as the law flies them)."""
+    from mavaug.laws import ESTIMATES
+
+    p = l1_params_of(law, vehicle)
+    lp = loop_for(p, vehicle, axis)
+    k = p.k_filter_1_s if k_1_s is None else k_1_s
+    j1, j2, jl = (ESTIMATES.index(n) for n in ("alpha1", "alpha2", "lam"))
+    b1 = (p.lo[j1][axis], p.hi[j1][axis])
+    b2 = (p.lo[j2][axis], p.hi[j2][axis])
+    lam_lo, lam_hi = p.lo[jl][axis], p.hi[jl][axis]
+    a1 = max(abs(x) for x in b1)
+    a2 = max(abs(x) for x in b2)
     worst, corner = -math.inf, ()
-    for c1, c2, cl in itertools.product(b.alpha1_nm_s_rad, b.alpha2,
-                                        sorted({lam_lo, 1.0, lam_hi})):
+    for c1, c2, cl in itertools.product(b1, b2, sorted({lam_lo, 1.0, lam_hi})):
         m = eq28_max_real(lp, k, c1, c2, cl, actuator=True)
         if m > worst:
             worst, corner = m, (c1, c2, cl)

@@ -132,23 +132,24 @@ def _ticks(n: int, dt_ctl: float, aug, law) -> np.ndarray:
 
 
 def _law_arrays(law, kind):
+    """The law's parameters for the compiled core: LP (6, 5, 3) per estimate j and axis i
+    (rows hi, centre, inner radius^2, lo, init, Gamma) and LA (18,) (kernel_laws.py)."""
     if law is None:
-        return np.zeros((5, 5, 3)), np.zeros(18)
+        return np.zeros((6, 5, 3)), np.zeros(18)
+    p = law.p
+    LP = np.zeros((6, 5, 3))
     if kind == "obs":
-        p = law.p
-        LP = np.zeros((5, 5, 3))
         for j in range(4):
-            LP[0, j], LP[3, j], LP[4, j] = p.hi[j], p.lo[j], p.init[j]
-        LA = np.array([p.l_gain_1_s, p.eps, 0.0, 0.0, *p.gamma, 0.0, *p.k0, *law._pb,
+            LP[0, j], LP[3, j], LP[4, j], LP[5, j] = p.hi[j], p.lo[j], p.init[j], p.gamma[j]
+        LA = np.array([p.l_gain_1_s, p.eps, 0.0, 0.0, *(0.0,) * 5, *p.k0, *law._pb,
                        *p.u_limit_nm])
         return LP, LA
-    p, ax = law.p, law._axis
-    LP = np.zeros((5, 5, 3))
+    ax = law._axis
     for i in range(3):
         for j in range(5):
             LP[0, j, i], LP[1, j, i], LP[2, j, i] = ax[i][6][j], ax[i][3][j], ax[i][4][j]
-            LP[3, j, i], LP[4, j, i] = ax[i][5][j], p.init[j][i]
-    LA = np.array([p.l_gain_1_s, p.eps, p.k_filter_1_s, 1.0 if p.direct else 0.0, *p.gamma,
+            LP[3, j, i], LP[4, j, i], LP[5, j, i] = ax[i][5][j], p.init[j][i], p.gamma[j][i]
+    LA = np.array([p.l_gain_1_s, p.eps, p.k_filter_1_s, 1.0 if p.direct else 0.0, *(0.0,) * 5,
                    *(a[0] for a in ax), *(a[1] for a in ax), *(a[2] for a in ax)])
     return LP, LA
 

@@ -53,8 +53,8 @@ def _clamp(v, m):
 @njit(cache=True)
 def _law_step(k, w, ub, ua_prev, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev, gb, ga,
               fprev, ee, hist, head, xa, out):
-    """L1Law.step into ``out``. LP (5, 5, 3): hi, centre, inner radius^2, lo, init per
-    estimate j and axis i; LA: L, eps, K, direct, Gamma_1..5, K0 x3, P B x3, u_a clamp x3."""
+    """L1Law.step into ``out``. LP (6, 5, 3): hi, centre, inner radius^2, lo, init, Gamma per
+    estimate j and axis i; LA: L, eps, K, direct, 5 unused, K0 x3, P B x3, u_a clamp x3."""
     L, eps, kf, direct = LA[0], LA[1], LA[2], LA[3]
     f = np.empty(3)
     f[0], f[1], f[2] = w[1] * w[2], w[0] * w[2], w[0] * w[1]
@@ -108,13 +108,13 @@ def _law_step(k, w, ub, ua_prev, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev
         ei = whi - wi
         ee[i] = ei
         g = -ei * pb
-        ys[0] = LA[4] * wi * g
-        ys[1] = LA[5] * gbi * g
-        ys[2] = LA[6] * fi * g
-        ys[3] = LA[7] * ga[i] * g
-        ys[4] = LA[8] * g
+        ys[0] = LP[5, 0, i] * wi * g
+        ys[1] = LP[5, 1, i] * gbi * g
+        ys[2] = LP[5, 2, i] * fi * g
+        ys[3] = LP[5, 3, i] * ga[i] * g
+        ys[4] = LP[5, 4, i] * g
         for j in range(5):
-            if j == 2 and LA[6] == 0.0:
+            if j == 2 and LP[5, 2, i] == 0.0:
                 continue
             x = theta[j, i]
             y = ys[j]
@@ -146,8 +146,8 @@ def _law_step(k, w, ub, ua_prev, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev
 def _obs_step(k, w, ub, ua_app, dt, tick, LP, LA, theta, wh, ucmd, wprev, ubprev, gb, gh,
               ee, hist, head, xa, out):
     """MracObserverLaw.step (mavaug/laws/mrac_observer.py) into ``out``: LP rows 0 hi, 3 lo,
-    4 init for the gains j = 0..3 (theta_omega, theta_ub, theta_f, theta_sigma); LA as for
-    :func:`_law_step`, Gamma of the four gains in LA[4..7]."""
+    4 init, 5 Gamma for the gains j = 0..3 (theta_omega, theta_ub, theta_f, theta_sigma) and
+    axis i; LA as for :func:`_law_step`."""
     L, eps = LA[0], LA[1]
     f = np.empty(3)
     f[0], f[1], f[2] = w[1] * w[2], w[0] * w[2], w[0] * w[1]
@@ -193,13 +193,15 @@ def _obs_step(k, w, ub, ua_app, dt, tick, LP, LA, theta, wh, ucmd, wprev, ubprev
         ei = whi - wi
         ee[i] = ei
         g = -ei * pb
-        theta[0, i] = _proj_step(theta[0, i], LA[4] * wi * g, dt, LP[3, 0, i], LP[0, 0, i], eps)
-        theta[1, i] = _proj_step(theta[1, i], LA[5] * gb[i] * g, dt, LP[3, 1, i], LP[0, 1, i],
+        theta[0, i] = _proj_step(theta[0, i], LP[5, 0, i] * wi * g, dt, LP[3, 0, i],
+                                 LP[0, 0, i], eps)
+        theta[1, i] = _proj_step(theta[1, i], LP[5, 1, i] * gb[i] * g, dt, LP[3, 1, i],
+                                 LP[0, 1, i], eps)
+        if LP[5, 2, i] != 0.0:
+            theta[2, i] = _proj_step(theta[2, i], LP[5, 2, i] * fi * g, dt, LP[3, 2, i],
+                                     LP[0, 2, i], eps)
+        theta[3, i] = _proj_step(theta[3, i], LP[5, 3, i] * g, dt, LP[3, 3, i], LP[0, 3, i],
                                  eps)
-        if LA[6] != 0.0:
-            theta[2, i] = _proj_step(theta[2, i], LA[6] * fi * g, dt, LP[3, 2, i], LP[0, 2, i],
-                                     eps)
-        theta[3, i] = _proj_step(theta[3, i], LA[7] * g, dt, LP[3, 3, i], LP[0, 3, i], eps)
         u = -(theta[0, i] * wi + theta[1, i] * ub[i] + theta[2, i] * fi + theta[3, i])
         if u != u:
             u = 0.0

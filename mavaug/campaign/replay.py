@@ -50,13 +50,13 @@ def _value(v) -> str:
 
 
 def toml_text(tables: dict, prefix: str = "") -> str:
-    """A nested dict as TOML: scalars and lists first, then sub-tables (empty lists left out:
-    the schemas read an absent key as its default)."""
+    """A nested dict as TOML: scalars and lists first, then sub-tables (empty lists and None
+    left out: the schemas read an absent key as its default)."""
     lines, subs = [], []
     for k, v in tables.items():
         if isinstance(v, dict):
             subs.append((k, v))
-        elif not (isinstance(v, (list, tuple)) and not v):
+        elif v is not None and not (isinstance(v, (list, tuple)) and not v):
             lines.append(f"{k} = {_value(v)}")
     out = "\n".join(lines) + ("\n" if lines else "")
     for k, v in subs:

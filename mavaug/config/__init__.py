@@ -6,7 +6,7 @@ is allowed, so the CLI can print one line instead of a traceback.
 Files
 -----
 - ``configs/vehicle.toml``  -> :class:`VehicleConfig` (plant physics, motors, baseline, sensors)
-- ``configs/l1.toml``, ``configs/mrac.toml`` -> :class:`LawConfig` (+ :class:`AugmenterConfig`)
+- ``configs/l1.toml``, ``configs/mrac.toml`` -> :class:`LawFile`: the law's settings (+ :class:`AugmenterConfig`)
 - ``configs/<scenario>.toml`` -> :class:`ScenarioConfig` (reference, events, vehicle overrides)
 
 Units are in the key names (``_s``, ``_nm``, ``_kg_m2`` ...). Three-element lists are roll, pitch,
@@ -22,8 +22,6 @@ from __future__ import annotations
 
 from mavaug.config.law import (
     AugmenterConfig,
-    BoundsConfig,
-    GammaConfig,
     LawConfig,
     LawFile,
     as_kind,
@@ -49,8 +47,8 @@ from mavaug.config.vehicle import (
 )
 
 __all__ = [
-    "CONFIG_DIR", "AugmenterConfig", "BaselineConfig", "BoundsConfig", "ConfigError",
-    "EventConfig", "GammaConfig", "LawConfig", "LawFile", "MotorConfig", "ReferenceConfig",
+    "CONFIG_DIR", "AugmenterConfig", "BaselineConfig", "ConfigError",
+    "EventConfig", "LawConfig", "LawFile", "MotorConfig", "ReferenceConfig",
     "Scenario", "ScenarioConfig", "SensorConfig", "Vec3", "VehicleConfig", "as_kind", "as_off",
     "config_dir", "law_for", "load_law", "load_scenario", "load_scenario_or_vehicle",
     "load_vehicle", "resolve",

@@ -1,9 +1,13 @@
-"""The law schema (``configs/l1.toml``, ``configs/mrac.toml`` ...): the law and its augmenter.
+"""The law file (``configs/l1.toml``, ``configs/mrac.toml`` ...): the law and its augmenter.
 
-A law file holds a ``[law]`` table (:class:`LawConfig`: the kind, the predictor and filter gains,
-the projection bounds, the nominal actuator model) and an ``[augmenter]`` table
-(:class:`AugmenterConfig`: the safety wrapper's limits). Units are in the key names; three-element
-lists are roll, pitch, yaw.
+A law file holds a ``[law]`` table and an ``[augmenter]`` table. The ``[law]`` table belongs to
+the law it names (``kind``): it is loaded into the settings dataclass the law registered
+(:class:`mavaug.laws.L1Settings`, :class:`mavaug.laws.MracSettings`, or
+:class:`mavaug.laws.LawSettings` for a law without settings of its own), each stated so that
+it fits any vehicle (adaptation bandwidths, bounds as fractions of the nominal inertia and of the
+torque limit: docs/LAWS.md). What is common to every law lives here: the file's layout, the
+``[augmenter]`` table (:class:`AugmenterConfig`: the safety wrapper's limits) and the choice of
+a law file. Units are in the key names; three-element lists are roll, pitch, yaw.
 """
 
 from __future__ import annotations
@@ -17,105 +21,63 @@ from mavaug.config.loader import (
     CONFIG_DIR,
     ConfigError,
     Vec3,
-    _bounds,
     _build,
     _f,
     _k,
+    _only,
     _read_toml,
     resolve,
 )
-from mavaug.laws.registry import DEFAULT_LAW, OFF_LAW
+from mavaug.laws.registry import DEFAULT_LAW, OFF_LAW, settings_class
 from mavaug.laws.registry import names as law_names
+from mavaug.laws.settings import K_MAX_1_S, L_MAX_1_S, LawSettings
+
+__all__ = ["K_MAX_1_S", "L_MAX_1_S", "AugmenterConfig", "LawConfig", "LawFile", "as_kind",
+           "as_off", "law_for", "load_law"]
 
 if typing.TYPE_CHECKING:
     from mavaug.config.scenario import Scenario
 
-# Sane ranges of the law's numbers, far beyond every value in use (configs/l1.toml: Gamma up
-# to 2e5, K = 20, L = -50; l1-experiment.toml: Gamma = 1e5, K = 0.7, L = -125; mrac.toml:
-# L = -150; the K sweep goes to 80), so that a typo of a few orders of magnitude (Gamma = 1e300)
-# is refused at load instead of overflowing the adaptation.
-#: adaptation gains Gamma_1..Gamma_5
-GAMMA_MAX = 1.0e7
-#: |estimate bound| (alpha1 N m s/rad, alpha2, alpha3 kg m^2, lambda, sigma N m)
-BOUND_MAX = 1.0e3
-#: L1 filter gain K, 1/s; |predictor gain L|, 1/s
-K_MAX_1_S = 1.0e4
-L_MAX_1_S = 1.0e4
-#: nominal inertia, kg m^2, and |damping|, N m s/rad, of the predictor
-INERTIA_MAX_KG_M2 = 1.0e3
-DAMPING_MAX_NM_S_RAD = 1.0e3
-#: |u_a| limit per axis, N m (the wire's torque limits are at most 1000 N m)
-UA_LIMIT_MAX_NM = 1.0e3
+#: the settings of any law (a subclass per law with settings of its own)
+LawConfig = LawSettings
+
+#: keys of earlier law files that are gone, and what replaced them
+RENAMED = {
+    "law.gamma": "absolute adaptation gains were replaced by [law.adaptation_rad_s], a "
+                 "bandwidth per estimate in rad/s that fits any vehicle (docs/LAWS.md)",
+    "law.k_filter_1_s@mrac": "the MRAC has no C(s) filter: remove the key",
+    "law.bounds.alpha1_nm_s_rad": "now alpha1_1_s, a multiple of the nominal inertia "
+                                  "(alpha1 / I0, 1/s; docs/LAWS.md)",
+    "law.bounds.alpha3_kg_m2": "now alpha3_frac, a fraction of the nominal inertia about -H0",
+    "law.bounds.sigma_nm": "now sigma_frac, a fraction of the torque limit",
+    "augmenter.u_a_limit_nm": "now u_a_limit_frac, a fraction of the vehicle's torque limit",
+}
+
+#: |u_a| limit per axis as a fraction of the vehicle's torque limit
+UA_LIMIT_MAX_FRAC = 1.0
 
 
-@dataclass(frozen=True)
-class BoundsConfig:
-    """Projection bounds [lo, hi] of each estimate, shared by the three axes."""
-
-    alpha1_nm_s_rad: tuple[float, float] = _f((-0.5, 0.5), lo=-BOUND_MAX, hi=BOUND_MAX)
-    alpha2: tuple[float, float] = _f((-0.5, 0.5), lo=-BOUND_MAX, hi=BOUND_MAX)
-    #: alpha3 bounds are relative to its nominal value -H0 (Eq. 14), kg m^2
-    alpha3_kg_m2: tuple[float, float] = _f((-0.1, 0.1), lo=-BOUND_MAX, hi=BOUND_MAX)
-    #: the lower end must be positive too (checked in validate, with its own message)
-    lam: tuple[float, float] = _f((0.1, 2.0), lo=-BOUND_MAX, hi=BOUND_MAX)
-    sigma_nm: tuple[float, float] = _f((-3.0, 3.0), lo=-BOUND_MAX, hi=BOUND_MAX)
-
-    def validate(self, file, prefix):
-        for f in dataclasses.fields(self):
-            _bounds(file, _k(prefix, f.name), getattr(self, f.name))
-        if self.lam[0] <= 0.0:
-            raise ConfigError(file, _k(prefix, "lam"), list(self.lam),
-                              "lambda must stay positive: lower bound > 0")
-
-
-@dataclass(frozen=True)
-class GammaConfig:
-    """Adaptation gains Gamma_1..Gamma_5 (Eqs. 33-37)."""
-
-    alpha1: float = _f(2000.0, lo=0.0, hi=GAMMA_MAX)
-    alpha2: float = _f(2000.0, lo=0.0, hi=GAMMA_MAX)
-    alpha3: float = _f(0.0, lo=0.0, hi=GAMMA_MAX)
-    lam: float = _f(2000.0, lo=0.0, hi=GAMMA_MAX)
-    sigma: float = _f(20000.0, lo=0.0, hi=GAMMA_MAX)
-
-
-@dataclass(frozen=True)
-class LawConfig:
-    """An adaptive law: kind, predictor gain L, filter gain K, projection, actuator model G(s)."""
-
-    #: the law's name in the law registry (mavaug/laws/registry.py)
-    kind: str = _f(DEFAULT_LAW, choices=law_names)
-    #: L1 filter gain K in C(s) = K F D / (1 + K F D), D = 1/s (Eqs. 19-20, 32), 1/s
-    k_filter_1_s: float = _f(40.0, lo=0.0, lo_open=True, hi=K_MAX_1_S)
-    #: predictor gain L = diag(l), Hurwitz: negative, 1/s (Eq. 29)
-    l_gain_1_s: float = _f(-50.0, lo=-L_MAX_1_S, hi=0.0, hi_open=True)
-    #: projection epsilon (where the projection starts)
-    eps: float = _f(0.9, lo=0.0, lo_open=True, hi=1.0e3)
-    #: nominal actuator model G(s) (Eq. 21): first-order lag, s
-    actuator_lag_s: float = _f(0.015, lo=0.0, hi=1.0)
-    #: nominal actuator model G(s): pure delay, s (the zero-order hold is implicit in the
-    #: discrete step)
-    actuator_delay_s: float = _f(0.002, lo=0.0, hi=0.05)
-    #: nominal inertia I0 and damping A0 used by the predictor; empty = take the vehicle's
-    inertia_kg_m2: tuple[float, ...] = _f((), lo=0.0, lo_open=True, hi=INERTIA_MAX_KG_M2)
-    damping_nm_s_rad: tuple[float, ...] = _f((), lo=-DAMPING_MAX_NM_S_RAD, hi=0.0)
-    gamma: GammaConfig = field(default_factory=GammaConfig)
-    bounds: BoundsConfig = field(default_factory=BoundsConfig)
-
-    def validate(self, file, prefix):
-        for name in ("inertia_kg_m2", "damping_nm_s_rad"):
-            v = getattr(self, name)
-            if len(v) not in (0, 3):
-                raise ConfigError(file, _k(prefix, name), list(v),
-                                  "expected an empty list (use the vehicle's) or 3 numbers")
+def _renamed(file: str, raw: dict) -> None:
+    """One line naming a key of an earlier law-file format and what replaced it."""
+    law = raw.get("law") if isinstance(raw.get("law"), dict) else {}
+    kind = law.get("kind", DEFAULT_LAW)
+    found = {"law." + k: v for k, v in law.items()}
+    found.update({f"law.{k}@{kind}": v for k, v in law.items()})
+    if isinstance(law.get("bounds"), dict):
+        found.update({"law.bounds." + k: v for k, v in law["bounds"].items()})
+    if isinstance(raw.get("augmenter"), dict):
+        found.update({"augmenter." + k: v for k, v in raw["augmenter"].items()})
+    for key, hint in RENAMED.items():
+        if key in found:
+            raise ConfigError(file, key.split("@")[0], found[key], hint)
 
 
 @dataclass(frozen=True)
 class AugmenterConfig:
     """Safety wrapper around a law (mavaug/augmenter.py)."""
 
-    #: |u_a| limit per axis, N m
-    u_a_limit_nm: Vec3 = _f((1.5, 2.0, 0.3), lo=0.0, hi=UA_LIMIT_MAX_NM)
+    #: |u_a| limit per axis, as a fraction of the vehicle's torque limit
+    u_a_limit_frac: Vec3 = _f((1.0, 1.0, 1.0), lo=0.0, hi=UA_LIMIT_MAX_FRAC)
     #: engage/disengage ramp duration, s
     ramp_s: float = _f(0.5, lo=0.0, hi=60.0)
     #: maximum change of u_a per second as a fraction of the vehicle torque limit
@@ -137,14 +99,36 @@ class AugmenterConfig:
 
 @dataclass(frozen=True)
 class LawFile:
-    law: LawConfig = field(default_factory=LawConfig)
+    """A law file: the law's settings (``[law]``) and the augmenter's (``[augmenter]``)."""
+
+    law: LawSettings = field(default_factory=lambda: settings_class(DEFAULT_LAW)())
     augmenter: AugmenterConfig = field(default_factory=AugmenterConfig)
 
 
 def load_law(path: str | Path) -> LawFile:
+    """Load a law file: ``[law]`` into the settings class of its ``kind``, ``[augmenter]``.
+
+    Raises
+    ------
+    ConfigError
+        A key, value or table is not allowed (one line naming the file, the key, the value and
+        what is allowed), or the key belongs to an earlier format (it names the new key).
+    """
     path = resolve(path)
+    file = str(path)
     raw = _read_toml(path)
-    return _build(str(path), "", raw, LawFile)
+    _only(path, raw, "law", "augmenter")
+    _renamed(file, raw)
+    law_raw = raw.get("law", {})
+    if not isinstance(law_raw, dict):
+        raise ConfigError(file, "law", law_raw, "expected a [law] table")
+    kind = law_raw.get("kind", DEFAULT_LAW)
+    known = law_names()
+    if kind not in known:
+        raise ConfigError(file, "law.kind", kind, "one of " + ", ".join(repr(n) for n in known))
+    law = _build(file, "law", law_raw, settings_class(kind))
+    augmenter = _build(file, "augmenter", raw.get("augmenter", {}), AugmenterConfig)
+    return LawFile(law=law, augmenter=augmenter)
 
 
 def law_for(kind: str, scenario: Scenario | None = None) -> LawFile:
@@ -181,8 +165,19 @@ def law_for(kind: str, scenario: Scenario | None = None) -> LawFile:
 
 
 def as_kind(law_file: LawFile, kind: str) -> LawFile:
-    """The same settings with the law ``kind`` (the augmenter keeps its limits)."""
-    return dataclasses.replace(law_file, law=dataclasses.replace(law_file.law, kind=kind))
+    """The same settings with the law ``kind`` (the augmenter keeps its limits).
+
+    When ``kind``'s settings class does not hold the file's settings, the settings the two have
+    in common (the nominal model's overrides, L, eps ...) carry over and the rest take their
+    defaults.
+    """
+    cls = settings_class(kind)
+    law = law_file.law
+    if isinstance(law, cls):
+        return dataclasses.replace(law_file, law=dataclasses.replace(law, kind=kind))
+    common = {f.name: getattr(law, f.name) for f in dataclasses.fields(cls)
+              if f.init and hasattr(law, f.name) and f.name != "kind"}
+    return dataclasses.replace(law_file, law=cls(kind=kind, **common))
 
 
 def as_off(law_file: LawFile) -> LawFile:

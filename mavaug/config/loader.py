@@ -26,10 +26,12 @@ import math
 import os
 import reprlib
 import tomllib
+import types
 import typing
-from dataclasses import field
 from importlib import resources
 from pathlib import Path
+
+from mavaug.laws.settings import SettingsError, param
 
 
 def config_dir() -> Path:
@@ -122,15 +124,10 @@ class ConfigError(ValueError):
 # Field helpers: range metadata lives on the field so the loader can check it generically.
 
 
-def _f(default, lo=None, hi=None, lo_open=False, hi_open=False, choices=None, doc=""):
-    """A dataclass field with its default and what is allowed: a number range [lo, hi] (open
-    ends with ``lo_open`` / ``hi_open``), or ``choices`` (a tuple, or a function returning one
-    when a file is loaded)."""
-    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open, "choices": choices,
-            "doc": doc}
-    if isinstance(default, (list, dict)):
-        return field(default_factory=lambda: default, metadata=meta)
-    return field(default=default, metadata=meta)
+#: A dataclass field with its default and what is allowed: a number range [lo, hi] (open ends
+#: with ``lo_open`` / ``hi_open``), or ``choices`` (a tuple, or a function returning one when a
+#: file is loaded). The laws declare their own settings with the same helper.
+_f = param
 
 
 def _choices(m):
@@ -165,8 +162,14 @@ def _check_num(file, key, x, m):
 
 
 def _coerce(file: str, key: str, raw, tp, m):
-    """Check one value against its annotated type and range; return the typed value."""
+    """Check one value against its annotated type and range; return the typed value.
+
+    ``X | None``: TOML has no null, so a key that is present holds an X (absent: the default)."""
     origin = typing.get_origin(tp)
+    if origin in (types.UnionType, typing.Union):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if len(args) == 1:
+            return _coerce(file, key, raw, args[0], m)
     if tp is float:
         return _check_num(file, key, raw, m)
     if tp is int:
@@ -224,6 +227,12 @@ def _build(file: str, prefix: str, raw, cls):
     obj = cls(**kw)
     if hasattr(obj, "validate"):
         obj.validate(file, prefix)
+    if hasattr(obj, "check"):
+        # a law's own settings (mavaug.laws.settings) check themselves without the file
+        try:
+            obj.check()
+        except SettingsError as exc:
+            raise ConfigError(file, _k(prefix, exc.key), exc.value, exc.allowed) from None
     return obj
 
 

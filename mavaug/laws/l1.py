@@ -52,13 +52,91 @@ estimates updated, u_a_k computed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from mavaug.laws.actuator import ActuatorModel
 from mavaug.laws.projection import proj_step
+from mavaug.laws.settings import (
+    K_MAX_1_S,
+    L_MAX_1_S,
+    LawSettings,
+    NominalModel,
+    SettingsError,
+    bandwidth,
+    bound,
+    check_bounds,
+    nominal_model,
+    param,
+    per_axis,
+    scaled,
+)
 from mavaug.laws.types import LawInput, LawOutput, Vec3
 
 ESTIMATES = ("alpha1", "alpha2", "alpha3", "lam", "sigma")
+
+
+@dataclass(frozen=True)
+class L1Adaptation:
+    """``[law.adaptation_rad_s]``: the adaptation bandwidth of each estimate, rad/s (Eqs. 33-37).
+
+    Gamma_j = 2 |a| omega_j^2 / (K0 x_ref)^2 per axis (:mod:`mavaug.laws.settings`), with x_ref
+    1 rad/s for alpha1, the torque limit for alpha2 and lambda, 1 rad^2/s^2 for alpha3 and 1 N m
+    for sigma. 0 leaves the estimate at its start value.
+    """
+
+    alpha1: float = bandwidth(44.6322)
+    alpha2: float = bandwidth(89.2644)
+    alpha3: float = bandwidth(0.0)
+    lam: float = bandwidth(89.2644)
+    sigma: float = bandwidth(446.322)
+
+
+@dataclass(frozen=True)
+class L1Bounds:
+    """``[law.bounds]``: the projection bounds [lo, hi] of each estimate, normalised."""
+
+    #: alpha1 / I0 (a damping rate), 1/s
+    alpha1_1_s: tuple[float, float] = bound((-5.0, 5.0))
+    #: alpha2, -
+    alpha2: tuple[float, float] = bound((-0.5, 0.5))
+    #: (alpha3 + H0) / I0: about its nominal value -H0 (Eq. 14), as a fraction of I0
+    alpha3_frac: tuple[float, float] = bound((-1.0, 1.0))
+    #: lambda, -; the lower end must be positive
+    lam: tuple[float, float] = bound((0.1, 2.0))
+    #: sigma / u_max, a fraction of the torque limit
+    sigma_frac: tuple[float, float] = bound((-1.5, 1.5))
+
+    def check(self) -> None:
+        """lo < hi on each, and lambda's lower end positive (SettingsError)."""
+        check_bounds(self)
+        if self.lam[0] <= 0.0:
+            raise SettingsError("lam", list(self.lam),
+                                "lambda must stay positive: lower bound > 0")
+
+
+@dataclass(frozen=True)
+class L1Settings(LawSettings):
+    """The L1 law's ``[law]`` table: the filter, the predictor, the adaptation, the bounds.
+
+    Nothing here depends on the vehicle: :func:`l1_params` converts it with the nominal model.
+    """
+
+    #: L1 filter gain K in C(s) = K F D / (1 + K F D), D = 1/s (Eqs. 19-20, 32), 1/s
+    k_filter_1_s: float = param(20.0, lo=0.0, lo_open=True, hi=K_MAX_1_S)
+    #: predictor gain L = diag(l), Hurwitz: negative, 1/s (Eq. 29)
+    l_gain_1_s: float = param(-50.0, lo=-L_MAX_1_S, hi=0.0, hi_open=True)
+    #: projection epsilon (where the projection starts)
+    eps: float = param(0.9, lo=0.0, lo_open=True, hi=1.0e3)
+    adaptation_rad_s: L1Adaptation = field(default_factory=L1Adaptation)
+    bounds: L1Bounds = field(default_factory=L1Bounds)
+
+
+
+def x_ref(model: NominalModel) -> tuple[Vec3, Vec3, Vec3, Vec3, Vec3]:
+    """The regressor reference per estimate (ESTIMATES order) and axis: 1, u_max, 1, u_max, 1."""
+    one = (1.0, 1.0, 1.0)
+    u = model.torque_limit_nm
+    return (one, u, one, u, one)
 
 
 @dataclass(frozen=True)
@@ -70,7 +148,7 @@ class L1Params:
     l_gain_1_s: float             # predictor gain L (< 0)
     k_filter_1_s: float           # L1 filter gain K
     eps: float                    # projection tolerance
-    gamma: tuple[float, float, float, float, float]   # Gamma_1..5 in ESTIMATES order
+    gamma: tuple[Vec3, Vec3, Vec3, Vec3, Vec3]        # Gamma_1..5 in ESTIMATES order, per axis
     lo: tuple[Vec3, Vec3, Vec3, Vec3, Vec3]           # lower bound per estimate and axis
     hi: tuple[Vec3, Vec3, Vec3, Vec3, Vec3]           # upper bound per estimate and axis
     init: tuple[Vec3, Vec3, Vec3, Vec3, Vec3]         # initial (safe) value per estimate and axis
@@ -79,51 +157,56 @@ class L1Params:
     u_limit_nm: Vec3              # clamp on the filter state (anti-windup), N m
     direct: bool                  # True = the direct form (u_a = u*, no C(s) filter)
 
+    def __post_init__(self):
+        # a Gamma given as one number holds on every axis
+        object.__setattr__(self, "gamma", tuple(
+            (float(g),) * 3 if isinstance(g, (int, float)) else tuple(g) for g in self.gamma))
+
     @property
     def pb(self) -> Vec3:
         """P B per axis, with P the scalar Lyapunov solution for Q = 1."""
         return tuple(k / (2.0 * -(k * a + self.l_gain_1_s)) for k, a in zip(self.k0, self.a0))
 
 
-def l1_params(law, vehicle, direct: bool = False) -> L1Params:
-    """Derive :class:`L1Params` from a ``LawConfig`` and a ``VehicleConfig``.
+def l1_params(law: L1Settings, vehicle, direct: bool = False) -> L1Params:
+    """Derive :class:`L1Params` (SI units, per axis) from the law's settings and a vehicle.
 
-    The nominal inertia and damping default to the vehicle's; alpha3 starts at its nominal value
-    -H0 (Eq. 14) with its bounds taken relative to it; every other estimate starts at 0 (lambda
-    at 1), the values of a plant that matches its nominal model.
+    The nominal model is the vehicle's with the settings' overrides
+    (:func:`mavaug.laws.settings.nominal_model`). Each bandwidth becomes Gamma per axis
+    (:func:`x_ref`); the bounds are scaled by I0 (alpha1, alpha3) and by the torque limit
+    (sigma). alpha3 starts at its nominal value -H0 (Eq. 14) with its bounds about it; every
+    other estimate starts at 0 (lambda at 1), the values of a plant that matches its model.
 
     Parameters
     ----------
-    law : mavaug.config.LawConfig
-        Gains, bounds, the nominal actuator model; empty inertia / damping take the vehicle's.
+    law : L1Settings
+        The ``[law]`` table of the law file.
     vehicle : mavaug.config.VehicleConfig
-        Inertia (kg m^2), damping (N m s/rad) and torque limits (N m).
+        Inertia (kg m^2), damping (N m s/rad), torque limits (N m), motor lag and input delay (s).
     direct : bool
         True for the direct form: u_a = u*, no C(s) (module docstring).
     """
-    inertia = law.inertia_kg_m2 or vehicle.inertia_kg_m2
-    damping = law.damping_nm_s_rad or vehicle.damping_nm_s_rad
-    ixx, iyy, izz = inertia
-    h0 = (izz - iyy, ixx - izz, iyy - ixx)
-    a3_nom = tuple(-h for h in h0)
+    m = nominal_model(law, vehicle)
+    a3_nom = tuple(-h for h in m.h0_kg_m2)
     b = law.bounds
-    g = law.gamma
-
-    def span(pair, centre=(0.0, 0.0, 0.0)):
-        return tuple(c + pair[0] for c in centre), tuple(c + pair[1] for c in centre)
-
-    bounds = [span(b.alpha1_nm_s_rad), span(b.alpha2), span(b.alpha3_kg_m2, a3_nom),
-              span(b.lam), span(b.sigma_nm)]
+    w = law.adaptation_rad_s
+    inertia = m.inertia_kg_m2
+    ones = (1.0, 1.0, 1.0)
+    bounds = [scaled(b.alpha1_1_s, inertia), scaled(b.alpha2, ones),
+              scaled(b.alpha3_frac, inertia, a3_nom), scaled(b.lam, ones),
+              scaled(b.sigma_frac, m.torque_limit_nm)]
+    refs = x_ref(m)
+    gamma = tuple(per_axis(bw, m, law.l_gain_1_s, ref)
+                  for bw, ref in zip((w.alpha1, w.alpha2, w.alpha3, w.lam, w.sigma), refs))
     init = [(0.0,) * 3, (0.0,) * 3, a3_nom, (1.0,) * 3, (0.0,) * 3]
     # a start value outside a bound starts on the bound
     init = [tuple(min(max(v, lo), hi) for v, lo, hi in zip(iv, bd[0], bd[1]))
             for iv, bd in zip(init, bounds)]
     return L1Params(
-        k0=tuple(1.0 / i for i in inertia), a0=tuple(damping),
+        k0=m.k0, a0=m.damping_nm_s_rad,
         l_gain_1_s=law.l_gain_1_s, k_filter_1_s=law.k_filter_1_s, eps=law.eps,
-        gamma=(g.alpha1, g.alpha2, g.alpha3, g.lam, g.sigma),
-        lo=tuple(bd[0] for bd in bounds), hi=tuple(bd[1] for bd in bounds), init=tuple(init),
-        actuator_lag_s=law.actuator_lag_s, actuator_delay_s=law.actuator_delay_s,
+        gamma=gamma, lo=tuple(bd[0] for bd in bounds), hi=tuple(bd[1] for bd in bounds),
+        init=tuple(init), actuator_lag_s=m.lag_s, actuator_delay_s=m.delay_s,
         u_limit_nm=tuple(vehicle.torque_limit_nm), direct=direct)
 
 
@@ -162,9 +245,12 @@ class L1Law:
         The derived parameters (:func:`l1_params`).
     """
 
+    #: the settings class of the law file's ``[law]`` table
+    settings = L1Settings
+
     @classmethod
-    def from_config(cls, law_config, vehicle) -> L1Law:
-        """The registry's factory: the law of ``law_config`` (a LawConfig) for ``vehicle``."""
+    def from_config(cls, law_config: L1Settings, vehicle) -> L1Law:
+        """The registry's factory: the law of ``law_config`` (an L1Settings) for ``vehicle``."""
         return cls(l1_params(law_config, vehicle))
 
     def __init__(self, params: L1Params):
@@ -172,7 +258,7 @@ class L1Law:
         self._pb = params.pb
         self._a = tuple(k * a + params.l_gain_1_s for k, a in zip(params.k0, params.a0))
         # per axis i: K0, P B, the u_a clamp, and per estimate j the bound's centre, the inner
-        # radius^2 h^2 / (1 + eps) inside which Proj(theta, y) = y, and the bound itself
+        # radius^2 h^2 / (1 + eps) inside which Proj(theta, y) = y, the bound itself and Gamma
         n_est = len(params.lo)
         self._axis = tuple(
             (params.k0[i], self._pb[i], params.u_limit_nm[i],
@@ -180,7 +266,8 @@ class L1Law:
              tuple((0.5 * (params.hi[j][i] - params.lo[j][i])) ** 2 / (1.0 + params.eps)
                    for j in range(n_est)),
              tuple(params.lo[j][i] for j in range(n_est)),
-             tuple(params.hi[j][i] for j in range(n_est)))
+             tuple(params.hi[j][i] for j in range(n_est)),
+             tuple(params.gamma[j][i] for j in range(n_est)))
             for i in range(3))
         self.reset()
 
@@ -230,13 +317,13 @@ class L1Law:
         fp = s.f_prev
         e = s.e
         sua = s.u_a
-        gam1, gam2, gam3, gam4, gam5 = p.gamma
         eps, kf = p.eps, p.k_filter_1_s
         phis = s._phi
         direct = p.direct
         exp = math.exp
         out = [0.0, 0.0, 0.0]
-        for i, (k0, pb, lim, C, R, LO, HI) in enumerate(self._axis):
+        for i, (k0, pb, lim, C, R, LO, HI, GAM) in enumerate(self._axis):
+            gam1, gam2, gam3, gam4, gam5 = GAM
             gbi = gb[i]
             gbm = 0.5 * (gb_old[i] + gbi)
             gam = 0.5 * (ga_old[i] + ga[i])
@@ -320,6 +407,10 @@ class L1Law:
         """
         a, b, c = self.state.omega_hat
         return -limit <= a <= limit and -limit <= b <= limit and -limit <= c <= limit
+
+    def bounds(self) -> dict[str, tuple[Vec3, Vec3]]:
+        """Each estimate's projection bound (lo, hi) per axis, in its SI unit."""
+        return {name: (self.p.lo[j], self.p.hi[j]) for j, name in enumerate(ESTIMATES)}
 
     def estimates(self) -> dict[str, Vec3]:
         """Current estimates, predictor state and prediction error per axis."""

@@ -49,9 +49,10 @@ Gamma           adaptation gains, one per gain                              per 
 u_a             augmentation torque (clamped to the torque limit)           N m
 ==============  ==========================================================  ============
 
-The law file's keys: ``[law.gamma]`` alpha1, alpha2, alpha3, sigma are Gamma of theta_omega,
-theta_ub, theta_f, theta_sigma, and ``[law.bounds]`` alpha1_nm_s_rad, alpha2, alpha3_kg_m2,
-sigma_nm their bounds (theta_f's relative to -H0); lam and k_filter_1_s are not used.
+The law file's keys (:class:`MracSettings`): ``[law.adaptation_rad_s]`` theta_omega, theta_ub,
+theta_f, theta_sigma are the gains' adaptation bandwidths, and ``[law.bounds]``
+theta_omega_1_s, theta_ub, theta_f_frac, theta_sigma_frac their normalised bounds (theta_f's
+about -H0); :func:`mrac_params` converts them for the vehicle.
 Discretisation as in :mod:`mavaug.laws.l1`: G(s) advanced with the inputs of step k-1, the
 observer's linear part integrated exactly with its inputs at their trapezoidal mean, e_k formed,
 the gains take a projected Euler step, u_a_k computed.
@@ -60,17 +61,79 @@ the gains take a projected Euler step, u_a_k computed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from mavaug.laws.actuator import ActuatorModel
-from mavaug.laws.l1 import l1_params
 from mavaug.laws.projection import proj_step
+from mavaug.laws.settings import (
+    L_MAX_1_S,
+    LawSettings,
+    NominalModel,
+    bandwidth,
+    bound,
+    check_bounds,
+    nominal_model,
+    param,
+    per_axis,
+    scaled,
+)
 from mavaug.laws.types import LawInput, LawOutput, Vec3
 
 #: the direct law's gains, in the order of the regressor (omega, u_b, f, 1)
 GAINS = ("theta_omega", "theta_ub", "theta_f", "theta_sigma")
-#: which of the L1 estimates' gains, bounds and start values each gain takes (ESTIMATES order)
-_FROM_L1 = (0, 1, 2, 4)
+
+
+@dataclass(frozen=True)
+class MracAdaptation:
+    """``[law.adaptation_rad_s]``: the adaptation bandwidth of each gain, rad/s.
+
+    Gamma = 2 |a| omega^2 / (K0 x_ref)^2 per axis (:mod:`mavaug.laws.settings`), with x_ref
+    1 rad/s for theta_omega, the torque limit for theta_ub, 1 rad^2/s^2 for theta_f and 1 N m
+    for theta_sigma. 0 leaves the gain at its start value.
+    """
+
+    theta_omega: float = bandwidth(8.61727)
+    theta_ub: float = bandwidth(17.2345)
+    theta_f: float = bandwidth(0.0)
+    theta_sigma: float = bandwidth(33.3746)
+
+
+@dataclass(frozen=True)
+class MracBounds:
+    """``[law.bounds]``: the projection bounds [lo, hi] of each gain, normalised."""
+
+    #: theta_omega / I0, 1/s
+    theta_omega_1_s: tuple[float, float] = bound((-5.0, 5.0))
+    #: theta_ub, -
+    theta_ub: tuple[float, float] = bound((-0.5, 0.5))
+    #: (theta_f + H0) / I0: about its start value -H0, as a fraction of I0
+    theta_f_frac: tuple[float, float] = bound((-1.0, 1.0))
+    #: theta_sigma / u_max, a fraction of the torque limit
+    theta_sigma_frac: tuple[float, float] = bound((-1.5, 1.5))
+
+    def check(self) -> None:
+        """lo < hi on each (SettingsError)."""
+        check_bounds(self)
+
+
+@dataclass(frozen=True)
+class MracSettings(LawSettings):
+    """The MRAC's ``[law]`` table: the observer, the adaptation, the bounds (vehicle-free)."""
+
+    kind: str = param("mrac")
+    #: observer gain L, Hurwitz: negative, 1/s
+    l_gain_1_s: float = param(-20.0, lo=-L_MAX_1_S, hi=0.0, hi_open=True)
+    #: projection epsilon (where the projection starts)
+    eps: float = param(0.9, lo=0.0, lo_open=True, hi=1.0e3)
+    adaptation_rad_s: MracAdaptation = field(default_factory=MracAdaptation)
+    bounds: MracBounds = field(default_factory=MracBounds)
+
+
+
+def x_ref(model: NominalModel) -> tuple[Vec3, Vec3, Vec3, Vec3]:
+    """The regressor reference per gain (GAINS order) and axis: 1, u_max, 1, 1."""
+    one = (1.0, 1.0, 1.0)
+    return (one, model.torque_limit_nm, one, one)
 
 
 @dataclass(frozen=True)
@@ -81,7 +144,7 @@ class MracParams:
     a0: Vec3                      # nominal damping, N m s/rad
     l_gain_1_s: float             # observer gain L (< 0), 1/s
     eps: float                    # projection tolerance
-    gamma: tuple[float, float, float, float]        # Gamma per gain, GAINS order
+    gamma: tuple[Vec3, Vec3, Vec3, Vec3]            # Gamma per gain (GAINS order) and axis
     lo: tuple[Vec3, Vec3, Vec3, Vec3]               # lower bound per gain and axis
     hi: tuple[Vec3, Vec3, Vec3, Vec3]               # upper bound per gain and axis
     init: tuple[Vec3, Vec3, Vec3, Vec3]             # start value per gain and axis
@@ -89,27 +152,42 @@ class MracParams:
     actuator_delay_s: float
     u_limit_nm: Vec3              # clamp of u_a, N m
 
+    def __post_init__(self):
+        # a Gamma given as one number holds on every axis
+        object.__setattr__(self, "gamma", tuple(
+            (float(g),) * 3 if isinstance(g, (int, float)) else tuple(g) for g in self.gamma))
+
     @property
     def pb(self) -> Vec3:
         """P B per axis, with P the scalar Lyapunov solution for Q = 1."""
         return tuple(k / (2.0 * -(k * a + self.l_gain_1_s)) for k, a in zip(self.k0, self.a0))
 
 
-def mrac_params(law, vehicle) -> MracParams:
-    """Derive :class:`MracParams` from a ``LawConfig`` and a ``VehicleConfig``.
+def mrac_params(law: MracSettings, vehicle) -> MracParams:
+    """Derive :class:`MracParams` (SI units, per axis) from the law's settings and a vehicle.
 
-    The nominal model, the bounds and the start values are derived as for L1
-    (:func:`mavaug.laws.l1.l1_params`: theta_f starts at -H0, the others at 0); the module
-    docstring says which law-file keys apply.
+    As :func:`mavaug.laws.l1.l1_params` does: the nominal model with the settings' overrides,
+    Gamma per axis from each bandwidth (:func:`x_ref`), the bounds scaled by I0 (theta_omega,
+    theta_f) and the torque limit (theta_sigma); theta_f starts at -H0, the others at 0.
     """
-    p = l1_params(law, vehicle)
-    pick = _FROM_L1
+    m = nominal_model(law, vehicle)
+    a3_nom = tuple(-h for h in m.h0_kg_m2)
+    b = law.bounds
+    w = law.adaptation_rad_s
+    inertia = m.inertia_kg_m2
+    bounds = [scaled(b.theta_omega_1_s, inertia), scaled(b.theta_ub, (1.0, 1.0, 1.0)),
+              scaled(b.theta_f_frac, inertia, a3_nom),
+              scaled(b.theta_sigma_frac, m.torque_limit_nm)]
+    gamma = tuple(per_axis(bw, m, law.l_gain_1_s, ref) for bw, ref in zip(
+        (w.theta_omega, w.theta_ub, w.theta_f, w.theta_sigma), x_ref(m)))
+    init = [(0.0,) * 3, (0.0,) * 3, a3_nom, (0.0,) * 3]
+    init = [tuple(min(max(v, lo), hi) for v, lo, hi in zip(iv, bd[0], bd[1]))
+            for iv, bd in zip(init, bounds)]
     return MracParams(
-        k0=p.k0, a0=p.a0, l_gain_1_s=p.l_gain_1_s, eps=p.eps,
-        gamma=tuple(p.gamma[j] for j in pick), lo=tuple(p.lo[j] for j in pick),
-        hi=tuple(p.hi[j] for j in pick), init=tuple(p.init[j] for j in pick),
-        actuator_lag_s=p.actuator_lag_s, actuator_delay_s=p.actuator_delay_s,
-        u_limit_nm=p.u_limit_nm)
+        k0=m.k0, a0=m.damping_nm_s_rad, l_gain_1_s=law.l_gain_1_s, eps=law.eps,
+        gamma=gamma, lo=tuple(bd[0] for bd in bounds), hi=tuple(bd[1] for bd in bounds),
+        init=tuple(init), actuator_lag_s=m.lag_s, actuator_delay_s=m.delay_s,
+        u_limit_nm=tuple(vehicle.torque_limit_nm))
 
 
 class MracState:
@@ -145,9 +223,12 @@ class MracObserverLaw:
 
     kind = "mrac"
 
+    #: the settings class of the law file's ``[law]`` table
+    settings = MracSettings
+
     @classmethod
-    def from_config(cls, law_config, vehicle) -> MracObserverLaw:
-        """The registry's factory: the law of ``law_config`` (a LawConfig) for ``vehicle``."""
+    def from_config(cls, law_config: MracSettings, vehicle) -> MracObserverLaw:
+        """The registry's factory: the law of ``law_config`` (an MracSettings) for ``vehicle``."""
         return cls(mrac_params(law_config, vehicle))
 
     def __init__(self, params: MracParams):
@@ -193,10 +274,11 @@ class MracObserverLaw:
         wh, wp, e = s.omega_hat, s.omega_prev, s.e
         t_w, t_u, t_f, t_s = s.theta
         lo, hi, eps = p.lo, p.hi, p.eps
-        g_w, g_u, g_f, g_s = p.gamma
+        gam = p.gamma
         out = [0.0, 0.0, 0.0]
         for i in range(3):
             k0 = p.k0[i]
+            g_w, g_u, g_f, g_s = gam[0][i], gam[1][i], gam[2][i], gam[3][i]
             wi, fi = w[i], f[i]
             # observer over [k-1, k]: d wh = a wh + c, c held at the mean (exact step)
             wm = 0.5 * (wp[i] + wi)
@@ -228,6 +310,10 @@ class MracObserverLaw:
         inside their bounds by proj_step; u_a is clamped and NaN-guarded in the step)."""
         a, b, c = self.state.omega_hat
         return -limit <= a <= limit and -limit <= b <= limit and -limit <= c <= limit
+
+    def bounds(self) -> dict[str, tuple[Vec3, Vec3]]:
+        """Each gain's projection bound (lo, hi) per axis, in its SI unit."""
+        return {name: (self.p.lo[j], self.p.hi[j]) for j, name in enumerate(GAINS)}
 
     def estimates(self) -> dict[str, Vec3]:
         """The gains, the observer state and its error per axis."""

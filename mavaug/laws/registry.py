@@ -6,8 +6,10 @@ the Monte Carlo and the Augmenter (through :func:`make_law`). Adding a law is on
 ``mavaug/laws/`` and one :func:`register` line at the bottom of this module (docs/LAWS.md); a
 program or a test may also register a law of its own at run time, before it is used.
 
-A factory is called as ``factory(law_config, vehicle)`` with the ``LawConfig`` of the law file
-and the ``VehicleConfig``, and returns a :class:`~mavaug.laws.base.Law`.
+A factory is called as ``factory(law_config, vehicle)`` with the law's settings (the ``[law]``
+table of the law file, loaded into the settings class registered with it: see
+:mod:`mavaug.laws.settings`) and the ``VehicleConfig``, and returns a
+:class:`~mavaug.laws.base.Law`.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from mavaug.laws.excitation import ExcitationLaw
 from mavaug.laws.l1 import L1Law
 from mavaug.laws.mrac_observer import MracObserverLaw
 from mavaug.laws.off import OffLaw
+from mavaug.laws.settings import LawSettings
 
 #: the law a command flies when none is named
 DEFAULT_LAW = "l1"
@@ -24,10 +27,11 @@ DEFAULT_LAW = "l1"
 OFF_LAW = "off"
 
 _FACTORIES: dict[str, LawFactory] = {}
+_SETTINGS: dict[str, type] = {}
 
 
-def register(name: str, factory: LawFactory) -> None:
-    """File ``factory`` under ``name``.
+def register(name: str, factory: LawFactory, settings: type = LawSettings) -> None:
+    """File ``factory`` under ``name``, with the dataclass of its law file's ``[law]`` table.
 
     Parameters
     ----------
@@ -36,6 +40,9 @@ def register(name: str, factory: LawFactory) -> None:
         lowercase word (letters, digits, ``-``, ``_``), not yet registered.
     factory : callable
         ``factory(law_config, vehicle) -> Law``.
+    settings : type
+        The frozen dataclass the ``[law]`` table is loaded into: :class:`LawSettings` (kind and
+        the nominal model's overrides) or a subclass holding the law's own settings.
 
     Raises
     ------
@@ -51,12 +58,24 @@ def register(name: str, factory: LawFactory) -> None:
         raise ValueError(f"law {name!r} is already registered")
     if not callable(factory):
         raise TypeError(f"law {name!r}: the factory {factory!r} is not callable")
+    if not (isinstance(settings, type) and issubclass(settings, LawSettings)):
+        raise TypeError(f"law {name!r}: settings {settings!r} is not a LawSettings class")
     _FACTORIES[name] = factory
+    _SETTINGS[name] = settings
 
 
 def unregister(name: str) -> None:
     """Remove the law ``name`` (a law registered for a test or a session); KeyError if absent."""
     del _FACTORIES[name]
+    del _SETTINGS[name]
+
+
+def settings_class(name: str) -> type:
+    """The settings dataclass of the law ``name`` (ValueError naming the registered laws)."""
+    try:
+        return _SETTINGS[name]
+    except KeyError:
+        raise _unknown(name) from None
 
 
 def names() -> tuple[str, ...]:
@@ -100,7 +119,7 @@ def make_law(law_config, vehicle) -> Law:
 
 
 # The built-in laws. A new law: its file in mavaug/laws/, and one line here.
-register("l1", L1Law.from_config)
-register("mrac", MracObserverLaw.from_config)          # the paper's: direct, observer-based
+register("l1", L1Law.from_config, L1Law.settings)
+register("mrac", MracObserverLaw.from_config, MracObserverLaw.settings)   # the paper's, direct
 register("off", OffLaw.from_config)
 register("sysid", ExcitationLaw.from_config)       # mavaug sysid: u_a is the excitation

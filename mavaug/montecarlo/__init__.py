@@ -26,7 +26,7 @@ Checks on every control tick ("sample") of every run (:func:`check_run`):
   :func:`mavaug.laws.l1_params`), the observer MRAC's 12 gains (theta_omega, theta_ub, theta_f,
   theta_sigma, bounds of :func:`mavaug.laws.mrac_observer.mrac_params`); a law without such
   estimates (off) has nothing to check (:func:`~mavaug.montecarlo.checks.projected_estimates`);
-- limit: |u_a| <= min(u_a_limit_nm, torque_limit_nm) per axis, exactly; and the command sent to
+- limit: |u_a| <= u_a_limit_frac * torque_limit_nm per axis, exactly; and the command sent to
   the mixer stays inside the torque limit;
 - finite: no NaN or inf in any recorded signal (attitude, reference, rate, u_b, u_a, u_cmd and every
   estimate, omega_hat and e included).

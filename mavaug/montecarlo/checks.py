@@ -71,9 +71,8 @@ def check_run(result: engine.RunResult, law_file: LawFile, vehicle: VehicleConfi
     """
     n = len(result.t_s)
     aug_cfg = law_file.augmenter
-    lim = np.minimum(np.asarray(aug_cfg.u_a_limit_nm, float), np.asarray(vehicle.torque_limit_nm,
-                                                                         float))
     tl = np.asarray(vehicle.torque_limit_nm, float)
+    lim = np.asarray(aug_cfg.u_a_limit_frac, float) * tl
     ua = result.u_a_nm
     limit_ok = int(np.sum(np.all(np.abs(ua) <= lim, axis=1)))
     at_limit = int(np.sum(np.any(np.abs(ua) == lim, axis=1)))

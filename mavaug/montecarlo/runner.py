@@ -79,7 +79,7 @@ class MonteCarloResult:
     outcomes: dict[str, list[Outcome]] = field(default_factory=dict)
     wall_s: float = 0.0
     workers: int = 1
-    #: the augmenter's |u_a| limit per axis, N m (min(u_a_limit_nm, torque_limit_nm))
+    #: the augmenter's |u_a| limit per axis, N m (u_a_limit_frac * torque_limit_nm)
     u_a_limit_nm: tuple = ()
 
 
@@ -128,7 +128,7 @@ def run_monte_carlo(n_episodes: int, seed: int, laws: Sequence[str] = LAWS, work
     outcomes = {k: [row[i] for row in per_episode] for i, k in enumerate(laws)}
     base = base_scenario(spec)
     aug = law_for(DEFAULT_LAW, base).augmenter
-    lim = tuple(min(a, b) for a, b in zip(aug.u_a_limit_nm, base.vehicle.torque_limit_nm))
+    lim = tuple(f * t for f, t in zip(aug.u_a_limit_frac, base.vehicle.torque_limit_nm))
     return MonteCarloResult(spec=spec, seed=seed, laws=laws, episodes=episodes,
                             outcomes=outcomes, wall_s=time.perf_counter() - t0,
                             workers=max(1, workers), u_a_limit_nm=lim)

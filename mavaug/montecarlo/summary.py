@@ -102,7 +102,7 @@ def format_summary(s: dict, spec: MonteCarloSpec = DEFAULT_SPEC) -> str:
     L.append("Invariants, every control tick of every run (a sample = one tick: 15 estimates, "
              "3 axes of u_a and u):")
     L.append("  bounds: lo <= estimate <= hi exactly; u_a limit = "
-             "min(u_a_limit_nm, torque_limit_nm)"
+             "u_a_limit_frac * torque_limit_nm"
              f" = {s.get('u_a_limit_nm')} N m; u: |u_b + u_a| after saturation <= torque limit")
     L.append(f"  {'law':<5} {'runs':>5} {'samples':>9} {'bounds ok':>10} {'|u_a|<=lim':>10} "
              f"{'|u|<=lim':>9} {'non-finite':>10} {'latched':>7} {'max|u_a|':>9} "

@@ -117,10 +117,11 @@ def test_certificate_fields_defaults_and_axis(setup):
                                                                         True)
     assert np.array_equal(C.eq28_poles(lp, 20.0, 0.5, 0.5, 1.0),
                           C.eq28_poles(lp, 20.0, 0.5, 0.5, 1.0, False))
-    bounds = dataclasses.replace(law.bounds, alpha1_nm_s_rad=(-0.2, 0.4), alpha2=(-0.3, 0.1),
+    # alpha1's bound is a multiple of the pitch inertia 0.1 kg m^2: [-2, 4] 1/s = [-0.2, 0.4]
+    bounds = dataclasses.replace(law.bounds, alpha1_1_s=(-2.0, 4.0), alpha2=(-0.3, 0.1),
                                  lam=(0.2, 1.5))
     c = C.certify(dataclasses.replace(law, bounds=bounds), vehicle, 20.0)
-    assert (c.alpha1_max, c.alpha2_max, c.lam_lo) == (0.4, 0.3, 0.2)
+    assert (c.alpha1_max, c.alpha2_max, c.lam_lo) == (pytest.approx(0.4, rel=1e-15), 0.3, 0.2)
     assert c.small_gain_actuator_lam_lo == pytest.approx(
         C.small_gain(lp, 20.0, 0.4, 0.3, lam=0.2, actuator=True), rel=1e-12)
     assert c.small_gain_actuator == pytest.approx(

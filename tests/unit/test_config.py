@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import re
 import subprocess
 import sys
@@ -159,9 +161,9 @@ def test_value_out_of_range_names_the_range(tmp_path):
 
 
 def test_bound_with_lower_end_above_upper_end(tmp_path):
-    p = _write(tmp_path, "law.toml", _set(GOOD_LAW, "sigma_nm", "[3.0, -3.0]", "law.bounds"))
+    p = _write(tmp_path, "law.toml", _set(GOOD_LAW, "sigma_frac", "[3.0, -3.0]", "law.bounds"))
     exc = _error(load_law, p)
-    assert exc.key == "law.bounds.sigma_nm"
+    assert exc.key == "law.bounds.sigma_frac"
     assert exc.value == [3.0, -3.0]
     assert "lower bound must be below upper bound" in exc.allowed
 
@@ -368,20 +370,39 @@ def test_a_large_or_nested_value_is_shown_short(value):
     assert len(text) <= 100
 
 
-def test_gamma_beyond_its_range_is_refused(tmp_path):
-    from mavaug.config.law import GAMMA_MAX
-    p = _write(tmp_path, "law.toml", _set(GOOD_LAW, "sigma", "1e300", "law.gamma"))
+def test_a_bandwidth_beyond_its_range_is_refused(tmp_path):
+    from mavaug.laws.settings import BANDWIDTH_MAX_RAD_S
+    p = _write(tmp_path, "law.toml", _set(GOOD_LAW, "sigma", "1e300", "law.adaptation_rad_s"))
     exc = _error(load_law, p)
-    assert exc.key == "law.gamma.sigma" and exc.value == 1e300
-    assert f"[0.0, {GAMMA_MAX}]" in exc.allowed
-    p = _write(tmp_path, "law.toml", _set(GOOD_LAW, "sigma", str(GAMMA_MAX), "law.gamma"))
-    assert load_law(p).law.gamma.sigma == GAMMA_MAX
+    assert exc.key == "law.adaptation_rad_s.sigma" and exc.value == 1e300
+    assert f"[0.0, {BANDWIDTH_MAX_RAD_S}]" in exc.allowed
+    p = _write(tmp_path, "law.toml", _set(GOOD_LAW, "sigma", str(BANDWIDTH_MAX_RAD_S),
+                                          "law.adaptation_rad_s"))
+    assert load_law(p).law.adaptation_rad_s.sigma == BANDWIDTH_MAX_RAD_S
+
+
+@pytest.mark.parametrize("key, value, table, new", [
+    ("gamma", None, "law", "law.adaptation_rad_s"),
+    ("sigma_nm", "[-3.0, 3.0]", "law.bounds", "sigma_frac"),
+    ("u_a_limit_nm", "[1.5, 2.0, 0.3]", "augmenter", "u_a_limit_frac"),
+])
+def test_a_key_of_the_earlier_law_format_names_what_replaced_it(tmp_path, key, value, table,
+                                                               new):
+    """A law file written for absolute gains and bounds is refused with one line that names
+    the old key and the key that replaced it, not a bare 'unknown key'."""
+    if value is None:
+        text = GOOD_LAW.replace("[law.adaptation_rad_s]", "[law.gamma]\nsigma = 2e5\n\n"
+                                "[law.adaptation_rad_s]")
+    else:
+        text = GOOD_LAW.replace(f"[{table}]\n", f"[{table}]\n{key} = {value}\n", 1)
+    exc = _error(load_law, _write(tmp_path, "law.toml", text))
+    assert exc.key == f"{table}.{key}" and new in exc.allowed
 
 
 @pytest.mark.parametrize("key, value, table", [
     ("k_filter_1_s", "1e300", "law"), ("l_gain_1_s", "-1e300", "law"), ("eps", "1e300", "law"),
-    ("sigma_nm", "[-1e300, 1e300]", "law.bounds"), ("lam", "[0.1, 1e300]", "law.bounds"),
-    ("explode_limit", "1e300", "augmenter"), ("u_a_limit_nm", "[1e300, 2.0, 0.3]", "augmenter"),
+    ("sigma_frac", "[-1e300, 1e300]", "law.bounds"), ("lam", "[0.1, 1e300]", "law.bounds"),
+    ("explode_limit", "1e300", "augmenter"), ("u_a_limit_frac", "[1e300, 1.0, 1.0]", "augmenter"),
     ("stale_s", "1e300", "augmenter"), ("rate_limit_frac_per_s", "1e300", "augmenter"),
 ])
 def test_law_numbers_outside_a_sane_range_are_refused(tmp_path, key, value, table):
@@ -391,9 +412,12 @@ def test_law_numbers_outside_a_sane_range_are_refused(tmp_path, key, value, tabl
 
 
 def test_the_bundled_law_files_sit_inside_the_ranges():
+    """Every shipped adaptation bandwidth lies below the Nyquist frequency of the 500 Hz tick
+    (pi / dt = 1571 rad/s), far inside the loader's range."""
+    nyquist_rad_s = math.pi * 500.0
     for name in ("l1", "l1-experiment", "mrac"):
-        lf = load_law(name)
-        assert lf.law.gamma.sigma <= 2.0e5
+        bw = dataclasses.asdict(load_law(name).law.adaptation_rad_s)
+        assert bw and all(0.0 <= w < nyquist_rad_s for w in bw.values()), (name, bw)
 
 
 @pytest.mark.parametrize("text, key", [("scenario = 5\n", "scenario"),

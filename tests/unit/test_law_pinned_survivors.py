@@ -203,7 +203,7 @@ def test_each_adaptive_law_steps_as_its_own_projection(side):
         g = -s.e[i] * p.pb[i]
         x = (w[i], s.g_b[i], f[i], s.g_a[i], 1.0)
         for j in range(5):
-            want = proj_step(before[j][i], p.gamma[j] * x[j] * g, dt, lo[j][i], hi[j][i],
+            want = proj_step(before[j][i], p.gamma[j][i] * x[j] * g, dt, lo[j][i], hi[j][i],
                              p.eps)
             assert s.theta[j][i] == pytest.approx(want, rel=1e-12, abs=1e-15), (j, i)
             moved += want != before[j][i]
@@ -260,19 +260,26 @@ def test_an_overflowing_finite_input_gives_the_safe_u_a(direct):
 
 
 def test_l1_params_bounds_are_the_configured_spans_and_alpha3s_is_centred_on_minus_h0():
-    """l1_params: alpha1, alpha2, lambda and sigma are bounded by the law file's pairs as they
-    are; alpha3's pair is relative to its nominal value -H0 = (I_y - I_z, I_z - I_x, I_x - I_y),
-    where it starts (an asymmetric inertia makes all three components differ)."""
-    veh = dataclasses.replace(load_scenario("paper-load").vehicle,
-                              inertia_kg_m2=(0.05, 0.1, 0.18))
+    """l1_params: alpha2 and lambda are bounded by the law file's pairs as they are, alpha1 by
+    its pair times I0 per axis and sigma by its pair times the torque limit; alpha3's pair is a
+    fraction of I0 about its nominal value -H0 = (I_y - I_z, I_z - I_x, I_x - I_y), where it
+    starts (an asymmetric inertia makes all three components differ)."""
+    inertia = (0.05, 0.1, 0.18)
+    veh = dataclasses.replace(load_scenario("paper-load").vehicle, inertia_kg_m2=inertia,
+                              torque_limit_nm=(1.0, 2.0, 0.3))
     lf = law_for("l1")
     p = l1_params(lf.law, veh)
     b = lf.law.bounds
     a3 = (0.1 - 0.18, 0.18 - 0.05, 0.05 - 0.1)
-    for j, pair in ((0, b.alpha1_nm_s_rad), (1, b.alpha2), (3, b.lam), (4, b.sigma_nm)):
+    for j, pair in ((1, b.alpha2), (3, b.lam)):
         assert p.lo[j] == (pair[0],) * 3 and p.hi[j] == (pair[1],) * 3, j
-    assert p.lo[2] == pytest.approx(tuple(a + b.alpha3_kg_m2[0] for a in a3), abs=1e-15)
-    assert p.hi[2] == pytest.approx(tuple(a + b.alpha3_kg_m2[1] for a in a3), abs=1e-15)
+    for j, pair, scale in ((0, b.alpha1_1_s, inertia), (4, b.sigma_frac, (1.0, 2.0, 0.3))):
+        assert p.lo[j] == pytest.approx(tuple(pair[0] * s for s in scale), rel=1e-15), j
+        assert p.hi[j] == pytest.approx(tuple(pair[1] * s for s in scale), rel=1e-15), j
+    assert p.lo[2] == pytest.approx(tuple(a + b.alpha3_frac[0] * i for a, i in zip(a3, inertia)),
+                                    abs=1e-15)
+    assert p.hi[2] == pytest.approx(tuple(a + b.alpha3_frac[1] * i for a, i in zip(a3, inertia)),
+                                    abs=1e-15)
     assert p.init[2] == pytest.approx(a3, abs=1e-15)
     assert p.init[3] == (1.0,) * 3 and p.init[0] == p.init[1] == p.init[4] == (0.0,) * 3
 

@@ -25,6 +25,7 @@ from hypothesis import strategies as st
 
 from mavaug import engine, metrics
 from mavaug.config import CONFIG_DIR, law_for, load_law, load_scenario
+from mavaug.laws.settings import bandwidth_from_gamma
 from mavaug.laws import (
     ESTIMATES,
     GAINS,
@@ -55,10 +56,16 @@ def scenario():
 
 
 def _law_file(kind, alpha3_gamma=None):
+    """The shipped law file of ``kind``; with ``alpha3_gamma``, the gyroscopic estimate (L1's
+    alpha3, the MRAC's theta_f) adapting with that Gamma on the test-bed's pitch axis."""
     lf = law_for(kind)
     if alpha3_gamma is not None:
-        law = dataclasses.replace(lf.law, gamma=dataclasses.replace(lf.law.gamma,
-                                                                    alpha3=alpha3_gamma))
+        law = lf.law
+        a = 10.0 * -0.02 + law.l_gain_1_s          # the test-bed's K0 A0 + L
+        bw = bandwidth_from_gamma(alpha3_gamma, 10.0, a, 1.0)
+        name = "alpha3" if kind == "l1" else "theta_f"
+        law = dataclasses.replace(law, adaptation_rad_s=dataclasses.replace(
+            law.adaptation_rad_s, **{name: bw}))
         lf = dataclasses.replace(lf, law=law)
     return lf
 
@@ -274,7 +281,7 @@ def _nominal_plant_loop(kind, rate_hz, amp_deg=10.0, t_end_s=3.0, substeps=20):
     lf = law_for(kind, sc)
     law = make_law(lf.law, v)
     inertia, damp = v.inertia_kg_m2[1], v.damping_nm_s_rad[1]
-    tau, td = lf.law.actuator_lag_s, lf.law.actuator_delay_s
+    tau, td = law.p.actuator_lag_s, law.p.actuator_delay_s      # the law's nominal G(s)
     b = v.baseline
     dt = 1.0 / rate_hz
     h = dt / substeps
