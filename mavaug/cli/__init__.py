@@ -20,6 +20,7 @@ from mavaug.cli.group import main
 from mavaug.cli.inject import inject_group
 from mavaug.cli.link import connect_cmd, disengage_cmd, engage_cmd
 from mavaug.cli.study import delay_margin_cmd, reproduce, simulate
+from mavaug.cli.sysid import sysid_cmd
 
 __all__ = ["main"]
 
@@ -27,3 +28,4 @@ main.add_command(certify_cmd)
 for _cmd in (simulate, delay_margin_cmd, reproduce, connect_cmd, inject_group, engage_cmd,
              disengage_cmd, demo_cmd, campaign_group):
     main.add_command(_cmd)
+main.add_command(sysid_cmd)
