@@ -43,8 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from mavaug.laws.l1 import l1_params
-from mavaug.laws.settings import nominal_model
+from mavaug.analysis.linear import baseline_gains
+from mavaug.laws.l1 import ESTIMATES, L1Params, l1_params
 
 #: order of the Pade approximant of the delay
 PADE = 6
@@ -88,21 +88,19 @@ def l1_params_of(law, vehicle):
     """The law's :class:`mavaug.laws.L1Params` (SI units per axis): ``law`` itself when it is
     one, else derived from the law's settings for ``vehicle`` (:func:`mavaug.laws.l1_params`,
     the same conversion the flying law makes)."""
-    from mavaug.laws import L1Params, l1_params
-
     return law if isinstance(law, L1Params) else l1_params(law, vehicle)
 
 
 def loop_for(law, vehicle, axis: int = 1) -> Loop:
     """The :class:`Loop` of ``axis`` from the law (its settings, or its L1Params: the nominal
-    model K0, A0 and the actuator model it flies with) and the VehicleConfig (baseline gains,
-    control rate)."""
+    model K0, A0 and the actuator model it flies with) and the VehicleConfig (the baseline of
+    its ``baseline.kind`` in the rate domain, :func:`mavaug.analysis.linear.baseline_gains`;
+    the control rate)."""
     p = l1_params_of(law, vehicle)
-    b = vehicle.baseline
+    g = baseline_gains(vehicle.baseline, axis)
     return Loop(k0=p.k0[axis], a0=p.a0[axis], lag_s=p.actuator_lag_s,
                 delay_s=p.actuator_delay_s + 0.5 / vehicle.control_rate_hz,
-                kp=b.rate_p_nm_s_rad[axis], ki=b.rate_i_nm_rad[axis], katt=b.attitude_p_1_s[axis],
-                kd=b.rate_d_nm_s2_rad[axis], tf_s=b.d_filter_s)
+                kp=g.kp, ki=g.ki, katt=g.katt, kd=g.kd, tf_s=g.tf_s)
 
 
 def _tfs(lp: Loop, k_1_s: float, lam: float, actuator: bool):
@@ -238,8 +236,6 @@ def certify(law, vehicle, k_1_s: float | None = None, axis: int = 1) -> Certific
     """Both checks for the L1 law ``law`` (its settings, or its L1Params) on ``vehicle``'s
     baseline, on ``axis``: K is the law's unless ``k_1_s``; the bounds of alpha1 (N m s/rad),
     alpha2 and lambda are the law's on that axis, in SI units (as the law flies them)."""
-    from mavaug.laws import ESTIMATES
-
     p = l1_params_of(law, vehicle)
     lp = loop_for(p, vehicle, axis)
     k = p.k_filter_1_s if k_1_s is None else k_1_s

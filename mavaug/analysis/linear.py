@@ -8,6 +8,7 @@ symbol     meaning                                                        unit
 P(s)       1 / (I s^2 - A s): torque to angle                             rad/(N m)
 G(s)       e^{-s (t_d + T/2)} / (tau s + 1): motor lag, delay, ZOH (T/2)  -
 C(s)       (k_p + k_i / s)(k_att + s) + k_d s^2: attitude P -> rate PID   N m/rad
+           (any baseline kind: :func:`baseline_gains`)
 L(s)       C(s) G(s) P(s)                                                 -
 =========  =============================================================  ==========
 
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,9 +32,43 @@ from mavaug.config import VehicleConfig
 UNCERTAINTY_GRID = {"inertia_scale": (0.9, 1.0, 1.1), "motor_lag_scale": (1.0, 1.25, 1.5)}
 
 
+@dataclass(frozen=True)
+class BaselineGains:
+    """One axis of the baseline, linearised about a set point, in the rate domain: u_b =
+    -R_PID(s) omega for omega_r = 0 with R_PID(s) = (kp + ki / s)(1 + katt / s) + kd s /
+    (tf_s s + 1). Units: kp N m s/rad, ki N m/rad, katt 1/s, kd N m s^2/rad, tf_s s."""
+
+    kp: float
+    ki: float
+    katt: float
+    kd: float
+    tf_s: float
+
+
+def baseline_gains(baseline, axis: int = 1) -> BaselineGains:
+    """:class:`BaselineGains` of ``axis`` for a BaselineConfig of any ``kind``
+    (sitl_plant/baseline.py, sitl_plant/baseline_geometric.py):
+
+    - ``pid``: the cascade attitude P -> rate PID as configured;
+    - ``pd``: the same with ki = 0 (its ``rate_i_nm_rad`` is not flown);
+    - ``geometric``: u_b = -k_R e_R - k_Omega Omega (+ Omega x J Omega, second order at a set
+      point), e_R = the attitude error: R_PID = k_Omega + k_R / s, i.e. kp = k_Omega,
+      ki = k_R, katt = kd = 0.
+    """
+    kind = getattr(baseline, "kind", "pid")
+    if kind == "geometric":
+        return BaselineGains(kp=baseline.geometric_komega_nm_s_rad[axis],
+                             ki=baseline.geometric_kr_nm_rad[axis], katt=0.0, kd=0.0,
+                             tf_s=baseline.d_filter_s)
+    return BaselineGains(kp=baseline.rate_p_nm_s_rad[axis],
+                         ki=0.0 if kind == "pd" else baseline.rate_i_nm_rad[axis],
+                         katt=baseline.attitude_p_1_s[axis], kd=baseline.rate_d_nm_s2_rad[axis],
+                         tf_s=baseline.d_filter_s)
+
+
 def phase_margin(vehicle: VehicleConfig, axis: int = 1) -> tuple[float, float]:
     """Baseline phase margin (deg) and gain-crossover frequency (rad/s) on ``axis``."""
-    b = vehicle.baseline
+    bg = baseline_gains(vehicle.baseline, axis)
     w = np.logspace(-2, 3, 20000)
     s = 1j * w
     i = vehicle.inertia_kg_m2[axis]
@@ -41,8 +77,7 @@ def phase_margin(vehicle: VehicleConfig, axis: int = 1) -> tuple[float, float]:
     td = vehicle.input_delay_s + 0.5 / vehicle.control_rate_hz
     p = 1.0 / (i * s * s - a * s)
     g = np.exp(-s * td) / (tau * s + 1.0)
-    c = ((b.rate_p_nm_s_rad[axis] + b.rate_i_nm_rad[axis] / s) * (b.attitude_p_1_s[axis] + s)
-         + b.rate_d_nm_s2_rad[axis] * s * s)
+    c = (bg.kp + bg.ki / s) * (bg.katt + s) + bg.kd * s * s
     loop = c * g * p
     mag = np.abs(loop)
     k = int(np.argmax(mag < 1.0))      # first crossing below unity gain

@@ -15,7 +15,6 @@ table of the law file, loaded into the settings class registered with it: see
 from __future__ import annotations
 
 from mavaug.laws.base import Law, LawFactory
-from mavaug.laws.excitation import ExcitationLaw
 from mavaug.laws.l1 import L1Law
 from mavaug.laws.mrac_observer import MracObserverLaw
 from mavaug.laws.off import OffLaw
@@ -122,4 +121,3 @@ def make_law(law_config, vehicle) -> Law:
 register("l1", L1Law.from_config, L1Law.settings)
 register("mrac", MracObserverLaw.from_config, MracObserverLaw.settings)   # the paper's, direct
 register("off", OffLaw.from_config)
-register("sysid", ExcitationLaw.from_config)       # mavaug sysid: u_a is the excitation
