@@ -64,27 +64,38 @@ def sysid_cmd(url, axis, frac, f_min_hz, f_max_hz, duration_s, signal, max_att_d
     """Excite the vehicle at URL through u_a, one axis at a time, while its baseline holds
     attitude; log every tick for `mavaug identify LOG` (docs/SYSID.md). URL as for connect."""
     from mavaug.cli.link import _load_config
-    from mavaug.companion import Companion, Interrupted, VehicleNotFound
     from mavaug.companion import sysid as S
     from mavaug.config import as_kind
+    from mavaug.laws import OFF_LAW
     from mavaug.laws import excitation as E
-    from mavaug.mavlink import codec as C
-    from mavaug.mavlink.link import LinkError, open_link
-    from mavaug.mavlink.tlog import LogError
 
-    vehicle, lf = _load_config(config_path, "sysid", law_file_path)
-    lf = as_kind(lf, "sysid")
+    # the augmenter's limits: those of configs/l1.toml (as the off law takes them) or --law-file
+    vehicle, lf = _load_config(config_path, OFF_LAW, law_file_path)
     plan = E.ExcitationPlan(axes=_AXES[axis], signal=signal, amplitude_frac=frac,
                             f_min_hz=f_min_hz, f_max_hz=f_max_hz, duration_s=duration_s,
                             lead_s=max(1.0, lf.augmenter.ramp_s + 0.5))
     try:
-        E.set_plan(plan)
+        plan.check()
     except E.PlanError as exc:
         fail(_option_text(exc))
     if csv_path is None:
         csv_path = f"sysid-{axis}-{time.strftime('%Y%m%d-%H%M%S')}.csv"
     check_output("--log", csv_path)
     check_output("--tlog", tlog_path)
+    with S.excitation_law(plan):
+        _fly(url, baud, as_kind(lf, E.ExcitationLaw.kind), vehicle, plan, axis, csv_path,
+             tlog_path, quiet, hb_timeout_s, vehicle_timeout_s, max_att_deg)
+
+
+def _fly(url, baud, lf, vehicle, plan, axis, csv_path, tlog_path, quiet, hb_timeout_s,
+         vehicle_timeout_s, max_att_deg):
+    """Connect, fly the plan, print what happened and exit with its status."""
+    from mavaug.companion import Companion, Interrupted, VehicleNotFound
+    from mavaug.companion import sysid as S
+    from mavaug.mavlink import codec as C
+    from mavaug.mavlink.link import LinkError, open_link
+    from mavaug.mavlink.tlog import LogError
+
     signing = signing_for(C.COMPANION)
     try:
         link = open_link(url, baud=baud)
@@ -98,10 +109,10 @@ def sysid_cmd(url, axis, frac, f_min_hz, f_max_hz, duration_s, signal, max_att_d
         fail(str(exc))
     comp.install_signal_handlers()      # until the run: a stop before the vehicle is found
     band = plan.band_hz()
-    click.echo(f"sysid: plan: {axis}, {signal} {band[0]:.3g}-{band[1]:.3g} Hz at "
-               f"{100 * frac:g} % of the torque limit, {duration_s:g} s per axis, "
-               f"{plan.total_s:g} s in all; on {link.url}: waiting for the vehicle's heartbeat "
-               f"(up to {hb_timeout_s:g} s)")
+    click.echo(f"sysid: plan: {axis}, {plan.signal} {band[0]:.3g}-{band[1]:.3g} Hz at "
+               f"{100 * plan.amplitude_frac:g} % of the torque limit, {plan.duration_s:g} s per "
+               f"axis, {plan.total_s:g} s in all; on {link.url}: waiting for the vehicle's "
+               f"heartbeat (up to {hb_timeout_s:g} s)")
     try:
         info = comp.connect(hb_timeout_s)
     except (VehicleNotFound, LogError) as exc:

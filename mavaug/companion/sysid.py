@@ -23,9 +23,11 @@ schedule, its tail of rest included, has been played and u_a is 0.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
-from mavaug.laws.excitation import AXES, ExcitationLaw, ExcitationPlan
+from mavaug.laws import law_names, register, unregister
+from mavaug.laws.excitation import AXES, ExcitationLaw, ExcitationPlan, set_plan
 from mavaug.mavlink.link import monotonic
 
 #: the exit status of an aborted identification run
@@ -40,6 +42,29 @@ F_MAX_RATE_FRAC = 0.1
 #: the default --max-attitude-deg
 MAX_ATTITUDE_DEG = 15.0
 _ZERO3 = (0.0, 0.0, 0.0)
+
+
+@contextmanager
+def excitation_law(plan: ExcitationPlan):
+    """Within the block the law ``sysid`` plays ``plan``: the plan is set for the excitation
+    law's factory (:func:`mavaug.laws.excitation.set_plan`, which checks it: PlanError) and the
+    factory registered under ``sysid``, as a program registers a law of its own at run time
+    (docs/LAWS.md). Both are undone after it.
+
+    The excitation is registered here and not in mavaug/laws/registry.py: every list of laws
+    (``--law``, the Monte Carlo's laws and pass criteria, the campaign's choices) is the
+    registry's, and an excitation is not a control law to be flown or compared as one.
+    """
+    set_plan(plan)
+    own = ExcitationLaw.kind not in law_names()
+    if own:
+        register(ExcitationLaw.kind, ExcitationLaw.from_config)
+    try:
+        yield
+    finally:
+        if own:
+            unregister(ExcitationLaw.kind)
+        set_plan(None)
 
 
 def plan_errors(plan: ExcitationPlan, rate_hz: float, limit_nm, u_a_limit_nm) -> str | None:

@@ -44,10 +44,11 @@ A               amplitude on the axis, amplitude_frac x torque limit        N m
 u_a             the excitation torque (``LawOutput.u_a_nm``)                N m
 ==============  ==========================================================  ======
 
-Parameters the law file cannot carry (axes, band, duration) come from the plan registered with
-:func:`set_plan` before the law is built (the ``sysid`` runner does that, then builds the
-augmenter); the registry's factory :meth:`ExcitationLaw.from_config` reads it, and without one
-it plays :data:`DEFAULT_PLAN`. Pure math: standard library only, no I/O, no clock.
+Parameters the law file cannot carry (axes, band, duration) come from the plan set with
+:func:`set_plan` before the law is built; the factory :meth:`ExcitationLaw.from_config` reads
+it, and without one it plays :data:`DEFAULT_PLAN`. ``mavaug sysid`` sets the plan and registers
+the factory under ``sysid`` for its run (:func:`mavaug.companion.sysid.excitation_law`), then
+builds the augmenter as for any law. Pure math: standard library only, no I/O, no clock.
 """
 
 from __future__ import annotations
@@ -199,7 +200,7 @@ _plan: ExcitationPlan | None = None
 
 
 def set_plan(plan: ExcitationPlan | None) -> None:
-    """Register the plan the next laws built by the registry's factory play (None: the
+    """Set the plan the next laws built by :meth:`ExcitationLaw.from_config` play (None: the
     default). The plan is checked here (:class:`PlanError`)."""
     global _plan
     _plan = None if plan is None else plan.check()
@@ -287,12 +288,12 @@ class ExcitationLaw:
         The vehicle's torque limit per axis, N m: A_i = amplitude_frac x torque_limit_nm[i].
     """
 
-    #: the name in the registry
+    #: the name it is registered under (for a run: mavaug.companion.sysid.excitation_law)
     kind = "sysid"
 
     @classmethod
     def from_config(cls, law_config, vehicle) -> ExcitationLaw:
-        """The registry's factory: the plan of :func:`set_plan` (or :data:`DEFAULT_PLAN`) on
+        """The factory: the plan of :func:`set_plan` (or :data:`DEFAULT_PLAN`) on
         ``vehicle``'s torque limits. ``law_config`` (the law file's ``[law]`` table) holds no
         excitation setting and is not read."""
         return cls(current_plan(), vehicle.torque_limit_nm)

@@ -15,8 +15,9 @@ from hypothesis import strategies as st
 from scipy.signal import chirp
 
 from mavaug.augmenter import Augmenter
-from mavaug.config import law_for, load_vehicle
-from mavaug.laws import LawInput, make_law
+from mavaug.companion.sysid import excitation_law
+from mavaug.config import as_kind, law_for, load_vehicle
+from mavaug.laws import LawInput, law_names, make_law
 from mavaug.laws import excitation as E
 
 pytestmark = pytest.mark.unit
@@ -244,30 +245,28 @@ def test_a_3211_that_does_not_fit_its_window_is_refused():
         plan.check()
 
 
-def test_the_registered_factory_plays_the_plan_set_for_it_on_the_vehicles_limits():
+def test_the_factory_plays_the_plan_set_for_it_on_the_vehicles_limits():
     vehicle = load_vehicle("vehicle")
-    lf = law_for("sysid")
-    try:
-        E.set_plan(CHIRP)
+    assert "sysid" not in law_names()          # not a control law: registered for a run only
+    with excitation_law(CHIRP):
+        assert "sysid" in law_names() and E.current_plan() == CHIRP
+        lf = as_kind(law_for("off"), "sysid")
         law = make_law(lf.law, vehicle)
         assert isinstance(law, E.ExcitationLaw) and law.kind == "sysid"
         assert law.plan == CHIRP
         assert law.amplitude_nm == tuple(0.2 * x for x in vehicle.torque_limit_nm)
-    finally:
-        E.set_plan(None)
-    assert make_law(lf.law, vehicle).plan == E.DEFAULT_PLAN
+    assert "sysid" not in law_names() and E.current_plan() == E.DEFAULT_PLAN
+    assert E.ExcitationLaw.from_config(lf.law, vehicle).plan == E.DEFAULT_PLAN
     with pytest.raises(E.PlanError):
-        E.set_plan(dataclasses.replace(CHIRP, amplitude_frac=0.5))
-    assert E.current_plan() == E.DEFAULT_PLAN
+        with excitation_law(dataclasses.replace(CHIRP, amplitude_frac=0.5)):
+            pass
+    assert "sysid" not in law_names() and E.current_plan() == E.DEFAULT_PLAN
 
 
 def test_under_the_augmenter_u_a_is_the_excitation_once_the_engage_ramp_is_over():
     vehicle = load_vehicle("vehicle")
-    try:
-        E.set_plan(CHIRP)
-        aug = Augmenter(law_for("sysid"), vehicle)
-    finally:
-        E.set_plan(None)
+    with excitation_law(CHIRP):
+        aug = Augmenter(as_kind(law_for("off"), "sysid"), vehicle)
     law = aug.law
     n = int(CHIRP.total_s / DT_S) + 3
     for k in range(n):
