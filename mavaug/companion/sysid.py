@@ -132,8 +132,10 @@ class SysidResult:
     #: the abort on (its ramp-out)
     max_step_nm: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
     max_step_after_abort_nm: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    #: the last u_a answered, N m
+    #: the last u_a answered, N m, and the augmenter's u_a when the run ended (after a stale
+    #: fade, which answers no tick)
     last_u_a_nm: tuple = _ZERO3
+    final_u_a_nm: tuple = _ZERO3
     #: the run ended because the vehicle stayed silent (Companion.run's vehicle_timeout_s)
     vehicle_gone: bool = False
     #: the companion's counters
@@ -170,6 +172,7 @@ class SysidWatch:
                        self.plan.amplitude_frac * lim[a], self.plan.amplitude_frac,
                        self.plan.duration_s, start) for a, start, _ in self.plan.windows])
         self._restarts = comp.stats.vehicle_restarts
+        self._stale_events = comp.stats.stale_events
         self._law_t_s = 0.0
         self._prev_u = None
         self._zero_since_us = None
@@ -195,8 +198,12 @@ class SysidWatch:
         self._prev_u = u
         if not res.aborted:
             law = aug.law
-            if self.comp.stats.vehicle_restarts != self._restarts:
+            st = self.comp.stats
+            if st.vehicle_restarts != self._restarts:
                 self.abort("the vehicle restarted (its time went backwards)")
+                return
+            if aug.stale or st.stale_events != self._stale_events:  # (fresh again since)
+                self.abort(self._stale_reason(ses))
                 return
             self._law_t_s = law.t_s
             for r in res.axes:
@@ -240,11 +247,8 @@ class SysidWatch:
         if not self.result.aborted:
             if self._interrupted:
                 self.abort("stopped by the operator (SIGINT or SIGTERM)")
-            elif aug.stale:
-                why = ("the vehicle reports it is not flying our u_a"
-                       if ses.applied_watch.refused else
-                       f"no tick from the vehicle for {ses.stale_s:g} s")
-                self.abort(f"the link went stale: {why}")
+            elif aug.stale or self.comp.stats.stale_events != self._stale_events:
+                self.abort(self._stale_reason(ses))
             return False
         return aug.u_a_nm == _ZERO3 and ses.silent_s(monotonic()) >= SILENT_END_S
 
@@ -264,6 +268,12 @@ class SysidWatch:
         res.t_abort_s = self._law_t_s
         res.where = self.where(self._law_t_s)
         self.comp.aug.latch_fault(f"sysid abort: {reason}")
+
+    @staticmethod
+    def _stale_reason(ses) -> str:
+        why = ("the vehicle reports it is not flying our u_a" if ses.applied_watch.refused
+               else f"no tick from the vehicle for {ses.stale_s:g} s")
+        return f"the link went stale: {why}"
 
     def where(self, t_s: float) -> str:
         """The part of the schedule at law time ``t_s``: an axis name, or the rest around it."""
@@ -313,12 +323,13 @@ def run_sysid(comp, max_attitude_deg: float = MAX_ATTITUDE_DEG,
     if st.vehicle_gone and not res.aborted:
         watch.abort(f"no tick from the vehicle for {vehicle_timeout_s:g} s: it is gone")
     res.vehicle_gone = st.vehicle_gone
+    res.final_u_a_nm = tuple(comp.aug.u_a_nm)
     return res
 
 
 def abort_line(res: SysidResult, log_text: str) -> str:
     """The one line an aborted run prints."""
-    u = res.last_u_a_nm
+    u = res.final_u_a_nm
     out = "u_a ramped out" if u == _ZERO3 else (
         "u_a was fading out (last " + "/".join(f"{x:+.3g}" for x in u) + " N m)")
     return (f"sysid: aborted at t = {res.t_abort_s:.1f} s on {res.where}: {res.reason}; "

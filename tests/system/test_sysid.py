@@ -13,10 +13,11 @@ from __future__ import annotations
 import json
 import math
 import re
+from signal import SIGCONT, SIGSTOP
 
 import numpy as np
 import pytest
-from conftest import ROOT, free_port, read_csv
+from conftest import ROOT, csv_last, free_port, read_csv, wait_for
 
 from mavaug.companion.records import csv_columns
 from mavaug.mavlink import codec as C
@@ -163,6 +164,44 @@ def test_sysid_aborts_on_the_attitude_limit_ramps_u_a_out_and_completes_its_logs
     # the tlog is complete too: every answer in the CSV is in it
     tx = [s for _, s in tlog_records(tlog) if type(s) is C.SetActuatorTarget]
     assert len(tx) == len(c)
+
+
+def test_sysid_aborts_when_the_link_goes_stale_and_fades_u_a_out_at_the_rate_limit(procs,
+                                                                                   tmp_path):
+    port = free_port()
+    log, tlog = tmp_path / "sysid.csv", tmp_path / "sysid.tlog"
+    plant = procs.plant("--lockstep", "--config", VEHICLE, "--duration", 40.0,
+                        "--out", f"udpout:127.0.0.1:{port}", "--wait-companion", 60, "--quiet")
+    m = procs.mavaug("sysid", f"udp:127.0.0.1:{port}", *SYSID[:2], "--duration", 30.0,
+                     *SYSID[4:], "--log", log, "--tlog", tlog)
+    # inside the pitch window, then the vehicle freezes: no tick comes
+    wait_for(lambda: (csv_last(log, "t_s") or 0.0) > LEAD_S + 1.5, 60, what="the chirp")
+    plant.signal(SIGSTOP)
+    try:
+        assert m.wait(60) == 4, m.out + m.err
+    finally:
+        plant.signal(SIGCONT)
+    said = m.err.splitlines()
+    assert len(said) == 1, m.err
+    mt = re.match(r"sysid: aborted at t = (\d+\.\d) s on pitch: the link went stale: no tick "
+                  r"from the vehicle for 1 s; u_a ramped out; log \S+ \((\d+) ticks\)", said[0])
+    assert mt, said[0]
+    c = read_csv(log)
+    assert len(c) == int(mt.group(2))                      # every answered tick, flushed
+    t_last_us = int(c["time_usec"][-1])
+    t_law = (t_last_us - c["time_usec"][0]) * 1e-6 + DT_S
+    assert abs(t_law - float(mt.group(1))) <= 0.05 + 1e-9
+    # the tlog: the last tick's answer, then the stale fade echoing it, 1 % of the limit a step
+    tx = [s for _, s in tlog_records(tlog) if type(s) is C.SetActuatorTarget]
+    echo = [s.torque_norm[1] * LIMIT_NM for s in tx if s.time_usec == t_last_us]
+    assert echo[0] == pytest.approx(c["u_a_y_nm"][-1], abs=1e-6)    # float32 on the wire
+    u = np.array(echo)
+    zero = np.flatnonzero(u == 0.0)
+    assert len(zero) and np.all(u[zero[0]:] == 0.0)
+    assert np.max(np.abs(np.diff(u))) <= RATE_STEP_NM * (1 + 1e-6) + 1e-6
+    assert zero[0] >= int(abs(u[0]) / RATE_STEP_NM)
+    assert len(tx) == len(c) + len(echo) - 1               # nothing but answers and the fade
+    assert plant.wait(60) == 0, plant.err
 
 
 def test_sysid_refuses_an_amplitude_beyond_the_bound_in_one_line(procs):

@@ -284,3 +284,16 @@ def test_the_law_module_imports_only_math_dataclasses_functools_and_the_law_type
         elif isinstance(node, ast.ImportFrom):
             mods.add(node.module)
     assert mods == {"__future__", "math", "dataclasses", "functools", "mavaug.laws.types"}
+
+
+def test_the_runner_refuses_a_plan_the_vehicle_cannot_fly_in_one_line():
+    from mavaug.companion.sysid import plan_errors
+    ok = dataclasses.replace(CHIRP, axes=(0, 1, 2), amplitude_frac=0.3)
+    assert plan_errors(ok, 500.0, LIMIT_NM, (2.0, 2.0, 0.3)) is None
+    fast = dataclasses.replace(CHIRP, f_max_hz=60.0)
+    assert plan_errors(fast, 500.0, LIMIT_NM, LIMIT_NM) == (
+        "--f-max 60: above 0.1 x the control rate 500 Hz; allowed: at most 50 Hz")
+    # an amplitude the augmenter would clip is refused, naming the axis and the largest FRAC
+    msg = plan_errors(ok, 500.0, LIMIT_NM, (0.5, 2.0, 0.3))
+    assert msg == ("--amplitude 0.3: 0.6 N m on roll is above the augmenter's u_a limit there, "
+                   "0.5 N m (the law file's [augmenter]); allowed: at most 0.25")
