@@ -45,6 +45,10 @@ class RunResult:
     u_cmd_nm: np.ndarray           # the saturated sum applied
     estimates: dict = field(default_factory=dict)   # name -> (n, 3)
     fault_latched: bool = False
+    #: the flight controller's per-motor throttle command after each tick's advance, % (the
+    #: mixer's output before delay and faults: ``Plant.motor_command_pct``); (n, motors), or
+    #: None when the run was not recorded
+    motor_command_pct: np.ndarray | None = None
 
     @property
     def theta_rad(self) -> np.ndarray:
@@ -101,7 +105,7 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
         vehicle: VehicleConfig | None = None, duration_s: float | None = None,
         record: bool = True, nominal_vehicle: VehicleConfig | None = None,
         controller: Callable[[Plant], Callable] | None = None,
-        progress: Callable[[int], None] | None = None) -> RunResult:
+        progress: Callable[[int], None] | None = None, reference=None) -> RunResult:
     """Run ``scenario`` in one process with the law of ``law_file``.
 
     Parameters
@@ -131,11 +135,16 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
         its law told nothing was applied). None = the augmenter flies.
     progress : callable, optional
         Called with the number of ticks done, every 1000 ticks.
+    reference : object, optional
+        Replaces the scenario's attitude reference: anything with ``euler_rad(t_s)`` returning
+        (roll, pitch, yaw) in rad (a reference on several axes, as mavaug/family.py flies).
     """
     cfg = scenario.config if events else without_events(scenario.config)
     if duration_s is not None:
         cfg = dataclasses.replace(cfg, duration_s=duration_s)
     plant, aug = setup(scenario, law_file, cfg, vehicle, nominal_vehicle)
+    if reference is not None:
+        plant.reference = reference
     override = controller(plant) if controller is not None else None
     n = int(round(cfg.duration_s / plant.dt_s))
     k_delay = max(0, int(math.ceil(extra_delay_onset_s / plant.dt_s - 1e-9)))
@@ -148,6 +157,7 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
     uc = np.empty((n, 3))
     names = list(aug.estimates()) if record else []
     est = {k: np.empty((n, 3)) for k in names}
+    mc = np.empty((n, plant.n_motors)) if record else None
     estimates = aug.estimates
     for k in range(n):
         if k == k_delay:
@@ -165,6 +175,8 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
         ua[k] = u_a
         info = plant.advance(u_a)
         uc[k] = info.u_cmd_nm
+        if mc is not None:
+            mc[k] = plant.motor_command_pct
         if names:
             e = estimates()
             for name in names:
@@ -174,4 +186,5 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
     axis = AXIS_INDEX[cfg.reference.axis]
     return RunResult(scenario=cfg.name, law=law_file.law.kind, dt_s=plant.dt_s, axis=axis,
                      t_s=t, euler_rad=eul, ref_rad=ref, omega_rad_s=om, u_b_nm=ub, u_a_nm=ua,
-                     u_cmd_nm=uc, estimates=est, fault_latched=aug.fault_latched)
+                     u_cmd_nm=uc, estimates=est, fault_latched=aug.fault_latched,
+                     motor_command_pct=mc)

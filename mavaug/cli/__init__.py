@@ -16,6 +16,7 @@ from __future__ import annotations
 from mavaug.cli.campaign import campaign_group
 from mavaug.cli.certify import certify_cmd
 from mavaug.cli.demo import demo_cmd
+from mavaug.cli.family import family_cmd
 from mavaug.cli.group import main
 from mavaug.cli.inject import inject_group
 from mavaug.cli.link import connect_cmd, disengage_cmd, engage_cmd
@@ -29,3 +30,4 @@ for _cmd in (simulate, delay_margin_cmd, reproduce, connect_cmd, inject_group, e
              disengage_cmd, demo_cmd, campaign_group):
     main.add_command(_cmd)
 main.add_command(sysid_cmd)
+main.add_command(family_cmd)
