@@ -215,8 +215,11 @@ class SysidWatch:
             roll, pitch = tick.euler_rad[0], tick.euler_rad[1]
             for name, ang in (("roll", roll), ("pitch", pitch)):
                 if not abs(ang) <= self._max_att_rad:      # NaN aborts too
-                    self.abort(f"{name} attitude {math.degrees(ang):.1f} deg beyond the "
-                               f"{self.max_attitude_deg:g} deg limit")
+                    lim = f"{self.max_attitude_deg:g}"
+                    # two more decimals than the limit has: the excess shows, unrounded away
+                    k = 2 + (len(lim.split(".")[1]) if "." in lim else 0)
+                    self.abort(f"{name} attitude {math.degrees(ang):.{k}f} deg beyond the "
+                               f"{lim} deg limit")
                     return
             if self._interrupted:
                 self.abort("stopped by the operator (SIGINT or SIGTERM)")

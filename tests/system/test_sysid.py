@@ -132,12 +132,12 @@ def test_sysid_aborts_on_the_attitude_limit_ramps_u_a_out_and_completes_its_logs
     said = [ln for ln in (r.stdout + r.stderr).splitlines() if "aborted" in ln]
     assert len(said) == 1 and said == r.stderr.splitlines(), r.stderr
     line = said[0]
-    m = re.match(r"sysid: aborted at t = (\d+\.\d) s on pitch: pitch attitude (-?\d+\.\d) deg "
+    m = re.match(r"sysid: aborted at t = (\d+\.\d) s on pitch: pitch attitude (-?\d+\.\d+) deg "
                  r"beyond the 0.25 deg limit; u_a ramped out; log (\S+) \((\d+) ticks\)", line)
     assert m, line
     t_abort_s = float(m.group(1))
     assert LEAD_S < t_abort_s < LEAD_S + DURATION_S
-    assert abs(float(m.group(2))) >= limit_deg - 0.05
+    assert abs(float(m.group(2))) > limit_deg
     assert m.group(3) == str(log)
 
     # the log is complete: every answered tick, the last line whole (read_csv drops a partial)
