@@ -1,0 +1,193 @@
+"""Readers of mavaug's own logs: the companion's tick CSV and .tlog, the vehicle's ``--csv``.
+
+- The companion's CSV (``mavaug connect --log``; columns :func:`mavaug.companion.records.
+  csv_columns`): ``time_usec``, ``omega_x/y/z`` (rad/s), ``u_b_x/y/z_nm`` and
+  ``u_a_x/y/z_nm`` (N m). The torque flown is u = sat(u_b + u_a) at the torque limit; the CSV
+  does not carry the limit, so the caller passes it.
+- The vehicle's CSV (``sitl-plant --csv``; columns ``sitl_plant.session.TICK_COLUMNS``):
+  ``t_s``, ``p/q/r_rad_s`` (the gyro), ``u_cmd_roll/pitch/yaw_nm`` (the saturated command) and
+  ``u_a_*_nm``; the limit is passed too.
+- A ``.tlog`` (``mavaug connect --tlog``, ``sitl-plant --tlog``), read with pymavlink:
+  HIGHRES_IMU gives the gyro, ACTUATOR_CONTROL_TARGET u_b normalised in controls[0..2] and, on
+  the next tick, the augmentation the vehicle applied (controls[4..6], with its code in
+  controls[7]); without that report, SET_ACTUATOR_CONTROL_TARGET's u_a (controls[0..2]) of the
+  same ``time_usec``. The commanded torque is sat(u_b + u_a) in [-1, 1]. PARAM_VALUE
+  ``TRQ_LIM_R/P/Y`` gives the torque limit when the log holds it.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+
+from mavaug.flightlogs.types import FlightLog, FlightLogError, assemble
+from mavaug.mavlink import codec as C  # first: sets MAVLINK20 and the dialect for pymavlink
+
+COMPANION_COLUMNS = ("time_usec", "omega_x", "omega_y", "omega_z", "u_b_x_nm", "u_b_y_nm",
+                     "u_b_z_nm", "u_a_x_nm", "u_a_y_nm", "u_a_z_nm")
+PLANT_COLUMNS = ("t_s", "p_rad_s", "q_rad_s", "r_rad_s", "u_cmd_roll_nm", "u_cmd_pitch_nm",
+                 "u_cmd_yaw_nm", "u_a_roll_nm", "u_a_pitch_nm", "u_a_yaw_nm")
+
+
+def csv_kind(header) -> str | None:
+    """``mavaug-companion-csv``, ``mavaug-plant-csv`` or None, from a CSV's header row."""
+    cols = set(header)
+    if set(COMPANION_COLUMNS) <= cols:
+        return "mavaug-companion-csv"
+    if set(PLANT_COLUMNS) <= cols:
+        return "mavaug-plant-csv"
+    return None
+
+
+def _limit(path: str, torque_limit_nm, kind: str):
+    if torque_limit_nm is None:
+        raise FlightLogError(f"{path}: a {kind} logs torque in N m and not the torque limit: "
+                             "pass --torque-limit-nm R,P,Y (or --vehicle FILE) to normalise it")
+    lim = tuple(float(x) for x in torque_limit_nm)
+    if len(lim) != 3 or not all(math.isfinite(x) and x > 0 for x in lim):
+        raise FlightLogError(f"{path}: torque limit {torque_limit_nm!r}: allowed three finite "
+                             "numbers > 0, N m")
+    return lim
+
+
+def read_mavaug_csv(path: str, torque_limit_nm=None) -> FlightLog:
+    """Read a companion or vehicle tick CSV (module docstring).
+
+    Parameters
+    ----------
+    path : str
+        The CSV.
+    torque_limit_nm : tuple of 3 float
+        The vehicle's torque limit, N m (the CSV does not carry it).
+
+    Raises
+    ------
+    FlightLogError
+        Not one of mavaug's CSVs, a bad value, or no limit given.
+    """
+    try:
+        with open(path, newline="") as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise FlightLogError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    lines = text.splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines = lines[:-1]  # a last line cut by a kill (mavaug.mavlink.tlog)
+    rows = list(csv.reader(lines))
+    if not rows:
+        raise FlightLogError(f"{path}: empty file")
+    header = rows[0]
+    kind = csv_kind(header)
+    if kind is None:
+        raise FlightLogError(f"{path}: not a mavaug tick CSV: its header lacks the columns of "
+                             f"either the companion's log ({', '.join(COMPANION_COLUMNS)}) or "
+                             f"the vehicle's ({', '.join(PLANT_COLUMNS)})")
+    lim = np.asarray(_limit(path, torque_limit_nm, kind))
+    col = {c: i for i, c in enumerate(header)}
+    body = rows[1:]
+    names = COMPANION_COLUMNS if kind == "mavaug-companion-csv" else PLANT_COLUMNS
+    data = np.empty((len(body), len(names)))
+    for r, row in enumerate(body):
+        for j, name in enumerate(names):
+            try:
+                data[r, j] = float(row[col[name]])
+            except (ValueError, IndexError):
+                raise FlightLogError(f"{path}: line {r + 2}, column {name}: "
+                                     f"{(row[col[name]] if col[name] < len(row) else '')!r} "
+                                     "is not a number") from None
+    if kind == "mavaug-companion-csv":
+        t = data[:, 0] * 1e-6
+        w = data[:, 1:4]
+        u_nm = np.clip(data[:, 4:7] + data[:, 7:10], -lim, lim)
+        src = "u_b_*_nm + u_a_*_nm, saturated"
+    else:
+        t = data[:, 0]
+        w = data[:, 1:4]
+        u_nm = data[:, 4:7]
+        src = "u_cmd_*_nm (saturated u_b + u_a)"
+    ua = data[:, 7:10] / lim
+    return assemble(path, kind, t, u_nm / lim, t, w, torque_limit_nm=tuple(lim), t_ref=t,
+                    ref=ua, streams={"torque": f"{src} / torque limit",
+                                     "rate": "omega_* (gyro)" if kind.startswith("mavaug-comp")
+                                     else "p/q/r_rad_s (gyro)"})
+
+
+def read_tlog(path: str, torque_limit_nm=None) -> FlightLog:
+    """Read a ``.tlog`` of mavaug's link with pymavlink (module docstring).
+
+    Parameters
+    ----------
+    path : str
+        The .tlog.
+    torque_limit_nm : tuple of 3 float, optional
+        Overrides the limit the log's PARAM_VALUE messages give (only the inertia needs it).
+
+    Raises
+    ------
+    FlightLogError
+        pymavlink cannot open it, or it has no HIGHRES_IMU and ACTUATOR_CONTROL_TARGET pairs.
+    """
+    from pymavlink import mavutil  # after mavaug.mavlink set MAVLINK20 and the dialect
+
+    try:
+        conn = mavutil.mavlink_connection(path, dialect="common", notimestamps=False)
+    except OSError as exc:
+        raise FlightLogError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    imu, act, setact, params = {}, {}, {}, {}
+    want = ["HIGHRES_IMU", "ACTUATOR_CONTROL_TARGET", "SET_ACTUATOR_CONTROL_TARGET",
+            "PARAM_VALUE"]
+    try:
+        while True:
+            m = conn.recv_match(type=want)
+            if m is None:
+                break
+            tp = m.get_type()
+            if tp == "HIGHRES_IMU":
+                imu[m.time_usec] = (m.xgyro, m.ygyro, m.zgyro)
+            elif tp == "ACTUATOR_CONTROL_TARGET" and m.group_mlx == 0:
+                act[m.time_usec] = tuple(m.controls)
+            elif tp == "SET_ACTUATOR_CONTROL_TARGET" and m.group_mlx == 0:
+                setact[m.time_usec] = tuple(m.controls[:3])
+            elif tp == "PARAM_VALUE":
+                pid = m.param_id.decode() if isinstance(m.param_id, bytes) else m.param_id
+                params[pid.rstrip("\x00")] = float(m.param_value)
+    finally:
+        conn.close()
+    keys = sorted(set(imu) & set(act))
+    if len(keys) < 2:
+        raise FlightLogError(f"{path}: no ticks: a mavaug tlog needs HIGHRES_IMU and "
+                             "ACTUATOR_CONTROL_TARGET with the same time_usec (found "
+                             f"{len(imu)} and {len(act)})")
+    t = np.array(keys, float) * 1e-6
+    w = np.array([imu[k] for k in keys], float)
+    ub = np.array([act[k][:3] for k in keys], float)
+    code = np.array([act[k][7] for k in keys], float)
+    reported = np.isin(code, (C.APPLIED_COMPANION, C.APPLIED_DROPPED))
+    ua = np.zeros_like(ub)
+    notes = []
+    if reported[1:].any():
+        # tick k+1 reports the augmentation applied over tick k
+        applied = np.array([act[k][4:7] for k in keys], float)
+        ua[:-1] = np.where(reported[1:, None], applied[1:], 0.0)
+        where = "the vehicle's applied report (ACTUATOR_CONTROL_TARGET controls[4..6])"
+    else:
+        ua = np.array([setact.get(k, (0.0, 0.0, 0.0)) for k in keys], float)
+        where = "SET_ACTUATOR_CONTROL_TARGET controls[0..2]"
+        if not setact:
+            notes.append("no u_a in the log: the torque is u_b alone")
+    u = np.clip(ub + ua, -1.0, 1.0)
+    lim = None
+    if torque_limit_nm is not None:
+        lim = _limit(path, torque_limit_nm, "tlog")
+    elif all(n in params for n in C.TORQUE_LIMIT_PARAMS):
+        lim = tuple(params[n] for n in C.TORQUE_LIMIT_PARAMS)
+    else:
+        notes.append("no TRQ_LIM_R/P/Y in the log: b is identified, the inertia needs "
+                     "--torque-limit-nm")
+    return assemble(path, "tlog", t, u, t, w, torque_limit_nm=lim, t_ref=t, ref=ua,
+                    streams={"torque": "ACTUATOR_CONTROL_TARGET controls[0..2] (u_b) + u_a "
+                                       f"from {where}, saturated",
+                             "rate": "HIGHRES_IMU x/y/zgyro"}, notes=notes)
+

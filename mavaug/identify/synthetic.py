@@ -1,0 +1,131 @@
+"""Chirp flights of the bundled SITL: data with a known truth for :func:`mavaug.identify.identify`.
+
+The vehicle (``sitl_plant.sim.Plant``, 3-DOF: ``mode = "attitude"``, ``frame = "x"``, its
+baseline flying level, gyro noise on) gets a logarithmic chirp (``scipy.signal.chirp``) added to
+u_b as u_a on one axis at a time, each axis for ``duration_s`` with a quiet gap between, as a
+system-identification manoeuvre over MAVLink would fly it. The log carries the saturated command
+u = sat(u_b + u_a) over the torque limit, the measured (noisy) gyro and the applied u_a: what
+the vehicle's ``--csv`` and a tlog hold. The truth to compare with is the vehicle config:
+b = torque_limit / inertia, a = damping / inertia, tau = motors.lag_s, T = input_delay_s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from mavaug.config import VehicleConfig
+from mavaug.flightlogs import FlightLog
+from sitl_plant.sim import Plant
+
+#: the SITL vehicle's --csv columns (sitl_plant.session.TICK_COLUMNS), as :attr:`ChirpFlight.rows`
+from sitl_plant.session import TICK_COLUMNS  # noqa: E402
+
+TAPER_S = 0.5
+
+
+def chirp_excitation(t_s, f0_hz: float = 0.5, f1_hz: float = 15.0) -> np.ndarray:
+    """A unit logarithmic chirp from ``f0_hz`` to ``f1_hz`` over ``t_s`` (from 0), faded in and
+    out over :data:`TAPER_S` (a raised cosine) so that it starts and ends at zero."""
+    t = np.asarray(t_s, float)
+    t = t - t[0]
+    span = t[-1] if len(t) > 1 else 1.0
+    x = signal.chirp(t, f0_hz, span, f1_hz, method="logarithmic", phi=-90.0)
+    fade = np.clip(np.minimum(t, span - t) / TAPER_S, 0.0, 1.0)
+    return x * 0.5 * (1.0 - np.cos(np.pi * fade))
+
+
+def sysid_vehicle(vehicle: VehicleConfig, gyro_noise_rad_s: float = 0.005,
+                  seed: int = 1) -> VehicleConfig:
+    """``vehicle`` as the 3-DOF x-frame SITL with gyro noise (``mode``, ``frame``, sensors)."""
+    return dataclasses.replace(vehicle, mode="attitude", frame="x",
+                               sensors=dataclasses.replace(vehicle.sensors,
+                                                           gyro_noise_rad_s=gyro_noise_rad_s,
+                                                           seed=seed))
+
+
+@dataclass
+class ChirpFlight:
+    """One chirp flight: the log to fit, the SITL's per-tick rows and the vehicle flown."""
+
+    log: FlightLog
+    rows: np.ndarray
+    vehicle: VehicleConfig
+    #: (axis, start s, end s) of each chirp
+    chirps: list
+
+
+def truth(vehicle: VehicleConfig) -> dict:
+    """The vehicle's rate-loop model per axis: b, a, tau_s, delay_s, inertia, damping."""
+    out = {}
+    for i, axis in enumerate(("roll", "pitch", "yaw")):
+        inertia = vehicle.inertia_kg_m2[i]
+        out[axis] = {"b": vehicle.torque_limit_nm[i] / inertia,
+                     "a": vehicle.damping_nm_s_rad[i] / inertia,
+                     "tau_s": vehicle.motors.lag_s, "delay_s": vehicle.input_delay_s,
+                     "inertia_kg_m2": inertia, "damping_nm_s_rad": vehicle.damping_nm_s_rad[i]}
+    return out
+
+
+def fly_chirps(vehicle: VehicleConfig, axes=(0, 1, 2), duration_s: float = 60.0,
+               amplitude_frac: float = 0.15, f0_hz: float = 0.5, f1_hz: float = 15.0,
+               gap_s: float = 2.0, source: str = "sitl chirp") -> ChirpFlight:
+    """Fly a chirp on each of ``axes`` in turn, in-process (no wire).
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle as flown (pass it through :func:`sysid_vehicle` for the 3-DOF frame and the
+        noise).
+    axes : sequence of int
+        0 roll, 1 pitch, 2 yaw, in the order flown.
+    duration_s : float
+        Each chirp's length, s.
+    amplitude_frac : float
+        The chirp's amplitude as a fraction of the axis's torque limit.
+    f0_hz, f1_hz : float
+        The chirp's start and end frequency, Hz.
+    gap_s : float
+        Quiet time before the first chirp, between chirps and after the last, s.
+    source : str
+        The log's :attr:`FlightLog.source`.
+    """
+    plant = Plant(vehicle)
+    dt = plant.dt_s
+    lim = np.asarray(vehicle.torque_limit_nm, float)
+    n_gap = int(round(gap_s / dt))
+    n_chirp = int(round(duration_s / dt))
+    ua = np.zeros((n_gap + len(axes) * (n_chirp + n_gap), 3))
+    chirps = []
+    k0 = n_gap
+    unit = chirp_excitation(np.arange(n_chirp) * dt, f0_hz, f1_hz)
+    for ax in axes:
+        ua[k0:k0 + n_chirp, ax] = amplitude_frac * lim[ax] * unit
+        chirps.append((int(ax), k0 * dt, (k0 + n_chirp) * dt))
+        k0 += n_chirp + n_gap
+    n = len(ua)
+    rows = np.empty((n, len(TICK_COLUMNS)))
+    for k in range(n):
+        tel = plant.sense()
+        tr = plant.truth
+        a = ua[k]
+        info = plant.advance((a[0], a[1], a[2]))
+        rows[k] = (tel.tick, tel.time_s, *tr.euler_rad, *tel.ref_euler_rad, *tel.omega_rad_s,
+                   *tel.u_b_nm, *info.u_a_applied_nm, *info.u_cmd_nm, 1.0, tel.time_s)
+    col = {c: i for i, c in enumerate(TICK_COLUMNS)}
+
+    def cols(*names):
+        return np.column_stack([rows[:, col[c]] for c in names])
+
+    t = rows[:, col["t_s"]]
+    log = FlightLog(t_s=t, u_norm=cols("u_cmd_roll_nm", "u_cmd_pitch_nm", "u_cmd_yaw_nm") / lim,
+                    omega_rad_s=cols("p_rad_s", "q_rad_s", "r_rad_s"),
+                    rate_hz=vehicle.control_rate_hz, source=source, kind="sitl",
+                    torque_limit_nm=tuple(float(x) for x in lim),
+                    u_ref_norm=cols("u_a_roll_nm", "u_a_pitch_nm", "u_a_yaw_nm") / lim,
+                    streams={"torque": "u_cmd (saturated u_b + u_a) / torque limit",
+                             "rate": "the SITL's gyro (noisy)"})
+    return ChirpFlight(log=log, rows=rows, vehicle=vehicle, chirps=chirps)
