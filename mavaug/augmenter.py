@@ -18,6 +18,9 @@ What it guarantees, whatever the law or the input does:
 - exploding or non-finite law state: the law is reset to its safe state, a fault is latched in
   the status, and u_a fades to 0 at the rate limit and stays 0 (the vehicle on its baseline)
   while the latch holds. ``engage()`` clears the latch.
+- a law that chatters (u_a alternating tick to tick, or swinging between its limits: the chatter
+  guard of :mod:`mavaug.chatter`): the same fault latch and fade, with one line in the status
+  saying what was seen and which law setting to lower.
 
 The law keeps adapting while disengaged (the predictor is told the applied u_a is 0), so engaging
 ramps in an estimate that is already converged.
@@ -31,6 +34,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+from mavaug.chatter import ChatterGuard
 from mavaug.laws import Law, LawInput, Vec3, make_law
 
 if TYPE_CHECKING:
@@ -85,6 +89,9 @@ class Augmenter:
                                                     vehicle.torque_limit_nm))
         self.rate_nm_s = tuple(self._cfg.rate_limit_frac_per_s * t for t in self.torque_limit_nm)
         self.nominal_dt_s = vehicle.control_dt_s
+        hint = getattr(self._law, "chatter_hint", "the law's adaptation bandwidths")
+        self._guard = (ChatterGuard(self._cfg.chatter(), self.limit_nm, hint)
+                       if self._cfg.chatter_guard else None)
         self.engaged = engaged
         self.gain = 0.0
         self.transition = True
@@ -202,6 +209,15 @@ class Augmenter:
             # latched: the reset law keeps running (engage() ramps in a fresh estimate) but its
             # output is not used: u_a fades to 0 at the rate limit and stays there
             raw = _ZERO3
+        elif self._guard is not None:
+            l0, l1, l2 = self.limit_nm
+            r0, r1, r2 = raw
+            why = self._guard.push((l0 if r0 > l0 else (-l0 if r0 < -l0 else r0),
+                                    l1 if r1 > l1 else (-l1 if r1 < -l1 else r1),
+                                    l2 if r2 > l2 else (-l2 if r2 < -l2 else r2)))
+            if why is not None:
+                self._fault(why)
+                raw = _ZERO3
         target_gain = 1.0 if (self.engaged and not self.fault_latched) else 0.0
         return self._output(raw, target_gain, dt, t_s)
 
@@ -236,6 +252,8 @@ class Augmenter:
         self.fault_reason = reason
         self.transition = True
         self.reset()
+        if self._guard is not None:
+            self._guard.reset()
 
     def _output(self, raw: Vec3, target_gain: float, dt: float, t_s: float,
                 fade_only: bool = False) -> Vec3:

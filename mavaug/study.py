@@ -18,6 +18,7 @@ from mavaug.analysis.delay_margin import delay_margin
 from mavaug.analysis.linear import min_phase_margin_vehicle
 from mavaug.config import LawFile, Scenario, law_for, load_scenario
 from mavaug.laws import OFF_LAW
+from mavaug.laws.l1 import with_filter_k
 
 PAPER_NOMINAL = metrics.Row(1.07, 4.61, 2.80)
 PAPER_MRAC = metrics.Row(0.32, 0.91, 0.25)
@@ -165,8 +166,9 @@ def experiment(cmp: Comparison) -> dict:
             "adaptive": ra.as_dict(), "nominal": rn.as_dict()}
 
 
-def with_k(law_file: LawFile, k: float) -> LawFile:
-    return dataclasses.replace(law_file, law=dataclasses.replace(law_file.law, k_filter_1_s=k))
+def with_k(law_file: LawFile, k: float, vehicle) -> LawFile:
+    """``law_file`` with the L1 filter gain K = ``k`` (1/s) on ``vehicle`` (its nominal model)."""
+    return dataclasses.replace(law_file, law=with_filter_k(law_file.law, vehicle, k))
 
 
 def _margin_job(args):
@@ -174,7 +176,7 @@ def _margin_job(args):
     sc = load_scenario(name)
     lf = law_for(kind, sc)
     if k is not None:
-        lf = with_k(lf, k)
+        lf = with_k(lf, k, sc.nominal)
     veh = min_phase_margin_vehicle(sc.vehicle) if min_pm else None
     return delay_margin(sc, lf, vehicle=veh).as_dict()
 
@@ -183,7 +185,7 @@ def _sweep_job(args):
     """One row of the K sweep: indicators, the delay margin and the L1 certificate at K."""
     name, k = args
     sc = load_scenario(name)
-    lf = with_k(law_for("l1", sc), k)
+    lf = with_k(law_for("l1", sc), k, sc.nominal)
     off = law_for(OFF_LAW, sc)
     des = engine.run(sc, off, events=False, record=False)
     r = engine.run(sc, lf, record=False)

@@ -36,6 +36,7 @@ checked too (dev = 0: stable); if even tau = 0 were unstable, the margin is 0.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -157,6 +158,10 @@ def delay_margin(scenario: Scenario, law_file: LawFile, *, hi_s: float = 0.2,
     """
     veh = vehicle or scenario.vehicle
     step_s = 1.0 / veh.physics_rate_hz
+    # the law's own margin: the chatter guard would end a growing oscillation by fading the law
+    # out (the loop is then the baseline's, whose margin it would report)
+    law_file = dataclasses.replace(law_file, augmenter=dataclasses.replace(
+        law_file.augmenter, chatter_guard=False))
     ref0 = engine.run(scenario, law_file, vehicle=vehicle, record=False)
     evals = 1
     rates: dict[int, float] = {}

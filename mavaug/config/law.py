@@ -17,6 +17,7 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mavaug.chatter import ChatterSettings
 from mavaug.config.loader import (
     CONFIG_DIR,
     ConfigError,
@@ -43,9 +44,11 @@ LawConfig = LawSettings
 
 #: keys of earlier law files that are gone, and what replaced them
 RENAMED = {
-    "law.gamma": "absolute adaptation gains were replaced by [law.adaptation_rad_s], a "
-                 "bandwidth per estimate in rad/s that fits any vehicle (docs/LAWS.md)",
-    "law.k_filter_1_s@mrac": "the MRAC has no C(s) filter: remove the key",
+    "law.gamma": "absolute adaptation gains were replaced by bandwidths that fit any vehicle: "
+                 "[law.adaptation_x_tick] (l1) or [law.adaptation_x_act] (mrac); docs/LAWS.md",
+    "law.k_filter_1_s": "now k_filter_x_act = K (lag + delay + dt / 2), the filter's bandwidth "
+                        "against the actuator's (l1; the MRAC has no C(s) filter)",
+    "law.l_gain_1_s@mrac": "now l_gain_x_act = L (lag + delay + dt / 2), against the actuator",
     "law.bounds.alpha1_nm_s_rad": "now alpha1_1_s, a multiple of the nominal inertia "
                                   "(alpha1 / I0, 1/s; docs/LAWS.md)",
     "law.bounds.alpha3_kg_m2": "now alpha3_frac, a fraction of the nominal inertia about -H0",
@@ -90,6 +93,23 @@ class AugmenterConfig:
     stale_s: float = _f(0.005, lo=0.0, lo_open=True, hi=60.0)
     #: an estimate-state magnitude above this is treated as an exploding law
     explode_limit: float = _f(1.0e6, lo=0.0, lo_open=True, hi=1.0e12)
+    #: the chatter guard (mavaug/chatter.py): on, and its thresholds
+    chatter_guard: bool = _f(True)
+    #: ticks over which the lag-1 autocorrelation of u_a is taken
+    chatter_window_ticks: int = _f(50, lo=4, hi=100000)
+    #: u_a chatters when that autocorrelation is below this (and it moves)
+    chatter_autocorr_max: float = _f(-0.5, lo=-1.0, hi=0.0)
+    #: ... and the RMS of its tick-to-tick change is at least this fraction of the limit
+    chatter_min_step_frac: float = _f(0.02, lo=0.0, hi=1.0)
+    #: ticks over which a swing between the +-limits is looked for
+    chatter_swing_ticks: int = _f(250, lo=4, hi=100000)
+
+    def chatter(self) -> ChatterSettings:
+        """The chatter guard's thresholds."""
+        return ChatterSettings(window_ticks=self.chatter_window_ticks,
+                               autocorr_max=self.chatter_autocorr_max,
+                               min_step_frac=self.chatter_min_step_frac,
+                               swing_ticks=self.chatter_swing_ticks)
 
     def validate(self, file, prefix):
         if not self.dt_min_s < self.dt_max_s:

@@ -51,6 +51,7 @@ estimates updated, u_a_k computed.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -77,18 +78,19 @@ ESTIMATES = ("alpha1", "alpha2", "alpha3", "lam", "sigma")
 
 @dataclass(frozen=True)
 class L1Adaptation:
-    """``[law.adaptation_rad_s]``: the adaptation bandwidth of each estimate, rad/s (Eqs. 33-37).
+    """``[law.adaptation_x_tick]``: each estimate's adaptation bandwidth times the tick period,
+    omega_j dt (rad per tick; Eqs. 33-37).
 
     Gamma_j = 2 |a| omega_j^2 / (K0 x_ref)^2 per axis (:mod:`mavaug.laws.settings`), with x_ref
     1 rad/s for alpha1, the torque limit for alpha2 and lambda, 1 rad^2/s^2 for alpha3 and 1 N m
     for sigma. 0 leaves the estimate at its start value.
     """
 
-    alpha1: float = bandwidth(44.6322)
-    alpha2: float = bandwidth(89.2644)
+    alpha1: float = bandwidth(0.0892643685355)
+    alpha2: float = bandwidth(0.178528737071)
     alpha3: float = bandwidth(0.0)
-    lam: float = bandwidth(89.2644)
-    sigma: float = bandwidth(446.322)
+    lam: float = bandwidth(0.178528737071)
+    sigma: float = bandwidth(0.892643685355)
 
 
 @dataclass(frozen=True)
@@ -121,15 +123,23 @@ class L1Settings(LawSettings):
     Nothing here depends on the vehicle: :func:`l1_params` converts it with the nominal model.
     """
 
-    #: L1 filter gain K in C(s) = K F D / (1 + K F D), D = 1/s (Eqs. 19-20, 32), 1/s
-    k_filter_1_s: float = param(20.0, lo=0.0, lo_open=True, hi=K_MAX_1_S)
+    #: L1 filter gain K in C(s) = K F D / (1 + K F D), D = 1/s (Eqs. 19-20, 32), times the
+    #: actuator's time scale: K tau_act (:class:`~mavaug.laws.settings.NominalModel`)
+    k_filter_x_act: float = param(0.36, lo=0.0, lo_open=True, hi=K_MAX_1_S)
     #: predictor gain L = diag(l), Hurwitz: negative, 1/s (Eq. 29)
     l_gain_1_s: float = param(-50.0, lo=-L_MAX_1_S, hi=0.0, hi_open=True)
     #: projection epsilon (where the projection starts)
     eps: float = param(0.9, lo=0.0, lo_open=True, hi=1.0e3)
-    adaptation_rad_s: L1Adaptation = field(default_factory=L1Adaptation)
+    adaptation_x_tick: L1Adaptation = field(default_factory=L1Adaptation)
     bounds: L1Bounds = field(default_factory=L1Bounds)
 
+
+
+def with_filter_k(settings: L1Settings, vehicle, k_1_s: float) -> L1Settings:
+    """``settings`` with the filter gain K = ``k_1_s`` (1/s) on ``vehicle``: k_filter_x_act =
+    K tau_act of the vehicle's nominal model (a sweep over K in the vehicle's units)."""
+    tau = nominal_model(settings, vehicle).actuator_time_s
+    return dataclasses.replace(settings, k_filter_x_act=k_1_s * tau)
 
 
 def x_ref(model: NominalModel) -> tuple[Vec3, Vec3, Vec3, Vec3, Vec3]:
@@ -172,8 +182,9 @@ def l1_params(law: L1Settings, vehicle, direct: bool = False) -> L1Params:
     """Derive :class:`L1Params` (SI units, per axis) from the law's settings and a vehicle.
 
     The nominal model is the vehicle's with the settings' overrides
-    (:func:`mavaug.laws.settings.nominal_model`). Each bandwidth becomes Gamma per axis
-    (:func:`x_ref`); the bounds are scaled by I0 (alpha1, alpha3) and by the torque limit
+    (:func:`mavaug.laws.settings.nominal_model`). Each adaptation bandwidth (omega dt) becomes
+    Gamma per axis at the nominal tick (:func:`x_ref`), the filter K = k_filter_x_act / tau_act;
+    the bounds are scaled by I0 (alpha1, alpha3) and by the torque limit
     (sigma). alpha3 starts at its nominal value -H0 (Eq. 14) with its bounds about it; every
     other estimate starts at 0 (lambda at 1), the values of a plant that matches its model.
 
@@ -189,14 +200,15 @@ def l1_params(law: L1Settings, vehicle, direct: bool = False) -> L1Params:
     m = nominal_model(law, vehicle)
     a3_nom = tuple(-h for h in m.h0_kg_m2)
     b = law.bounds
-    w = law.adaptation_rad_s
+    w = law.adaptation_x_tick
+    per_s = 1.0 / m.control_dt_s
     inertia = m.inertia_kg_m2
     ones = (1.0, 1.0, 1.0)
     bounds = [scaled(b.alpha1_1_s, inertia), scaled(b.alpha2, ones),
               scaled(b.alpha3_frac, inertia, a3_nom), scaled(b.lam, ones),
               scaled(b.sigma_frac, m.torque_limit_nm)]
     refs = x_ref(m)
-    gamma = tuple(per_axis(bw, m, law.l_gain_1_s, ref)
+    gamma = tuple(per_axis(bw * per_s, m, law.l_gain_1_s, ref)
                   for bw, ref in zip((w.alpha1, w.alpha2, w.alpha3, w.lam, w.sigma), refs))
     init = [(0.0,) * 3, (0.0,) * 3, a3_nom, (1.0,) * 3, (0.0,) * 3]
     # a start value outside a bound starts on the bound
@@ -204,7 +216,8 @@ def l1_params(law: L1Settings, vehicle, direct: bool = False) -> L1Params:
             for iv, bd in zip(init, bounds)]
     return L1Params(
         k0=m.k0, a0=m.damping_nm_s_rad,
-        l_gain_1_s=law.l_gain_1_s, k_filter_1_s=law.k_filter_1_s, eps=law.eps,
+        l_gain_1_s=law.l_gain_1_s, k_filter_1_s=law.k_filter_x_act / m.actuator_time_s,
+        eps=law.eps,
         gamma=gamma, lo=tuple(bd[0] for bd in bounds), hi=tuple(bd[1] for bd in bounds),
         init=tuple(init), actuator_lag_s=m.lag_s, actuator_delay_s=m.delay_s,
         u_limit_nm=tuple(vehicle.torque_limit_nm), direct=direct)
@@ -245,6 +258,8 @@ class L1Law:
         The derived parameters (:func:`l1_params`).
     """
 
+    #: what the chatter guard tells a user to lower when this law chatters
+    chatter_hint = "law.adaptation_x_tick (sigma first) or law.k_filter_x_act"
     #: the settings class of the law file's ``[law]`` table
     settings = L1Settings
 

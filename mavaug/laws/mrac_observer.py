@@ -49,8 +49,9 @@ Gamma           adaptation gains, one per gain                              per 
 u_a             augmentation torque (clamped to the torque limit)           N m
 ==============  ==========================================================  ============
 
-The law file's keys (:class:`MracSettings`): ``[law.adaptation_rad_s]`` theta_omega, theta_ub,
-theta_f, theta_sigma are the gains' adaptation bandwidths, and ``[law.bounds]``
+The law file's keys (:class:`MracSettings`): ``l_gain_x_act`` is L tau_act,
+``[law.adaptation_x_act]`` theta_omega, theta_ub, theta_f, theta_sigma the gains' adaptation
+bandwidths times tau_act (:mod:`mavaug.laws.settings`), and ``[law.bounds]``
 theta_omega_1_s, theta_ub, theta_f_frac, theta_sigma_frac their normalised bounds (theta_f's
 about -H0); :func:`mrac_params` converts them for the vehicle.
 Discretisation as in :mod:`mavaug.laws.l1`: G(s) advanced with the inputs of step k-1, the
@@ -85,17 +86,19 @@ GAINS = ("theta_omega", "theta_ub", "theta_f", "theta_sigma")
 
 @dataclass(frozen=True)
 class MracAdaptation:
-    """``[law.adaptation_rad_s]``: the adaptation bandwidth of each gain, rad/s.
+    """``[law.adaptation_x_act]``: each gain's adaptation bandwidth times the actuator's time
+    scale, omega tau_act (the adaptation closes its loop through the motors, so it is stated
+    against them).
 
     Gamma = 2 |a| omega^2 / (K0 x_ref)^2 per axis (:mod:`mavaug.laws.settings`), with x_ref
     1 rad/s for theta_omega, the torque limit for theta_ub, 1 rad^2/s^2 for theta_f and 1 N m
     for theta_sigma. 0 leaves the gain at its start value.
     """
 
-    theta_omega: float = bandwidth(8.61727)
-    theta_ub: float = bandwidth(17.2345)
+    theta_omega: float = bandwidth(0.155110947198)
+    theta_ub: float = bandwidth(0.310221894396)
     theta_f: float = bandwidth(0.0)
-    theta_sigma: float = bandwidth(33.3746)
+    theta_sigma: float = bandwidth(0.600742115311)
 
 
 @dataclass(frozen=True)
@@ -121,11 +124,11 @@ class MracSettings(LawSettings):
     """The MRAC's ``[law]`` table: the observer, the adaptation, the bounds (vehicle-free)."""
 
     kind: str = param("mrac")
-    #: observer gain L, Hurwitz: negative, 1/s
-    l_gain_1_s: float = param(-20.0, lo=-L_MAX_1_S, hi=0.0, hi_open=True)
+    #: observer gain L (Hurwitz: negative) times the actuator's time scale, L tau_act
+    l_gain_x_act: float = param(-0.36, lo=-L_MAX_1_S, hi=0.0, hi_open=True)
     #: projection epsilon (where the projection starts)
     eps: float = param(0.9, lo=0.0, lo_open=True, hi=1.0e3)
-    adaptation_rad_s: MracAdaptation = field(default_factory=MracAdaptation)
+    adaptation_x_act: MracAdaptation = field(default_factory=MracAdaptation)
     bounds: MracBounds = field(default_factory=MracBounds)
 
 
@@ -167,24 +170,27 @@ def mrac_params(law: MracSettings, vehicle) -> MracParams:
     """Derive :class:`MracParams` (SI units, per axis) from the law's settings and a vehicle.
 
     As :func:`mavaug.laws.l1.l1_params` does: the nominal model with the settings' overrides,
-    Gamma per axis from each bandwidth (:func:`x_ref`), the bounds scaled by I0 (theta_omega,
+    L = l_gain_x_act / tau_act and Gamma per axis from each bandwidth omega = x_act / tau_act
+    (:func:`x_ref`), the bounds scaled by I0 (theta_omega,
     theta_f) and the torque limit (theta_sigma); theta_f starts at -H0, the others at 0.
     """
     m = nominal_model(law, vehicle)
     a3_nom = tuple(-h for h in m.h0_kg_m2)
     b = law.bounds
-    w = law.adaptation_rad_s
+    w = law.adaptation_x_act
+    per_s = 1.0 / m.actuator_time_s
+    l_gain = law.l_gain_x_act * per_s
     inertia = m.inertia_kg_m2
     bounds = [scaled(b.theta_omega_1_s, inertia), scaled(b.theta_ub, (1.0, 1.0, 1.0)),
               scaled(b.theta_f_frac, inertia, a3_nom),
               scaled(b.theta_sigma_frac, m.torque_limit_nm)]
-    gamma = tuple(per_axis(bw, m, law.l_gain_1_s, ref) for bw, ref in zip(
+    gamma = tuple(per_axis(bw * per_s, m, l_gain, ref) for bw, ref in zip(
         (w.theta_omega, w.theta_ub, w.theta_f, w.theta_sigma), x_ref(m)))
     init = [(0.0,) * 3, (0.0,) * 3, a3_nom, (0.0,) * 3]
     init = [tuple(min(max(v, lo), hi) for v, lo, hi in zip(iv, bd[0], bd[1]))
             for iv, bd in zip(init, bounds)]
     return MracParams(
-        k0=m.k0, a0=m.damping_nm_s_rad, l_gain_1_s=law.l_gain_1_s, eps=law.eps,
+        k0=m.k0, a0=m.damping_nm_s_rad, l_gain_1_s=l_gain, eps=law.eps,
         gamma=gamma, lo=tuple(bd[0] for bd in bounds), hi=tuple(bd[1] for bd in bounds),
         init=tuple(init), actuator_lag_s=m.lag_s, actuator_delay_s=m.delay_s,
         u_limit_nm=tuple(vehicle.torque_limit_nm))
@@ -223,6 +229,8 @@ class MracObserverLaw:
 
     kind = "mrac"
 
+    #: what the chatter guard tells a user to lower when this law chatters
+    chatter_hint = "law.adaptation_x_act (theta_sigma first)"
     #: the settings class of the law file's ``[law]`` table
     settings = MracSettings
 

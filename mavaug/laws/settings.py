@@ -18,6 +18,8 @@ A0              nominal damping per axis                                    N m 
 L               predictor (observer) gain, < 0                              1/s
 a               K0 A0 + L, the predictor's pole                             1/s
 u_max           the vehicle's torque limit per axis                         N m
+dt              the nominal tick period (1 / control_rate_hz)               s
+tau_act         lag + delay + dt / 2, the actuator's time scale             s
 omega_j         the adaptation bandwidth of estimate j                      rad/s
 x_ref           the regressor's reference size for estimate j               its unit
 Gamma_j         the adaptation gain of estimate j                           per estimate
@@ -32,6 +34,12 @@ the pair is  s^2 + |a| s + Gamma x^2 K0^2 / (2 |a|):  its natural frequency is t
 with x_ref = 1 for sigma (N m), 1 rad/s for alpha1 (a rate), 1 rad^2/s^2 for alpha3, and u_max
 for alpha2 and lambda (a torque). A Gamma tuned on one vehicle thus scales with I0^2 / u_max^2
 and with |a|: a bandwidth does not.
+
+A law states each bandwidth against the time scale that bounds it: L1's adaptation, fast by
+design (its C(s) filter sets the loop's bandwidth), against the tick (omega dt, ``_x_tick``);
+what closes the loop through the motors (L1's filter K, the MRAC's adaptation and observer)
+against the actuator (omega tau_act, ``_x_act``). The same file then fits a 30 g micro with
+10 ms motors at 500 Hz and an 8 kg heavy lift with 80 ms motors at 400 Hz.
 """
 
 from __future__ import annotations
@@ -138,6 +146,13 @@ class NominalModel:
     lag_s: float
     delay_s: float
     control_dt_s: float
+
+    @property
+    def actuator_time_s(self) -> float:
+        """tau_act = lag + delay + dt / 2: the actuator's time scale, the zero-order hold's half
+        tick included (never 0). A law states the bandwidths it must keep below the actuator's
+        as multiples of 1 / tau_act (the ``_x_act`` settings)."""
+        return self.lag_s + self.delay_s + 0.5 * self.control_dt_s
 
     @property
     def k0(self) -> Vec3:

@@ -53,7 +53,7 @@ def _texts() -> dict[str, str]:
                            + ", ".join(["{}"] * (MAX_EVENTS + 1)) + "]\n",
         "value_50mb": "[scenario]\nname = '" + "x" * (50 << 20) + "'\n",
         "value_500kb": "[scenario]\nkind = '" + "x" * 500_000 + "'\n",
-        "gamma_1e300": law.replace("sigma = 446.321842677", "sigma = 1e300"),
+        "gamma_1e300": law.replace("sigma = 0.892643685355", "sigma = 1e300"),
         "a_file": "not a directory\n",
     }
     return files
@@ -90,7 +90,7 @@ def cases(d: Path) -> list[Case]:
         Case("config-value-500kb", (M, "simulate", f["value_500kb"]),
              ("value_500kb", "kind", "(500000 characters)")),
         Case("config-gamma", (M, "connect", bound, "--law-file", f["gamma_1e300"]),
-             ("gamma_1e300", "law.adaptation_rad_s.sigma", "1e+300")),
+             ("gamma_1e300", "law.adaptation_x_tick.sigma", "1e+300")),
         # float options: NaN, inf, out of range
         Case("connect-heartbeat-timeout-nan", (M, "connect", bound, "--heartbeat-timeout", "nan"),
              ("--heartbeat-timeout", "nan")),

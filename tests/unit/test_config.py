@@ -59,7 +59,8 @@ def test_every_config_file_loads(path):
         lf = load_law(path)
         assert isinstance(lf, LawFile)
         assert lf.law.kind in ("l1", "mrac")
-        assert lf.law.l_gain_1_s < 0.0
+        law = lf.law
+        assert getattr(law, "l_gain_1_s", getattr(law, "l_gain_x_act", -1.0)) < 0.0
     elif kind == "vehicle":
         v = load_vehicle(path)
         assert isinstance(v, VehicleConfig)
@@ -128,7 +129,7 @@ def test_unknown_key_is_named_with_the_allowed_keys(tmp_path):
     exc = _error(load_law, p)
     assert exc.key == "law.k_filtr_1_s"
     assert exc.value == 3.0
-    assert "unknown key" in exc.allowed and "k_filter_1_s" in exc.allowed
+    assert "unknown key" in exc.allowed and "k_filter_x_act" in exc.allowed
 
 
 def test_unknown_table_is_rejected(tmp_path):
@@ -139,9 +140,9 @@ def test_unknown_table_is_rejected(tmp_path):
 
 def test_wrong_type_is_named(tmp_path):
     p = _write(tmp_path, "law.toml",
-               _set(GOOD_LAW, "k_filter_1_s", '"fast"'))
+               _set(GOOD_LAW, "k_filter_x_act", '"fast"'))
     exc = _error(load_law, p)
-    assert exc.key == "law.k_filter_1_s"
+    assert exc.key == "law.k_filter_x_act"
     assert exc.value == "fast"
     assert "number" in exc.allowed
 
@@ -372,17 +373,18 @@ def test_a_large_or_nested_value_is_shown_short(value):
 
 def test_a_bandwidth_beyond_its_range_is_refused(tmp_path):
     from mavaug.laws.settings import BANDWIDTH_MAX_RAD_S
-    p = _write(tmp_path, "law.toml", _set(GOOD_LAW, "sigma", "1e300", "law.adaptation_rad_s"))
+    p = _write(tmp_path, "law.toml", _set(GOOD_LAW, "sigma", "1e300", "law.adaptation_x_tick"))
     exc = _error(load_law, p)
-    assert exc.key == "law.adaptation_rad_s.sigma" and exc.value == 1e300
+    assert exc.key == "law.adaptation_x_tick.sigma" and exc.value == 1e300
     assert f"[0.0, {BANDWIDTH_MAX_RAD_S}]" in exc.allowed
     p = _write(tmp_path, "law.toml", _set(GOOD_LAW, "sigma", str(BANDWIDTH_MAX_RAD_S),
-                                          "law.adaptation_rad_s"))
-    assert load_law(p).law.adaptation_rad_s.sigma == BANDWIDTH_MAX_RAD_S
+                                          "law.adaptation_x_tick"))
+    assert load_law(p).law.adaptation_x_tick.sigma == BANDWIDTH_MAX_RAD_S
 
 
 @pytest.mark.parametrize("key, value, table, new", [
-    ("gamma", None, "law", "law.adaptation_rad_s"),
+    ("gamma", None, "law", "law.adaptation_x_tick"),
+    ("k_filter_1_s", "20.0", "law", "k_filter_x_act"),
     ("sigma_nm", "[-3.0, 3.0]", "law.bounds", "sigma_frac"),
     ("u_a_limit_nm", "[1.5, 2.0, 0.3]", "augmenter", "u_a_limit_frac"),
 ])
@@ -391,8 +393,8 @@ def test_a_key_of_the_earlier_law_format_names_what_replaced_it(tmp_path, key, v
     """A law file written for absolute gains and bounds is refused with one line that names
     the old key and the key that replaced it, not a bare 'unknown key'."""
     if value is None:
-        text = GOOD_LAW.replace("[law.adaptation_rad_s]", "[law.gamma]\nsigma = 2e5\n\n"
-                                "[law.adaptation_rad_s]")
+        text = GOOD_LAW.replace("[law.adaptation_x_tick]", "[law.gamma]\nsigma = 2e5\n\n"
+                                "[law.adaptation_x_tick]")
     else:
         text = GOOD_LAW.replace(f"[{table}]\n", f"[{table}]\n{key} = {value}\n", 1)
     exc = _error(load_law, _write(tmp_path, "law.toml", text))
@@ -400,7 +402,7 @@ def test_a_key_of_the_earlier_law_format_names_what_replaced_it(tmp_path, key, v
 
 
 @pytest.mark.parametrize("key, value, table", [
-    ("k_filter_1_s", "1e300", "law"), ("l_gain_1_s", "-1e300", "law"), ("eps", "1e300", "law"),
+    ("k_filter_x_act", "1e300", "law"), ("l_gain_1_s", "-1e300", "law"), ("eps", "1e300", "law"),
     ("sigma_frac", "[-1e300, 1e300]", "law.bounds"), ("lam", "[0.1, 1e300]", "law.bounds"),
     ("explode_limit", "1e300", "augmenter"), ("u_a_limit_frac", "[1e300, 1.0, 1.0]", "augmenter"),
     ("stale_s", "1e300", "augmenter"), ("rate_limit_frac_per_s", "1e300", "augmenter"),
@@ -412,12 +414,13 @@ def test_law_numbers_outside_a_sane_range_are_refused(tmp_path, key, value, tabl
 
 
 def test_the_bundled_law_files_sit_inside_the_ranges():
-    """Every shipped adaptation bandwidth lies below the Nyquist frequency of the 500 Hz tick
-    (pi / dt = 1571 rad/s), far inside the loader's range."""
-    nyquist_rad_s = math.pi * 500.0
-    for name in ("l1", "l1-experiment", "mrac"):
-        bw = dataclasses.asdict(load_law(name).law.adaptation_rad_s)
-        assert bw and all(0.0 <= w < nyquist_rad_s for w in bw.values()), (name, bw)
+    """Every shipped adaptation bandwidth lies below the Nyquist frequency of the tick (omega dt
+    < pi for L1's; omega tau_act < pi tau_act / dt for the MRAC's, with tau_act >= 1.5 dt ...),
+    far inside the loader's range: omega dt < 1 for L1, omega tau_act < 1 for the MRAC."""
+    for name, table in (("l1", "adaptation_x_tick"), ("l1-experiment", "adaptation_x_tick"),
+                        ("mrac", "adaptation_x_act")):
+        bw = dataclasses.asdict(getattr(load_law(name).law, table))
+        assert bw and all(0.0 <= w < 1.0 for w in bw.values()), (name, bw)
 
 
 @pytest.mark.parametrize("text, key", [("scenario = 5\n", "scenario"),

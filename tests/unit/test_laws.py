@@ -57,15 +57,19 @@ def scenario():
 
 def _law_file(kind, alpha3_gamma=None):
     """The shipped law file of ``kind``; with ``alpha3_gamma``, the gyroscopic estimate (L1's
-    alpha3, the MRAC's theta_f) adapting with that Gamma on the test-bed's pitch axis."""
+    alpha3, the MRAC's theta_f) adapting with that Gamma on the test-bed's pitch axis (500 Hz,
+    K0 = 10, tau_act = 18 ms)."""
     lf = law_for(kind)
     if alpha3_gamma is not None:
         law = lf.law
-        a = 10.0 * -0.02 + law.l_gain_1_s          # the test-bed's K0 A0 + L
-        bw = bandwidth_from_gamma(alpha3_gamma, 10.0, a, 1.0)
-        name = "alpha3" if kind == "l1" else "theta_f"
-        law = dataclasses.replace(law, adaptation_rad_s=dataclasses.replace(
-            law.adaptation_rad_s, **{name: bw}))
+        if kind == "l1":
+            table, name, scale, l_gain = "adaptation_x_tick", "alpha3", 0.002, law.l_gain_1_s
+        else:
+            table, name, scale, l_gain = "adaptation_x_act", "theta_f", 0.018, \
+                law.l_gain_x_act / 0.018
+        bw = bandwidth_from_gamma(alpha3_gamma, 10.0, 10.0 * -0.02 + l_gain, 1.0) * scale
+        law = dataclasses.replace(law, **{table: dataclasses.replace(
+            getattr(law, table), **{name: bw})})
         lf = dataclasses.replace(lf, law=law)
     return lf
 
@@ -483,10 +487,11 @@ def test_alpha3_adaptation_does_not_drift_when_model_is_exact(kind, scenario):
     that of the plant (none here), theta_f stays at -H0 too."""
     v = _attitude_vehicle(scenario.vehicle)
     lf = _law_file(kind, alpha3_gamma=50.0)
-    if kind == "mrac":
-        lf = dataclasses.replace(lf, law=dataclasses.replace(lf.law, actuator_lag_s=0.0,
-                                                             actuator_delay_s=0.0))
     law = make_law(lf.law, v)
+    if kind == "mrac":
+        # no actuator in the model, with the gains the shipped file gives on this vehicle
+        law = MracObserverLaw(dataclasses.replace(law.p, actuator_lag_s=0.0,
+                                                  actuator_delay_s=0.0))
     a3_nom = law.estimates()[ALPHA3[kind]]
     _tumble(law, v.inertia_kg_m2, v.damping_nm_s_rad, (2.0, -1.5, 1.0))
     a3 = law.estimates()[ALPHA3[kind]]

@@ -98,7 +98,8 @@ def test_registered_as_mrac_with_its_own_file_and_the_nominal_model():
     m = make_law(lf.law, sc.vehicle)
     assert type(m) is MracObserverLaw and m.kind == "mrac"
     p = m.p
-    assert p.l_gain_1_s == -20.0 > law_for("l1", sc).law.l_gain_1_s
+    assert p.l_gain_1_s == pytest.approx(-20.0, rel=1e-14)      # l_gain_x_act / tau_act
+    assert p.l_gain_1_s > law_for("l1", sc).law.l_gain_1_s
     assert p.k0 == pytest.approx((10.0, 10.0, 1.0 / 0.18))
     est = m.estimates()
     assert tuple(est) == GAINS + ("omega_hat", "e")

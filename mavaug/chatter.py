@@ -1,0 +1,126 @@
+"""The chatter guard: tells a law that chatters or swings between its limits from one that works.
+
+A law whose adaptation is too fast for the tick (a Gamma tuned on a heavier vehicle, a tick
+slower than the law was stated for) does not blow up: its estimates flip between their bounds
+and u_a alternates from one tick to the next, which the motors feel and no fault catches. The
+guard watches the law's raw output u (after the u_a limit, before the engage gain) per axis:
+
+- tick-rate chatter: over the last ``window_ticks`` samples the lag-1 autocorrelation
+  r1 = sum (u_k - m)(u_k-1 - m) / sum (u_k - m)^2 is below ``autocorr_max`` (-0.5) while the
+  RMS of u_k - u_k-1 is at least ``min_step_frac`` of the limit (a quiet u is not chatter);
+- a swing between the limits: over ``swing_ticks`` samples u sits on +-limit (98 % of it) on at
+  least half of them and the sign of those saturated samples switches at least
+  ``swing_switches`` times (a law that saturates on one side under a large fault is not this).
+
+:meth:`ChatterGuard.push` returns one line saying what it saw and which law setting to lower;
+the augmenter then latches a fault and fades u_a out at its rate limit. The statistics are
+computed every ``check_every`` ticks over a ring buffer, so the per-tick cost stays a few
+additions.
+
+==============  ==========================================================  ======
+symbol          meaning                                                     unit
+==============  ==========================================================  ======
+u               the law's u_a after the limit, before the engage gain       N m
+limit           the augmenter's |u_a| limit on the axis                     N m
+r1              lag-1 autocorrelation of u over the window                  -
+==============  ==========================================================  ======
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+AXES = ("roll", "pitch", "yaw")
+
+
+@dataclass(frozen=True)
+class ChatterSettings:
+    """The guard's thresholds (the ``[augmenter]`` table's ``chatter_*`` keys)."""
+
+    window_ticks: int = 50
+    autocorr_max: float = -0.5
+    min_step_frac: float = 0.02
+    swing_ticks: int = 250
+    swing_switches: int = 4
+    check_every: int = 10
+
+
+class ChatterGuard:
+    """Watches u per axis (module docstring).
+
+    Parameters
+    ----------
+    settings : ChatterSettings
+        The thresholds.
+    limit_nm : sequence of 3 float
+        The |u_a| limit per axis, N m.
+    hint : str
+        What to lower, named as in the law file (the law's own words).
+    """
+
+    def __init__(self, settings: ChatterSettings, limit_nm, hint: str):
+        self.s = settings
+        self.limit_nm = tuple(limit_nm)
+        self.hint = hint
+        self.n = max(settings.window_ticks, settings.swing_ticks)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the history (after a fault, or when the law is reset)."""
+        self.buf = [[0.0] * self.n for _ in range(3)]
+        self.head = -1
+        self.count = 0
+
+    def push(self, u_nm) -> str | None:
+        """Record this tick's u (N m, per axis); the reason to trip, or None."""
+        h = (self.head + 1) % self.n
+        self.head = h
+        b = self.buf
+        b[0][h], b[1][h], b[2][h] = u_nm[0], u_nm[1], u_nm[2]
+        self.count += 1
+        if self.count % self.s.check_every:
+            return None
+        for i in range(3):
+            if self.limit_nm[i] > 0.0:
+                why = self._chatter(i) or self._swing(i)
+                if why:
+                    return f"chatter guard: u_a on {AXES[i]} {why}; lower {self.hint}"
+        return None
+
+    def _last(self, i: int, m: int) -> list[float]:
+        """The last ``m`` samples of axis ``i``, oldest first (fewer before ``m`` arrived)."""
+        m = min(m, self.count, self.n)
+        b, h, n = self.buf[i], self.head, self.n
+        return [b[(h - m + 1 + k) % n] for k in range(m)]
+
+    def _chatter(self, i: int) -> str | None:
+        x = self._last(i, self.s.window_ticks)
+        if len(x) < self.s.window_ticks:
+            return None
+        m = math.fsum(x) / len(x)
+        d = [v - m for v in x]
+        var = math.fsum(v * v for v in d)
+        if var <= 0.0:
+            return None
+        r1 = math.fsum(d[k] * d[k - 1] for k in range(1, len(d))) / var
+        step = math.sqrt(math.fsum((x[k] - x[k - 1]) ** 2 for k in range(1, len(x)))
+                         / (len(x) - 1))
+        if r1 < self.s.autocorr_max and step >= self.s.min_step_frac * self.limit_nm[i]:
+            return (f"alternates tick to tick (lag-1 autocorrelation {r1:.2f} over "
+                    f"{len(x)} ticks, steps of {100.0 * step / self.limit_nm[i]:.0f} % of the "
+                    "limit)")
+        return None
+
+    def _swing(self, i: int) -> str | None:
+        x = self._last(i, self.s.swing_ticks)
+        if len(x) < self.s.swing_ticks:
+            return None
+        edge = 0.98 * self.limit_nm[i]
+        sides = [1 if v >= edge else -1 for v in x if abs(v) >= edge]
+        switches = sum(1 for k in range(1, len(sides)) if sides[k] != sides[k - 1])
+        if 2 * len(sides) >= len(x) and switches >= self.s.swing_switches:
+            return (f"swings between its limits (on +-{self.limit_nm[i]:.3g} N m on "
+                    f"{100.0 * len(sides) / len(x):.0f} % of {len(x)} ticks, {switches} "
+                    "switches)")
+        return None
