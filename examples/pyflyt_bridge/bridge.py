@@ -614,10 +614,12 @@ def main(argv=None) -> int:
     ap.add_argument("--gyro-noise", type=float, default=0.0,
                     help="white noise on the gyro the rate PID and mavaug read, rad/s (1 sigma)")
     ap.add_argument("--wait-companion", type=float, default=30.0)
+    ap.add_argument("--ls-timeout", type=float, default=0.5,
+                    help="MAVAUG_LS_TOUT: lockstep wait for a tick's u_a, wall s")
     ap.add_argument("--csv", help="write t_s, err_deg, pwm0..3 per tick")
     a = ap.parse_args(argv)
     fault = Fault(a.fault, a.fault_at, a.motor, a.load_frac, a.arm_frac, a.loss_frac)
-    bridge = Bridge(a.companion, fault, rate_hz=a.rate, seed=a.seed,
+    bridge = Bridge(a.companion, fault, rate_hz=a.rate, seed=a.seed, ls_timeout_s=a.ls_timeout,
                     gyro_noise_rad_s=a.gyro_noise)
     t_s, err, pwm = bridge.run(a.fault_at + a.window + 2.0 / a.rate, a.wait_companion)
     if a.csv:

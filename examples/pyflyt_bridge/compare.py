@@ -28,6 +28,10 @@ BRIDGE = HERE / "bridge.py"
 VEHICLE = HERE / "cf2x.toml"
 LAWS = ("off", "l1", "mrac")
 FAULTS = ("none", "load", "thrust-loss")
+#: white gyro noise the comparison flies with, rad/s (1 sigma per axis; a MEMS gyro sampled at
+#: 240 Hz). PyFlyt's own motor noise is common to the four motors, so without this its attitude
+#: is noise-free, a law has nothing to chatter on, and the no-fault chatter check shows nothing.
+GYRO_NOISE_RAD_S = 0.005
 
 
 @dataclass(frozen=True)
@@ -116,6 +120,11 @@ def main(argv=None) -> int:
                     help="the mavaug command (default: this interpreter's -m mavaug.cli)")
     ap.add_argument("--laws", default=",".join(LAWS))
     ap.add_argument("--faults", default=",".join(FAULTS))
+    ap.add_argument("--law-dir", default=None,
+                    help="take the law files from DIR/l1.toml and DIR/mrac.toml (off: DIR/l1.toml "
+                    "switched off) instead of mavaug's configs/")
+    ap.add_argument("--gyro-noise", type=float, default=GYRO_NOISE_RAD_S,
+                    help="bridge.py --gyro-noise, rad/s (default %(default)s)")
     ap.add_argument("--mavaug-arg", action="append", default=[],
                     help="one more argument for mavaug connect (repeatable), e.g. --law-file=F")
     ap.add_argument("--bridge-arg", action="append", default=[],
@@ -126,9 +135,12 @@ def main(argv=None) -> int:
     rows = []
     for fault in a.faults.split(","):
         for law in a.laws.split(","):
+            law_args = ([f"--law-file={Path(a.law_dir) / ('mrac' if law == 'mrac' else 'l1')}"
+                         ".toml"] if a.law_dir else [])
             try:
                 rows.append(run_one(law, fault, a.sim_python, mavaug_cmd,
-                                    ["--quiet", *a.mavaug_arg], a.bridge_arg))
+                                    ["--quiet", *law_args, *a.mavaug_arg],
+                                    [f"--gyro-noise={a.gyro_noise}", *a.bridge_arg]))
             except RunFailed as e:
                 print(f"compare: {e}", file=sys.stderr)
                 return 1
