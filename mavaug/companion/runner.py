@@ -23,6 +23,7 @@ from mavaug.companion.records import (CONNECT_PARAMS, PARAM_PLAUSIBLE, Companion
                                       VehicleInfo, csv_columns, percentile, status_line,
                                       vehicle_from_params)
 from mavaug.companion.session import CompanionSession, Outgoing
+from mavaug.companion.timing import MIN_STEPS, median_period_us
 from mavaug.config import LawFile, VehicleConfig
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
@@ -111,6 +112,8 @@ class Companion:
         self._info: VehicleInfo | None = None
         self._stop_requested = False
         self._params: dict = {}
+        self._implausible: dict = {}    # name -> the last implausible value read at connect
+        self._stamps: list = []         # the ticks' time_usec seen while connecting
 
     @property
     def info(self) -> VehicleInfo | None:
@@ -156,7 +159,8 @@ class Companion:
     # connect
 
     def connect(self, timeout_s: float = 10.0) -> VehicleInfo:
-        """Wait for the vehicle's HEARTBEAT, read its torque limits and mode; build the session.
+        """Wait for the vehicle's HEARTBEAT, read its torque limits and mode, measure its tick
+        period from the ticks that come meanwhile; build the session.
 
         Raises
         ------
@@ -192,7 +196,10 @@ class Companion:
         self.link.note_peer(addr)
         got_params = self._fetch_params(addr, CONNECT_PARAMS,
                                         timeout_s=min(3.0, max(1.0, end - monotonic())))
-        info, self.vehicle, notes = vehicle_from_params(addr, got_params, self.vehicle)
+        self._more_stamps(min(0.2, max(0.0, end - monotonic())))
+        info, self.vehicle, notes = vehicle_from_params(
+            addr, got_params, self.vehicle, implausible=self._implausible,
+            tick_period_us=median_period_us(self._stamps))
         for line in notes:
             self.out(line)
         self._info = info
@@ -229,12 +236,30 @@ class Companion:
                 if type(ev) is C.ParamValue and (ev.sysid, ev.compid) == C.PLANT:
                     ok = PARAM_PLAUSIBLE.get(ev.param_id)
                     if ok is not None and not ok(ev.value):
-                        # a value no vehicle has (a forged or corrupt PARAM_VALUE): keep waiting
+                        # a value no vehicle has (a forged or corrupt PARAM_VALUE, an INT32
+                        # encoded bytewise): keep waiting; said at connect if none comes
                         self.dec.drops["implausible_param"] += 1
+                        self._implausible[ev.param_id] = ev.value
                         continue
                     got[ev.param_id] = ev.value
+                elif type(ev) is C.Imu and (ev.sysid, ev.compid) == C.PLANT:
+                    self._stamps.append(ev.time_usec)
         self._params.update(got)
         return got
+
+    def _more_stamps(self, timeout_s: float) -> None:
+        """Ticks are coming but too few were seen to measure the period: read up to
+        ``timeout_s`` more of them (they are not acted on; the run skips what queued up)."""
+        end = monotonic() + timeout_s
+        stamps = self._stamps
+        while stamps and len(stamps) < MIN_STEPS + 3 and (now := monotonic()) < end:
+            r = self.link.recv(min(0.05, end - now))
+            if r is None:
+                return       # the vehicle stopped sending (it streams to an ACTIVE companion)
+            self._log_rx(r[0])
+            for ev, _ in self.dec.decode(r[0], with_frames=True):
+                if type(ev) is C.Imu and (ev.sysid, ev.compid) == C.PLANT:
+                    stamps.append(ev.time_usec)
 
     def csv_columns(self) -> list:
         """The columns of the tick CSV (known from connect() on)."""
@@ -282,10 +307,9 @@ class Companion:
         end = None if duration_s is None else t_start + duration_s
         next_until = t_start + 0.2
         win_lat = []
-        lockstep = ses.info.lockstep
         ahead = t_ahead = None    # real time: the datagram read behind the one in hand
-        udp_fd = (link.fileno(),) if lockstep and type(link) is UdpLink else None
-        spin = Spinner(self.lockstep_spin_s if udp_fd is not None else 0.0)
+        udp_fds = (link.fileno(),) if type(link) is UdpLink else None
+        spin = Spinner(self.lockstep_spin_s if udp_fds is not None else 0.0)
         # what queued up while connecting is old: ticks the vehicle has flown already. Stepping
         # the augmenter through that backlog would ramp its gain on answers nobody applies (in
         # lockstep the vehicle waits only for the current tick), and the first applied answer
@@ -296,8 +320,19 @@ class Companion:
             self._log_rx(old[0])  # not acted on, but received: the tlog has it
         self._emit(ses.open(t_start))
         while True:
+            # the session's mode: lockstep, real time, or not known yet (SIM_LOCKSTEP missing or
+            # implausible: it is probed, and every tick is answered meanwhile)
+            lockstep = ses.lockstep
+            udp_fd = udp_fds if lockstep else None
             now = monotonic()
-            sends = poll(now)
+            waiting = ahead is not None
+            if not waiting and now >= ses.stale_due_s:
+                # a stale step is due: a datagram already waiting is read first (this process
+                # was late, not the vehicle; the session bounds how often)
+                ahead = link.recv(0.0)
+                if ahead is not None:
+                    t_ahead, waiting = monotonic_ns(), True
+            sends = poll(now, waiting)
             if sends:
                 self._emit(sends)
             status = ses.status
@@ -334,7 +369,7 @@ class Companion:
             else:
                 # lockstep on UDP: poll first (no wake-up on the path; mavaug.mavlink.spin)
                 got = None
-                if (poll_end := spin.window(now)) > now:
+                if udp_fd is not None and (poll_end := spin.window(now)) > now:
                     got = link.recv_polling(min(poll_end, now + ses.wait_s))
                     spin.outcome(got is not None)
                 if got is None:

@@ -12,10 +12,20 @@ ACTUATOR_CONTROL_TARGET with the same ``time_usec`` have arrived; it is answered
 SET_ACTUATOR_CONTROL_TARGET echoing ``time_usec``, u_a divided by the vehicle's torque limits.
 The same tick again gets the same answer and no second step; a tick more than 1.5 periods after
 the last counts the ticks between as missed; time going backwards is a vehicle restart (the
-augmenter is rebuilt). With no complete tick for ``stale_s`` of wall time (the augmenter's in
-real time, ``lockstep_stale_s`` in lockstep, where the plant owns time) ``step_stale`` runs once
-per nominal period, echoing the last tick: adaptation freezes, u_a ramps to zero at the rate
-limit. A stop request disengages with the ramp; the session is ``done`` when u_a is 0, or
+augmenter is rebuilt).
+
+Time is the vehicle's (:mod:`mavaug.companion.timing`): the period is measured from the ticks'
+``time_usec`` (a SIM_RATE_HZ that disagrees is reported and ignored; a law built for another
+rate is rebuilt for the measured one), and in real time the input is stale when the newest
+stamp, against the vehicle clock extrapolated to now (a minimum-filtered offset), is older than
+the augmenter's ``stale_s`` in periods (2.5) plus the bursts the vehicle has shown (at most 5
+periods): ticks that come 2 or 3 at a time, or jittered, are not stale; a vehicle that stops is,
+at most 7.5 periods after its last tick arrived. In lockstep, where the plant owns time, the
+input is stale after ``lockstep_stale_s`` of wall time with no tick. While stale,
+``step_stale`` runs once per period, echoing the last tick: adaptation freezes, u_a ramps to
+zero at the rate limit. A vehicle whose SIM_LOCKSTEP was missing or implausible is asked by its
+behaviour (:class:`~mavaug.companion.timing.LockstepProbe`: a few early answers are held).
+A stop request disengages with the ramp; the session is ``done`` when u_a is 0, or
 ``ramp_s`` + 1 s of vehicle time passed, or as much wall time with no tick for the last 1 s
 (at most ``ramp_s`` + 10 s of wall time in all).
 The vehicle's applied-u_a report feeds the predictor, and says when the vehicle refuses our u_a
@@ -31,7 +41,9 @@ from mavaug.augmenter import Augmenter
 from mavaug.companion import frames as F
 from mavaug.companion.applied import AppliedWatch
 from mavaug.companion.peers import GroundStations
-from mavaug.companion.records import CompanionStats, StatusNumbers, TickLog, VehicleInfo
+from mavaug.companion.records import (RATE_TOLERANCE, CompanionStats, StatusNumbers, TickLog,
+                                      VehicleInfo, rate_param_note)
+from mavaug.companion.timing import LockstepProbe, TickClock
 from mavaug.config import LawFile, VehicleConfig
 from mavaug.mavlink import codec as C
 
@@ -41,6 +53,9 @@ MAX_WAIT_S = 0.05
 VEHICLE_UA_TIMEOUT_S = 0.02
 #: a stop's ramp-out ends after ramp_s + this of wall time even if no tick comes, s
 STOP_WALL_CAP_S = 10.0
+#: datagrams already waiting that may be read before a due stale step (the companion was late,
+#: not the vehicle); bounded, so that a flood cannot hide that the ticks stopped
+MAX_DEFER = 16
 _NOTHING = ()
 _NO_TICK = (None, None, None, None)
 _Imu, _Act, _Att, _Cmd = C.Imu, C.ActuatorTarget, C.Attitude, C.CommandLong
@@ -84,7 +99,7 @@ class CompanionSession:
     estimates_hz : float
         Telemetry rate in vehicle time (0: none).
     lockstep_stale_s : float
-        Stale time in lockstep, wall s.
+        Stale time in lockstep (and while the mode is being probed), wall s.
     status_period_s : float
         Period of the :attr:`status` numbers, wall s.
     esc_status : callable() -> dict, optional
@@ -116,15 +131,21 @@ class CompanionSession:
         self.done = False
         self._lim = info.torque_limit_nm
         self._plant = info.addr
-        self.dt_nom_s = 1.0 / (info.rate_hz or vehicle.control_rate_hz)
-        self._dt_us = self.dt_nom_s * 1e6
-        self._gap_us = 1.5 * self._dt_us  # a tick later than this after the last: a gap
-        self.stale_s = lockstep_stale_s if info.lockstep else self.aug.stale_s
-        #: real time: a stall (wall) or a jump in vehicle time longer than this makes the session
-        #: stale first. Below the vehicle's u_a timeout it flew our last u_a meanwhile, so the
-        #: law may step on as if it was applied; beyond it the vehicle dropped it.
-        self._stall_s = max(self.stale_s, VEHICLE_UA_TIMEOUT_S)
-        self._jump_us = self._stall_s * 1e6
+        #: True lockstep, False real time, None: not known yet (the probe decides)
+        self.lockstep = info.lockstep if info.lockstep_known else None
+        self.lockstep_stale_s = lockstep_stale_s
+        period_us = 1e6 / (info.rate_hz or vehicle.control_rate_hz)
+        #: the vehicle's clock from its stamps: the period, the offset, the burst allowance. The
+        #: law file's stale_s counts periods of the config's rate (5 ms: 2.5 at 500 Hz); the
+        #: allowance is that many of the vehicle's measured periods
+        self.clock = TickClock(period_us, self.aug.stale_s * (info.config_rate_hz
+                                                              or vehicle.control_rate_hz))
+        #: the vehicle's applied-u_a reports: is it flying our u_a?
+        self.applied_watch = AppliedWatch(period_us)
+        self._set_period(period_us)
+        self._rate_checked = False
+        self._missed_early = 0           # missed ticks counted before the period was measured
+        self._probe = LockstepProbe(self.dt_nom_s) if self.lockstep is None else None
         # telemetry every this many ticks (none: never)
         self._est_every = (max(1, int(round((1.0 / self.dt_nom_s) / estimates_hz)))
                            if estimates_hz > 0 else float("inf"))
@@ -139,10 +160,10 @@ class CompanionSession:
         self._last_io = None             # that tick's omega, u_b (N m), u_a (N m)
         self._pend = _NO_TICK            # the tick being assembled: time_usec, omega, u_b norm,
         #                                  and the vehicle's ActuatorTarget (its applied report)
-        #: the vehicle's applied-u_a reports: is it flying our u_a?
-        self.applied_watch = AppliedWatch(self._dt_us)
         self._euler = (0.0, 0.0, 0.0)    # the last ATTITUDE (logged, not used)
         self._last_fresh_s = 0.0         # wall time of the last fresh tick
+        self._stale_due_s = 0.0          # wall time at which the input becomes stale
+        self._deferred = 0               # stale checks put off for waiting input since then
         self._stale_next_s = None        # wall time of the next stale step, while stale
         self._after_duplicate = False
         self._telemetry_t_us = None      # the tick whose telemetry the next poll sends
@@ -166,6 +187,14 @@ class CompanionSession:
         """Wall time since the last fresh tick (or since :meth:`open`), s."""
         return now_s - self._last_fresh_s
 
+    @property
+    def stale_s(self) -> float:
+        """How long the input may go without a fresh tick before it is stale, s: in real time
+        the allowance of :attr:`clock` (the augmenter's ``stale_s`` as periods of the measured
+        period, plus the burst allowance: vehicle time against the extrapolated vehicle clock);
+        in lockstep, or while the mode is probed, ``lockstep_stale_s`` of wall time."""
+        return self.clock.allowance_s() if self.lockstep is False else self.lockstep_stale_s
+
     def request_stop(self) -> None:
         """Disengage with the ramp at the next :meth:`poll`, then be :attr:`done`."""
         self._stop_requested = True
@@ -181,9 +210,10 @@ class CompanionSession:
         augmenter, so the law keeps up with vehicle time, but is not answered (counted in
         ``backlog_skipped``): the vehicle has flown it already, on our last answer. A tick that
         comes after a stall the timers did not see (the process was stopped: more than the
-        vehicle's u_a timeout, 20 ms, of wall time since the last fresh tick) or after a jump in
-        vehicle time that long makes the session stale first, so the augmenter freezes and moves
-        u_a back at the rate limit instead of replaying what it missed.
+        vehicle's u_a timeout, 20 ms, or the stale allowance if longer, of wall time since the
+        last fresh tick) or after a jump in vehicle time that long makes the session stale
+        first, so the augmenter freezes and moves u_a back at the rate limit instead of
+        replaying what it missed.
         """
         out = []
         plant = self._plant
@@ -238,11 +268,24 @@ class CompanionSession:
                                   "resetting the augmenter")
                 self.aug = Augmenter(self.law_file, self.vehicle, engaged=self.aug.engaged)
             elif t_us - last > self._gap_us:
-                st.missed_ticks += int(round((t_us - last) / self._dt_us)) - 1
-            if not self.info.lockstep:
-                if self._stale_next_s is None and (now_s - self._last_fresh_s >= self._stall_s
-                                                   or t_us - last > self._jump_us):
+                n = int(round((t_us - last) / self._dt_us)) - 1
+                st.missed_ticks += n
+                if not self._rate_checked:
+                    self._missed_early += n   # recounted if the period turns out otherwise
+            if self.lockstep is False and self._stale_next_s is None:
+                # a stall (wall) or a jump in vehicle time longer than this makes the session
+                # stale first. Below the vehicle's u_a timeout it flew our last u_a meanwhile,
+                # so the law may step on as if it was applied; beyond it the vehicle dropped it.
+                stall_s = self.clock.allowance_s()
+                if stall_s < VEHICLE_UA_TIMEOUT_S:
+                    stall_s = VEHICLE_UA_TIMEOUT_S
+                if now_s - self._last_fresh_s >= stall_s or t_us - last > stall_s * 1e6:
                     self._stale_step(now_s, None)
+            if t_us < last:
+                self.clock.reset()   # a new vehicle clock
+            if self._probe is not None and self._probe.held is not None:
+                self._probe.ticked()     # a newer tick while our answer was held: real time
+                self._probe_decided()
         l0, l1, l2 = self._lim
         u_b = (ubn[0] * l0, ubn[1] * l1, ubn[2] * l2)
         watch = self.applied_watch
@@ -261,7 +304,14 @@ class CompanionSession:
         self.last_t_us = t_us
         self._last_fresh_s = now_s
         self._stale_next_s = None
-        if newer_waiting and not self.info.lockstep:
+        clock = self.clock
+        clock.observe(t_us, now_s)
+        self._stale_due_s = (clock.due_s() if self.lockstep is False
+                             else now_s + self.lockstep_stale_s)
+        self._deferred = 0
+        if not self._rate_checked and clock.measured:
+            self._check_rate()
+        if newer_waiting and self.lockstep is False:
             # an old tick, which the vehicle has flown on our last answer: the law steps on it
             # (so it keeps up with vehicle time) but only the newest tick is answered
             st.backlog_skipped += 1
@@ -271,33 +321,56 @@ class CompanionSession:
             1.0 if x > 1.0 else (-1.0 if x < -1.0 else x),
             1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
             1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)), C.PLANT, self.aug.transition)
-        out.append(Outgoing((answer,), plant, True, True))
         self._last_answer = answer
-        watch.answered(t_us)
         self._last_io = (omega, u_b, u_a)
         st.ticks += 1
         if st.ticks % self._est_every == 0:
             self._telemetry_t_us = t_us
+        pr = self._probe
+        if pr is not None and pr.should_hold(st.ticks):
+            pr.hold(answer, t_us, now_s, st.ticks)   # poll sends it when the hold is over
+            return out
+        out.append(Outgoing((answer,), plant, True, True))
+        watch.answered(t_us)
         return out
 
-    def poll(self, now_s: float):
+    @property
+    def stale_due_s(self) -> float:
+        """The local time (s) from which the input is stale if no fresh tick came (the runner
+        then reads what is already waiting first: ``poll(now, input_waiting=True)``)."""
+        return self._stale_due_s
+
+    def poll(self, now_s: float, input_waiting: bool = False):
         """The timers at ``now_s``; what to send (often nothing).
 
-        In order: the telemetry of the tick just answered, a stale step, the 1 Hz heartbeat,
-        the end of a status period (:attr:`status`), the stop's disengage and ramp-out. Then
-        :attr:`wait_s` says how long the runner may wait for a datagram before it polls again.
+        In order: a held probe answer, the telemetry of the tick just answered, a stale step,
+        the 1 Hz heartbeat, the end of a status period (:attr:`status`), the stop's disengage
+        and ramp-out. Then :attr:`wait_s` says how long the runner may wait for a datagram
+        before it polls again. With ``input_waiting`` (a datagram is already queued: the
+        companion, not the vehicle, was late) a due stale step waits until it has been read, for
+        at most :data:`MAX_DEFER` datagrams after the last fresh tick.
         """
         out = None
         self.status = None
+        pr = self._probe
+        if pr is not None and pr.held is not None and now_s >= pr.held[2]:
+            t_held = pr.held[1]
+            out = [Outgoing((pr.hold_over(now_s),), self._plant)]
+            self.applied_watch.answered(t_held)
+            self._probe_decided()
         if self._telemetry_t_us is not None:
-            out = [Outgoing(F.telemetry(self.enc, self.aug, self._telemetry_t_us,
-                                        self.esc_status), self._plant)]
+            out = out if out is not None else []
+            out.append(Outgoing(F.telemetry(self.enc, self.aug, self._telemetry_t_us,
+                                            self.esc_status), self._plant))
             self._telemetry_t_us = None
         last = self.last_t_us
         if self._after_duplicate:  # a repeated tick is neither fresh input nor a stale check
             self._after_duplicate = False
-        elif last is not None and now_s - self._last_fresh_s >= self.stale_s:
-            out = self._stale_step(now_s, out)
+        elif last is not None and now_s >= self._stale_due_s:
+            if input_waiting and self._deferred < MAX_DEFER:
+                self._deferred += 1      # what already waits may be the tick: read it first
+            else:
+                out = self._stale_step(now_s, out)
         if now_s >= self._next_timer_s:
             if now_s >= self._next_hb_s:
                 hb = F.heartbeat(self.enc)
@@ -313,9 +386,11 @@ class CompanionSession:
             self._ramp_out(now_s)
         if last is None:
             self.wait_s = MAX_WAIT_S
-        else:  # until the next stale step is due
+        else:  # until the next stale step is due (or a held answer's release)
             nxt = self._stale_next_s
-            w = (nxt if nxt is not None else self._last_fresh_s + self.stale_s) - now_s
+            w = (nxt if nxt is not None else self._stale_due_s) - now_s
+            if pr is not None and pr.held is not None and pr.held[2] - now_s < w:
+                w = pr.held[2] - now_s
             self.wait_s = MAX_WAIT_S if w > MAX_WAIT_S else (w if w > 0.0 else 0.0)
         return out if out is not None else _NOTHING
 
@@ -343,7 +418,12 @@ class CompanionSession:
             self._stale_next_s = now_s
             self.stats.stale_events += 1
         if now_s >= self._stale_next_s:
-            u = self.aug.step_stale(self.last_t_us * 1e-6 + (now_s - self._last_fresh_s))
+            if self.lockstep is False:
+                # the session judged it stale on the vehicle's clock: the augmenter fades on
+                # that clock, extrapolated to now (its own stale_s is the session's base)
+                u = self.aug.step_stale(self.clock.vehicle_now_s(now_s), force=True)
+            else:
+                u = self.aug.step_stale(self.last_t_us * 1e-6 + (now_s - self._last_fresh_s))
             self.stats.stale_steps += 1
             # echo the last tick seen: the vehicle drops it once older than its timeout
             out = out if out is not None else []
@@ -351,6 +431,54 @@ class CompanionSession:
                 self.last_t_us, F.normalised(u, self._lim), C.PLANT, True),), self._plant))
             self._stale_next_s = now_s + self.dt_nom_s
         return out
+
+    def _set_period(self, period_us: float) -> None:
+        """The vehicle's tick period, us: missed ticks, stale steps and the applied watch."""
+        self.dt_nom_s = period_us * 1e-6
+        self._dt_us = period_us
+        self._gap_us = 1.5 * period_us  # a tick later than this after the last: a gap
+        self.applied_watch.dt_us = period_us
+
+    def _check_rate(self) -> None:
+        """Once the period is measured: report a SIM_RATE_HZ that disagrees (ignored), and
+        rebuild a law built for another rate for the measured one (it ramps in again)."""
+        self._rate_checked = True
+        clock, info = self.clock, self.info
+        p_us = clock.period_us
+        hz = 1e6 / p_us
+        param = info.rate_param_hz
+        if param is not None and not info.rate_measured and abs(param - hz) > RATE_TOLERANCE * hz:
+            self.notes.append(rate_param_note(param, p_us, clock.steps))
+        built_us = self.aug.nominal_dt_s * 1e6
+        if abs(built_us - p_us) > RATE_TOLERANCE * p_us:
+            self.notes.append(f"mavaug: note: the law was built for {1e6 / built_us:g} Hz but "
+                              f"the vehicle ticks at {hz:.1f} Hz: rebuilt for the measured rate "
+                              "(it ramps in again from 0)")
+            self.vehicle = dataclasses.replace(self.vehicle, control_rate_hz=hz,
+                                               physics_rate_hz=hz)
+            self.aug = Augmenter(self.law_file, self.vehicle, engaged=self.aug.engaged)
+            self.info = dataclasses.replace(info, rate_hz=hz)
+            self._set_period(p_us)
+        elif abs(self.dt_nom_s * 1e6 - p_us) > RATE_TOLERANCE * p_us:
+            self._set_period(p_us)
+        if self._missed_early and abs(built_us - p_us) > RATE_TOLERANCE * p_us:
+            # counted with a period the vehicle does not have: what the steps seen so far say
+            # (MIN_STEPS steps, at least half of them one period: the median)
+            self.stats.missed_ticks -= self._missed_early
+        self._missed_early = 0
+
+    def _probe_decided(self) -> None:
+        pr = self._probe
+        if pr.decided is None:
+            return
+        self._probe = None
+        self.lockstep = pr.decided
+        self.info = dataclasses.replace(self.info, lockstep=pr.decided, lockstep_known=True)
+        self.notes.append(f"mavaug: SIM_LOCKSTEP decided from the vehicle's behaviour: "
+                          f"{pr.reason}")
+        if self.last_t_us is not None:
+            self._stale_due_s = (self.clock.due_s() if pr.decided is False
+                                 else self._last_fresh_s + self.lockstep_stale_s)
 
     def _ramp_out(self, now_s: float) -> None:
         # the ramp runs on vehicle time (lockstep may fly slower than the wall): done when u_a

@@ -1,17 +1,20 @@
 """The companion's protocol session (mavaug/companion/session.py) driven frame by frame with a
 fake clock and no socket: tick pairing and answers, duplicates, missed ticks, vehicle restarts,
-stale input and its rate-limited fade, the engage command and its acknowledgement, heartbeats,
+stale input judged on the vehicle's clock (ticks in bursts or jittered are not stale; a vehicle
+that stops is) and its rate-limited fade, the rate measured from time_usec, the lockstep probe
+of a vehicle without SIM_LOCKSTEP, the engage command and its acknowledgement, heartbeats,
 telemetry, the status numbers and the stop's ramp-out."""
 
 from __future__ import annotations
 
 import math
+import random
 
 import pytest
 
 from mavaug.augmenter import Augmenter
 from mavaug.companion.records import csv_columns, vehicle_from_params
-from mavaug.companion.session import CompanionSession
+from mavaug.companion.session import MAX_DEFER, CompanionSession
 from mavaug.config import law_for, load_scenario
 from mavaug.mavlink import codec as C
 
@@ -31,11 +34,14 @@ def scenario():
     return load_scenario("paper-load")
 
 
-def _session(scenario, lockstep=False, engaged=True, **kw):
-    params = {"TRQ_LIM_R": LIM[0], "TRQ_LIM_P": LIM[1], "TRQ_LIM_Y": LIM[2],
-              "SIM_LOCKSTEP": 1.0 if lockstep else 0.0, "SIM_RATE_HZ": 500.0}
+def _session(scenario, lockstep=False, engaged=True, params=None, **kw):
+    params = params if params is not None else {
+        "TRQ_LIM_R": LIM[0], "TRQ_LIM_P": LIM[1], "TRQ_LIM_Y": LIM[2],
+        "SIM_LOCKSTEP": 1.0 if lockstep else 0.0, "SIM_RATE_HZ": 500.0}
     info, veh, _ = vehicle_from_params(PLANT_ADDR, params, scenario.vehicle)
-    assert info.torque_limit_nm == LIM and info.lockstep is lockstep
+    assert info.torque_limit_nm == LIM
+    if "SIM_LOCKSTEP" in params:
+        assert info.lockstep is lockstep
     ses = CompanionSession(info, law_for("l1", scenario), veh, C.Encoder(*C.COMPANION),
                            engaged=engaged, **kw)
     return ses, veh
@@ -151,11 +157,13 @@ def test_time_going_backwards_is_a_vehicle_restart_with_a_fresh_augmenter(scenar
                          "resetting the augmenter"]
 
 
-def test_no_tick_for_the_stale_time_fades_u_a_to_zero_at_the_rate_limit(scenario):
-    ses, _ = _session(scenario)        # real time: stale after the augmenter's 5 ms
-    assert ses.stale_s == 0.005
+def test_a_stalled_vehicle_is_stale_and_u_a_fades_to_zero_at_the_rate_limit(scenario):
+    ses, _ = _session(scenario)
     ses.open(1.0)
+    # real time, ticks one period apart: stale once the newest stamp is older than the
+    # augmenter's 5 ms (2.5 periods) against the vehicle clock, with no burst allowance
     answers, t_last_wall = _fly(ses, 1, 400, now0=1.0)
+    assert ses.stale_s == pytest.approx(0.005)
     u0, u0_nm = _set_act(answers[-1]).torque_norm[1], ses.aug.u_a_nm[1]
     assert u0 < -0.05                                  # the law holds a real u_a
     assert ses.poll(t_last_wall + 0.001) == () and ses.wait_s == pytest.approx(0.004)
@@ -340,3 +348,168 @@ def test_lockstep_answers_every_tick_even_with_more_waiting(scenario):
     ses.receive(_loaded(1), PLANT_ADDR, 0.002)
     out = ses.receive(_loaded(2), PLANT_ADDR, 0.002, newer_waiting=True)
     assert [o for o in out if o.answer] and ses.stats.backlog_skipped == 0
+
+
+# -- time from the vehicle's stamps -----------------------------------------------------------
+
+def _bunched_arrivals(k0, n, rng, t0_s):
+    """(k, arrival s) of ticks k0..k0+n-1 taken 2 ms apart from ``t0_s``, held and released
+    together every 5 to 6 ms (ArduPilot's SITL: its simulator sleeps once 5 ms ahead)."""
+    out, release = [], t0_s + rng.uniform(0.005, 0.006)
+    for k in range(k0, k0 + n):
+        taken = t0_s + (k - k0) * DT_US * 1e-6
+        while release < taken:
+            release += rng.uniform(0.005, 0.006)
+        out.append((k, release))
+    return out
+
+
+def _jittered_arrivals(k0, n, rng, t0_s):
+    """(k, arrival s) of ticks 2 ms apart, each 2 +- 2 ms late, in order."""
+    out, last = [], 0.0
+    for k in range(k0, k0 + n):
+        last = max(last, t0_s + (k - k0) * DT_US * 1e-6 + 0.002 + rng.uniform(-0.002, 0.002))
+        out.append((k, last))
+    return out
+
+
+def _deliver(ses, arrivals, poll_every_s=0.0002):
+    """Feed (k, arrival) ticks as the runner would: polling the timers every ``poll_every_s``
+    between arrivals, reading one ahead (a tick with another queued behind it is stepped, not
+    answered). Returns the answered time_usecs."""
+    answered, now = [], arrivals[0][1]
+    for i, (k, at) in enumerate(arrivals):
+        while now + poll_every_s < at:
+            now += poll_every_s
+            ses.poll(now)
+        now = at
+        newer = i + 1 < len(arrivals) and arrivals[i + 1][1] <= at
+        out = ses.receive(_loaded(k), PLANT_ADDR, at, newer_waiting=newer)
+        answered += [_decode_sent(o.frames)[0].time_usec for o in out if o.answer]
+        ses.poll(at)
+    return answered
+
+
+@pytest.mark.parametrize("arrivals", [_bunched_arrivals, _jittered_arrivals],
+                         ids=["bunched", "jittered"])
+def test_real_time_ticks_in_bursts_or_jittered_are_not_stale_and_a_stop_still_is(scenario,
+                                                                                  arrivals):
+    ses, _ = _session(scenario)
+    ses.open(1.0)
+    rng = random.Random(3)
+    ticks = arrivals(1, 2500, rng, 1.0)                   # 5 s of vehicle time
+    answered = _deliver(ses, ticks)
+    st = ses.stats
+    assert st.stale_events == 0 and st.stale_steps == 0 and not ses.aug.stale
+    assert ses.aug.gain == 1.0 and ses.aug.u_a_nm[1] < -0.5 * LIM[1]   # holding the load
+    assert len(answered) + st.backlog_skipped == 2500 and answered[-1] == 2500 * DT_US
+    # the allowance: 2.5 periods + a burst allowance that is at most 5 periods (10 ms)
+    assert 0.005 < ses.stale_s <= 0.015 + 1e-12
+    # the vehicle stops: stale within the allowance of its last tick's arrival, then u_a fades
+    # at the rate limit (1 % of the limit each period), echoing the last tick
+    last_at, u0 = ticks[-1][1], ses.aug.u_a_nm[1] / LIM[1]
+    now, fade = last_at, []
+    while not fade:
+        now += 0.0002
+        fade = _set_acts(ses.poll(now))
+    assert now - last_at <= 0.015 + 0.0002 and st.stale_events == 1
+    for _ in range(20):
+        now += DT_US * 1e-6
+        fade += _set_acts(ses.poll(now))
+    u = [u0] + [ev.torque_norm[1] for ev in fade]
+    assert all(ev.time_usec == 2500 * DT_US for ev in fade) and len(fade) == 21
+    assert all(abs((b - a) - STEP_NORM) < 1e-5 for a, b in zip(u, u[1:]))
+
+
+def _set_acts(outgoing) -> list:
+    """The SET_ACTUATOR_CONTROL_TARGETs among what the session sent (heartbeats aside)."""
+    return [ev for o in outgoing for ev in _decode_sent(o.frames)
+            if type(ev) is C.SetActuatorTarget]
+
+
+def test_the_old_arrival_gap_rule_would_have_gone_stale_on_these_bursts():
+    # (what the test above guards against: gaps between arrivals beyond the 5 ms stale_s)
+    ticks = _bunched_arrivals(1, 500, random.Random(3), 1.0)
+    gaps = [b[1] - a[1] for a, b in zip(ticks, ticks[1:])]
+    assert sum(g > 0.005 for g in gaps) > 100
+
+
+def test_a_tick_already_waiting_when_the_companion_polls_late_is_read_before_stale(scenario):
+    ses, _ = _session(scenario)
+    ses.open(0.0)
+    _fly(ses, 1, 100, now0=0.002)
+    t_last = 0.002 + 99 * 0.002
+    assert ses.stale_due_s == pytest.approx(t_last + 0.005)
+    # this process was descheduled 20 ms: the next ticks wait in the socket
+    assert ses.poll(t_last + 0.02, input_waiting=True) == () and ses.stats.stale_events == 0
+    (a,) = [o for o in ses.receive(_tick(101 * DT_US), PLANT_ADDR, t_last + 0.02) if o.answer]
+    assert ses.stats.stale_events == 1        # 20 ms since the last: stale first (the stall rule)
+    # but a flood of junk waiting cannot hide that the ticks stopped: at most MAX_DEFER reads
+    t_last = t_last + 0.02
+    polls = 0
+    while ses.stats.stale_events == 1:
+        polls += 1
+        ses.poll(t_last + 0.006, input_waiting=True)
+    assert polls == MAX_DEFER + 1
+
+
+def test_a_rate_parameter_the_ticks_disagree_with_is_reported_and_the_law_rebuilt(scenario):
+    params = {"TRQ_LIM_R": LIM[0], "TRQ_LIM_P": LIM[1], "TRQ_LIM_Y": LIM[2],
+              "SIM_LOCKSTEP": 0.0, "SIM_RATE_HZ": 1200.0}      # ArduPilot's physics rate
+    ses, veh = _session(scenario, params=params)
+    assert ses.aug.nominal_dt_s == pytest.approx(1 / 1200.0) and veh.control_rate_hz == 1200.0
+    ses.open(0.0)
+    for k in range(1, 40):                                    # the vehicle ticks at 400 Hz
+        ses.receive(_tick(k * 2500), PLANT_ADDR, k * 0.0025)
+    assert ses.notes == [
+        "mavaug: note: the vehicle's SIM_RATE_HZ reads 1200 Hz, but its ticks' time_usec step "
+        "by 2500 us (400.0 Hz, the median of 16 steps); ignoring SIM_RATE_HZ, using the measured "
+        "rate",
+        "mavaug: note: the law was built for 1200 Hz but the vehicle ticks at 400.0 Hz: rebuilt "
+        "for the measured rate (it ramps in again from 0)"]
+    assert ses.aug.nominal_dt_s == pytest.approx(0.0025) and ses.dt_nom_s == 0.0025
+    assert ses.info.rate_hz == 400.0 and ses.stats.missed_ticks == 0
+    assert ses.stale_s == pytest.approx(2.5 * 0.0025)          # 2.5 periods of the vehicle's
+
+
+def _no_lockstep_param():
+    return {"TRQ_LIM_R": LIM[0], "TRQ_LIM_P": LIM[1], "TRQ_LIM_Y": LIM[2], "SIM_RATE_HZ": 500.0}
+
+
+def test_without_sim_lockstep_a_vehicle_that_ticks_on_while_an_answer_is_held_is_real_time(
+        scenario):
+    ses, _ = _session(scenario, params=_no_lockstep_param())
+    assert ses.lockstep is None and not ses.info.lockstep_known
+    ses.open(0.0)
+    held = []
+    for k in range(1, 40):
+        out = ses.receive(_tick(k * DT_US), PLANT_ADDR, k * 0.002)
+        if not [o for o in out if o.answer]:
+            held.append(k)
+        ses.poll(k * 0.002)
+    assert held == [8, 16]                  # held, and the vehicle ticked on: no answer sent
+    assert ses.lockstep is False and ses.info.lockstep is False and ses.info.lockstep_known
+    assert ses.notes == ["mavaug: SIM_LOCKSTEP decided from the vehicle's behaviour: the vehicle "
+                         "ticked on while our answer was held 30 ms (2 of 2 holds): real time"]
+    assert ses.stale_s == pytest.approx(0.005)                # the real-time stale rule now
+
+
+def test_without_sim_lockstep_a_vehicle_that_waits_for_the_held_answer_is_lockstep(scenario):
+    ses, _ = _session(scenario, params=_no_lockstep_param())
+    ses.open(0.0)
+    now = 0.0
+    for k in range(1, 40):                    # each tick comes only once it was answered
+        now += 0.0003
+        out = ses.receive(_tick(k * DT_US), PLANT_ADDR, now)
+        sent = [o for o in out if o.answer]
+        while not sent:                       # held: the vehicle waits; poll until released
+            now += 0.001
+            sent = [o for o in ses.poll(now)
+                    if type(ev := _decode_sent(o.frames)[0]) is C.SetActuatorTarget
+                    and ev.time_usec == k * DT_US]
+        assert _set_act(sent[0]).time_usec == k * DT_US
+    assert ses.lockstep is True and ses.stats.stale_events == 0
+    assert ses.notes == ["mavaug: SIM_LOCKSTEP decided from the vehicle's behaviour: the vehicle "
+                         "waited for our answer each time it was held 30 ms (2 of 2 holds): "
+                         "lockstep"]
+    assert ses.stale_s == 1.0                                  # lockstep_stale_s, wall time

@@ -1,0 +1,261 @@
+"""A UDP relay that delivers the vehicle's ticks as a real flight controller's link may: in bursts,
+or jittered. Run it as a process between the vehicle and the companion.
+
+    python tests/support/burst_relay.py VEHICLE_SIDE_PORT COMPANION_PORT STATS_JSON
+                                        [--mode bunch|jitter|pass] [--seed N] [--pause-ms MS]
+
+The vehicle sends to ``127.0.0.1:VEHICLE_SIDE_PORT`` (``sitl-plant --out udpout:...``); the relay
+forwards its datagrams to the companion at ``127.0.0.1:COMPANION_PORT`` (``mavaug connect
+udp:...``), and the companion's datagrams back to the vehicle's address (learned from its first
+datagram) at once, unchanged. Towards the companion:
+
+- ``bunch``: every datagram is held, and all that are held go out together at release times
+  5 to 6 ms apart (uniform random): 2 or 3 ticks at a time at 500 Hz, like ArduPilot's SITL,
+  whose simulator sleeps only once it is 5 ms ahead of the wall clock;
+- ``jitter``: each datagram goes out 2 ms +- 2 ms (uniform random) after it came in, but never
+  before the one ahead of it (the order is kept);
+- ``pass``: at once.
+
+SIGUSR1: forward nothing to the companion for ``--pause-ms`` (default 100 ms; what comes from the
+vehicle meanwhile is dropped, as by a link that stops), then go on. SIGTERM: write the counts as
+JSON and exit. Prints ``relay: ready`` once both sockets are bound, and ``relay: paused ...``
+when a pause ends.
+
+The counts: datagrams each way, the vehicle's ticks forwarded (datagrams holding a HIGHRES_IMU),
+the releases that carried ticks (``bunch``) with the ticks per release and the time between
+releases, each datagram's hold (ms, percentiles), and the pauses (``time.time()`` of their start
+and end, and the ticks dropped in them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import heapq
+import json
+import random
+import select
+import signal
+import socket
+import sys
+import time
+
+HIGHRES_IMU = 105
+_STX2, _STX1 = 0xFD, 0xFE
+
+
+def ticks_in(data: bytes) -> int:
+    """The HIGHRES_IMU frames in a datagram of MAVLink frames (1 or 2), by their headers alone."""
+    n, i, size = 0, 0, len(data)
+    while i + 8 <= size:
+        stx = data[i]
+        if stx == _STX2 and i + 10 <= size:
+            ln, incompat = data[i + 1], data[i + 2]
+            msgid = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
+            i += 12 + ln + (13 if incompat & 1 else 0)
+        elif stx == _STX1:
+            ln, msgid = data[i + 1], data[i + 5]
+            i += 8 + ln
+        else:
+            break
+        n += msgid == HIGHRES_IMU
+    return n
+
+
+def _pct(xs, q):
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(round(q / 100.0 * (len(xs) - 1))))] if xs else None
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("vehicle_port", type=int)
+    ap.add_argument("companion_port", type=int)
+    ap.add_argument("stats_json")
+    ap.add_argument("--mode", choices=("bunch", "jitter", "pass"), default="bunch")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--pause-ms", type=float, default=100.0)
+    a = ap.parse_args(argv)
+    rng = random.Random(a.seed)
+    vside = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    vside.bind(("127.0.0.1", a.vehicle_port))
+    cside = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    cside.bind(("127.0.0.1", 0))
+    for s in (vside, cside):
+        s.setblocking(False)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+    comp = ("127.0.0.1", a.companion_port)
+    st = {"mode": a.mode, "from_vehicle": 0, "to_companion": 0, "from_companion": 0,
+          "to_vehicle": 0, "ticks_forwarded": 0, "ticks_dropped_in_pauses": 0, "pauses": []}
+    per_release = collections.Counter()     # ticks per release (bunch) -> releases
+    gaps_ms, holds_ms = [], []
+    state = {"stop": False, "pause_asked": False}
+    vehicle_addr = None
+    held = []                  # bunch: (t_in, data); jitter: heap of (t_out, seq, t_in, data)
+    seq = 0
+    last_out = 0.0             # jitter: the last release time (order kept)
+    next_release = time.monotonic() + rng.uniform(0.005, 0.006)
+    last_release = None
+    pause_until = None
+    pause_rec = None
+
+    def on_usr1(*_):
+        state["pause_asked"] = True
+
+    def on_term(*_):
+        state["stop"] = True
+
+    signal.signal(signal.SIGUSR1, on_usr1)
+    signal.signal(signal.SIGTERM, on_term)
+
+    def to_companion(data: bytes, t_in: float, now: float) -> int:
+        try:
+            cside.sendto(data, comp)
+        except (ConnectionRefusedError, BlockingIOError):
+            return 0
+        st["to_companion"] += 1
+        holds_ms.append((now - t_in) * 1e3)
+        n = ticks_in(data)
+        st["ticks_forwarded"] += n
+        return n
+
+    print("relay: ready", flush=True)
+    while not state["stop"]:
+        now = time.monotonic()
+        if state["pause_asked"]:
+            state["pause_asked"] = False
+            pause_until = now + a.pause_ms * 1e-3
+            pause_rec = {"start_wall": time.time(), "ticks_dropped": 0}
+            held.clear()       # what was in flight is lost too
+        if pause_until is not None and now >= pause_until:
+            pause_until = None
+            pause_rec["end_wall"] = time.time()
+            st["pauses"].append(pause_rec)
+            print(f"relay: paused {a.pause_ms:g} ms, {pause_rec['ticks_dropped']} ticks dropped",
+                  flush=True)
+        # -- releases due --------------------------------------------------------------------
+        if a.mode == "bunch" and now >= next_release:
+            if held:
+                n = sum(to_companion(d, t_in, now) for t_in, d in held)
+                held.clear()
+                if n:
+                    per_release[n] += 1
+                    if last_release is not None:
+                        gaps_ms.append((now - last_release) * 1e3)
+                    last_release = now
+            next_release += rng.uniform(0.005, 0.006)
+            if next_release <= now:        # the relay itself was late: start again from now
+                next_release = now + rng.uniform(0.005, 0.006)
+        elif a.mode == "jitter":
+            while held and held[0][0] <= now:
+                _, _, t_in, d = heapq.heappop(held)
+                to_companion(d, t_in, now)
+        if a.mode == "bunch":
+            due = next_release
+        elif a.mode == "jitter" and held:
+            due = held[0][0]
+        else:
+            due = now + 0.05
+        if pause_until is not None:
+            due = min(due, pause_until)
+        try:
+            ready = select.select((vside, cside), (), (), max(0.0, due - time.monotonic()))[0]
+        except InterruptedError:
+            continue
+        for s in ready:
+            while True:
+                try:
+                    data, addr = s.recvfrom(65535)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except ConnectionRefusedError:   # an ICMP error from an earlier send
+                    continue
+                t_in = time.monotonic()
+                if s is vside:
+                    vehicle_addr = addr
+                    st["from_vehicle"] += 1
+                    if pause_until is not None:
+                        n = ticks_in(data)
+                        pause_rec["ticks_dropped"] += n
+                        st["ticks_dropped_in_pauses"] += n
+                    elif a.mode == "bunch":
+                        held.append((t_in, data))
+                    elif a.mode == "jitter":
+                        t_out = max(last_out, t_in + 0.002 + rng.uniform(-0.002, 0.002))
+                        last_out = t_out
+                        seq += 1
+                        heapq.heappush(held, (t_out, seq, t_in, data))
+                    else:
+                        to_companion(data, t_in, t_in)
+                else:
+                    st["from_companion"] += 1
+                    if vehicle_addr is not None:
+                        try:
+                            vside.sendto(data, vehicle_addr)
+                            st["to_vehicle"] += 1
+                        except (ConnectionRefusedError, BlockingIOError):
+                            pass
+    n_rel = sum(per_release.values())
+    st["releases"] = n_rel
+    st["ticks_per_release"] = {str(k): v for k, v in sorted(per_release.items())}
+    st["mean_ticks_per_release"] = (sum(k * v for k, v in per_release.items()) / n_rel
+                                    if n_rel else None)
+    st["release_gap_ms"] = {"p5": _pct(gaps_ms, 5), "p50": _pct(gaps_ms, 50),
+                            "p95": _pct(gaps_ms, 95)}
+    st["hold_ms"] = {"p5": _pct(holds_ms, 5), "p50": _pct(holds_ms, 50),
+                     "p95": _pct(holds_ms, 95), "max": max(holds_ms) if holds_ms else None}
+    with open(a.stats_json, "w") as fh:
+        json.dump(st, fh)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+# ---------------------------------------------------------------------------------------------
+# reading a run through the relay back (tests/system/test_burst_relay.py, bench_bursts.py)
+
+def flown_share(plant_rows, t0_s: float, t1_s: float, held_below_nm: float = -1.0) -> tuple:
+    """``(share, n)``: of the plant's ticks with ``t0_s <= t_s <= t1_s`` (its ``--csv`` rows, a
+    record array), the share that flew the companion's u_a holding the load: a valid u_a
+    (``u_a_valid`` 1) with a pitch torque below ``held_below_nm`` (N m; the 0.5 kg load of
+    ``load_scenario_file`` needs about -1.37 N m, a faded or missing u_a is above -1.0)."""
+    import numpy as np
+    w = (plant_rows["t_s"] >= t0_s) & (plant_rows["t_s"] <= t1_s)
+    n = int(np.count_nonzero(w))
+    ok = w & (plant_rows["u_a_valid"] == 1) & (plant_rows["u_a_pitch_nm"] < held_below_nm)
+    return (float(np.count_nonzero(ok)) / n if n else float("nan")), n
+
+
+def pause_fades(tlog_path, pauses, limit_nm: float = 2.0) -> list:
+    """One dict per relay pause (``pauses``: the relay's ``start_wall`` / ``end_wall``), from the
+    companion's .tlog (wall stamps): the last tick received before the gap, the answers after it
+    that echo its ``time_usec`` (the first is its answer, the rest the stale fade), ``detect_ms``
+    (the first fade output after that tick came in, ms), ``u_nm`` (the answer's pitch u_a, then
+    the fade's, N m) and ``largest_step_pct`` (the fade's largest step, % of ``limit_nm``)."""
+    import numpy as np
+
+    from mavaug.mavlink import codec as C
+    from support.tlog_read import tlog_records
+    recs = tlog_records(tlog_path)
+    rx = [(t, s) for t, s in recs if type(s) is C.Imu and (s.sysid, s.compid) == C.PLANT]
+    tx = [(t, s) for t, s in recs if type(s) is C.SetActuatorTarget]
+    t_rx = np.array([t for t, _ in rx])
+    out = []
+    for p in pauses:
+        # the last tick received before the pause ended: nothing came during it
+        g = int(np.searchsorted(t_rx, p["end_wall"])) - 1
+        if g < 0 or g + 1 >= len(rx):
+            out.append(None)
+            continue
+        t_last, last = rx[g]
+        t_back = rx[g + 1][0]
+        echo = [(t, s) for t, s in tx if t_last <= t < t_back and s.time_usec == last.time_usec]
+        u = [s.torque_norm[1] * limit_nm for _, s in echo]
+        steps = np.abs(np.diff(u)) if len(u) > 1 else np.zeros(0)
+        out.append({"gap_ms": (t_back - t_last) * 1e3, "answers": len(echo),
+                    "detect_ms": (echo[1][0] - t_last) * 1e3 if len(echo) > 1 else None,
+                    "u_nm": u,
+                    "largest_step_pct": float(steps.max() / limit_nm * 100) if len(steps) else 0.0})
+    return out
