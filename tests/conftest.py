@@ -16,7 +16,8 @@ from pathlib import Path
 
 import pytest
 
-TIERS = ("unit", "integration", "system", "family")  # family: opt-in (tests/family/conftest.py)
+TIERS = ("unit", "integration", "system", "family", "external")
+# family and external: opt-in (tests/family/conftest.py, tests/external/conftest.py)
 
 
 def pytest_collection_modifyitems(config, items):
@@ -28,4 +29,4 @@ def pytest_collection_modifyitems(config, items):
             bad.append(f"{item.nodeid}: tiers {tiers or 'none'}, directory {home!r}")
     if bad:
         raise pytest.UsageError("tests without exactly their directory's tier marker "
-                                "(unit, integration, system or family):\n  " + "\n  ".join(bad))
+                                "(unit, integration, system, family or external):\n  " + "\n  ".join(bad))
