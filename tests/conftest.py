@@ -29,4 +29,5 @@ def pytest_collection_modifyitems(config, items):
             bad.append(f"{item.nodeid}: tiers {tiers or 'none'}, directory {home!r}")
     if bad:
         raise pytest.UsageError("tests without exactly their directory's tier marker "
-                                "(unit, integration, system, family or external):\n  " + "\n  ".join(bad))
+                                "(unit, integration, system, family or external):\n  "
+                                + "\n  ".join(bad))
