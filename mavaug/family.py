@@ -196,7 +196,15 @@ def vehicle_path(name: str | Path) -> Path:
     """A family vehicle by name (``quad-450`` -> configs/vehicles/quad-450.toml), or any
     vehicle file by path or by name in configs/ (:func:`mavaug.config.resolve`)."""
     own = VEHICLES_DIR / f"{name}.toml"
-    return own if own.is_file() else resolve(name)
+    if own.is_file():
+        return own
+    try:
+        return resolve(name)
+    except ConfigError:
+        raise ConfigError(str(name), "<file>", str(name),
+                          "no such vehicle; the family in configs/vehicles/: "
+                          + ", ".join(p.stem for p in vehicle_files())
+                          + "; or a vehicle file's path") from None
 
 
 def law_file_for(law: str) -> LawFile:

@@ -1,6 +1,6 @@
 """The family matrix (mavaug/family.py): every vehicle of configs/vehicles/ x baseline x shipped
 law x fault, the law against off, each row's criteria asserted (opt-in: ``pytest -m family``;
-``mavaug family`` prints the same table). About a minute on two cores."""
+``mavaug family`` prints the same table). About 20 s."""
 
 from __future__ import annotations
 
@@ -15,12 +15,12 @@ pytestmark = pytest.mark.family
 VEHICLES = [p.stem for p in family.vehicle_files()]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _desired(vehicle: str, baseline: str):
     return family.desired_response(vehicle, baseline)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _off(vehicle: str, baseline: str, fault: str) -> family.FamilyIndicators:
     return family.family_run(vehicle, baseline, "off", fault, _desired(vehicle, baseline))
 
