@@ -20,6 +20,7 @@ import pytest
 from conftest import ROOT, csv_last, free_port, read_csv, wait_for
 
 from mavaug.companion.records import csv_columns
+from mavaug.config import load_vehicle
 from mavaug.mavlink import codec as C
 from support.tlog_read import tlog_records
 
@@ -35,11 +36,16 @@ SYSID = ["--axis", "pitch", "--duration", DURATION_S, "--amplitude", FRAC, "--f-
          "--f-max", F_MAX_HZ, "--quiet"]
 
 
-def _fly(procs, tmp_path, *extra):
+#: the paper's vehicle in 3-DOF, and a 450-class quadrotor of the vehicle family (pitch limit
+#: 1.17 N m, lighter and softer: the same FRAC swings it ~12 deg where the first moves 0.5 deg)
+VEHICLES = {"paper-3dof": VEHICLE, "quad-450": ROOT / "configs" / "vehicles" / "quad-450.toml"}
+
+
+def _fly(procs, tmp_path, *extra, vehicle=VEHICLE):
     port = free_port()
     plant_csv, plant_json = tmp_path / "plant.csv", tmp_path / "plant.json"
     log, tlog = tmp_path / "sysid.csv", tmp_path / "sysid.tlog"
-    plant = procs.plant("--lockstep", "--config", VEHICLE, "--duration", 14.0,
+    plant = procs.plant("--lockstep", "--config", vehicle, "--duration", 14.0,
                         "--out", f"udpout:127.0.0.1:{port}", "--wait-companion", 60,
                         "--csv", plant_csv, "--stats-json", plant_json, "--quiet")
     r = procs.run_mavaug("sysid", f"udp:127.0.0.1:{port}", *SYSID, "--log", log, "--tlog", tlog,
@@ -52,13 +58,20 @@ def _ticks_in(line: str) -> int:
     return int(re.search(r"\((\d+) ticks", line).group(1))
 
 
-def test_sysid_injects_a_pitch_chirp_that_covers_the_band_within_the_limits(procs, tmp_path):
-    r, c, log, tlog, p, pst = _fly(procs, tmp_path)
+@pytest.mark.parametrize("name", list(VEHICLES))
+def test_sysid_injects_a_pitch_chirp_that_covers_the_band_within_the_limits(procs, tmp_path,
+                                                                            name):
+    vehicle = VEHICLES[name]
+    limit_nm = load_vehicle(vehicle).torque_limit_nm[1]       # the vehicle's TRQ_LIM_P
+    rate_step_nm = 5.0 * limit_nm * DT_S
+    r, c, log, tlog, p, pst = _fly(procs, tmp_path, "--config", vehicle,
+                                   "--max-attitude-deg", 30, vehicle=vehicle)
     assert r.returncode == 0, r.stdout + r.stderr
     lines = r.stdout.splitlines()
     axis = [ln for ln in lines if ln.startswith("sysid: pitch: chirp")]
     assert len(axis) == 1, r.stdout
-    assert "1-8 Hz, 0.4 N m (20 % of 2 N m), 10 s from t = 1 s" in axis[0]
+    assert (f"1-8 Hz, {FRAC * limit_nm:.4g} N m (20 % of {limit_nm:g} N m), 10 s from t = 1 s"
+            in axis[0])
     done = lines[-1]
     assert done.startswith(f"sysid: done: log {log}") and done.endswith(f"mavaug identify {log}")
 
@@ -69,7 +82,7 @@ def test_sysid_injects_a_pitch_chirp_that_covers_the_band_within_the_limits(proc
     assert len(c) == _ticks_in(done) >= int((LEAD_S + DURATION_S + 1.0) / DT_S) - 5
     assert np.all(np.diff(c["time_usec"]) == DT_S * 1e6)            # every tick, in order
     ua = c["u_a_y_nm"]
-    a_nm = FRAC * LIMIT_NM
+    a_nm = FRAC * limit_nm
     assert np.all(c["u_a_x_nm"] == 0.0) and np.all(c["u_a_z_nm"] == 0.0)
     assert np.max(np.abs(ua)) <= a_nm                                 # never beyond FRAC x limit
     assert np.max(np.abs(ua)) >= 0.99 * a_nm
@@ -101,9 +114,9 @@ def test_sysid_injects_a_pitch_chirp_that_covers_the_band_within_the_limits(proc
     step = np.abs(np.diff(ua))
     ramp = c["gain"][1:] < 1.0
     assert np.count_nonzero(ramp) >= 200
-    assert np.max(step[ramp]) <= RATE_STEP_NM
+    assert np.max(step[ramp]) <= rate_step_nm
     taper_in = t_law[1:] < LEAD_S + 1.0
-    assert np.max(step[taper_in]) <= RATE_STEP_NM
+    assert np.max(step[taper_in]) <= rate_step_nm
     tau = LEAD_S + DURATION_S - t_law
     out = (tau > 0) & (tau < 1.0)
     w = 0.5 * (1 - np.cos(np.pi * tau[out]))
