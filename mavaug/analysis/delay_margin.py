@@ -46,6 +46,13 @@ from mavaug import engine
 from mavaug.config import LawFile, Scenario
 from mavaug.metrics import RAD2DEG
 
+#: the nominal run of :func:`delay_margin_for`: a step of the attitude reference on one axis
+#: (deg, at s), the run's length (s); long enough for the test's final 2 s window to start
+#: 2.5 s after the step, short enough for a bisection of ~10 runs in about a second
+NOMINAL_STEP_DEG = 10.0
+NOMINAL_STEP_S = 0.5
+NOMINAL_DURATION_S = 5.0
+
 
 @dataclass(frozen=True)
 class InstabilityTest:
@@ -191,3 +198,84 @@ def delay_margin(scenario: Scenario, law_file: LawFile, *, hi_s: float = 0.2,
             lo = mid
     return DelayMargin(hi * step_s, lo * step_s, step_s, evals, kind, False, rates[hi],
                        rates[lo])
+
+
+def nominal_scenario(vehicle, *, axis: str = "pitch", amplitude_deg: float = NOMINAL_STEP_DEG,
+                     step_s: float = NOMINAL_STEP_S, duration_s: float = NOMINAL_DURATION_S,
+                     events=(), nominal_vehicle=None, name: str = "nominal") -> Scenario:
+    """A scenario made in code for ``vehicle``: a step of ``amplitude_deg`` on ``axis`` at
+    ``step_s``, ``duration_s`` long, ``events`` (EventConfig) if any, no scenario file.
+
+    ``nominal_vehicle`` is the law's nominal vehicle (default ``vehicle``). Raises ValueError
+    for an axis the vehicle does not fly (a pitch-mode vehicle flies pitch only) or a step
+    outside the run.
+    """
+    import dataclasses
+    from pathlib import Path
+
+    from mavaug.config import CONFIG_DIR, ScenarioConfig
+    from mavaug.config.scenario import ReferenceConfig
+
+    if axis not in engine.AXIS_INDEX:
+        raise ValueError(f"axis = {axis!r}: one of {', '.join(map(repr, engine.AXIS_INDEX))}")
+    if vehicle.mode == "pitch" and axis != "pitch":
+        raise ValueError(f"axis = {axis!r}: a pitch-mode vehicle flies the pitch axis only "
+                         f"(mode = 'attitude' for roll and yaw)")
+    if not 0.0 <= step_s < duration_s:
+        raise ValueError(f"step_s = {step_s!r}: must be in [0, duration_s = {duration_s!r})")
+    cfg = ScenarioConfig(name=name, duration_s=duration_s, events=tuple(events),
+                         reference=ReferenceConfig(kind="step", axis=axis,
+                                                   amplitude_deg=amplitude_deg, start_s=step_s))
+    cfg = dataclasses.replace(cfg, t0_s=step_s)
+    return Scenario(path=Path(CONFIG_DIR) / f"{name}.toml", config=cfg, vehicle=vehicle,
+                    nominal_vehicle=nominal_vehicle)
+
+
+def delay_margin_for(vehicle, law_file=None, *, axis: str = "pitch",
+                     amplitude_deg: float = NOMINAL_STEP_DEG,
+                     duration_s: float = NOMINAL_DURATION_S, hi_s: float = 0.2,
+                     test: InstabilityTest = InstabilityTest(), nominal_vehicle=None, events=(),
+                     progress=None) -> DelayMargin:
+    """The delay margin of the nominal loop (law + baseline) of ``vehicle``, no scenario file.
+
+    The run is :func:`nominal_scenario`: a step of ``amplitude_deg`` on ``axis`` at
+    NOMINAL_STEP_S, ``duration_s`` long (default 5 s: ~0.1 s a run in process, ~10 runs a
+    bisection), judged by :func:`delay_margin`'s growth test over the final ``test.window_s``.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle that flies (and, unless ``nominal_vehicle``, the law's nominal model).
+    law_file : LawFile, str or Path, optional
+        The law and augmenter; a path is loaded (:func:`mavaug.config.load_law`); None = the
+        baseline alone (the shipped L1 file switched off).
+    axis : str
+        "roll", "pitch" or "yaw" (a pitch-mode vehicle: "pitch" only).
+    amplitude_deg, duration_s : float
+        The step (deg) and the run's length (s; > NOMINAL_STEP_S + test.window_s).
+    hi_s : float
+        The largest extra delay tried, s (``capped`` if stable there).
+    nominal_vehicle : VehicleConfig, optional
+        The law's nominal vehicle if it is not ``vehicle``.
+    events : sequence of EventConfig
+        Faults to fly as well (none: the nominal loop).
+
+    Returns
+    -------
+    DelayMargin
+        As :func:`delay_margin`: margin_s the smallest unstable extra delay, stable_s the largest
+        stable one, in whole physics steps.
+    """
+    from mavaug.config import as_off, law_for, load_law
+    from mavaug.laws import DEFAULT_LAW
+
+    if law_file is None:
+        law_file = as_off(law_for(DEFAULT_LAW))
+    elif not isinstance(law_file, LawFile):
+        law_file = load_law(law_file)
+    if not duration_s > NOMINAL_STEP_S + test.window_s:
+        raise ValueError(f"duration_s = {duration_s!r}: must exceed the step time "
+                         f"{NOMINAL_STEP_S} s plus the test window {test.window_s} s")
+    sc = nominal_scenario(vehicle, axis=axis, amplitude_deg=amplitude_deg,
+                          duration_s=duration_s, events=events, nominal_vehicle=nominal_vehicle)
+    return delay_margin(sc, law_file, hi_s=hi_s, test=test, progress=progress)
