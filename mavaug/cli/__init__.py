@@ -18,6 +18,7 @@ from mavaug.cli.certify import certify_cmd
 from mavaug.cli.demo import demo_cmd
 from mavaug.cli.family import family_cmd
 from mavaug.cli.group import main
+from mavaug.cli.identify import identify_cmd
 from mavaug.cli.inject import inject_group
 from mavaug.cli.link import connect_cmd, disengage_cmd, engage_cmd
 from mavaug.cli.study import delay_margin_cmd, reproduce, simulate
@@ -31,3 +32,4 @@ for _cmd in (simulate, delay_margin_cmd, reproduce, connect_cmd, inject_group, e
     main.add_command(_cmd)
 main.add_command(sysid_cmd)
 main.add_command(family_cmd)
+main.add_command(identify_cmd)

@@ -15,6 +15,8 @@ import numpy as np
 
 #: fewest samples of a stretch worth keeping
 MIN_STRETCH_SAMPLES = 20
+#: time stamps above this (s) are Unix time, not time since boot
+UNIX_TIME_S = 1.0e8
 
 
 class FlightLogError(ValueError):
@@ -144,6 +146,14 @@ def assemble(source: str, kind: str, t_u, u, t_w, w, *, torque_limit_nm=None, t_
     t_w, w = _sorted(t_w, w)
     notes = list(notes)
     streams = dict(streams or {})
+    if len(t_u) and len(t_w) and min(t_u[0], t_w[0]) > UNIX_TIME_S:
+        # stamps in Unix time (a SITL's): count from the log's first sample instead
+        t0_abs = float(min(t_u[0], t_w[0]))
+        t_u, t_w = t_u - t0_abs, t_w - t0_abs
+        t_ref = None if t_ref is None else np.asarray(t_ref, float) - t0_abs
+        streams["time_origin_unix_s"] = t0_abs
+        notes.append(f"times counted from the first sample (the log stamps Unix time, "
+                     f"{t0_abs:.0f} s)")
     if len(t_u) < MIN_STRETCH_SAMPLES or len(t_w) < MIN_STRETCH_SAMPLES:
         raise FlightLogError(f"{source}: too few samples to identify anything (torque demand "
                              f"{len(t_u)}, body rate {len(t_w)}; at least {MIN_STRETCH_SAMPLES} "

@@ -289,17 +289,26 @@ def equation_error(runs, dt_s: float):
         ws.append(0.5 * dt_s * (wf[1:] + wf[:-1]))
     y = np.concatenate(ys)
     w_int = np.concatenate(ws)
-    taus = np.concatenate([[0.0], np.geomspace(max(0.25 * dt_s, 1e-3), 0.2, 12)])
-    delays = np.arange(0.0, min(0.05, 30 * dt_s) + 1e-12, dt_s)
+    # coarse: it only has to find tau + T; the split is searched in output error
+    taus = np.concatenate([[0.0], np.geomspace(max(0.25 * dt_s, 1e-3), 0.2, 10)])
+    steps = np.unique(np.round(np.geomspace(1.0, max(1.0, min(0.05 / dt_s, 30.0)), 8)))
+    delays = np.concatenate([[0.0], steps * dt_s])
+    ww, wy, yy = float(w_int @ w_int), float(w_int @ y), float(y @ y)
     best = None
     for tau in taus:
         for td in delays:
             gi = np.concatenate([_lag_integral(uf, dt_s, tau, td)[:-1] for uf, _ in runs])
-            x = np.column_stack([gi, w_int])
-            coef, *_ = np.linalg.lstsq(x, y, rcond=None)
-            ssr = float(np.sum((y - x @ coef) ** 2))
+            gg, gw, gy = float(gi @ gi), float(gi @ w_int), float(gi @ y)
+            det = gg * ww - gw * gw
+            if not det > 1e-300:
+                continue
+            b = (gy * ww - gw * wy) / det        # the 2 x 2 normal equations
+            a = (gg * wy - gw * gy) / det
+            ssr = yy - b * gy - a * wy
             if best is None or ssr < best[0]:
-                best = (ssr, float(coef[0]), float(coef[1]), float(tau), float(td))
+                best = (ssr, b, a, float(tau), float(td))
+    if best is None:
+        return 1.0, 0.0, 0.01, 0.0
     return best[1:]
 
 
@@ -352,19 +361,29 @@ def _jacobian(resid, p, r0, lo, hi):
 
 def _block_covariance(jac, res, block: int):
     """The least-squares covariance with the score summed over blocks of ``block`` samples
-    (robust to residuals correlated within a block); returns (cov, number of blocks)."""
+    (robust to residuals correlated within a block); returns (cov, number of blocks).
+
+    A parameter the data do not determine (a direction of J^T J with an eigenvalue under 1e-10
+    of the largest, after scaling each column to unit norm) gets an infinite variance rather
+    than the zero a pseudo-inverse would give it."""
     n, p = jac.shape
-    jtj_inv = np.linalg.pinv(jac.T @ jac)
+    norms = np.linalg.norm(jac, axis=0)
+    norms[norms == 0] = 1.0
+    js = jac / norms
+    w, v = np.linalg.eigh(js.T @ js)
+    keep = w > 1e-10 * max(w.max(), 1e-300)
+    inv_s = (v[:, keep] / w[keep]) @ v[:, keep].T
     k = max(2, n // block)
     edges = np.linspace(0, n, k + 1).astype(int)
     meat = np.zeros((p, p))
     for i0, i1 in zip(edges[:-1], edges[1:]):
-        s = jac[i0:i1].T @ res[i0:i1]
-        meat += np.outer(s, s)
-    cov = jtj_inv @ meat @ jtj_inv * (k / max(1, k - p))
+        sc = js[i0:i1].T @ res[i0:i1]
+        meat += np.outer(sc, sc)
+    cov = (inv_s @ meat @ inv_s) * (k / max(1, k - p)) / np.outer(norms, norms)
+    lost = np.any(np.abs(v[:, ~keep]) ** 2 > 1e-3, axis=1) if (~keep).any() else np.zeros(p, bool)
+    cov[lost, :] = np.inf
+    cov[:, lost] = np.inf
     return cov, k
-
-
 
 
 def blocks_of(n: int):
@@ -521,7 +540,8 @@ def fit_axis(axis: str, u, omega, rate_hz: float, t_s=None, u_ref=None) -> AxisF
     jac = _jacobian(resid, p, sol.fun, lo, hi)
     cov, k = _block_covariance(jac, sol.fun, max(10, int(round(rate_hz))))
     tq = float(stats.t.ppf(0.975, max(1, k - 1)))
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    with np.errstate(invalid="ignore"):
+        se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     for i, name in enumerate(("b", "a", "tau_s", "delay_s")):
         lo_i, hi_i = p[i] - tq * se[i], p[i] + tq * se[i]
         if name in ("tau_s", "delay_s"):
