@@ -282,7 +282,8 @@ class DiscreteCheck:
     dt_s: float
     gain_margin: float
     lam: float
-    actuator_time_s: float        # tau_act = lag + delay + dt / 2 of the law's G(s), s
+    nominal_dt_s: float           # the tick the law's settings were converted at, s
+    actuator_time_s: float        # tau_act = lag + delay + nominal_dt / 2 of the law's G(s), s
     estimates: tuple[EstimateCheck, ...]
     axes: tuple[AxisCheck, ...]
 
@@ -300,10 +301,11 @@ class DiscreteCheck:
         raise KeyError(f"{name} on {AXES[axis]} is not adapted (Gamma = 0)")
 
     def in_file_units(self, key: str, omega_rad_s: float) -> str:
-        """A bandwidth as the law file states it under ``key``: omega dt for ``*_x_tick`` (at
-        this check's dt), omega tau_act for ``*_x_act``, else rad/s."""
+        """A bandwidth as the law file states it under ``key``: omega dt for ``*_x_tick``,
+        omega tau_act for ``*_x_act`` (both at the nominal tick the file was converted at),
+        else rad/s."""
         if key.endswith("_x_tick"):
-            return f"{omega_rad_s * self.dt_s:.4g} (omega dt)"
+            return f"{omega_rad_s * self.nominal_dt_s:.4g} (omega dt)"
         if key.endswith("_x_act"):
             return f"{omega_rad_s * self.actuator_time_s:.4g} (omega tau_act)"
         return f"{omega_rad_s:.4g} rad/s"
@@ -326,8 +328,7 @@ class DiscreteCheck:
                        f"{self.in_file_units(key, e.bandwidth_max_rad_s)} (Gamma = "
                        f"{e.gamma_max:.4g}) passes")
         for a in self.axes:
-            if a.ok(self.gain_margin) or not all(
-                    self.estimate(n, a.axis).ok for n in a.names):
+            if a.ok(self.gain_margin) or len(a.names) < 2:   # one estimate: its line says it
                 continue
             state = (f"unstable (spectral radius {a.spectral_radius:.3g})" if not a.stable
                      else f"within the gain margin {self.gain_margin:g}")
@@ -340,7 +341,8 @@ class DiscreteCheck:
 
     def as_dict(self) -> dict:
         return {"law": self.law, "dt_s": self.dt_s, "gain_margin": self.gain_margin,
-                "lam": self.lam, "actuator_time_s": self.actuator_time_s, "ok": self.ok,
+                "lam": self.lam, "nominal_dt_s": self.nominal_dt_s,
+                "actuator_time_s": self.actuator_time_s, "ok": self.ok,
                 "estimates": [e.as_dict() for e in self.estimates],
                 "axes": [a.as_dict() for a in self.axes], "messages": self.messages()}
 
@@ -364,7 +366,8 @@ def reference_regressors(params) -> tuple[tuple[float, float, float], ...]:
 
 def adaptation_stability(law_params, dt_s: float, *, x_ref=None, lam: float = 1.0,
                          gain_margin: float = GAIN_MARGIN,
-                         axes: tuple[int, ...] = (0, 1, 2)) -> DiscreteCheck:
+                         axes: tuple[int, ...] = (0, 1, 2),
+                         nominal_dt_s: float | None = None) -> DiscreteCheck:
     """Check that the law's discrete adaptation is stable at the tick period ``dt_s``.
 
     Parameters
@@ -385,6 +388,10 @@ def adaptation_stability(law_params, dt_s: float, *, x_ref=None, lam: float = 1.
         The factor on Gamma that must remain to the limit (>= 1).
     axes : tuple of int
         The axes to check (0 roll, 1 pitch, 2 yaw).
+    nominal_dt_s : float, optional
+        The tick the law's settings were converted into ``law_params`` at (the vehicle's
+        ``control_dt_s``; default ``dt_s``): only the messages' values in the file's units
+        (omega dt, omega tau_act) use it.
 
     Returns
     -------
@@ -410,6 +417,7 @@ def adaptation_stability(law_params, dt_s: float, *, x_ref=None, lam: float = 1.
         raise ValueError(f"adaptation_stability: dt_s = {dt_s!r}: must be a finite period > 0")
     if not gain_margin >= 1.0:
         raise ValueError(f"adaptation_stability: gain_margin = {gain_margin!r}: must be >= 1")
+    ndt = dt_s if nominal_dt_s is None else float(nominal_dt_s)
     refs = reference_regressors(law_params) if x_ref is None else x_ref
     p = law_params
     gain = lam if mrac else 1.0
@@ -448,5 +456,6 @@ def adaptation_stability(law_params, dt_s: float, *, x_ref=None, lam: float = 1.
                 spectral_radius=rho(total2), bandwidth_limit_rad_s=math.sqrt(lim2),
                 scale_limit=lim2 / total2))
     return DiscreteCheck(law=kind, dt_s=dt_s, gain_margin=gain_margin, lam=lam,
-                         actuator_time_s=p.actuator_lag_s + p.actuator_delay_s + 0.5 * dt_s,
+                         nominal_dt_s=ndt,
+                         actuator_time_s=p.actuator_lag_s + p.actuator_delay_s + 0.5 * ndt,
                          estimates=tuple(ests), axes=tuple(axchecks))

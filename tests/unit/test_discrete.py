@@ -292,3 +292,21 @@ def test_expm_matches_scipy():
     for scale in (1e-3, 0.5, 30.0):
         m = rng.normal(size=(4, 4)) * scale
         np.testing.assert_allclose(D.expm(m), expm(m), rtol=1e-10, atol=1e-12)
+
+
+def test_messages_of_the_estimates_together_and_in_file_units(vehicle):
+    """The shipped MRAC checked at 4 ms though converted at 2 ms: theta_sigma's line gives the
+    file's value (omega tau_act at the nominal tick), and the axis line, the three gains
+    together near their common limit, the factor that would pass."""
+    p = params("mrac", vehicle, 500.0)
+    c = D.adaptation_stability(p, 0.004, nominal_dt_s=0.002, axes=(PITCH,))
+    assert c.actuator_time_s == pytest.approx(p.actuator_lag_s + p.actuator_delay_s + 0.001)
+    ts = c.estimate("theta_sigma", PITCH)
+    lines = c.messages(key="law.adaptation_x_act")
+    assert len(lines) == 2
+    assert lines[0].startswith(f"law.adaptation_x_act.theta_sigma = "
+                               f"{ts.bandwidth_rad_s * c.actuator_time_s:.4g} (omega tau_act)")
+    ax = c.axes[0]
+    assert lines[1].startswith("law.adaptation_x_act.{theta_omega, theta_ub, theta_sigma} "
+                               "together on pitch")
+    assert f"at most {math.sqrt(ax.scale_limit / 2.0):.3g}" in lines[1]
