@@ -10,8 +10,8 @@ The numbers are checked here by means that share none of the certificate's algeb
 - **simulated**: the closed loop assembled block by block as a state-space model (plant, attitude
   integrator, rate integrator even when k_i = 0, D filter, the actuator's lag and a Pade delay
   from scipy.interpolate.pade on u_b and on u_a, the filter C(s)), its impulse response by
-  scipy.signal.lsim over 2 s on a 0.1 ms grid and then to 250 s on a 2 ms one (e^-30 of the
-  slowest pole, 0.175 1/s with the rate integrator, 3.15 1/s without), integral of |h| by the
+  scipy.signal.lsim over 2 s on a 0.1 ms grid and then on a 2 ms one to e^-35 of the slowest
+  mode (200 s for the rate integrator's 0.175 1/s, 11 s without it), integral of |h| by the
   trapezoid rule. Tolerance: 0.2 % relative on each norm.
 """
 
@@ -111,9 +111,13 @@ def closed_loop(lp: C.Loop, k_1_s: float, lam: float, actuator: bool):
 
 
 def simulated_norms(lp: C.Loop, k_1_s: float, lam: float, actuator: bool,
-                    t_end_s: float = 250.0) -> tuple[float, float]:
-    """(||G3||_1, ||G2||_1) from the impulse response of :func:`closed_loop` (lsim)."""
+                    t_end_s: float | None = None) -> tuple[float, float]:
+    """(||G3||_1, ||G2||_1) from the impulse response of :func:`closed_loop` (lsim), to
+    ``t_end_s`` (default: e^-35 of the slowest mode the output sees, in [4, 250] s)."""
     a, b, c3, c2 = closed_loop(lp, k_1_s, lam, actuator)
+    if t_end_s is None:
+        ev = np.linalg.eigvals(a)
+        t_end_s = min(250.0, max(4.0, 35.0 / np.min(-ev.real[np.abs(ev) > 1e-9])))
     sys = signal.StateSpace(a, np.zeros((a.shape[0], 1)), np.vstack([c3, c2]), np.zeros((2, 1)))
     t1 = np.linspace(0.0, 2.0, 20001)
     _, y1, x1 = signal.lsim(sys, np.zeros_like(t1), t1, X0=b)
@@ -199,7 +203,7 @@ def test_no_attitude_loop_and_no_integrator_is_finite(paper):
     base = C.loop_for(law, vehicle)
     for ki in (0.0, 1.0):
         lp = dataclasses.replace(base, katt=0.0, ki=ki)
-        g3_sim, g2_sim = simulated_norms(lp, 20.0, 1.0, True, t_end_s=60.0 if ki == 0 else 250)
+        g3_sim, g2_sim = simulated_norms(lp, 20.0, 1.0, True)
         assert C.small_gain(lp, 20.0, 0.5, 0.5, actuator=True) == pytest.approx(
             0.5 * (g3_sim + g2_sim), rel=REL)
 
@@ -241,7 +245,7 @@ def test_baseline_kinds_reach_the_loop(paper):
         geometric_komega_nm_s_rad=(5.7, 5.7, 1.0)))
     lp = C.loop_for(law, geo)
     assert (lp.kp, lp.ki, lp.katt, lp.kd) == (5.7, 17.1, 0.0, 0.0)
-    g3_sim, g2_sim = simulated_norms(lp, 20.0, 1.0, True, t_end_s=60.0)
+    g3_sim, g2_sim = simulated_norms(lp, 20.0, 1.0, True)
     assert C.small_gain(lp, 20.0, 0.5, 0.5, actuator=True) == pytest.approx(
         0.5 * (g3_sim + g2_sim), rel=REL)
     c = C.certify(law, geo)
