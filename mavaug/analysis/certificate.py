@@ -9,7 +9,9 @@ K0, A0     nominal input gain 1 / I0 and damping (the law's nominal model)  1/(k
 G(s)       actuator: 1 / (tau_n s + 1) e^{-s (t_d + T/2)} (Eq. 21; the ZOH  -
            as half a sample of delay, as in linear.py), Pade order PADE
 R_PID(s)   baseline, rate domain: (k_p + k_i / s)(1 + k_att / s)            N m s/rad
-           + k_d s / (t_f s + 1)  (u_b = -R_PID omega for omega_r = 0)
+           + k_d s / (t_f s + 1)  (u_b = -R_PID omega for omega_r = 0; any
+           baseline kind, linear.baseline_gains; a factor s its numerator
+           shares with s^2, k_i = 0 or k_att = 0, is cancelled)
 R(s)       G(s) R_PID(s) (Eq. 23)                                          N m s/rad
 H(s)       K0 / (s - K0 A0 + K0 R(s)) (Eq. 24)                             rad/(N m s)
 C(s)       K lam / (s + K lam): the law's filter u_a' = -K (lam u_a + ...)   -
