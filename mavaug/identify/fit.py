@@ -379,7 +379,13 @@ def _block_covariance(jac, res, block: int):
     for i0, i1 in zip(edges[:-1], edges[1:]):
         sc = js[i0:i1].T @ res[i0:i1]
         meat += np.outer(sc, sc)
-    cov = (inv_s @ meat @ inv_s) * (k / max(1, k - p)) / np.outer(norms, norms)
+    sandwich = (inv_s @ meat @ inv_s) * (k / max(1, k - p))
+    # the plain s^2 (J^T J)^-1 where it is the larger: a sandwich over a few dozen blocks is
+    # itself noisy, and can come out narrower than white residuals allow
+    plain = inv_s * float(res @ res) / max(1, n - p)
+    scale = np.sqrt(np.maximum(np.diag(plain), 1e-300) / np.maximum(np.diag(sandwich), 1e-300))
+    scale = np.maximum(scale, 1.0)
+    cov = sandwich * np.outer(scale, scale) / np.outer(norms, norms)
     lost = np.any(np.abs(v[:, ~keep]) ** 2 > 1e-3, axis=1) if (~keep).any() else np.zeros(p, bool)
     cov[lost, :] = np.inf
     cov[:, lost] = np.inf

@@ -271,22 +271,27 @@ def _bode(ax_m, ax_p, ax_c, f: AxisFit) -> None:
     ax_m.set_title(f"{f.axis}: H(f) = omega / u", fontsize=9)
     if tr is None or f.excitation is None:
         return
-    lo, hi = f.fit_band_hz
+    b0, b1 = f.excitation.band_hz
+    lo, hi = max(f.fit_band_hz[0], 0.5 * b0), min(f.fit_band_hz[1], 1.5 * b1)
     m = (tr.f_hz >= max(lo, 1e-6)) & (tr.f_hz <= hi)
     fm = tr.f_hz[m]
     src = "S_ra omega / S_ra u" if tr.has_reference else "S_u omega / S_uu"
-    ax_m.plot(fm, 20 * np.log10(np.abs(tr.h_meas[m])), ".", ms=2, label=f"measured {src}")
-    ax_p.plot(fm, np.degrees(np.unwrap(np.angle(tr.h_meas[m]))), ".", ms=2, label="measured")
+    ph = np.degrees(np.unwrap(np.angle(tr.h_meas[m])))
     model = f.model
     if model is not None and len(fm):
         fg = np.geomspace(fm[0], fm[-1], 300)
         hm = model.frequency_response(fg)
-        ax_m.plot(fg, 20 * np.log10(np.abs(hm)), lw=1.0, label="model")
-        ax_p.plot(fg, np.degrees(np.unwrap(np.angle(hm))), lw=1.0, label="model")
+        ph_m = np.degrees(np.unwrap(np.angle(hm)))
+        # the measured phase is known modulo 360 deg: put it on the model's branch in the band
+        k = int(np.argmin(np.abs(fm - math.sqrt(b0 * b1))))
+        ph += 360.0 * np.round((np.interp(fm[k], fg, ph_m) - ph[k]) / 360.0)
+        ax_m.plot(fg, 20 * np.log10(np.abs(hm)), lw=1.0, label="model", zorder=3)
+        ax_p.plot(fg, ph_m, lw=1.0, label="model", zorder=3)
+    ax_m.plot(fm, 20 * np.log10(np.abs(tr.h_meas[m])), ".", ms=2, label=f"measured {src}")
+    ax_p.plot(fm, ph, ".", ms=2, label="measured")
     ax_c.plot(fm, tr.coherence[m], ".", ms=2)
     ax_c.axhline(MIN_COHERENCE, color="grey", lw=0.8, ls=":")
     ax_c.set_ylim(0.0, 1.05)
-    b0, b1 = f.excitation.band_hz
     for ax in (ax_m, ax_p, ax_c):
         ax.axvspan(b0, b1, color="0.9", zorder=0)
     ax_m.legend(fontsize=7)
