@@ -25,12 +25,13 @@ pytestmark = pytest.mark.external
 
 ROOT = Path(__file__).resolve().parents[2]
 COMPARE = ROOT / "examples" / "pyflyt_bridge" / "compare.py"
-#: the shipped laws' motor chatter against the baseline's with no fault: the whole command (the
-#: brief's figure; PyFlyt's height loop alone moves its common part by about 5 % a tick) and its
-#: differential part, the part a chattering law moves. The law files before the vehicle-scaled
-#: ones (commit f37c6d7) gave 1.3x-1.6x and 37x-45x here.
+#: the shipped laws' motor chatter against the baseline's with no fault, at most this many times
+#: it: the whole command (PyFlyt's height loop alone moves its common part by about 5 % a tick)
+#: and its differential part, the part a chattering law moves. Here at 2ff0966: 1.00x and 1.08x
+#: (L1), 1.00x and 1.03x (MRAC); the law files of f37c6d7 gave L1 2.35x differential (gyro noise
+#: through its sigma estimate), those before it (28dfc25) 1.3x-1.6x and 37x-45x.
 MAX_STEP_RATIO = 1.5
-MAX_DIFF_STEP_RATIO = 3.0
+MAX_DIFF_STEP_RATIO = 1.5
 _CACHE: dict = {}
 
 
@@ -44,8 +45,8 @@ def _sim_python() -> str:
         last = (r.stderr.strip().splitlines() or ["?"])[-1]
         where = f"MAVAUG_PYFLYT_PYTHON={env}" if env else f"this interpreter ({py})"
         pytest.skip(f"PyFlyt is not importable by {where}: {last}. Install it in a venv of its "
-                    "own (pip install -e '.[external]', examples/pyflyt_bridge/README.md) and "
-                    "set MAVAUG_PYFLYT_PYTHON to its python")
+                    "own (pip install PyFlyt pymavlink, or '.[external]'; "
+                    "examples/pyflyt_bridge/README.md) and set MAVAUG_PYFLYT_PYTHON to its python")
     return py
 
 
