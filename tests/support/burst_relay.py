@@ -259,3 +259,53 @@ def pause_fades(tlog_path, pauses, limit_nm: float = 2.0) -> list:
                     "u_nm": u,
                     "largest_step_pct": float(steps.max() / limit_nm * 100) if len(steps) else 0.0})
     return out
+
+
+def arrivals(tlog_path):
+    """``(t_rx, stamp_s)``: the wall time each of the vehicle's ticks was read by the companion
+    (its .tlog) and the tick's own ``time_usec`` (s), as arrays in reading order."""
+    import numpy as np
+
+    from mavaug.mavlink import codec as C
+    from support.tlog_read import tlog_records
+    rx = [(t, s.time_usec * 1e-6) for t, s in tlog_records(tlog_path)
+          if type(s) is C.Imu and (s.sysid, s.compid) == C.PLANT]
+    return np.array([t for t, _ in rx]), np.array([u for _, u in rx])
+
+
+def lateness_s(t_rx, stamp_s, window: int = 256):
+    """How much later each tick was read than the least-delayed of the ``window`` before it
+    (and itself): its arrival against the vehicle clock, as the companion's minimum filter sees
+    it, s."""
+    import numpy as np
+    off = t_rx - stamp_s
+    lo = np.array([off[max(0, i - window):i + 1].min() for i in range(len(off))])
+    return off - lo
+
+
+def stale_events_explained(csv_rows, tlog_path, t0_s: float, t1_s: float,
+                           late_s: float = 0.010, stale_s: float = 0.005) -> tuple:
+    """``(explained, unexplained)``: the companion's stale events while its ticks' vehicle time
+    was in ``[t0_s, t1_s]`` (its ``--csv`` rows, where ``stale_events`` grows), split by whether
+    a tick read since the row before came more than ``late_s`` late against the vehicle clock
+    (:func:`lateness_s`: later than any burst the allowance covers, 5 periods = 10 ms at 500 Hz:
+    the link or a process stalled), or ``late_s`` + ``stale_s`` after the tick before it (none
+    came: a link that stopped). Each is ``(time_usec of the row, largest lateness ms, largest
+    gap ms)``."""
+    import numpy as np
+    t_rx, stamp = arrivals(tlog_path)
+    late = lateness_s(t_rx, stamp)
+    gap = np.concatenate([[0.0], np.diff(t_rx)])
+    tu = csv_rows["time_usec"]
+    ev = csv_rows["stale_events"]
+    explained, unexplained = [], []
+    for j in np.flatnonzero(np.diff(ev) > 0) + 1:
+        if not t0_s <= tu[j] * 1e-6 <= t1_s:
+            continue
+        # the ticks read after the last answered one before the event, up to this row's
+        span = (stamp > tu[j - 1] * 1e-6 + 1e-9) & (stamp <= tu[j] * 1e-6 + 1e-9)
+        worst = float(late[span].max()) if span.any() else float("inf")
+        longest = float(gap[span].max()) if span.any() else float("inf")
+        why = worst > late_s or longest > late_s + stale_s
+        (explained if why else unexplained).append((int(tu[j]), worst * 1e3, longest * 1e3))
+    return explained, unexplained
