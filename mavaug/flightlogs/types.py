@@ -175,6 +175,7 @@ def assemble(source: str, kind: str, t_u, u, t_w, w, *, torque_limit_nm=None, t_
                              "a stretch of at least "
                              f"{MIN_STRETCH_SAMPLES} samples")
     rate, _, i0, i1, t0, t1 = best
+    rate = float(f"{rate:.9g}")      # 500 Hz, not 499.99999999999994 from float time stamps
     whole = float(max(t_u[-1], t_w[-1]) - min(t_u[0], t_w[0]))
     if len(runs) > 1 or (t1 - t0) < 0.9 * whole:
         notes.append(f"stretch {t0:.2f}..{t1:.2f} s ({t1 - t0:.1f} s of a {whole:.1f} s log) "
@@ -184,7 +185,7 @@ def assemble(source: str, kind: str, t_u, u, t_w, w, *, torque_limit_nm=None, t_
                    torque_rate_whole_log_hz=(len(t_u) - 1) / max(1e-9, t_u[-1] - t_u[0]),
                    log_duration_s=whole, stretch_s=(float(t0), float(t1)))
     n = int(np.floor((t1 - t0) * rate + 1e-9)) + 1
-    grid = t0 + np.arange(n) / rate
+    grid = np.minimum(t0 + np.arange(n) / rate, t1)   # the last point not past t1 by rounding
     ug = np.column_stack([np.interp(grid, t_u, u[:, k]) for k in range(3)])
     wg = np.column_stack([np.interp(grid, t_w, w[:, k]) for k in range(3)])
     rg = None

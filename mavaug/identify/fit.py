@@ -273,6 +273,11 @@ def _lag_integral(uf, dt_s: float, tau_s: float, delay_s: float):
     return tau_s * (g - g_next) + dt_s * held
 
 
+def _dot(x, y) -> float:
+    # einsum, not BLAS: a threaded BLAS dot can stall for milliseconds on a busy machine
+    return float(np.einsum("i,i->", x, y))
+
+
 def equation_error(runs, dt_s: float):
     """The grid search: (b, a, tau, T) minimising the one-step equation error.
 
@@ -293,12 +298,13 @@ def equation_error(runs, dt_s: float):
     taus = np.concatenate([[0.0], np.geomspace(max(0.25 * dt_s, 1e-3), 0.2, 10)])
     steps = np.unique(np.round(np.geomspace(1.0, max(1.0, min(0.05 / dt_s, 30.0)), 8)))
     delays = np.concatenate([[0.0], steps * dt_s])
-    ww, wy, yy = float(w_int @ w_int), float(w_int @ y), float(y @ y)
+    dot = _dot
+    ww, wy, yy = dot(w_int, w_int), dot(w_int, y), dot(y, y)
     best = None
     for tau in taus:
         for td in delays:
             gi = np.concatenate([_lag_integral(uf, dt_s, tau, td)[:-1] for uf, _ in runs])
-            gg, gw, gy = float(gi @ gi), float(gi @ w_int), float(gi @ y)
+            gg, gw, gy = dot(gi, gi), dot(gi, w_int), dot(gi, y)
             det = gg * ww - gw * gw
             if not det > 1e-300:
                 continue
