@@ -134,7 +134,8 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
         click.echo("mavaug: stopped before the vehicle was found")
         sys.exit(0)
     click.echo(f"mavaug: vehicle at {info.addr[0]}:{info.addr[1]}, "
-               f"{'lockstep' if info.lockstep else 'real time'}, "
+               f"{'lockstep' if info.lockstep else 'real time'}"
+               f"{'' if info.lockstep_known else ' (SIM_LOCKSTEP unknown: probing)'}, "
                f"{info.rate_hz or vehicle.control_rate_hz:g} Hz, torque limits "
                f"{'/'.join(f'{x:g}' for x in info.torque_limit_nm)} N m; "
                f"{'engaging' if not disengaged else 'disengaged'}")

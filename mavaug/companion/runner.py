@@ -335,6 +335,12 @@ class Companion:
             sends = poll(now, waiting)
             if sends:
                 self._emit(sends)
+                if want_log and any(o.answer for o in sends):   # a probe's held answer
+                    tick = ses.last_tick()
+                    if csv is not None:
+                        csv.row(tick.csv_row(ses.held_latency_us))
+                    if rec is not None:
+                        rec.add(tick)
             status = ses.status
             if status is not None:
                 win_lat.sort()

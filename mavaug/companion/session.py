@@ -172,6 +172,8 @@ class CompanionSession:
         self._gcs = GroundStations()     # ground stations heard directly
         self._stop_requested = False
         self._stopping_deadline_s = None
+        #: the latency of an answer :meth:`poll` sends after a probe's hold, us
+        self.held_latency_us = 0.0
 
     # ------------------------------------------------------------------------------------------
     # the runner's calls
@@ -354,8 +356,11 @@ class CompanionSession:
         self.status = None
         pr = self._probe
         if pr is not None and pr.held is not None and now_s >= pr.held[2]:
+            # the held answer (to the last tick: no other came meanwhile), as an answer: the
+            # runner logs its row, with the hold as its latency
             t_held = pr.held[1]
-            out = [Outgoing((pr.hold_over(now_s),), self._plant)]
+            self.held_latency_us = (now_s - pr.held[2] + pr.hold_s) * 1e6
+            out = [Outgoing((pr.hold_over(now_s),), self._plant, True, True)]
             self.applied_watch.answered(t_held)
             self._probe_decided()
         if self._telemetry_t_us is not None:

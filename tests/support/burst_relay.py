@@ -3,6 +3,8 @@ or jittered. Run it as a process between the vehicle and the companion.
 
     python tests/support/burst_relay.py VEHICLE_SIDE_PORT COMPANION_PORT STATS_JSON
                                         [--mode bunch|jitter|pass] [--seed N] [--pause-ms MS]
+                                        [--drop-param NAME] [--set-param NAME=VALUE]
+                                        [--bytewise-param NAME]
 
 The vehicle sends to ``127.0.0.1:VEHICLE_SIDE_PORT`` (``sitl-plant --out udpout:...``); the relay
 forwards its datagrams to the companion at ``127.0.0.1:COMPANION_PORT`` (``mavaug connect
@@ -15,6 +17,12 @@ datagram) at once, unchanged. Towards the companion:
 - ``jitter``: each datagram goes out 2 ms +- 2 ms (uniform random) after it came in, but never
   before the one ahead of it (the order is kept);
 - ``pass``: at once.
+
+The vehicle's PARAM_VALUE frames can be changed on the way, as another autopilot would send
+them (the frame re-signed with nothing: use it without signing): ``--drop-param NAME`` leaves
+them out (a vehicle without that parameter), ``--set-param NAME=VALUE`` replaces the value,
+``--bytewise-param NAME`` sends the INT32 value's bytes as the float (PX4's bytewise encoding:
+1 becomes 1.4e-45). Each option may be repeated.
 
 SIGUSR1: forward nothing to the companion for ``--pause-ms`` (default 100 ms; what comes from the
 vehicle meanwhile is dropped, as by a link that stops), then go on. SIGTERM: write the counts as
@@ -41,7 +49,55 @@ import sys
 import time
 
 HIGHRES_IMU = 105
+PARAM_VALUE, PARAM_VALUE_CRC_EXTRA = 22, 220
 _STX2, _STX1 = 0xFD, 0xFE
+
+
+def _frames(data: bytes) -> list:
+    """The MAVLink 2 frames of a datagram, as bytes (what follows a frame that is not one is
+    kept as it is, in one piece)."""
+    out, i, size = [], 0, len(data)
+    while i + 12 <= size and data[i] == _STX2:
+        n = 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)
+        out.append(data[i:i + n])
+        i += n
+    if i < size:
+        out.append(data[i:])
+    return out
+
+
+def rewrite_params(data: bytes, drop=(), set_to=None, bytewise=()) -> bytes:
+    """``data`` with its PARAM_VALUE frames for the names in ``drop`` left out, those in
+    ``set_to`` (name -> value) given that value, and those in ``bytewise`` given the bytes of
+    their INT32 value as the float; a changed frame gets its CRC again (unsigned frames)."""
+    import struct
+
+    from pymavlink.generator.mavcrc import x25crc
+    set_to = set_to or {}
+    out = []
+    for f in _frames(data):
+        if len(f) < 12 or f[0] != _STX2 or (f[7] | (f[8] << 8) | (f[9] << 16)) != PARAM_VALUE:
+            out.append(f)
+            continue
+        ln = f[1]
+        payload = f[10:10 + ln] + bytes(25 - ln)          # MAVLink 2 cuts trailing zeros
+        value, count, index, pid, ptype = struct.unpack("<fHH16sB", payload)
+        name = pid.rstrip(b"\0").decode(errors="replace")
+        if name in drop:
+            continue
+        if name in set_to:
+            value = float(set_to[name])
+        elif name in bytewise:
+            value = struct.unpack("<f", struct.pack("<i", int(value)))[0]
+        else:
+            out.append(f)
+            continue
+        payload = struct.pack("<fHH16sB", value, count, index, pid, ptype).rstrip(b"\0") or b"\0"
+        head = bytes([_STX2, len(payload), 0]) + f[3:10]
+        crc = x25crc(head[1:] + payload)
+        crc.accumulate(bytes([PARAM_VALUE_CRC_EXTRA]))
+        out.append(head + payload + struct.pack("<H", crc.crc))
+    return b"".join(out)
 
 
 def ticks_in(data: bytes) -> int:
@@ -75,7 +131,12 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", choices=("bunch", "jitter", "pass"), default="bunch")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--pause-ms", type=float, default=100.0)
+    ap.add_argument("--drop-param", action="append", default=[])
+    ap.add_argument("--set-param", action="append", default=[])
+    ap.add_argument("--bytewise-param", action="append", default=[])
     a = ap.parse_args(argv)
+    set_to = dict(kv.split("=", 1) for kv in a.set_param)
+    rewriting = bool(a.drop_param or set_to or a.bytewise_param)
     rng = random.Random(a.seed)
     vside = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     vside.bind(("127.0.0.1", a.vehicle_port))
@@ -174,6 +235,10 @@ def main(argv=None) -> int:
                 if s is vside:
                     vehicle_addr = addr
                     st["from_vehicle"] += 1
+                    if rewriting:
+                        data = rewrite_params(data, a.drop_param, set_to, a.bytewise_param)
+                        if not data:
+                            continue
                     if pause_until is not None:
                         n = ticks_in(data)
                         pause_rec["ticks_dropped"] += n
