@@ -23,7 +23,7 @@ Per axis (roll, pitch, yaw), on the log's uniform grid (rate f_s, period dt):
 5. **Fit.** Output error: ``scipy.optimize.least_squares`` over (b, a, tau, T), a <= 0, of the
    measured omega against the model simulated from u alone (:mod:`mavaug.identify.model`), on
    the training blocks, with a start value, a constant torque and a slow drift (1, t, t^2,
-   e^{a t}) taken out of the error over each 5 s segment. No filter on the error: in closed loop
+   t^3) taken out of the error over each 5 s segment. No filter on the error: in closed loop
    a filter (zero-phase or not) correlates the residual with the gyro noise the baseline fed back
    into u, and biases the split between lag and delay (seen on the SITL: lag +15 %, delay 0).
 6. **Intervals.** 95 % intervals from the least-squares covariance with the score summed over
@@ -334,19 +334,27 @@ def _segments(blocks, rate_hz: float):
     return out
 
 
-def _deflate(e, segs, t_s, a: float):
-    """``e`` on the segments (concatenated), each less its least-squares fit on 1, t, t^2 and
-    e^{a t}: what a start value, a constant torque and a slow drift add to the rate (and what
-    detrending u removed)."""
-    out = []
-    for i0, i1 in segs:
-        tt = t_s[i0:i1] - t_s[i0]
-        span = max(tt[-1], 1e-9)
-        x = tt / span
-        basis = np.column_stack([np.ones_like(x), x, x * x, np.exp(max(a, A_MIN_1_S) * tt)])
-        coef, *_ = np.linalg.lstsq(basis, e[i0:i1], rcond=1e-10)
-        out.append(e[i0:i1] - basis @ coef)
-    return np.concatenate(out)
+class Deflation:
+    """Takes out of a signal, over each segment, its least-squares fit on 1, t, t^2 and t^3: what
+    a start value, a constant torque (trim) and a slow drift add to the rate over a few seconds,
+    and what detrending u removed. A fixed projection (the basis does not depend on the
+    parameters), so the residual stays smooth in them."""
+
+    def __init__(self, segs):
+        self.segs = segs
+        self.q = []
+        for i0, i1 in segs:
+            x = np.linspace(-1.0, 1.0, i1 - i0)
+            q, _ = np.linalg.qr(np.column_stack([np.ones_like(x), x, x * x, x ** 3]))
+            self.q.append(q)
+
+    def __call__(self, e):
+        """``e`` on the segments (concatenated), less its fit on each."""
+        out = []
+        for (i0, i1), q in zip(self.segs, self.q):
+            x = e[i0:i1]
+            out.append(x - q @ (q.T @ x))
+        return np.concatenate(out)
 
 
 def _jacobian(resid, p, r0, lo, hi):
@@ -516,26 +524,24 @@ def fit_axis(axis: str, u, omega, rate_hz: float, t_s=None, u_ref=None) -> AxisF
 
     # -- the start: equation error, then the lag / delay split in output error
     b0, a0, tau0, td0 = equation_error([(uf[b0_:b1_], wf[b0_:b1_]) for b0_, b1_ in train], dt)
-    t_rel = np.arange(n) * dt
-    segs = _segments(train, rate_hz)
+    deflate = Deflation(_segments(train, rate_hz))
     lo = [-np.inf, A_MIN_1_S, 0.0, 0.0]
     hi = [np.inf, 0.0, TAU_MAX_S, DELAY_MAX_S]
 
     def resid(p):
         # output error on the unfiltered signals (module docstring, step 5)
         y = simulate(RateModel(p[0], p[1], p[2], p[3]), u, dt)
-        return _deflate(omega - y, segs, t_rel, p[1])
+        return deflate(omega - y)
 
     lag_sum = min(max(tau0 + td0, 2.0 * dt), 0.5 * (TAU_MAX_S + DELAY_MAX_S))
     a_start = min(-1e-3, max(A_MIN_1_S, a0))
-    w_d = _deflate(omega, segs, t_rel, a_start)
+    w_d = deflate(omega)
     best = None
     for scale in (0.7, 1.0, 1.4):
         for share in (0.0, 0.25, 0.5, 0.75, 1.0):
             tau_i = min(TAU_MAX_S - 1e-6, max(1e-5, share * scale * lag_sum))
             td_i = min(DELAY_MAX_S - 1e-6, max(1e-6, (1.0 - share) * scale * lag_sum))
-            y1 = _deflate(simulate(RateModel(1.0, a_start, tau_i, td_i), u, dt), segs, t_rel,
-                          a_start)
+            y1 = deflate(simulate(RateModel(1.0, a_start, tau_i, td_i), u, dt))
             yy = float(y1 @ y1)
             if not yy > 0:
                 continue
