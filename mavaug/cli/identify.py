@@ -49,8 +49,9 @@ def _limit_option(_ctx, _param, value):
               metavar="R,P,Y",
               help="The vehicle's torque limit [N m]: normalises mavaug's CSVs (N m), and gives "
                    "the inertia for logs that do not carry it (PX4, ArduPilot).")
-@click.option("--vehicle", "vehicle_path", default="configs/vehicle.toml", show_default=True,
-              help="The template of --out, and the torque limit of a mavaug CSV when "
+@click.option("--vehicle", "vehicle_path", default="vehicle",
+              help="A vehicle file or a name in configs/ (default: vehicle, configs/vehicle.toml): "
+                   "the template of --out, and the torque limit of a mavaug CSV when "
                    "--torque-limit-nm is not given.")
 @config_errors
 def identify_cmd(log, out_path, plot_path, as_json, force, torque_limit_nm, vehicle_path):
@@ -64,12 +65,13 @@ def identify_cmd(log, out_path, plot_path, as_json, force, torque_limit_nm, vehi
     out_existed = out_path is not None and os.path.lexists(out_path)
     check_output("--out", out_path)
     template = load_vehicle(vehicle_path)
+    vehicle_name = "configs/vehicle.toml" if vehicle_path == "vehicle" else vehicle_path
     lim = torque_limit_nm
     extra = []
     if lim is None and os.path.splitext(os.fspath(log))[1].lower() == ".csv":
         lim = tuple(template.torque_limit_nm)
         extra.append(f"a mavaug CSV logs N m, not the limit: normalised by the torque limit of "
-                     f"{vehicle_path}, {', '.join(f'{x:g}' for x in lim)} N m (the inertia "
+                     f"{vehicle_name}, {', '.join(f'{x:g}' for x in lim)} N m (the inertia "
                      "does not depend on it; pass --torque-limit-nm for the vehicle's)")
     try:
         flight = read_flight_log(log, lim)
@@ -91,7 +93,7 @@ def identify_cmd(log, out_path, plot_path, as_json, force, torque_limit_nm, vehi
             except ValueError as exc:
                 refusal = f"not writing {out_path}: {exc}"
             else:
-                text = vehicle_toml(ident, veh, vehicle_path, forced=not ident.ok)
+                text = vehicle_toml(ident, veh, vehicle_name, forced=not ident.ok)
                 with open(out_path, "w") as fh:
                     fh.write(text)
                 load_vehicle(os.path.abspath(out_path))   # it reads back in the schema

@@ -129,3 +129,46 @@ def fly_chirps(vehicle: VehicleConfig, axes=(0, 1, 2), duration_s: float = 60.0,
                     streams={"torque": "u_cmd (saturated u_b + u_a) / torque limit",
                              "rate": "the SITL's gyro (noisy)"})
     return ChirpFlight(log=log, rows=rows, vehicle=vehicle, chirps=chirps)
+
+
+def validation_table(paths, duration_s: float = 60.0, amplitude_frac: float = 0.15,
+                     gyro_noise_rad_s: float = 0.005) -> str:
+    """Fly :func:`fly_chirps` on each vehicle file and tabulate truth against identified
+    (``python -m mavaug.identify.synthetic [VEHICLE.toml ...]`` prints it; docs/IDENTIFY.md)."""
+    from mavaug.config import load_vehicle
+    from mavaug.identify.result import identify
+
+    head = (f"chirp 0.5-15 Hz, {100 * amplitude_frac:g} % of the torque limit, {duration_s:g} s "
+            f"per axis; gyro noise {gyro_noise_rad_s:g} rad/s; 3-DOF x-frame SITL")
+    lines = [head, "| vehicle | axis | inertia kg m^2: truth / identified [95 %] | error | "
+             "lag ms: truth / identified [95 %] | error | delay ms: truth / identified | "
+             "a 1/s: truth / identified | held-out VAF | verdict |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for path in paths:
+        vehicle = sysid_vehicle(load_vehicle(path), gyro_noise_rad_s=gyro_noise_rad_s)
+        flight = fly_chirps(vehicle, duration_s=duration_s, amplitude_frac=amplitude_frac)
+        ident = identify(flight.log)
+        tr = truth(vehicle)
+        for i, fit in enumerate(ident.axes):
+            t = tr[fit.axis]
+            inertia = ident.inertia_kg_m2(i)
+            if inertia is None:
+                lines.append(f"| {path} | {fit.axis} | no fit: {'; '.join(fit.reasons)} |")
+                continue
+            lag, td = fit.tau_s, fit.delay_s
+            lines.append(
+                f"| {path} | {fit.axis} | {t['inertia_kg_m2']:.4g} / {inertia.value:.4g} "
+                f"[{inertia.lo:.4g}, {inertia.hi:.4g}] | "
+                f"{100 * (inertia.value / t['inertia_kg_m2'] - 1):+.2f} % | "
+                f"{1e3 * t['tau_s']:.3g} / {1e3 * lag.value:.2f} [{1e3 * lag.lo:.2f}, "
+                f"{1e3 * lag.hi:.2f}] | {100 * (lag.value / t['tau_s'] - 1):+.1f} % | "
+                f"{1e3 * t['delay_s']:.3g} / {1e3 * td.value:.2f} | {t['a']:.3g} / "
+                f"{fit.a.value:.3g} | {100 * fit.vaf_heldout:.1f} % | "
+                f"{'model' if fit.ok else 'refused'} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover - a command for the docs' table
+    import sys
+
+    print(validation_table(sys.argv[1:] or ["configs/vehicle.toml"]))
