@@ -11,8 +11,9 @@ test_mavlink_fallback.py, tests/integration/test_can_adapter.py).
 
 1. stale: the plant is frozen (SIGSTOP) for 0.35 s, ``--episodes`` times. From mavaug's .tlog
    (wall stamps): the answer to the last tick before the freeze (target < 2 ms after it came in),
-   stale detected = the first fade output (target <= 3 input periods, 6 ms; docs/MAVLINK.md:
-   5.2 to 5.4 ms), u_a exactly 0 (target <= 200 ms after the last input), and the fade's steps.
+   stale detected = the first fade output (target <= 15 ms: 2.5 input periods plus the burst
+   allowance, at most 5 periods, mavaug/companion/timing.py; docs/MAVLINK.md, Hostile input), u_a
+   exactly 0 (target <= 200 ms after the last input), and the fade's steps.
 2. answering: ``--seconds`` of steady flight. mavaug's status-line rates (target > 400 Hz) and
    receive-to-send latency; from the plant's CSV the share of ticks flown with a u_a (target
    >= 90 % of the ticks mavaug answered) and with the answer to that very tick; mavaug's stale
@@ -332,7 +333,7 @@ def main(argv=None) -> int:
             det = [e["detect_ms"] for e in eps]
             zs = [e["zero_ms"] for e in eps if e["zero_ms"] is not None]
             print(f"  detection: best {min(det):.2f} ms, worst {max(det):.2f} ms (target <= "
-                  f"{3 * DT * 1e3:.0f} ms = 3 periods); zero: worst "
+                  f"{7.5 * DT * 1e3:.0f} ms = 2.5 periods + at most 5 of bursts); zero: worst "
                   f"{max(zs) if zs else float('nan'):.1f} ms (target <= 200 ms); answer: worst "
                   f"{max(e['answer_ms'] for e in eps):.2f} ms (target < 2 ms)")
     if "answering" in res:
