@@ -17,6 +17,11 @@ the augmenter then latches a fault and fades u_a out at its rate limit. The stat
 computed every ``check_every`` ticks over a ring buffer, so the per-tick cost stays a few
 additions.
 
+What it cannot do: it needs a window of evidence. A law that starts chattering while its engage
+ramp lasts trips the guard before the ramp's rate limit has let more than 1 % of the torque
+limit through per tick; one that starts after the ramp (noise-free sensors, then a manoeuvre
+that excites it) flies up to ``window_ticks`` + ``check_every`` ticks of chatter first.
+
 ==============  ==========================================================  ======
 symbol          meaning                                                     unit
 ==============  ==========================================================  ======
@@ -41,7 +46,7 @@ class ChatterSettings:
     window_ticks: int = 50
     autocorr_max: float = -0.5
     min_step_frac: float = 0.02
-    swing_ticks: int = 250
+    swing_ticks: int = 80
     swing_switches: int = 4
     check_every: int = 10
 

@@ -102,7 +102,7 @@ class AugmenterConfig:
     #: ... and the RMS of its tick-to-tick change is at least this fraction of the limit
     chatter_min_step_frac: float = _f(0.02, lo=0.0, hi=1.0)
     #: ticks over which a swing between the +-limits is looked for
-    chatter_swing_ticks: int = _f(250, lo=4, hi=100000)
+    chatter_swing_ticks: int = _f(80, lo=4, hi=100000)
 
     def chatter(self) -> ChatterSettings:
         """The chatter guard's thresholds."""

@@ -95,10 +95,10 @@ class MracAdaptation:
     for theta_sigma. 0 leaves the gain at its start value.
     """
 
-    theta_omega: float = bandwidth(0.155110947198)
-    theta_ub: float = bandwidth(0.310221894396)
+    theta_omega: float = bandwidth(0.31)
+    theta_ub: float = bandwidth(0.155)
     theta_f: float = bandwidth(0.0)
-    theta_sigma: float = bandwidth(0.600742115311)
+    theta_sigma: float = bandwidth(0.78)
 
 
 @dataclass(frozen=True)
@@ -125,7 +125,7 @@ class MracSettings(LawSettings):
 
     kind: str = param("mrac")
     #: observer gain L (Hurwitz: negative) times the actuator's time scale, L tau_act
-    l_gain_x_act: float = param(-0.36, lo=-L_MAX_1_S, hi=0.0, hi_open=True)
+    l_gain_x_act: float = param(-1.8, lo=-L_MAX_1_S, hi=0.0, hi_open=True)
     #: projection epsilon (where the projection starts)
     eps: float = param(0.9, lo=0.0, lo_open=True, hi=1.0e3)
     adaptation_x_act: MracAdaptation = field(default_factory=MracAdaptation)

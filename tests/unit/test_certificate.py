@@ -57,8 +57,9 @@ def test_small_gain_numbers_of_paper_load(setup):
     assert C.small_gain(lp, 20.0, 0.5, 0.5, actuator=True) == pytest.approx(1.25, abs=0.006)
     assert C.small_gain(lp, 20.0, 0.5, 0.5, lam=0.1) == pytest.approx(1.45, abs=0.006)
     c = C.certify(law, vehicle)
-    assert c.k_filter_1_s == pytest.approx(20.0, rel=1e-14)    # k_filter_x_act / tau_act
-    assert c.small_gain == pytest.approx(C.small_gain(lp, 20.0, 0.5, 0.5))
+    k = 0.40 / 0.018                                      # k_filter_x_act / tau_act, 1/s
+    assert c.k_filter_1_s == pytest.approx(k, rel=1e-14)
+    assert c.small_gain == pytest.approx(C.small_gain(lp, k, 0.5, 0.5))
     assert c.small_gain_actuator_lam_lo > c.small_gain_actuator > 1.0 > c.small_gain
     assert not c.small_gain_holds and c.eq28_holds
     d = c.as_dict()

@@ -27,6 +27,7 @@ from scipy.optimize import brentq
 from mavaug.analysis import discrete as D
 from mavaug.config import law_for, load_vehicle
 from mavaug.laws import ESTIMATES, GAINS, L1Law, LawInput, MracObserverLaw, make_law
+from mavaug.laws.mrac_observer import MracAdaptation, MracSettings
 
 pytestmark = pytest.mark.unit
 
@@ -39,8 +40,18 @@ def vehicle():
     return load_vehicle("vehicle.toml")
 
 
-def params(kind, vehicle, hz):
-    return make_law(law_for(kind).law, dataclasses.replace(vehicle, control_rate_hz=hz)).p
+def params(kind, vehicle, hz, settings=None):
+    """The law's parameters on ``vehicle`` at ``hz``: the shipped file's, or ``settings``."""
+    s = law_for(kind).law if settings is None else settings
+    return make_law(s, dataclasses.replace(vehicle, control_rate_hz=hz)).p
+
+
+#: the test-bed's earlier MRAC (L = -20 1/s, Gamma 30 / 30 / 0 / 450 at 500 Hz): a law whose gains
+#: together sit at their discrete limit, where the check is validated against the law's step
+EARLIER_MRAC = MracSettings(
+    l_gain_x_act=-0.36, adaptation_x_act=MracAdaptation(
+        theta_omega=0.155110947198, theta_ub=0.310221894396, theta_f=0.0,
+        theta_sigma=0.600742115311))
 
 
 def only(p, names, name, gamma, wide=1e3, lam_bounds=(0.01, 100.0)):
@@ -161,7 +172,7 @@ def test_mrac_law_grows_at_the_predicted_rate(vehicle, hz):
     """theta_sigma at 0.9 and 1.1 of its limit: the envelope of e decays / grows at
     ln(rho) / dt (1/s), within 10 % (the loop is slow near its limit: 4 s of flight)."""
     dt = 1.0 / hz
-    p0 = params("mrac", vehicle, hz)
+    p0 = params("mrac", vehicle, hz, EARLIER_MRAC)
     lim = D.adaptation_stability(p0, dt, axes=(PITCH,)).estimate(
         "theta_sigma", PITCH).gamma_limit
     for f in (0.9, 1.1):
@@ -232,13 +243,17 @@ def test_l1_estimates_together_share_one_limit(vehicle):
 
 
 def test_the_shipped_laws_on_the_test_bed(vehicle):
-    """configs/l1.toml passes at 500 and 250 Hz; configs/mrac.toml's theta_sigma sits within
-    the gain margin of its limit, and its gains together at the limit itself (scale < 1.1)."""
+    """configs/l1.toml and configs/mrac.toml pass at 500 and 250 Hz, with a factor of more than
+    4 on Gamma to spare on every axis; the test-bed's earlier MRAC had theta_sigma within the
+    gain margin of its limit, and its gains together at the limit itself (scale < 1.1)."""
     for hz in (500.0, 250.0):
         c = D.adaptation_stability(params("l1", vehicle, hz), 1.0 / hz)
         assert c.ok and c.messages() == []
         assert {e.name for e in c.estimates} == {"alpha1", "alpha2", "lam", "sigma"}
-        m = D.adaptation_stability(params("mrac", vehicle, hz), 1.0 / hz)
+        shipped = D.adaptation_stability(params("mrac", vehicle, hz), 1.0 / hz)
+        assert shipped.ok and shipped.messages() == []
+        assert all(a.scale_limit > 4.0 for a in shipped.axes)
+        m = D.adaptation_stability(params("mrac", vehicle, hz, EARLIER_MRAC), 1.0 / hz)
         ts = m.estimate("theta_sigma", PITCH)
         assert ts.stable and not ts.ok and 1.0 < ts.gamma_limit / ts.gamma < 2.0
         assert 1.0 < m.axes[PITCH].scale_limit < 1.1
@@ -295,10 +310,10 @@ def test_expm_matches_scipy():
 
 
 def test_messages_of_the_estimates_together_and_in_file_units(vehicle):
-    """The shipped MRAC checked at 4 ms though converted at 2 ms: theta_sigma's line gives the
+    """The earlier MRAC checked at 4 ms though converted at 2 ms: theta_sigma's line gives the
     file's value (omega tau_act at the nominal tick), and the axis line, the three gains
     together near their common limit, the factor that would pass."""
-    p = params("mrac", vehicle, 500.0)
+    p = params("mrac", vehicle, 500.0, EARLIER_MRAC)
     c = D.adaptation_stability(p, 0.004, nominal_dt_s=0.002, axes=(PITCH,))
     assert c.actuator_time_s == pytest.approx(p.actuator_lag_s + p.actuator_delay_s + 0.001)
     ts = c.estimate("theta_sigma", PITCH)

@@ -90,16 +90,17 @@ def test_hedge_lets_the_gains_learn_while_disengaged_without_winding_up():
 
 
 def test_registered_as_mrac_with_its_own_file_and_the_nominal_model():
-    """configs/mrac.toml is the direct law: L = -20 (slower than L1's -50, the paper's remark),
-    K0 = 1 / I0, the gains in GAINS order start at 0 but theta_f at -H0, and every estimate
+    """configs/mrac.toml is the direct law: L = l_gain_x_act / tau_act = -1.8 / 18 ms = -100 1/s
+    on the test-bed (faster than L1's -50: the damping its faster adaptation needs; its sup e,
+    0.10 rad/s, stays above L1's as in the paper), K0 = 1 / I0, the gains in GAINS order start at 0 but theta_f at -H0, and every estimate
     stays in its bound."""
     sc = load_scenario("paper-load")
     lf = law_for("mrac", sc)
     m = make_law(lf.law, sc.vehicle)
     assert type(m) is MracObserverLaw and m.kind == "mrac"
     p = m.p
-    assert p.l_gain_1_s == pytest.approx(-20.0, rel=1e-14)      # l_gain_x_act / tau_act
-    assert p.l_gain_1_s > law_for("l1", sc).law.l_gain_1_s
+    assert p.l_gain_1_s == pytest.approx(-100.0, rel=1e-14)     # l_gain_x_act / tau_act
+    assert p.l_gain_1_s < law_for("l1", sc).law.l_gain_1_s
     assert p.k0 == pytest.approx((10.0, 10.0, 1.0 / 0.18))
     est = m.estimates()
     assert tuple(est) == GAINS + ("omega_hat", "e")
