@@ -9,12 +9,13 @@ relay delivers the vehicle's ticks to mavaug as they come (``pass``), 2 or 3 at 
 to 6 ms (``bunch``, like ArduPilot's SITL), or each 2 +- 2 ms late in order (``jitter``); mavaug's
 answers go back at once. Once mavaug holds the load, for ``--seconds``:
 
-- mavaug's stale events (its CSV's ``stale_events``) and stale ticks;
+- mavaug's stale events (its CSV's ``stale_events``), and how many of them followed a tick that
+  came later than the 10 ms burst allowance (a process or the link stalled:
+  ``burst_relay.stale_events_explained``), and its stale ticks;
+- the arrival gaps over 5 ms mavaug saw (each a stale event by the old arrival-gap rule);
 - from the plant's CSV, the share of its ticks that flew mavaug's u_a holding the load (a valid
   u_a below -1.0 N m; ``burst_relay.flown_share``), and that flew any valid u_a;
-- mavaug's measured tick period and burst allowance (its ``--stats-json``-free summary line is not
-  enough: they are read from the run's final status), the relay's ticks per release and release
-  gaps.
+- the relay's ticks per release, release gaps and holds.
 
 Then ``--pauses`` times the relay forwards nothing for 100 ms: from mavaug's .tlog, the time from
 the last tick to the first stale-fade output (``detect_ms``) and the fade's largest step. Figures
@@ -37,7 +38,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))  # tests/support
 
 from mavaug.mavlink.link import free_udp_port  # noqa: E402
-from support.burst_relay import flown_share, pause_fades  # noqa: E402
+from support.burst_relay import (arrivals, flown_share, pause_fades,  # noqa: E402
+                                 stale_events_explained)
 from support.procenv import child_env  # noqa: E402
 
 PY = sys.executable
@@ -150,17 +152,23 @@ def one_mode(work: Path, mode: str, seconds: float, pauses: int) -> dict:
             p.stop(signal.SIGKILL, 10)
     d, p = _read_csv(csv), _read_csv(pcsv)
     r = json.loads(rjson.read_text())
-    share, n = flown_share(p, t0, t1)
-    w = (p["t_s"] >= t0) & (p["t_s"] <= t1)
+    share, n, valid, of_valid = flown_share(p, t0, t1)
     wd = (d["t_s"] >= t0) & (d["t_s"] <= t1)
     ev = d["stale_events"][wd]
     fades = [f for f in pause_fades(tlog, r["pauses"]) if f is not None]
+    explained, unexplained = stale_events_explained(d, tlog, t0, t1)
+    t_rx, stamp = arrivals(tlog)
+    wr = (stamp >= t0) & (stamp <= t1)
     notes = [ln for ln in m.out.splitlines() if "measured" in ln or "SIM_" in ln]
     return {"mode": mode, "window_s": float(t1 - t0), "plant_ticks": n,
             "stale_events": int(ev[-1] - ev[0]) if len(ev) else None,
+            "stale_events_after_a_late_tick": len(explained),
+            "stale_events_unexplained": len(unexplained),
             "stale_ticks": int(np.count_nonzero(d["stale"][wd])),
+            "arrival_gaps_over_5ms": int(np.count_nonzero(np.diff(t_rx[wr]) > 0.005)),
             "share_flown_holding_load": share,
-            "share_flown_any_valid_u_a": float(np.mean(p["u_a_valid"][w] == 1)) if n else None,
+            "share_flown_any_valid_u_a": valid,
+            "share_of_valid_holding_load": of_valid,
             "relay_mean_ticks_per_release": r["mean_ticks_per_release"],
             "relay_release_gap_ms": r["release_gap_ms"], "relay_hold_ms": r["hold_ms"],
             "pause_detect_ms": [f["detect_ms"] for f in fades],
@@ -187,9 +195,12 @@ def main(argv=None) -> int:
                 r = res[-1]
                 det = ", ".join(f"{x:.1f}" for x in r["pause_detect_ms"] if x is not None)
                 print(f"{mode:7s} {r['window_s']:5.1f} s, {r['plant_ticks']} plant ticks: "
-                      f"stale events {r['stale_events']}, stale ticks {r['stale_ticks']}; "
+                      f"stale events {r['stale_events']} ({r['stale_events_after_a_late_tick']}"
+                      f" after a tick > 10 ms late), stale ticks {r['stale_ticks']}, arrival "
+                      f"gaps > 5 ms {r['arrival_gaps_over_5ms']}; "
                       f"u_a flown holding the load on {100 * r['share_flown_holding_load']:.2f} %"
-                      f" (any valid u_a {100 * r['share_flown_any_valid_u_a']:.2f} %); relay "
+                      f" (a valid u_a on {100 * r['share_flown_any_valid_u_a']:.2f} %, of "
+                      f"those {100 * r['share_of_valid_holding_load']:.2f} % holding it); relay "
                       f"{r['relay_mean_ticks_per_release'] or 0:.2f} ticks/release, gap p50 "
                       f"{r['relay_release_gap_ms']['p50'] or 0:.2f} ms, hold p50/max "
                       f"{r['relay_hold_ms']['p50']:.2f}/{r['relay_hold_ms']['max']:.2f} ms; "

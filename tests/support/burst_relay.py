@@ -282,15 +282,22 @@ if __name__ == "__main__":
 # reading a run through the relay back (tests/system/test_burst_relay.py, bench_bursts.py)
 
 def flown_share(plant_rows, t0_s: float, t1_s: float, held_below_nm: float = -1.0) -> tuple:
-    """``(share, n)``: of the plant's ticks with ``t0_s <= t_s <= t1_s`` (its ``--csv`` rows, a
-    record array), the share that flew the companion's u_a holding the load: a valid u_a
-    (``u_a_valid`` 1) with a pitch torque below ``held_below_nm`` (N m; the 0.5 kg load of
-    ``load_scenario_file`` needs about -1.37 N m, a faded or missing u_a is above -1.0)."""
+    """``(share, n, share_valid, share_of_valid)``: of the plant's ``n`` ticks with
+    ``t0_s <= t_s <= t1_s`` (its ``--csv`` rows, a record array), the share that flew the
+    companion's u_a holding the load (a valid u_a, ``u_a_valid`` 1, with a pitch torque below
+    ``held_below_nm``, N m: the 0.5 kg load of ``load_scenario_file`` needs about -1.37 N m, a
+    faded or missing u_a is above -1.0); the share that flew a valid u_a at all (the others had
+    none within the vehicle's u_a timeout: an answer later than 20 ms); and the share of those
+    that held the load (an answer in time, but faded, is not)."""
     import numpy as np
     w = (plant_rows["t_s"] >= t0_s) & (plant_rows["t_s"] <= t1_s)
     n = int(np.count_nonzero(w))
-    ok = w & (plant_rows["u_a_valid"] == 1) & (plant_rows["u_a_pitch_nm"] < held_below_nm)
-    return (float(np.count_nonzero(ok)) / n if n else float("nan")), n
+    valid = w & (plant_rows["u_a_valid"] == 1)
+    ok = valid & (plant_rows["u_a_pitch_nm"] < held_below_nm)
+    n_valid = int(np.count_nonzero(valid))
+    nan = float("nan")
+    return (float(np.count_nonzero(ok)) / n if n else nan, n,
+            n_valid / n if n else nan, float(np.count_nonzero(ok)) / n_valid if n_valid else nan)
 
 
 def pause_fades(tlog_path, pauses, limit_nm: float = 2.0) -> list:
