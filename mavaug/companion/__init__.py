@@ -10,6 +10,9 @@ A protocol session and a runner (h11's manner: the protocol knows no I/O):
 - :mod:`mavaug.companion.runner`: :class:`Companion`, the I/O around it: the UDP link, decoding,
   the tlog and CSV, status lines, signal handlers, connect (heartbeat wait, parameter reads) and
   the loop.
+- :mod:`mavaug.companion.timing`: the vehicle's clock from its ticks' stamps (the period, the
+  offset to local time, the burst allowance: the stale rule) and the probe of a vehicle whose
+  SIM_LOCKSTEP is missing or implausible.
 - :mod:`mavaug.companion.frames`: what the session says (heartbeat, telemetry, command replies).
 - :mod:`mavaug.companion.records`: the values both use (vehicle info, counters, tick records).
 

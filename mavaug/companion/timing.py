@@ -30,6 +30,11 @@ after ``stale_periods`` periods plus the bursts it has shown when its link is cl
 A tick later than the cap against the offset is not a burst: the vehicle's clock moved against
 ours (a vehicle that was stopped and went on from where it was, a link that became slower). The
 offset then starts again from that tick (``reanchors``).
+
+Also here: :func:`median_period_us`, the period from the stamps seen while connecting (the law is
+built for it; a SIM_RATE_HZ that disagrees is ignored), and :class:`LockstepProbe`, which decides
+whether a vehicle whose SIM_LOCKSTEP was missing or implausible waits for the companion's
+answers (lockstep) or not (real time).
 """
 
 from __future__ import annotations
