@@ -74,6 +74,8 @@ def _load_config(config_path, law: str, law_file_path):
               show_default=True, help="Exit (status 3) once no tick has come from the vehicle "
               "for this many seconds.")
 @click.option("--quiet", is_flag=True, help="No status lines.")
+@click.option("--force", is_flag=True, help="Fly a law the preflight check refuses (its "
+              "discrete adaptation unstable at the tick, or the L1 certificate not holding).")
 @click.option("--baud", type=T.IntRange(1200, 20_000_000), default=None,
               help="A serial link's baud when URL is a plain device path (default 921600).")
 @signing_opt
@@ -81,7 +83,7 @@ def _load_config(config_path, law: str, law_file_path):
               help="Also listen to the ESCs' DroneCAN esc.Status on this python-can interface "
                    "(virtual, udp_multicast, socketcan) and estimate each motor's d_hat.")
 def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, duration_s,
-                disengaged, hb_timeout_s, status_period, vehicle_timeout_s, quiet, baud,
+                disengaged, hb_timeout_s, status_period, vehicle_timeout_s, quiet, force, baud,
                 can_spec):
     """Run the adaptive augmentation against the vehicle at URL: udp:HOST:PORT binds and
     answers the vehicle; udpout:HOST:PORT sends to it; tcp:HOST:PORT connects (and
@@ -139,6 +141,7 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
                f"{info.rate_hz or vehicle.control_rate_hz:g} Hz, torque limits "
                f"{'/'.join(f'{x:g}' for x in info.torque_limit_nm)} N m; "
                f"{'engaging' if not disengaged else 'disengaged'}")
+    _preflight(comp, lf, force)
     try:
         st = comp.run(duration_s, vehicle_timeout_s=vehicle_timeout_s)
     finally:
@@ -159,6 +162,25 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
                    "gone (u_a had faded to 0)", err=True)
         sys.exit(3)
     sys.exit(0)
+
+
+def _preflight(comp, law_file, force: bool) -> None:
+    """Check the law on the vehicle as the companion now knows it (its torque limits and rate),
+    before the first engage (mavaug/analysis/preflight.py): refuse an unfit law with its first
+    failure line, exit 2, unless ``force``."""
+    if law_file.law.kind == OFF_LAW:
+        return
+    from mavaug.analysis.preflight import preflight
+    pf = preflight(law_file, comp.vehicle)
+    if pf.ok:
+        click.echo(f"mavaug: {pf.summary()}")
+        return
+    more = f" ({len(pf.lines) - 1} more)" if len(pf.lines) > 1 else ""
+    if not force:
+        comp.close()
+        fail(f"{pf.lines[0]}{more}; --force flies it anyway")
+    click.echo(f"mavaug: --force: flying a law the preflight refused: {pf.lines[0]}{more}",
+               err=True)
 
 
 def _engage(url, on: bool, timeout_s: float):

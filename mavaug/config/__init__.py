@@ -6,7 +6,8 @@ is allowed, so the CLI can print one line instead of a traceback.
 Files
 -----
 - ``configs/vehicle.toml``  -> :class:`VehicleConfig` (plant physics, motors, baseline, sensors)
-- ``configs/l1.toml``, ``configs/mrac.toml`` -> :class:`LawFile`: the law's settings (+ :class:`AugmenterConfig`)
+- ``configs/l1.toml``, ``configs/mrac.toml`` -> :class:`LawFile`: the law's settings
+  (+ :class:`AugmenterConfig`)
 - ``configs/<scenario>.toml`` -> :class:`ScenarioConfig` (reference, events, vehicle overrides)
 
 Units are in the key names (``_s``, ``_nm``, ``_kg_m2`` ...). Three-element lists are roll, pitch,

@@ -98,7 +98,7 @@ class L1Bounds:
     """``[law.bounds]``: the projection bounds [lo, hi] of each estimate, normalised."""
 
     #: alpha1 / I0 (a damping rate), 1/s
-    alpha1_1_s: tuple[float, float] = bound((-5.0, 5.0))
+    alpha1_1_s: tuple[float, float] = bound((-1.0, 1.0))
     #: alpha2, -
     alpha2: tuple[float, float] = bound((-0.5, 0.5))
     #: (alpha3 + H0) / I0: about its nominal value -H0 (Eq. 14), as a fraction of I0

@@ -207,6 +207,6 @@ def per_axis(omega_rad_s: float, model: NominalModel, l_gain_1_s: float,
 
 def scaled(pair: tuple[float, float], scale: Vec3,
            centre: Vec3 = (0.0, 0.0, 0.0)) -> tuple[Vec3, Vec3]:
-    """A normalised bound [lo, hi] in SI units per axis: centre + scale * lo, centre + scale * hi."""
+    """A normalised bound [lo, hi] in SI units per axis: centre + scale * (lo, hi)."""
     return (tuple(c + s * pair[0] for c, s in zip(centre, scale)),
             tuple(c + s * pair[1] for c, s in zip(centre, scale)))

@@ -59,13 +59,13 @@ def test_small_gain_numbers_of_paper_load(setup):
     c = C.certify(law, vehicle)
     k = 0.40 / 0.018                                      # k_filter_x_act / tau_act, 1/s
     assert c.k_filter_1_s == pytest.approx(k, rel=1e-14)
-    assert c.small_gain == pytest.approx(C.small_gain(lp, k, 0.5, 0.5))
+    assert c.small_gain == pytest.approx(C.small_gain(lp, k, 0.1, 0.5))    # alpha1: 1 1/s x 0.1
     assert c.small_gain_actuator_lam_lo > c.small_gain_actuator > 1.0 > c.small_gain
     assert not c.small_gain_holds and c.eq28_holds
     d = c.as_dict()
     assert d["small_gain_holds"] is False and d["eq28_holds"] is True
     # a larger K filters less of the uncertainty out: the norm falls with K (C(s) alone)
-    assert C.small_gain(lp, 2.0, 0.5, 0.5) > c.small_gain > C.small_gain(lp, 80.0, 0.5, 0.5)
+    assert C.small_gain(lp, 2.0, 0.1, 0.5) > c.small_gain > C.small_gain(lp, 80.0, 0.1, 0.5)
 
 
 def test_eq28_holds_at_every_corner(setup):
@@ -76,9 +76,9 @@ def test_eq28_holds_at_every_corner(setup):
                 for lam in (0.1, 1.0, 2.0):
                     for act in (False, True):
                         assert C.eq28_max_real(lp, k, a1, a2, lam, act) < -0.01
-    c = C.certify(law, vehicle, 0.7)
+    c = C.certify(law, vehicle, 0.7)       # the law's bounds: |alpha1| <= 1 1/s x 0.1 kg m^2
     worst = max(C.eq28_max_real(lp, 0.7, a1, a2, lam, True)
-                for a1 in (-0.5, 0.5) for a2 in (-0.5, 0.5) for lam in (0.1, 1.0, 2.0))
+                for a1 in (-0.1, 0.1) for a2 in (-0.5, 0.5) for lam in (0.1, 1.0, 2.0))
     assert c.eq28_max_real_1_s == pytest.approx(worst) and c.eq28_holds
     assert C.eq28_max_real(lp, 0.7, *c.eq28_worst_corner, True) == pytest.approx(worst)
 

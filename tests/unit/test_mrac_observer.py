@@ -92,7 +92,8 @@ def test_hedge_lets_the_gains_learn_while_disengaged_without_winding_up():
 def test_registered_as_mrac_with_its_own_file_and_the_nominal_model():
     """configs/mrac.toml is the direct law: L = l_gain_x_act / tau_act = -1.8 / 18 ms = -100 1/s
     on the test-bed (faster than L1's -50: the damping its faster adaptation needs; its sup e,
-    0.10 rad/s, stays above L1's as in the paper), K0 = 1 / I0, the gains in GAINS order start at 0 but theta_f at -H0, and every estimate
+    0.10 rad/s, stays above L1's as in the paper), K0 = 1 / I0, the gains in GAINS order start
+    at 0 but theta_f at -H0, and every estimate
     stays in its bound."""
     sc = load_scenario("paper-load")
     lf = law_for("mrac", sc)
