@@ -23,6 +23,7 @@ from mavaug.cli.inject import inject_group
 from mavaug.cli.link import connect_cmd, disengage_cmd, engage_cmd
 from mavaug.cli.study import delay_margin_cmd, reproduce, simulate
 from mavaug.cli.sysid import sysid_cmd
+from mavaug.cli.tune import tune_cmd
 
 __all__ = ["main"]
 
@@ -33,3 +34,4 @@ for _cmd in (simulate, delay_margin_cmd, reproduce, connect_cmd, inject_group, e
 main.add_command(sysid_cmd)
 main.add_command(family_cmd)
 main.add_command(identify_cmd)
+main.add_command(tune_cmd)

@@ -1,0 +1,293 @@
+"""mavaug tune: a law fitted to one vehicle, chosen on a grid and checked three ways.
+
+The law's settings are already stated so that they fit any vehicle (mavaug/laws/settings.py);
+what is left to choose for a given vehicle is how hard to push, one knob per law:
+
+- L1: ``k_filter_x_act``, the filter C(s)'s bandwidth against the actuator's (performance and
+  robustness trade on it alone; the adaptation rates leave the peak where it is);
+- MRAC: a factor on its three adaptation bandwidths (theta_sigma, theta_omega, theta_ub) together,
+  the observer and the shape of the shipped file kept.
+
+Each candidate on the grid (multiples of the shipped value, :data:`GRID`) is checked on the
+vehicle's own model (the vehicle file: inertia, damping, motor lag, delay, tick and baseline):
+
+1. the preflight (:func:`mavaug.analysis.preflight.preflight`): the discrete adaptation stable at
+   the tick with a factor 2 on Gamma, and for L1 the certificate's Eq. 28 on every axis;
+2. the delay margin (:func:`mavaug.analysis.delay_margin.delay_margin_for`, on pitch) at least
+   MARGIN_FRACTION (2/3) of the baseline's;
+3. the discrete check again at the tick (part of 1; reported on its own line).
+
+and flown against the family's faults (mavaug/family.py: a load of 10 % of the weight at half an
+arm and a 20 % thrust loss on one motor, after a 5 deg roll+pitch step), its average error
+against the baseline alone's. The choice is the strongest candidate that passes every check;
+the table shows what the others gave up or broke.
+
+The result is a law file: the shipped file with the knob set, and a header stating the vehicle,
+the checks and the figures of the choice.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mavaug import engine
+from mavaug import family as F
+from mavaug.analysis.delay_margin import delay_margin_for
+from mavaug.analysis.preflight import preflight, with_bandwidths_scaled
+from mavaug.config import CONFIG_DIR, ConfigError, LawFile, as_off, law_for, load_vehicle
+
+#: the candidates, as multiples of the shipped knob
+GRID = (0.25, 0.35, 0.5, 0.7, 0.85, 1.0, 1.2, 1.5, 2.0)
+#: the delay margin a choice keeps, as a fraction of the baseline's
+MARGIN_FRACTION = 2.0 / 3.0
+#: the faults a candidate is flown against (mavaug/family.py)
+FAULTS = ("load", "thrust-loss")
+TUNED_LAWS = ("l1", "mrac")
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One point of the grid: the knob, its checks and its figures."""
+
+    scale: float                      # multiple of the shipped knob
+    knob: float                       # the law file's value (k_filter_x_act, or the factor)
+    preflight_ok: bool
+    preflight_lines: tuple[str, ...]
+    discrete_spare: float             # the smallest factor on Gamma left to the limit
+    eq28_worst_1_s: float             # the certificate's worst pole (nan for the MRAC)
+    margin_s: float
+    margin_ratio: float               # against the baseline's
+    error_cut: dict = field(default_factory=dict)   # fault -> off / on average error
+
+    @property
+    def margin_ok(self) -> bool:
+        return self.margin_ratio >= MARGIN_FRACTION
+
+    @property
+    def ok(self) -> bool:
+        return self.preflight_ok and self.margin_ok
+
+    def as_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d.update(margin_ok=self.margin_ok, ok=self.ok, preflight_lines=list(self.preflight_lines))
+        return d
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """What :func:`tune` found: the grid, the baseline's margin and the choice (None: none
+    passes)."""
+
+    law: str
+    vehicle: str
+    knob_name: str
+    baseline_margin_s: float
+    off_error_deg: dict
+    candidates: tuple[Candidate, ...]
+    chosen: Candidate | None
+    law_file: LawFile | None
+
+    def as_dict(self) -> dict:
+        return {"law": self.law, "vehicle": self.vehicle, "knob": self.knob_name,
+                "baseline_margin_s": self.baseline_margin_s,
+                "margin_fraction": MARGIN_FRACTION, "off_error_deg": self.off_error_deg,
+                "candidates": [c.as_dict() for c in self.candidates],
+                "chosen": None if self.chosen is None else self.chosen.as_dict()}
+
+
+def knob_name(law: str) -> str:
+    return "law.k_filter_x_act" if law == "l1" else "law.adaptation_x_act (factor on all)"
+
+
+def candidate_law(law: str, scale: float) -> LawFile:
+    """The shipped law of ``law`` with its knob at ``scale`` times the shipped value."""
+    lf = law_for(law)
+    if law == "l1":
+        return dataclasses.replace(lf, law=dataclasses.replace(
+            lf.law, k_filter_x_act=lf.law.k_filter_x_act * scale))
+    return with_bandwidths_scaled(lf, scale)
+
+
+def _knob(law: str, scale: float) -> float:
+    return law_for("l1").law.k_filter_x_act * scale if law == "l1" else scale
+
+
+def load_tunable(path) -> tuple[Path, object]:
+    """The vehicle file and its config; ConfigError unless it is a 3-DOF vehicle."""
+    from mavaug.config import resolve
+    p = resolve(path)
+    v = load_vehicle(p)
+    if v.mode != "attitude":
+        raise ConfigError(str(p), "vehicle.mode", v.mode,
+                          "mavaug tune flies the 3-DOF family scenario: allowed 'attitude'")
+    return p, v
+
+
+def _desired(path, v) -> np.ndarray:
+    sc = F.family_scenario(path, v, "none")
+    return engine.run(sc, as_off(law_for("off")), record=False,
+                      reference=F.REFERENCE).euler_rad
+
+
+def _avg_error(path, v, lf, fault, desired) -> float:
+    sc = F.family_scenario(path, v, fault)
+    r = engine.run(sc, lf, reference=F.REFERENCE)
+    return F.indicators(r, desired, vehicle=path.stem, baseline=v.baseline.kind, fault=fault,
+                        law=lf.law.kind).avg_error_deg
+
+
+def _evaluate(job) -> Candidate:
+    path, law, scale, base_margin_s, off = job
+    path, v = load_tunable(path)
+    lf = candidate_law(law, scale)
+    pf = preflight(lf, v)
+    spare = min((a.scale_limit for a in pf.discrete.axes), default=math.inf) \
+        if pf.discrete is not None else math.inf
+    eq28 = max((c.eq28_max_real_1_s for c in pf.certificates.values()), default=math.nan)
+    dm = delay_margin_for(v, lf, axis="pitch").margin_s
+    desired = _desired(path, v)
+    cut = {f: off[f] / max(_avg_error(path, v, lf, f, desired), 1e-12) for f in FAULTS}
+    return Candidate(scale=scale, knob=_knob(law, scale), preflight_ok=pf.ok,
+                     preflight_lines=pf.lines, discrete_spare=spare, eq28_worst_1_s=eq28,
+                     margin_s=dm, margin_ratio=dm / base_margin_s, error_cut=cut)
+
+
+def tune(vehicle_path, law: str = "l1", *, grid=GRID, workers: int = 2) -> Tuning:
+    """Tune ``law`` for the vehicle file ``vehicle_path`` (module docstring).
+
+    Parameters
+    ----------
+    vehicle_path : str or Path
+        A 3-DOF vehicle file (``mavaug identify --out`` writes one).
+    law : {"l1", "mrac"}
+    grid : sequence of float
+        The candidates, multiples of the shipped knob.
+    workers : int
+        Processes for the grid (1 = in this process).
+
+    Returns
+    -------
+    Tuning
+    """
+    if law not in TUNED_LAWS:
+        raise ConfigError("<tune>", "--law", law, "one of 'l1', 'mrac'")
+    path, v = load_tunable(vehicle_path)
+    base = delay_margin_for(v, None, axis="pitch").margin_s
+    desired = _desired(path, v)
+    off_lf = as_off(law_for("l1"))
+    off = {f: _avg_error(path, v, off_lf, f, desired) for f in FAULTS}
+    jobs = [(str(path), law, s, base, off) for s in grid]
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            cands = tuple(ex.map(_evaluate, jobs))
+    else:
+        cands = tuple(map(_evaluate, jobs))
+    passing = [c for c in cands if c.ok]
+    chosen = max(passing, key=lambda c: c.scale) if passing else None
+    lf = candidate_law(law, chosen.scale) if chosen is not None else None
+    return Tuning(law=law, vehicle=str(path), knob_name=knob_name(law), baseline_margin_s=base,
+                  off_error_deg=off, candidates=cands, chosen=chosen, law_file=lf)
+
+
+# ---------------------------------------------------------------------------------------------
+# output
+
+
+def format_table(t: Tuning) -> str:
+    """The grid as a table, the choice marked, and one line on the trade-off."""
+    lines = [f"mavaug tune: {t.law} for {t.vehicle}", f"  knob: {t.knob_name}; baseline delay "
+             f"margin {t.baseline_margin_s * 1e3:.1f} ms; a choice keeps >= "
+             f"{MARGIN_FRACTION:.3g} of it, passes the preflight (discrete adaptation with a "
+             "factor 2 on Gamma; L1: Eq. 28 on every axis)",
+             f"  {'':2s}{'knob':>8s} {'x shipped':>9s} {'Gamma spare':>11s} {'Eq.28 1/s':>10s} "
+             f"{'margin ms':>9s} {'/ base':>7s} {'load cut':>8s} {'loss cut':>8s}  verdict"]
+    for c in t.candidates:
+        why = "ok" if c.ok else ", ".join(
+            w for w, bad in (("preflight", not c.preflight_ok), ("margin", not c.margin_ok))
+            if bad)
+        mark = "->" if t.chosen is c else "  "
+        lines.append(f"  {mark}{c.knob:8.4g} {c.scale:9.3g} {c.discrete_spare:11.3g} "
+                     f"{c.eq28_worst_1_s:10.3g} {c.margin_s * 1e3:9.1f} {c.margin_ratio:7.2f} "
+                     f"{c.error_cut['load']:7.2f}x {c.error_cut['thrust-loss']:7.2f}x  {why}")
+    lines.append(trade_off(t))
+    return "\n".join(lines)
+
+
+def trade_off(t: Tuning) -> str:
+    """One line: what the choice gives, and what the next step up would have cost."""
+    if t.chosen is None:
+        return ("  no candidate passes every check: the vehicle's model (inertia, lag, delay, "
+                "baseline) leaves no margin for this law; fly it off, or fix the model first")
+    c = t.chosen
+    up = [x for x in t.candidates if x.scale > c.scale]
+    nxt = min(up, key=lambda x: x.scale) if up else None
+    s = (f"  chosen {t.knob_name.split(' ')[0]} = {c.knob:.4g}: delay margin "
+         f"{c.margin_ratio:.2f} of the baseline's, the load's average error cut "
+         f"{c.error_cut['load']:.2f}x, the thrust loss's {c.error_cut['thrust-loss']:.2f}x")
+    if nxt is not None:
+        s += (f"; the next step ({nxt.knob:.4g}) cuts {nxt.error_cut['load']:.2f}x at a margin "
+              f"of {nxt.margin_ratio:.2f}" + ("" if nxt.preflight_ok else
+                                              " and fails the preflight"))
+    return s
+
+
+def law_file_text(t: Tuning) -> str:
+    """The law file of the choice: the shipped file with the knob set and a header."""
+    c = t.chosen
+    src = (CONFIG_DIR / f"{t.law}.toml").read_text()
+    lf = t.law_file
+    if t.law == "l1":
+        src = re.sub(r"(?m)^k_filter_x_act = .*$", f"k_filter_x_act = {c.knob!r}", src)
+    else:
+        ad = dataclasses.asdict(lf.law.adaptation_x_act)
+        for k, v in ad.items():
+            src = re.sub(rf"(?m)^{k} = .*$", f"{k} = {v!r}", src)
+    head = [f"# Written by `mavaug tune {t.vehicle} --law {t.law}` from configs/{t.law}.toml.",
+            f"# {t.knob_name} = {c.knob:.6g} ({c.scale:g} x the shipped value), the strongest "
+            "candidate that passes:",
+            f"# - preflight: discrete adaptation with {c.discrete_spare:.3g}x to spare on Gamma"
+            + ("" if math.isnan(c.eq28_worst_1_s) else
+               f"; L1 certificate Eq. 28 worst pole {c.eq28_worst_1_s:.3g} 1/s"),
+            f"# - delay margin {c.margin_s * 1e3:.1f} ms = {c.margin_ratio:.2f} of the baseline's "
+            f"{t.baseline_margin_s * 1e3:.1f} ms (>= {MARGIN_FRACTION:.3g})",
+            f"# - average error after a load cut {c.error_cut['load']:.2f}x, after a 20 % "
+            f"thrust loss {c.error_cut['thrust-loss']:.2f}x (mavaug/family.py's faults)",
+            "# The rest of this file is the shipped one; its comments describe the test-bed.",
+            ""]
+    return "\n".join(head) + src
+
+
+def plot(t: Tuning, path) -> None:
+    """Margin and error cut against the knob, the 2/3 line and the choice marked."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    x = [c.knob for c in t.candidates]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    ax[0].plot(x, [c.margin_ratio for c in t.candidates], "o-", label="delay margin / baseline")
+    ax[0].axhline(MARGIN_FRACTION, color="k", ls="--", lw=0.8, label="2/3 of the baseline's")
+    for f in FAULTS:
+        ax[1].plot(x, [c.error_cut[f] for c in t.candidates], "o-", label=f"{f}: off / on")
+    bad = [c for c in t.candidates if not c.preflight_ok]
+    if bad:
+        ax[0].plot([c.knob for c in bad], [c.margin_ratio for c in bad], "rx", ms=10,
+                   label="fails the preflight")
+    for a in ax:
+        a.set_xlabel(f"{t.knob_name.split(' ')[0]} (-)")
+        if t.chosen is not None:
+            a.axvline(t.chosen.knob, color="g", lw=1.0, label="chosen")
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8)
+    ax[0].set_ylabel("delay margin / baseline's (-)")
+    ax[1].set_ylabel("average error cut, off / on (-)")
+    fig.suptitle(f"mavaug tune: {t.law} on {Path(t.vehicle).stem}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,51 @@
+"""``mavaug tune VEHICLE.toml``: a law fitted to one vehicle and checked (mavaug/analysis/tune.py).
+
+Exit codes: 0 a law was chosen (and ``--out`` written); 1 no candidate passes every check;
+2 a bad option or vehicle file.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+from mavaug.cli.common import check_output, check_plot, config_errors
+
+
+@click.command("tune")
+@click.argument("vehicle")
+@click.option("--law", type=click.Choice(["l1", "mrac"]), default="l1", show_default=True)
+@click.option("--out", "out_path", type=click.Path(dir_okay=False), default=None,
+              help="Write the chosen law file (the shipped one with the knob set, and a header "
+                   "with the checks).")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
+              help="Write the trade-off figure: delay margin and error cut against the knob.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of the table.")
+@click.option("--workers", type=click.IntRange(1, 64), default=2, show_default=True,
+              help="Processes for the grid.")
+@config_errors
+def tune_cmd(vehicle, law, out_path, plot_path, as_json, workers):
+    """Choose the law's gain for VEHICLE (a 3-DOF vehicle file, e.g. from mavaug identify
+    --out): the strongest candidate that passes the preflight (the discrete adaptation at the
+    tick; L1: the certificate) and keeps 2/3 of the baseline's delay margin."""
+    from mavaug.analysis.tune import format_table, law_file_text, plot, tune
+
+    check_output("--out", out_path)
+    check_plot("--plot", plot_path)
+    t = tune(vehicle, law, workers=workers)
+    if as_json:
+        click.echo(json.dumps(t.as_dict(), indent=2))
+    else:
+        click.echo(format_table(t))
+    if plot_path:
+        plot(t, plot_path)
+    if t.chosen is None:
+        sys.exit(1)
+    if out_path:
+        with open(out_path, "w") as fh:
+            fh.write(law_file_text(t))
+        if not as_json:
+            click.echo(f"  wrote {out_path}: fly it with mavaug connect URL --law-file "
+                       f"{out_path} --config {vehicle}")
