@@ -7,11 +7,26 @@ Exit codes: 0 a law was chosen (and ``--out`` written); 1 no candidate passes ev
 from __future__ import annotations
 
 import json
+import math
 import sys
 
 import click
 
 from mavaug.cli.common import check_output, check_plot, config_errors
+
+
+def _grid_option(_ctx, _param, value):
+    if value is None:
+        return None
+    try:
+        grid = tuple(float(p) for p in str(value).replace(" ", "").split(","))
+    except ValueError:
+        grid = ()
+    if not grid or not all(math.isfinite(x) and 0.0 < x <= 100.0 for x in grid):
+        from mavaug.config.cli_types import OneLineBadParameter
+        raise OneLineBadParameter(f"{value!r}: allowed a comma-separated list of numbers in "
+                                  "(0, 100], multiples of the shipped knob, e.g. 0.5,1,1.5")
+    return tuple(sorted(set(grid)))
 
 
 @click.command("tune")
@@ -25,8 +40,11 @@ from mavaug.cli.common import check_output, check_plot, config_errors
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of the table.")
 @click.option("--workers", type=click.IntRange(1, 64), default=2, show_default=True,
               help="Processes for the grid.")
+@click.option("--grid", callback=_grid_option, default=None, metavar="X,X,...",
+              help="The candidates as multiples of the shipped knob (default "
+                   "0.25,0.35,0.5,0.7,0.85,1,1.2,1.5,2).")
 @config_errors
-def tune_cmd(vehicle, law, out_path, plot_path, as_json, workers):
+def tune_cmd(vehicle, law, out_path, plot_path, as_json, workers, grid):
     """Choose the law's gain for VEHICLE (a 3-DOF vehicle file, e.g. from mavaug identify
     --out): the strongest candidate that passes the preflight (the discrete adaptation at the
     tick; L1: the certificate) and keeps 2/3 of the baseline's delay margin."""
@@ -34,7 +52,8 @@ def tune_cmd(vehicle, law, out_path, plot_path, as_json, workers):
 
     check_output("--out", out_path)
     check_plot("--plot", plot_path)
-    t = tune(vehicle, law, workers=workers)
+    from mavaug.analysis.tune import GRID
+    t = tune(vehicle, law, workers=workers, grid=grid or GRID)
     if as_json:
         click.echo(json.dumps(t.as_dict(), indent=2))
     else:

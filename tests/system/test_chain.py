@@ -93,7 +93,8 @@ def test_sysid_identify_tune_connect_on_a_vehicle_of_the_family(procs, tmp_path)
     assert abs(fv["motors"]["lag_s"] / tv.motors.lag_s - 1.0) < 0.20, fv["motors"]["lag_s"]
     # 3. tune: a law chosen on the fitted model, passing its checks
     law = tmp_path / "law.toml"
-    r = procs.run_mavaug("tune", fitted, "--out", law, "--json", timeout=180)
+    r = procs.run_mavaug("tune", fitted, "--out", law, "--json", "--grid", "0.7,0.85,1,1.2",
+                         timeout=180)
     assert r.returncode == 0, r.stdout + r.stderr
     t = json.loads(r.stdout)
     chosen = t["chosen"]

@@ -81,7 +81,7 @@ def test_forced_the_chatter_guard_fades_it_out_within_0_2_s(procs, tmp_path):
     r = procs.run_mavaug("connect", f"udp:127.0.0.1:{port}", "--law-file",
                          _too_fast_l1(tmp_path), "--config", vehicle, "--force",
                          "--status-period", 0.2, "--csv", tmp_path / "companion.csv",
-                         timeout=90)
+                         "--vehicle-timeout", 1, timeout=90)
     assert plant.wait(60) == 0, plant.err
     assert "--force: flying a law the preflight refused" in r.stderr
     assert "FAULT(chatter guard: u_a on " in r.stdout, r.stdout
@@ -103,7 +103,7 @@ def test_the_shipped_law_passes_the_preflight_on_the_micro(procs, tmp_path):
     port = free_port()
     plant = _plant(procs, vehicle, port, tmp_path, duration_s=1.0)
     r = procs.run_mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--config",
-                         vehicle, "--quiet", timeout=60)
+                         vehicle, "--quiet", "--vehicle-timeout", 1, timeout=60)
     assert plant.wait(60) == 0, plant.err
     assert r.returncode in (0, 3), r.stdout + r.stderr
     assert re.search(r"preflight: l1 at dt = 2 ms passes; adaptation stable with [0-9.]+x",
