@@ -25,7 +25,7 @@ def _run(*args):
 
 def test_certify_json_is_the_librarys():
     r = _run("paper-load", "--law", "l1", "--k", "40", "--json")
-    assert r.returncode == 0, r.stderr
+    assert r.returncode == 1, r.stderr      # the small-gain condition fails with the actuator
     out = json.loads(r.stdout)
     sc = load_scenario("paper-load")
     want = certify(law_for("l1", sc).law, sc.nominal, 40.0).as_dict()
@@ -39,7 +39,7 @@ def test_certify_json_is_the_librarys():
 
 def test_certify_text_names_each_verdict():
     r = CliRunner().invoke(main, ["certify", "paper-load"])
-    assert r.exit_code == 0, r.output
+    assert r.exit_code == 1, r.output       # two conditions do not hold
     lines = r.stdout.splitlines()
     assert "K = 22.2222 1/s" in lines[0]      # k_filter_x_act 0.40 / tau_act 18 ms
     verdicts = [ln for ln in lines if ln.endswith(("holds", "does NOT hold"))]
@@ -59,3 +59,17 @@ def test_certify_bad_input_is_one_line(args, names):
     err = r.stderr.strip().splitlines()
     assert len(err) == 1 and all(n in err[0] for n in names), r.stderr
     assert r.exception is None or isinstance(r.exception, SystemExit)
+
+
+@pytest.mark.parametrize("k, code", [("22.2222", 1), ("1000", 0)])
+def test_certify_exit_status_is_the_verdict_and_json_is_the_same(k, code):
+    """Exit 0 when all four conditions hold (K = 1000 1/s), 1 when one does not; the JSON is
+    the same document either way (its verdict keys say which)."""
+    text = CliRunner().invoke(main, ["certify", "paper-load", "--k", k])
+    js = CliRunner().invoke(main, ["certify", "paper-load", "--k", k, "--json"])
+    assert text.exit_code == code and js.exit_code == code, (text.output, js.output)
+    out = json.loads(js.stdout)
+    held = [ln.endswith(" holds") for ln in text.stdout.splitlines()
+            if ln.endswith(("holds", "does NOT hold"))]
+    assert len(held) == 4 and all(held) is (code == 0)
+    assert (out["small_gain_holds"] and out["eq28_holds"]) is (code == 0)

@@ -220,10 +220,10 @@ def test_certify_command_without_rate_integrator(tmp_path):
     for name in ("paper-load.toml", "l1.toml", "mrac.toml"):
         (tmp_path / name).write_text((CONFIG_DIR / name).read_text())
     r = CliRunner().invoke(main, ["certify", str(tmp_path / "paper-load.toml"), "--json"])
-    assert r.exit_code == 0, r.output
     import json
 
     out = json.loads(r.stdout)
+    assert r.exit_code == (0 if out["small_gain_holds"] and out["eq28_holds"] else 1), r.output
     sc = load_scenario(str(tmp_path / "paper-load.toml"))
     assert sc.nominal.baseline.rate_i_nm_rad[1] == 0.0
     for key in ("small_gain", "small_gain_actuator", "small_gain_actuator_lam_lo"):
