@@ -279,8 +279,10 @@ def plot(t: Tuning, path) -> None:
     if bad:
         ax[0].plot([c.knob for c in bad], [c.margin_ratio for c in bad], "rx", ms=10,
                    label="fails the preflight")
+    shipped = _knob(t.law, 1.0)
     for a in ax:
         a.set_xlabel(f"{t.knob_name.split(' ')[0]} (-)")
+        a.axvline(shipped, color="0.5", ls=":", lw=1.0, label="shipped")
         if t.chosen is not None:
             a.axvline(t.chosen.knob, color="g", lw=1.0, label="chosen")
         a.grid(True, alpha=0.3)

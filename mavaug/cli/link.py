@@ -113,7 +113,8 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     try:
         comp = Companion(link, lf, vehicle, engaged=not disengaged, tlog_path=tlog_path,
                          csv_path=csv_path, status_period_s=status_period, quiet=quiet,
-                         esc_listener=esc, signing=signing)
+                         esc_listener=esc, signing=signing,
+                         law_check=None if force or lf.law.kind == OFF_LAW else _law_check)
     except LogError as exc:
         link.close()
         if esc is not None:
@@ -162,6 +163,13 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
                    "gone (u_a had faded to 0)", err=True)
         sys.exit(3)
     sys.exit(0)
+
+
+def _law_check(law_file, vehicle) -> list:
+    """The preflight's failure lines for ``law_file`` on ``vehicle`` (the companion runs it
+    again when it rebuilds the law for a measured rate)."""
+    from mavaug.analysis.preflight import preflight
+    return list(preflight(law_file, vehicle).lines)
 
 
 def _preflight(comp, law_file, force: bool) -> None:

@@ -73,8 +73,12 @@ class Companion:
                  engaged: bool = True, tlog_path=None, csv_path=None, out=None,
                  status_period_s: float = 1.0, estimates_hz: float = 50.0,
                  lockstep_stale_s: float = 1.0, record: bool = False, quiet: bool = False,
-                 esc_listener=None, signing=None, lockstep_spin_s: float = 0.0005):
+                 esc_listener=None, signing=None, lockstep_spin_s: float = 0.0005,
+                 law_check=None):
         self.link = link
+        #: ``law_check(law_file, vehicle) -> [lines]``: the preflight, run again when the law is
+        #: rebuilt for a measured rate (None: no check; the CLI passes the analysis's)
+        self.law_check = law_check
         self.signing = signing
         #: optional DroneCAN ESC listener (mavaug.can.EscBusListener): per-motor d_hat
         self.esc = esc_listener
@@ -208,7 +212,7 @@ class Companion:
             estimates_hz=self.estimates_hz, lockstep_stale_s=self.lockstep_stale_s,
             status_period_s=self.status_period_s,
             esc_status=self.esc.status if self.esc is not None else None, stats=self.stats,
-            report_vehicle_text=not self.quiet)
+            report_vehicle_text=not self.quiet, law_check=self.law_check)
         if self._stop_requested:  # asked while the parameters were read
             self.session.request_stop()
         self.dec.reset_time()

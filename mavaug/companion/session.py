@@ -114,8 +114,12 @@ class CompanionSession:
                  *, engaged: bool = True, estimates_hz: float = 50.0,
                  lockstep_stale_s: float = 1.0, status_period_s: float = 1.0,
                  esc_status=None, stats: CompanionStats | None = None,
-                 report_vehicle_text: bool = True):
+                 report_vehicle_text: bool = True, law_check=None):
         self.info = info
+        #: ``law_check(law_file, vehicle) -> [lines]`` (the preflight), run when the law is
+        #: rebuilt for the measured rate; a failure latches a fault (the vehicle keeps its
+        #: baseline) with its first line
+        self.law_check = law_check
         self.law_file = law_file
         self.vehicle = vehicle
         self.enc = encoder
@@ -464,6 +468,12 @@ class CompanionSession:
             self.aug = Augmenter(self.law_file, self.vehicle, engaged=self.aug.engaged)
             self.info = dataclasses.replace(info, rate_hz=hz)
             self._set_period(p_us)
+            lines = self.law_check(self.law_file, self.vehicle) if self.law_check else []
+            if lines:
+                self.aug.latch_fault(lines[0])
+                self.notes.append(f"mavaug: error: at the measured rate, {lines[0]}; the law "
+                                  "stays out (the vehicle flies its baseline); --force flies "
+                                  "it anyway")
         elif abs(self.dt_nom_s * 1e6 - p_us) > RATE_TOLERANCE * p_us:
             self._set_period(p_us)
         if self._missed_early and abs(built_us - p_us) > RATE_TOLERANCE * p_us:

@@ -472,6 +472,29 @@ def test_a_rate_parameter_the_ticks_disagree_with_is_reported_and_the_law_rebuil
     assert ses.stale_s == pytest.approx(2.5 * 0.0025)          # 2.5 periods of the vehicle's
 
 
+def test_a_law_rebuilt_for_the_measured_rate_is_checked_again_and_a_failure_keeps_it_out(
+        scenario):
+    """The law built for a rate param of 1200 Hz is rebuilt for the 400 Hz the ticks show; the
+    preflight passed in (the CLI's) runs on the rebuilt law with the vehicle it now flies, and a
+    failure latches a fault with its line: u_a stays 0, the vehicle on its baseline."""
+    params = {"TRQ_LIM_R": LIM[0], "TRQ_LIM_P": LIM[1], "TRQ_LIM_Y": LIM[2],
+              "SIM_LOCKSTEP": 0.0, "SIM_RATE_HZ": 1200.0}
+    seen = []
+
+    def check(law_file, vehicle):
+        seen.append(vehicle.control_rate_hz)
+        return ["preflight: law.adaptation_x_tick.sigma = 2.7 (omega dt) is unstable"]
+
+    ses, _ = _session(scenario, params=params, law_check=check)
+    ses.open(0.0)
+    for k in range(1, 40):
+        ses.receive(_tick(k * 2500), PLANT_ADDR, k * 0.0025)
+    assert seen == [400.0]
+    assert ses.aug.fault_latched and ses.aug.fault_reason.startswith("preflight: law.")
+    assert ses.notes[-1].startswith("mavaug: error: at the measured rate, preflight: law.")
+    assert ses.aug.u_a_nm == (0.0, 0.0, 0.0)
+
+
 def _no_lockstep_param():
     return {"TRQ_LIM_R": LIM[0], "TRQ_LIM_P": LIM[1], "TRQ_LIM_Y": LIM[2], "SIM_RATE_HZ": 500.0}
 
