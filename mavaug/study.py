@@ -239,8 +239,12 @@ def k_sweep(name: str, ks=(2.0, 5.0, 10.0, 20.0, 40.0, 80.0), workers: int = 2,
 DEFAULT_KS = (2.0, 5.0, 10.0, 20.0, 40.0, 80.0)
 
 
-def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None) -> dict:
-    """Everything ``mavaug reproduce`` prints, as the JSON object of docs/DESIGN.md §6."""
+def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None,
+              comparisons: dict | None = None) -> dict:
+    """Everything ``mavaug reproduce`` prints, as the JSON object of docs/DESIGN.md §6.
+
+    ``comparisons``, when given, receives each table's and experiment's :class:`Comparison` by
+    its JSON key (the text table's flags, :mod:`mavaug.flags`, are judged on them)."""
     from pathlib import Path
 
     from mavaug import report
@@ -268,6 +272,8 @@ def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None) -
         floor = out["table2_l1_load"]["oracle"]
         out["k_sweep"] = [{**r, **{f"{k}_over_oracle": v for k, v in over_floor(r, floor).items()}}
                           for r in k_sweep(str(load.path), DEFAULT_KS, progress=tick)]
+    if comparisons is not None:
+        comparisons.update(cmps)
     if plots_dir:
         d = Path(plots_dir)
         d.mkdir(parents=True, exist_ok=True)

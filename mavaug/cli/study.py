@@ -70,9 +70,20 @@ def simulate(scenario, law, plot_path, log_path, as_json):
     if "experiment" in out:
         paper_exp = study.PAPER_EXP.get(study.EXPERIMENT_KEYS.get(sc.config.name, ""), {})
         click.echo(report.experiment_table("Sec. 6 indicators", out["experiment"], paper_exp))
+    click.echo(_flags(cmp, law))
     for p, what in ((plot_path, "figure"), (log_path, "log")):
         if p:
             click.echo(f"wrote {what}: {p}")
+
+
+def _flags(cmp, law: str) -> str:
+    """The flags of a comparison's adaptive and off runs (:mod:`mavaug.flags`), text only."""
+    from mavaug import flags
+
+    sc = cmp.scenario
+    return flags.flag_text([(law, flags.run_flags(cmp.adaptive, sc, law_for(law, sc))),
+                            ("adaptive disabled", flags.run_flags(cmp.nominal, sc,
+                                                                  law_for(OFF_LAW, sc)))])
 
 
 @click.command("delay-margin")
@@ -143,24 +154,30 @@ def reproduce(as_json, plots_dir, no_sweep):
     """Tables 1-3 and both experiments of the paper, our numbers beside the paper's."""
     check_output_dir("--plots", plots_dir)  # before the runs, not after them
     with Bar(9 + (0 if no_sweep else len(study.DEFAULT_KS)), "reproducing", not as_json) as bar:
-        out = study.reproduce(plots_dir=plots_dir, sweep=not no_sweep, progress=bar)
+        cmps = {}
+        out = study.reproduce(plots_dir=plots_dir, sweep=not no_sweep, progress=bar,
+                              comparisons=cmps)
     if as_json:
         click.echo(json.dumps(report.finite_json(out), indent=2))
         return
     click.echo(report.load_table("Table 1 - MRAC - load disturbance", out["table1_mrac_load"],
                                  "MRAC"))
+    click.echo(_flags(cmps["table1_mrac_load"], "mrac"))
     click.echo()
     click.echo(report.load_table("Table 2 - L1 - load disturbance", out["table2_l1_load"], "L1"))
+    click.echo(_flags(cmps["table2_l1_load"], "l1"))
     click.echo()
     click.echo(report.margin_table(out["table3_l1_delay_margin"]))
     click.echo()
     click.echo(report.experiment_table("Experiment 1 - hover, d = -12 % on motor 2 (Eqs. 49-51)",
                                        out["exp_hover_thrust_loss"],
                                        study.PAPER_EXP["exp_hover_thrust_loss"]))
+    click.echo(_flags(cmps["exp_hover_thrust_loss"], "l1"))
     click.echo()
     click.echo(report.experiment_table("Experiment 2 - 28 deg pulse wave, d = -12 % on motor 2 "
                                        "(Eq. 52)", out["exp_pulse_thrust_loss"],
                                        study.PAPER_EXP["exp_pulse_thrust_loss"]))
+    click.echo(_flags(cmps["exp_pulse_thrust_loss"], "l1"))
     if "k_sweep" in out:
         click.echo()
         click.echo(report.sweep_table(out["k_sweep"]))
