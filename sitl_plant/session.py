@@ -32,7 +32,15 @@ Accepted
   ``ua_timeout_s`` of vehicle time flies; an older one is late. A tick with no valid u_a flies
   u_b plus what :class:`~sitl_plant.ua_guard.AppliedTorqueGuard` leaves of the last u_a: every
   transition (fallback, resume, companion death) moves the applied u_a by at most
-  ``ua_slew_frac_per_s`` of the torque limit per second, 1 % a tick at 500 Hz.
+  ``ua_slew_frac_per_s`` of the torque limit per second, 1 % a tick at 500 Hz; while tracking,
+  each tick's change is bounded too, at ``ua_track_frac_per_s`` (2.5 % a tick at 500 Hz, above
+  the laws' own largest change: docs/MAVLINK.md), so a spoofed or glitched u_a moves the motors
+  no faster than that.
+- One companion at a time: u_a is taken from the peer of the first valid u_a (the holder) until
+  it has sent none for ``ua_timeout_s`` of vehicle time. Frames of the companion's identity from
+  any other peer are dropped and counted (``other_companions``, per peer; drops
+  ``other_companion``); at most once a second that peer gets the STATUSTEXT ``companion held by
+  HOST:PORT`` (:data:`HELD_BY`) and the other peers ``other companion at HOST:PORT refused``.
 - PARAM_SET / PARAM_REQUEST_READ / PARAM_REQUEST_LIST. Every PARAM_SET of a known name is
   answered with PARAM_VALUE (the value now held: unchanged if rejected); a rejection also with a
   STATUSTEXT giving the reason, and logged.
@@ -67,13 +75,29 @@ from sitl_plant.session_types import (EVERYONE, TICK_COLUMNS, EndpointConfig, En
 from sitl_plant.vehicle_params import ParamStore
 from sitl_plant.ua_guard import AppliedTorqueGuard
 
-__all__ = ["EVERYONE", "TICK_COLUMNS", "EndpointConfig", "EndpointStats", "GROUND_SYSIDS",
-           "Others", "PlantSession", "Send", "TickResult"]
+__all__ = ["EVERYONE", "HELD_BY", "TICK_COLUMNS", "EndpointConfig", "EndpointStats",
+           "GROUND_SYSIDS", "Others", "PlantSession", "Send", "TickResult", "peer_text"]
 
 GROUND_SYSIDS = (255, 245)  # QGroundControl / MAVProxy / mavutil use 255, MAVSDK 245
 
 _COLLECTIVE_NORM = 0.25        # ACTUATOR_CONTROL_TARGET controls[3]: fixed, mavaug ignores it
+#: the STATUSTEXT that tells a second companion who holds the vehicle (mavaug's companion
+#: prints ``another companion (ADDRESS) holds the vehicle`` and does not engage)
+HELD_BY = "companion held by "
+#: what the companion publishes and the vehicle passes on to the other peers
+_FORWARDED = (C.StatusText, C.DebugVect, C.NamedValueFloat)
 _ANSWERING_S = 0.2             # real time: a companion heard within this (wall) is answering
+
+
+def peer_text(peer) -> str:
+    """A peer ``(link, address)`` as text: ``host:port`` for an IP address (at most 40
+    characters, so it fits a STATUSTEXT with :data:`HELD_BY`)."""
+    if peer is None:
+        return "none"
+    addr = peer[1] if isinstance(peer, tuple) and len(peer) == 2 else peer
+    if isinstance(addr, tuple) and len(addr) >= 2:
+        return f"{addr[0]}:{addr[1]}"[:40]
+    return str(addr)[:40]
 
 
 class PlantSession:
@@ -110,11 +134,17 @@ class PlantSession:
         self.lim = tuple(plant.torque_limit_nm)
         self.params = ParamStore(plant, self.cfg, self.lim)
         #: the last word on u_a: fallback, resume and death are ramps, never steps
-        self.guard = AppliedTorqueGuard(self.lim, plant.dt_s, self.cfg.ua_slew_frac_per_s)
+        self.guard = AppliedTorqueGuard(self.lim, plant.dt_s, self.cfg.ua_slew_frac_per_s,
+                                        self.cfg.ua_track_frac_per_s)
         self._companion_ids = set(self.cfg.companions)
         self._companion_at = None        # the peer where the companion was last heard
         self._last_ua_at = -math.inf     # time of the last u_a received
         self._companion_lost = True
+        #: the one companion u_a is taken from: the peer of the first valid u_a, until it has
+        #: sent none for ``ua_timeout_s`` of vehicle time (then the next one heard takes it)
+        self._holder = None
+        self._holder_ua_us = 0           # vehicle time of the holder's last u_a, us
+        self._others_told: dict = {}     # another companion's peer -> when it was last told, s
         self._tel = None
         self._t_us = 0
         self._echo_this_tick = None      # lockstep: (torque_norm, transition) answering this tick
@@ -199,6 +229,9 @@ class PlantSession:
         self._echo_this_tick = None
         ms = t_us // 1000
         e = self.enc
+        # frames are signed in the order they are sent: the heartbeat first (a signed frame
+        # stamped before one sent ahead of it is a replay to the receiver)
+        hb = () if now < self.next_heartbeat_s else tuple(self.periodic(now))
         w = tel.omega_rad_s
         ub, (l0, l1, l2) = tel.u_b_nm, self.lim
         x, y, z = ub[0] / l0, ub[1] / l1, ub[2] / l2    # params.normalise_torque, inline
@@ -209,7 +242,6 @@ class PlantSession:
                                                  1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
                                                  1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)),
                                           _COLLECTIVE_NORM, *self._applied_report)]
-        hb = () if now < self.next_heartbeat_s else tuple(self.periodic(now))
         servo = ((e.servo_output_raw(t_us, [1000.0 + 10.0 * x for x in tel.motor_throttle_pct]),)
                  if self._servo_every and tel.tick % self._servo_every == 0 else ())
         full = (*hb, *tick, *servo)
@@ -253,6 +285,7 @@ class PlantSession:
         else:
             u_a = self.guard.apply(None)
         st.ua_limited_ticks = self.guard.limited_ticks
+        st.ua_track_limited_ticks = self.guard.track_limited_ticks
         plant = self.plant
         tr = plant.truth if with_row else None  # the state at t_k, as the engine logs it
         info = plant.advance(u_a)
@@ -285,6 +318,16 @@ class PlantSession:
         for ev, frame in items:
             is_comp = (ev.sysid, ev.compid) in self._companion_ids
             tp = type(ev)
+            if is_comp and self._holder is not None and peer != self._holder:
+                if self._holder_silent():
+                    self.log(f"sitl-plant: t={self.plant.time_s:.3f} s companion at "
+                             f"{peer_text(self._holder)} silent; the next one heard holds")
+                    self._holder = None
+                elif tp is C.SetActuatorTarget or tp is C.Heartbeat or tp in _FORWARDED:
+                    self._other_companion(peer, now, out)
+                    continue
+                else:   # its requests (parameters, commands) are answered, as a GCS's
+                    is_comp = False
             if is_comp:
                 self._companion_at = peer
                 # lockstep waits only for a companion that answers ticks: one that sends u_a,
@@ -293,7 +336,7 @@ class PlantSession:
                                                  and ev.system_status == M.MAV_STATE_ACTIVE):
                     self._companion_lost = False
             if tp is C.SetActuatorTarget:
-                self._on_u_a(ev, now)
+                self._on_u_a(ev, now, peer)
             elif tp is C.Heartbeat:
                 if is_comp:
                     forward.append(frame)
@@ -314,7 +357,39 @@ class PlantSession:
             out.append(Send(Others(peer), tuple(forward), True))
         return out
 
-    def _on_u_a(self, ev, now) -> None:
+    def _holder_silent(self) -> bool:
+        """The holder sent no u_a for more than ``ua_timeout_s`` of vehicle time."""
+        return self._t_us - self._holder_ua_us > self.cfg.ua_timeout_s * 1.0e6
+
+    @property
+    def holder(self):
+        """The peer the companion's u_a is taken from (None: none yet, or released)."""
+        return self._holder
+
+    def _other_companion(self, peer, now: float, out: list) -> None:
+        """A frame of the companion's identity from a peer other than the holder: dropped,
+        counted (``other_companions``, per peer), and, at most once a second, the peer is told
+        who holds the vehicle and the others who was refused (STATUSTEXT)."""
+        st = self.stats
+        name = peer_text(peer)
+        st.other_companions[name] = st.other_companions.get(name, 0) + 1
+        st.drops["other_companion"] += 1
+        last = self._others_told.get(peer)
+        if last is not None and now - last < 1.0:
+            return
+        if last is None:
+            self.log(f"sitl-plant: t={self.plant.time_s:.3f} s another companion at {name}: "
+                     f"refused, {peer_text(self._holder)} holds the vehicle")
+        self._others_told[peer] = now
+        if len(self._others_told) > 64:     # a bounded memory of who was told
+            self._others_told.pop(next(iter(self._others_told)))
+        e = self.enc
+        out.append(Send(peer, (e.statustext(
+            M.MAV_SEVERITY_WARNING, f"{HELD_BY}{peer_text(self._holder)}"),)))
+        out.append(Send(Others(peer), (e.statustext(
+            M.MAV_SEVERITY_WARNING, f"other companion at {name} refused"),)))
+
+    def _on_u_a(self, ev, now, peer=None) -> None:
         if ev.target_system not in (0, C.PLANT[0]) or ev.target_component not in (0, C.PLANT[1]):
             self.stats.drops["not_for_us"] += 1
             return
@@ -324,6 +399,9 @@ class PlantSession:
         if e > t:
             self.stats.future_u_a += 1
             return
+        if self._holder is None and peer is not None:
+            self._holder = peer          # pinned: u_a from any other peer is dropped
+        self._holder_ua_us = t
         if self.cfg.lockstep:
             if e == t:
                 self._echo_this_tick = (ev.torque_norm, ev.transition)

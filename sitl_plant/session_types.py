@@ -39,6 +39,11 @@ class EndpointConfig:
     #: every transition of the applied u_a (fallback, resume, companion death) moves at most
     #: this fraction of the torque limit per second (sitl_plant.ua_guard): 1 % a tick at 500 Hz
     ua_slew_frac_per_s: float = 5.0
+    #: while tracking, the applied u_a moves at most this fraction of the torque limit per
+    #: second (or ``ua_slew_frac_per_s`` if larger): 2.5 % a tick at 500 Hz, above the laws' own
+    #: largest per-tick change over the vehicle family and its faults (0.93 %: docs/MAVLINK.md),
+    #: so it bounds a spoofed or glitched u_a and never a law
+    ua_track_frac_per_s: float = 12.5
 
 
 @dataclass
@@ -54,6 +59,10 @@ class EndpointStats:
     ua_applied_ticks: int = 0
     ua_timeout_ticks: int = 0
     ua_limited_ticks: int = 0        # ticks on which a transition's rate limit held u_a back
+    ua_track_limited_ticks: int = 0  # ticks on which the tracking bound held u_a back
+    #: frames of the companion's identity from a peer other than the one holding the vehicle,
+    #: per peer ("host:port")
+    other_companions: dict = field(default_factory=dict)
     drain_cut: int = 0               # drains that left datagrams waiting (their budget spent)
     turned_away: int = 0             # datagrams dropped unread: their source sent only garbage
     sources_blocked: int = 0         # times a source was blocked (mavaug.mavlink.gate)
@@ -66,7 +75,8 @@ class EndpointStats:
     drops: Counter = field(default_factory=Counter)
 
     def as_dict(self) -> dict:
-        d = {k: v for k, v in self.__dict__.items() if k != "drops"}
+        d = {k: v for k, v in self.__dict__.items() if k not in ("drops", "other_companions")}
+        d["other_companions"] = dict(self.other_companions)
         d["drops"] = dict(self.drops)
         d["ticks_per_s"] = self.ticks / self.wall_s if self.wall_s > 0 else 0.0
         return d

@@ -12,8 +12,11 @@ u_app           the u_a the plant applies this tick                           N 
 s_i = r T_i dt  the largest change of u_app per tick while in a transition    N m
 ==============  ============================================================  ======
 
-- **Tracking**: the companion's u_a is applied as it is, so the law's own response to a
-  disturbance (several per cent of T per tick at a load onset) is not slowed.
+- **Tracking**: the companion's u_a is applied as it is, up to a per-tick change of
+  t_i = max(q, r) T_i dt (q: ``track_frac_per_s``), so the law's own response to a disturbance
+  (at most 0.93 % of T per tick over the vehicle family and its faults: docs/MAVLINK.md) is
+  not slowed, and a spoofed or glitched u_a (a jump to the limit) moves u_app by at most t_i a
+  tick (2.5 % of T at q = 12.5 /s, 500 Hz). Tracking goes on while that bound holds it back.
 - **Fallback**: a tick with no valid u_a (lockstep miss, real-time timeout, companion dead or
   not yet heard) starts a transition: u_app moves towards 0 by at most s_i per tick.
 - **Resume**: while in a transition, a valid u_cmd is approached by at most s_i per tick; once
@@ -55,22 +58,45 @@ class AppliedTorqueGuard:
         Ticks on which the guard moved u_app less far than asked (a transition in progress).
     """
 
-    __slots__ = ("step_nm", "applied_nm", "tracking", "limited_ticks")
+    __slots__ = ("step_nm", "track_step_nm", "applied_nm", "tracking", "limited_ticks",
+                 "track_limited_ticks")
 
-    def __init__(self, torque_limit_nm: Vec3, dt_s: float, slew_frac_per_s: float = 5.0):
+    def __init__(self, torque_limit_nm: Vec3, dt_s: float, slew_frac_per_s: float = 5.0,
+                 track_frac_per_s: float | None = None):
         if not slew_frac_per_s > 0.0:
             raise ValueError(f"slew_frac_per_s {slew_frac_per_s!r}: must be > 0")
+        if track_frac_per_s is not None and not track_frac_per_s > 0.0:
+            raise ValueError(f"track_frac_per_s {track_frac_per_s!r}: must be > 0 (or None)")
         self.step_nm = tuple(slew_frac_per_s * t * dt_s for t in torque_limit_nm)
+        #: t_i, the largest change per tick while tracking, N m (None: unbounded)
+        self.track_step_nm = (None if track_frac_per_s is None else
+                              tuple(max(track_frac_per_s, slew_frac_per_s) * t * dt_s
+                                    for t in torque_limit_nm))
         self.applied_nm: Vec3 = _ZERO
         self.tracking = False
         self.limited_ticks = 0
+        self.track_limited_ticks = 0
 
     def apply(self, u_cmd_nm: Vec3 | None, transition: bool = False) -> Vec3:
         """u_app for this tick, given the companion's u_a (None: no valid u_a) and whether it
         says that u_a is in a transition, N m."""
         if u_cmd_nm is not None and self.tracking and not transition:
-            self.applied_nm = u_cmd_nm
-            return u_cmd_nm
+            ts = self.track_step_nm
+            if ts is None:
+                self.applied_nm = u_cmd_nm
+                return u_cmd_nm
+            a0, a1, a2 = self.applied_nm
+            c0, c1, c2 = u_cmd_nm
+            s0, s1, s2 = ts
+            if (-s0 <= c0 - a0 <= s0 and -s1 <= c1 - a1 <= s1 and -s2 <= c2 - a2 <= s2):
+                self.applied_nm = u_cmd_nm
+                return u_cmd_nm
+            self.track_limited_ticks += 1
+            self.applied_nm = applied = (
+                a0 + (s0 if c0 - a0 > s0 else (-s0 if c0 - a0 < -s0 else c0 - a0)),
+                a1 + (s1 if c1 - a1 > s1 else (-s1 if c1 - a1 < -s1 else c1 - a1)),
+                a2 + (s2 if c2 - a2 > s2 else (-s2 if c2 - a2 < -s2 else c2 - a2)))
+            return applied
         target = _ZERO if u_cmd_nm is None else u_cmd_nm
         if u_cmd_nm is None or transition:
             self.tracking = False

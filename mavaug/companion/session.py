@@ -57,6 +57,8 @@ STOP_WALL_CAP_S = 10.0
 #: not the vehicle); bounded, so that a flood cannot hide that the ticks stopped
 MAX_DEFER = 16
 _NOTHING = ()
+#: the vehicle's STATUSTEXT when another companion holds it (sitl_plant/session.py's HELD_BY)
+HELD_BY = "companion held by "
 _NO_TICK = (None, None, None, None)
 _Imu, _Act, _Att, _Cmd = C.Imu, C.ActuatorTarget, C.Attitude, C.CommandLong
 _SysStatus, _Heartbeat, _StatusText = C.SysStatus, C.Heartbeat, C.StatusText
@@ -133,6 +135,8 @@ class CompanionSession:
         self.vehicle_status: C.SysStatus | None = None
         #: the stop's ramp-out is over
         self.done = False
+        #: another companion holds the vehicle (its address, from the vehicle's STATUSTEXT)
+        self.held_by: str | None = None
         self._lim = info.torque_limit_nm
         self._plant = info.addr
         #: True lockstep, False real time, None: not known yet (the probe decides)
@@ -253,7 +257,9 @@ class CompanionSession:
                 elif addr != plant:
                     self._note_gcs(addr, now_s, out)
             elif tp is _StatusText:
-                if (ev.sysid, ev.compid) == C.PLANT and self.report_vehicle_text:
+                if (ev.sysid, ev.compid) == C.PLANT and ev.text.startswith(HELD_BY):
+                    self._held_elsewhere(ev.text[len(HELD_BY):])
+                elif (ev.sysid, ev.compid) == C.PLANT and self.report_vehicle_text:
                     self.notes.append(f"mavaug: vehicle says: {ev.text}")
         if omega is None or ubn is None:
             self._pend = (pend_t, omega, ubn, act)
@@ -339,6 +345,15 @@ class CompanionSession:
         out.append(Outgoing((answer,), plant, True, True))
         watch.answered(t_us)
         return out
+
+    def _held_elsewhere(self, holder: str) -> None:
+        """The vehicle takes u_a from another companion (sitl_plant/session.py, one companion
+        at a time): one line, and the run ends without engaging (:attr:`held_by`)."""
+        if self.held_by is None:
+            self.held_by = holder
+            self.notes.append(f"mavaug: another companion ({holder}) holds the vehicle; "
+                              "not engaging")
+            self.done = True
 
     @property
     def stale_due_s(self) -> float:
