@@ -341,7 +341,8 @@ class PlantEndpoint:
         return False
 
     def run(self) -> EndpointStats:
-        """Run until ``duration_s`` of vehicle time, or :meth:`stop`."""
+        """Run until ``duration_s`` of vehicle time, or :meth:`stop`; at the end of
+        ``duration_s`` every peer is told (:meth:`sitl_plant.session.PlantSession.ended`)."""
         cfg, plant, st = self.cfg, self.plant, self.stats
         if cfg.wait_companion_s > 0:
             if not self.wait_for_companion(cfg.wait_companion_s):
@@ -353,6 +354,8 @@ class PlantEndpoint:
         try:
             while not self._stop and (n_end is None or plant.tick < n_end):
                 self._one_tick()
+            if n_end is not None and plant.tick >= n_end:   # the normal end: say so
+                self._execute([(EVERYONE, self.session.ended(), False)], monotonic())
         finally:
             st.wall_s = monotonic() - t0
             st.turned_away, st.sources_blocked = self.gate.turned_away, self.gate.blocks

@@ -61,6 +61,11 @@ Accepted
 
 The companion is live (lockstep waits for it) once it sent u_a or a HEARTBEAT with
 MAV_STATE_ACTIVE (mavaug says MAV_STATE_BOOT while it connects), until a lockstep miss.
+
+The normal end of a run (``--duration`` of vehicle time flown) is said to every peer
+(:meth:`PlantSession.ended`): the STATUSTEXT :data:`SCENARIO_ENDED` and a HEARTBEAT with
+MAV_STATE_POWEROFF, disarmed; mavaug's companion then ends its run with status 0 (a vehicle that
+goes silent without them is gone: status 3).
 """
 
 from __future__ import annotations
@@ -84,6 +89,8 @@ _COLLECTIVE_NORM = 0.25        # ACTUATOR_CONTROL_TARGET controls[3]: fixed, mav
 #: the STATUSTEXT that tells a second companion who holds the vehicle (mavaug's companion
 #: prints ``another companion (ADDRESS) holds the vehicle`` and does not engage)
 HELD_BY = "companion held by "
+#: the STATUSTEXT of the normal end of a run (mavaug/companion/session.py knows it)
+SCENARIO_ENDED = "sitl-plant: scenario ended"
 #: what the companion publishes and the vehicle passes on to the other peers
 _FORWARDED = (C.StatusText, C.DebugVect, C.NamedValueFloat)
 _ANSWERING_S = 0.2             # real time: a companion heard within this (wall) is answering
@@ -202,6 +209,16 @@ class PlantSession:
     def hello(self) -> bytes:
         """The HEARTBEAT that introduces the vehicle to a new peer at once."""
         return G.heartbeat(self.enc)
+
+    def ended(self) -> list[bytes]:
+        """What tells every peer that the run has ended normally: the STATUSTEXT
+        :data:`SCENARIO_ENDED` (MAV_SEVERITY_NOTICE) and a HEARTBEAT with MAV_STATE_POWEROFF,
+        disarmed."""
+        armed = C.mav_const("MAV_MODE_FLAG_SAFETY_ARMED", 128)
+        return [self.enc.statustext(C.mav_const("MAV_SEVERITY_NOTICE", 5), SCENARIO_ENDED),
+                self.enc.pack(M.MAVLink_heartbeat_message(
+                    G.MAV_TYPE, G.MAV_AUTOPILOT, G.BASE_MODE & ~armed, 0,
+                    C.mav_const("MAV_STATE_POWEROFF", 7), 3))]
 
     def periodic(self, now: float) -> list:
         """HEARTBEAT and SYS_STATUS if their period has come at ``now`` (s), else []."""
@@ -456,7 +473,11 @@ class PlantSession:
             streams = self.streams if peer == self._companion_at else self.streams_gcs
             result, frames, why = G.answer_command(self.enc, cmd, ev.params, streams,
                                                    self._requested)
-        frames.insert(0, self.enc.command_ack(cmd, result, (ev.sysid, ev.compid)))
+        ack = self.enc.command_ack(cmd, result, (ev.sysid, ev.compid))
+        if self.enc.signer is None:
+            frames.insert(0, ack)
+        else:   # signed after the answer's frames: sent after them (a stamp must not go back)
+            frames.append(ack)
         if why is not None:
             frames.append(self.enc.statustext(M.MAV_SEVERITY_WARNING, why))
         out.append(Send(peer, tuple(frames)))

@@ -30,6 +30,9 @@ A stop request disengages with the ramp; the session is ``done`` when u_a is 0, 
 (at most ``ramp_s`` + 10 s of wall time in all).
 The vehicle's applied-u_a report feeds the predictor, and says when the vehicle refuses our u_a
 (:mod:`mavaug.companion.applied`): the session then goes stale and says why.
+A vehicle that ends its run normally says so (the STATUSTEXT :data:`SCENARIO_ENDED`, or a
+HEARTBEAT with MAV_STATE_POWEROFF: docs/MAVLINK.md, "The end of a run"): one note, and the
+session is ``done`` with :attr:`~CompanionSession.vehicle_ended` set (no ramp: it flies no more).
 """
 
 from __future__ import annotations
@@ -59,6 +62,9 @@ MAX_DEFER = 16
 _NOTHING = ()
 #: the vehicle's STATUSTEXT when another companion holds it (sitl_plant/session.py's HELD_BY)
 HELD_BY = "companion held by "
+#: the vehicle's STATUSTEXT at the normal end of its run (sitl_plant/session.py's SCENARIO_ENDED)
+SCENARIO_ENDED = "sitl-plant: scenario ended"
+_POWEROFF = C.mav_const("MAV_STATE_POWEROFF", 7)
 _NO_TICK = (None, None, None, None)
 _Imu, _Act, _Att, _Cmd = C.Imu, C.ActuatorTarget, C.Attitude, C.CommandLong
 _SysStatus, _Heartbeat, _StatusText = C.SysStatus, C.Heartbeat, C.StatusText
@@ -137,6 +143,8 @@ class CompanionSession:
         self.done = False
         #: another companion holds the vehicle (its address, from the vehicle's STATUSTEXT)
         self.held_by: str | None = None
+        #: the vehicle ended its run normally: what said so ("" while it flies)
+        self.vehicle_ended = ""
         self._lim = info.torque_limit_nm
         self._plant = info.addr
         #: True lockstep, False real time, None: not known yet (the probe decides)
@@ -251,7 +259,9 @@ class CompanionSession:
                     self.vehicle_status = ev
             elif tp is _Heartbeat:
                 if (ev.sysid, ev.compid) == C.PLANT:
-                    if addr != plant:  # the vehicle moved (restarted on another port)
+                    if ev.system_status == _POWEROFF:
+                        self._ended("HEARTBEAT MAV_STATE_POWEROFF")
+                    elif addr != plant:  # the vehicle moved (restarted on another port)
                         plant = self._plant = addr
                         self.info = dataclasses.replace(self.info, addr=addr)
                 elif addr != plant:
@@ -259,6 +269,8 @@ class CompanionSession:
             elif tp is _StatusText:
                 if (ev.sysid, ev.compid) == C.PLANT and ev.text.startswith(HELD_BY):
                     self._held_elsewhere(ev.text[len(HELD_BY):])
+                elif (ev.sysid, ev.compid) == C.PLANT and ev.text == SCENARIO_ENDED:
+                    self._ended(f"STATUSTEXT '{SCENARIO_ENDED}'")
                 elif (ev.sysid, ev.compid) == C.PLANT and self.report_vehicle_text:
                     self.notes.append(f"mavaug: vehicle says: {ev.text}")
         if omega is None or ubn is None:
@@ -345,6 +357,13 @@ class CompanionSession:
         out.append(Outgoing((answer,), plant, True, True))
         watch.answered(t_us)
         return out
+
+    def _ended(self, what: str) -> None:
+        """The vehicle ended its run normally (``what`` said so): one note, and :attr:`done`."""
+        if not self.vehicle_ended:
+            self.vehicle_ended = what
+            self.notes.append(f"mavaug: the vehicle ended its run ({what}); done")
+            self.done = True
 
     def _held_elsewhere(self, holder: str) -> None:
         """The vehicle takes u_a from another companion (sitl_plant/session.py, one companion

@@ -325,6 +325,9 @@ def run_sysid(comp, max_attitude_deg: float = MAX_ATTITUDE_DEG,
     res.stats = st
     if st.vehicle_gone and not res.aborted:
         watch.abort(f"no tick from the vehicle for {vehicle_timeout_s:g} s: it is gone")
+    elif comp.session.vehicle_ended and not watch._ended and not res.aborted:
+        # the vehicle ended its run before the schedule did: the excitation is incomplete
+        watch.abort(f"the vehicle ended its run ({comp.session.vehicle_ended})")
     res.vehicle_gone = st.vehicle_gone
     res.final_u_a_nm = tuple(comp.aug.u_a_nm)
     return res

@@ -1,0 +1,74 @@
+"""The normal end of a run: the vehicle's session says it (sitl_plant/session.py ended(): the
+STATUSTEXT and a HEARTBEAT with MAV_STATE_POWEROFF), and the companion's session, fed those
+frames through the codec, ends with one note (mavaug/companion/session.py)."""
+
+from __future__ import annotations
+
+import pytest
+
+from mavaug.companion import session as companion_session
+from mavaug.config import load_scenario
+from mavaug.mavlink import codec as C
+from sitl_plant import session as plant_session
+
+pytestmark = pytest.mark.unit
+
+M = C.MSG
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario("paper-load")
+
+
+def _ended_frames(scenario) -> list:
+    from sitl_plant.session import EndpointConfig, PlantSession
+    from sitl_plant.sim import Plant
+    s = PlantSession(Plant(scenario.vehicle), EndpointConfig(lockstep=True), log=lambda _: None)
+    return s.ended()
+
+
+def _companion(scenario):
+    from test_companion_session import _session
+    ses, _ = _session(scenario, lockstep=True)
+    return ses
+
+
+def _decode(data: bytes) -> list:
+    return C.Decoder(C.companion_allow_list(ground=[(255, None)])).decode(data)
+
+
+def test_the_vehicle_says_scenario_ended_and_poweroff(scenario):
+    assert companion_session.SCENARIO_ENDED == plant_session.SCENARIO_ENDED
+    evs = _decode(b"".join(_ended_frames(scenario)))
+    assert [type(e) for e in evs] == [C.StatusText, C.Heartbeat]
+    assert evs[0].text == "sitl-plant: scenario ended" and (evs[0].sysid, evs[0].compid) == C.PLANT
+    assert evs[1].system_status == M.MAV_STATE_POWEROFF
+    assert not evs[1].base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+@pytest.mark.parametrize("which", ["both", "statustext", "heartbeat"])
+def test_the_companion_ends_with_one_note(scenario, which):
+    from test_companion_session import PLANT_ADDR
+    frames = _ended_frames(scenario)
+    frames = {"both": frames, "statustext": frames[:1], "heartbeat": frames[1:]}[which]
+    ses = _companion(scenario)
+    assert not ses.done and ses.vehicle_ended == ""
+    ses.receive(_decode(b"".join(frames)), PLANT_ADDR, 1.0)
+    assert ses.done
+    assert len(ses.notes) == 1 and ses.notes[0].startswith("mavaug: the vehicle ended its run (")
+    assert ses.vehicle_ended == ("HEARTBEAT MAV_STATE_POWEROFF" if which == "heartbeat"
+                                 else "STATUSTEXT 'sitl-plant: scenario ended'")
+
+
+def test_an_active_heartbeat_or_another_text_is_not_an_end(scenario):
+    from test_companion_session import PLANT_ADDR
+    enc = C.Encoder(*C.PLANT)
+    ses = _companion(scenario)
+    ses.receive(_decode(enc.statustext(5, "sitl-plant: scenario") + enc.pack(
+        M.MAVLink_heartbeat_message(2, 0, 0, 0, M.MAV_STATE_ACTIVE, 3))), PLANT_ADDR, 1.0)
+    assert not ses.done and ses.vehicle_ended == ""
+    gcs = C.Encoder(*C.GCS)     # a POWEROFF heartbeat from a ground station is not the vehicle's
+    ses.receive(_decode(gcs.pack(M.MAVLink_heartbeat_message(6, 8, 0, 0, M.MAV_STATE_POWEROFF,
+                                                             3))), ("127.0.0.1", 14550), 1.0)
+    assert not ses.done
