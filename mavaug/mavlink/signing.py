@@ -19,13 +19,14 @@ lets its stream table grow with every forged (link, sysid, compid), and an
 1. unsigned (or MAVLink 1) frame: accepted only for message ids in ``unsigned_ok``;
 2. the signature is recomputed and compared (``hmac.compare_digest``); a mismatch changes
    nothing;
-3. only then the timestamp, against its stream (link_id, sysid, compid): more than a minute
-   ahead of the local wall clock is refused and changes nothing; at or below the stream's floor
-   is a replay; a new stream must not start more than a minute behind the wall clock, nor at or
-   below the highest timestamp of a stream evicted from the table. A frame up to a second ahead
-   of the wall clock raises its stream's floor; one further ahead is accepted but only
-   remembered (the stream's "ahead band"), so a key holder's early timestamp cannot lock the
-   genuine sender out (:class:`Verifier` says what is bounded and how);
+3. only then the timestamp, against its stream (link_id, sysid, compid): more than 2 s
+   (``MAX_FUTURE_S``) ahead of the local wall clock is refused and changes nothing; at or below
+   the stream's floor is a replay; a new stream must not start more than a minute behind the
+   wall clock, nor at or below the highest timestamp of a stream evicted from the table. A
+   frame up to a second ahead of the wall clock raises its stream's floor; one further ahead
+   (up to 2 s) is accepted but only remembered (the stream's "ahead band"), so a key holder's
+   early timestamp cannot lock the genuine sender out (:class:`Verifier` says what is bounded
+   and how);
 4. the stream table keeps at most ``max_streams`` (64) streams, least recently heard evicted,
    except the first few streams of each reserved identity (the wire identities), which no flood
    can evict. Only frames with a valid signature ever enter it;
@@ -47,6 +48,7 @@ from mavaug.mavlink.signing_keys import (EPOCH_UNIX_S, KEY_LEN, MAX_KEY_FILE_BYT
                                          MAX_TIMESTAMP, UNITS_PER_S, KeyFileWarning,
                                          SigningKeyError, TimestampClock, default_rx_state_path,
                                          default_state_path, load_key, wall_timestamp)
+from mavaug.mavlink.signing_verify import MAX_FUTURE_S  # noqa: F401
 from mavaug.mavlink.signing_verify import (DROP_BAD_SIGNATURE, DROP_FUTURE,  # noqa: F401
                                            DROP_OLD_STREAM, DROP_REASONS, DROP_REPLAY,
                                            DROP_UNSIGNED, DROP_UNSIGNED_V1, IFLAG_SIGNED,

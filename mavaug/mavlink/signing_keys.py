@@ -238,7 +238,8 @@ class TimestampClock:
     state_path : path or None
         The state file (None: wall clock only, monotonic within this process).
     reserve_s : float
-        How far ahead of the timestamp in use the persisted reservation runs, s.
+        How far ahead of the timestamp in use the persisted reservation runs, s (1 s: within
+        a receiver's tolerance, so a sender restarted after a crash is not refused as ahead).
     wall : callable() -> int
         The wall clock in signing units (for tests).
 
@@ -248,7 +249,7 @@ class TimestampClock:
         The state file exists but is not a timestamp, or cannot be written.
     """
 
-    def __init__(self, state_path=None, reserve_s: float = 10.0, wall=wall_timestamp):
+    def __init__(self, state_path=None, reserve_s: float = 1.0, wall=wall_timestamp):
         self.state_path = None if state_path is None else Path(state_path)
         self.reserve = int(reserve_s * UNITS_PER_S)
         self._wall = wall

@@ -29,6 +29,9 @@ DROP_BAD_SIGNATURE = "bad_signature"
 DROP_REPLAY = "replay"
 DROP_OLD_STREAM = "old_timestamp"
 DROP_FUTURE = "future_timestamp"
+#: how far ahead of the receiver's wall clock a signed frame may be at all, s ("a few
+#: seconds": a frame further ahead is dropped and moves no mark; the lockout it can cause)
+MAX_FUTURE_S = 2.0
 DROP_REASONS = (DROP_UNSIGNED, DROP_UNSIGNED_V1, DROP_BAD_SIGNATURE, DROP_REPLAY, DROP_OLD_STREAM,
                 DROP_FUTURE)
 
@@ -68,9 +71,14 @@ class _Streams(dict):
 class Verifier:
     """Checks incoming frames against one key: verify first, then accept (module docstring).
 
-    Timestamps ahead of the wall clock. A frame more than ``max_future_s`` (60 s, the MAVLink
-    one-minute window applied forward) ahead is refused (``future_timestamp``) and changes
-    nothing, so one frame at 2^48 - 1 blocks nothing. A frame at most ``future_tolerance_s``
+    Timestamps ahead of the wall clock. A frame more than ``max_future_s`` (:data:`MAX_FUTURE_S`,
+    2 s) ahead is refused (``future_timestamp``) and changes nothing: it moves no stream's mark,
+    in memory or in the state file, so neither one frame at 2^48 - 1 nor a key holder's frame a
+    minute ahead locks a genuine sender out, before or after a restart (after one, the ahead
+    band folded into the persisted mark costs at most ``max_future_s``). The two ends' wall
+    clocks must therefore agree within ``future_tolerance_s``, and at worst within
+    ``max_future_s`` (docs/MAVLINK.md, "Signing and the clocks": NTP / chrony between
+    machines; one clock on one host). A frame at most ``future_tolerance_s``
     (1 s) ahead is an ordinary frame: it raises its stream's floor, so one key holder's frame
     locks the genuine sender of that stream out for at most 1 s. A frame between the two is
     accepted but does not raise the floor: it goes into the stream's ahead band, runs of
@@ -81,7 +89,9 @@ class Verifier:
     holder's own ones, gaps under 10 ms between them, and once there are more than 16 runs the
     smallest gaps between runs. So a few ahead frames cost it a frame at most, and at worst (a
     key holder who keeps sending ahead frames) it is refused until ``max_future_s`` after the
-    last of them. The local clock is read about once per ``future_tolerance_s``.
+    last of them. The local clock is read about once per ``future_tolerance_s``. (A signer's
+    crash reservation, :class:`~mavaug.mavlink.signing_keys.TimestampClock`'s ``reserve_s``,
+    is 1 s, inside the tolerance, so a sender restarted after a crash is not refused.)
 
     Persistence (``state_path``, by :func:`from_key_file` ``KEY.rx-SYSID-COMPID``, JSON written
     atomically). It holds each stream's mark (the highest timestamp accepted on it; an ahead
@@ -139,10 +149,12 @@ class Verifier:
 
     def __init__(self, key: bytes, unsigned_ok=(), max_streams: int = 64,
                  new_stream_window_s: float = 60.0, wall=wall_timestamp, *,
-                 max_future_s: float = 60.0, future_tolerance_s: float = 1.0, reserved=(),
+                 max_future_s: float = None, future_tolerance_s: float = 1.0, reserved=(),
                  links_per_reserved: int = 4, state_path=None, persist_s: float = 0.5):
         if len(key) != KEY_LEN:
             raise SigningKeyError(f"a signing key has {KEY_LEN} bytes, not {len(key)}")
+        if max_future_s is None:
+            max_future_s = MAX_FUTURE_S
         if not 0 <= future_tolerance_s <= max_future_s:
             raise ValueError("need 0 <= future_tolerance_s <= max_future_s")
         self._key = key

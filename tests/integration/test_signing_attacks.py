@@ -145,7 +145,7 @@ def test_a_bad_receiver_state_file_is_a_clear_error(tmp_path):
 # timestamps ahead of the wall clock
 
 
-@pytest.mark.parametrize("ahead", [S.MAX_TIMESTAMP, 61 * U])
+@pytest.mark.parametrize("ahead", [S.MAX_TIMESTAMP, 61 * U, 3 * U])
 def test_a_frame_far_ahead_is_refused_and_the_genuine_stream_goes_on(ahead):
     wall = Wall()
     dec = plant(wall)
@@ -161,23 +161,23 @@ def test_a_frame_far_ahead_is_refused_and_the_genuine_stream_goes_on(ahead):
     assert ok == 500
 
 
-def test_a_frame_5_s_ahead_is_accepted_once_and_locks_nobody_out():
+def test_a_frame_1_5_s_ahead_is_accepted_once_and_locks_nobody_out():
     wall = Wall()
     dec = plant(wall)
     assert dec.decode(signed(wall.t))
-    ahead = signed(wall.t + 5 * U)         # a key holder's, on the companion's stream
+    ahead = signed(wall.t + 3 * U // 2)    # a key holder's, on the companion's stream
     assert dec.decode(ahead)
     ok = 0
     for _ in range(5000):                  # 10 s: the genuine sender passes the ahead frame
         wall.t += TICK
         ok += len(dec.decode(signed(wall.t)))
         assert dec.decode(ahead) == []      # and the ahead frame stays a replay
-    # one genuine frame is refused: the one at the ahead frame's very timestamp (5 s is a whole
+    # one genuine frame is refused: the one at the ahead frame's very timestamp (1.5 s is a whole
     # number of ticks here), which cannot be told from a replay of it
     assert ok == 4999 and dec.drops == {S.DROP_REPLAY: 5001}
 
 
-@pytest.mark.parametrize("every_s, n", [(0.5, 10), (0.25, 40)])
+@pytest.mark.parametrize("every_s, n", [(0.5, 10), (0.25, 40), (0.05, 200)])
 def test_ahead_frames_every_fraction_of_a_second_cost_the_genuine_sender_little(every_s, n):
     wall = Wall()
     dec = plant(wall)
@@ -185,15 +185,17 @@ def test_ahead_frames_every_fraction_of_a_second_cost_the_genuine_sender_little(
     step = int(every_s * U) // TICK
     for k in range(10_000):                # 20 s at 500 Hz
         wall.t += TICK
-        if k % step == 0 and len(ahead) < n:  # a key holder, 5 s (and 30 us, off the ticks) ahead
-            ahead.append(signed(wall.t + 5 * U + 3))
+        if k % step == 0 and len(ahead) < n:  # a key holder, 1.5 s (and 30 us, off ticks) ahead
+            ahead.append(signed(wall.t + 3 * U // 2 + 3))
             assert dec.decode(ahead[-1])
         ok += len(dec.decode(signed(wall.t)))
         ticks += 1
     assert all(dec.decode(f) == [] for f in ahead)
-    # up to 16 runs: nothing is lost; beyond, the closest runs are joined and their gaps lost
+    # up to 16 runs ahead of the sender at once (1.5 s / every_s): nothing is lost; beyond,
+    # the closest runs are joined and their gaps lost
     lost = ticks - ok
-    assert lost == 0 if n <= 16 else 0 < lost * TICK <= (n - 16) * int(every_s * U) + n * TICK
+    live = 1.5 / every_s
+    assert lost == 0 if live <= 16 else 0 < lost * TICK <= (n - 16) * int(every_s * U) + n * TICK
 
 
 def test_a_frame_within_the_tolerance_locks_the_genuine_sender_out_for_less_than_it():
@@ -212,6 +214,30 @@ def test_a_frame_within_the_tolerance_locks_the_genuine_sender_out_for_less_than
     assert refused * TICK <= U // 2 < accepted_from * TICK <= U // 2 + TICK
 
 
+@pytest.mark.parametrize("ahead_s", [59.0, 20.0, 1.9])
+def test_a_key_holders_frame_far_ahead_then_a_restart_locks_out_for_at_most_2_s(tmp_path, ahead_s):
+    """The attack: a right-key frame ahead_s ahead of the clock, as the companion, then the
+    vehicle restarts. Beyond MAX_FUTURE_S it is dropped and moves no mark; within it the mark it
+    leaves costs the genuine sender less than MAX_FUTURE_S after the restart."""
+    wall = Wall()
+    state = tmp_path / "rx"
+    dec = plant(wall, state_path=state)
+    assert dec.decode(signed(wall.t))
+    assert bool(dec.decode(signed(wall.t + int(ahead_s * U)))) == (ahead_s < S.MAX_FUTURE_S)
+    for _ in range(50):
+        wall.t += TICK
+        assert dec.decode(signed(wall.t))
+    dec.verifier.close()                     # the vehicle restarts (a clean exit)
+    d2 = plant(wall, state_path=state)
+    first = None
+    for k in range(1, 5 * 500):
+        wall.t += TICK
+        if d2.decode(signed(wall.t)) and first is None:
+            first = k
+    assert first is not None and first * TICK <= 2 * U
+    assert S.MAX_FUTURE_S == 2.0
+
+
 def test_a_sender_with_a_fast_clock_keeps_working_and_its_frames_stay_replays(tmp_path):
     wall = Wall()
     state = tmp_path / "rx"
@@ -219,13 +245,13 @@ def test_a_sender_with_a_fast_clock_keeps_working_and_its_frames_stay_replays(tm
     frames = []
     for _ in range(2000):
         wall.t += TICK
-        frames.append(signed(wall.t + 30 * U))  # 30 s fast
+        frames.append(signed(wall.t + 3 * U // 2))  # 1.5 s fast
     assert sum(len(dec.decode(f)) for f in frames) == 2000
     assert all(dec.decode(f) == [] for f in frames)
     dec.verifier.close()
     d2 = plant(wall, state_path=state)
     assert all(d2.decode(f) == [] for f in frames)
-    assert d2.decode(signed(wall.t + 30 * U + TICK))
+    assert d2.decode(signed(wall.t + 3 * U // 2 + TICK))
 
 
 # --------------------------------------------------------------------------------------------
