@@ -15,7 +15,8 @@ R_PID(s)   baseline, rate domain: (k_p + k_i / s)(1 + k_att / s)            N m 
 R(s)       G(s) R_PID(s) (Eq. 23)                                          N m s/rad
 H(s)       K0 / (s - K0 A0 + K0 R(s)) (Eq. 24)                             rad/(N m s)
 C(s)       K lam / (s + K lam): the law's filter u_a' = -K (lam u_a + ...)   -
-           (Eq. 19 with F = 1), at the estimate lam
+           (Eq. 19 with F = 1), at the estimate lam; with the law's
+           filter_order = 2, (K lam)^2 / (s + K lam)^2 (docs/PARETO.md)
 M(s)       1 - C(s), or 1 - G(s) C(s) with the actuator in the loop        -
            (the plant receives G u_a while the filter holds u_a)
 G2, G3     H M R and H M (Eqs. 26-27)                                      -, rad/(N m s)
@@ -105,7 +106,16 @@ def loop_for(law, vehicle, axis: int = 1) -> Loop:
                 kp=g.kp, ki=g.ki, katt=g.katt, kd=g.kd, tf_s=g.tf_s)
 
 
-def _tfs(lp: Loop, k_1_s: float, lam: float, actuator: bool):
+def c_filter(k_1_s: float, lam: float, order: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of C(s) = (K lam)^n / (s + K lam)^n, n = ``order`` (1 or 2), K in 1/s."""
+    if order not in (1, 2):
+        raise ValueError(f"filter order {order!r}: 1 or 2")
+    kl = k_1_s * lam
+    den = _mul(*([[1.0, kl]] * order))
+    return np.array([kl ** order]), den
+
+
+def _tfs(lp: Loop, k_1_s: float, lam: float, actuator: bool, order: int = 1):
     """Numerator / denominator polynomials of G (actuator), R and M."""
     pn, pd = pade(lp.delay_s)
     gn, gd = pn, np.polymul([lp.lag_s, 1.0], pd)
@@ -120,6 +130,13 @@ def _tfs(lp: Loop, k_1_s: float, lam: float, actuator: bool):
     rn, rd = cancel_origin(rn, rd)
     r_n, r_d = np.polymul(gn, rn), np.polymul(gd, rd)
     kl = k_1_s * lam
+    if order != 1:  # M = 1 - G cn / cd = (cd gd - cn gn) / (cd gd), or (cd - cn) / cd
+        cn, cd = c_filter(k_1_s, lam, order)
+        if actuator:
+            mn, md = np.polysub(np.polymul(cd, gd), np.polymul(cn, gn)), np.polymul(cd, gd)
+        else:
+            mn, md = np.polysub(cd, cn), cd
+        return r_n, r_d, _strip(mn), md
     if actuator:    # M = 1 - G kl / (s + kl) = ((s + kl) gd - kl gn) / ((s + kl) gd)
         mn = np.polysub(np.polymul([1.0, kl], gd), kl * gn)
         md = np.polymul([1.0, kl], gd)
@@ -143,9 +160,9 @@ def _strip(p):
     return p if p.size else np.array([0.0])
 
 
-def g2_g3(lp: Loop, k_1_s: float, lam: float = 1.0, actuator: bool = False):
-    """(num, den) of G2 = H M R and of G3 = H M (Eqs. 26-27)."""
-    r_n, r_d, mn, md = _tfs(lp, k_1_s, lam, actuator)
+def g2_g3(lp: Loop, k_1_s: float, lam: float = 1.0, actuator: bool = False, order: int = 1):
+    """(num, den) of G2 = H M R and of G3 = H M (Eqs. 26-27); ``order`` is C(s)'s."""
+    r_n, r_d, mn, md = _tfs(lp, k_1_s, lam, actuator, order)
     # H = K0 r_d / (r_d (s - K0 A0) + K0 r_n)
     hd = np.polyadd(np.polymul(r_d, [1.0, -lp.k0 * lp.a0]), lp.k0 * r_n)
     den = np.polymul(hd, md)
@@ -180,17 +197,17 @@ def l1_norm(num, den) -> float:
 
 
 def eq28_poles(lp: Loop, k_1_s: float, alpha1: float, alpha2: float, lam: float,
-               actuator: bool = False) -> np.ndarray:
+               actuator: bool = False, order: int = 1) -> np.ndarray:
     """The poles (1/s) of G_d (Eq. 28) at one point of the bounds."""
-    (g2n, den), (g3n, _) = g2_g3(lp, k_1_s, lam, actuator)
+    (g2n, den), (g3n, _) = g2_g3(lp, k_1_s, lam, actuator, order)
     char = np.polyadd(den, np.polysub(alpha2 * g2n, alpha1 * g3n))
     return np.roots(_strip(char))
 
 
 def eq28_max_real(lp: Loop, k_1_s: float, alpha1: float, alpha2: float, lam: float,
-                  actuator: bool = False) -> float:
+                  actuator: bool = False, order: int = 1) -> float:
     """Largest real part (1/s) of the poles of G_d (Eq. 28) at one point of the bounds."""
-    return float(np.max(eq28_poles(lp, k_1_s, alpha1, alpha2, lam, actuator).real))
+    return float(np.max(eq28_poles(lp, k_1_s, alpha1, alpha2, lam, actuator, order).real))
 
 
 @dataclass(frozen=True)
@@ -206,6 +223,7 @@ class Certificate:
     small_gain_actuator_lam_lo: float
     eq28_max_real_1_s: float         # worst corner, actuator in the loop
     eq28_worst_corner: tuple
+    filter_order: int = 1            # C(s)'s (the law's filter_order)
 
     @property
     def small_gain_holds(self) -> bool:
@@ -224,21 +242,25 @@ class Certificate:
                 "small_gain_holds": self.small_gain_holds,
                 "eq28_max_real_1_s": self.eq28_max_real_1_s,
                 "eq28_worst_corner": list(self.eq28_worst_corner),
-                "eq28_holds": self.eq28_holds}
+                "eq28_holds": self.eq28_holds,
+                # the paper's first-order C(s) leaves the key out (reproduce's JSON as it was)
+                **({"filter_order": self.filter_order} if self.filter_order != 1 else {})}
 
 
 def small_gain(lp: Loop, k_1_s: float, a1_max: float, a2_max: float, lam: float = 1.0,
-               actuator: bool = False) -> float:
+               actuator: bool = False, order: int = 1) -> float:
     """||G3||_L1 max|alpha1| + ||G2||_L1 max|alpha2| (the condition holds when < 1)."""
-    (g2n, g2d), (g3n, g3d) = g2_g3(lp, k_1_s, lam, actuator)
+    (g2n, g2d), (g3n, g3d) = g2_g3(lp, k_1_s, lam, actuator, order)
     return l1_norm(g3n, g3d) * a1_max + l1_norm(g2n, g2d) * a2_max
 
 
 def certify(law, vehicle, k_1_s: float | None = None, axis: int = 1) -> Certificate:
     """Both checks for the L1 law ``law`` (its settings, or its L1Params) on ``vehicle``'s
     baseline, on ``axis``: K is the law's unless ``k_1_s``; the bounds of alpha1 (N m s/rad),
-    alpha2 and lambda are the law's on that axis, in SI units (as the law flies them)."""
+    alpha2 and lambda are the law's on that axis, in SI units (as the law flies them); C(s) is
+    of the law's ``filter_order``."""
     p = l1_params_of(law, vehicle)
+    n = p.filter_order
     lp = loop_for(p, vehicle, axis)
     k = p.k_filter_1_s if k_1_s is None else k_1_s
     j1, j2, jl = (ESTIMATES.index(n) for n in ("alpha1", "alpha2", "lam"))
@@ -249,12 +271,13 @@ def certify(law, vehicle, k_1_s: float | None = None, axis: int = 1) -> Certific
     a2 = max(abs(x) for x in b2)
     worst, corner = -math.inf, ()
     for c1, c2, cl in itertools.product(b1, b2, sorted({lam_lo, 1.0, lam_hi})):
-        m = eq28_max_real(lp, k, c1, c2, cl, actuator=True)
+        m = eq28_max_real(lp, k, c1, c2, cl, actuator=True, order=n)
         if m > worst:
             worst, corner = m, (c1, c2, cl)
     return Certificate(
         k_filter_1_s=k, alpha1_max=a1, alpha2_max=a2, lam_lo=lam_lo,
-        small_gain=small_gain(lp, k, a1, a2),
-        small_gain_actuator=small_gain(lp, k, a1, a2, actuator=True),
-        small_gain_actuator_lam_lo=small_gain(lp, k, a1, a2, lam=lam_lo, actuator=True),
-        eq28_max_real_1_s=worst, eq28_worst_corner=corner)
+        small_gain=small_gain(lp, k, a1, a2, order=n),
+        small_gain_actuator=small_gain(lp, k, a1, a2, actuator=True, order=n),
+        small_gain_actuator_lam_lo=small_gain(lp, k, a1, a2, lam=lam_lo, actuator=True,
+                                              order=n),
+        eq28_max_real_1_s=worst, eq28_worst_corner=corner, filter_order=n)

@@ -48,8 +48,9 @@ def _observer():
 
 def _known(law) -> str | None:
     """'l1' for the L1Law step (L1 and the MRAC built on it), 'obs' for the observer MRAC's
-    step, 'off' for the off law: the steps the kernel mirrors; None for any other."""
-    if isinstance(law, L1Law) and type(law).step is L1Law.step:
+    step, 'off' for the off law: the steps the kernel mirrors; None for any other (an
+    order-2 C(s) is not in the kernel: the scalar engine flies it)."""
+    if isinstance(law, L1Law) and type(law).step is L1Law.step and law.p.filter_order == 1:
         return "l1"
     obs = _observer()
     if obs is not None and type(law) is obs.MracObserverLaw:

@@ -21,6 +21,7 @@ from mavaug.cli.group import main
 from mavaug.cli.identify import identify_cmd
 from mavaug.cli.inject import inject_group
 from mavaug.cli.link import connect_cmd, disengage_cmd, engage_cmd
+from mavaug.cli.pareto import pareto_cmd
 from mavaug.cli.study import delay_margin_cmd, reproduce, simulate
 from mavaug.cli.sysid import sysid_cmd
 from mavaug.cli.tune import tune_cmd
@@ -35,3 +36,4 @@ main.add_command(sysid_cmd)
 main.add_command(family_cmd)
 main.add_command(identify_cmd)
 main.add_command(tune_cmd)
+main.add_command(pareto_cmd)

@@ -40,6 +40,14 @@ and the campaign core use it to show what C(s) does): u_a = u* at once, the L1 p
 certainty-equivalence cancellation and no filter. The paper's MRAC is
 :mod:`mavaug.laws.mrac_observer`.
 
+``filter_order = 2`` (L1Settings; default 1, the paper's C(s)) filters u* through two equal
+first-order stages instead: C(s) = (K lam)^2 / (s + K lam)^2, strictly proper of relative degree
+2 with C(0) = 1, as L1 theory allows (docs/PARETO.md). With u* and lam held over the step it is
+discretised exactly: with r = K lam dt, z1 = u_f - u*, z2 = u_a - u*,
+  u_a -> u* + exp(-r) (z2 + r z1),   u_f -> u* + exp(-r) z1,
+and both stages are clamped at the torque limit (the anti-windup of the first-order filter,
+applied to each state).
+
 Discretisation from the real dt: the predictor's linear part is integrated exactly over the step
 (exp((K0 A0 + L) dt)), with its inputs (omega, f, g_b, g_a) held at their trapezoidal mean
 over the step, which keeps the step second-order accurate: a first-order hold of omega alone
@@ -132,6 +140,9 @@ class L1Settings(LawSettings):
     eps: float = param(0.9, lo=0.0, lo_open=True, hi=1.0e3)
     adaptation_x_tick: L1Adaptation = field(default_factory=L1Adaptation)
     bounds: L1Bounds = field(default_factory=L1Bounds)
+    #: order of C(s): 1 = K lam / (s + K lam) (the paper's), 2 = (K lam)^2 / (s + K lam)^2
+    #: (two equal stages; docs/PARETO.md). Not in the compiled campaign core (refused there).
+    filter_order: int = param(1, lo=1, hi=2)
 
 
 
@@ -166,6 +177,7 @@ class L1Params:
     actuator_delay_s: float
     u_limit_nm: Vec3              # clamp on the filter state (anti-windup), N m
     direct: bool                  # True = the direct form (u_a = u*, no C(s) filter)
+    filter_order: int = 1         # 1: C = K lam / (s + K lam); 2: its square (module docstring)
 
     def __post_init__(self):
         # a Gamma given as one number holds on every axis
@@ -220,19 +232,21 @@ def l1_params(law: L1Settings, vehicle, direct: bool = False) -> L1Params:
         eps=law.eps,
         gamma=gamma, lo=tuple(bd[0] for bd in bounds), hi=tuple(bd[1] for bd in bounds),
         init=tuple(init), actuator_lag_s=m.lag_s, actuator_delay_s=m.delay_s,
-        u_limit_nm=tuple(vehicle.torque_limit_nm), direct=direct)
+        u_limit_nm=tuple(vehicle.torque_limit_nm), direct=direct,
+        filter_order=law.filter_order)
 
 
 class L1State:
     """Mutable state of one law instance (three axes, plain floats), owned by the law."""
 
     __slots__ = ("omega_hat", "theta", "u_a", "omega_prev", "u_b_prev", "g_b", "g_a",
-                 "f_prev", "e", "act", "started", "_dt", "_phi")
+                 "f_prev", "e", "act", "started", "_dt", "_phi", "u_f")
 
     def __init__(self, p: L1Params):
         self.theta = [list(v) for v in p.init]      # theta[j][i]: estimate j, axis i
         self.omega_hat = [0.0, 0.0, 0.0]
         self.u_a = [0.0, 0.0, 0.0]
+        self.u_f = [0.0, 0.0, 0.0]      # the first stage of an order-2 C(s), N m
         self.omega_prev = [0.0, 0.0, 0.0]
         self.u_b_prev = [0.0, 0.0, 0.0]
         self.g_b = [0.0, 0.0, 0.0]
@@ -335,6 +349,8 @@ class L1Law:
         eps, kf = p.eps, p.k_filter_1_s
         phis = s._phi
         direct = p.direct
+        order2 = p.filter_order == 2
+        suf = s.u_f
         exp = math.exp
         out = [0.0, 0.0, 0.0]
         for i, (k0, pb, lim, C, R, LO, HI, GAM) in enumerate(self._axis):
@@ -402,6 +418,15 @@ class L1Law:
             u_star = -(a1[i] * wi + a2[i] * gbi + sig[i] + a3[i] * fi) / li
             if direct:
                 ua = u_star
+            elif order2:
+                r = kf * li * dt_s
+                er = exp(-r)
+                z1 = suf[i] - u_star
+                ua = u_star + er * (sua[i] - u_star + r * z1)
+                uf = u_star + er * z1
+                if uf != uf:
+                    uf = 0.0
+                suf[i] = lim if uf > lim else (-lim if uf < -lim else uf)
             else:
                 ua = u_star + (sua[i] - u_star) * exp(-kf * li * dt_s)
             if ua != ua:  # NaN from a degenerate input: the safe value
