@@ -6,12 +6,24 @@ engine's onset tick, the plant's inertia, motor lag, sensor noise and noise seed
 overrides) and one law file per adaptive law beside it (the campaign's law file with the
 nominal inertia pinned, so the laws keep their nominal model under an inertia mismatch).
 ``mavaug simulate episode-NNNNNN.toml --law l1`` flies it: the campaign's run exactly.
+
+The files name what they load (the vehicle, a law file) relative to the package's configs (a
+name such as ``vehicle`` or ``vehicles/quad-450.toml``) or, for a file outside them, relative to
+the replay file's folder: never an absolute path of the machine that wrote them, so a campaign
+folder that is copied or moved replays. The window (``t0_s``, ``window_s``) runs from the
+first fault to the end of the episode.
+
+:func:`replay_episode` flies a replay file with every law and measures it as the campaign
+does (:func:`mavaug.campaign.rows.attitude_columns`): ``mavaug campaign replay DIR EPISODE``
+prints that episode's own figures (never the paper's rows) and says when its attitude left the
+loss-of-control limit.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from pathlib import Path
 
 from mavaug.campaign.episodes import CampaignEpisode, context, draw
@@ -24,7 +36,7 @@ from mavaug.campaign.spec import (
     ThrustLossTable,
 )
 from mavaug.config import resolve
-from mavaug.config.loader import _build
+from mavaug.config.loader import CONFIG_DIR, _build
 
 
 def spec_from_dict(d: dict, file: str) -> CampaignSpec:
@@ -72,8 +84,40 @@ def _merge(a: dict, b: dict) -> dict:
     return out
 
 
-def write_replay(spec: CampaignSpec, episode: int, out_dir: Path) -> Path:
-    """Write the scenario file of ``episode`` (and its law files) into ``out_dir``."""
+def portable(path: Path, out_dir: Path) -> str:
+    """How a replay file in ``out_dir`` names ``path``: its name in the package's configs
+    (``vehicle``, ``vehicles/quad-450.toml``) if it is one, else a path relative to
+    ``out_dir``."""
+    path = Path(path).resolve()
+    cfg = Path(CONFIG_DIR).resolve()
+    if path.is_relative_to(cfg):
+        rel = path.relative_to(cfg)
+        return rel.stem if len(rel.parts) == 1 else rel.as_posix()
+    try:
+        return Path(os.path.relpath(path, Path(out_dir).resolve())).as_posix()
+    except ValueError:           # another drive (Windows): nothing relative exists
+        return str(path)
+
+
+def _row_comment(rows: list[dict]) -> str:
+    """The campaign's figures of the episode, one comment line per law."""
+    out = ""
+    for r in rows:
+        left = r.get("left_attitude_s", math.nan)
+        lost = ("LOST CONTROL" + (f" (abs(theta) above the limit from t = {left:.3f} s)"
+                                  if left == left else " (error above the limit)")
+                if r.get("lost_control") else "in control")
+        out += (f"# campaign row, {r['law']}: {lost}; peak abs(theta) "
+                f"{r.get('max_abs_theta_deg', math.nan):.3f} deg, peak error against the "
+                f"desired response {r.get('max_error_deg', math.nan):.3f} deg, average error "
+                f"{r.get('avg_error_deg', math.nan):.3f} deg\n")
+    return out
+
+
+def write_replay(spec: CampaignSpec, episode: int, out_dir: Path,
+                 rows: list[dict] | None = None) -> Path:
+    """Write the scenario file of ``episode`` (and its law files) into ``out_dir``; ``rows``
+    (the campaign's rows of the episode, one per law) go in its header as comments."""
     ctx = context(spec)
     ep: CampaignEpisode = draw(spec, episode)
     st = ctx.setup(ep)
@@ -101,12 +145,12 @@ def write_replay(spec: CampaignSpec, episode: int, out_dir: Path) -> Path:
         "name": stem, "description": f"campaign {spec.campaign.name}, episode {episode}, "
                                      f"seed {spec.campaign.seed}",
         "duration_s": cfg.duration_s, "kind": "sim", "t0_s": ep.first_fault_s,
-        "window_s": max(1e-3, min(3.0, cfg.duration_s - ep.first_fault_s)),
-        "vehicle": str(resolve(base.config.vehicle, base.path.parent).resolve()),
-        "l1_law": names.get("l1_law", str(resolve(base.config.l1_law,
-                                                  base.path.parent).resolve())),
-        "mrac_law": names.get("mrac_law", str(resolve(base.config.mrac_law,
-                                                      base.path.parent).resolve()))},
+        "window_s": max(1e-3, cfg.duration_s - ep.first_fault_s),
+        "vehicle": portable(resolve(base.config.vehicle, base.path.parent), out_dir),
+        "l1_law": names.get("l1_law", portable(resolve(base.config.l1_law, base.path.parent),
+                                               out_dir)),
+        "mrac_law": names.get("mrac_law", portable(resolve(base.config.mrac_law,
+                                                           base.path.parent), out_dir))},
         "reference": dataclasses.asdict(cfg.reference)}
     keep = {"thrust_loss": ("motor", "d_pct"), "load": ("arm", "mass_kg"), "clear": ()}
     events = "".join("\n[[events]]\n" + toml_text(
@@ -118,8 +162,82 @@ def write_replay(spec: CampaignSpec, episode: int, out_dir: Path) -> Path:
         events += "\n[[events]]\n" + toml_text({"t_s": k_on * dt_s, "kind": "delay",
                                                 "delay_s": extra})
     head = (f"# Replays episode {episode} of campaign {spec.campaign.name} (seed "
-            f"{spec.campaign.seed}) alone: mavaug simulate {stem}.toml --law l1\n")
+            f"{spec.campaign.seed}) alone: mavaug campaign replay DIR {episode} prints its "
+            f"figures;\n# mavaug simulate {stem}.toml --law l1 flies it too\n"
+            + _row_comment(rows or []))
     path = out_dir / f"{stem}.toml"
     path.write_text(head + toml_text(scen) + events + "\n"
                     + toml_text({"vehicle_overrides": over}))
     return path
+
+
+@dataclasses.dataclass
+class ReplayedRun:
+    """One law's replay of an episode, measured as the campaign measures it."""
+
+    law: str
+    lost_control: bool
+    max_abs_theta_deg: float
+    max_error_deg: float
+    left_attitude_s: float
+    avg_error_deg: float
+    max_abs_u_a_nm: float
+    #: theta at the end of the episode, deg
+    final_theta_deg: float
+
+
+def replay_episode(spec: CampaignSpec, path: Path) -> list[ReplayedRun]:
+    """Fly the replay file at ``path`` with every law of ``spec``; measure each run over the
+    whole episode (:func:`mavaug.campaign.rows.attitude_columns`, against the desired response
+    the campaign used) and its average error after the first fault."""
+    from mavaug import engine
+    from mavaug.campaign.rows import RAD2DEG, attitude_columns
+    from mavaug.config import law_for, load_scenario
+    from mavaug.montecarlo import check_run
+
+    sc = load_scenario(path)
+    des = context(spec).desired(sc.config.reference)
+    out = []
+    for law in spec.laws:
+        lf = law_for(law, sc)
+        run = engine.run(sc, lf)
+        a = attitude_columns(run, des, spec)
+        o = check_run(run, lf, sc.vehicle, des, sc.config.t0_s, -1,
+                      spec.campaign.loss_error_deg)
+        out.append(ReplayedRun(law=law, lost_control=a["lost_control"],
+                               max_abs_theta_deg=a["max_abs_theta_deg"],
+                               max_error_deg=a["max_error_deg"],
+                               left_attitude_s=a["left_attitude_s"],
+                               avg_error_deg=o.avg_error_deg, max_abs_u_a_nm=o.max_abs_u_a_nm,
+                               final_theta_deg=float(run.theta_rad[-1] * RAD2DEG)))
+    return out
+
+
+def format_replay(episode: int, spec: CampaignSpec, runs: list[ReplayedRun],
+                  rows: dict | None = None) -> str:
+    """The replay's own figures, one line per law, and a line per loss of control; ``rows``
+    (law -> the campaign's row) adds whether the replay matches the campaign."""
+    lim = spec.campaign.loss_attitude_deg
+    L = [f"episode {episode} of campaign {spec.campaign.name} (seed {spec.campaign.seed}), "
+         "over the whole episode:",
+         f"  {'law':<6}{'peak abs(theta)':>16}{'peak err':>10}{'avg err':>10}{'end theta':>11}"
+         f"{'peak u_a':>10}  [deg, deg, deg, deg, N m]"]
+    for r in runs:
+        L.append(f"  {r.law:<6}{r.max_abs_theta_deg:>16.3f}{r.max_error_deg:>10.3f}"
+                 f"{r.avg_error_deg:>10.3f}{r.final_theta_deg:>11.3f}{r.max_abs_u_a_nm:>10.3f}")
+    for r in runs:
+        if r.lost_control:
+            when = (f"abs(theta) left +-{lim:g} deg at t = {r.left_attitude_s:.3f} s"
+                    if r.left_attitude_s == r.left_attitude_s else
+                    f"abs(theta - theta_desired) above {spec.campaign.loss_error_deg:g} deg")
+            L.append(f"  {r.law}: LOSS OF CONTROL ({when}; peak abs(theta) "
+                     f"{r.max_abs_theta_deg:.1f} deg)")
+    if not any(r.lost_control for r in runs):
+        L.append(f"  no loss of control: abs(theta) stayed within +-{lim:g} deg")
+    if rows:
+        same = all(r.law in rows and bool(rows[r.law]["lost_control"]) == r.lost_control
+                   and math.isclose(rows[r.law]["max_error_deg"], r.max_error_deg,
+                                    rel_tol=0, abs_tol=1e-6) for r in runs)
+        L.append("  the campaign's rows: " + ("the same" if same else
+                 "DIFFERENT (an extra input delay or a changed law file?)"))
+    return "\n".join(L)

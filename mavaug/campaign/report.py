@@ -11,10 +11,15 @@ Summary (:func:`summarise`), per law:
 
 Figures (:func:`figures`): ``cdf_avg_error.png`` (the CDF of the average error per law),
 ``loss_vs_fault.png`` (the loss-of-control rate against the fault size: the summed abs(d) of the
-thrust losses, %, and the loads' moment about the pivot, N m), ``worst_episodes.png`` (the 10
-worst episodes: their peak and average error per law). The worst episodes are those with the
-largest peak error abs(theta - theta_ref) of any adaptive law; for each the report writes a
-scenario file that ``mavaug simulate`` replays (:mod:`mavaug.campaign.replay`).
+thrust losses, %, and the loads' moment about the pivot, N m; per bin of equal counts, with its
+95 % Wilson interval, each law with its own marker, line style and a small offset along x so
+that equal rates stay apart), ``worst_episodes.png`` (the 10 worst episodes: their peak and
+average error per law). The worst episodes are those with the largest peak error abs(theta -
+theta_desired) of any adaptive law; for each the report writes a scenario file that ``mavaug
+campaign replay`` and ``mavaug simulate`` fly (:mod:`mavaug.campaign.replay`).
+
+The indicators are measured against the desired response (:mod:`mavaug.campaign.rows`), not
+against the reference step itself.
 """
 
 from __future__ import annotations
@@ -30,9 +35,11 @@ from mavaug.laws import OFF_LAW
 
 #: the indicators summarised: column -> (what, unit)
 INDICATORS = {"avg_error_deg": ("mean abs(theta - theta_desired) after the first fault", "deg"),
-              "avg_error_ref_deg": ("mean abs(theta - theta_ref) after the first fault", "deg"),
-              "max_error_ref_deg": ("peak abs(theta - theta_ref)", "deg"),
+              "max_error_deg": ("peak abs(theta - theta_desired), whole episode", "deg"),
+              "max_abs_theta_deg": ("peak abs(theta), whole episode", "deg"),
               "max_abs_u_a_nm": ("peak abs(u_a)", "N m")}
+#: each law's marker and line style in the figures
+STYLES = (("o", "-"), ("s", "--"), ("^", ":"), ("D", "-."), ("v", (0, (5, 1, 1, 1))))
 QUANTILES = (50, 95, 99)
 WORST = 10
 
@@ -44,7 +51,13 @@ def _q(x: np.ndarray) -> dict:
 
 
 def load(out_dir: Path) -> tuple[dict, dict]:
-    """(the table's columns as numpy arrays, the manifest) of a campaign directory."""
+    """(the table's columns as numpy arrays, the manifest) of a campaign directory.
+
+    Raises
+    ------
+    mavaug.campaign.store.CampaignError
+        One line naming a damaged partition or manifest, or the earlier layout.
+    """
     table = store.read_table(out_dir)
     cols = {k: np.asarray(table.column(k).to_pylist()) for k in table.column_names}
     return cols, store.read_manifest(out_dir) or {}
@@ -79,8 +92,8 @@ def summarise(cols: dict, laws: list[str]) -> dict:
 def format_summary(s: dict) -> str:
     """The summary as text."""
     L = [f"{s['episodes']} episodes", "",
-         "Loss of control (abs(theta - theta_ref) above the limit at any tick), 95 % Wilson "
-         "interval:"]
+         "Loss of control (abs(theta) or abs(theta - theta_desired) above its limit at any "
+         "tick of the episode), 95 % Wilson interval:"]
     for k, r in s["laws"].items():
         lo, hi = r["ci95"]
         bh, lh = 100 * r["bounds_held_share"], 100 * r["limit_held_share"]
@@ -107,7 +120,7 @@ def worst_episodes(cols: dict, laws: list[str], n: int = WORST) -> list[int]:
     adaptive = [k for k in laws if k != OFF_LAW] or [OFF_LAW]
     m = np.isin(cols["law"], adaptive)
     peak: dict = {}
-    for e, v in zip(cols["episode"][m], cols["max_error_ref_deg"][m]):
+    for e, v in zip(cols["episode"][m], cols["max_error_deg"][m]):
         v = float(v) if np.isfinite(v) else math.inf
         peak[int(e)] = max(peak.get(int(e), -math.inf), v)
     return sorted(peak, key=lambda e: (-peak[e], e))[:n]
@@ -135,24 +148,37 @@ def figures(cols: dict, laws: list[str], worst: list[int], out_dir: Path) -> lis
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    from scipy.stats import binomtest
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
     for ax, col, label in ((axes[0], "thrust_loss_pct", "summed abs(d) of the thrust losses, %"),
                            (axes[1], "load_moment_nm", "moment of the loads, N m")):
         x = cols[col]
         edges = np.unique(np.quantile(x, np.linspace(0, 1, 9)))
         if len(edges) < 2:
             edges = np.array([x.min(), x.min() + 1.0])
-        for k in laws:
+        mid = 0.5 * (edges[:-1] + edges[1:])
+        shift = 0.012 * (edges[-1] - edges[0] or 1.0)
+        for j, k in enumerate(laws):
             m = cols["law"] == k
             idx = np.clip(np.searchsorted(edges, x[m], side="right") - 1, 0, len(edges) - 2)
-            lost = cols["lost_control"][m].astype(float)
-            rate = [lost[idx == b].mean() if np.any(idx == b) else np.nan
-                    for b in range(len(edges) - 1)]
-            ax.plot(0.5 * (edges[:-1] + edges[1:]), 100 * np.array(rate), "o-", label=k)
+            lost = cols["lost_control"][m].astype(bool)
+            rate, lo, hi = (np.full(len(mid), np.nan) for _ in range(3))
+            for b in range(len(mid)):
+                nb = int(np.sum(idx == b))
+                if nb:
+                    kb = int(np.sum(lost[idx == b]))
+                    ci = binomtest(kb, nb).proportion_ci(0.95, method="wilson")
+                    rate[b], lo[b], hi[b] = kb / nb, ci.low, ci.high
+            marker, ls = STYLES[j % len(STYLES)]
+            xs = mid + (j - (len(laws) - 1) / 2) * shift
+            ax.errorbar(xs, 100 * rate, yerr=[100 * (rate - lo), 100 * (hi - rate)],
+                        marker=marker, linestyle=ls, capsize=3, markersize=5,
+                        markerfacecolor="none" if j % 2 else None, label=k)
         ax.set_xlabel(label)
         ax.grid(True, alpha=0.3)
-    axes[0].set_ylabel("loss of control, % of episodes")
-    axes[0].legend()
+    axes[0].set_ylabel("loss of control, % of episodes (95 % Wilson interval)")
+    axes[0].legend(title="law")
     fig.suptitle("Loss of control against fault size")
     paths.append(out_dir / "loss_vs_fault.png")
     fig.tight_layout()
@@ -165,12 +191,12 @@ def figures(cols: dict, laws: list[str], worst: list[int], out_dir: Path) -> lis
     for j, k in enumerate(laws):
         m = cols["law"] == k
         by = dict(zip(cols["episode"][m].tolist(), range(int(m.sum()))))
-        for ax, col in ((axes[0], "max_error_ref_deg"), (axes[1], "avg_error_deg")):
+        for ax, col in ((axes[0], "max_error_deg"), (axes[1], "avg_error_deg")):
             v = cols[col][m]
             ax.bar(xs + (j - (len(laws) - 1) / 2) * w,
                    [min(float(v[by[e]]), 180.0) for e in worst], w, label=k)
-    axes[0].set_ylabel("peak error, deg")
-    axes[1].set_ylabel("average error, deg")
+    axes[0].set_ylabel("peak abs(theta - theta_desired), deg")
+    axes[1].set_ylabel("average error after the fault, deg")
     axes[1].set_xticks(xs, [str(e) for e in worst], rotation=45)
     axes[1].set_xlabel("episode")
     axes[0].legend()
@@ -192,7 +218,17 @@ def report(out_dir: Path, plots: bool = True) -> dict:
     s["worst"] = worst_episodes(cols, laws)
     s["figures"] = [str(p) for p in figures(cols, laws, s["worst"], out_dir)] if plots else []
     s["replays"] = []
+    lost = cols["lost_control"].astype(bool)
+    s["lost"] = sorted({int(e) for e in cols["episode"][lost]})
     if "spec" in man:
         spec = spec_from_dict(man["spec"], str(out_dir / store.MANIFEST))
-        s["replays"] = [str(write_replay(spec, e, out_dir / "worst")) for e in s["worst"]]
+        s["replays"] = [str(write_replay(spec, e, out_dir / "worst", episode_rows(cols, e)))
+                        for e in s["worst"]]
     return s
+
+
+def episode_rows(cols: dict, episode: int) -> list[dict]:
+    """The table's rows of ``episode`` (one per law) as dicts."""
+    idx = np.flatnonzero(cols["episode"] == episode)
+    return [{k: v[i].item() if hasattr(v[i], "item") else v[i] for k, v in cols.items()}
+            for i in idx]

@@ -2,8 +2,16 @@
 
 Columns (units in the names): the seed and the episode index, every drawn parameter (up to
 ``count[1]`` thrust losses and loads, NaN / 0 where an episode has fewer), two fault-size
-summaries, the indicators and checks of :func:`mavaug.montecarlo.check_run`, the
-loss-of-control flag, whether the bounds and the u_a limit held on every tick, and the run time.
+summaries, the indicators and checks of :func:`mavaug.montecarlo.check_run`, the attitude
+columns of :func:`attitude_columns` (the peak error against the desired response, the peak
+attitude, when it left the attitude limit, and the loss-of-control flag), whether the bounds and
+the u_a limit held on every tick, and the run time.
+
+The indicators are measured against the desired response theta_desired (the reference flown by
+the baseline alone on the nominal vehicle, no faults: :meth:`Context.desired
+<mavaug.campaign.episodes.Context.desired>`), the trajectory a step or pulse reference asks a
+real vehicle for. ``max_error_ref_deg`` (against the reference itself) is kept as a column, but
+on a step it is the step's own height at the step's tick whatever the law does.
 
 ``core="scalar"`` flies each run with :func:`mavaug.montecarlo.run_episode` (the engine of
 :mod:`mavaug.engine`); ``core="batch"`` flies the whole batch at once with
@@ -16,11 +24,14 @@ from __future__ import annotations
 import math
 import time
 
+import numpy as np
+
 from mavaug.campaign.episodes import CampaignEpisode, context, draw
 from mavaug.campaign.spec import CampaignSpec
 from mavaug.montecarlo import check_run, run_episode
 
 GRAVITY_M_S2 = 9.80665
+RAD2DEG = 180.0 / math.pi
 CORES = ("batch", "scalar")
 
 
@@ -52,9 +63,37 @@ def drawn(spec: CampaignSpec, ep: CampaignEpisode, arm_length_m: float) -> dict:
     return row
 
 
-def outcome_columns(o, run_s: float) -> dict:
-    """The checks and indicators of one run (an :class:`mavaug.montecarlo.Outcome`)."""
-    return {"law": o.law, "ticks": o.ticks, "lost_control": o.lost_control,
+def attitude_columns(run, theta_desired_rad: np.ndarray, spec: CampaignSpec) -> dict:
+    """The attitude of one run over its whole length (not only a window).
+
+    ``max_abs_theta_deg``: peak abs(theta), deg; ``max_error_deg``: peak abs(theta -
+    theta_desired), deg; ``left_attitude_s``: the first time abs(theta) exceeded
+    ``campaign.loss_attitude_deg``, s (NaN if never); ``lost_control``: theta not finite, or
+    abs(theta) above ``loss_attitude_deg`` at any tick, or abs(theta - theta_desired) above
+    ``loss_error_deg`` at any tick.
+    """
+    theta = np.asarray(run.theta_rad, float)
+    t_s = np.asarray(run.t_s, float)
+    if not np.all(np.isfinite(theta)):
+        bad = np.flatnonzero(~np.isfinite(theta))
+        return {"max_abs_theta_deg": math.inf, "max_error_deg": math.inf,
+                "left_attitude_s": float(t_s[bad[0]]), "lost_control": True}
+    abs_deg = np.abs(theta) * RAD2DEG
+    err_deg = np.abs(theta - np.asarray(theta_desired_rad, float)) * RAD2DEG
+    out = np.flatnonzero(abs_deg > spec.campaign.loss_attitude_deg)
+    max_err = float(np.max(err_deg))
+    return {"max_abs_theta_deg": float(np.max(abs_deg)), "max_error_deg": max_err,
+            "left_attitude_s": float(t_s[out[0]]) if len(out) else math.nan,
+            "lost_control": bool(len(out)) or max_err > spec.campaign.loss_error_deg}
+
+
+def outcome_columns(o, run_s: float, attitude: dict) -> dict:
+    """The checks and indicators of one run (an :class:`mavaug.montecarlo.Outcome`) and its
+    :func:`attitude_columns`."""
+    return {"law": o.law, "ticks": o.ticks, "lost_control": attitude["lost_control"],
+            "max_abs_theta_deg": attitude["max_abs_theta_deg"],
+            "max_error_deg": attitude["max_error_deg"],
+            "left_attitude_s": attitude["left_attitude_s"],
             "bounds_held": o.bound_ok_ticks == o.ticks,
             "limit_held": o.limit_ok_ticks == o.ticks and o.cmd_ok_ticks == o.ticks,
             "bound_ok_ticks": o.bound_ok_ticks, "limit_ok_ticks": o.limit_ok_ticks,
@@ -85,9 +124,10 @@ def batch_rows(spec: CampaignSpec, lo: int, hi: int, core: str = "batch") -> lis
                                    [ep.mc.delay_onset_s for ep in eps])
             run_s = (time.perf_counter() - t0) / max(1, len(eps))
             per_law[law] = [outcome_columns(check_run(
-                r, lf, st.vehicle, ctx.desired(st.scenario.config.reference), ep.first_fault_s,
-                ep.index, spec.campaign.loss_error_deg), run_s)
-                for r, ep, st in zip(runs, eps, setups)]
+                r, lf, st.vehicle, des, ep.first_fault_s, ep.index,
+                spec.campaign.loss_error_deg), run_s, attitude_columns(r, des, spec))
+                for r, ep, st in zip(runs, eps, setups)
+                for des in (ctx.desired(st.scenario.config.reference),)]
             del runs
         for j, ep in enumerate(eps):
             base = drawn(spec, ep, arm)
@@ -104,5 +144,6 @@ def batch_rows(spec: CampaignSpec, lo: int, hi: int, core: str = "batch") -> lis
             r = run_episode(st.scenario, lf, st.vehicle, ep.mc.extra_delay_s, ep.mc.delay_onset_s)
             o = check_run(r, lf, st.vehicle, des, ep.first_fault_s, ep.index,
                           spec.campaign.loss_error_deg)
-            rows.append({**base, **outcome_columns(o, time.perf_counter() - t0)})
+            rows.append({**base, **outcome_columns(o, time.perf_counter() - t0,
+                                                   attitude_columns(r, des, spec))})
     return rows

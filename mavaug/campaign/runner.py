@@ -38,8 +38,10 @@ MAX_AUTO_BATCH = 256
 PROJECTED_EPISODES = 100_000
 
 
-class CampaignError(ValueError):
-    """A campaign cannot start (an output directory in the way, a manifest that differs)."""
+#: s to connect to a ``--scheduler`` (the TCP connect and the client's handshake) by default
+CONNECT_TIMEOUT_S = 10.0
+
+CampaignError = store.CampaignError
 
 
 def auto_batch(episodes: int, workers: int) -> int:
@@ -122,6 +124,7 @@ def precheck(out_dir: Path, resume: bool) -> None:
     out_dir = Path(out_dir)
     if not out_dir.is_dir():
         return
+    store.check_layout(out_dir)
     man = store.read_manifest(out_dir)
     if man is None and store.done_batches(out_dir):
         raise CampaignError(f"{out_dir}: holds partitions but no {store.MANIFEST}; "
@@ -131,10 +134,17 @@ def precheck(out_dir: Path, resume: bool) -> None:
                             "--resume to finish it, or another --out")
 
 
-def prepare(spec: CampaignSpec, out_dir: Path, resume: bool, batch: int) -> tuple[int, set]:
-    """Check or write the manifest of ``out_dir``; return (batch size, batches already done)."""
+def prepare(spec: CampaignSpec, out_dir: Path, resume: bool, batch: int,
+            info: Callable[[str], None] | None = None) -> tuple[int, set]:
+    """Check or write the manifest of ``out_dir``; return (batch size, batches already done).
+
+    On a resume every partition is checked (:func:`mavaug.campaign.store.check_partition`:
+    its footer, its pages' CRCs, its row count against the batch); a damaged one is removed,
+    so its batch runs again, and ``info`` gets one line naming it.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    store.check_layout(out_dir)
     man = store.read_manifest(out_dir)
     want = json.loads(json.dumps({"spec": spec.as_dict(), "episodes": spec.campaign.episodes,
                                   "laws": list(spec.laws)}))   # as the manifest reads back
@@ -152,11 +162,71 @@ def prepare(spec: CampaignSpec, out_dir: Path, resume: bool, batch: int) -> tupl
             raise CampaignError(f"{out_dir}: --resume with a different {key} than the campaign "
                                 f"there; allowed: the same spec, episodes and laws")
     store.remove_temporaries(out_dir)
-    return int(man["batch_episodes"]), store.done_batches(out_dir)
+    want = store.expected_rows(man)
+    done = set()
+    for b in sorted(store.done_batches(out_dir)):
+        p = store.part_path(out_dir, b)
+        why = (store.check_partition(p, want[b]) if b in want
+               else f"batch {b} is not in the campaign ({len(want)} batches)")
+        if why is None:
+            done.add(b)
+            continue
+        p.unlink()
+        store.digest_path(p).unlink(missing_ok=True)
+        if info is not None:
+            info(f"{p}: damaged ({why}): removed, batch {b} runs again")
+    return int(man["batch_episodes"]), done
+
+
+def connect(scheduler: str, timeout_s: float = CONNECT_TIMEOUT_S):
+    """A ``distributed.Client`` of the scheduler at ``tcp://HOST:PORT``, within ``timeout_s``.
+
+    The TCP connect is tried first (a refused or unreachable port fails at once), then the
+    client's handshake runs in a thread that is given ``timeout_s`` in all (a port that accepts
+    and never answers holds the handshake forever: the thread is left behind, as a daemon).
+
+    Raises
+    ------
+    CampaignError
+        One line: the address, what failed, and the time-out.
+    """
+    import socket
+    import threading
+
+    from distributed import Client
+
+    host, _, port = scheduler[len("tcp://"):].rpartition(":")
+    host = host.strip("[]")
+    t0 = time.monotonic()
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise CampaignError(f"{scheduler}: cannot connect ({exc or type(exc).__name__}); "
+                            "allowed: the address of a running dask scheduler") from None
+    left = max(0.1, timeout_s - (time.monotonic() - t0))
+    box: dict = {}
+
+    def _go():
+        try:
+            box["client"] = Client(scheduler, timeout=f"{left}s")
+        except BaseException as exc:   # noqa: BLE001 - reported below in one line
+            box["error"] = exc
+
+    th = threading.Thread(target=_go, name="mavaug-scheduler-connect", daemon=True)
+    th.start()
+    th.join(left + 0.5)
+    if "client" in box:
+        return box["client"]
+    why = (" ".join(str(box["error"]).split())[:160] or type(box["error"]).__name__
+           if "error" in box else "no answer")
+    raise CampaignError(f"{scheduler}: no dask scheduler answered within {timeout_s:g} s "
+                        f"({why}); allowed: the address of a running dask scheduler "
+                        "(--connect-timeout-s to wait longer)")
 
 
 def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
                  scheduler: str | None = None, resume: bool = False, core: str = "batch",
+                 connect_timeout_s: float = CONNECT_TIMEOUT_S,
                  info: Callable[[str], None] = print,
                  progress: Callable[[int, int, float], None] | None = None) -> Cost:
     """Run ``spec`` into ``out_dir`` on Dask; return its :class:`Cost`.
@@ -167,6 +237,8 @@ def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
         Worker processes of the embedded cluster (0 = one per core); ignored with ``scheduler``.
     scheduler : str, optional
         ``tcp://HOST:PORT`` of a running scheduler.
+    connect_timeout_s : float
+        s to connect to ``scheduler`` (:func:`connect`).
     resume : bool
         Finish the campaign in ``out_dir``, skipping the partitions written.
     info : callable
@@ -182,7 +254,7 @@ def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
     precheck(out_dir, resume)                 # refuse before any cluster starts
     cluster = None
     if scheduler:
-        client = Client(scheduler, timeout="30s")
+        client = connect(scheduler, connect_timeout_s)
     else:
         n = workers or os.cpu_count() or 1
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
@@ -194,7 +266,7 @@ def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
              f"dashboard {client.dashboard_link}")
         batch, done = prepare(spec, out_dir, resume,
                               spec.campaign.batch_episodes or
-                              auto_batch(spec.campaign.episodes, n_workers))
+                              auto_batch(spec.campaign.episodes, n_workers), info=info)
         todo = [p for p in plan(spec.campaign.episodes, batch) if p[0] not in done]
         n_todo = sum(hi - lo for _, lo, hi in todo)
         info(f"campaign {spec.campaign.name}: {spec.campaign.episodes} episodes x "

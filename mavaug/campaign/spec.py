@@ -13,7 +13,8 @@ campaign.duration_s             episode length, s
 campaign.episodes               number of episodes (``--episodes`` overrides)
 campaign.seed                   seed of every episode's generator
 campaign.laws                   laws compared; ``off`` (the baseline alone) is always flown
-campaign.loss_error_deg         loss of control: abs(theta - theta_ref) above this, deg
+campaign.loss_attitude_deg      loss of control: abs(theta) above this at any tick, deg
+campaign.loss_error_deg         loss of control: abs(theta - theta_desired) above this, deg
 campaign.batch_episodes         episodes per task and per Parquet partition (0 = automatic)
 reference.kinds                 reference kinds drawn from (zero, step, pulse)
 reference.amplitudes_deg        amplitudes drawn from, deg
@@ -68,6 +69,7 @@ class CampaignTable:
     episodes: int = _f(1000, lo=1, hi=MAX_EPISODES)
     seed: int = _f(0, lo=0, hi=2**63 - 1)
     laws: tuple[str, ...] = _f(("off", "l1", "mrac"), choices=law_names)
+    loss_attitude_deg: float = _f(45.0, lo=0.0, lo_open=True, hi=180.0)
     loss_error_deg: float = _f(45.0, lo=0.0, lo_open=True, hi=180.0)
     batch_episodes: int = _f(0, lo=0, hi=100_000)
 

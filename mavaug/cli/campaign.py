@@ -1,4 +1,5 @@
-"""``mavaug campaign SPEC``: a campaign on Dask into Parquet; ``mavaug campaign report DIR``.
+"""``mavaug campaign SPEC``: a campaign on Dask into Parquet; ``mavaug campaign report DIR``;
+``mavaug campaign replay DIR EPISODE``.
 
 Parsing and printing only: :mod:`mavaug.campaign.runner` runs it, :mod:`mavaug.campaign.report`
 summarises it (docs/CAMPAIGNS.md).
@@ -60,7 +61,8 @@ def _scheduler(ctx, param, value):
 
 @click.group("campaign", cls=_Group)
 def campaign_group():
-    """Campaigns: ``mavaug campaign SPEC`` runs one, ``mavaug campaign report DIR`` reads it."""
+    """Campaigns: 'mavaug campaign SPEC' runs one, 'mavaug campaign report DIR' reads it,
+    'mavaug campaign replay DIR EPISODE' flies one of its episodes again."""
 
 
 @campaign_group.command("run")
@@ -70,14 +72,19 @@ def campaign_group():
               help="Worker processes of the embedded cluster (0 = one per core).")
 @click.option("--scheduler", callback=_scheduler,
               help="tcp://HOST:PORT of a running Dask scheduler instead of the embedded one.")
+@click.option("--connect-timeout-s", type=T.wait_type(), default=10.0,
+              show_default=True, help="Seconds to connect to --scheduler, then one line and "
+              "exit status 2.")
 @click.option("--out", "out_dir", type=T.Path(file_okay=False), default="campaign-out",
-              show_default=True, help="Output directory (Parquet partitions, manifest).")
+              show_default=True, help="Output directory (campaign.json, the Parquet partitions "
+              "in OUT/episodes/).")
 @click.option("--resume", is_flag=True, help="Finish the campaign in --out.")
 @click.option("--core", type=T.Choice(["batch", "scalar"]), default="batch", show_default=True,
               help="batch: many episodes stepped at once; scalar: the engine of simulate.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @config_errors
-def run_cmd(spec, episodes, workers, scheduler, out_dir, resume, core, quiet):
+def run_cmd(spec, episodes, workers, scheduler, connect_timeout_s, out_dir, resume, core,
+            quiet):
     """Run the campaign of SPEC (a TOML path or a name in configs/, e.g. campaign-load)."""
     from mavaug.campaign.runner import CampaignError, run_campaign
     from mavaug.campaign.spec import load_spec
@@ -88,7 +95,8 @@ def run_cmd(spec, episodes, workers, scheduler, out_dir, resume, core, quiet):
     T.check_output_dir("--out", out_dir)
     try:
         cost = run_campaign(s, out_dir, workers=workers, scheduler=scheduler, resume=resume,
-                            core=core, info=click.echo, progress=_Progress(not quiet))
+                            core=core, connect_timeout_s=connect_timeout_s, info=click.echo,
+                            progress=_Progress(not quiet))
     except CampaignError as exc:
         click.echo(f"mavaug: error: {exc}", err=True)
         sys.exit(2)
@@ -112,10 +120,11 @@ def run_cmd(spec, episodes, workers, scheduler, out_dir, resume, core, quiet):
 def report_cmd(out_dir, as_json, no_plots):
     """Summarise the campaign in OUT_DIR: loss of control, indicators, figures, replays."""
     from mavaug.campaign.report import format_summary, report
+    from mavaug.campaign.store import CampaignError
 
     try:
         s = report(out_dir, plots=not no_plots)
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, CampaignError) as exc:
         click.echo(f"mavaug: error: {exc}", err=True)
         sys.exit(2)
     if as_json:
@@ -125,8 +134,60 @@ def report_cmd(out_dir, as_json, no_plots):
     click.echo(format_summary(s))
     click.echo("")
     click.echo("worst episodes: " + ", ".join(str(e) for e in s["worst"]))
+    if s["lost"]:
+        more = f" and {len(s['lost']) - 10} more" if len(s["lost"]) > 10 else ""
+        click.echo("lost control (any law): episodes "
+                   + ", ".join(str(e) for e in s["lost"][:10]) + more)
     for p in s["figures"] + s["replays"][:1]:
         click.echo(f"wrote {p}")
     if len(s["replays"]) > 1:
         click.echo(f"wrote {len(s['replays'])} replay scenarios in "
                    f"{s['replays'][0].rsplit('/', 1)[0]}")
+
+
+@campaign_group.command("replay")
+@click.argument("out_dir", type=T.Path(file_okay=False, exists=True))
+@click.argument("episode", type=T.IntRange(0, 10_000_000))
+@config_errors
+def replay_cmd(out_dir, episode):
+    """Fly EPISODE of the campaign in OUT_DIR again with every law; print its own figures.
+
+    Writes OUT_DIR/worst/episode-NNNNNN.toml if the report has not, flies it, and prints per
+    law the peak abs(theta), the peak and average error against the desired response, theta at
+    the end and the peak u_a over the whole episode, a line for each loss of control (when
+    abs(theta) left the limit), and whether the campaign's rows agree.
+    """
+    from pathlib import Path
+
+    from mavaug.campaign import store
+    from mavaug.campaign.replay import (
+        format_replay,
+        replay_episode,
+        spec_from_dict,
+        write_replay,
+    )
+    from mavaug.campaign.report import episode_rows, load
+
+    try:
+        man = store.read_manifest(out_dir)
+        if man is None:
+            raise store.CampaignError(f"{out_dir}: no {store.MANIFEST}; allowed: the --out "
+                                      "folder of a campaign")
+        if episode >= int(man["episodes"]):
+            raise store.CampaignError(f"episode {episode}: allowed: 0 to "
+                                      f"{int(man['episodes']) - 1} (campaign in {out_dir})")
+        spec = spec_from_dict(man["spec"], str(Path(out_dir) / store.MANIFEST))
+        try:
+            cols, _ = load(out_dir)
+            rows = {r["law"]: r for r in episode_rows(cols, episode)}
+        except FileNotFoundError:
+            rows = {}
+        path = Path(out_dir) / "worst" / f"episode-{episode:06d}.toml"
+        if not path.is_file():
+            path = write_replay(spec, episode, path.parent, list(rows.values()))
+        runs = replay_episode(spec, path)
+    except store.CampaignError as exc:
+        click.echo(f"mavaug: error: {exc}", err=True)
+        sys.exit(2)
+    click.echo(f"replay {path}")
+    click.echo(format_replay(episode, spec, runs, rows or None))
