@@ -1,8 +1,11 @@
 """A small ground-station client: the `mavaug inject / engage / disengage` commands and tests.
 
 It speaks as :data:`~mavaug.mavlink.codec.GCS` (sysid 255, compid 190). On a ``udpout:`` URL it
-sends its heartbeat first so the peer learns its address; on a ``udp:`` URL (e.g. the ground
-station port 14550 the SITL sends to) it listens until it hears the vehicle. Requests are
+sends from an ephemeral port to the vehicle's address, its heartbeat first so the peer learns
+where to answer: a ground station or MAVProxy may hold 14550 meanwhile (docs/MAVLINK.md,
+"Sharing the link"). On a ``udp:`` URL (e.g. the ground station port 14550 the SITL sends to) it
+binds the port and listens until it hears the vehicle; a port another program holds is one line
+that says how to reach the vehicle instead (:func:`held_port_text`). Requests are
 retried (MAVLink's command protocol: same command, confirmation + 1) until answered or timed out.
 
 Received text is kept as received (``statustexts``, ``heard``); what the client hands out for
@@ -17,7 +20,7 @@ import math
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
-from mavaug.mavlink.link import monotonic, open_link
+from mavaug.mavlink.link import LinkError, monotonic, open_link, parse_url
 from mavaug.mavlink.text import printable
 
 #: characters of a received STATUSTEXT shown at most (the message holds 50)
@@ -26,6 +29,16 @@ TEXT_CHARS = 200
 
 class NoAnswer(TimeoutError):
     """The peer did not answer in time."""
+
+
+def held_port_text(url: str) -> str:
+    """The line for a ``udp:HOST:PORT`` that another program (a ground station, MAVProxy) holds:
+    how to reach the vehicle from an ephemeral port instead."""
+    ep = parse_url(url)
+    return (f"{ep}: port {ep.port} is held by another program (a ground station or MAVProxy?); "
+            "send to the vehicle from an ephemeral port instead: udpout:HOST:PORT of a port it "
+            "answers on (sitl-plant --out udp:HOST:PORT, MAVProxy's output add; docs/MAVLINK.md, "
+            "\"Sharing the link\")")
 
 
 class GcsClient:
@@ -41,7 +54,12 @@ class GcsClient:
     """
 
     def __init__(self, url: str, retry_s: float = 0.5, identity=C.GCS, signing=None):
-        self.link = open_link(url)
+        try:
+            self.link = open_link(url)
+        except LinkError as exc:
+            if "in use" in str(exc) and parse_url(url).scheme == "udp":
+                raise LinkError(held_port_text(url)) from None
+            raise
         self.signing = signing
         self.enc = C.Encoder(*identity, signer=signing.signer if signing else None)
         self.dec = C.Decoder(C.AllowList([(1, None)]),  # anything from system 1
