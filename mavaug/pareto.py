@@ -221,7 +221,8 @@ def plot(path, ch: Chart) -> None:
             if k is not None:
                 ax.plot(k["margin_x_baseline"], k[yk], "*", color=col, ms=16, mec="k")
         ax.axhline(1.0, color="k", lw=1.2, label="oracle floor")
-        ax.axhline(aim, color="gray", ls=":", label=f"aim {aim:g}x floor")
+        ax.axhline(aim, color="gray", ls=":",
+                   label=f"aim: peak {AIM_PEAK:g}x, average {AIM_AVG:g}x the floor")
         ax.axvline(1.0, color="k", ls="--", lw=0.8, label=f"baseline's margin {base * 1e3:.1f} ms")
         ax.axvline(KNEE_MARGIN, color="gray", ls="--", lw=0.8, label="2/3 of the baseline's")
         fl = ch.floor[key]
