@@ -109,11 +109,11 @@ def margin_table(t: dict) -> str:
     return "\n".join(lines)
 
 
-def sweep_table(rows: list[dict]) -> str:
+def sweep_table(rows: list[dict], scenario: str = "paper-load") -> str:
     """K against the delay margin, the indicators and the L1 certificate (small-gain form with
     C(s) alone, with the actuator in the loop, and that at the lower bound of lambda; Eq. 28)."""
     yn = {True: "yes", False: "no"}
-    out = ["K sweep (L1 on paper-load): delay margin [s] (stable at), indicators, L1 certificate",
+    out = [f"K sweep (L1 on {scenario}): delay margin [s] (stable at), indicators, L1 certificate",
            f"  {'K [1/s]':>8s}  {'margin':>7s} {'(stable)':>8s}  {'react [s]':>9s}  "
            f"{'max [deg]':>9s}  {'avg [deg]':>9s}  {'||.||C':>6s} {'+act':>6s} {'+lam_lo':>7s} "
            f"{'holds':>5s}  {'Eq.28':>5s}"]

@@ -65,7 +65,7 @@ def _load_config(config_path, law: str, law_file_path):
 @click.option("--duration", "duration_s", type=duration_type(),
               help="Wall seconds to run (default: until Ctrl-C).")
 @click.option("--disengaged", is_flag=True, help="Start with the adaptive layer off "
-              "(engage later with `mavaug engage`).")
+              "(engage later with mavaug engage).")
 @click.option("--heartbeat-timeout", "hb_timeout_s", type=wait_type(), default=10.0,
               show_default=True, help="Seconds to wait for the vehicle.")
 @click.option("--status-period", type=wait_type(), default=1.0, show_default=True,

@@ -88,11 +88,12 @@ def _flags(cmp, law: str) -> str:
 
 @click.command("delay-margin")
 @click.argument("scenario")
-@click.option("--law", type=LawChoice(), default=DEFAULT_LAW, show_default=True)
+@click.option("--law", type=LawChoice(), default=DEFAULT_LAW, show_default=True,
+              help="The law whose margin is bisected (off: the baseline alone).")
 @click.option("--sweep-k", is_flag=True,
-              help="Print K against delay margin, peak and average error and the L1 "
-                   "certificate (L1).")
-@click.option("--json", "as_json", is_flag=True)
+              help="Instead: L1 on SCENARIO at each K of the sweep, against delay margin, peak "
+                   "and average error and the L1 certificate, beside the baseline's margin.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of the lines.")
 @config_errors
 def delay_margin_cmd(scenario, law, sweep_k, as_json):
     """Time-delay margin of SCENARIO with LAW: bisect an injected input delay in whole physics
@@ -121,7 +122,7 @@ def delay_margin_cmd(scenario, law, sweep_k, as_json):
             click.echo(json.dumps(report.finite_json({"k_sweep": rows, "baseline_margin_s": base,
                                                       **linear}), indent=2))
         else:
-            click.echo(report.sweep_table(rows))
+            click.echo(report.sweep_table(rows, sc.config.name))
             click.echo(f"  baseline alone: delay margin {base:.4f} s; "
                        f"2/3 of it: {2 * base / 3:.4f} s")
         return

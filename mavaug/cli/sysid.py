@@ -62,7 +62,7 @@ def sysid_cmd(url, axis, frac, f_min_hz, f_max_hz, duration_s, signal, max_att_d
               tlog_path, config_path, law_file_path, hb_timeout_s, vehicle_timeout_s, quiet,
               baud):
     """Excite the vehicle at URL through u_a, one axis at a time, while its baseline holds
-    attitude; log every tick for `mavaug identify LOG` (docs/SYSID.md). URL as for connect."""
+    attitude; log every tick for mavaug identify LOG (docs/SYSID.md). URL as for connect."""
     from mavaug.cli.link import _load_config
     from mavaug.companion import sysid as S
     from mavaug.config import as_kind
