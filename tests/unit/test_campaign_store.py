@@ -1,19 +1,31 @@
-"""The campaign's directory: atomic partitions, what a killed write leaves, the manifest's
-checks before any cluster starts, and the table's order."""
+"""The campaign's directory: atomic partitions in episodes/, what a killed write leaves, the
+manifest's checks before any cluster starts, the table's order; damaged partitions (truncated,
+emptied, a bit flipped, a wrong row count) rerun by a resume and named by a reader in one line;
+a damaged manifest and the earlier layout refused in one line; the attitude columns (a loss of
+control after the window) and the replay's lines."""
 
 from __future__ import annotations
 
+import math
+import types
+
+import numpy as np
 import pytest
+from click.testing import CliRunner
 from support.campaign import write_spec
 
 from mavaug.campaign import store
+from mavaug.campaign.replay import ReplayedRun, format_replay, portable
+from mavaug.campaign.rows import attitude_columns
 from mavaug.campaign.runner import CampaignError, auto_batch, plan, precheck, prepare
 from mavaug.campaign.spec import load_spec
+from mavaug.cli import main
+from mavaug.config.loader import CONFIG_DIR
 
 pytestmark = pytest.mark.unit
 
 
-def _rows(episodes, laws=("off", "l1")):
+def _rows(episodes, laws=("off", "l1", "mrac")):
     return [{"episode": e, "law": k, "x": float(e) + 0.5 * i} for e in episodes
             for i, k in enumerate(laws)]
 
@@ -23,26 +35,128 @@ def test_partitions_manifest_and_resume_checks(tmp_path):
     out = tmp_path / "out"
     assert prepare(spec, out, resume=False, batch=2) == (2, set())
     assert store.read_manifest(out)["laws"] == ["off", "l1", "mrac"]
-    store.write_partition(out, 1, _rows([3, 2], ("mrac", "off", "l1")))
+    p1 = store.write_partition(out, 1, _rows([3, 2], ("mrac", "off", "l1")))
     store.write_partition(out, 0, _rows([0, 1], ("l1", "off", "mrac")))
-    (out / ".part-000002.parquet.x.tmp").write_bytes(b"half a file")  # a killed write
+    assert p1 == out / "episodes" / "part-000001.parquet"
+    (out / "episodes" / ".part-000002.parquet.x.tmp").write_bytes(b"half a file")  # killed
     assert store.done_batches(out) == {0, 1}
     t = store.read_table(out)
     assert [(r["episode"], r["law"]) for r in t.to_pylist()] == [
         (e, k) for e in range(4) for k in ("off", "l1", "mrac")]
+    # the folder is the table for a stock reader (the dot files are skipped)
+    import pyarrow.dataset as ds
+    assert ds.dataset(out / "episodes").count_rows() == 12
     # without --resume the directory is refused before any cluster starts; with it, the
     # manifest's batch size and the partitions done come back and the temporary file goes
     with pytest.raises(CampaignError, match="--resume"):
         precheck(out, resume=False)
     precheck(out, resume=True)
     assert prepare(spec, out, resume=True, batch=99) == (2, {0, 1})
-    assert not list(out.glob(".*.tmp"))
+    assert not list(out.glob("**/.*.tmp"))
     with pytest.raises(CampaignError, match="different spec"):
         prepare(spec.with_episodes(6), out, resume=True, batch=2)
     # partitions with no manifest: refused
     (out / store.MANIFEST).unlink()
     with pytest.raises(CampaignError, match="no campaign.json"):
         precheck(out, resume=True)
+
+
+def _flip(path, offset):
+    d = bytearray(path.read_bytes())
+    d[offset] ^= 0x04
+    path.write_bytes(bytes(d))
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "bit_in_page", "bit_in_footer",
+                                    "rows", "no_digest"])
+def test_a_damaged_partition_is_rerun_by_resume_and_named_by_the_report(tmp_path, damage):
+    spec = load_spec(write_spec(tmp_path / "spec.toml", episodes=5))
+    out = tmp_path / "out"
+    prepare(spec, out, resume=False, batch=2)
+    for b, eps in enumerate(([0, 1], [2, 3], [4])):
+        store.write_partition(out, b, _rows(eps))
+    p = store.part_path(out, 1)
+    size = p.stat().st_size
+    if damage == "truncated":
+        p.write_bytes(p.read_bytes()[: size // 2])
+    elif damage == "empty":
+        p.write_bytes(b"")
+    elif damage == "bit_in_page":
+        _flip(p, 40)                      # inside the first column chunk's data
+    elif damage == "bit_in_footer":
+        _flip(p, size - 40)               # the footer's metadata: no page CRC covers it
+    elif damage == "rows":                # a whole file of the wrong batch
+        store.write_partition(out, 1, _rows([2]))
+    else:
+        store.digest_path(p).unlink()
+    assert store.check_partition(store.part_path(out, 0), 6) is None
+    assert store.check_partition(p, 6) is not None
+    # the report names it in one line, exit status 2
+    r = CliRunner().invoke(main, ["campaign", "report", str(out), "--no-plots"])
+    assert r.exit_code == 2, r.output
+    (line,) = r.output.strip().splitlines()
+    assert line.startswith(f"mavaug: error: {p}: damaged partition (") and "--resume" in line
+    # a resume removes it, says so in one line, and runs that batch again
+    lines = []
+    assert prepare(spec, out, resume=True, batch=2, info=lines.append) == (2, {0, 2})
+    assert len(lines) == 1
+    assert lines[0].startswith(f"{p}: damaged (") and "batch 1 runs again" in lines[0]
+    assert not p.exists() and not store.digest_path(p).exists()
+
+
+def test_a_damaged_manifest_and_the_earlier_layout_are_one_line(tmp_path):
+    spec = load_spec(write_spec(tmp_path / "spec.toml", episodes=2))
+    out = tmp_path / "out"
+    prepare(spec, out, resume=False, batch=1)
+    man = out / store.MANIFEST
+    man.write_text(man.read_text()[:100])                # truncated
+    for argv in (["campaign", "report", str(out)],
+                 ["campaign", str(tmp_path / "spec.toml"), "--out", str(out), "--resume"],
+                 ["campaign", "replay", str(out), "0"]):
+        r = CliRunner().invoke(main, argv)
+        assert r.exit_code == 2, (argv, r.output)
+        (line,) = r.output.strip().splitlines()
+        assert line.startswith(f"mavaug: error: {man}: damaged manifest (not JSON"), line
+    man.write_text("{}")
+    with pytest.raises(CampaignError, match="damaged manifest .no spec, episodes, laws"):
+        store.read_manifest(out)
+    # the earlier layout: partitions beside the manifest
+    old = tmp_path / "old"
+    prepare(spec, old, resume=False, batch=1)
+    store.write_partition(old, 0, _rows([0]))
+    store.part_path(old, 0).rename(old / "part-000000.parquet")
+    r = CliRunner().invoke(main, ["campaign", str(tmp_path / "spec.toml"), "--out", str(old),
+                                  "--resume"])
+    assert r.exit_code == 2
+    (line,) = r.output.strip().splitlines()
+    assert "earlier layout" in line and "new --out" in line
+
+
+def test_loss_of_control_counts_the_whole_episode():
+    spec = load_spec("campaign-load")
+    t = np.arange(800) * 0.01
+    des = np.zeros(800)
+    theta = np.zeros(800)
+    theta[700:] = -np.radians(48.0)       # after a 3 s window that ended at t = 4 s
+    run = types.SimpleNamespace(theta_rad=theta, t_s=t)
+    a = attitude_columns(run, des, spec)
+    assert a["lost_control"] and a["left_attitude_s"] == pytest.approx(7.0)
+    assert a["max_abs_theta_deg"] == pytest.approx(48.0)
+    ok = attitude_columns(types.SimpleNamespace(theta_rad=theta * 0.5, t_s=t), des, spec)
+    assert not ok["lost_control"] and math.isnan(ok["left_attitude_s"])
+    runs = [ReplayedRun("off", True, 48.0, 48.0, 7.0, 3.1, 0.0, -48.0),
+            ReplayedRun("l1", False, 24.0, 24.0, math.nan, 1.0, 0.5, -24.0)]
+    text = format_replay(3, spec, runs)
+    assert "off: LOSS OF CONTROL (abs(theta) left +-45 deg at t = 7.000 s" in text
+    assert "l1: LOSS" not in text and "paper" not in text
+
+
+def test_replay_paths_are_config_names_or_relative(tmp_path):
+    assert portable(CONFIG_DIR / "vehicle.toml", tmp_path) == "vehicle"
+    assert portable(CONFIG_DIR / "vehicles" / "quad-250.toml", tmp_path) == \
+        "vehicles/quad-250.toml"
+    (tmp_path / "v.toml").write_text("")
+    assert portable(tmp_path / "v.toml", tmp_path / "out" / "worst") == "../../v.toml"
 
 
 def test_batches_cover_every_episode_once():
