@@ -354,9 +354,23 @@ def resolve(name_or_path: str | Path, base: Path | None = None) -> Path:
     for c in candidates:
         if c.is_file():
             return c
-    known = sorted(q.stem for q in CONFIG_DIR.glob("*.toml"))
     raise ConfigError(str(p), "<file>", str(name_or_path),
-                      "no such file; scenarios in configs/: " + ", ".join(known))
+                      "no such file; scenarios in configs/: " + ", ".join(scenario_names()))
+
+
+def scenario_names(directory: Path | None = None) -> list[str]:
+    """The scenarios in ``directory`` (default the bundled configs/): the names of its TOML files
+    that hold a ``[scenario]`` table (vehicle and law files do not), sorted."""
+    import tomllib
+    out = []
+    for q in sorted((directory or CONFIG_DIR).glob("*.toml")):
+        try:
+            if q.stat().st_size <= MAX_FILE_BYTES and isinstance(
+                    tomllib.loads(q.read_text(encoding="utf-8")).get("scenario"), dict):
+                out.append(q.stem)
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            continue
+    return out
 
 
 def _only(path, raw, *tables):
