@@ -173,6 +173,13 @@ class PlantEndpoint:
         self.cfg = self.session.cfg
         self.stats = self.session.stats
         self.poller = Poller(self.links)
+        for ln in self.links:
+            if hasattr(ln, "use_drops"):   # a stream link: its framer's garbage is counted too
+                ln.use_drops(self.session.dec.drops)
+            if hasattr(ln, "greet"):       # a TCP server: every new client hears us at once
+                ln.greet = self.session.hello
+        #: the stream links' counters (bytes, TCP slot refusals), live, in --stats-json
+        self.stats.links = {ln.url: ln.stats for ln in self.links if hasattr(ln, "use_drops")}
         #: links with a capacity (serial, pty): the telemetry that does not fit is sent less
         self.budgets = {ln: TelemetryBudget(ln.capacity_bytes_s) for ln in self.links
                         if getattr(ln, "capacity_bytes_s", None)}
@@ -287,6 +294,10 @@ class PlantEndpoint:
         gate.report(addr, _good_frames(dec) != seen, now)
         if not items:
             return
+        if s.is_companion_frame(items):  # a TCP server keeps a slot for the companion
+            nc = getattr(link, "note_companion", None)
+            if nc is not None:
+                nc(addr)
         if link.note_peer(addr, now):  # a new peer on a bound port: introduce ourselves at once
             hello = s.hello()
             if link.sendto(hello, addr) and self.tlog is not None:

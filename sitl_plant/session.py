@@ -93,6 +93,7 @@ HELD_BY = "companion held by "
 SCENARIO_ENDED = "sitl-plant: scenario ended"
 #: what the companion publishes and the vehicle passes on to the other peers
 _FORWARDED = (C.StatusText, C.DebugVect, C.NamedValueFloat)
+_COMPANION_TYPES = (M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_TYPE_GCS)
 _ANSWERING_S = 0.2             # real time: a companion heard within this (wall) is answering
 
 
@@ -373,6 +374,17 @@ class PlantSession:
         if forward:
             out.append(Send(Others(peer), tuple(forward), True))
         return out
+
+    def is_companion_frame(self, items) -> bool:
+        """``items`` hold a frame of the companion's identity (sysid/compid; a HEARTBEAT must
+        also be of its type: an onboard controller, or a GCS while mavaug connects): the
+        endpoint keeps it a TCP slot."""
+        ids = self._companion_ids
+        for ev, _ in items:
+            if (ev.sysid, ev.compid) in ids and (type(ev) is not C.Heartbeat
+                                                 or ev.type in _COMPANION_TYPES):
+                return True
+        return False
 
     def _holder_silent(self) -> bool:
         """The holder sent no u_a for more than ``ua_timeout_s`` of vehicle time."""

@@ -73,6 +73,9 @@ class EndpointStats:
     forwarded: int = 0
     busy_s: float = 0.0
     drops: Counter = field(default_factory=Counter)
+    #: per stream link (its URL): bytes, and a TCP server's slot refusals (pending_evicted,
+    #: idle_closed, refused_full)
+    links: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         d = {k: v for k, v in self.__dict__.items() if k not in ("drops", "other_companions")}
