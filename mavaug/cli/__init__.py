@@ -19,6 +19,7 @@ from mavaug.cli.demo import demo_cmd
 from mavaug.cli.family import family_cmd
 from mavaug.cli.group import main
 from mavaug.cli.identify import identify_cmd
+from mavaug.cli.init import init_cmd
 from mavaug.cli.inject import inject_group
 from mavaug.cli.link import connect_cmd, disengage_cmd, engage_cmd
 from mavaug.cli.pareto import pareto_cmd
@@ -37,3 +38,4 @@ main.add_command(family_cmd)
 main.add_command(identify_cmd)
 main.add_command(tune_cmd)
 main.add_command(pareto_cmd)
+main.add_command(init_cmd)
