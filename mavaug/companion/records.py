@@ -312,6 +312,8 @@ class StatusNumbers:
     vehicle_misses: int | None
     #: the vehicle reports it is not flying our u_a (companion.applied): stale for that reason
     refused: bool = False
+    #: stale events since the start (the summary's "stale events"); None = not counted
+    stale_events: int | None = None
 
 
 def status_line(s: StatusNumbers, p50_us: float, p99_us: float, drops, log_text: str = "",
@@ -344,8 +346,9 @@ def status_line(s: StatusNumbers, p50_us: float, p99_us: float, drops, log_text:
         flags.append(log_text)
     u = s.u_a_nm
     return (f"mavaug: t={s.t_s:9.3f} s  rate {s.rate_hz:7.1f} Hz  latency p50 {p50_us:6.0f} us "
-            f"p99 {p99_us:6.0f} us  missed {s.missed}{vmiss}  "
-            f"{'engaged' if s.engaged else 'disengaged'} gain {s.gain:4.2f}  "
+            f"p99 {p99_us:6.0f} us  missed {s.missed}{vmiss}"
+            + (f"  stale events {s.stale_events}" if s.stale_events is not None else "")
+            + f"  {'engaged' if s.engaged else 'disengaged'} gain {s.gain:4.2f}  "
             f"u_a [{u[0]:+.3f} {u[1]:+.3f} {u[2]:+.3f}] N m  {dtxt}"
             + (("  " + " ".join(flags)) if flags else "")
             + (("  " + esc.status_line()) if esc is not None else ""))

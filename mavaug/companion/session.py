@@ -557,7 +557,7 @@ class CompanionSession:
                              st.missed_ticks - missed, aug.engaged, aug.gain, aug.u_a_nm,
                              aug.stale, aug.fault_reason if aug.fault_latched else None,
                              vs.errors_count[0] if vs is not None else None,
-                             self.applied_watch.refused)
+                             self.applied_watch.refused, st.stale_events)
 
     def _note_gcs(self, addr, now_s: float, out: list) -> None:
         """A ground station talking to us directly (:mod:`mavaug.companion.peers`)."""

@@ -72,3 +72,13 @@ def test_an_active_heartbeat_or_another_text_is_not_an_end(scenario):
     ses.receive(_decode(gcs.pack(M.MAVLink_heartbeat_message(6, 8, 0, 0, M.MAV_STATE_POWEROFF,
                                                              3))), ("127.0.0.1", 14550), 1.0)
     assert not ses.done
+
+
+def test_the_status_line_names_stale_events_as_the_summary_does(scenario):
+    from mavaug.companion.records import StatusNumbers, status_line
+    s = StatusNumbers(1.0, 500.0, 0, True, 1.0, (0.0, 0.0, 0.0), False, None, None,
+                      stale_events=9)
+    line = status_line(s, 20.0, 50.0, {})
+    assert "missed 0  stale events 9  engaged gain 1.00" in line
+    assert "stale events" not in status_line(StatusNumbers(1.0, 500.0, 0, True, 1.0, (0.0,) * 3,
+                                                           False, None, None), 20.0, 50.0, {})
