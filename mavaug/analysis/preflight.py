@@ -16,6 +16,12 @@ limits and the tick the vehicle reports):
 
 Each failure is one line naming the law-file key, its value and the value that would pass
 (:class:`Preflight`); ``mavaug connect`` refuses the law on any of them unless ``--force``.
+
+The certificate needs the baseline's structure and gains, which a vehicle file may leave out (the
+companion flies any baseline as a black box). A file without a ``[vehicle.baseline]`` table
+carries the schema's defaults, gains of the 1.5 kg test-bed that mean nothing on another vehicle;
+the certificate is then run on the baseline rule's pid for that vehicle
+(sitl_plant/baseline_rules.py, docs/VEHICLES.md), and a note says so.
 """
 
 from __future__ import annotations
@@ -42,6 +48,8 @@ class Preflight:
     lines: tuple[str, ...]
     discrete: DiscreteCheck | None
     certificates: dict = field(default_factory=dict)
+    #: what the check assumed, one line each (a baseline it had to stand in for)
+    notes: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -114,7 +122,10 @@ def preflight(law_file, vehicle, dt_s: float | None = None, *,
                                      nominal_dt_s=vehicle.control_dt_s)
         lines += [f"preflight: {m}" for m in check.messages()]
     certs = {}
+    notes = []
     if isinstance(p, L1Params) and not p.direct:
+        vehicle, note = _described_baseline(vehicle)
+        notes += [note] if note else []
         seen = {}                 # axes with the same loop and bounds share one certificate
         for i in _axes(vehicle):
             key = (loop_for(p, vehicle, i), p.lo[0][i], p.hi[0][i], p.lo[1][i], p.hi[1][i],
@@ -124,7 +135,21 @@ def preflight(law_file, vehicle, dt_s: float | None = None, *,
             c = certs[AXES[i]] = seen[key]
             if not c.eq28_holds:
                 lines.append(_certificate_line(law_file.law, vehicle, i, c))
-    return Preflight(law=kind, dt_s=dt, lines=tuple(lines), discrete=check, certificates=certs)
+    return Preflight(law=kind, dt_s=dt, lines=tuple(lines), discrete=check, certificates=certs,
+                     notes=tuple(notes))
+
+
+def _described_baseline(vehicle):
+    """``vehicle``, or, when its file describes no baseline (the schema's defaults), the same
+    vehicle with the baseline rule's pid, and a note."""
+    from mavaug.config import BaselineConfig
+    if vehicle.baseline != BaselineConfig():
+        return vehicle, None
+    from sitl_plant.baseline_rules import vehicle_with_baseline
+    return vehicle_with_baseline(vehicle, "pid"), (
+        "preflight: the vehicle file describes no [vehicle.baseline]: the certificate assumed "
+        "the baseline rule's pid for this vehicle (docs/VEHICLES.md); describe yours for a "
+        "certificate of your loop")
 
 
 def _certificate_line(settings, vehicle, axis: int, c) -> str:

@@ -180,6 +180,8 @@ def _preflight(comp, law_file, force: bool) -> None:
         return
     from mavaug.analysis.preflight import preflight
     pf = preflight(law_file, comp.vehicle)
+    for note in pf.notes:
+        click.echo(f"mavaug: note: {note}")
     if pf.ok:
         click.echo(f"mavaug: {pf.summary()}")
         return
