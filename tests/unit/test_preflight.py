@@ -80,3 +80,22 @@ def test_a_baseline_without_a_rate_integrator_gets_finite_certificates():
     for c in pf.certificates.values():
         assert c.eq28_max_real_1_s < 0.0
         assert 0.0 < c.small_gain < float("inf")
+
+
+def test_a_vehicle_file_without_a_baseline_is_certified_on_the_rules_pid_with_a_note():
+    """The PyFlyt Crazyflie's file describes no baseline: the schema's defaults (the test-bed's
+    0.5 N m s/rad on a 1.4e-5 kg m^2 vehicle) would fail Eq. 28 by a wide margin; the rule's pid
+    for the vehicle stands in, and the note says so."""
+    from mavaug.config import BaselineConfig
+    from mavaug.config.loader import CONFIG_DIR
+    v = load_vehicle(CONFIG_DIR.parent / "examples" / "pyflyt_bridge" / "cf2x.toml") \
+        if (CONFIG_DIR.parent / "examples").is_dir() else None
+    if v is None:
+        pytest.skip("examples/ is not installed with the package")
+    assert v.baseline == BaselineConfig()
+    pf = preflight(law_for("l1"), v)
+    assert pf.ok and len(pf.notes) == 1 and "baseline rule's pid" in pf.notes[0]
+    rule = preflight(law_for("l1"), vehicle_with_baseline(v, "pid"))
+    assert rule.notes == () and all(
+        pf.certificates[ax].eq28_max_real_1_s == rule.certificates[ax].eq28_max_real_1_s
+        for ax in ("roll", "pitch", "yaw"))
