@@ -87,3 +87,10 @@ def test_default_is_order1_and_order2_is_loaded(setup, tmp_path):
     f.write_text(src.replace('kind = "l1"', 'kind = "l1"\nfilter_order = 3'))
     with pytest.raises(ConfigError, match="filter_order"):
         load_law(f)
+
+
+def test_the_campaigns_compiled_core_leaves_order2_to_the_scalar_engine(setup):
+    from mavaug.campaign.batch import _known
+    base, vehicle = setup
+    assert _known(L1Law(l1_params(base, vehicle))) == "l1"
+    assert _known(L1Law(l1_params(dataclasses.replace(base, filter_order=2), vehicle))) is None
