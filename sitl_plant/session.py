@@ -33,7 +33,7 @@ Accepted
   u_b plus what :class:`~sitl_plant.ua_guard.AppliedTorqueGuard` leaves of the last u_a: every
   transition (fallback, resume, companion death) moves the applied u_a by at most
   ``ua_slew_frac_per_s`` of the torque limit per second, 1 % a tick at 500 Hz; while tracking,
-  each tick's change is bounded too, at ``ua_track_frac_per_s`` (2.5 % a tick at 500 Hz, above
+  each tick's change is bounded too, at ``ua_track_frac_per_s`` (5 % a tick at 500 Hz, above
   the laws' own largest change: docs/MAVLINK.md), so a spoofed or glitched u_a moves the motors
   no faster than that.
 - One companion at a time: u_a is taken from the peer of the first valid u_a (the holder) until

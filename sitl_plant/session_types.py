@@ -40,10 +40,11 @@ class EndpointConfig:
     #: this fraction of the torque limit per second (sitl_plant.ua_guard): 1 % a tick at 500 Hz
     ua_slew_frac_per_s: float = 5.0
     #: while tracking, the applied u_a moves at most this fraction of the torque limit per
-    #: second (or ``ua_slew_frac_per_s`` if larger): 2.5 % a tick at 500 Hz, above the laws' own
-    #: largest per-tick change over the vehicle family and its faults (0.93 %: docs/MAVLINK.md),
-    #: so it bounds a spoofed or glitched u_a and never a law
-    ua_track_frac_per_s: float = 12.5
+    #: second (or ``ua_slew_frac_per_s`` if larger): 5 % a tick at 500 Hz, above the laws' own
+    #: largest per-tick change (0.93 % over the vehicle family and its faults, 3.9 % at the
+    #: paper-load's 0.5 kg step: docs/MAVLINK.md), so it bounds a spoofed or glitched u_a and
+    #: not a law
+    ua_track_frac_per_s: float = 25.0
 
 
 @dataclass

@@ -14,9 +14,10 @@ s_i = r T_i dt  the largest change of u_app per tick while in a transition    N 
 
 - **Tracking**: the companion's u_a is applied as it is, up to a per-tick change of
   t_i = max(q, r) T_i dt (q: ``track_frac_per_s``), so the law's own response to a disturbance
-  (at most 0.93 % of T per tick over the vehicle family and its faults: docs/MAVLINK.md) is
-  not slowed, and a spoofed or glitched u_a (a jump to the limit) moves u_app by at most t_i a
-  tick (2.5 % of T at q = 12.5 /s, 500 Hz). Tracking goes on while that bound holds it back.
+  (at most 0.93 % of T per tick over the vehicle family and its faults, 3.9 % at the
+  paper-load's 0.5 kg step: docs/MAVLINK.md) is not slowed, and a spoofed or glitched u_a (a
+  jump to the limit) moves u_app by at most t_i a tick (5 % of T at q = 25 /s, 500 Hz).
+  Tracking goes on while that bound holds it back.
 - **Fallback**: a tick with no valid u_a (lockstep miss, real-time timeout, companion dead or
   not yet heard) starts a transition: u_app moves towards 0 by at most s_i per tick.
 - **Resume**: while in a transition, a valid u_cmd is approached by at most s_i per tick; once

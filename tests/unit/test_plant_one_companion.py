@@ -98,7 +98,7 @@ def test_the_companions_line_names_the_holder_and_it_does_not_engage():
 def test_a_spoofed_u_a_moves_the_applied_u_a_by_at_most_the_tracking_bound_per_tick():
     """The attack: u_a at -1.372 N m is tracked; a frame of the companion's identity, stamped
     with the current tick, asks +2.0 N m. From another address it is dropped; from the pinned
-    address (spoofed source) the applied u_a moves by at most 2.5 % of the limit a tick."""
+    address (spoofed source) the applied u_a moves by at most 5 % of the limit a tick."""
     s, _ = _session()
     dt = s.plant.dt_s
     lim = s.lim[0]
@@ -107,8 +107,8 @@ def test_a_spoofed_u_a_moves_the_applied_u_a_by_at_most_the_tracking_bound_per_t
     while not s.guard.tracking or k < 200:          # the resume ramp, then tracking
         _tick(s, k * dt, [(A, [_u_a(int(round(k * dt * 1e6)), good)])])
         k += 1
-    step_nm = 12.5 * lim * dt                        # ua_track_frac_per_s x T x dt
-    assert step_nm == pytest.approx(0.025 * lim)
+    step_nm = 25.0 * lim * dt                        # ua_track_frac_per_s x T x dt
+    assert step_nm == pytest.approx(0.05 * lim)
     prev = s.guard.applied_nm[0]
     assert prev == pytest.approx(-1.372, abs=1e-5)
     spoof = (2.0 / lim, 0.0, 0.0)
@@ -118,14 +118,14 @@ def test_a_spoofed_u_a_moves_the_applied_u_a_by_at_most_the_tracking_bound_per_t
         assert res.u_a_nm[0] == pytest.approx(-1.372, abs=1e-5)
         k += 1
     steps = []
-    for _ in range(20):                              # the pinned address: bounded per tick
+    for _ in range(10):                              # the pinned address: bounded per tick
         res, _ = _tick(s, k * dt, [(A, [_u_a(int(round(k * dt * 1e6)), spoof)])])
         steps.append(res.u_a_nm[0] - prev)
         prev = res.u_a_nm[0]
         k += 1
     assert max(abs(x) for x in steps) <= step_nm * (1 + 1e-9)
     assert steps[0] == pytest.approx(step_nm)
-    assert s.stats.ua_track_limited_ticks == 20
+    assert s.stats.ua_track_limited_ticks == 10
     assert s.guard.tracking
 
 
