@@ -78,7 +78,8 @@ def campaign_group():
 @click.option("--out", "out_dir", type=T.Path(file_okay=False), default="campaign-out",
               show_default=True, help="Output directory (campaign.json, the Parquet partitions "
               "in OUT/episodes/).")
-@click.option("--resume", is_flag=True, help="Finish the campaign in --out.")
+@click.option("--resume", is_flag=True, help="Finish the campaign in --out: run the batches "
+              "whose partition is missing or damaged.")
 @click.option("--core", type=T.Choice(["batch", "scalar"]), default="batch", show_default=True,
               help="batch: many episodes stepped at once; scalar: the engine of simulate.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
