@@ -75,6 +75,7 @@ from mavaug.laws.settings import (
     bound,
     check_bounds,
     nominal_model,
+    on_bounds,
     param,
     per_axis,
     scaled,
@@ -223,9 +224,7 @@ def l1_params(law: L1Settings, vehicle, direct: bool = False) -> L1Params:
     gamma = tuple(per_axis(bw * per_s, m, law.l_gain_1_s, ref)
                   for bw, ref in zip((w.alpha1, w.alpha2, w.alpha3, w.lam, w.sigma), refs))
     init = [(0.0,) * 3, (0.0,) * 3, a3_nom, (1.0,) * 3, (0.0,) * 3]
-    # a start value outside a bound starts on the bound
-    init = [tuple(min(max(v, lo), hi) for v, lo, hi in zip(iv, bd[0], bd[1]))
-            for iv, bd in zip(init, bounds)]
+    init = on_bounds(init, bounds)
     return L1Params(
         k0=m.k0, a0=m.damping_nm_s_rad,
         l_gain_1_s=law.l_gain_1_s, k_filter_1_s=law.k_filter_x_act / m.actuator_time_s,

@@ -74,6 +74,7 @@ from mavaug.laws.settings import (
     bound,
     check_bounds,
     nominal_model,
+    on_bounds,
     param,
     per_axis,
     scaled,
@@ -187,8 +188,7 @@ def mrac_params(law: MracSettings, vehicle) -> MracParams:
     gamma = tuple(per_axis(bw * per_s, m, l_gain, ref) for bw, ref in zip(
         (w.theta_omega, w.theta_ub, w.theta_f, w.theta_sigma), x_ref(m)))
     init = [(0.0,) * 3, (0.0,) * 3, a3_nom, (0.0,) * 3]
-    init = [tuple(min(max(v, lo), hi) for v, lo, hi in zip(iv, bd[0], bd[1]))
-            for iv, bd in zip(init, bounds)]
+    init = on_bounds(init, bounds)
     return MracParams(
         k0=m.k0, a0=m.damping_nm_s_rad, l_gain_1_s=l_gain, eps=law.eps,
         gamma=gamma, lo=tuple(bd[0] for bd in bounds), hi=tuple(bd[1] for bd in bounds),

@@ -205,6 +205,13 @@ def per_axis(omega_rad_s: float, model: NominalModel, l_gain_1_s: float,
                  for k, a, x in zip(model.k0, model.pole_1_s(l_gain_1_s), x_ref))
 
 
+def on_bounds(init, bounds) -> tuple:
+    """Each start value per estimate and axis, moved onto its bound when it lies outside it
+    (``bounds``: (lo, hi) per estimate, each a value per axis)."""
+    return tuple(tuple(min(max(v, lo), hi) for v, lo, hi in zip(iv, bd[0], bd[1]))
+                 for iv, bd in zip(init, bounds))
+
+
 def scaled(pair: tuple[float, float], scale: Vec3,
            centre: Vec3 = (0.0, 0.0, 0.0)) -> tuple[Vec3, Vec3]:
     """A normalised bound [lo, hi] in SI units per axis: centre + scale * (lo, hi)."""
