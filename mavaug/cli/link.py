@@ -6,6 +6,7 @@ Exit codes as in :mod:`mavaug.cli.common`.
 
 from __future__ import annotations
 
+import signal
 import sys
 
 import click
@@ -145,6 +146,11 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     _preflight(comp, lf, force)
     try:
         st = comp.run(duration_s, vehicle_timeout_s=vehicle_timeout_s)
+        # the run is over (the vehicle ended it, or a stop): a Ctrl-C or SIGTERM now, as the
+        # process exits, is moot; Python's exit would restore the default handlers, and such a
+        # late signal would kill the exit code
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
     finally:
         comp.close()
     for w in (comp.tlog, comp.csv):
