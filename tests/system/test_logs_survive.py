@@ -219,7 +219,12 @@ def test_a_disk_that_fills_mid_run_stops_logging_not_control(tmp_path, small_fs)
     # and the failure is said once at the time, in each status line after, and in the summaries
     assert m.stdout.count("log error: ") >= 1 and "control goes on" in m.stdout
     assert "No space left on device" in m.stdout
-    assert "LOG STOPPED:" in m.stdout and "records dropped" in m.stdout
+    # each status line after says so; the vehicle's end of the run (0.2 s of wall time here, in
+    # lockstep) may come before the first 0.25 s status period is over
+    out = m.stdout.splitlines()
+    k = next(i for i, ln in enumerate(out) if "log error: " in ln)
+    assert all("LOG STOPPED:" in ln and "records dropped" in ln for ln in out[k:]
+               if ln.startswith("mavaug: t="))
     assert "records dropped)" in m.stderr
     assert "sitl-plant: log error:" in perr and "LOG STOPPED:" in perr
     dropped = [int(x.split("(")[-1].split()[0]) for x in m.stderr.splitlines()
