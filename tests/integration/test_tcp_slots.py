@@ -112,3 +112,34 @@ def test_idle_connections_are_closed_after_the_hello_timeout_and_counted():
     for s in socks:
         s.close()
     srv.close()
+
+
+def test_the_vehicle_counts_a_tcp_clients_garbage_and_its_slot_refusals():
+    """sitl_plant/endpoint.py hands its stream links the decoder's drops (the framer's resync
+    bytes are counted, as the companion counts them) and shows their counters in its stats;
+    each accepted client hears the vehicle's HEARTBEAT at once."""
+    import os
+
+    from mavaug.config import load_scenario
+    from sitl_plant.endpoint import EndpointConfig, PlantEndpoint
+    from sitl_plant.sim import Plant
+    srv = open_link("tcpin:127.0.0.1:0")
+    ep = PlantEndpoint(Plant(load_scenario("paper-load").vehicle), [srv],
+                       EndpointConfig(lockstep=False), log=lambda s: None)
+    port = srv.local_address[1]
+    c = socket.create_connection(("127.0.0.1", port))
+    c.settimeout(5.0)
+    end = monotonic() + 5.0
+    while not srv.conns and monotonic() < end:
+        ep._drain()
+    hello = C.Decoder(C.AllowList([C.PLANT])).decode(c.recv(4096))
+    assert [type(ev) for ev in hello] == [C.Heartbeat]
+    c.sendall(bytes(b & 0xF0 for b in os.urandom(5000)))   # no 0xFD / 0xFE: no frame start
+    while ep.stats.drops["stream_resync"] < 5000 and monotonic() < end:
+        ep._drain()
+    assert ep.stats.drops["stream_resync"] == 5000
+    d = ep.stats.as_dict()
+    assert d["drops"]["stream_resync"] == 5000
+    assert d["links"][srv.url]["connects"] == 1 and "idle_closed" in d["links"][srv.url]
+    c.close()
+    srv.close()
