@@ -39,8 +39,9 @@ Accepted
 - One companion at a time: u_a is taken from the peer of the first valid u_a (the holder) until
   it has sent none for ``ua_timeout_s`` of vehicle time. Frames of the companion's identity from
   any other peer are dropped and counted (``other_companions``, per peer; drops
-  ``other_companion``); at most once a second that peer gets the STATUSTEXT ``companion held by
-  HOST:PORT`` (:data:`HELD_BY`) and the other peers ``other companion at HOST:PORT refused``.
+  ``other_companion``); at most every 0.25 s that peer gets the STATUSTEXT ``companion held by
+  HOST:PORT`` (:data:`HELD_BY`), and every 5 s the other peers ``other companion at HOST:PORT
+  refused``.
 - PARAM_SET / PARAM_REQUEST_READ / PARAM_REQUEST_LIST. Every PARAM_SET of a known name is
   answered with PARAM_VALUE (the value now held: unchanged if rejected); a rejection also with a
   STATUSTEXT giving the reason, and logged.
@@ -93,6 +94,7 @@ HELD_BY = "companion held by "
 SCENARIO_ENDED = "sitl-plant: scenario ended"
 #: what the companion publishes and the vehicle passes on to the other peers
 _FORWARDED = (C.StatusText, C.DebugVect, C.NamedValueFloat)
+_TELL_EVERY_S, _TELL_OTHERS_EVERY_S = 0.25, 5.0   # another companion: how often it is told
 _COMPANION_TYPES = (M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_TYPE_GCS)
 _ANSWERING_S = 0.2             # real time: a companion heard within this (wall) is answering
 
@@ -397,26 +399,29 @@ class PlantSession:
 
     def _other_companion(self, peer, now: float, out: list) -> None:
         """A frame of the companion's identity from a peer other than the holder: dropped,
-        counted (``other_companions``, per peer), and, at most once a second, the peer is told
-        who holds the vehicle and the others who was refused (STATUSTEXT)."""
+        counted (``other_companions``, per peer); the peer is told who holds the vehicle at
+        most every 0.25 s (a text that came while it was still connecting is lost to it), the
+        others who was refused at most every 5 s (STATUSTEXT)."""
         st = self.stats
         name = peer_text(peer)
         st.other_companions[name] = st.other_companions.get(name, 0) + 1
         st.drops["other_companion"] += 1
         last = self._others_told.get(peer)
-        if last is not None and now - last < 1.0:
+        if last is not None and now - last[0] < _TELL_EVERY_S:
             return
-        if last is None:
-            self.log(f"sitl-plant: t={self.plant.time_s:.3f} s another companion at {name}: "
-                     f"refused, {peer_text(self._holder)} holds the vehicle")
-        self._others_told[peer] = now
+        e = self.enc
+        if last is None or now - last[1] >= _TELL_OTHERS_EVERY_S:
+            if last is None:
+                self.log(f"sitl-plant: t={self.plant.time_s:.3f} s another companion at {name}: "
+                         f"refused, {peer_text(self._holder)} holds the vehicle")
+            out.append(Send(Others(peer), (e.statustext(
+                M.MAV_SEVERITY_WARNING, f"other companion at {name} refused"),)))
+            last = (now, now)
+        self._others_told[peer] = (now, last[1])
         if len(self._others_told) > 64:     # a bounded memory of who was told
             self._others_told.pop(next(iter(self._others_told)))
-        e = self.enc
         out.append(Send(peer, (e.statustext(
             M.MAV_SEVERITY_WARNING, f"{HELD_BY}{peer_text(self._holder)}"),)))
-        out.append(Send(Others(peer), (e.statustext(
-            M.MAV_SEVERITY_WARNING, f"other companion at {name} refused"),)))
 
     def _on_u_a(self, ev, now, peer=None) -> None:
         if ev.target_system not in (0, C.PLANT[0]) or ev.target_component not in (0, C.PLANT[1]):

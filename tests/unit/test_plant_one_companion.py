@@ -66,10 +66,12 @@ def test_the_first_companion_holds_the_vehicle_and_a_second_is_refused_and_named
     assert s.stats.other_companions == {"127.0.0.1:40002": 1}
     assert s.stats.drops["other_companion"] == 1
     assert any("another companion at 127.0.0.1:40002" in ln for ln in lines)
-    # B again within the second: counted, not told again; the per-tick stream stays with A
+    # B again within 0.25 s: counted, not told again; the per-tick stream stays with A
     sends = s.begin_tick(2 * dt)
     assert s.on_samples(B, [_u_a(s.t_us, (-0.9, 0.0, 0.0))], 2 * dt) == []
-    assert s.stats.other_companions["127.0.0.1:40002"] == 2
+    out = s.on_samples(B, [(C.Heartbeat(*C.COMPANION, 18, 8, 0, 0, 4), b"")], 0.3)
+    assert _texts(out, B) == [f"{HELD_BY}127.0.0.1:40001"] and _texts(out, Others(B)) == []
+    assert s.stats.other_companions["127.0.0.1:40002"] == 3
     assert sends[0].to == A
     s.end_tick(2 * dt)
     # A silent for more than ua_timeout_s (20 ms: 10 ticks) of vehicle time: B takes over
