@@ -103,7 +103,10 @@ def one_run(wd: Path, transport: str, duration_s: float = 3.0, load_at_s: float 
         extra = ["--log", str(wd / "mavaug.tlog")] if tlog else []
         mav = subprocess.Popen(MAVAUG + ["connect", comp_url, "--law", "l1", "--config", str(sc),
                                          "--csv", str(wd / "mavaug.csv"), "--status-period",
-                                         "0.5", "--heartbeat-timeout", str(deadline_s), *extra],
+                                         # a lockstep run is over in a few tenths of a second
+                                         # (the vehicle then ends it): status lines that often
+                                         "0.05" if lockstep else "0.5",
+                                         "--heartbeat-timeout", str(deadline_s), *extra],
                                stdout=files["mavaug.out"], stderr=files["mavaug.err"],
                                env=_env(), cwd=str(ROOT))
         plant_rc = plant.wait(deadline_s + duration_s)

@@ -133,9 +133,9 @@ def test_an_exploding_law_state_resets_the_law_latches_a_fault_and_leaves_the_ba
     m = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--config", scen,
                      "--law-file", law, "--csv", csv, "--log", tlog, "--status-period", 0.05)
     assert plant.wait(60) == 0, plant.err
-    wait_for(lambda: "STALE" in m.out, 60, what="mavaug to notice the vehicle is gone")
-    m.signal(SIGINT)
+    # the vehicle says its run ended (docs/MAVLINK.md, "The end of a run"): mavaug ends, status 0
     assert m.wait(60) == 0, m.err
+    assert "the vehicle ended its run" in m.out
     d = read_csv(csv)
     fault = d["fault"]
     k = int(np.flatnonzero(fault == 1)[0])
