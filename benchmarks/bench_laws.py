@@ -3,7 +3,8 @@
     .venv/bin/python benchmarks/bench_laws.py [--steps N] [--repeat R]
 
 - us per 3-axis L1 step, per MRAC step, per off step (law.step on realistic inputs)
-- us per Augmenter.step with L1 (the law plus the safety wrapper)
+- us per Augmenter.step with L1 (the law plus the safety wrapper), with and without the chatter
+  guard (their ratio, measured in the same run)
 - in-process control ticks per second: engine.run on paper-load with L1 (plant + augmenter)
 
 Targets: at most 5 us per law step; at least 20,000 control ticks/s in one process.
@@ -65,8 +66,10 @@ def bench_law(kind: str, vehicle, inputs, repeat: int) -> float:
     return _best(run, repeat) / len(inputs) * 1e6
 
 
-def bench_augmenter(vehicle, inputs, repeat: int) -> float:
+def bench_augmenter(vehicle, inputs, repeat: int, guard: bool = True) -> float:
+    import dataclasses
     lf = law_for("l1")
+    lf = dataclasses.replace(lf, augmenter=dataclasses.replace(lf.augmenter, chatter_guard=guard))
     dt = vehicle.control_dt_s
     samples = [(k * dt, inp.omega_rad_s, inp.u_b_nm) for k, inp in enumerate(inputs)]
 
@@ -108,7 +111,10 @@ def main() -> None:
         ok = "ok" if us <= LAW_TARGET_US else "MISSED"
         print(f"{name:44s} {us:10.2f} us   <= {LAW_TARGET_US:.0f} us   {ok}")
     us = bench_augmenter(vehicle, inputs, args.repeat)
+    us_off = bench_augmenter(vehicle, inputs, args.repeat, guard=False)
     print(f"{'Augmenter.step, L1 (law + safety wrapper)':44s} {us:10.2f} us   (no target)")
+    print(f"{'  the same with the chatter guard off':44s} {us_off:10.2f} us   (the guard costs "
+          f"{us - us_off:.2f} us, {us / us_off:.2f}x, measured in this run)")
     for record in (True, False):
         tps, n = bench_engine(max(1, args.repeat // 2), record)
         ok = "ok" if tps >= TICKS_TARGET else "MISSED"

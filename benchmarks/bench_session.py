@@ -77,7 +77,7 @@ def tick_datagrams(n: int, lim) -> list:
         out.append(b"".join([enc.highres_imu(t_us, omega, (0.0, 0.0, -9.81)),
                              enc.attitude(ms, (0.0, 0.01, 0.0), omega),
                              enc.attitude_quaternion(ms, (1.0, 0.0, 0.0, 0.0), omega),
-                             enc.actuator_control_target(t_us, (*ubn, 0.25))]))
+                             enc.actuator_control_target(t_us, tuple(ubn), 0.25)]))
     return out
 
 

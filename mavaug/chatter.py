@@ -79,7 +79,9 @@ class ChatterGuard:
 
     def push(self, u_nm) -> str | None:
         """Record this tick's u (N m, per axis); the reason to trip, or None."""
-        h = (self.head + 1) % self.n
+        h = self.head + 1
+        if h == self.n:
+            h = 0
         self.head = h
         b = self.buf
         b[0][h], b[1][h], b[2][h] = u_nm[0], u_nm[1], u_nm[2]
@@ -87,45 +89,57 @@ class ChatterGuard:
         if self.count % self.s.check_every:
             return None
         for i in range(3):
-            if self.limit_nm[i] > 0.0:
-                why = self._chatter(i) or self._swing(i)
+            lim = self.limit_nm[i]
+            if lim > 0.0:
+                why = self._check(i, lim)
                 if why:
                     return f"chatter guard: u_a on {AXES[i]} {why}; lower {self.hint}"
         return None
 
+    def _check(self, i: int, lim: float) -> str | None:
+        """Both tests on axis ``i``, each behind a gate that costs two C-level passes: no step
+        reaches the minimum when the window's range is below it, and no swing is possible
+        without both limits in the window (normal flight never passes either gate)."""
+        s = self.s
+        x = self._last(i, max(s.window_ticks, s.swing_ticks))
+        if len(x) < min(s.window_ticks, s.swing_ticks):
+            return None
+        hi, lo = max(x), min(x)
+        edge = 0.98 * lim
+        why = None
+        if hi - lo >= s.min_step_frac * lim and len(x) >= s.window_ticks:
+            why = self._chatter(x[len(x) - s.window_ticks:], lim)
+        if why is None and hi >= edge and lo <= -edge and len(x) >= s.swing_ticks:
+            why = self._swing(x[len(x) - s.swing_ticks:], lim)
+        return why
+
     def _last(self, i: int, m: int) -> list[float]:
         """The last ``m`` samples of axis ``i``, oldest first (fewer before ``m`` arrived)."""
         m = min(m, self.count, self.n)
-        b, h, n = self.buf[i], self.head, self.n
-        return [b[(h - m + 1 + k) % n] for k in range(m)]
+        b, h = self.buf[i], self.head
+        start = h - m + 1
+        return b[start:h + 1] if start >= 0 else b[start:] + b[:h + 1]
 
-    def _chatter(self, i: int) -> str | None:
-        x = self._last(i, self.s.window_ticks)
-        if len(x) < self.s.window_ticks:
-            return None
-        m = math.fsum(x) / len(x)
+    def _chatter(self, x: list[float], lim: float) -> str | None:
+        n = len(x)
+        m = sum(x) / n
         d = [v - m for v in x]
-        var = math.fsum(v * v for v in d)
+        var = sum(v * v for v in d)
         if var <= 0.0:
             return None
-        r1 = math.fsum(d[k] * d[k - 1] for k in range(1, len(d))) / var
-        step = math.sqrt(math.fsum((x[k] - x[k - 1]) ** 2 for k in range(1, len(x)))
-                         / (len(x) - 1))
-        if r1 < self.s.autocorr_max and step >= self.s.min_step_frac * self.limit_nm[i]:
+        r1 = sum(a * b for a, b in zip(d[1:], d)) / var
+        step = math.sqrt(sum((a - b) ** 2 for a, b in zip(x[1:], x)) / (n - 1))
+        if r1 < self.s.autocorr_max and step >= self.s.min_step_frac * lim:
             return (f"alternates tick to tick (lag-1 autocorrelation {r1:.2f} over "
-                    f"{len(x)} ticks, steps of {100.0 * step / self.limit_nm[i]:.0f} % of the "
-                    "limit)")
+                    f"{n} ticks, steps of {100.0 * step / lim:.0f} % of the limit)")
         return None
 
-    def _swing(self, i: int) -> str | None:
-        x = self._last(i, self.s.swing_ticks)
-        if len(x) < self.s.swing_ticks:
-            return None
-        edge = 0.98 * self.limit_nm[i]
+    def _swing(self, x: list[float], lim: float) -> str | None:
+        edge = 0.98 * lim
         sides = [1 if v >= edge else -1 for v in x if abs(v) >= edge]
-        switches = sum(1 for k in range(1, len(sides)) if sides[k] != sides[k - 1])
+        switches = sum(1 for a, b in zip(sides[1:], sides) if a != b)
         if 2 * len(sides) >= len(x) and switches >= self.s.swing_switches:
-            return (f"swings between its limits (on +-{self.limit_nm[i]:.3g} N m on "
+            return (f"swings between its limits (on +-{lim:.3g} N m on "
                     f"{100.0 * len(sides) / len(x):.0f} % of {len(x)} ticks, {switches} "
                     "switches)")
         return None
