@@ -323,8 +323,14 @@ class CompanionSession:
             u_a = self.aug.step_stale(t_us * 1e-6, force=True)
         else:
             an = act.applied_norm
+            latched = self.aug.fault_latched
             u_a = self.aug.step(t_us * 1e-6, omega, u_b, None if an is None else
                                 (an[0] * l0, an[1] * l1, an[2] * l2))
+            if self.aug.fault_latched and not latched:
+                # said once, when it happens (the status line keeps showing it)
+                self.notes.append(f"mavaug: fault at t = {t_us * 1e-6:.3f} s: "
+                                  f"{self.aug.fault_reason}; u_a fades out, the vehicle flies "
+                                  "its baseline (engage clears it)")
         self.last_t_us = t_us
         self._last_fresh_s = now_s
         self._stale_next_s = None

@@ -173,7 +173,7 @@ def one_run(workdir: Path, name: str, flood: int = 0, seed: int = 1, key_path=No
     cerr, cout = open(wd / "mavaug.err", "wb"), open(wd / "mavaug.out", "wb")
     mav = subprocess.Popen(MAVAUG + ["connect", f"udp:127.0.0.1:{comp_port}", "--law", "l1",
                                      "--config", "paper-load", "--csv", str(ccsv), "--log",
-                                     str(ctlog), "--status-period", "0.5",
+                                     str(ctlog), "--status-period", "0.05",
                                      "--heartbeat-timeout", "60"] + key,
                            stdout=cout, stderr=cerr, env=_env(), cwd=str(ROOT))
     plant = subprocess.Popen(PLANT + ["--lockstep", "--scenario", "paper-load", "--out",

@@ -84,8 +84,9 @@ def test_forced_the_chatter_guard_fades_it_out_within_0_2_s(procs, tmp_path):
                          "--vehicle-timeout", 1, timeout=90)
     assert plant.wait(60) == 0, plant.err
     assert "--force: flying a law the preflight refused" in r.stderr
-    assert "FAULT(chatter guard: u_a on " in r.stdout, r.stdout
-    assert "lower law.adaptation_x_tick (sigma first)" in r.stdout
+    # one line when it latches (the run is over before a status line would show it)
+    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("mavaug: fault at t = "))
+    assert "chatter guard: u_a on " in line and "lower law.adaptation_x_tick (sigma first)" in line
     d = read_csv(tmp_path / "plant.csv")
     ua = np.column_stack([d["u_a_roll_nm"], d["u_a_pitch_nm"], d["u_a_yaw_nm"]])
     step = np.abs(np.diff(np.vstack([np.zeros(3), ua]), axis=0))
