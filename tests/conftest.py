@@ -18,9 +18,17 @@ import pytest
 
 TIERS = ("unit", "integration", "system", "family", "external")
 # family and external: opt-in (tests/family/conftest.py, tests/external/conftest.py)
+#: a marker beside the tier: a longer real-time run that a faster test already covers, opt-in
+#: (``pytest -m soak``) to keep the suite within its time (docs/TESTING.md)
+SOAK = "soak"
 
 
 def pytest_collection_modifyitems(config, items):
+    if SOAK not in (config.getoption("markexpr", "") or ""):
+        drop = [it for it in items if it.get_closest_marker(SOAK) is not None]
+        if drop:
+            config.hook.pytest_deselected(items=drop)
+            items[:] = [it for it in items if it.get_closest_marker(SOAK) is None]
     bad = []
     for item in items:
         tiers = sorted({m.name for m in item.iter_markers() if m.name in TIERS})

@@ -47,7 +47,8 @@ def _holding(path) -> bool:
     return r.get("gain", 0) == 1.0 and r["u_a_y_nm"] < -1.0 and r["stale"] == 0
 
 
-@pytest.mark.parametrize("mode", ["bunch", "jitter"])
+# jitter: soak (opt-in, pytest -m soak); bunching (ArduPilot's SITL) stays in the system tier
+@pytest.mark.parametrize("mode", ["bunch", pytest.param("jitter", marks=pytest.mark.soak)])
 def test_ticks_in_bursts_or_jittered_fly_u_a_and_a_stopped_link_is_stale(procs, tmp_path, mode):
     vport, cport = free_port(), free_port()
     csv, tlog, pcsv = tmp_path / "mavaug.csv", tmp_path / "mavaug.tlog", tmp_path / "plant.csv"

@@ -20,7 +20,9 @@ import pytest
 from conftest import (PY, ROOT, SIGINT, SIGTERM, csv_ends, free_port, load_scenario_file,
                       read_csv, wait_for)
 
-pytestmark = pytest.mark.system
+# soak (opt-in, pytest -m soak): the probe and the rate report are driven tick by tick in
+# tests/unit/test_companion_session.py; these are the same through real processes and a relay
+pytestmark = [pytest.mark.system, pytest.mark.soak]
 
 RELAY = [PY, str(ROOT / "tests" / "support" / "burst_relay.py")]
 
@@ -34,8 +36,11 @@ def _run(procs, tmp_path, plant_mode: str, relay_args: list, ticks: int = 600):
     scen = load_scenario_file(tmp_path, 3600.0)
     m = procs.mavaug("connect", f"udp:127.0.0.1:{cport}", "--law", "l1", "--config", scen,
                      "--csv", csv, "--quiet")
+    # a lockstep vehicle waits for its companion before tick 0 (as docs/INTEGRATION.md says);
+    # ticks it timed out on before the companion was up would look like a real-time vehicle
+    wait = ["--wait-companion", "60"] if plant_mode == "--lockstep" else []
     plant = procs.plant(plant_mode, "--scenario", scen, "--out", f"udpout:127.0.0.1:{vport}",
-                        "--stats-json", pjson, "--quiet")
+                        "--stats-json", pjson, "--quiet", *wait)
     wait_for(lambda: "SIM_LOCKSTEP decided" in m.out and (e := csv_ends(csv)) is not None
              and e[1]["time_usec"] - e[0]["time_usec"] >= ticks * 2000, 60,
              what="the mode decided and ticks answered")
