@@ -13,15 +13,13 @@ integrator, so that the slowest mode decays in seconds (the test stays quick).
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
-from scipy import signal
-from scipy.interpolate import pade as scipy_pade
 
 from mavaug.analysis import certificate as C
 from mavaug.config import law_for, load_scenario
+from support.certificate_loop import closed_loop, simulated_norms
 
 pytestmark = pytest.mark.unit
 
@@ -36,74 +34,14 @@ def loop():
     return C.loop_for(law, v), law, v
 
 
-def _delay_ss(delay_s, order=C.PADE):
-    an = [(-1.0) ** k / math.factorial(k) for k in range(2 * order + 1)]
-    p, q = scipy_pade(an, order, order)
-    num = np.array([c * delay_s ** k for k, c in enumerate(p.coeffs[::-1])])[::-1]
-    den = np.array([c * delay_s ** k for k, c in enumerate(q.coeffs[::-1])])[::-1]
-    return signal.tf2ss(num / den[0], den / den[0])
-
-
 def _closed_loop(lp, k_1_s, lam, actuator):
     """(A, b, c_g3, c_g2) with C(s) as two stages kl / (s + kl) on the impulse w."""
-    ap, bp, cp, dp = _delay_ss(lp.delay_s)
-    npd = ap.shape[0]
-    i_w, i_th, i_z, i_f, i_pb = 0, 1, 2, 3, 4
-    i_lb = i_pb + npd
-    i_c1 = i_lb + 1
-    i_c2 = i_c1 + 1
-    i_pa = i_c2 + 1
-    i_la = i_pa + npd
-    n = i_la + 1
-    a = np.zeros((n, n))
-    b = np.zeros(n)
-    kl = k_1_s * lam
-    ub = np.zeros(n)
-    ub[i_w] = -lp.kp - lp.kd / lp.tf_s
-    ub[i_th] = -lp.kp * lp.katt
-    ub[i_z] = lp.ki
-    ub[i_f] = lp.kd / lp.tf_s
-    a[i_th, i_w] = 1.0
-    a[i_z, i_w], a[i_z, i_th] = -1.0, -lp.katt
-    a[i_f, i_w], a[i_f, i_f] = 1.0 / lp.tf_s, -1.0 / lp.tf_s
-    sb = slice(i_pb, i_pb + npd)
-    a[sb, sb] = ap
-    a[sb, :] += np.outer(bp[:, 0], ub)
-    a[i_lb, sb] += cp[0] / lp.lag_s
-    a[i_lb, :] += dp[0, 0] * ub / lp.lag_s
-    a[i_lb, i_lb] -= 1.0 / lp.lag_s
-    a[i_c1, i_c1], b[i_c1] = -kl, kl
-    a[i_c2, i_c2], a[i_c2, i_c1] = -kl, kl
-    sa = slice(i_pa, i_pa + npd)
-    a[sa, sa] = ap
-    a[sa, i_c2] += bp[:, 0]
-    a[i_la, sa] += cp[0] / lp.lag_s
-    a[i_la, i_c2] += dp[0, 0] / lp.lag_s
-    a[i_la, i_la] -= 1.0 / lp.lag_s
-    a[i_w, i_w] = lp.k0 * lp.a0
-    a[i_w, i_lb] += lp.k0
-    a[i_w, i_la if actuator else i_c2] -= lp.k0
-    b[i_w] = lp.k0
-    c3 = np.zeros(n)
-    c3[i_w] = 1.0
-    c2 = np.zeros(n)
-    c2[i_lb] = -1.0
-    return a, b, c3, c2
+    return closed_loop(lp, k_1_s, lam, actuator, stages=2)
 
 
 def _norms(lp, k_1_s, lam, actuator):
-    """(||G3||_1, ||G2||_1): the free response from x0 = b (the impulse) by lsim, 0.1 ms to 2 s
-    then 2 ms to e^-35 of the slowest mode, trapezoid rule."""
-    a, b, c3, c2 = _closed_loop(lp, k_1_s, lam, actuator)
-    ev = np.linalg.eigvals(a)
-    t_end = max(4.0, 35.0 / np.min(-ev.real[np.abs(ev) > 1e-9]))
-    sys = signal.StateSpace(a, np.zeros((a.shape[0], 1)), np.vstack([c3, c2]), np.zeros((2, 1)))
-    t1 = np.linspace(0.0, 2.0, 20001)
-    _, y1, x1 = signal.lsim(sys, np.zeros_like(t1), t1, X0=b)
-    t2 = np.linspace(2.0, t_end, int(round((t_end - 2.0) / 2e-3)) + 1)
-    _, y2, _ = signal.lsim(sys, np.zeros_like(t2), t2 - 2.0, X0=x1[-1])
-    return tuple(float(np.trapezoid(np.abs(y1[:, j]), t1) + np.trapezoid(np.abs(y2[:, j]), t2))
-                 for j in (0, 1))
+    """(||G3||_1, ||G2||_1) of the two-stage loop's impulse response (lsim)."""
+    return simulated_norms(lp, k_1_s, lam, actuator, stages=2)
 
 
 @pytest.mark.parametrize("actuator", [False, True], ids=["no actuator", "actuator"])
