@@ -42,6 +42,9 @@ from support.burst_relay import (arrivals, flown_share, pause_fades,  # noqa: E4
                                  stale_events_explained)
 from support.procenv import child_env  # noqa: E402
 
+# the same helpers as the real-time benchmark beside it (benchmarks/ is sys.path[0] here)
+from bench_realtime import _csv_last, _wait  # noqa: E402
+
 PY = sys.executable
 MAVAUG = [PY, "-c", "import sys; from mavaug.cli import main; sys.argv[0] = 'mavaug'; main()"]
 PLANT = [PY, "-m", "sitl_plant.cli"]
@@ -81,35 +84,6 @@ def _read_csv(path):
     rows = [ln.split(",") for ln in lines[1:]]
     data = np.array([[float(x) for x in r] for r in rows if len(r) == len(names)])
     return np.rec.fromarrays(data.reshape(-1, len(names)).T, names=names)
-
-
-def _csv_last(path) -> dict:
-    try:
-        with open(path, "rb") as fh:
-            head = fh.readline().decode().rstrip("\n").split(",")
-            size = fh.seek(0, 2)
-            fh.seek(max(0, size - 8192))
-            lines = fh.read().split(b"\n")[:-1]
-    except (FileNotFoundError, UnicodeDecodeError):
-        return {}
-    for ln in reversed(lines):
-        v = ln.decode(errors="replace").split(",")
-        if len(v) == len(head):
-            try:
-                return dict(zip(head, map(float, v)))
-            except ValueError:
-                return {}
-    return {}
-
-
-def _wait(pred, timeout_s=60.0, what="condition"):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.02)
-    raise RuntimeError(f"timed out after {timeout_s} s waiting for {what}")
 
 
 def one_mode(work: Path, mode: str, seconds: float, pauses: int) -> dict:
