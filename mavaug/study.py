@@ -279,5 +279,6 @@ def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None,
         d.mkdir(parents=True, exist_ok=True)
         for key, c in cmps.items():
             report.plot_comparison(d / f"{key}.png", c.adaptive, c.nominal, c.desired,
-                                   f"{c.scenario.config.name}: {c.adaptive.law} against off")
+                                   f"{c.scenario.config.name}: {c.adaptive.law} "
+                                   "against adaptive disabled")
     return out
