@@ -84,7 +84,7 @@ from sitl_plant.ua_guard import AppliedTorqueGuard
 __all__ = ["EVERYONE", "HELD_BY", "TICK_COLUMNS", "EndpointConfig", "EndpointStats",
            "GROUND_SYSIDS", "Others", "PlantSession", "Send", "TickResult", "peer_text"]
 
-GROUND_SYSIDS = (255, 245)  # QGroundControl / MAVProxy / mavutil use 255, MAVSDK 245
+GROUND_SYSIDS = C.GROUND_SYSIDS  # the ground stations' system ids (mavlink/identities.py)
 
 _COLLECTIVE_NORM = 0.25        # ACTUATOR_CONTROL_TARGET controls[3]: fixed, mavaug ignores it
 #: the STATUSTEXT that tells a second companion who holds the vehicle (mavaug's companion
@@ -130,7 +130,7 @@ class PlantSession:
         self.cfg = config or EndpointConfig()
         self.log = log or (lambda s: None)
         self.enc = C.Encoder(*C.PLANT, signer=signing.signer if signing else None)
-        ground = [(s, None) for s in GROUND_SYSIDS]
+        ground = list(C.GROUND)
         self.dec = C.Decoder(
             C.plant_allow_list(companions=self.cfg.companions, ground=ground),
             wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,

@@ -34,7 +34,8 @@ from mavaug.mavlink.encoder import CodecError, Encoder
 from mavaug.mavlink.framing import crc16
 from mavaug.mavlink.framing import crc16 as _crc16  # noqa: F401  (the old name)
 from mavaug.mavlink.identities import (CMD_MAVAUG_ENGAGE, CMD_SIM_CLEAR_FAULTS, COMPANION, GCS,
-                                       MSG, PLANT, TORQUE_LIMIT_PARAMS, AllowList,
+                                       GROUND, GROUND_SYSIDS, MSG, PLANT, TORQUE_LIMIT_PARAMS,
+                                       AllowList,
                                        companion_allow_list, mav_const, plant_allow_list)
 from mavaug.mavlink.messages import (APPLIED_COMPANION, APPLIED_DROPPED, ActuatorTarget,
                                      Attitude, AttitudeQuaternion, CommandAck,
@@ -44,9 +45,9 @@ from mavaug.mavlink.messages import (APPLIED_COMPANION, APPLIED_DROPPED, Actuato
 
 __all__ = [
     # identities
-    "PLANT", "COMPANION", "GCS", "TORQUE_LIMIT_PARAMS", "CMD_MAVAUG_ENGAGE",
-    "CMD_SIM_CLEAR_FAULTS", "MSG", "mav_const", "AllowList", "plant_allow_list",
-    "companion_allow_list",
+    "PLANT", "COMPANION", "GCS", "GROUND", "GROUND_SYSIDS", "TORQUE_LIMIT_PARAMS",
+    "CMD_MAVAUG_ENGAGE", "CMD_SIM_CLEAR_FAULTS", "MSG", "mav_const", "AllowList",
+    "plant_allow_list", "companion_allow_list",
     # messages
     "Heartbeat", "Imu", "Attitude", "AttitudeQuaternion", "ActuatorTarget", "SetActuatorTarget",
     "ParamSet", "ParamRequestRead", "ParamRequestList", "ParamValue", "CommandLong", "CommandAck",

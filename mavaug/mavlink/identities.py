@@ -3,7 +3,8 @@
 Wire conventions (docs/DESIGN.md section 3)
 --------------------------------------------
 - Identities: plant :data:`PLANT` = (1, 1), companion :data:`COMPANION` = (1, 191); the command
-  line tools speak as a ground station, :data:`GCS` = (255, 190).
+  line tools speak as a ground station, :data:`GCS` = (255, 190). Ground stations are the
+  systems :data:`GROUND_SYSIDS` (255, and MAVSDK's 245).
 - Torques are normalised to [-1, 1] by the plant's per-axis torque limit, published as the
   parameters :data:`TORQUE_LIMIT_PARAMS` (``TRQ_LIM_R``, ``TRQ_LIM_P``, ``TRQ_LIM_Y``, N m).
 - ``ACTUATOR_CONTROL_TARGET`` group 0: controls[0..2] = u_b / limit; ``SET_ACTUATOR_CONTROL_TARGET``
@@ -47,6 +48,10 @@ def mav_const(name: str, fallback: int) -> int:
 PLANT = (1, 1)
 COMPANION = (1, mav_const("MAV_COMP_ID_ONBOARD_COMPUTER", 191))  # (1, 191)
 GCS = (255, mav_const("MAV_COMP_ID_MISSIONPLANNER", 190))        # (255, 190)
+#: ground stations' system ids: QGroundControl, MAVProxy and mavutil use 255, MAVSDK 245
+GROUND_SYSIDS = (255, 245)
+#: the allow-list entries of the ground stations: any component of those systems
+GROUND = tuple((sysid, None) for sysid in GROUND_SYSIDS)
 
 TORQUE_LIMIT_PARAMS = ("TRQ_LIM_R", "TRQ_LIM_P", "TRQ_LIM_Y")
 CMD_MAVAUG_ENGAGE = mav_const("MAV_CMD_USER_1", 31010)
@@ -81,14 +86,15 @@ class AllowList:
         return (sysid, compid) in exact or sysid in anycomp
 
 
-def plant_allow_list(companions=(COMPANION,), ground=((255, None),)) -> AllowList:
+def plant_allow_list(companions=(COMPANION,), ground=GROUND) -> AllowList:
     """The plant's policy: u_a only from the companion; other messages from the companion,
-    ground stations (sysid 255, any component) and the plant's own system's components."""
+    ground stations (:data:`GROUND`: sysids 255 and 245, any component) and the plant's own
+    system's components."""
     return AllowList(list(companions) + list(ground),
                      {_m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: companions})
 
 
-def companion_allow_list(vehicle=PLANT, ground=((255, None),)) -> AllowList:
+def companion_allow_list(vehicle=PLANT, ground=GROUND) -> AllowList:
     """The companion's policy: telemetry only from the vehicle; commands from the vehicle (a
     relay) and ground stations."""
     telemetry = (vehicle,)
