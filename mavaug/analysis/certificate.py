@@ -1,4 +1,5 @@
-"""The L1 certificate of the paper (Sec. 4.1, Eqs. 19-28) for one axis, with scipy.signal.
+"""The L1 certificate of the paper (Sec. 4.1, Eqs. 19-28) for one axis, with python-control's
+Pade approximant and scipy.signal.
 
 Transfer functions, per axis (s in 1/s; omega rad/s, torques N m):
 
@@ -7,7 +8,7 @@ symbol     meaning                                                         unit
 =========  ==============================================================  ===============
 K0, A0     nominal input gain 1 / I0 and damping (the law's nominal model)  1/(kg m^2), N m s/rad
 G(s)       actuator: 1 / (tau_n s + 1) e^{-s (t_d + T/2)} (Eq. 21; the ZOH  -
-           as half a sample of delay, as in linear.py), Pade order PADE
+           as half a sample of delay, as in linear.py), control.pade of order PADE
 R_PID(s)   baseline, rate domain: (k_p + k_i / s)(1 + k_att / s)            N m s/rad
            + k_d s / (t_f s + 1)  (u_b = -R_PID omega for omega_r = 0; any
            baseline kind, linear.baseline_gains; a factor s its numerator
@@ -54,15 +55,26 @@ PADE = 6
 
 
 def pade(delay_s: float, order: int = PADE) -> tuple[np.ndarray, np.ndarray]:
-    """(num, den) of the [order/order] Pade approximant of e^{-s delay_s}, highest power first."""
+    """(num, den) of the [order/order] Pade approximant of e^{-s delay_s}, highest power first.
+
+    Parameters
+    ----------
+    delay_s : float
+        The delay, s (<= 0: no delay, 1 / 1).
+    order : int
+        Degree of both polynomials.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        python-control's ``control.pade(delay_s, order)``, den[0] = 1.
+    """
     if delay_s <= 0.0:
         return np.array([1.0]), np.array([1.0])
-    n = order
-    f = math.factorial
-    c = [f(2 * n - k) * f(n) / (f(2 * n) * f(k) * f(n - k)) for k in range(n + 1)]
-    den = np.array([c[k] * delay_s ** k for k in range(n + 1)])[::-1]
-    num = np.array([c[k] * (-delay_s) ** k for k in range(n + 1)])[::-1]
-    return num / den[0], den / den[0]
+    import control
+
+    num, den = control.pade(delay_s, order)
+    return np.asarray(num, dtype=float), np.asarray(den, dtype=float)
 
 
 def _mul(*polys):
