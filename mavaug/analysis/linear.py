@@ -12,7 +12,9 @@ C(s)       (k_p + k_i / s)(k_att + s) + k_d s^2: attitude P -> rate PID   N m/ra
 L(s)       C(s) G(s) P(s)                                                 -
 =========  =============================================================  ==========
 
-The phase margin is 180 deg + arg L at the gain crossover |L(j w_c)| = 1, found on a log grid.
+The phase margin is 180 deg + arg L at the gain crossover |L(j w_c)| = 1: python-control's
+``stability_margins`` on L(s) with the delay as its Pade approximant (order 6, exact to far
+below 1e-6 at the crossover), which solves |L(j w)| = 1 on the polynomials.
 The paper reports the L1 delay margin also for the case in which the phase margin phi_m is
 minimised; it does not say over what set. Ours is the grid UNCERTAINTY_GRID (inertia scaled by
 0.9..1.1, motor lag by 1..1.5: the test-bed's plausible spread); the case is the vehicle of that
@@ -66,25 +68,53 @@ def baseline_gains(baseline, axis: int = 1) -> BaselineGains:
                          tf_s=baseline.d_filter_s)
 
 
-def phase_margin(vehicle: VehicleConfig, axis: int = 1) -> tuple[float, float]:
-    """Baseline phase margin (deg) and gain-crossover frequency (rad/s) on ``axis``."""
+def loop_tf(vehicle: VehicleConfig, axis: int = 1):
+    """L(s) = C(s) G(s) P(s) of the module docstring on ``axis``, the delay as its Pade
+    approximant (:func:`mavaug.analysis.certificate.pade`, order 6).
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        Inertia (kg m^2), damping (N m s/rad), motor lag and input delay (s), control rate (Hz)
+        and the baseline (any kind, :func:`baseline_gains`).
+    axis : int
+        0, 1, 2: roll, pitch, yaw.
+
+    Returns
+    -------
+    control.TransferFunction
+        The loop broken at the plant input (dimensionless).
+    """
+    import control
+
+    from mavaug.analysis.certificate import pade
+
     bg = baseline_gains(vehicle.baseline, axis)
-    w = np.logspace(-2, 3, 20000)
-    s = 1j * w
-    i = vehicle.inertia_kg_m2[axis]
-    a = vehicle.damping_nm_s_rad[axis]
-    tau = vehicle.motors.lag_s
+    s = control.tf("s")
     td = vehicle.input_delay_s + 0.5 / vehicle.control_rate_hz
-    p = 1.0 / (i * s * s - a * s)
-    g = np.exp(-s * td) / (tau * s + 1.0)
     c = (bg.kp + bg.ki / s) * (bg.katt + s) + bg.kd * s * s
-    loop = c * g * p
-    mag = np.abs(loop)
-    k = int(np.argmax(mag < 1.0))      # first crossing below unity gain
-    ph = np.degrees(np.angle(loop[k]))
-    pm = 180.0 + ph
-    pm = (pm + 180.0) % 360.0 - 180.0
-    return float(pm), float(w[k])
+    g = control.tf(*pade(td)) / (vehicle.motors.lag_s * s + 1.0)
+    p = 1.0 / (vehicle.inertia_kg_m2[axis] * s * s - vehicle.damping_nm_s_rad[axis] * s)
+    return c * g * p
+
+
+def phase_margin(vehicle: VehicleConfig, axis: int = 1) -> tuple[float, float]:
+    """Baseline phase margin (deg) and gain-crossover frequency (rad/s) on ``axis``.
+
+    python-control's ``stability_margins`` on :func:`loop_tf` (|L(j w)| = 1 solved on the
+    polynomials); of several gain crossovers, the first (lowest) one.
+
+    Raises
+    ------
+    ValueError
+        The loop has no gain crossover.
+    """
+    import control
+
+    _, pm, _, _, wc, _ = control.stability_margins(loop_tf(vehicle, axis), returnall=True)
+    if not np.size(wc):      # the crossovers come in rising order
+        raise ValueError(f"axis {axis}: the baseline loop has no gain crossover")
+    return float(pm[0]), float(wc[0])
 
 
 def linear_delay_margin_s(vehicle: VehicleConfig, axis: int = 1,
