@@ -107,7 +107,7 @@ def one_mode(work: Path, mode: str, seconds: float, pauses: int) -> dict:
                                f"udpout:127.0.0.1:{vport}", "--csv", str(pcsv), "--quiet"],
                       work, "plant")
         procs.append(plant)
-        _wait(lambda: (r := _csv_last(csv)).get("gain", 0) == 1.0 and r["u_a_y_nm"] < -1.0, 60,
+        _wait(lambda: (r := _csv_last(csv)).get("gain", 0) == 1.0 and r["u_a_pitch_nm"] < -1.0, 60,
               "mavaug holding the load")
         t0 = _csv_last(csv)["t_s"]
         time.sleep(seconds)
@@ -115,7 +115,7 @@ def one_mode(work: Path, mode: str, seconds: float, pauses: int) -> dict:
         for k in range(pauses):
             relay.p.send_signal(signal.SIGUSR1)
             _wait(lambda k=k: relay.out.count("relay: paused") > k, 30, "the pause")
-            _wait(lambda: (r := _csv_last(csv)).get("gain", 0) == 1.0 and r["u_a_y_nm"] < -1.0
+            _wait(lambda: (r := _csv_last(csv)).get("gain", 0) == 1.0 and r["u_a_pitch_nm"] < -1.0
                   and r["stale"] == 0, 60, "mavaug holding the load again")
             time.sleep(0.2)
         plant.stop()

@@ -224,7 +224,7 @@ def answering(work: Path, seconds: float) -> dict:
                                             / max(1e-9, (d["t_s"][-1] - d["t_s"][0]) / 60)),
             "plant_overruns": ps["overruns"], "plant_ua_timeouts": ps["ua_timeout_ticks"],
             "stop_exit_rc": rc, "stop_to_exit_s": stop_s,
-            "ramp_out_finished": bool(d["u_a_y_nm"][-1] == 0.0 and d["gain"][-1] == 0.0),
+            "ramp_out_finished": bool(d["u_a_pitch_nm"][-1] == 0.0 and d["gain"][-1] == 0.0),
             "ramp_out_deadline_s": ramp_s + 1.0}
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mavaug.columns import simulate_columns
 from mavaug.engine import RunResult
 from mavaug.metrics import RAD2DEG
 
@@ -133,16 +134,14 @@ def sweep_table(rows: list[dict], scenario: str = "paper-load") -> str:
 
 
 def write_csv(path: str | Path, res: RunResult) -> None:
-    """Every tick of a run: time, attitude, reference, rates, torques, estimates (axis values)."""
+    """Every tick of a run: time, attitude, reference, rates, torques, estimates (axis values);
+    columns :func:`mavaug.columns.simulate_columns` (docs/LOGS.md)."""
     names = sorted(res.estimates)
     path = Path(path)
     tmp = path.with_suffix(path.suffix + ".tmp")
     with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["t_s", "roll_rad", "pitch_rad", "yaw_rad", "ref_roll_rad", "ref_pitch_rad",
-                    "ref_yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s", "u_b_roll_nm", "u_b_pitch_nm",
-                    "u_b_yaw_nm", "u_a_roll_nm", "u_a_pitch_nm", "u_a_yaw_nm", "u_roll_nm",
-                    "u_pitch_nm", "u_yaw_nm"] + [f"{n}_{a}" for n in names for a in "xyz"])
+        w.writerow(simulate_columns(names))
         for k in range(len(res.t_s)):
             row = [res.t_s[k], *res.euler_rad[k], *res.ref_rad[k], *res.omega_rad_s[k],
                    *res.u_b_nm[k], *res.u_a_nm[k], *res.u_cmd_nm[k]]

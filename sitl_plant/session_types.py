@@ -12,6 +12,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+from mavaug.columns import VEHICLE_COLUMNS
 from mavaug.mavlink import codec as C
 
 
@@ -114,12 +115,9 @@ class Send(NamedTuple):
 
 
 #: one row per tick: the signals the in-process engine records (the true attitude at t_k, before
-#: the step), whether a u_a was applied, and the vehicle time its echo named (-1: none)
-TICK_COLUMNS = ("tick", "t_s", "roll_rad", "pitch_rad", "yaw_rad", "ref_roll_rad",
-                "ref_pitch_rad", "ref_yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s",
-                "u_b_roll_nm", "u_b_pitch_nm", "u_b_yaw_nm", "u_a_roll_nm", "u_a_pitch_nm",
-                "u_a_yaw_nm", "u_cmd_roll_nm", "u_cmd_pitch_nm", "u_cmd_yaw_nm", "u_a_valid",
-                "u_a_echo_s")
+#: the step), whether a u_a was applied, and the vehicle time its echo named (-1: none); names
+#: and units in docs/LOGS.md (the scheme of :mod:`mavaug.columns`)
+TICK_COLUMNS = VEHICLE_COLUMNS
 
 
 class TickResult(NamedTuple):

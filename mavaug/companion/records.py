@@ -18,6 +18,7 @@ import struct
 from collections import Counter
 from dataclasses import dataclass, field
 
+from mavaug.columns import companion_columns
 from mavaug.config import VehicleConfig
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.params import is_plausible
@@ -28,7 +29,6 @@ CONNECT_PARAMS = (*C.TORQUE_LIMIT_PARAMS, "SIM_LOCKSTEP", "SIM_RATE_HZ")
 #: table (torque limits in (0, 1000] N m, a lockstep flag 0 or 1, a rate in [1, 20000] Hz).
 #: Anything else is dropped as ``implausible_param`` and the value still awaited.
 PARAM_PLAUSIBLE = {n: (lambda v, n=n: is_plausible(n, v)) for n in CONNECT_PARAMS}
-_AXES = ("x", "y", "z")
 
 
 @dataclass(frozen=True)
@@ -223,6 +223,9 @@ def percentile(sorted_vals, p) -> float:
 def csv_columns(estimate_names, n_motors_esc: int | None) -> list:
     """The columns of the tick CSV: :meth:`TickLog.csv_row` fills them in this order.
 
+    The scheme is :mod:`mavaug.columns` (docs/LOGS.md): ``omega_<axis>_rad_s``,
+    ``u_b_<axis>_nm``, ``u_a_<axis>_nm``, each estimate as ``<name>_<axis>[_<unit>]``.
+
     Parameters
     ----------
     estimate_names : iterable of str
@@ -230,16 +233,7 @@ def csv_columns(estimate_names, n_motors_esc: int | None) -> list:
     n_motors_esc : int, optional
         Motors of the DroneCAN ESC listener, or None without one.
     """
-    cols = ["time_usec", "t_s", "latency_us", "omega_x", "omega_y", "omega_z",
-            "u_b_x_nm", "u_b_y_nm", "u_b_z_nm", "u_a_x_nm", "u_a_y_nm", "u_a_z_nm",
-            "roll_rad", "pitch_rad", "yaw_rad", "engaged", "gain", "stale", "fault",
-            "stale_events"]
-    for name in estimate_names:
-        cols += [f"{name}_{a}" for a in _AXES]
-    if n_motors_esc is not None:
-        cols += [f"d_hat_{i + 1}_pct" for i in range(n_motors_esc)]
-        cols += ["faulty_motor"]
-    return cols
+    return companion_columns(estimate_names, n_motors_esc)
 
 
 @dataclass(slots=True)

@@ -1,12 +1,15 @@
 """Readers of mavaug's own logs: the companion's tick CSV and .tlog, the vehicle's ``--csv``.
 
-- The companion's CSV (``mavaug connect --log``; columns :func:`mavaug.companion.records.
-  csv_columns`): ``time_usec``, ``omega_x/y/z`` (rad/s), ``u_b_x/y/z_nm`` and
-  ``u_a_x/y/z_nm`` (N m). The torque flown is u = sat(u_b + u_a) at the torque limit; the CSV
-  does not carry the limit, so the caller passes it.
+- The companion's CSV (``mavaug connect --csv``, ``mavaug sysid --log``; columns
+  :func:`mavaug.companion.records.csv_columns`): ``time_usec``, ``omega_<axis>_rad_s`` (the
+  gyro), ``u_b_<axis>_nm`` and ``u_a_<axis>_nm`` (N m). The torque flown is u = sat(u_b + u_a)
+  at the torque limit; the CSV does not carry the limit, so the caller passes it.
 - The vehicle's CSV (``sitl-plant --csv``; columns ``sitl_plant.session.TICK_COLUMNS``):
-  ``t_s``, ``p/q/r_rad_s`` (the gyro), ``u_cmd_roll/pitch/yaw_nm`` (the saturated command) and
-  ``u_a_*_nm``; the limit is passed too.
+  ``tick``, ``t_s``, ``omega_<axis>_rad_s`` (the gyro), ``u_cmd_<axis>_nm`` (the saturated
+  command) and ``u_a_<axis>_nm``; the limit is passed too.
+- Both are named by the scheme of :mod:`mavaug.columns` (docs/LOGS.md); a header written before
+  it (``omega_x``, ``u_b_y_nm``, ``p_rad_s``) is read through
+  :func:`mavaug.columns.upgrade_header`, the one place that maps the old names.
 - A ``.tlog`` (``mavaug connect --tlog``, ``sitl-plant --tlog``), read with pymavlink:
   HIGHRES_IMU gives the gyro, ACTUATOR_CONTROL_TARGET u_b normalised in controls[0..2] and, on
   the next tick, the augmentation the vehicle applied (controls[4..6], with its code in
@@ -22,21 +25,21 @@ import math
 
 import numpy as np
 
+from mavaug import columns as COL
 from mavaug.flightlogs.types import FlightLog, FlightLogError, assemble
 from mavaug.mavlink import codec as C  # first: sets MAVLINK20 and the dialect for pymavlink
 
-COMPANION_COLUMNS = ("time_usec", "omega_x", "omega_y", "omega_z", "u_b_x_nm", "u_b_y_nm",
-                     "u_b_z_nm", "u_a_x_nm", "u_a_y_nm", "u_a_z_nm")
-PLANT_COLUMNS = ("t_s", "p_rad_s", "q_rad_s", "r_rad_s", "u_cmd_roll_nm", "u_cmd_pitch_nm",
-                 "u_cmd_yaw_nm", "u_a_roll_nm", "u_a_pitch_nm", "u_a_yaw_nm")
+COMPANION_COLUMNS = ("time_usec", *COL.OMEGA, *COL.U_B, *COL.U_A)
+PLANT_COLUMNS = ("t_s", *COL.OMEGA, *COL.U_CMD, *COL.U_A)  # and "tick" (not read)
 
 
 def csv_kind(header) -> str | None:
-    """``mavaug-companion-csv``, ``mavaug-plant-csv`` or None, from a CSV's header row."""
-    cols = set(header)
+    """``mavaug-companion-csv``, ``mavaug-plant-csv`` or None, from a CSV's header row (in this
+    scheme's names or the old ones)."""
+    cols = set(COL.upgrade_header(header))
     if set(COMPANION_COLUMNS) <= cols:
         return "mavaug-companion-csv"
-    if set(PLANT_COLUMNS) <= cols:
+    if {"tick", *PLANT_COLUMNS} <= cols:
         return "mavaug-plant-csv"
     return None
 
@@ -79,39 +82,40 @@ def read_mavaug_csv(path: str, torque_limit_nm=None) -> FlightLog:
     if not rows:
         raise FlightLogError(f"{path}: empty file")
     header = rows[0]
-    kind = csv_kind(header)
+    now = COL.upgrade_header(header)  # the old names mapped to this scheme's
+    kind = csv_kind(now)
     if kind is None:
         raise FlightLogError(f"{path}: not a mavaug tick CSV: its header lacks the columns of "
                              f"either the companion's log ({', '.join(COMPANION_COLUMNS)}) or "
-                             f"the vehicle's ({', '.join(PLANT_COLUMNS)})")
+                             f"the vehicle's (tick, {', '.join(PLANT_COLUMNS)})")
     lim = np.asarray(_limit(path, torque_limit_nm, kind))
-    col = {c: i for i, c in enumerate(header)}
+    col = {c: i for i, c in enumerate(now)}
     body = rows[1:]
     names = COMPANION_COLUMNS if kind == "mavaug-companion-csv" else PLANT_COLUMNS
+    old = dict(zip(now, header))
     data = np.empty((len(body), len(names)))
     for r, row in enumerate(body):
         for j, name in enumerate(names):
             try:
                 data[r, j] = float(row[col[name]])
             except (ValueError, IndexError):
-                raise FlightLogError(f"{path}: line {r + 2}, column {name}: "
+                raise FlightLogError(f"{path}: line {r + 2}, column {old[name]}: "
                                      f"{(row[col[name]] if col[name] < len(row) else '')!r} "
                                      "is not a number") from None
     if kind == "mavaug-companion-csv":
         t = data[:, 0] * 1e-6
         w = data[:, 1:4]
         u_nm = np.clip(data[:, 4:7] + data[:, 7:10], -lim, lim)
-        src = "u_b_*_nm + u_a_*_nm, saturated"
+        src = "u_b_<axis>_nm + u_a_<axis>_nm, saturated"
     else:
         t = data[:, 0]
         w = data[:, 1:4]
         u_nm = data[:, 4:7]
-        src = "u_cmd_*_nm (saturated u_b + u_a)"
+        src = "u_cmd_<axis>_nm (saturated u_b + u_a)"
     ua = data[:, 7:10] / lim
     return assemble(path, kind, t, u_nm / lim, t, w, torque_limit_nm=tuple(lim), t_ref=t,
                     ref=ua, streams={"torque": f"{src} / torque limit",
-                                     "rate": "omega_* (gyro)" if kind.startswith("mavaug-comp")
-                                     else "p/q/r_rad_s (gyro)"})
+                                     "rate": "omega_<axis>_rad_s (gyro)"})
 
 
 def read_tlog(path: str, torque_limit_nm=None) -> FlightLog:

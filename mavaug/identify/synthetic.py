@@ -122,7 +122,7 @@ def fly_chirps(vehicle: VehicleConfig, axes=(0, 1, 2), duration_s: float = 60.0,
 
     t = rows[:, col["t_s"]]
     log = FlightLog(t_s=t, u_norm=cols("u_cmd_roll_nm", "u_cmd_pitch_nm", "u_cmd_yaw_nm") / lim,
-                    omega_rad_s=cols("p_rad_s", "q_rad_s", "r_rad_s"),
+                    omega_rad_s=cols("omega_roll_rad_s", "omega_pitch_rad_s", "omega_yaw_rad_s"),
                     rate_hz=vehicle.control_rate_hz, source=source, kind="sitl",
                     torque_limit_nm=tuple(float(x) for x in lim),
                     u_ref_norm=cols("u_a_roll_nm", "u_a_pitch_nm", "u_a_yaw_nm") / lim,

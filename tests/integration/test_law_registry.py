@@ -79,12 +79,12 @@ def test_simulate_flies_a_registered_law_and_its_u_a_shows_in_the_numbers(damper
     assert out["table"]["sup_e_rad_s"] == 0.0            # no "e" estimate: nothing to report
     d = _read_log(log)
     ramped = d["t_s"] >= RAMPED_S
-    q, u_a = d["q_rad_s"][ramped], d["u_a_pitch_nm"][ramped]
+    q, u_a = d["omega_pitch_rad_s"][ramped], d["u_a_pitch_nm"][ramped]
     assert np.max(np.abs(q)) > 0.1                         # the pulse wave moves the vehicle
     # u_a is the law's own output, tick by tick (the log keeps 9 significant digits)
     np.testing.assert_allclose(u_a, -K_D * q, rtol=1e-8, atol=1e-12)
     # and the law's estimate is logged beside it: the rate it saw
-    np.testing.assert_allclose(d["omega_seen_y"], d["q_rad_s"], rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(d["omega_seen_pitch"], d["omega_pitch_rad_s"], rtol=1e-8, atol=1e-12)
     # the extra damping is what moves the numbers: a slower, slightly smaller load response
     assert out["adaptive"]["reaction_s"] > out["nominal"]["reaction_s"]
     assert out["adaptive"]["max_error_deg"] < out["nominal"]["max_error_deg"]

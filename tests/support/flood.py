@@ -39,9 +39,10 @@ MAVAUG = [sys.executable, "-c",
           "import sys; from mavaug.cli import main; sys.argv[0] = 'mavaug'; main()"]
 PLANT = [sys.executable, "-m", "sitl_plant.cli"]
 #: the plant CSV columns compared number for number
-COMPARED = ("t_s", "roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s",
-            "u_b_roll_nm", "u_b_pitch_nm", "u_b_yaw_nm", "u_a_roll_nm", "u_a_pitch_nm",
-            "u_a_yaw_nm", "u_cmd_roll_nm", "u_cmd_pitch_nm", "u_cmd_yaw_nm", "u_a_valid")
+COMPARED = ("t_s", "roll_rad", "pitch_rad", "yaw_rad", "omega_roll_rad_s", "omega_pitch_rad_s",
+            "omega_yaw_rad_s", "u_b_roll_nm", "u_b_pitch_nm", "u_b_yaw_nm", "u_a_roll_nm",
+            "u_a_pitch_nm", "u_a_yaw_nm", "u_cmd_roll_nm", "u_cmd_pitch_nm", "u_cmd_yaw_nm",
+            "u_a_valid")
 PAST_US = 100_000  # the flood starts once vehicle time passed this: stamps below it are old
 
 
@@ -118,7 +119,7 @@ def indicators(plant_csv, companion_csv, duration_s) -> dict:
     row = metrics.indicators(run.t_s, run.theta_rad, des.theta_rad[:n], c.disturbance_t_s,
                              min(c.window_s, run.t_s[-1] - c.disturbance_t_s))
     d = read_csv(companion_csv)
-    e = np.column_stack([d["e_x"], d["e_y"], d["e_z"]])
+    e = np.column_stack([d["e_roll_rad_s"], d["e_pitch_rad_s"], d["e_yaw_rad_s"]])
     return {**row.as_dict(),
             "mse_vs_ref_deg2": metrics.mse_deg2(run.theta_rad, run.ref_rad[:, run.axis]),
             "energy_u_a": metrics.energy(run.t_s, run.u_a_nm[:, run.axis]),

@@ -82,7 +82,7 @@ def trial(mode: str, action: str, stop_s: float, work: Path, scenario: str = "pa
     d = _read(csv)
     c = _read(comp_csv)
     # what the companion asked for each tick (its last answer to that tick)
-    asked = dict(zip(np.round(c["time_usec"]).astype(np.int64).tolist(), c["u_a_y_nm"]))
+    asked = dict(zip(np.round(c["time_usec"]).astype(np.int64).tolist(), c["u_a_pitch_nm"]))
     w = d["t_s"] >= event_at_s - 0.5
     # the tick whose answer the vehicle flew: in real time the newest answer within its timeout,
     # which may be an earlier tick's (u_a_echo_s), in lockstep always this tick's

@@ -44,7 +44,7 @@ def _last(path):
 
 def _holding(path) -> bool:
     r = _last(path)
-    return r.get("gain", 0) == 1.0 and r["u_a_y_nm"] < -1.0 and r["stale"] == 0
+    return r.get("gain", 0) == 1.0 and r["u_a_pitch_nm"] < -1.0 and r["stale"] == 0
 
 
 # jitter: soak (opt-in, pytest -m soak); bunching (ArduPilot's SITL) stays in the system tier

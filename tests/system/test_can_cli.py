@@ -74,9 +74,9 @@ def test_thrust_loss_via_can_is_estimated_by_the_companion(procs):
         assert np.all(np.abs(after[f"d_hat_{m}_pct"]) < 1.0)
     assert np.all(after["faulty_motor"] == 2)
     # the adaptive layer saw it too: the lost front thrust is a nose-down torque it cancels
-    assert float(np.mean(after["sigma_y"])) < -0.2
+    assert float(np.mean(after["sigma_pitch_nm"])) < -0.2
     # (u_a settles near 0.38 N m; on a loaded machine the window's mean was 0.19 once)
-    assert float(np.mean(after["u_a_y_nm"])) > 0.1
+    assert float(np.mean(after["u_a_pitch_nm"])) > 0.1
 
 
 def _onset_row(path):

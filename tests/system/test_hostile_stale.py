@@ -42,7 +42,7 @@ def test_stale_input_is_detected_and_u_a_fades_to_zero_rate_limited(procs, tmp_p
     for t_at in (1.5, 2.7, 3.9):
         # holding the load, fully engaged (a stall of a loaded machine may have faded it)
         wait_for(lambda t_at=t_at: (r := _last(csv)).get("t_s", 0) > t_at and r["gain"] == 1.0
-                 and r["u_a_y_nm"] < -1.0, 60, what=f"u_a holding the load after {t_at} s")
+                 and r["u_a_pitch_nm"] < -1.0, 60, what=f"u_a holding the load after {t_at} s")
         n_out = len(m.out)
         plant.signal(SIGSTOP)
         # frozen until mavaug says the fade is complete: stale, u_a 0 and so the gain 0

@@ -30,7 +30,7 @@ from mavaug.mavlink.client import GcsClient
 pytestmark = pytest.mark.system
 
 STEP = 0.01               # 1 % of the limit per step
-AX = ("x", "y", "z")
+AX = ("roll", "pitch", "yaw")
 LOCKSTEP_TIMEOUT_S = 10   # wall; the default 0.5 s would make a loaded machine's stall a miss
 
 
@@ -88,7 +88,7 @@ def test_engage_disengage_and_stop_move_u_a_by_at_most_1_percent_per_step(procs,
     for k, nxt in zip(switches, list(switches[1:]) + [len(d) - 1]):
         g = d["gain"][k + 1:nxt + 1]
         assert g[-1] == (1.0 if eng[k + 1] == 1 else 0.0), (k, g[-1])
-    assert d["u_a_y_nm"][-1] == 0.0 and np.min(d["u_a_y_nm"]) < -1.0
+    assert d["u_a_pitch_nm"][-1] == 0.0 and np.min(d["u_a_pitch_nm"]) < -1.0
     # the plant applied exactly those outputs, tick by tick, and flies u_b alone after
     p = read_csv(tmp_path / "plant.csv")
     ok = p["u_a_valid"] == 1
@@ -143,14 +143,14 @@ def test_an_exploding_law_state_resets_the_law_latches_a_fault_and_leaves_the_ba
     assert 2.0 < t_fault < 2.5                              # at the pulse's edge
     assert np.all(fault[k:] == 1)                           # latched
     # the law was reset to its initial state
-    assert d["lam_y"][k] == 1.0 and d["sigma_y"][k] == 0.0
-    assert d["alpha1_y"][k] == 0.0 and d["alpha2_y"][k] == 0.0
+    assert d["lam_pitch"][k] == 1.0 and d["sigma_pitch_nm"][k] == 0.0
+    assert d["alpha1_pitch_nm_s_rad"][k] == 0.0 and d["alpha2_pitch"][k] == 0.0
     # before the fault u_a was working; after it fades at <= 1 % a step to 0 and stays there
-    assert d["u_a_y_nm"][k - 1] < -1.0
+    assert d["u_a_pitch_nm"][k - 1] < -1.0
     _assert_steps(d, lim, "fault fade")
-    z = np.flatnonzero(d["u_a_y_nm"] == 0.0)
+    z = np.flatnonzero(d["u_a_pitch_nm"] == 0.0)
     k0 = int(z[z > k][0])
-    assert np.all(d["u_a_x_nm"][k0:] == 0.0) and np.all(d["u_a_y_nm"][k0:] == 0.0)
+    assert np.all(d["u_a_roll_nm"][k0:] == 0.0) and np.all(d["u_a_pitch_nm"][k0:] == 0.0)
     g0 = d["t_s"] >= t_fault + 0.5 + 1e-9                    # the gain is out after ramp_s
     assert np.all(d["gain"][g0] == 0.0) and np.all(np.diff(d["gain"][k:]) <= 0.0)
     # the status line and the telemetry say so

@@ -52,12 +52,12 @@ def test_connect_flies_a_law_registered_in_its_process(procs, tmp_path):
     assert len(c) == st["ticks"]
     ramped = (c["t_s"] >= RAMPED_S) & (c["gain"] == 1.0)
     assert np.count_nonzero(ramped) > 1000
-    q = c["omega_y"][ramped]
+    q = c["omega_pitch_rad_s"][ramped]
     assert np.max(np.abs(q)) > 0.1                           # the pulse wave moves the vehicle
     # the companion sent exactly the law's output for the rate it received (its CSV keeps
     # every digit), and logged the law's estimate beside it
-    assert np.array_equal(c["u_a_y_nm"][ramped], -K_D * q)
-    assert np.array_equal(c["omega_seen_y"], c["omega_y"])
+    assert np.array_equal(c["u_a_pitch_nm"][ramped], -K_D * q)
+    assert np.array_equal(c["omega_seen_pitch"], c["omega_pitch_rad_s"])
 
     p = read_csv(plant_csv)
     applied = p["u_a_valid"] == 1
@@ -65,5 +65,5 @@ def test_connect_flies_a_law_registered_in_its_process(procs, tmp_path):
     ua_plant = p["u_a_pitch_nm"][(p["t_s"] >= RAMPED_S) & applied]
     assert np.max(np.abs(ua_plant)) > 0.02                   # the damper's torque was applied
     # ... and it is the damper's, -K_D times the plant's measured rate (float32 on the wire)
-    q_plant = p["q_rad_s"][(p["t_s"] >= RAMPED_S) & applied]
+    q_plant = p["omega_pitch_rad_s"][(p["t_s"] >= RAMPED_S) & applied]
     np.testing.assert_allclose(ua_plant, -K_D * q_plant, rtol=1e-5, atol=1e-6)

@@ -54,7 +54,7 @@ def test_connect_streams_answers_every_tick_and_prints_status_lines(procs, tmp_p
     assert len(d) > 1000
     dt = np.diff(d["time_usec"])
     assert np.all(dt > 0) and np.median(dt) == 2000.0
-    assert np.all(np.isfinite(d["u_a_y_nm"]))
+    assert np.all(np.isfinite(d["u_a_pitch_nm"]))
     # the .tlog reads with pymavlink's own mavlogdump.py
     r = subprocess.run([PY, MAVLOGDUMP, "--types", "SET_ACTUATOR_CONTROL_TARGET", str(tlog)],
                        capture_output=True, text=True, timeout=60)
@@ -76,7 +76,7 @@ def test_connect_streams_answers_every_tick_and_prints_status_lines(procs, tmp_p
     ok = k < len(d)
     ok[ok] = d["time_usec"][k[ok]] == t_us[ok]
     assert np.count_nonzero(ok) > 0
-    assert np.all(np.abs(p["u_a_pitch_nm"][fresh][ok] - d["u_a_y_nm"][k[ok]]) <= 1e-6)
+    assert np.all(np.abs(p["u_a_pitch_nm"][fresh][ok] - d["u_a_pitch_nm"][k[ok]]) <= 1e-6)
 
 
 def test_no_heartbeat_is_a_clear_error_with_exit_code_2(procs):
@@ -104,12 +104,13 @@ def test_ctrl_c_disengages_with_the_ramp_flushes_and_exits_0(procs, tmp_path):
                      "--config", scen)
     # the event itself, not a vehicle time: on a loaded machine the companion may connect
     # seconds after the load landed, and then needs its ramp-in before it compensates
-    wait_for(lambda: _last(csv).get("u_a_y_nm", 0) < -1.0, 60, what="the load to be compensated")
+    wait_for(lambda: _last(csv).get("u_a_pitch_nm", 0) < -1.0, 60,
+             what="the load to be compensated")
     m.signal(SIGINT)
     assert m.wait(60) == 0, m.err
     assert "stop requested: disengaging with the ramp" in m.out
     d = read_csv(csv)
-    ua = d["u_a_y_nm"]
+    ua = d["u_a_pitch_nm"]
     assert np.min(ua) < -1.0                   # it was compensating the 0.5 kg load
     assert ua[-1] == 0.0 and d["gain"][-1] == 0.0
     steps = np.abs(np.diff(ua))

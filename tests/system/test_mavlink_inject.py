@@ -90,9 +90,9 @@ def test_thrust_loss_from_the_cli_is_seen_in_plant_telemetry_and_in_the_estimate
     d = read_csv(csv)
     before = (d["t_s"] > 1.0) & (d["t_s"] < t_inj)
     after = (d["t_s"] > t_inj + 0.5) & (d["t_s"] < t_end)
-    assert np.max(np.abs(d["sigma_y"][before])) < 0.02
-    assert np.mean(d["sigma_y"][after]) < -0.2          # a nose-down torque of ~0.35 N m
-    assert np.mean(d["u_a_y_nm"][after]) > 0.2          # and u_a cancelling it
+    assert np.max(np.abs(d["sigma_pitch_nm"][before])) < 0.02
+    assert np.mean(d["sigma_pitch_nm"][after]) < -0.2          # a nose-down torque of ~0.35 N m
+    assert np.mean(d["u_a_pitch_nm"][after]) > 0.2          # and u_a cancelling it
     # in the plant's telemetry, as a ground station reads it (SERVO_OUTPUT_RAW is the throttle
     # the motors see): d = -12 % on motor 2, the loop re-balances pitch with motor 3, and both
     # settle ~6 % lower (the test-bed pivots, so collective thrust is not held)
@@ -146,7 +146,7 @@ def test_engage_and_disengage_switch_the_running_companion_without_a_bump(procs,
     eng = d["engaged"]
     sw = np.flatnonzero(np.diff(eng) != 0)
     assert len(sw) == 2 and eng[sw[0]] == 1 and eng[sw[1] + 1] == 1
-    ua = d["u_a_y_nm"]
+    ua = d["u_a_pitch_nm"]
     off = slice(sw[0] + 1, sw[1] + 1)
     assert ua[sw[0]] < -1.0                               # compensating the load when switched
     assert np.any(ua[off] == 0.0)                         # ramped out completely

@@ -78,12 +78,13 @@ def test_sysid_injects_a_pitch_chirp_that_covers_the_band_within_the_limits(proc
     # the log: the companion's tick CSV as it is, the law's own columns after it
     names = list(c.dtype.names)
     assert names[:20] == csv_columns([], None)
-    assert names[20:] == [f"{n}_{a}" for n in ("exc_nm", "exc_f_hz") for a in "xyz"]
+    assert names[20:] == [f"{n}_{a}_{u}" for n, u in (("exc", "nm"), ("exc_f", "hz"))
+                          for a in ("roll", "pitch", "yaw")]
     assert len(c) == _ticks_in(done) >= int((LEAD_S + DURATION_S + 1.0) / DT_S) - 5
     assert np.all(np.diff(c["time_usec"]) == DT_S * 1e6)            # every tick, in order
-    ua = c["u_a_y_nm"]
+    ua = c["u_a_pitch_nm"]
     a_nm = FRAC * limit_nm
-    assert np.all(c["u_a_x_nm"] == 0.0) and np.all(c["u_a_z_nm"] == 0.0)
+    assert np.all(c["u_a_roll_nm"] == 0.0) and np.all(c["u_a_yaw_nm"] == 0.0)
     assert np.max(np.abs(ua)) <= a_nm                                 # never beyond FRAC x limit
     assert np.max(np.abs(ua)) >= 0.99 * a_nm
     assert abs(ua[0]) < 1e-9 and abs(ua[-1]) < 1e-9                  # ramped at both ends
@@ -105,7 +106,7 @@ def test_sysid_injects_a_pitch_chirp_that_covers_the_band_within_the_limits(proc
     # ... on the chirp's schedule: the law's instantaneous frequency sweeps f_min to f_max
     t_law = (c["time_usec"] - c["time_usec"][0]) * 1e-6 + DT_S
     inside = (t_law > LEAD_S) & (t_law < LEAD_S + DURATION_S)
-    np.testing.assert_allclose(c["exc_f_hz_y"][inside],
+    np.testing.assert_allclose(c["exc_f_pitch_hz"][inside],
                                F_MIN_HZ * (F_MAX_HZ / F_MIN_HZ) ** ((t_law[inside] - LEAD_S)
                                                                     / DURATION_S), rtol=1e-6)
 
@@ -163,7 +164,7 @@ def test_sysid_aborts_on_the_attitude_limit_ramps_u_a_out_and_completes_its_logs
     assert pitch_deg[k - 1] > limit_deg and np.all(pitch_deg[:k - 1] <= limit_deg)
     t_law = (c["time_usec"] - c["time_usec"][0]) * 1e-6 + DT_S
     assert abs(t_law[k - 1] - t_abort_s) <= 0.05 + 1e-9
-    ua = c["u_a_y_nm"]
+    ua = c["u_a_pitch_nm"]
     assert abs(ua[k - 1]) > 5 * RATE_STEP_NM            # there was something to ramp out
     # the ramp-out: no step larger than 1 % of the limit per tick, down to 0, held there
     steps = np.abs(np.diff(ua[k - 1:]))
@@ -173,7 +174,7 @@ def test_sysid_aborts_on_the_attitude_limit_ramps_u_a_out_and_completes_its_logs
     assert np.all(ua[z:] == 0.0)
     assert z - (k - 1) >= int(abs(ua[k - 1]) / RATE_STEP_NM)    # it took the ramp's ticks
     assert (len(c) - z) * DT_S >= 0.5 - 1e-9                    # then 0.5 s at 0 in the log
-    assert np.all(c["u_a_x_nm"] == 0.0) and np.all(c["u_a_z_nm"] == 0.0)
+    assert np.all(c["u_a_roll_nm"] == 0.0) and np.all(c["u_a_yaw_nm"] == 0.0)
     # the tlog is complete too: every answer in the CSV is in it
     tx = [s for _, s in tlog_records(tlog) if type(s) is C.SetActuatorTarget]
     assert len(tx) == len(c)
@@ -207,7 +208,7 @@ def test_sysid_aborts_when_the_link_goes_stale_and_fades_u_a_out_at_the_rate_lim
     # the tlog: the last tick's answer, then the stale fade echoing it, 1 % of the limit a step
     tx = [s for _, s in tlog_records(tlog) if type(s) is C.SetActuatorTarget]
     echo = [s.torque_norm[1] * LIMIT_NM for s in tx if s.time_usec == t_last_us]
-    assert echo[0] == pytest.approx(c["u_a_y_nm"][-1], abs=1e-6)    # float32 on the wire
+    assert echo[0] == pytest.approx(c["u_a_pitch_nm"][-1], abs=1e-6)    # float32 on the wire
     u = np.array(echo)
     zero = np.flatnonzero(u == 0.0)
     assert len(zero) and np.all(u[zero[0]:] == 0.0)
