@@ -2,7 +2,9 @@
 
 Prints the L1-norm (small-gain) condition for the configured projection bounds, without and with
 the actuator in the loop and at the lower bound of lambda, and the exact stability check of
-Eq. 28 at the corners of the bounds, each with whether it holds.
+Eq. 28 at the corners of the bounds, each with whether it holds; then the gain and phase
+margins of the loop broken at the plant input, the baseline's and with L1 (python-control,
+mavaug/analysis/bode.py), and with ``--plot F.png`` their Bode plot (docs/LAWS.md).
 
 Exit status: 0 when every condition holds, 1 when one or more does not (the output, text or
 ``--json``, is the same either way), 2 on bad input.
@@ -15,7 +17,7 @@ import sys
 
 import click
 
-from mavaug.cli.common import FiniteFloat, config_errors
+from mavaug.cli.common import FiniteFloat, check_plot, config_errors
 from mavaug.config import cli_types as T
 from mavaug.config import law_for, load_scenario
 from mavaug.config.law import K_MAX_1_S
@@ -47,21 +49,33 @@ def verdicts(c) -> dict[str, bool]:
               help="The law to certify (the certificate is L1's: MRAC has no C(s)).")
 @click.option("--k", "k_1_s", type=FiniteFloat(0.0, K_MAX_1_S, lo_open=True),
               help="L1 filter gain K [1/s] instead of the law file's.")
+@click.option("--plot", "plot_path", type=T.Path(dir_okay=False),
+              help="Write the loops' Bode plot with their margins (and the small-gain terms).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of the lines.")
 @config_errors
-def certify_cmd(scenario, law, k_1_s, as_json):
-    """The L1 certificate of SCENARIO's LAW on the scenario's axis (Sec. 4.1, Eqs. 19-28).
+def certify_cmd(scenario, law, k_1_s, plot_path, as_json):
+    """The L1 certificate of SCENARIO's LAW on the scenario's axis (Sec. 4.1, Eqs. 19-28), and
+    the margins of the loop broken at the plant input, without and with L1.
 
     Exits 0 when every condition holds, 1 when one does not, 2 on bad input.
     """
+    from mavaug.analysis import bode
     from mavaug.analysis.certificate import certify
 
+    check_plot("--plot", plot_path)     # before the numbers, not after them
     sc = load_scenario(scenario)
     lf = law_for(law, sc)
     axis = AXES.index(sc.config.reference.axis)
     c = certify(lf.law, sc.nominal, k_1_s, axis=axis)     # the law's nominal model
-    out = {"scenario": sc.config.name, "law": law, "axis": AXES[axis], **c.as_dict()}
+    loops = bode.loops(lf.law, sc.nominal, k_1_s, axis=axis)
+    w_max = bode.valid_below_rad_s(lf.law, sc.nominal, axis)
+    found = {name: bode.margins(sys, w_max) for name, sys in loops.items()}
+    out = {"scenario": sc.config.name, "law": law, "axis": AXES[axis], **c.as_dict(),
+           "margins": {name: m.as_dict() for name, m in found.items()}}
     code = 0 if all(verdicts(c).values()) else 1
+    if plot_path:
+        _plot(plot_path, sc.config.name, lf.law, sc.nominal, c, axis, loops, found)
+        out["plot"] = str(plot_path)
     if as_json:
         click.echo(json.dumps(out, indent=2))
         sys.exit(code)
@@ -80,4 +94,34 @@ def certify_cmd(scenario, law, k_1_s, as_json):
     click.echo(f"  Eq. 28 exact, G_d stable at every corner (alpha1, alpha2, lambda): largest "
                f"pole real part {c.eq28_max_real_1_s:.4f} 1/s at ({corner})  "
                f"{_holds(c.eq28_holds)}")
+    click.echo("  Loop broken at the plant input (lambda = 1, estimates settled; "
+               "python-control's stability_margins):")
+    for name, label in (("baseline", "baseline"), ("l1", "with L1")):
+        click.echo(f"    {label + ':':10s} {_margin_text(found[name])}")
+    if plot_path:
+        click.echo(f"  figure: {plot_path}")
     sys.exit(code)
+
+
+def _margin_text(m) -> str:
+    """'gain margin G dB at W rad/s, phase margin P deg at W rad/s' of a bode.Margins."""
+    import math
+    gm = (f"gain margin {m.gain_margin_db:.2f} dB at {m.phase_crossover_rad_s:.4g} rad/s"
+          if math.isfinite(m.phase_crossover_rad_s) else "gain margin inf (no phase crossover)")
+    pm = (f"phase margin {m.phase_margin_deg:.2f} deg at {m.gain_crossover_rad_s:.4g} rad/s"
+          if math.isfinite(m.gain_crossover_rad_s) else "no gain crossover")
+    others = [f"{w:.4g} rad/s ({20.0 * math.log10(g):.2f} dB)" for w, g in m.phase_crossovers
+              if w != m.phase_crossover_rad_s and g > 0.0]
+    return f"{gm}, {pm}" + (f"\n{'':15s}other phase crossovers: {', '.join(others)}"
+                             if others else "")
+
+
+def _plot(path, name, law, vehicle, c, axis, loops, found) -> None:
+    """The Bode plot of ``loops`` with their margins ``found`` and the small-gain terms."""
+    from mavaug.analysis import bode
+    title = (f"{name}: loop broken at the plant input, {AXES[axis]} axis, "
+             f"K = {c.k_filter_1_s:g} 1/s, lambda = 1")
+    labels = {"baseline": "baseline L_b", "l1": "with L1, L_1"}
+    bode.plot(path, title, {labels[k]: v for k, v in loops.items()},
+              {labels[k]: v for k, v in found.items()},
+              extra=bode.small_gain_functions(law, vehicle, c, axis))
