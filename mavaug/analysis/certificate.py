@@ -17,7 +17,9 @@ R(s)       G(s) R_PID(s) (Eq. 23)                                          N m s
 H(s)       K0 / (s - K0 A0 + K0 R(s)) (Eq. 24)                             rad/(N m s)
 C(s)       K lam / (s + K lam): the law's filter u_a' = -K (lam u_a + ...)   -
            (Eq. 19 with F = 1), at the estimate lam; with the law's
-           filter_order = 2, (K lam)^2 / (s + K lam)^2 (docs/PARETO.md)
+           filter_order = 2, (K lam)^2 / (s + K lam)^2; with filter_shape =
+           "lead", K lam (tau_l s + 1) / ((s + K lam)(tau_f s + 1)) (:class:`Lead`;
+           docs/PARETO.md). Any strictly proper C with C(0) = 1 fits M below
 M(s)       1 - C(s), or 1 - G(s) C(s) with the actuator in the loop        -
            (the plant receives G u_a while the filter holds u_a)
 G2, G3     H M R and H M (Eqs. 26-27)                                      -, rad/(N m s)
@@ -118,8 +120,34 @@ def loop_for(law, vehicle, axis: int = 1) -> Loop:
                 kp=g.kp, ki=g.ki, katt=g.katt, kd=g.kd, tf_s=g.tf_s)
 
 
-def c_filter(k_1_s: float, lam: float, order: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """(num, den) of C(s) = (K lam)^n / (s + K lam)^n, n = ``order`` (1 or 2), K in 1/s."""
+@dataclass(frozen=True)
+class Lead:
+    """The lead C(s) = K lam (tau_l s + 1) / ((s + K lam)(tau_f s + 1)) of the law's
+    ``filter_shape = "lead"`` (mavaug/laws/l1.py): its zero ``tau_l_s`` and pole ``tau_f_s``, s.
+    Passed as the ``order`` of the functions below, in place of a filter order."""
+
+    tau_l_s: float
+    tau_f_s: float
+
+
+def c_lead(k_1_s: float, lam: float, lead: Lead) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of the lead C(s) (:class:`Lead`), K in 1/s: strictly proper (tau_f > 0), C(0)
+    = 1."""
+    kl = k_1_s * lam
+    return kl * np.array([lead.tau_l_s, 1.0]), np.polymul([1.0, kl], [lead.tau_f_s, 1.0])
+
+
+def filter_of(p: L1Params) -> int | Lead:
+    """C(s) of the law's parameters, as the ``order`` argument below: its filter order, or its
+    :class:`Lead` (filter_shape = "lead")."""
+    return Lead(p.tau_lead_s, p.tau_f_s) if p.tau_f_s > 0.0 else p.filter_order
+
+
+def c_filter(k_1_s: float, lam: float, order: int | Lead = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of C(s) = (K lam)^n / (s + K lam)^n, n = ``order`` (1 or 2), K in 1/s; of the
+    lead C(s) when ``order`` is a :class:`Lead`."""
+    if isinstance(order, Lead):
+        return c_lead(k_1_s, lam, order)
     if order not in (1, 2):
         raise ValueError(f"filter order {order!r}: 1 or 2")
     kl = k_1_s * lam
@@ -236,6 +264,7 @@ class Certificate:
     eq28_max_real_1_s: float         # worst corner, actuator in the loop
     eq28_worst_corner: tuple
     filter_order: int = 1            # C(s)'s (the law's filter_order)
+    filter_lead_s: tuple | None = None   # (tau_l, tau_f), s, of a lead C(s) (:class:`Lead`)
 
     @property
     def small_gain_holds(self) -> bool:
@@ -256,7 +285,8 @@ class Certificate:
                 "eq28_worst_corner": list(self.eq28_worst_corner),
                 "eq28_holds": self.eq28_holds,
                 # the paper's first-order C(s) leaves the key out (reproduce's JSON as it was)
-                **({"filter_order": self.filter_order} if self.filter_order != 1 else {})}
+                **({"filter_order": self.filter_order} if self.filter_order != 1 else {}),
+                **({"filter_lead_s": list(self.filter_lead_s)} if self.filter_lead_s else {})}
 
 
 def small_gain(lp: Loop, k_1_s: float, a1_max: float, a2_max: float, lam: float = 1.0,
@@ -270,9 +300,9 @@ def certify(law, vehicle, k_1_s: float | None = None, axis: int = 1) -> Certific
     """Both checks for the L1 law ``law`` (its settings, or its L1Params) on ``vehicle``'s
     baseline, on ``axis``: K is the law's unless ``k_1_s``; the bounds of alpha1 (N m s/rad),
     alpha2 and lambda are the law's on that axis, in SI units (as the law flies them); C(s) is
-    of the law's ``filter_order``."""
+    of the law's ``filter_order``, or its lead (:func:`filter_of`)."""
     p = l1_params_of(law, vehicle)
-    n = p.filter_order
+    n = filter_of(p)
     lp = loop_for(p, vehicle, axis)
     k = p.k_filter_1_s if k_1_s is None else k_1_s
     j1, j2, jl = (ESTIMATES.index(n) for n in ("alpha1", "alpha2", "lam"))
@@ -292,4 +322,6 @@ def certify(law, vehicle, k_1_s: float | None = None, axis: int = 1) -> Certific
         small_gain_actuator=small_gain(lp, k, a1, a2, actuator=True, order=n),
         small_gain_actuator_lam_lo=small_gain(lp, k, a1, a2, lam=lam_lo, actuator=True,
                                               order=n),
-        eq28_max_real_1_s=worst, eq28_worst_corner=corner, filter_order=n)
+        eq28_max_real_1_s=worst, eq28_worst_corner=corner,
+        filter_order=n if isinstance(n, int) else 1,
+        filter_lead_s=None if isinstance(n, int) else (n.tau_l_s, n.tau_f_s))

@@ -48,6 +48,18 @@ discretised exactly: with r = K lam dt, z1 = u_f - u*, z2 = u_a - u*,
 and both stages are clamped at the torque limit (the anti-windup of the first-order filter,
 applied to each state).
 
+``filter_shape = "lead"`` shapes the first-order filter with the actuator model instead:
+  C(s) = K lam (tau_l s + 1) / ((s + K lam)(tau_f s + 1)),   C(0) = 1, relative degree 1,
+tau_l = filter_lead_x_act tau_act (the zero on the actuator's time scale: G(s) C(s) is then
+close to the paper's C(s) with less phase lag), tau_f = filter_tau_f_x_act tau_act (the pole
+that keeps it strictly proper). It is the paper's stage v = u_f followed by the lead-lag
+(tau_l s + 1) / (tau_f s + 1) written as u_a = rho v + (1 - rho) w, w = v / (tau_f s + 1),
+rho = tau_l / tau_f, and discretised exactly with u* and lam held: with a = K lam, b = 1 / tau_f,
+  v -> u* + e^{-a dt} (v - u*),
+  w -> u* + e^{-b dt} (w - u*) + (v - u*) b (e^{-a dt} - e^{-b dt}) / (b - a)
+(the last factor as dt e^{-a dt} (1 - e^{-x}) / x, x = (b - a) dt, continuous through a = b);
+v and w are clamped at the torque limit (docs/PARETO.md).
+
 Discretisation from the real dt: the predictor's linear part is integrated exactly over the step
 (exp((K0 A0 + L) dt)), with its inputs (omega, f, g_b, g_a) held at their trapezoidal mean
 over the step, which keeps the step second-order accurate: a first-order hold of omega alone
@@ -144,7 +156,14 @@ class L1Settings(LawSettings):
     #: order of C(s): 1 = K lam / (s + K lam) (the paper's), 2 = (K lam)^2 / (s + K lam)^2
     #: (two equal stages; docs/PARETO.md). Not in the compiled campaign core (refused there).
     filter_order: int = param(1, lo=1, hi=2)
-
+    #: shape of C(s): "poles", filter_order equal real poles (above); "lead", the paper's
+    #: first-order filter shaped with the actuator model, K lam (tau_l s + 1) / ((s + K lam)
+    #: (tau_f s + 1)) (order 1 only; module docstring, docs/PARETO.md)
+    filter_shape: str = param("poles", choices=("poles", "lead"))
+    #: the lead's zero tau_l (s), a fraction of tau_act ("lead" only; 0 = no lead)
+    filter_lead_x_act: float = param(1.0, lo=0.0, hi=10.0)
+    #: the lead's pole tau_f (s), a fraction of tau_act ("lead" only): C(s) strictly proper
+    filter_tau_f_x_act: float = param(0.25, lo=0.0, lo_open=True, hi=10.0)
 
 
 def with_filter_k(settings: L1Settings, vehicle, k_1_s: float) -> L1Settings:
@@ -179,6 +198,8 @@ class L1Params:
     u_limit_nm: Vec3              # clamp on the filter state (anti-windup), N m
     direct: bool                  # True = the direct form (u_a = u*, no C(s) filter)
     filter_order: int = 1         # 1: C = K lam / (s + K lam); 2: its square (module docstring)
+    tau_lead_s: float = 0.0       # the lead's zero tau_l, s ("lead" shape)
+    tau_f_s: float = 0.0          # the lead's pole tau_f, s; 0 = no lead (the other shapes)
 
     def __post_init__(self):
         # a Gamma given as one number holds on every axis
@@ -225,6 +246,11 @@ def l1_params(law: L1Settings, vehicle, direct: bool = False) -> L1Params:
                   for bw, ref in zip((w.alpha1, w.alpha2, w.alpha3, w.lam, w.sigma), refs))
     init = [(0.0,) * 3, (0.0,) * 3, a3_nom, (1.0,) * 3, (0.0,) * 3]
     init = on_bounds(init, bounds)
+    lead = law.filter_shape == "lead"
+    if lead and law.filter_order != 1:
+        raise SettingsError("filter_order", law.filter_order,
+                            'filter_shape = "lead" shapes the first-order filter: 1')
+    tau = m.actuator_time_s
     return L1Params(
         k0=m.k0, a0=m.damping_nm_s_rad,
         l_gain_1_s=law.l_gain_1_s, k_filter_1_s=law.k_filter_x_act / m.actuator_time_s,
@@ -232,20 +258,23 @@ def l1_params(law: L1Settings, vehicle, direct: bool = False) -> L1Params:
         gamma=gamma, lo=tuple(bd[0] for bd in bounds), hi=tuple(bd[1] for bd in bounds),
         init=tuple(init), actuator_lag_s=m.lag_s, actuator_delay_s=m.delay_s,
         u_limit_nm=tuple(vehicle.torque_limit_nm), direct=direct,
-        filter_order=law.filter_order)
+        filter_order=law.filter_order,
+        tau_lead_s=law.filter_lead_x_act * tau if lead else 0.0,
+        tau_f_s=law.filter_tau_f_x_act * tau if lead else 0.0)
 
 
 class L1State:
     """Mutable state of one law instance (three axes, plain floats), owned by the law."""
 
     __slots__ = ("omega_hat", "theta", "u_a", "omega_prev", "u_b_prev", "g_b", "g_a",
-                 "f_prev", "e", "act", "started", "_dt", "_phi", "u_f")
+                 "f_prev", "e", "act", "started", "_dt", "_phi", "u_f", "u_w")
 
     def __init__(self, p: L1Params):
         self.theta = [list(v) for v in p.init]      # theta[j][i]: estimate j, axis i
         self.omega_hat = [0.0, 0.0, 0.0]
         self.u_a = [0.0, 0.0, 0.0]
-        self.u_f = [0.0, 0.0, 0.0]      # the first stage of an order-2 C(s), N m
+        self.u_f = [0.0, 0.0, 0.0]      # the first stage of an order-2 or lead C(s), N m
+        self.u_w = [0.0, 0.0, 0.0]      # the lead's lag state 1 / (tau_f s + 1) u_f, N m
         self.omega_prev = [0.0, 0.0, 0.0]
         self.u_b_prev = [0.0, 0.0, 0.0]
         self.g_b = [0.0, 0.0, 0.0]
@@ -349,6 +378,8 @@ class L1Law:
         phis = s._phi
         direct = p.direct
         order2 = p.filter_order == 2
+        tau_f = p.tau_f_s
+        plain = not direct and not order2 and tau_f == 0.0    # the paper's C(s)
         suf = s.u_f
         exp = math.exp
         out = [0.0, 0.0, 0.0]
@@ -415,7 +446,9 @@ class L1Law:
             # control law (Eq. 32): u* cancels the estimated uncertainty
             li = lam[i]
             u_star = -(a1[i] * wi + a2[i] * gbi + sig[i] + a3[i] * fi) / li
-            if direct:
+            if plain:
+                ua = u_star + (sua[i] - u_star) * exp(-kf * li * dt_s)
+            elif direct:
                 ua = u_star
             elif order2:
                 r = kf * li * dt_s
@@ -427,7 +460,7 @@ class L1Law:
                     uf = 0.0
                 suf[i] = lim if uf > lim else (-lim if uf < -lim else uf)
             else:
-                ua = u_star + (sua[i] - u_star) * exp(-kf * li * dt_s)
+                ua = self._lead(i, u_star, kf * li, dt_s, lim)
             if ua != ua:  # NaN from a degenerate input: the safe value
                 ua = 0.0
             ua = lim if ua > lim else (-lim if ua < -lim else ua)
@@ -437,6 +470,25 @@ class L1Law:
         s.u_b_prev[:] = ub
         fp[:] = f
         return LawOutput(u_a_nm=(out[0], out[1], out[2]))
+
+    def _lead(self, i: int, u_star: float, kl: float, dt_s: float, lim: float) -> float:
+        """One exact step of the lead C(s) on axis ``i`` with u* (N m) and kl = K lam (1/s)
+        held: the first stage v = u_f, the lag w = u_w, u_a = rho v + (1 - rho) w (module
+        docstring); both states clamped at ``lim`` (N m). Returns u_a before its clamp."""
+        s = self.state
+        b = 1.0 / self.p.tau_f_s
+        rho = self.p.tau_lead_s * b
+        v0 = s.u_f[i] - u_star
+        ea = math.exp(-kl * dt_s)
+        x = (b - kl) * dt_s
+        cross = dt_s * ea * (-math.expm1(-x) / x if x != 0.0 else 1.0)
+        w = u_star + (s.u_w[i] - u_star) * math.exp(-b * dt_s) + v0 * b * cross
+        v = u_star + v0 * ea
+        v = 0.0 if v != v else (lim if v > lim else (-lim if v < -lim else v))
+        w = 0.0 if w != w else (lim if w > lim else (-lim if w < -lim else w))
+        s.u_f[i] = v
+        s.u_w[i] = w
+        return rho * v + (1.0 - rho) * w
 
     def state_ok(self, limit: float) -> bool:
         """True when the predictor is finite and at most ``limit`` in magnitude.

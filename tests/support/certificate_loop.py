@@ -4,7 +4,9 @@ mavaug/analysis/certificate.py's transfer functions: the check of its numbers
 
 The plant K0 / (s - K0 A0), the baseline's rate PID with its attitude loop (the integrator kept
 even at k_i = 0), the actuator on u_b and on u_a (a Pade delay, then the lag), and the filter
-C(s) as ``stages`` first-order stages kl / (s + kl) (1: the paper's; 2: the order-2 filter).
+C(s) as ``stages`` first-order stages kl / (s + kl) (1: the paper's; 2: the order-2 filter),
+or with ``lead`` = (tau_l, tau_f) the paper's stage v followed by the lead-lag as a state
+w' = (v - w) / tau_f and the output rho v + (1 - rho) w, rho = tau_l / tau_f (the lead filter).
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ def _delay_ss(delay_s: float, order: int = C.PADE):
     return signal.tf2ss(num / den[0], den / den[0])
 
 
-def closed_loop(lp: C.Loop, k_1_s: float, lam: float, actuator: bool, stages: int = 1):
+def closed_loop(lp: C.Loop, k_1_s: float, lam: float, actuator: bool, stages: int = 1,
+                lead: tuple[float, float] | None = None):
     """(A, B, c_g3, c_g2): the loop of G3 = H M (output omega) and G2 = H M R (output the
     baseline's applied torque G R_PID omega), input the impulse w, block by block."""
     ap, bp, cp, dp = _delay_ss(lp.delay_s)
@@ -41,7 +44,8 @@ def closed_loop(lp: C.Loop, k_1_s: float, lam: float, actuator: bool, stages: in
     i_lb = i_pb + npd
     i_c1 = i_lb + 1                # the filter's first stage
     i_c = i_c1 + stages - 1         # its last: the filter's output
-    i_pa = i_c + 1
+    i_lw = i_c + 1                 # the lead's lag state (when ``lead``)
+    i_pa = i_lw + (lead is not None)
     i_la = i_pa + npd
     n = i_la + 1
     a = np.zeros((n, n))
@@ -67,17 +71,27 @@ def closed_loop(lp: C.Loop, k_1_s: float, lam: float, actuator: bool, stages: in
     a[i_c1, i_c1], b[i_c1] = -kl, kl
     for k in range(i_c1 + 1, i_c + 1):
         a[k, k], a[k, k - 1] = -kl, kl
+    # the filter's output u_a = cy x: the last stage, or the lead's rho v + (1 - rho) w
+    cy = np.zeros(n)
+    cy[i_c] = 1.0
+    if lead is not None:
+        rho = lead[0] / lead[1]
+        a[i_lw, i_c], a[i_lw, i_lw] = 1.0 / lead[1], -1.0 / lead[1]
+        cy[i_c], cy[i_lw] = rho, 1.0 - rho
     # actuator on u_a (the filter's output)
     sa = slice(i_pa, i_pa + npd)
     a[sa, sa] = ap
-    a[sa, i_c] += bp[:, 0]
+    a[sa, :] += np.outer(bp[:, 0], cy)
     a[i_la, sa] += cp[0] / lp.lag_s
-    a[i_la, i_c] += dp[0, 0] / lp.lag_s
+    a[i_la, :] += dp[0, 0] * cy / lp.lag_s
     a[i_la, i_la] -= 1.0 / lp.lag_s
     # plant: omega' = K0 A0 omega + K0 (v + g_b), v = w - G C w (or w - C w)
     a[i_w, i_w] = lp.k0 * lp.a0
     a[i_w, i_lb] += lp.k0
-    a[i_w, i_la if actuator else i_c] -= lp.k0
+    if actuator:
+        a[i_w, i_la] -= lp.k0
+    else:
+        a[i_w, :] -= lp.k0 * cy
     b[i_w] = lp.k0
     c3 = np.zeros(n)
     c3[i_w] = 1.0
@@ -87,10 +101,11 @@ def closed_loop(lp: C.Loop, k_1_s: float, lam: float, actuator: bool, stages: in
 
 
 def simulated_norms(lp: C.Loop, k_1_s: float, lam: float, actuator: bool,
-                    t_end_s: float | None = None, stages: int = 1) -> tuple[float, float]:
+                    t_end_s: float | None = None, stages: int = 1,
+                    lead: tuple[float, float] | None = None) -> tuple[float, float]:
     """(||G3||_1, ||G2||_1) from the impulse response of :func:`closed_loop` (lsim), to
     ``t_end_s`` (default: e^-35 of the slowest mode the output sees, in [4, 250] s)."""
-    a, b, c3, c2 = closed_loop(lp, k_1_s, lam, actuator, stages)
+    a, b, c3, c2 = closed_loop(lp, k_1_s, lam, actuator, stages, lead)
     if t_end_s is None:
         ev = np.linalg.eigvals(a)
         t_end_s = min(250.0, max(4.0, 35.0 / np.min(-ev.real[np.abs(ev) > 1e-9])))
