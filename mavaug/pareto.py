@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 from mavaug import engine, metrics, oracle, study
 from mavaug.analysis.delay_margin import delay_margin
-from mavaug.config import law_for, load_scenario
+from mavaug.config import ScenarioSource, law_for, load_scenario
 from mavaug.laws import OFF_LAW
 from mavaug.laws.l1 import with_filter_k
 
@@ -86,7 +86,8 @@ def _law_file(sc, family: str, knob: float | None):
 
 
 def _point_job(args) -> dict:
-    """One point: (scenario name, family, knob or None for the shipped law) -> Point.as_dict."""
+    """One point: (scenario name or :class:`~mavaug.config.ScenarioSource`, family, knob or None
+    for the law file's own setting) -> Point.as_dict."""
     name, family, knob = args
     sc = load_scenario(name)
     lf = _law_file(sc, family, knob)
@@ -127,20 +128,30 @@ def _reference_job(args) -> dict:
 
 @dataclass
 class Chart:
-    """The chart's points, the floor (deg, s), the baseline's margin (s) and the knees."""
+    """The chart's points, the floor (deg, s), the baseline's margin (s) and the knees;
+    ``source``: what paper-load was loaded with, when its vehicle or a law file was replaced
+    (None: its own files)."""
 
     points: list[dict]
     floor: dict
     baseline_margin_s: float
     knees: dict
+    source: ScenarioSource | None = None
 
     def as_dict(self) -> dict:
-        return {"scenario": SCENARIO, "points": self.points, "floor": self.floor,
+        extra = {} if self.source is None else {"inputs": self.source.inputs()}
+        return {"scenario": SCENARIO, **extra, "points": self.points, "floor": self.floor,
                 "baseline_margin_s": self.baseline_margin_s,
                 "knee_margin_fraction": KNEE_MARGIN, "aim_peak_x_floor": AIM_PEAK,
                 "aim_avg_x_floor": AIM_AVG, "knees": self.knees,
                 "paper": {"mrac": study.PAPER_MRAC.as_dict(), "l1": study.PAPER_L1.as_dict(),
                           "table3": study.PAPER_TABLE3}}
+
+
+def label(ch: Chart) -> str:
+    """What the chart was flown on: ``paper-load``, and the vehicle and law files that replaced
+    its own (file names)."""
+    return SCENARIO if ch.source is None else f"{SCENARIO}, {ch.source.label()}"
 
 
 def with_multiples(p: dict, floor: dict, baseline_margin_s: float) -> dict:
@@ -162,7 +173,8 @@ def knee(points: list[dict], family: str, baseline_margin_s: float) -> dict | No
     return min(ok, key=lambda p: (p["max_error_deg"], p["avg_error_deg"]))
 
 
-def jobs(name: str = SCENARIO, ks1=KS_ORDER1, ks2=KS_ORDER2, mrac=MRAC_L_X_ACT) -> list:
+def jobs(name: str | ScenarioSource = SCENARIO, ks1=KS_ORDER1, ks2=KS_ORDER2,
+         mrac=MRAC_L_X_ACT) -> list:
     """The point jobs: each family over its knob, and each shipped law (knob None)."""
     out = [(name, "l1", None), (name, "l1-order2", None), (name, "mrac", None)]
     out += [(name, "l1", k) for k in ks1] + [(name, "l1-order2", k) for k in ks2]
@@ -170,9 +182,11 @@ def jobs(name: str = SCENARIO, ks1=KS_ORDER1, ks2=KS_ORDER2, mrac=MRAC_L_X_ACT) 
     return out
 
 
-def chart(name: str = SCENARIO, workers: int = 2, progress=None, ks1=KS_ORDER1,
-          ks2=KS_ORDER2, mrac=MRAC_L_X_ACT) -> Chart:
-    """Fly every point and the references on ``name`` (a scenario name or path); the knees.
+def chart(name: str | ScenarioSource = SCENARIO, workers: int = 2, progress=None,
+          ks1=KS_ORDER1, ks2=KS_ORDER2, mrac=MRAC_L_X_ACT) -> Chart:
+    """Fly every point and the references on ``name`` (a scenario name or path, or a
+    :class:`~mavaug.config.ScenarioSource`: the workers reload it with its vehicle and law
+    files); the knees.
 
     ``progress`` is called once per finished job (``len(jobs(...)) + 2`` in all).
     """
@@ -184,7 +198,8 @@ def chart(name: str = SCENARIO, workers: int = 2, progress=None, ks1=KS_ORDER1,
     pts = sorted((with_multiples(p, floor, base) for p in pts),
                  key=lambda p: (FAMILIES.index(p["family"]), p["knob"]))
     knees = {f: knee(pts, f, base) for f in FAMILIES}
-    return Chart(points=pts, floor=floor, baseline_margin_s=base, knees=knees)
+    src = name if isinstance(name, ScenarioSource) and name.replaced else None
+    return Chart(points=pts, floor=floor, baseline_margin_s=base, knees=knees, source=src)
 
 
 def plot(path, ch: Chart) -> None:
@@ -238,8 +253,8 @@ def plot(path, ch: Chart) -> None:
                       f"({fl:.3f} deg)")
         ax.set_yscale("log")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].set_title("paper-load: peak error against delay margin")
-    axes[1].set_title("paper-load: average error against delay margin")
+    axes[0].set_title(f"{label(ch)}: peak error against delay margin")
+    axes[1].set_title(f"{label(ch)}: average error against delay margin")
     axes[1].legend(fontsize=7, loc="upper left")
     fig.text(0.5, 0.005, "labels: K (1/s) or l_gain_x_act; ringed: shipped; x: Eq. 28 fails; "
              "star: the knee (margin >= 2/3 of the baseline's, certificate holding)",

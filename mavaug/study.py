@@ -16,7 +16,8 @@ import numpy as np
 from mavaug import engine, metrics, oracle
 from mavaug.analysis.delay_margin import delay_margin
 from mavaug.analysis.linear import min_phase_margin_vehicle
-from mavaug.config import LawFile, Scenario, law_for, load_scenario
+from mavaug.config import LawFile, Scenario, ScenarioSource, law_for, load_scenario
+from mavaug.config import scenario_source as _source
 from mavaug.laws import OFF_LAW
 from mavaug.laws.l1 import with_filter_k
 
@@ -217,8 +218,9 @@ def _pool_map(fn, jobs, workers, progress=None):
         return out
 
 
-def delay_margins(name: str, workers: int = 2, progress=None) -> dict:
-    """Table 3, plus MRAC's margin beside it."""
+def delay_margins(name: str | ScenarioSource, workers: int = 2, progress=None) -> dict:
+    """Table 3, plus MRAC's margin beside it, on the scenario ``name`` (a name, a path, or a
+    :class:`~mavaug.config.ScenarioSource` the workers reload: its vehicle and law files)."""
     jobs = [(name, "l1", None, False), (name, "l1", None, True), (name, OFF_LAW, None, False),
             (name, "mrac", None, False), (name, OFF_LAW, None, True)]
     l1, l1_min, base, mrac, base_min = _pool_map(_margin_job, jobs, workers, progress)
@@ -229,10 +231,11 @@ def delay_margins(name: str, workers: int = 2, progress=None) -> dict:
             "l1_over_baseline": l1["margin_s"] / base["margin_s"]}
 
 
-def k_sweep(name: str, ks=(2.0, 5.0, 10.0, 20.0, 40.0, 80.0), workers: int = 2,
-            progress=None) -> list[dict]:
+def k_sweep(name: str | ScenarioSource, ks=(2.0, 5.0, 10.0, 20.0, 40.0, 80.0),
+            workers: int = 2, progress=None) -> list[dict]:
     """K against delay margin, peak error, average error and the L1 certificate (the paper's
-    knob): one row per K (:func:`_sweep_job`)."""
+    knob): one row per K (:func:`_sweep_job`) on ``name`` (a scenario name or path, or a
+    :class:`~mavaug.config.ScenarioSource`: each worker reloads it, its vehicle and law files)."""
     return _pool_map(_sweep_job, [(name, k) for k in ks], workers, progress)
 
 
@@ -240,11 +243,15 @@ DEFAULT_KS = (2.0, 5.0, 10.0, 20.0, 40.0, 80.0)
 
 
 def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None,
-              comparisons: dict | None = None) -> dict:
+              comparisons: dict | None = None, vehicle=None, law_file=None) -> dict:
     """Everything ``mavaug reproduce`` prints, as the JSON object of docs/DESIGN.md §6.
 
     ``comparisons``, when given, receives each table's and experiment's :class:`Comparison` by
-    its JSON key (the text table's flags, :mod:`mavaug.flags`, are judged on them)."""
+    its JSON key (the text table's flags, :mod:`mavaug.flags`, are judged on them).
+    ``vehicle`` and ``law_file`` (paths), when given, replace the vehicle file and the law file
+    of its kind in each of the paper's scenarios (:func:`mavaug.config.scenario_source`); the
+    object then has an ``inputs`` key naming them. Every scenario is loaded before the first
+    run, so a file that does not fit one of them is refused at once (ConfigError)."""
     from pathlib import Path
 
     from mavaug import report
@@ -253,25 +260,29 @@ def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None,
         if progress:
             progress(n)
 
-    load = load_scenario("paper-load")
+    scs = {n: load_scenario(_source(n, vehicle, law_file))
+           for n in ("paper-load", *EXPERIMENT_KEYS)}
+    load = scs["paper-load"]
     out = {}
+    if load.source.replaced:
+        out["inputs"] = load.source.inputs()
     cmps = {}
     for key, kind, paper in (("table1_mrac_load", "mrac", PAPER_MRAC),
                              ("table2_l1_load", "l1", PAPER_L1)):
         cmps[key] = compare(load, kind, with_oracle=True)
         out[key] = table_load(cmps[key], paper)
         tick()
-    t3 = delay_margins(str(load.path), progress=tick)
+    t3 = delay_margins(load.source, progress=tick)
     t3["mrac_over_baseline"] = t3["mrac_nominal_case_s"] / t3["baseline_s"]
     out["table3_l1_delay_margin"] = t3
     for name, key in EXPERIMENT_KEYS.items():
-        cmps[key] = compare(load_scenario(name), "l1", with_oracle=True)
+        cmps[key] = compare(scs[name], "l1", with_oracle=True)
         out[key] = experiment(cmps[key])
         tick()
     if sweep:
         floor = out["table2_l1_load"]["oracle"]
         out["k_sweep"] = [{**r, **{f"{k}_over_oracle": v for k, v in over_floor(r, floor).items()}}
-                          for r in k_sweep(str(load.path), DEFAULT_KS, progress=tick)]
+                          for r in k_sweep(load.source, DEFAULT_KS, progress=tick)]
     if comparisons is not None:
         comparisons.update(cmps)
     if plots_dir:
@@ -280,5 +291,5 @@ def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None,
         for key, c in cmps.items():
             report.plot_comparison(d / f"{key}.png", c.adaptive, c.nominal, c.desired,
                                    f"{c.scenario.config.name}: {c.adaptive.law} "
-                                   "against adaptive disabled")
+                                   "against adaptive disabled", c.scenario.config.events)
     return out

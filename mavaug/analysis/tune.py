@@ -22,8 +22,9 @@ arm and a 20 % thrust loss on one motor, after a 5 deg roll+pitch step), its ave
 against the baseline alone's. The choice is the strongest candidate that passes every check;
 the table shows what the others gave up or broke.
 
-The result is a law file: the shipped file with the knob set, and a header stating the vehicle,
-the checks and the figures of the choice.
+The result is a law file: the shipped file (or the law file the tuning started from,
+``law_file``) with the knob set, and a header stating the vehicle, the checks and the figures of
+the choice.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from mavaug import engine
 from mavaug import family as F
 from mavaug.analysis.delay_margin import delay_margin_for
 from mavaug.analysis.preflight import preflight, with_bandwidths_scaled
-from mavaug.config import CONFIG_DIR, ConfigError, LawFile, as_off, law_for, load_vehicle
+from mavaug.config import CONFIG_DIR, ConfigError, LawFile, as_off, law_for, load_law, load_vehicle
 
 #: the candidates, as multiples of the shipped knob
 GRID = (0.25, 0.35, 0.5, 0.7, 0.85, 1.0, 1.2, 1.5, 2.0)
@@ -93,9 +94,12 @@ class Tuning:
     candidates: tuple[Candidate, ...]
     chosen: Candidate | None
     law_file: LawFile | None
+    #: the law file the grid started from (None: configs/<law>.toml, the shipped one)
+    base_law_path: str | None = None
 
     def as_dict(self) -> dict:
-        return {"law": self.law, "vehicle": self.vehicle, "knob": self.knob_name,
+        start = {} if self.base_law_path is None else {"law_file": self.base_law_path}
+        return {"law": self.law, **start, "vehicle": self.vehicle, "knob": self.knob_name,
                 "baseline_margin_s": self.baseline_margin_s,
                 "margin_fraction": MARGIN_FRACTION, "off_error_deg": self.off_error_deg,
                 "candidates": [c.as_dict() for c in self.candidates],
@@ -106,17 +110,23 @@ def knob_name(law: str) -> str:
     return "law.k_filter_x_act" if law == "l1" else "law.adaptation_x_act (factor on all)"
 
 
-def candidate_law(law: str, scale: float) -> LawFile:
-    """The shipped law of ``law`` with its knob at ``scale`` times the shipped value."""
-    lf = law_for(law)
+def base_law(law: str, path=None) -> LawFile:
+    """The law file a tuning starts from: ``path``, else the shipped ``configs/<law>.toml``."""
+    return law_for(law) if path is None else load_law(path)
+
+
+def candidate_law(law: str, scale: float, path=None) -> LawFile:
+    """The law of ``law`` (the file ``path``, else the shipped one) with its knob at ``scale``
+    times the file's value."""
+    lf = base_law(law, path)
     if law == "l1":
         return dataclasses.replace(lf, law=dataclasses.replace(
             lf.law, k_filter_x_act=lf.law.k_filter_x_act * scale))
     return with_bandwidths_scaled(lf, scale)
 
 
-def _knob(law: str, scale: float) -> float:
-    return law_for("l1").law.k_filter_x_act * scale if law == "l1" else scale
+def _knob(law: str, scale: float, path=None) -> float:
+    return base_law("l1", path).law.k_filter_x_act * scale if law == "l1" else scale
 
 
 def load_tunable(path) -> tuple[Path, object]:
@@ -144,9 +154,9 @@ def _avg_error(path, v, lf, fault, desired) -> float:
 
 
 def _evaluate(job) -> Candidate:
-    path, law, scale, base_margin_s, off = job
+    path, law, scale, base_margin_s, off, law_path = job
     path, v = load_tunable(path)
-    lf = candidate_law(law, scale)
+    lf = candidate_law(law, scale, law_path)
     pf = preflight(lf, v)
     spare = min((a.scale_limit for a in pf.discrete.axes), default=math.inf) \
         if pf.discrete is not None else math.inf
@@ -154,12 +164,13 @@ def _evaluate(job) -> Candidate:
     dm = delay_margin_for(v, lf, axis="pitch").margin_s
     desired = _desired(path, v)
     cut = {f: off[f] / max(_avg_error(path, v, lf, f, desired), 1e-12) for f in FAULTS}
-    return Candidate(scale=scale, knob=_knob(law, scale), preflight_ok=pf.ok,
+    return Candidate(scale=scale, knob=_knob(law, scale, law_path), preflight_ok=pf.ok,
                      preflight_lines=pf.lines, discrete_spare=spare, eq28_worst_1_s=eq28,
                      margin_s=dm, margin_ratio=dm / base_margin_s, error_cut=cut)
 
 
-def tune(vehicle_path, law: str = "l1", *, grid=GRID, workers: int = 2) -> Tuning:
+def tune(vehicle_path, law: str = "l1", *, grid=GRID, workers: int = 2,
+         law_file=None) -> Tuning:
     """Tune ``law`` for the vehicle file ``vehicle_path`` (module docstring).
 
     Parameters
@@ -171,6 +182,9 @@ def tune(vehicle_path, law: str = "l1", *, grid=GRID, workers: int = 2) -> Tunin
         The candidates, multiples of the shipped knob.
     workers : int
         Processes for the grid (1 = in this process).
+    law_file : str or Path, optional
+        The law file the candidates start from (its kind must be ``law``); default the shipped
+        ``configs/<law>.toml``.
 
     Returns
     -------
@@ -178,12 +192,19 @@ def tune(vehicle_path, law: str = "l1", *, grid=GRID, workers: int = 2) -> Tunin
     """
     if law not in TUNED_LAWS:
         raise ConfigError("<tune>", "--law", law, "one of 'l1', 'mrac'")
+    law_path = None
+    if law_file is not None:
+        from mavaug.config import resolve
+        law_path = str(resolve(law_file).absolute())
+        kind = load_law(law_path).law.kind
+        if kind != law:
+            raise ConfigError(law_path, "law.kind", kind, f"tuning {law!r}: allowed {law!r}")
     path, v = load_tunable(vehicle_path)
     base = delay_margin_for(v, None, axis="pitch").margin_s
     desired = _desired(path, v)
     off_lf = as_off(law_for("l1"))
     off = {f: _avg_error(path, v, off_lf, f, desired) for f in FAULTS}
-    jobs = [(str(path), law, s, base, off) for s in grid]
+    jobs = [(str(path), law, s, base, off, law_path) for s in grid]
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
             cands = tuple(ex.map(_evaluate, jobs))
@@ -191,9 +212,10 @@ def tune(vehicle_path, law: str = "l1", *, grid=GRID, workers: int = 2) -> Tunin
         cands = tuple(map(_evaluate, jobs))
     passing = [c for c in cands if c.ok]
     chosen = max(passing, key=lambda c: c.scale) if passing else None
-    lf = candidate_law(law, chosen.scale) if chosen is not None else None
+    lf = candidate_law(law, chosen.scale, law_path) if chosen is not None else None
     return Tuning(law=law, vehicle=str(path), knob_name=knob_name(law), baseline_margin_s=base,
-                  off_error_deg=off, candidates=cands, chosen=chosen, law_file=lf)
+                  off_error_deg=off, candidates=cands, chosen=chosen, law_file=lf,
+                  base_law_path=law_path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -238,18 +260,44 @@ def trade_off(t: Tuning) -> str:
     return s
 
 
+def _set_in_table(src: str, table: str, key: str, value) -> tuple[str, int]:
+    """``src`` (TOML text) with ``key = value`` set in the table ``[table]`` alone (a key of
+    the same name in another table, e.g. the MRAC's ``theta_ub`` bound, is left), and how many
+    lines were set."""
+    head = re.search(rf"(?m)^\[{re.escape(table)}\][ \t]*(#.*)?$", src)
+    if head is None:
+        return src, 0
+    nxt = re.compile(r"(?m)^\[").search(src, head.end())
+    end = nxt.start() if nxt else len(src)
+    body, n = re.subn(rf"(?m)^{re.escape(key)}[ \t]*=.*$", f"{key} = {value!r}",
+                      src[head.end():end])
+    return src[:head.end()] + body + src[end:], n
+
+
 def law_file_text(t: Tuning) -> str:
-    """The law file of the choice: the shipped file with the knob set and a header."""
+    """The law file of the choice: the file it started from (the shipped one, or
+    ``t.base_law_path``) with the knob set, and a header.
+
+    Raises
+    ------
+    ConfigError
+        The starting file does not state the knob's keys (they are rewritten in place).
+    """
     c = t.chosen
-    src = (CONFIG_DIR / f"{t.law}.toml").read_text()
+    start = Path(t.base_law_path) if t.base_law_path else CONFIG_DIR / f"{t.law}.toml"
+    src = start.read_text()
     lf = t.law_file
-    if t.law == "l1":
-        src = re.sub(r"(?m)^k_filter_x_act = .*$", f"k_filter_x_act = {c.knob!r}", src)
-    else:
-        ad = dataclasses.asdict(lf.law.adaptation_x_act)
-        for k, v in ad.items():
-            src = re.sub(rf"(?m)^{k} = .*$", f"{k} = {v!r}", src)
-    head = [f"# Written by `mavaug tune {t.vehicle} --law {t.law}` from configs/{t.law}.toml.",
+    table, keys = (("law", {"k_filter_x_act": c.knob}) if t.law == "l1" else
+                   ("law.adaptation_x_act", dataclasses.asdict(lf.law.adaptation_x_act)))
+    for k, v in keys.items():
+        src, n = _set_in_table(src, table, k, v)
+        if n == 0:
+            raise ConfigError(str(start), f"{table}.{k}", "<not stated>", "mavaug tune --out "
+                              "rewrites the knob in place: allowed a law file that states it")
+    start_name = str(start) if t.base_law_path else f"configs/{t.law}.toml"
+    rest = ("The rest of this file is the shipped one; its comments describe the test-bed."
+            if t.base_law_path is None else f"The rest of this file is {start_name}.")
+    head = [f"# Written by `mavaug tune {t.vehicle} --law {t.law}` from {start_name}.",
             f"# {t.knob_name} = {c.knob:.6g} ({c.scale:g} x the shipped value), the strongest "
             "candidate that passes:",
             f"# - preflight: discrete adaptation with {c.discrete_spare:.3g}x to spare on Gamma"
@@ -259,7 +307,7 @@ def law_file_text(t: Tuning) -> str:
             f"{t.baseline_margin_s * 1e3:.1f} ms (>= {MARGIN_FRACTION:.3g})",
             f"# - average error after a load cut {c.error_cut['load']:.2f}x, after a 20 % "
             f"thrust loss {c.error_cut['thrust-loss']:.2f}x (mavaug/family.py's faults)",
-            "# The rest of this file is the shipped one; its comments describe the test-bed.",
+            f"# {rest}",
             ""]
     return "\n".join(head) + src
 
@@ -279,7 +327,7 @@ def plot(t: Tuning, path) -> None:
     if bad:
         ax[0].plot([c.knob for c in bad], [c.margin_ratio for c in bad], "rx", ms=10,
                    label="fails the preflight")
-    shipped = _knob(t.law, 1.0)
+    shipped = _knob(t.law, 1.0, t.base_law_path)
     for a in ax:
         a.set_xlabel(f"{t.knob_name.split(' ')[0]} (-)")
         a.axvline(shipped, color="0.5", ls=":", lw=1.0, label="shipped")

@@ -1,7 +1,9 @@
 """``mavaug pareto``: peak and average error against the delay margin on paper-load
-(mavaug/pareto.py; docs/PARETO.md).
+(mavaug/pareto.py; docs/PARETO.md), on its own vehicle and law files or on ``--vehicle FILE`` and
+``--law-file FILE``.
 
-Exit codes: 0 the chart was made; 2 a bad option (an unwritable --plot).
+Exit codes: 0 the chart was made; 2 a bad option (an unwritable --plot, a file that does not
+load or fit).
 """
 
 from __future__ import annotations
@@ -10,13 +12,15 @@ import json
 
 import click
 
-from mavaug.cli.common import Bar, check_plot, config_errors
+from mavaug.cli.common import Bar, check_plot, config_errors, study_inputs, study_scenario
 
 
 def format_table(ch) -> str:
     """The chart's points and knees as text: each family over its knob."""
+    from mavaug.pareto import label
+
     f = ch.floor
-    out = [f"paper-load: floor (the oracle) peak {f['max_error_deg']:.3f} deg, average "
+    out = [f"{label(ch)}: floor (the oracle) peak {f['max_error_deg']:.3f} deg, average "
            f"{f['avg_error_deg']:.4f} deg; the baseline's delay margin "
            f"{ch.baseline_margin_s * 1e3:.1f} ms",
            "  family       knob      margin  x base  peak xfl  avg xfl  Eq.28  small-gain",
@@ -48,16 +52,22 @@ def format_table(ch) -> str:
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of the table.")
 @click.option("--workers", type=click.IntRange(1, 64), default=2, show_default=True,
               help="Processes for the points.")
+@study_inputs
 @config_errors
-def pareto_cmd(plot_path, as_json, workers):
+def pareto_cmd(plot_path, as_json, workers, vehicle_path, law_file_path):
     """Peak and average error against delay margin on paper-load: L1 over K with the paper's
     first-order C(s) and with a second-order one, the MRAC over its observer gain, beside the
-    oracle floor, the baseline's margin and the paper's points; the knee of each."""
+    oracle floor, the baseline's margin and the paper's points; the knee of each.
+
+    --vehicle flies paper-load on that vehicle; --law-file replaces the law file of its kind
+    (l1: both L1 families start from it, mrac: the MRAC's), each worker reloading the same.
+    """
     from mavaug import pareto
 
     check_plot("--plot", plot_path)
+    sc = study_scenario(pareto.SCENARIO, vehicle_path, law_file_path)
     with Bar(len(pareto.jobs()) + 2, "pareto", not as_json) as bar:
-        ch = pareto.chart(workers=workers, progress=bar)
+        ch = pareto.chart(sc.source, workers=workers, progress=bar)
     if as_json:
         from mavaug.report import finite_json
         click.echo(json.dumps(finite_json(ch.as_dict()), indent=2))

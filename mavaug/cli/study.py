@@ -18,9 +18,15 @@ from mavaug.cli.common import (
     check_output_dir,
     check_plot,
     config_errors,
+    fail,
+    study_inputs,
+    study_label,
+    study_law,
+    study_law_file,
+    study_scenario,
 )
 from mavaug.config import cli_types as T
-from mavaug.config import law_for, load_scenario
+from mavaug.config import law_for
 from mavaug.laws import DEFAULT_LAW, OFF_LAW
 
 
@@ -33,20 +39,25 @@ from mavaug.laws import DEFAULT_LAW, OFF_LAW
 @click.option("--log", "log_path", type=T.Path(dir_okay=False),
               help="Write every tick of the adaptive run as CSV.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of the table.")
+@study_inputs
+@click.pass_context
 @config_errors
-def simulate(scenario, law, plot_path, log_path, as_json):
+def simulate(ctx, scenario, law, plot_path, log_path, as_json, vehicle_path, law_file_path):
     """Run SCENARIO (a name in configs/ or a TOML path) in one process: LAW against off.
 
     Prints the paper-style table (reaction time, maximum and average error after the
     disturbance) and, for the experiment scenarios, the Sec. 6 indicators.
     """
-    sc = load_scenario(scenario)
+    sc = study_scenario(scenario, vehicle_path, law_file_path)
+    law = study_law(ctx, law, sc)
     check_plot("--plot", plot_path)  # before the run, not after it
     check_output("--log", log_path)
+    lf = study_law_file(law, sc)
     with Bar(3 * study.ticks(sc), f"simulating {sc.config.name}", not as_json) as bar:
-        cmp = study.compare(sc, law, progress=bar)
+        cmp = study.compare(sc, law, law_file=lf, progress=bar)
     a, n = cmp.rows()
-    out = {"scenario": sc.config.name, "law": law, "adaptive": a.as_dict(), "nominal": n.as_dict()}
+    out = {"scenario": sc.config.name, "law": law, **_inputs(sc), "adaptive": a.as_dict(),
+           "nominal": n.as_dict()}
     paper = study.paper_row(law)
     if sc.config.kind == "sim" and law != OFF_LAW:
         out["table"] = study.table_load(cmp, paper)
@@ -56,11 +67,12 @@ def simulate(scenario, law, plot_path, log_path, as_json):
         report.write_csv(log_path, cmp.adaptive)
     if plot_path:
         report.plot_comparison(plot_path, cmp.adaptive, cmp.nominal, cmp.desired,
-                               f"{sc.config.name}: {law} against adaptive disabled")
+                               f"{study_label(sc)}: {law} against adaptive disabled",
+                               sc.config.events)
     if as_json:
         click.echo(json.dumps(report.finite_json(out), indent=2))
         return
-    click.echo(f"{sc.config.name}: {sc.config.description}")
+    click.echo(f"{study_label(sc)}: {sc.config.description}")
     title = f"{law.upper()} - disturbance at t0 = {sc.config.disturbance_t_s} s"
     if "table" in out:
         click.echo(report.load_table(title, out["table"], law.upper()))
@@ -70,18 +82,25 @@ def simulate(scenario, law, plot_path, log_path, as_json):
     if "experiment" in out:
         paper_exp = study.PAPER_EXP.get(study.EXPERIMENT_KEYS.get(sc.config.name, ""), {})
         click.echo(report.experiment_table("Sec. 6 indicators", out["experiment"], paper_exp))
-    click.echo(_flags(cmp, law))
+    click.echo(_flags(cmp, law, lf))
     for p, what in ((plot_path, "figure"), (log_path, "log")):
         if p:
             click.echo(f"wrote {what}: {p}")
 
 
-def _flags(cmp, law: str) -> str:
-    """The flags of a comparison's adaptive and off runs (:mod:`mavaug.flags`), text only."""
+def _inputs(sc) -> dict:
+    """``{"inputs": ...}``: the files that replaced the scenario's own ({} when none)."""
+    return {"inputs": sc.source.inputs()} if sc.source and sc.source.replaced else {}
+
+
+def _flags(cmp, law: str, law_file=None) -> str:
+    """The flags of a comparison's adaptive and off runs (:mod:`mavaug.flags`), text only;
+    ``law_file`` is the adaptive run's (default: the scenario's for ``law``)."""
     from mavaug import flags
 
     sc = cmp.scenario
-    return flags.flag_text([(law, flags.run_flags(cmp.adaptive, sc, law_for(law, sc))),
+    lf = law_file or law_for(law, sc)
+    return flags.flag_text([(law, flags.run_flags(cmp.adaptive, sc, lf)),
                             ("adaptive disabled", flags.run_flags(cmp.nominal, sc,
                                                                   law_for(OFF_LAW, sc)))])
 
@@ -94,8 +113,10 @@ def _flags(cmp, law: str) -> str:
               help="Instead: L1 on SCENARIO at each K of the sweep, against delay margin, peak "
                    "and average error and the L1 certificate, beside the baseline's margin.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of the lines.")
+@study_inputs
+@click.pass_context
 @config_errors
-def delay_margin_cmd(scenario, law, sweep_k, as_json):
+def delay_margin_cmd(ctx, scenario, law, sweep_k, as_json, vehicle_path, law_file_path):
     """Time-delay margin of SCENARIO with LAW: bisect an injected input delay in whole physics
     steps (the resolution the plant applies a delay at).
 
@@ -107,32 +128,23 @@ def delay_margin_cmd(scenario, law, sweep_k, as_json):
     from mavaug.analysis.delay_margin import delay_margin
     from mavaug.analysis.linear import final_load_inertia_kg_m2, linear_delay_margin_s
 
-    sc = load_scenario(scenario)
+    sc = study_scenario(scenario, vehicle_path, law_file_path)
+    law = _sweep_law(sc) if sweep_k else study_law(ctx, law, sc)
     axis = ("roll", "pitch", "yaw").index(sc.config.reference.axis)
     load_i = final_load_inertia_kg_m2(sc) if sc.vehicle.mode == "pitch" else 0.0
     linear = {"baseline_linear_unloaded_s": linear_delay_margin_s(sc.vehicle, axis),
               "baseline_linear_loaded_s": linear_delay_margin_s(sc.vehicle, axis, load_i),
-              "load_inertia_kg_m2": load_i}
+              "load_inertia_kg_m2": load_i, **_inputs(sc)}
     if sweep_k:
-        ks = study.DEFAULT_KS
-        with Bar(len(ks), "K sweep", not as_json) as bar:
-            rows = study.k_sweep(str(sc.path), ks, progress=bar)
-        base = delay_margin(sc, law_for(OFF_LAW, sc)).margin_s
-        if as_json:
-            click.echo(json.dumps(report.finite_json({"k_sweep": rows, "baseline_margin_s": base,
-                                                      **linear}), indent=2))
-        else:
-            click.echo(report.sweep_table(rows, sc.config.name))
-            click.echo(f"  baseline alone: delay margin {base:.4f} s; "
-                       f"2/3 of it: {2 * base / 3:.4f} s")
+        _sweep_k(sc, linear, as_json)
         return
     with Bar(12, f"bisecting ({law})", not as_json) as bar:
-        dm = delay_margin(sc, law_for(law, sc), progress=bar)
+        dm = delay_margin(sc, study_law_file(law, sc), progress=bar)
     if as_json:
         click.echo(json.dumps(report.finite_json({**dm.as_dict(), **linear}), indent=2))
     else:
         cap = " (capped: stable at the largest delay tried)" if dm.capped else ""
-        click.echo(f"{sc.config.name}, {law}: time-delay margin {dm.margin_s:.4f} s "
+        click.echo(f"{study_label(sc)}, {law}: time-delay margin {dm.margin_s:.4f} s "
                    f"(stable at {dm.stable_s:.4f} s, resolution {dm.tol_s * 1e3:g} ms, "
                    f"{dm.evaluations} runs){cap}")
         click.echo(f"  envelope growth rate: {dm.growth_at_stable_1_s:.3f} 1/s at "
@@ -144,23 +156,58 @@ def delay_margin_cmd(scenario, law, sweep_k, as_json):
                    f"(+{load_i:.4f} kg m^2)")
 
 
+def _sweep_law(sc) -> str:
+    """--sweep-k flies L1: a --law-file of another kind is refused (one line, exit 2)."""
+    files = sc.source.law_files if sc.source is not None else ()
+    if files and files[0][0] != "l1":
+        fail(f"--sweep-k sweeps L1's K: --law-file {files[0][1]} is a {files[0][0]!r} law file; "
+             "allowed: a law file of kind 'l1'")
+    return "l1"
+
+
+def _sweep_k(sc, linear: dict, as_json: bool) -> None:
+    """delay-margin --sweep-k: L1 at each K of the sweep on ``sc`` (its vehicle and law files:
+    each worker reloads ``sc.source``), beside the baseline's margin."""
+    from mavaug.analysis.delay_margin import delay_margin
+
+    ks = study.DEFAULT_KS
+    with Bar(len(ks), "K sweep", not as_json) as bar:
+        rows = study.k_sweep(sc.source, ks, progress=bar)
+    base = delay_margin(sc, law_for(OFF_LAW, sc)).margin_s
+    if as_json:
+        click.echo(json.dumps(report.finite_json({"k_sweep": rows, "baseline_margin_s": base,
+                                                  **linear}), indent=2))
+        return
+    click.echo(report.sweep_table(rows, study_label(sc)))
+    click.echo(f"  baseline alone: delay margin {base:.4f} s; 2/3 of it: {2 * base / 3:.4f} s")
+
+
 @click.command()
 @click.option("--json", "as_json", is_flag=True,
               help="Print one JSON object (docs/DESIGN.md §6 schema).")
 @click.option("--plots", "plots_dir", type=T.Path(file_okay=False),
               help="Write the figures into DIR.")
 @click.option("--no-sweep", is_flag=True, help="Skip the K sweep (faster).")
+@study_inputs
 @config_errors
-def reproduce(as_json, plots_dir, no_sweep):
-    """Tables 1-3 and both experiments of the paper, our numbers beside the paper's."""
+def reproduce(as_json, plots_dir, no_sweep, vehicle_path, law_file_path):
+    """Tables 1-3 and both experiments of the paper, our numbers beside the paper's.
+
+    With --vehicle or --law-file, the paper's scenarios are flown on that vehicle or with that
+    law file (the header says so), beside the paper's numbers for its test-bed.
+    """
     check_output_dir("--plots", plots_dir)  # before the runs, not after them
     with Bar(9 + (0 if no_sweep else len(study.DEFAULT_KS)), "reproducing", not as_json) as bar:
         cmps = {}
         out = study.reproduce(plots_dir=plots_dir, sweep=not no_sweep, progress=bar,
-                              comparisons=cmps)
+                              comparisons=cmps, vehicle=vehicle_path, law_file=law_file_path)
     if as_json:
         click.echo(json.dumps(report.finite_json(out), indent=2))
         return
+    if "inputs" in out:
+        label = cmps["table2_l1_load"].scenario.source.label()
+        click.echo(f"The paper's scenarios flown with {label} (the paper's numbers are its "
+                   "test-bed's)\n")
     click.echo(report.load_table("Table 1 - MRAC - load disturbance", out["table1_mrac_load"],
                                  "MRAC"))
     click.echo(_flags(cmps["table1_mrac_load"], "mrac"))

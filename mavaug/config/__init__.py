@@ -36,8 +36,10 @@ from mavaug.config.scenario import (
     ReferenceConfig,
     Scenario,
     ScenarioConfig,
+    ScenarioSource,
     load_scenario,
     load_scenario_or_vehicle,
+    scenario_source,
 )
 from mavaug.config.vehicle import (
     BaselineConfig,
@@ -50,7 +52,8 @@ from mavaug.config.vehicle import (
 __all__ = [
     "CONFIG_DIR", "AugmenterConfig", "BaselineConfig", "ConfigError",
     "EventConfig", "LawConfig", "LawFile", "MotorConfig", "ReferenceConfig",
-    "Scenario", "ScenarioConfig", "SensorConfig", "Vec3", "VehicleConfig", "as_kind", "as_off",
+    "Scenario", "ScenarioConfig", "ScenarioSource", "SensorConfig", "Vec3", "VehicleConfig",
+    "as_kind", "as_off",
     "config_dir", "law_for", "load_law", "load_scenario", "load_scenario_or_vehicle",
-    "load_vehicle", "resolve",
+    "load_vehicle", "resolve", "scenario_source",
 ]

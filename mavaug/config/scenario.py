@@ -3,10 +3,17 @@
 A scenario names its vehicle file and its law files (relative to the scenario file), and holds
 the attitude reference, the timed fault events, the indicator window and vehicle overrides.
 Times in s, angles in deg where the key says so.
+
+A study may fly a scenario with its vehicle file or one of its law files replaced (the study
+commands' ``--vehicle FILE`` and ``--law-file FILE``): :func:`scenario_source` states what to
+load as a :class:`ScenarioSource` (absolute paths, picklable, so a worker process that reloads
+the scenario with :func:`load_scenario` flies the same thing), and every loaded
+:class:`Scenario` keeps its source.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -109,6 +116,50 @@ class ScenarioConfig:
 
 
 @dataclass(frozen=True)
+class ScenarioSource:
+    """What a scenario is loaded from: picklable, every path absolute.
+
+    ``scenario`` is the scenario file. ``vehicle``, when given, replaces the scenario's
+    ``vehicle`` key (its ``vehicle_overrides`` still apply to the true vehicle). Each
+    ``(kind, path)`` of ``law_files`` replaces the scenario's law file for the law ``kind``
+    (``l1_law``, ``mrac_law``), so :func:`mavaug.config.law_for` picks it up.
+    """
+
+    scenario: str
+    vehicle: str | None = None
+    law_files: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def replaced(self) -> bool:
+        """True when the vehicle or a law file is not the scenario's own."""
+        return self.vehicle is not None or bool(self.law_files)
+
+    def inputs(self) -> dict:
+        """The replacing files, as a study's JSON states them: ``{"vehicle": path or None,
+        "law_files": {kind: path}}``."""
+        return {"vehicle": self.vehicle, "law_files": dict(self.law_files)}
+
+    def label(self) -> str:
+        """The replacing files by name, e.g. ``vehicle quad-450.toml, l1 law file k40.toml``
+        ("" when none)."""
+        parts = [f"vehicle {Path(self.vehicle).name}"] if self.vehicle else []
+        parts += [f"{kind} law file {Path(p).name}" for kind, p in self.law_files]
+        return ", ".join(parts)
+
+
+@dataclass(frozen=True)
+class StudyScenarioConfig(ScenarioConfig):
+    """A scenario's settings with law files replaced by :class:`ScenarioSource`: ``law_files``
+    (kind, absolute path) replace the scenario's file for their kind, also for a law the
+    scenario has no key for (``off``, a registered law of a plugin). Never read from a file."""
+
+    replaced_law_files: tuple[tuple[str, str], ...] = ()
+
+    def law_files(self) -> dict[str, str]:
+        return {**super().law_files(), **dict(self.replaced_law_files)}
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A loaded scenario with its resolved vehicles.
 
@@ -122,6 +173,8 @@ class Scenario:
     config: ScenarioConfig
     vehicle: VehicleConfig
     nominal_vehicle: VehicleConfig | None = None
+    #: what it was loaded from (None: built in code, not loaded)
+    source: ScenarioSource | None = None
 
     @property
     def nominal(self) -> VehicleConfig:
@@ -129,8 +182,73 @@ class Scenario:
         return self.vehicle if self.nominal_vehicle is None else self.nominal_vehicle
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    path = resolve(name_or_path)
+#: vehicle keys of the 1-DOF test-bed alone (``mode = "pitch"``): a 3-DOF vehicle has no pivot
+TEST_BED_ONLY = ("com_offset_m",)
+
+
+def scenario_source(name_or_path: str | Path, vehicle: str | Path | None = None,
+                    law_file: str | Path | None = None) -> ScenarioSource:
+    """The source of a scenario with its vehicle file or a law file replaced.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        The scenario: a name in configs/ or a TOML path.
+    vehicle : str or Path, optional
+        A vehicle file that replaces the scenario's ``vehicle`` key (a path, relative to the
+        working directory, or a name in configs/ such as ``vehicles/quad-450``).
+    law_file : str or Path, optional
+        A law file that replaces the scenario's file for the law of its own ``[law] kind``.
+
+    Returns
+    -------
+    ScenarioSource
+        Absolute paths, so a worker process in another directory loads the same files.
+
+    Raises
+    ------
+    ConfigError
+        A file is missing or does not load (the law file is loaded to read its kind).
+    """
+    from mavaug.config.law import load_law
+    scenario = str(resolve(name_or_path).absolute())
+    vpath = None if vehicle is None else str(resolve(vehicle).absolute())
+    laws: tuple[tuple[str, str], ...] = ()
+    if law_file is not None:
+        lpath = resolve(law_file).absolute()
+        laws = ((load_law(lpath).law.kind, str(lpath)),)
+    return ScenarioSource(scenario=scenario, vehicle=vpath, law_files=laws)
+
+
+def load_scenario(name_or_path: str | Path | ScenarioSource) -> Scenario:
+    """Load a scenario and its vehicles (the vehicle file, and it with ``vehicle_overrides``).
+
+    Parameters
+    ----------
+    name_or_path : str, Path or ScenarioSource
+        A name in configs/, a TOML path, or a :class:`ScenarioSource` (the scenario with its
+        vehicle file or law files replaced, :func:`scenario_source`).
+
+    Raises
+    ------
+    ConfigError
+        A key, value or file is not allowed (one line), also a test-bed key
+        (:data:`TEST_BED_ONLY`) among the overrides of a 3-DOF vehicle.
+    """
+    src = name_or_path if isinstance(name_or_path, ScenarioSource) else None
+    path = resolve(src.scenario if src else name_or_path)
+    cfg = _scenario_config(path)
+    if src is not None:
+        cfg = _replaced(cfg, src)
+    vpath = resolve(cfg.vehicle, path.parent)
+    vehicle, nominal = _vehicles(path, vpath, cfg.vehicle_overrides)
+    source = src or ScenarioSource(scenario=str(path.absolute()))
+    return Scenario(path=path, config=cfg, vehicle=vehicle, nominal_vehicle=nominal,
+                    source=source)
+
+
+def _scenario_config(path: Path) -> ScenarioConfig:
+    """The scenario file's settings, validated."""
     raw = _read_toml(path)
     _only(path, raw, "scenario", "reference", "events", "vehicle_overrides")
     data = raw.get("scenario", {})
@@ -145,17 +263,42 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if len(data.get("events", ())) > MAX_EVENTS:
         raise ConfigError(str(path), "events", f"{len(data['events'])} events",
                           f"allowed: at most {MAX_EVENTS} events in a scenario")
-    cfg = _build(str(path), "", data, ScenarioConfig)
-    vpath = resolve(cfg.vehicle, path.parent)
+    return _build(str(path), "", data, ScenarioConfig)
+
+
+def _replaced(cfg: ScenarioConfig, src: ScenarioSource) -> ScenarioConfig:
+    """``cfg`` with the vehicle file and law files of ``src`` in place of its own."""
+    keys = {f.name for f in dataclasses.fields(ScenarioConfig)}
+    named = {f"{kind}_law": p for kind, p in src.law_files if f"{kind}_law" in keys}
+    out = dataclasses.replace(cfg, **named, **({"vehicle": src.vehicle} if src.vehicle else {}))
+    if src.law_files:
+        out = StudyScenarioConfig(**{f.name: getattr(out, f.name)
+                                     for f in dataclasses.fields(ScenarioConfig)},
+                                  replaced_law_files=src.law_files)
+    return out
+
+
+def _vehicles(path: Path, vpath: Path,
+              overrides: dict) -> tuple[VehicleConfig, VehicleConfig | None]:
+    """(the true vehicle, the nominal one or None when the same) of the scenario ``path``."""
     try:
-        vehicle = load_vehicle(vpath, cfg.vehicle_overrides)
+        vehicle = load_vehicle(vpath, overrides)
     except ConfigError as exc:
-        if not cfg.vehicle_overrides:
+        if not overrides:
             raise
         raise ConfigError(f"{exc.file} (with vehicle_overrides from {path})", exc.key, exc.value,
                           exc.allowed) from None
-    nominal = load_vehicle(vpath) if cfg.vehicle_overrides else None
-    return Scenario(path=path, config=cfg, vehicle=vehicle, nominal_vehicle=nominal)
+    if not overrides:
+        return vehicle, None
+    nominal = load_vehicle(vpath)
+    if nominal.mode == "attitude":
+        for key in TEST_BED_ONLY:
+            if key in overrides:
+                raise ConfigError(str(path), f"vehicle_overrides.{key}", overrides[key],
+                                  f"a key of the 1-DOF test-bed (mode = 'pitch') only; the "
+                                  f"vehicle {vpath} is 3-DOF (mode = 'attitude'): "
+                                  "allowed with it a scenario without this override")
+    return vehicle, nominal
 
 
 def load_scenario_or_vehicle(name_or_path: str | Path) -> tuple[Scenario | None, VehicleConfig]:
