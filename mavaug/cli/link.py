@@ -159,7 +159,7 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     d = st.as_dict()
     drops = ", ".join(f"{k} {v}" for k, v in sorted(st.drops.items()) if v)
     click.echo(f"mavaug: done: {st.ticks} ticks in {st.wall_s:.2f} s, latency p50 "
-               f"{d['latency_p50_us']:.0f} us p99 {d['latency_p99_us']:.0f} us, missed "
+               f"{d['latency_p50_us']:.0f} us p99 {d['latency_p99_us']:.0f} us, missed ticks "
                f"{st.missed_ticks}, stale events {st.stale_events}, drops "
                f"{sum(st.drops.values())}" + (f" ({drops})" if drops else "")
                + (f", datagrams {comp.dec.datagrams}" if drops else "")

@@ -19,6 +19,7 @@ import select
 import signal
 
 from mavaug.companion import frames as F
+from mavaug.companion.console import Console
 from mavaug.companion.records import (CONNECT_PARAMS, PARAM_PLAUSIBLE, CompanionStats, Recorder,
                                       VehicleInfo, csv_columns, percentile, status_line,
                                       vehicle_from_params)
@@ -61,7 +62,9 @@ class Companion:
         Logs: every frame in and out, decoded or not (any whole frame with a good CRC); one
         CSV row per tick (flushed every 0.2 s).
     out : callable(str)
-        Where status lines and messages go (default: stdout).
+        Where status lines and messages go (default: stdout through a
+        :class:`~mavaug.companion.console.Console`: on a terminal the status line is redrawn
+        in place, piped it is one line per period).
     record : bool
         Keep per-tick records in :attr:`recorder`.
     signing : mavaug.mavlink.signing.Signing, optional
@@ -85,20 +88,26 @@ class Companion:
         self.law_file = law_file
         self.vehicle = vehicle
         self.start_engaged = engaged
-        self.out = out or (lambda s: print(s, flush=True))
+        #: stdout, when no ``out`` is given: status lines in place on a terminal
+        self.console = Console() if out is None else None
+        self.out = out or self.console.message
+        self._status_out = out or self.console.status
         self.quiet = quiet
         self.status_period_s = status_period_s
         self.estimates_hz = estimates_hz
         self.lockstep_stale_s = lockstep_stale_s
         self.lockstep_spin_s = lockstep_spin_s  # lockstep on UDP: poll this long, then select
         self.enc = C.Encoder(*C.COMPANION, signer=signing.signer if signing else None)
-        # ATTITUDE is decoded only to log it (the law needs the rate and u_b alone)
-        logging_attitude = bool(csv_path) or record
+        # ATTITUDE is decoded only to log and show it (the law needs the rate and u_b alone)
+        logging_attitude = bool(csv_path) or record or not quiet
         self.dec = C.Decoder(C.companion_allow_list(ground=[(255, None), (245, None)]),
                              wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_HIGHRES_IMU,
                                      *((M.MAVLINK_MSG_ID_ATTITUDE,) if logging_attitude else ()),
                                      M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
                                      M.MAVLINK_MSG_ID_PARAM_VALUE, M.MAVLINK_MSG_ID_COMMAND_LONG,
+                                     M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+                                     M.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                                     M.MAVLINK_MSG_ID_PARAM_SET,
                                      M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_STATUSTEXT),
                              verifier=signing.verifier if signing else None)
         self.stats = CompanionStats(drops=self.dec.drops)
@@ -353,7 +362,7 @@ class Companion:
                                        self.dec.drops, log_status(self.tlog, self.csv), self.esc)
                     if link_rate is not None:  # a stream link: bytes/s against its capacity
                         line += "  " + link_rate()
-                    self.out(line)
+                    self._status_out(line)
                     slow = None if slow_said else link.too_slow(status.missed)
                     if slow:  # once: the status lines go on showing the rate
                         slow_said = True
@@ -425,6 +434,8 @@ class Companion:
                 self._print_notes()
         # -- finish ----------------------------------------------------------------------------
         st.wall_s = monotonic() - t_start
+        if self.console is not None:
+            self.console.end()    # what is printed next starts on a line of its own
         if ahead is not None:  # read ahead, never handled: still received
             self._log_rx(ahead[0])
         for w in (self.tlog, self.csv):
@@ -434,6 +445,8 @@ class Companion:
 
     def close(self) -> None:
         """Close the logs, the link, the ESC listener and the signing state."""
+        if self.console is not None:
+            self.console.end()
         for w in (self.tlog, self.csv):
             if w is not None:
                 w.close()

@@ -33,6 +33,9 @@ The vehicle's applied-u_a report feeds the predictor, and says when the vehicle 
 A vehicle that ends its run normally says so (the STATUSTEXT :data:`SCENARIO_ENDED`, or a
 HEARTBEAT with MAV_STATE_POWEROFF: docs/MAVLINK.md, "The end of a run"): one note, and the
 session is ``done`` with :attr:`~CompanionSession.vehicle_ended` set (no ramp: it flies no more).
+PARAM_REQUEST_LIST, PARAM_REQUEST_READ and PARAM_SET to the companion are queued in
+:attr:`~CompanionSession.params` (:mod:`mavaug.companion.params`: the law's gains, read-only) and
+answered by :meth:`~CompanionSession.poll`, a few a turn, never between a tick and its answer.
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ from typing import NamedTuple
 from mavaug.augmenter import Augmenter
 from mavaug.companion import frames as F
 from mavaug.companion.applied import AppliedWatch
+from mavaug.companion.params import ParamServer
+from mavaug.companion.params import for_companion as param_for_companion
 from mavaug.companion.peers import GroundStations
 from mavaug.companion.records import (RATE_TOLERANCE, CompanionStats, StatusNumbers, TickLog,
                                       VehicleInfo, rate_param_note)
@@ -66,8 +71,10 @@ HELD_BY = "companion held by "
 SCENARIO_ENDED = "sitl-plant: scenario ended"
 _POWEROFF = C.mav_const("MAV_STATE_POWEROFF", 7)
 _NO_TICK = (None, None, None, None)
+_NO_EULER = (0.0, 0.0, 0.0)   # no ATTITUDE yet (by identity: a received one is a new tuple)
 _Imu, _Act, _Att, _Cmd = C.Imu, C.ActuatorTarget, C.Attitude, C.CommandLong
 _SysStatus, _Heartbeat, _StatusText = C.SysStatus, C.Heartbeat, C.StatusText
+_PARAM_REQUESTS = (C.ParamRequestList, C.ParamRequestRead, C.ParamSet)
 
 
 class Outgoing(NamedTuple):
@@ -139,6 +146,8 @@ class CompanionSession:
         self.notes: list = []
         #: the vehicle's last SYS_STATUS
         self.vehicle_status: C.SysStatus | None = None
+        #: the companion's own parameters (mavaug/companion/params.py), answered by poll
+        self.params = ParamServer(law_file, vehicle)
         #: the stop's ramp-out is over
         self.done = False
         #: another companion holds the vehicle (its address, from the vehicle's STATUSTEXT)
@@ -176,7 +185,7 @@ class CompanionSession:
         self._last_io = None             # that tick's omega, u_b (N m), u_a (N m)
         self._pend = _NO_TICK            # the tick being assembled: time_usec, omega, u_b norm,
         #                                  and the vehicle's ActuatorTarget (its applied report)
-        self._euler = (0.0, 0.0, 0.0)    # the last ATTITUDE (logged, not used)
+        self._euler = _NO_EULER          # the last ATTITUDE (logged and shown, not used)
         self._last_fresh_s = 0.0         # wall time of the last fresh tick
         self._stale_due_s = 0.0          # wall time at which the input becomes stale
         self._deferred = 0               # stale checks put off for waiting input since then
@@ -273,6 +282,8 @@ class CompanionSession:
                     self._ended(f"STATUSTEXT '{SCENARIO_ENDED}'")
                 elif (ev.sysid, ev.compid) == C.PLANT and self.report_vehicle_text:
                     self.notes.append(f"mavaug: vehicle says: {ev.text}")
+            elif tp in _PARAM_REQUESTS:
+                self._on_param(ev, addr, now_s, out)
         if omega is None or ubn is None:
             self._pend = (pend_t, omega, ubn, act)
             return out
@@ -390,8 +401,9 @@ class CompanionSession:
         """The timers at ``now_s``; what to send (often nothing).
 
         In order: a held probe answer, the telemetry of the tick just answered, a stale step,
-        the 1 Hz heartbeat, the end of a status period (:attr:`status`), the stop's disengage
-        and ramp-out. Then :attr:`wait_s` says how long the runner may wait for a datagram
+        the 1 Hz heartbeat, the end of a status period (:attr:`status`), up to
+        :data:`~mavaug.companion.params.BURST` answers to parameter requests, the stop's
+        disengage and ramp-out. Then :attr:`wait_s` says how long the runner may wait for a datagram
         before it polls again. With ``input_waiting`` (a datagram is already queued: the
         companion, not the vehicle, was late) a due stale step waits until it has been read, for
         at most :data:`MAX_DEFER` datagrams after the last fresh tick.
@@ -431,9 +443,14 @@ class CompanionSession:
                 self.status = self._status_numbers(now_s)
                 self._next_status_s = now_s + self.status_period_s
             self._next_timer_s = min(self._next_hb_s, self._next_status_s)
+        if self.params.pending:     # rare: a few PARAM_VALUE a turn, never in a tick's answer
+            out = out if out is not None else []
+            out.extend(Outgoing(f, to) for f, to in self.params.take(self.enc))
         if self._stop_requested:
             self._ramp_out(now_s)
-        if last is None:
+        if self.params.pending:
+            self.wait_s = 0.0
+        elif last is None:
             self.wait_s = MAX_WAIT_S
         else:  # until the next stale step is due (or a held answer's release)
             nxt = self._stale_next_s
@@ -506,6 +523,7 @@ class CompanionSession:
             self.vehicle = dataclasses.replace(self.vehicle, control_rate_hz=hz,
                                                physics_rate_hz=hz)
             self.aug = Augmenter(self.law_file, self.vehicle, engaged=self.aug.engaged)
+            self.params.update(self.law_file, self.vehicle)   # K in 1/s follows the rate
             self.info = dataclasses.replace(info, rate_hz=hz)
             self._set_period(p_us)
             lines = self.law_check(self.law_file, self.vehicle) if self.law_check else []
@@ -563,12 +581,25 @@ class CompanionSession:
                              st.missed_ticks - missed, aug.engaged, aug.gain, aug.u_a_nm,
                              aug.stale, aug.fault_reason if aug.fault_latched else None,
                              vs.errors_count[0] if vs is not None else None,
-                             self.applied_watch.refused, st.stale_events)
+                             self.applied_watch.refused, st.stale_events,
+                             None if self._euler is _NO_EULER else self._euler, None,
+                             aug.limit_nm)
 
     def _note_gcs(self, addr, now_s: float, out: list) -> None:
         """A ground station talking to us directly (:mod:`mavaug.companion.peers`)."""
         if self._gcs.note(addr, now_s):
             out.append(Outgoing((F.heartbeat(self.enc),), addr, False))
+
+    def _on_param(self, ev, addr, now_s: float, out: list) -> None:
+        """A PARAM_* request (relayed by the vehicle or from a ground station heard directly):
+        one to the companion is queued, answered to ``addr`` by :meth:`poll`."""
+        if not param_for_companion(ev):
+            return
+        if addr != self._plant:
+            self._note_gcs(addr, now_s, out)
+        note = self.params.request(ev, addr)
+        if note is not None:
+            self.notes.append(note)
 
     def _on_command(self, ev: C.CommandLong, addr, out: list) -> None:
         if not F.for_companion(ev):

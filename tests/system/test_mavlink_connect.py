@@ -47,7 +47,8 @@ def test_connect_streams_answers_every_tick_and_prints_status_lines(procs, tmp_p
     rates = _status_rates(out)
     assert len(rates) >= 2, out
     assert max(rates) > 0.0, out             # ticks answered (how many per second: a figure)
-    assert re.search(r"latency p50\s+\d+ us p99\s+\d+ us\s+missed \d+", out)
+    assert re.search(r"p50/p99 \d+/\d+ us  att r[-+]\d+\.\d p[-+]\d+\.\d y[-+]\d+\.\d deg  "
+                     r"u_a r[-+]\d+\.\d p[-+]\d+\.\d y[-+]\d+\.\d %", out), out
     assert "engaged gain 1.00" in out
     assert "done:" in out
     d = read_csv(csv)

@@ -79,6 +79,6 @@ def test_the_status_line_names_stale_events_as_the_summary_does(scenario):
     s = StatusNumbers(1.0, 500.0, 0, True, 1.0, (0.0, 0.0, 0.0), False, None, None,
                       stale_events=9)
     line = status_line(s, 20.0, 50.0, {})
-    assert "missed 0  stale events 9  engaged gain 1.00" in line
+    assert "engaged gain 1.00  stale events 9  drops 0" in line and "missed" not in line
     assert "stale events" not in status_line(StatusNumbers(1.0, 500.0, 0, True, 1.0, (0.0,) * 3,
                                                            False, None, None), 20.0, 50.0, {})
