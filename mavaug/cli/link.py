@@ -89,7 +89,11 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     """Run the adaptive augmentation against the vehicle at URL: udp:HOST:PORT binds and
     answers the vehicle; udpout:HOST:PORT sends to it; tcp:HOST:PORT connects (and
     reconnects); tcpin:[HOST:]PORT listens; serial:DEVICE[:BAUD] or a device path with
-    --baud opens a serial port (docs/INTEGRATION.md, Links)."""
+    --baud opens a serial port (docs/INTEGRATION.md, Links).
+
+    Exit status: 0 at the vehicle's end of run or a stop; 2 for bad input, no vehicle, a law
+    the preflight refuses, or another companion holding the vehicle (one line, never
+    engaged); 3 once the vehicle is gone (--vehicle-timeout)."""
     from mavaug.companion import Companion, Interrupted, VehicleNotFound
     from mavaug.mavlink import codec as C
     from mavaug.mavlink.link import LinkError, open_link
@@ -168,7 +172,8 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
         click.echo(f"mavaug: error: no tick from the vehicle for {vehicle_timeout_s:g} s: it is "
                    "gone (u_a had faded to 0)", err=True)
         sys.exit(3)
-    sys.exit(0)
+    # another companion holds the vehicle: this one never flew (its one line is out already)
+    sys.exit(2 if comp.session is not None and comp.session.held_by is not None else 0)
 
 
 def _law_check(law_file, vehicle) -> list:
