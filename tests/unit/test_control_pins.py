@@ -32,12 +32,11 @@ from mavaug.config import law_for, load_scenario
 
 pytestmark = pytest.mark.unit
 
-#: (scenario, K or None for the law's): today's certify --json numbers
+#: (scenario, K or None for the law's): the old certify --json numbers (two scenarios, two K
+#: and two sets of bounds; K = 40 on paper-load is the k_sweep's, pinned there by reproduce)
 CERT = {
     ("paper-load", None): (0.821739530312441, 1.0570141564256796, 1.287123615708673,
                            -0.17542571923475342),
-    ("paper-load", 40.0): (0.6972800792619835, 1.0389187540434348, 1.2537674605128617,
-                           -0.17543378754798258),
     ("paper-hover-thrust-loss", None): (0.6120195134167355, 0.6181823640327035,
                                         0.6209977042334118, -0.17525107158732306),
 }
