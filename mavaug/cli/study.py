@@ -197,6 +197,8 @@ def reproduce(as_json, plots_dir, no_sweep, vehicle_path, law_file_path):
     law file (the header says so), beside the paper's numbers for its test-bed.
     """
     check_output_dir("--plots", plots_dir)  # before the runs, not after them
+    for name in ("paper-load", *study.EXPERIMENT_KEYS):   # a file that does not fit: refused now
+        study_scenario(name, vehicle_path, law_file_path)
     with Bar(9 + (0 if no_sweep else len(study.DEFAULT_KS)), "reproducing", not as_json) as bar:
         cmps = {}
         out = study.reproduce(plots_dir=plots_dir, sweep=not no_sweep, progress=bar,
