@@ -326,6 +326,11 @@ class L1Law:
              tuple(params.hi[j][i] for j in range(n_est)),
              tuple(params.gamma[j][i] for j in range(n_est)))
             for i in range(3))
+        # which C(s) the step takes: the lead, none (direct), order 2, else the paper's (last: the
+        # default's branch placed last measured as fast as before the lead, first 2 % slower)
+        order2 = params.filter_order == 2
+        self._shape = (params.tau_f_s > 0.0,
+                       params.direct, order2)
         self.reset()
 
     @property
@@ -376,10 +381,7 @@ class L1Law:
         sua = s.u_a
         eps, kf = p.eps, p.k_filter_1_s
         phis = s._phi
-        direct = p.direct
-        order2 = p.filter_order == 2
-        tau_f = p.tau_f_s
-        plain = not direct and not order2 and tau_f == 0.0    # the paper's C(s)
+        lead, direct, order2 = self._shape
         suf = s.u_f
         exp = math.exp
         out = [0.0, 0.0, 0.0]
@@ -446,9 +448,7 @@ class L1Law:
             # control law (Eq. 32): u* cancels the estimated uncertainty
             li = lam[i]
             u_star = -(a1[i] * wi + a2[i] * gbi + sig[i] + a3[i] * fi) / li
-            if plain:
-                ua = u_star + (sua[i] - u_star) * exp(-kf * li * dt_s)
-            elif direct:
+            if direct:
                 ua = u_star
             elif order2:
                 r = kf * li * dt_s
@@ -459,8 +459,10 @@ class L1Law:
                 if uf != uf:
                     uf = 0.0
                 suf[i] = lim if uf > lim else (-lim if uf < -lim else uf)
-            else:
+            elif lead:
                 ua = self._lead(i, u_star, kf * li, dt_s, lim)
+            else:
+                ua = u_star + (sua[i] - u_star) * exp(-kf * li * dt_s)
             if ua != ua:  # NaN from a degenerate input: the safe value
                 ua = 0.0
             ua = lim if ua > lim else (-lim if ua < -lim else ua)
