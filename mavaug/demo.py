@@ -190,7 +190,7 @@ def run_demo(scenario_name: str = "paper-load", law: str = DEFAULT_LAW, plot_pat
         from mavaug import report
         report.plot_comparison(plot_path, mav.adaptive, mav.nominal, mav.desired,
                                f"{sc.config.name} over MAVLink UDP (lockstep): {law.upper()} "
-                               "against adaptive disabled")
+                               "against adaptive disabled", sc.config.events)
     return {
         "scenario": sc.config.name, "law": law, "transport": "MAVLink 2 over UDP, lockstep",
         "table": table,

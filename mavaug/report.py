@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mavaug.columns import simulate_columns
+from mavaug.columns import UNITS, estimate_unit, simulate_columns
 from mavaug.engine import RunResult
 from mavaug.metrics import RAD2DEG
 
@@ -151,41 +151,127 @@ def write_csv(path: str | Path, res: RunResult) -> None:
     tmp.replace(path)
 
 
+#: estimates left out of the figure: the observer state (it is omega) and the gyroscopic
+#: coefficient, constant on the pitch test-bed
+_NOT_PLOTTED = ("omega_hat", "alpha3", "theta_f")
+
+
+def event_label(e) -> str:
+    """A scenario event (:class:`mavaug.config.scenario.EventConfig`) as a figure's short label:
+    ``load 0.5 kg, arm 3``, ``d = -12 %, motor 2``, ``thrust loss 30 %, motor 2``,
+    ``delay +20 ms``, ``clear``."""
+    if e.kind == "load":
+        return f"load {e.mass_kg:g} kg, arm {e.arm}"
+    if e.kind == "thrust_loss":
+        if e.thrust_loss_pct:
+            return f"thrust loss {e.thrust_loss_pct:g} %, motor {e.motor}"
+        return f"d = {e.d_pct:g} %, motor {e.motor}"
+    if e.kind == "delay":
+        return f"delay +{e.delay_s * 1e3:g} ms"
+    return e.kind
+
+
+def estimate_panels(names) -> dict:
+    """The estimates to plot grouped by unit: unit text -> names, in the order given (units
+    from :func:`mavaug.columns.estimate_unit`: one panel per unit, never two units on one
+    axis)."""
+    panels: dict = {}
+    for name in names:
+        if name not in _NOT_PLOTTED:
+            panels.setdefault(UNITS[estimate_unit(name)[1]], []).append(name)
+    return panels
+
+
+def _mark_events(axs, events) -> None:
+    """A dashed vertical line per event on every panel, its label at the top of the first."""
+    for e in events:
+        for ax in axs:
+            ax.axvline(e.t_s, color="0.35", ls="--", lw=0.9, zorder=1)
+        axs[0].annotate(event_label(e), (e.t_s, 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(3, -3), textcoords="offset points", ha="left", va="top",
+                        fontsize=8, color="0.2",
+                        bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.6", alpha=0.85))
+
+
+def _legend(ax, **kw) -> None:
+    """The legend outside the axes, to the right: it never covers data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0, **kw)
+
+
 def plot_comparison(path: str | Path, adaptive: RunResult, nominal: RunResult,
-                    desired: RunResult, title: str) -> None:
-    """Like the paper's Figs. 2-3: theta with desired and reference, torque, estimates."""
+                    desired: RunResult, title: str, events=()) -> None:
+    """Write :func:`comparison_figure` to ``path`` (its extension picks the format)."""
+    fig = comparison_figure(adaptive, nominal, desired, title, events)  # selects Agg first
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def comparison_figure(adaptive: RunResult, nominal: RunResult, desired: RunResult, title: str,
+                      events=()):
+    """Like the paper's Figs. 2-3: theta with desired and reference, torque, estimates.
+
+    Parameters
+    ----------
+    adaptive, nominal, desired : RunResult
+        The law's run, the run with the augmentation off, and the desired response (no
+        disturbance); shown on the scenario's axis.
+    title : str
+        The figure's title.
+    events : sequence of EventConfig, optional
+        The scenario's events (``ScenarioConfig.events``): each is marked by a vertical line
+        at its ``t_s`` (s) and labelled (:func:`event_label`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        On the Agg backend; the caller closes it.
+
+    Notes
+    -----
+    theta in deg, torques in N m, one panel per estimate unit (:func:`estimate_panels`); the
+    adaptive trace is drawn last, a little transparent, so the trace under it shows through
+    where it is noisy; the legends sit outside the axes.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axs = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    panels = estimate_panels(adaptive.estimates)
+    ratios = [1.5, 1.3] + [1.0] * len(panels)
+    fig, axs = plt.subplots(len(ratios), 1, figsize=(11, 0.8 + 1.9 * sum(ratios)), sharex=True,
+                            squeeze=False, layout="constrained",
+                            gridspec_kw={"height_ratios": ratios})
+    axs = axs[:, 0]
     t = adaptive.t_s
+    # the run without the law is a wide pale band, the law's run a thin line drawn over it:
+    # where they agree the line sits inside the band, where they differ both show
+    under = dict(color="tab:blue", alpha=0.45, zorder=3)
+    over = dict(color="tab:red", alpha=0.9, zorder=5)
     ax = axs[0]
-    ax.plot(t, adaptive.theta_ref_rad * RAD2DEG, "k:", lw=1, label="reference")
-    ax.plot(t, desired.theta_rad * RAD2DEG, "g--", lw=1.2, label="desired response")
-    ax.plot(t, nominal.theta_rad * RAD2DEG, "b", lw=1, label="adaptive disabled")
-    ax.plot(t, adaptive.theta_rad * RAD2DEG, "r", lw=1, label=f"{adaptive.law} enabled")
-    ax.set_ylabel("theta [deg]")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.plot(t, adaptive.theta_ref_rad * RAD2DEG, "k:", lw=1, label="reference", zorder=2)
+    ax.plot(t, nominal.theta_rad * RAD2DEG, lw=2.6, label="adaptive disabled", **under)
+    ax.plot(t, desired.theta_rad * RAD2DEG, "g--", lw=1.2, label="desired response", zorder=4)
+    ax.plot(t, adaptive.theta_rad * RAD2DEG, lw=1.0, label=f"{adaptive.law} enabled", **over)
+    ax.set_ylabel(f"theta, {'roll pitch yaw'.split()[adaptive.axis]} [deg]")
     ax.set_title(title)
+    _legend(ax)
     ax = axs[1]
     i = adaptive.axis
-    ax.plot(t, nominal.u_cmd_nm[:, i], "b", lw=0.8, label="M, adaptive disabled")
-    ax.plot(t, adaptive.u_cmd_nm[:, i], "r", lw=0.8, label="M = u_b + u_a, enabled")
-    ax.plot(t, adaptive.u_a_nm[:, i], "m", lw=0.8, label="u_a")
+    ax.plot(t, nominal.u_cmd_nm[:, i], lw=1.6, label="M, adaptive disabled", **under)
+    ax.plot(t, adaptive.u_cmd_nm[:, i], lw=0.5, label="M = u_b + u_a, enabled", **over)
+    ax.plot(t, adaptive.u_a_nm[:, i], color="k", lw=1.0, ls=(0, (4, 2)), label="u_a", zorder=6)
     ax.set_ylabel("torque [N m]")
-    ax.legend(loc="upper right", fontsize=8)
-    ax = axs[2]
-    # every estimate but the observer state and the (here constant) gyroscopic one
-    for name in adaptive.estimates:
-        if name not in ("omega_hat", "alpha3", "theta_f"):
+    _legend(ax)
+    for ax, (unit, names) in zip(axs[2:], panels.items()):
+        for name in names:
             ax.plot(t, adaptive.column(name), lw=0.8, label=name)
-    ax.set_ylabel("estimates")
-    ax.set_xlabel("t [s]")
-    ax.legend(loc="upper right", fontsize=8, ncol=5)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+        ax.set_ylabel(f"estimates [{unit}]")
+        _legend(ax)
+    axs[-1].set_xlabel("t [s]")
+    _mark_events(axs, events)
+    return fig
 
 
 def finite_json(obj):
