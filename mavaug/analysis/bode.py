@@ -9,7 +9,7 @@ symbol     meaning                                                         unit
 P(s)       K0 / (s - K0 A0): torque to body rate                           rad/(N m s)
 G(s)       the actuator model, 1 / (tau s + 1) e^{-s (t_d + T/2)}          -
 R_PID(s)   the baseline in the rate domain (u_b = -R_PID omega)            N m s/rad
-C(s)       the law's filter at lam = 1 (order 1 or 2)                      -
+C(s)       the law's filter at lam = 1 (order 1, 2 or the lead)            -
 L_b(s)     G R_PID P: the baseline loop                                    -
 L_1(s)     G (R_PID P + C) / (1 - G C): the loop with L1                   -
 =========  ==============================================================  ==========
@@ -92,7 +92,8 @@ def loops(law, vehicle, k_1_s: float | None = None, axis: int = 1) -> dict:
     Parameters
     ----------
     law : L1 settings or mavaug.laws.L1Params
-        The law (its nominal model, actuator model, K and filter order).
+        The law (its nominal model, actuator model, K and filter:
+        certificate.filter_of).
     vehicle : VehicleConfig
         The vehicle whose baseline closes the loop (certify passes the scenario's nominal one).
     k_1_s : float, optional
@@ -111,7 +112,7 @@ def loops(law, vehicle, k_1_s: float | None = None, axis: int = 1) -> dict:
     lp = cert.loop_for(p, vehicle, axis)
     k = p.k_filter_1_s if k_1_s is None else k_1_s
     (rpn, rpd), (gn, gd) = _rate_loop(lp)
-    cn, cd = cert.c_filter(k, 1.0, p.filter_order)
+    cn, cd = cert.c_filter(k, 1.0, cert.filter_of(p))     # order 1, 2 or the lead
     # L_1 = gn (rpn cd + cn rpd) / (rpd (gd cd - gn cn)): G's denominator and C's cancel
     num = np.polymul(gn, np.polyadd(np.polymul(rpn, cd), np.polymul(cn, rpd)))
     den = np.polymul(rpd, np.polysub(np.polymul(gd, cd), np.polymul(gn, cn)))
@@ -165,7 +166,7 @@ def small_gain_functions(law, vehicle, c, axis: int = 1) -> dict:
 
     p = cert.l1_params_of(law, vehicle)
     (g2n, g2d), (g3n, g3d) = cert.g2_g3(cert.loop_for(p, vehicle, axis), c.k_filter_1_s, 1.0,
-                                        actuator=True, order=p.filter_order)
+                                        actuator=True, order=cert.filter_of(p))
     return {"G3 max|alpha1|": control.tf(g3n * c.alpha1_max, g3d),
             "G2 max|alpha2|": control.tf(g2n * c.alpha2_max, g2d)}
 

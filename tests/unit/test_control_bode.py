@@ -27,20 +27,26 @@ def paper():
 
 
 def _blocks(p, vehicle, order):
-    """G, R_PID P and C as python-control systems, from the loop's numbers."""
+    """G, R_PID P and C as python-control systems, from the loop's numbers (``order`` 1, 2, or
+    "lead": K (tau_l s + 1) / ((s + K)(tau_f s + 1)))."""
     lp = C.loop_for(p, vehicle, 1)
     s = control.tf("s")
     g = control.tf(*control.pade(lp.delay_s, C.PADE)) / (lp.lag_s * s + 1.0)
     r = (lp.kp + lp.ki / s) * (1.0 + lp.katt / s) + lp.kd * s / (lp.tf_s * s + 1.0)
     kl = p.k_filter_1_s
-    c = (kl / (s + kl)) ** order
+    if order == "lead":
+        c = kl * (p.tau_lead_s * s + 1.0) / ((s + kl) * (p.tau_f_s * s + 1.0))
+    else:
+        c = (kl / (s + kl)) ** order
     return g, r * lp.k0 / (s - lp.k0 * lp.a0), c
 
 
-@pytest.mark.parametrize("order", [1, 2])
+@pytest.mark.parametrize("order", [1, 2, "lead"])
 def test_loops_are_the_block_diagram(paper, order):
     p, vehicle = paper
-    p = dataclasses.replace(p, filter_order=order)
+    tau = p.actuator_lag_s
+    p = (dataclasses.replace(p, tau_lead_s=0.5 * tau, tau_f_s=0.1 * tau) if order == "lead"
+         else dataclasses.replace(p, filter_order=order))
     g, rp, c = _blocks(p, vehicle, order)
     want = {"baseline": g * rp, "l1": g * (rp + c) / (1 - g * c)}
     got = bode.loops(p, vehicle)
