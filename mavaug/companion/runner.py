@@ -103,6 +103,7 @@ class Companion:
         self.dec = C.Decoder(C.companion_allow_list(ground=[(255, None), (245, None)]),
                              wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_HIGHRES_IMU,
                                      *((M.MAVLINK_MSG_ID_ATTITUDE,) if logging_attitude else ()),
+                                     *((M.MAVLINK_MSG_ID_ATTITUDE_TARGET,) if not quiet else ()),
                                      M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
                                      M.MAVLINK_MSG_ID_PARAM_VALUE, M.MAVLINK_MSG_ID_COMMAND_LONG,
                                      M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,

@@ -41,6 +41,7 @@ answered by :meth:`~CompanionSession.poll`, a few a turn, never between a tick a
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import NamedTuple
 
 from mavaug.augmenter import Augmenter
@@ -75,6 +76,17 @@ _NO_EULER = (0.0, 0.0, 0.0)   # no ATTITUDE yet (by identity: a received one is 
 _Imu, _Act, _Att, _Cmd = C.Imu, C.ActuatorTarget, C.Attitude, C.CommandLong
 _SysStatus, _Heartbeat, _StatusText = C.SysStatus, C.Heartbeat, C.StatusText
 _PARAM_REQUESTS = (C.ParamRequestList, C.ParamRequestRead, C.ParamSet)
+#: an ATTITUDE_TARGET older than this (wall s) is no reference for the status line any more
+REFERENCE_FRESH_S = 1.0
+
+
+def euler_of(q_wxyz) -> tuple:
+    """Roll, pitch, yaw (rad; ZYX, as ATTITUDE reports them) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = q_wxyz
+    sp = 2.0 * (w * y - z * x)
+    return (math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)),
+            math.asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp)),
+            math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
 class Outgoing(NamedTuple):
@@ -186,6 +198,7 @@ class CompanionSession:
         self._pend = _NO_TICK            # the tick being assembled: time_usec, omega, u_b norm,
         #                                  and the vehicle's ActuatorTarget (its applied report)
         self._euler = _NO_EULER          # the last ATTITUDE (logged and shown, not used)
+        self._reference = None           # the vehicle's last ATTITUDE_TARGET: (euler, wall s)
         self._last_fresh_s = 0.0         # wall time of the last fresh tick
         self._stale_due_s = 0.0          # wall time at which the input becomes stale
         self._deferred = 0               # stale checks put off for waiting input since then
@@ -284,6 +297,9 @@ class CompanionSession:
                     self.notes.append(f"mavaug: vehicle says: {ev.text}")
             elif tp in _PARAM_REQUESTS:
                 self._on_param(ev, addr, now_s, out)
+            elif tp is C.AttitudeTarget:
+                if (ev.sysid, ev.compid) == C.PLANT:    # shown, not used
+                    self._reference = (None if ev.q_wxyz is None else euler_of(ev.q_wxyz), now_s)
         if omega is None or ubn is None:
             self._pend = (pend_t, omega, ubn, act)
             return out
@@ -582,13 +598,18 @@ class CompanionSession:
                              aug.stale, aug.fault_reason if aug.fault_latched else None,
                              vs.errors_count[0] if vs is not None else None,
                              self.applied_watch.refused, st.stale_events,
-                             None if self._euler is _NO_EULER else self._euler, None,
-                             aug.limit_nm)
+                             None if self._euler is _NO_EULER else self._euler,
+                             self._fresh_reference(now_s), aug.limit_nm)
 
     def _note_gcs(self, addr, now_s: float, out: list) -> None:
         """A ground station talking to us directly (:mod:`mavaug.companion.peers`)."""
         if self._gcs.note(addr, now_s):
             out.append(Outgoing((F.heartbeat(self.enc),), addr, False))
+
+    def _fresh_reference(self, now_s: float):
+        """The attitude reference (rad) of an ATTITUDE_TARGET at most REFERENCE_FRESH_S old."""
+        ref = self._reference
+        return ref[0] if ref is not None and now_s - ref[1] <= REFERENCE_FRESH_S else None
 
     def _on_param(self, ev, addr, now_s: float, out: list) -> None:
         """A PARAM_* request (relayed by the vehicle or from a ground station heard directly):

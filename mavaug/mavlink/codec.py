@@ -38,7 +38,7 @@ from mavaug.mavlink.identities import (CMD_MAVAUG_ENGAGE, CMD_SIM_CLEAR_FAULTS, 
                                        AllowList,
                                        companion_allow_list, mav_const, plant_allow_list)
 from mavaug.mavlink.messages import (APPLIED_COMPANION, APPLIED_DROPPED, ActuatorTarget,
-                                     Attitude, AttitudeQuaternion, CommandAck,
+                                     Attitude, AttitudeQuaternion, AttitudeTarget, CommandAck,
                                      CommandLong, DebugVect, Heartbeat, Imu, NamedValueFloat,
                                      ParamRequestList, ParamRequestRead, ParamSet, ParamValue,
                                      ServoOutput, SetActuatorTarget, StatusText, SysStatus)
@@ -49,7 +49,8 @@ __all__ = [
     "CMD_MAVAUG_ENGAGE", "CMD_SIM_CLEAR_FAULTS", "MSG", "mav_const", "AllowList",
     "plant_allow_list", "companion_allow_list",
     # messages
-    "Heartbeat", "Imu", "Attitude", "AttitudeQuaternion", "ActuatorTarget", "SetActuatorTarget",
+    "Heartbeat", "Imu", "Attitude", "AttitudeQuaternion", "AttitudeTarget", "ActuatorTarget",
+    "SetActuatorTarget",
     "ParamSet", "ParamRequestRead", "ParamRequestList", "ParamValue", "CommandLong", "CommandAck",
     "StatusText", "DebugVect", "NamedValueFloat", "SysStatus", "ServoOutput",
     "APPLIED_COMPANION", "APPLIED_DROPPED",

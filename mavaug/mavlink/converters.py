@@ -19,7 +19,7 @@ import math
 
 from mavaug.mavlink import mavlink2 as _m
 from mavaug.mavlink.messages import (APPLIED_COMPANION, APPLIED_DROPPED, ActuatorTarget,
-                                     Attitude, AttitudeQuaternion, CommandAck,
+                                     Attitude, AttitudeQuaternion, AttitudeTarget, CommandAck,
                                      CommandLong, DebugVect, Heartbeat, Imu, NamedValueFloat,
                                      ParamRequestList, ParamRequestRead, ParamSet, ParamValue,
                                      ServoOutput, SetActuatorTarget, StatusText, SysStatus)
@@ -85,6 +85,15 @@ def _to_attq(s, c, m):
         raise InvalidField
     r = _vec(_fin(m.rollspeed, m.pitchspeed, m.yawspeed), GYRO_MAX_RAD_S)
     return AttitudeQuaternion(s, c, m.time_boot_ms, tuple(q), r)
+
+
+def _to_att_target(s, c, m):
+    if m.type_mask & 128:    # ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE: no attitude in it
+        return AttitudeTarget(s, c, m.time_boot_ms, None)
+    q = _fin(*m.q)
+    if abs(math.sqrt(sum(x * x for x in q)) - 1.0) > QUAT_NORM_TOL:
+        raise InvalidField
+    return AttitudeTarget(s, c, m.time_boot_ms, tuple(q))
 
 
 def _applied(code, xs):
@@ -328,6 +337,7 @@ CONVERTERS = {
     _m.MAVLINK_MSG_ID_HIGHRES_IMU: _to_imu,
     _m.MAVLINK_MSG_ID_ATTITUDE: _to_attitude,
     _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _to_attq,
+    _m.MAVLINK_MSG_ID_ATTITUDE_TARGET: _to_att_target,
     _m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: _to_act,
     _m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _to_set_act,
     _m.MAVLINK_MSG_ID_PARAM_SET: _to_param_set,

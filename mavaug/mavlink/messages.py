@@ -58,6 +58,17 @@ class AttitudeQuaternion:
 
 
 @dataclass(frozen=True, slots=True)
+class AttitudeTarget:
+    """ATTITUDE_TARGET: the attitude the vehicle's controller is asked to hold, a unit
+    quaternion (w, x, y, z); None when its type_mask says the attitude is ignored."""
+
+    sysid: int
+    compid: int
+    time_boot_ms: int
+    q_wxyz: tuple | None
+
+
+@dataclass(frozen=True, slots=True)
 class ActuatorTarget:
     """ACTUATOR_CONTROL_TARGET group 0: controls[0..2] normalised torque (the baseline's u_b).
 

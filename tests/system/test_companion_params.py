@@ -10,7 +10,7 @@ import math
 import time
 
 import pytest
-from conftest import SIGINT, free_port, wait_for
+from conftest import free_port, wait_for
 
 from mavaug.companion import params as P
 from mavaug.config import law_for, load_vehicle
@@ -22,8 +22,8 @@ COMPANION = (1, 191)
 
 
 def _collect(conn, want: int, deadline_s: float, ask) -> dict:
-    """PARAM_VALUE from the companion by name, asking again every second (UDP; the vehicle
-    relays only once it has heard its companion) until ``want`` names came."""
+    """PARAM_VALUE from the companion by name, asking again every 0.5 s (UDP) until ``want``
+    names came."""
     got: dict = {}
     end = time.monotonic() + deadline_s
     next_ask = 0.0
@@ -31,7 +31,7 @@ def _collect(conn, want: int, deadline_s: float, ask) -> dict:
         if time.monotonic() >= next_ask:
             conn.mav.heartbeat_send(6, 8, 0, 0, 4)      # GCS, INVALID autopilot, ACTIVE
             ask()
-            next_ask = time.monotonic() + 1.0
+            next_ask = time.monotonic() + 0.5
         m = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.2)
         if m is not None and (m.get_srcSystem(), m.get_srcComponent()) == COMPANION:
             got[m.param_id] = m
@@ -58,7 +58,9 @@ def test_a_ground_station_lists_the_companions_gains_and_cannot_set_them(procs):
     conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{p_gcs}", source_system=255,
                                       source_component=190)
     try:
-        wait_for(lambda: "vehicle at 127.0.0.1:" in m.out, 60, what="mavaug connected")
+        # a status line: the companion runs (the vehicle relays to it once it has heard it)
+        wait_for(lambda: any(ln.startswith("mavaug: t=") and " att r" in ln
+                             for ln in m.out.splitlines()), 60, what="a status line")
         rows = P.values(law_for("l1"), load_vehicle("vehicle"))   # the companion's: 500 Hz
         got = _collect(conn, len(rows), 30.0, lambda: conn.mav.param_request_list_send(1, 191))
         assert sorted(got) == sorted(r.name for r, _ in rows), sorted(got)
@@ -77,10 +79,5 @@ def test_a_ground_station_lists_the_companions_gains_and_cannot_set_them(procs):
         assert math.isclose(answers[-1].param_value, 0.40, rel_tol=1e-6)
         wait_for(lambda: "PARAM_SET MAVAUG_L1_K_XACT = 2 refused" in m.out, 30,
                  what="mavaug's line for the refusal")
-        wait_for(lambda: any(ln.startswith("mavaug: t=") and " att r" in ln
-                             for ln in m.out.splitlines()), 30, what="a status line")
     finally:
-        conn.close()
-    m.signal(SIGINT)
-    assert m.wait(60) == 0, m.err
-    assert "done:" in m.out
+        conn.close()        # the processes are stopped by the fixture (a clean stop: elsewhere)

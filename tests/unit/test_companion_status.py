@@ -1,7 +1,8 @@
 """The status line of ``mavaug connect`` (mavaug/companion/records.py ``status_line``) and where
 it goes (mavaug/companion/console.py): what it says (the attitude, or the attitude error when a
-reference is known, u_a in % of its limit, the counts by the summary's names), and that a
-terminal gets it redrawn in place while a pipe gets one line per period."""
+reference is known, u_a in % of its limit, the counts by the summary's names), that a terminal
+gets it redrawn in place while a pipe gets one line per period, and that the session takes the
+reference from the vehicle's ATTITUDE_TARGET while it is fresh."""
 
 from __future__ import annotations
 
@@ -88,3 +89,32 @@ def test_a_pipe_gets_one_line_per_status_period():
     forced = io.StringIO()
     Console(forced, tty=True, width=80).status("x")
     assert forced.getvalue() == "\rx" + ERASE_TO_EOL
+
+
+def _target(enc, q, mask=0) -> list:
+    from mavaug.mavlink import codec as C
+    frame = enc.pack(C.MSG.MAVLink_attitude_target_message(10, mask, q, 0.0, 0.0, 0.0, 0.5))
+    return C.Decoder(C.companion_allow_list(ground=[(255, None)])).decode(frame)
+
+
+def test_the_session_shows_the_error_against_the_vehicles_attitude_target():
+    from test_companion_session import GCS_ADDR, PLANT_ADDR, _session, _tick
+
+    from mavaug.config import load_scenario
+    from mavaug.mavlink import codec as C
+    ses, _ = _session(load_scenario("paper-load"))
+    ses.open(0.0)
+    ses.receive(_tick(2000), PLANT_ADDR, 0.002)    # its ATTITUDE: pitch 0.01 rad
+    assert ses._status_numbers(0.01).euler_ref_rad is None    # none known: the attitude shown
+    half = math.radians(5.0) / 2.0                 # a pitch of 5 deg asked
+    ses.receive(_target(C.Encoder(*C.GCS), (math.cos(half), 0.0, math.sin(half), 0.0)),
+                GCS_ADDR, 0.003)
+    assert ses._status_numbers(0.01).euler_ref_rad is None    # not the vehicle's: ignored
+    ses.receive(_target(C.Encoder(*C.PLANT), (math.cos(half), 0.0, math.sin(half), 0.0)),
+                PLANT_ADDR, 0.004)
+    s = ses._status_numbers(0.5)
+    assert s.euler_ref_rad == pytest.approx((0.0, math.radians(5.0), 0.0), abs=1e-6)
+    assert "att err r+0.0 p+4.4 y+0.0 deg" in status_line(s, 1.0, 2.0, {})  # 5 - 0.573 deg
+    assert ses._status_numbers(2.0).euler_ref_rad is None     # over 1 s old: no reference
+    ses.receive(_target(C.Encoder(*C.PLANT), (1.0, 0.0, 0.0, 0.0), mask=128), PLANT_ADDR, 2.1)
+    assert ses._status_numbers(2.2).euler_ref_rad is None     # attitude ignored in the target
