@@ -32,7 +32,7 @@ def test_the_line_shows_the_attitude_labelled_as_such_u_a_in_percent_and_stale_e
     line = status_line(_numbers(), 76.0, 120.4, {})
     assert line == ("mavaug: t=12.3 s  rate 500 Hz  p50/p99 76/120 us  att r+1.2 p-3.4 y+90.0 "
                     "deg  u_a r+0.0 p-5.0 y+4.0 %  engaged gain 1.00  stale events 9  drops 0")
-    # 145 characters (the line before, without the attitude: 165 for the same numbers)
+    # 145 characters (the line before, without the attitude: 178 for the same numbers)
     assert len(line) < 150 and "missed" not in line        # missed ticks only when there are
 
 
