@@ -45,6 +45,8 @@ class RunResult:
     u_cmd_nm: np.ndarray           # the saturated sum applied
     estimates: dict = field(default_factory=dict)   # name -> (n, 3)
     fault_latched: bool = False
+    #: the latched fault's one line (the augmenter's ``fault_reason``), "" when none
+    fault_reason: str = ""
     #: the flight controller's per-motor throttle command after each tick's advance, % (the
     #: mixer's output before delay and faults: ``Plant.motor_command_pct``); (n, motors), or
     #: None when the run was not recorded
@@ -187,4 +189,5 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
     return RunResult(scenario=cfg.name, law=law_file.law.kind, dt_s=plant.dt_s, axis=axis,
                      t_s=t, euler_rad=eul, ref_rad=ref, omega_rad_s=om, u_b_nm=ub, u_a_nm=ua,
                      u_cmd_nm=uc, estimates=est, fault_latched=aug.fault_latched,
+                     fault_reason=aug.fault_reason if aug.fault_latched else "",
                      motor_command_pct=mc)

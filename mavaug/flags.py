@@ -40,6 +40,8 @@ BOUND_TOL = 0.01
 #: |roll| or |pitch| beyond this is a loss of control, deg
 LOSS_OF_CONTROL_DEG = 45.0
 AXES = ("roll", "pitch", "yaw")
+#: the chatter flag's reason when the guard does not trip on the replayed u_a
+FAULT_LATCHED = "a fault latched (a non-finite or exploding law state)"
 
 
 @dataclass(frozen=True)
@@ -111,6 +113,12 @@ def on_bound_shares(result: RunResult, bounds: dict, mask: np.ndarray) -> dict[s
     return out
 
 
+def saturated(u_a_nm: np.ndarray, limit_nm: np.ndarray) -> np.ndarray:
+    """Per tick, whether the applied u_a (n, 3), N m, is at its limit (3,), N m, on some axis
+    (an axis whose limit is 0 is never at it)."""
+    return np.any((np.abs(u_a_nm) >= limit_nm * (1.0 - 1e-9)) & (limit_nm > 0.0), axis=1)
+
+
 def chatter_reason(result: RunResult, limit_nm, hint: str, settings) -> str:
     """The chatter guard's line on the run's u_a replayed tick by tick ("" when it does not
     trip)."""
@@ -147,12 +155,12 @@ def run_flags(result: RunResult, scenario, law_file, mask: np.ndarray | None = N
     bounds = get() if callable(get) else {}
     shares = on_bound_shares(result, bounds or {}, mask)
     lim = np.asarray(aug.limit_nm, dtype=float)
-    sat = np.any((np.abs(result.u_a_nm[mask]) >= lim * (1.0 - 1e-9)) & (lim > 0.0), axis=1)
+    sat = saturated(result.u_a_nm[mask], lim)
     chatter = ""
     if result.fault_latched:
         hint = getattr(aug.law, "chatter_hint", "the law's adaptation bandwidths")
         chatter = (chatter_reason(result, aug.limit_nm, hint, law_file.augmenter.chatter())
-                   or "a fault latched (a non-finite or exploding law state)")
+                   or FAULT_LATCHED)
     return RunFlags(law=law_file.law.kind,
                     on_bound={k: v for k, v in shares.items() if v > SHARE_MAX},
                     ua_saturated_share=float(sat.mean()), chatter=chatter,

@@ -155,6 +155,14 @@ def _law_arrays(law, kind):
     return LP, LA
 
 
+def _guard(cfg) -> np.ndarray:
+    """The chatter guard's settings for :func:`mavaug.campaign.kernel.guard_trips` (7,): on,
+    window_ticks, autocorr_max, min_step_frac, swing_ticks, swing_switches, check_every."""
+    g = cfg.chatter()
+    return np.array([1.0 if cfg.chatter_guard else 0.0, g.window_ticks, g.autocorr_max,
+                     g.min_step_frac, g.swing_ticks, g.swing_switches, g.check_every])
+
+
 def _compiled(scenarios, plants, augs, kind, extra_delay_s, delay_onset_s):
     """Fly one chunk with :func:`mavaug.campaign.kernel.fly`; None for an episode to redo."""
     from mavaug.campaign.kernel import fly
@@ -237,7 +245,7 @@ def _compiled(scenarios, plants, augs, kind, extra_delay_s, delay_onset_s):
     fly(P, M, tlim, ref, noise, np.array(ev_ptr, dtype=np.int64),
         np.array(ev_step, dtype=np.int64), np.array(ev_f, float).reshape(-1, 3),
         np.array(ev_m, float).reshape(-1, 2, nm), tick, aug, {"l1": 1, "obs": 2}.get(kind, 0),
-        LP, LA, rec, est, redo)
+        LP, LA, _guard(a0.config), rec, est, redo)
     out = []
     for b in range(B):
         if redo[b]:

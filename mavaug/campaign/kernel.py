@@ -22,8 +22,79 @@ from mavaug.campaign.kernel_laws import _clamp, _law_step, _obs_step
 
 
 @njit(cache=True)
+def guard_trips(gh, k, lim_nm, G):
+    """The chatter guard's check at tick ``k`` (:meth:`mavaug.chatter.ChatterGuard._check` on
+    every axis, the same sums in the same order): True when it would trip.
+
+    gh (n, 3) the guard's inputs, the law's u clamped to the u_a limit, N m, ticks 0 .. k;
+    lim_nm (3,) the u_a limit per axis, N m (an axis at 0 is not watched); G (7,) on,
+    window_ticks, autocorr_max, min_step_frac, swing_ticks, swing_switches, check_every.
+    """
+    W, amax, msf, S, sw = int(G[1]), G[2], G[3], int(G[4]), int(G[5])
+    m = min(max(W, S), k + 1)
+    if m < min(W, S):
+        return False
+    for i in range(3):
+        lim = lim_nm[i]
+        if not lim > 0.0:
+            continue
+        hi = lo = gh[k - m + 1, i]
+        for j in range(k - m + 2, k + 1):
+            v = gh[j, i]
+            hi = v if v > hi else hi
+            lo = v if v < lo else lo
+        edge = 0.98 * lim
+        if hi - lo >= msf * lim and m >= W and _chatters(gh, k - W + 1, W, i, lim, amax, msf):
+            return True
+        if hi >= edge and lo <= -edge and m >= S and _swings(gh, k - S + 1, S, i, edge, sw):
+            return True
+    return False
+
+
+@njit(cache=True)
+def _chatters(gh, j0, n, i, lim, amax, msf):
+    """ChatterGuard._chatter on gh[j0:j0 + n, i]: lag-1 autocorrelation below ``amax`` and
+    RMS step at least ``msf`` of ``lim``."""
+    s = 0.0
+    for j in range(j0, j0 + n):
+        s += gh[j, i]
+    mean = s / n
+    var = 0.0
+    for j in range(j0, j0 + n):
+        d = gh[j, i] - mean
+        var += d * d
+    if var <= 0.0:
+        return False
+    c = 0.0
+    st = 0.0
+    for j in range(j0 + 1, j0 + n):
+        c += (gh[j, i] - mean) * (gh[j - 1, i] - mean)
+        dd = gh[j, i] - gh[j - 1, i]
+        st += dd * dd
+    return c / var < amax and math.sqrt(st / (n - 1)) >= msf * lim
+
+
+@njit(cache=True)
+def _swings(gh, j0, n, i, edge, sw):
+    """ChatterGuard._swing on gh[j0:j0 + n, i]: on +-edge on half the ticks or more, with at
+    least ``sw`` switches of side."""
+    ns = 0
+    switches = 0
+    prev = 0
+    for j in range(j0, j0 + n):
+        v = gh[j, i]
+        if abs(v) >= edge:
+            side = 1 if v >= edge else -1
+            if ns > 0 and side != prev:
+                switches += 1
+            prev = side
+            ns += 1
+    return 2 * ns >= n and switches >= sw
+
+
+@njit(cache=True)
 def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev_f, ev_m, tick, aug, law_kind, LP, LA,
-        rec, est, redo):
+        guard, rec, est, redo):
     """Fly every episode b of the batch; fill ``rec`` (6, B, n, 3), ``est`` (7, B, n, 3) and
     ``redo`` (B,) (True: the episode left the common path, to be flown by the scalar engine).
 
@@ -34,7 +105,9 @@ def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev_f, ev_m, tick, aug, law_kind
     per-tick values shared by all episodes (t, dt, gain, dt_out, the actuator model's phi, n,
     frac, the predictor's phi x3 and psi x3), aug (12,) the augmenter's u_a limit x3, rate
     x3, torque limit x3, substeps, physics dt, explode limit; LP and LA the law's
-    (:func:`_law_step`).
+    (:func:`_law_step`); guard (7,) the chatter guard's settings (:func:`guard_trips`; on when
+    guard[0] > 0: an episode whose guard trips leaves the common path, the scalar augmenter
+    latches its fault).
     """
     B, n = ref.shape
     nm = M.shape[2]
@@ -85,6 +158,9 @@ def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev_f, ev_m, tick, aug, law_kind
         w = np.zeros(3)
         raw = np.zeros(3)
         thr = np.empty(nm)
+        use_guard = law_kind != 0 and guard[0] > 0.0
+        every = max(1, int(guard[6]))
+        gh = np.zeros((n if use_guard else 1, 3))
         for k in range(n):
             if k == k_delay:
                 cur = wp - rp
@@ -147,6 +223,12 @@ def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev_f, ev_m, tick, aug, law_kind
                     if raw[i] - raw[i] != 0.0 or not (-lim_e <= wh[i] <= lim_e):
                         ok = False
                 if not ok:
+                    redo[b] = True
+                    break
+            if use_guard:
+                for i in range(3):
+                    gh[k, i] = _clamp(raw[i], aug[i])
+                if (k + 1) % every == 0 and guard_trips(gh, k, aug, guard):
                     redo[b] = True
                     break
             gain, dt_out = tick[k, 2], tick[k, 3]

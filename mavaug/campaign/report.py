@@ -7,7 +7,10 @@ Summary (:func:`summarise`), per law:
 - the share of runs whose estimates stayed inside their bounds, and whose u_a and command stayed
   inside their limits, on every tick;
 - median, p95 and p99 of each indicator (:data:`INDICATORS`), and for an adaptive law the same
-  of its difference to ``off`` paired on the episode (negative = the law did better).
+  of its difference to ``off`` paired on the episode (negative = the law did better);
+- the runs flagged (:func:`flag_counts`: the columns of :func:`mavaug.campaign.rows.flag_columns`,
+  the rules of :mod:`mavaug.flags`): an estimate on its bound, u_a saturated, chatter, each
+  counted, and the estimates named.
 
 Figures (:func:`figures`): ``cdf_avg_error.png`` (the CDF of the average error per law),
 ``loss_vs_fault.png`` (the loss-of-control rate against the fault size: the summed abs(d) of the
@@ -29,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mavaug import flags
 from mavaug.campaign import store
 from mavaug.campaign.replay import spec_from_dict, write_replay
 from mavaug.laws import OFF_LAW
@@ -82,11 +86,41 @@ def summarise(cols: dict, laws: list[str]) -> dict:
                "limit_held_share": float(cols["limit_held"][m].mean()) if n else math.nan,
                "faults_latched": int(cols["fault_latched"][m].sum()),
                "indicators": {c: _q(cols[c][m]) for c in INDICATORS}}
+        if "flag_text" in cols:          # a table written before the flags has no flag columns
+            row["flags"] = flag_counts(cols, m)
         if k != OFF_LAW and ep_off is not None and n:
             assert np.array_equal(cols["episode"][m], ep_off)   # sorted by episode, then law
             row["vs_off"] = {c: _q(cols[c][m] - cols[c][sel[OFF_LAW]]) for c in INDICATORS}
         out["laws"][k] = row
     return out
+
+
+def flag_counts(cols: dict, m: np.ndarray) -> dict:
+    """The flagged runs among the rows ``m``: ``flagged`` (any flag), ``on_bound`` (some
+    estimate on its bound above ``flags.SHARE_MAX`` of the window), ``ua_saturated``,
+    ``chatter``, and ``estimates``: how many of the on-bound runs each estimate was the worst
+    in (``"sigma (pitch)"`` -> count, most first)."""
+    on = cols["bound_share"][m] > flags.SHARE_MAX
+    names, counts = np.unique(cols["bound_estimate"][m][on], return_counts=True)
+    order = sorted(zip(names.tolist(), counts.tolist()), key=lambda x: (-x[1], x[0]))
+    return {"flagged": int(np.sum(cols["flag_text"][m] != "")), "on_bound": int(on.sum()),
+            "ua_saturated": int(np.sum(cols["ua_saturated_share"][m] > flags.SHARE_MAX)),
+            "chatter": int(cols["chatter"][m].sum()), "estimates": dict(order)}
+
+
+def _flag_lines(s: dict) -> list[str]:
+    """The flag counts per law, one line each (none for a table without the flag columns)."""
+    if not any("flags" in r for r in s["laws"].values()):
+        return []
+    L = [f"Flags (mavaug/flags.py; a share of the window after the first fault above "
+         f"{100 * flags.SHARE_MAX:g} %):"]
+    for k, r in s["laws"].items():
+        f = r["flags"]
+        named = ", ".join(f"{e} {c}" for e, c in f["estimates"].items())
+        L.append(f"  {k:<5} {f['flagged']:>7} / {r['runs']:<7} runs flagged: on its bound "
+                 f"{f['on_bound']}{f' ({named})' if named else ''}, u_a saturated "
+                 f"{f['ua_saturated']}, chatter {f['chatter']}")
+    return L + [""]
 
 
 def format_summary(s: dict) -> str:
@@ -101,6 +135,7 @@ def format_summary(s: dict) -> str:
                  f"[{100 * lo:.3f}, {100 * hi:.3f}] %   bounds held {bh:.2f} %, "
                  f"limits held {lh:.2f} %, latched {r['faults_latched']}")
     L.append("")
+    L += _flag_lines(s)
     hdr = "".join(f"{'p' + str(p):>9}" for p in QUANTILES)
     for c, (what, unit) in INDICATORS.items():
         L.append(f"{c}: {what}, {unit}")

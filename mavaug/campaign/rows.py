@@ -5,7 +5,8 @@ Columns (units in the names): the seed and the episode index, every drawn parame
 summaries, the indicators and checks of :func:`mavaug.montecarlo.check_run`, the attitude
 columns of :func:`attitude_columns` (the peak error against the desired response, the peak
 attitude, when it left the attitude limit, and the loss-of-control flag), whether the bounds and
-the u_a limit held on every tick, and the run time.
+the u_a limit held on every tick, the flags of :func:`flag_columns` (the words and thresholds of
+:mod:`mavaug.flags`), and the run time.
 
 The indicators are measured against the desired response theta_desired (the reference flown by
 the baseline alone on the nominal vehicle, no faults: :meth:`Context.desired
@@ -26,13 +27,17 @@ import time
 
 import numpy as np
 
+from mavaug import flags
 from mavaug.campaign.episodes import CampaignEpisode, context, draw
 from mavaug.campaign.spec import CampaignSpec
 from mavaug.montecarlo import check_run, run_episode
+from mavaug.montecarlo.checks import projected_estimates
 
 GRAVITY_M_S2 = 9.80665
 RAD2DEG = 180.0 / math.pi
 CORES = ("batch", "scalar")
+#: how the chatter guard's fault line starts (mavaug/chatter.py)
+CHATTER_GUARD = "chatter guard:"
 
 
 def drawn(spec: CampaignSpec, ep: CampaignEpisode, arm_length_m: float) -> dict:
@@ -87,6 +92,52 @@ def attitude_columns(run, theta_desired_rad: np.ndarray, spec: CampaignSpec) -> 
             "lost_control": bool(len(out)) or max_err > spec.campaign.loss_error_deg}
 
 
+def flag_columns(run, law_file, vehicle, first_fault_s: float) -> dict:
+    """The flags of :mod:`mavaug.flags` on one run, over the window [first fault, end of run].
+
+    Parameters
+    ----------
+    run : mavaug.engine.RunResult
+        The run (its u_a, its estimates, its fault latch).
+    law_file : mavaug.config.LawFile
+        The law flown (its projection bounds, its u_a limit, its chatter guard's settings).
+    vehicle : mavaug.config.VehicleConfig
+        The plant's vehicle (its torque limit), as for :func:`mavaug.montecarlo.check_run`.
+    first_fault_s : float
+        Start of the window, s.
+
+    Returns
+    -------
+    dict
+        ``bound_share``: the largest share of the window any estimate spent within
+        ``flags.BOUND_TOL`` of its bound, on any axis (0 for a law without bounds);
+        ``bound_estimate``: that estimate and axis, e.g. ``"sigma (pitch)"`` ("" when none);
+        ``ua_saturated_share``: the share with the applied u_a at its limit on some axis;
+        ``chatter``: the chatter guard tripped and latched the run's fault (any latched fault
+        is named in ``flag_text`` by its line, the guard's or another); ``flag_text``: the
+        flags' lines of :meth:`mavaug.flags.RunFlags.lines` joined by "; " ("" when none). A
+        share above ``flags.SHARE_MAX`` is flagged. (Not ``flags``: pandas' DataFrame has an
+        attribute of that name.)
+    """
+    mask = flags.window_mask(run.t_s, first_fault_s, math.inf)
+    bounds = {name: (lo, hi) for name, lo, hi in projected_estimates(law_file, vehicle,
+                                                                     run.estimates)}
+    shares = flags.on_bound_shares(run, bounds, mask)
+    worst = max(shares, key=shares.get, default="")
+    worst = worst if shares.get(worst, 0.0) > 0.0 else ""
+    lim = np.asarray(law_file.augmenter.u_a_limit_frac, float) * np.asarray(
+        vehicle.torque_limit_nm, float)
+    sat = flags.saturated(run.u_a_nm[mask], lim)
+    why = (run.fault_reason or flags.FAULT_LATCHED) if run.fault_latched else ""
+    f = flags.RunFlags(law=law_file.law.kind,
+                       on_bound={k: v for k, v in shares.items() if v > flags.SHARE_MAX},
+                       ua_saturated_share=float(sat.mean()), chatter=why)
+    return {"bound_share": shares.get(worst, 0.0), "bound_estimate": worst,
+            "ua_saturated_share": f.ua_saturated_share,
+            "chatter": why.startswith(CHATTER_GUARD),
+            "flag_text": "; ".join(f.lines()) if f.any else ""}
+
+
 def outcome_columns(o, run_s: float, attitude: dict) -> dict:
     """The checks and indicators of one run (an :class:`mavaug.montecarlo.Outcome`) and its
     :func:`attitude_columns`."""
@@ -123,11 +174,8 @@ def batch_rows(spec: CampaignSpec, lo: int, hi: int, core: str = "batch") -> lis
                                    [ep.mc.extra_delay_s for ep in eps],
                                    [ep.mc.delay_onset_s for ep in eps])
             run_s = (time.perf_counter() - t0) / max(1, len(eps))
-            per_law[law] = [outcome_columns(check_run(
-                r, lf, st.vehicle, des, ep.first_fault_s, ep.index,
-                spec.campaign.loss_error_deg), run_s, attitude_columns(r, des, spec))
-                for r, ep, st in zip(runs, eps, setups)
-                for des in (ctx.desired(st.scenario.config.reference),)]
+            per_law[law] = [_columns(r, lf, st, ep, ctx, spec, run_s)
+                            for r, ep, st in zip(runs, eps, setups)]
             del runs
         for j, ep in enumerate(eps):
             base = drawn(spec, ep, arm)
@@ -136,14 +184,20 @@ def batch_rows(spec: CampaignSpec, lo: int, hi: int, core: str = "batch") -> lis
     if core != "scalar":
         raise ValueError(f"core {core!r}: allowed one of {CORES}")
     for ep, st in zip(eps, setups):
-        des = ctx.desired(st.scenario.config.reference)
         base = drawn(spec, ep, arm)
         for law in spec.laws:
             lf = ctx.law_files[law]
             t0 = time.perf_counter()
             r = run_episode(st.scenario, lf, st.vehicle, ep.mc.extra_delay_s, ep.mc.delay_onset_s)
-            o = check_run(r, lf, st.vehicle, des, ep.first_fault_s, ep.index,
-                          spec.campaign.loss_error_deg)
-            rows.append({**base, **outcome_columns(o, time.perf_counter() - t0,
-                                                   attitude_columns(r, des, spec))})
+            rows.append({**base, **_columns(r, lf, st, ep, ctx, spec, time.perf_counter() - t0)})
     return rows
+
+
+def _columns(run, lf, st, ep: CampaignEpisode, ctx, spec: CampaignSpec, run_s: float) -> dict:
+    """One run's columns: its checks, indicators and attitude, its flags and ``run_s``."""
+    des = ctx.desired(st.scenario.config.reference)
+    o = check_run(run, lf, st.vehicle, des, ep.first_fault_s, ep.index,
+                  spec.campaign.loss_error_deg)
+    cols = outcome_columns(o, run_s, attitude_columns(run, des, spec))
+    run_s = cols.pop("run_s")
+    return {**cols, **flag_columns(run, lf, st.vehicle, ep.first_fault_s), "run_s": run_s}

@@ -162,3 +162,41 @@ def test_replay_paths_are_config_names_or_relative(tmp_path):
 def test_batches_cover_every_episode_once():
     assert plan(5, 2) == [(0, 0, 2), (1, 2, 4), (2, 4, 5)]
     assert auto_batch(10_000, 2) == 256 and auto_batch(4, 2) == 1 and auto_batch(100, 2) == 7
+
+
+def _flag_table(with_flags: bool = True) -> dict:
+    """4 episodes x (off, l1): l1 on its bound in episodes 0 and 1 (sigma, then lam), u_a
+    saturated in 1, the guard tripped in 3; one on-bound share at 10 %, not above it."""
+    from mavaug.campaign.report import INDICATORS
+
+    n = 8
+    cols = {"episode": np.repeat(np.arange(4), 2), "law": np.array(["off", "l1"] * 4),
+            "lost_control": np.zeros(n, bool), "bounds_held": np.ones(n, bool),
+            "limit_held": np.ones(n, bool), "fault_latched": np.zeros(n, bool),
+            **{c: np.arange(n, dtype=float) for c in INDICATORS}}
+    if with_flags:
+        cols.update(bound_share=np.array([0, 0.4, 0, 0.2, 0, 0.1, 0, 0.0]),
+                    bound_estimate=np.array(["", "sigma (pitch)", "", "lam (pitch)", "",
+                                             "sigma (pitch)", "", ""]),
+                    ua_saturated_share=np.array([0, 0, 0, 0.5, 0, 0, 0, 0.05]),
+                    chatter=np.array([False] * 7 + [True]),
+                    flag_text=np.array(["", "a", "", "b", "", "", "", "c"]))
+    return cols
+
+
+def test_the_report_counts_the_flagged_runs_per_law():
+    from mavaug.campaign.report import format_summary, summarise
+
+    s = summarise(_flag_table(), ["off", "l1"])
+    assert s["laws"]["off"]["flags"] == {"flagged": 0, "on_bound": 0, "ua_saturated": 0,
+                                         "chatter": 0, "estimates": {}}
+    assert s["laws"]["l1"]["flags"] == {"flagged": 3, "on_bound": 2, "ua_saturated": 1,
+                                        "chatter": 1,
+                                        "estimates": {"lam (pitch)": 1, "sigma (pitch)": 1}}
+    text = format_summary(s)
+    assert ("  l1          3 / 4       runs flagged: on its bound 2 (lam (pitch) 1, "
+            "sigma (pitch) 1), u_a saturated 1, chatter 1") in text
+    assert "above 10 %" in text
+    # a table written before the flag columns: no flag counts, no flags line
+    s = summarise(_flag_table(with_flags=False), ["off", "l1"])
+    assert "flags" not in s["laws"]["l1"] and "runs flagged" not in format_summary(s)
