@@ -139,7 +139,7 @@ def _fly(url, baud, lf, vehicle, plan, axis, csv_path, tlog_path, quiet, hb_time
         if w is not None and w.error:
             click.echo(f"sysid: log error: {w.error} ({w.dropped} records dropped)", err=True)
     st = res.stats
-    log_text = (f"log {csv_path} ({res.ticks} ticks" + (f", missed {st.missed_ticks}"
+    log_text = (f"log {csv_path} ({res.ticks} ticks" + (f", missed ticks {st.missed_ticks}"
                                                          if st.missed_ticks else "") + ")"
                 + (f", tlog {tlog_path}" if tlog_path else ""))
     if res.vehicle_gone:

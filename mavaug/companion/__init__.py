@@ -14,7 +14,11 @@ A protocol session and a runner (h11's manner: the protocol knows no I/O):
   offset to local time, the burst allowance: the stale rule) and the probe of a vehicle whose
   SIM_LOCKSTEP is missing or implausible.
 - :mod:`mavaug.companion.frames`: what the session says (heartbeat, telemetry, command replies).
-- :mod:`mavaug.companion.records`: the values both use (vehicle info, counters, tick records).
+- :mod:`mavaug.companion.records`: the values both use (vehicle info, counters, tick records,
+  the status line).
+- :mod:`mavaug.companion.params`: the companion's own parameters (the law's gains and the
+  augmenter's limits, read-only), answered to PARAM_REQUEST_LIST / READ / SET to 1/191.
+- :mod:`mavaug.companion.console`: status lines redrawn in place on a terminal, one a line piped.
 
 For a complete tick::
 
