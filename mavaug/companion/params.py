@@ -195,17 +195,20 @@ class ParamServer:
         """Queue the answers to the request ``ev`` (a ParamRequestList, ParamRequestRead or
         ParamSet) from ``to``; a line for the operator when a PARAM_SET is refused."""
         tp = type(ev)
+        if tp is C.ParamSet:
+            return self._set(ev, to)
         if tp is C.ParamRequestList:
-            return self._put([(i, to) for i in range(len(self._values))])
-        if tp is C.ParamRequestRead:
-            i = ev.param_index if ev.param_index >= 0 else self._index.get(ev.param_id)
-            if i is None or not 0 <= i < len(self._values):
-                return self._put([(f"PARAM_REQUEST_READ "
-                                   f"{printable(ev.param_id, 16)}: unknown", to)])
-            return self._put([(i, to)])
-        return self._set(ev, to)
+            self._put([(i, to) for i in range(len(self._values))])
+            return None
+        i = ev.param_index if ev.param_index >= 0 else self._index.get(ev.param_id)
+        if i is None or not 0 <= i < len(self._values):
+            self._put([(f"PARAM_REQUEST_READ {printable(ev.param_id, 16)}: unknown", to)])
+        else:
+            self._put([(i, to)])
+        return None
 
     def _set(self, ev, to) -> str:
+        """Refuse a PARAM_SET: a STATUSTEXT, and the unchanged PARAM_VALUE of a known name."""
         self.refused += 1
         name = printable(ev.param_id, 16)
         i = self._index.get(ev.param_id)
@@ -218,6 +221,7 @@ class ParamServer:
                 "and restart to change it)")
 
     def _put(self, items) -> None:
+        """Queue ``items`` whole, or none of them when the queue would exceed MAX_QUEUED."""
         if len(self._queue) + len(items) > MAX_QUEUED:
             self.overflow += 1
             return

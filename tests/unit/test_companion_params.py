@@ -161,3 +161,14 @@ def test_the_doc_table_lists_exactly_the_code_table_in_order():
         assert d["unit"] == r.unit, r.name
         assert d["law file"] == f"`{r.key}`", r.name
         assert d["meaning"] == r.meaning, r.name
+
+
+def test_a_flood_of_list_requests_is_bounded(scenario):
+    ses, _ = _session(scenario)
+    ses.open(0.0)
+    n = len(P.rows_for("l1"))
+    for _ in range(50):
+        ses.receive(_request(_GCS.param_request_list(C.COMPANION)), GCS_ADDR, 0.1)
+    assert ses.params.overflow == 50 - P.MAX_QUEUED // n
+    got = _drain(ses, 0.1, limit=200)
+    assert len(got) == (P.MAX_QUEUED // n) * n          # whole lists only, the rest dropped
