@@ -48,8 +48,8 @@ def _observer():
 
 def _known(law) -> str | None:
     """'l1' for the L1Law step (L1 and the MRAC built on it), 'obs' for the observer MRAC's
-    step, 'off' for the off law: the steps the kernel mirrors; None for any other (an
-    order-2 C(s) is not in the kernel: the scalar engine flies it)."""
+    step, 'off' for the off law: the steps the kernel mirrors (the paper's C(s) and the lead);
+    None for any other (an order-2 C(s) is not in the kernel: the scalar engine flies it)."""
     if isinstance(law, L1Law) and type(law).step is L1Law.step and law.p.filter_order == 1:
         return "l1"
     obs = _observer()
@@ -134,7 +134,8 @@ def _ticks(n: int, dt_ctl: float, aug, law) -> np.ndarray:
 
 def _law_arrays(law, kind):
     """The law's parameters for the compiled core: LP (6, 5, 3) per estimate j and axis i
-    (rows hi, centre, inner radius^2, lo, init, Gamma) and LA (18,) (kernel_laws.py)."""
+    (rows hi, centre, inner radius^2, lo, init, Gamma; L1: (6, 7, 3), j = 5, 6 the lead
+    filter's states, zeros) and LA (18,) (kernel_laws.py)."""
     if law is None:
         return np.zeros((6, 5, 3)), np.zeros(18)
     p = law.p
@@ -146,11 +147,13 @@ def _law_arrays(law, kind):
                        *p.u_limit_nm])
         return LP, LA
     ax = law._axis
+    LP = np.zeros((6, 7, 3))
     for i in range(3):
         for j in range(5):
             LP[0, j, i], LP[1, j, i], LP[2, j, i] = ax[i][6][j], ax[i][3][j], ax[i][4][j]
             LP[3, j, i], LP[4, j, i], LP[5, j, i] = ax[i][5][j], p.init[j][i], p.gamma[j][i]
-    LA = np.array([p.l_gain_1_s, p.eps, p.k_filter_1_s, 1.0 if p.direct else 0.0, *(0.0,) * 5,
+    LA = np.array([p.l_gain_1_s, p.eps, p.k_filter_1_s, 1.0 if p.direct else 0.0, p.tau_f_s,
+                   p.tau_lead_s, *(0.0,) * 3,
                    *(a[0] for a in ax), *(a[1] for a in ax), *(a[2] for a in ax)])
     return LP, LA
 

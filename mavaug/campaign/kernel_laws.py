@@ -51,11 +51,33 @@ def _clamp(v, m):
 
 
 @njit(cache=True)
+def _lead(theta, i, u_star, kl, dt_s, lim, tau_f, tau_l):
+    """L1Law._lead (mavaug/laws/l1.py): the lead C(s)'s exact step on axis ``i``, its states
+    v, w in theta[5, i], theta[6, i]; returns u_a before its clamp."""
+    b = 1.0 / tau_f
+    rho = tau_l * b
+    v0 = theta[5, i] - u_star
+    ea = math.exp(-kl * dt_s)
+    x = (b - kl) * dt_s
+    cross = dt_s * ea * (-math.expm1(-x) / x if x != 0.0 else 1.0)
+    w = u_star + (theta[6, i] - u_star) * math.exp(-b * dt_s) + v0 * b * cross
+    v = u_star + v0 * ea
+    v = 0.0 if v != v else _clamp(v, lim)
+    w = 0.0 if w != w else _clamp(w, lim)
+    theta[5, i] = v
+    theta[6, i] = w
+    return rho * v + (1.0 - rho) * w
+
+
+@njit(cache=True)
 def _law_step(k, w, ub, ua_prev, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev, gb, ga,
               fprev, ee, hist, head, xa, out):
-    """L1Law.step into ``out``. LP (6, 5, 3): hi, centre, inner radius^2, lo, init, Gamma per
-    estimate j and axis i; LA: L, eps, K, direct, 5 unused, K0 x3, P B x3, u_a clamp x3."""
+    """L1Law.step into ``out``. LP (6, 7, 3): hi, centre, inner radius^2, lo, init, Gamma per
+    estimate j < 5 and axis i (j = 5, 6: zeros, the lead filter's states v, w start there);
+    theta (7, 3) the estimates and those states; LA: L, eps, K, direct, tau_f (0: no lead),
+    tau_l, 3 unused, K0 x3, P B x3, u_a clamp x3."""
     L, eps, kf, direct = LA[0], LA[1], LA[2], LA[3]
+    tau_f, tau_l = LA[4], LA[5]
     f = np.empty(3)
     f[0], f[1], f[2] = w[1] * w[2], w[0] * w[2], w[0] * w[1]
     if k == 0:
@@ -129,6 +151,8 @@ def _law_step(k, w, ub, ua_prev, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev
             / theta[3, i]
         if direct != 0.0:
             u = u_star
+        elif tau_f > 0.0:
+            u = _lead(theta, i, u_star, kf * theta[3, i], dt, lim, tau_f, tau_l)
         else:
             u = u_star + (sua[i] - u_star) * math.exp(-kf * theta[3, i] * dt)
         if u != u:
