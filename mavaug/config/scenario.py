@@ -17,7 +17,15 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mavaug.config.loader import ConfigError, _build, _f, _k, _only, _read_toml, resolve
+from mavaug.config.loader import (
+    ConfigError,
+    _build,
+    _f,
+    _k,
+    _only,
+    _read_toml,
+    resolve,
+)
 from mavaug.config.vehicle import VehicleConfig, load_vehicle
 
 #: events a scenario may hold at most (the paper's scenarios hold one or two); more would only
@@ -212,12 +220,34 @@ def scenario_source(name_or_path: str | Path, vehicle: str | Path | None = None,
     """
     from mavaug.config.law import load_law
     scenario = str(resolve(name_or_path).absolute())
-    vpath = None if vehicle is None else str(resolve(vehicle).absolute())
+    vpath = None if vehicle is None else str(_found("vehicle", vehicle))
     laws: tuple[tuple[str, str], ...] = ()
     if law_file is not None:
-        lpath = resolve(law_file).absolute()
+        lpath = _found("law", law_file)
         laws = ((load_law(lpath).law.kind, str(lpath)),)
     return ScenarioSource(scenario=scenario, vehicle=vpath, law_files=laws)
+
+
+def _found(what: str, name: str | Path) -> Path:
+    """The absolute path of a vehicle or law file (``what``); a missing one is one line naming
+    the bundled files of that kind."""
+    try:
+        return resolve(name).absolute()
+    except ConfigError as exc:
+        from mavaug.config.loader import CONFIG_DIR
+        top = sorted(f"{q.parent.name}/{q.stem}" if q.parent != CONFIG_DIR else q.stem
+                     for q in (*CONFIG_DIR.glob("*.toml"), *CONFIG_DIR.glob("*/*.toml"))
+                     if _tables(q) & {what})
+        raise ConfigError(exc.file, exc.key, exc.value,
+                          f"no such file; {what} files in configs/: " + ", ".join(top)) from None
+
+
+def _tables(path: Path) -> set:
+    """The top-level tables of a bundled TOML file (empty if it does not read)."""
+    try:
+        return set(_read_toml(path))
+    except ConfigError:
+        return set()
 
 
 def load_scenario(name_or_path: str | Path | ScenarioSource) -> Scenario:

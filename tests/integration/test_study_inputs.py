@@ -146,3 +146,12 @@ def test_tuned_mrac_file_keeps_its_bounds(tmp_path):
     assert load_law(out) == lf
     assert dataclasses.asdict(load_law(out).law.adaptation_x_act)["theta_ub"] == \
         pytest.approx(2 * 0.155)
+
+
+def test_a_missing_file_is_one_line_naming_the_bundled_ones():
+    r = CliRunner().invoke(main, ["simulate", "paper-load", "--vehicle", "no-such.toml"])
+    assert r.exit_code == 2 and r.stderr.count("\n") == 1
+    assert "no-such.toml" in r.stderr and "vehicles/quad-450" in r.stderr
+    r = CliRunner().invoke(main, ["pareto", "--law-file", "no-such.toml"])
+    assert r.exit_code == 2 and r.stderr.count("\n") == 1
+    assert "law files in configs/: l1, l1-experiment, mrac" in r.stderr
