@@ -112,9 +112,10 @@ def test_an_unsigned_companion_never_flies_a_signed_vehicle(procs, tmp_path):
     # it hears the signed vehicle, but its parameter requests go unanswered (3 s, then it
     # falls back to the config's torque limits) and its u_a is dropped
     csv = tmp_path / "mavaug.csv"
-    # --force: at the 50 Hz it is sent, L1's certificate does not hold (the preflight would
-    # refuse it before it could learn that its u_a is refused)
-    m = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "l1", "--csv", csv, "--force")
+    # the MRAC: its preflight passes at the 50 Hz it is sent (L1's certificate does not hold
+    # there, and the preflight's search for a K that passes costs 10-30 s of CPU before the
+    # companion flies; the law is not what this test is about)
+    m = procs.mavaug("connect", f"udp:127.0.0.1:{port}", "--law", "mrac", "--csv", csv)
     # the vehicle's applied-u_a report tells the companion that none of its u_a flew: it goes
     # stale and says why (mavaug/companion/applied.py). Never heard by the vehicle, it gets the
     # ticks as a ground station does, at 50 Hz.
