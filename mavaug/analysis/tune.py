@@ -297,8 +297,9 @@ def law_file_text(t: Tuning) -> str:
     start_name = str(start) if t.base_law_path else f"configs/{t.law}.toml"
     rest = ("The rest of this file is the shipped one; its comments describe the test-bed."
             if t.base_law_path is None else f"The rest of this file is {start_name}.")
+    of = "the shipped value" if t.base_law_path is None else f"the value in {start_name}"
     head = [f"# Written by `mavaug tune {t.vehicle} --law {t.law}` from {start_name}.",
-            f"# {t.knob_name} = {c.knob:.6g} ({c.scale:g} x the shipped value), the strongest "
+            f"# {t.knob_name} = {c.knob:.6g} ({c.scale:g} x {of}), the strongest "
             "candidate that passes:",
             f"# - preflight: discrete adaptation with {c.discrete_spare:.3g}x to spare on Gamma"
             + ("" if math.isnan(c.eq28_worst_1_s) else
