@@ -1,8 +1,8 @@
-"""Campaign cores side by side: today's engine (mavaug.engine.run per run, as the Monte Carlo
-flies it) against the batch core (mavaug/campaign/batch.py), on the same episodes in one run.
+"""Campaign cores side by side: today's engine (mavaug.engine.run per run, the scalar core)
+against the batch core (mavaug/campaign/batch.py), on the same episodes in one run.
 
 Both fly every law of the spec on the same drawn episodes and check every run with the same
-mavaug.montecarlo.check_run; the rows they give must agree (printed). Time per episode (all
+mavaug.campaign.checks.check_run; the rows they give must agree (printed). Time per episode (all
 laws) of each, their ratio, and the same-run calibration figure. The batch core's one-time cost
 in a process (loading the compiled loop from numba's cache, or compiling it) is measured apart,
 on a warm-up batch, and not counted in its per-episode time. The cores alternate in rounds so a

@@ -1,73 +1,89 @@
-"""Monte Carlo of random faults: baseline alone against L1 and MRAC.
+"""Monte Carlo of random faults, as a campaign: the baseline alone against the adaptive laws.
 
-Draws ``--episodes`` episodes from ``numpy.random.default_rng(--seed)`` (thrust losses on random
-pitch motors, load steps on random arms, sensor noise, an extra input delay; each event at a random
-time, so in a random order; see :mod:`mavaug.montecarlo` for the ranges and definitions), flies each
-with every law on the same faults, checks every sample (projection bounds, u_a limit, finiteness),
-and prints the invariants, the loss-of-control shares and the distribution of the average error,
-adaptive against off, with its run time. Exit status 1 if a criterion fails.
+Runs ``--episodes`` episodes of the campaign spec ``--spec`` (default ``campaign-load``: thrust
+losses, load steps, sensor noise, an extra input delay switched on mid-run, inertia and motor-lag
+mismatch, each episode drawn from its own generator of ``--seed``; docs/CAMPAIGNS.md) on an
+embedded Dask cluster of ``--workers`` processes, into a temporary folder (or ``--out``). Every
+law flies the same episodes; every tick of every run is checked (projection bounds, u_a limit,
+finiteness). Prints the campaign's summary (loss of control with its Wilson interval, the flags,
+the indicators against the desired response, each adaptive law paired with off), the pass
+criteria of :func:`mavaug.campaign.report.criteria` and the run's cost. Exit status 1 if a
+criterion fails.
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_monte_carlo.py [--episodes 1000] [--seed 0] [--workers 2]
-                                                     [--laws off,l1,mrac] [--json FILE]
+    .venv/bin/python benchmarks/bench_monte_carlo.py [--spec campaign-load] [--episodes 1000]
+        [--seed 0] [--workers 2] [--laws off,l1,mrac] [--core batch] [--out DIR] [--json FILE]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
-import time
+import tempfile
+from pathlib import Path
 
-from mavaug import montecarlo as mc
+from mavaug.campaign import report
+from mavaug.campaign.rows import CORES
+from mavaug.campaign.runner import run_campaign
+from mavaug.campaign.spec import load_spec
+from mavaug.laws import OFF_LAW, law_names
+
+
+def _spec(a):
+    spec = load_spec(a.spec).with_episodes(a.episodes)
+    c = dataclasses.replace(spec.campaign, seed=a.seed)
+    if a.laws:
+        c = dataclasses.replace(c, laws=tuple([OFF_LAW] + [k for k in a.laws.split(",")
+                                                           if k and k != OFF_LAW]))
+    return dataclasses.replace(spec, campaign=c)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--spec", default="campaign-load", help="a campaign spec (name or path)")
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--workers", type=int, default=mc.default_workers())
-    ap.add_argument("--laws", default=",".join(mc.LAWS),
-                    help="comma-separated law kinds; 'off' is always flown (default off,l1,mrac)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--laws", default="",
+                    help="comma-separated law kinds; 'off' is always flown (default: the spec's)")
+    ap.add_argument("--core", choices=CORES, default="batch")
+    ap.add_argument("--out", metavar="DIR", help="keep the campaign here (default: a temporary "
+                    "folder, removed)")
     ap.add_argument("--json", metavar="FILE", help="also write the summary as JSON")
     a = ap.parse_args(argv)
     if a.episodes < 1:
         ap.error("--episodes must be at least 1")
-    laws = ["off"] + [k for k in a.laws.split(",") if k and k != "off"]
-    bad = [k for k in laws if k not in mc.LAWS]
+    bad = [k for k in a.laws.split(",") if k and k not in law_names()]
     if bad:
-        ap.error(f"unknown law(s) {bad}; allowed: {', '.join(mc.LAWS)}")
-
-    done = [0]
-    t0 = time.perf_counter()
-    step = max(1, a.episodes // 10)
-
-    def progress(n):
-        done[0] += n
-        if done[0] % step == 0 or done[0] == a.episodes:
-            print(f"  {done[0]}/{a.episodes} episodes, {time.perf_counter() - t0:.1f} s",
-                  file=sys.stderr, flush=True)
-
-    res = mc.run_monte_carlo(a.episodes, a.seed, laws=laws, workers=a.workers, progress=progress)
-    s = mc.summarise(res)
-    print(mc.format_summary(s, res.spec))
+        ap.error(f"unknown law(s) {bad}; allowed: {', '.join(law_names())}")
+    spec = _spec(a)
+    with tempfile.TemporaryDirectory(prefix="bench-mc-") as tmp:
+        out = Path(a.out) if a.out else Path(tmp) / "campaign"
+        cost = run_campaign(spec, out, workers=a.workers, core=a.core,
+                            info=lambda s: print(s, file=sys.stderr))
+        cols, _ = report.load(out)
+    s = report.summarise(cols, list(spec.laws))
+    print(f"Monte Carlo: campaign {spec.campaign.name} ({spec.path}), seed {a.seed}, "
+          f"{spec.campaign.duration_s:g} s episodes, core {a.core}")
+    print(report.format_summary(s))
     print()
     ok = True
-    for text, holds in mc.criteria(s):
+    for text, holds in report.criteria(s):
         ok &= holds
         print(f"  {'PASS' if holds else 'FAIL'}  {text}")
-    runs = a.episodes * len(laws)
-    ticks = sum(r["samples"] for r in s["laws"].values())
+    runs = a.episodes * len(spec.laws)
     print()
-    print(f"run time {res.wall_s:.1f} s for {a.episodes} episodes x {len(laws)} laws = {runs} runs "
-          f"({ticks} ticks) on {res.workers} worker(s): {res.wall_s / runs * 1e3:.1f} ms per run, "
-          f"{ticks / res.wall_s / 1e3:.1f} k ticks/s")
-    print(f"command: .venv/bin/python benchmarks/bench_monte_carlo.py --episodes {a.episodes} "
-          f"--seed {a.seed} --workers {a.workers} --laws {','.join(laws)}")
+    print(f"run time {cost.wall_s:.1f} s wall for {a.episodes} episodes x {len(spec.laws)} laws "
+          f"= {runs} runs on {cost.workers} worker(s) (cluster start {cost.startup_s:.1f} s); "
+          f"{cost.cpu_s:.1f} CPU-s, {cost.cpu_s / runs * 1e3:.2f} CPU-ms per run")
+    print(f"command: .venv/bin/python benchmarks/bench_monte_carlo.py --spec {a.spec} "
+          f"--episodes {a.episodes} --seed {a.seed} --workers {a.workers} "
+          f"--laws {','.join(spec.laws)} --core {a.core}")
     if a.json:
-        with open(a.json, "w") as fh:
-            json.dump(s, fh, indent=2)
+        Path(a.json).write_text(json.dumps(s, indent=2))
     return 0 if ok else 1
 
 

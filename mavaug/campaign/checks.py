@@ -1,8 +1,25 @@
-"""Monte Carlo checks: every sample of a run against its invariants, and its indicators.
+"""A run's checks on every control tick ("sample") and its indicators (:func:`check_run`).
 
-See the :mod:`mavaug.montecarlo` docstring for the checks (projection bounds, the u_a limit,
-finiteness), loss of control and the average error. Angles in deg where the name says so,
-torques in N m.
+- bounds: each projected estimate lies inside its bound [lo, hi], compared exactly (no
+  tolerance): L1's 15 (alpha1, alpha2, alpha3, lam, sigma on 3 axes, bounds of
+  :func:`mavaug.laws.l1_params`), the observer MRAC's 12 gains (theta_omega, theta_ub, theta_f,
+  theta_sigma, bounds of :func:`mavaug.laws.mrac_observer.mrac_params`); a law without such
+  estimates (off) has nothing to check (:func:`projected_estimates`);
+- limit: |u_a| <= u_a_limit_frac * torque_limit_nm per axis, exactly; and the command sent to
+  the mixer stays inside the torque limit;
+- finite: no NaN or inf in any recorded signal (attitude, reference, rate, u_b, u_a, u_cmd and
+  every estimate, omega_hat and e included).
+
+``Outcome.lost_control`` here is abs(theta - theta_ref) above ``loss_error_deg`` at any tick,
+or a non-finite theta; a campaign's row takes its own (:func:`mavaug.campaign.rows.
+attitude_columns`).
+
+Average error: mean abs(theta - theta_desired) over [t_first, end of episode], deg, where
+t_first is the first timed event of the episode (the first fault) and theta_desired is the
+desired response of docs/DESIGN.md §6: the same reference flown by the baseline alone on the
+nominal vehicle (no faults, no noise, no extra delay). theta is the true (noise-free) attitude.
+The same mean against the raw reference is kept beside it. Angles in deg where the name says
+so, torques in N m.
 """
 
 from __future__ import annotations
@@ -17,7 +34,7 @@ from mavaug.config import LawFile, VehicleConfig, law_for
 from mavaug.laws import ESTIMATES, OFF_LAW, l1_params
 from mavaug.laws.mrac_observer import GAINS as MRAC_GAINS
 from mavaug.laws.mrac_observer import mrac_params
-from mavaug.montecarlo.episodes import DEFAULT_SPEC, MonteCarloSpec, base_scenario
+from mavaug.campaign.draws import DEFAULT_SPEC, DrawSpec, base_scenario
 
 RAD2DEG = 180.0 / math.pi
 
@@ -53,7 +70,7 @@ class Outcome:
 
 def check_run(result: engine.RunResult, law_file: LawFile, vehicle: VehicleConfig,
               theta_desired_rad: np.ndarray, first_fault_s: float, episode: int = -1,
-              loss_error_deg: float = MonteCarloSpec.loss_error_deg) -> Outcome:
+              loss_error_deg: float = DrawSpec.loss_error_deg) -> Outcome:
     """Check every sample of ``result`` and compute its indicators (see the module docstring).
 
     Parameters
@@ -134,7 +151,7 @@ def projected_estimates(law_file: LawFile, vehicle: VehicleConfig, estimates) ->
     return []
 
 
-def desired_response(spec: MonteCarloSpec = DEFAULT_SPEC) -> np.ndarray:
+def desired_response(spec: DrawSpec = DEFAULT_SPEC) -> np.ndarray:
     """theta_desired (n,): the spec's reference, baseline alone, nominal vehicle, no faults."""
     sc = base_scenario(spec)
     r = engine.run(sc, law_for(OFF_LAW, sc), events=False, record=False)

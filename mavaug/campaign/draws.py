@@ -1,9 +1,21 @@
-"""Monte Carlo episodes: the ranges they are drawn from, the draw, and one episode's flight.
+"""A campaign's draw of faults: the ranges (:class:`DrawSpec`), the draw of one episode
+(:func:`draw_episode`) and its flight (:func:`run_episode`).
 
-:func:`make_episodes` draws from a seeded ``np.random.Generator`` (no global random state);
+What one draw holds (:class:`Episode`; each from the generator it is given, no global random
+state; :mod:`mavaug.campaign.episodes` gives each episode its own generator):
+
+- sensor noise from t = 0: gyro and attitude noise levels drawn uniformly, with a fresh noise
+  seed per episode (``dataclasses.replace`` on ``vehicle.sensors``);
+- timed events, each at a time drawn uniformly in its window, so their order is random: thrust
+  losses (d uniform in its range, on distinct motors drawn from ``motors``), load steps (a mass
+  uniform in its range, on distinct arms drawn from ``arms``) and the onset of an extra input
+  delay (uniform in its range). On the plus frame, motors and arms 2 and 3 act on pitch; 1 and 4
+  sit on the roll axis, which the test-bed does not have, so a fault there is a no-op.
+
 :func:`run_episode` is :func:`mavaug.engine.run` with the extra input delay switched on at its
-event time. Times in s, torques in N m, throttle offsets d in %, masses in kg, noise in rad/s and
-rad (see the :mod:`mavaug.montecarlo` docstring for the episode).
+event time (``extra_delay_onset_s``) instead of at t = 0. Times in s, torques in N m, throttle
+offsets d in %, masses in kg, noise in rad/s and rad. :data:`DEFAULT_SPEC` is the draw of the
+earlier stand-alone Monte Carlo (paper-load, a 30 deg pulse wave on pitch, 8 s).
 """
 
 from __future__ import annotations
@@ -25,7 +37,7 @@ from mavaug.config import (
 
 
 @dataclass(frozen=True)
-class MonteCarloSpec:
+class DrawSpec:
     """The ranges episodes are drawn from (uniform unless said otherwise)."""
 
     scenario: str = "paper-load"
@@ -54,7 +66,7 @@ class MonteCarloSpec:
 
 
 #: the spec every function here uses unless given another (frozen: shared safely)
-DEFAULT_SPEC = MonteCarloSpec()
+DEFAULT_SPEC = DrawSpec()
 
 
 @dataclass(frozen=True)
@@ -82,36 +94,16 @@ class Episode:
         return ">".join(k for _, k in sorted(items))
 
 
-def make_episodes(n: int, rng: np.random.Generator,
-                  spec: MonteCarloSpec = DEFAULT_SPEC) -> list[Episode]:
-    """Draw ``n`` episodes from ``spec`` with ``rng`` (the only source of randomness).
-
-    Parameters
-    ----------
-    n : int
-        Number of episodes.
-    rng : np.random.Generator
-        Seeded generator; the same seed gives the same episodes.
-    spec : MonteCarloSpec
-        The ranges.
-
-    Returns
-    -------
-    list of Episode
-    """
-    return [draw_episode(i, rng, spec) for i in range(n)]
-
-
-def _window(spec: MonteCarloSpec, own: tuple[float, float] | None) -> tuple[float, float]:
+def _window(spec: DrawSpec, own: tuple[float, float] | None) -> tuple[float, float]:
     return spec.event_window_s if own is None else own
 
 
 def draw_episode(index: int, rng: np.random.Generator,
-                 spec: MonteCarloSpec = DEFAULT_SPEC) -> Episode:
+                 spec: DrawSpec = DEFAULT_SPEC) -> Episode:
     """Draw one episode (number ``index``) from ``spec`` with ``rng``.
 
-    :func:`make_episodes` calls it once per episode on one generator; a campaign
-    (:mod:`mavaug.campaign`) calls it on a generator of the episode's own. Times in s.
+    A campaign (:func:`mavaug.campaign.episodes.draw`) calls it on a generator of the
+    episode's own. Times in s.
     """
     lo_t, hi_t = _window(spec, spec.thrust_window_s)
     events = []
@@ -135,7 +127,7 @@ def draw_episode(index: int, rng: np.random.Generator,
         events=tuple(events))
 
 
-def base_scenario(spec: MonteCarloSpec = DEFAULT_SPEC) -> Scenario:
+def base_scenario(spec: DrawSpec = DEFAULT_SPEC) -> Scenario:
     """The spec's scenario with its reference and duration, and no events."""
     sc = load_scenario(spec.scenario)
     cfg = dataclasses.replace(sc.config, name=f"{sc.config.name}-montecarlo",

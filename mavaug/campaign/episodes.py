@@ -3,7 +3,7 @@
 Episode i is drawn from its own generator,
 ``numpy.random.default_rng(SeedSequence(seed, spawn_key=(i,)))`` (the i-th child of
 ``SeedSequence(seed).spawn``), so it is the same whatever batch, worker or order runs it. The
-draw is :func:`mavaug.montecarlo.draw_episode` (the thrust losses, loads, sensor noise and noise
+draw is :func:`mavaug.campaign.draws.draw_episode` (the thrust losses, loads, sensor noise and noise
 seed, extra delay and its onset), followed by what a campaign adds: the reference kind and
 amplitude, the inertia scale and the plant's motor lag.
 
@@ -22,7 +22,8 @@ import numpy as np
 
 from mavaug.campaign.spec import CampaignSpec
 from mavaug.config import LawFile, ReferenceConfig, Scenario, VehicleConfig, law_for
-from mavaug.montecarlo import Episode, base_scenario, desired_response, draw_episode, episode_setup
+from mavaug.campaign.checks import desired_response
+from mavaug.campaign.draws import Episode, base_scenario, draw_episode, episode_setup
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,7 @@ def draw(spec: CampaignSpec, index: int) -> CampaignEpisode:
 
 @functools.lru_cache(maxsize=8)
 def _mc_spec(spec: CampaignSpec):
-    return spec.montecarlo()
+    return spec.draw_spec()
 
 
 def reference(spec: CampaignSpec, ep: CampaignEpisode) -> ReferenceConfig:
@@ -92,7 +93,7 @@ class Context:
 
     def __init__(self, spec: CampaignSpec):
         self.spec = spec
-        self.mc = spec.montecarlo()
+        self.mc = spec.draw_spec()
         self.base = base_scenario(self.mc)
         nominal = tuple(self.base.vehicle.inertia_kg_m2)
         self.law_files: dict[str, LawFile] = {}

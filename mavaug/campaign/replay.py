@@ -193,7 +193,7 @@ def replay_episode(spec: CampaignSpec, path: Path) -> list[ReplayedRun]:
     from mavaug import engine
     from mavaug.campaign.rows import RAD2DEG, attitude_columns
     from mavaug.config import law_for, load_scenario
-    from mavaug.montecarlo import check_run
+    from mavaug.campaign.checks import check_run
 
     sc = load_scenario(path)
     des = context(spec).desired(sc.config.reference)

@@ -8,6 +8,8 @@ Summary (:func:`summarise`), per law:
   inside their limits, on every tick;
 - median, p95 and p99 of each indicator (:data:`INDICATORS`), and for an adaptive law the same
   of its difference to ``off`` paired on the episode (negative = the law did better);
+- the pass criteria (:func:`criteria`): bounds and limits held, nothing non-finite, and each
+  adaptive law no worse than ``off`` on loss of control and better on the median error;
 - the runs flagged (:func:`flag_counts`: the columns of :func:`mavaug.campaign.rows.flag_columns`,
   the rules of :mod:`mavaug.flags`): an estimate on its bound, u_a saturated, chatter, each
   counted, and the estimates named.
@@ -85,6 +87,8 @@ def summarise(cols: dict, laws: list[str]) -> dict:
                "bounds_held_share": float(cols["bounds_held"][m].mean()) if n else math.nan,
                "limit_held_share": float(cols["limit_held"][m].mean()) if n else math.nan,
                "faults_latched": int(cols["fault_latched"][m].sum()),
+               "nonfinite_values": int(cols["nonfinite_values"][m].sum())
+               if "nonfinite_values" in cols else 0,
                "indicators": {c: _q(cols[c][m]) for c in INDICATORS}}
         if "flag_text" in cols:          # a table written before the flags has no flag columns
             row["flags"] = flag_counts(cols, m)
@@ -148,6 +152,32 @@ def format_summary(s: dict) -> str:
                 L.append(f"  {k + ' - off':<13}" + "".join(f"{r['vs_off'][c][f'p{p}']:>9.3f}"
                                                          for p in QUANTILES))
     return "\n".join(L)
+
+
+def criteria(s: dict) -> list[tuple[str, bool]]:
+    """The pass criteria on a :func:`summarise` dict, as (statement, holds): for every law the
+    bounds held (an adaptive law's), the limits held and no non-finite value, on every tick of
+    every run; for each adaptive law a loss-of-control rate no higher than ``off``'s and a
+    median average error below it."""
+    laws = s["laws"]
+    out = []
+    for k, r in laws.items():
+        if k != OFF_LAW:
+            out.append((f"{k}: every estimate inside its projection bound on every tick",
+                        r["bounds_held_share"] == 1.0))
+        out.append((f"{k}: |u_a| and the command inside their limits on every tick",
+                    r["limit_held_share"] == 1.0))
+        out.append((f"{k}: 0 non-finite values", r["nonfinite_values"] == 0))
+    off = laws.get(OFF_LAW)
+    for k, r in laws.items():
+        if k == OFF_LAW or off is None:
+            continue
+        out.append((f"{k}: loss-of-control rate {100 * r['rate']:.2f} % <= off "
+                    f"{100 * off['rate']:.2f} %", r["rate"] <= off["rate"]))
+        med, med_off = (x["indicators"]["avg_error_deg"]["p50"] for x in (r, off))
+        out.append((f"{k}: median average error {med:.3f} deg < off {med_off:.3f} deg",
+                    med < med_off))
+    return out
 
 
 def worst_episodes(cols: dict, laws: list[str], n: int = WORST) -> list[int]:

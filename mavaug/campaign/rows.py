@@ -2,7 +2,7 @@
 
 Columns (units in the names): the seed and the episode index, every drawn parameter (up to
 ``count[1]`` thrust losses and loads, NaN / 0 where an episode has fewer), two fault-size
-summaries, the indicators and checks of :func:`mavaug.montecarlo.check_run`, the attitude
+summaries, the indicators and checks of :func:`mavaug.campaign.checks.check_run`, the attitude
 columns of :func:`attitude_columns` (the peak error against the desired response, the peak
 attitude, when it left the attitude limit, and the loss-of-control flag), whether the bounds and
 the u_a limit held on every tick, the flags of :func:`flag_columns` (the words and thresholds of
@@ -14,10 +14,10 @@ the baseline alone on the nominal vehicle, no faults: :meth:`Context.desired
 real vehicle for. ``max_error_ref_deg`` (against the reference itself) is kept as a column, but
 on a step it is the step's own height at the step's tick whatever the law does.
 
-``core="scalar"`` flies each run with :func:`mavaug.montecarlo.run_episode` (the engine of
+``core="scalar"`` flies each run with :func:`mavaug.campaign.draws.run_episode` (the engine of
 :mod:`mavaug.engine`); ``core="batch"`` flies the whole batch at once with
 :mod:`mavaug.campaign.batch` (numpy over the episode axis; pinned to the scalar engine by a test).
-Both check every run with the same :func:`mavaug.montecarlo.check_run`.
+Both check every run with the same :func:`mavaug.campaign.checks.check_run`.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ import numpy as np
 from mavaug import flags
 from mavaug.campaign.episodes import CampaignEpisode, context, draw
 from mavaug.campaign.spec import CampaignSpec
-from mavaug.montecarlo import check_run, run_episode
-from mavaug.montecarlo.checks import projected_estimates
+from mavaug.campaign.checks import check_run, projected_estimates
+from mavaug.campaign.draws import run_episode
 
 GRAVITY_M_S2 = 9.80665
 RAD2DEG = 180.0 / math.pi
@@ -102,7 +102,7 @@ def flag_columns(run, law_file, vehicle, first_fault_s: float) -> dict:
     law_file : mavaug.config.LawFile
         The law flown (its projection bounds, its u_a limit, its chatter guard's settings).
     vehicle : mavaug.config.VehicleConfig
-        The plant's vehicle (its torque limit), as for :func:`mavaug.montecarlo.check_run`.
+        The plant's vehicle (its torque limit), as for :func:`mavaug.campaign.checks.check_run`.
     first_fault_s : float
         Start of the window, s.
 
@@ -139,7 +139,7 @@ def flag_columns(run, law_file, vehicle, first_fault_s: float) -> dict:
 
 
 def outcome_columns(o, run_s: float, attitude: dict) -> dict:
-    """The checks and indicators of one run (an :class:`mavaug.montecarlo.Outcome`) and its
+    """The checks and indicators of one run (an :class:`mavaug.campaign.checks.Outcome`) and its
     :func:`attitude_columns`."""
     return {"law": o.law, "ticks": o.ticks, "lost_control": attitude["lost_control"],
             "max_abs_theta_deg": attitude["max_abs_theta_deg"],

@@ -44,7 +44,7 @@ from pathlib import Path
 from mavaug.config import ConfigError, ReferenceConfig, load_scenario, resolve
 from mavaug.config.loader import _build, _f, _only, _read_toml
 from mavaug.laws import OFF_LAW, law_names
-from mavaug.montecarlo import MonteCarloSpec
+from mavaug.campaign.draws import DrawSpec
 
 Range = tuple[float, float]
 #: episodes a campaign may hold at most
@@ -160,10 +160,10 @@ class CampaignSpec:
         """The same spec with ``n`` episodes."""
         return dataclasses.replace(self, campaign=dataclasses.replace(self.campaign, episodes=n))
 
-    def montecarlo(self) -> MonteCarloSpec:
-        """The Monte Carlo spec whose draw (:func:`mavaug.montecarlo.draw_episode`) this uses."""
+    def draw_spec(self) -> DrawSpec:
+        """The ranges of the draw (:func:`mavaug.campaign.draws.draw_episode`) this uses."""
         r = self.reference
-        return MonteCarloSpec(
+        return DrawSpec(
             scenario=self.campaign.scenario, duration_s=self.campaign.duration_s,
             reference=ReferenceConfig(kind=r.kinds[0], axis=r.axis,
                                       amplitude_deg=r.amplitudes_deg[0], start_s=r.start_s,

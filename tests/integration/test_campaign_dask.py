@@ -27,7 +27,7 @@ from mavaug.campaign.runner import CampaignError, connect, run_campaign
 from mavaug.campaign.spec import load_spec
 from mavaug.cli import main
 from mavaug.config import law_for, load_scenario
-from mavaug.montecarlo import check_run
+from mavaug.campaign.checks import check_run
 
 pytestmark = pytest.mark.integration
 

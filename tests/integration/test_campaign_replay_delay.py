@@ -15,7 +15,7 @@ from mavaug.campaign.replay import write_replay
 from mavaug.campaign.spec import load_spec
 from mavaug.config import law_for, load_scenario
 from mavaug.config.scenario import EventConfig
-from mavaug.montecarlo.episodes import run_episode
+from mavaug.campaign.draws import run_episode
 from support.campaign import write_spec
 
 pytestmark = pytest.mark.integration

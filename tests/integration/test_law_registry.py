@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from mavaug import montecarlo as mc
+from mavaug.campaign.spec import load_spec
 from mavaug.cli import main
 from mavaug.config import ConfigError, load_law
 from mavaug.laws import law_names, register, unregister
+from support.campaign import write_spec
 from support.damper import K_D, DamperLaw
 
 pytestmark = pytest.mark.integration
@@ -58,7 +59,10 @@ def test_a_registered_law_is_offered_by_law_options_and_law_files(damper, tmp_pa
     law_toml = tmp_path / "damper.toml"
     law_toml.write_text('[law]\nkind = "damper"\n')
     assert load_law(law_toml).law.kind == "damper"
-    assert "damper" in mc.LAWS and mc.LAWS[0] == "off"
+    spec = tmp_path / "campaign.toml"
+    spec.write_text(write_spec(tmp_path / "tiny.toml").read_text().replace(
+        'laws = ["off", "l1", "mrac"]', 'laws = ["damper"]'))
+    assert load_spec(spec).laws == ("off", "damper")      # a campaign may fly it
 
 
 def test_an_unregistered_law_kind_in_a_law_file_names_the_registered_ones(tmp_path):

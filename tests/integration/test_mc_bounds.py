@@ -1,5 +1,5 @@
-"""The Monte Carlo's and the campaigns' bounds check covers every law with a projection: L1's
-15 estimates and the observer MRAC's 12 gains (mavaug/montecarlo/checks.py), so a gain outside
+"""The campaigns' bounds check covers every law with a projection: L1's 15 estimates and the
+observer MRAC's 12 gains (mavaug/campaign/checks.py), so a gain outside
 its bound is counted for MRAC too, not passed for want of L1's names."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import pytest
 from mavaug import engine
 from mavaug.config import law_for, load_scenario
 from mavaug.laws.mrac_observer import GAINS, mrac_params
-from mavaug.montecarlo.checks import check_run, projected_estimates
+from mavaug.campaign.checks import check_run, projected_estimates
 
 pytestmark = pytest.mark.integration
 

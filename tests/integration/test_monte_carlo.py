@@ -1,7 +1,9 @@
-"""Monte Carlo of random faults: a small seeded subset of the benchmark.
+"""Monte Carlo of random faults, as a campaign: a small seeded subset of the benchmark.
 
-The full 1,000-episode run is ``benchmarks/bench_monte_carlo.py``; here 20 episodes (the first 20
-of the benchmark's seed 0) flown by off, L1 and MRAC check the same invariants.
+The 1,000-episode run is ``benchmarks/bench_monte_carlo.py`` (a campaign of ``campaign-load``
+on Dask); here its first 20 episodes of seed 0, flown by off, L1 and MRAC in this process, check
+the same invariants and criteria, and the draw and the checks are checked on their own
+(mavaug/campaign/draws.py, checks.py).
 """
 
 from __future__ import annotations
@@ -11,75 +13,84 @@ import random
 
 import numpy as np
 import pytest
+from support.campaign import rows_comparable
 
 from mavaug import engine
-from mavaug import montecarlo as mc
+from mavaug.campaign import report
+from mavaug.campaign.checks import check_run, desired_response
+from mavaug.campaign.draws import DrawSpec, base_scenario, draw_episode, episode_setup, run_episode
+from mavaug.campaign.rows import batch_rows
+from mavaug.campaign.spec import load_spec
 from mavaug.config import law_for
 
 pytestmark = pytest.mark.integration
 
 N_EPISODES = 20
-SEED = 0
 ADAPTIVE = ("l1", "mrac")
 
 
 @pytest.fixture(scope="module")
-def result():
-    return mc.run_monte_carlo(N_EPISODES, SEED, laws=mc.LAWS, workers=2)
+def spec():
+    s = load_spec("campaign-load").with_episodes(N_EPISODES)
+    assert s.campaign.seed == 0 and s.laws == ("off", "l1", "mrac")
+    return s
 
 
 @pytest.fixture(scope="module")
-def summary(result):
-    return mc.summarise(result)
+def rows(spec):
+    return batch_rows(spec, 0, N_EPISODES)
+
+
+@pytest.fixture(scope="module")
+def summary(rows, spec):
+    cols = {k: np.asarray([r[k] for r in rows]) for k in rows[0]}
+    return report.summarise(cols, list(spec.laws))
+
+
+def _law(rows, law):
+    return [r for r in rows if r["law"] == law]
 
 
 @pytest.mark.parametrize("law", ADAPTIVE)
-def test_estimates_stay_inside_projection_bounds_in_every_sample(summary, result, law):
+def test_estimates_stay_inside_projection_bounds_on_every_tick(rows, summary, law):
+    assert all(r["ticks"] == 4000 for r in rows)                  # 8 s at 500 Hz
+    assert summary["laws"][law]["bounds_held_share"] == 1.0
+    assert all(r["bound_ok_ticks"] == r["ticks"] and r["worst_bound_excess"] == 0.0
+               for r in _law(rows, law))
+
+
+@pytest.mark.parametrize("law", ("off",) + ADAPTIVE)
+def test_u_a_and_the_command_stay_within_their_limits_and_finite(rows, summary, law):
     r = summary["laws"][law]
-    assert r["samples"] == N_EPISODES * 4000
-    assert r["bounds_ok_share"] == 1.0
-    assert r["worst_bound_excess"] == 0.0
-    assert all(o.bound_ok_ticks == o.ticks for o in result.outcomes[law])
-
-
-@pytest.mark.parametrize("law", mc.LAWS)
-def test_u_a_stays_within_augmenter_limit_in_every_sample(summary, result, law):
-    r = summary["laws"][law]
-    assert r["limit_ok_share"] == 1.0
-    assert r["cmd_ok_share"] == 1.0
-    assert r["max_abs_u_a_nm"] <= max(result.u_a_limit_nm)
-
-
-@pytest.mark.parametrize("law", mc.LAWS)
-def test_no_non_finite_value_anywhere(summary, law):
-    assert summary["laws"][law]["nonfinite_values"] == 0
-    assert summary["laws"][law]["faults_latched"] == 0
+    assert r["limit_held_share"] == 1.0
+    assert r["nonfinite_values"] == 0 and r["faults_latched"] == 0
+    lim = max(law_for(law).augmenter.u_a_limit_frac) * 2.0        # paper-load: 2 N m on pitch
+    assert max(x["max_abs_u_a_nm"] for x in _law(rows, law)) <= lim
 
 
 @pytest.mark.parametrize("law", ADAPTIVE)
-def test_loss_of_control_share_is_no_worse_with_augmentation(summary, law):
+def test_the_adaptive_laws_do_better_than_off_and_pass_the_criteria(rows, summary, law):
     r, off = summary["laws"][law], summary["laws"]["off"]
-    assert r["lost_control_share"] <= off["lost_control_share"]
-    assert r["lost_only_with_law"] == 0
+    assert r["rate"] <= off["rate"]
+    assert r["indicators"]["avg_error_deg"]["p50"] < off["indicators"]["avg_error_deg"]["p50"]
+    better = [a["avg_error_deg"] < o["avg_error_deg"]
+              for a, o in zip(_law(rows, law), _law(rows, "off"))]
+    assert np.mean(better) >= 0.8
+    assert all(ok for _, ok in report.criteria(summary))
 
 
-@pytest.mark.parametrize("law", ADAPTIVE)
-def test_median_average_error_is_lower_with_augmentation(summary, law):
-    r, off = summary["laws"][law], summary["laws"]["off"]
-    assert r["avg_error_deg"]["p50"] < off["avg_error_deg"]["p50"]
-    assert r["better_than_off_share"] >= 0.8
-    assert all(ok for _, ok in mc.criteria(summary))
-
-
-def test_episodes_are_seeded_in_range_and_in_random_order():
-    spec = mc.MonteCarloSpec()
+def test_the_draw_is_seeded_in_range_and_in_random_order():
+    spec = DrawSpec()
     py_state, np_state = random.getstate(), np.random.get_state()
-    a = mc.make_episodes(200, np.random.default_rng(7), spec)
+
+    def draws(seed, n=200):
+        rng = np.random.default_rng(seed)
+        return [draw_episode(i, rng, spec) for i in range(n)]
+
+    a = draws(7)
     assert random.getstate() == py_state                    # no global random state touched
     assert str(np.random.get_state()) == str(np_state)
-    assert a == mc.make_episodes(200, np.random.default_rng(7), spec)
-    assert a != mc.make_episodes(200, np.random.default_rng(8), spec)
-    assert a[:20] == mc.make_episodes(20, np.random.default_rng(7), spec)
+    assert a == draws(7) and a != draws(8) and a[:20] == draws(7, 20)
     lo, hi = spec.event_window_s
     for ep in a:
         kinds = [e.kind for e in ep.events]
@@ -98,13 +109,18 @@ def test_episodes_are_seeded_in_range_and_in_random_order():
     assert {o.split(">")[0] for o in orders} == {"thrust_loss", "load", "delay"}
 
 
+def _one(seed):
+    base = base_scenario()
+    ep = draw_episode(0, np.random.default_rng(seed))
+    sc, veh = episode_setup(base, ep)
+    return base, ep, sc, veh
+
+
 @pytest.mark.parametrize("law", ["off", "l1"])
-def test_episode_loop_matches_engine_run_when_the_delay_starts_at_zero(law):
-    base = mc.base_scenario()
-    ep = mc.make_episodes(1, np.random.default_rng(11))[0]
-    sc, veh = mc.episode_setup(base, ep)
+def test_the_episode_flight_matches_engine_run_when_the_delay_starts_at_zero(law):
+    base, ep, sc, veh = _one(11)
     lf = law_for(law, base)
-    mine = mc.run_episode(sc, lf, veh, ep.extra_delay_s, 0.0)
+    mine = run_episode(sc, lf, veh, ep.extra_delay_s, 0.0)
     ref = engine.run(sc, lf, vehicle=veh, extra_delay_s=ep.extra_delay_s)
     for f in ("t_s", "euler_rad", "ref_rad", "omega_rad_s", "u_b_nm", "u_a_nm", "u_cmd_nm"):
         assert np.array_equal(getattr(mine, f), getattr(ref, f)), f
@@ -112,18 +128,16 @@ def test_episode_loop_matches_engine_run_when_the_delay_starts_at_zero(law):
     for k in ref.estimates:
         assert np.array_equal(mine.estimates[k], ref.estimates[k]), k
     # the delay onset does change the run (the hook is live)
-    later = mc.run_episode(sc, lf, veh, 0.006, ep.first_fault_s)
+    later = run_episode(sc, lf, veh, 0.006, ep.first_fault_s)
     assert not np.array_equal(later.euler_rad, mine.euler_rad)
 
 
 def test_checks_count_violations_they_are_meant_to_catch():
-    base = mc.base_scenario()
-    ep = mc.make_episodes(1, np.random.default_rng(5))[0]
-    sc, veh = mc.episode_setup(base, ep)
+    base, ep, sc, veh = _one(5)
     lf = law_for("l1", base)
-    r = mc.run_episode(sc, lf, veh, ep.extra_delay_s, ep.delay_onset_s)
-    des = mc.desired_response()
-    clean = mc.check_run(r, lf, veh, des, ep.first_fault_s)
+    r = run_episode(sc, lf, veh, ep.extra_delay_s, ep.delay_onset_s)
+    des = desired_response()
+    clean = check_run(r, lf, veh, des, ep.first_fault_s)
     assert clean.bound_ok_ticks == clean.limit_ok_ticks == clean.ticks
     assert clean.nonfinite_values == 0 and not clean.lost_control
     bad_est = {k: v.copy() for k, v in r.estimates.items()}
@@ -134,15 +148,13 @@ def test_checks_count_violations_they_are_meant_to_catch():
     theta = r.euler_rad.copy()
     theta[40, 1] = r.ref_rad[40, 1] + np.radians(45.5)        # one tick beyond 45 deg
     bad = dataclasses.replace(r, estimates=bad_est, u_a_nm=u_a, euler_rad=theta)
-    o = mc.check_run(bad, lf, veh, des, ep.first_fault_s)
+    o = check_run(bad, lf, veh, des, ep.first_fault_s)
     assert o.bound_ok_ticks == o.ticks - 2
     assert o.limit_ok_ticks == o.ticks - 1
     assert o.nonfinite_values == 1
     assert o.lost_control and o.worst_bound_excess == np.inf
 
 
-def test_results_do_not_depend_on_the_number_of_workers(result):
-    serial = mc.run_monte_carlo(3, SEED, laws=mc.LAWS, workers=1)
-    assert serial.episodes == result.episodes[:3]
-    for law in mc.LAWS:
-        assert serial.outcomes[law] == result.outcomes[law][:3]
+def test_the_rows_do_not_depend_on_the_batch(rows, spec):
+    part = batch_rows(spec, 17, 20) + batch_rows(spec, 0, 3)      # episode, then law order
+    assert rows_comparable(part) == rows_comparable(rows[17 * 3:] + rows[:3 * 3])
