@@ -12,7 +12,8 @@
 3. Real time, ``--runs`` runs per transport, interleaved (udp, tcp, pty, udp, ...): the same
    indicators (median), their differences to UDP's median, the spread of UDP's own runs (the
    floor a transport's difference is read against), the share of ticks flown with a u_a, the
-   status line's byte rates on the pty, the telemetry the vehicle left out to fit.
+   status line's byte rates on the pty, the telemetry the vehicle left out to fit, and each
+   run's stale events and missed ticks at the companion (no attack: a transport should add none).
 
 The machine's load moves the real-time figures (stalls make the companion stale); the load
 average and the same-run calibration figure are printed with them.
@@ -23,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import statistics
 import sys
 import tempfile
@@ -55,6 +57,12 @@ def wire_cost(baud: int) -> dict:
     return {"bytes": sizes, "tick_bytes": tick, "tick_bytes_s": 500 * tick,
             "pair_bytes_s": 500 * pair, "capacity_bytes_s": cap,
             "tick_share": 500 * tick / cap, "pair_share": 500 * pair / cap}
+
+
+def stale_missed(mavaug_out: str) -> tuple:
+    """``(stale events, missed ticks)`` from the companion's final line (-1 when it has none)."""
+    m = re.search(r"mavaug: done: .*?missed(?: ticks)? (\d+), stale events (\d+)", mavaug_out)
+    return (int(m.group(2)), int(m.group(1))) if m else (-1, -1)
 
 
 def _row(name, r, ref=None) -> str:
@@ -105,6 +113,10 @@ def main():
                     (*KEYS, "ua_applied_share")} for tr, runs in rt.items()}
         for tr in rt:
             print(_row(f"{tr} median", med[tr], None if tr == "udp" else med["udp"]))
+        sm = {tr: [stale_missed(r["mavaug_out"]) for r in runs] for tr, runs in rt.items()}
+        print("  the companion's stale events (missed ticks), run by run: " + "; ".join(
+            f"{tr} " + ", ".join(f"{a} ({b})" for a, b in v) for tr, v in sm.items()))
+        out["realtime_stale_missed"] = sm
         spread = {k: (max(r[k] for r in rt["udp"]) - min(r[k] for r in rt["udp"]))
                   / med["udp"][k] if med["udp"][k] else 0.0 for k in KEYS}
         print("  udp's own spread (max - min over the median): "
