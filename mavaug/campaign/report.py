@@ -100,16 +100,21 @@ def summarise(cols: dict, laws: list[str]) -> dict:
 
 
 def flag_counts(cols: dict, m: np.ndarray) -> dict:
-    """The flagged runs among the rows ``m``: ``flagged`` (any flag), ``on_bound`` (some
-    estimate on its bound above ``flags.SHARE_MAX`` of the window), ``ua_saturated``,
-    ``chatter``, and ``estimates``: how many of the on-bound runs each estimate was the worst
-    in (``"sigma (pitch)"`` -> count, most first)."""
-    on = cols["bound_share"][m] > flags.SHARE_MAX
+    """The flagged runs among the rows ``m``: ``runs`` (those with the flag columns: a
+    campaign resumed from a partition written before them has rows without), ``flagged`` (any
+    flag), ``on_bound`` (some estimate on its bound above ``flags.SHARE_MAX`` of the window),
+    ``ua_saturated``, ``chatter``, and ``estimates``: how many of the on-bound runs each
+    estimate was the worst in (``"sigma (pitch)"`` -> count, most first)."""
+    m = m & np.array([v is not None for v in cols["flag_text"]], dtype=bool)
+    on = np.asarray(cols["bound_share"][m], dtype=float) > flags.SHARE_MAX
+    sat = np.asarray(cols["ua_saturated_share"][m], dtype=float) > flags.SHARE_MAX
     names, counts = np.unique(cols["bound_estimate"][m][on], return_counts=True)
     order = sorted(zip(names.tolist(), counts.tolist()), key=lambda x: (-x[1], x[0]))
-    return {"flagged": int(np.sum(cols["flag_text"][m] != "")), "on_bound": int(on.sum()),
-            "ua_saturated": int(np.sum(cols["ua_saturated_share"][m] > flags.SHARE_MAX)),
-            "chatter": int(cols["chatter"][m].sum()), "estimates": dict(order)}
+    return {"runs": int(m.sum()), "flagged": int(np.sum(cols["flag_text"][m] != "")),
+            "on_bound": int(on.sum()),
+            "ua_saturated": int(sat.sum()),
+            "chatter": int(np.sum(cols["chatter"][m] == True)),  # noqa: E712 (object arrays)
+            "estimates": dict(order)}
 
 
 def _flag_lines(s: dict) -> list[str]:
@@ -121,7 +126,7 @@ def _flag_lines(s: dict) -> list[str]:
     for k, r in s["laws"].items():
         f = r["flags"]
         named = ", ".join(f"{e} {c}" for e, c in f["estimates"].items())
-        L.append(f"  {k:<5} {f['flagged']:>7} / {r['runs']:<7} runs flagged: on its bound "
+        L.append(f"  {k:<5} {f['flagged']:>7} / {f['runs']:<7} runs flagged: on its bound "
                  f"{f['on_bound']}{f' ({named})' if named else ''}, u_a saturated "
                  f"{f['ua_saturated']}, chatter {f['chatter']}")
     return L + [""]

@@ -188,15 +188,23 @@ def test_the_report_counts_the_flagged_runs_per_law():
     from mavaug.campaign.report import format_summary, summarise
 
     s = summarise(_flag_table(), ["off", "l1"])
-    assert s["laws"]["off"]["flags"] == {"flagged": 0, "on_bound": 0, "ua_saturated": 0,
-                                         "chatter": 0, "estimates": {}}
-    assert s["laws"]["l1"]["flags"] == {"flagged": 3, "on_bound": 2, "ua_saturated": 1,
-                                        "chatter": 1,
+    assert s["laws"]["off"]["flags"] == {"runs": 4, "flagged": 0, "on_bound": 0,
+                                         "ua_saturated": 0, "chatter": 0, "estimates": {}}
+    assert s["laws"]["l1"]["flags"] == {"runs": 4, "flagged": 3, "on_bound": 2,
+                                        "ua_saturated": 1, "chatter": 1,
                                         "estimates": {"lam (pitch)": 1, "sigma (pitch)": 1}}
     text = format_summary(s)
     assert ("  l1          3 / 4       runs flagged: on its bound 2 (lam (pitch) 1, "
             "sigma (pitch) 1), u_a saturated 1, chatter 1") in text
     assert "above 10 %" in text
+    # a resumed campaign whose first partition was written before the flag columns: its rows
+    # hold nulls there (pyarrow's concat fills them), and the counts leave them out
+    cols = _flag_table()
+    for c in ("bound_share", "bound_estimate", "ua_saturated_share", "chatter", "flag_text"):
+        cols[c] = np.array([None] * 4 + cols[c][4:].tolist(), dtype=object)
+    f = summarise(cols, ["off", "l1"])["laws"]["l1"]["flags"]
+    assert f == {"runs": 2, "flagged": 1, "on_bound": 0, "ua_saturated": 0, "chatter": 1,
+                 "estimates": {}}
     # a table written before the flag columns: no flag counts, no flags line
     s = summarise(_flag_table(with_flags=False), ["off", "l1"])
     assert "flags" not in s["laws"]["l1"] and "runs flagged" not in format_summary(s)
