@@ -17,9 +17,18 @@ import sys
 
 import click
 
-from mavaug.cli.common import FiniteFloat, check_plot, config_errors
+from mavaug.cli.common import (
+    FiniteFloat,
+    check_plot,
+    config_errors,
+    study_inputs,
+    study_inputs_json,
+    study_label,
+    study_law,
+    study_law_file,
+    study_scenario,
+)
 from mavaug.config import cli_types as T
-from mavaug.config import law_for, load_scenario
 from mavaug.config.law import K_MAX_1_S
 
 AXES = ("roll", "pitch", "yaw")
@@ -52,8 +61,10 @@ def verdicts(c) -> dict[str, bool]:
 @click.option("--plot", "plot_path", type=T.Path(dir_okay=False),
               help="Write the loops' Bode plot with their margins (and the small-gain terms).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of the lines.")
+@study_inputs
+@click.pass_context
 @config_errors
-def certify_cmd(scenario, law, k_1_s, plot_path, as_json):
+def certify_cmd(ctx, scenario, law, k_1_s, plot_path, as_json, vehicle_path, law_file_path):
     """The L1 certificate of SCENARIO's LAW on the scenario's axis (Sec. 4.1, Eqs. 19-28), and
     the margins of the loop broken at the plant input, without and with L1.
 
@@ -63,15 +74,16 @@ def certify_cmd(scenario, law, k_1_s, plot_path, as_json):
     from mavaug.analysis.certificate import certify
 
     check_plot("--plot", plot_path)     # before the numbers, not after them
-    sc = load_scenario(scenario)
-    lf = law_for(law, sc)
+    sc = study_scenario(scenario, vehicle_path, law_file_path)
+    law = study_law(ctx, law, sc)
+    lf = study_law_file(law, sc)
     axis = AXES.index(sc.config.reference.axis)
     c = certify(lf.law, sc.nominal, k_1_s, axis=axis)     # the law's nominal model
     loops = bode.loops(lf.law, sc.nominal, k_1_s, axis=axis)
     w_max = bode.valid_below_rad_s(lf.law, sc.nominal, axis)
     found = {name: bode.margins(sys, w_max) for name, sys in loops.items()}
-    out = {"scenario": sc.config.name, "law": law, "axis": AXES[axis], **c.as_dict(),
-           "margins": {name: m.as_dict() for name, m in found.items()}}
+    out = {"scenario": sc.config.name, "law": law, **study_inputs_json(sc), "axis": AXES[axis],
+           **c.as_dict(), "margins": {name: m.as_dict() for name, m in found.items()}}
     code = 0 if all(verdicts(c).values()) else 1
     if plot_path:
         _plot(plot_path, sc.config.name, lf.law, sc.nominal, c, axis, loops, found)
@@ -80,7 +92,7 @@ def certify_cmd(scenario, law, k_1_s, plot_path, as_json):
         click.echo(json.dumps(out, indent=2))
         sys.exit(code)
     a1, a2 = c.alpha1_max, c.alpha2_max
-    click.echo(f"{sc.config.name}, {law}, {AXES[axis]} axis, K = {c.k_filter_1_s:g} 1/s, "
+    click.echo(f"{study_label(sc)}, {law}, {AXES[axis]} axis, K = {c.k_filter_1_s:g} 1/s, "
                f"|alpha1| <= {a1:g}, |alpha2| <= {a2:g}, lambda >= {c.lam_lo:g}")
     click.echo("  L1-norm condition ||G3||_1 |alpha1| + ||G2||_1 |alpha2| < 1:")
     click.echo(f"    lambda = 1, C(s) alone:                 {c.small_gain:.3f}  "

@@ -29,8 +29,8 @@ from mavaug.laws import law_names
 
 __all__ = ["Bar", "FiniteFloat", "LawChoice", "check_output", "check_output_dir", "check_plot",
            "client", "config_errors", "duration_type", "fail", "file_law", "signing_for",
-           "signing_opt", "study_inputs", "study_inputs_with", "study_label", "study_law",
-           "study_law_file", "study_scenario", "timeout_opt", "url_arg", "wait_type"]
+           "signing_opt", "study_inputs", "study_inputs_json", "study_inputs_with", "study_label",
+           "study_law", "study_law_file", "study_scenario", "timeout_opt", "url_arg", "wait_type"]
 
 
 def config_errors(fn):
@@ -285,6 +285,12 @@ def study_law_file(law: str, sc):
     if law == OFF_LAW and files and files[0][0] != OFF_LAW:
         return as_off(law_for(files[0][0], sc))
     return law_for(law, sc)
+
+
+def study_inputs_json(sc) -> dict:
+    """``{"inputs": ...}`` for a study's JSON: the files that replaced ``sc``'s own (``{}`` when
+    none, so the output without ``--vehicle`` and ``--law-file`` is unchanged)."""
+    return {"inputs": sc.source.inputs()} if sc.source and sc.source.replaced else {}
 
 
 def study_label(sc) -> str:

@@ -20,6 +20,7 @@ from mavaug.cli.common import (
     config_errors,
     fail,
     study_inputs,
+    study_inputs_json,
     study_label,
     study_law,
     study_law_file,
@@ -56,7 +57,7 @@ def simulate(ctx, scenario, law, plot_path, log_path, as_json, vehicle_path, law
     with Bar(3 * study.ticks(sc), f"simulating {sc.config.name}", not as_json) as bar:
         cmp = study.compare(sc, law, law_file=lf, progress=bar)
     a, n = cmp.rows()
-    out = {"scenario": sc.config.name, "law": law, **_inputs(sc), "adaptive": a.as_dict(),
+    out = {"scenario": sc.config.name, "law": law, **study_inputs_json(sc), "adaptive": a.as_dict(),
            "nominal": n.as_dict()}
     paper = study.paper_row(law)
     if sc.config.kind == "sim" and law != OFF_LAW:
@@ -86,11 +87,6 @@ def simulate(ctx, scenario, law, plot_path, log_path, as_json, vehicle_path, law
     for p, what in ((plot_path, "figure"), (log_path, "log")):
         if p:
             click.echo(f"wrote {what}: {p}")
-
-
-def _inputs(sc) -> dict:
-    """``{"inputs": ...}``: the files that replaced the scenario's own ({} when none)."""
-    return {"inputs": sc.source.inputs()} if sc.source and sc.source.replaced else {}
 
 
 def _flags(cmp, law: str, law_file=None) -> str:
@@ -134,7 +130,7 @@ def delay_margin_cmd(ctx, scenario, law, sweep_k, as_json, vehicle_path, law_fil
     load_i = final_load_inertia_kg_m2(sc) if sc.vehicle.mode == "pitch" else 0.0
     linear = {"baseline_linear_unloaded_s": linear_delay_margin_s(sc.vehicle, axis),
               "baseline_linear_loaded_s": linear_delay_margin_s(sc.vehicle, axis, load_i),
-              "load_inertia_kg_m2": load_i, **_inputs(sc)}
+              "load_inertia_kg_m2": load_i, **study_inputs_json(sc)}
     if sweep_k:
         _sweep_k(sc, linear, as_json)
         return

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import tomllib
 
 import pytest
@@ -48,8 +49,11 @@ def files(tmp_path_factory):
         text = text.replace(a, b)
     short.write_text(text)
     law = d / "l1-k3.toml"
-    law.write_text((CONFIG_DIR / "l1.toml").read_text()
-                   .replace("k_filter_x_act = 0.40", "k_filter_x_act = 1.2"))
+    shipped = (CONFIG_DIR / "l1.toml").read_text()
+    k = tomllib.loads(shipped)["law"]["k_filter_x_act"]
+    text = re.sub(r"(?m)^k_filter_x_act = .*$", f"k_filter_x_act = {3 * k!r}", shipped)
+    assert tomllib.loads(text)["law"]["k_filter_x_act"] == 3 * k
+    law.write_text(text)
     return short, law
 
 
@@ -115,7 +119,7 @@ def test_a_worker_process_reloads_the_same_files(files):
     there = study._pool_map(load_scenario, [src, src], workers=2)
     for sc in there:
         assert sc.source == src and sc.vehicle == here.vehicle == load_vehicle(QUAD_450)
-        assert law_for("l1", sc).law.k_filter_x_act == 1.2
+        assert law_for("l1", sc).law.k_filter_x_act == 3 * law_for("l1").law.k_filter_x_act
         assert sc.config == here.config
 
 
@@ -126,7 +130,8 @@ def test_tune_takes_the_same_vocabulary(files, tmp_path):
     r = CliRunner().invoke(main, ["tune", "--vehicle", str(QUAD_450), "--law", "mrac",
                                   "--law-file", str(files[1])])
     assert r.exit_code == 2 and "--law mrac" in r.stderr
-    assert T.candidate_law("l1", 2.0, files[1]).law.k_filter_x_act == pytest.approx(2.4)
+    k3 = load_law(files[1]).law.k_filter_x_act          # 3x the shipped knob
+    assert T.candidate_law("l1", 2.0, files[1]).law.k_filter_x_act == pytest.approx(2 * k3)
 
 
 def test_tuned_mrac_file_keeps_its_bounds(tmp_path):
@@ -155,3 +160,27 @@ def test_a_missing_file_is_one_line_naming_the_bundled_ones():
     r = CliRunner().invoke(main, ["pareto", "--law-file", "no-such.toml"])
     assert r.exit_code == 2 and r.stderr.count("\n") == 1
     assert "law files in configs/: l1, l1-experiment, mrac" in r.stderr
+
+
+def test_certify_takes_the_vehicle_and_the_law_file(files):
+    """certify on quad-450 certifies that vehicle's nominal model (its K follows its actuator),
+    a law file's K is the one certified, and an MRAC file is refused in one line."""
+    _, law = files
+
+    def cert(*args):
+        r = CliRunner().invoke(main, ["certify", "paper-load", *args, "--json"])
+        assert r.exit_code in (0, 1), r.output
+        return json.loads(r.stdout)
+
+    base, quad, k3 = cert(), cert("--vehicle", str(QUAD_450)), cert("--law-file", str(law))
+    from mavaug.laws.settings import nominal_model
+
+    lf = law_for("l1", load_scenario(scenario_source("paper-load", vehicle=QUAD_450)))
+    tau_act_s = nominal_model(lf.law, load_vehicle(QUAD_450)).actuator_time_s
+    assert "inputs" not in base and quad["inputs"]["vehicle"].endswith("quad-450.toml")
+    assert quad["k_filter_1_s"] == pytest.approx(lf.law.k_filter_x_act / tau_act_s, rel=1e-9)
+    assert quad["k_filter_1_s"] != pytest.approx(base["k_filter_1_s"])
+    assert k3["k_filter_1_s"] == pytest.approx(3 * base["k_filter_1_s"], rel=1e-9)
+    r = CliRunner().invoke(main, ["certify", "paper-load", "--law-file",
+                                  str(CONFIG_DIR / "mrac.toml")])
+    assert r.exit_code == 2 and "kind = 'mrac'" in r.output and len(r.output.splitlines()) == 1
