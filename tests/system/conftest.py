@@ -129,11 +129,13 @@ def read_csv(path) -> np.ndarray:
 
 
 def csv_last(path, col):
+    """``col`` of the last complete row of a CSV that may still be being written (None before
+    one): reads its two ends only (:func:`csv_ends`), cheap to poll on a long run."""
     try:
-        d = read_csv(path)
-    except (FileNotFoundError, ValueError):
+        ends = csv_ends(path)
+    except ValueError:
         return None
-    return float(d[col][-1]) if len(d) else None
+    return None if ends is None else ends[1][col]
 
 
 VEHICLE_TOML = ROOT / "configs" / "vehicle.toml"
