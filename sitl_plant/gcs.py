@@ -48,6 +48,7 @@ ID_SYS_STATUS = _k("MAVLINK_MSG_ID_SYS_STATUS", 1)
 ID_ATTITUDE = _k("MAVLINK_MSG_ID_ATTITUDE", 30)
 ID_ATTITUDE_QUATERNION = _k("MAVLINK_MSG_ID_ATTITUDE_QUATERNION", 31)
 ID_SERVO_OUTPUT_RAW = _k("MAVLINK_MSG_ID_SERVO_OUTPUT_RAW", 36)
+ID_ATTITUDE_TARGET = _k("MAVLINK_MSG_ID_ATTITUDE_TARGET", 83)
 ID_ACTUATOR_CONTROL_TARGET = _k("MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET", 140)
 ID_AUTOPILOT_VERSION = _k("MAVLINK_MSG_ID_AUTOPILOT_VERSION", 148)
 ID_HIGHRES_IMU = _k("MAVLINK_MSG_ID_HIGHRES_IMU", 105)
@@ -258,7 +259,7 @@ class Streams:
     inputs and go out every tick to it, so a ground station must not be able to slow them (the
     companion would see missed ticks and fade u_a out); a ground station gets them every
     ``tick_every`` ticks (``EndpointConfig.gcs_stream_hz``, 50 Hz), the interval it is told.
-    HEARTBEAT, SYS_STATUS and SERVO_OUTPUT_RAW go to all peers alike. So
+    HEARTBEAT, SYS_STATUS, SERVO_OUTPUT_RAW and ATTITUDE_TARGET go to all peers alike. So
     MAV_CMD_SET_MESSAGE_INTERVAL is ACCEPTED only when it changes nothing (the interval in
     force, or 0 = "default"), else DENIED with a STATUSTEXT saying why; a message the vehicle
     does not stream is DENIED. MAV_CMD_GET_MESSAGE_INTERVAL is ACCEPTED and answered with
@@ -274,7 +275,7 @@ class Streams:
         """The interval of ``msgid`` (us), 0 if the vehicle does not stream it."""
         if msgid in TICK_STREAMS:
             return int(round(self.tick_every * self.dt_s * 1e6))
-        if msgid == ID_SERVO_OUTPUT_RAW:
+        if msgid in (ID_SERVO_OUTPUT_RAW, ID_ATTITUDE_TARGET):     # sent together
             return int(round(self.servo_every * self.dt_s * 1e6)) if self.servo_every else 0
         if msgid in (ID_HEARTBEAT, ID_SYS_STATUS):
             return int(round(self.heartbeat_period_s * 1e6))

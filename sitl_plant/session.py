@@ -17,7 +17,9 @@ Published
   = the augmentation applied over the previous tick, sat(u_b + u_a) - u_b over TRQ_LIM_*, and
   controls[7] = 2 if the companion's u_a flew then (shaped by the guard), 3 if it did not);
 - SERVO_OUTPUT_RAW at ``servo_rate_hz`` of vehicle time: PWM = 1000 + 10 x the throttle % the
-  motors see (after d and SIM_ENGINE_MUL), so a thrust-loss fault shows in it;
+  motors see (after d and SIM_ENGINE_MUL), so a thrust-loss fault shows in it; with it
+  ATTITUDE_TARGET, the baseline's attitude reference (q only; rates and thrust ignored), which
+  the companion's status line shows the attitude error against;
 - HEARTBEAT and SYS_STATUS once per ``heartbeat_period_s`` of the time given. SYS_STATUS: load =
   loop busy share (permille, from :meth:`PlantSession.add_busy`), drop_rate_comm = lockstep
   misses / ticks (c%), errors_comm = frames dropped by the decoder, errors_count1 = lockstep
@@ -78,6 +80,7 @@ from mavaug.mavlink.codec import MSG as M
 from sitl_plant import gcs as G
 from sitl_plant.session_types import (EVERYONE, TICK_COLUMNS, EndpointConfig, EndpointStats,
                                       Others, Send, TickResult)
+from sitl_plant.dynamics import euler_to_quat
 from sitl_plant.vehicle_params import ParamStore
 from sitl_plant.ua_guard import AppliedTorqueGuard
 
@@ -262,7 +265,8 @@ class PlantSession:
                                                  1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
                                                  1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)),
                                           _COLLECTIVE_NORM, *self._applied_report)]
-        servo = ((e.servo_output_raw(t_us, [1000.0 + 10.0 * x for x in tel.motor_throttle_pct]),)
+        servo = ((e.servo_output_raw(t_us, [1000.0 + 10.0 * x for x in tel.motor_throttle_pct]),
+                  e.attitude_target(ms, euler_to_quat(tel.ref_euler_rad)))
                  if self._servo_every and tel.tick % self._servo_every == 0 else ())
         full = (*hb, *tick, *servo)
         if self._gcs_every == 1:

@@ -48,6 +48,9 @@ _MT_ATTQ = _hot(_m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION)
 _MT_ACT = _hot(_m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET)
 _MT_SET_ACT = _hot(_m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET)
 _MT_SERVO = _hot(_m.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW)
+_MT_ATT_TARGET = _hot(_m.MAVLINK_MSG_ID_ATTITUDE_TARGET)
+#: ATTITUDE_TARGET type_mask: body roll, pitch, yaw rate (1, 2, 4) and throttle (64) ignored
+_ATT_TARGET_RATES_THRUST_IGNORED = 0x47
 _MT_DEBUG_VECT = _hot(_m.MAVLINK_MSG_ID_DEBUG_VECT)
 _MT_NVF = _hot(_m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT)
 # the MAVLink 2 header after the magic byte: len, incompat, compat, seq, sysid, compid, msgid
@@ -195,6 +198,16 @@ class Encoder:
         return self.pack(_m.MAVLink_sys_status_message(
             sensors, sensors, sensors, min(int(load_permille), 1000), 0xFFFF, -1, -1,
             min(int(drop_rate_comm), 10000), min(int(errors_comm), 0xFFFF), *ec))
+
+    def attitude_target(self, time_boot_ms: int, q_wxyz) -> bytes:
+        """ATTITUDE_TARGET: the attitude the controller is asked to hold, q (w, x, y, z), at
+        ``time_boot_ms`` (ms); the body rates and the thrust are marked ignored (type_mask 0x47),
+        as a vehicle that holds an attitude reports it."""
+        q0, q1, q2, q3 = q_wxyz
+        if not _isfinite(q0 + q1 + q2 + q3):
+            _check(q0, q1, q2, q3)
+        return self._frame(_MT_ATT_TARGET, time_boot_ms & 0xFFFFFFFF, q0, q1, q2, q3,
+                           0.0, 0.0, 0.0, 0.0, _ATT_TARGET_RATES_THRUST_IGNORED)
 
     def servo_output_raw(self, time_usec: int, pwm_us) -> bytes:
         p = [int(min(max(x, 0), 0xFFFF)) for x in pwm_us] + [0] * (8 - len(pwm_us))

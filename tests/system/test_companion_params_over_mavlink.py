@@ -59,7 +59,7 @@ def test_a_ground_station_lists_the_companions_gains_and_cannot_set_them(procs):
                                       source_component=190)
     try:
         # a status line: the companion runs (the vehicle relays to it once it has heard it)
-        wait_for(lambda: any(ln.startswith("mavaug: t=") and " att r" in ln
+        wait_for(lambda: any(ln.startswith("mavaug: t=") and " att " in ln
                              for ln in m.out.splitlines()), 60, what="a status line")
         rows = P.values(law_for("l1"), load_vehicle("vehicle"))   # the companion's: 500 Hz
         got = _collect(conn, len(rows), 30.0, lambda: conn.mav.param_request_list_send(1, 191))
@@ -68,7 +68,7 @@ def test_a_ground_station_lists_the_companions_gains_and_cannot_set_them(procs):
             g = got[r.name]
             assert math.isclose(g.param_value, v, rel_tol=1e-6, abs_tol=1e-9), (r.name, g, v)
             assert (g.param_index, g.param_count) == (i, len(rows)), r.name
-        assert 15.0 < got["MAVAUG_L1_K"].param_value < 40.0        # K, 1/s (22.2 here)
+        assert 15.0 < got["MAVAUG_L1_K"].param_value < 40.0        # K, 1/s (about 20 here)
         # a PARAM_SET of a read-only gain: refused, the value unchanged
         conn.mav.param_set_send(1, 191, b"MAVAUG_L1_K_XACT", 2.0,
                                 mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
@@ -76,7 +76,8 @@ def test_a_ground_station_lists_the_companions_gains_and_cannot_set_them(procs):
         texts = [a.text for a in answers if a.get_type() == "STATUSTEXT"]
         assert "MAVAUG_L1_K_XACT=2 rejected: read-only" in texts, answers
         assert answers[-1].get_type() == "PARAM_VALUE"
-        assert math.isclose(answers[-1].param_value, 0.40, rel_tol=1e-6)
+        assert math.isclose(answers[-1].param_value, law_for("l1").law.k_filter_x_act,
+                            rel_tol=1e-6)
         wait_for(lambda: "PARAM_SET MAVAUG_L1_K_XACT = 2 refused" in m.out, 30,
                  what="mavaug's line for the refusal")
     finally:

@@ -47,7 +47,8 @@ def test_connect_streams_answers_every_tick_and_prints_status_lines(procs, tmp_p
     rates = _status_rates(out)
     assert len(rates) >= 2, out
     assert max(rates) > 0.0, out             # ticks answered (how many per second: a figure)
-    assert re.search(r"p50/p99 \d+/\d+ us  att r[-+]\d+\.\d p[-+]\d+\.\d y[-+]\d+\.\d deg  "
+    # the SITL streams its reference (ATTITUDE_TARGET), so the line shows the attitude error
+    assert re.search(r"p50/p99 \d+/\d+ us  att err r[-+]\d+\.\d p[-+]\d+\.\d y[-+]\d+\.\d deg  "
                      r"u_a r[-+]\d+\.\d p[-+]\d+\.\d y[-+]\d+\.\d %", out), out
     assert "engaged gain 1.00" in out
     assert "done:" in out
