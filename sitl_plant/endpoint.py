@@ -44,6 +44,11 @@ __all__ = ["EndpointConfig", "EndpointStats", "GROUND_SYSIDS", "LockstepClock", 
            "RealtimeClock"]
 
 
+def _closed(link, addr) -> bool:
+    """``addr``'s connection on the stream ``link`` has closed (a datagram link has none)."""
+    return hasattr(link, "use_drops") and addr not in link.peers()
+
+
 def _good_frames(dec) -> int:
     """Frames the decoder accepted, validly ignored, or found signed with the key (a genuine peer
     whose timestamps a restarted vehicle still refuses is not a garbage source): the count whose
@@ -298,6 +303,9 @@ class PlantEndpoint:
             nc = getattr(link, "note_companion", None)
             if nc is not None:
                 nc(addr)
+            held = s.holder
+            if held is not None and held != (link, addr) and _closed(*held):
+                s.release_holder("its connection closed")
         if link.note_peer(addr, now):  # a new peer on a bound port: introduce ourselves at once
             hello = s.hello()
             if link.sendto(hello, addr) and self.tlog is not None:

@@ -401,6 +401,15 @@ class PlantSession:
         """The peer the companion's u_a is taken from (None: none yet, or released)."""
         return self._holder
 
+    def release_holder(self, why: str) -> None:
+        """The holder can send nothing more (``why``: its TCP connection closed): the next
+        companion heard holds, without waiting for ``ua_timeout_s`` (a reconnect is not
+        refused as another companion)."""
+        if self._holder is not None:
+            self.log(f"sitl-plant: t={self.plant.time_s:.3f} s companion at "
+                     f"{peer_text(self._holder)}: {why}; the next one heard holds")
+            self._holder = None
+
     def _other_companion(self, peer, now: float, out: list) -> None:
         """A frame of the companion's identity from a peer other than the holder: dropped,
         counted (``other_companions``, per peer); the peer is told who holds the vehicle at

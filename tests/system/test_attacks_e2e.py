@@ -4,13 +4,16 @@ clock") end to end, with real processes: sitl-plant in real time and mavaug conn
 - TCP: 200 idle connections held to the vehicle's ``tcpin:`` port and an attacker process that
   opens and closes connections in a loop; the companion (through a relay in the test,
   tests/support/tcp_relay.py, that can cut its link) is flying within 2 s of its connection,
-  and again within 2 s after the cut. A second companion prints one line and exits 2.
+  and again within 2 s after the cut, although its old connection held the vehicle (the
+  hold ends when that connection closes, not 0.5 s later). A second companion prints one line
+  and exits 2.
 - Signing: a key holder sends one u_a frame as 1/191 stamped 59 s ahead of the clock; the
   vehicle drops it (``future_timestamp``), then restarts on the same key and state file, and
   takes the genuine companion's u_a again within 2 s.
 
-Times are the vehicle's (its per-tick CSV: ``u_a_valid``); the relay puts the wall moments it
-saw (the accept, the cut) on the vehicle's clock from the HIGHRES_IMUs it passes on."""
+Times are the vehicle's (its per-tick CSV: ``u_a_valid``, ``u_a_echo_s``); the relay puts the
+wall moments it saw (the accept, the cut) on the vehicle's clock from the HIGHRES_IMUs it
+passes on."""
 
 from __future__ import annotations
 
@@ -33,10 +36,11 @@ COMPANION = ("--law", "off", "--heartbeat-timeout", 60)
 
 
 def _flying_since(csv, t_s: float):
-    """The vehicle time of the first tick at or after ``t_s`` that flew a u_a, or None."""
+    """The vehicle time of the first tick that flew a u_a answering a tick at or after ``t_s``
+    (a u_a sent after that moment), or None."""
     try:
         d = read_csv(csv)
-        m = (d["t_s"] >= t_s) & (d["u_a_valid"] > 0.5)
+        m = (d["u_a_echo_s"] >= t_s) & (d["u_a_valid"] > 0.5)
     except (FileNotFoundError, ValueError):     # not there yet, or no complete row yet
         return None
     return float(d["t_s"][m][0]) if m.any() else None
@@ -55,7 +59,10 @@ def _listening(proc) -> bool:
 def test_idle_and_churning_connections_and_a_cut_link_with_real_processes(procs, tmp_path):
     port = free_tcp_port()
     scen = load_scenario_file(tmp_path, 3600.0, load_at_s=0.5)
-    plant = procs.plant("--realtime", "--scenario", scen, "--duration", 3600,
+    # u_a stays valid 0.5 s (MAVAUG_UA_TOUT), and so does the companion's hold: a stall of the
+    # loaded machine does not let the second companion below take the vehicle, and the
+    # reconnect must not wait for the hold of the connection that was cut
+    plant = procs.plant("--realtime", "--scenario", scen, "--duration", 3600, "--ua-timeout", 0.5,
                         "--out", f"tcpin:127.0.0.1:{port}", "--csv", tmp_path / "plant.csv",
                         "--stats-json", tmp_path / "plant.json")
     wait_for(lambda: _listening(plant), 60, what="the vehicle to listen")
@@ -80,9 +87,9 @@ def test_idle_and_churning_connections_and_a_cut_link_with_real_processes(procs,
         relay.cut()
         t_cut = relay.vehicle_time_s(relay.cuts[0])
         wait_for(lambda: len(relay.accepts) > n_acc, 30, what="the companion to reconnect")
-        # the first tick after the cut that flew a u_a came over the new connection: the old
-        # one is closed, and u_a older than 20 ms is not applied
-        t_back = wait_for(lambda: _flying_since(csv, t_cut + 0.05), 60,
+        # the first tick flown with a u_a that answers a tick after the cut: it came over the
+        # new connection
+        t_back = wait_for(lambda: _flying_since(csv, t_cut), 60,
                           what="u_a applied after the cut") - t_cut
         t_end = _t_last(csv)                    # the vehicle's time as the companion stops
         stop.touch()
@@ -100,9 +107,8 @@ def test_idle_and_churning_connections_and_a_cut_link_with_real_processes(procs,
     links = st["links"][f"tcpin:127.0.0.1:{port}"]
     churned = int(churner.out.split("churned ")[1])
     d = read_csv(csv)
-    gap = d["t_s"][(d["t_s"] > t_cut) & (d["t_s"] < t_end) & (d["u_a_valid"] < 0.5)]
     print(f"companion served {t_in:.3f} s after its connection (flying after {t_fly:.3f} s), "
-          f"flying again {t_back:.3f} s after the cut (u_a not applied on {len(gap)} ticks); "
+          f"flying again {t_back:.3f} s after the cut; "
           f"churned {churned} connections; vehicle: "
           f"pending_evicted {links['pending_evicted']} idle_closed {links['idle_closed']} "
           f"refused_full {links['refused_full']} connects {links['connects']}; "
@@ -113,9 +119,9 @@ def test_idle_and_churning_connections_and_a_cut_link_with_real_processes(procs,
     assert r.returncode == 2, (r.stdout, r.stderr)
     assert "another companion (" in r.stdout and "holds the vehicle; not engaging" in r.stdout
     assert sum(st["other_companions"].values()) >= 1
-    # the companion flew on before and after the cut: the gap is the cut's alone
+    # it flew on before and after the cut (the last u_a flies on for up to 0.5 s)
     flown = d["u_a_valid"][(d["t_s"] > t_acc + t_fly) & (d["t_s"] < t_end)]
-    assert np.sum(flown < 0.5) <= len(gap) + 0.05 * len(flown), (len(gap), len(flown))
+    assert np.mean(flown) > 0.95, np.mean(flown)
 
 
 def test_a_right_key_frame_59_s_ahead_then_a_restart_locks_the_companion_out_at_most_2_s(
