@@ -10,6 +10,8 @@ family         knob                                                             
 =============  ================================================================  ==========
 ``l1``         L1 with the paper's C(s) = K lam / (s + K lam), over K            1/s
 ``l1-order2``  L1 with C(s) = (K lam)^2 / (s + K lam)^2 (filter_order = 2)        1/s
+``l1-lead``    L1 with C(s) = K lam (tau_l s + 1) / ((s + K lam)(tau_f s + 1))   1/s
+               (filter_shape = "lead", the law file's tau_l, tau_f or LEAD_X_ACT)
 ``mrac``       the MRAC (mrac_observer) over its observer gain l_gain_x_act       - (L tau_act)
 =============  ================================================================  ==========
 
@@ -35,10 +37,19 @@ from mavaug.laws import OFF_LAW
 from mavaug.laws.l1 import with_filter_k
 
 SCENARIO = "paper-load"
-#: K (1/s) of the paper's first-order C(s); the shipped law's K (22.2 on the test-bed) is added
+#: K (1/s) of the paper's first-order C(s); the law file's K (18 on the test-bed) is added
 KS_ORDER1 = (10.0, 15.0, 20.0, 30.0, 40.0, 60.0, 80.0, 120.0)
 #: K (1/s) of the second-order C(s) (its bandwidth is 0.64 K: two stages of K)
 KS_ORDER2 = (20.0, 30.0, 40.0, 45.0, 50.0, 60.0, 80.0, 120.0, 160.0, 240.0)
+#: K (1/s) of the lead C(s) (filter_shape = "lead"; the shipped law's 18 on the test-bed)
+KS_LEAD = (10.0, 14.0, 16.0, 20.0, 25.0, 30.0, 40.0, 60.0, 80.0, 120.0)
+#: the lead family's zero and pole (filter_lead_x_act, filter_tau_f_x_act) when the law file's
+#: C(s) is not a lead (then its own): configs/l1.toml's
+LEAD_X_ACT = (0.4, 0.05)
+#: each L1 family's C(s), the settings it replaces in the law file's
+SHAPES = {"l1": {"filter_shape": "poles", "filter_order": 1},
+          "l1-order2": {"filter_shape": "poles", "filter_order": 2},
+          "l1-lead": {"filter_shape": "lead", "filter_order": 1}}
 #: the MRAC's observer gain L tau_act (the shipped -1.8 among them)
 MRAC_L_X_ACT = (-0.36, -0.9, -1.8, -3.6, -7.2)
 #: largest extra delay the bisection tries, s (the baseline's margin is 24.5 ms on paper-load)
@@ -47,7 +58,7 @@ HI_S = 0.05
 KNEE_MARGIN = 2.0 / 3.0
 #: the aims at the knee, multiples of the floor
 AIM_PEAK, AIM_AVG = 2.5, 4.0
-FAMILIES = ("l1", "l1-order2", "mrac")
+FAMILIES = ("l1", "l1-order2", "l1-lead", "mrac")
 
 
 @dataclass(frozen=True)
@@ -78,11 +89,20 @@ def _law_file(sc, family: str, knob: float | None):
         return lf
     lf = law_for("l1", sc)
     law = lf.law
-    if family == "l1-order2":
-        law = dataclasses.replace(law, filter_order=2)
+    if family == "l1-lead" and l1_family(law) != "l1-lead":
+        law = dataclasses.replace(law, filter_lead_x_act=LEAD_X_ACT[0],
+                                  filter_tau_f_x_act=LEAD_X_ACT[1])
+    law = dataclasses.replace(law, **SHAPES[family])
     if knob is not None:
         law = with_filter_k(law, sc.nominal, knob)
     return dataclasses.replace(lf, law=law)
+
+
+def l1_family(law) -> str:
+    """The family of an L1 law's C(s): ``l1-lead``, ``l1-order2`` or ``l1``."""
+    if law.filter_shape == "lead":
+        return "l1-lead"
+    return "l1-order2" if law.filter_order == 2 else "l1"
 
 
 def _point_job(args) -> dict:
@@ -105,8 +125,9 @@ def _point_job(args) -> dict:
         knob = ce.k_filter_1_s
     elif knob is None:
         knob = lf.law.l_gain_x_act
-    # the order-2 filter is not shipped: its point at the shipped k_filter_x_act is one more K
-    return Point(family=family, knob=knob, shipped=args[2] is None and family != "l1-order2",
+    # a filter not shipped: its point at the shipped k_filter_x_act is one more K
+    shipped = args[2] is None and family in ("mrac", l1_family(law_for("l1", sc).law))
+    return Point(family=family, knob=knob, shipped=shipped,
                  reaction_s=row.reaction_s, max_error_deg=row.max_error_deg,
                  avg_error_deg=row.avg_error_deg, delay_margin_s=dm.margin_s,
                  capped=dm.capped, **cert).as_dict()
@@ -174,16 +195,17 @@ def knee(points: list[dict], family: str, baseline_margin_s: float) -> dict | No
 
 
 def jobs(name: str | ScenarioSource = SCENARIO, ks1=KS_ORDER1, ks2=KS_ORDER2,
-         mrac=MRAC_L_X_ACT) -> list:
-    """The point jobs: each family over its knob, and each shipped law (knob None)."""
-    out = [(name, "l1", None), (name, "l1-order2", None), (name, "mrac", None)]
+         mrac=MRAC_L_X_ACT, ks_lead=KS_LEAD) -> list:
+    """The point jobs: each family over its knob, and each at the law file's knob (None)."""
+    out = [(name, f, None) for f in FAMILIES]
     out += [(name, "l1", k) for k in ks1] + [(name, "l1-order2", k) for k in ks2]
+    out += [(name, "l1-lead", k) for k in ks_lead]
     out += [(name, "mrac", v) for v in mrac if v != -1.8]
     return out
 
 
 def chart(name: str | ScenarioSource = SCENARIO, workers: int = 2, progress=None,
-          ks1=KS_ORDER1, ks2=KS_ORDER2, mrac=MRAC_L_X_ACT) -> Chart:
+          ks1=KS_ORDER1, ks2=KS_ORDER2, mrac=MRAC_L_X_ACT, ks_lead=KS_LEAD) -> Chart:
     """Fly every point and the references on ``name`` (a scenario name or path, or a
     :class:`~mavaug.config.ScenarioSource`: the workers reload it with its vehicle and law
     files); the knees.
@@ -194,7 +216,7 @@ def chart(name: str | ScenarioSource = SCENARIO, workers: int = 2, progress=None
                            progress)
     base = refs[0]["baseline_margin_s"]
     floor = refs[1]["floor"]
-    pts = study._pool_map(_point_job, jobs(name, ks1, ks2, mrac), workers, progress)
+    pts = study._pool_map(_point_job, jobs(name, ks1, ks2, mrac, ks_lead), workers, progress)
     pts = sorted((with_multiples(p, floor, base) for p in pts),
                  key=lambda p: (FAMILIES.index(p["family"]), p["knob"]))
     knees = {f: knee(pts, f, base) for f in FAMILIES}
@@ -211,6 +233,8 @@ def plot(path, ch: Chart) -> None:
 
     style = {"l1": ("C0", "o", "L1, C(s) = K lam / (s + K lam), over K"),
              "l1-order2": ("C1", "s", "L1, C(s) = (K lam)^2 / (s + K lam)^2, over K"),
+             "l1-lead": ("C5", "D", "L1, C(s) = K lam (tau_l s + 1) / ((s + K lam)(tau_f s + 1)),"
+                         " over K"),
              "mrac": ("C2", "^", "MRAC over l_gain_x_act")}
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.2))
     base = ch.baseline_margin_s

@@ -28,7 +28,10 @@ pytestmark = pytest.mark.unit
 def setup():
     sc = load_scenario("paper-load")
     lf = law_for("l1", sc)
-    return lf.law, sc.vehicle, C.loop_for(lf.law, sc.vehicle)
+    # the paper's first-order C(s) at k_filter_x_act 0.40 (the shipped lead filter's certificate:
+    # tests/unit/test_certificate_lead.py)
+    law = dataclasses.replace(lf.law, filter_shape="poles", k_filter_x_act=0.40)
+    return law, sc.vehicle, C.loop_for(law, sc.vehicle)
 
 
 def test_l1_norm_matches_the_impulse_response_integral(setup):

@@ -30,7 +30,7 @@ def loop():
     v = sc.nominal
     v = dataclasses.replace(v, baseline=dataclasses.replace(v.baseline,
                                                             rate_i_nm_rad=(0.0, 0.0, 0.0)))
-    law = dataclasses.replace(law_for("l1", sc).law, filter_order=2)
+    law = dataclasses.replace(law_for("l1", sc).law, filter_order=2, filter_shape="poles")
     return C.loop_for(law, v), law, v
 
 

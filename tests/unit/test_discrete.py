@@ -147,7 +147,10 @@ def test_loop_matrix_shapes_and_fractional_delay():
 @pytest.mark.parametrize("hz", [500.0, 250.0])
 def test_l1_law_converges_below_its_limit_and_diverges_above(vehicle, hz):
     dt = 1.0 / hz
-    p0 = params("l1", vehicle, hz)
+    # the paper's C(s): the check's loop is the estimate's and e's alone, u_a a slow filter's
+    # output; the shipped lead's u_a answers within the tick (past the limit sigma then grows
+    # slower than the check's rate: docs/PARETO.md)
+    p0 = dataclasses.replace(params("l1", vehicle, hz), tau_f_s=0.0, tau_lead_s=0.0)
     lim = D.adaptation_stability(p0, dt, axes=(PITCH,)).estimate("sigma", PITCH).gamma_limit
     d = 0.5
     below = only(p0, ESTIMATES, "sigma", 0.95 * lim)

@@ -28,7 +28,7 @@ def setup():
 
 def _law(base, vehicle, order, sigma_frac):
     s = dataclasses.replace(
-        base, filter_order=order,
+        base, filter_order=order, filter_shape="poles",
         adaptation_x_tick=L1Adaptation(alpha1=0.0, alpha2=0.0, alpha3=0.0, lam=0.0, sigma=0.0),
         bounds=dataclasses.replace(base.bounds, sigma_frac=sigma_frac))
     return L1Law(l1_params(s, vehicle))
@@ -93,4 +93,5 @@ def test_the_campaigns_compiled_core_leaves_order2_to_the_scalar_engine(setup):
     from mavaug.campaign.batch import _known
     base, vehicle = setup
     assert _known(L1Law(l1_params(base, vehicle))) == "l1"
-    assert _known(L1Law(l1_params(dataclasses.replace(base, filter_order=2), vehicle))) is None
+    order2 = dataclasses.replace(base, filter_order=2, filter_shape="poles")
+    assert _known(L1Law(l1_params(order2, vehicle))) is None

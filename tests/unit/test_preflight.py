@@ -68,7 +68,8 @@ def test_wide_damping_bounds_fail_the_certificate_on_the_heavy_lift_with_one_lin
     assert not pf.ok and len(pf.lines) == 3            # roll, pitch and yaw
     assert all("the L1 certificate does not hold on" in ln and "Eq. 28: a pole at +" in ln
                for ln in pf.lines)
-    assert all(ln.startswith("preflight: law.k_filter_x_act = 0.4 ") for ln in pf.lines)
+    assert all(ln.startswith(f"preflight: law.k_filter_x_act = {lf.law.k_filter_x_act:g} ")
+               for ln in pf.lines)
 
 
 def test_a_baseline_without_a_rate_integrator_gets_finite_certificates():
