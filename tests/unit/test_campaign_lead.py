@@ -27,9 +27,10 @@ def test_the_compiled_core_flies_the_lead_filter_as_the_scalar_law(tmp_path):
     ctx = context(spec)
     eps = [draw(spec, i) for i in range(4)]
     setups = [ctx.setup(e) for e in eps]
-    base = ctx.law_files["l1"]
-    lf = dataclasses.replace(base, law=dataclasses.replace(
-        base.law, filter_shape="lead", filter_lead_x_act=0.4, filter_tau_f_x_act=0.05))
+    shipped = ctx.law_files["l1"]
+    lf = dataclasses.replace(shipped, law=dataclasses.replace(
+        shipped.law, filter_shape="lead", filter_lead_x_act=0.4, filter_tau_f_x_act=0.05))
+    base = dataclasses.replace(shipped, law=dataclasses.replace(shipped.law, filter_shape="poles"))
     law = engine.setup(setups[0].scenario, lf, None, setups[0].vehicle)[1].law
     assert batch._known(law) == "l1" and law.p.tau_f_s > 0.0
     before = dict(batch.FLOWN)

@@ -46,7 +46,7 @@ def test_loops_are_the_block_diagram(paper, order):
     p, vehicle = paper
     tau = p.actuator_lag_s
     p = (dataclasses.replace(p, tau_lead_s=0.5 * tau, tau_f_s=0.1 * tau) if order == "lead"
-         else dataclasses.replace(p, filter_order=order))
+         else dataclasses.replace(p, filter_order=order, tau_lead_s=0.0, tau_f_s=0.0))
     g, rp, c = _blocks(p, vehicle, order)
     want = {"baseline": g * rp, "l1": g * (rp + c) / (1 - g * c)}
     got = bode.loops(p, vehicle)
