@@ -18,11 +18,15 @@ capacity_bytes_s`: the companion's status line shows the bytes moved against it.
 
 from __future__ import annotations
 
+import fcntl
 import os
+import struct
 import termios
+import time
 import tty
 
-from mavaug.mavlink.link_stream import BACKOFF_FIRST_S, BACKOFF_MAX_S, StreamLink, monotonic
+from mavaug.mavlink.link_stream import (BACKOFF_FIRST_S, BACKOFF_MAX_S, LINGER_S, StreamLink,
+                                        monotonic)
 
 DEFAULT_BAUD = 921600
 #: bits a byte takes on an 8N1 UART (start, 8 data, stop)
@@ -143,8 +147,23 @@ class PtyLink(StreamLink):
         pass  # the master stays: EIO only while no slave is open, and the vehicle holds one
 
     def close(self) -> None:
+        """Close the pair, once the companion has read what was written (at most
+        :data:`~mavaug.mavlink.link_stream.LINGER_S`): closing the master discards what the
+        slave's reader has not read, the vehicle's end-of-run frames among them."""
+        end = monotonic() + LINGER_S
+        self._linger(end)
+        while _unread(self._slave_fd) > 0 and monotonic() < end:
+            time.sleep(self.flush_poll_s)
         super().close()
         try:
             os.close(self._slave_fd)
         except OSError:
             pass
+
+
+def _unread(fd: int) -> int:
+    """Bytes waiting to be read on the terminal ``fd`` (FIONREAD; 0 if it cannot say)."""
+    try:
+        return struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"))[0]
+    except OSError:
+        return 0

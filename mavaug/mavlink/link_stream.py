@@ -41,6 +41,9 @@ READ_BYTES = 1 << 16
 BACKOFF_FIRST_S = 0.1
 BACKOFF_MAX_S = 2.0
 _WOULD_BLOCK = (errno.EAGAIN, errno.EWOULDBLOCK, errno.EINTR)
+#: at close, how long a paced link goes on handing its queue to the kernel (and a pty waits
+#: for its reader) at most, s
+LINGER_S = 0.25
 
 
 class StreamConn:
@@ -331,10 +334,17 @@ class StreamLink:
         self.service()
         return sum(c.write(data, self.stats) for c in tuple(self.conns))
 
-    def close(self) -> None:
+    def _linger(self, end: float) -> None:
+        """Flush every TX queue once; a paced one again until it is empty or monotonic ``end``
+        (s): the last frames of a run (the vehicle's end of run) are not cut off by the pacing."""
         for c in tuple(self.conns):
-            if c.out:
-                c.flush(self.stats)
+            while c.out and c.flush(self.stats) and c.bytes_per_s is not None and c.out \
+                    and monotonic() < end:
+                time.sleep(self.flush_poll_s)
+
+    def close(self) -> None:
+        self._linger(monotonic() + LINGER_S)
+        for c in tuple(self.conns):
             self._drop_conn(c)
 
     def __enter__(self):
