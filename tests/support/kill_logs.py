@@ -181,10 +181,12 @@ def _sizes(paths):
 
 
 def run_trial(work: Path, victim: str, lockstep: bool, kill_at_s: float, dump: bool = True,
-              after_logging: bool = False, after_flushes: int = 1) -> dict:
+              after_logging: bool = False, after_flushes: int = 1, lost: bool = True) -> dict:
     """One pair of processes, one SIGKILL of ``victim`` ("mavaug" or "plant") at ``kill_at_s``
     after its start (``after_logging``: after both its files grew past their header
-    ``after_flushes`` times, seen from outside); returns the checks and figures."""
+    ``after_flushes`` times, seen from outside); returns the checks and figures. ``lost``:
+    also read the survivor's .tlog (pymavlink, 1-2 s for a few 10 000 records) for how much of
+    the victim's tail was lost (``tlog_lost_s``, ``csv_lost_s``, ``ref_ok``)."""
     work.mkdir(parents=True, exist_ok=True)
     port = free_port()
     pt, pc, mt, mc = (work / "plant.tlog", work / "plant.csv", work / "mavaug.tlog",
@@ -252,18 +254,28 @@ def run_trial(work: Path, victim: str, lockstep: bool, kill_at_s: float, dump: b
            "kill_at_s": kill_at_s, "early_exit": early_exit, "survivor_rc": src}
     tl = check_tlog(vt, dump=dump)
     cv = check_csv(vc, "time_usec" if victim == "mavaug" else "t_s")
-    ref = check_tlog(rt, dump=False)
     res["tlog"] = {k: v for k, v in tl.items() if k != "msgs"}
     res["csv"] = cv
-    res["ref_ok"] = ref["ok"]
     res["ok"] = bool(tl["ok"] and cv["ok"] and early_exit is None)
     if early_exit is not None:
         res["error"] = f"the victim had exited ({early_exit}) before the kill"
+    res["tlog_gap_s"] = (t_kill - tl["last_t"]) if tl["last_t"] is not None else None
+    res["flush_gaps_s"] = [b - a for g in growth for a, b in zip(g, g[1:])]
+    if lost:
+        ref = check_tlog(rt, dump=False)
+        res["ref_ok"] = ref["ok"]
+        res.update(_lost_tail(ref["msgs"], tl, cv, victim, vt, vc, t_kill))
+    return res
+
+
+def _lost_tail(rmsgs, tl, cv, victim, vt, vc, t_kill) -> dict:
+    """How old the oldest record and row the kill lost are, s, against the survivor's
+    .tlog ``rmsgs`` (:func:`read_tlog`'s tuples)."""
+    res = {}
 
     # -- lost tail ----------------------------------------------------------------------------
     me = (1, 191) if victim == "mavaug" else (1, 1)
     other = (1, 1) if victim == "mavaug" else (1, 191)
-    rmsgs = ref["msgs"]
     # every frame of the pair: what the victim sent and what it received (all in the reference)
     ref_stamps = [m[0] for m in rmsgs if m[2] in (me, other)]
     if tl["last_t"] is not None:
@@ -276,7 +288,6 @@ def run_trial(work: Path, victim: str, lockstep: bool, kill_at_s: float, dump: b
             t_after = math.inf
     t_first_lost = _first_after(ref_stamps, t_after, t_kill)
     res["tlog_lost_s"] = 0.0 if t_first_lost is None else t_kill - t_first_lost
-    res["tlog_gap_s"] = (t_kill - tl["last_t"]) if tl["last_t"] is not None else None
     # CSV: one row per tick; the reference is the frames carrying the victim's ticks
     if victim == "mavaug":
         ticks = [(m[3], m[0]) for m in rmsgs if m[1] == "SET_ACTUATOR_CONTROL_TARGET"
@@ -296,5 +307,4 @@ def run_trial(work: Path, victim: str, lockstep: bool, kill_at_s: float, dump: b
         cand = [t for us, t in ticks if us is not None and us > last_row_us]
     cand = [t for t in cand if t < t_kill - SLACK_S]
     res["csv_lost_s"] = (t_kill - cand[0]) if cand else 0.0
-    res["flush_gaps_s"] = [b - a for g in growth for a, b in zip(g, g[1:])]
     return res

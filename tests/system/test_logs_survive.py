@@ -31,8 +31,9 @@ pytestmark = pytest.mark.system
 def test_sigkill_while_logging_leaves_logs_readable(tmp_path, victim, lockstep, extra_s):
     # the kill comes extra_s after the victim's two files were each seen to grow three times
     # after their first content: the logs are written while the program runs, not at its exit
+    # (lost=False: how much a kill loses is the benchmark's wall-clock figure, below)
     r = kill_logs.run_trial(tmp_path, victim, lockstep, extra_s, dump=True, after_logging=True,
-                            after_flushes=3)
+                            after_flushes=3, lost=False)
     tl, cv = r["tlog"], r["csv"]
     assert r["early_exit"] is None                      # killed while running
     # pymavlink (mavutil and mavlogdump.py) reads every complete record, no BAD_DATA, no error
