@@ -22,11 +22,12 @@ VEHICLES = ("micro-30g", "quad-250", "quad-450", "heavy-8kg")
 def test_the_shipped_laws_pass_on_every_vehicle_and_baseline(name, baseline):
     """(Every vehicle with every baseline: tests/family/test_preflight_family.py, opt-in.)"""
     v = vehicle_with_baseline(load_vehicle(F.vehicle_path(name)), baseline)
+    got = {}
     for kind in ("l1", "mrac"):
-        pf = preflight(law_for(kind), v)
+        pf = got[kind] = preflight(law_for(kind), v)
         assert pf.ok, pf.lines
         assert min(a.scale_limit for a in pf.discrete.axes) > 4.0
-    assert set(preflight(law_for("l1"), v).certificates) == {"roll", "pitch", "yaw"}
+    assert set(got["l1"].certificates) == {"roll", "pitch", "yaw"}
 
 
 def test_a_law_too_fast_names_the_key_and_the_value_that_passes():
