@@ -9,6 +9,8 @@ to keep pace with the run to finish inside it)."""
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import pytest
 from support import flood
 
@@ -18,8 +20,12 @@ pytestmark = pytest.mark.system
 def test_a_flood_changes_nothing_and_every_drop_is_counted_by_reason(tmp_path):
     # paper-load's load at 7 s and its 3 s indicator window
     kw = dict(duration_s=10.0, pace=False, lockstep_timeout_s=30.0)
-    clean = flood.one_run(tmp_path, "clean", 0, seed=3, **kw)
-    flooded = flood.one_run(tmp_path, "flooded", 8000, seed=3, **kw)
+    # the two pairs fly at once (lockstep: each run's numbers do not depend on the wall clock;
+    # each pair has its own ports and directory, and the flooder sends to its own pair's only)
+    with ThreadPoolExecutor(1) as pool:
+        clean_run = pool.submit(flood.one_run, tmp_path, "clean", 0, seed=3, **kw)
+        flooded = flood.one_run(tmp_path, "flooded", 8000, seed=3, **kw)
+        clean = clean_run.result()
     checks = flood.compare(clean, flooded)
     assert all(checks.values()), {k: v for k, v in checks.items() if not v}
     # the figures behind the checks
