@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import re
 import tomllib
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -102,10 +103,13 @@ def test_sysid_identify_tune_connect_on_a_vehicle_of_the_family(procs, tmp_path)
     assert law.read_text().startswith("# Written by `mavaug tune")
     # 4. connect: the tuned law on the true vehicle, against the baseline alone, after a load
     scenario = _load_scenario(tmp_path, truth)
-    r_off, off_deg, off_step = _fly(procs, tmp_path, scenario, "off", "--law", "off",
-                                    "--config", fitted)
-    r_on, on_deg, on_step = _fly(procs, tmp_path, scenario, "on", "--law-file", law,
-                                 "--config", fitted)
+    # the two lockstep pairs fly at once (their numbers do not depend on the wall clock)
+    with ThreadPoolExecutor(1) as pool:
+        off = pool.submit(_fly, procs, tmp_path, scenario, "off", "--law", "off",
+                          "--config", fitted)
+        r_on, on_deg, on_step = _fly(procs, tmp_path, scenario, "on", "--law-file", law,
+                                     "--config", fitted)
+        r_off, off_deg, off_step = off.result()
     assert "preflight: l1" in r_on.stdout and "passes" in r_on.stdout, r_on.stdout
     assert "FAULT" not in r_on.stdout
     assert off_deg / on_deg >= 2.0, (off_deg, on_deg)
