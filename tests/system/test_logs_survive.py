@@ -12,6 +12,7 @@ import shutil
 import signal
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 from conftest import MAVAUG, PLANT, ROOT, _env, free_port
@@ -24,16 +25,33 @@ pytestmark = pytest.mark.system
 # SIGKILL
 
 
-@pytest.mark.parametrize("victim,lockstep,extra_s", [("mavaug", False, 0.37),
-                                                     ("mavaug", True, 0.61),
-                                                     ("plant", False, 0.29),
-                                                     ("plant", True, 0.45)])
-def test_sigkill_while_logging_leaves_logs_readable(tmp_path, victim, lockstep, extra_s):
-    # the kill comes extra_s after the victim's two files were each seen to grow three times
-    # after their first content: the logs are written while the program runs, not at its exit
-    # (lost=False: how much a kill loses is the benchmark's wall-clock figure, below)
-    r = kill_logs.run_trial(tmp_path, victim, lockstep, extra_s, dump=True, after_logging=True,
-                            after_flushes=3, lost=False)
+TRIALS = [("mavaug", False, 0.37), ("mavaug", True, 0.61), ("plant", False, 0.29),
+          ("plant", True, 0.45)]
+
+
+@pytest.fixture(scope="module")
+def sigkill_trials(tmp_path_factory):
+    """The four trials below, run at once (each pair has its own port and directory; what is
+    checked is what the logs hold, which no timing changes): trial -> result or exception."""
+    base = tmp_path_factory.mktemp("sigkill")
+
+    def one(victim, lockstep, extra_s):
+        # the kill comes extra_s after the victim's two files were each seen to grow three
+        # times after their first content: the logs are written while the program runs, not at
+        # its exit (lost=False: how much a kill loses is the benchmark's wall-clock figure)
+        return kill_logs.run_trial(base / f"{victim}-{lockstep}", victim, lockstep, extra_s,
+                                   dump=True, after_logging=True, after_flushes=3, lost=False)
+
+    with ThreadPoolExecutor(len(TRIALS)) as pool:
+        runs = {t: pool.submit(one, *t) for t in TRIALS}
+        return {t: f.exception() or f.result() for t, f in runs.items()}
+
+
+@pytest.mark.parametrize("victim,lockstep,extra_s", TRIALS)
+def test_sigkill_while_logging_leaves_logs_readable(sigkill_trials, victim, lockstep, extra_s):
+    r = sigkill_trials[(victim, lockstep, extra_s)]
+    if isinstance(r, BaseException):
+        raise r
     tl, cv = r["tlog"], r["csv"]
     assert r["early_exit"] is None                      # killed while running
     # pymavlink (mavutil and mavlogdump.py) reads every complete record, no BAD_DATA, no error
