@@ -110,8 +110,11 @@ def one_run(wd: Path, transport: str, duration_s: float = 3.0, load_at_s: float 
                                stdout=files["mavaug.out"], stderr=files["mavaug.err"],
                                env=_env(), cwd=str(ROOT))
         plant_rc = plant.wait(deadline_s + duration_s)
-        mav.send_signal(signal.SIGINT)
-        mav_rc = mav.wait(deadline_s)
+        try:    # it ends by itself on the vehicle's end of run; a SIGINT sent at once could
+            mav_rc = mav.wait(1.0)    # come first, and its ramp-out, with no tick, is stale
+        except subprocess.TimeoutExpired:
+            mav.send_signal(signal.SIGINT)
+            mav_rc = mav.wait(deadline_s)
     finally:
         for p in (plant, mav):
             if p is not None and p.poll() is None:
