@@ -1,7 +1,7 @@
-"""The shipped L1 sits at the knee of mavaug pareto (docs/PARETO.md, docs/LAWS.md): on paper-load
-its delay margin is at least 2/3 of the baseline's, and Eq. 28 holds; the next K of the lead
-family's grid (20 1/s) falls below that margin (opt-in: ``pytest -m family``; three delay margins,
-about 10 s)."""
+"""The lead C(s)'s knee on the Pareto chart (docs/PARETO.md): on paper-load the lead filter of
+mavaug pareto's l1-lead family (tau_l 0.4 tau_act, tau_f 0.05 tau_act) at K = 18 1/s keeps a delay
+margin of at least 2/3 of the baseline's with Eq. 28 holding, and K = 20 falls below that margin
+(opt-in: ``pytest -m family``; three delay margins, about 10 s)."""
 
 from __future__ import annotations
 
@@ -16,13 +16,12 @@ from mavaug.pareto import HI_S, KNEE_MARGIN, _law_file
 pytestmark = pytest.mark.family
 
 
-def test_the_shipped_l1_is_at_the_knee_of_its_family():
+def test_the_lead_filters_knee_is_at_k_18():
     sc = load_scenario("paper-load")
-    lf = law_for("l1", sc)
-    assert lf.law.filter_shape == "lead"
     base = delay_margin(sc, law_for(OFF_LAW, sc), hi_s=HI_S).margin_s
-    shipped = delay_margin(sc, lf, hi_s=HI_S).margin_s
-    assert shipped >= KNEE_MARGIN * base
-    assert certify(lf.law, sc.nominal).eq28_holds
+    knee = _law_file(sc, "l1-lead", 18.0)
+    assert knee.law.filter_shape == "lead" and knee.law.filter_tau_f_x_act == 0.05
+    assert delay_margin(sc, knee, hi_s=HI_S).margin_s >= KNEE_MARGIN * base
+    assert certify(knee.law, sc.nominal).eq28_holds
     faster = delay_margin(sc, _law_file(sc, "l1-lead", 20.0), hi_s=HI_S).margin_s
-    assert faster < KNEE_MARGIN * base < shipped
+    assert faster < KNEE_MARGIN * base

@@ -41,10 +41,10 @@ def test_certify_text_names_each_verdict():
     r = CliRunner().invoke(main, ["certify", "paper-load"])
     assert r.exit_code == 1, r.output       # two conditions do not hold
     lines = r.stdout.splitlines()
-    assert "K = 18 1/s" in lines[0]           # k_filter_x_act 0.324 / tau_act 18 ms
+    assert "K = 22.2222 1/s" in lines[0]      # k_filter_x_act 0.40 / tau_act 18 ms
     verdicts = [ln for ln in lines if ln.endswith(("holds", "does NOT hold"))]
     assert len(verdicts) == 4
-    assert verdicts[0].endswith(" 0.769  holds")          # the shipped lead C(s)
+    assert verdicts[0].endswith(" 0.822  holds")
     assert verdicts[1].endswith("does NOT hold") and verdicts[2].endswith("does NOT hold")
     assert verdicts[3].lstrip().startswith("Eq. 28") and verdicts[3].endswith("holds")
 

@@ -32,7 +32,7 @@ def _want(name: str, k_1_s: float | None = None) -> dict:
     r = (lp.kp + lp.ki / s) * (1.0 + lp.katt / s) + lp.kd * s / (lp.tf_s * s + 1.0)
     rp = r * lp.k0 / (s - lp.k0 * lp.a0)
     kl = p.k_filter_1_s if k_1_s is None else k_1_s
-    c = control.tf(*C.c_filter(kl, 1.0, C.filter_of(p)))     # the law's C(s): the shipped lead
+    c = control.tf(*C.c_filter(kl, 1.0, C.filter_of(p)))     # the law's C(s), any shape
     loops = {"baseline": g * rp, "l1": g * (rp + c) / (1 - g * c)}
     return {n: control.stability_margins(sys) for n, sys in loops.items()}
 

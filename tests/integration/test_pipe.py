@@ -22,18 +22,10 @@ def test_the_sessions_through_the_pipe_fly_as_the_engine(law):
     assert n == 4500 and np.all(run.rows[:, -2] == 1.0)    # every tick flew a u_a from the wire
     assert run.datagrams > 2 * n                           # each tick: telemetry out, u_a back
     r = run.result
-    # to float32 until the load; from it on the vehicle's tracking bound (5 % of the torque limit
-    # a tick, sitl_plant/ua_guard.py) clips the first ticks of the shipped L1's answer to the
-    # 0.5 kg step (it asks 7.2 %: benchmarks/bench_ua_step.py), which the engine flies unclipped
-    pre = r.t_s < sc.config.disturbance_t_s if law == "l1" else np.ones(n, dtype=bool)
-    d_th = np.abs(r.euler_rad[:, 1] - ref.euler_rad[:n, 1])
-    d_ua = np.max(np.abs(r.u_a_nm - ref.u_a_nm[:n]), axis=1)
-    assert np.max(d_th[pre]) < 1e-6 and np.max(d_ua[pre]) < 1e-5
+    assert np.max(np.abs(r.euler_rad[:, 1] - ref.euler_rad[:n, 1])) < 1e-6
+    assert np.max(np.abs(r.u_a_nm - ref.u_a_nm[:n])) < 1e-5
     if law == "l1":
         assert np.max(np.abs(r.u_a_nm[:, 1])) > 0.5        # the law did work against the load
-        d_sig = np.abs(r.estimates["sigma"][:, 1] - ref.estimates["sigma"][:n, 1])
-        assert np.nanmax(d_sig[pre]) < 1e-4
-        assert np.max(d_th[~pre]) < 1e-4 and np.max(d_ua[~pre]) < 0.06
-        assert np.nanmax(d_sig[~pre]) < 1e-2
+        assert np.nanmax(np.abs(r.estimates["sigma"][:, 1] - ref.estimates["sigma"][:n, 1])) < 1e-4
     else:
         assert np.all(r.u_a_nm == 0.0)

@@ -147,13 +147,7 @@ def test_an_exploding_law_state_resets_the_law_latches_a_fault_and_leaves_the_ba
     assert d["alpha1_pitch_nm_s_rad"][k] == 0.0 and d["alpha2_pitch"][k] == 0.0
     # before the fault u_a was working; after it fades at <= 1 % a step to 0 and stays there
     assert d["u_a_pitch_nm"][k - 1] < -1.0
-    # the engage ramp (with the load) and the fade from the fault on; between them, at gain 1,
-    # the law's own answer to the pulse's edge may move faster (the shipped lead C(s): 1.13 %)
-    ramp = d["t_s"] < 2.0
-    _assert_steps({f"u_a_{a}_nm": d[f"u_a_{a}_nm"][ramp] for a in AX}, lim, "engage ramp")
-    for i, a in enumerate(AX):
-        fade = np.abs(np.diff(d[f"u_a_{a}_nm"][k - 1:]))
-        assert np.max(fade) <= STEP * lim[i] * (1 + 1e-9) + 1e-12, ("fault fade", a)
+    _assert_steps(d, lim, "fault fade")
     z = np.flatnonzero(d["u_a_pitch_nm"] == 0.0)
     k0 = int(z[z > k][0])
     assert np.all(d["u_a_roll_nm"][k0:] == 0.0) and np.all(d["u_a_pitch_nm"][k0:] == 0.0)

@@ -28,8 +28,8 @@ pytestmark = pytest.mark.unit
 def setup():
     sc = load_scenario("paper-load")
     lf = law_for("l1", sc)
-    # the paper's first-order C(s) at k_filter_x_act 0.40 (the shipped lead filter's certificate:
-    # tests/unit/test_certificate_lead.py)
+    # the paper's first-order C(s) at k_filter_x_act 0.40, as shipped (a lead filter's
+    # certificate: tests/unit/test_certificate_lead.py)
     law = dataclasses.replace(lf.law, filter_shape="poles", k_filter_x_act=0.40)
     return law, sc.vehicle, C.loop_for(law, sc.vehicle)
 

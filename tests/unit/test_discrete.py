@@ -148,7 +148,7 @@ def test_loop_matrix_shapes_and_fractional_delay():
 def test_l1_law_converges_below_its_limit_and_diverges_above(vehicle, hz):
     dt = 1.0 / hz
     # the paper's C(s): the check's loop is the estimate's and e's alone, u_a a slow filter's
-    # output; the shipped lead's u_a answers within the tick (past the limit sigma then grows
+    # output; a lead C(s)'s u_a answers within the tick (past the limit sigma then grows
     # slower than the check's rate: docs/PARETO.md)
     p0 = dataclasses.replace(params("l1", vehicle, hz), tau_f_s=0.0, tau_lead_s=0.0)
     lim = D.adaptation_stability(p0, dt, axes=(PITCH,)).estimate("sigma", PITCH).gamma_limit

@@ -115,17 +115,18 @@ def test_default_is_the_papers_filter_and_lead_is_loaded(setup, tmp_path):
     default = L1Settings()
     p = l1_params(default, vehicle)
     assert default.filter_shape == "poles" and p.tau_f_s == 0.0 and p.tau_lead_s == 0.0
-    assert base.filter_shape == "lead"        # configs/l1.toml ships the lead
+    assert base.filter_shape == "poles"       # configs/l1.toml ships the paper's filter
     src = (load_scenario("paper-load").path.parent / "l1.toml").read_text()
     f = tmp_path / "l1-lead.toml"
-    assert 'filter_shape = "lead"' in src and "filter_tau_f_x_act = 0.05" in src
-    f.write_text(src.replace("filter_tau_f_x_act = 0.05", "filter_tau_f_x_act = 0.1"))
+    f.write_text(src.replace('kind = "l1"', 'kind = "l1"\nfilter_shape = "lead"\n'
+                             'filter_tau_f_x_act = 0.1'))
     law = load_law(f).law
     assert law.filter_shape == "lead" and law.filter_tau_f_x_act == 0.1
-    f.write_text(src.replace('filter_shape = "lead"', 'filter_shape = "zeros"'))
+    f.write_text(src.replace('kind = "l1"', 'kind = "l1"\nfilter_shape = "zeros"'))
     with pytest.raises(ConfigError, match="filter_shape"):
         load_law(f)
-    f.write_text(src.replace("filter_tau_f_x_act = 0.05", "filter_tau_f_x_act = 0.0"))
+    f.write_text(src.replace('kind = "l1"', 'kind = "l1"\nfilter_shape = "lead"\n'
+                             'filter_tau_f_x_act = 0.0'))
     with pytest.raises(ConfigError, match="filter_tau_f_x_act"):
         load_law(f)
     with pytest.raises(SettingsError, match="filter_order"):
