@@ -42,7 +42,7 @@ KS_ORDER1 = (10.0, 15.0, 20.0, 30.0, 40.0, 60.0, 80.0, 120.0)
 #: K (1/s) of the second-order C(s) (its bandwidth is 0.64 K: two stages of K)
 KS_ORDER2 = (20.0, 30.0, 40.0, 45.0, 50.0, 60.0, 80.0, 120.0, 160.0, 240.0)
 #: K (1/s) of the lead C(s) (filter_shape = "lead"; its knee on paper-load is 18)
-KS_LEAD = (10.0, 14.0, 16.0, 20.0, 25.0, 30.0, 40.0, 60.0, 80.0, 120.0)
+KS_LEAD = (10.0, 14.0, 16.0, 18.0, 20.0, 25.0, 30.0, 40.0, 60.0, 80.0, 120.0)
 #: the lead family's zero and pole (filter_lead_x_act, filter_tau_f_x_act) when the law file's
 #: C(s) is not a lead (then its own): the knee of docs/PARETO.md
 LEAD_X_ACT = (0.4, 0.05)
