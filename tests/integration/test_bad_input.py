@@ -20,6 +20,7 @@ import signal
 import subprocess
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -49,10 +50,18 @@ def bad_dir(tmp_path_factory):
 _IDS = [c.id for c in cases(Path("/ids-only"))]
 
 
+@pytest.fixture(scope="module")
+def refusals(bad_dir):
+    """Every case's run, two at a time (each is its own process; a CPU each): id -> future of
+    :func:`run`'s result."""
+    with ThreadPoolExecutor(2) as pool:
+        yield {c.id: pool.submit(run, c) for c in cases(bad_dir)}
+
+
 @pytest.mark.parametrize("case_id", _IDS)
-def test_bad_input_is_refused_in_one_line_with_exit_2(bad_dir, case_id):
+def test_bad_input_is_refused_in_one_line_with_exit_2(bad_dir, refusals, case_id):
     case = next(c for c in cases(bad_dir) if c.id == case_id)
-    r, _ = run(case)
+    r, _ = refusals[case_id].result()
     err = r.stderr.strip()
     assert r.returncode == 2, (r.returncode, err[-2000:])
     assert "Traceback" not in r.stderr + r.stdout
