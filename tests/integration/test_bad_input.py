@@ -171,6 +171,17 @@ def test_inject_prints_the_vehicles_reason_with_control_characters_escaped():
     assert "REJECTED: \\x1b[2J\\x1b[31mPWNED\\x07" in r.stdout
 
 
+def _texts_until(c, who, start: int, want: str, timeout_s: float = DEADLINE_S) -> list[str]:
+    """``c``'s STATUSTEXTs from ``who`` since index ``start``, polled until one holds ``want``
+    (or ``timeout_s`` passes)."""
+    end = time.monotonic() + timeout_s
+    texts = c.texts_from(who, start)
+    while not any(want in t for t in texts) and time.monotonic() < end:
+        c.poll(0.02)
+        texts = c.texts_from(who, start)
+    return texts
+
+
 def test_a_nan_param_set_is_answered_and_a_bad_name_logged_escaped():
     from mavaug.mavlink import codec as C
     from mavaug.mavlink import mavlink2 as M
@@ -190,18 +201,21 @@ def test_a_nan_param_set_is_answered_and_a_bad_name_logged_escaped():
             pv = None
             end = time.monotonic() + DEADLINE_S
             while pv is None and time.monotonic() < end:
-                c.link.send(frame)
-                pv = next((e for e in c.poll(0.5) if type(e) is C.ParamValue
-                           and e.param_id == "MAVAUG_D1"), None)
+                c.link.send(frame)                           # again each 0.5 s until answered
+                resend = time.monotonic() + 0.5
+                while pv is None and time.monotonic() < resend:
+                    pv = next((e for e in c.poll(0.02) if type(e) is C.ParamValue
+                               and e.param_id == "MAVAUG_D1"), None)
             assert pv is not None, "no PARAM_VALUE for a NaN PARAM_SET"
             assert pv.value == 0.0                           # the value held
-            c.poll(0.2)
-            texts = c.texts_from(C.PLANT, n0)
+            texts = _texts_until(c, C.PLANT, n0, "MAVAUG_D1=nan rejected: not finite")
             assert any("MAVAUG_D1=nan rejected: not finite" in t for t in texts), texts
             evil = M.MAVLink_param_set_message(*C.PLANT, b"\x1b[2J\x1b]0;x\x07", 1.0,
                                                M.MAV_PARAM_TYPE_REAL32).pack(mav)
+            n1 = len(c.statustexts)
             c.link.send(evil)
-            c.poll(0.3)
+            # its STATUSTEXT answer: the plant has handled (and logged) it
+            _texts_until(c, C.PLANT, n1, "rejected: unknown parameter")
     finally:
         plant.send_signal(signal.SIGINT)
         try:
