@@ -74,35 +74,40 @@ class Proc:
         self._err.close()
 
 
+class Procs:
+    """Processes started in ``workdir`` (their output files there); :meth:`close` kills them."""
+
+    def __init__(self, workdir: Path):
+        self.all = []
+        self.dir = workdir
+
+    def start(self, argv, name, **kw):
+        p = Proc(argv, self.dir, name, **kw)
+        self.all.append(p)
+        return p
+
+    def plant(self, *args, name="plant"):
+        return self.start(PLANT + [str(a) for a in args], name)
+
+    def mavaug(self, *args, name="mavaug"):
+        return self.start(MAVAUG + [str(a) for a in args], name)
+
+    def run_mavaug(self, *args, timeout=60.0, name="cmd"):
+        r = subprocess.run(MAVAUG + [str(a) for a in args], capture_output=True, text=True,
+                           env=_env(), cwd=str(ROOT), timeout=timeout)
+        return r
+
+    def close(self):
+        for p in self.all:
+            p.close()
+
+
 @pytest.fixture
 def procs(tmp_path):
     """Start processes with ``procs.plant(...)``, ``procs.mavaug(...)``; all killed at the end."""
-
-    class Procs:
-        def __init__(self):
-            self.all = []
-            self.dir = tmp_path
-
-        def start(self, argv, name, **kw):
-            p = Proc(argv, tmp_path, name, **kw)
-            self.all.append(p)
-            return p
-
-        def plant(self, *args, name="plant"):
-            return self.start(PLANT + [str(a) for a in args], name)
-
-        def mavaug(self, *args, name="mavaug"):
-            return self.start(MAVAUG + [str(a) for a in args], name)
-
-        def run_mavaug(self, *args, timeout=60.0, name="cmd"):
-            r = subprocess.run(MAVAUG + [str(a) for a in args], capture_output=True, text=True,
-                               env=_env(), cwd=str(ROOT), timeout=timeout)
-            return r
-
-    ps = Procs()
+    ps = Procs(tmp_path)
     yield ps
-    for p in ps.all:
-        p.close()
+    ps.close()
 
 
 def wait_for(pred, timeout=30.0, every=0.05, what="condition"):

@@ -13,11 +13,12 @@ from __future__ import annotations
 import json
 import math
 import re
+from concurrent.futures import ThreadPoolExecutor
 from signal import SIGCONT, SIGSTOP
 
 import numpy as np
 import pytest
-from conftest import ROOT, csv_last, free_port, read_csv, wait_for
+from conftest import ROOT, Procs, csv_last, free_port, read_csv, wait_for
 
 from mavaug.companion.records import csv_columns
 from mavaug.config import load_vehicle
@@ -58,14 +59,30 @@ def _ticks_in(line: str) -> int:
     return int(re.search(r"\((\d+) ticks", line).group(1))
 
 
+@pytest.fixture(scope="module")
+def chirp_flights(tmp_path_factory):
+    """The chirp on each of VEHICLES, flown at once (lockstep: a run's numbers do not depend on
+    the wall clock; each pair has its own port and directory): name -> future of _fly's result
+    and the run's directory."""
+    runs = {}
+    with ThreadPoolExecutor(len(VEHICLES)) as pool:
+        for name, vehicle in VEHICLES.items():
+            ps = Procs(tmp_path_factory.mktemp(f"chirp-{name}"))
+            runs[name] = (pool.submit(_fly, ps, ps.dir, "--config", vehicle,
+                                      "--max-attitude-deg", 30, vehicle=vehicle), ps)
+        yield runs
+        for _, ps in runs.values():
+            ps.close()
+
+
 @pytest.mark.parametrize("name", list(VEHICLES))
-def test_sysid_injects_a_pitch_chirp_that_covers_the_band_within_the_limits(procs, tmp_path,
+def test_sysid_injects_a_pitch_chirp_that_covers_the_band_within_the_limits(chirp_flights,
                                                                             name):
     vehicle = VEHICLES[name]
     limit_nm = load_vehicle(vehicle).torque_limit_nm[1]       # the vehicle's TRQ_LIM_P
     rate_step_nm = 5.0 * limit_nm * DT_S
-    r, c, log, tlog, p, pst = _fly(procs, tmp_path, "--config", vehicle,
-                                   "--max-attitude-deg", 30, vehicle=vehicle)
+    run, ps = chirp_flights[name]
+    r, c, log, tlog, p, pst = run.result()
     assert r.returncode == 0, r.stdout + r.stderr
     lines = r.stdout.splitlines()
     axis = [ln for ln in lines if ln.startswith("sysid: pitch: chirp")]
