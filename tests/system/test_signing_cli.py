@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 from conftest import SIGINT, csv_last, free_port, load_scenario_file, read_csv, wait_for
 
@@ -106,6 +107,13 @@ def test_signed_programs_fly_and_only_signed_commands_move_the_vehicle(procs, tm
 
 def test_an_unsigned_companion_never_flies_a_signed_vehicle(procs, tmp_path):
     key = _key(tmp_path)
+    # the second check (a signed companion, an unsigned vehicle) runs meanwhile, on its own ports
+    with ThreadPoolExecutor(1) as pool:
+        signed = pool.submit(_signed_companion_against_an_unsigned_vehicle, procs, tmp_path, key)
+        _unsigned_companion_against_a_signed_vehicle(procs, tmp_path, key, signed)
+
+
+def _unsigned_companion_against_a_signed_vehicle(procs, tmp_path, key, signed):
     port = free_port()
     plant = procs.plant("--realtime", "--duration", 3600, "--out", f"udpout:127.0.0.1:{port}",
                         "--signing-key", key, "--stats-json", tmp_path / "plant.json")
@@ -134,8 +142,15 @@ def test_an_unsigned_companion_never_flies_a_signed_vehicle(procs, tmp_path):
     assert st["ua_applied_ticks"] == 0
     assert st["drops"]["unsigned"] + st["turned_away"] >= ticks and st["sources_blocked"] >= 1
     assert "u_a applied on 0 ticks" in plant.err
-    # and a signed companion finds no vehicle that does not sign (the vehicle is up and
-    # sending before the companion starts listening)
+    # and a signed companion finds no vehicle that does not sign
+    r, plant2_flying = signed.result()
+    assert r.returncode == 2 and "no HEARTBEAT from the vehicle" in r.stderr
+    assert plant2_flying, "the unsigned vehicle was still flying"
+
+
+def _signed_companion_against_an_unsigned_vehicle(procs, tmp_path, key):
+    """``mavaug connect --signing-key`` against an unsigned vehicle that is up and sending before
+    the companion starts listening: (its completed run, whether the vehicle still flew)."""
     port2 = free_port()
     plant2 = procs.plant("--realtime", "--duration", 3600, "--out", f"udpout:127.0.0.1:{port2}",
                          "--csv", tmp_path / "plant2.csv", name="plant2")
@@ -143,8 +158,7 @@ def test_an_unsigned_companion_never_flies_a_signed_vehicle(procs, tmp_path):
              what="the unsigned vehicle to fly")
     r = procs.run_mavaug("connect", f"udp:127.0.0.1:{port2}", "--heartbeat-timeout", 1.5,
                          "--signing-key", key)
-    assert r.returncode == 2 and "no HEARTBEAT from the vehicle" in r.stderr
-    assert plant2.poll() is None, "the unsigned vehicle was still flying"
+    return r, plant2.poll() is None
 
 
 def test_key_file_errors_are_clear_and_never_show_the_key(procs, tmp_path):
