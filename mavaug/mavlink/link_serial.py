@@ -33,6 +33,8 @@ DEFAULT_BAUD = 921600
 BITS_PER_BYTE = 10
 #: the vehicle's pty TX queue, in seconds of the link's rate
 PTY_TX_QUEUE_S = 0.01
+#: at close, how long the slave must have had nothing unread before the master closes, s
+PTY_QUIET_S = 0.02
 
 
 def _link_error(msg: str):
@@ -152,7 +154,15 @@ class PtyLink(StreamLink):
         slave's reader has not read, the vehicle's end-of-run frames among them."""
         end = monotonic() + LINGER_S
         self._linger(end)
-        while _unread(self._slave_fd) > 0 and monotonic() < end:
+        quiet = None        # since when nothing waits: the kernel moves a master's writes to
+        while monotonic() < end:    # the slave a little later, so nothing for 20 ms it must be
+            now = monotonic()
+            if _unread(self._slave_fd) > 0:
+                quiet = None
+            elif quiet is None:
+                quiet = now
+            elif now - quiet >= PTY_QUIET_S:
+                break
             time.sleep(self.flush_poll_s)
         super().close()
         try:
