@@ -7,6 +7,7 @@ get a generous --timeout, so a loaded machine only makes the test slower."""
 from __future__ import annotations
 
 import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -165,23 +166,29 @@ def test_engage_and_disengage_switch_the_running_companion_without_a_bump(procs,
 def test_out_of_range_fault_commands_are_refused_before_anything_is_sent(procs):
     port = free_port()
     from mavaug.mavlink.link import UdpLink
+    cases = (("thrust-loss", "--motor", 5, "--d", -12),
+             ("thrust-loss", "--motor", 0, "--d", -12),
+             ("thrust-loss", "--motor", 2, "--d", -100.5),
+             ("load", "--arm", 9, "--mass", 0.5),
+             ("load", "--arm", 3, "--mass", -1))
     with UdpLink(f"udp:127.0.0.1:{port}") as sink:
-        for args in (("thrust-loss", "--motor", 5, "--d", -12),
-                     ("thrust-loss", "--motor", 0, "--d", -12),
-                     ("thrust-loss", "--motor", 2, "--d", -100.5),
-                     ("load", "--arm", 9, "--mass", 0.5),
-                     ("load", "--arm", 3, "--mass", -1)):
-            r = procs.run_mavaug("inject", *args, f"udpout:127.0.0.1:{port}")
+        with ThreadPoolExecutor(2) as pool:               # two processes at a time
+            runs = list(pool.map(lambda a: procs.run_mavaug("inject", *a,
+                                                            f"udpout:127.0.0.1:{port}"), cases))
+        for args, r in zip(cases, runs):
             assert r.returncode == 2 and "Invalid value" in r.stderr, args
         assert sink.recv(0.2) is None                     # not one datagram left the CLI
 
 
 def test_a_command_nobody_acknowledges_exits_non_zero_with_a_clear_message(procs):
     port = free_port()
-    r = procs.run_mavaug("inject", "load", "--arm", 3, "--mass", 0.5, "--timeout", 0.5,
-                         f"udpout:127.0.0.1:{port}")
-    assert r.returncode != 0 and "no HEARTBEAT from sysid 1 compid 1" in r.stderr
-    r = procs.run_mavaug("engage", "--timeout", 0.5, f"udpout:127.0.0.1:{port}")
+    with ThreadPoolExecutor(1) as pool:                   # the two at once
+        engage = pool.submit(procs.run_mavaug, "engage", "--timeout", 0.5,
+                             f"udpout:127.0.0.1:{port}")
+        r = procs.run_mavaug("inject", "load", "--arm", 3, "--mass", 0.5, "--timeout", 0.5,
+                             f"udpout:127.0.0.1:{port}")
+        assert r.returncode != 0 and "no HEARTBEAT from sysid 1 compid 1" in r.stderr
+        r = engage.result()
     assert r.returncode != 0 and "no HEARTBEAT from sysid 1 compid 191" in r.stderr
 
 
