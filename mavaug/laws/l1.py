@@ -146,7 +146,7 @@ class L1Settings(LawSettings):
 
     #: L1 filter gain K in C(s) = K F D / (1 + K F D), D = 1/s (Eqs. 19-20, 32), times the
     #: actuator's time scale: K tau_act (:class:`~mavaug.laws.settings.NominalModel`)
-    k_filter_x_act: float = param(0.40, lo=0.0, lo_open=True, hi=K_MAX_1_S)
+    k_filter_x_act: float = param(0.37, lo=0.0, lo_open=True, hi=K_MAX_1_S)
     #: predictor gain L = diag(l), Hurwitz: negative, 1/s (Eq. 29)
     l_gain_1_s: float = param(-50.0, lo=-L_MAX_1_S, hi=0.0, hi_open=True)
     #: projection epsilon (where the projection starts)

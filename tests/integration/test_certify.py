@@ -41,10 +41,10 @@ def test_certify_text_names_each_verdict():
     r = CliRunner().invoke(main, ["certify", "paper-load"])
     assert r.exit_code == 1, r.output       # two conditions do not hold
     lines = r.stdout.splitlines()
-    assert "K = 22.2222 1/s" in lines[0]      # k_filter_x_act 0.40 / tau_act 18 ms
+    assert "K = 20.5556 1/s" in lines[0]      # k_filter_x_act 0.37 / tau_act 18 ms
     verdicts = [ln for ln in lines if ln.endswith(("holds", "does NOT hold"))]
     assert len(verdicts) == 4
-    assert verdicts[0].endswith(" 0.822  holds")
+    assert verdicts[0].endswith(" 0.838  holds")
     assert verdicts[1].endswith("does NOT hold") and verdicts[2].endswith("does NOT hold")
     assert verdicts[3].lstrip().startswith("Eq. 28") and verdicts[3].endswith("holds")
 
@@ -61,7 +61,7 @@ def test_certify_bad_input_is_one_line(args, names):
     assert r.exception is None or isinstance(r.exception, SystemExit)
 
 
-@pytest.mark.parametrize("k, code", [("22.2222", 1), ("1000", 0)])
+@pytest.mark.parametrize("k, code", [("20.5556", 1), ("1000", 0)])
 def test_certify_exit_status_is_the_verdict_and_json_is_the_same(k, code):
     """Exit 0 when all four conditions hold (K = 1000 1/s), 1 when one does not; the JSON is
     the same document either way (its verdict keys say which)."""

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 from test_companion_session import GCS_ADDR, PLANT_ADDR, _decode_sent, _session, _tick
 
+from mavaug.config import law_for
 from mavaug.companion import params as P
 from mavaug.laws.settings import nominal_model
 from mavaug.mavlink import codec as C
@@ -80,7 +81,7 @@ def test_the_list_is_every_row_of_the_law_with_the_law_files_values(scenario):
             "MAVAUG_L1_LAM_LO": law.bounds.lam[0], "MAVAUG_L1_SIG_HI": law.bounds.sigma_frac[1]}
     for name, v in want.items():
         assert by[name] == _f32(v), name
-    assert 15.0 < by["MAVAUG_L1_K"] < 40.0       # K in 1/s on the test-bed (22.2)
+    assert 15.0 < by["MAVAUG_L1_K"] < 40.0       # K in 1/s on the test-bed (20.6)
     types = {v.param_id: v.param_type for v in values}
     assert types["MAVAUG_LAW"] == M.MAV_PARAM_TYPE_INT32
     assert types["MAVAUG_L1_K"] == M.MAV_PARAM_TYPE_REAL32
@@ -115,8 +116,9 @@ def test_a_param_set_is_refused_with_the_unchanged_value_a_text_and_a_note(scena
     ses.receive(_request(_GCS.param_set(C.COMPANION, "MAVAUG_L1_K_XACT", 2.0)), GCS_ADDR, 0.1)
     (text, _), (value, _) = _drain(ses, 0.1)
     assert type(text) is C.StatusText and text.text == "MAVAUG_L1_K_XACT=2 rejected: read-only"
-    assert value.param_id == "MAVAUG_L1_K_XACT" and value.value == _f32(0.40)
-    assert ses.law_file.law.k_filter_x_act == 0.40 and ses.params.refused == 1
+    shipped = law_for("l1").law.k_filter_x_act
+    assert value.param_id == "MAVAUG_L1_K_XACT" and value.value == _f32(shipped)
+    assert ses.law_file.law.k_filter_x_act == shipped and ses.params.refused == 1
     assert any("PARAM_SET MAVAUG_L1_K_XACT = 2 refused" in n and "read-only" in n
                for n in ses.notes)
     ses.receive(_request(_GCS.param_set(C.COMPANION, "NOPE", 1.0)), GCS_ADDR, 0.2)

@@ -54,7 +54,7 @@ GRID_STEP = 10.0 ** (5.0 / 19999) - 1.0
 def test_certificate_figures_as_before(name, k):
     sc = load_scenario(name)
     law = law_for("l1", sc).law
-    if law.filter_shape == "lead":      # paper-load's figures are the paper's C(s) at 0.40
+    if sc.config.l1_law == "l1.toml":   # its figures were taken at 0.40 (shipped then)
         law = dataclasses.replace(law, filter_shape="poles", k_filter_x_act=0.40)
     c = C.certify(law, sc.nominal, k).as_dict()
     assert [c[key] for key in KEYS] == pytest.approx(CERT[(name, k)], rel=1e-6)
