@@ -37,7 +37,8 @@ from support.calibration import calibration_ns as _calibration_ns  # noqa: E402
 FREE_RUN = """
 import json, time
 from mavaug.config import load_scenario
-from sitl_plant.endpoint import EndpointConfig, PlantEndpoint
+from sitl_plant.endpoint import PlantEndpoint
+from sitl_plant.session import EndpointConfig
 from sitl_plant.sim import Plant
 plant = Plant(load_scenario("paper-load").vehicle)
 n = {ticks}

@@ -5,7 +5,7 @@ thrust-loss) of :mod:`mavaug.family` (and the paper-load scenario), one in-proce
 (:func:`mavaug.engine.run`, the family's scenario and step reference); the figure is
 max_k max_i |u_a,i[k] - u_a,i[k-1]| / T_i, the largest change of u_a in one tick as a fraction
 of the torque limit T_i. The vehicle's tracking bound (sitl_plant/ua_guard.py,
-``ua_track_frac_per_s`` in sitl_plant/session_types.py) must sit above the largest of these
+``ua_track_frac_per_s`` in sitl_plant/session.py) must sit above the largest of these
 (docs/MAVLINK.md, "A bound on u_a, even unsigned").
 
     .venv/bin/python benchmarks/bench_ua_step.py

@@ -50,7 +50,7 @@ U_B = per_axis("u_b", "nm")                      # the baseline's torque, N m
 U_A = per_axis("u_a", "nm")                      # the augmentation, N m
 U_CMD = per_axis("u_cmd", "nm")                  # sat(u_b + u_a), what the mixer got, N m
 
-#: the vehicle's per-tick row (``sitl-plant --csv``; sitl_plant.session_types.TICK_COLUMNS)
+#: the vehicle's per-tick row (``sitl-plant --csv``; sitl_plant.session.TICK_COLUMNS)
 VEHICLE_COLUMNS = ("tick", "t_s", *EULER, *REF_EULER, *OMEGA, *U_B, *U_A, *U_CMD, "u_a_valid",
                    "u_a_echo_s")
 #: the companion's per-tick row before the estimates (mavaug.companion.records.csv_columns)

@@ -73,7 +73,8 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
     from mavaug.config import ConfigError, load_scenario, load_vehicle
     from mavaug.mavlink.link import LinkError, open_link
     from mavaug.mavlink.tlog import CsvWriter, LogError, TlogWriter
-    from sitl_plant.endpoint import EndpointConfig, PlantEndpoint
+    from sitl_plant.endpoint import PlantEndpoint
+    from sitl_plant.session import EndpointConfig
     from sitl_plant.sim import Plant
 
     def fail(msg):

@@ -37,11 +37,10 @@ from mavaug.mavlink.spin import Spinner
 from mavaug.mavlink.link_budget import TelemetryBudget
 from mavaug.mavlink.stream import split_frames
 from mavaug.mavlink.tlog import log_status
-from sitl_plant.session import (EVERYONE, GROUND_SYSIDS, TICK_COLUMNS, EndpointConfig,
-                                EndpointStats, Others, PlantSession)
+from sitl_plant.session import (EVERYONE, TICK_COLUMNS, EndpointConfig, EndpointStats, Others,
+                                PlantSession)
 
-__all__ = ["EndpointConfig", "EndpointStats", "GROUND_SYSIDS", "LockstepClock", "PlantEndpoint",
-           "RealtimeClock"]
+__all__ = ["LockstepClock", "PlantEndpoint", "RealtimeClock"]
 
 
 def _closed(link, addr) -> bool:

@@ -121,7 +121,8 @@ def test_the_vehicle_counts_a_tcp_clients_garbage_and_its_slot_refusals():
     import os
 
     from mavaug.config import load_scenario
-    from sitl_plant.endpoint import EndpointConfig, PlantEndpoint
+    from sitl_plant.endpoint import PlantEndpoint
+    from sitl_plant.session import EndpointConfig
     from sitl_plant.sim import Plant
     srv = open_link("tcpin:127.0.0.1:0")
     ep = PlantEndpoint(Plant(load_scenario("paper-load").vehicle), [srv],

@@ -13,7 +13,8 @@ import sys
 
 from mavaug.config import load_scenario
 from mavaug.mavlink.link import UdpLink
-from sitl_plant.endpoint import EndpointConfig, PlantEndpoint
+from sitl_plant.endpoint import PlantEndpoint
+from sitl_plant.session import EndpointConfig
 from sitl_plant.sim import Plant
 
 
