@@ -153,6 +153,11 @@ class Augmenter:
 
         u_a fades to 0 at the rate limit and stays 0 while the latch holds; ``reason`` is one
         line for the status (what was seen, and what to change). ``engage()`` clears it.
+
+        Parameters
+        ----------
+        reason : str
+            One line: what was seen, and what to change (the status's ``fault_reason``).
         """
         self._fault(reason)
 
@@ -168,7 +173,25 @@ class Augmenter:
 
         ``u_a_applied_nm``: the augmentation the vehicle reports it applied over the previous
         step, sat(u_b + u_a) - u_b, N m; the predictor integrates that. None (a vehicle that does
-        not report, or a non-finite report): the saturation mirror of the last u_a."""
+        not report, or a non-finite report): the saturation mirror of the last u_a.
+
+        Parameters
+        ----------
+        t_s : float
+            When the sample was taken, s (the vehicle's clock; dt is the difference to the last).
+        omega_rad_s : Vec3
+            Body rates (roll, pitch, yaw), rad/s.
+        u_b_nm : Vec3
+            The baseline's torque command, N m.
+        u_a_applied_nm : Vec3, optional
+            The augmentation applied over the previous step, N m (see above).
+
+        Returns
+        -------
+        Vec3
+            u_a (roll, pitch, yaw), N m: finite, within the limit, rate-limited; the held u_a
+            for a sample at or before the last one, a fade to 0 for a non-finite sample.
+        """
         if not (_finite3(omega_rad_s) and _finite3(u_b_nm)) or t_s - t_s != 0.0:
             self.rejected_nonfinite += 1
             return self.step_stale(t_s if t_s - t_s == 0.0 else (self._t_out_s or 0.0))
@@ -223,7 +246,21 @@ class Augmenter:
 
     def step_stale(self, t_s: float, force: bool = False) -> Vec3:
         """No fresh sample by ``t_s``: once ``stale_s`` has passed, freeze and fade u_a to 0.
-        ``force``: stale now, whatever the time (the vehicle says it is not applying u_a)."""
+        ``force``: stale now, whatever the time (the vehicle says it is not applying u_a).
+
+        Parameters
+        ----------
+        t_s : float
+            The time now, s (the clock of :meth:`step`'s ``t_s``).
+        force : bool
+            Stale now, not after ``stale_s``.
+
+        Returns
+        -------
+        Vec3
+            u_a (roll, pitch, yaw), N m: held before ``stale_s``, then fading to 0 at the rate
+            limit.
+        """
         if force or self.t_last_s is None or t_s - self.t_last_s >= self._cfg.stale_s:
             self.stale = True
         if not self.stale:

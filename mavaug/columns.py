@@ -94,7 +94,18 @@ def companion_columns(estimate_names, n_motors_esc: int | None = None) -> list[s
 
 
 def simulate_columns(estimate_names) -> list[str]:
-    """``mavaug simulate --log``: :data:`SIMULATE_FIXED` and each estimate's three columns."""
+    """``mavaug simulate --log``: :data:`SIMULATE_FIXED` and each estimate's three columns.
+
+    Parameters
+    ----------
+    estimate_names : iterable of str
+        The law's estimates (one vector of 3 each).
+
+    Returns
+    -------
+    list of str
+        The column names, in the order the CSV holds them.
+    """
     cols = list(SIMULATE_FIXED)
     for name in estimate_names:
         cols += estimate_columns(name)
@@ -115,7 +126,18 @@ LEGACY = {
 
 def upgrade_header(header) -> list[str]:
     """A CSV header with the names of :data:`LEGACY` and the old estimate columns
-    (``sigma_y``) replaced by this scheme's; names already in it are kept."""
+    (``sigma_y``) replaced by this scheme's; names already in it are kept.
+
+    Parameters
+    ----------
+    header : iterable of str
+        A CSV header's column names.
+
+    Returns
+    -------
+    list of str
+        The same columns, in the same order, named as this scheme names them.
+    """
     out = []
     for name in header:
         if name in LEGACY:

@@ -95,6 +95,14 @@ def setup(scenario: Scenario, law_file: LawFile, cfg: ScenarioConfig | None = No
         Reference and events for the plant; default the scenario's.
     vehicle, nominal_vehicle : VehicleConfig, optional
         Replace the true vehicle (the plant only) and the nominal vehicle (the law only).
+
+    Returns
+    -------
+    plant : Plant
+        The true vehicle's plant, its sensor noise seeded from the vehicle's ``sensors.seed``.
+    augmenter : Augmenter
+        The law for the nominal vehicle (with the true vehicle's torque limits and rates,
+        :func:`law_vehicle`), engaged.
     """
     veh = vehicle or scenario.vehicle
     plant = Plant(veh, cfg or scenario.config, rng=np.random.default_rng(veh.sensors.seed))
@@ -140,6 +148,13 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
     reference : object, optional
         Replaces the scenario's attitude reference: anything with ``euler_rad(t_s)`` returning
         (roll, pitch, yaw) in rad (a reference on several axes, as mavaug/family.py flies).
+
+    Returns
+    -------
+    RunResult
+        One row per control tick: time (s), true attitude and reference (rad), measured rates
+        (rad/s), u_b, u_a and the saturated command (N m), the estimates when ``record``, and
+        whether a fault latched.
     """
     cfg = scenario.config if events else without_events(scenario.config)
     if duration_s is not None:

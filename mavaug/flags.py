@@ -168,7 +168,18 @@ def run_flags(result: RunResult, scenario, law_file, mask: np.ndarray | None = N
 
 
 def flag_text(flags: list[tuple[str, RunFlags]]) -> str:
-    """The flags of several runs, labelled: ``  flags, l1: ...`` one line each."""
+    """The flags of several runs, labelled: ``  flags, l1: ...`` one line each.
+
+    Parameters
+    ----------
+    flags : list of (str, RunFlags)
+        Each run's label (a law name) and its flags.
+
+    Returns
+    -------
+    str
+        One line a flag, indented and labelled; "" when no run has a flag.
+    """
     out = []
     for label, f in flags:
         for ln in f.lines():

@@ -135,7 +135,16 @@ def sweep_table(rows: list[dict], scenario: str = "paper-load") -> str:
 
 def write_csv(path: str | Path, res: RunResult) -> None:
     """Every tick of a run: time, attitude, reference, rates, torques, estimates (axis values);
-    columns :func:`mavaug.columns.simulate_columns` (docs/LOGS.md)."""
+    columns :func:`mavaug.columns.simulate_columns` (docs/LOGS.md).
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV to write; written beside it first and moved into place, so a reader never sees
+        half a file.
+    res : RunResult
+        The run: time (s), attitude and reference (rad), rates (rad/s), torques (N m).
+    """
     names = sorted(res.estimates)
     path = Path(path)
     tmp = path.with_suffix(path.suffix + ".tmp")

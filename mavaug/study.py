@@ -76,6 +76,25 @@ def compare(scenario: Scenario, kind: str, law_file: LawFile | None = None,
     with ``with_oracle`` the oracle too.
 
     ``progress`` is called with tick counts (3 or 4 runs of ``ticks(scenario)`` ticks in all).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The loaded scenario (its events disturb the nominal and adaptive runs).
+    kind : str
+        The registered law of the adaptive run.
+    law_file : LawFile, optional
+        The adaptive run's law file instead of the scenario's for ``kind``
+        (:func:`mavaug.config.law_for`).
+    progress : callable, optional
+        Called with the number of ticks done, every 1000 ticks of each run.
+    with_oracle : bool
+        Fly the oracle too (the floor, :mod:`mavaug.oracle`).
+
+    Returns
+    -------
+    Comparison
+        The desired, nominal and adaptive runs, and the oracle's or None.
     """
     off = law_for(OFF_LAW, scenario)
     lf = law_file or law_for(kind, scenario)
@@ -251,7 +270,32 @@ def reproduce(plots_dir: str | None = None, sweep: bool = True, progress=None,
     ``vehicle`` and ``law_file`` (paths), when given, replace the vehicle file and the law file
     of its kind in each of the paper's scenarios (:func:`mavaug.config.scenario_source`); the
     object then has an ``inputs`` key naming them. Every scenario is loaded before the first
-    run, so a file that does not fit one of them is refused at once (ConfigError)."""
+    run, so a file that does not fit one of them is refused at once (ConfigError).
+
+    Parameters
+    ----------
+    plots_dir : str, optional
+        A directory to write each comparison's figure to (PNG, one per JSON key).
+    sweep : bool
+        Run the K sweep (the ``k_sweep`` key) too.
+    progress : callable, optional
+        Called with 1 after each table, experiment, delay margin and K.
+    comparisons : dict, optional
+        Filled with each table's and experiment's :class:`Comparison` by its JSON key.
+    vehicle, law_file : str, optional
+        Paths of a vehicle file and a law file that replace the scenarios' (see above).
+
+    Returns
+    -------
+    dict
+        The JSON object of docs/DESIGN.md §6: Tables 1-3, the experiments and the K sweep
+        (times s, angles deg, multiples of the oracle's figures).
+
+    Raises
+    ------
+    ConfigError
+        ``vehicle`` or ``law_file`` does not load, or does not fit one of the scenarios.
+    """
     from pathlib import Path
 
     from mavaug import report

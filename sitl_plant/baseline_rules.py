@@ -162,7 +162,20 @@ def baseline_gains(vehicle: VehicleConfig, kind: str = "pid") -> BaselineConfig:
 
 
 def vehicle_with_baseline(vehicle: VehicleConfig, kind: str) -> VehicleConfig:
-    """``vehicle`` flying the rule's baseline of ``kind`` (:func:`baseline_gains`)."""
+    """``vehicle`` flying the rule's baseline of ``kind`` (:func:`baseline_gains`).
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle; its own ``baseline`` is replaced.
+    kind : {"pid", "pd", "geometric"}
+        The baseline's kind.
+
+    Returns
+    -------
+    VehicleConfig
+        ``vehicle`` with the rule's gains for ``kind`` as its ``baseline``.
+    """
     return dataclasses.replace(vehicle, baseline=baseline_gains(vehicle, kind))
 
 

@@ -347,6 +347,11 @@ class Plant:
             sin, cos = math.sin, math.cos
             nxt = tl.next_step           # changes only when an event fires
             for s in range(self.substeps):
+
+        Returns
+        -------
+        StepInfo
+            The saturated command u (N m) and the u_a applied, sat(u_b + u_a) - u_b (N m).
                 if j0 + s >= nxt:
                     self._theta_rad, self._q_rad_s = th, q
                     self._fire(j0 + s)

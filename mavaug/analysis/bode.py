@@ -137,6 +137,12 @@ def margins(loop, w_max_rad_s: float = math.inf) -> Margins:
     w_max_rad_s : float
         Crossovers above this frequency (rad/s) are left out of the lists
         (:func:`valid_below_rad_s`); the picks are python-control's.
+
+    Returns
+    -------
+    Margins
+        The gain margin (a factor) and phase margin (deg) with their crossovers (rad/s), and
+        every crossover below ``w_max_rad_s`` with its margin.
     """
     import control
 

@@ -132,14 +132,40 @@ class Lead:
 
 def c_lead(k_1_s: float, lam: float, lead: Lead) -> tuple[np.ndarray, np.ndarray]:
     """(num, den) of the lead C(s) (:class:`Lead`), K in 1/s: strictly proper (tau_f > 0), C(0)
-    = 1."""
+    = 1.
+
+    Parameters
+    ----------
+    k_1_s : float
+        The filter gain K, 1/s.
+    lam : float
+        The estimate lam at which C is taken (1 = nominal), dimensionless.
+    lead : Lead
+        The lead's zero ``tau_l_s`` and pole ``tau_f_s``, s.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        C(s)'s numerator and denominator polynomials in s, highest power first.
+    """
     kl = k_1_s * lam
     return kl * np.array([lead.tau_l_s, 1.0]), np.polymul([1.0, kl], [lead.tau_f_s, 1.0])
 
 
 def filter_of(p: L1Params) -> int | Lead:
     """C(s) of the law's parameters, as the ``order`` argument below: its filter order, or its
-    :class:`Lead` (filter_shape = "lead")."""
+    :class:`Lead` (filter_shape = "lead").
+
+    Parameters
+    ----------
+    p : L1Params
+        The law's parameters (SI units per axis, :func:`l1_params_of`).
+
+    Returns
+    -------
+    int or Lead
+        The filter order (1 or 2), or the :class:`Lead` when ``p.tau_f_s > 0``.
+    """
     return Lead(p.tau_lead_s, p.tau_f_s) if p.tau_f_s > 0.0 else p.filter_order
 
 
@@ -300,7 +326,27 @@ def certify(law, vehicle, k_1_s: float | None = None, axis: int = 1) -> Certific
     """Both checks for the L1 law ``law`` (its settings, or its L1Params) on ``vehicle``'s
     baseline, on ``axis``: K is the law's unless ``k_1_s``; the bounds of alpha1 (N m s/rad),
     alpha2 and lambda are the law's on that axis, in SI units (as the law flies them); C(s) is
-    of the law's ``filter_order``, or its lead (:func:`filter_of`)."""
+    of the law's ``filter_order``, or its lead (:func:`filter_of`).
+
+    Parameters
+    ----------
+    law : L1Settings or L1Params
+        The L1 law: its settings (converted for ``vehicle``, :func:`l1_params_of`) or its
+        parameters.
+    vehicle : VehicleConfig
+        The vehicle whose baseline (``baseline.kind``) and control rate close the loop.
+    k_1_s : float, optional
+        The filter gain K, 1/s, instead of the law's.
+    axis : int
+        0, 1, 2: roll, pitch, yaw.
+
+    Returns
+    -------
+    Certificate
+        The small-gain sums (without and with the actuator, at lam = 1 and at lam's lower
+        bound; < 1 holds) and Eq. 28's largest pole real part (1/s; < 0 holds) with its
+        worst corner (alpha1, alpha2, lam).
+    """
     p = l1_params_of(law, vehicle)
     n = filter_of(p)
     lp = loop_for(p, vehicle, axis)

@@ -255,16 +255,25 @@ def delay_margin_for(vehicle, law_file=None, *, axis: str = "pitch",
         The step (deg) and the run's length (s; > NOMINAL_STEP_S + test.window_s).
     hi_s : float
         The largest extra delay tried, s (``capped`` if stable there).
+    test : InstabilityTest
+        The growth test's thresholds (angles deg, rates rad/s, times s).
     nominal_vehicle : VehicleConfig, optional
         The law's nominal vehicle if it is not ``vehicle``.
     events : sequence of EventConfig
         Faults to fly as well (none: the nominal loop).
+    progress : callable, optional
+        Called with 1 before each delayed run of the bisection.
 
     Returns
     -------
     DelayMargin
         As :func:`delay_margin`: margin_s the smallest unstable extra delay, stable_s the largest
         stable one, in whole physics steps.
+
+    Raises
+    ------
+    ValueError
+        ``duration_s`` does not exceed NOMINAL_STEP_S + ``test.window_s``.
     """
     from mavaug.config import as_off, law_for, load_law
     from mavaug.laws import DEFAULT_LAW

@@ -85,6 +85,16 @@ def check_run(result: engine.RunResult, law_file: LawFile, vehicle: VehicleConfi
         The desired response on the run's axis.
     first_fault_s : float
         Start of the average-error window, s.
+    episode : int
+        The episode's number, carried into the outcome (-1: none).
+    loss_error_deg : float
+        The error against the reference beyond which control counts as lost, deg.
+
+    Returns
+    -------
+    Outcome
+        The checks (ticks within each bound, non-finite values) and the indicators (errors in
+        deg, the largest |u_a| in N m) of the run.
     """
     n = len(result.t_s)
     aug_cfg = law_file.augmenter

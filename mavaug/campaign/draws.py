@@ -104,6 +104,21 @@ def draw_episode(index: int, rng: np.random.Generator,
 
     A campaign (:func:`mavaug.campaign.episodes.draw`) calls it on a generator of the
     episode's own. Times in s.
+
+    Parameters
+    ----------
+    index : int
+        The episode's number (kept in the episode).
+    rng : numpy.random.Generator
+        The episode's generator; every draw comes from it.
+    spec : DrawSpec
+        The ranges drawn from (times s, throttle offsets %, masses kg, noise rad/s and rad).
+
+    Returns
+    -------
+    Episode
+        The sensor noise levels and seed, the extra delay (s) and its onset (s), and the
+        timed thrust losses and loads, sorted by time.
     """
     lo_t, hi_t = _window(spec, spec.thrust_window_s)
     events = []

@@ -59,6 +59,18 @@ def _q(x: np.ndarray) -> dict:
 def load(out_dir: Path) -> tuple[dict, dict]:
     """(the table's columns as numpy arrays, the manifest) of a campaign directory.
 
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory (its ``episodes`` partitions and ``campaign.json``).
+
+    Returns
+    -------
+    columns : dict
+        Column name -> numpy array, one value a row (a law on an episode).
+    manifest : dict
+        The campaign's manifest, as ``campaign.json`` holds it ({} without one).
+
     Raises
     ------
     mavaug.campaign.store.CampaignError

@@ -219,6 +219,16 @@ def read_table(out_dir: Path) -> pa.Table:
     manifest's law order; each partition checked (:func:`check_partition`) against the
     manifest's row count.
 
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory.
+
+    Returns
+    -------
+    pyarrow.Table
+        One row per law and episode (the columns of docs/CAMPAIGNS.md).
+
     Raises
     ------
     CampaignError

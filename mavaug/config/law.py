@@ -105,7 +105,14 @@ class AugmenterConfig:
     chatter_swing_ticks: int = _f(80, lo=4, hi=100000)
 
     def chatter(self) -> ChatterSettings:
-        """The chatter guard's thresholds."""
+        """The chatter guard's thresholds.
+
+        Returns
+        -------
+        ChatterSettings
+            This table's ``chatter_*`` keys: the window (ticks), the autocorrelation bound, the
+            step as a fraction of the limit, the swing window (ticks).
+        """
         return ChatterSettings(window_ticks=self.chatter_window_ticks,
                                autocorr_max=self.chatter_autocorr_max,
                                min_step_frac=self.chatter_min_step_frac,
@@ -165,6 +172,11 @@ def law_for(kind: str, scenario: Scenario | None = None) -> LawFile:
         A name in the law registry (:func:`mavaug.laws.law_names`).
     scenario : Scenario, optional
         The scenario whose law files are looked up first (relative to the scenario file).
+
+    Returns
+    -------
+    LawFile
+        The law's settings (``[law]``, of ``kind``'s settings class) and the augmenter's.
 
     Raises
     ------

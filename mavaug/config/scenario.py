@@ -144,7 +144,14 @@ class ScenarioSource:
 
     def inputs(self) -> dict:
         """The replacing files, as a study's JSON states them: ``{"vehicle": path or None,
-        "law_files": {kind: path}}``."""
+        "law_files": {kind: path}}``.
+
+        Returns
+        -------
+        dict
+            ``"vehicle"``: the replacing vehicle file's absolute path, or None; ``"law_files"``:
+            law kind -> the replacing law file's absolute path.
+        """
         return {"vehicle": self.vehicle, "law_files": dict(self.law_files)}
 
     def label(self) -> str:
@@ -258,6 +265,12 @@ def load_scenario(name_or_path: str | Path | ScenarioSource) -> Scenario:
     name_or_path : str, Path or ScenarioSource
         A name in configs/, a TOML path, or a :class:`ScenarioSource` (the scenario with its
         vehicle file or law files replaced, :func:`scenario_source`).
+
+    Returns
+    -------
+    Scenario
+        The scenario's settings, its true vehicle (the vehicle file with ``vehicle_overrides``),
+        its nominal vehicle (the vehicle file alone) and its :class:`ScenarioSource`.
 
     Raises
     ------

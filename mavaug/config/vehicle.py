@@ -135,6 +135,27 @@ class VehicleConfig:
 
 
 def load_vehicle(path: str | Path, overrides: dict | None = None) -> VehicleConfig:
+    """Load a vehicle file's ``[vehicle]`` table, with ``overrides`` merged over it.
+
+    Parameters
+    ----------
+    path : str or Path
+        A vehicle file, by path or by name in ``configs/`` (:func:`resolve`).
+    overrides : dict, optional
+        Keys that replace the file's (a scenario's ``vehicle_overrides``); nested tables
+        (``motors``, ``baseline``, ``sensors``) merge key by key.
+
+    Returns
+    -------
+    VehicleConfig
+        The vehicle, every value checked (units in the key names).
+
+    Raises
+    ------
+    ConfigError
+        No such file, or a key, value or table that is not allowed (one line naming the file,
+        the key, the value and what is allowed).
+    """
     path = resolve(path)
     raw = _read_toml(path)
     _only(path, raw, "vehicle")

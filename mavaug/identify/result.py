@@ -44,7 +44,18 @@ class Identification:
         return self.log.torque_limit_nm
 
     def inertia_kg_m2(self, i: int) -> Interval | None:
-        """Axis ``i``'s inertia L / b with its interval (None without a limit or a b > 0)."""
+        """Axis ``i``'s inertia L / b with its interval (None without a limit or a b > 0).
+
+        Parameters
+        ----------
+        i : int
+            The axis: 0, 1, 2 for roll, pitch, yaw.
+
+        Returns
+        -------
+        Interval or None
+            I (kg m^2) with its 95 % interval L / b_hi .. L / b_lo.
+        """
         fit = self.axes[i]
         lim = self.torque_limit_nm
         if lim is None or fit.b is None or not fit.b.value > 0:
@@ -55,7 +66,19 @@ class Identification:
         return Interval(lim[i] / b.value, lo, hi)
 
     def damping_nm_s_rad(self, i: int) -> Interval | None:
-        """Axis ``i``'s damping a I with its interval (at the fitted inertia)."""
+        """Axis ``i``'s damping a I with its interval (at the fitted inertia).
+
+        Parameters
+        ----------
+        i : int
+            The axis: 0, 1, 2 for roll, pitch, yaw.
+
+        Returns
+        -------
+        Interval or None
+            A (N m s/rad) with its interval a_lo I .. a_hi I; None without an inertia
+            (:meth:`inertia_kg_m2`) or a fitted a.
+        """
         inertia = self.inertia_kg_m2(i)
         a = self.axes[i].a
         if inertia is None or a is None:

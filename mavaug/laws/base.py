@@ -46,16 +46,46 @@ class Law(Protocol):
 
         ``inp.u_a_applied_nm`` is the u_a (N m) actually applied over the previous step. The
         returned u_a (N m) is finite for every finite input; the augmenter limits it.
+
+        Parameters
+        ----------
+        inp : LawInput
+            omega (rad/s), u_b (N m) and the u_a applied over the previous step (N m).
+        dt_s : float
+            The real time since the previous step, s.
+
+        Returns
+        -------
+        LawOutput
+            The augmentation torque u_a (roll, pitch, yaw), N m.
         """
         ...
 
     def estimates(self) -> dict[str, Vec3]:
-        """The current estimates, name -> one value per axis (empty for a law without any)."""
+        """The current estimates, name -> one value per axis (empty for a law without any).
+
+        Returns
+        -------
+        dict of str to Vec3
+            Each estimate's (roll, pitch, yaw) values, in the units of the law's module
+            docstring.
+        """
         ...
 
     def state_ok(self, limit: float) -> bool:
         """False when the state is non-finite or above ``limit`` in magnitude (the augmenter
-        then resets the law and latches a fault)."""
+        then resets the law and latches a fault).
+
+        Parameters
+        ----------
+        limit : float
+            The largest magnitude a state value may have (the augmenter's ``explode_limit``).
+
+        Returns
+        -------
+        bool
+            True when every state value is finite and within ``limit``.
+        """
         ...
 
 

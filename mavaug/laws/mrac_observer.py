@@ -179,6 +179,19 @@ def mrac_params(law: MracSettings, vehicle) -> MracParams:
     a3_nom = tuple(-h for h in m.h0_kg_m2)
     b = law.bounds
     w = law.adaptation_x_act
+
+    Parameters
+    ----------
+    law : MracSettings
+        The law file's settings (bandwidths as multiples of 1 / tau_act, bounds as fractions).
+    vehicle : VehicleConfig
+        The nominal vehicle (duck-typed): inertia, damping, actuator model, torque limits.
+
+    Returns
+    -------
+    MracParams
+        K0 (1/(kg m^2)), A0 (N m s/rad), L (1/s), Gamma, the bounds and initial estimates per
+        axis, the actuator lag and delay (s) and the u_a limit (N m).
     per_s = 1.0 / m.actuator_time_s
     l_gain = law.l_gain_x_act * per_s
     inertia = m.inertia_kg_m2

@@ -63,6 +63,24 @@ def proj_step(theta: float, y: float, dt_s: float, lo: float, hi: float, eps: fl
 
     Returns the new estimate, always inside [lo, hi]; a non-finite ``y`` or ``dt_s`` returns the
     (clamped) old estimate, and a non-finite old estimate returns the centre.
+
+    Parameters
+    ----------
+    theta : float
+        Current estimate (the bound's unit).
+    y : float
+        Unprojected update direction d(theta)/dt, unit/s.
+    dt_s : float
+        The step, s.
+    lo, hi : float
+        The bound, lo < hi.
+    eps : float
+        Projection tolerance, > 0.
+
+    Returns
+    -------
+    float
+        The new estimate, in [lo, hi].
     """
     new = theta + dt_s * proj(theta, y, lo, hi, eps)
     if new - new != 0.0:  # NaN or +-inf: keep the old value (or the centre if that is bad too)

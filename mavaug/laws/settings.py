@@ -74,7 +74,26 @@ DAMPING_MAX_NM_S_RAD = 1.0e3
 def param(default, lo=None, hi=None, lo_open=False, hi_open=False, choices=None, doc=""):
     """A settings field with its default and what is allowed: a number range [lo, hi] (open
     ends with ``lo_open`` / ``hi_open``), or ``choices`` (a tuple, or a function returning one
-    when a file is loaded). The config loader checks every value against it."""
+    when a file is loaded). The config loader checks every value against it.
+
+    Parameters
+    ----------
+    default : object
+        The value a file that leaves the key out gets (a list or dict is copied per instance).
+    lo, hi : float, optional
+        The allowed range's ends, in the field's unit (None: unbounded on that side).
+    lo_open, hi_open : bool
+        The end is excluded (lo < value rather than lo <= value).
+    choices : tuple or callable, optional
+        The allowed values, or a function returning them when a file is loaded.
+    doc : str
+        One line on the field, kept in its metadata.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, its metadata holding what is allowed.
+    """
     meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open, "choices": choices,
             "doc": doc}
     if isinstance(default, (list, dict)):
@@ -176,6 +195,20 @@ def nominal_model(settings: LawSettings, vehicle) -> NominalModel:
     The inertia and damping are the vehicle's unless the law file gives them; the actuator model
     is the vehicle's motor lag (``motors.lag_s``) and input delay (``input_delay_s``) unless the
     law file gives ``actuator_lag_s`` / ``actuator_delay_s``.
+
+    Parameters
+    ----------
+    settings : LawSettings
+        The law file's ``[law]`` settings (the nominal model's overrides).
+    vehicle : VehicleConfig
+        The nominal vehicle (duck-typed): inertia, damping, torque limits, motor lag, input
+        delay, control period.
+
+    Returns
+    -------
+    NominalModel
+        I0 (kg m^2), A0 (N m s/rad) and u_max (N m) per axis, the actuator lag and delay (s) and
+        the tick period (s).
     """
     lag = settings.actuator_lag_s
     delay = settings.actuator_delay_s
