@@ -97,6 +97,11 @@ class Mixer:
         self.inv_thrust, self.inv_roll, self.inv_pitch, self.inv_yaw = inv
         self._k_t_inv = 1.0 / motor.k_thrust_n_s2
 
+    @property
+    def k_thrust_inv(self) -> float:
+        """1 / k_T, s^2 / N: a motor's thrust F (N) is k_T Omega^2 (Omega rad/s)."""
+        return self._k_t_inv
+
     def thrusts_n(self, tau_nm, thrust_total_n: float) -> list[float]:
         """Per-motor thrusts that realise ``tau_nm`` and ``thrust_total_n`` (not clipped).
 

@@ -79,6 +79,23 @@ class TrueState(NamedTuple):
     q_wxyz: tuple[float, float, float, float]
 
 
+class PitchConstants(NamedTuple):
+    """What the test-bed's step reads, now (the events change the last three): the sensor lag's
+    gain (-), attitude and gyro noise sigma (rad, rad/s), the damping (N m s/rad, per axis),
+    per motor the pitch moment per Omega^2 (N m s^2) and the FIFO's fill (%), I_yy (kg m^2),
+    the pendulum and the loads' moments (N m)."""
+
+    sense_gain: float
+    attitude_sigma_rad: float
+    gyro_sigma_rad_s: float
+    damping_nm_s_rad: Vec3
+    k_pitch_nm_s2: tuple[float, ...]
+    fifo_fill_pct: tuple[float, ...]
+    iyy_kg_m2: float
+    pendulum_nm: float
+    load_pitch_nm: float
+
+
 class Plant:
     """The SITL multirotor plant (docs/CONTRACTS.md "Plant").
 
@@ -193,6 +210,17 @@ class Plant:
         output before the delay and before any fault (d, SIM_ENGINE_*) acts on it. This is what
         an ESC bus carries as the command (RawCommand)."""
         return self._motor_command_pct
+
+    @property
+    def pitch_constants(self) -> PitchConstants:
+        """The constants of the test-bed's step (for the campaign's batch core)."""
+        return PitchConstants(self._sense_gain, self._att_sigma, self._gyro_sigma, self._damping,
+                              tuple(self._k_pitch), tuple(self._fifo_fill), self._iyy,
+                              self._pendulum_nm, self._load_pitch_nm)
+
+    def fire_due(self, physics_step: int) -> None:
+        """Apply the events due at ``physics_step`` (and those before), as advance does."""
+        self._fire(physics_step)
 
     @property
     def faults(self) -> FaultState:
@@ -319,6 +347,11 @@ class Plant:
         ----------
         u_a_nm : sequence of 3 float
             Augmentation torque (roll, pitch, yaw), N m.
+
+        Returns
+        -------
+        StepInfo
+            The saturated command u (N m) and the u_a applied, sat(u_b + u_a) - u_b (N m).
         """
         tel = self._tel if self._tel_tick == self.tick else self.sense()
         ub = tel.u_b_nm
@@ -347,11 +380,6 @@ class Plant:
             sin, cos = math.sin, math.cos
             nxt = tl.next_step           # changes only when an event fires
             for s in range(self.substeps):
-
-        Returns
-        -------
-        StepInfo
-            The saturated command u (N m) and the u_a applied, sat(u_b + u_a) - u_b (N m).
                 if j0 + s >= nxt:
                     self._theta_rad, self._q_rad_s = th, q
                     self._fire(j0 + s)

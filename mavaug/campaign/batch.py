@@ -25,9 +25,8 @@ import numpy as np
 
 from mavaug import engine
 from mavaug.config import LawFile, Scenario, VehicleConfig
+from mavaug.laws import registry
 from mavaug.laws.actuator import ActuatorModel
-from mavaug.laws.l1 import ESTIMATES, L1Law
-from mavaug.laws.off import OffLaw
 
 
 #: episodes flown so far in this process by the compiled kernel and by the scalar engine
@@ -38,32 +37,34 @@ _CACHE: dict = {}
 CHUNK = 32
 
 
-def _observer():
-    try:
-        from mavaug.laws import mrac_observer
-    except ImportError:
-        return None
-    return mrac_observer
+def _kernel(law, name: str | None = None):
+    """(the kernel module, None) of ``law``, registered under ``name`` (default: its kind), or
+    (None, why): no kernel registered, it does not import, or its step is not the law's."""
+    name = law.kind if name is None else name
+    mod, why = registry.kernel(name)
+    if mod is None:
+        return None, why
+    why = mod.usable(law)
+    return (None, f"law {name!r}: {why}") if why else (mod, None)
 
 
-def _known(law) -> str | None:
-    """'l1' for the L1Law step (L1 and the MRAC built on it), 'obs' for the observer MRAC's
-    step, 'off' for the off law: the steps the kernel mirrors (the paper's C(s) and the lead);
-    None for any other (an order-2 C(s) is not in the kernel: the scalar engine flies it)."""
-    if isinstance(law, L1Law) and type(law).step is L1Law.step and law.p.filter_order == 1:
-        return "l1"
-    obs = _observer()
-    if obs is not None and type(law) is obs.MracObserverLaw:
-        return "obs"
-    if isinstance(law, OffLaw) and type(law).step is OffLaw.step:
-        return "off"
-    return None
+def _known(law, name: str | None = None) -> str | None:
+    """The name of the kernel module that flies ``law`` ('l1', 'mrac', 'off': the law's name
+    in the registry), None when the scalar engine must (:func:`_kernel`)."""
+    mod, _ = _kernel(law, name)
+    return None if mod is None else mod.__name__.rsplit(".", 1)[1].removesuffix("_kernel")
 
 
 def _scalar(scenario, law_file, vehicle, extra_s, onset_s):
     FLOWN["scalar"] += 1
     return engine.run(scenario, law_file, vehicle=vehicle, extra_delay_s=extra_s,
                       extra_delay_onset_s=onset_s)
+
+
+def scalar_reason(law_file: LawFile, vehicle: VehicleConfig) -> str | None:
+    """Why the batch core flies ``law_file``'s law on the scalar engine (one phrase naming the
+    law), or None when its kernel flies it (:func:`_kernel`)."""
+    return _kernel(registry.make_law(law_file.law, vehicle), law_file.law.kind)[1]
 
 
 def run_batch(scenarios: list[Scenario], law_file: LawFile, vehicles: list[VehicleConfig],
@@ -76,19 +77,21 @@ def run_batch(scenarios: list[Scenario], law_file: LawFile, vehicles: list[Vehic
     plants = [p for p, _ in setups]
     augs = [a for _, a in setups]
     p0, a0 = plants[0], augs[0]
-    kind = _known(a0.law)
+    name = law_file.law.kind
+    mod, _ = _kernel(a0.law, name)
     same = all(p.pitch_mode and p.dt_s == p0.dt_s and p.substeps == p0.substeps
                and p.n_motors == p0.n_motors and sc.config.duration_s ==
                scenarios[0].config.duration_s for p, sc in zip(plants, scenarios))
-    if kind in ("l1", "obs"):
-        same = same and all(_known(a.law) == kind and a.law.p == a0.law.p for a in augs)
-    if kind is None or not same or not a0.engaged:
+    if mod is not None and mod.CODE != 0:
+        same = same and all(_kernel(a.law, name)[0] is mod and a.law.p == a0.law.p
+                            for a in augs)
+    if mod is None or not same or not a0.engaged:
         return [_scalar(*x) for x in zip(scenarios, [law_file] * B, vehicles, extra_delay_s,
                                          delay_onset_s)]
     res = []
     for lo in range(0, B, CHUNK):
         hi = min(B, lo + CHUNK)
-        res += _compiled(scenarios[lo:hi], plants[lo:hi], augs[lo:hi], kind,
+        res += _compiled(scenarios[lo:hi], plants[lo:hi], augs[lo:hi], mod,
                          extra_delay_s[lo:hi], delay_onset_s[lo:hi])
     redo = [b for b, r in enumerate(res) if r is None]
     FLOWN["compiled"] += B - len(redo)
@@ -97,17 +100,14 @@ def run_batch(scenarios: list[Scenario], law_file: LawFile, vehicles: list[Vehic
     return res
 
 
-def _arr(fn, items) -> np.ndarray:
-    return np.array([fn(x) for x in items], dtype=float)
-
-
 def _ticks(n: int, dt_ctl: float, aug, law) -> np.ndarray:
     """Per tick, what the augmenter and the law compute from the time step alone (the same for
     every episode): t, dt, the ramp gain, the output dt, the actuator model's coefficients and
-    the predictor's exp((K0 A0 + L) dt) and (exp(...) - 1) / (K0 A0 + L)."""
+    the predictor's exp(pole dt) and (exp(pole dt) - 1) / pole, pole = K0 A0 + L (1/s)."""
     cfg = aug.config
     out = np.zeros((n, 13))
     act = ActuatorModel(law.p.actuator_lag_s, law.p.actuator_delay_s, n=1) if law else None
+    poles = law.p.pole_1_s if law else ()
     t_last = t_out = None
     gain = 0.0
     for k in range(n):
@@ -125,37 +125,10 @@ def _ticks(n: int, dt_ctl: float, aug, law) -> np.ndarray:
         t_out = tk
         out[k, :4] = tk, dt, gain, dt_out
         if law is not None:
-            act._coeffs(dt)
-            out[k, 4:7] = act._phi, act._n, act._frac
-            out[k, 7:10] = [math.exp(a * dt) for a in law._a]
-            out[k, 10:13] = [(math.exp(a * dt) - 1.0) / a for a in law._a]
+            out[k, 4:7] = act.coefficients(dt)
+            out[k, 7:10] = [math.exp(a * dt) for a in poles]
+            out[k, 10:13] = [(math.exp(a * dt) - 1.0) / a for a in poles]
     return out
-
-
-def _law_arrays(law, kind):
-    """The law's parameters for the compiled core: LP (6, 5, 3) per estimate j and axis i
-    (rows hi, centre, inner radius^2, lo, init, Gamma; L1: (6, 7, 3), j = 5, 6 the lead
-    filter's states, zeros) and LA (18,) (kernel_laws.py)."""
-    if law is None:
-        return np.zeros((6, 5, 3)), np.zeros(18)
-    p = law.p
-    LP = np.zeros((6, 5, 3))
-    if kind == "obs":
-        for j in range(4):
-            LP[0, j], LP[3, j], LP[4, j], LP[5, j] = p.hi[j], p.lo[j], p.init[j], p.gamma[j]
-        LA = np.array([p.l_gain_1_s, p.eps, 0.0, 0.0, *(0.0,) * 5, *p.k0, *law._pb,
-                       *p.u_limit_nm])
-        return LP, LA
-    ax = law._axis
-    LP = np.zeros((6, 7, 3))
-    for i in range(3):
-        for j in range(5):
-            LP[0, j, i], LP[1, j, i], LP[2, j, i] = ax[i][6][j], ax[i][3][j], ax[i][4][j]
-            LP[3, j, i], LP[4, j, i], LP[5, j, i] = ax[i][5][j], p.init[j][i], p.gamma[j][i]
-    LA = np.array([p.l_gain_1_s, p.eps, p.k_filter_1_s, 1.0 if p.direct else 0.0, p.tau_f_s,
-                   p.tau_lead_s, *(0.0,) * 3,
-                   *(a[0] for a in ax), *(a[1] for a in ax), *(a[2] for a in ax)])
-    return LP, LA
 
 
 def _guard(cfg) -> np.ndarray:
@@ -166,47 +139,60 @@ def _guard(cfg) -> np.ndarray:
                      g.min_step_frac, g.swing_ticks, g.swing_switches, g.check_every])
 
 
-def _compiled(scenarios, plants, augs, kind, extra_delay_s, delay_onset_s):
-    """Fly one chunk with :func:`mavaug.campaign.kernel.fly`; None for an episode to redo."""
-    from mavaug.campaign.kernel import fly
+def _plant_row(p, K) -> np.ndarray:
+    """One episode's row of P (mavaug.campaign.kernel's ``P_*`` layout), from the plant's
+    public fields before any event: the sensors, the pitch baseline, the motors and mixer,
+    the rigid body, the FIFO's length now and the motors' d, multiplier and speed."""
+    c, bl, m, nm = p.pitch_constants, p.baseline, p.motor, p.n_motors
+    row = np.zeros(K.P_MOTORS + 3 * nm)
+    row[K.P_SENSE_GAIN], row[K.P_ATT_SIGMA] = c.sense_gain, c.attitude_sigma_rad
+    row[K.P_GYRO_SIGMA], row[K.P_K_ATT], row[K.P_RATE_MAX] = (c.gyro_sigma_rad_s, bl.k_att[1],
+                                                              bl.rate_max[1])
+    row[K.P_KP], row[K.P_KI_DT], row[K.P_KD_DT] = bl.kp[1], bl.ki_dt[1], bl.kd_dt[1]
+    row[K.P_I_MAX], row[K.P_U_MAX], row[K.P_D_GAIN] = bl.i_max[1], bl.u_max[1], bl.d_gain
+    row[K.P_DAMPING], row[K.P_THRUST] = c.damping_nm_s_rad[1], p.thrust_total_n
+    row[K.P_K_T_INV], row[K.P_M_OFFSET] = p.mixer.k_thrust_inv, m.offset_rad_s
+    row[K.P_M_SLOPE], row[K.P_T_MIN], row[K.P_T_MAX] = (m.slope_rad_s_pct, m.throttle_min_pct,
+                                                       m.throttle_max_pct)
+    row[K.P_M_GAIN], row[K.P_IYY] = p.motors.gain, c.iyy_kg_m2
+    row[K.P_PENDULUM], row[K.P_LOAD] = c.pendulum_nm, c.load_pitch_nm
+    row[K.P_FIFO0] = p.input_delay_steps
+    row[K.P_MOTORS:K.P_MOTORS + nm] = p.motors.d_pct
+    row[K.P_MOTORS + nm:K.P_MOTORS + 2 * nm] = p.motors.mul
+    row[K.P_MOTORS + 2 * nm:] = p.motors.omega_rad_s
+    return row
 
+
+def _motor_rows(p) -> np.ndarray:
+    """(6, nm): per motor the pitch moment per Omega^2, the mixer's inverse rows (thrust, roll,
+    pitch, yaw) and the FIFO's fill (mavaug.campaign.kernel.fly's M)."""
+    c, mx = p.pitch_constants, p.mixer
+    return np.array([c.k_pitch_nm_s2, mx.inv_thrust, mx.inv_roll, mx.inv_pitch, mx.inv_yaw,
+                     c.fifo_fill_pct], dtype=float)
+
+
+def _events(plants):
+    """The events of every episode, fired on its scalar plant: (ev_ptr (B + 1,), ev_step (E,),
+    ev_f (E, 3) I_yy, pendulum, load moment; ev_m (E, 2, nm) d, mul), the state after those
+    due at each physics step."""
+    nm = plants[0].n_motors
+    ev_ptr, ev_step, ev_f, ev_m = [0], [], [], []
+    for p in plants:
+        for j in sorted(set(p.timeline.steps)):
+            p.fire_due(j)
+            c = p.pitch_constants
+            ev_step.append(j)
+            ev_f.append((c.iyy_kg_m2, c.pendulum_nm, c.load_pitch_nm))
+            ev_m.append((list(p.motors.d_pct), list(p.motors.mul)))
+        ev_ptr.append(len(ev_step))
+    return (np.array(ev_ptr, dtype=np.int64), np.array(ev_step, dtype=np.int64),
+            np.array(ev_f, float).reshape(-1, 3), np.array(ev_m, float).reshape(-1, 2, nm))
+
+
+def _reference_and_noise(plants, n):
+    """ref (B, n) the pitch reference per tick (the scalar Reference), rad; noise (B, n, 2)
+    the plant's generator's draws, in its blocks of 4096."""
     B = len(plants)
-    p0, a0 = plants[0], augs[0]
-    dt_ctl, subs, nm = p0.dt_s, p0.substeps, p0.n_motors
-    n = int(round(scenarios[0].config.duration_s / dt_ctl))
-    law = a0.law if kind in ("l1", "obs") else None
-    bl = [p.baseline for p in plants]
-    k_delay = [max(0, int(math.ceil(o / dt_ctl - 1e-9))) for o in delay_onset_s]
-    n_fifo0 = [p.input_delay_steps for p in plants]
-    P = np.zeros((B, 25 + 3 * nm))
-    cols = [_arr(lambda p: p._sense_gain, plants), _arr(lambda p: p._att_sigma, plants),
-            _arr(lambda p: p._gyro_sigma, plants), _arr(lambda b: b.k_att[1], bl),
-            _arr(lambda b: b.rate_max[1], bl), _arr(lambda b: b.kp[1], bl),
-            _arr(lambda b: b.ki_dt[1], bl), _arr(lambda b: b.kd_dt[1], bl),
-            _arr(lambda b: b.i_max[1], bl), _arr(lambda b: b.u_max[1], bl),
-            _arr(lambda b: b.d_gain, bl), _arr(lambda p: p._damping[1], plants),
-            _arr(lambda p: p.thrust_total_n, plants), _arr(lambda p: p.mixer._k_t_inv, plants),
-            _arr(lambda p: p.motor.offset_rad_s, plants),
-            _arr(lambda p: p.motor.slope_rad_s_pct, plants),
-            _arr(lambda p: p.motor.throttle_min_pct, plants),
-            _arr(lambda p: p.motor.throttle_max_pct, plants),
-            _arr(lambda p: p.motors.gain, plants), _arr(lambda p: p._iyy, plants),
-            _arr(lambda p: p._pendulum_nm, plants), _arr(lambda p: p._load_pitch_nm, plants)]
-    for c, v in enumerate(cols):
-        P[:, c] = v
-    P[:, 22] = n_fifo0
-    P[:, 24] = k_delay
-    P[:, 25:25 + nm] = _arr(lambda p: p.motors.d_pct, plants)
-    P[:, 25 + nm:25 + 2 * nm] = _arr(lambda p: p.motors.mul, plants)
-    P[:, 25 + 2 * nm:] = _arr(lambda p: p.motors.omega_rad_s, plants)
-    M = np.stack([_arr(lambda p: p._k_pitch, plants), _arr(lambda p: p.mixer.inv_thrust, plants),
-                  _arr(lambda p: p.mixer.inv_roll, plants),
-                  _arr(lambda p: p.mixer.inv_pitch, plants),
-                  _arr(lambda p: p.mixer.inv_yaw, plants),
-                  _arr(lambda p: p._fifo_fill, plants)], axis=1)
-    tlim = _arr(lambda p: p.torque_limit_nm, plants)
-    # the reference per tick (the scalar Reference), the noise (the plant's generator, in its
-    # blocks), the events (fired on the scalar plant: the state after those due at a step)
     ref = np.empty((B, n))
     for b, p in enumerate(plants):
         key = ("ref", p.reference.cfg, n, p.dt_s)
@@ -215,40 +201,45 @@ def _compiled(scenarios, plants, augs, kind, extra_delay_s, delay_onset_s):
         ref[b] = _CACHE[key]
     noise = np.zeros((B, n, 2))
     for b, p in enumerate(plants):
-        if p._gyro_sigma > 0.0 or p._att_sigma > 0.0:
+        c = p.pitch_constants
+        if c.gyro_sigma_rad_s > 0.0 or c.attitude_sigma_rad > 0.0:
             blocks = -(-2 * n // 4096)
             noise[b] = np.concatenate([p.rng.standard_normal(4096) for _ in range(blocks)]
                                       )[:2 * n].reshape(n, 2)
-    ev_ptr, ev_step, ev_f, ev_m = [0], [], [], []
-    for p in plants:
-        for j in sorted(set(p.timeline.steps)):
-            p._fire(j)
-            ev_step.append(j)
-            ev_f.append((p._iyy, p._pendulum_nm, p._load_pitch_nm))
-            ev_m.append((list(p.motors.d_pct), list(p.motors.mul)))
-        ev_ptr.append(len(ev_step))
+    return ref, noise
+
+
+def _compiled(scenarios, plants, augs, mod, extra_delay_s, delay_onset_s):
+    """Fly one chunk with :func:`mavaug.campaign.kernel.fly`; None for an episode to redo."""
+    from mavaug.campaign import kernel as K
+
+    B = len(plants)
+    p0, a0 = plants[0], augs[0]
+    dt_ctl, subs = p0.dt_s, p0.substeps
+    n = int(round(scenarios[0].config.duration_s / dt_ctl))
+    law = a0.law if mod.CODE != 0 else None
+    P = np.stack([_plant_row(p, K) for p in plants])
+    P[:, K.P_K_DELAY] = [max(0, int(math.ceil(o / dt_ctl - 1e-9))) for o in delay_onset_s]
+    M = np.stack([_motor_rows(p) for p in plants])
+    tlim = np.array([p.torque_limit_nm for p in plants], dtype=float)
+    ref, noise = _reference_and_noise(plants, n)
+    events = _events(plants)
     for b, (p, x) in enumerate(zip(plants, extra_delay_s)):
         p.extra_input_delay_s = x
-        P[b, 23] = p.input_delay_steps
+        P[b, K.P_FIFO_NEW] = p.input_delay_steps
     aug = np.array([*a0.limit_nm, *a0.rate_nm_s, *a0.torque_limit_nm, subs, p0.physics_dt_s,
                     a0.config.explode_limit])
-    LP, LA = _law_arrays(law, kind)
-    key = ("tick", n, dt_ctl, a0.nominal_dt_s, a0.config, kind, law.p if law else None)
+    LP, LA = mod.pack(a0.law)
+    key = ("tick", n, dt_ctl, a0.nominal_dt_s, a0.config, mod.CODE, law.p if law else None)
     if key not in _CACHE:
         _CACHE[key] = _ticks(n, dt_ctl, a0, law)
     tick = _CACHE[key]
     rec = np.zeros((6, B, n, 3))
-    names = ()
-    if kind == "l1":
-        names = (*ESTIMATES, "omega_hat", "e")
-    elif kind == "obs":
-        names = (*_observer().GAINS, "omega_hat", "e")
+    names = mod.estimate_names(a0.law)
     est = np.zeros((max(1, len(names)), B, n, 3))
     redo = np.zeros(B, dtype=np.bool_)
-    fly(P, M, tlim, ref, noise, np.array(ev_ptr, dtype=np.int64),
-        np.array(ev_step, dtype=np.int64), np.array(ev_f, float).reshape(-1, 3),
-        np.array(ev_m, float).reshape(-1, 2, nm), tick, aug, {"l1": 1, "obs": 2}.get(kind, 0),
-        LP, LA, _guard(a0.config), rec, est, redo)
+    K.fly(P, M, tlim, ref, noise, *events, tick, aug, mod.CODE, LP, LA, _guard(a0.config),
+          rec, est, redo)
     out = []
     for b in range(B):
         if redo[b]:

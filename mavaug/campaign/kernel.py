@@ -7,7 +7,8 @@ scalar code that numba compiles (no fastmath: the same IEEE operations in the sa
 :mod:`mavaug.campaign.batch` from the scalar objects. What depends only on the time step (the
 augmenter's dt, ramp gain and output dt, the predictor's exp((K0 A0 + L) dt), the actuator
 model's coefficients) is the same for every episode and is computed before, in Python, per tick.
-The law steps are in :mod:`mavaug.campaign.kernel_laws`. Symbols and units: ``sitl_plant/sim.py``,
+The law steps are beside their laws (:mod:`mavaug.laws.l1_kernel`,
+:mod:`mavaug.laws.mrac_kernel`). Symbols and units: ``sitl_plant/sim.py``,
 ``mavaug/augmenter.py``, ``mavaug/laws/l1.py``.
 """
 
@@ -18,7 +19,21 @@ import math
 import numpy as np
 from numba import njit
 
-from mavaug.campaign.kernel_laws import _clamp, _law_step, _obs_step
+from mavaug.laws.l1_kernel import step as _law_step
+from mavaug.laws.mrac_kernel import step as _obs_step
+from mavaug.laws.proj_kernel import clamp as _clamp
+
+#: P's columns, per episode (filled by mavaug.campaign.batch._plant_row): the sensor lag's gain,
+#: attitude and gyro noise sigma (rad, rad/s); the pitch baseline's k_att (1/s), rate limit
+#: (rad/s), kp, ki dt, kd / dt, integrator and output limits (N m) and D-filter gain; the pitch
+#: damping (N m s/rad); the total thrust (N); 1 / k_T (s^2/N); the throttle map's offset
+#: (rad/s), slope (rad/s/%), limits (%); the motors' lag gain (-); I_yy (kg m^2), the pendulum
+#: and the loads' moments (N m); the FIFO's length at the start and after the extra delay, and
+#: the tick the extra delay starts; from P_MOTORS, per motor d (%), multiplier, speed (rad/s)
+(P_SENSE_GAIN, P_ATT_SIGMA, P_GYRO_SIGMA, P_K_ATT, P_RATE_MAX, P_KP, P_KI_DT, P_KD_DT, P_I_MAX,
+ P_U_MAX, P_D_GAIN, P_DAMPING, P_THRUST, P_K_T_INV, P_M_OFFSET, P_M_SLOPE, P_T_MIN, P_T_MAX,
+ P_M_GAIN, P_IYY, P_PENDULUM, P_LOAD, P_FIFO0, P_FIFO_NEW, P_K_DELAY) = range(25)
+P_MOTORS = 25
 
 
 @njit(cache=True)
@@ -98,8 +113,9 @@ def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev_f, ev_m, tick, aug, law_kind
     """Fly every episode b of the batch; fill ``rec`` (6, B, n, 3), ``est`` (7, B, n, 3) and
     ``redo`` (B,) (True: the episode left the common path, to be flown by the scalar engine).
 
-    P (B, 25 + 3 nm) per-episode scalars (see batch.py), M (B, 6, nm) per-motor rows (k_pitch,
-    the mixer's inverse rows, the FIFO fill), tlim (B, 3), ref (B, n), noise (B, n, 2), the
+    P (B, P_MOTORS + 3 nm) per-episode scalars (the ``P_*`` columns), M (B, 6, nm) per-motor
+    rows (k_pitch, the mixer's inverse rows, the FIFO fill), tlim (B, 3), ref (B, n),
+    noise (B, n, 2), the
     events (ev_ptr (B + 1,), ev_step (E,), ev_f (E, 3): I_yy, pendulum, load moment; ev_m
     (E, 2, nm): d, mul, the state after the events due at that physics step), tick (n, 13)
     per-tick values shared by all episodes (t, dt, gain, dt_out, the actuator model's phi, n,
@@ -115,17 +131,17 @@ def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev_f, ev_m, tick, aug, law_kind
     phys_dt = aug[10]
     for b in range(B):
         (a_s, asg, gs, k_att, rmax, bkp, ki_dt, kd_dt, i_max, u_max, d_gain, ayy, thrust,
-         k_inv, m_q, m_slope, t_lo, t_hi, m_gain, iyy, pend, loadm) = P[b, :22]
-        n_fifo0, n_new, k_delay = int(P[b, 22]), int(P[b, 23]), int(P[b, 24])
+         k_inv, m_q, m_slope, t_lo, t_hi, m_gain, iyy, pend, loadm) = P[b, :P_FIFO0]
+        n_fifo0, n_new, k_delay = int(P[b, P_FIFO0]), int(P[b, P_FIFO_NEW]), int(P[b, P_K_DELAY])
         kp, inv_a, inv_b, inv_c, inv_d, fill = M[b, 0], M[b, 1], M[b, 2], M[b, 3], M[b, 4], M[b, 5]
         d_pct = np.zeros(nm)
         mul = np.ones(nm)
         for m in range(nm):
-            d_pct[m] = P[b, 25 + m]
-            mul[m] = P[b, 25 + nm + m]
+            d_pct[m] = P[b, P_MOTORS + m]
+            mul[m] = P[b, P_MOTORS + nm + m]
         om = np.empty(nm)
         for m in range(nm):
-            om[m] = P[b, 25 + 2 * nm + m]
+            om[m] = P[b, P_MOTORS + 2 * nm + m]
         R = 1
         while R < n_fifo0 + n_new + subs + 4:
             R *= 2

@@ -57,6 +57,11 @@ class ActuatorModel:
         self._n = int(steps)
         self._frac = steps - self._n
 
+    def coefficients(self, dt_s: float) -> tuple[float, int, float]:
+        """(phi, whole delay steps, their fraction) of a step of ``dt_s`` (s), as step uses."""
+        self._coeffs(dt_s)
+        return self._phi, self._n, self._frac
+
     def step(self, u, dt_s: float) -> list[float]:
         """Advance one step with ``u`` (n values) held over it; return the modelled torque g.
 

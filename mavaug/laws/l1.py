@@ -211,6 +211,11 @@ class L1Params:
         """P B per axis, with P the scalar Lyapunov solution for Q = 1."""
         return tuple(k / (2.0 * -(k * a + self.l_gain_1_s)) for k, a in zip(self.k0, self.a0))
 
+    @property
+    def pole_1_s(self) -> Vec3:
+        """K0 A0 + L per axis, 1/s: the predictor's pole (its step is exp(pole dt))."""
+        return tuple(k * a + self.l_gain_1_s for k, a in zip(self.k0, self.a0))
+
 
 def l1_params(law: L1Settings, vehicle, direct: bool = False) -> L1Params:
     """Derive :class:`L1Params` (SI units, per axis) from the law's settings and a vehicle.

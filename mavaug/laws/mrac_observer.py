@@ -166,6 +166,11 @@ class MracParams:
         """P B per axis, with P the scalar Lyapunov solution for Q = 1."""
         return tuple(k / (2.0 * -(k * a + self.l_gain_1_s)) for k, a in zip(self.k0, self.a0))
 
+    @property
+    def pole_1_s(self) -> Vec3:
+        """K0 A0 + L per axis, 1/s: the predictor's pole (its step is exp(pole dt))."""
+        return tuple(k * a + self.l_gain_1_s for k, a in zip(self.k0, self.a0))
+
 
 def mrac_params(law: MracSettings, vehicle) -> MracParams:
     """Derive :class:`MracParams` (SI units, per axis) from the law's settings and a vehicle.
@@ -174,11 +179,6 @@ def mrac_params(law: MracSettings, vehicle) -> MracParams:
     L = l_gain_x_act / tau_act and Gamma per axis from each bandwidth omega = x_act / tau_act
     (:func:`x_ref`), the bounds scaled by I0 (theta_omega,
     theta_f) and the torque limit (theta_sigma); theta_f starts at -H0, the others at 0.
-    """
-    m = nominal_model(law, vehicle)
-    a3_nom = tuple(-h for h in m.h0_kg_m2)
-    b = law.bounds
-    w = law.adaptation_x_act
 
     Parameters
     ----------
@@ -192,6 +192,11 @@ def mrac_params(law: MracSettings, vehicle) -> MracParams:
     MracParams
         K0 (1/(kg m^2)), A0 (N m s/rad), L (1/s), Gamma, the bounds and initial estimates per
         axis, the actuator lag and delay (s) and the u_a limit (N m).
+    """
+    m = nominal_model(law, vehicle)
+    a3_nom = tuple(-h for h in m.h0_kg_m2)
+    b = law.bounds
+    w = law.adaptation_x_act
     per_s = 1.0 / m.actuator_time_s
     l_gain = law.l_gain_x_act * per_s
     inertia = m.inertia_kg_m2

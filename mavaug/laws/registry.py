@@ -14,6 +14,8 @@ table of the law file, loaded into the settings class registered with it: see
 
 from __future__ import annotations
 
+import importlib
+
 from mavaug.laws.base import Law, LawFactory
 from mavaug.laws.l1 import L1Law
 from mavaug.laws.mrac_observer import MracObserverLaw
@@ -27,9 +29,11 @@ OFF_LAW = "off"
 
 _FACTORIES: dict[str, LawFactory] = {}
 _SETTINGS: dict[str, type] = {}
+_KERNELS: dict[str, str] = {}
 
 
-def register(name: str, factory: LawFactory, settings: type = LawSettings) -> None:
+def register(name: str, factory: LawFactory, settings: type = LawSettings,
+             kernel: str | None = None) -> None:
     """File ``factory`` under ``name``, with the dataclass of its law file's ``[law]`` table.
 
     Parameters
@@ -61,12 +65,38 @@ def register(name: str, factory: LawFactory, settings: type = LawSettings) -> No
         raise TypeError(f"law {name!r}: settings {settings!r} is not a LawSettings class")
     _FACTORIES[name] = factory
     _SETTINGS[name] = settings
+    if kernel is not None:
+        _KERNELS[name] = kernel
 
 
 def unregister(name: str) -> None:
     """Remove the law ``name`` (a law registered for a test or a session); KeyError if absent."""
     del _FACTORIES[name]
     del _SETTINGS[name]
+    _KERNELS.pop(name, None)
+
+
+def kernel(name: str):
+    """The compiled-step module registered with the law ``name``, imported now.
+
+    Parameters
+    ----------
+    name : str
+        A registered law name.
+
+    Returns
+    -------
+    tuple
+        (module, None), or (None, why) when there is none: one phrase naming the law and the
+        reason (no kernel registered, or its module does not import, e.g. without numba).
+    """
+    mod = _KERNELS.get(name)
+    if mod is None:
+        return None, f"law {name!r} has no compiled kernel registered"
+    try:
+        return importlib.import_module(mod), None
+    except ImportError as exc:
+        return None, f"law {name!r}: its kernel {mod} does not import ({exc})"
 
 
 def settings_class(name: str) -> type:
@@ -118,6 +148,7 @@ def make_law(law_config, vehicle) -> Law:
 
 
 # The built-in laws. A new law: its file in mavaug/laws/, and one line here.
-register("l1", L1Law.from_config, L1Law.settings)
-register("mrac", MracObserverLaw.from_config, MracObserverLaw.settings)   # the paper's, direct
-register("off", OffLaw.from_config)
+register("l1", L1Law.from_config, L1Law.settings, kernel="mavaug.laws.l1_kernel")
+register("mrac", MracObserverLaw.from_config, MracObserverLaw.settings,  # the paper's, direct
+         kernel="mavaug.laws.mrac_kernel")
+register("off", OffLaw.from_config, kernel="mavaug.laws.off_kernel")

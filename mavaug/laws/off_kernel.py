@@ -1,0 +1,30 @@
+"""The off law's kernel entry: no law step (u_a = 0), so the batch core flies the baseline and
+the augmenter alone (mavaug/campaign/kernel.py, code 0). Registered with the law in
+mavaug/laws/registry.py.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mavaug.laws.off import OffLaw
+
+#: the code of "no law step" in mavaug.campaign.kernel.fly
+CODE = 0
+
+
+def usable(law) -> str | None:
+    """None for the off law's own step, else why not (one phrase)."""
+    if not isinstance(law, OffLaw) or type(law).step is not OffLaw.step:
+        return f"{type(law).__name__} is not OffLaw's step"
+    return None
+
+
+def estimate_names(law) -> tuple[str, ...]:
+    """None recorded."""
+    return ()
+
+
+def pack(law) -> tuple[np.ndarray, np.ndarray]:
+    """Zeros of the L1 kernel's shapes (mavaug/laws/l1_kernel.py): nothing is read."""
+    return np.zeros((6, 5, 3)), np.zeros(18)
