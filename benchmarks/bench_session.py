@@ -158,7 +158,7 @@ def bench_augmenter(sc, n: int) -> float:
 
 def bench_session(sc, datagrams) -> float | None:
     try:
-        from mavaug.companion.records import VehicleInfo
+        from mavaug.companion.vehicle_info import VehicleInfo
         from mavaug.companion.session import CompanionSession
     except ImportError:
         return None

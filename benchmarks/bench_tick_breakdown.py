@@ -47,7 +47,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from bench_lockstep import ping_pong  # noqa: E402
 from support.calibration import calibration_ns  # noqa: E402
 
-from mavaug.companion.records import vehicle_from_params  # noqa: E402
+from mavaug.companion.vehicle_info import vehicle_from_params  # noqa: E402
 from mavaug.companion.session import CompanionSession  # noqa: E402
 from mavaug.config import law_for, load_scenario  # noqa: E402
 from mavaug.mavlink import codec as C  # noqa: E402

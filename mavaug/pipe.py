@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mavaug import engine
-from mavaug.companion.records import CONNECT_PARAMS, Recorder, vehicle_from_params
+from mavaug.companion.ticklog import Recorder
+from mavaug.companion.vehicle_info import CONNECT_PARAMS, vehicle_from_params
 from mavaug.companion.session import CompanionSession
 from mavaug.config import Scenario, law_for
 from mavaug.mavlink import codec as C

@@ -14,8 +14,11 @@ A protocol session and a runner (h11's manner: the protocol knows no I/O):
   offset to local time, the burst allowance: the stale rule) and the probe of a vehicle whose
   SIM_LOCKSTEP is missing or implausible.
 - :mod:`mavaug.companion.frames`: what the session says (heartbeat, telemetry, command replies).
-- :mod:`mavaug.companion.records`: the values both use (vehicle info, counters, tick records,
-  the status line).
+- :mod:`mavaug.companion.vehicle_info`: the vehicle as read at connect (its parameters, its
+  tick period) and the config the law is built for.
+- :mod:`mavaug.companion.stats`: the counters of a run and the latency percentiles.
+- :mod:`mavaug.companion.ticklog`: one answered tick, its CSV row and columns, in memory too.
+- :mod:`mavaug.companion.status`: the status line's numbers and its text.
 - :mod:`mavaug.companion.params`: the companion's own parameters (the law's gains and the
   augmenter's limits, read-only), answered to PARAM_REQUEST_LIST / READ / SET to 1/191.
 - :mod:`mavaug.companion.console`: status lines redrawn in place on a terminal, one a line piped.
@@ -41,14 +44,10 @@ returns; the CLI then exits 0.
 """
 
 from mavaug.companion.frames import ESTIMATE_VECTS
-from mavaug.companion.records import (
-    PARAM_PLAUSIBLE,
-    CompanionStats,
-    Recorder,
-    StatusNumbers,
-    TickLog,
-    VehicleInfo,
-)
+from mavaug.companion.stats import CompanionStats
+from mavaug.companion.status import StatusNumbers
+from mavaug.companion.ticklog import Recorder, TickLog
+from mavaug.companion.vehicle_info import PARAM_PLAUSIBLE, VehicleInfo
 from mavaug.companion.runner import Companion, Interrupted, VehicleNotFound
 from mavaug.companion.session import CompanionSession, Outgoing
 

@@ -20,9 +20,11 @@ import signal
 
 from mavaug.companion import frames as F
 from mavaug.companion.console import Console
-from mavaug.companion.records import (CONNECT_PARAMS, PARAM_PLAUSIBLE, CompanionStats, Recorder,
-                                      VehicleInfo, csv_columns, percentile, status_line,
-                                      vehicle_from_params)
+from mavaug.companion.stats import CompanionStats, percentile
+from mavaug.companion.status import status_line
+from mavaug.companion.ticklog import Recorder, csv_columns
+from mavaug.companion.vehicle_info import (CONNECT_PARAMS, PARAM_PLAUSIBLE, VehicleInfo,
+                                           vehicle_from_params)
 from mavaug.companion.session import CompanionSession, Outgoing
 from mavaug.companion.timing import MIN_STEPS, median_period_us
 from mavaug.config import LawFile, VehicleConfig

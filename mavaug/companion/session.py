@@ -50,8 +50,10 @@ from mavaug.companion.applied import AppliedWatch
 from mavaug.companion.params import ParamServer
 from mavaug.companion.params import for_companion as param_for_companion
 from mavaug.companion.peers import GroundStations
-from mavaug.companion.records import (RATE_TOLERANCE, CompanionStats, StatusNumbers, TickLog,
-                                      VehicleInfo, rate_param_note)
+from mavaug.companion.stats import CompanionStats
+from mavaug.companion.status import StatusNumbers
+from mavaug.companion.ticklog import TickLog
+from mavaug.companion.vehicle_info import RATE_TOLERANCE, VehicleInfo, rate_param_note
 from mavaug.companion.timing import LockstepProbe, TickClock
 from mavaug.config import LawFile, VehicleConfig
 from mavaug.mavlink import codec as C

@@ -6,7 +6,7 @@ and the augmenter's engage ramp, u_a limit, rate limit, stale fade and fault lat
 unchanged. :class:`SysidWatch` hooks into the companion in two places that already exist:
 
 - per answered tick, as the companion's recorder (``Companion.recorder``: ``add(tick)`` with the
-  :class:`~mavaug.companion.records.TickLog` just answered, ATTITUDE included);
+  :class:`~mavaug.companion.ticklog.TickLog` just answered, ATTITUDE included);
 - a few times a second, as ``Companion.run(until=...)``, which also runs while no tick comes.
 
 The abort rule: the vehicle's ATTITUDE roll or pitch beyond ``max_attitude_deg``, the link stale

@@ -1,7 +1,7 @@
 """Readers of mavaug's own logs: the companion's tick CSV and .tlog, the vehicle's ``--csv``.
 
 - The companion's CSV (``mavaug connect --csv``, ``mavaug sysid --log``; columns
-  :func:`mavaug.companion.records.csv_columns`): ``time_usec``, ``omega_<axis>_rad_s`` (the
+  :func:`mavaug.companion.ticklog.csv_columns`): ``time_usec``, ``omega_<axis>_rad_s`` (the
   gyro), ``u_b_<axis>_nm`` and ``u_a_<axis>_nm`` (N m). The torque flown is u = sat(u_b + u_a)
   at the torque limit; the CSV does not carry the limit, so the caller passes it.
 - The vehicle's CSV (``sitl-plant --csv``; columns ``sitl_plant.session.TICK_COLUMNS``):

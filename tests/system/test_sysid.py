@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, Procs, csv_last, free_port, read_csv, wait_for
 
-from mavaug.companion.records import csv_columns
+from mavaug.companion.ticklog import csv_columns
 from mavaug.config import load_vehicle
 from mavaug.mavlink import codec as C
 from support.tlog_read import tlog_records

@@ -11,7 +11,8 @@ import pytest
 
 from mavaug.augmenter import Augmenter
 from mavaug.companion.applied import REFUSE_TICKS, AppliedWatch
-from mavaug.companion.records import status_line, vehicle_from_params
+from mavaug.companion.status import status_line
+from mavaug.companion.vehicle_info import vehicle_from_params
 from mavaug.companion.session import CompanionSession
 from mavaug.config import law_for, load_scenario
 from mavaug.mavlink import codec as C

@@ -13,7 +13,8 @@ import random
 import pytest
 
 from mavaug.augmenter import Augmenter
-from mavaug.companion.records import csv_columns, vehicle_from_params
+from mavaug.companion.ticklog import csv_columns
+from mavaug.companion.vehicle_info import vehicle_from_params
 from mavaug.companion.session import MAX_DEFER, CompanionSession
 from mavaug.config import law_for, load_scenario
 from mavaug.mavlink import codec as C

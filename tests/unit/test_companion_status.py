@@ -1,4 +1,4 @@
-"""The status line of ``mavaug connect`` (mavaug/companion/records.py ``status_line``) and where
+"""The status line of ``mavaug connect`` (mavaug/companion/status.py ``status_line``) and where
 it goes (mavaug/companion/console.py): what it says (the attitude, or the attitude error when a
 reference is known, u_a in % of its limit, the counts by the summary's names), that a terminal
 gets it redrawn in place while a pipe gets one line per period, and that the session takes the
@@ -12,7 +12,7 @@ import math
 import pytest
 
 from mavaug.companion.console import ERASE_TO_EOL, Console
-from mavaug.companion.records import StatusNumbers, status_line
+from mavaug.companion.status import StatusNumbers, status_line
 
 pytestmark = pytest.mark.unit
 

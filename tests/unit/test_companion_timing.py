@@ -1,5 +1,5 @@
 """The vehicle's clock from its tick stamps (mavaug/companion/timing.py) and what the companion
-makes of the vehicle's rate and lockstep parameters at connect (mavaug/companion/records.py):
+makes of the vehicle's rate and lockstep parameters at connect (mavaug/companion/vehicle_info.py):
 the period is the median step of time_usec; the offset to local time is minimum-filtered, so
 ticks that arrive 2 or 3 at a time, or jittered, in order, are not late; a vehicle that stops is
 stale at most 2.5 + 5 periods after its last tick arrived; a SIM_RATE_HZ that disagrees with the
@@ -12,8 +12,7 @@ import struct
 
 import pytest
 
-from mavaug.companion.records import (lockstep_param_note, rate_param_note,
-                                      vehicle_from_params)
+from mavaug.companion.vehicle_info import lockstep_param_note, rate_param_note, vehicle_from_params
 from mavaug.companion.timing import (BURST_CAP_PERIODS, MIN_STEPS, PROBE_SLACK_S,
                                      LockstepProbe, TickClock, median_period_us)
 from mavaug.config import load_scenario

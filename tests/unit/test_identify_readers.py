@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mavaug.companion.records import TickLog, csv_columns
+from mavaug.companion.ticklog import TickLog, csv_columns
 from mavaug.config import load_vehicle
 from mavaug.flightlogs import FlightLogError, assemble, read_flight_log
 from mavaug.flightlogs.types import dense_stretches, stream_rate_hz

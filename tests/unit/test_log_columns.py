@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from mavaug import columns as COL
-from mavaug.companion.records import TickLog, csv_columns
+from mavaug.companion.ticklog import TickLog, csv_columns
 from mavaug.config import law_for, load_vehicle
 from mavaug.engine import RunResult
 from mavaug.flightlogs import read_flight_log

@@ -75,7 +75,7 @@ def test_an_active_heartbeat_or_another_text_is_not_an_end(scenario):
 
 
 def test_the_status_line_names_stale_events_as_the_summary_does(scenario):
-    from mavaug.companion.records import StatusNumbers, status_line
+    from mavaug.companion.status import StatusNumbers, status_line
     s = StatusNumbers(1.0, 500.0, 0, True, 1.0, (0.0, 0.0, 0.0), False, None, None,
                       stale_events=9)
     line = status_line(s, 20.0, 50.0, {})
