@@ -62,9 +62,26 @@ def _scalar(scenario, law_file, vehicle, extra_s, onset_s):
 
 
 def scalar_reason(law_file: LawFile, vehicle: VehicleConfig) -> str | None:
-    """Why the batch core flies ``law_file``'s law on the scalar engine (one phrase naming the
-    law), or None when its kernel flies it (:func:`_kernel`)."""
-    return _kernel(registry.make_law(law_file.law, vehicle), law_file.law.kind)[1]
+    """Why the batch core flies ``law_file``'s law on ``vehicle`` with the scalar engine.
+
+    Parameters
+    ----------
+    law_file : mavaug.config.LawFile
+        The law's file; ``law_file.law.kind`` names it in the registry.
+    vehicle : mavaug.config.VehicleConfig
+        The vehicle the campaign flies.
+
+    Returns
+    -------
+    str or None
+        One phrase naming the law (or the vehicle's mode) and the reason; None when the
+        law's kernel flies it (:func:`_kernel`).
+    """
+    name = law_file.law.kind
+    if vehicle.mode != "pitch":
+        return (f"law {name!r}: the {vehicle.mode!r} vehicle is not compiled (the batch core "
+                "flies the pitch test-bed)")
+    return _kernel(registry.make_law(law_file.law, vehicle), name)[1]
 
 
 def run_batch(scenarios: list[Scenario], law_file: LawFile, vehicles: list[VehicleConfig],

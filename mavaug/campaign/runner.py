@@ -224,6 +224,19 @@ def connect(scheduler: str, timeout_s: float = CONNECT_TIMEOUT_S):
                         "(--connect-timeout-s to wait longer)")
 
 
+def core_lines(spec: CampaignSpec, core: str) -> list[str]:
+    """One line per law of ``spec`` the batch core leaves to the scalar engine, naming the law
+    and why (:func:`mavaug.campaign.batch.scalar_reason`); none for ``core='scalar'``."""
+    if core != "batch":
+        return []
+    from mavaug.campaign import batch
+    from mavaug.campaign.episodes import context
+
+    ctx = context(spec)
+    whys = (batch.scalar_reason(ctx.law_files[k], ctx.base.vehicle) for k in spec.laws)
+    return [f"{why}: flown by the scalar engine, at its speed" for why in whys if why]
+
+
 def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
                  scheduler: str | None = None, resume: bool = False, core: str = "batch",
                  connect_timeout_s: float = CONNECT_TIMEOUT_S,
@@ -272,6 +285,8 @@ def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
         info(f"campaign {spec.campaign.name}: {spec.campaign.episodes} episodes x "
              f"{len(spec.laws)} laws ({', '.join(spec.laws)}), batches of {batch}: "
              f"{len(todo)} to run" + (f", {len(done)} already written" if done else ""))
+        for line in core_lines(spec, core):
+            info(line)
         cost = Cost(workers=n_workers, episodes=n_todo, laws=len(spec.laws))
         cost.startup_s = time.perf_counter() - t_start
         hold = int(os.environ.get(HOLD_ENV, "0") or 0)
