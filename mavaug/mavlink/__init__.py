@@ -1,15 +1,17 @@
-"""MAVLink 2 (common dialect) for mavaug and the bundled SITL: a codec and a UDP link.
+"""MAVLink 2 (common dialect) for mavaug and the bundled SITL, in three wings.
 
-- :mod:`mavaug.mavlink.codec`: bytes <-> typed samples, per-datagram framing, validation and
-  drop counting; no sockets, no clock. The namespace callers import; it re-exports
-  :mod:`~mavaug.mavlink.identities`, :mod:`~mavaug.mavlink.messages`,
-  :mod:`~mavaug.mavlink.converters`, :mod:`~mavaug.mavlink.framing`,
-  :mod:`~mavaug.mavlink.decoder` and :mod:`~mavaug.mavlink.encoder`.
-- :mod:`mavaug.mavlink.signing` (with :mod:`~mavaug.mavlink.signing_keys`): MAVLink 2 signing.
-- :mod:`mavaug.mavlink.link`: connection strings (``udp:HOST:PORT`` binds and answers whoever it
-  hears, ``udpout:HOST:PORT`` sends to a fixed peer), real UDP sockets, a monotonic clock.
-- :mod:`mavaug.mavlink.tlog` (over :mod:`~mavaug.mavlink.logio`): a ``.tlog`` writer readable by
-  pymavlink's ``mavlogdump.py``, and the CSV writer.
+- :mod:`mavaug.mavlink.codec`: bytes <-> typed samples, framing, validation, drop counting,
+  signing, the identities and the parameter table; pure (no sockets, no clock). Its package
+  is the namespace callers import (``from mavaug.mavlink import codec``; ``codec.Decoder``).
+- :mod:`mavaug.mavlink.links`: the transports. Connection strings, :class:`LinkError` and the
+  monotonic clock (:mod:`~mavaug.mavlink.links.base`); UDP, TCP, serial and pty links, none of
+  which imports another; :func:`~mavaug.mavlink.links.connect.open_link`; the ground-station
+  client of the command line tools.
+- :mod:`mavaug.mavlink.logs`: the ``.tlog`` and CSV writers, readable by pymavlink's
+  ``mavlogdump.py``.
+
+The links and the logs import the codec, never each other; the codec imports neither
+(import-linter contracts in ``pyproject.toml``).
 
 pymavlink picks the protocol version and the dialect from the environment *at import time*, so
 this package sets ``MAVLINK20=1`` and ``MAVLINK_DIALECT=common`` before anything imports it

@@ -57,12 +57,18 @@ def test_signed_programs_fly_and_only_signed_commands_move_the_vehicle(procs, tm
                          vehicle)
     assert r.returncode == 0 and r.stdout.strip() == "vehicle: MAVAUG_D2 = -12", r.stderr
     # unsigned, or signed with another key: not even a heartbeat comes back; nothing is set
-    for extra in ([], ["--signing-key", wrong]):
-        r = procs.run_mavaug("inject", "load", "--arm", 3, "--mass", 2.0, "--timeout", 1,
-                             *extra, vehicle)
-        assert r.returncode != 0 and "no HEARTBEAT" in r.stderr, (extra, r.stdout, r.stderr)
-        r = procs.run_mavaug("disengage", "--timeout", 1, *extra, f"udpout:127.0.0.1:{p_comp}")
-        assert r.returncode != 0, (extra, r.stdout)
+    # (the four commands at once: each waits out its 1 s for a heartbeat)
+    with ThreadPoolExecutor(4) as pool:
+        runs = [(extra, pool.submit(procs.run_mavaug, "inject", "load", "--arm", 3, "--mass",
+                                    2.0, "--timeout", 1, *extra, vehicle),
+                 pool.submit(procs.run_mavaug, "disengage", "--timeout", 1, *extra,
+                             f"udpout:127.0.0.1:{p_comp}"))
+                for extra in ([], ["--signing-key", wrong])]
+        for extra, inject, disengage in runs:
+            r = inject.result()
+            assert r.returncode != 0 and "no HEARTBEAT" in r.stderr, (extra, r.stdout, r.stderr)
+            r = disengage.result()
+            assert r.returncode != 0, (extra, r.stdout)
     # a replay of a genuine signed PARAM_SET is dropped
     gcs = GcsClient(vehicle, signing=S.from_key_file(key, *C.GCS, link_id=5))
     try:

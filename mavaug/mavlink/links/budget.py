@@ -10,7 +10,7 @@ out; the *decimable* telemetry (ATTITUDE, ATTITUDE_QUATERNION, SERVO_OUTPUT_RAW 
 goes out only when a token bucket filled at ``share`` x the link's capacity (bytes/s) holds
 its size, so it slows down to whatever the link has left. When the control pair alone does
 not fit, the budget cannot help: the link's TX queue then drops whole ticks (see
-:mod:`mavaug.mavlink.link_stream`), the companion sees missed ticks and goes stale, and the
+:mod:`mavaug.mavlink.links.stream`), the companion sees missed ticks and goes stale, and the
 vehicle flies its baseline (docs/INTEGRATION.md, Links).
 """
 
@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections import Counter
 
 from mavaug.mavlink import mavlink2 as _m
-from mavaug.mavlink.framing import V2_MAGIC
+from mavaug.mavlink.codec.framing import V2_MAGIC
 
 #: the telemetry a slow link sends less of by default (the law needs none of it)
 DECIMABLE = (_m.MAVLINK_MSG_ID_ATTITUDE, _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,

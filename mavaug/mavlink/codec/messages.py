@@ -3,11 +3,11 @@
 ``sysid``/``compid`` are the sender's. Vectors are tuples of floats, in the units their names
 carry (rad/s, m/s^2, rad); torques are normalised to [-1, 1] by the plant's torque limit
 (docs/DESIGN.md section 3). A sample exists only once every field passed validation
-(:mod:`mavaug.mavlink.converters`), so a consumer never sees NaN, inf or an out-of-range value
+(:mod:`mavaug.mavlink.codec.converters`), so a consumer never sees NaN, inf or an out-of-range value
 (except in ``CommandLong.params``, where NaN is legal MAVLink, and in ``ParamSet.value``, which
 the vehicle must answer even when it refuses it; their consumers check what they read).
 Text fields (``param_id``, ``StatusText.text``, ``name``) are as the peer sent them, control
-characters included: print them through :func:`mavaug.mavlink.text.printable`.
+characters included: print them through :func:`mavaug.mavlink.codec.peer_text.printable`.
 """
 
 from __future__ import annotations

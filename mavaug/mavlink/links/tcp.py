@@ -1,6 +1,6 @@
 """TCP links: ``tcp:HOST:PORT`` (a client that reconnects) and ``tcpin:[HOST:]PORT`` (a server).
 
-Both are :class:`~mavaug.mavlink.link_stream.StreamLink`: whole frames out of the byte stream,
+Both are :class:`~mavaug.mavlink.links.stream.StreamLink`: whole frames out of the byte stream,
 non-blocking writes with a bounded TX queue (see that module). TCP_NODELAY is set, so a tick's
 frames leave in one segment instead of waiting for the previous segment's ACK.
 """
@@ -12,8 +12,8 @@ import select
 import socket
 import time
 
-from mavaug.mavlink.link_stream import (BACKOFF_FIRST_S, BACKOFF_MAX_S, StreamConn, StreamLink,
-                                        monotonic)
+from mavaug.mavlink.links.base import LinkError, monotonic
+from mavaug.mavlink.links.stream import BACKOFF_FIRST_S, BACKOFF_MAX_S, StreamConn, StreamLink
 
 #: a TCP server's connection that sent no valid frame within this is closed, s
 HELLO_TIMEOUT_S = 3.0
@@ -37,7 +37,6 @@ class TcpClientLink(StreamLink):
         try:
             self._target = (socket.gethostbyname(endpoint.host), endpoint.port)
         except OSError as exc:
-            from mavaug.mavlink.link import LinkError
             raise LinkError(f"{endpoint}: cannot resolve host {endpoint.host!r}: {exc}") from None
         self._pending = None      # a socket whose connect is under way
         self._next_try = 0.0
@@ -150,7 +149,6 @@ class TcpServerLink(StreamLink):
         self.max_pending = max(1, int(max_pending))
         self.hello_timeout_s = float(hello_timeout_s)
         self.greet = None
-        from mavaug.mavlink.link import LinkError
         s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         try:
             s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)

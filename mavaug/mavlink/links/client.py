@@ -11,7 +11,7 @@ retried (MAVLink's command protocol: same command, confirmation + 1) until answe
 Received text is kept as received (``statustexts``, ``heard``); what the client hands out for
 display, the STATUSTEXT reasons of :meth:`GcsClient.set_param`, :meth:`GcsClient.texts_from`
 and the messages of :class:`NoAnswer`, has its control characters escaped
-(:func:`mavaug.mavlink.text.printable`).
+(:func:`mavaug.mavlink.codec.peer_text.printable`).
 """
 
 from __future__ import annotations
@@ -20,8 +20,9 @@ import math
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
-from mavaug.mavlink.link import LinkError, monotonic, open_link, parse_url
-from mavaug.mavlink.text import printable
+from mavaug.mavlink.links.base import LinkError, monotonic, parse_url
+from mavaug.mavlink.links.connect import open_link
+from mavaug.mavlink.codec.peer_text import printable
 
 #: characters of a received STATUSTEXT shown at most (the message holds 50)
 TEXT_CHARS = 200
@@ -46,10 +47,10 @@ class GcsClient:
     ----------
     url : str
         ``udp:HOST:PORT``, ``udpout:HOST:PORT``, ``tcp:HOST:PORT``, ``tcpin:PORT`` or
-        ``serial:DEVICE[:BAUD]`` (:func:`mavaug.mavlink.link.open_link`).
+        ``serial:DEVICE[:BAUD]`` (:func:`mavaug.mavlink.links.connect.open_link`).
     retry_s : float
         Resend interval of an unanswered request.
-    signing : mavaug.mavlink.signing.Signing, optional
+    signing : mavaug.mavlink.codec.signing.Signing, optional
         Sign what is sent; accept only answers signed with the same key.
     """
 

@@ -1,4 +1,4 @@
-"""Descriptor-level writing under the log writers (:mod:`mavaug.mavlink.tlog`): whole writes,
+"""Descriptor-level writing under the log writers (:mod:`mavaug.mavlink.logs.tlog`): whole writes,
 the count that reached the file when one fails, and one-line error texts.
 
 No buffering and no policy here: :func:`write_all` hands bytes to ``os.write`` until all are

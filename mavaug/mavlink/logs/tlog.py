@@ -4,11 +4,12 @@ A ``.tlog`` is what MAVProxy and QGroundControl write and pymavlink's ``mavlogdu
 for every MAVLink frame, an 8-byte big-endian timestamp (microseconds since the Unix epoch)
 followed by the frame's bytes. Only whole, valid frames are written, so a reader never has to
 resynchronise. The programs write every frame they send and every whole frame with a good CRC
-they receive, decoded or not (found by :func:`mavaug.mavlink.stream.split_frames`), so a .tlog
-holds what a capture of the link holds (tests/system/test_tlog_complete.py).
+they receive, decoded or not (found by :func:`mavaug.mavlink.codec.stream_framer.split_frames`), so
+a .tlog holds what a capture of the link holds (tests/system/test_tlog_complete.py).
 
 The descriptor-level writing (whole writes, the count written when one fails) and
-:class:`LogError` are :mod:`mavaug.mavlink.logio`; the start-up checks and the buffering are here.
+:class:`LogError` are :mod:`mavaug.mavlink.logs.fd_write`; the start-up checks and the buffering
+are here.
 
 Crash safety (SIGKILL, or any death that is not the machine's):
 
@@ -48,7 +49,7 @@ import stat
 import struct
 import time
 
-from mavaug.mavlink.logio import LogError, WriteFailed, free_space_text, reason, write_all
+from mavaug.mavlink.logs.fd_write import LogError, WriteFailed, free_space_text, reason, write_all
 
 _TS = struct.Struct(">Q")
 

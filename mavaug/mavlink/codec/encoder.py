@@ -4,9 +4,9 @@ No sockets, no clock. Non-finite floats and out-of-range normalised torques are 
 :class:`CodecError` so they never leave. The per-tick messages (HIGHRES_IMU, ATTITUDE,
 ATTITUDE_QUATERNION, ACTUATOR_CONTROL_TARGET, SERVO_OUTPUT_RAW, SET_ACTUATOR_CONTROL_TARGET,
 and the telemetry's DEBUG_VECT and NAMED_VALUE_FLOAT) are framed here directly
-(:mod:`mavaug.mavlink.framing`: pymavlink's own payload struct, a precomputed header and CRC
+(:mod:`mavaug.mavlink.codec.framing`: pymavlink's own payload struct, a precomputed header and CRC
 seed), byte for byte what pymavlink's ``pack`` writes; the others go through pymavlink's
-message objects. With a signer (:class:`mavaug.mavlink.signing.Signer`) every frame is signed.
+message objects. With a signer (:class:`mavaug.mavlink.codec.signing.Signer`) every frame is signed.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import math
 from typing import NamedTuple
 
 from mavaug.mavlink import mavlink2 as _m
-from mavaug.mavlink.framing import CRC, crc16_seeded
-from mavaug.mavlink.identities import PLANT
+from mavaug.mavlink.codec.framing import CRC, crc16_seeded
+from mavaug.mavlink.codec.identities import PLANT
 
 _isfinite = math.isfinite
 
@@ -70,7 +70,7 @@ class Encoder:
     """Typed values -> MAVLink 2 frames (bytes) from one identity, with its own sequence number.
 
     Non-finite floats are refused (:class:`CodecError`) so they never leave. With a
-    ``signer`` (:class:`mavaug.mavlink.signing.Signer`) every frame is signed.
+    ``signer`` (:class:`mavaug.mavlink.codec.signing.Signer`) every frame is signed.
     """
 
     def __init__(self, sysid: int, compid: int, signer=None):

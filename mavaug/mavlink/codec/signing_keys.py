@@ -15,7 +15,7 @@ file holds a *reservation*: before a timestamp at or above it is used, a new res
 (:meth:`TimestampClock.close`) writes back the last timestamp used. After a crash the next run
 starts at the reservation, at most ``reserve_s`` ahead of the wall clock. The default state file
 sits next to the key file, one per identity and link: ``KEY.ts-SYSID-COMPID-LINK``. The receiving
-side's state (:mod:`mavaug.mavlink.signing`, ``Verifier``) sits there too, one per receiving
+side's state (:mod:`mavaug.mavlink.codec.signing`, ``Verifier``) sits there too, one per receiving
 program: ``KEY.rx-SYSID-COMPID`` (:func:`default_rx_state_path`, read and written with
 :func:`read_state_file` and :func:`atomic_write`).
 """

@@ -4,7 +4,7 @@ A parameter id or a STATUSTEXT comes from whoever sent the frame. Printed raw, i
 characters would reach the terminal (an escape sequence can recolour, move the cursor or rewrite
 earlier lines) or split one log line into several. Whatever prints or logs received text passes
 it through :func:`printable` first: the command line tools (:mod:`mavaug.cli`), the ground-station
-client (:mod:`mavaug.mavlink.client`) and the vehicle's log of a refused PARAM_SET
+client (:mod:`mavaug.mavlink.links.client`) and the vehicle's log of a refused PARAM_SET
 (:mod:`sitl_plant.vehicle_params`).
 
 This module is part of the wire layer and imports nothing of the project.

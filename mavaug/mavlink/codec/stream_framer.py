@@ -1,6 +1,6 @@
 """A resynchronising MAVLink framer for byte streams (serial ports, TCP), and a frame splitter.
 
-A datagram carries whole frames, so :class:`~mavaug.mavlink.decoder.Decoder` frames each one
+A datagram carries whole frames, so :class:`~mavaug.mavlink.codec.decoder.Decoder` frames each one
 itself and drops the rest of a datagram at the first framing error. A byte stream has no such
 boundaries: a lost byte, line noise or a peer that started mid-frame leaves the reader inside
 a frame. :class:`StreamFramer` finds frames in a stream and hands them on whole, so the
@@ -21,7 +21,7 @@ length covers). The cost: a garbage magic byte whose length byte claims more tha
 holds back the frames behind it until that many bytes came (at most 280 bytes, 3 ms at 921600
 baud), and frames of message ids the dialect does not know are skipped as garbage.
 
-Bounds (as :data:`~mavaug.mavlink.decoder.MAX_FRAMES_PER_DATAGRAM` bounds a datagram): the
+Bounds (as :data:`~mavaug.mavlink.codec.decoder.MAX_FRAMES_PER_DATAGRAM` bounds a datagram): the
 buffer holds at most ``max_buffer_bytes`` (older bytes beyond it are dropped, counted as
 ``stream_overflow``), and :meth:`StreamFramer.take` returns at most ``max_frames`` frames a call
 and never two frames of the same (sysid, compid, msgid), so one call holds at most one of the
@@ -40,7 +40,7 @@ from __future__ import annotations
 from collections import Counter
 
 from mavaug.mavlink import mavlink2 as _m
-from mavaug.mavlink.framing import (CRC, HEADER_V1, HEADER_V2, IFLAG_SIGNED, SIGNATURE_LEN,
+from mavaug.mavlink.codec.framing import (CRC, HEADER_V1, HEADER_V2, IFLAG_SIGNED, SIGNATURE_LEN,
                                     V1_MAGIC, V2_MAGIC, crc16)
 
 #: bytes skipped while looking for a frame start
@@ -140,7 +140,7 @@ class StreamFramer:
     ----------
     drops : collections.Counter, optional
         Where ``stream_resync`` and ``stream_overflow`` byte counts go (pass the decoder's
-        :attr:`~mavaug.mavlink.decoder.Decoder.drops` so they show with its reasons).
+        :attr:`~mavaug.mavlink.codec.decoder.Decoder.drops` so they show with its reasons).
     max_buffer_bytes : int
         The buffer's bound (bytes).
     max_frames : int

@@ -1,9 +1,9 @@
 """Byte-stream links (TCP, serial ports, pseudo-terminals) with the datagram links' interface.
 
-A stream link looks to its caller like :class:`~mavaug.mavlink.link.UdpLink`: :meth:`recv`
+A stream link looks to its caller like :class:`~mavaug.mavlink.links.udp.UdpLink`: :meth:`recv`
 returns ``(data, addr)`` where ``data`` is whole MAVLink frames (found by
-:class:`~mavaug.mavlink.stream.StreamFramer`, at most one of each message per call, so one
-call holds at most one of the vehicle's ticks), and :meth:`send` / :meth:`sendto` /
+:class:`~mavaug.mavlink.codec.stream_framer.StreamFramer`, at most one of each message per call, so
+one call holds at most one of the vehicle's ticks), and :meth:`send` / :meth:`sendto` /
 :meth:`peers` / :meth:`note_peer` mean what they mean there. The decoder is handed those frames
 unchanged: its counters, allow-list, signing and field validation apply as on UDP.
 
@@ -19,8 +19,8 @@ unchanged: its counters, allow-list, signing and field validation apply as on UD
   the pseudo-terminal of ``sitl-plant --out pty:BAUD`` uses it to move bytes no faster than a
   UART at BAUD (8N1: BAUD/10 bytes/s) either way, because a pty itself has no speed.
 
-Subclasses: the TCP client and server in :mod:`mavaug.mavlink.link_tcp`, the serial port and
-the pseudo-terminal in :mod:`mavaug.mavlink.link_serial`.
+Subclasses: the TCP client and server in :mod:`mavaug.mavlink.links.tcp`, the serial port and
+the pseudo-terminal in :mod:`mavaug.mavlink.links.serial_port`.
 """
 
 from __future__ import annotations
@@ -31,9 +31,8 @@ import select
 import time
 from collections import Counter
 
-from mavaug.mavlink.stream import MAX_BUFFER_BYTES, StreamFramer
-
-monotonic = time.monotonic
+from mavaug.mavlink.codec.stream_framer import MAX_BUFFER_BYTES, StreamFramer
+from mavaug.mavlink.links.base import monotonic
 
 #: how much one read takes from the kernel at most (bytes)
 READ_BYTES = 1 << 16

@@ -1,7 +1,7 @@
 """Field validation and the converters: a decoded pymavlink payload in, a typed sample out.
 
-Step 7 of the decoder's checks (:mod:`mavaug.mavlink.decoder`): every number finite, inside its
-physical range (the bounds below), quaternions of unit norm, torques normalised, actuator group
+Step 7 of the decoder's checks (:mod:`mavaug.mavlink.codec.decoder`): every number finite, inside
+its physical range (the bounds below), quaternions of unit norm, torques normalised, actuator group
 0. Two values are passed on as sent, for their consumer to refuse and answer: COMMAND_LONG's
 params (NaN is legal MAVLink there) and the value of a PARAM_SET (the vehicle answers every
 PARAM_SET with PARAM_VALUE, a refused one also with a STATUSTEXT giving the reason, "not finite"
@@ -18,12 +18,12 @@ from __future__ import annotations
 import math
 
 from mavaug.mavlink import mavlink2 as _m
-from mavaug.mavlink.messages import (APPLIED_COMPANION, APPLIED_DROPPED, ActuatorTarget,
+from mavaug.mavlink.codec.messages import (APPLIED_COMPANION, APPLIED_DROPPED, ActuatorTarget,
                                      Attitude, AttitudeQuaternion, AttitudeTarget, CommandAck,
                                      CommandLong, DebugVect, Heartbeat, Imu, NamedValueFloat,
                                      ParamRequestList, ParamRequestRead, ParamSet, ParamValue,
                                      ServoOutput, SetActuatorTarget, StatusText, SysStatus)
-from mavaug.mavlink.messages import (CommandInt, FileTransfer, MissionClearAll, MissionCount,
+from mavaug.mavlink.codec.messages import (CommandInt, FileTransfer, MissionClearAll, MissionCount,
                                      MissionRequestList, Ping, Timesync)
 
 # Physical plausibility bounds for validation.

@@ -10,7 +10,7 @@ docs/DESIGN.md section 3). Every frame is checked, in this order, before any log
 3. the source (sysid, compid) is on the allow-list for that message id;
 4. the message id is one the caller wants (else ``ignored``, no further work);
 5. CRC (with the message's crc_extra);
-5a. with a signing :class:`~mavaug.mavlink.signing.Verifier`: the signature, then the
+5a. with a signing :class:`~mavaug.mavlink.codec.signing.Verifier`: the signature, then the
     timestamp (unsigned, MAVLink 1, wrong-key and replayed frames are dropped here, and
     nothing about a frame is remembered before its signature checked out);
 5b. payload length no longer than the message;
@@ -23,15 +23,15 @@ Each failure drops the frame and counts it under one reason in :attr:`Decoder.dr
 framing failure drops the rest of its datagram, because its frame boundaries can no longer be
 trusted; everything else drops one frame.
 
-The framing is :mod:`mavaug.mavlink.framing`, the allow-list :mod:`mavaug.mavlink.identities`,
-the field validation :mod:`mavaug.mavlink.converters`.
+The framing is :mod:`mavaug.mavlink.codec.framing`, the allow-list
+:mod:`mavaug.mavlink.codec.identities`, the field validation :mod:`mavaug.mavlink.codec.converters`.
 
-The per-tick messages (the ids of :data:`~mavaug.mavlink.converters.FAST_CONVERTERS`) take a
+The per-tick messages (the ids of :data:`~mavaug.mavlink.codec.converters.FAST_CONVERTERS`) take a
 fast path with the same checks in the same order: one CRC call over bytes ending in the
 precomputed ``crc_extra`` byte, pymavlink's payload struct unpacked straight into the sample (no
 pymavlink message object). ``Decoder(..., fast=False)`` decodes every message the generic way,
-through pymavlink's message objects and :data:`~mavaug.mavlink.converters.CONVERTERS`; both give
-the same samples and the same drops.
+through pymavlink's message objects and :data:`~mavaug.mavlink.codec.converters.CONVERTERS`; both
+give the same samples and the same drops.
 """
 
 from __future__ import annotations
@@ -41,11 +41,11 @@ from collections.abc import Iterable
 from typing import NamedTuple
 
 from mavaug.mavlink import mavlink2 as _m
-from mavaug.mavlink import signing as _signing
-from mavaug.mavlink.converters import CONVERTERS, FAST_CONVERTERS, InvalidField
-from mavaug.mavlink.framing import (CRC, HEADER_V1, HEADER_V2, IFLAG_SIGNED, SIGNATURE_LEN,
+from mavaug.mavlink.codec import signing as _signing
+from mavaug.mavlink.codec.converters import CONVERTERS, FAST_CONVERTERS, InvalidField
+from mavaug.mavlink.codec.framing import (CRC, HEADER_V1, HEADER_V2, IFLAG_SIGNED, SIGNATURE_LEN,
                                     V1_MAGIC, V2_MAGIC, crc16, crc16_seeded)
-from mavaug.mavlink.identities import AllowList
+from mavaug.mavlink.codec.identities import AllowList
 
 #: this many consecutive backwards time stamps from one source, each above the one before (a
 #: clock that started again), are taken as a restart of that source, and re-based
@@ -70,7 +70,7 @@ DROP_REASONS = (DROP_BAD_MAGIC, DROP_TRUNCATED, DROP_BAD_INCOMPAT, DROP_UNKNOWN_
 #: with its telemetry under 20, pymavlink and the ground stations send one message a datagram;
 #: a 64 KB datagram can hold 2,800 HEARTBEATs, and each costs a CRC (and a SHA-256 if signed)
 MAX_FRAMES_PER_DATAGRAM = 64
-# with a signing key (mavaug.mavlink.signing): unsigned, unsigned_mavlink1, bad_signature,
+# with a signing key (mavaug.mavlink.codec.signing): unsigned, unsigned_mavlink1, bad_signature,
 # replay, old_timestamp
 DROP_REASONS_SIGNING = _signing.DROP_REASONS
 
@@ -180,7 +180,7 @@ class Decoder:
                  max_frames: int = MAX_FRAMES_PER_DATAGRAM, fast: bool = True):
         self.allow = allow
         self.max_frames = max_frames
-        self.verifier = verifier  # mavaug.mavlink.signing.Verifier, or None: no signing policy
+        self.verifier = verifier  # codec.signing.Verifier, or None: no signing policy
         self.wanted = frozenset(CONVERTERS if wanted is None else wanted)
         unknown = self.wanted - set(CONVERTERS)
         if unknown:

@@ -10,7 +10,7 @@
 The CRC is CRC-16/MCRF4XX over everything after the magic byte up to the CRC, then one more
 byte: the message's ``crc_extra``, which pymavlink's dialect carries per message type
 (``mavlink_map[msgid].crc_extra``, the seed derived from the message definition). The
-decoder and the encoder share these definitions; :mod:`mavaug.mavlink.signing` uses
+decoder and the encoder share these definitions; :mod:`mavaug.mavlink.codec.signing` uses
 :func:`crc16` to redo the CRC of a frame it signs. :func:`crc16_seeded` is the per-tick form:
 one call over bytes that already end with the ``crc_extra`` byte.
 """

@@ -1,5 +1,5 @@
 """The receiving half of MAVLink 2 signing: :class:`Verifier`, its stream table and the table's
-state file (docs/DESIGN.md section 3; the rules in order are in :mod:`mavaug.mavlink.signing`,
+state file (docs/DESIGN.md section 3; the rules in order are in :mod:`mavaug.mavlink.codec.signing`,
 which re-exports every name here).
 
 No sockets, no threads: the codec's decoder calls :meth:`Verifier.check` once per signed frame,
@@ -14,8 +14,8 @@ import hmac
 import struct
 from collections import OrderedDict
 
-from mavaug.mavlink.identities import COMPANION, GCS, PLANT
-from mavaug.mavlink.signing_keys import (KEY_LEN, UNITS_PER_S, SigningKeyError,
+from mavaug.mavlink.codec.identities import COMPANION, GCS, PLANT
+from mavaug.mavlink.codec.signing_keys import (KEY_LEN, UNITS_PER_S, SigningKeyError,
                                          format_rx_state, parse_rx_state, read_state_file,
                                          wall_timestamp, write_state_file)
 
@@ -90,7 +90,7 @@ class Verifier:
     smallest gaps between runs. So a few ahead frames cost it a frame at most, and at worst (a
     key holder who keeps sending ahead frames) it is refused until ``max_future_s`` after the
     last of them. The local clock is read about once per ``future_tolerance_s``. (A signer's
-    crash reservation, :class:`~mavaug.mavlink.signing_keys.TimestampClock`'s ``reserve_s``,
+    crash reservation, :class:`~mavaug.mavlink.codec.signing_keys.TimestampClock`'s ``reserve_s``,
     is 1 s, inside the tolerance, so a sender restarted after a crash is not refused.)
 
     Persistence (``state_path``, by :func:`from_key_file` ``KEY.rx-SYSID-COMPID``, JSON written

@@ -12,7 +12,7 @@
   serial TX buffer has no room for. Only the vehicle-to-companion direction is paced (the heavy
   one; the companion's answers are a quarter of it).
 
-The capacity, BAUD / 10 bytes/s, is :attr:`~mavaug.mavlink.link_stream.StreamLink.
+The capacity, BAUD / 10 bytes/s, is :attr:`~mavaug.mavlink.links.stream.StreamLink.
 capacity_bytes_s`: the companion's status line shows the bytes moved against it.
 """
 
@@ -25,21 +25,15 @@ import termios
 import time
 import tty
 
-from mavaug.mavlink.link_stream import (BACKOFF_FIRST_S, BACKOFF_MAX_S, LINGER_S, StreamLink,
-                                        monotonic)
+from mavaug.mavlink.links.base import DEFAULT_BAUD, LinkError, monotonic
+from mavaug.mavlink.links.stream import BACKOFF_FIRST_S, BACKOFF_MAX_S, LINGER_S, StreamLink
 
-DEFAULT_BAUD = 921600
 #: bits a byte takes on an 8N1 UART (start, 8 data, stop)
 BITS_PER_BYTE = 10
 #: the vehicle's pty TX queue, in seconds of the link's rate
 PTY_TX_QUEUE_S = 0.01
 #: at close, how long the slave must have had nothing unread before the master closes, s
 PTY_QUIET_S = 0.02
-
-
-def _link_error(msg: str):
-    from mavaug.mavlink.link import LinkError
-    return LinkError(msg)
 
 
 class SerialLink(StreamLink):
@@ -61,14 +55,14 @@ class SerialLink(StreamLink):
         try:
             import serial
         except ImportError:  # a runtime dependency; only a broken install lacks it
-            raise _link_error(f"{self.endpoint}: pyserial is not installed") from None
+            raise LinkError(f"{self.endpoint}: pyserial is not installed") from None
         try:
             port = serial.Serial(self.device, self.baud, timeout=0, write_timeout=0)
         except (serial.SerialException, OSError, ValueError) as exc:
             if first:
                 code = getattr(exc, "errno", None)
                 why = os.strerror(code) if isinstance(code, int) and code > 0 else str(exc)
-                raise _link_error(f"{self.endpoint}: cannot open the serial port "
+                raise LinkError(f"{self.endpoint}: cannot open the serial port "
                                   f"{self.device}: {why}") from None
             self._next_try = monotonic() + self._backoff
             self._backoff = min(BACKOFF_MAX_S, self._backoff * 2.0)
@@ -126,7 +120,7 @@ class PtyLink(StreamLink):
         try:
             master, slave = os.openpty()
         except OSError as exc:
-            raise _link_error(f"{endpoint}: cannot open a pseudo-terminal: {exc}") from None
+            raise LinkError(f"{endpoint}: cannot open a pseudo-terminal: {exc}") from None
         tty.setraw(slave, termios.TCSANOW)  # no echo, no line discipline: bytes as written
         tty.setraw(master, termios.TCSANOW)
         os.set_blocking(master, False)
@@ -150,7 +144,7 @@ class PtyLink(StreamLink):
 
     def close(self) -> None:
         """Close the pair, once the companion has read what was written (at most
-        :data:`~mavaug.mavlink.link_stream.LINGER_S`): closing the master discards what the
+        :data:`~mavaug.mavlink.links.stream.LINGER_S`): closing the master discards what the
         slave's reader has not read, the vehicle's end-of-run frames among them."""
         end = monotonic() + LINGER_S
         self._linger(end)

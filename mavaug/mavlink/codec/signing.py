@@ -1,7 +1,7 @@
 """MAVLink 2 message signing: key files, a signer with a monotonic persisted timestamp, and a
 verifier that checks the signature *before* it accepts anything (docs/DESIGN.md section 3).
 
-No sockets here (the codec calls it; the CRC is :func:`mavaug.mavlink.framing.crc16`); SHA-256
+No sockets here (the codec calls it; the CRC is :func:`mavaug.mavlink.codec.framing.crc16`); SHA-256
 from :mod:`hashlib`, constant-time comparison from :mod:`hmac`. The wire format is the MAVLink 2
 one, so pymavlink peers interoperate::
 
@@ -34,8 +34,8 @@ lets its stream table grow with every forged (link, sysid, compid), and an
    restart, so a frame accepted before it is a replay after it, crashes included.
 
 Key files (:func:`load_key`), the timestamp clock (:class:`TimestampClock`) and the state files
-are :mod:`mavaug.mavlink.signing_keys`, the verifier :mod:`mavaug.mavlink.signing_verify`; their
-names are re-exported here.
+are :mod:`mavaug.mavlink.codec.signing_keys`, the verifier
+:mod:`mavaug.mavlink.codec.signing_verify`; their names are re-exported here.
 """
 
 from __future__ import annotations
@@ -43,13 +43,13 @@ from __future__ import annotations
 import hashlib
 import struct
 
-from mavaug.mavlink.framing import crc16
-from mavaug.mavlink.signing_keys import (EPOCH_UNIX_S, KEY_LEN, MAX_KEY_FILE_BYTES,  # noqa: F401
+from mavaug.mavlink.codec.framing import crc16
+from mavaug.mavlink.codec.signing_keys import (EPOCH_UNIX_S, KEY_LEN, MAX_KEY_FILE_BYTES,  # noqa: F401
                                          MAX_TIMESTAMP, UNITS_PER_S, KeyFileWarning,
                                          SigningKeyError, TimestampClock, default_rx_state_path,
                                          default_state_path, load_key, wall_timestamp)
-from mavaug.mavlink.signing_verify import MAX_FUTURE_S  # noqa: F401
-from mavaug.mavlink.signing_verify import (DROP_BAD_SIGNATURE, DROP_FUTURE,  # noqa: F401
+from mavaug.mavlink.codec.signing_verify import MAX_FUTURE_S  # noqa: F401
+from mavaug.mavlink.codec.signing_verify import (DROP_BAD_SIGNATURE, DROP_FUTURE,  # noqa: F401
                                            DROP_OLD_STREAM, DROP_REASONS, DROP_REPLAY,
                                            DROP_UNSIGNED, DROP_UNSIGNED_V1, IFLAG_SIGNED,
                                            RESERVED_IDENTITIES, SIG_BLOCK_LEN, Verifier)
