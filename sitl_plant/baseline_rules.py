@@ -199,7 +199,27 @@ def open_loop(vehicle: VehicleConfig, axis: int, omega_rad_s: float) -> complex:
 
 def phase_margin(vehicle: VehicleConfig, axis: int = 0) -> tuple[float, float]:
     """(crossover, rad/s; phase margin, deg) of ``vehicle.baseline`` on ``axis``: the first
-    frequency, from 1e-3 rad/s up, where |L| falls through 1 (log scan, then bisection)."""
+    frequency, from 1e-3 rad/s up, where |L| falls through 1 (log scan, then bisection).
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle and its baseline (any kind).
+    axis : int
+        0, 1, 2: roll, pitch, yaw.
+
+    Returns
+    -------
+    crossover_rad_s : float
+        The first gain crossover, rad/s.
+    phase_margin_deg : float
+        The phase margin there, deg.
+
+    Raises
+    ------
+    ValueError
+        No crossover between 1e-3 and 1e7 rad/s.
+    """
     lo = 1e-3
     if abs(open_loop(vehicle, axis, lo)) < 1.0:
         raise ValueError("the loop gain is below 1 at 1e-3 rad/s: no crossover")

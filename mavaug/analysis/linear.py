@@ -56,6 +56,18 @@ def baseline_gains(baseline, axis: int = 1) -> BaselineGains:
     - ``geometric``: u_b = -k_R e_R - k_Omega Omega (+ Omega x J Omega, second order at a set
       point), e_R = the attitude error: R_PID = k_Omega + k_R / s, i.e. kp = k_Omega,
       ki = k_R, katt = kd = 0.
+
+    Parameters
+    ----------
+    baseline : BaselineConfig
+        The vehicle's ``baseline`` table (its ``kind``; "pid" when it has none).
+    axis : int
+        0, 1, 2: roll, pitch, yaw.
+
+    Returns
+    -------
+    BaselineGains
+        kp (N m s/rad), ki (N m/rad), katt (1/s), kd (N m s^2/rad) and tf_s (s) of ``axis``.
     """
     kind = getattr(baseline, "kind", "pid")
     if kind == "geometric":
@@ -103,6 +115,20 @@ def phase_margin(vehicle: VehicleConfig, axis: int = 1) -> tuple[float, float]:
 
     python-control's ``stability_margins`` on :func:`loop_tf` (|L(j w)| = 1 solved on the
     polynomials); of several gain crossovers, the first (lowest) one.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle and its baseline (any kind, :func:`baseline_gains`).
+    axis : int
+        0, 1, 2: roll, pitch, yaw.
+
+    Returns
+    -------
+    phase_margin_deg : float
+        The phase margin at the first gain crossover, deg.
+    crossover_rad_s : float
+        That crossover's frequency, rad/s.
 
     Raises
     ------

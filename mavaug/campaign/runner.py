@@ -185,6 +185,18 @@ def connect(scheduler: str, timeout_s: float = CONNECT_TIMEOUT_S):
     client's handshake runs in a thread that is given ``timeout_s`` in all (a port that accepts
     and never answers holds the handshake forever: the thread is left behind, as a daemon).
 
+    Parameters
+    ----------
+    scheduler : str
+        The dask scheduler's address, ``tcp://HOST:PORT`` (an IPv6 host in brackets).
+    timeout_s : float
+        The time the connect and the handshake have in all, s.
+
+    Returns
+    -------
+    distributed.Client
+        A client connected to the scheduler.
+
     Raises
     ------
     CampaignError

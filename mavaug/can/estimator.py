@@ -180,7 +180,13 @@ class ThrustLossEstimator:
         self.rejected = 0
 
     def reset(self, start_s: float = 0.0) -> None:
-        """Forget everything (a new flight)."""
+        """Forget everything (a new flight).
+
+        Parameters
+        ----------
+        start_s : float
+            The new flight's start time, s (the clock of :meth:`on_command`'s ``t_s``).
+        """
         self.__init__(self.p, start_s)
 
     def on_command(self, t_s: float, throttle_pct) -> None:

@@ -40,7 +40,13 @@ class ActuatorModel:
         self.reset()
 
     def reset(self, value=None) -> None:
-        """Forget the history; the model sits in steady state at ``value`` (default zeros)."""
+        """Forget the history; the model sits in steady state at ``value`` (default zeros).
+
+        Parameters
+        ----------
+        value : sequence of n float, optional
+            The steady-state torque, N m (default zeros).
+        """
         value = [0.0] * self.n if value is None else list(value)
         self.hist = [list(value) for _ in range(HISTORY)]
         self.head = 0
@@ -66,6 +72,18 @@ class ActuatorModel:
         """Advance one step with ``u`` (n values) held over it; return the modelled torque g.
 
         The returned list is the model's own state: copy it to keep it past the next step.
+
+        Parameters
+        ----------
+        u : sequence of n float
+            The commanded torque held over the step, N m.
+        dt_s : float
+            The step, s.
+
+        Returns
+        -------
+        list of float
+            g, the modelled applied torque at the end of the step (n values), N m.
         """
         if dt_s != self._dt:
             self._coeffs(dt_s)

@@ -295,7 +295,20 @@ class ExcitationLaw:
     def from_config(cls, law_config, vehicle) -> ExcitationLaw:
         """The factory: the plan of :func:`set_plan` (or :data:`DEFAULT_PLAN`) on
         ``vehicle``'s torque limits. ``law_config`` (the law file's ``[law]`` table) holds no
-        excitation setting and is not read."""
+        excitation setting and is not read.
+
+        Parameters
+        ----------
+        law_config : LawSettings
+            The law file's ``[law]`` table (not read).
+        vehicle : VehicleConfig
+            The vehicle whose torque limits (N m) scale the excitation.
+
+        Returns
+        -------
+        ExcitationLaw
+            The law at law time 0.
+        """
         return cls(current_plan(), vehicle.torque_limit_nm)
 
     def __init__(self, plan: ExcitationPlan, torque_limit_nm: Vec3):
@@ -330,7 +343,20 @@ class ExcitationLaw:
         return self._t >= self.plan.total_s
 
     def step(self, inp: LawInput, dt_s: float) -> LawOutput:
-        """Advance law time by ``dt_s`` and return the excitation there (``inp`` is not read)."""
+        """Advance law time by ``dt_s`` and return the excitation there (``inp`` is not read).
+
+        Parameters
+        ----------
+        inp : LawInput
+            The measurement (not read).
+        dt_s : float
+            The real time since the previous step, s.
+
+        Returns
+        -------
+        LawOutput
+            The excitation u_a (roll, pitch, yaw) at the new law time, N m; 0 in the rests.
+        """
         self._t = t = self._t + dt_s
         axis, u, f = excitation(self.plan, t)
         self._axis = axis
@@ -347,10 +373,27 @@ class ExcitationLaw:
         return LawOutput(self._u)
 
     def state_ok(self, limit: float) -> bool:
-        """True while law time is finite (the output is bounded by A whatever it is)."""
+        """True while law time is finite (the output is bounded by A whatever it is).
+
+        Parameters
+        ----------
+        limit : float
+            The augmenter's ``explode_limit`` (not needed: the output is bounded by A).
+
+        Returns
+        -------
+        bool
+            True while law time is finite.
+        """
         return self._t - self._t == 0.0
 
     def estimates(self) -> dict[str, Vec3]:
         """``exc_nm``: the excitation commanded (before the augmenter), N m; ``exc_f_hz``: the
-        chirp's instantaneous frequency on the excited axis (0 elsewhere and for the 3211)."""
+        chirp's instantaneous frequency on the excited axis (0 elsewhere and for the 3211).
+
+        Returns
+        -------
+        dict of str to Vec3
+            ``exc_nm`` (N m) and ``exc_f_hz`` (Hz), per axis.
+        """
         return {"exc_nm": self._u, "exc_f_hz": self._f}

@@ -312,7 +312,20 @@ class L1Law:
 
     @classmethod
     def from_config(cls, law_config: L1Settings, vehicle) -> L1Law:
-        """The registry's factory: the law of ``law_config`` (an L1Settings) for ``vehicle``."""
+        """The registry's factory: the law of ``law_config`` (an L1Settings) for ``vehicle``.
+
+        Parameters
+        ----------
+        law_config : L1Settings
+            The law file's ``[law]`` table.
+        vehicle : VehicleConfig
+            The nominal vehicle (inertia, damping, actuator model, torque limits in N m).
+
+        Returns
+        -------
+        L1Law
+            The law in its safe state.
+        """
         return cls(l1_params(law_config, vehicle))
 
     def __init__(self, params: L1Params):
@@ -351,6 +364,18 @@ class L1Law:
 
         ``inp.u_a_applied_nm`` is the augmentation torque that was actually applied over the
         previous step (after the augmenter's limits and the plant's saturation).
+
+        Parameters
+        ----------
+        inp : LawInput
+            omega (rad/s), u_b (N m) and the u_a applied over the previous step (N m).
+        dt_s : float
+            The real time since the previous step, s.
+
+        Returns
+        -------
+        LawOutput
+            u_a (roll, pitch, yaw), N m, finite.
         """
         s = self.state
         p = self.p
@@ -502,6 +527,16 @@ class L1Law:
 
         The estimates need no check: proj_step keeps each inside its bound and never lets a
         non-finite value in, and u_a is clamped and NaN-guarded in the step.
+
+        Parameters
+        ----------
+        limit : float
+            The largest magnitude allowed (the augmenter's ``explode_limit``).
+
+        Returns
+        -------
+        bool
+            False makes the augmenter reset the law and latch a fault.
         """
         a, b, c = self.state.omega_hat
         return -limit <= a <= limit and -limit <= b <= limit and -limit <= c <= limit
@@ -511,7 +546,15 @@ class L1Law:
         return {name: (self.p.lo[j], self.p.hi[j]) for j, name in enumerate(ESTIMATES)}
 
     def estimates(self) -> dict[str, Vec3]:
-        """Current estimates, predictor state and prediction error per axis."""
+        """Current estimates, predictor state and prediction error per axis.
+
+        Returns
+        -------
+        dict of str to Vec3
+            Each estimate of ``ESTIMATES`` (SI units, the module docstring's table),
+            ``omega_hat`` (the predictor, rad/s) and ``e`` (the prediction error
+            omega_hat - omega, rad/s), per axis.
+        """
         s = self.state
         d = {name: tuple(v) for name, v in zip(ESTIMATES, s.theta)}
         d["omega_hat"] = tuple(s.omega_hat)

@@ -254,7 +254,20 @@ class MracObserverLaw:
 
     @classmethod
     def from_config(cls, law_config: MracSettings, vehicle) -> MracObserverLaw:
-        """The registry's factory: the law of ``law_config`` (an MracSettings) for ``vehicle``."""
+        """The registry's factory: the law of ``law_config`` (an MracSettings) for ``vehicle``.
+
+        Parameters
+        ----------
+        law_config : MracSettings
+            The law file's ``[law]`` table.
+        vehicle : VehicleConfig
+            The nominal vehicle (inertia, damping, actuator model, torque limits in N m).
+
+        Returns
+        -------
+        MracObserverLaw
+            The law in its safe state.
+        """
         return cls(mrac_params(law_config, vehicle))
 
     def __init__(self, params: MracParams):
@@ -272,6 +285,18 @@ class MracObserverLaw:
 
         ``inp.u_a_applied_nm`` is the augmentation torque actually applied over the previous
         step; its difference from the previous command is the hedge g_h.
+
+        Parameters
+        ----------
+        inp : LawInput
+            omega (rad/s), u_b (N m) and the u_a applied over the previous step (N m).
+        dt_s : float
+            The real time since the previous step, s.
+
+        Returns
+        -------
+        LawOutput
+            u_a (roll, pitch, yaw), N m, finite.
         """
         s = self.state
         p = self.p
@@ -333,7 +358,18 @@ class MracObserverLaw:
 
     def state_ok(self, limit: float) -> bool:
         """True when the observer is finite and at most ``limit`` in magnitude (the gains stay
-        inside their bounds by proj_step; u_a is clamped and NaN-guarded in the step)."""
+        inside their bounds by proj_step; u_a is clamped and NaN-guarded in the step).
+
+        Parameters
+        ----------
+        limit : float
+            The largest magnitude allowed (the augmenter's ``explode_limit``).
+
+        Returns
+        -------
+        bool
+            False makes the augmenter reset the law and latch a fault.
+        """
         a, b, c = self.state.omega_hat
         return -limit <= a <= limit and -limit <= b <= limit and -limit <= c <= limit
 
@@ -342,7 +378,14 @@ class MracObserverLaw:
         return {name: (self.p.lo[j], self.p.hi[j]) for j, name in enumerate(GAINS)}
 
     def estimates(self) -> dict[str, Vec3]:
-        """The gains, the observer state and its error per axis."""
+        """The gains, the observer state and its error per axis.
+
+        Returns
+        -------
+        dict of str to Vec3
+            Each gain of ``GAINS`` (SI units, the module docstring's table), ``omega_hat``
+            (the observer, rad/s) and ``e`` (its error, rad/s), per axis.
+        """
         s = self.state
         d = {name: tuple(v) for name, v in zip(GAINS, s.theta)}
         d["omega_hat"] = tuple(s.omega_hat)

@@ -46,6 +46,11 @@ class OffLaw:
             The ``[law]`` table of the law file (gains, bounds, the nominal actuator model).
         vehicle : mavaug.config.VehicleConfig
             The vehicle (inertia, damping, torque limits in N m, the control rate).
+
+        Returns
+        -------
+        OffLaw
+            The law in its safe state (it has no other).
         """
         return cls()
 
@@ -66,6 +71,18 @@ class OffLaw:
         This is the 1 kHz path: plain floats, no allocation beyond the output, no I/O. The
         returned u_a must be finite for every finite input (clamp it, guard NaN); the augmenter
         applies the limits, the ramps and the rate limit.
+
+        Parameters
+        ----------
+        inp : LawInput
+            omega (rad/s), u_b (N m) and the u_a applied over the previous step (N m).
+        dt_s : float
+            The real time since the previous step, s.
+
+        Returns
+        -------
+        LawOutput
+            u_a (roll, pitch, yaw), N m: always 0 for the off law.
         """
         return _ZERO
 
@@ -73,10 +90,27 @@ class OffLaw:
         """True while the state is finite and at most ``limit`` in magnitude.
 
         Called after every step; False makes the augmenter reset the law and latch a fault.
+
+        Parameters
+        ----------
+        limit : float
+            The largest magnitude allowed (the augmenter's ``explode_limit``).
+
+        Returns
+        -------
+        bool
+            True while the state is fine; always True for the off law.
         """
         return True
 
     def estimates(self) -> dict[str, Vec3]:
         """The estimates to log and show, name -> (roll, pitch, yaw); the same names every
-        call. The off law has none."""
+        call. The off law has none.
+
+        Returns
+        -------
+        dict of str to Vec3
+            Estimate name -> its (roll, pitch, yaw) values, in the unit of the law's module
+            docstring; empty for the off law.
+        """
         return {}

@@ -46,13 +46,16 @@ def register(name: str, factory: LawFactory, settings: type = LawSettings,
     settings : type
         The frozen dataclass the ``[law]`` table is loaded into: :class:`LawSettings` (kind and
         the nominal model's overrides) or a subclass holding the law's own settings.
+    kernel : str, optional
+        The dotted name of the module of the law's compiled step (the campaign's batch core),
+        imported only when :func:`kernel` asks for it; None: the law has none.
 
     Raises
     ------
     ValueError
         The name is taken or not a lowercase word.
     TypeError
-        ``factory`` is not callable.
+        ``factory`` is not callable, or ``settings`` is not a LawSettings class.
     """
     if not (isinstance(name, str) and name and name == name.lower() and name[0].isalpha()
             and all(c.isalnum() or c in "-_" for c in name)):
