@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))  # tests/support
 
-from mavaug.mavlink.link import free_udp_port  # noqa: E402
+from mavaug.mavlink.links.udp import free_udp_port  # noqa: E402
 from support.burst_relay import (arrivals, flown_share, pause_fades,  # noqa: E402
                                  stale_events_explained)
 from support.procenv import child_env  # noqa: E402

@@ -41,8 +41,8 @@ from pathlib import Path
 import numpy as np
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import signing as S
-from mavaug.mavlink.link import free_udp_port
+from mavaug.mavlink.codec import signing as S
+from mavaug.mavlink.links.udp import free_udp_port
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/support
 from support.calibration import calibration_ns  # noqa: E402

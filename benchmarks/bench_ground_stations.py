@@ -36,8 +36,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 from support.procenv import child_env  # noqa: E402
 PY = sys.executable
 
-from mavaug.mavlink.link import free_udp_port  # noqa: E402
-from mavaug.mavlink.params import vehicle_params  # noqa: E402
+from mavaug.mavlink.links.udp import free_udp_port  # noqa: E402
+from mavaug.mavlink.codec.params import vehicle_params  # noqa: E402
 
 
 def _env(tree: Path = ROOT):

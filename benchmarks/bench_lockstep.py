@@ -81,7 +81,7 @@ CPU_RUN = r"""
 import json, os, resource, subprocess, sys, tempfile
 from mavaug.companion import Companion
 from mavaug.config import law_for, load_scenario
-from mavaug.mavlink.link import UdpLink
+from mavaug.mavlink.links.udp import UdpLink
 
 def plant(port, extra, stats):
     return subprocess.Popen([sys.executable, "-m", "sitl_plant.cli", "--scenario", "paper-load",
@@ -116,7 +116,7 @@ print(json.dumps({"plant_us": 1e6 * ((c2 - c1) - (c1 - c0)) / ticks,
 
 PATH_PATCH = r"""
 import atexit, json, os, time
-from mavaug.mavlink import link as _L
+from mavaug.mavlink.links import udp as _L
 _ns, EV = time.monotonic_ns, []
 _ap = EV.append
 def _wrap_recv(f):
@@ -144,7 +144,7 @@ PATH_RUN = PATH_PATCH + r"""
 import json, os, subprocess, sys
 from mavaug.companion import Companion
 from mavaug.config import law_for, load_scenario
-from mavaug.mavlink.link import UdpLink
+from mavaug.mavlink.links.udp import UdpLink
 d = sys.argv[1]
 sc = load_scenario("paper-load")
 link = UdpLink("udp:127.0.0.1:0")

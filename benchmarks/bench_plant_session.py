@@ -69,7 +69,7 @@ def free_run(tree: Path, ticks: int = 10_000) -> float:
 def udp_run(tree: Path, tmp: Path) -> dict:
     from mavaug.companion import Companion
     from mavaug.config import law_for, load_scenario
-    from mavaug.mavlink.link import UdpLink
+    from mavaug.mavlink.links.udp import UdpLink
     sc = load_scenario("paper-load")
     link = UdpLink("udp:127.0.0.1:0")
     stats = tmp / "plant.json"

@@ -48,7 +48,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))  # tests/support
 
 from mavaug.mavlink import codec as C  # noqa: E402
-from mavaug.mavlink.link import free_udp_port  # noqa: E402
+from mavaug.mavlink.links.udp import free_udp_port  # noqa: E402
 from support.tlog_read import tlog_records  # noqa: E402
 from support.procenv import child_env  # noqa: E402
 

@@ -3,7 +3,7 @@
     python benchmarks/bench_signing.py [--frames 100000] [--runs 2] [--json]
                                        [--attacks-only] [--e2e] [--tree DIR]
 
-1. Rejection at the plant's decoder (mavaug.mavlink.signing.Verifier), ``--frames`` frames per
+1. Rejection at the plant's decoder (mavaug.mavlink.codec.signing.Verifier), ``--frames`` frames per
    category, every one a command that moves the vehicle (SET_ACTUATOR_CONTROL_TARGET from the
    companion's id, PARAM_SET / COMMAND_LONG from a ground station's): unsigned, MAVLink 1,
    signed with a wrong key, replays of genuine signed frames, forged far-future timestamps,
@@ -40,7 +40,7 @@ sys.path.insert(0, str(ROOT / "tests"))  # the helpers shared with the tests: te
 
 from mavaug.mavlink import codec as C  # noqa: E402
 from mavaug.mavlink import mavlink2 as M  # noqa: E402
-from mavaug.mavlink import signing as S  # noqa: E402
+from mavaug.mavlink.codec import signing as S  # noqa: E402
 from support import fuzz as F  # noqa: E402
 
 KEY = os.urandom(32)
@@ -243,8 +243,8 @@ def e2e(tree: Path | None = None) -> dict:
     import signal
     import subprocess
     from support import flood as FL
-    from mavaug.mavlink.client import GcsClient
-    from mavaug.mavlink.link import UdpLink
+    from mavaug.mavlink.links.client import GcsClient
+    from mavaug.mavlink.links.udp import UdpLink
     env = dict(FL._env(), **({"PYTHONPATH": str(tree)} if tree else {}))
     res, runs, procs = {}, [], {}
     with tempfile.TemporaryDirectory() as d:

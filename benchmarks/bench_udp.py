@@ -33,7 +33,7 @@ from mavaug.companion import Companion  # noqa: E402
 from support.calibration import calibration_ns  # noqa: E402
 from support.procenv import child_env  # noqa: E402
 from mavaug.config import law_for, load_scenario  # noqa: E402
-from mavaug.mavlink.link import UdpLink, free_udp_port  # noqa: E402
+from mavaug.mavlink.links.udp import UdpLink, free_udp_port  # noqa: E402
 
 
 def _env():

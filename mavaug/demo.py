@@ -27,7 +27,7 @@ from mavaug import engine, pipe, study
 from mavaug.companion import Companion
 from mavaug.config import Scenario, law_for, load_scenario
 from mavaug.laws import DEFAULT_LAW, OFF_LAW
-from mavaug.mavlink.link import UdpLink
+from mavaug.mavlink.links.udp import UdpLink
 from sitl_plant.session import TICK_COLUMNS
 
 

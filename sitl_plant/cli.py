@@ -71,8 +71,9 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
          ua_timeout_s, ls_timeout_s, stats_path, can_spec, key_path, quiet):
     """Run the SITL plant and serve it over MAVLink 2 (sysid 1, compid 1)."""
     from mavaug.config import ConfigError, load_scenario, load_vehicle
-    from mavaug.mavlink.link import LinkError, open_link
-    from mavaug.mavlink.tlog import CsvWriter, LogError, TlogWriter
+    from mavaug.mavlink.links.base import LinkError
+    from mavaug.mavlink.links.connect import open_link
+    from mavaug.mavlink.logs.tlog import CsvWriter, LogError, TlogWriter
     from sitl_plant.endpoint import PlantEndpoint
     from sitl_plant.session import EndpointConfig
     from sitl_plant.sim import Plant
@@ -98,7 +99,7 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
     signing = None
     if key_path:
         from mavaug.mavlink import codec as C
-        from mavaug.mavlink.signing import RESERVED_IDENTITIES, SigningKeyError, from_key_file
+        from mavaug.mavlink.codec.signing import RESERVED_IDENTITIES, SigningKeyError, from_key_file
         try:
             signing = from_key_file(key_path, *C.PLANT, link_id=0, reserved=RESERVED_IDENTITIES)
         except SigningKeyError as exc:

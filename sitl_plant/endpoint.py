@@ -3,9 +3,9 @@
 A thin runner around one :class:`sitl_plant.session.PlantSession`, which holds the whole wire
 behaviour (what is published, accepted, routed, the parameters, the choice of u_a; see its
 module). This module owns what the session must not: the links (one per ``--out``: a
-:class:`~mavaug.mavlink.link.UdpLink` or a TCP, serial or pty stream link, all waited on with
-one :class:`~mavaug.mavlink.link.Poller`), the .tlog (every frame sent, relayed ones too, and
-every whole frame with a good CRC received from a source the gate admits, decoded or not),
+:class:`~mavaug.mavlink.links.udp.UdpLink` or a TCP, serial or pty stream link, all waited on with
+one :class:`~mavaug.mavlink.links.connect.Poller`), the .tlog (every frame sent, relayed ones too,
+and every whole frame with a good CRC received from a source the gate admits, decoded or not),
 the per-tick CSV, the signal handlers, the optional ESC bus, and the clock. There are two
 clocks around the same session:
 
@@ -14,7 +14,7 @@ companion is live, the clock waits up to ``lockstep_timeout_s`` (wall) for the
 SET_ACTUATOR_CONTROL_TARGET whose time_usec echoes t_k; the session counts a miss (the tick
 runs with u_a = 0 and the companion counts as lost, no more waiting, until it is heard again)
 and drops a late echo. With no companion the plant runs free, flying u_b alone. The wait polls
-first (``lockstep_spin_s``, with a CPU to spare: :mod:`mavaug.mavlink.spin`), no wake-up.
+first (``lockstep_spin_s``, with a CPU to spare: :mod:`mavaug.mavlink.links.spin`), no wake-up.
 
 Real time (:class:`RealtimeClock`): tick k is published at wall time t_start + k dt and advanced
 at t_start + (k+1) dt with the newest u_a whose echo is no older than ``ua_timeout_s`` (vehicle
@@ -22,7 +22,7 @@ time), else 0. The plant never waits for the companion; a companion that answers
 period gets exactly the lockstep loop. A tick that overruns by more than ``max_lag_s`` re-bases
 the schedule (counted).
 
-The parameters are those of :mod:`mavaug.mavlink.params` (docs/MAVLINK.md, SITL parameters).
+The parameters are those of :mod:`mavaug.mavlink.codec.params` (docs/MAVLINK.md, SITL parameters).
 """
 
 from __future__ import annotations
@@ -31,12 +31,14 @@ import signal
 import sys
 from time import time as wall_time
 
-from mavaug.mavlink.gate import SourceGate
-from mavaug.mavlink.link import Poller, UdpLink, monotonic
-from mavaug.mavlink.spin import Spinner
-from mavaug.mavlink.link_budget import TelemetryBudget
-from mavaug.mavlink.stream import split_frames
-from mavaug.mavlink.tlog import log_status
+from mavaug.mavlink.codec.gate import SourceGate
+from mavaug.mavlink.links.base import monotonic
+from mavaug.mavlink.links.connect import Poller
+from mavaug.mavlink.links.udp import UdpLink
+from mavaug.mavlink.links.spin import Spinner
+from mavaug.mavlink.links.budget import TelemetryBudget
+from mavaug.mavlink.codec.stream_framer import split_frames
+from mavaug.mavlink.logs.tlog import log_status
 from sitl_plant.session import (EVERYONE, TICK_COLUMNS, EndpointConfig, EndpointStats, Others,
                                 PlantSession)
 
@@ -138,14 +140,14 @@ class PlantEndpoint:
     ----------
     plant : sitl_plant.sim.Plant
         The vehicle.
-    links : list of mavaug.mavlink.link.UdpLink
+    links : list of mavaug.mavlink.links.udp.UdpLink
         Where to publish and listen (``--out`` URLs).
     config : EndpointConfig
         Mode and timeouts.
-    tlog : mavaug.mavlink.tlog.TlogWriter, optional
+    tlog : mavaug.mavlink.logs.tlog.TlogWriter, optional
         Every frame sent (relayed ones too) and every whole frame with a good CRC received,
         decoded or not.
-    csv : mavaug.mavlink.tlog.CsvWriter, optional
+    csv : mavaug.mavlink.logs.tlog.CsvWriter, optional
         One row per tick (:data:`CSV_COLUMNS`): the same signals as the in-process engine records
         (the true attitude at t_k, before the step), plus whether a u_a was applied and the
         vehicle time its echo named (-1: none).
@@ -153,7 +155,7 @@ class PlantEndpoint:
         Where messages go (default: stderr).
     can_bus : sitl_plant.can_bus.CanEscBus, optional
         Serviced once per tick, after the plant advanced.
-    signing : mavaug.mavlink.signing.Signing, optional
+    signing : mavaug.mavlink.codec.signing.Signing, optional
         Sign every frame sent; accept only frames signed with the same key (unsigned, MAVLink 1,
         wrong-key and replayed frames are dropped and counted before any logic sees them, so an
         unsigned HEARTBEAT never marks the companion live and an unsigned u_a never flies).

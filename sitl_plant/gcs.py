@@ -18,7 +18,7 @@ PX4's or ArduPilot's SITL; each request gets the answer they give, or an explici
 - MAV_CMD_SET_MESSAGE_INTERVAL / MAV_CMD_GET_MESSAGE_INTERVAL: see :class:`Streams`.
 
 Every constant and message class is looked up by name with a fallback
-(:func:`mavaug.mavlink.identities.mav_const`): pymavlink releases drop names
+(:func:`mavaug.mavlink.codec.identities.mav_const`): pymavlink releases drop names
 (``MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET`` and PROTOCOL_VERSION are gone from 2.4.50), and
 a missing name must never crash the vehicle. Symbols: ``dt_s`` control period (s, vehicle
 time), ``interval_us`` a stream's interval (us, vehicle time), ``now_ns`` the responder's
@@ -34,7 +34,7 @@ import struct
 from dataclasses import dataclass
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import messages as Msg
+from mavaug.mavlink.codec import messages as Msg
 from mavaug.mavlink.codec import MSG as M
 
 

@@ -8,7 +8,7 @@ too are the plain data both use: :class:`EndpointConfig` (how the vehicle runs),
 :data:`TICK_COLUMNS` (``sitl-plant --csv``).
 Identity sysid 1, compid 1 (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC). Wire contract:
 docs/DESIGN.md section 3; codec conventions: :mod:`mavaug.mavlink.codec`; the parameters:
-:mod:`mavaug.mavlink.params` (docs/MAVLINK.md lists the same table).
+:mod:`mavaug.mavlink.codec.params` (docs/MAVLINK.md lists the same table).
 
 Published
 ---------
@@ -116,7 +116,7 @@ class EndpointConfig:
     lockstep_timeout_s: float = 0.5
     #: lockstep: after publishing a tick, poll the UDP sockets without sleeping for up to this
     #: (wall) before waiting in select; the echo usually comes well within it, so no wake-up is
-    #: paid for. Only with a CPU to spare (mavaug.mavlink.spin.Spinner); 0: never
+    #: paid for. Only with a CPU to spare (mavaug.mavlink.links.spin.Spinner); 0: never
     lockstep_spin_s: float = 0.0005
     wait_companion_s: float = 0.0            # before tick 0, wait this long (wall) for a companion
     heartbeat_period_s: float = 1.0
@@ -158,7 +158,7 @@ class EndpointStats:
     other_companions: dict = field(default_factory=dict)
     drain_cut: int = 0               # drains that left datagrams waiting (their budget spent)
     turned_away: int = 0             # datagrams dropped unread: their source sent only garbage
-    sources_blocked: int = 0         # times a source was blocked (mavaug.mavlink.gate)
+    sources_blocked: int = 0         # times a source was blocked (mavaug.mavlink.codec.gate)
     overruns: int = 0
     param_sets: int = 0
     param_rejected: int = 0
@@ -246,7 +246,7 @@ class PlantSession:
         The vehicle.
     config : EndpointConfig
         Mode and timeouts (MAVAUG_UA_TOUT and MAVAUG_LS_TOUT write into it).
-    signing : mavaug.mavlink.signing.Signing, optional
+    signing : mavaug.mavlink.codec.signing.Signing, optional
         Sign every frame; accept only frames signed with the same key.
     log : callable(str), optional
         Where event lines go (PARAM_SET, faults cleared, lockstep miss).

@@ -1,6 +1,6 @@
 """The vehicle's parameters bound to a :class:`sitl_plant.sim.Plant` and its endpoint's config.
 
-Names, MAVLink types, ranges and access come from the table in :mod:`mavaug.mavlink.params`;
+Names, MAVLink types, ranges and access come from the table in :mod:`mavaug.mavlink.codec.params`;
 this module only says how each row reads and writes the plant (the getters and setters). A row
 the table declares read-write gets a setter here, a read-only row none; :func:`bind` refuses a
 table row it has no binding for, so the vehicle serves exactly the table.
@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from collections.abc import Callable
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import params as P
+from mavaug.mavlink.codec import params as P
 from mavaug.mavlink.codec import MSG as M
-from mavaug.mavlink.text import printable
+from mavaug.mavlink.codec.peer_text import printable
 
 #: characters of a received parameter id shown at most in a log line or STATUSTEXT (16 on the wire)
 NAME_CHARS = 40

@@ -134,7 +134,7 @@ def signing_for(identity, link_id: int = 0):
     path = click.get_current_context().meta.get("mavaug_signing_key")
     if path is None:
         return None
-    from mavaug.mavlink.signing import RESERVED_IDENTITIES, SigningKeyError, from_key_file
+    from mavaug.mavlink.codec.signing import RESERVED_IDENTITIES, SigningKeyError, from_key_file
     try:
         s = from_key_file(path, identity[0], identity[1], link_id=link_id,
                           reserved=RESERVED_IDENTITIES)
@@ -148,8 +148,8 @@ def signing_for(identity, link_id: int = 0):
 def client(url, timeout_s, who):
     """A ground-station client on ``url`` that has heard ``who``'s heartbeat (else exit 2)."""
     from mavaug.mavlink import codec as C
-    from mavaug.mavlink.client import GcsClient, NoAnswer
-    from mavaug.mavlink.link import LinkError
+    from mavaug.mavlink.links.client import GcsClient, NoAnswer
+    from mavaug.mavlink.links.base import LinkError
     try:
         c = GcsClient(url, signing=signing_for(C.GCS))
     except LinkError as exc:

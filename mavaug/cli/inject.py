@@ -1,13 +1,13 @@
 """The fault commands of the ``mavaug`` CLI: inject thrust-loss, load, clear.
 
-PARAM_SET / COMMAND_LONG through :mod:`mavaug.mavlink.client` (or DroneCAN through
+PARAM_SET / COMMAND_LONG through :mod:`mavaug.mavlink.links.client` (or DroneCAN through
 :mod:`mavaug.can` with ``--via``), each waiting for the acknowledgement. Exit codes as in
 :mod:`mavaug.cli.common`.
 
 The motor and arm numbers and the ranges of d and of the mass are the vehicle's parameter table
-(:mod:`mavaug.mavlink.params`): a value the vehicle would refuse, NaN and inf included, is
+(:mod:`mavaug.mavlink.codec.params`): a value the vehicle would refuse, NaN and inf included, is
 refused here before anything is sent. What the vehicle answers (a STATUSTEXT reason) is printed
-with its control characters escaped (:func:`mavaug.mavlink.text.printable`).
+with its control characters escaped (:func:`mavaug.mavlink.codec.peer_text.printable`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import click
 
 from mavaug.cli.common import FiniteFloat, client, fail, timeout_opt, url_arg, wait_type
 from mavaug.config import cli_types as T
-from mavaug.mavlink import params as P
+from mavaug.mavlink.codec import params as P
 
 #: motors (and arms) of the quad the vehicle flies, and what MAVAUG_D<i> / MAVAUG_LOAD<i> take
 N_MOTORS = P.N_MOTORS
@@ -27,7 +27,7 @@ LOAD_RANGE = P.settable_range("MAVAUG_LOAD{i}")
 
 
 def _set(c, name, value, timeout_s, param_type=None):
-    from mavaug.mavlink.client import NoAnswer
+    from mavaug.mavlink.links.client import NoAnswer
     from mavaug.mavlink.codec import MSG as M
     try:
         pv, texts = c.set_param(name, value, timeout_s,
@@ -126,7 +126,7 @@ def load_cmd(arm, mass_kg, timeout_s, url):
 def clear_cmd(timeout_s, url):
     """Remove every fault (COMMAND_LONG MAV_CMD_USER_2), then print what the vehicle holds."""
     from mavaug.mavlink import codec as C
-    from mavaug.mavlink.client import NoAnswer
+    from mavaug.mavlink.links.client import NoAnswer
     from mavaug.mavlink.codec import MSG as M
     c = client(url, timeout_s, C.PLANT)
     try:

@@ -1,7 +1,7 @@
 """The companion commands of the ``mavaug`` CLI: connect, engage, disengage.
 
-Parsing and one call each; the work is in :mod:`mavaug.companion` and :mod:`mavaug.mavlink.client`.
-Exit codes as in :mod:`mavaug.cli.common`.
+Parsing and one call each; the work is in :mod:`mavaug.companion` and
+:mod:`mavaug.mavlink.links.client`. Exit codes as in :mod:`mavaug.cli.common`.
 """
 
 from __future__ import annotations
@@ -96,8 +96,9 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     engaged); 3 once the vehicle is gone (--vehicle-timeout)."""
     from mavaug.companion import Companion, Interrupted, VehicleNotFound
     from mavaug.mavlink import codec as C
-    from mavaug.mavlink.link import LinkError, open_link
-    from mavaug.mavlink.tlog import LogError
+    from mavaug.mavlink.links.base import LinkError
+    from mavaug.mavlink.links.connect import open_link
+    from mavaug.mavlink.logs.tlog import LogError
 
     vehicle, lf = _load_config(config_path, law, law_file_path)
     check_output("--log", tlog_path)  # before the link is bound
@@ -206,7 +207,7 @@ def _preflight(comp, law_file, force: bool) -> None:
 
 def _engage(url, on: bool, timeout_s: float):
     from mavaug.mavlink import codec as C
-    from mavaug.mavlink.client import NoAnswer
+    from mavaug.mavlink.links.client import NoAnswer
     from mavaug.mavlink.codec import MSG as M
     c = client(url, timeout_s, C.COMPANION)
     try:

@@ -93,8 +93,9 @@ def _fly(url, baud, lf, vehicle, plan, axis, csv_path, tlog_path, quiet, hb_time
     from mavaug.companion import Companion, Interrupted, VehicleNotFound
     from mavaug.companion import sysid as S
     from mavaug.mavlink import codec as C
-    from mavaug.mavlink.link import LinkError, open_link
-    from mavaug.mavlink.tlog import LogError
+    from mavaug.mavlink.links.base import LinkError
+    from mavaug.mavlink.links.connect import open_link
+    from mavaug.mavlink.logs.tlog import LogError
 
     signing = signing_for(C.COMPANION)
     try:

@@ -3,7 +3,7 @@
 - :func:`heartbeat`: MAV_TYPE_ONBOARD_CONTROLLER, MAV_STATE_BOOT while connecting and
   MAV_STATE_ACTIVE once it answers ticks (a lockstep vehicle waits only for an active companion).
 - :data:`normalised`: a torque in N m as the wire carries it, divided per axis by the vehicle's
-  torque limit and clipped to [-1, 1] (:func:`mavaug.mavlink.params.normalise_torque`).
+  torque limit and clipped to [-1, 1] (:func:`mavaug.mavlink.codec.params.normalise_torque`).
 - :func:`telemetry`: DEBUG_VECT of the law's estimates (:data:`ESTIMATE_VECTS`) and u_a (N m),
   NAMED_VALUE_FLOAT ``mvg_gain`` (engage ramp 0..1), ``mvg_eng``, ``mvg_stale``, ``mvg_fault``
   and, with a DroneCAN ESC listener, ``mvg_dhat1..n`` and ``mvg_dfault``.
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
-from mavaug.mavlink.params import normalise_torque
+from mavaug.mavlink.codec.params import normalise_torque
 
 ESTIMATE_VECTS = ("alpha1", "alpha2", "lam", "sigma", "omega_hat", "e")
 

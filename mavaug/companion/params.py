@@ -1,6 +1,6 @@
 """The companion's own MAVLink parameters: the law's main gains and the augmenter's limits.
 
-A ground station sees the vehicle's parameters (:mod:`mavaug.mavlink.params`) and, from the
+A ground station sees the vehicle's parameters (:mod:`mavaug.mavlink.codec.params`) and, from the
 companion's component (1/191, :data:`~mavaug.mavlink.codec.COMPANION`), these:
 :data:`COMPANION_PARAMS` gives each its name (at most 16 characters), MAVLink type, unit,
 meaning and the law-file key it shows. The values are the law file's as the companion flies
@@ -30,8 +30,8 @@ from dataclasses import dataclass
 from mavaug.laws.settings import nominal_model
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
-from mavaug.mavlink.params import INT32, REAL32
-from mavaug.mavlink.text import printable
+from mavaug.mavlink.codec.params import INT32, REAL32
+from mavaug.mavlink.codec.peer_text import printable
 
 #: MAVAUG_LAW's value for each built-in law; -1 for a law registered at run time
 LAW_CODES = {"off": 0, "l1": 1, "mrac": 2}

@@ -1,12 +1,12 @@
 """The companion's runner: the link, the clock, the logs and the loop around the session.
 
-:class:`Companion` owns the I/O: the :class:`~mavaug.mavlink.link.UdpLink`, the decoding of
+:class:`Companion` owns the I/O: the :class:`~mavaug.mavlink.links.udp.UdpLink`, the decoding of
 each datagram (:class:`~mavaug.mavlink.codec.Decoder`), the tlog and the tick CSV, the status
 lines, the signal handlers and :meth:`Companion.connect` (the heartbeat wait and the parameter
 reads). The protocol is :class:`~mavaug.companion.session.CompanionSession`'s. The loop::
 
     poll the session (timers), send what it returns, print its status and notes
-    wait on the socket (lockstep: poll it first, mavaug.mavlink.spin), until the next timer
+    wait on the socket (lockstep: poll it first, mavaug.mavlink.links.spin), until the next timer
     decode the datagram, log it, hand the samples to the session, send what it returns
 
 The receive-to-send latency runs from the return of ``recvfrom`` to the call of ``sendto`` of
@@ -30,10 +30,11 @@ from mavaug.companion.timing import MIN_STEPS, median_period_us
 from mavaug.config import LawFile, VehicleConfig
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
-from mavaug.mavlink.link import UdpLink, monotonic, monotonic_ns
-from mavaug.mavlink.spin import Spinner
-from mavaug.mavlink.stream import split_frames
-from mavaug.mavlink.tlog import CsvWriter, TlogWriter, check_writable, log_status
+from mavaug.mavlink.links.base import monotonic, monotonic_ns
+from mavaug.mavlink.links.udp import UdpLink
+from mavaug.mavlink.links.spin import Spinner
+from mavaug.mavlink.codec.stream_framer import split_frames
+from mavaug.mavlink.logs.tlog import CsvWriter, TlogWriter, check_writable, log_status
 
 
 class VehicleNotFound(TimeoutError):
@@ -52,7 +53,8 @@ class Companion:
     link : UdpLink or a stream link
         Towards the vehicle (``udp:`` binds and answers the vehicle; ``udpout:`` aims at it;
         ``tcp:``, ``tcpin:`` and ``serial:`` are the byte-stream links of
-        :func:`mavaug.mavlink.link.open_link`, whose framing drops count with the decoder's).
+        :func:`mavaug.mavlink.links.connect.open_link`, whose framing drops count with the
+        decoder's).
     law_file : LawFile
         Law and augmenter settings.
     vehicle : VehicleConfig
@@ -69,7 +71,7 @@ class Companion:
         in place, piped it is one line per period).
     record : bool
         Keep per-tick records in :attr:`recorder`.
-    signing : mavaug.mavlink.signing.Signing, optional
+    signing : mavaug.mavlink.codec.signing.Signing, optional
         Sign every frame sent, and accept only frames signed with the same key (docs/MAVLINK.md
         "Signing").
     """
@@ -389,7 +391,7 @@ class Companion:
             if ahead is not None:
                 got, t_rx, ahead = ahead, t_ahead, None
             else:
-                # lockstep on UDP: poll first (no wake-up on the path; mavaug.mavlink.spin)
+                # lockstep on UDP: poll first (no wake-up on the path; mavaug.mavlink.links.spin)
                 got = None
                 if udp_fd is not None and (poll_end := spin.window(now)) > now:
                     got = link.recv_polling(min(poll_end, now + ses.wait_s))

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 from mavaug.laws import law_names, register, unregister
 from mavaug.laws.excitation import AXES, ExcitationLaw, ExcitationPlan, set_plan
-from mavaug.mavlink.link import monotonic
+from mavaug.mavlink.links.base import monotonic
 
 #: the exit status of an aborted identification run
 EXIT_ABORTED = 4

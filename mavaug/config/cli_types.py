@@ -6,12 +6,12 @@ the value and what is allowed, with exit status 2, never a traceback or a hang:
 - :class:`FiniteFloat`: the type of every float option. NaN and inf are refused (click's
   ``FloatRange`` lets NaN through: every comparison with it is false), and so is a value outside
   the option's range (:meth:`FiniteFloat.within` takes the range of a vehicle parameter from
-  :mod:`mavaug.mavlink.params`).
+  :mod:`mavaug.mavlink.codec.params`).
 - :class:`IntRange`, :class:`Path`, :class:`Choice`: click's, with the same one-line error
   (click's own prints the usage and a hint first: four lines).
 - :func:`check_output` / :func:`check_output_dir`: an output file (a figure, a log, a stats file)
   or directory that could not be written is refused before the run, not after it. Files are
-  checked by :func:`mavaug.mavlink.tlog.check_writable`, the start-up check of the logs.
+  checked by :func:`mavaug.mavlink.logs.tlog.check_writable`, the start-up check of the logs.
 
 Here, below both programs, because ``sitl_plant`` may not import :mod:`mavaug.cli` (the layers
 of pyproject.toml); :mod:`mavaug.config` does not import this module, so loading a config
@@ -44,7 +44,7 @@ def distribution_version() -> str:
 
 
 def _shown(value) -> str:
-    from mavaug.mavlink.text import printable
+    from mavaug.mavlink.codec.peer_text import printable
     return repr(value) if isinstance(value, float) else f"'{printable(str(value), SHOWN_CHARS)}'"
 
 
@@ -115,7 +115,7 @@ class FiniteFloat(OneLine, click.FloatRange):
     @classmethod
     def within(cls, rng) -> FiniteFloat:
         """The type of an option that sets a parameter whose range is ``rng`` (a
-        :class:`mavaug.mavlink.params.Range`: ``lo``, ``hi``, ``lo_open``)."""
+        :class:`mavaug.mavlink.codec.params.Range`: ``lo``, ``hi``, ``lo_open``)."""
         return cls(rng.lo, rng.hi, lo_open=rng.lo_open)
 
     def allowed(self) -> str:
@@ -166,7 +166,7 @@ def refuse_path(option: str, path, why: str):
 
 
 def _reason(exc, path) -> str:
-    """The reason of a :class:`~mavaug.mavlink.logio.LogError` without its "cannot write log
+    """The reason of a :class:`~mavaug.mavlink.logs.fd_write.LogError` without its "cannot write log
     file <path>:" head (the caller names the option and the path itself)."""
     text = str(exc)
     head = f"cannot write log file {os.fspath(path)}: "
@@ -177,12 +177,12 @@ def check_output(option: str, path) -> None:
     """Refuse now (one line, exit status 2) an output file ``path`` of ``option`` that could not
     be written: its directory missing or not writable, a directory, a full disk.
 
-    The check is :func:`mavaug.mavlink.tlog.check_writable`, which leaves the file created and
+    The check is :func:`mavaug.mavlink.logs.tlog.check_writable`, which leaves the file created and
     empty, to be written by the run.
     """
     if path is None:
         return
-    from mavaug.mavlink.tlog import LogError, check_writable
+    from mavaug.mavlink.logs.tlog import LogError, check_writable
     try:
         check_writable(path)
     except LogError as exc:
@@ -195,7 +195,7 @@ def check_output_dir(option: str, path) -> None:
     probe file is written in it and removed."""
     if path is None:
         return
-    from mavaug.mavlink.tlog import LogError, check_writable
+    from mavaug.mavlink.logs.tlog import LogError, check_writable
     p = os.fspath(path)
     if os.path.lexists(p) and not os.path.isdir(p):
         refuse_path(option, path, "cannot write there: it is not a directory")

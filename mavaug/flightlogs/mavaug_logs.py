@@ -77,7 +77,7 @@ def read_mavaug_csv(path: str, torque_limit_nm=None) -> FlightLog:
         raise FlightLogError(f"{path}: cannot read: {exc.strerror or exc}") from None
     lines = text.splitlines(keepends=True)
     if lines and not lines[-1].endswith("\n"):
-        lines = lines[:-1]  # a last line cut by a kill (mavaug.mavlink.tlog)
+        lines = lines[:-1]  # a last line cut by a kill (mavaug.mavlink.logs.tlog)
     rows = list(csv.reader(lines))
     if not rows:
         raise FlightLogError(f"{path}: empty file")

@@ -35,7 +35,7 @@ from support.bad_input import (
     write_files,
 )
 
-from mavaug.mavlink.text import printable
+from mavaug.mavlink.codec.peer_text import printable
 
 pytestmark = pytest.mark.integration
 
@@ -73,7 +73,7 @@ def test_bad_input_is_refused_in_one_line_with_exit_2(bad_dir, refusals, case_id
 
 
 def test_a_refused_inject_sends_nothing(bad_dir):
-    from mavaug.mavlink.link import UdpLink
+    from mavaug.mavlink.links.udp import UdpLink
     port = free_port()
     with UdpLink(f"udp:127.0.0.1:{port}") as sink:
         for extra in (("--d", "nan"), ("--d", "inf"), ("--d", "1", "--for", "nan")):
@@ -120,7 +120,7 @@ class _FakeVehicle:
 
     def __init__(self):
         from mavaug.mavlink import codec as C
-        from mavaug.mavlink.link import UdpLink
+        from mavaug.mavlink.links.udp import UdpLink
         self.C = C
         self.port = free_port()
         self.link = UdpLink(f"udp:127.0.0.1:{self.port}")
@@ -185,7 +185,7 @@ def _texts_until(c, who, start: int, want: str, timeout_s: float = DEADLINE_S) -
 def test_a_nan_param_set_is_answered_and_a_bad_name_logged_escaped():
     from mavaug.mavlink import codec as C
     from mavaug.mavlink import mavlink2 as M
-    from mavaug.mavlink.client import GcsClient
+    from mavaug.mavlink.links.client import GcsClient
     port = free_port()
     plant = subprocess.Popen(program("sitl-plant") + ["--realtime", "--duration", "600", "--out",
                                                        f"udp:127.0.0.1:{port}"],

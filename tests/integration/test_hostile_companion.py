@@ -14,7 +14,8 @@ from mavaug.companion import Companion
 from mavaug.config import law_for, load_scenario
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import mavlink2 as M
-from mavaug.mavlink.link import UdpLink, monotonic
+from mavaug.mavlink.links.base import monotonic
+from mavaug.mavlink.links.udp import UdpLink
 
 pytestmark = pytest.mark.integration
 

@@ -12,7 +12,7 @@ from click.testing import CliRunner
 from mavaug.cli import main
 from mavaug.config import load_vehicle
 from mavaug.identify.synthetic import fly_chirps, sysid_vehicle
-from mavaug.mavlink.tlog import CsvWriter
+from mavaug.mavlink.logs.tlog import CsvWriter
 from sitl_plant.session import TICK_COLUMNS
 
 pytestmark = pytest.mark.integration

@@ -18,7 +18,7 @@ from mavaug.flightlogs import read_flight_log
 from mavaug.identify import identify
 from mavaug.identify.synthetic import chirp_excitation, sysid_vehicle
 from mavaug.mavlink import codec as C
-from mavaug.mavlink.tlog import TlogWriter
+from mavaug.mavlink.logs.tlog import TlogWriter
 from sitl_plant.session import EVERYONE, EndpointConfig, PlantSession
 from sitl_plant.sim import Plant
 

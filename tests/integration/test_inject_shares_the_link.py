@@ -21,7 +21,7 @@ def vehicle():
     """A real-time SITL endpoint in a thread: udpout to a held 'ground station' port, and a bound
     port it answers on; yields (held port, vehicle port, endpoint)."""
     from mavaug.config import load_scenario
-    from mavaug.mavlink.link import UdpLink
+    from mavaug.mavlink.links.udp import UdpLink
     from sitl_plant.endpoint import PlantEndpoint
     from sitl_plant.session import EndpointConfig
     from sitl_plant.sim import Plant

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from mavaug.mavlink.link import LinkError, Poller, UdpLink, parse_url
+from mavaug.mavlink.links.base import LinkError, parse_url
+from mavaug.mavlink.links.connect import Poller
+from mavaug.mavlink.links.udp import UdpLink
 
 pytestmark = pytest.mark.integration
 

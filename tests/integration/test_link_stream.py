@@ -8,9 +8,11 @@ import socket
 import pytest
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink.link import LinkError, Poller, UdpLink, monotonic, open_link
-from mavaug.mavlink.link_serial import PtyLink, SerialLink
-from mavaug.mavlink.link_tcp import TcpClientLink, TcpServerLink
+from mavaug.mavlink.links.base import LinkError, monotonic
+from mavaug.mavlink.links.connect import Poller, open_link
+from mavaug.mavlink.links.udp import UdpLink
+from mavaug.mavlink.links.serial_port import PtyLink, SerialLink
+from mavaug.mavlink.links.tcp import TcpClientLink, TcpServerLink
 
 pytestmark = pytest.mark.integration
 
@@ -27,7 +29,7 @@ def _tick(k: int) -> list:
 
 def _recv_until(link, want: int, deadline_s: float = DEADLINE_S) -> list:
     """Frames (bytes) read until ``want`` arrived or the deadline; each recv's chunk split."""
-    from mavaug.mavlink.stream import split_frames
+    from mavaug.mavlink.codec.stream_framer import split_frames
     got = []
     end = monotonic() + deadline_s
     while len(got) < want and monotonic() < end:

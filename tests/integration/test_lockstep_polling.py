@@ -1,4 +1,4 @@
-"""Lockstep over real UDP with the plant polling for every echo (mavaug.mavlink.spin): every
+"""Lockstep over real UDP with the plant polling for every echo (mavaug.mavlink.links.spin): every
 tick is still answered, flown and counted once, whatever the machine's load."""
 
 import json
@@ -10,8 +10,8 @@ from support.procenv import ROOT, child_env
 
 from mavaug.companion import Companion
 from mavaug.config import law_for, load_scenario
-from mavaug.mavlink.link import UdpLink
-from mavaug.mavlink.spin import usable_cpus
+from mavaug.mavlink.links.udp import UdpLink
+from mavaug.mavlink.links.spin import usable_cpus
 
 pytestmark = pytest.mark.integration
 

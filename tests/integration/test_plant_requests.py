@@ -17,7 +17,7 @@ MAVSDK = (245, 190)  # MAVSDK's ground-station identity
 
 def _endpoint():
     from mavaug.config import load_scenario
-    from mavaug.mavlink.link import UdpLink
+    from mavaug.mavlink.links.udp import UdpLink
     from sitl_plant.endpoint import PlantEndpoint
     from sitl_plant.sim import Plant
     link = UdpLink("udp:127.0.0.1:0")

@@ -1,7 +1,8 @@
-"""The vehicle's pty closes only after its last frames were read (mavaug/mavlink/link_serial.py,
-PtyLink.close): closing a pty master discards what the slave's reader has not read yet, and a
-paced queue still holds the last writes; the vehicle's end of run is among them. On a real
-pseudo-terminal pair, with the companion's serial link reading 50 ms after the close began."""
+"""The vehicle's pty closes only after its last frames were read
+(mavaug/mavlink/links/serial_port.py, PtyLink.close): closing a pty master discards what the
+slave's reader has not read yet, and a paced queue still holds the last writes; the vehicle's end
+of run is among them. On a real pseudo-terminal pair, with the companion's serial link reading
+50 ms after the close began."""
 
 from __future__ import annotations
 
@@ -11,8 +12,9 @@ import time
 import pytest
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink.link import monotonic, open_link
-from mavaug.mavlink.stream import split_frames
+from mavaug.mavlink.links.base import monotonic
+from mavaug.mavlink.links.connect import open_link
+from mavaug.mavlink.codec.stream_framer import split_frames
 
 pytestmark = pytest.mark.integration
 

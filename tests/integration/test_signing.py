@@ -13,7 +13,7 @@ from support import fuzz as F
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import mavlink2 as M
-from mavaug.mavlink import signing as S
+from mavaug.mavlink.codec import signing as S
 
 pytestmark = pytest.mark.integration
 
@@ -299,7 +299,7 @@ def test_from_key_file_keeps_one_state_file_per_identity_next_to_the_key(tmp_pat
 
 def test_an_unsigned_heartbeat_never_makes_the_plant_wait_for_a_companion(tmp_path):
     from mavaug.config import load_scenario
-    from mavaug.mavlink.link import UdpLink
+    from mavaug.mavlink.links.udp import UdpLink
     from sitl_plant.endpoint import PlantEndpoint
     from sitl_plant.sim import Plant
     link = UdpLink("udp:127.0.0.1:0")
@@ -326,7 +326,7 @@ def test_an_unsigned_heartbeat_never_makes_the_plant_wait_for_a_companion(tmp_pa
 def test_an_unsigned_vehicle_heartbeat_is_not_a_vehicle_for_a_signed_companion():
     from mavaug.companion import Companion, VehicleNotFound
     from mavaug.config import law_for, load_scenario
-    from mavaug.mavlink.link import UdpLink
+    from mavaug.mavlink.links.udp import UdpLink
     sc = load_scenario("paper-load")
     link = UdpLink("udp:127.0.0.1:0")
     comp = Companion(link, law_for("l1", sc), sc.vehicle, quiet=True, out=lambda s: None,

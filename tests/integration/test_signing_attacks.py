@@ -18,7 +18,7 @@ from support import fuzz as F
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import mavlink2 as M
-from mavaug.mavlink import signing as S
+from mavaug.mavlink.codec import signing as S
 
 pytestmark = pytest.mark.integration
 

@@ -1,4 +1,4 @@
-"""A TCP server's slots under idle and churning connections (mavaug/mavlink/link_tcp.py), on
+"""A TCP server's slots under idle and churning connections (mavaug/mavlink/links/tcp.py), on
 real sockets on 127.0.0.1: 200 idle connections and an attacker that keeps opening new ones
 never lock the companion out; it gets in, and back in after its connection is cut, within 2 s;
 every refusal is counted."""
@@ -11,8 +11,9 @@ import threading
 import pytest
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink.link import monotonic, open_link
-from mavaug.mavlink.link_tcp import TcpServerLink
+from mavaug.mavlink.links.base import monotonic
+from mavaug.mavlink.links.connect import open_link
+from mavaug.mavlink.links.tcp import TcpServerLink
 
 pytestmark = pytest.mark.integration
 

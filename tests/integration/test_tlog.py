@@ -1,5 +1,5 @@
-"""The log writers (mavaug.mavlink.tlog): whole records per write, flush timing, errors at start,
-write errors mid-run that stop logging and count what is dropped."""
+"""The log writers (mavaug.mavlink.logs.tlog): whole records per write, flush timing, errors at
+start, write errors mid-run that stop logging and count what is dropped."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import os
 
 import pytest
 
-from mavaug.mavlink import tlog as T
+from mavaug.mavlink.logs import tlog as T
 
 pytestmark = pytest.mark.integration
 

@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mavaug.mavlink import signing as S
-from mavaug.mavlink.link import free_udp_port
+from mavaug.mavlink.codec import signing as S
+from mavaug.mavlink.links.udp import free_udp_port
 
 from . import fuzz as F
 

@@ -45,7 +45,7 @@ import struct
 from collections import Counter
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import signing as S
+from mavaug.mavlink.codec import signing as S
 from mavaug.mavlink.codec import MSG as M
 
 from .fuzz_targets import (COMPANION_WANTED, GROUND, PLANT_WANTED, TARGETS,  # noqa: F401

@@ -38,7 +38,7 @@ def _env():
 
 
 def free_port() -> int:
-    from mavaug.mavlink.link import free_udp_port
+    from mavaug.mavlink.links.udp import free_udp_port
     return free_udp_port()
 
 

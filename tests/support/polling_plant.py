@@ -3,7 +3,7 @@
     python tests/support/polling_plant.py PORT DURATION_S
 
 paper-load in lockstep towards ``udpout:127.0.0.1:PORT`` for DURATION_S of vehicle time, with
-:class:`mavaug.mavlink.spin.Spinner`'s look at the machine's runnable tasks replaced by "one"
+:class:`mavaug.mavlink.links.spin.Spinner`'s look at the machine's runnable tasks replaced by "one"
 (so it polls however busy the machine is); prints the run's stats and the spinner's windows and
 hits as one JSON line.
 """
@@ -12,7 +12,7 @@ import json
 import sys
 
 from mavaug.config import load_scenario
-from mavaug.mavlink.link import UdpLink
+from mavaug.mavlink.links.udp import UdpLink
 from sitl_plant.endpoint import PlantEndpoint
 from sitl_plant.session import EndpointConfig
 from sitl_plant.sim import Plant

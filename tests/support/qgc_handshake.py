@@ -39,7 +39,7 @@ class Step:
 def protocol_version_in(data: bytes):
     """(version, min_version, max_version) of a PROTOCOL_VERSION frame (id 300) in the datagram
     ``data`` with a good CRC (extra 217), or None: pymavlink 2.4.50 cannot parse id 300."""
-    from mavaug.mavlink.framing import crc16
+    from mavaug.mavlink.codec.framing import crc16
     i = 0
     while i + 12 <= len(data) and data[i] == 0xFD:
         plen = data[i + 1]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mavaug.mavlink.link import free_udp_port
+from mavaug.mavlink.links.udp import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable

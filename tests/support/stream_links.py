@@ -44,7 +44,7 @@ def free_tcp_port() -> int:
 
 
 def free_udp_port() -> int:
-    from mavaug.mavlink.link import free_udp_port as f
+    from mavaug.mavlink.links.udp import free_udp_port as f
     return f()
 
 

@@ -20,7 +20,7 @@ PLANT = [PY, "-m", "sitl_plant.cli"]
 
 
 def free_port() -> int:
-    from mavaug.mavlink.link import free_udp_port
+    from mavaug.mavlink.links.udp import free_udp_port
     return free_udp_port()
 
 

@@ -128,8 +128,8 @@ def test_a_right_key_frame_59_s_ahead_then_a_restart_locks_the_companion_out_at_
         procs, tmp_path):
     from mavaug.mavlink import codec as C
     from mavaug.mavlink import mavlink2 as M
-    from mavaug.mavlink import signing as S
-    from mavaug.mavlink.link import UdpLink
+    from mavaug.mavlink.codec import signing as S
+    from mavaug.mavlink.links.udp import UdpLink
     key = tmp_path / "k.key"
     key.write_bytes(bytes(range(1, 33)))
     key.chmod(0o600)

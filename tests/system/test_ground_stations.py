@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from conftest import PLANT, PY, Proc, free_port, wait_for
 
-from mavaug.mavlink import params as P
+from mavaug.mavlink.codec import params as P
 from mavaug.mavlink.codec import MSG as M
 
 pytestmark = pytest.mark.system

@@ -25,7 +25,7 @@ from conftest import (
 )
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink.client import GcsClient
+from mavaug.mavlink.links.client import GcsClient
 
 pytestmark = pytest.mark.system
 

@@ -89,7 +89,7 @@ def test_no_heartbeat_is_a_clear_error_with_exit_code_2(procs):
 
 
 def test_a_port_that_cannot_be_bound_is_a_clear_error(procs):
-    from mavaug.mavlink.link import UdpLink
+    from mavaug.mavlink.links.udp import UdpLink
     with UdpLink("udp:127.0.0.1:0") as busy:
         r = procs.run_mavaug("connect", f"udp:127.0.0.1:{busy.local_address[1]}",
                              "--heartbeat-timeout", 0.5)

@@ -165,7 +165,7 @@ def test_engage_and_disengage_switch_the_running_companion_without_a_bump(procs,
 
 def test_out_of_range_fault_commands_are_refused_before_anything_is_sent(procs):
     port = free_port()
-    from mavaug.mavlink.link import UdpLink
+    from mavaug.mavlink.links.udp import UdpLink
     cases = (("thrust-loss", "--motor", 5, "--d", -12),
              ("thrust-loss", "--motor", 0, "--d", -12),
              ("thrust-loss", "--motor", 2, "--d", -100.5),
@@ -195,7 +195,7 @@ def test_a_command_nobody_acknowledges_exits_non_zero_with_a_clear_message(procs
 def test_a_rejected_parameter_is_answered_with_the_reason(procs):
     p_cmd = free_port()
     plant = procs.plant("--realtime", "--out", f"udp:127.0.0.1:{p_cmd}")   # until stopped
-    from mavaug.mavlink.client import GcsClient
+    from mavaug.mavlink.links.client import GcsClient
     with GcsClient(f"udpout:127.0.0.1:{p_cmd}") as c:
         c.wait_heartbeat(timeout_s=60)
         pv, texts = c.set_param("TRQ_LIM_P", 5.0, timeout_s=30)

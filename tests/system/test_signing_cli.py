@@ -13,8 +13,8 @@ from concurrent.futures import ThreadPoolExecutor
 from conftest import SIGINT, csv_last, free_port, load_scenario_file, read_csv, wait_for
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import signing as S
-from mavaug.mavlink.client import GcsClient
+from mavaug.mavlink.codec import signing as S
+from mavaug.mavlink.links.client import GcsClient
 import pytest
 
 pytestmark = pytest.mark.system

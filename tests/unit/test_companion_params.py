@@ -17,7 +17,7 @@ from mavaug.config import law_for
 from mavaug.companion import params as P
 from mavaug.laws.settings import nominal_model
 from mavaug.mavlink import codec as C
-from mavaug.mavlink.params import TYPE_NAMES
+from mavaug.mavlink.codec.params import TYPE_NAMES
 
 pytestmark = pytest.mark.unit
 

@@ -14,7 +14,7 @@ from support.fuzz import CATEGORIES, SIGNING_CATEGORIES, Hostile, target_decoder
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import mavlink2 as M
-from mavaug.mavlink import signing as S
+from mavaug.mavlink.codec import signing as S
 
 pytestmark = pytest.mark.unit
 

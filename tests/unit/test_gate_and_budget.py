@@ -1,5 +1,5 @@
 """Bounded work per datagram: the decoder's frame budget, and the gate that turns away a source
-that sends only garbage (mavaug.mavlink.decoder, mavaug.mavlink.gate)."""
+that sends only garbage (mavaug.mavlink.codec.decoder, mavaug.mavlink.codec.gate)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import os
 import pytest
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import signing as S
-from mavaug.mavlink.gate import SourceGate
+from mavaug.mavlink.codec import signing as S
+from mavaug.mavlink.codec.gate import SourceGate
 
 pytestmark = pytest.mark.unit
 M = C.MSG

@@ -12,7 +12,7 @@ import pytest
 from mavaug.mavlink import codec as C
 from mavaug.mavlink import mavlink2
 from mavaug.mavlink.codec import MSG as M
-from mavaug.mavlink.framing import crc16
+from mavaug.mavlink.codec.framing import crc16
 from sitl_plant import gcs as G
 from sitl_plant.session import EndpointConfig, PlantSession
 

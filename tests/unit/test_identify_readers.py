@@ -11,7 +11,7 @@ from mavaug.config import load_vehicle
 from mavaug.flightlogs import FlightLogError, assemble, read_flight_log
 from mavaug.flightlogs.types import dense_stretches, stream_rate_hz
 from mavaug.identify.synthetic import fly_chirps, sysid_vehicle
-from mavaug.mavlink.tlog import CsvWriter
+from mavaug.mavlink.logs.tlog import CsvWriter
 from sitl_plant.session import TICK_COLUMNS
 
 pytestmark = pytest.mark.unit

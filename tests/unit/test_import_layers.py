@@ -33,7 +33,7 @@ def test_the_layers_import_only_downward():
 @pytest.mark.parametrize("module, upward", [
     ("sitl_plant/faults.py", "import mavaug.companion"),      # vehicle -> companion
     ("mavaug/laws/off.py", "import mavaug.augmenter"),        # laws -> augmenter
-    ("mavaug/mavlink/link.py", "import mavaug.engine"),       # wire -> studies
+    ("mavaug/mavlink/links/udp.py", "import mavaug.engine"),  # wire -> studies
 ])
 def test_an_upward_import_breaks_the_contract(tmp_path, module, upward):
     for pkg in ("mavaug", "sitl_plant"):

@@ -7,8 +7,9 @@ import time
 import pytest
 
 from mavaug.config import load_scenario
-from mavaug.mavlink import spin as S
-from mavaug.mavlink.link import UdpLink, monotonic
+from mavaug.mavlink.links import spin as S
+from mavaug.mavlink.links.base import monotonic
+from mavaug.mavlink.links.udp import UdpLink
 from sitl_plant import dynamics as dyn
 from sitl_plant.sim import Plant
 

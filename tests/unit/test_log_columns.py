@@ -18,7 +18,7 @@ from mavaug.engine import RunResult
 from mavaug.flightlogs import read_flight_log
 from mavaug.laws import registry
 from mavaug.laws.excitation import ExcitationLaw
-from mavaug.mavlink.tlog import CsvWriter
+from mavaug.mavlink.logs.tlog import CsvWriter
 from mavaug.report import write_csv
 from sitl_plant.endpoint import PlantEndpoint
 from sitl_plant.session import TICK_COLUMNS

@@ -1,4 +1,5 @@
-"""The vehicle's parameter table is declared once (mavaug/mavlink/params.py); the copies agree.
+"""The vehicle's parameter table is declared once (mavaug/mavlink/codec/params.py); the copies
+agree.
 
 docs/MAVLINK.md's table lists exactly the table's rows; the SITL serves exactly the table; the
 command line refuses the same ranges; the torque normalisation round-trips.
@@ -13,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import params as P
+from mavaug.mavlink.codec import params as P
 
 pytestmark = pytest.mark.unit
 

@@ -11,7 +11,7 @@ import pytest
 
 from mavaug.companion import session as companion_session
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import signing as S
+from mavaug.mavlink.codec import signing as S
 from sitl_plant import session as plant_session
 from sitl_plant.session import HELD_BY, EndpointConfig, Others, PlantSession
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink import params as P
+from mavaug.mavlink.codec import params as P
 from mavaug.mavlink.codec import MSG as M
 from sitl_plant.session import EVERYONE, EndpointConfig, Others, PlantSession, Send
 

@@ -6,7 +6,7 @@ import pytest
 
 from mavaug.mavlink import codec as C
 from mavaug.mavlink.codec import MSG as M
-from mavaug.mavlink.link_budget import TelemetryBudget, msgid_of
+from mavaug.mavlink.links.budget import TelemetryBudget, msgid_of
 
 pytestmark = pytest.mark.unit
 

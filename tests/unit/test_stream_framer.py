@@ -7,8 +7,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mavaug.mavlink import codec as C
-from mavaug.mavlink.stream import (DROP_STREAM_OVERFLOW, DROP_STREAM_RESYNC, MAX_FALSE_STARTS,
-                                   StreamFramer, split_frames)
+from mavaug.mavlink.codec.stream_framer import (DROP_STREAM_OVERFLOW, DROP_STREAM_RESYNC,
+                                                MAX_FALSE_STARTS, StreamFramer, split_frames)
 
 pytestmark = pytest.mark.unit
 

@@ -40,10 +40,11 @@ from mavaug.mavlink.codec.converters import (ACCEL_MAX_M_S2, ANGLE_TOL_RAD, CONV
                                              FAST_CONVERTERS, GYRO_MAX_RAD_S, NORMALISED_MAX,
                                              QUAT_NORM_TOL, InvalidField)
 from mavaug.mavlink.codec.decoder import (DROP_BAD_CRC, DROP_BAD_INCOMPAT, DROP_BAD_LENGTH,
-                                    DROP_BAD_MAGIC, DROP_BUDGET, DROP_DECODE, DROP_FIELD,
-                                    DROP_REASONS, MAX_FRAMES_PER_DATAGRAM,
-                                    DROP_REASONS_SIGNING, DROP_SOURCE, DROP_TIME, DROP_TRUNCATED,
-                                    DROP_UNKNOWN_ID, TIME_REBASE_AFTER, Decoder)
+                                          DROP_BAD_MAGIC, DROP_BUDGET, DROP_DECODE, DROP_FIELD,
+                                          DROP_REASONS, MAX_FRAMES_PER_DATAGRAM,
+                                          DROP_REASONS_SIGNING, DROP_SOURCE, DROP_TIME,
+                                          DROP_TRUNCATED, DROP_UNKNOWN_ID, TIME_REBASE_AFTER,
+                                          Decoder)
 from mavaug.mavlink.codec.encoder import CodecError, Encoder
 from mavaug.mavlink.codec.framing import crc16
 from mavaug.mavlink.codec.framing import crc16 as _crc16  # noqa: F401  (the old name)
@@ -52,10 +53,10 @@ from mavaug.mavlink.codec.identities import (CMD_MAVAUG_ENGAGE, CMD_SIM_CLEAR_FA
                                              TORQUE_LIMIT_PARAMS, AllowList, companion_allow_list,
                                              mav_const, plant_allow_list)
 from mavaug.mavlink.codec.messages import (APPLIED_COMPANION, APPLIED_DROPPED, ActuatorTarget,
-                                     Attitude, AttitudeQuaternion, AttitudeTarget, CommandAck,
-                                     CommandLong, DebugVect, Heartbeat, Imu, NamedValueFloat,
-                                     ParamRequestList, ParamRequestRead, ParamSet, ParamValue,
-                                     ServoOutput, SetActuatorTarget, StatusText, SysStatus)
+                                           Attitude, AttitudeQuaternion, AttitudeTarget, CommandAck,
+                                           CommandLong, DebugVect, Heartbeat, Imu, NamedValueFloat,
+                                           ParamRequestList, ParamRequestRead, ParamSet, ParamValue,
+                                           ServoOutput, SetActuatorTarget, StatusText, SysStatus)
 
 __all__ = [
     # identities

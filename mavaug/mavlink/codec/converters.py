@@ -19,12 +19,12 @@ import math
 
 from mavaug.mavlink import mavlink2 as _m
 from mavaug.mavlink.codec.messages import (APPLIED_COMPANION, APPLIED_DROPPED, ActuatorTarget,
-                                     Attitude, AttitudeQuaternion, AttitudeTarget, CommandAck,
-                                     CommandLong, DebugVect, Heartbeat, Imu, NamedValueFloat,
-                                     ParamRequestList, ParamRequestRead, ParamSet, ParamValue,
-                                     ServoOutput, SetActuatorTarget, StatusText, SysStatus)
+                                           Attitude, AttitudeQuaternion, AttitudeTarget, CommandAck,
+                                           CommandLong, DebugVect, Heartbeat, Imu, NamedValueFloat,
+                                           ParamRequestList, ParamRequestRead, ParamSet, ParamValue,
+                                           ServoOutput, SetActuatorTarget, StatusText, SysStatus)
 from mavaug.mavlink.codec.messages import (CommandInt, FileTransfer, MissionClearAll, MissionCount,
-                                     MissionRequestList, Ping, Timesync)
+                                           MissionRequestList, Ping, Timesync)
 
 # Physical plausibility bounds for validation.
 GYRO_MAX_RAD_S = 50.0        # ~2900 deg/s, above any MEMS gyro's range

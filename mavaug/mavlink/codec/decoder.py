@@ -44,7 +44,7 @@ from mavaug.mavlink import mavlink2 as _m
 from mavaug.mavlink.codec import signing as _signing
 from mavaug.mavlink.codec.converters import CONVERTERS, FAST_CONVERTERS, InvalidField
 from mavaug.mavlink.codec.framing import (CRC, HEADER_V1, HEADER_V2, IFLAG_SIGNED, SIGNATURE_LEN,
-                                    V1_MAGIC, V2_MAGIC, crc16, crc16_seeded)
+                                          V1_MAGIC, V2_MAGIC, crc16, crc16_seeded)
 from mavaug.mavlink.codec.identities import AllowList
 
 #: this many consecutive backwards time stamps from one source, each above the one before (a

@@ -44,15 +44,16 @@ import hashlib
 import struct
 
 from mavaug.mavlink.codec.framing import crc16
-from mavaug.mavlink.codec.signing_keys import (EPOCH_UNIX_S, KEY_LEN, MAX_KEY_FILE_BYTES,  # noqa: F401
-                                         MAX_TIMESTAMP, UNITS_PER_S, KeyFileWarning,
-                                         SigningKeyError, TimestampClock, default_rx_state_path,
-                                         default_state_path, load_key, wall_timestamp)
+from mavaug.mavlink.codec.signing_keys import (EPOCH_UNIX_S, KEY_LEN,  # noqa: F401
+                                               MAX_KEY_FILE_BYTES, MAX_TIMESTAMP, UNITS_PER_S,
+                                               KeyFileWarning, SigningKeyError, TimestampClock,
+                                               default_rx_state_path, default_state_path,
+                                               load_key, wall_timestamp)
 from mavaug.mavlink.codec.signing_verify import MAX_FUTURE_S  # noqa: F401
 from mavaug.mavlink.codec.signing_verify import (DROP_BAD_SIGNATURE, DROP_FUTURE,  # noqa: F401
-                                           DROP_OLD_STREAM, DROP_REASONS, DROP_REPLAY,
-                                           DROP_UNSIGNED, DROP_UNSIGNED_V1, IFLAG_SIGNED,
-                                           RESERVED_IDENTITIES, SIG_BLOCK_LEN, Verifier)
+                                                 DROP_OLD_STREAM, DROP_REASONS, DROP_REPLAY,
+                                                 DROP_UNSIGNED, DROP_UNSIGNED_V1, IFLAG_SIGNED,
+                                                 RESERVED_IDENTITIES, SIG_BLOCK_LEN, Verifier)
 
 _TS6 = struct.Struct("<IH")  # a 48-bit little-endian integer as low 32 + high 16 bits
 

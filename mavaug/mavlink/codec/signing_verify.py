@@ -16,8 +16,8 @@ from collections import OrderedDict
 
 from mavaug.mavlink.codec.identities import COMPANION, GCS, PLANT
 from mavaug.mavlink.codec.signing_keys import (KEY_LEN, UNITS_PER_S, SigningKeyError,
-                                         format_rx_state, parse_rx_state, read_state_file,
-                                         wall_timestamp, write_state_file)
+                                               format_rx_state, parse_rx_state, read_state_file,
+                                               wall_timestamp, write_state_file)
 
 SIG_BLOCK_LEN = 13           # link_id 1 + timestamp 6 + signature 6
 IFLAG_SIGNED = 0x01

@@ -41,7 +41,7 @@ from collections import Counter
 
 from mavaug.mavlink import mavlink2 as _m
 from mavaug.mavlink.codec.framing import (CRC, HEADER_V1, HEADER_V2, IFLAG_SIGNED, SIGNATURE_LEN,
-                                    V1_MAGIC, V2_MAGIC, crc16)
+                                          V1_MAGIC, V2_MAGIC, crc16)
 
 #: bytes skipped while looking for a frame start
 DROP_STREAM_RESYNC = "stream_resync"
