@@ -135,6 +135,17 @@ class LawFile:
 def load_law(path: str | Path) -> LawFile:
     """Load a law file: ``[law]`` into the settings class of its ``kind``, ``[augmenter]``.
 
+    Parameters
+    ----------
+    path : str or Path
+        A law file, by path or by name in ``configs/`` (:func:`resolve`).
+
+    Returns
+    -------
+    LawFile
+        The law's settings (of its kind's settings class) and the augmenter's, every value
+        checked.
+
     Raises
     ------
     ConfigError
@@ -202,6 +213,23 @@ def as_kind(law_file: LawFile, kind: str) -> LawFile:
     When ``kind``'s settings class does not hold the file's settings, the settings the two have
     in common (the nominal model's overrides, L, eps ...) carry over and the rest take their
     defaults.
+
+    Parameters
+    ----------
+    law_file : LawFile
+        The law and augmenter settings.
+    kind : str
+        A registered law name.
+
+    Returns
+    -------
+    LawFile
+        The same augmenter settings, the law of ``kind``.
+
+    Raises
+    ------
+    ValueError
+        ``kind`` is not registered (:func:`mavaug.laws.settings_class`).
     """
     cls = settings_class(kind)
     law = law_file.law
@@ -213,5 +241,16 @@ def as_kind(law_file: LawFile, kind: str) -> LawFile:
 
 
 def as_off(law_file: LawFile) -> LawFile:
-    """The same settings with the law switched off (the augmenter keeps its limits)."""
+    """The same settings with the law switched off (the augmenter keeps its limits).
+
+    Parameters
+    ----------
+    law_file : LawFile
+        The law and augmenter settings.
+
+    Returns
+    -------
+    LawFile
+        The same file with the off law (its settings carried over as :func:`as_kind` does).
+    """
     return as_kind(law_file, OFF_LAW)

@@ -43,6 +43,11 @@ def config_dir() -> Path:
     (``python -m mavaug.cli`` in the repository), the sibling ``configs/`` is used. Should the
     resources not be plain files (a zip import), they are copied once into a temporary
     directory, because scenario files name their vehicle and laws by relative path.
+
+    Returns
+    -------
+    Path
+        The directory holding the bundled scenario, vehicle and law files.
     """
     try:
         res = resources.files("mavaug.configs")
@@ -346,7 +351,26 @@ def _merge(base: dict, over: dict) -> dict:
 
 def resolve(name_or_path: str | Path, base: Path | None = None) -> Path:
     """A config file by path, or by name in ``configs/`` (``paper-load`` ->
-    configs/paper-load.toml)."""
+    configs/paper-load.toml).
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A path, or a name in ``configs/`` with or without ``.toml``.
+    base : Path, optional
+        The directory of the file that names it (a scenario's): tried first for a relative path.
+
+    Returns
+    -------
+    Path
+        The first of ``base / name``, ``name``, ``configs/name`` and ``configs/name.toml`` that is
+        a file.
+
+    Raises
+    ------
+    ConfigError
+        None of them is a file (the message lists the scenarios in ``configs/``).
+    """
     p = Path(name_or_path)
     # a name given in a file is relative to that file first, then the working directory
     candidates = [base / p, p] if base is not None and not p.is_absolute() else [p]

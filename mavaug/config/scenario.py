@@ -351,6 +351,23 @@ def load_scenario_or_vehicle(name_or_path: str | Path) -> tuple[Scenario | None,
     A file whose only table is ``[vehicle]`` is a vehicle file; anything else loads (and is
     validated) as a scenario, and the vehicle is its nominal one (the vehicle file without the
     scenario's overrides, which describe the true vehicle only).
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A scenario or vehicle file, by path or by name in ``configs/``.
+
+    Returns
+    -------
+    scenario : Scenario or None
+        The scenario, or None for a vehicle file.
+    vehicle : VehicleConfig
+        The vehicle a law is built for.
+
+    Raises
+    ------
+    ConfigError
+        No such file, or a key, value or table that is not allowed (one line).
     """
     path = resolve(name_or_path)
     if set(_read_toml(path)) == {"vehicle"}:

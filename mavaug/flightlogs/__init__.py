@@ -34,6 +34,12 @@ def read_flight_log(path, torque_limit_nm=None) -> FlightLog:
         The vehicle's torque limit, N m: needed by mavaug's CSVs (they log N m); overrides a
         tlog's; ignored by ULog and dataflash, whose demand is normalised already.
 
+    Returns
+    -------
+    FlightLog
+        The log's best stretch on a uniform grid: times (s), the torque demand normalised by the
+        limit, body rates (rad/s).
+
     Raises
     ------
     FlightLogError

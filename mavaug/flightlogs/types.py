@@ -75,7 +75,18 @@ class FlightLog:
 
 def stream_rate_hz(t_s) -> float:
     """A stream's rate: its samples less one over its span, Hz (0 for < 2 samples). The mean, not
-    the median interval: a stream logged in bursts counts at the rate it delivers."""
+    the median interval: a stream logged in bursts counts at the rate it delivers.
+
+    Parameters
+    ----------
+    t_s : array_like, shape (n,)
+        The stream's sample times, s (increasing).
+
+    Returns
+    -------
+    float
+        The rate, Hz.
+    """
     t = np.asarray(t_s, float)
     if len(t) < 2 or t[-1] <= t[0]:
         return 0.0
@@ -136,6 +147,11 @@ def assemble(source: str, kind: str, t_u, u, t_w, w, *, torque_limit_nm=None, t_
         Names of the topics / fields, kept in :attr:`FlightLog.streams`.
     notes : iterable of str
         Kept in :attr:`FlightLog.notes`.
+
+    Returns
+    -------
+    FlightLog
+        The stretch on a uniform grid at ``rate_hz``: times (s), u normalised, rates (rad/s).
 
     Raises
     ------

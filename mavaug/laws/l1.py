@@ -235,6 +235,17 @@ def l1_params(law: L1Settings, vehicle, direct: bool = False) -> L1Params:
         Inertia (kg m^2), damping (N m s/rad), torque limits (N m), motor lag and input delay (s).
     direct : bool
         True for the direct form: u_a = u*, no C(s) (module docstring).
+
+    Returns
+    -------
+    L1Params
+        K0 (1/(kg m^2)), A0 (N m s/rad), L and K (1/s), Gamma, the bounds and initial estimates
+        per axis, the actuator lag and delay (s), the u_a limit (N m) and C(s)'s shape.
+
+    Raises
+    ------
+    SettingsError
+        ``filter_shape = "lead"`` with a ``filter_order`` other than 1.
     """
     m = nominal_model(law, vehicle)
     a3_nom = tuple(-h for h in m.h0_kg_m2)

@@ -73,7 +73,18 @@ def register(name: str, factory: LawFactory, settings: type = LawSettings,
 
 
 def unregister(name: str) -> None:
-    """Remove the law ``name`` (a law registered for a test or a session); KeyError if absent."""
+    """Remove the law ``name`` (a law registered for a test or a session); KeyError if absent.
+
+    Parameters
+    ----------
+    name : str
+        A registered law name.
+
+    Raises
+    ------
+    KeyError
+        ``name`` is not registered.
+    """
     del _FACTORIES[name]
     del _SETTINGS[name]
     _KERNELS.pop(name, None)
@@ -103,7 +114,24 @@ def kernel(name: str):
 
 
 def settings_class(name: str) -> type:
-    """The settings dataclass of the law ``name`` (ValueError naming the registered laws)."""
+    """The settings dataclass of the law ``name`` (ValueError naming the registered laws).
+
+    Parameters
+    ----------
+    name : str
+        A registered law name.
+
+    Returns
+    -------
+    type
+        The frozen dataclass its ``[law]`` table is loaded into (:class:`LawSettings` or a
+        subclass).
+
+    Raises
+    ------
+    ValueError
+        ``name`` is not registered (the message names the registered laws).
+    """
     try:
         return _SETTINGS[name]
     except KeyError:
@@ -111,7 +139,13 @@ def settings_class(name: str) -> type:
 
 
 def names() -> tuple[str, ...]:
-    """The registered law names, in the order they were registered."""
+    """The registered law names, in the order they were registered.
+
+    Returns
+    -------
+    tuple of str
+        The names ``--law`` and ``[law] kind`` accept.
+    """
     return tuple(_FACTORIES)
 
 
