@@ -1,5 +1,5 @@
 """The L1 certificate of the paper (Sec. 4.1, Eqs. 19-28) for one axis, with python-control's
-Pade approximant and scipy.signal.
+Pade approximant and a state-space form (tf2ss).
 
 Transfer functions, per axis (s in 1/s; omega rad/s, torques N m):
 
@@ -47,7 +47,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from mavaug.analysis.linear import baseline_gains
 from mavaug.laws.l1 import ESTIMATES, L1Params, l1_params
@@ -238,6 +237,40 @@ def g2_g3(lp: Loop, k_1_s: float, lam: float = 1.0, actuator: bool = False, orde
     return (_strip(g2n), _strip(den)), (_strip(g3n), _strip(den))
 
 
+def tf2ss(num, den) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C, D) of num / den in controller canonical form, the same arrays, bit for bit, as
+    ``scipy.signal.tf2ss`` gives for a single-input, single-output proper system (tested), without
+    importing scipy.signal (0.4 s of every ``mavaug connect``'s preflight).
+
+    Parameters
+    ----------
+    num, den : array_like
+        The numerator and denominator coefficients, highest power first; ``len(num) <=
+        len(den)`` after the leading zeros are dropped, and ``len(den) >= 2``.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        A (n x n), B (n x 1), C (1 x n), D (1 x 1), n = len(den) - 1.
+    """
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    num = np.atleast_1d(np.asarray(num, dtype=float))
+    num, den = num / den[0], den / den[0]
+    lead = 0
+    while lead < num.size - 1 and abs(num[lead]) <= 1e-14:
+        lead += 1
+    num = num[lead:]
+    k = den.size
+    if num.size > k or k < 2:
+        raise ValueError(f"tf2ss: need len(num) <= len(den) and len(den) >= 2, got "
+                         f"{num.size} and {k}")
+    num = np.concatenate((np.zeros(k - num.size), num))[None, :]
+    a = np.r_[-np.array([den[1:]]), np.eye(k - 2, k - 1)]
+    b = np.eye(k - 1, 1)
+    c = num[:, 1:] - np.outer(num[:, 0], den[1:])
+    return a, b, c, np.atleast_2d(num[:, 0]).reshape((1, 1))
+
+
 def l1_norm(num, den) -> float:
     """||num / den||_L1 = integral of |h(t)| dt (inf for an unstable or improper system)."""
     num, den = cancel_origin(num, den)
@@ -247,7 +280,7 @@ def l1_norm(num, den) -> float:
         return math.inf
     if den.size == 1:            # a static gain (tf2ss would give it a pole at 0)
         return abs(float(num[0] / den[0]))
-    a, b, c, d = signal.tf2ss(num, den)
+    a, b, c, d = tf2ss(num, den)
     ev, vec = np.linalg.eig(a)
     if np.max(ev.real) >= 0.0:
         return math.inf
