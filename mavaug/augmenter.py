@@ -127,7 +127,13 @@ class Augmenter:
         return self._cfg.ramp_s
 
     def estimates(self) -> dict[str, Vec3]:
-        """The law's current estimates, name -> (roll, pitch, yaw); empty for the off law."""
+        """The law's current estimates, name -> (roll, pitch, yaw); empty for the off law.
+
+        Returns
+        -------
+        dict of str to Vec3
+            Each estimate's (roll, pitch, yaw) values, in the units of the law's module docstring.
+        """
         return self._law.estimates()
 
     @property
@@ -344,7 +350,14 @@ class Augmenter:
         return self.u_a_nm
 
     def status(self) -> AugmenterStatus:
-        """The current status: engagement, ramp, stale/fault flags, estimates, counters."""
+        """The current status: engagement, ramp, stale/fault flags, estimates, counters.
+
+        Returns
+        -------
+        AugmenterStatus
+            The law's name, engaged, the ramp's gain (0..1), stale, the fault latch and its reason,
+            u_a (N m), the estimates and the counters of samples rejected and dt clamped.
+        """
         return AugmenterStatus(
             law=self._law.kind, engaged=self.engaged, gain=self.gain, stale=self.stale,
             fault_latched=self.fault_latched, fault_reason=self.fault_reason,

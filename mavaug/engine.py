@@ -62,19 +62,54 @@ class RunResult:
         return self.ref_rad[:, self.axis]
 
     def column(self, name: str) -> np.ndarray:
-        """An estimate on the scenario's axis."""
+        """An estimate on the scenario's axis.
+
+        Parameters
+        ----------
+        name : str
+            An estimate of the run's law (a key of ``estimates``).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            Its values on the scenario's axis, one a tick.
+        """
         return self.estimates[name][:, self.axis]
 
 
 def without_events(cfg: ScenarioConfig) -> ScenarioConfig:
-    """The same scenario with no disturbance: what defines the desired response."""
+    """The same scenario with no disturbance: what defines the desired response.
+
+    Parameters
+    ----------
+    cfg : ScenarioConfig
+        A scenario's settings.
+
+    Returns
+    -------
+    ScenarioConfig
+        The same settings with no events.
+    """
     return dataclasses.replace(cfg, events=())
 
 
 def law_vehicle(nominal: VehicleConfig, true: VehicleConfig) -> VehicleConfig:
     """The vehicle a law is built for: ``nominal`` (inertia, damping: the nominal model) with the
     torque limits (N m) and the control and physics rates (Hz) of ``true``, which a companion
-    reads from the vehicle."""
+    reads from the vehicle.
+
+    Parameters
+    ----------
+    nominal : VehicleConfig
+        The vehicle the law's nominal model is built from.
+    true : VehicleConfig
+        The vehicle that flies.
+
+    Returns
+    -------
+    VehicleConfig
+        ``nominal`` with ``true``'s torque limits and rates.
+    """
     return dataclasses.replace(nominal, torque_limit_nm=tuple(true.torque_limit_nm),
                                control_rate_hz=true.control_rate_hz,
                                physics_rate_hz=true.physics_rate_hz)

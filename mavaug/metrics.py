@@ -30,6 +30,13 @@ class Row:
     avg_error_deg: float
 
     def as_dict(self) -> dict:
+        """The row as plain types.
+
+        Returns
+        -------
+        dict
+            ``reaction_s`` (s), ``max_error_deg`` and ``avg_error_deg`` (deg).
+        """
         return asdict(self)
 
 
@@ -48,6 +55,16 @@ def indicators(t_s: np.ndarray, theta_rad: np.ndarray, theta_desired_rad: np.nda
         Disturbance time t0, s.
     window_s : float
         Length of the window after t0, s.
+
+    Returns
+    -------
+    Row
+        The reaction time (s), the maximum error and the average error (deg).
+
+    Raises
+    ------
+    ValueError
+        No sample lies in [t0_s, t0_s + window_s].
     """
     mask = (t_s >= t0_s) & (t_s <= t0_s + window_s)
     if not mask.any():
@@ -59,18 +76,57 @@ def indicators(t_s: np.ndarray, theta_rad: np.ndarray, theta_desired_rad: np.nda
 
 
 def sup_abs(t_s: np.ndarray, x: np.ndarray, after_s: float) -> float:
-    """sup |x| over t >= after_s (x may be 1-D or (n, 3))."""
+    """sup |x| over t >= after_s (x may be 1-D or (n, 3)).
+
+    Parameters
+    ----------
+    t_s : array, shape (n,)
+        Sample times, s.
+    x : array, shape (n,) or (n, 3)
+        The signal, any unit.
+    after_s : float
+        Start of the span, s.
+
+    Returns
+    -------
+    float
+        sup |x| in x's unit; 0 when no sample lies at or after ``after_s``.
+    """
     m = t_s >= after_s
     return float(np.max(np.abs(x[m]))) if m.any() else 0.0
 
 
 def mse_deg2(theta_rad: np.ndarray, ref_rad: np.ndarray) -> float:
-    """Mean squared error of theta against ref, deg^2."""
+    """Mean squared error of theta against ref, deg^2.
+
+    Parameters
+    ----------
+    theta_rad, ref_rad : array
+        The attitude and its reference, rad, same shape.
+
+    Returns
+    -------
+    float
+        mean (theta - ref)^2, deg^2.
+    """
     d = (theta_rad - ref_rad) * RAD2DEG
     return float(np.mean(d * d))
 
 
 def energy(t_s: np.ndarray, m_nm: np.ndarray) -> float:
-    """||M||_2 = sqrt(integral M^2 dt) with the rectangle rule on the control ticks."""
+    """||M||_2 = sqrt(integral M^2 dt) with the rectangle rule on the control ticks.
+
+    Parameters
+    ----------
+    t_s : array, shape (n,)
+        The control ticks, s (each sample held until the next; the last for the one before).
+    m_nm : array, shape (n,)
+        The torque M, N m.
+
+    Returns
+    -------
+    float
+        ||M||_2, N m s^(1/2).
+    """
     dt = np.diff(t_s, append=t_s[-1] + (t_s[-1] - t_s[-2] if len(t_s) > 1 else 0.0))
     return float(np.sqrt(np.sum(m_nm * m_nm * dt)))

@@ -80,7 +80,13 @@ class Oracle:
                    [s * kq for s in plant.mixer.spin_sign])
 
     def disturbance_nm(self) -> tuple[float, float, float]:
-        """The true disturbance torque acting over the current tick (module docstring), N m."""
+        """The true disturbance torque acting over the current tick (module docstring), N m.
+
+        Returns
+        -------
+        tuple of 3 float
+            (roll, pitch, yaw), N m.
+        """
         p = self.plant
         faults = p.faults
         j = p.tick * p.substeps
@@ -117,6 +123,20 @@ def run(scenario: Scenario, law_file: LawFile, **kw) -> engine.RunResult:
 
     ``law_file`` only supplies the augmenter settings of the run's record (its law is switched
     off); the result's ``law`` is ``"oracle"``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The loaded scenario.
+    law_file : LawFile
+        Its augmenter settings are the record's; its law is not flown.
+    **kw
+        Any keyword of :func:`mavaug.engine.run` but ``controller``.
+
+    Returns
+    -------
+    mavaug.engine.RunResult
+        The oracle's run, ``law = "oracle"``.
     """
     r = engine.run(scenario, as_off(law_file), controller=Oracle, **kw)
     r.law = ORACLE

@@ -81,6 +81,13 @@ class DelayMargin:
     growth_at_stable_1_s: float = math.nan
 
     def as_dict(self) -> dict:
+        """The result as plain types (``--json``).
+
+        Returns
+        -------
+        dict
+            Every field by name (times s, growth rates 1/s).
+        """
         return {"margin_s": self.margin_s, "stable_s": self.stable_s, "tol_s": self.tol_s,
                 "evaluations": self.evaluations, "law": self.law, "capped": self.capped,
                 "growth_at_margin_1_s": self.growth_at_margin_1_s,
@@ -89,7 +96,26 @@ class DelayMargin:
 
 def envelope(t_s: np.ndarray, dev: np.ndarray, t_end_s: float,
              test: InstabilityTest = InstabilityTest()) -> tuple[np.ndarray, np.ndarray]:
-    """Window centres (s) and detrended peak |dev| per window over [t_end - window_s, t_end]."""
+    """Window centres (s) and detrended peak |dev| per window over [t_end - window_s, t_end].
+
+    Parameters
+    ----------
+    t_s : numpy.ndarray, shape (n,)
+        Sample times, s.
+    dev : numpy.ndarray, shape (n,)
+        The rate's deviation from the no-delay run, rad/s.
+    t_end_s : float
+        End of the span, s.
+    test : InstabilityTest
+        Its ``window_s`` (s) and ``n_windows`` split the span.
+
+    Returns
+    -------
+    cen : numpy.ndarray
+        The centres of the windows with at least 3 samples, s.
+    pk : numpy.ndarray
+        Each one's peak |dev| about its linear trend, rad/s.
+    """
     edges = np.linspace(t_end_s - test.window_s, t_end_s, test.n_windows + 1)
     cen, pk = [], []
     for a, b in zip(edges[:-1], edges[1:]):
@@ -104,7 +130,20 @@ def envelope(t_s: np.ndarray, dev: np.ndarray, t_end_s: float,
 
 
 def growth_rate(cen: np.ndarray, pk: np.ndarray) -> float:
-    """Least-squares slope of ln(peak) against time, 1/s (-inf when every peak is 0)."""
+    """Least-squares slope of ln(peak) against time, 1/s (-inf when every peak is 0).
+
+    Parameters
+    ----------
+    cen : numpy.ndarray
+        Window centres, s (:func:`envelope`).
+    pk : numpy.ndarray
+        Their peaks, rad/s.
+
+    Returns
+    -------
+    float
+        The growth rate, 1/s: inf for fewer than 2 peaks or a non-finite one.
+    """
     if pk.size < 2 or not np.all(np.isfinite(pk)):
         return math.inf
     if np.max(pk) <= 0.0:
@@ -114,7 +153,24 @@ def growth_rate(cen: np.ndarray, pk: np.ndarray) -> float:
 
 def growth(res: engine.RunResult, ref0: engine.RunResult,
            test: InstabilityTest = InstabilityTest()) -> tuple[float, float]:
-    """(growth rate r in 1/s, largest window peak in rad/s) of dev(t) over the final span."""
+    """(growth rate r in 1/s, largest window peak in rad/s) of dev(t) over the final span.
+
+    Parameters
+    ----------
+    res : engine.RunResult
+        The run with the extra delay.
+    ref0 : engine.RunResult
+        The same run without it.
+    test : InstabilityTest
+        The span (``window_s``, s) and its windows.
+
+    Returns
+    -------
+    rate_1_s : float
+        The growth rate r, 1/s (:func:`growth_rate`).
+    peak_rad_s : float
+        The largest window peak, rad/s (inf without a window).
+    """
     ax = res.axis
     dev = res.omega_rad_s[:, ax] - ref0.omega_rad_s[:, ax]
     t = res.t_s
@@ -129,7 +185,24 @@ def growth(res: engine.RunResult, ref0: engine.RunResult,
 
 def is_unstable(res: engine.RunResult, ref0: engine.RunResult,
                 test: InstabilityTest = InstabilityTest()) -> bool:
-    """Apply the stated instability test to ``res`` against the no-delay run ``ref0``."""
+    """Apply the stated instability test to ``res`` against the no-delay run ``ref0``.
+
+    Parameters
+    ----------
+    res : engine.RunResult
+        The run with the extra delay.
+    ref0 : engine.RunResult
+        The same run without it.
+    test : InstabilityTest
+        The test's thresholds (angles deg, rates rad/s, times s).
+
+    Returns
+    -------
+    bool
+        True for a non-finite run, an attitude error past ``bound_deg``, a peak past
+        ``big_rad_s``, or a peak at or above ``floor_rad_s`` that decays slower than
+        ``min_decay_1_s``.
+    """
     return _judge(res, ref0, test)[0]
 
 
@@ -160,8 +233,19 @@ def delay_margin(scenario: Scenario, law_file: LawFile, *, hi_s: float = 0.2,
     hi_s : float
         Largest delay tried, s (rounded down to a whole step). If that is stable the result is
         ``capped``.
+    test : InstabilityTest
+        The growth test's thresholds (angles deg, rates rad/s, times s).
     vehicle : VehicleConfig, optional
         The true vehicle instead of the scenario's (the law's nominal model does not follow).
+    progress : callable, optional
+        Called with 1 before each delayed run of the bisection.
+
+    Returns
+    -------
+    DelayMargin
+        margin_s the smallest unstable extra delay, stable_s the largest stable one, s, whole
+        physics steps apart; ``capped`` when ``hi_s`` was stable (both then ``hi_s``, rounded
+        down to a whole step).
     """
     veh = vehicle or scenario.vehicle
     step_s = 1.0 / veh.physics_rate_hz
@@ -209,6 +293,33 @@ def nominal_scenario(vehicle, *, axis: str = "pitch", amplitude_deg: float = NOM
     ``nominal_vehicle`` is the law's nominal vehicle (default ``vehicle``). Raises ValueError
     for an axis the vehicle does not fly (a pitch-mode vehicle flies pitch only) or a step
     outside the run.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The true vehicle.
+    axis : str
+        "roll", "pitch" or "yaw".
+    amplitude_deg : float
+        The step, deg.
+    step_s, duration_s : float
+        When the step comes and the run's length, s.
+    events : sequence of EventConfig
+        Faults to fly.
+    nominal_vehicle : VehicleConfig, optional
+        The law's nominal vehicle.
+    name : str
+        The scenario's name (its path is ``configs/<name>.toml``, not read).
+
+    Returns
+    -------
+    Scenario
+        The scenario, its disturbance time t0 at the step.
+
+    Raises
+    ------
+    ValueError
+        An axis the vehicle does not fly, or ``step_s`` outside [0, ``duration_s``).
     """
     import dataclasses
     from pathlib import Path

@@ -56,7 +56,13 @@ class Preflight:
         return not self.lines
 
     def summary(self) -> str:
-        """One line for a law that passes."""
+        """One line for a law that passes.
+
+        Returns
+        -------
+        str
+            The law, dt (ms), the spare factor on Gamma and each axis's Eq. 28 worst pole (1/s).
+        """
         parts = [f"preflight: {self.law} at dt = {self.dt_s * 1e3:.4g} ms passes"]
         if self.discrete is not None and self.discrete.axes:
             worst = min(a.scale_limit for a in self.discrete.axes)
@@ -66,6 +72,13 @@ class Preflight:
         return "; ".join(parts)
 
     def as_dict(self) -> dict:
+        """The preflight as plain types (``--json``).
+
+        Returns
+        -------
+        dict
+            law, dt_s (s), ok, the lines, the discrete check and the certificates by axis.
+        """
         return {"law": self.law, "dt_s": self.dt_s, "ok": self.ok, "lines": list(self.lines),
                 "discrete": None if self.discrete is None else self.discrete.as_dict(),
                 "certificates": {ax: c.as_dict() for ax, c in self.certificates.items()}}
@@ -166,7 +179,20 @@ def _certificate_line(settings, vehicle, axis: int, c) -> str:
 
 def with_bandwidths_scaled(law_file, factor: float):
     """``law_file`` with every adaptation bandwidth times ``factor`` (the tuner's knob and a
-    test's way to make a law too fast)."""
+    test's way to make a law too fast).
+
+    Parameters
+    ----------
+    law_file : LawFile
+        The law and augmenter settings.
+    factor : float
+        The factor on every ``adaptation*`` bandwidth, -.
+
+    Returns
+    -------
+    LawFile
+        The same file with the bandwidths scaled.
+    """
     law = law_file.law
     for f in dataclasses.fields(law):
         if f.name.startswith("adaptation"):

@@ -76,6 +76,14 @@ class Candidate:
         return self.preflight_ok and self.margin_ok
 
     def as_dict(self) -> dict:
+        """The candidate as plain types (``--json``).
+
+        Returns
+        -------
+        dict
+            Its fields (margins s, error cuts as factors), ``margin_ok``, ``ok`` and the
+            preflight's lines.
+        """
         d = dataclasses.asdict(self)
         d.update(margin_ok=self.margin_ok, ok=self.ok, preflight_lines=list(self.preflight_lines))
         return d
@@ -98,6 +106,14 @@ class Tuning:
     base_law_path: str | None = None
 
     def as_dict(self) -> dict:
+        """The tuning as plain types (``mavaug tune --json``).
+
+        Returns
+        -------
+        dict
+            The law, its starting file if not the shipped one, the vehicle, the knob, the
+            baseline's margin (s), the grid and the choice (None: none passes).
+        """
         start = {} if self.base_law_path is None else {"law_file": self.base_law_path}
         return {"law": self.law, **start, "vehicle": self.vehicle, "knob": self.knob_name,
                 "baseline_margin_s": self.baseline_margin_s,
@@ -107,17 +123,62 @@ class Tuning:
 
 
 def knob_name(law: str) -> str:
+    """The law file key ``mavaug tune`` turns for ``law``.
+
+    Parameters
+    ----------
+    law : str
+        A registered law name.
+
+    Returns
+    -------
+    str
+        ``law.k_filter_x_act`` for L1, else the factor on every adaptation bandwidth.
+    """
     return "law.k_filter_x_act" if law == "l1" else "law.adaptation_x_act (factor on all)"
 
 
 def base_law(law: str, path=None) -> LawFile:
-    """The law file a tuning starts from: ``path``, else the shipped ``configs/<law>.toml``."""
+    """The law file a tuning starts from: ``path``, else the shipped ``configs/<law>.toml``.
+
+    Parameters
+    ----------
+    law : str
+        A registered law name.
+    path : str or Path, optional
+        A law file to start from instead of the shipped one.
+
+    Returns
+    -------
+    LawFile
+        The law and augmenter settings.
+
+    Raises
+    ------
+    ConfigError
+        The file does not load.
+    """
     return law_for(law) if path is None else load_law(path)
 
 
 def candidate_law(law: str, scale: float, path=None) -> LawFile:
     """The law of ``law`` (the file ``path``, else the shipped one) with its knob at ``scale``
-    times the file's value."""
+    times the file's value.
+
+    Parameters
+    ----------
+    law : str
+        A registered law name.
+    scale : float
+        The factor on the knob (L1's K in multiples of 1 / tau_act, or every bandwidth), -.
+    path : str or Path, optional
+        A law file to start from instead of the shipped one.
+
+    Returns
+    -------
+    LawFile
+        The law file with the knob scaled.
+    """
     lf = base_law(law, path)
     if law == "l1":
         return dataclasses.replace(lf, law=dataclasses.replace(
@@ -130,7 +191,25 @@ def _knob(law: str, scale: float, path=None) -> float:
 
 
 def load_tunable(path) -> tuple[Path, object]:
-    """The vehicle file and its config; ConfigError unless it is a 3-DOF vehicle."""
+    """The vehicle file and its config; ConfigError unless it is a 3-DOF vehicle.
+
+    Parameters
+    ----------
+    path : str or Path
+        A vehicle file, by path or by name in ``configs/``.
+
+    Returns
+    -------
+    path : Path
+        The file found.
+    vehicle : VehicleConfig
+        Its vehicle.
+
+    Raises
+    ------
+    ConfigError
+        The file does not load, or its ``mode`` is not "attitude".
+    """
     from mavaug.config import resolve
     p = resolve(path)
     v = load_vehicle(p)
@@ -223,7 +302,18 @@ def tune(vehicle_path, law: str = "l1", *, grid=GRID, workers: int = 2,
 
 
 def format_table(t: Tuning) -> str:
-    """The grid as a table, the choice marked, and one line on the trade-off."""
+    """The grid as a table, the choice marked, and one line on the trade-off.
+
+    Parameters
+    ----------
+    t : Tuning
+        A finished tuning.
+
+    Returns
+    -------
+    str
+        The lines of ``mavaug tune``'s report (margins in ms, error cuts as factors).
+    """
     lines = [f"mavaug tune: {t.law} for {t.vehicle}", f"  knob: {t.knob_name}; baseline delay "
              f"margin {t.baseline_margin_s * 1e3:.1f} ms; a choice keeps >= "
              f"{MARGIN_FRACTION:.3g} of it, passes the preflight (discrete adaptation with a "
@@ -243,7 +333,18 @@ def format_table(t: Tuning) -> str:
 
 
 def trade_off(t: Tuning) -> str:
-    """One line: what the choice gives, and what the next step up would have cost."""
+    """One line: what the choice gives, and what the next step up would have cost.
+
+    Parameters
+    ----------
+    t : Tuning
+        A finished tuning.
+
+    Returns
+    -------
+    str
+        The line, indented (it says so when no candidate passes).
+    """
     if t.chosen is None:
         return ("  no candidate passes every check: the vehicle's model (inertia, lag, delay, "
                 "baseline) leaves no margin for this law; fly it off, or fix the model first")
@@ -277,6 +378,16 @@ def _set_in_table(src: str, table: str, key: str, value) -> tuple[str, int]:
 def law_file_text(t: Tuning) -> str:
     """The law file of the choice: the file it started from (the shipped one, or
     ``t.base_law_path``) with the knob set, and a header.
+
+    Parameters
+    ----------
+    t : Tuning
+        A finished tuning with a choice.
+
+    Returns
+    -------
+    str
+        The TOML text: the header's comment lines (the checks the choice passed), then the file.
 
     Raises
     ------
@@ -314,7 +425,15 @@ def law_file_text(t: Tuning) -> str:
 
 
 def plot(t: Tuning, path) -> None:
-    """Margin and error cut against the knob, the 2/3 line and the choice marked."""
+    """Margin and error cut against the knob, the 2/3 line and the choice marked.
+
+    Parameters
+    ----------
+    t : Tuning
+        A finished tuning.
+    path : str or Path
+        The figure to write (a PNG).
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
