@@ -64,7 +64,22 @@ class ActuatorModel:
         self._frac = steps - self._n
 
     def coefficients(self, dt_s: float) -> tuple[float, int, float]:
-        """(phi, whole delay steps, their fraction) of a step of ``dt_s`` (s), as step uses."""
+        """(phi, whole delay steps, their fraction) of a step of ``dt_s`` (s), as step uses.
+
+        Parameters
+        ----------
+        dt_s : float
+            The step, s.
+
+        Returns
+        -------
+        phi : float
+            The lag's factor over the step, exp(-dt / lag) (0 without a lag).
+        steps : int
+            Whole steps of the delay.
+        frac : float
+            The delay's fraction of one step beyond them.
+        """
         self._coeffs(dt_s)
         return self._phi, self._n, self._frac
 

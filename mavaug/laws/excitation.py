@@ -124,7 +124,18 @@ class ExcitationPlan:
     tail_s: float = 1.0
 
     def check(self) -> ExcitationPlan:
-        """The plan itself if every setting is allowed, else :class:`PlanError` (one line)."""
+        """The plan itself if every setting is allowed, else :class:`PlanError` (one line).
+
+        Returns
+        -------
+        ExcitationPlan
+            ``self``.
+
+        Raises
+        ------
+        PlanError
+            A setting that is not allowed (its name, value and what is allowed).
+        """
         ax = self.axes
         if not (isinstance(ax, tuple) and ax and all(a in (0, 1, 2) for a in ax)
                 and len(set(ax)) == len(ax)):
@@ -172,7 +183,13 @@ class ExcitationPlan:
 
     def band_hz(self) -> tuple[float, float]:
         """The band the signal covers, Hz: [f_min, f_max] for the chirp, the 3211's half-power
-        band for its D."""
+        band for its D.
+
+        Returns
+        -------
+        f_lo_hz, f_hi_hz : float
+            The band's ends, Hz.
+        """
         if self.signal == "3211":
             d = self.delta_3211_s
             return (BAND_3211[0] / d, BAND_3211[1] / d)
@@ -201,20 +218,52 @@ _plan: ExcitationPlan | None = None
 
 def set_plan(plan: ExcitationPlan | None) -> None:
     """Set the plan the next laws built by :meth:`ExcitationLaw.from_config` play (None: the
-    default). The plan is checked here (:class:`PlanError`)."""
+    default). The plan is checked here (:class:`PlanError`).
+
+    Parameters
+    ----------
+    plan : ExcitationPlan or None
+        The plan, or None for :data:`DEFAULT_PLAN`.
+
+    Raises
+    ------
+    PlanError
+        A setting of ``plan`` that is not allowed.
+    """
     global _plan
     _plan = None if plan is None else plan.check()
 
 
 def current_plan() -> ExcitationPlan:
-    """The plan :meth:`ExcitationLaw.from_config` uses now."""
+    """The plan :meth:`ExcitationLaw.from_config` uses now.
+
+    Returns
+    -------
+    ExcitationPlan
+        The plan last set by :func:`set_plan`, else :data:`DEFAULT_PLAN`.
+    """
     return _plan if _plan is not None else DEFAULT_PLAN
 
 
 # -- the signals, as pure functions -----------------------------------------------------------
 def chirp_phase_rad(tau_s: float, f0_hz: float, f1_hz: float, t_s: float) -> float:
     """The logarithmic chirp's phase 2 pi f0 T (k^(tau / T) - 1) / ln k, k = f1 / f0, rad (the
-    limit 2 pi f0 tau for k = 1)."""
+    limit 2 pi f0 tau for k = 1).
+
+    Parameters
+    ----------
+    tau_s : float
+        Time into the window, s.
+    f0_hz, f1_hz : float
+        The start and end frequencies, Hz.
+    t_s : float
+        The window's length T, s.
+
+    Returns
+    -------
+    float
+        The phase, rad.
+    """
     if f1_hz == f0_hz:
         return 2.0 * math.pi * f0_hz * tau_s
     ln_k = math.log(f1_hz / f0_hz)
@@ -222,14 +271,44 @@ def chirp_phase_rad(tau_s: float, f0_hz: float, f1_hz: float, t_s: float) -> flo
 
 
 def chirp_freq_hz(tau_s: float, f0_hz: float, f1_hz: float, t_s: float) -> float:
-    """The logarithmic chirp's instantaneous frequency f0 (f1 / f0)^(tau / T), Hz."""
+    """The logarithmic chirp's instantaneous frequency f0 (f1 / f0)^(tau / T), Hz.
+
+    Parameters
+    ----------
+    tau_s : float
+        Time into the window, s.
+    f0_hz, f1_hz : float
+        The start and end frequencies, Hz.
+    t_s : float
+        The window's length T, s.
+
+    Returns
+    -------
+    float
+        The frequency, Hz.
+    """
     return f0_hz * (f1_hz / f0_hz) ** (tau_s / t_s)
 
 
 def taper(tau_s: float, t_s: float, taper_s: float) -> float:
     """The cosine taper w(tau) of a window of length ``t_s``: 0 outside [0, T], rising as
     0.5 (1 - cos(pi tau / T_w)) over the first ``taper_s``, falling as its mirror image over the
-    last, 1 between."""
+    last, 1 between.
+
+    Parameters
+    ----------
+    tau_s : float
+        Time into the window, s.
+    t_s : float
+        The window's length T, s.
+    taper_s : float
+        The taper's length T_w, s.
+
+    Returns
+    -------
+    float
+        w(tau), in [0, 1].
+    """
     if tau_s <= 0.0 or tau_s >= t_s:
         return 0.0
     edge = min(tau_s, t_s - tau_s)
@@ -241,7 +320,18 @@ def taper(tau_s: float, t_s: float, taper_s: float) -> float:
 def multistep_3211(x: float) -> float:
     """The unit 3-2-1-1 multistep at ``x`` = time / D: +1 on [0, 3), -1 on [3, 5), +1 on [5, 6),
     -1 on [6, 7), 0 elsewhere, each edge a raised cosine over the 1 / EDGE_3211 after it (so
-    the value is exact from 1/8 D after each edge to the next edge)."""
+    the value is exact from 1/8 D after each edge to the next edge).
+
+    Parameters
+    ----------
+    x : float
+        Time over the pulse width D, -.
+
+    Returns
+    -------
+    float
+        The multistep's value, in [-1, 1].
+    """
     if x <= 0.0 or x >= 7.0 + 1.0 / EDGE_3211:
         return 0.0
     prev = 0.0
@@ -259,7 +349,24 @@ def multistep_3211(x: float) -> float:
 def excitation(plan: ExcitationPlan, t_s: float) -> tuple[int, float, float]:
     """The unit excitation of ``plan`` at law time ``t_s``: ``(axis, u, f_hz)`` with u in
     [-1, 1] (times A on that axis gives N m), the chirp's instantaneous frequency f_hz (0 for the
-    3211 and at rest), and axis -1 at rest (u = 0)."""
+    3211 and at rest), and axis -1 at rest (u = 0).
+
+    Parameters
+    ----------
+    plan : ExcitationPlan
+        The schedule.
+    t_s : float
+        Law time, s.
+
+    Returns
+    -------
+    axis : int
+        0, 1, 2 (roll, pitch, yaw), or -1 at rest.
+    u : float
+        The unit excitation, in [-1, 1].
+    f_hz : float
+        The chirp's instantaneous frequency, Hz (0 for the 3211 and at rest).
+    """
     for axis, start, end in plan.windows:
         if start < t_s < end:
             tau, big_t = t_s - start, plan.duration_s

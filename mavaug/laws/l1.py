@@ -168,13 +168,39 @@ class L1Settings(LawSettings):
 
 def with_filter_k(settings: L1Settings, vehicle, k_1_s: float) -> L1Settings:
     """``settings`` with the filter gain K = ``k_1_s`` (1/s) on ``vehicle``: k_filter_x_act =
-    K tau_act of the vehicle's nominal model (a sweep over K in the vehicle's units)."""
+    K tau_act of the vehicle's nominal model (a sweep over K in the vehicle's units).
+
+    Parameters
+    ----------
+    settings : L1Settings
+        The law's settings.
+    vehicle : VehicleConfig
+        The nominal vehicle (its actuator time tau_act, unless the settings override it).
+    k_1_s : float
+        The filter gain K, 1/s.
+
+    Returns
+    -------
+    L1Settings
+        The same settings with ``k_filter_x_act`` = K tau_act.
+    """
     tau = nominal_model(settings, vehicle).actuator_time_s
     return dataclasses.replace(settings, k_filter_x_act=k_1_s * tau)
 
 
 def x_ref(model: NominalModel) -> tuple[Vec3, Vec3, Vec3, Vec3, Vec3]:
-    """The regressor reference per estimate (ESTIMATES order) and axis: 1, u_max, 1, u_max, 1."""
+    """The regressor reference per estimate (ESTIMATES order) and axis: 1, u_max, 1, u_max, 1.
+
+    Parameters
+    ----------
+    model : NominalModel
+        The nominal model (its torque limit u_max, N m).
+
+    Returns
+    -------
+    tuple of 5 Vec3
+        The references, per estimate: dimensionless or N m.
+    """
     one = (1.0, 1.0, 1.0)
     u = model.torque_limit_nm
     return (one, u, one, u, one)
@@ -553,7 +579,13 @@ class L1Law:
         return -limit <= a <= limit and -limit <= b <= limit and -limit <= c <= limit
 
     def bounds(self) -> dict[str, tuple[Vec3, Vec3]]:
-        """Each estimate's projection bound (lo, hi) per axis, in its SI unit."""
+        """Each estimate's projection bound (lo, hi) per axis, in its SI unit.
+
+        Returns
+        -------
+        dict of str to (Vec3, Vec3)
+            Estimate name -> (lo, hi) per axis.
+        """
         return {name: (self.p.lo[j], self.p.hi[j]) for j, name in enumerate(ESTIMATES)}
 
     def estimates(self) -> dict[str, Vec3]:

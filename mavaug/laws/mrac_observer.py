@@ -135,7 +135,18 @@ class MracSettings(LawSettings):
 
 
 def x_ref(model: NominalModel) -> tuple[Vec3, Vec3, Vec3, Vec3]:
-    """The regressor reference per gain (GAINS order) and axis: 1, u_max, 1, 1."""
+    """The regressor reference per gain (GAINS order) and axis: 1, u_max, 1, 1.
+
+    Parameters
+    ----------
+    model : NominalModel
+        The nominal model (its torque limit u_max, N m).
+
+    Returns
+    -------
+    tuple of 4 Vec3
+        The references, per gain: dimensionless or N m.
+    """
     one = (1.0, 1.0, 1.0)
     return (one, model.torque_limit_nm, one, one)
 
@@ -374,7 +385,13 @@ class MracObserverLaw:
         return -limit <= a <= limit and -limit <= b <= limit and -limit <= c <= limit
 
     def bounds(self) -> dict[str, tuple[Vec3, Vec3]]:
-        """Each gain's projection bound (lo, hi) per axis, in its SI unit."""
+        """Each gain's projection bound (lo, hi) per axis, in its SI unit.
+
+        Returns
+        -------
+        dict of str to (Vec3, Vec3)
+            Gain name -> (lo, hi) per axis.
+        """
         return {name: (self.p.lo[j], self.p.hi[j]) for j, name in enumerate(GAINS)}
 
     def estimates(self) -> dict[str, Vec3]:

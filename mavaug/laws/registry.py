@@ -155,7 +155,23 @@ def _unknown(name: str) -> ValueError:
 
 
 def factory(name: str) -> LawFactory:
-    """The factory registered under ``name`` (ValueError naming the registered laws if none)."""
+    """The factory registered under ``name`` (ValueError naming the registered laws if none).
+
+    Parameters
+    ----------
+    name : str
+        A registered law name.
+
+    Returns
+    -------
+    LawFactory
+        ``factory(law_config, vehicle) -> Law``.
+
+    Raises
+    ------
+    ValueError
+        ``name`` is not registered.
+    """
     try:
         return _FACTORIES[name]
     except KeyError:

@@ -102,18 +102,51 @@ def param(default, lo=None, hi=None, lo_open=False, hi_open=False, choices=None,
 
 
 def bandwidth(default: float):
-    """An adaptation bandwidth field, rad/s (0 = not adapted)."""
+    """An adaptation bandwidth field, rad/s (0 = not adapted).
+
+    Parameters
+    ----------
+    default : float
+        The bandwidth a file that leaves the key out gets, rad/s.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, allowed in [0, BANDWIDTH_MAX_RAD_S].
+    """
     return param(default, lo=0.0, hi=BANDWIDTH_MAX_RAD_S)
 
 
 def bound(default: tuple[float, float]):
-    """A normalised projection bound [lo, hi] field."""
+    """A normalised projection bound [lo, hi] field.
+
+    Parameters
+    ----------
+    default : tuple of 2 float
+        The bound a file that leaves the key out gets, normalised (-).
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, each end allowed in [-BOUND_MAX, BOUND_MAX].
+    """
     return param(default, lo=-BOUND_MAX, hi=BOUND_MAX)
 
 
 def check_bounds(bounds) -> None:
     """Every [lo, hi] field of the dataclass ``bounds`` has lo < hi (SettingsError naming the
-    field; the loader checks each nested table of a law's settings as it builds it)."""
+    field; the loader checks each nested table of a law's settings as it builds it).
+
+    Parameters
+    ----------
+    bounds : dataclass instance
+        A table of (lo, hi) fields.
+
+    Raises
+    ------
+    SettingsError
+        A field whose lo is not below its hi.
+    """
     for f in dataclasses.fields(bounds):
         lo, hi = getattr(bounds, f.name)
         if not lo < hi:
@@ -179,7 +212,18 @@ class NominalModel:
         return tuple(1.0 / i for i in self.inertia_kg_m2)
 
     def pole_1_s(self, l_gain_1_s: float) -> Vec3:
-        """a = K0 A0 + L per axis, 1/s (negative)."""
+        """a = K0 A0 + L per axis, 1/s (negative).
+
+        Parameters
+        ----------
+        l_gain_1_s : float
+            The predictor's (observer's) gain L, 1/s (< 0).
+
+        Returns
+        -------
+        Vec3
+            a per axis (roll, pitch, yaw), 1/s.
+        """
         return tuple(k * a + l_gain_1_s for k, a in zip(self.k0, self.damping_nm_s_rad))
 
     @property
@@ -222,31 +266,110 @@ def nominal_model(settings: LawSettings, vehicle) -> NominalModel:
 
 
 def gamma_from_bandwidth(omega_rad_s: float, k0: float, a_1_s: float, x_ref: float) -> float:
-    """Gamma = 2 |a| omega^2 / (K0 x_ref)^2 (module docstring); 0 for omega = 0."""
+    """Gamma = 2 |a| omega^2 / (K0 x_ref)^2 (module docstring); 0 for omega = 0.
+
+    Parameters
+    ----------
+    omega_rad_s : float
+        The adaptation bandwidth omega, rad/s.
+    k0 : float
+        K0 = 1 / I0, 1/(kg m^2).
+    a_1_s : float
+        The predictor's pole a = K0 A0 + L, 1/s.
+    x_ref : float
+        The regressor's reference size, in the regressor's unit.
+
+    Returns
+    -------
+    float
+        The adaptation gain Gamma.
+    """
     return 2.0 * abs(a_1_s) * omega_rad_s * omega_rad_s / (k0 * x_ref) ** 2
 
 
 def bandwidth_from_gamma(gamma: float, k0: float, a_1_s: float, x_ref: float) -> float:
-    """The inverse of :func:`gamma_from_bandwidth`: omega = K0 x_ref sqrt(Gamma / (2 |a|))."""
+    """The inverse of :func:`gamma_from_bandwidth`: omega = K0 x_ref sqrt(Gamma / (2 |a|)).
+
+    Parameters
+    ----------
+    gamma : float
+        The adaptation gain Gamma.
+    k0 : float
+        K0 = 1 / I0, 1/(kg m^2).
+    a_1_s : float
+        The predictor's pole a, 1/s.
+    x_ref : float
+        The regressor's reference size.
+
+    Returns
+    -------
+    float
+        The bandwidth omega, rad/s.
+    """
     return k0 * x_ref * math.sqrt(gamma / (2.0 * abs(a_1_s)))
 
 
 def per_axis(omega_rad_s: float, model: NominalModel, l_gain_1_s: float,
              x_ref: Vec3) -> Vec3:
-    """Gamma per axis for one bandwidth, with the regressor reference ``x_ref`` per axis."""
+    """Gamma per axis for one bandwidth, with the regressor reference ``x_ref`` per axis.
+
+    Parameters
+    ----------
+    omega_rad_s : float
+        The bandwidth, rad/s.
+    model : NominalModel
+        The nominal model (K0 and a per axis).
+    l_gain_1_s : float
+        The predictor's gain L, 1/s.
+    x_ref : Vec3
+        The regressor's reference per axis.
+
+    Returns
+    -------
+    Vec3
+        Gamma (roll, pitch, yaw).
+    """
     return tuple(gamma_from_bandwidth(omega_rad_s, k, a, x)
                  for k, a, x in zip(model.k0, model.pole_1_s(l_gain_1_s), x_ref))
 
 
 def on_bounds(init, bounds) -> tuple:
     """Each start value per estimate and axis, moved onto its bound when it lies outside it
-    (``bounds``: (lo, hi) per estimate, each a value per axis)."""
+    (``bounds``: (lo, hi) per estimate, each a value per axis).
+
+    Parameters
+    ----------
+    init : sequence of Vec3
+        Start values, one vector per estimate.
+    bounds : sequence of (Vec3, Vec3)
+        (lo, hi) per estimate.
+
+    Returns
+    -------
+    tuple of Vec3
+        The start values, each clamped into its bound.
+    """
     return tuple(tuple(min(max(v, lo), hi) for v, lo, hi in zip(iv, bd[0], bd[1]))
                  for iv, bd in zip(init, bounds))
 
 
 def scaled(pair: tuple[float, float], scale: Vec3,
            centre: Vec3 = (0.0, 0.0, 0.0)) -> tuple[Vec3, Vec3]:
-    """A normalised bound [lo, hi] in SI units per axis: centre + scale * (lo, hi)."""
+    """A normalised bound [lo, hi] in SI units per axis: centre + scale * (lo, hi).
+
+    Parameters
+    ----------
+    pair : tuple of 2 float
+        The normalised (lo, hi), -.
+    scale : Vec3
+        The SI size per axis (I0, the torque limit, or 1).
+    centre : Vec3
+        The bound's centre per axis, SI (a nominal value, or 0).
+
+    Returns
+    -------
+    lo, hi : Vec3
+        The bound's ends per axis, SI units.
+    """
     return (tuple(c + s * pair[0] for c, s in zip(centre, scale)),
             tuple(c + s * pair[1] for c, s in zip(centre, scale)))
