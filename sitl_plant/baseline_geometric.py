@@ -28,7 +28,18 @@ from mavaug.config import BaselineConfig
 
 
 def rotation_zyx(euler_rad) -> tuple[float, ...]:
-    """R = Rz(yaw) Ry(pitch) Rx(roll), body to world, row-major (9 floats)."""
+    """R = Rz(yaw) Ry(pitch) Rx(roll), body to world, row-major (9 floats).
+
+    Parameters
+    ----------
+    euler_rad : sequence of 3 float
+        (roll, pitch, yaw), rad.
+
+    Returns
+    -------
+    tuple of 9 float
+        R, row-major.
+    """
     cr, sr = math.cos(euler_rad[0]), math.sin(euler_rad[0])
     cp, sp = math.cos(euler_rad[1]), math.sin(euler_rad[1])
     cy, sy = math.cos(euler_rad[2]), math.sin(euler_rad[2])

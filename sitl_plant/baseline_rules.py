@@ -71,12 +71,29 @@ BRAKE_ANGLE_RAD = 0.1
 
 
 def dead_time_s(vehicle: VehicleConfig) -> float:
-    """T = input_delay_s + dt / 2 (the zero-order hold as a delay), s."""
+    """T = input_delay_s + dt / 2 (the zero-order hold as a delay), s.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        Its ``input_delay_s`` and control period.
+
+    Returns
+    -------
+    float
+        T, s.
+    """
     return vehicle.input_delay_s + 0.5 * vehicle.control_dt_s
 
 
 def phase_budget_rad() -> float:
-    """The phase omega_c may lose to the actuator: atan(5) + atan(4) - pi/2 - phi_m, rad."""
+    """The phase omega_c may lose to the actuator: atan(5) + atan(4) - pi/2 - phi_m, rad.
+
+    Returns
+    -------
+    float
+        The budget, rad.
+    """
     return (math.atan(INTEGRATOR_RATIO) + math.atan(ATTITUDE_RATIO) - 0.5 * math.pi
             - math.radians(PHASE_MARGIN_DEG))
 
@@ -184,7 +201,22 @@ def vehicle_with_baseline(vehicle: VehicleConfig, kind: str) -> VehicleConfig:
 
 
 def open_loop(vehicle: VehicleConfig, axis: int, omega_rad_s: float) -> complex:
-    """L(j omega) of the module docstring for ``vehicle.baseline`` (any kind) on ``axis``."""
+    """L(j omega) of the module docstring for ``vehicle.baseline`` (any kind) on ``axis``.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle and its baseline.
+    axis : int
+        0, 1, 2: roll, pitch, yaw.
+    omega_rad_s : float
+        The frequency, rad/s (> 0).
+
+    Returns
+    -------
+    complex
+        L(j omega), dimensionless.
+    """
     b = vehicle.baseline
     s = 1j * omega_rad_s
     tau, dead, j = vehicle.motors.lag_s, dead_time_s(vehicle), vehicle.inertia_kg_m2[axis]
@@ -242,7 +274,18 @@ def phase_margin(vehicle: VehicleConfig, axis: int = 0) -> tuple[float, float]:
 
 
 def baseline_toml(cfg: BaselineConfig) -> str:
-    """The ``[vehicle.baseline]`` table of ``cfg`` (12 significant digits)."""
+    """The ``[vehicle.baseline]`` table of ``cfg`` (12 significant digits).
+
+    Parameters
+    ----------
+    cfg : BaselineConfig
+        The baseline's gains.
+
+    Returns
+    -------
+    str
+        The TOML table, ending in a newline.
+    """
     def num(x):
         return f"{x:.12g}" if x != 0.0 else "0.0"
 
@@ -257,7 +300,18 @@ def baseline_toml(cfg: BaselineConfig) -> str:
 
 
 def main(argv=None) -> int:
-    """``python -m sitl_plant.baseline_rules FILE [KIND]``: the rule's table for a vehicle."""
+    """``python -m sitl_plant.baseline_rules FILE [KIND]``: the rule's table for a vehicle.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 2 for a bad command line or vehicle file (one line on stderr).
+    """
     from mavaug.config import ConfigError, load_vehicle
     args = list(sys.argv[1:] if argv is None else argv)
     if not 1 <= len(args) <= 2:

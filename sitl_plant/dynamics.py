@@ -178,7 +178,18 @@ def euler_omega_dot(omega_rad_s, tau_nm, inertia_kg_m2, damping_nm_s_rad):
 
 
 def quat_normalise(q_wxyz):
-    """Unit quaternion in the direction of ``q_wxyz`` (returns a tuple)."""
+    """Unit quaternion in the direction of ``q_wxyz`` (returns a tuple).
+
+    Parameters
+    ----------
+    q_wxyz : sequence of 4 float
+        A non-zero quaternion (w, x, y, z).
+
+    Returns
+    -------
+    tuple of 4 float
+        The unit quaternion.
+    """
     w, x, y, z = q_wxyz
     n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
     return (w * n, x * n, y * n, z * n)
@@ -212,7 +223,18 @@ def quat_integrate(q_wxyz, omega_rad_s, dt_s):
 
 
 def quat_to_euler(q_wxyz) -> tuple[float, float, float]:
-    """ZYX Euler angles (roll, pitch, yaw) of a body-to-world quaternion, rad."""
+    """ZYX Euler angles (roll, pitch, yaw) of a body-to-world quaternion, rad.
+
+    Parameters
+    ----------
+    q_wxyz : sequence of 4 float
+        A body-to-world quaternion (w, x, y, z).
+
+    Returns
+    -------
+    tuple of 3 float
+        (roll, pitch, yaw), rad; pitch in [-pi/2, pi/2].
+    """
     w, x, y, z = q_wxyz
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     s = 2.0 * (w * y - z * x)
@@ -222,7 +244,18 @@ def quat_to_euler(q_wxyz) -> tuple[float, float, float]:
 
 
 def euler_to_quat(euler_rad) -> tuple[float, float, float, float]:
-    """Body-to-world quaternion of ZYX Euler angles (roll, pitch, yaw), rad."""
+    """Body-to-world quaternion of ZYX Euler angles (roll, pitch, yaw), rad.
+
+    Parameters
+    ----------
+    euler_rad : sequence of 3 float
+        (roll, pitch, yaw), rad.
+
+    Returns
+    -------
+    tuple of 4 float
+        The unit quaternion (w, x, y, z).
+    """
     cr, sr = math.cos(0.5 * euler_rad[0]), math.sin(0.5 * euler_rad[0])
     cp, sp = math.cos(0.5 * euler_rad[1]), math.sin(0.5 * euler_rad[1])
     cy, sy = math.cos(0.5 * euler_rad[2]), math.sin(0.5 * euler_rad[2])
@@ -233,7 +266,20 @@ def euler_to_quat(euler_rad) -> tuple[float, float, float, float]:
 
 
 def world_to_body(q_wxyz, v_world):
-    """``R^T v``: a world (NED) vector expressed in the body frame."""
+    """``R^T v``: a world (NED) vector expressed in the body frame.
+
+    Parameters
+    ----------
+    q_wxyz : sequence of 4 float
+        A body-to-world quaternion (w, x, y, z).
+    v_world : sequence of 3 float
+        A vector in the world (NED) frame, any unit.
+
+    Returns
+    -------
+    tuple of 3 float
+        The vector in the body frame, same unit.
+    """
     w, x, y, z = q_wxyz
     vx, vy, vz = v_world
     # R^T = rotation by the conjugate quaternion
@@ -252,7 +298,18 @@ def world_to_body(q_wxyz, v_world):
 
 
 def gravity_body_down(q_wxyz) -> tuple[float, float, float]:
-    """The world down unit vector e_z (NED) in the body frame: third row of R."""
+    """The world down unit vector e_z (NED) in the body frame: third row of R.
+
+    Parameters
+    ----------
+    q_wxyz : sequence of 4 float
+        A body-to-world quaternion (w, x, y, z).
+
+    Returns
+    -------
+    tuple of 3 float
+        e_z in body axes (a unit vector).
+    """
     w, x, y, z = q_wxyz
     return (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
 
@@ -262,7 +319,23 @@ def gravity_body_down(q_wxyz) -> tuple[float, float, float]:
 
 
 def inverse3(m):
-    """Inverse of a row-major 3x3 matrix (tuple of 9 float), by the adjugate."""
+    """Inverse of a row-major 3x3 matrix (tuple of 9 float), by the adjugate.
+
+    Parameters
+    ----------
+    m : sequence of 9 float
+        The matrix, row-major (an inertia matrix, kg m^2).
+
+    Returns
+    -------
+    tuple of 9 float
+        Its inverse, row-major (1/(kg m^2)).
+
+    Raises
+    ------
+    ValueError
+        The matrix is singular or not finite.
+    """
     a, b, c, d, e, f, g, h, i = m
     co = (e * i - f * h, -(d * i - f * g), d * h - e * g)
     det = a * co[0] + b * co[1] + c * co[2]

@@ -43,7 +43,18 @@ class FaultState:
 
 
 def no_faults(n_motors: int = 4) -> FaultState:
-    """The fault-free state of an ``n_motors`` vehicle."""
+    """The fault-free state of an ``n_motors`` vehicle.
+
+    Parameters
+    ----------
+    n_motors : int
+        The vehicle's motors (and arms).
+
+    Returns
+    -------
+    FaultState
+        No throttle offsets, no failed engines, no loads.
+    """
     z = (0.0,) * n_motors
     return FaultState(d_pct=z, engine_fail_mask=0, engine_mul=1.0, load_kg=z,
                       load_arm_fraction=(1.0,) * n_motors)
@@ -74,7 +85,27 @@ def _index(n: int, one_based: int, what: str) -> int:
 
 
 def with_motor_d(state: FaultState, motor: int, d_pct: float) -> FaultState:
-    """``state`` with the throttle offset of ``motor`` (1-based) set to ``d_pct`` in [-100, 100]."""
+    """``state`` with the throttle offset of ``motor`` (1-based) set to ``d_pct`` in [-100, 100].
+
+    Parameters
+    ----------
+    state : FaultState
+        The fault state before.
+    motor : int
+        The motor, 1-based.
+    d_pct : float
+        The throttle offset d, %.
+
+    Returns
+    -------
+    FaultState
+        The new state.
+
+    Raises
+    ------
+    ValueError
+        ``motor`` or ``d_pct`` out of range.
+    """
     i = _index(len(state.d_pct), motor, "motor")
     if not (math.isfinite(d_pct) and -100.0 <= d_pct <= 100.0):
         raise ValueError(f"d_pct {d_pct!r} out of range: allowed [-100, 100]")
@@ -84,7 +115,27 @@ def with_motor_d(state: FaultState, motor: int, d_pct: float) -> FaultState:
 
 
 def with_engine_fail(state: FaultState, mask: int, mul: float) -> FaultState:
-    """``state`` with SIM_ENGINE_FAIL = ``mask`` and SIM_ENGINE_MUL = ``mul`` (>= 0)."""
+    """``state`` with SIM_ENGINE_FAIL = ``mask`` and SIM_ENGINE_MUL = ``mul`` (>= 0).
+
+    Parameters
+    ----------
+    state : FaultState
+        The fault state before.
+    mask : int
+        The failed motors (SIM_ENGINE_FAIL), bit i for motor i + 1.
+    mul : float
+        The failed motors' throttle multiplier (SIM_ENGINE_MUL), -.
+
+    Returns
+    -------
+    FaultState
+        The new state.
+
+    Raises
+    ------
+    ValueError
+        ``mask`` or ``mul`` out of range.
+    """
     if mask < 0 or mask >= 1 << len(state.d_pct):
         raise ValueError(f"engine fail mask {mask!r} out of range: allowed "
                          f"0..{(1 << len(state.d_pct)) - 1}")
@@ -96,7 +147,29 @@ def with_engine_fail(state: FaultState, mask: int, mul: float) -> FaultState:
 def with_load(state: FaultState, arm: int, mass_kg: float,
               arm_fraction: float = 1.0) -> FaultState:
     """``state`` with a point mass of ``mass_kg`` (>= 0) on ``arm`` (1-based), at
-    ``arm_fraction`` (in [0, 1]) of the arm from the centre (1 = the tip)."""
+    ``arm_fraction`` (in [0, 1]) of the arm from the centre (1 = the tip).
+
+    Parameters
+    ----------
+    state : FaultState
+        The fault state before.
+    arm : int
+        The arm, 1-based.
+    mass_kg : float
+        The load, kg.
+    arm_fraction : float
+        Where on the arm, a fraction of its length from the centre.
+
+    Returns
+    -------
+    FaultState
+        The new state.
+
+    Raises
+    ------
+    ValueError
+        ``arm``, ``mass_kg`` or ``arm_fraction`` out of range.
+    """
     i = _index(len(state.load_kg), arm, "arm")
     if not (math.isfinite(mass_kg) and mass_kg >= 0.0):
         raise ValueError(f"load mass {mass_kg!r} out of range: allowed a finite number >= 0")
@@ -140,7 +213,25 @@ def d_for_thrust_loss_pct(thrust_loss_pct: float, motor: MotorParams) -> float:
 
 def resolved_event(event: EventConfig, motor: MotorParams) -> EventConfig:
     """``event`` with a thrust loss given as ``thrust_loss_pct`` turned into its ``d_pct``
-    (:func:`d_for_thrust_loss_pct`; ``thrust_loss_pct`` then 0); any other event as it is."""
+    (:func:`d_for_thrust_loss_pct`; ``thrust_loss_pct`` then 0); any other event as it is.
+
+    Parameters
+    ----------
+    event : EventConfig
+        A scenario event.
+    motor : MotorParams
+        The motor model that turns a thrust loss into d.
+
+    Returns
+    -------
+    EventConfig
+        The event as the plant fires it.
+
+    Raises
+    ------
+    ValueError
+        A thrust loss outside [0, 100] %.
+    """
     if event.kind != "thrust_loss" or event.thrust_loss_pct == 0.0:
         return event
     return dataclasses.replace(event, d_pct=d_for_thrust_loss_pct(event.thrust_loss_pct, motor),
@@ -149,7 +240,20 @@ def resolved_event(event: EventConfig, motor: MotorParams) -> EventConfig:
 
 def resolved_events(scenario, motor: MotorParams) -> list[EventConfig]:
     """The events of ``scenario`` (a ScenarioConfig, or None: no events), each through
-    :func:`resolved_event`: what a plant's timeline fires."""
+    :func:`resolved_event`: what a plant's timeline fires.
+
+    Parameters
+    ----------
+    scenario : ScenarioConfig or None
+        The scenario's settings.
+    motor : MotorParams
+        The motor model that turns a thrust loss into d.
+
+    Returns
+    -------
+    list of EventConfig
+        The events in the scenario's order.
+    """
     return [resolved_event(e, motor) for e in (scenario.events if scenario else ())]
 
 

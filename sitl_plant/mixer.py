@@ -122,7 +122,18 @@ class Mixer:
         return [thrust_total_n * a[i] + r * b[i] + p * c[i] + y * d[i] for i in range(self.n)]
 
     def moment_nm(self, thrust_n) -> tuple[float, float, float]:
-        """Body moment (roll, pitch, yaw) of per-motor thrusts (forward map B)."""
+        """Body moment (roll, pitch, yaw) of per-motor thrusts (forward map B).
+
+        Parameters
+        ----------
+        thrust_n : sequence of float
+            Thrust per motor, N.
+
+        Returns
+        -------
+        tuple of 3 float
+            (roll, pitch, yaw), N m.
+        """
         _, r, p, y = ([sum(a * f for a, f in zip(row, thrust_n)) for row in self.rows])
         return (r, p, y)
 

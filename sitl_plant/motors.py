@@ -72,7 +72,21 @@ def thrust_coefficient_n_s2(vehicle: VehicleConfig, n_motors: int = N_MOTORS_QUA
 
 
 def motor_params(vehicle: VehicleConfig, n_motors: int = N_MOTORS_QUAD) -> MotorParams:
-    """Derived motor constants of ``vehicle``."""
+    """Derived motor constants of ``vehicle``.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle (its ``motors`` table, mass and geometry).
+    n_motors : int
+        Motors sharing the hover thrust.
+
+    Returns
+    -------
+    MotorParams
+        m (rad/s/%), q (rad/s), the throttle range (%), the lag (s), k_T (N s^2), the drag
+        coefficient (N m s^2) and the hover speed (rad/s).
+    """
     mc: MotorConfig = vehicle.motors
     k_t = thrust_coefficient_n_s2(vehicle, n_motors)
     hover = math.sqrt(vehicle.mass_kg * GRAVITY_M_S2 / (n_motors * k_t))
@@ -107,17 +121,60 @@ def effective_throttle_pct(throttle_pct: float, d_pct: float, mul: float,
 
 def speed_from_throttle_rad_s(throttle_pct: float, d_pct: float, p: MotorParams,
                               mul: float = 1.0) -> float:
-    """Steady-state rotor speed ``m clip(mul T + d) + q`` (Eq. 39), rad/s."""
+    """Steady-state rotor speed ``m clip(mul T + d) + q`` (Eq. 39), rad/s.
+
+    Parameters
+    ----------
+    throttle_pct : float
+        Commanded throttle T, %.
+    d_pct : float
+        Offset d, %.
+    p : MotorParams
+        Motor constants.
+    mul : float
+        Throttle multiplier (SIM_ENGINE_MUL on a failed motor), -.
+
+    Returns
+    -------
+    float
+        Omega, rad/s.
+    """
     return p.slope_rad_s_pct * effective_throttle_pct(throttle_pct, d_pct, mul, p) + p.offset_rad_s
 
 
 def throttle_from_speed_pct(omega_rad_s: float, p: MotorParams) -> float:
-    """Inverse of the nominal map (Eq. 40): ``T = (Omega - q) / m``, not clipped, %."""
+    """Inverse of the nominal map (Eq. 40): ``T = (Omega - q) / m``, not clipped, %.
+
+    Parameters
+    ----------
+    omega_rad_s : float
+        Rotor speed Omega, rad/s.
+    p : MotorParams
+        Motor constants.
+
+    Returns
+    -------
+    float
+        Throttle T, %.
+    """
     return (omega_rad_s - p.offset_rad_s) / p.slope_rad_s_pct
 
 
 def thrust_n(omega_rad_s: float, p: MotorParams) -> float:
-    """Rotor thrust ``k_T Omega^2``, N."""
+    """Rotor thrust ``k_T Omega^2``, N.
+
+    Parameters
+    ----------
+    omega_rad_s : float
+        Rotor speed Omega, rad/s.
+    p : MotorParams
+        Motor constants.
+
+    Returns
+    -------
+    float
+        Thrust, N.
+    """
     return p.k_thrust_n_s2 * omega_rad_s * omega_rad_s
 
 
@@ -145,13 +202,41 @@ def thrust_ratio_from_d(d_pct: float, throttle_pct: float, p: MotorParams) -> fl
 
 
 def lag_gain(dt_s: float, lag_s: float) -> float:
-    """``1 - exp(-dt / tau_m)``: the exact discrete first-order lag gain (1 if tau_m = 0)."""
+    """``1 - exp(-dt / tau_m)``: the exact discrete first-order lag gain (1 if tau_m = 0).
+
+    Parameters
+    ----------
+    dt_s : float
+        The step, s.
+    lag_s : float
+        The time constant tau_m, s.
+
+    Returns
+    -------
+    float
+        The gain, in (0, 1].
+    """
     return 1.0 if lag_s <= 0.0 else 1.0 - math.exp(-dt_s / lag_s)
 
 
 def engine_multipliers(n_motors: int, mask: int, mul: float) -> list[float]:
     """Per-motor throttle multipliers of SIM_ENGINE_FAIL = ``mask`` (bit i-1 = motor i),
-    SIM_ENGINE_MUL = ``mul``."""
+    SIM_ENGINE_MUL = ``mul``.
+
+    Parameters
+    ----------
+    n_motors : int
+        The motors.
+    mask : int
+        SIM_ENGINE_FAIL, bit i - 1 for motor i.
+    mul : float
+        SIM_ENGINE_MUL, -.
+
+    Returns
+    -------
+    list of float
+        ``mul`` for a masked motor, 1 for the others.
+    """
     return [mul if (mask >> i) & 1 else 1.0 for i in range(n_motors)]
 
 
@@ -181,7 +266,17 @@ class MotorBank:
         self.mul = [1.0] * n_motors
 
     def set_faults(self, d_pct, mask: int, mul: float) -> None:
-        """Set the per-motor d (sequence, %) and the SIM_ENGINE_FAIL mask / SIM_ENGINE_MUL."""
+        """Set the per-motor d (sequence, %) and the SIM_ENGINE_FAIL mask / SIM_ENGINE_MUL.
+
+        Parameters
+        ----------
+        d_pct : sequence of float
+            Throttle offset d per motor, %.
+        mask : int
+            SIM_ENGINE_FAIL, bit i - 1 for motor i.
+        mul : float
+            SIM_ENGINE_MUL, -.
+        """
         self.d_pct = [float(x) for x in d_pct]
         self.mul = engine_multipliers(self.n, mask, mul)
 

@@ -49,7 +49,18 @@ class Reference:
         self._on = tuple(e)
 
     def value_rad(self, t_s: float) -> float:
-        """The reference on its axis at time ``t_s``, rad."""
+        """The reference on its axis at time ``t_s``, rad.
+
+        Parameters
+        ----------
+        t_s : float
+            Vehicle time, s.
+
+        Returns
+        -------
+        float
+            The reference angle, rad (0 before the start and in a pulse's off part).
+        """
         if self.kind == "zero" or t_s < self.start_s:
             return 0.0
         if self.kind == "step":
@@ -58,7 +69,18 @@ class Reference:
         return self.amplitude_rad if phase < self.on_s else 0.0
 
     def euler_rad(self, t_s: float) -> tuple[float, float, float]:
-        """The reference attitude (roll, pitch, yaw) at time ``t_s``, rad."""
+        """The reference attitude (roll, pitch, yaw) at time ``t_s``, rad.
+
+        Parameters
+        ----------
+        t_s : float
+            Vehicle time, s.
+
+        Returns
+        -------
+        tuple of 3 float
+            (roll, pitch, yaw), rad.
+        """
         return self._on if self.value_rad(t_s) != 0.0 else self._zero
 
 
@@ -86,7 +108,18 @@ class EventTimeline:
         return self.steps[self._next] if self._next < len(self.steps) else 1 << 62
 
     def pop_due(self, physics_step: int) -> list[EventConfig]:
-        """Events due at or before ``physics_step`` not fired yet; marks them fired."""
+        """Events due at or before ``physics_step`` not fired yet; marks them fired.
+
+        Parameters
+        ----------
+        physics_step : int
+            The physics step now, counted from t = 0.
+
+        Returns
+        -------
+        list of EventConfig
+            The events in time order (empty when none is due).
+        """
         out = []
         while self._next < len(self.steps) and self.steps[self._next] <= physics_step:
             ev = self.events[self._next]

@@ -219,7 +219,13 @@ class Plant:
                               self._pendulum_nm, self._load_pitch_nm)
 
     def fire_due(self, physics_step: int) -> None:
-        """Apply the events due at ``physics_step`` (and those before), as advance does."""
+        """Apply the events due at ``physics_step`` (and those before), as advance does.
+
+        Parameters
+        ----------
+        physics_step : int
+            The physics step counted from t = 0.
+        """
         self._fire(physics_step)
 
     @property
@@ -231,17 +237,58 @@ class Plant:
     # faults
 
     def set_motor_d(self, motor: int, d_pct: float) -> None:
-        """Throttle offset d of ``motor`` (1-based), in [-100, 100] % (Eq. 39)."""
+        """Throttle offset d of ``motor`` (1-based), in [-100, 100] % (Eq. 39).
+
+        Parameters
+        ----------
+        motor : int
+            The motor, 1-based.
+        d_pct : float
+            The offset d, %.
+
+        Raises
+        ------
+        ValueError
+            ``motor`` or ``d_pct`` out of range.
+        """
         self._faults = with_motor_d(self._faults, motor, d_pct)
         self._apply_faults()
 
     def set_engine_fail(self, mask: int, mul: float) -> None:
-        """ArduPilot SIM_ENGINE_FAIL (bit i-1 = motor i) and SIM_ENGINE_MUL."""
+        """ArduPilot SIM_ENGINE_FAIL (bit i-1 = motor i) and SIM_ENGINE_MUL.
+
+        Parameters
+        ----------
+        mask : int
+            SIM_ENGINE_FAIL, bit i - 1 for motor i.
+        mul : float
+            SIM_ENGINE_MUL, the masked motors' throttle multiplier (>= 0), -.
+
+        Raises
+        ------
+        ValueError
+            ``mask`` or ``mul`` out of range.
+        """
         self._faults = with_engine_fail(self._faults, mask, mul)
         self._apply_faults()
 
     def set_load(self, arm: int, mass_kg: float, arm_fraction: float = 1.0) -> None:
-        """A point mass ``mass_kg`` on ``arm`` (1-based), at ``arm_fraction`` of it (1 = tip)."""
+        """A point mass ``mass_kg`` on ``arm`` (1-based), at ``arm_fraction`` of it (1 = tip).
+
+        Parameters
+        ----------
+        arm : int
+            The arm, 1-based.
+        mass_kg : float
+            The load, kg (>= 0).
+        arm_fraction : float
+            Where on the arm, in [0, 1] of its length from the centre.
+
+        Raises
+        ------
+        ValueError
+            ``arm``, ``mass_kg`` or ``arm_fraction`` out of range.
+        """
         self._faults = with_load(self._faults, arm, mass_kg, arm_fraction)
         self._apply_faults()
 

@@ -80,7 +80,21 @@ class AppliedTorqueGuard:
 
     def apply(self, u_cmd_nm: Vec3 | None, transition: bool = False) -> Vec3:
         """u_app for this tick, given the companion's u_a (None: no valid u_a) and whether it
-        says that u_a is in a transition, N m."""
+        says that u_a is in a transition, N m.
+
+        Parameters
+        ----------
+        u_cmd_nm : Vec3 or None
+            The companion's u_a (roll, pitch, yaw), N m; None without a valid one.
+        transition : bool
+            The companion says u_a is ramping (engage, disengage, fade).
+
+        Returns
+        -------
+        Vec3
+            u_app, N m: ``u_cmd_nm`` while tracking within its step, else moved towards it (or 0)
+            by at most the guard's step per axis.
+        """
         if u_cmd_nm is not None and self.tracking and not transition:
             ts = self.track_step_nm
             if ts is None:
