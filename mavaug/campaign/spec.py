@@ -157,11 +157,29 @@ class CampaignSpec:
         return (OFF_LAW,) + tuple(k for k in self.campaign.laws if k != OFF_LAW)
 
     def with_episodes(self, n: int) -> CampaignSpec:
-        """The same spec with ``n`` episodes."""
+        """The same spec with ``n`` episodes.
+
+        Parameters
+        ----------
+        n : int
+            The episodes.
+
+        Returns
+        -------
+        CampaignSpec
+            The new spec.
+        """
         return dataclasses.replace(self, campaign=dataclasses.replace(self.campaign, episodes=n))
 
     def draw_spec(self) -> DrawSpec:
-        """The ranges of the draw (:func:`mavaug.campaign.draws.draw_episode`) this uses."""
+        """The ranges of the draw (:func:`mavaug.campaign.draws.draw_episode`) this uses.
+
+        Returns
+        -------
+        DrawSpec
+            The scenario, duration (s), reference, event window (s), and the counts and ranges of
+            thrust losses (d, %), loads (kg), delays (s) and sensor noise.
+        """
         r = self.reference
         return DrawSpec(
             scenario=self.campaign.scenario, duration_s=self.campaign.duration_s,
@@ -181,7 +199,13 @@ class CampaignSpec:
             delay_window_s=self.mismatch.delay_onset_s)
 
     def as_dict(self) -> dict:
-        """The spec as plain data (for the campaign's manifest)."""
+        """The spec as plain data (for the campaign's manifest).
+
+        Returns
+        -------
+        dict
+            Every table's keys, without the file's path.
+        """
         d = dataclasses.asdict(self)
         d.pop("path")
         return d
@@ -211,6 +235,16 @@ def _check_vehicle(file: str, spec: CampaignSpec) -> None:
 
 def load_spec(name_or_path: str | Path) -> CampaignSpec:
     """Load and check a campaign spec (a path, or a name in configs/ such as ``campaign-load``).
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        The spec file.
+
+    Returns
+    -------
+    CampaignSpec
+        The spec, every value checked, also against its base scenario's vehicle.
 
     Raises
     ------

@@ -53,27 +53,81 @@ class CampaignError(ValueError):
 
 
 def part_name(batch: int) -> str:
-    """The file name of batch ``batch``'s partition."""
+    """The file name of batch ``batch``'s partition.
+
+    Parameters
+    ----------
+    batch : int
+        The batch's number, from 0.
+
+    Returns
+    -------
+    str
+        ``part-NNNNNN.parquet``.
+    """
     return f"part-{batch:06d}.parquet"
 
 
 def episodes_dir(out_dir: Path) -> Path:
-    """The folder of the partitions of ``out_dir``."""
+    """The folder of the partitions of ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory.
+
+    Returns
+    -------
+    Path
+        ``out_dir/episodes``.
+    """
     return Path(out_dir) / EPISODES
 
 
 def part_path(out_dir: Path, batch: int) -> Path:
-    """The path of batch ``batch``'s partition in ``out_dir``."""
+    """The path of batch ``batch``'s partition in ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory.
+    batch : int
+        The batch's number, from 0.
+
+    Returns
+    -------
+    Path
+        The partition's path (it may not exist yet).
+    """
     return episodes_dir(out_dir) / part_name(batch)
 
 
 def write_json_atomic(path: Path, data: dict) -> None:
-    """Write ``data`` as JSON to ``path`` through a temporary file and ``os.replace``."""
+    """Write ``data`` as JSON to ``path`` through a temporary file and ``os.replace``.
+
+    Parameters
+    ----------
+    path : Path
+        The file to write.
+    data : dict
+        Plain JSON types; written indented, keys sorted.
+    """
     _write_text_atomic(Path(path), json.dumps(data, indent=2, sort_keys=True))
 
 
 def digest_path(part: Path) -> Path:
-    """The file beside partition ``part`` holding its SHA-256 (a dot file: readers skip it)."""
+    """The file beside partition ``part`` holding its SHA-256 (a dot file: readers skip it).
+
+    Parameters
+    ----------
+    part : Path
+        A partition's path.
+
+    Returns
+    -------
+    Path
+        ``.<name>.sha256`` beside it.
+    """
     part = Path(part)
     return part.with_name(f".{part.name}.sha256")
 
@@ -97,7 +151,22 @@ def _write_text_atomic(path: Path, text: str) -> None:
 
 def write_partition(out_dir: Path, batch: int, rows: list[dict]) -> Path:
     """Write ``rows`` as batch ``batch``'s partition, atomically, its SHA-256 beside it first
-    (:func:`digest_path`); return its path."""
+    (:func:`digest_path`); return its path.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory.
+    batch : int
+        The batch's number, from 0.
+    rows : list of dict
+        One row per law and episode, the same keys in each.
+
+    Returns
+    -------
+    Path
+        The partition's path.
+    """
     table = pa.Table.from_pylist(rows)
     final = part_path(out_dir, batch)
     final.parent.mkdir(parents=True, exist_ok=True)
@@ -122,7 +191,20 @@ def _read(path: Path) -> pa.Table:
 def check_partition(path: Path, rows: int | None = None) -> str | None:
     """Why the partition at ``path`` is damaged, or None if it is whole: its SHA-256 is the one
     written beside it (this covers the footer, which the pages' CRCs do not), its footer reads,
-    every page's CRC matches, and it holds ``rows`` rows (when given)."""
+    every page's CRC matches, and it holds ``rows`` rows (when given).
+
+    Parameters
+    ----------
+    path : Path
+        A partition's path.
+    rows : int, optional
+        The rows the manifest says it holds.
+
+    Returns
+    -------
+    str or None
+        One phrase on what is wrong, or None.
+    """
     dig = digest_path(path)
     try:
         want = dig.read_text().strip()
@@ -145,7 +227,18 @@ def check_partition(path: Path, rows: int | None = None) -> str | None:
 
 
 def done_batches(out_dir: Path) -> set[int]:
-    """The batches whose partition file is in ``out_dir`` (whole or not)."""
+    """The batches whose partition file is in ``out_dir`` (whole or not).
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory.
+
+    Returns
+    -------
+    set of int
+        The batches' numbers.
+    """
     d = episodes_dir(out_dir)
     if not d.is_dir():
         return set()
@@ -158,13 +251,35 @@ def done_batches(out_dir: Path) -> set[int]:
 
 
 def old_layout(out_dir: Path) -> list[Path]:
-    """Partitions of the earlier layout (beside the manifest) in ``out_dir``."""
+    """Partitions of the earlier layout (beside the manifest) in ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory.
+
+    Returns
+    -------
+    list of Path
+        Their paths, sorted (empty for the current layout).
+    """
     d = Path(out_dir)
     return sorted(p for p in d.iterdir() if _PART.match(p.name)) if d.is_dir() else []
 
 
 def check_layout(out_dir: Path) -> None:
-    """Refuse, in one line, an output directory of the earlier layout."""
+    """Refuse, in one line, an output directory of the earlier layout.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory.
+
+    Raises
+    ------
+    CampaignError
+        ``out_dir`` holds partitions of the earlier layout.
+    """
     old = old_layout(out_dir)
     if old:
         raise CampaignError(f"{out_dir}: a campaign of the earlier layout ({len(old)} "
@@ -174,7 +289,18 @@ def check_layout(out_dir: Path) -> None:
 
 
 def remove_temporaries(out_dir: Path) -> int:
-    """Remove what a killed write left behind (``.*.tmp``); return how many."""
+    """Remove what a killed write left behind (``.*.tmp``); return how many.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory.
+
+    Returns
+    -------
+    int
+        The files removed.
+    """
     n = 0
     for d in (Path(out_dir), episodes_dir(out_dir)):
         if d.is_dir():
@@ -186,6 +312,16 @@ def remove_temporaries(out_dir: Path) -> int:
 
 def read_manifest(out_dir: Path) -> dict | None:
     """The manifest of ``out_dir``, or None if there is none.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory.
+
+    Returns
+    -------
+    dict or None
+        The manifest's keys (:data:`MANIFEST_KEYS` among them).
 
     Raises
     ------
@@ -209,7 +345,18 @@ def read_manifest(out_dir: Path) -> dict | None:
 
 
 def expected_rows(man: dict) -> dict[int, int]:
-    """Rows each batch's partition holds, from the manifest: episodes x laws."""
+    """Rows each batch's partition holds, from the manifest: episodes x laws.
+
+    Parameters
+    ----------
+    man : dict
+        The manifest (its ``batch_episodes``, ``episodes`` and ``laws``).
+
+    Returns
+    -------
+    dict of int to int
+        Batch number -> its rows.
+    """
     b, n, laws = int(man["batch_episodes"]), int(man["episodes"]), len(man["laws"])
     return {i: (min(lo + b, n) - lo) * laws for i, lo in enumerate(range(0, n, b))}
 
@@ -263,7 +410,23 @@ def read_table(out_dir: Path) -> pa.Table:
 
 
 def missing_batches(out_dir: Path) -> list[int]:
-    """Batches of the manifest with no partition yet."""
+    """Batches of the manifest with no partition yet.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory.
+
+    Returns
+    -------
+    list of int
+        The batches' numbers, sorted (empty without a manifest).
+
+    Raises
+    ------
+    CampaignError
+        The manifest is damaged.
+    """
     man = read_manifest(out_dir)
     if not man:
         return []
