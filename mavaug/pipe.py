@@ -64,12 +64,12 @@ def fly_over_pipe(scenario: Scenario, law: str, duration_s: float | None = None)
         A registered law name; its law file comes from the scenario, as ``mavaug demo`` takes it.
     duration_s : float, optional
         Vehicle seconds (default: the scenario's).
-    """
 
     Returns
     -------
     PipeRun
         The run's result, the vehicle's per-tick rows and the datagrams passed.
+    """
     vehicle = scenario.vehicle
     plant = Plant(vehicle, scenario.config)
     duration_s = scenario.config.duration_s if duration_s is None else duration_s
