@@ -78,7 +78,19 @@ class ChatterGuard:
         self.count = 0
 
     def push(self, u_nm) -> str | None:
-        """Record this tick's u (N m, per axis); the reason to trip, or None."""
+        """Record this tick's u (N m, per axis); the reason to trip, or None.
+
+        Parameters
+        ----------
+        u_nm : sequence of 3 float
+            u_a this tick (roll, pitch, yaw), N m.
+
+        Returns
+        -------
+        str or None
+            One line naming the axis and what was seen, when u chatters (checked every
+            ``check_every`` ticks); else None.
+        """
         h = self.head + 1
         if h == self.n:
             h = 0

@@ -38,7 +38,20 @@ ESTIMATE_UNITS = {"alpha1": "nm_s_rad", "alpha2": "", "alpha3": "kg_m2", "lam": 
 
 def per_axis(quantity: str, unit: str = "") -> tuple[str, str, str]:
     """``<quantity>_<axis>_<unit>`` for roll, pitch and yaw (no ``_<unit>`` when ``unit`` is
-    "", a dimensionless quantity)."""
+    "", a dimensionless quantity).
+
+    Parameters
+    ----------
+    quantity : str
+        The quantity's name (``omega``, ``u_b`` ...).
+    unit : str
+        Its unit suffix (``rad_s``, ``nm`` ...), or "".
+
+    Returns
+    -------
+    tuple of 3 str
+        The roll, pitch and yaw column names.
+    """
     tail = f"_{unit}" if unit else ""
     return tuple(f"{quantity}_{a}{tail}" for a in AXES)
 
@@ -62,7 +75,18 @@ SIMULATE_FIXED = ("t_s", *EULER, *REF_EULER, *OMEGA, *U_B, *U_A, *U_CMD)
 
 def estimate_unit(name: str) -> tuple[str, str]:
     """``(quantity, unit suffix)`` of a law's estimate ``name``: :data:`ESTIMATE_UNITS`, else a
-    unit suffix the name ends in, else ``(name, "")``."""
+    unit suffix the name ends in, else ``(name, "")``.
+
+    Parameters
+    ----------
+    name : str
+        The estimate's name as the law reports it.
+
+    Returns
+    -------
+    quantity, unit : str
+        The name without its unit suffix, and the suffix ("" when dimensionless).
+    """
     if name in ESTIMATE_UNITS:
         return name, ESTIMATE_UNITS[name]
     for unit in sorted(UNITS, key=len, reverse=True):
@@ -72,19 +96,54 @@ def estimate_unit(name: str) -> tuple[str, str]:
 
 
 def estimate_columns(name: str) -> tuple[str, str, str]:
-    """The three columns of the estimate ``name`` (``sigma`` -> ``sigma_roll_nm`` ...)."""
+    """The three columns of the estimate ``name`` (``sigma`` -> ``sigma_roll_nm`` ...).
+
+    Parameters
+    ----------
+    name : str
+        The estimate's name as the law reports it.
+
+    Returns
+    -------
+    tuple of 3 str
+        ``<quantity>_<axis>[_<unit>]`` for roll, pitch and yaw.
+    """
     return per_axis(*estimate_unit(name))
 
 
 def esc_columns(n_motors: int) -> tuple[str, ...]:
     """The DroneCAN ESC listener's columns: ``d_hat_<i>_pct`` per motor (i from 1), %, and
-    ``faulty_motor`` (its number, 0: none)."""
+    ``faulty_motor`` (its number, 0: none).
+
+    Parameters
+    ----------
+    n_motors : int
+        The motors the listener hears.
+
+    Returns
+    -------
+    tuple of str
+        ``n_motors + 1`` names.
+    """
     return (*(f"d_hat_{i + 1}_pct" for i in range(n_motors)), "faulty_motor")
 
 
 def companion_columns(estimate_names, n_motors_esc: int | None = None) -> list[str]:
     """The companion's tick CSV: :data:`COMPANION_FIXED`, each estimate's three columns, then
-    the ESC columns with a listener of ``n_motors_esc`` motors (None: none)."""
+    the ESC columns with a listener of ``n_motors_esc`` motors (None: none).
+
+    Parameters
+    ----------
+    estimate_names : iterable of str
+        The law's estimates (one vector of 3 each).
+    n_motors_esc : int, optional
+        Motors of the DroneCAN ESC listener, or None without one.
+
+    Returns
+    -------
+    list of str
+        The column names, in the order the CSV holds them.
+    """
     cols = list(COMPANION_FIXED)
     for name in estimate_names:
         cols += estimate_columns(name)

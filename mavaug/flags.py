@@ -63,7 +63,13 @@ class RunFlags:
         return bool(self.on_bound or self.ua_saturated or self.chatter or self.loss_of_control)
 
     def lines(self) -> list[str]:
-        """One line per flag, or one saying there is none."""
+        """One line per flag, or one saying there is none.
+
+        Returns
+        -------
+        list of str
+            The flags' lines (shares in %, angles in deg).
+        """
         out = []
         for name, share in self.on_bound.items():
             out.append(f"estimate {name} on its bound {100.0 * share:.0f} % of the window")
@@ -78,14 +84,40 @@ class RunFlags:
 
 
 def window_mask(t_s: np.ndarray, t0_s: float, window_s: float) -> np.ndarray:
-    """The ticks of [t0_s, t0_s + window_s] (the whole run when that holds none)."""
+    """The ticks of [t0_s, t0_s + window_s] (the whole run when that holds none).
+
+    Parameters
+    ----------
+    t_s : numpy.ndarray, shape (n,)
+        The ticks' times, s.
+    t0_s : float
+        The window's start, s.
+    window_s : float
+        Its length, s.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n,)
+        True on the window's ticks.
+    """
     m = (t_s >= t0_s) & (t_s <= t0_s + window_s)
     return m if m.any() else np.ones(len(t_s), dtype=bool)
 
 
 def loss_of_control(result: RunResult) -> str:
     """Where roll or pitch first left +-LOSS_OF_CONTROL_DEG ("" when never), e.g.
-    ``pitch -48.1 deg at t = 9.20 s``."""
+    ``pitch -48.1 deg at t = 9.20 s``.
+
+    Parameters
+    ----------
+    result : RunResult
+        A run (its true attitude).
+
+    Returns
+    -------
+    str
+        The axis, the angle (deg) and the time (s), or "".
+    """
     att_deg = result.euler_rad[:, :2] * RAD2DEG
     out = np.abs(att_deg) > LOSS_OF_CONTROL_DEG
     if not out.any():
@@ -97,7 +129,22 @@ def loss_of_control(result: RunResult) -> str:
 
 def on_bound_shares(result: RunResult, bounds: dict, mask: np.ndarray) -> dict[str, float]:
     """Each estimate's share of the ``mask`` ticks within BOUND_TOL of its bound, per axis
-    (``"sigma (pitch)"`` -> share); estimates with a zero-width bound are left out."""
+    (``"sigma (pitch)"`` -> share); estimates with a zero-width bound are left out.
+
+    Parameters
+    ----------
+    result : RunResult
+        A recorded run (its estimates).
+    bounds : dict
+        Estimate name -> (lo, hi) per axis, the law's :meth:`bounds`.
+    mask : numpy.ndarray of bool
+        The ticks to judge over.
+
+    Returns
+    -------
+    dict of str to float
+        ``"<name> (<axis>)"`` -> share of the ticks, in [0, 1].
+    """
     out = {}
     for name, (lo, hi) in bounds.items():
         x = result.estimates.get(name)
@@ -115,13 +162,43 @@ def on_bound_shares(result: RunResult, bounds: dict, mask: np.ndarray) -> dict[s
 
 def saturated(u_a_nm: np.ndarray, limit_nm: np.ndarray) -> np.ndarray:
     """Per tick, whether the applied u_a (n, 3), N m, is at its limit (3,), N m, on some axis
-    (an axis whose limit is 0 is never at it)."""
+    (an axis whose limit is 0 is never at it).
+
+    Parameters
+    ----------
+    u_a_nm : numpy.ndarray, shape (n, 3)
+        The applied u_a, N m.
+    limit_nm : numpy.ndarray, shape (3,)
+        The u_a limit per axis, N m.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n,)
+        True on the ticks at the limit.
+    """
     return np.any((np.abs(u_a_nm) >= limit_nm * (1.0 - 1e-9)) & (limit_nm > 0.0), axis=1)
 
 
 def chatter_reason(result: RunResult, limit_nm, hint: str, settings) -> str:
     """The chatter guard's line on the run's u_a replayed tick by tick ("" when it does not
-    trip)."""
+    trip).
+
+    Parameters
+    ----------
+    result : RunResult
+        A run (its u_a).
+    limit_nm : sequence of 3 float
+        The u_a limit per axis, N m.
+    hint : str
+        What to lower, for the line (the law's adaptation bandwidths).
+    settings : ChatterSettings
+        The guard's thresholds.
+
+    Returns
+    -------
+    str
+        The guard's line at its first trip, or "".
+    """
     guard = ChatterGuard(settings, limit_nm, hint)
     for u in result.u_a_nm:
         why = guard.push(u)
@@ -143,6 +220,11 @@ def run_flags(result: RunResult, scenario, law_file, mask: np.ndarray | None = N
         The law file flown; ``off`` gets only the loss-of-control flag.
     mask : array of bool, optional
         The ticks to judge shares over; default the scenario's indicator window.
+
+    Returns
+    -------
+    RunFlags
+        The estimates on their bounds, u_a's saturated share, chatter and loss of control.
     """
     c = scenario.config
     if mask is None:

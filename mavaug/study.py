@@ -57,13 +57,33 @@ class Comparison:
                                   c.window_s)
 
     def rows(self) -> tuple[metrics.Row, metrics.Row]:
+        """The indicators of the adaptive run and of the nominal run against the desired one.
+
+        Returns
+        -------
+        adaptive, nominal : metrics.Row
+            Reaction time (s), maximum and average error (deg) after t0.
+        """
         return self._row(self.adaptive), self._row(self.nominal)
 
     def oracle_row(self) -> metrics.Row:
-        """The oracle's indicators: the floor of this comparison."""
+        """The oracle's indicators: the floor of this comparison.
+
+        Returns
+        -------
+        metrics.Row
+            Reaction time (s), maximum and average error (deg) after t0.
+        """
         return self._row(self.oracle)
 
     def sup_e(self) -> float:
+        """sup |e| of the adaptive run after start-up (STARTUP_S), its prediction error.
+
+        Returns
+        -------
+        float
+            sup |omega_hat - omega| on the scenario's axis, rad/s; 0 for a law without ``e``.
+        """
         r = self.adaptive
         if "e" not in r.estimates:
             return 0.0
@@ -107,7 +127,18 @@ def compare(scenario: Scenario, kind: str, law_file: LawFile | None = None,
 
 
 def over_floor(row: metrics.Row | dict, floor: metrics.Row | dict) -> dict:
-    """``row``'s indicators as multiples of the oracle's (the floor): reaction, peak, average."""
+    """``row``'s indicators as multiples of the oracle's (the floor): reaction, peak, average.
+
+    Parameters
+    ----------
+    row, floor : metrics.Row or dict
+        The indicators and the oracle's (reaction_s, max_error_deg, avg_error_deg).
+
+    Returns
+    -------
+    dict
+        Each indicator's ratio (inf where the floor's is 0).
+    """
     r = row if isinstance(row, dict) else row.as_dict()
     f = floor if isinstance(floor, dict) else floor.as_dict()
     return {k: (r[k] / f[k] if f[k] > 0.0 else float("inf"))
@@ -115,23 +146,68 @@ def over_floor(row: metrics.Row | dict, floor: metrics.Row | dict) -> dict:
 
 
 def ticks(scenario: Scenario) -> int:
-    """Control ticks in one run of ``scenario``."""
+    """Control ticks in one run of ``scenario``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The loaded scenario.
+
+    Returns
+    -------
+    int
+        duration_s times the vehicle's control rate, rounded.
+    """
     return int(round(scenario.config.duration_s * scenario.vehicle.control_rate_hz))
 
 
 def paper_row(law: str) -> metrics.Row:
-    """The paper's adaptive row for ``law``: Table 1 for MRAC, Table 2 (L1) for any other law."""
+    """The paper's adaptive row for ``law``: Table 1 for MRAC, Table 2 (L1) for any other law.
+
+    Parameters
+    ----------
+    law : str
+        A registered law name.
+
+    Returns
+    -------
+    metrics.Row
+        Reaction time (s), maximum and average error (deg).
+    """
     return PAPER_ROWS.get(law, PAPER_L1)
 
 
 def paper_sup_e(law: str) -> float:
-    """The paper's sup |e| (rad/s) for ``law``: MRAC's, or L1's for any other law."""
+    """The paper's sup |e| (rad/s) for ``law``: MRAC's, or L1's for any other law.
+
+    Parameters
+    ----------
+    law : str
+        A registered law name.
+
+    Returns
+    -------
+    float
+        sup |e|, rad/s.
+    """
     return PAPER_SUP_E.get(law, PAPER_SUP_E["l1"])
 
 
 def estimate_summary(cmp: Comparison) -> dict:
     """Each adaptive estimate on the scenario's axis (not the observer state or its error):
-    its value just before t0, at the end of the window and its range from t0 to the end."""
+    its value just before t0, at the end of the window and its range from t0 to the end.
+
+    Parameters
+    ----------
+    cmp : Comparison
+        The flown comparison.
+
+    Returns
+    -------
+    dict
+        Estimate name -> ``before_t0``, ``end_of_window``, ``min_after_t0``, ``max_after_t0``,
+        in the estimate's SI unit.
+    """
     r, c = cmp.adaptive, cmp.scenario.config
     t0, t1 = c.disturbance_t_s, c.disturbance_t_s + c.window_s
     k0 = max(0, int(np.searchsorted(r.t_s, t0)) - 1)
@@ -148,7 +224,21 @@ def estimate_summary(cmp: Comparison) -> dict:
 
 def table_load(cmp: Comparison, paper_adaptive: metrics.Row) -> dict:
     """Table 1 or 2: indicators adaptive against nominal, beside the paper's, and with the
-    oracle flown its row and each row as multiples of it."""
+    oracle flown its row and each row as multiples of it.
+
+    Parameters
+    ----------
+    cmp : Comparison
+        The flown comparison.
+    paper_adaptive : metrics.Row
+        The paper's adaptive row.
+
+    Returns
+    -------
+    dict
+        The table's JSON object (docs/DESIGN.md §6): rows (s, deg), sup e (rad/s), the estimates,
+        and with the oracle its row and the ratios.
+    """
     a, n = cmp.rows()
     out = {"adaptive": a.as_dict(), "nominal": n.as_dict(),
            "paper_adaptive": paper_adaptive.as_dict(), "paper_nominal": PAPER_NOMINAL.as_dict(),
@@ -162,7 +252,19 @@ def table_load(cmp: Comparison, paper_adaptive: metrics.Row) -> dict:
 
 
 def experiment(cmp: Comparison) -> dict:
-    """Sec. 6 indicators: MSE ratios, control energy, reaction gain."""
+    """Sec. 6 indicators: MSE ratios, control energy, reaction gain.
+
+    Parameters
+    ----------
+    cmp : Comparison
+        The flown comparison.
+
+    Returns
+    -------
+    dict
+        The experiment's JSON object: MSEs (deg^2) and their ratios, control energies
+        (N m s^(1/2)), the reaction gain (-), the rows, and with the oracle its row and the ratios.
+    """
     a, n, d = cmp.adaptive, cmp.nominal, cmp.desired
     ax = a.axis
     mse_a = metrics.mse_deg2(a.theta_rad, a.theta_ref_rad)
@@ -187,7 +289,22 @@ def experiment(cmp: Comparison) -> dict:
 
 
 def with_k(law_file: LawFile, k: float, vehicle) -> LawFile:
-    """``law_file`` with the L1 filter gain K = ``k`` (1/s) on ``vehicle`` (its nominal model)."""
+    """``law_file`` with the L1 filter gain K = ``k`` (1/s) on ``vehicle`` (its nominal model).
+
+    Parameters
+    ----------
+    law_file : LawFile
+        An L1 law file.
+    k : float
+        K, 1/s.
+    vehicle : VehicleConfig
+        The nominal vehicle (its actuator time converts K).
+
+    Returns
+    -------
+    LawFile
+        The same file with ``k_filter_x_act`` = K tau_act.
+    """
     return dataclasses.replace(law_file, law=with_filter_k(law_file.law, vehicle, k))
 
 
@@ -239,7 +356,23 @@ def _pool_map(fn, jobs, workers, progress=None):
 
 def delay_margins(name: str | ScenarioSource, workers: int = 2, progress=None) -> dict:
     """Table 3, plus MRAC's margin beside it, on the scenario ``name`` (a name, a path, or a
-    :class:`~mavaug.config.ScenarioSource` the workers reload: its vehicle and law files)."""
+    :class:`~mavaug.config.ScenarioSource` the workers reload: its vehicle and law files).
+
+    Parameters
+    ----------
+    name : str or ScenarioSource
+        The scenario.
+    workers : int
+        Processes that bisect the five margins.
+    progress : callable, optional
+        Called with 1 as each margin is done.
+
+    Returns
+    -------
+    dict
+        Table 3's JSON object: the margins (s) of L1, the baseline and MRAC, nominal and at the
+        least phase margin, the paper's, and L1's over the baseline's.
+    """
     jobs = [(name, "l1", None, False), (name, "l1", None, True), (name, OFF_LAW, None, False),
             (name, "mrac", None, False), (name, OFF_LAW, None, True)]
     l1, l1_min, base, mrac, base_min = _pool_map(_margin_job, jobs, workers, progress)
@@ -254,7 +387,25 @@ def k_sweep(name: str | ScenarioSource, ks=(2.0, 5.0, 10.0, 20.0, 40.0, 80.0),
             workers: int = 2, progress=None) -> list[dict]:
     """K against delay margin, peak error, average error and the L1 certificate (the paper's
     knob): one row per K (:func:`_sweep_job`) on ``name`` (a scenario name or path, or a
-    :class:`~mavaug.config.ScenarioSource`: each worker reloads it, its vehicle and law files)."""
+    :class:`~mavaug.config.ScenarioSource`: each worker reloads it, its vehicle and law files).
+
+    Parameters
+    ----------
+    name : str or ScenarioSource
+        The scenario.
+    ks : sequence of float
+        The filter gains K, 1/s.
+    workers : int
+        Processes, one K each at a time.
+    progress : callable, optional
+        Called with 1 as each K is done.
+
+    Returns
+    -------
+    list of dict
+        One row per K, in ``ks``'s order: K (1/s), delay margin (s), reaction (s), errors (deg),
+        and the certificate's numbers.
+    """
     return _pool_map(_sweep_job, [(name, k) for k in ks], workers, progress)
 
 
