@@ -93,6 +93,13 @@ class Interval:
         return float((self.hi - self.lo) / (2.0 * v)) if v > 0 else math.inf
 
     def as_dict(self) -> dict:
+        """The interval as plain types (``--json``).
+
+        Returns
+        -------
+        dict
+            ``value``, ``lo95`` and ``hi95``, in the quantity's unit.
+        """
         return {"value": self.value, "lo95": self.lo, "hi95": self.hi}
 
 
@@ -125,6 +132,13 @@ class Excitation:
     saturated_frac: float
 
     def as_dict(self) -> dict:
+        """The excitation as plain types (``--json``).
+
+        Returns
+        -------
+        dict
+            Every attribute by name (``band_hz`` a list, Hz).
+        """
         return dict(self.__dict__, band_hz=list(self.band_hz))
 
 
@@ -192,7 +206,20 @@ class AxisFit:
 def active_span(u, rate_hz: float):
     """The index range where one axis's demand is active: the span from the first to the last
     1 s window whose RMS (after a 0.3 Hz high-pass) reaches a quarter of the largest; the whole
-    log unless that span is at least 5 s and under 80 % of it."""
+    log unless that span is at least 5 s and under 80 % of it.
+
+    Parameters
+    ----------
+    u : numpy.ndarray, shape (n,)
+        One axis's normalised demand (or added u_a).
+    rate_hz : float
+        The grid's rate, Hz.
+
+    Returns
+    -------
+    i0, i1 : int
+        The span [i0, i1) (0, n for the whole log).
+    """
     n = len(u)
     win = max(8, int(round(rate_hz)))
     if n < 4 * win or rate_hz < 2.0:
@@ -216,7 +243,22 @@ def _welch_seg(n: int, rate_hz: float) -> int:
 
 
 def power_band(x, rate_hz: float, f_lo: float, f_top: float):
-    """f_5 and f_95 of ``x``'s power between ``f_lo`` and ``f_top`` (Welch), Hz."""
+    """f_5 and f_95 of ``x``'s power between ``f_lo`` and ``f_top`` (Welch), Hz.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        The signal.
+    rate_hz : float
+        Its sample rate, Hz.
+    f_lo, f_top : float
+        The range searched, Hz.
+
+    Returns
+    -------
+    f5_hz, f95_hz : float
+        The band, Hz; (f_lo, f_top) when the range holds no power.
+    """
     f, p = signal.welch(x, fs=rate_hz, nperseg=_welch_seg(len(x), rate_hz))
     m = (f >= f_lo) & (f <= f_top)
     if m.sum() < 2 or p[m].sum() <= 0:
@@ -228,7 +270,22 @@ def power_band(x, rate_hz: float, f_lo: float, f_top: float):
 
 
 def log_median(f_hz, y, band) -> float:
-    """Median of ``y(f)`` over ``band`` on a logarithmic frequency axis (NaN if empty)."""
+    """Median of ``y(f)`` over ``band`` on a logarithmic frequency axis (NaN if empty).
+
+    Parameters
+    ----------
+    f_hz : numpy.ndarray
+        The frequencies, Hz, increasing.
+    y : numpy.ndarray
+        The values at them.
+    band : (float, float)
+        The band, Hz.
+
+    Returns
+    -------
+    float
+        The median, in y's unit.
+    """
     lo, hi = band
     m = (f_hz >= lo) & (f_hz <= hi) & (f_hz > 0)
     if m.sum() < 1:
@@ -241,14 +298,36 @@ def log_median(f_hz, y, band) -> float:
 
 def white_noise_rms(x) -> float:
     """The white-noise standard deviation of ``x`` from its second differences
-    (var(x[k+1] - 2 x[k] + x[k-1]) = 6 sigma^2 for white noise; a smooth signal adds little)."""
+    (var(x[k+1] - 2 x[k] + x[k-1]) = 6 sigma^2 for white noise; a smooth signal adds little).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        The signal.
+
+    Returns
+    -------
+    float
+        sigma, in x's unit (NaN for fewer than 4 samples).
+    """
     if len(x) < 4:
         return math.nan
     return float(np.std(np.diff(x, 2)) / math.sqrt(6.0))
 
 
 def vaf(meas, model) -> float:
-    """Variance explained: 1 - var(meas - model) / var(meas)."""
+    """Variance explained: 1 - var(meas - model) / var(meas).
+
+    Parameters
+    ----------
+    meas, model : numpy.ndarray
+        The measured and the modelled signal, same unit and length.
+
+    Returns
+    -------
+    float
+        The share explained (1: all; NaN for a constant ``meas``).
+    """
     v = float(np.var(meas))
     return 1.0 - float(np.var(meas - model)) / v if v > 0 else math.nan
 
@@ -287,6 +366,12 @@ def equation_error(runs, dt_s: float):
         Contiguous pieces (band-passed u, band-passed omega) of the training data.
     dt_s : float
         Sample period, s.
+
+    Returns
+    -------
+    tuple of 4 float
+        b (rad/s^2), a (1/s), tau (s) and T (s); (1, 0, 0.01, 0) when no grid point
+        has a solvable regression.
     """
     ys, ws = [], []
     for _, wf in runs:
@@ -408,7 +493,18 @@ def _block_covariance(jac, res, block: int):
 
 def blocks_of(n: int):
     """The training and held-out index ranges: ``n`` cut into :data:`N_BLOCKS` equal blocks,
-    :data:`HELD_OUT_BLOCKS` held out, neighbouring training blocks joined."""
+    :data:`HELD_OUT_BLOCKS` held out, neighbouring training blocks joined.
+
+    Parameters
+    ----------
+    n : int
+        Samples in the stretch.
+
+    Returns
+    -------
+    train, held : list of (int, int)
+        [i0, i1) index ranges.
+    """
     edges = np.linspace(0, n, N_BLOCKS + 1).astype(int)
     held = [(int(edges[i]), int(edges[i + 1])) for i in HELD_OUT_BLOCKS]
     train = []

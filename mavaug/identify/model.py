@@ -52,6 +52,11 @@ class RateModel:
         ----------
         f_hz : array_like
             Frequencies, Hz (> 0).
+
+        Returns
+        -------
+        numpy.ndarray of complex
+            H at each frequency, rad/s per unit u.
         """
         s = 2j * np.pi * np.asarray(f_hz, float)
         return self.b * np.exp(-s * self.delay_s) / ((self.tau_s * s + 1.0) * (s - self.a))

@@ -43,6 +43,18 @@ def _pct(x) -> str:
 
 
 def header_lines(ident: Identification) -> list:
+    """The report's head: the log, its grid and torque limit, the streams, the notes.
+
+    Parameters
+    ----------
+    ident : Identification
+        The fit.
+
+    Returns
+    -------
+    list of str
+        One line each (rates Hz, durations s, torque limits N m).
+    """
     lg = ident.log
     lim = ("torque limit " + ", ".join(f"{x:g}" for x in lg.torque_limit_nm) + " N m"
            if lg.torque_limit_nm else "torque limit unknown")
@@ -62,7 +74,18 @@ def header_lines(ident: Identification) -> list:
 
 
 def text_table(ident: Identification) -> str:
-    """The human-readable result (module docstring)."""
+    """The human-readable result (module docstring).
+
+    Parameters
+    ----------
+    ident : Identification
+        The fit.
+
+    Returns
+    -------
+    str
+        The head, the model with its 95 % intervals and the fit and excitation table.
+    """
     out = header_lines(ident)
     out.append("")
     out.append("model, 95 % intervals  (b per unit normalised torque; I = L / b, A = a I)")
@@ -121,6 +144,21 @@ def fitted_vehicle(ident: Identification, template: VehicleConfig,
                    torque_limit_nm=None) -> VehicleConfig:
     """``template`` with the identified rate-loop model: inertia, damping, one motor lag and one
     delay (inverse-variance means over the axes), the torque limit and the control rate.
+
+    Parameters
+    ----------
+    ident : Identification
+        The fit.
+    template : VehicleConfig
+        The vehicle whose other keys (mass, arm, motors but the lag, baseline, sensors) are kept.
+    torque_limit_nm : sequence of 3 float, optional
+        The torque limit, N m, when the log does not give it.
+
+    Returns
+    -------
+    VehicleConfig
+        The template with the identified inertia (kg m^2), damping (N m s/rad), motor lag and
+        input delay (s).
 
     Raises
     ------
@@ -191,6 +229,11 @@ def vehicle_toml(ident: Identification, vehicle: VehicleConfig, template_name: s
         The template's file, named in the comment.
     forced : bool
         Written with ``--force`` although an axis was refused (the comment says so).
+
+    Returns
+    -------
+    str
+        The TOML text.
     """
     lg = ident.log
     c = ["# Identified by `mavaug identify` (docs/IDENTIFY.md) from",
@@ -224,7 +267,15 @@ def vehicle_toml(ident: Identification, vehicle: VehicleConfig, template_name: s
 # -- the figure ---------------------------------------------------------------------------------
 
 def plot(ident: Identification, path) -> None:
-    """Write the figure (module docstring) to ``path`` with matplotlib's Agg backend."""
+    """Write the figure (module docstring) to ``path`` with matplotlib's Agg backend.
+
+    Parameters
+    ----------
+    ident : Identification
+        The fit.
+    path : str or Path
+        The figure to write (a PNG).
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -86,7 +86,14 @@ class Identification:
         return Interval(a.value * inertia.value, a.lo * inertia.value, a.hi * inertia.value)
 
     def as_dict(self) -> dict:
-        """Everything but the traces, as plain types (the ``--json`` output)."""
+        """Everything but the traces, as plain types (the ``--json`` output).
+
+        Returns
+        -------
+        dict
+            The log (source, kind, rate Hz, duration s, torque limit N m, streams), the notes,
+            ``ok``, and per axis the verdict, the reasons, the fit's numbers and intervals.
+        """
         lg = self.log
         out = {"source": lg.source, "kind": lg.kind, "rate_hz": lg.rate_hz,
                "duration_s": lg.duration_s, "torque_limit_nm": lg.torque_limit_nm,

@@ -29,7 +29,20 @@ TAPER_S = 0.5
 
 def chirp_excitation(t_s, f0_hz: float = 0.5, f1_hz: float = 15.0) -> np.ndarray:
     """A unit logarithmic chirp from ``f0_hz`` to ``f1_hz`` over ``t_s`` (from 0), faded in and
-    out over :data:`TAPER_S` (a raised cosine) so that it starts and ends at zero."""
+    out over :data:`TAPER_S` (a raised cosine) so that it starts and ends at zero.
+
+    Parameters
+    ----------
+    t_s : array_like, shape (n,)
+        Sample times, s (increasing).
+    f0_hz, f1_hz : float
+        The start and end frequency, Hz.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The chirp, in [-1, 1].
+    """
     t = np.asarray(t_s, float)
     t = t - t[0]
     span = t[-1] if len(t) > 1 else 1.0
@@ -40,7 +53,22 @@ def chirp_excitation(t_s, f0_hz: float = 0.5, f1_hz: float = 15.0) -> np.ndarray
 
 def sysid_vehicle(vehicle: VehicleConfig, gyro_noise_rad_s: float = 0.005,
                   seed: int = 1) -> VehicleConfig:
-    """``vehicle`` as the 3-DOF x-frame SITL with gyro noise (``mode``, ``frame``, sensors)."""
+    """``vehicle`` as the 3-DOF x-frame SITL with gyro noise (``mode``, ``frame``, sensors).
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle.
+    gyro_noise_rad_s : float
+        The gyro noise sigma, rad/s.
+    seed : int
+        The sensors' noise seed.
+
+    Returns
+    -------
+    VehicleConfig
+        The vehicle in ``mode = "attitude"``, ``frame = "x"``, with that noise.
+    """
     return dataclasses.replace(vehicle, mode="attitude", frame="x",
                                sensors=dataclasses.replace(vehicle.sensors,
                                                            gyro_noise_rad_s=gyro_noise_rad_s,
@@ -59,7 +87,19 @@ class ChirpFlight:
 
 
 def truth(vehicle: VehicleConfig) -> dict:
-    """The vehicle's rate-loop model per axis: b, a, tau_s, delay_s, inertia, damping."""
+    """The vehicle's rate-loop model per axis: b, a, tau_s, delay_s, inertia, damping.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle flown.
+
+    Returns
+    -------
+    dict
+        Axis name -> ``b`` (rad/s^2), ``a`` (1/s), ``tau_s``, ``delay_s`` (s), ``inertia_kg_m2``
+        and ``damping_nm_s_rad``.
+    """
     out = {}
     for i, axis in enumerate(("roll", "pitch", "yaw")):
         inertia = vehicle.inertia_kg_m2[i]
@@ -92,6 +132,12 @@ def fly_chirps(vehicle: VehicleConfig, axes=(0, 1, 2), duration_s: float = 60.0,
         Quiet time before the first chirp, between chirps and after the last, s.
     source : str
         The log's :attr:`FlightLog.source`.
+
+    Returns
+    -------
+    ChirpFlight
+        The log to fit, the SITL's per-tick rows, the vehicle and each chirp's (axis, start s,
+        end s).
     """
     plant = Plant(vehicle)
     dt = plant.dt_s
@@ -134,7 +180,24 @@ def fly_chirps(vehicle: VehicleConfig, axes=(0, 1, 2), duration_s: float = 60.0,
 def validation_table(paths, duration_s: float = 60.0, amplitude_frac: float = 0.15,
                      gyro_noise_rad_s: float = 0.005) -> str:
     """Fly :func:`fly_chirps` on each vehicle file and tabulate truth against identified
-    (``python -m mavaug.identify.synthetic [VEHICLE.toml ...]`` prints it; docs/IDENTIFY.md)."""
+    (``python -m mavaug.identify.synthetic [VEHICLE.toml ...]`` prints it; docs/IDENTIFY.md).
+
+    Parameters
+    ----------
+    paths : iterable of str
+        Vehicle files.
+    duration_s : float
+        Each chirp's length, s.
+    amplitude_frac : float
+        The chirp's amplitude as a fraction of the torque limit.
+    gyro_noise_rad_s : float
+        The gyro noise sigma, rad/s.
+
+    Returns
+    -------
+    str
+        The markdown table, one row per vehicle and axis.
+    """
     from mavaug.config import load_vehicle
     from mavaug.identify.result import identify
 
