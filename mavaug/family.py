@@ -104,7 +104,18 @@ class StepReference:
     start_s: float
 
     def euler_rad(self, t_s: float) -> tuple[float, float, float]:
-        """The reference (roll, pitch, yaw) at ``t_s``, rad."""
+        """The reference (roll, pitch, yaw) at ``t_s``, rad.
+
+        Parameters
+        ----------
+        t_s : float
+            Vehicle time, s.
+
+        Returns
+        -------
+        tuple of 3 float
+            The step's angles from ``start_s`` on, else zeros, rad.
+        """
         return self.amplitude_rad if t_s >= self.start_s else (0.0, 0.0, 0.0)
 
 
@@ -129,6 +140,13 @@ class FamilyIndicators:
     fault_latched: bool
 
     def as_dict(self) -> dict:
+        """The indicators as plain types (``mavaug family --json``).
+
+        Returns
+        -------
+        dict
+            Every field by name (deg, %, shares in [0, 1]).
+        """
         return asdict(self)
 
 
@@ -159,7 +177,13 @@ class FamilyRow:
         return _ratio(self.on.attitude_rms_deg, self.off.attitude_rms_deg)
 
     def checks(self) -> dict[str, bool]:
-        """The criteria of this row by name (module docstring); a latched law fails them."""
+        """The criteria of this row by name (module docstring); a latched law fails them.
+
+        Returns
+        -------
+        dict of str to bool
+            ``motor_step`` and ``attitude_rms`` with no fault, ``error_ratio`` with one.
+        """
         ok = not self.on.fault_latched
         if self.on.fault == "none":
             return {"motor_step": ok and self.motor_step_ratio <= MOTOR_STEP_RATIO_MAX,
@@ -171,6 +195,13 @@ class FamilyRow:
         return all(self.checks().values())
 
     def as_dict(self) -> dict:
+        """The row as plain types (``mavaug family --json``).
+
+        Returns
+        -------
+        dict
+            The names, both runs' indicators, the ratios, the checks and ``passed``.
+        """
         return {"vehicle": self.on.vehicle, "baseline": self.on.baseline, "law": self.on.law,
                 "fault": self.on.fault, "off": self.off.as_dict(), "on": self.on.as_dict(),
                 "error_ratio": self.error_ratio, "motor_step_ratio": self.motor_step_ratio,
@@ -188,13 +219,35 @@ def _ratio(a: float, b: float) -> float:
 
 
 def vehicle_files() -> list[Path]:
-    """The family's vehicle files (configs/vehicles/*.toml), by name."""
+    """The family's vehicle files (configs/vehicles/*.toml), by name.
+
+    Returns
+    -------
+    list of Path
+        The files, sorted.
+    """
     return sorted(VEHICLES_DIR.glob("*.toml"))
 
 
 def vehicle_path(name: str | Path) -> Path:
     """A family vehicle by name (``quad-450`` -> configs/vehicles/quad-450.toml), or any
-    vehicle file by path or by name in configs/ (:func:`mavaug.config.resolve`)."""
+    vehicle file by path or by name in configs/ (:func:`mavaug.config.resolve`).
+
+    Parameters
+    ----------
+    name : str or Path
+        A family name, a path, or a name in ``configs/``.
+
+    Returns
+    -------
+    Path
+        The vehicle file.
+
+    Raises
+    ------
+    ConfigError
+        No such file (the message lists the family).
+    """
     own = VEHICLES_DIR / f"{name}.toml"
     if own.is_file():
         return own
@@ -209,7 +262,23 @@ def vehicle_path(name: str | Path) -> Path:
 
 def law_file_for(law: str) -> LawFile:
     """``off``, a registered law name (its shipped file, :func:`mavaug.config.law_for`), or the
-    path of a law file."""
+    path of a law file.
+
+    Parameters
+    ----------
+    law : str
+        A law name or a law file's path.
+
+    Returns
+    -------
+    LawFile
+        The law and augmenter settings.
+
+    Raises
+    ------
+    ConfigError
+        The name is not registered, or the file does not load.
+    """
     if law.endswith(".toml") or Path(law).is_file():
         return load_law(law)
     return law_for(law)
@@ -221,6 +290,18 @@ def _law_name(law: str) -> str:
 
 def family_vehicle(path: str | Path, baseline: str) -> VehicleConfig:
     """The vehicle file at ``path`` flying the rule's ``baseline`` (3-DOF only).
+
+    Parameters
+    ----------
+    path : str or Path
+        A family name or a vehicle file (:func:`vehicle_path`).
+    baseline : {"pid", "pd", "geometric"}
+        The baseline's kind.
+
+    Returns
+    -------
+    VehicleConfig
+        The vehicle with the rule's baseline gains (sitl_plant/baseline_rules.py).
 
     Raises
     ------
@@ -239,7 +320,25 @@ def family_vehicle(path: str | Path, baseline: str) -> VehicleConfig:
 
 
 def fault_events(vehicle: VehicleConfig, fault: str) -> tuple[EventConfig, ...]:
-    """The events of ``fault`` (module docstring) for ``vehicle``, at FAULT_S."""
+    """The events of ``fault`` (module docstring) for ``vehicle``, at FAULT_S.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle (its mass sizes the load).
+    fault : str
+        ``none``, ``load`` or ``thrust-loss``.
+
+    Returns
+    -------
+    tuple of EventConfig
+        The fault's events (none for ``none``).
+
+    Raises
+    ------
+    ConfigError
+        An unknown fault.
+    """
     if fault == "none":
         return ()
     if fault == "load":
@@ -253,7 +352,22 @@ def fault_events(vehicle: VehicleConfig, fault: str) -> tuple[EventConfig, ...]:
 
 
 def family_scenario(path: str | Path, vehicle: VehicleConfig, fault: str) -> Scenario:
-    """The scenario of one run: the step of REFERENCE is given to the engine, the events here."""
+    """The scenario of one run: the step of REFERENCE is given to the engine, the events here.
+
+    Parameters
+    ----------
+    path : str or Path
+        The vehicle's file (named in the scenario).
+    vehicle : VehicleConfig
+        The vehicle flown (:func:`family_vehicle`).
+    fault : str
+        ``none``, ``load`` or ``thrust-loss``.
+
+    Returns
+    -------
+    Scenario
+        FAULT_S + WINDOW_S long, its window from FAULT_S.
+    """
     path = vehicle_path(path)
     cfg = ScenarioConfig(name=f"family-{path.stem}-{fault}",
                          description=f"{STEP_DEG} deg roll+pitch step at {STEP_S} s, {fault} at "
@@ -270,7 +384,18 @@ def family_scenario(path: str | Path, vehicle: VehicleConfig, fault: str) -> Sce
 
 
 def attitude_error_deg(euler_rad: np.ndarray, other_rad: np.ndarray) -> np.ndarray:
-    """|euler - other| per row over the three axes, yaw wrapped into [-pi, pi), deg."""
+    """|euler - other| per row over the three axes, yaw wrapped into [-pi, pi), deg.
+
+    Parameters
+    ----------
+    euler_rad, other_rad : numpy.ndarray, shape (n, 3)
+        Two attitudes (roll, pitch, yaw), rad.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The error's norm, deg.
+    """
     d = np.asarray(euler_rad) - np.asarray(other_rad)
     d[:, 2] = (d[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
     return np.sqrt(np.sum(d * d, axis=1)) * RAD2DEG
@@ -307,6 +432,11 @@ def indicators(result: engine.RunResult, desired_rad: np.ndarray, *, vehicle: st
         The augmenter's |u_a| limit; None = no law (share 0).
     bounds : dict, optional
         Estimate name -> (lo, hi) per axis, SI (the law's ``bounds()``); None = NaN share.
+
+    Returns
+    -------
+    FamilyIndicators
+        The run's errors (deg), motor steps (%) and shares ([0, 1]).
     """
     t = result.t_s
     win = (t >= FAULT_S) & (t <= FAULT_S + WINDOW_S)
@@ -329,7 +459,20 @@ def indicators(result: engine.RunResult, desired_rad: np.ndarray, *, vehicle: st
 
 
 def desired_response(vehicle_file: str | Path, baseline: str) -> np.ndarray:
-    """theta_d of ``vehicle_file`` with ``baseline``: the step with no fault and no law, rad."""
+    """theta_d of ``vehicle_file`` with ``baseline``: the step with no fault and no law, rad.
+
+    Parameters
+    ----------
+    vehicle_file : str or Path
+        A family name or a 3-DOF vehicle file.
+    baseline : {"pid", "pd", "geometric"}
+        The baseline's kind.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3)
+        The attitude per tick, rad.
+    """
     v = family_vehicle(vehicle_file, baseline)
     sc = family_scenario(vehicle_file, v, "none")
     r = engine.run(sc, as_off(law_for(OFF_LAW)), record=False, reference=REFERENCE)

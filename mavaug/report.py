@@ -17,7 +17,20 @@ def _f(x, nd=3):
 
 
 def row_table(title: str, rows: list[tuple[str, dict]]) -> str:
-    """A paper-style table: label, reaction time, maximum error, average error."""
+    """A paper-style table: label, reaction time, maximum error, average error.
+
+    Parameters
+    ----------
+    title : str
+        The first line.
+    rows : list of (str, dict)
+        Each row's label and indicators (``reaction_s``, ``max_error_deg``, ``avg_error_deg``).
+
+    Returns
+    -------
+    str
+        The table's lines.
+    """
     out = [title, f"  {'':28s} {'reaction [s]':>13s} {'max err [deg]':>14s} {'avg err [deg]':>14s}"]
     for label, r in rows:
         out.append(f"  {label:28s} {_f(r['reaction_s']):>13s} {_f(r['max_error_deg']):>14s} "
@@ -26,12 +39,41 @@ def row_table(title: str, rows: list[tuple[str, dict]]) -> str:
 
 
 def floor_line(label: str, m: dict) -> str:
-    """One row's indicators as multiples of the oracle's (the floor)."""
+    """One row's indicators as multiples of the oracle's (the floor).
+
+    Parameters
+    ----------
+    label : str
+        The row's label.
+    m : dict
+        The multiples (:func:`mavaug.study.over_floor`).
+
+    Returns
+    -------
+    str
+        One line.
+    """
     return (f"  {label:28s} {m['reaction_s']:12.2f}x {m['max_error_deg']:13.2f}x "
             f"{m['avg_error_deg']:13.2f}x")
 
 
 def load_table(title: str, t: dict, law: str) -> str:
+    """Table 1 or 2 as text: the rows beside the paper's, the floor, sup e and the estimates.
+
+    Parameters
+    ----------
+    title : str
+        The first line.
+    t : dict
+        The table's JSON object (:func:`mavaug.study.table_load`).
+    law : str
+        The adaptive law's name, for the labels.
+
+    Returns
+    -------
+    str
+        The table's lines (s, deg, rad/s).
+    """
     rows = [(f"{law} adaptive (ours)", t["adaptive"]),
             (f"{law} adaptive (paper)", t["paper_adaptive"]),
             ("adaptive disabled (ours)", t["nominal"]),
@@ -53,6 +95,22 @@ def load_table(title: str, t: dict, law: str) -> str:
 
 
 def experiment_table(title: str, e: dict, paper: dict) -> str:
+    """One Sec. 6 experiment as text: MSEs, control energy, reaction time, the floor.
+
+    Parameters
+    ----------
+    title : str
+        The first line.
+    e : dict
+        The experiment's JSON object (:func:`mavaug.study.experiment`).
+    paper : dict
+        The paper's figures for it, printed as given (empty: none).
+
+    Returns
+    -------
+    str
+        The table's lines (deg^2, N m s^(1/2), s, deg).
+    """
     lines = [title]
     lines.append(f"  MSE vs reference  [deg^2]: adaptive {e['mse_adaptive_deg2']:.3f}  nominal "
                  f"{e['mse_nominal_deg2']:.3f}  ratio {e['mse_ratio']:.3f}")
@@ -78,7 +136,18 @@ def experiment_table(title: str, e: dict, paper: dict) -> str:
 
 
 def sweep_floor_table(rows: list[dict]) -> str:
-    """The K sweep's indicators as multiples of the oracle's on paper-load (the floor)."""
+    """The K sweep's indicators as multiples of the oracle's on paper-load (the floor).
+
+    Parameters
+    ----------
+    rows : list of dict
+        The K sweep's rows with their ``*_over_oracle`` keys.
+
+    Returns
+    -------
+    str
+        The table's lines.
+    """
     out = ["K sweep as multiples of the floor (the oracle on paper-load)",
            f"  {'K [1/s]':>8s}  {'react':>7s} {'max':>7s} {'avg':>7s}"]
     for r in rows:
@@ -91,7 +160,18 @@ def sweep_floor_table(rows: list[dict]) -> str:
 
 def margin_table(t: dict) -> str:
     """Table 3: each margin is the smallest unstable extra delay, a whole number of physics
-    steps (mavaug/analysis/delay_margin.py)."""
+    steps (mavaug/analysis/delay_margin.py).
+
+    Parameters
+    ----------
+    t : dict
+        Table 3's JSON object (:func:`mavaug.study.delay_margins`).
+
+    Returns
+    -------
+    str
+        The table's lines.
+    """
     p = t["paper"]
     lines = [
         "Table 3 - time-delay margin [s]          ours      paper",
@@ -112,7 +192,20 @@ def margin_table(t: dict) -> str:
 
 def sweep_table(rows: list[dict], scenario: str = "paper-load") -> str:
     """K against the delay margin, the indicators and the L1 certificate (small-gain form with
-    C(s) alone, with the actuator in the loop, and that at the lower bound of lambda; Eq. 28)."""
+    C(s) alone, with the actuator in the loop, and that at the lower bound of lambda; Eq. 28).
+
+    Parameters
+    ----------
+    rows : list of dict
+        The K sweep's rows (:func:`mavaug.study.k_sweep`).
+    scenario : str
+        The scenario's name, for the title.
+
+    Returns
+    -------
+    str
+        The table's lines.
+    """
     yn = {True: "yes", False: "no"}
     out = [f"K sweep (L1 on {scenario}): delay margin [s] (stable at), indicators, L1 certificate",
            f"  {'K [1/s]':>8s}  {'margin':>7s} {'(stable)':>8s}  {'react [s]':>9s}  "
@@ -168,7 +261,18 @@ _NOT_PLOTTED = ("omega_hat", "alpha3", "theta_f")
 def event_label(e) -> str:
     """A scenario event (:class:`mavaug.config.scenario.EventConfig`) as a figure's short label:
     ``load 0.5 kg, arm 3``, ``d = -12 %, motor 2``, ``thrust loss 30 %, motor 2``,
-    ``delay +20 ms``, ``clear``."""
+    ``delay +20 ms``, ``clear``.
+
+    Parameters
+    ----------
+    e : EventConfig
+        The event.
+
+    Returns
+    -------
+    str
+        The label.
+    """
     if e.kind == "load":
         return f"load {e.mass_kg:g} kg, arm {e.arm}"
     if e.kind == "thrust_loss":
@@ -183,7 +287,18 @@ def event_label(e) -> str:
 def estimate_panels(names) -> dict:
     """The estimates to plot grouped by unit: unit text -> names, in the order given (units
     from :func:`mavaug.columns.estimate_unit`: one panel per unit, never two units on one
-    axis)."""
+    axis).
+
+    Parameters
+    ----------
+    names : iterable of str
+        The run's estimates.
+
+    Returns
+    -------
+    dict of str to list of str
+        Unit text -> the estimates in it (the observer state and constant ones left out).
+    """
     panels: dict = {}
     for name in names:
         if name not in _NOT_PLOTTED:
@@ -209,7 +324,19 @@ def _legend(ax, **kw) -> None:
 
 def plot_comparison(path: str | Path, adaptive: RunResult, nominal: RunResult,
                     desired: RunResult, title: str, events=()) -> None:
-    """Write :func:`comparison_figure` to ``path`` (its extension picks the format)."""
+    """Write :func:`comparison_figure` to ``path`` (its extension picks the format).
+
+    Parameters
+    ----------
+    path : str or Path
+        The figure to write.
+    adaptive, nominal, desired : RunResult
+        The three runs of a comparison.
+    title : str
+        The figure's title.
+    events : sequence of EventConfig
+        The scenario's events, marked on the time axis.
+    """
     fig = comparison_figure(adaptive, nominal, desired, title, events)  # selects Agg first
     import matplotlib.pyplot as plt
 
@@ -284,7 +411,18 @@ def comparison_figure(adaptive: RunResult, nominal: RunResult, desired: RunResul
 
 
 def finite_json(obj):
-    """Replace non-finite floats by None so the JSON stays standard."""
+    """Replace non-finite floats by None so the JSON stays standard.
+
+    Parameters
+    ----------
+    obj : object
+        Plain data: dicts, lists, tuples, numbers, strings.
+
+    Returns
+    -------
+    object
+        The same structure (tuples as lists), inf and NaN as None.
+    """
     if isinstance(obj, dict):
         return {k: finite_json(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
