@@ -40,8 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import signing as S
+from mavaug.mavlink import codec, mavlink2
+from mavaug.mavlink.codec import signing
 from mavaug.mavlink.links.udp import free_udp_port
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/support
@@ -51,15 +51,15 @@ ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 MAVAUG = [PY, "-c", "import sys; from mavaug.cli import main; sys.argv[0] = 'mavaug'; main()"]
 PLANT = [PY, "-m", "sitl_plant.cli"]
-M = C.MSG
 
 
 def _heartbeat_frames(n: int, signer=None) -> bytes:
-    enc = C.Encoder(255, 190, signer=signer)
-    one = enc.heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID)
+    enc = codec.Encoder(255, 190, signer=signer)
+    one = enc.heartbeat(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID)
     if signer is None:
         return one * n
-    return b"".join(enc.heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID) for _ in range(n))
+    return b"".join(enc.heartbeat(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID)
+                    for _ in range(n))
 
 
 def _csv_window(path: Path, t0_s: float, t1_s: float):
@@ -110,7 +110,7 @@ def one(kind: str, flood_s: float, rate_mb_s: float, frames_s: float, work: Path
         m = re.search(r"udpout:127\.0\.0\.1:\d+ \(local 127\.0\.0\.1:(\d+)\)",
                       (work / "plant.err").read_text())
         targets = [("127.0.0.1", p_gcs)] + ([("127.0.0.1", int(m.group(1)))] if m else [])
-        wrong = S.Signer(os.urandom(32), link_id=7)
+        wrong = signing.Signer(os.urandom(32), link_id=7)
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.setblocking(False)
         big = _heartbeat_frames(60_000 // 21, None) if kind == "heartbeat" else None
@@ -119,9 +119,9 @@ def one(kind: str, flood_s: float, rate_mb_s: float, frames_s: float, work: Path
         t_end = t_w0 + flood_s
         while time.monotonic() < t_end:
             if kind == "random-link":
-                s = S.Signer(wrong.key, link_id=random.randrange(256))
-                frame = C.Encoder(255, 190, signer=s).heartbeat(M.MAV_TYPE_GCS,
-                                                                 M.MAV_AUTOPILOT_INVALID)
+                s = signing.Signer(wrong.key, link_id=random.randrange(256))
+                frame = codec.Encoder(255, 190, signer=s).heartbeat(mavlink2.MAV_TYPE_GCS,
+                                                                    mavlink2.MAV_AUTOPILOT_INVALID)
                 burst = [frame] * 50
             else:
                 if kind == "wrong-key":

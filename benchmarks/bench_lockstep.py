@@ -116,7 +116,7 @@ print(json.dumps({"plant_us": 1e6 * ((c2 - c1) - (c1 - c0)) / ticks,
 
 PATH_PATCH = r"""
 import atexit, json, os, time
-from mavaug.mavlink.links import udp as _L
+from mavaug.mavlink.links import udp
 _ns, EV = time.monotonic_ns, []
 _ap = EV.append
 def _wrap_recv(f):

@@ -47,7 +47,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))  # tests/support
 
-from mavaug.mavlink import codec as C  # noqa: E402
+from mavaug.mavlink import codec  # noqa: E402
 from mavaug.mavlink.links.udp import free_udp_port  # noqa: E402
 from support.tlog_read import tlog_records  # noqa: E402
 from support.procenv import child_env  # noqa: E402
@@ -168,8 +168,8 @@ def stale(work: Path, episodes: int) -> dict:
         plant.stop()
         m.stop()
     recs = tlog_records(tlog)
-    rx = [(t, s) for t, s in recs if type(s) is C.Imu and (s.sysid, s.compid) == C.PLANT]
-    tx = [(t, s) for t, s in recs if type(s) is C.SetActuatorTarget]
+    rx = [(t, s) for t, s in recs if type(s) is codec.Imu and (s.sysid, s.compid) == codec.PLANT]
+    tx = [(t, s) for t, s in recs if type(s) is codec.SetActuatorTarget]
     t_rx = np.array([t for t, _ in rx])
     rows = []
     for g in np.flatnonzero(np.diff(t_rx) > 0.2):

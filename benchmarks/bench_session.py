@@ -44,9 +44,8 @@ from support.calibration import calibration_ns as _calibration_ns  # noqa: E402
 from mavaug.augmenter import Augmenter  # noqa: E402
 from mavaug.companion import Companion  # noqa: E402
 from mavaug.config import law_for, load_scenario  # noqa: E402
-from mavaug.mavlink import codec as C  # noqa: E402
+from mavaug.mavlink import codec, mavlink2  # noqa: E402
 
-M = C.MSG
 #: CPU time of this process: a busy machine's other processes do not count (they still slow
 #: the caches and the clock, which the calibration figure shows)
 _clock = time.process_time
@@ -68,7 +67,7 @@ def _signal(k: int, lim):
 
 def tick_datagrams(n: int, lim) -> list:
     """What a lockstep plant sends for ticks 1..n, one datagram each."""
-    enc = C.Encoder(*C.PLANT)
+    enc = codec.Encoder(*codec.PLANT)
     out = []
     for k in range(1, n + 1):
         t_us = k * DT_US
@@ -96,9 +95,10 @@ class InMemoryPlantLink:
     def __init__(self, datagrams, params: dict):
         self._ticks = datagrams
         self._params = params
-        self._enc = C.Encoder(*C.PLANT)
-        self._dec = C.Decoder(C.AllowList([C.COMPANION]))
-        self._q = deque([(self._enc.heartbeat(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC),
+        self._enc = codec.Encoder(*codec.PLANT)
+        self._dec = codec.Decoder(codec.AllowList([codec.COMPANION]))
+        self._q = deque([(self._enc.heartbeat(mavlink2.MAV_TYPE_QUADROTOR,
+                                              mavlink2.MAV_AUTOPILOT_GENERIC),
                           PLANT_ADDR)])
         self._k = -1           # index of the tick released last; -1: not ticking yet
         self.answers = 0
@@ -113,18 +113,18 @@ class InMemoryPlantLink:
 
     def sendto(self, data: bytes, addr) -> bool:
         msgid = data[7] | (data[8] << 8) | (data[9] << 16)
-        if msgid == M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET:
+        if msgid == mavlink2.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET:
             self.answers += 1
             if self.answers == len(self._ticks):
                 self.t_last = _clock()
             self._release()
         elif self._k < 0:
             for ev in self._dec.decode(data):
-                if type(ev) is C.ParamRequestRead and ev.param_id in self._params:
+                if type(ev) is codec.ParamRequestRead and ev.param_id in self._params:
                     self._q.append((self._enc.param_value(ev.param_id, self._params[ev.param_id],
-                                                          M.MAV_PARAM_TYPE_REAL32, 17, 0),
+                                                          mavlink2.MAV_PARAM_TYPE_REAL32, 17, 0),
                                     PLANT_ADDR))
-                elif type(ev) is C.Heartbeat and ev.system_status == M.MAV_STATE_ACTIVE:
+                elif type(ev) is codec.Heartbeat and ev.system_status == mavlink2.MAV_STATE_ACTIVE:
                     self.t_first = _clock()
                     self._release()
         return True
@@ -164,10 +164,11 @@ def bench_session(sc, datagrams) -> float | None:
         return None
     lim = tuple(sc.vehicle.torque_limit_nm)
     info = VehicleInfo(PLANT_ADDR, lim, True, sc.vehicle.control_rate_hz, True)
-    ses = CompanionSession(info, law_for("l1", sc), sc.vehicle, C.Encoder(*C.COMPANION),
+    ses = CompanionSession(info, law_for("l1", sc), sc.vehicle, codec.Encoder(*codec.COMPANION),
                            engaged=True)
-    dec = C.Decoder(C.companion_allow_list(),
-                    wanted=(M.MAVLINK_MSG_ID_HIGHRES_IMU, M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET))
+    dec = codec.Decoder(codec.companion_allow_list(),
+                        wanted=(mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU,
+                                mavlink2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET))
     samples = [dec.decode(d) for d in datagrams]
     receive, poll = ses.receive, ses.poll
     ses.open(0.0)
@@ -184,7 +185,7 @@ def bench_session(sc, datagrams) -> float | None:
 
 def bench_runner(sc, datagrams, companion=Companion) -> float:
     lim = tuple(sc.vehicle.torque_limit_nm)
-    params = {**dict(zip(C.TORQUE_LIMIT_PARAMS, lim)), "SIM_LOCKSTEP": 1.0,
+    params = {**dict(zip(codec.TORQUE_LIMIT_PARAMS, lim)), "SIM_LOCKSTEP": 1.0,
               "SIM_RATE_HZ": sc.vehicle.control_rate_hz}
     link = InMemoryPlantLink(datagrams, params)
     comp = companion(link, law_for("l1", sc), sc.vehicle, quiet=True, out=lambda s: None)

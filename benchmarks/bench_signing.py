@@ -38,32 +38,32 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))  # the helpers shared with the tests: tests/support/
 
-from mavaug.mavlink import codec as C  # noqa: E402
-from mavaug.mavlink import mavlink2 as M  # noqa: E402
-from mavaug.mavlink.codec import signing as S  # noqa: E402
-from support import fuzz as F  # noqa: E402
+from mavaug.mavlink import codec  # noqa: E402
+from mavaug.mavlink import mavlink2  # noqa: E402
+from mavaug.mavlink.codec import signing  # noqa: E402
+from support import fuzz  # noqa: E402
 
 KEY = os.urandom(32)
 
 
 def _genuine_stream(n):
-    comp = C.Encoder(*C.COMPANION, signer=S.Signer(KEY, 0))
-    gcs = C.Encoder(*C.GCS, signer=S.Signer(KEY, 0))
+    comp = codec.Encoder(*codec.COMPANION, signer=signing.Signer(KEY, 0))
+    gcs = codec.Encoder(*codec.GCS, signer=signing.Signer(KEY, 0))
     out = []
     for k in range(n):
         out.append(comp.set_actuator_control_target(1000 + k, (0.1, 0.0, 0.0)) if k % 3 else
-                   gcs.param_set(C.PLANT, "MAVAUG_D2", -1.0) if k % 2 else
-                   gcs.command_long(C.PLANT, C.CMD_SIM_CLEAR_FAULTS))
+                   gcs.param_set(codec.PLANT, "MAVAUG_D2", -1.0) if k % 2 else
+                   gcs.command_long(codec.PLANT, codec.CMD_SIM_CLEAR_FAULTS))
     return out, comp
 
 
 def rejection(n: int) -> dict:
-    dec = F.target_decoder("plant", S.Verifier(KEY))
+    dec = fuzz.target_decoder("plant", signing.Verifier(KEY))
     recorded, comp = _genuine_stream(min(n, 20000))
     ok = sum(len(dec.decode(f)) for f in recorded)
     res = {"genuine": {"sent": len(recorded), "accepted": ok}}
-    h = F.Hostile("plant", seed=11, key=KEY, recorded=recorded)
-    for cat in F.SIGNING_CATEGORIES:
+    h = fuzz.Hostile("plant", seed=11, key=KEY, recorded=recorded)
+    for cat in fuzz.SIGNING_CATEGORIES:
         before = dict(dec.drops)
         acc = sum(len(dec.decode(h.make(cat))) for _ in range(n))
         after = {k: v - before.get(k, 0) for k, v in dec.drops.items() if v - before.get(k, 0)}
@@ -75,17 +75,17 @@ def rejection(n: int) -> dict:
 
 
 def pymavlink_holes(n: int) -> dict:
-    h = F.Hostile("plant", seed=12, key=KEY)
-    enc = C.Encoder(*C.COMPANION, signer=S.Signer(KEY, 0))
+    h = fuzz.Hostile("plant", seed=12, key=KEY)
+    enc = codec.Encoder(*codec.COMPANION, signer=signing.Signer(KEY, 0))
 
     def accepts(mav, frame):
         try:
             return bool(mav.parse_buffer(frame))
-        except M.MAVError:
+        except mavlink2.MAVError:
             return False
 
     def keyed():
-        m = M.MAVLink(None)
+        m = mavlink2.MAVLink(None)
         m.signing.secret_key = KEY
         return m
 
@@ -95,7 +95,7 @@ def pymavlink_holes(n: int) -> dict:
     accepts(mav, h.forged_future())
     blocked = sum(not accepts(mav, enc.set_actuator_control_target(2 + k, (0.0, 0.0, 0.0)))
                   for k in range(1000))
-    ours = F.target_decoder("plant", S.Verifier(KEY))
+    ours = fuzz.target_decoder("plant", signing.Verifier(KEY))
     ours.decode(enc.set_actuator_control_target(5000, (0.0, 0.0, 0.0)))
     ours.decode(h.forged_future())
     ours_blocked = sum(not ours.decode(enc.set_actuator_control_target(5001 + k, (0.0, 0.0, 0.0)))
@@ -104,7 +104,7 @@ def pymavlink_holes(n: int) -> dict:
     mav2 = keyed()
     for _ in range(n):
         accepts(mav2, h.forged_streams())
-    ver = F.target_decoder("plant", S.Verifier(KEY))
+    ver = fuzz.target_decoder("plant", signing.Verifier(KEY))
     for _ in range(n):
         ver.decode(h.forged_streams())
     # allow_unsigned_callback returning True: wrong-key frames
@@ -120,9 +120,9 @@ def pymavlink_holes(n: int) -> dict:
 
 def cost(runs: int) -> dict:
     frames, _ = _genuine_stream(20000)
-    unsigned = [C.Encoder(*C.COMPANION).set_actuator_control_target(k, (0.1, 0, 0))
+    unsigned = [codec.Encoder(*codec.COMPANION).set_actuator_control_target(k, (0.1, 0, 0))
                 for k in range(20000)]
-    crc = M.mavlink_map[M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET].crc_extra
+    crc = mavlink2.mavlink_map[mavlink2.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET].crc_extra
 
     def us(fn, items):
         t = time.perf_counter()
@@ -130,10 +130,10 @@ def cost(runs: int) -> dict:
             fn(f)
         return (time.perf_counter() - t) / len(items) * 1e6
 
-    signer = S.Signer(KEY, 0)
+    signer = signing.Signer(KEY, 0)
     sign_us = us(lambda f: signer.sign(f, crc), unsigned)
-    dec_signed_us = us(F.target_decoder("plant", S.Verifier(KEY)).decode, frames)
-    dec_plain_us = us(F.target_decoder("plant").decode, unsigned)
+    dec_signed_us = us(fuzz.target_decoder("plant", signing.Verifier(KEY)).decode, frames)
+    dec_plain_us = us(fuzz.target_decoder("plant").decode, unsigned)
     from support import flood
     loops = {"off": [], "on": []}
     with tempfile.TemporaryDirectory() as d:
@@ -154,37 +154,43 @@ def cost(runs: int) -> dict:
 # --------------------------------------------------------------------------------------------
 # 4. the attacks, at the plant's decoder: the rules now, and the rules before (emulated)
 
-HZ, TICK = 500, S.UNITS_PER_S // 500
+HZ, TICK = 500, signing.UNITS_PER_S // 500
 OLD = {"max_future_s": 1e9, "future_tolerance_s": 1e9}  # every timestamp raised the floor
 
 
-def _frame(ts, ident=C.COMPANION, link=0):
+def _frame(ts, ident=codec.COMPANION, link=0):
     """A key holder's frame at ``ts``: HEARTBEAT as the companion, else PARAM_REQUEST_READ."""
-    e = C.Encoder(*ident)
-    f = (e.heartbeat(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID) if ident == C.COMPANION
-         else e.param_request_read(C.PLANT, "TRQ_LIM_P"))
-    crc = M.mavlink_map[f[7] | (f[8] << 8) | (f[9] << 16)].crc_extra
-    return S.sign_frame(f, crc, KEY, link, ts)
+    e = codec.Encoder(*ident)
+    f = (e.heartbeat(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID)
+         if ident == codec.COMPANION
+         else e.param_request_read(codec.PLANT, "TRQ_LIM_P"))
+    crc = mavlink2.mavlink_map[f[7] | (f[8] << 8) | (f[9] << 16)].crc_extra
+    return signing.sign_frame(f, crc, KEY, link, ts)
 
 
 ATTACKS = {  # tick -> the key holder's frames, from 2 s on
     "one frame at 2^48-1 and one 61 s ahead": lambda k, now: [
-        _frame(S.MAX_TIMESTAMP), _frame(now + 61 * S.UNITS_PER_S)] if k == 2 * HZ else [],
-    "10 frames 5 s ahead, every 0.5 s": lambda k, now: [_frame(now + 5 * S.UNITS_PER_S + 3)]
+        _frame(signing.MAX_TIMESTAMP),
+        _frame(now + 61 * signing.UNITS_PER_S)] if k == 2 * HZ else [],
+    "10 frames 5 s ahead, every 0.5 s": lambda k, now: [_frame(now + 5 * signing.UNITS_PER_S + 3)]
         if 2 * HZ <= k < 7 * HZ and (k - 2 * HZ) % (HZ // 2) == 0 else [],
     "1000 new streams 30 s ahead": lambda k, now: [  # (255, 1..4) on every link id
-        _frame(now + 30 * S.UNITS_PER_S + i, (255, 1 + i // 256), i % 256) for i in range(1000)]
+        _frame(now + 30 * signing.UNITS_PER_S + i, (255, 1 + i // 256), i % 256)
+        for i in range(1000)]
         if k == 2 * HZ else [],
 }
 
 
 def _plant(wall, rules, state_path=None):
-    kw = {"reserved": S.RESERVED_IDENTITIES} if rules == "new" else OLD
-    return F.target_decoder("plant", S.Verifier(KEY, wall=wall, state_path=state_path, **kw))
+    kw = {"reserved": signing.RESERVED_IDENTITIES} if rules == "new" else OLD
+    return fuzz.target_decoder("plant",
+                               signing.Verifier(KEY, wall=wall, state_path=state_path, **kw))
 
 
 def _sender(ident, now):
-    return C.Encoder(*ident, signer=S.Signer(KEY, 0, S.TimestampClock(None, wall=lambda: now[0])))
+    return codec.Encoder(*ident,
+                         signer=signing.Signer(KEY, 0,
+                                               signing.TimestampClock(None, wall=lambda: now[0])))
 
 
 def _ticks(dec, comp, now, n, attack=None, k0=0) -> float:
@@ -204,28 +210,28 @@ def codec_attacks(seconds: float = 20.0) -> dict:
     for name, attack in ATTACKS.items():
         res[name] = {}
         for rules in ("old", "new"):
-            now = [S.wall_timestamp()]
+            now = [signing.wall_timestamp()]
             res[name][rules] = _ticks(_plant(lambda now=now: now[0], rules),
-                                      _sender(C.COMPANION, now), now, int(seconds * HZ), attack)
+                                      _sender(codec.COMPANION, now), now, int(seconds * HZ), attack)
     res["replay after a restart"] = out = {}
     # 5 s of genuine frames (u_a, a GCS PARAM_SET every 0.2 s), the plant restarted (cleanly or
     # after a crash; 0.5 s down), all replayed: how many accepted, and the u_a share after it
     for rules, how in (("old", "clean"), ("new", "clean"), ("new", "crash")):
         with tempfile.TemporaryDirectory() as d:
-            now = [S.wall_timestamp()]
+            now = [signing.wall_timestamp()]
             sp = Path(d) / "rx" if rules == "new" else None
             dec = _plant(lambda now=now: now[0], rules, sp)
-            comp, gcs = _sender(C.COMPANION, now), _sender(C.GCS, now)
+            comp, gcs = _sender(codec.COMPANION, now), _sender(codec.GCS, now)
             rec = []
             for k in range(5 * HZ):
                 now[0] += TICK
                 rec.append(comp.set_actuator_control_target(1000 * (k + 1), (0.1, 0, 0)))
                 if k % 100 == 0:
-                    rec.append(gcs.param_set(C.PLANT, "MAVAUG_D2", -12.0))
+                    rec.append(gcs.param_set(codec.PLANT, "MAVAUG_D2", -12.0))
                 dec.decode(rec[-1])
             if how == "clean":
                 dec.verifier.close()
-            now[0] += S.UNITS_PER_S // 2
+            now[0] += signing.UNITS_PER_S // 2
             dec = _plant(lambda now=now: now[0], rules, sp)
             out[f"{rules} rules, {how} restart"] = {
                 "replays_accepted": sum(len(dec.decode(f)) for f in rec), "replayed": len(rec),
@@ -284,8 +290,9 @@ def e2e(tree: Path | None = None) -> dict:
             return float(a["u_a_valid"][(a["t_s"] >= t0) & (a["t_s"] < t1)].mean())
 
         def gcs(wait_s=10.0):  # a GCS on a new stream (link 5), and how long until it is heard
-            c, t = GcsClient(vehicle, signing=S.from_key_file(key, *C.GCS, 5)), time.monotonic()
-            c.wait_heartbeat(C.PLANT, wait_s)
+            c, t = GcsClient(vehicle,
+                             signing=signing.from_key_file(key, *codec.GCS, 5)), time.monotonic()
+            c.wait_heartbeat(codec.PLANT, wait_s)
             return c, time.monotonic() - t
 
         sock = UdpLink(vehicle)
@@ -300,14 +307,14 @@ def e2e(tree: Path | None = None) -> dict:
                 res[f"{name}: before it (1..3 s)"] = share(1.0, 3.0)
                 for k in range(0, 9 * HZ, HZ // 10):  # its 9 s, paced by the vehicle's clock
                     until(3.0 + k / HZ)
-                    for f in attack(k + 2 * HZ, S.wall_timestamp()):
+                    for f in attack(k + 2 * HZ, signing.wall_timestamp()):
                         sock.send(f)
                 until(16.0)
                 res[name] = share(3.0, 16.0)
             c, res["after the flood, a new GCS stream answered after (s)"] = gcs(60.0)
             for how, sig in (("clean", signal.SIGINT), ("crash", signal.SIGKILL)):
                 c = c or gcs()[0]
-                recorded = c.enc.param_set(C.PLANT, "MAVAUG_D2", -12.0)
+                recorded = c.enc.param_set(codec.PLANT, "MAVAUG_D2", -12.0)
                 c.link.send(recorded)
                 c.set_param("MAVAUG_D2", 0.0, 5.0)
                 c = c.close()
@@ -372,7 +379,7 @@ def _print_codec(res: dict, a) -> None:
     rj = res["rejection"]
     print(f"1. the plant's decoder with a key, {a.frames} frames per category:")
     print("   genuine signed commands     accepted {accepted}/{sent}".format(**rj["genuine"]))
-    for cat in F.SIGNING_CATEGORIES:
+    for cat in fuzz.SIGNING_CATEGORIES:
         r = rj[cat]
         rate = 100.0 * (1 - r["accepted"] / r["sent"])
         print(f"   {cat:15s} rejected {rate:7.3f} % ({r['accepted']} accepted of {r['sent']}); "

@@ -41,8 +41,8 @@ KEYS = ("reaction_s", "max_error_deg", "avg_error_deg", "energy_u_a")
 
 
 def wire_cost(baud: int) -> dict:
-    from mavaug.mavlink import codec as C
-    e = C.Encoder(*C.PLANT)
+    from mavaug.mavlink import codec
+    e = codec.Encoder(*codec.PLANT)
     t_us = 123_456_789
     sizes = {
         "HIGHRES_IMU": len(e.highres_imu(t_us, (0.1, -0.2, 0.3), (0.1, 0.2, -9.8))),

@@ -50,7 +50,7 @@ from support.calibration import calibration_ns  # noqa: E402
 from mavaug.companion.vehicle_info import vehicle_from_params  # noqa: E402
 from mavaug.companion.session import CompanionSession  # noqa: E402
 from mavaug.config import law_for, load_scenario  # noqa: E402
-from mavaug.mavlink import codec as C  # noqa: E402
+from mavaug.mavlink import codec  # noqa: E402
 from sitl_plant.session import EndpointConfig, PlantSession  # noqa: E402
 from sitl_plant.sim import Plant  # noqa: E402
 
@@ -108,12 +108,15 @@ def one_round(ticks: int) -> tuple[dict, int]:
     params = {"TRQ_LIM_R": lim[0], "TRQ_LIM_P": lim[1], "TRQ_LIM_Y": lim[2],
               "SIM_LOCKSTEP": 1.0, "SIM_RATE_HZ": 1.0 / plant.dt_s}
     info, veh, _ = vehicle_from_params(PEER, params, sc.vehicle)
-    cs = CompanionSession(info, law_for("l1", sc), veh, C.Encoder(*C.COMPANION))
-    cdec = C.Decoder(C.companion_allow_list(ground=[(255, None), (245, None)]),
-                     wanted=(C.MSG.MAVLINK_MSG_ID_HEARTBEAT, C.MSG.MAVLINK_MSG_ID_HIGHRES_IMU,
-                             C.MSG.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
-                             C.MSG.MAVLINK_MSG_ID_PARAM_VALUE, C.MSG.MAVLINK_MSG_ID_COMMAND_LONG,
-                             C.MSG.MAVLINK_MSG_ID_SYS_STATUS, C.MSG.MAVLINK_MSG_ID_STATUSTEXT))
+    cs = CompanionSession(info, law_for("l1", sc), veh, codec.Encoder(*codec.COMPANION))
+    cdec = codec.Decoder(codec.companion_allow_list(ground=[(255, None), (245, None)]),
+                         wanted=(codec.MSG.MAVLINK_MSG_ID_HEARTBEAT,
+                                 codec.MSG.MAVLINK_MSG_ID_HIGHRES_IMU,
+                                 codec.MSG.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
+                                 codec.MSG.MAVLINK_MSG_ID_PARAM_VALUE,
+                                 codec.MSG.MAVLINK_MSG_ID_COMMAND_LONG,
+                                 codec.MSG.MAVLINK_MSG_ID_SYS_STATUS,
+                                 codec.MSG.MAVLINK_MSG_ID_STATUSTEXT))
     st = Stages()
     st.wrap(plant, "sense", "vehicle: plant.sense (physics)")
     st.wrap(plant, "advance", "vehicle: plant.advance (physics)")
@@ -172,7 +175,7 @@ def one_round(ticks: int) -> tuple[dict, int]:
 
 CODEC_RUN = r"""
 import json, sys, time
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 M = C.MSG
 N = int(sys.argv[1])
 pe, ce = C.Encoder(*C.PLANT), C.Encoder(*C.COMPANION)

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/support
-from support import pinned as P  # noqa: E402
+from support import pinned  # noqa: E402
 
 PITCH = 1
 ALPHAS = (2000.0, 2000.0, 0.0, 2000.0, 0.0)
@@ -30,10 +30,12 @@ def main(argv=None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    damping = P.run(P.l1(gamma=ALPHAS), P.Plant(damping_nm_s_rad=(-0.02, -0.12, -0.02)), 6.0)
-    gain = P.run(P.l1(gamma=ALPHAS), P.Plant(b_b=(1.0, 0.7, 1.0), b_a=(1.0, 0.7, 1.0),
-                                             probe=((), ((0.3, 11.0), (0.2, 2.3)), ())), 8.0)
-    torque = P.run(P.l1(), P.Plant(d_nm=(0.0, 0.5, 0.0), d_on_s=1.0), 4.0)
+    damping = pinned.run(pinned.l1(gamma=ALPHAS),
+                         pinned.Plant(damping_nm_s_rad=(-0.02, -0.12, -0.02)), 6.0)
+    gain = pinned.run(pinned.l1(gamma=ALPHAS),
+                      pinned.Plant(b_b=(1.0, 0.7, 1.0), b_a=(1.0, 0.7, 1.0),
+                                   probe=((), ((0.3, 11.0), (0.2, 2.3)), ())), 8.0)
+    torque = pinned.run(pinned.l1(), pinned.Plant(d_nm=(0.0, 0.5, 0.0), d_on_s=1.0), 4.0)
     panels = [("alpha1 [N m s/rad]: damping offset -0.1", damping, "alpha1", -0.1, 0.01),
               ("alpha2 [-]: motor gain 0.7", gain, "alpha2", -0.3, 0.02),
               ("lambda [-]: motor gain 0.7", gain, "lam", 0.7, 0.02),

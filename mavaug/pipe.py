@@ -24,7 +24,7 @@ from mavaug.companion.ticklog import Recorder
 from mavaug.companion.vehicle_info import CONNECT_PARAMS, vehicle_from_params
 from mavaug.companion.session import CompanionSession
 from mavaug.config import Scenario, law_for
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 from sitl_plant.session import EVERYONE, TICK_COLUMNS, EndpointConfig, PlantSession
 from sitl_plant.sim import Plant
 
@@ -78,9 +78,9 @@ def fly_over_pipe(scenario: Scenario, law: str, duration_s: float | None = None)
     params = {name: ps.param(name) for name in CONNECT_PARAMS}
     # the law is built for the nominal vehicle, with what the vehicle reports (limits, rate)
     info, veh, _ = vehicle_from_params(VEHICLE_ADDR, params, scenario.nominal)
-    cs = CompanionSession(info, law_for(law, scenario), veh, C.Encoder(*C.COMPANION),
+    cs = CompanionSession(info, law_for(law, scenario), veh, codec.Encoder(*codec.COMPANION),
                           engaged=True, report_vehicle_text=False)
-    dec = C.Decoder(C.companion_allow_list())
+    dec = codec.Decoder(codec.companion_allow_list())
     recorder = Recorder()
     counted = [0]
 

@@ -24,14 +24,14 @@ import sys
 
 import click
 
-from mavaug.config import cli_types as T
+from mavaug.config import cli_types
 
 DEFAULT_OUTS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(T.distribution_version(), "--version", prog_name="sitl-plant")
-@click.option("--config", "config_path", type=T.Path(dir_okay=False),
+@click.version_option(cli_types.distribution_version(), "--version", prog_name="sitl-plant")
+@click.option("--config", "config_path", type=cli_types.Path(dir_okay=False),
               help="Vehicle TOML (default: the scenario's vehicle, else configs/vehicle.toml).")
 @click.option("--scenario", "scenario_name",
               help="Scenario name in configs/ or TOML path (reference and timed events).")
@@ -43,29 +43,30 @@ DEFAULT_OUTS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 @click.option("--lockstep/--realtime", default=False,
               help="Lockstep: the plant owns time and waits for the companion's u_a each tick "
                    "(deterministic, faster than real time). Default: real time.")
-@click.option("--duration", "duration_s", type=T.duration_type(), default=None,
+@click.option("--duration", "duration_s", type=cli_types.duration_type(), default=None,
               help="Vehicle seconds to run (default: the scenario's duration, else forever).")
-@click.option("--log", "tlog_path", type=T.Path(),
+@click.option("--log", "tlog_path", type=cli_types.Path(),
               help="Write every frame sent and received to this .tlog.")
-@click.option("--csv", "csv_path", type=T.Path(),
+@click.option("--csv", "csv_path", type=cli_types.Path(),
               help="Write one row per tick (true attitude, reference, u_b, u_a, u_cmd).")
-@click.option("--wait-companion", "wait_s", type=T.wait_type(lo_open=False), default=0.0,
+@click.option("--wait-companion", "wait_s", type=cli_types.wait_type(lo_open=False), default=0.0,
               show_default=True,
               help="Before tick 0, wait this many wall seconds for a companion heartbeat.")
-@click.option("--ua-timeout", "ua_timeout_s", type=T.wait_type(), default=0.02, show_default=True,
+@click.option("--ua-timeout", "ua_timeout_s", type=cli_types.wait_type(), default=0.02,
+              show_default=True,
               help="Real time: drop u_a older than this (vehicle s).")
-@click.option("--lockstep-timeout", "ls_timeout_s", type=T.wait_type(), default=0.5,
+@click.option("--lockstep-timeout", "ls_timeout_s", type=cli_types.wait_type(), default=0.5,
               show_default=True,
               help="Lockstep: bounded wait for each tick's u_a (wall s).")
-@click.option("--stats-json", "stats_path", type=T.Path(dir_okay=False),
+@click.option("--stats-json", "stats_path", type=cli_types.Path(dir_okay=False),
               help="Write the run's counters as JSON here at exit.")
 @click.option("--can", "can_spec", metavar="IFACE[:CHANNEL]",
               help="Put the motors on a DroneCAN bus (python-can interface: virtual, "
                    "udp_multicast, socketcan): RawCommand from the FC node, esc.Status and a "
                    "thr_offset_pct (d) parameter from four ESC nodes.")
-@click.option("--signing-key", "key_path", type=T.Path(dir_okay=False),
+@click.option("--signing-key", "key_path", type=cli_types.Path(dir_okay=False),
               help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits): sign every "
-                   "frame, and accept only frames signed with this key (docs/MAVLINK.md).")
+              "frame, and accept only frames signed with this key (docs/MAVLINK.md).")
 @click.option("--quiet", is_flag=True, help="Only errors and the final summary.")
 def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_path, wait_s,
          ua_timeout_s, ls_timeout_s, stats_path, can_spec, key_path, quiet):
@@ -93,15 +94,15 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
         fail(str(exc))
     if duration_s is None and scenario is not None:
         duration_s = scenario.config.duration_s
-    T.check_output("--stats-json", stats_path)  # written at exit: checked before the run
-    T.check_output("--log", tlog_path)
-    T.check_output("--csv", csv_path)
+    cli_types.check_output("--stats-json", stats_path)  # written at exit: checked before the run
+    cli_types.check_output("--log", tlog_path)
+    cli_types.check_output("--csv", csv_path)
     signing = None
     if key_path:
-        from mavaug.mavlink import codec as C
+        from mavaug.mavlink import codec
         from mavaug.mavlink.codec.signing import RESERVED_IDENTITIES, SigningKeyError, from_key_file
         try:
-            signing = from_key_file(key_path, *C.PLANT, link_id=0, reserved=RESERVED_IDENTITIES)
+            signing = from_key_file(key_path, *codec.PLANT, link_id=0, reserved=RESERVED_IDENTITIES)
         except SigningKeyError as exc:
             fail(str(exc))
         for w in signing.warnings:

@@ -33,13 +33,13 @@ import re
 import struct
 from dataclasses import dataclass
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import messages as Msg
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink import codec
+from mavaug.mavlink.codec import messages
+from mavaug.mavlink import mavlink2
 
 
 def _k(name: str, fallback: int) -> int:
-    return C.mav_const(name, fallback)
+    return codec.mav_const(name, fallback)
 
 
 # Message ids (the MAVLink definition's values as fallbacks)
@@ -139,7 +139,7 @@ UID = int.from_bytes(_UID_DIGEST[:8], "little")
 UID2 = _UID_DIGEST[8:26]
 
 
-class ProtocolVersionMessage(M.MAVLink_message):
+class ProtocolVersionMessage(mavlink2.MAVLink_message):
     """PROTOCOL_VERSION (id 300, CRC extra 217, 22 bytes), for a pymavlink that lacks it
     (2.4.50's common dialect does): the MAVLink definition's layout."""
 
@@ -153,7 +153,7 @@ class ProtocolVersionMessage(M.MAVLink_message):
 
     def __init__(self, version: int, min_version: int, max_version: int,
                  spec_version_hash: bytes, library_version_hash: bytes):
-        M.MAVLink_message.__init__(self, self.id, self.msgname)
+        mavlink2.MAVLink_message.__init__(self, self.id, self.msgname)
         self._fieldnames = self.fieldnames
         self.version, self.min_version, self.max_version = version, min_version, max_version
         self.spec_version_hash = spec_version_hash
@@ -166,7 +166,7 @@ class ProtocolVersionMessage(M.MAVLink_message):
 
 
 def _msg_class(name: str, fallback=None):
-    return getattr(M, name, fallback)
+    return getattr(mavlink2, name, fallback)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -175,8 +175,9 @@ def _msg_class(name: str, fallback=None):
 
 def heartbeat(enc) -> bytes:
     """The vehicle's HEARTBEAT (:data:`BASE_MODE`, custom_mode 0, MAV_STATE_ACTIVE)."""
-    return enc.pack(M.MAVLink_heartbeat_message(MAV_TYPE, MAV_AUTOPILOT, BASE_MODE, 0, MAV_STATE,
-                                                3))
+    return enc.pack(mavlink2.MAVLink_heartbeat_message(MAV_TYPE, MAV_AUTOPILOT, BASE_MODE, 0,
+                                                       MAV_STATE,
+                                                       3))
 
 
 def sys_status(enc, load_permille: int = 0, drop_rate_comm: int = 0, errors_comm: int = 0,
@@ -185,7 +186,7 @@ def sys_status(enc, load_permille: int = 0, drop_rate_comm: int = 0, errors_comm
     (permille), drop_rate_comm (c%), errors_comm and errors_count1..4 as given (each clipped to
     its field); no battery (voltage 0xFFFF, current and remaining -1: not measured)."""
     ec = [max(0, min(int(x), 0xFFFF)) for x in errors_count]
-    return enc.pack(M.MAVLink_sys_status_message(
+    return enc.pack(mavlink2.MAVLink_sys_status_message(
         SENSORS, SENSORS, SENSORS_HEALTH, max(0, min(int(load_permille), 1000)), 0xFFFF, -1, -1,
         max(0, min(int(drop_rate_comm), 10000)), max(0, min(int(errors_comm), 0xFFFF)), *ec))
 
@@ -195,7 +196,7 @@ def autopilot_version(enc, version: str | None = None) -> bytes:
     (``version``, default the installed one), :data:`UID` / :data:`UID2`; no vendor, product,
     board or custom version (0)."""
     sw = flight_sw_version(_package_version() if version is None else version)
-    return enc.pack(M.MAVLink_autopilot_version_message(
+    return enc.pack(mavlink2.MAVLink_autopilot_version_message(
         CAPABILITIES, sw, 0, 0, 0, b"\x00" * 8, b"\x00" * 8, b"\x00" * 8, 0, 0, UID, UID2))
 
 
@@ -208,12 +209,12 @@ def protocol_version(enc) -> bytes:
 
 def mission_count(enc, asker, mission_type: int) -> bytes:
     """MISSION_COUNT 0 to ``asker`` (sysid, compid), ``mission_type`` echoed."""
-    return enc.pack(M.MAVLink_mission_count_message(asker[0], asker[1], 0, mission_type))
+    return enc.pack(mavlink2.MAVLink_mission_count_message(asker[0], asker[1], 0, mission_type))
 
 
 def mission_ack(enc, asker, mission_type: int, result: int) -> bytes:
     """MISSION_ACK ``result`` (MAV_MISSION_RESULT) to ``asker``, ``mission_type`` echoed."""
-    return enc.pack(M.MAVLink_mission_ack_message(asker[0], asker[1], result, mission_type))
+    return enc.pack(mavlink2.MAVLink_mission_ack_message(asker[0], asker[1], result, mission_type))
 
 
 def ftp_nak(enc, asker, request) -> bytes | None:
@@ -228,23 +229,23 @@ def ftp_nak(enc, asker, request) -> bytes | None:
     body = FTP_HEADER.pack((seq + 1) & 0xFFFF, session, FTP_OP_NAK, 1, opcode, 0, 0, 0)
     body += bytes((FTP_ERR_UNKNOWN_COMMAND,))
     body += bytes(FTP_PAYLOAD_LEN - len(body))
-    return enc.pack(M.MAVLink_file_transfer_protocol_message(0, asker[0], asker[1], body))
+    return enc.pack(mavlink2.MAVLink_file_transfer_protocol_message(0, asker[0], asker[1], body))
 
 
 def timesync(enc, now_ns: int, ts1_ns: int) -> bytes:
     """TIMESYNC answer: tc1 = ``now_ns`` (at least 1, as 0 marks a request), ts1 echoed."""
-    return enc.pack(M.MAVLink_timesync_message(max(1, int(now_ns)), int(ts1_ns)))
+    return enc.pack(mavlink2.MAVLink_timesync_message(max(1, int(now_ns)), int(ts1_ns)))
 
 
 def ping(enc, asker, time_usec: int, seq: int) -> bytes:
     """PING answer to ``asker``: time_usec and seq echoed."""
-    return enc.pack(M.MAVLink_ping_message(time_usec, seq, asker[0], asker[1]))
+    return enc.pack(mavlink2.MAVLink_ping_message(time_usec, seq, asker[0], asker[1]))
 
 
 def message_interval(enc, msgid: int, interval_us: int) -> bytes:
     """MESSAGE_INTERVAL of ``msgid``: ``interval_us`` (> 0 sent at that interval, 0 not
     available)."""
-    return enc.pack(M.MAVLink_message_interval_message(msgid, interval_us))
+    return enc.pack(mavlink2.MAVLink_message_interval_message(msgid, interval_us))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -346,8 +347,9 @@ def requested_message(enc, msgid: int, sys_status_frame):
 # the requests that are not commands
 
 #: the sample types :func:`answer_request` handles
-REQUESTS = (Msg.MissionRequestList, Msg.MissionCount, Msg.MissionClearAll, Msg.FileTransfer,
-            Msg.Timesync, Msg.Ping)
+REQUESTS = (messages.MissionRequestList, messages.MissionCount, messages.MissionClearAll,
+            messages.FileTransfer,
+            messages.Timesync, messages.Ping)
 
 
 def _for_vehicle(ev, plant=(1, 1)) -> bool:
@@ -360,19 +362,19 @@ def answer_request(enc, ev, now_ns: int, plant=(1, 1)) -> list:
     compid), a TIMESYNC or PING that is itself an answer, or a malformed FTP packet."""
     asker = (ev.sysid, ev.compid)
     tp = type(ev)
-    if tp is Msg.Timesync:
+    if tp is messages.Timesync:
         return [timesync(enc, now_ns, ev.ts1_ns)] if ev.tc1_ns == 0 else []
-    if tp is Msg.Ping:
+    if tp is messages.Ping:
         return [ping(enc, asker, ev.time_usec, ev.seq)] if ev.target_system == 0 else []
     if not _for_vehicle(ev, plant):
         return []
-    if tp is Msg.MissionRequestList:
+    if tp is messages.MissionRequestList:
         return [mission_count(enc, asker, ev.mission_type)]
-    if tp is Msg.MissionCount:
+    if tp is messages.MissionCount:
         return [mission_ack(enc, asker, ev.mission_type, MISSION_UNSUPPORTED)]
-    if tp is Msg.MissionClearAll:
+    if tp is messages.MissionClearAll:
         return [mission_ack(enc, asker, ev.mission_type, MISSION_ACCEPTED)]
-    if tp is Msg.FileTransfer:
+    if tp is messages.FileTransfer:
         nak = ftp_nak(enc, asker, ev.payload)
         return [nak] if nak is not None else []
     return []

@@ -82,9 +82,9 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from mavaug.columns import VEHICLE_COLUMNS
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import MSG as M
-from sitl_plant import gcs as G
+from mavaug.mavlink import codec, mavlink2
+from mavaug.mavlink.codec import messages
+from sitl_plant import gcs
 from sitl_plant.dynamics import euler_to_quat
 from sitl_plant.vehicle_params import ParamStore
 from sitl_plant.ua_guard import AppliedTorqueGuard
@@ -99,9 +99,9 @@ HELD_BY = "companion held by "
 #: the STATUSTEXT of the normal end of a run (mavaug/companion/session.py knows it)
 SCENARIO_ENDED = "sitl-plant: scenario ended"
 #: what the companion publishes and the vehicle passes on to the other peers
-_FORWARDED = (C.StatusText, C.DebugVect, C.NamedValueFloat)
+_FORWARDED = (codec.StatusText, codec.DebugVect, codec.NamedValueFloat)
 _TELL_EVERY_S, _TELL_OTHERS_EVERY_S = 0.25, 5.0   # another companion: how often it is told
-_COMPANION_TYPES = (M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_TYPE_GCS)
+_COMPANION_TYPES = (mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_TYPE_GCS)
 _ANSWERING_S = 0.2             # real time: a companion heard within this (wall) is answering
 
 
@@ -126,7 +126,7 @@ class EndpointConfig:
     #: links beside its "onboard" one; the companion gets every tick. 0: all get every tick
     gcs_stream_hz: float = 50.0
     max_lag_s: float = 0.1
-    companions: tuple = (C.COMPANION,)
+    companions: tuple = (codec.COMPANION,)
     #: every transition of the applied u_a (fallback, resume, companion death) moves at most
     #: this fraction of the torque limit per second (sitl_plant.ua_guard): 1 % a tick at 500 Hz
     ua_slew_frac_per_s: float = 5.0
@@ -256,16 +256,18 @@ class PlantSession:
         self.plant = plant
         self.cfg = config or EndpointConfig()
         self.log = log or (lambda s: None)
-        self.enc = C.Encoder(*C.PLANT, signer=signing.signer if signing else None)
-        ground = list(C.GROUND)
-        self.dec = C.Decoder(
-            C.plant_allow_list(companions=self.cfg.companions, ground=ground),
-            wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
-                    M.MAVLINK_MSG_ID_PARAM_SET, M.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
-                    M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_COMMAND_LONG,
-                    M.MAVLINK_MSG_ID_COMMAND_ACK, M.MAVLINK_MSG_ID_PARAM_VALUE,
-                    M.MAVLINK_MSG_ID_STATUSTEXT, M.MAVLINK_MSG_ID_DEBUG_VECT,
-                    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, *G.GROUND_REQUEST_IDS),
+        self.enc = codec.Encoder(*codec.PLANT, signer=signing.signer if signing else None)
+        ground = list(codec.GROUND)
+        self.dec = codec.Decoder(
+            codec.plant_allow_list(companions=self.cfg.companions, ground=ground),
+            wanted=(mavlink2.MAVLINK_MSG_ID_HEARTBEAT,
+                    mavlink2.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
+                    mavlink2.MAVLINK_MSG_ID_PARAM_SET, mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                    mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+                    mavlink2.MAVLINK_MSG_ID_COMMAND_LONG,
+                    mavlink2.MAVLINK_MSG_ID_COMMAND_ACK, mavlink2.MAVLINK_MSG_ID_PARAM_VALUE,
+                    mavlink2.MAVLINK_MSG_ID_STATUSTEXT, mavlink2.MAVLINK_MSG_ID_DEBUG_VECT,
+                    mavlink2.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, *gcs.GROUND_REQUEST_IDS),
             verifier=signing.verifier if signing else None)
         self.stats = EndpointStats(drops=self.dec.drops)
         self.lim = tuple(plant.torque_limit_nm)
@@ -288,18 +290,18 @@ class PlantSession:
         self._latest_echo = None         # real time: (echo_us, (torque_norm, transition))
         #: the report on the last tick flown (ACTUATOR_CONTROL_TARGET controls[4..7]): whether
         #: the companion's u_a flew, and the augmentation applied, sat(u_b + u_a) - u_b, normalised
-        self._applied_report = (C.APPLIED_DROPPED, (0.0, 0.0, 0.0))
+        self._applied_report = (codec.APPLIED_DROPPED, (0.0, 0.0, 0.0))
         self._routes: dict = {}          # (sysid, compid, command) -> peer, for acks
         self._param_route = None
         self.next_heartbeat_s = -math.inf
         self._servo_every = max(1, int(round((1.0 / plant.dt_s) / self.cfg.servo_rate_hz))) \
             if self.cfg.servo_rate_hz > 0 else 0
-        self.streams = G.Streams(plant.dt_s, self._servo_every, self.cfg.heartbeat_period_s)
+        self.streams = gcs.Streams(plant.dt_s, self._servo_every, self.cfg.heartbeat_period_s)
         #: ticks between the per-tick streams a ground station gets once a companion is heard
         self._gcs_every = (max(1, int(round((1.0 / plant.dt_s) / self.cfg.gcs_stream_hz)))
                            if self.cfg.gcs_stream_hz > 0 else 1)
-        self.streams_gcs = G.Streams(plant.dt_s, self._servo_every, self.cfg.heartbeat_period_s,
-                                     self._gcs_every)
+        self.streams_gcs = gcs.Streams(plant.dt_s, self._servo_every, self.cfg.heartbeat_period_s,
+                                       self._gcs_every)
         self._window_busy = 0.0
         self._window_start = None
         self._load_permille = 0
@@ -338,17 +340,17 @@ class PlantSession:
 
     def hello(self) -> bytes:
         """The HEARTBEAT that introduces the vehicle to a new peer at once."""
-        return G.heartbeat(self.enc)
+        return gcs.heartbeat(self.enc)
 
     def ended(self) -> list[bytes]:
         """What tells every peer that the run has ended normally: the STATUSTEXT
         :data:`SCENARIO_ENDED` (MAV_SEVERITY_NOTICE) and a HEARTBEAT with MAV_STATE_POWEROFF,
         disarmed."""
-        armed = C.mav_const("MAV_MODE_FLAG_SAFETY_ARMED", 128)
-        return [self.enc.statustext(C.mav_const("MAV_SEVERITY_NOTICE", 5), SCENARIO_ENDED),
-                self.enc.pack(M.MAVLink_heartbeat_message(
-                    G.MAV_TYPE, G.MAV_AUTOPILOT, G.BASE_MODE & ~armed, 0,
-                    C.mav_const("MAV_STATE_POWEROFF", 7), 3))]
+        armed = codec.mav_const("MAV_MODE_FLAG_SAFETY_ARMED", 128)
+        return [self.enc.statustext(codec.mav_const("MAV_SEVERITY_NOTICE", 5), SCENARIO_ENDED),
+                self.enc.pack(mavlink2.MAVLink_heartbeat_message(
+                    gcs.MAV_TYPE, gcs.MAV_AUTOPILOT, gcs.BASE_MODE & ~armed, 0,
+                    codec.mav_const("MAV_STATE_POWEROFF", 7), 3))]
 
     def periodic(self, now: float) -> list:
         """HEARTBEAT and SYS_STATUS if their period has come at ``now`` (s), else []."""
@@ -363,8 +365,8 @@ class PlantSession:
         self._window_start = now
         rate = int(10000 * s.lockstep_misses / s.ticks) if s.ticks else 0
         return [self.hello(),
-                G.sys_status(self.enc, self._load_permille, rate, self.dec.drop_total(),
-                             (s.lockstep_misses, s.ua_timeout_ticks, s.late_u_a,
+                gcs.sys_status(self.enc, self._load_permille, rate, self.dec.drop_total(),
+                               (s.lockstep_misses, s.ua_timeout_ticks, s.late_u_a,
                               s.param_rejected))]
 
     def begin_tick(self, now: float) -> list:
@@ -440,7 +442,8 @@ class PlantSession:
         st.ticks += 1
         a = info.u_a_applied_nm
         x, y, z = a[0] / l0, a[1] / l1, a[2] / l2
-        self._applied_report = (C.APPLIED_COMPANION if u_norm is not None else C.APPLIED_DROPPED,
+        self._applied_report = (codec.APPLIED_COMPANION if u_norm is not None
+                                else codec.APPLIED_DROPPED,
                                 (1.0 if x > 1.0 else (-1.0 if x < -1.0 else x),
                                  1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
                                  1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)))
@@ -471,7 +474,7 @@ class PlantSession:
                     self.log(f"sitl-plant: t={self.plant.time_s:.3f} s companion at "
                              f"{peer_text(self._holder)} silent; the next one heard holds")
                     self._holder = None
-                elif tp is C.SetActuatorTarget or tp is C.Heartbeat or tp in _FORWARDED:
+                elif tp is codec.SetActuatorTarget or tp is codec.Heartbeat or tp in _FORWARDED:
                     self._other_companion(peer, now, out)
                     continue
                 else:   # its requests (parameters, commands) are answered, as a GCS's
@@ -480,23 +483,24 @@ class PlantSession:
                 self._companion_at = peer
                 # lockstep waits only for a companion that answers ticks: one that sends u_a,
                 # or says MAV_STATE_ACTIVE in its heartbeat (MAV_STATE_BOOT while connecting)
-                if tp is C.SetActuatorTarget or (tp is C.Heartbeat
-                                                 and ev.system_status == M.MAV_STATE_ACTIVE):
+                if tp is codec.SetActuatorTarget or (
+                        tp is codec.Heartbeat and ev.system_status == mavlink2.MAV_STATE_ACTIVE):
                     self._companion_lost = False
-            if tp is C.SetActuatorTarget:
+            if tp is codec.SetActuatorTarget:
                 self._on_u_a(ev, now, peer)
-            elif tp is C.Heartbeat:
+            elif tp is codec.Heartbeat:
                 if is_comp:
                     forward.append(frame)
-            elif tp is C.ParamSet or tp is C.ParamRequestRead or tp is C.ParamRequestList:
+            elif (tp is codec.ParamSet or tp is codec.ParamRequestRead
+                  or tp is codec.ParamRequestList):
                 self._on_param(peer, ev, frame, out)
-            elif tp is C.CommandLong or tp is G.Msg.CommandInt:
+            elif tp is codec.CommandLong or tp is messages.CommandInt:
                 self._on_command(peer, ev, frame, out)
-            elif tp in G.REQUESTS:
-                frames = G.answer_request(self.enc, ev, int(now * 1e9), C.PLANT)
+            elif tp in gcs.REQUESTS:
+                frames = gcs.answer_request(self.enc, ev, int(now * 1e9), codec.PLANT)
                 if frames:
                     out.append(Send(peer, tuple(frames)))
-            elif tp is C.CommandAck or tp is C.ParamValue:
+            elif tp is codec.CommandAck or tp is codec.ParamValue:
                 if is_comp:
                     self._route_back(ev, frame, out)
             elif is_comp:  # STATUSTEXT, DEBUG_VECT, NAMED_VALUE_FLOAT from the companion
@@ -511,7 +515,7 @@ class PlantSession:
         endpoint keeps it a TCP slot."""
         ids = self._companion_ids
         for ev, _ in items:
-            if (ev.sysid, ev.compid) in ids and (type(ev) is not C.Heartbeat
+            if (ev.sysid, ev.compid) in ids and (type(ev) is not codec.Heartbeat
                                                  or ev.type in _COMPANION_TYPES):
                 return True
         return False
@@ -552,16 +556,17 @@ class PlantSession:
                 self.log(f"sitl-plant: t={self.plant.time_s:.3f} s another companion at {name}: "
                          f"refused, {peer_text(self._holder)} holds the vehicle")
             out.append(Send(Others(peer), (e.statustext(
-                M.MAV_SEVERITY_WARNING, f"other companion at {name} refused"),)))
+                mavlink2.MAV_SEVERITY_WARNING, f"other companion at {name} refused"),)))
             last = (now, now)
         self._others_told[peer] = (now, last[1])
         if len(self._others_told) > 64:     # a bounded memory of who was told
             self._others_told.pop(next(iter(self._others_told)))
         out.append(Send(peer, (e.statustext(
-            M.MAV_SEVERITY_WARNING, f"{HELD_BY}{peer_text(self._holder)}"),)))
+            mavlink2.MAV_SEVERITY_WARNING, f"{HELD_BY}{peer_text(self._holder)}"),)))
 
     def _on_u_a(self, ev, now, peer=None) -> None:
-        if ev.target_system not in (0, C.PLANT[0]) or ev.target_component not in (0, C.PLANT[1]):
+        if ev.target_system not in (0, codec.PLANT[0]) or ev.target_component not in (0,
+                                                                                      codec.PLANT[1]):
             self.stats.drops["not_for_us"] += 1
             return
         self._last_ua_at = now
@@ -597,51 +602,51 @@ class PlantSession:
             if self._to_companion(frame, out):
                 self._param_route = peer
             return
-        if ts not in (0, C.PLANT[0]) or tc not in (0, C.PLANT[1]):
+        if ts not in (0, codec.PLANT[0]) or tc not in (0, codec.PLANT[1]):
             return
         for frames in self.params.answer(self.enc, ev, self.stats, self.plant.time_s, self.log):
             out.append(Send(peer, frames))
 
     def _on_command(self, peer, ev, frame, out) -> None:
         ts, tc = ev.target_system, ev.target_component
-        if (ts, tc) in self._companion_ids or (ev.command == C.CMD_MAVAUG_ENGAGE and tc == 0
-                                                and type(ev) is C.CommandLong):
+        if (ts, tc) in self._companion_ids or (ev.command == codec.CMD_MAVAUG_ENGAGE and tc == 0
+                                               and type(ev) is codec.CommandLong):
             self._routes[(ev.sysid, ev.compid, ev.command)] = peer
             if not self._to_companion(frame, out):
                 out.append(Send(peer, (self.enc.command_ack(
-                    ev.command, M.MAV_RESULT_TEMPORARILY_REJECTED, (ev.sysid, ev.compid)),)))
+                    ev.command, mavlink2.MAV_RESULT_TEMPORARILY_REJECTED, (ev.sysid, ev.compid)),)))
                 out.append(Send(peer, (self.enc.statustext(
-                    M.MAV_SEVERITY_WARNING, "no companion connected"),)))
+                    mavlink2.MAV_SEVERITY_WARNING, "no companion connected"),)))
             return
-        if ts not in (0, C.PLANT[0]) or tc not in (0, C.PLANT[1]):
+        if ts not in (0, codec.PLANT[0]) or tc not in (0, codec.PLANT[1]):
             return
         self.stats.commands += 1
         cmd = ev.command
         why = None
-        if cmd == C.CMD_SIM_CLEAR_FAULTS:
+        if cmd == codec.CMD_SIM_CLEAR_FAULTS:
             self.plant.clear_faults()
             self.log(f"sitl-plant: t={self.plant.time_s:.3f} s faults cleared")
-            result, frames = M.MAV_RESULT_ACCEPTED, []
+            result, frames = mavlink2.MAV_RESULT_ACCEPTED, []
         else:
             # the intervals this asker gets (a ground station's per-tick streams are slower)
             streams = self.streams if peer == self._companion_at else self.streams_gcs
-            result, frames, why = G.answer_command(self.enc, cmd, ev.params, streams,
-                                                   self._requested)
+            result, frames, why = gcs.answer_command(self.enc, cmd, ev.params, streams,
+                                                     self._requested)
         ack = self.enc.command_ack(cmd, result, (ev.sysid, ev.compid))
         if self.enc.signer is None:
             frames.insert(0, ack)
         else:   # signed after the answer's frames: sent after them (a stamp must not go back)
             frames.append(ack)
         if why is not None:
-            frames.append(self.enc.statustext(M.MAV_SEVERITY_WARNING, why))
+            frames.append(self.enc.statustext(mavlink2.MAV_SEVERITY_WARNING, why))
         out.append(Send(peer, tuple(frames)))
 
     def _requested(self, msgid: int):
-        return G.requested_message(self.enc, msgid, lambda: G.sys_status(
+        return gcs.requested_message(self.enc, msgid, lambda: gcs.sys_status(
             self.enc, self._load_permille))
 
     def _route_back(self, ev, frame, out) -> None:
-        if type(ev) is C.CommandAck:
+        if type(ev) is codec.CommandAck:
             to = self._routes.pop((ev.target_system, ev.target_component, ev.command), None)
         else:  # PARAM_VALUE carries no target: answer the last asker
             to = self._param_route

@@ -11,9 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from collections.abc import Callable
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import params as P
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink import codec
+from mavaug.mavlink.codec import params
+from mavaug.mavlink import mavlink2
 from mavaug.mavlink.codec.peer_text import printable
 
 #: characters of a received parameter id shown at most in a log line or STATUSTEXT (16 on the wire)
@@ -24,7 +24,7 @@ NAME_CHARS = 40
 class BoundParam:
     """A parameter of the table with its getter and (read-write only) setter."""
 
-    spec: P.ParamSpec
+    spec: params.ParamSpec
     get: Callable[[], float]
     set: Callable[[float], None] | None   # raises ValueError with the reason; None: read-only
 
@@ -48,7 +48,7 @@ def _bindings(plant, cfg, limit_nm) -> dict:
         "MAVAUG_LS_TOUT": lambda _: ((lambda: cfg.lockstep_timeout_s),
                                      (lambda v: setattr(cfg, "lockstep_timeout_s", float(v)))),
     }
-    for k, name in enumerate(C.TORQUE_LIMIT_PARAMS):
+    for k, name in enumerate(codec.TORQUE_LIMIT_PARAMS):
         b[name] = lambda _, k=k: ((lambda: limit_nm[k]), None)
     return b
 
@@ -63,7 +63,7 @@ def bind(plant, cfg, limit_nm) -> list[BoundParam]:
     """
     b = _bindings(plant, cfg, limit_nm)
     out = []
-    for spec in P.vehicle_params(plant.n_motors):
+    for spec in params.vehicle_params(plant.n_motors):
         make = b.get(spec.key)
         if make is None:
             raise RuntimeError(f"parameter {spec.name}: no binding to the plant")
@@ -119,12 +119,12 @@ class ParamStore:
         PARAM_SET (PARAM_VALUE of the value now held; a rejection also a STATUSTEXT, logged and
         counted in ``stats``) addressed to the vehicle at vehicle time ``time_s``."""
         tp = type(ev)
-        if tp is C.ParamRequestList:
+        if tp is codec.ParamRequestList:
             return [(self.value_frame(enc, i),) for i in range(len(self.params))]
-        if tp is C.ParamRequestRead:
+        if tp is codec.ParamRequestRead:
             i = ev.param_index if ev.param_index >= 0 else self.index.get(ev.param_id)
             if i is None or not 0 <= i < len(self.params):
-                return [(enc.statustext(M.MAV_SEVERITY_WARNING, f"PARAM_REQUEST_READ "
+                return [(enc.statustext(mavlink2.MAV_SEVERITY_WARNING, f"PARAM_REQUEST_READ "
                                         f"{printable(ev.param_id, NAME_CHARS)}: unknown"),)]
             return [(self.value_frame(enc, i),)]
         stats.param_sets += 1  # PARAM_SET
@@ -133,7 +133,7 @@ class ParamStore:
         if reason is not None:
             stats.param_rejected += 1
             log(f"sitl-plant: t={time_s:.3f} s PARAM_SET {reason}")
-            frames.append(enc.statustext(M.MAV_SEVERITY_ERROR, reason[:50]))
+            frames.append(enc.statustext(mavlink2.MAV_SEVERITY_ERROR, reason[:50]))
         else:
             log(f"sitl-plant: t={time_s:.3f} s PARAM_SET {ev.param_id} = {ev.value:g}")
         i = self.index.get(ev.param_id)

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from mavaug import engine
-from mavaug import family as F
+from mavaug import family
 from mavaug.analysis.delay_margin import delay_margin_for
 from mavaug.analysis.preflight import preflight, with_bandwidths_scaled
 from mavaug.config import CONFIG_DIR, ConfigError, LawFile, as_off, law_for, load_law, load_vehicle
@@ -220,16 +220,16 @@ def load_tunable(path) -> tuple[Path, object]:
 
 
 def _desired(path, v) -> np.ndarray:
-    sc = F.family_scenario(path, v, "none")
+    sc = family.family_scenario(path, v, "none")
     return engine.run(sc, as_off(law_for("off")), record=False,
-                      reference=F.REFERENCE).euler_rad
+                      reference=family.REFERENCE).euler_rad
 
 
 def _avg_error(path, v, lf, fault, desired) -> float:
-    sc = F.family_scenario(path, v, fault)
-    r = engine.run(sc, lf, reference=F.REFERENCE)
-    return F.indicators(r, desired, vehicle=path.stem, baseline=v.baseline.kind, fault=fault,
-                        law=lf.law.kind).avg_error_deg
+    sc = family.family_scenario(path, v, fault)
+    r = engine.run(sc, lf, reference=family.REFERENCE)
+    return family.indicators(r, desired, vehicle=path.stem, baseline=v.baseline.kind, fault=fault,
+                             law=lf.law.kind).avg_error_deg
 
 
 def _evaluate(job) -> Candidate:

@@ -156,27 +156,28 @@ def _guard(cfg) -> np.ndarray:
                      g.min_step_frac, g.swing_ticks, g.swing_switches, g.check_every])
 
 
-def _plant_row(p, K) -> np.ndarray:
+def _plant_row(p, kernel) -> np.ndarray:
     """One episode's row of P (mavaug.campaign.kernel's ``P_*`` layout), from the plant's
     public fields before any event: the sensors, the pitch baseline, the motors and mixer,
     the rigid body, the FIFO's length now and the motors' d, multiplier and speed."""
     c, bl, m, nm = p.pitch_constants, p.baseline, p.motor, p.n_motors
-    row = np.zeros(K.P_MOTORS + 3 * nm)
-    row[K.P_SENSE_GAIN], row[K.P_ATT_SIGMA] = c.sense_gain, c.attitude_sigma_rad
-    row[K.P_GYRO_SIGMA], row[K.P_K_ATT], row[K.P_RATE_MAX] = (c.gyro_sigma_rad_s, bl.k_att[1],
-                                                              bl.rate_max[1])
-    row[K.P_KP], row[K.P_KI_DT], row[K.P_KD_DT] = bl.kp[1], bl.ki_dt[1], bl.kd_dt[1]
-    row[K.P_I_MAX], row[K.P_U_MAX], row[K.P_D_GAIN] = bl.i_max[1], bl.u_max[1], bl.d_gain
-    row[K.P_DAMPING], row[K.P_THRUST] = c.damping_nm_s_rad[1], p.thrust_total_n
-    row[K.P_K_T_INV], row[K.P_M_OFFSET] = p.mixer.k_thrust_inv, m.offset_rad_s
-    row[K.P_M_SLOPE], row[K.P_T_MIN], row[K.P_T_MAX] = (m.slope_rad_s_pct, m.throttle_min_pct,
-                                                       m.throttle_max_pct)
-    row[K.P_M_GAIN], row[K.P_IYY] = p.motors.gain, c.iyy_kg_m2
-    row[K.P_PENDULUM], row[K.P_LOAD] = c.pendulum_nm, c.load_pitch_nm
-    row[K.P_FIFO0] = p.input_delay_steps
-    row[K.P_MOTORS:K.P_MOTORS + nm] = p.motors.d_pct
-    row[K.P_MOTORS + nm:K.P_MOTORS + 2 * nm] = p.motors.mul
-    row[K.P_MOTORS + 2 * nm:] = p.motors.omega_rad_s
+    row = np.zeros(kernel.P_MOTORS + 3 * nm)
+    row[kernel.P_SENSE_GAIN], row[kernel.P_ATT_SIGMA] = c.sense_gain, c.attitude_sigma_rad
+    row[kernel.P_GYRO_SIGMA], row[kernel.P_K_ATT], row[kernel.P_RATE_MAX] = (
+        c.gyro_sigma_rad_s, bl.k_att[1], bl.rate_max[1])
+    row[kernel.P_KP], row[kernel.P_KI_DT], row[kernel.P_KD_DT] = bl.kp[1], bl.ki_dt[1], bl.kd_dt[1]
+    row[kernel.P_I_MAX], row[kernel.P_U_MAX], row[kernel.P_D_GAIN] = (
+        bl.i_max[1], bl.u_max[1], bl.d_gain)
+    row[kernel.P_DAMPING], row[kernel.P_THRUST] = c.damping_nm_s_rad[1], p.thrust_total_n
+    row[kernel.P_K_T_INV], row[kernel.P_M_OFFSET] = p.mixer.k_thrust_inv, m.offset_rad_s
+    row[kernel.P_M_SLOPE], row[kernel.P_T_MIN], row[kernel.P_T_MAX] = (
+        m.slope_rad_s_pct, m.throttle_min_pct, m.throttle_max_pct)
+    row[kernel.P_M_GAIN], row[kernel.P_IYY] = p.motors.gain, c.iyy_kg_m2
+    row[kernel.P_PENDULUM], row[kernel.P_LOAD] = c.pendulum_nm, c.load_pitch_nm
+    row[kernel.P_FIFO0] = p.input_delay_steps
+    row[kernel.P_MOTORS:kernel.P_MOTORS + nm] = p.motors.d_pct
+    row[kernel.P_MOTORS + nm:kernel.P_MOTORS + 2 * nm] = p.motors.mul
+    row[kernel.P_MOTORS + 2 * nm:] = p.motors.omega_rad_s
     return row
 
 
@@ -228,22 +229,22 @@ def _reference_and_noise(plants, n):
 
 def _compiled(scenarios, plants, augs, mod, extra_delay_s, delay_onset_s):
     """Fly one chunk with :func:`mavaug.campaign.kernel.fly`; None for an episode to redo."""
-    from mavaug.campaign import kernel as K
+    from mavaug.campaign import kernel
 
     B = len(plants)
     p0, a0 = plants[0], augs[0]
     dt_ctl, subs = p0.dt_s, p0.substeps
     n = int(round(scenarios[0].config.duration_s / dt_ctl))
     law = a0.law if mod.CODE != 0 else None
-    P = np.stack([_plant_row(p, K) for p in plants])
-    P[:, K.P_K_DELAY] = [max(0, int(math.ceil(o / dt_ctl - 1e-9))) for o in delay_onset_s]
+    P = np.stack([_plant_row(p, kernel) for p in plants])
+    P[:, kernel.P_K_DELAY] = [max(0, int(math.ceil(o / dt_ctl - 1e-9))) for o in delay_onset_s]
     M = np.stack([_motor_rows(p) for p in plants])
     tlim = np.array([p.torque_limit_nm for p in plants], dtype=float)
     ref, noise = _reference_and_noise(plants, n)
     events = _events(plants)
     for b, (p, x) in enumerate(zip(plants, extra_delay_s)):
         p.extra_input_delay_s = x
-        P[b, K.P_FIFO_NEW] = p.input_delay_steps
+        P[b, kernel.P_FIFO_NEW] = p.input_delay_steps
     aug = np.array([*a0.limit_nm, *a0.rate_nm_s, *a0.torque_limit_nm, subs, p0.physics_dt_s,
                     a0.config.explode_limit])
     LP, LA = mod.pack(a0.law)
@@ -255,8 +256,8 @@ def _compiled(scenarios, plants, augs, mod, extra_delay_s, delay_onset_s):
     names = mod.estimate_names(a0.law)
     est = np.zeros((max(1, len(names)), B, n, 3))
     redo = np.zeros(B, dtype=np.bool_)
-    K.fly(P, M, tlim, ref, noise, *events, tick, aug, mod.CODE, LP, LA, _guard(a0.config),
-          rec, est, redo)
+    kernel.fly(P, M, tlim, ref, noise, *events, tick, aug, mod.CODE, LP, LA, _guard(a0.config),
+               rec, est, redo)
     out = []
     for b in range(B):
         if redo[b]:

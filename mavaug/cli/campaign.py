@@ -15,7 +15,7 @@ import time
 import click
 
 from mavaug.cli.common import config_errors
-from mavaug.config import cli_types as T
+from mavaug.config import cli_types
 
 _SCHEDULER = re.compile(r"^tcp://[A-Za-z0-9.\-\[\]:]+:\d{1,5}$")
 
@@ -55,7 +55,8 @@ class _Progress:
 
 def _scheduler(ctx, param, value):
     if value is not None and not _SCHEDULER.match(value):
-        raise T.OneLineBadParameter(f"{value!r}: allowed: tcp://HOST:PORT", ctx=ctx, param=param)
+        raise cli_types.OneLineBadParameter(f"{value!r}: allowed: tcp://HOST:PORT", ctx=ctx,
+                                            param=param)
     return value
 
 
@@ -67,20 +68,22 @@ def campaign_group():
 
 @campaign_group.command("run")
 @click.argument("spec")
-@click.option("--episodes", type=T.IntRange(1, 10_000_000), help="Override the spec's count.")
-@click.option("--workers", type=T.IntRange(0, 1024), default=0, show_default=True,
+@click.option("--episodes", type=cli_types.IntRange(1, 10_000_000),
+              help="Override the spec's count.")
+@click.option("--workers", type=cli_types.IntRange(0, 1024), default=0, show_default=True,
               help="Worker processes of the embedded cluster (0 = one per core).")
 @click.option("--scheduler", callback=_scheduler,
               help="tcp://HOST:PORT of a running Dask scheduler instead of the embedded one.")
-@click.option("--connect-timeout-s", type=T.wait_type(), default=10.0,
+@click.option("--connect-timeout-s", type=cli_types.wait_type(), default=10.0,
               show_default=True, help="Seconds to connect to --scheduler, then one line and "
               "exit status 2.")
-@click.option("--out", "out_dir", type=T.Path(file_okay=False), default="campaign-out",
+@click.option("--out", "out_dir", type=cli_types.Path(file_okay=False), default="campaign-out",
               show_default=True, help="Output directory (campaign.json, the Parquet partitions "
               "in OUT/episodes/).")
 @click.option("--resume", is_flag=True, help="Finish the campaign in --out: run the batches "
               "whose partition is missing or damaged.")
-@click.option("--core", type=T.Choice(["batch", "scalar"]), default="batch", show_default=True,
+@click.option("--core", type=cli_types.Choice(["batch", "scalar"]), default="batch",
+              show_default=True,
               help="batch: many episodes stepped at once; scalar: the engine of simulate.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @config_errors
@@ -93,7 +96,7 @@ def run_cmd(spec, episodes, workers, scheduler, connect_timeout_s, out_dir, resu
     s = load_spec(spec)
     if episodes:
         s = s.with_episodes(episodes)
-    T.check_output_dir("--out", out_dir)
+    cli_types.check_output_dir("--out", out_dir)
     try:
         cost = run_campaign(s, out_dir, workers=workers, scheduler=scheduler, resume=resume,
                             core=core, connect_timeout_s=connect_timeout_s, info=click.echo,
@@ -114,7 +117,7 @@ def run_cmd(spec, episodes, workers, scheduler, connect_timeout_s, out_dir, resu
 
 
 @campaign_group.command("report")
-@click.argument("out_dir", type=T.Path(file_okay=False, exists=True))
+@click.argument("out_dir", type=cli_types.Path(file_okay=False, exists=True))
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--no-plots", is_flag=True, help="Skip the figures.")
 @config_errors
@@ -147,8 +150,8 @@ def report_cmd(out_dir, as_json, no_plots):
 
 
 @campaign_group.command("replay")
-@click.argument("out_dir", type=T.Path(file_okay=False, exists=True))
-@click.argument("episode", type=T.IntRange(0, 10_000_000))
+@click.argument("out_dir", type=cli_types.Path(file_okay=False, exists=True))
+@click.argument("episode", type=cli_types.IntRange(0, 10_000_000))
 @config_errors
 def replay_cmd(out_dir, episode):
     """Fly EPISODE of the campaign in OUT_DIR again with every law; print its own figures.

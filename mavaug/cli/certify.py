@@ -28,7 +28,7 @@ from mavaug.cli.common import (
     study_law_file,
     study_scenario,
 )
-from mavaug.config import cli_types as T
+from mavaug.config import cli_types
 from mavaug.config.law import K_MAX_1_S
 
 AXES = ("roll", "pitch", "yaw")
@@ -54,11 +54,11 @@ def verdicts(c) -> dict[str, bool]:
 
 @click.command("certify")
 @click.argument("scenario")
-@click.option("--law", type=T.Choice(["l1"]), default="l1", show_default=True,
+@click.option("--law", type=cli_types.Choice(["l1"]), default="l1", show_default=True,
               help="The law to certify (the certificate is L1's: MRAC has no C(s)).")
 @click.option("--k", "k_1_s", type=FiniteFloat(0.0, K_MAX_1_S, lo_open=True),
               help="L1 filter gain K [1/s] instead of the law file's.")
-@click.option("--plot", "plot_path", type=T.Path(dir_okay=False),
+@click.option("--plot", "plot_path", type=cli_types.Path(dir_okay=False),
               help="Write the loops' Bode plot with their margins (and the small-gain terms).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of the lines.")
 @study_inputs

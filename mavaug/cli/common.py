@@ -17,7 +17,7 @@ import sys
 import click
 
 from mavaug.config import ConfigError
-from mavaug.config import cli_types as T
+from mavaug.config import cli_types
 from mavaug.config.cli_types import (  # the command modules take them from here
     FiniteFloat,
     check_output,
@@ -57,8 +57,8 @@ def check_plot(option: str, path) -> None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         known = FigureCanvasAgg.get_supported_filetypes()
         if ext not in known:
-            T.refuse_path(option, path, f"matplotlib cannot write a figure as .{ext[:20]}; "
-                          "allowed: " + ", ".join(f".{k}" for k in sorted(known)))
+            cli_types.refuse_path(option, path, f"matplotlib cannot write a figure as .{ext[:20]}; "
+                                  "allowed: " + ", ".join(f".{k}" for k in sorted(known)))
     check_output(option, path)
 
 
@@ -82,7 +82,7 @@ class Bar:
             self.bar.__exit__(*exc)
 
 
-class LawChoice(T.Choice):
+class LawChoice(cli_types.Choice):
     """``--law``: the names in the law registry (:mod:`mavaug.laws.registry`).
 
     Read when the option is parsed or its help is shown, not when this module is imported, so a
@@ -122,7 +122,8 @@ def _remember_key(ctx, _param, value):
 
 #: ``--signing-key FILE`` on connect, inject *, engage, disengage (read by :func:`signing_for`)
 signing_opt = click.option(
-    "--signing-key", type=T.Path(dir_okay=False), expose_value=False, callback=_remember_key,
+    "--signing-key", type=cli_types.Path(dir_okay=False), expose_value=False,
+    callback=_remember_key,
     help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits): sign what is sent and "
          "accept only frames signed with this key (docs/MAVLINK.md, Signing).")
 
@@ -147,11 +148,11 @@ def signing_for(identity, link_id: int = 0):
 
 def client(url, timeout_s, who):
     """A ground-station client on ``url`` that has heard ``who``'s heartbeat (else exit 2)."""
-    from mavaug.mavlink import codec as C
+    from mavaug.mavlink import codec
     from mavaug.mavlink.links.client import GcsClient, NoAnswer
     from mavaug.mavlink.links.base import LinkError
     try:
-        c = GcsClient(url, signing=signing_for(C.GCS))
+        c = GcsClient(url, signing=signing_for(codec.GCS))
     except LinkError as exc:
         fail(str(exc))
     try:

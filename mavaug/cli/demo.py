@@ -8,13 +8,13 @@ from __future__ import annotations
 import click
 
 from mavaug.cli.common import LawChoice, check_plot, fail
-from mavaug.config import cli_types as T
+from mavaug.config import cli_types
 from mavaug.laws import DEFAULT_LAW, OFF_LAW
 
 
 @click.command("demo")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
-@click.option("--plot", "plot_path", type=T.Path(dir_okay=False), help="Write the figure.")
+@click.option("--plot", "plot_path", type=cli_types.Path(dir_okay=False), help="Write the figure.")
 @click.option("--scenario", default="paper-load", show_default=True)
 @click.option("--law", type=LawChoice(exclude=(OFF_LAW,)), default=DEFAULT_LAW,
               show_default=True)

@@ -13,7 +13,7 @@ import os
 import click
 
 from mavaug.cli.common import config_errors, fail
-from mavaug.config import cli_types as T
+from mavaug.config import cli_types
 
 #: what each kind copies from the bundled configs/
 TEMPLATES = {"vehicle": "vehicle.toml", "scenario": "paper-load.toml",
@@ -29,7 +29,8 @@ def template_text(kind: str, law: str = "l1") -> tuple[str, str]:
     from mavaug.config import config_dir
     name = TEMPLATES[kind][law] if kind == "law" else TEMPLATES[kind]
     body = (config_dir() / name).read_text(encoding="utf-8")
-    head = (f"# A {kind} file written by `mavaug init {kind}` (mavaug {T.distribution_version()}) "
+    version = cli_types.distribution_version()
+    head = (f"# A {kind} file written by `mavaug init {kind}` (mavaug {version}) "
             f"from the bundled configs/{name}.\n"
             "# Edit the values; the comments below say what each key means. Check it with\n"
             f"# {_check_command(kind)}.\n#\n")
@@ -43,9 +44,9 @@ def _check_command(kind: str) -> str:
 
 
 @click.command("init")
-@click.argument("kind", type=T.Choice(["vehicle", "scenario", "law"]))
-@click.argument("path", type=T.Path(dir_okay=False))
-@click.option("--law", type=T.Choice(["l1", "mrac"]), default="l1", show_default=True,
+@click.argument("kind", type=cli_types.Choice(["vehicle", "scenario", "law"]))
+@click.argument("path", type=cli_types.Path(dir_okay=False))
+@click.option("--law", type=cli_types.Choice(["l1", "mrac"]), default="l1", show_default=True,
               help="For KIND law: which law's template.")
 @config_errors
 def init_cmd(kind, path, law):
@@ -53,7 +54,7 @@ def init_cmd(kind, path, law):
     existing file), from the configs installed with mavaug."""
     from mavaug.config import load_law, load_scenario, load_vehicle
     if os.path.lexists(path):
-        T.refuse_path("PATH", path, "exists; mavaug init does not overwrite a file")
+        cli_types.refuse_path("PATH", path, "exists; mavaug init does not overwrite a file")
     text, name = template_text(kind, law)
     try:
         with open(path, "x", encoding="utf-8") as fh:

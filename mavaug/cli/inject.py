@@ -17,21 +17,21 @@ import sys
 import click
 
 from mavaug.cli.common import FiniteFloat, client, fail, timeout_opt, url_arg, wait_type
-from mavaug.config import cli_types as T
-from mavaug.mavlink.codec import params as P
+from mavaug.config import cli_types
+from mavaug.mavlink.codec import params
 
 #: motors (and arms) of the quad the vehicle flies, and what MAVAUG_D<i> / MAVAUG_LOAD<i> take
-N_MOTORS = P.N_MOTORS
-D_RANGE = P.settable_range("MAVAUG_D{i}")
-LOAD_RANGE = P.settable_range("MAVAUG_LOAD{i}")
+N_MOTORS = params.N_MOTORS
+D_RANGE = params.settable_range("MAVAUG_D{i}")
+LOAD_RANGE = params.settable_range("MAVAUG_LOAD{i}")
 
 
 def _set(c, name, value, timeout_s, param_type=None):
     from mavaug.mavlink.links.client import NoAnswer
-    from mavaug.mavlink.codec import MSG as M
+    from mavaug.mavlink import mavlink2
     try:
         pv, texts = c.set_param(name, value, timeout_s,
-                                param_type=param_type or M.MAV_PARAM_TYPE_REAL32)
+                                param_type=param_type or mavlink2.MAV_PARAM_TYPE_REAL32)
     except NoAnswer as exc:
         c.close()
         fail(f"{exc}: the vehicle did not acknowledge", 1)
@@ -51,7 +51,7 @@ def inject_group():
 
 
 @inject_group.command("thrust-loss")
-@click.option("--motor", type=T.IntRange(1, N_MOTORS), required=True,
+@click.option("--motor", type=cli_types.IntRange(1, N_MOTORS), required=True,
               help=f"Motor 1..{N_MOTORS}.")
 @click.option("--d", "d_pct", type=FiniteFloat.within(D_RANGE), required=True,
               help=f"Throttle offset d, percentage points in {D_RANGE} (paper Eq. 39).")
@@ -70,8 +70,8 @@ def thrust_loss_cmd(motor, d_pct, for_s, via, timeout_s, url):
         return
     if not url:
         fail("missing URL (or use --via can:IFACE)")
-    from mavaug.mavlink import codec as C
-    c = client(url, timeout_s, C.PLANT)
+    from mavaug.mavlink import codec
+    c = client(url, timeout_s, codec.PLANT)
     name = f"MAVAUG_D{motor}"
     _set(c, name, d_pct, timeout_s)
     if for_s:
@@ -106,7 +106,7 @@ def _thrust_loss_can(via, motor, d_pct, for_s, timeout_s):
 
 
 @inject_group.command("load")
-@click.option("--arm", type=T.IntRange(1, N_MOTORS), required=True,
+@click.option("--arm", type=cli_types.IntRange(1, N_MOTORS), required=True,
               help=f"Arm 1..{N_MOTORS}.")
 @click.option("--mass", "mass_kg", type=FiniteFloat.within(LOAD_RANGE), required=True,
               help=f"Point mass at the arm tip, kg in {LOAD_RANGE} (0 removes it).")
@@ -114,8 +114,8 @@ def _thrust_loss_can(via, motor, d_pct, for_s, timeout_s):
 @url_arg
 def load_cmd(arm, mass_kg, timeout_s, url):
     """A point mass on an arm (MAVAUG_LOAD<arm>)."""
-    from mavaug.mavlink import codec as C
-    c = client(url, timeout_s, C.PLANT)
+    from mavaug.mavlink import codec
+    c = client(url, timeout_s, codec.PLANT)
     _set(c, f"MAVAUG_LOAD{arm}", mass_kg, timeout_s)
     c.close()
 
@@ -125,16 +125,16 @@ def load_cmd(arm, mass_kg, timeout_s, url):
 @url_arg
 def clear_cmd(timeout_s, url):
     """Remove every fault (COMMAND_LONG MAV_CMD_USER_2), then print what the vehicle holds."""
-    from mavaug.mavlink import codec as C
+    from mavaug.mavlink import codec
     from mavaug.mavlink.links.client import NoAnswer
-    from mavaug.mavlink.codec import MSG as M
-    c = client(url, timeout_s, C.PLANT)
+    from mavaug.mavlink import mavlink2
+    c = client(url, timeout_s, codec.PLANT)
     try:
-        ack = c.command(C.PLANT, C.CMD_SIM_CLEAR_FAULTS, (), timeout_s)
+        ack = c.command(codec.PLANT, codec.CMD_SIM_CLEAR_FAULTS, (), timeout_s)
     except NoAnswer as exc:
         c.close()
         fail(f"{exc}: the vehicle did not acknowledge", 1)
-    if ack.result != M.MAV_RESULT_ACCEPTED:
+    if ack.result != mavlink2.MAV_RESULT_ACCEPTED:
         c.close()
         fail(f"the vehicle refused to clear faults (MAV_RESULT {ack.result})", 1)
     names = ([f"MAVAUG_D{i}" for i in range(1, N_MOTORS + 1)]

@@ -23,7 +23,7 @@ from mavaug.cli.common import (
     url_arg,
     wait_type,
 )
-from mavaug.config import cli_types as T
+from mavaug.config import cli_types
 from mavaug.laws import DEFAULT_LAW, OFF_LAW
 
 
@@ -61,8 +61,8 @@ def _load_config(config_path, law: str, law_file_path):
               "(default configs/vehicle.toml).")
 @click.option("--law-file", "law_file_path", help="Law TOML (default: the scenario's, else "
               "configs/<law>.toml).")
-@click.option("--log", "tlog_path", type=T.Path(), help="Write a .tlog.")
-@click.option("--csv", "csv_path", type=T.Path(), help="One row per tick.")
+@click.option("--log", "tlog_path", type=cli_types.Path(), help="Write a .tlog.")
+@click.option("--csv", "csv_path", type=cli_types.Path(), help="One row per tick.")
 @click.option("--duration", "duration_s", type=duration_type(),
               help="Wall seconds to run (default: until Ctrl-C).")
 @click.option("--disengaged", is_flag=True, help="Start with the adaptive layer off "
@@ -77,7 +77,7 @@ def _load_config(config_path, law: str, law_file_path):
 @click.option("--quiet", is_flag=True, help="No status lines.")
 @click.option("--force", is_flag=True, help="Fly a law the preflight check refuses (its "
               "discrete adaptation unstable at the tick, or the L1 certificate not holding).")
-@click.option("--baud", type=T.IntRange(1200, 20_000_000), default=None,
+@click.option("--baud", type=cli_types.IntRange(1200, 20_000_000), default=None,
               help="A serial link's baud when URL is a plain device path (default 921600).")
 @signing_opt
 @click.option("--can", "can_spec", metavar="IFACE[:CHANNEL]",
@@ -95,7 +95,7 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     the preflight refuses, or another companion holding the vehicle (one line, never
     engaged); 3 once the vehicle is gone (--vehicle-timeout)."""
     from mavaug.companion import Companion, Interrupted, VehicleNotFound
-    from mavaug.mavlink import codec as C
+    from mavaug.mavlink import codec
     from mavaug.mavlink.links.base import LinkError
     from mavaug.mavlink.links.connect import open_link
     from mavaug.mavlink.logs.tlog import LogError
@@ -103,7 +103,7 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     vehicle, lf = _load_config(config_path, law, law_file_path)
     check_output("--log", tlog_path)  # before the link is bound
     check_output("--csv", csv_path)
-    signing = signing_for(C.COMPANION)
+    signing = signing_for(codec.COMPANION)
     try:
         link = open_link(url, baud=baud)
     except LinkError as exc:
@@ -206,19 +206,19 @@ def _preflight(comp, law_file, force: bool) -> None:
 
 
 def _engage(url, on: bool, timeout_s: float):
-    from mavaug.mavlink import codec as C
+    from mavaug.mavlink import codec
     from mavaug.mavlink.links.client import NoAnswer
-    from mavaug.mavlink.codec import MSG as M
-    c = client(url, timeout_s, C.COMPANION)
+    from mavaug.mavlink import mavlink2
+    c = client(url, timeout_s, codec.COMPANION)
     try:
-        ack = c.command(C.COMPANION, C.CMD_MAVAUG_ENGAGE, (1.0 if on else 0.0,), timeout_s)
+        ack = c.command(codec.COMPANION, codec.CMD_MAVAUG_ENGAGE, (1.0 if on else 0.0,), timeout_s)
     except NoAnswer as exc:
         c.close()
         fail(f"{exc}: mavaug did not acknowledge", 1)
     c.poll(0.05)
-    texts = c.texts_from(C.COMPANION)  # control characters escaped
+    texts = c.texts_from(codec.COMPANION)  # control characters escaped
     c.close()
-    if ack.result != M.MAV_RESULT_ACCEPTED:
+    if ack.result != mavlink2.MAV_RESULT_ACCEPTED:
         fail(f"mavaug refused (MAV_RESULT {ack.result})" + (f": {texts[-1]}" if texts else ""), 1)
     state = "engaged" if ack.result_param2 == 1 else "disengaged"
     click.echo(f"mavaug: {state} (acknowledged" + (f": {texts[-1]}" if texts else "") + ")")

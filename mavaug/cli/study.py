@@ -26,7 +26,7 @@ from mavaug.cli.common import (
     study_law_file,
     study_scenario,
 )
-from mavaug.config import cli_types as T
+from mavaug.config import cli_types
 from mavaug.config import law_for
 from mavaug.laws import DEFAULT_LAW, OFF_LAW
 
@@ -35,9 +35,9 @@ from mavaug.laws import DEFAULT_LAW, OFF_LAW
 @click.argument("scenario")
 @click.option("--law", type=LawChoice(), default=DEFAULT_LAW, show_default=True,
               help="Adaptive law to compare against off.")
-@click.option("--plot", "plot_path", type=T.Path(dir_okay=False),
+@click.option("--plot", "plot_path", type=cli_types.Path(dir_okay=False),
               help="Write a figure (PNG) like the paper's Figs. 2-3.")
-@click.option("--log", "log_path", type=T.Path(dir_okay=False),
+@click.option("--log", "log_path", type=cli_types.Path(dir_okay=False),
               help="Write every tick of the adaptive run as CSV.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of the table.")
 @study_inputs
@@ -181,7 +181,7 @@ def _sweep_k(sc, linear: dict, as_json: bool) -> None:
 @click.command()
 @click.option("--json", "as_json", is_flag=True,
               help="Print one JSON object (docs/DESIGN.md §6 schema).")
-@click.option("--plots", "plots_dir", type=T.Path(file_okay=False),
+@click.option("--plots", "plots_dir", type=cli_types.Path(file_okay=False),
               help="Write the figures into DIR.")
 @click.option("--no-sweep", is_flag=True, help="Skip the K sweep (faster).")
 @study_inputs

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 
 #: ticks reported dropped in a row, although answered, that mean "refused"
 REFUSE_TICKS = 25
@@ -57,7 +57,7 @@ class AppliedWatch:
         before, self._heard_us = self._heard_us, t_us
         if applied is None:
             return None
-        if applied == C.APPLIED_COMPANION:
+        if applied == codec.APPLIED_COMPANION:
             self.run = 0
             if self.refused:
                 self.refused = False

@@ -15,8 +15,7 @@
 
 from __future__ import annotations
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink import codec, mavlink2
 from mavaug.mavlink.codec.params import normalise_torque
 
 ESTIMATE_VECTS = ("alpha1", "alpha2", "lam", "sigma", "omega_hat", "e")
@@ -24,8 +23,8 @@ ESTIMATE_VECTS = ("alpha1", "alpha2", "lam", "sigma", "omega_hat", "e")
 
 def heartbeat(enc, active: bool = True) -> bytes:
     """The companion's HEARTBEAT (MAV_STATE_ACTIVE, or MAV_STATE_BOOT while connecting)."""
-    return enc.heartbeat(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0,
-                         M.MAV_STATE_ACTIVE if active else M.MAV_STATE_BOOT)
+    return enc.heartbeat(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
+                         mavlink2.MAV_STATE_ACTIVE if active else mavlink2.MAV_STATE_BOOT)
 
 
 #: ``(u_nm, limit_nm) -> tuple``: the wire's torque normalisation (the vehicle's parameter table)
@@ -54,14 +53,14 @@ def telemetry(enc, aug, t_us: int, esc_status=None) -> tuple:
     return tuple(frames)
 
 
-def for_companion(ev: C.CommandLong) -> bool:
+def for_companion(ev: codec.CommandLong) -> bool:
     """Addressed to the companion: to 1/191, or the engage command to its system (or all)."""
     ts, tc = ev.target_system, ev.target_component
-    return (ts, tc) == C.COMPANION or (ts in (0, C.COMPANION[0]) and tc == 0
-                                       and ev.command == C.CMD_MAVAUG_ENGAGE)
+    return (ts, tc) == codec.COMPANION or (ts in (0, codec.COMPANION[0]) and tc == 0
+                                           and ev.command == codec.CMD_MAVAUG_ENGAGE)
 
 
-def engage_command(enc, aug, ev: C.CommandLong):
+def engage_command(enc, aug, ev: codec.CommandLong):
     """Carry out a command :func:`for_companion` on ``aug``.
 
     Returns
@@ -72,12 +71,13 @@ def engage_command(enc, aug, ev: C.CommandLong):
         A line for the operator when the engagement was switched.
     """
     to = (ev.sysid, ev.compid)
-    if ev.command != C.CMD_MAVAUG_ENGAGE:
-        return (enc.command_ack(ev.command, M.MAV_RESULT_UNSUPPORTED, to),), None
+    if ev.command != codec.CMD_MAVAUG_ENGAGE:
+        return (enc.command_ack(ev.command, mavlink2.MAV_RESULT_UNSUPPORTED, to),), None
     p1 = ev.params[0]
     if p1 not in (0.0, 1.0):  # also refuses NaN / inf
-        return (enc.command_ack(ev.command, M.MAV_RESULT_DENIED, to, 1 if aug.engaged else 0),
-                enc.statustext(M.MAV_SEVERITY_WARNING,
+        return (enc.command_ack(ev.command, mavlink2.MAV_RESULT_DENIED, to,
+                                1 if aug.engaged else 0),
+                enc.statustext(mavlink2.MAV_SEVERITY_WARNING,
                                "mavaug: engage param1 must be 0 or 1")), None
     if p1 == 1.0:
         aug.engage()
@@ -86,5 +86,5 @@ def engage_command(enc, aug, ev: C.CommandLong):
     state = "engaged" if aug.engaged else "disengaged"
     note = (f"mavaug: {state} by command from {ev.sysid}/{ev.compid} "
             f"(ramp {aug.ramp_s:g} s)")
-    return (enc.command_ack(ev.command, M.MAV_RESULT_ACCEPTED, to, 1 if aug.engaged else 0),
-            enc.statustext(M.MAV_SEVERITY_INFO, f"mavaug: {aug.kind} {state}")), note
+    return (enc.command_ack(ev.command, mavlink2.MAV_RESULT_ACCEPTED, to, 1 if aug.engaged else 0),
+            enc.statustext(mavlink2.MAV_SEVERITY_INFO, f"mavaug: {aug.kind} {state}")), note

@@ -28,8 +28,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from mavaug.laws.settings import nominal_model
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink import codec, mavlink2
 from mavaug.mavlink.codec.params import INT32, REAL32
 from mavaug.mavlink.codec.peer_text import printable
 
@@ -158,7 +157,7 @@ def for_companion(ev) -> bool:
     """A PARAM_* request addressed to the companion: to 1/191, or to component 0 (all) of its
     system or of every system."""
     ts, tc = ev.target_system, ev.target_component
-    return (ts, tc) == C.COMPANION or (ts in (0, C.COMPANION[0]) and tc == 0)
+    return (ts, tc) == codec.COMPANION or (ts in (0, codec.COMPANION[0]) and tc == 0)
 
 
 class ParamServer:
@@ -195,9 +194,9 @@ class ParamServer:
         """Queue the answers to the request ``ev`` (a ParamRequestList, ParamRequestRead or
         ParamSet) from ``to``; a line for the operator when a PARAM_SET is refused."""
         tp = type(ev)
-        if tp is C.ParamSet:
+        if tp is codec.ParamSet:
             return self._set(ev, to)
-        if tp is C.ParamRequestList:
+        if tp is codec.ParamRequestList:
             self._put([(i, to) for i in range(len(self._values))])
             return None
         i = ev.param_index if ev.param_index >= 0 else self._index.get(ev.param_id)
@@ -235,7 +234,7 @@ class ParamServer:
         while q and len(out) < n:
             what, to = q.popleft()
             if isinstance(what, str):
-                frame = enc.statustext(M.MAV_SEVERITY_WARNING, what[:_TEXT_CHARS])
+                frame = enc.statustext(mavlink2.MAV_SEVERITY_WARNING, what[:_TEXT_CHARS])
             else:
                 row, v = self._values[what]
                 frame = enc.param_value(row.name, v, row.mav_type, count, what)

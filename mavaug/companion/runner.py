@@ -18,7 +18,7 @@ from __future__ import annotations
 import select
 import signal
 
-from mavaug.companion import frames as F
+from mavaug.companion.frames import heartbeat
 from mavaug.companion.console import Console
 from mavaug.companion.stats import CompanionStats, percentile
 from mavaug.companion.status import status_line
@@ -28,8 +28,7 @@ from mavaug.companion.vehicle_info import (CONNECT_PARAMS, PARAM_PLAUSIBLE, Vehi
 from mavaug.companion.session import CompanionSession, Outgoing
 from mavaug.companion.timing import MIN_STEPS, median_period_us
 from mavaug.config import LawFile, VehicleConfig
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink import codec, mavlink2
 from mavaug.mavlink.links.base import monotonic, monotonic_ns
 from mavaug.mavlink.links.udp import UdpLink
 from mavaug.mavlink.links.spin import Spinner
@@ -101,20 +100,23 @@ class Companion:
         self.estimates_hz = estimates_hz
         self.lockstep_stale_s = lockstep_stale_s
         self.lockstep_spin_s = lockstep_spin_s  # lockstep on UDP: poll this long, then select
-        self.enc = C.Encoder(*C.COMPANION, signer=signing.signer if signing else None)
+        self.enc = codec.Encoder(*codec.COMPANION, signer=signing.signer if signing else None)
         # ATTITUDE is decoded only to log and show it (the law needs the rate and u_b alone)
         logging_attitude = bool(csv_path) or record or not quiet
-        self.dec = C.Decoder(C.companion_allow_list(ground=[(255, None), (245, None)]),
-                             wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_HIGHRES_IMU,
-                                     *((M.MAVLINK_MSG_ID_ATTITUDE,) if logging_attitude else ()),
-                                     *((M.MAVLINK_MSG_ID_ATTITUDE_TARGET,) if not quiet else ()),
-                                     M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
-                                     M.MAVLINK_MSG_ID_PARAM_VALUE, M.MAVLINK_MSG_ID_COMMAND_LONG,
-                                     M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
-                                     M.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
-                                     M.MAVLINK_MSG_ID_PARAM_SET,
-                                     M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_STATUSTEXT),
-                             verifier=signing.verifier if signing else None)
+        attitude = (mavlink2.MAVLINK_MSG_ID_ATTITUDE,) if logging_attitude else ()
+        target = (mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET,) if not quiet else ()
+        self.dec = codec.Decoder(codec.companion_allow_list(ground=[(255, None), (245, None)]),
+                                 wanted=(mavlink2.MAVLINK_MSG_ID_HEARTBEAT,
+                                         mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU, *attitude, *target,
+                                         mavlink2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
+                                         mavlink2.MAVLINK_MSG_ID_PARAM_VALUE,
+                                         mavlink2.MAVLINK_MSG_ID_COMMAND_LONG,
+                                         mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+                                         mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                                         mavlink2.MAVLINK_MSG_ID_PARAM_SET,
+                                         mavlink2.MAVLINK_MSG_ID_SYS_STATUS,
+                                         mavlink2.MAVLINK_MSG_ID_STATUSTEXT),
+                                 verifier=signing.verifier if signing else None)
         self.stats = CompanionStats(drops=self.dec.drops)
         if hasattr(link, "use_drops"):  # a stream link: stream_resync / stream_overflow bytes
             link.use_drops(self.dec.drops)
@@ -144,7 +146,7 @@ class Companion:
         return self.session.aug if self.session is not None else None
 
     @property
-    def vehicle_status(self) -> C.SysStatus | None:
+    def vehicle_status(self) -> codec.SysStatus | None:
         """The vehicle's last SYS_STATUS."""
         return self.session.vehicle_status if self.session is not None else None
 
@@ -196,12 +198,13 @@ class Companion:
                 raise Interrupted("stopped before the vehicle was found")
             if now >= end:
                 raise VehicleNotFound(
-                    f"no HEARTBEAT from the vehicle (sysid {C.PLANT[0]}, compid {C.PLANT[1]}) on "
+                    f"no HEARTBEAT from the vehicle (sysid {codec.PLANT[0]}, "
+                    f"compid {codec.PLANT[1]}) on "
                     f"{self.link.url} within {timeout_s:g} s: is sitl-plant (or the autopilot) "
                     f"running and sending to this address?")
             if not self.link.endpoint.binds and now >= next_hb:
                 # udpout: let it learn our address
-                self._emit([Outgoing((F.heartbeat(self.enc, active=False),), None)])
+                self._emit([Outgoing((heartbeat(self.enc, active=False),), None)])
                 next_hb = now + 1.0
             got = self.link.recv(min(0.2, end - now))
             if got is None:
@@ -209,7 +212,7 @@ class Companion:
             self._log_rx(got[0])
             items = self.dec.decode(got[0], with_frames=True)
             for ev, _ in items:
-                if type(ev) is C.Heartbeat and (ev.sysid, ev.compid) == C.PLANT:
+                if type(ev) is codec.Heartbeat and (ev.sysid, ev.compid) == codec.PLANT:
                     addr = got[1]
         self.link.note_peer(addr)
         got_params = self._fetch_params(addr, CONNECT_PARAMS,
@@ -242,7 +245,7 @@ class Companion:
         while want - set(got) and monotonic() < end:
             now = monotonic()
             if now >= next_req:
-                self._emit([Outgoing(tuple(self.enc.param_request_read(C.PLANT, n)
+                self._emit([Outgoing(tuple(self.enc.param_request_read(codec.PLANT, n)
                                            for n in want - set(got)), addr)])
                 next_req = now + 0.3
             r = self.link.recv(min(0.05, max(0.0, end - now)))
@@ -251,7 +254,7 @@ class Companion:
             self._log_rx(r[0])
             items = self.dec.decode(r[0], with_frames=True)
             for ev, _ in items:
-                if type(ev) is C.ParamValue and (ev.sysid, ev.compid) == C.PLANT:
+                if type(ev) is codec.ParamValue and (ev.sysid, ev.compid) == codec.PLANT:
                     ok = PARAM_PLAUSIBLE.get(ev.param_id)
                     if ok is not None and not ok(ev.value):
                         # a value no vehicle has (a forged or corrupt PARAM_VALUE, an INT32
@@ -260,7 +263,7 @@ class Companion:
                         self._implausible[ev.param_id] = ev.value
                         continue
                     got[ev.param_id] = ev.value
-                elif type(ev) is C.Imu and (ev.sysid, ev.compid) == C.PLANT:
+                elif type(ev) is codec.Imu and (ev.sysid, ev.compid) == codec.PLANT:
                     self._stamps.append(ev.time_usec)
         self._params.update(got)
         return got
@@ -276,7 +279,7 @@ class Companion:
                 return       # the vehicle stopped sending (it streams to an ACTIVE companion)
             self._log_rx(r[0])
             for ev, _ in self.dec.decode(r[0], with_frames=True):
-                if type(ev) is C.Imu and (ev.sysid, ev.compid) == C.PLANT:
+                if type(ev) is codec.Imu and (ev.sysid, ev.compid) == codec.PLANT:
                     stamps.append(ev.time_usec)
 
     def csv_columns(self) -> list:

@@ -45,7 +45,7 @@ import math
 from typing import NamedTuple
 
 from mavaug.augmenter import Augmenter
-from mavaug.companion import frames as F
+from mavaug.companion import frames
 from mavaug.companion.applied import AppliedWatch
 from mavaug.companion.params import ParamServer
 from mavaug.companion.params import for_companion as param_for_companion
@@ -56,7 +56,7 @@ from mavaug.companion.ticklog import TickLog
 from mavaug.companion.vehicle_info import RATE_TOLERANCE, VehicleInfo, rate_param_note
 from mavaug.companion.timing import LockstepProbe, TickClock
 from mavaug.config import LawFile, VehicleConfig
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 
 #: the longest the runner waits on its socket before it polls again, s
 MAX_WAIT_S = 0.05
@@ -72,12 +72,12 @@ _NOTHING = ()
 HELD_BY = "companion held by "
 #: the vehicle's STATUSTEXT at the normal end of its run (sitl_plant/session.py's SCENARIO_ENDED)
 SCENARIO_ENDED = "sitl-plant: scenario ended"
-_POWEROFF = C.mav_const("MAV_STATE_POWEROFF", 7)
+_POWEROFF = codec.mav_const("MAV_STATE_POWEROFF", 7)
 _NO_TICK = (None, None, None, None)
 _NO_EULER = (0.0, 0.0, 0.0)   # no ATTITUDE yet (by identity: a received one is a new tuple)
-_Imu, _Act, _Att, _Cmd = C.Imu, C.ActuatorTarget, C.Attitude, C.CommandLong
-_SysStatus, _Heartbeat, _StatusText = C.SysStatus, C.Heartbeat, C.StatusText
-_PARAM_REQUESTS = (C.ParamRequestList, C.ParamRequestRead, C.ParamSet)
+_Imu, _Act, _Att, _Cmd = codec.Imu, codec.ActuatorTarget, codec.Attitude, codec.CommandLong
+_SysStatus, _Heartbeat, _StatusText = codec.SysStatus, codec.Heartbeat, codec.StatusText
+_PARAM_REQUESTS = (codec.ParamRequestList, codec.ParamRequestRead, codec.ParamSet)
 #: an ATTITUDE_TARGET older than this (wall s) is no reference for the status line any more
 REFERENCE_FRESH_S = 1.0
 
@@ -159,7 +159,7 @@ class CompanionSession:
         #: lines for the operator, oldest first; the runner prints and clears them
         self.notes: list = []
         #: the vehicle's last SYS_STATUS
-        self.vehicle_status: C.SysStatus | None = None
+        self.vehicle_status: codec.SysStatus | None = None
         #: the companion's own parameters (mavaug/companion/params.py), answered by poll
         self.params = ParamServer(law_file, vehicle)
         #: the stop's ramp-out is over
@@ -223,7 +223,7 @@ class CompanionSession:
         self._last_fresh_s = self._next_hb_s = self._next_timer_s = now_s
         self._next_status_s = now_s + self.status_period_s
         self._win = (now_s, self.stats.ticks, self.stats.missed_ticks)
-        return [Outgoing((F.heartbeat(self.enc),), self._plant)]
+        return [Outgoing((frames.heartbeat(self.enc),), self._plant)]
 
     def silent_s(self, now_s: float) -> float:
         """Wall time since the last fresh tick (or since :meth:`open`), s."""
@@ -279,10 +279,10 @@ class CompanionSession:
                     self._note_gcs(addr, now_s, out)
                 self._on_command(ev, addr, out)
             elif tp is _SysStatus:
-                if (ev.sysid, ev.compid) == C.PLANT:
+                if (ev.sysid, ev.compid) == codec.PLANT:
                     self.vehicle_status = ev
             elif tp is _Heartbeat:
-                if (ev.sysid, ev.compid) == C.PLANT:
+                if (ev.sysid, ev.compid) == codec.PLANT:
                     if ev.system_status == _POWEROFF:
                         self._ended("HEARTBEAT MAV_STATE_POWEROFF")
                     elif addr != plant:  # the vehicle moved (restarted on another port)
@@ -291,16 +291,16 @@ class CompanionSession:
                 elif addr != plant:
                     self._note_gcs(addr, now_s, out)
             elif tp is _StatusText:
-                if (ev.sysid, ev.compid) == C.PLANT and ev.text.startswith(HELD_BY):
+                if (ev.sysid, ev.compid) == codec.PLANT and ev.text.startswith(HELD_BY):
                     self._held_elsewhere(ev.text[len(HELD_BY):])
-                elif (ev.sysid, ev.compid) == C.PLANT and ev.text == SCENARIO_ENDED:
+                elif (ev.sysid, ev.compid) == codec.PLANT and ev.text == SCENARIO_ENDED:
                     self._ended(f"STATUSTEXT '{SCENARIO_ENDED}'")
-                elif (ev.sysid, ev.compid) == C.PLANT and self.report_vehicle_text:
+                elif (ev.sysid, ev.compid) == codec.PLANT and self.report_vehicle_text:
                     self.notes.append(f"mavaug: vehicle says: {ev.text}")
             elif tp in _PARAM_REQUESTS:
                 self._on_param(ev, addr, now_s, out)
-            elif tp is C.AttitudeTarget:
-                if (ev.sysid, ev.compid) == C.PLANT:    # shown, not used
+            elif tp is codec.AttitudeTarget:
+                if (ev.sysid, ev.compid) == codec.PLANT:    # shown, not used
                     self._reference = (None if ev.q_wxyz is None else euler_of(ev.q_wxyz), now_s)
         if omega is None or ubn is None:
             self._pend = (pend_t, omega, ubn, act)
@@ -379,7 +379,7 @@ class CompanionSession:
         answer = self.enc.set_actuator_control_target(t_us, (
             1.0 if x > 1.0 else (-1.0 if x < -1.0 else x),
             1.0 if y > 1.0 else (-1.0 if y < -1.0 else y),
-            1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)), C.PLANT, self.aug.transition)
+            1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)), codec.PLANT, self.aug.transition)
         self._last_answer = answer
         self._last_io = (omega, u_b, u_a)
         st.ticks += 1
@@ -439,8 +439,8 @@ class CompanionSession:
             self._probe_decided()
         if self._telemetry_t_us is not None:
             out = out if out is not None else []
-            out.append(Outgoing(F.telemetry(self.enc, self.aug, self._telemetry_t_us,
-                                            self.esc_status), self._plant))
+            out.append(Outgoing(frames.telemetry(self.enc, self.aug, self._telemetry_t_us,
+                                                 self.esc_status), self._plant))
             self._telemetry_t_us = None
         last = self.last_t_us
         if self._after_duplicate:  # a repeated tick is neither fresh input nor a stale check
@@ -452,7 +452,7 @@ class CompanionSession:
                 out = self._stale_step(now_s, out)
         if now_s >= self._next_timer_s:
             if now_s >= self._next_hb_s:
-                hb = F.heartbeat(self.enc)
+                hb = frames.heartbeat(self.enc)
                 out = out if out is not None else []
                 out.append(Outgoing((hb,), self._plant))
                 out.extend(Outgoing((hb,), a, False) for a in self._gcs.live(now_s))
@@ -512,7 +512,7 @@ class CompanionSession:
             # echo the last tick seen: the vehicle drops it once older than its timeout
             out = out if out is not None else []
             out.append(Outgoing((self.enc.set_actuator_control_target(
-                self.last_t_us, F.normalised(u, self._lim), C.PLANT, True),), self._plant))
+                self.last_t_us, frames.normalised(u, self._lim), codec.PLANT, True),), self._plant))
             self._stale_next_s = now_s + self.dt_nom_s
         return out
 
@@ -606,7 +606,7 @@ class CompanionSession:
     def _note_gcs(self, addr, now_s: float, out: list) -> None:
         """A ground station talking to us directly (:mod:`mavaug.companion.peers`)."""
         if self._gcs.note(addr, now_s):
-            out.append(Outgoing((F.heartbeat(self.enc),), addr, False))
+            out.append(Outgoing((frames.heartbeat(self.enc),), addr, False))
 
     def _fresh_reference(self, now_s: float):
         """The attitude reference (rad) of an ATTITUDE_TARGET at most REFERENCE_FRESH_S old."""
@@ -624,11 +624,11 @@ class CompanionSession:
         if note is not None:
             self.notes.append(note)
 
-    def _on_command(self, ev: C.CommandLong, addr, out: list) -> None:
-        if not F.for_companion(ev):
+    def _on_command(self, ev: codec.CommandLong, addr, out: list) -> None:
+        if not frames.for_companion(ev):
             return
         self.stats.commands += 1
-        frames, note = F.engage_command(self.enc, self.aug, ev)
+        reply, note = frames.engage_command(self.enc, self.aug, ev)
         if note is not None:
             self.notes.append(note)
-        out.append(Outgoing(frames, addr))
+        out.append(Outgoing(reply, addr))

@@ -14,11 +14,11 @@ import struct
 from dataclasses import dataclass
 
 from mavaug.config import VehicleConfig
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 from mavaug.mavlink.codec.params import is_plausible
 
 #: the vehicle parameters read at connect
-CONNECT_PARAMS = (*C.TORQUE_LIMIT_PARAMS, "SIM_LOCKSTEP", "SIM_RATE_HZ")
+CONNECT_PARAMS = (*codec.TORQUE_LIMIT_PARAMS, "SIM_LOCKSTEP", "SIM_RATE_HZ")
 #: name -> test of a value read at connect: the values a vehicle can hold, from the parameter
 #: table (torque limits in (0, 1000] N m, a lockstep flag 0 or 1, a rate in [1, 20000] Hz).
 #: Anything else is dropped as ``implausible_param`` and the value still awaited.
@@ -116,13 +116,13 @@ def vehicle_from_params(addr, params: dict, vehicle: VehicleConfig, *,
     """
     notes = []
     implausible = implausible or {}
-    lim = tuple(params.get(n) for n in C.TORQUE_LIMIT_PARAMS)
+    lim = tuple(params.get(n) for n in codec.TORQUE_LIMIT_PARAMS)
     from_vehicle = all(v is not None and v > 0 for v in lim)
     if not from_vehicle:
         lim = tuple(vehicle.torque_limit_nm)
         notes.append(f"mavaug: warning: the vehicle did not report "
-                     f"{', '.join(C.TORQUE_LIMIT_PARAMS)}; normalising with the config's torque "
-                     f"limits {lim}")
+                     f"{', '.join(codec.TORQUE_LIMIT_PARAMS)}; normalising with the config's "
+                     f"torque limits {lim}")
     elif any(abs(a - b) > 1e-6 * max(1.0, b) for a, b in zip(lim, vehicle.torque_limit_nm)):
         notes.append(f"mavaug: note: vehicle torque limits {lim} N m differ from the config's "
                      f"{tuple(vehicle.torque_limit_nm)}; using the vehicle's")

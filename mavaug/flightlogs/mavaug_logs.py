@@ -27,7 +27,7 @@ import numpy as np
 
 from mavaug import columns as COL
 from mavaug.flightlogs.types import FlightLog, FlightLogError, assemble
-from mavaug.mavlink import codec as C  # first: sets MAVLINK20 and the dialect for pymavlink
+from mavaug.mavlink import codec  # first: sets MAVLINK20 and the dialect for pymavlink
 
 COMPANION_COLUMNS = ("time_usec", *COL.OMEGA, *COL.U_B, *COL.U_A)
 PLANT_COLUMNS = ("t_s", *COL.OMEGA, *COL.U_CMD, *COL.U_A)  # and "tick" (not read)
@@ -168,7 +168,7 @@ def read_tlog(path: str, torque_limit_nm=None) -> FlightLog:
     w = np.array([imu[k] for k in keys], float)
     ub = np.array([act[k][:3] for k in keys], float)
     code = np.array([act[k][7] for k in keys], float)
-    reported = np.isin(code, (C.APPLIED_COMPANION, C.APPLIED_DROPPED))
+    reported = np.isin(code, (codec.APPLIED_COMPANION, codec.APPLIED_DROPPED))
     ua = np.zeros_like(ub)
     notes = []
     if reported[1:].any():
@@ -185,8 +185,8 @@ def read_tlog(path: str, torque_limit_nm=None) -> FlightLog:
     lim = None
     if torque_limit_nm is not None:
         lim = _limit(path, torque_limit_nm, "tlog")
-    elif all(n in params for n in C.TORQUE_LIMIT_PARAMS):
-        lim = tuple(params[n] for n in C.TORQUE_LIMIT_PARAMS)
+    elif all(n in params for n in codec.TORQUE_LIMIT_PARAMS):
+        lim = tuple(params[n] for n in codec.TORQUE_LIMIT_PARAMS)
     else:
         notes.append("no TRQ_LIM_R/P/Y in the log: b is identified, the inertia needs "
                      "--torque-limit-nm")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from mavaug import family as F
+from mavaug import family
 from mavaug.analysis.preflight import preflight
 from mavaug.config import law_for, load_vehicle
 from mavaug.config.vehicle import BASELINE_KINDS
@@ -14,7 +14,7 @@ from sitl_plant.baseline_rules import vehicle_with_baseline
 pytestmark = pytest.mark.family
 
 
-@pytest.mark.parametrize("path", F.vehicle_files(), ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", family.vehicle_files(), ids=lambda p: p.stem)
 @pytest.mark.parametrize("baseline", BASELINE_KINDS)
 @pytest.mark.parametrize("kind", ("l1", "mrac"))
 def test_the_shipped_laws_pass_the_preflight(path, baseline, kind):

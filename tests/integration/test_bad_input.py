@@ -119,9 +119,7 @@ class _FakeVehicle:
     TEXT = "\x1b[2J\x1b[31mPWNED\x07"
 
     def __init__(self):
-        from mavaug.mavlink import codec as C
         from mavaug.mavlink.links.udp import UdpLink
-        self.C = C
         self.port = free_port()
         self.link = UdpLink(f"udp:127.0.0.1:{self.port}")
         self.stop = threading.Event()
@@ -129,10 +127,9 @@ class _FakeVehicle:
         self.thread.start()
 
     def _run(self):
-        from mavaug.mavlink import mavlink2 as M
-        C = self.C
-        dec = C.Decoder(C.plant_allow_list())
-        mav = M.MAVLink(None, *C.PLANT)
+        from mavaug.mavlink import codec, mavlink2
+        dec = codec.Decoder(codec.plant_allow_list())
+        mav = mavlink2.MAVLink(None, *codec.PLANT)
         peer = None
         next_hb = 0.0
         while not self.stop.is_set():
@@ -140,15 +137,17 @@ class _FakeVehicle:
             if got is not None:
                 data, peer = got
                 for ev in dec.decode(data):
-                    if type(ev) is C.ParamSet:
-                        for msg in (M.MAVLink_param_value_message(
-                                        ev.param_id.encode(), 0.0, M.MAV_PARAM_TYPE_REAL32, 1, 0),
-                                    M.MAVLink_statustext_message(
-                                        M.MAV_SEVERITY_ERROR, self.TEXT.encode())):
+                    if type(ev) is codec.ParamSet:
+                        for msg in (mavlink2.MAVLink_param_value_message(
+                                        ev.param_id.encode(), 0.0, mavlink2.MAV_PARAM_TYPE_REAL32,
+                                        1, 0),
+                                    mavlink2.MAVLink_statustext_message(
+                                        mavlink2.MAV_SEVERITY_ERROR, self.TEXT.encode())):
                             self.link.sendto(msg.pack(mav), peer)
             if peer is not None and time.monotonic() >= next_hb:
-                hb = M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC,
-                                                 0, 0, 0, 3)
+                hb = mavlink2.MAVLink_heartbeat_message(mavlink2.MAV_TYPE_QUADROTOR,
+                                                        mavlink2.MAV_AUTOPILOT_GENERIC,
+                                                        0, 0, 0, 3)
                 self.link.sendto(hb.pack(mav), peer)
                 next_hb = time.monotonic() + 0.2
 
@@ -183,8 +182,7 @@ def _texts_until(c, who, start: int, want: str, timeout_s: float = DEADLINE_S) -
 
 
 def test_a_nan_param_set_is_answered_and_a_bad_name_logged_escaped():
-    from mavaug.mavlink import codec as C
-    from mavaug.mavlink import mavlink2 as M
+    from mavaug.mavlink import codec, mavlink2
     from mavaug.mavlink.links.client import GcsClient
     port = free_port()
     plant = subprocess.Popen(program("sitl-plant") + ["--realtime", "--duration", "600", "--out",
@@ -194,9 +192,9 @@ def test_a_nan_param_set_is_answered_and_a_bad_name_logged_escaped():
     try:
         with GcsClient(f"udpout:127.0.0.1:{port}") as c:
             c.wait_heartbeat(timeout_s=DEADLINE_S)
-            mav = M.MAVLink(None, *C.GCS)   # our encoder refuses NaN: pymavlink's own
-            frame = M.MAVLink_param_set_message(*C.PLANT, b"MAVAUG_D1", float("nan"),
-                                                M.MAV_PARAM_TYPE_REAL32).pack(mav)
+            mav = mavlink2.MAVLink(None, *codec.GCS)   # our encoder refuses NaN: pymavlink's own
+            frame = mavlink2.MAVLink_param_set_message(*codec.PLANT, b"MAVAUG_D1", float("nan"),
+                                                       mavlink2.MAV_PARAM_TYPE_REAL32).pack(mav)
             n0 = len(c.statustexts)
             pv = None
             end = time.monotonic() + DEADLINE_S
@@ -204,18 +202,18 @@ def test_a_nan_param_set_is_answered_and_a_bad_name_logged_escaped():
                 c.link.send(frame)                           # again each 0.5 s until answered
                 resend = time.monotonic() + 0.5
                 while pv is None and time.monotonic() < resend:
-                    pv = next((e for e in c.poll(0.02) if type(e) is C.ParamValue
+                    pv = next((e for e in c.poll(0.02) if type(e) is codec.ParamValue
                                and e.param_id == "MAVAUG_D1"), None)
             assert pv is not None, "no PARAM_VALUE for a NaN PARAM_SET"
             assert pv.value == 0.0                           # the value held
-            texts = _texts_until(c, C.PLANT, n0, "MAVAUG_D1=nan rejected: not finite")
+            texts = _texts_until(c, codec.PLANT, n0, "MAVAUG_D1=nan rejected: not finite")
             assert any("MAVAUG_D1=nan rejected: not finite" in t for t in texts), texts
-            evil = M.MAVLink_param_set_message(*C.PLANT, b"\x1b[2J\x1b]0;x\x07", 1.0,
-                                               M.MAV_PARAM_TYPE_REAL32).pack(mav)
+            evil = mavlink2.MAVLink_param_set_message(*codec.PLANT, b"\x1b[2J\x1b]0;x\x07", 1.0,
+                                                      mavlink2.MAV_PARAM_TYPE_REAL32).pack(mav)
             n1 = len(c.statustexts)
             c.link.send(evil)
             # its STATUSTEXT answer: the plant has handled (and logged) it
-            _texts_until(c, C.PLANT, n1, "rejected: unknown parameter")
+            _texts_until(c, codec.PLANT, n1, "rejected: unknown parameter")
     finally:
         plant.send_signal(signal.SIGINT)
         try:

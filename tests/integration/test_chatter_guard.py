@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from mavaug import engine
-from mavaug import family as F
+from mavaug import family
 from mavaug.chatter import ChatterGuard, ChatterSettings
 from mavaug.config import law_for
 
@@ -47,11 +47,11 @@ ATTITUDE_NOISE_RAD = 0.001
 def _fly(law_file, vehicle_name="micro-30g", duration_s=1.0):
     """Fly the micro hovering for ``duration_s`` with ``law_file``, engaged from the first tick,
     with its sensor noise; per tick: the time, u_a (N m) and whether a fault is latched."""
-    path = F.vehicle_path(vehicle_name)
-    v = F.family_vehicle(path, "pid")
+    path = family.vehicle_path(vehicle_name)
+    v = family.family_vehicle(path, "pid")
     v = dataclasses.replace(v, sensors=dataclasses.replace(
         v.sensors, gyro_noise_rad_s=GYRO_NOISE_RAD_S, attitude_noise_rad=ATTITUDE_NOISE_RAD))
-    sc = F.family_scenario(path, v, "none")
+    sc = family.family_scenario(path, v, "none")
     plant, aug = engine.setup(sc, law_file, vehicle=v)
     n = int(round(duration_s / plant.dt_s))
     t = np.empty(n)

@@ -12,7 +12,7 @@ import control
 import pytest
 from click.testing import CliRunner
 
-from mavaug.analysis import certificate as C
+from mavaug.analysis import certificate
 from mavaug.cli import main
 from mavaug.config import law_for, load_scenario
 
@@ -25,14 +25,15 @@ def _want(name: str, k_1_s: float | None = None) -> dict:
     """stability_margins of the baseline loop G R_PID P and the loop with L1,
     G (R_PID P + C) / (1 - G C), of the scenario's pitch axis (the law's nominal model)."""
     sc = load_scenario(name)
-    p = C.l1_params_of(law_for("l1", sc).law, sc.nominal)
-    lp = C.loop_for(p, sc.nominal, 1)
+    p = certificate.l1_params_of(law_for("l1", sc).law, sc.nominal)
+    lp = certificate.loop_for(p, sc.nominal, 1)
     s = control.tf("s")
-    g = control.tf(*control.pade(lp.delay_s, C.PADE)) / (lp.lag_s * s + 1.0)
+    g = control.tf(*control.pade(lp.delay_s, certificate.PADE)) / (lp.lag_s * s + 1.0)
     r = (lp.kp + lp.ki / s) * (1.0 + lp.katt / s) + lp.kd * s / (lp.tf_s * s + 1.0)
     rp = r * lp.k0 / (s - lp.k0 * lp.a0)
     kl = p.k_filter_1_s if k_1_s is None else k_1_s
-    c = control.tf(*C.c_filter(kl, 1.0, C.filter_of(p)))     # the law's C(s), any shape
+    c = control.tf(*certificate.c_filter(kl, 1.0,
+                                         certificate.filter_of(p)))     # the law's C(s), any shape
     loops = {"baseline": g * rp, "l1": g * (rp + c) / (1 - g * c)}
     return {n: control.stability_margins(sys) for n, sys in loops.items()}
 

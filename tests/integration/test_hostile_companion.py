@@ -12,8 +12,7 @@ import pytest
 
 from mavaug.companion import Companion
 from mavaug.config import law_for, load_scenario
-from mavaug.mavlink import codec as C
-from mavaug.mavlink import mavlink2 as M
+from mavaug.mavlink import codec, mavlink2
 from mavaug.mavlink.links.base import monotonic
 from mavaug.mavlink.links.udp import UdpLink
 
@@ -32,12 +31,12 @@ def _signal(k):
 
 def _bad_frames(k, t_us):
     """Frames a hostile or broken vehicle could send around tick k (from the vehicle's id)."""
-    mav = M.MAVLink(None, *C.PLANT)
+    mav = mavlink2.MAVLink(None, *codec.PLANT)
     old = max(0, t_us - 3 * DT_US)
     nxt = t_us + DT_US // 2
-    imu = lambda t, g=(0, 0, 0), a=(0, 0, -9.81): M.MAVLink_highres_imu_message(  # noqa: E731
+    imu = lambda t, g=(0, 0, 0), a=(0, 0, -9.81): mavlink2.MAVLink_highres_imu_message(  # noqa: E731
         t, *a, *g, 0, 0, 0, 0, 0, 0, 0, 0b111111, 0)
-    act = lambda t, u=(0, 0, 0), grp=0: M.MAVLink_actuator_control_target_message(  # noqa: E731
+    act = lambda t, u=(0, 0, 0), grp=0: mavlink2.MAVLink_actuator_control_target_message(  # noqa: E731
         t, grp, list(u) + [0.0] * 5)
     cases = [
         imu(nxt, (0.0, NAN, 0.0)), imu(nxt, (INF, 0.0, 0.0)), imu(nxt, (0.0, 0.0, -1e4)),
@@ -46,11 +45,13 @@ def _bad_frames(k, t_us):
         act(nxt, (0.0, NAN, 0.0)), act(nxt, (0.0, -INF, 0.0)), act(nxt, (0.0, 1.5, 0.0)),
         act(nxt, (7.0, 0.0, 0.0)), act(nxt, (0.0, 0.5, 0.0), grp=1),
         act(old, (0.0, 0.9, 0.0)),                               # valid values, old time
-        M.MAVLink_attitude_message(nxt // 1000, 0.0, NAN, 0.0, 0, 0, 0),
-        M.MAVLink_attitude_message(nxt // 1000, 4.0, 0.0, 0.0, 0, 0, 0),
-        M.MAVLink_attitude_message(nxt // 1000, 0.0, 0.0, 0.0, 0, 99.0, 0),
-        M.MAVLink_attitude_quaternion_message(nxt // 1000, 0.5, 0.5, 0.0, 0.0, 0, 0, 0, [0] * 4),
-        M.MAVLink_param_value_message(b"TRQ_LIM_P", NAN, M.MAV_PARAM_TYPE_REAL32, 20, 5),
+        mavlink2.MAVLink_attitude_message(nxt // 1000, 0.0, NAN, 0.0, 0, 0, 0),
+        mavlink2.MAVLink_attitude_message(nxt // 1000, 4.0, 0.0, 0.0, 0, 0, 0),
+        mavlink2.MAVLink_attitude_message(nxt // 1000, 0.0, 0.0, 0.0, 0, 99.0, 0),
+        mavlink2.MAVLink_attitude_quaternion_message(nxt // 1000, 0.5, 0.5, 0.0, 0.0, 0, 0, 0,
+                                                     [0] * 4),
+        mavlink2.MAVLink_param_value_message(b"TRQ_LIM_P", NAN, mavlink2.MAV_PARAM_TYPE_REAL32, 20,
+                                             5),
     ]
     a, b = cases[k % len(cases)], cases[(7 * k + 3) % len(cases)]
     return a.pack(mav), b.pack(mav)
@@ -59,8 +60,8 @@ def _bad_frames(k, t_us):
 class FakeVehicle:
     def __init__(self, port, hostile):
         self.link = UdpLink(f"udpout:127.0.0.1:{port}")
-        self.enc = C.Encoder(*C.PLANT)
-        self.dec = C.Decoder(C.AllowList([C.COMPANION]))
+        self.enc = codec.Encoder(*codec.PLANT)
+        self.dec = codec.Decoder(codec.AllowList([codec.COMPANION]))
         self.hostile = hostile
         self.answers = []
         self.bad_sent = 0
@@ -72,30 +73,32 @@ class FakeVehicle:
         names = set()
         while monotonic() < end and len(names) < 5:
             if monotonic() >= next_hb:
-                self.link.send(self.enc.heartbeat(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC))
+                self.link.send(self.enc.heartbeat(mavlink2.MAV_TYPE_QUADROTOR,
+                                                  mavlink2.MAV_AUTOPILOT_GENERIC))
                 next_hb = monotonic() + 0.05
             got = self.link.recv(0.01)
             if got is None:
                 continue
             for ev in self.dec.decode(got[0]):
-                if type(ev) is C.ParamRequestRead:
+                if type(ev) is codec.ParamRequestRead:
                     names.add(ev.param_id)
                     vals = {"TRQ_LIM_R": 1.0, "TRQ_LIM_P": 2.0, "TRQ_LIM_Y": 0.5,
                             "SIM_LOCKSTEP": 1.0, "SIM_RATE_HZ": 500.0}
                     if self.hostile and ev.param_id.startswith("TRQ_LIM"):
-                        mav = M.MAVLink(None, *C.PLANT)
+                        mav = mavlink2.MAVLink(None, *codec.PLANT)
                         for v in (NAN, INF, -1.0, 0.0, 1.0e9):   # first the implausible ones
-                            self.link.send(M.MAVLink_param_value_message(
-                                ev.param_id.encode(), v, M.MAV_PARAM_TYPE_REAL32, 20, 0).pack(mav))
+                            self.link.send(mavlink2.MAVLink_param_value_message(
+                                ev.param_id.encode(), v, mavlink2.MAV_PARAM_TYPE_REAL32, 20,
+                                0).pack(mav))
                             self.bad_sent += 1
                     self.link.send(self.enc.param_value(ev.param_id, vals[ev.param_id],
-                                                        M.MAV_PARAM_TYPE_REAL32, 20, 0))
+                                                        mavlink2.MAV_PARAM_TYPE_REAL32, 20, 0))
         assert len(names) == 5
         # like sitl-plant --lockstep: tick only once the companion says it is ACTIVE
         while monotonic() < end:
             got = self.link.recv(0.05)
-            if got is not None and any(type(ev) is C.Heartbeat
-                                       and ev.system_status == M.MAV_STATE_ACTIVE
+            if got is not None and any(type(ev) is codec.Heartbeat
+                                       and ev.system_status == mavlink2.MAV_STATE_ACTIVE
                                        for ev in self.dec.decode(got[0])):
                 return
         raise AssertionError("the companion never said ACTIVE")
@@ -110,8 +113,8 @@ class FakeVehicle:
                                                      tuple(u / lim for u, lim in zip(ub, LIM)))]
             if self.hostile:
                 b1, b2 = _bad_frames(k, t_us)
-                self.quaternions += (b1[7] == M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION) \
-                    + 2 * (b2[7] == M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION)
+                self.quaternions += (b1[7] == mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION) \
+                    + 2 * (b2[7] == mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION)
                 self.link.send(b1)                                   # before the tick
                 self.link.send(b"".join([tick[0], b2, tick[1], tick[2]]))  # inside it
                 self.link.send(b2)                                   # and after it
@@ -125,7 +128,7 @@ class FakeVehicle:
                     continue
                 hit = False
                 for ev in self.dec.decode(got[0]):
-                    if type(ev) is C.SetActuatorTarget:
+                    if type(ev) is codec.SetActuatorTarget:
                         self.answers.append((ev.time_usec, ev.torque_norm))
                         hit |= ev.time_usec == t_us
                 if hit:
@@ -187,7 +190,7 @@ def test_every_bad_frame_is_counted_under_its_reason(runs):
     (c0, _), (c1, v1) = runs
     assert c0.dec.drop_total() == 0
     d = c1.dec.drops
-    assert d[C.DROP_FIELD] > 0 and d[C.DROP_TIME] > 0
+    assert d[codec.DROP_FIELD] > 0 and d[codec.DROP_TIME] > 0
     assert d["implausible_param"] == 3 * 3                   # -1, 0, 1e9 for each TRQ_LIM_*
     # every bad frame sent is a drop, but the quaternions, which the companion does not read
     assert c1.dec.drop_total() == v1.bad_sent - v1.quaternions

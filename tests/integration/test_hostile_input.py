@@ -13,10 +13,9 @@ import struct
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from support import fuzz as F
+from support import fuzz
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink import mavlink2 as M
+from mavaug.mavlink import codec, mavlink2
 
 pytestmark = pytest.mark.integration
 
@@ -24,24 +23,25 @@ NAN, INF = float("nan"), float("inf")
 
 # each category at each target: the drop reasons it may produce (random bytes: any framing one)
 EXPECTED_REASONS = {
-    "truncated": {C.DROP_TRUNCATED},
-    "bad_crc": {C.DROP_BAD_CRC},
-    "bad_length": {C.DROP_BAD_LENGTH, C.DROP_TRUNCATED},
-    "unknown_id": {C.DROP_UNKNOWN_ID},
-    "bad_incompat": {C.DROP_BAD_INCOMPAT},
-    "wrong_source": {C.DROP_SOURCE},
-    "bad_fields": {C.DROP_FIELD, C.DROP_TIME},
-    "random_bytes": {C.DROP_BAD_MAGIC, C.DROP_TRUNCATED, C.DROP_BAD_INCOMPAT, C.DROP_UNKNOWN_ID,
-                     C.DROP_SOURCE, C.DROP_BAD_CRC, C.DROP_BAD_LENGTH},
+    "truncated": {codec.DROP_TRUNCATED},
+    "bad_crc": {codec.DROP_BAD_CRC},
+    "bad_length": {codec.DROP_BAD_LENGTH, codec.DROP_TRUNCATED},
+    "unknown_id": {codec.DROP_UNKNOWN_ID},
+    "bad_incompat": {codec.DROP_BAD_INCOMPAT},
+    "wrong_source": {codec.DROP_SOURCE},
+    "bad_fields": {codec.DROP_FIELD, codec.DROP_TIME},
+    "random_bytes": {codec.DROP_BAD_MAGIC, codec.DROP_TRUNCATED, codec.DROP_BAD_INCOMPAT,
+                     codec.DROP_UNKNOWN_ID, codec.DROP_SOURCE, codec.DROP_BAD_CRC,
+                     codec.DROP_BAD_LENGTH},
 }
 
 
-@pytest.mark.parametrize("target", F.TARGETS)
+@pytest.mark.parametrize("target", fuzz.TARGETS)
 @pytest.mark.parametrize("category", sorted(EXPECTED_REASONS))
 def test_every_flood_category_is_dropped_for_its_reason_and_counted(target, category):
-    h = F.Hostile(target, seed=hash((target, category)) & 0xFFFF)
+    h = fuzz.Hostile(target, seed=hash((target, category)) & 0xFFFF)
     n = 1500
-    res = F.expected_drops(target, [h.make(category) for _ in range(n)])
+    res = fuzz.expected_drops(target, [h.make(category) for _ in range(n)])
     assert set(res["drops"]) <= EXPECTED_REASONS[category], res
     assert res["accepted"] == 0
     # one drop per datagram (a framing failure ends its datagram; these hold one frame),
@@ -52,11 +52,11 @@ def test_every_flood_category_is_dropped_for_its_reason_and_counted(target, cate
         assert sum(res["drops"].values()) == n and res["ignored"] == 0
 
 
-@pytest.mark.parametrize("target", F.TARGETS)
+@pytest.mark.parametrize("target", fuzz.TARGETS)
 def test_rejected_values_decode_for_the_consumer_to_refuse(target):
-    h = F.Hostile(target, seed=5)
+    h = fuzz.Hostile(target, seed=5)
     ds = [h.make("rejected_values") for _ in range(200)]
-    dec = F.target_decoder(target)
+    dec = fuzz.target_decoder(target)
     out = [s for d in ds for s in dec.decode(d)]
     assert len(out) == 200
     if target == "plant":  # every one outside its parameter's range, read-only or unknown
@@ -67,7 +67,7 @@ def test_rejected_values_decode_for_the_consumer_to_refuse(target):
         assert all(ep.set_param(s.param_id, s.value) is not None for s in out)
         assert ep.plant.faults.d_pct == (0.0,) * 4 and ep.plant.faults.load_kg == (0.0,) * 4
     else:  # engage commands whose param1 is not 0 or 1
-        assert all(s.command == C.CMD_MAVAUG_ENGAGE and s.params[0] not in (0.0, 1.0)
+        assert all(s.command == codec.CMD_MAVAUG_ENGAGE and s.params[0] not in (0.0, 1.0)
                    for s in out)
 
 
@@ -118,48 +118,49 @@ def _corrupt(data: bytes, how) -> bytes:
 
 
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(how=_corruption, target=st.sampled_from(F.TARGETS))
+@given(how=_corruption, target=st.sampled_from(fuzz.TARGETS))
 def test_a_corrupted_datagram_costs_at_most_itself(how, target):
-    dec = F.target_decoder(target, None)
+    dec = fuzz.target_decoder(target, None)
     if target == "companion":
-        enc = C.Encoder(*C.PLANT)
+        enc = codec.Encoder(*codec.PLANT)
         good = _tick(enc, 1_000_000)
         nxt = _tick(enc, 1_002_000)
-        want = [C.Imu, C.Attitude, C.ActuatorTarget]  # the companion ignores ATTITUDE_QUATERNION
+        want = [codec.Imu, codec.Attitude,
+                codec.ActuatorTarget]  # the companion ignores ATTITUDE_QUATERNION
     else:
-        enc = C.Encoder(*C.COMPANION)
+        enc = codec.Encoder(*codec.COMPANION)
         good = b"".join([enc.set_actuator_control_target(1_000_000, (0.1, 0.0, -0.1)),
                          enc.debug_vect("sigma", 1_000_000, (0.0, 0.5, 0.0))])
         nxt = b"".join([enc.set_actuator_control_target(1_002_000, (0.1, 0.0, -0.1)),
                         enc.debug_vect("sigma", 1_002_000, (0.0, 0.5, 0.0))])
-        want = [C.SetActuatorTarget, C.DebugVect]
+        want = [codec.SetActuatorTarget, codec.DebugVect]
     bad = _corrupt(good, how)
     dec.decode(bad)
     out = dec.decode(nxt)
     assert [type(s) for s in out] == want
     # and the corrupted one never yields a sample that is not in the original
-    dec2 = F.target_decoder(target, None)
+    dec2 = fuzz.target_decoder(target, None)
     orig = dec2.decode(good)
-    dec3 = F.target_decoder(target, None)
+    dec3 = fuzz.target_decoder(target, None)
     for s in dec3.decode(bad):
         assert s in orig
 
 
 def test_pymavlink_stream_parser_loses_the_next_frames_where_ours_does_not():
     """Why we frame each datagram ourselves (docs/DESIGN.md section 3)."""
-    enc = C.Encoder(*C.PLANT)
+    enc = codec.Encoder(*codec.PLANT)
     bad = bytearray(_tick(enc, 2000))
     bad[1] = 255  # the first frame's length byte
     nxt = _tick(enc, 4000)
-    theirs = M.MAVLink(None)
+    theirs = mavlink2.MAVLink(None)
     theirs.robust_parsing = True
     got = []
     for d in (bytes(bad), nxt):
         try:
             got += theirs.parse_buffer(d) or []
-        except M.MAVError:
+        except mavlink2.MAVError:
             pass
-    ours = F.target_decoder("companion").decode(nxt)
+    ours = fuzz.target_decoder("companion").decode(nxt)
     assert len(ours) == 3
     theirs_next = [m for m in got if getattr(m, "time_usec", None) == 4000
                    or getattr(m, "time_boot_ms", None) == 4]
@@ -171,23 +172,23 @@ def test_pymavlink_stream_parser_loses_the_next_frames_where_ours_does_not():
 
 
 def _imu(t=5000, g=(0.0, 0.0, 0.0), a=(0.0, 0.0, -9.81)):
-    return M.MAVLink_highres_imu_message(t, *a, *g, 0, 0, 0, 0, 0, 0, 0, 0b111111, 0)
+    return mavlink2.MAVLink_highres_imu_message(t, *a, *g, 0, 0, 0, 0, 0, 0, 0, 0b111111, 0)
 
 
 def _att(ms=5, e=(0.0, 0.0, 0.0), r=(0.0, 0.0, 0.0)):
-    return M.MAVLink_attitude_message(ms, *e, *r)
+    return mavlink2.MAVLink_attitude_message(ms, *e, *r)
 
 
 def _attq(ms=5, q=(1.0, 0.0, 0.0, 0.0), r=(0.0, 0.0, 0.0)):
-    return M.MAVLink_attitude_quaternion_message(ms, *q, *r, [0.0] * 4)
+    return mavlink2.MAVLink_attitude_quaternion_message(ms, *q, *r, [0.0] * 4)
 
 
 def _act(t=5000, u=(0.0, 0.0, 0.0), group=0):
-    return M.MAVLink_actuator_control_target_message(t, group, list(u) + [0.0] * 5)
+    return mavlink2.MAVLink_actuator_control_target_message(t, group, list(u) + [0.0] * 5)
 
 
 def _set_act(t=5000, u=(0.0, 0.0, 0.0), group=0):
-    return M.MAVLink_set_actuator_control_target_message(t, group, 1, 1, list(u) + [0.0] * 5)
+    return mavlink2.MAVLink_set_actuator_control_target_message(t, group, 1, 1, list(u) + [0.0] * 5)
 
 
 def _with(vec, i, v):
@@ -224,8 +225,9 @@ def _companion_cases():
     cases.append(("ACTUATOR_CONTROL_TARGET.group_mlx=1", _act(group=1)))
     for v in BAD:
         cases.append((f"PARAM_VALUE.param_value={v}",
-                      M.MAVLink_param_value_message(b"TRQ_LIM_P", v, M.MAV_PARAM_TYPE_REAL32,
-                                                    1, 0)))
+                      mavlink2.MAVLink_param_value_message(b"TRQ_LIM_P", v,
+                                                           mavlink2.MAV_PARAM_TYPE_REAL32,
+                                                           1, 0)))
     return cases
 
 
@@ -237,15 +239,16 @@ def _plant_cases():
                           _set_act(u=_with((0, 0, 0), i, v))))
     cases.append(("SET_ACTUATOR_CONTROL_TARGET.group_mlx=2", _set_act(group=2)))
     for v in BAD:  # (a non-finite PARAM_SET decodes: the vehicle refuses and answers it)
-        cases.append((f"DEBUG_VECT.y={v}", M.MAVLink_debug_vect_message(b"sigma", 1, 0.0, v, 0.0)))
+        cases.append((f"DEBUG_VECT.y={v}",
+                      mavlink2.MAVLink_debug_vect_message(b"sigma", 1, 0.0, v, 0.0)))
         cases.append((f"NAMED_VALUE_FLOAT.value={v}",
-                      M.MAVLink_named_value_float_message(1, b"mvg_gain", v)))
+                      mavlink2.MAVLink_named_value_float_message(1, b"mvg_gain", v)))
     return cases
 
 
 def _wanting_everything(target):
-    allow = C.companion_allow_list() if target == "companion" else C.plant_allow_list()
-    return C.Decoder(allow)  # every converter, the quaternion too
+    allow = codec.companion_allow_list() if target == "companion" else codec.plant_allow_list()
+    return codec.Decoder(allow)  # every converter, the quaternion too
 
 
 @pytest.mark.parametrize("target,label,msg",
@@ -254,10 +257,11 @@ def _wanting_everything(target):
                          ids=lambda x: x if isinstance(x, str) else "")
 def test_a_bad_value_in_any_field_read_never_leaves_the_decoder(target, label, msg):
     dec = _wanting_everything(target)
-    src = C.PLANT if target == "companion" else (C.GCS if "PARAM_SET" in label else C.COMPANION)
-    mav = M.MAVLink(None, *src)
+    src = codec.PLANT if target == "companion" else (codec.GCS if "PARAM_SET" in label
+                                                     else codec.COMPANION)
+    mav = mavlink2.MAVLink(None, *src)
     assert dec.decode(msg.pack(mav)) == [], label
-    assert dec.drops[C.DROP_FIELD] == 1 and dec.accepted == 0
+    assert dec.drops[codec.DROP_FIELD] == 1 and dec.accepted == 0
 
 
 TIMED = [("companion", "HIGHRES_IMU", lambda t: _imu(t=t), 1),
@@ -271,46 +275,46 @@ TIMED = [("companion", "HIGHRES_IMU", lambda t: _imu(t=t), 1),
 def test_time_going_backwards_never_leaves_the_decoder_and_old_stamps_never_rebase(
         target, name, make, unit):
     dec = _wanting_everything(target)
-    mav = M.MAVLink(None, *(C.PLANT if target == "companion" else C.COMPANION))
+    mav = mavlink2.MAVLink(None, *(codec.PLANT if target == "companion" else codec.COMPANION))
     now = 10_000_000 // unit
     assert len(dec.decode(make(now).pack(mav))) == 1
     rng = random.Random(1)
     # 2,000 stamps behind, in random order (a flood): none gets through, none re-bases
     for _ in range(2000):
         assert dec.decode(make(rng.randrange(0, now)).pack(mav)) == []
-    assert dec.drops[C.DROP_TIME] == 2000 and dec.rebased == 0
+    assert dec.drops[codec.DROP_TIME] == 2000 and dec.rebased == 0
     # the genuine stream goes on
     assert len(dec.decode(make(now + 1).pack(mav))) == 1
 
 
 def test_a_restarted_vehicle_clock_is_believed_after_a_run_of_increasing_stamps():
     dec = _wanting_everything("companion")
-    mav = M.MAVLink(None, *C.PLANT)
+    mav = mavlink2.MAVLink(None, *codec.PLANT)
     assert dec.decode(_imu(t=10_000_000).pack(mav))
     got = [bool(dec.decode(_imu(t=2000 * k).pack(mav))) for k in range(1, 40)]
-    assert got.index(True) == C.TIME_REBASE_AFTER - 1 and all(got[C.TIME_REBASE_AFTER - 1:])
+    assert got.index(True) == codec.TIME_REBASE_AFTER - 1 and all(got[codec.TIME_REBASE_AFTER - 1:])
 
 
 def test_a_valid_tick_mixed_with_bad_frames_in_one_datagram_keeps_only_the_valid_ones():
-    enc = C.Encoder(*C.PLANT)
-    mav = M.MAVLink(None, *C.PLANT)
+    enc = codec.Encoder(*codec.PLANT)
+    mav = mavlink2.MAVLink(None, *codec.PLANT)
     data = b"".join([_imu(t=3000, g=(NAN, 0, 0)).pack(mav),
                      enc.highres_imu(3000, (0.1, 0, 0), (0, 0, -9.8)),
                      _act(t=3000, u=(1.5, 0, 0)).pack(mav),
                      enc.actuator_control_target(3000, (0.2, 0, 0)),
                      _imu(t=1000).pack(mav)])
-    out = F.target_decoder("companion").decode(data)
-    assert [type(s) for s in out] == [C.Imu, C.ActuatorTarget]
+    out = fuzz.target_decoder("companion").decode(data)
+    assert [type(s) for s in out] == [codec.Imu, codec.ActuatorTarget]
     assert (out[0].gyro_rad_s[0] == pytest.approx(0.1)
             and out[1].torque_norm[0] == pytest.approx(0.2))
     for s in out:
-        assert all(math.isfinite(v) for v in s.gyro_rad_s + s.accel_m_s2) if type(s) is C.Imu \
+        assert all(math.isfinite(v) for v in s.gyro_rad_s + s.accel_m_s2) if type(s) is codec.Imu \
             else all(abs(v) <= 1.0 for v in s.torque_norm)
 
 
 def test_crc_valid_frames_longer_than_their_message_are_dropped_not_cut():
-    mt = M.mavlink_map[M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET]
+    mt = mavlink2.mavlink_map[mavlink2.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET]
     payload = struct.pack("<Q8fBBB", 1000, 0.1, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1) + b"\x07" * 9
-    f = F._crc_frame(mt.id, payload, *C.COMPANION, mt.crc_extra)
-    dec = F.target_decoder("plant")
-    assert dec.decode(f) == [] and dec.drops[C.DROP_BAD_LENGTH] == 1
+    f = fuzz._crc_frame(mt.id, payload, *codec.COMPANION, mt.crc_extra)
+    dec = fuzz.target_decoder("plant")
+    assert dec.decode(f) == [] and dec.drops[codec.DROP_BAD_LENGTH] == 1

@@ -17,7 +17,7 @@ from mavaug.config import load_vehicle
 from mavaug.flightlogs import read_flight_log
 from mavaug.identify import identify
 from mavaug.identify.synthetic import chirp_excitation, sysid_vehicle
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 from mavaug.mavlink.logs.tlog import TlogWriter
 from sitl_plant.session import EVERYONE, EndpointConfig, PlantSession
 from sitl_plant.sim import Plant
@@ -31,7 +31,7 @@ def fly_to_tlog(path, seconds=20.0, axis=1, amplitude=0.15):
     vehicle = sysid_vehicle(load_vehicle("configs/vehicle.toml"))
     plant = Plant(vehicle)
     ps = PlantSession(plant, EndpointConfig(lockstep=True, duration_s=seconds + 2.0))
-    enc = C.Encoder(*C.COMPANION)
+    enc = codec.Encoder(*codec.COMPANION)
     tlog = TlogWriter(path)
     clock = [1.7e9]
 
@@ -45,8 +45,8 @@ def fly_to_tlog(path, seconds=20.0, axis=1, amplitude=0.15):
             if send.to is EVERYONE or send.to == COMPANION:
                 log(send.frames)
 
-    for name in C.TORQUE_LIMIT_PARAMS:      # what the companion asks at connect
-        to_vehicle(enc.param_request_read(C.PLANT, name), 0.0)
+    for name in codec.TORQUE_LIMIT_PARAMS:      # what the companion asks at connect
+        to_vehicle(enc.param_request_read(codec.PLANT, name), 0.0)
     dt = plant.dt_s
     n_rest = int(1.0 / dt)
     unit = chirp_excitation(np.arange(int(seconds / dt)) * dt, 0.5, 15.0)

@@ -7,7 +7,7 @@ import socket
 
 import pytest
 
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 from mavaug.mavlink.links.base import LinkError, monotonic
 from mavaug.mavlink.links.connect import Poller, open_link
 from mavaug.mavlink.links.udp import UdpLink
@@ -16,7 +16,7 @@ from mavaug.mavlink.links.tcp import TcpClientLink, TcpServerLink
 
 pytestmark = pytest.mark.integration
 
-ENC = C.Encoder(*C.PLANT)
+ENC = codec.Encoder(*codec.PLANT)
 DEADLINE_S = 30.0
 
 
@@ -62,7 +62,7 @@ def test_tcp_client_and_server_carry_whole_frames_through_garbage():
             assert r is not None and r[1] == ("tcp", "127.0.0.1", port)
             assert len(r[0]) == sum(map(len, frames[:3]))
             # the other way: the server sees the client by its address and can answer it
-            ans = C.Encoder(*C.COMPANION).set_actuator_control_target(4000, (0.1, 0.0, 0.0))
+            ans = codec.Encoder(*codec.COMPANION).set_actuator_control_target(4000, (0.1, 0.0, 0.0))
             assert cli.send(ans) == 1
             r = srv.recv(DEADLINE_S)
             assert r is not None and r[0] == ans and r[1] == srv.peers()[0]
@@ -141,7 +141,7 @@ def test_a_pty_pair_carries_frames_both_ways_as_a_serial_port():
                 veh.recv(0.0)  # the paced queue goes out as the vehicle's loop runs
                 got += _recv_until(comp, 1, 0.01)
             assert got == frames
-            ans = C.Encoder(*C.COMPANION).set_actuator_control_target(4000, (0.1, 0.0, 0.0))
+            ans = codec.Encoder(*codec.COMPANION).set_actuator_control_target(4000, (0.1, 0.0, 0.0))
             assert comp.send(ans) == 1
             r = veh.recv(DEADLINE_S)
             assert r is not None and r[0] == ans and r[1] == ("pty", veh.slave_path)

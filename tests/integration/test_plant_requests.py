@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from mavaug.mavlink import mavlink2 as M
+from mavaug.mavlink import mavlink2
 
 pytestmark = pytest.mark.integration
 
@@ -29,7 +29,7 @@ def _ask(ep, frame, want: str, timeout_s: float = 5.0) -> list:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     sock.setblocking(False)
-    mav = M.MAVLink(None, *MAVSDK)
+    mav = mavlink2.MAVLink(None, *MAVSDK)
     got = []
     try:
         sock.sendto(frame, ep.links[0].local_address)
@@ -49,22 +49,22 @@ def _ask(ep, frame, want: str, timeout_s: float = 5.0) -> list:
 
 
 @pytest.mark.parametrize("command, param1", [
-    (M.MAV_CMD_REQUEST_MESSAGE, float(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)),
-    (M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1.0)])
+    (mavlink2.MAV_CMD_REQUEST_MESSAGE, float(mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION)),
+    (mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1.0)])
 def test_a_ground_station_asking_for_autopilot_version_gets_ack_and_message(command, param1):
     ep = _endpoint()
     try:
-        req = M.MAVLink_command_long_message(1, 1, command, 0, param1, 0, 0, 0, 0, 0, 0)
-        got = _ask(ep, req.pack(M.MAVLink(None, *MAVSDK)), "AUTOPILOT_VERSION")
+        req = mavlink2.MAVLink_command_long_message(1, 1, command, 0, param1, 0, 0, 0, 0, 0, 0)
+        got = _ask(ep, req.pack(mavlink2.MAVLink(None, *MAVSDK)), "AUTOPILOT_VERSION")
     finally:
         ep.links[0].close()
     types = [m.get_type() for m in got]
     assert "COMMAND_ACK" in types and "AUTOPILOT_VERSION" in types, types
     ack = next(m for m in got if m.get_type() == "COMMAND_ACK")
-    assert ack.command == command and ack.result == M.MAV_RESULT_ACCEPTED
+    assert ack.command == command and ack.result == mavlink2.MAV_RESULT_ACCEPTED
     assert (ack.target_system, ack.target_component) == MAVSDK
     ver = next(m for m in got if m.get_type() == "AUTOPILOT_VERSION")
     assert ver.get_srcSystem() == 1 and ver.get_srcComponent() == 1
     assert ver.capabilities & 1024  # SET_ACTUATOR_TARGET in the MAVLink definition
-    assert ver.capabilities & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert ver.capabilities & mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert ep.stats.commands == 1

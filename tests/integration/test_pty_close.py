@@ -11,14 +11,14 @@ import time
 
 import pytest
 
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 from mavaug.mavlink.links.base import monotonic
 from mavaug.mavlink.links.connect import open_link
 from mavaug.mavlink.codec.stream_framer import split_frames
 
 pytestmark = pytest.mark.integration
 
-ENC = C.Encoder(*C.PLANT)
+ENC = codec.Encoder(*codec.PLANT)
 
 
 def test_the_last_frames_written_to_a_pty_reach_a_reader_that_reads_after_the_close():

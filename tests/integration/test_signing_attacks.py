@@ -14,44 +14,44 @@ import threading
 import warnings
 
 import pytest
-from support import fuzz as F
+from support import fuzz
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink import mavlink2 as M
-from mavaug.mavlink.codec import signing as S
+from mavaug.mavlink import codec, mavlink2
+from mavaug.mavlink.codec import signing
 
 pytestmark = pytest.mark.integration
 
 KEY = bytes(range(1, 33))
-U = S.UNITS_PER_S
+U = signing.UNITS_PER_S
 TICK = U // 500                  # one control period at 500 Hz, in signing units
 ADDED = {}                       # (ident, link) -> the time_usec of the next frame
 
 
-def signed(ts: int, ident=C.COMPANION, link: int = 0, key: bytes = KEY) -> bytes:
+def signed(ts: int, ident=codec.COMPANION, link: int = 0, key: bytes = KEY) -> bytes:
     """A frame from ``ident`` on ``link`` signed with ``key`` at timestamp ``ts``: u_a from the
     companion, a PARAM_REQUEST_READ from anyone else (time stamps in it always increase)."""
-    e = C.Encoder(*ident)
+    e = codec.Encoder(*ident)
     n = ADDED[(ident, link)] = ADDED.get((ident, link), 0) + 1
-    f = (e.set_actuator_control_target(1000 * n, (0.1, 0.0, 0.0)) if ident == C.COMPANION
-         else e.param_request_read(C.PLANT, "TRQ_LIM_P"))
+    f = (e.set_actuator_control_target(1000 * n, (0.1, 0.0, 0.0)) if ident == codec.COMPANION
+         else e.param_request_read(codec.PLANT, "TRQ_LIM_P"))
     msgid = f[7] | (f[8] << 8) | (f[9] << 16)
-    return S.sign_frame(f, M.mavlink_map[msgid].crc_extra, key, link, ts)
+    return signing.sign_frame(f, mavlink2.mavlink_map[msgid].crc_extra, key, link, ts)
 
 
 class Wall:
     """A wall clock the test moves (signing units)."""
 
     def __init__(self):
-        self.t = S.wall_timestamp()
+        self.t = signing.wall_timestamp()
 
     def __call__(self) -> int:
         return self.t
 
 
-def plant(wall=None, **kw) -> C.Decoder:
-    kw.setdefault("reserved", S.RESERVED_IDENTITIES)
-    return F.target_decoder("plant", S.Verifier(KEY, wall=wall or S.wall_timestamp, **kw))
+def plant(wall=None, **kw) -> codec.Decoder:
+    kw.setdefault("reserved", signing.RESERVED_IDENTITIES)
+    return fuzz.target_decoder("plant",
+                               signing.Verifier(KEY, wall=wall or signing.wall_timestamp, **kw))
 
 
 def key_file(tmp_path, name="k.key", mode=0o600):
@@ -67,18 +67,18 @@ def key_file(tmp_path, name="k.key", mode=0o600):
 
 def test_a_frame_accepted_before_a_clean_restart_is_a_replay_after_it(tmp_path):
     k = key_file(tmp_path)
-    gcs = C.Encoder(*C.GCS, signer=S.Signer(KEY, 0))
-    recorded = gcs.param_set(C.PLANT, "MAVAUG_D2", -12.0)
-    s1 = S.from_key_file(k, *C.PLANT, reserved=S.RESERVED_IDENTITIES)
-    d1 = F.target_decoder("plant", s1.verifier)
+    gcs = codec.Encoder(*codec.GCS, signer=signing.Signer(KEY, 0))
+    recorded = gcs.param_set(codec.PLANT, "MAVAUG_D2", -12.0)
+    s1 = signing.from_key_file(k, *codec.PLANT, reserved=signing.RESERVED_IDENTITIES)
+    d1 = fuzz.target_decoder("plant", s1.verifier)
     assert len(d1.decode(recorded)) == 1
     s1.close()
     state = json.loads((tmp_path / "k.key.rx-1-1").read_text())
     assert state["clean"] is True and [r[:3] for r in state["streams"]] == [[0, 255, 190]]
-    s2 = S.from_key_file(k, *C.PLANT, reserved=S.RESERVED_IDENTITIES)
-    d2 = F.target_decoder("plant", s2.verifier)
-    assert d2.decode(recorded) == [] and d2.drops == {S.DROP_REPLAY: 1}
-    assert len(d2.decode(gcs.param_set(C.PLANT, "MAVAUG_D2", 0.0))) == 1   # the GCS goes on
+    s2 = signing.from_key_file(k, *codec.PLANT, reserved=signing.RESERVED_IDENTITIES)
+    d2 = fuzz.target_decoder("plant", s2.verifier)
+    assert d2.decode(recorded) == [] and d2.drops == {signing.DROP_REPLAY: 1}
+    assert len(d2.decode(gcs.param_set(codec.PLANT, "MAVAUG_D2", 0.0))) == 1   # the GCS goes on
     s2.close()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["k.key", "k.key.rx-1-1",
                                                           "k.key.ts-1-1-0"]   # no temporary
@@ -87,22 +87,22 @@ def test_a_frame_accepted_before_a_clean_restart_is_a_replay_after_it(tmp_path):
 def test_no_frame_accepted_before_a_crash_is_accepted_after_it(tmp_path):
     wall = Wall()
     state = tmp_path / "rx"
-    v = S.Verifier(KEY, wall=wall, state_path=state, reserved=S.RESERVED_IDENTITIES)
-    dec = F.target_decoder("plant", v)
+    v = signing.Verifier(KEY, wall=wall, state_path=state, reserved=signing.RESERVED_IDENTITIES)
+    dec = fuzz.target_decoder("plant", v)
     recorded = []
     for _ in range(5000):                  # 10 s at 500 Hz, a GCS command every 0.2 s
         wall.t += TICK
         recorded.append(signed(wall.t))
         if len(recorded) % 100 == 0:
-            recorded.append(signed(wall.t, C.GCS))
+            recorded.append(signed(wall.t, codec.GCS))
     assert sum(len(dec.decode(f)) for f in recorded) == len(recorded)
     writes = v.persists
     assert 20 <= writes <= 1 + 10 / 0.5 + 2   # one at start, then one per 0.5 s of timestamps
     # the process dies: no close(); a new one starts from what was written
-    v2 = S.Verifier(KEY, wall=wall, state_path=state, reserved=S.RESERVED_IDENTITIES)
-    d2 = F.target_decoder("plant", v2)
+    v2 = signing.Verifier(KEY, wall=wall, state_path=state, reserved=signing.RESERVED_IDENTITIES)
+    d2 = fuzz.target_decoder("plant", v2)
     assert all(d2.decode(f) == [] for f in recorded)
-    assert d2.drops[S.DROP_REPLAY] == len(recorded)
+    assert d2.drops[signing.DROP_REPLAY] == len(recorded)
     # the genuine sender is accepted again at most persist_s (0.5 s) after its last frame
     first = None
     for k in range(1, 2000):
@@ -117,43 +117,43 @@ def test_no_frame_accepted_before_a_crash_is_accepted_after_it(tmp_path):
 def test_crash_after_crash_does_not_push_the_floor_ahead_of_the_clock(tmp_path):
     wall = Wall()
     state = tmp_path / "rx"
-    v = S.Verifier(KEY, wall=wall, state_path=state)
-    F.target_decoder("plant", v).decode(signed(wall.t))
+    v = signing.Verifier(KEY, wall=wall, state_path=state)
+    fuzz.target_decoder("plant", v).decode(signed(wall.t))
     floors = []
     for _ in range(10):                    # ten crashes in a row, nothing heard in between
-        v = S.Verifier(KEY, wall=wall, state_path=state)
+        v = signing.Verifier(KEY, wall=wall, state_path=state)
         floors.append(v.streams[(0, 1, 191)][0])
     assert floors == [floors[0]] * 10 and floors[0] == wall.t + U // 2
     v.close()                              # a clean exit keeps the crash floor
-    v = S.Verifier(KEY, wall=wall, state_path=state)
+    v = signing.Verifier(KEY, wall=wall, state_path=state)
     assert v.streams[(0, 1, 191)][0] == wall.t + U // 2
 
 
 def test_a_bad_receiver_state_file_is_a_clear_error(tmp_path):
     p = tmp_path / "rx"
     p.write_text('{"format": "something else"}')
-    with pytest.raises(S.SigningKeyError, match="not a receiver state"):
-        S.Verifier(KEY, state_path=p)
+    with pytest.raises(signing.SigningKeyError, match="not a receiver state"):
+        signing.Verifier(KEY, state_path=p)
     os.mkfifo(tmp_path / "fifo")
-    with pytest.raises(S.SigningKeyError, match="is a FIFO"):
-        S.Verifier(KEY, state_path=tmp_path / "fifo")
-    with pytest.raises(S.SigningKeyError, match="cannot be written"):
-        S.Verifier(KEY, state_path=tmp_path / "no-such-dir" / "rx")
+    with pytest.raises(signing.SigningKeyError, match="is a FIFO"):
+        signing.Verifier(KEY, state_path=tmp_path / "fifo")
+    with pytest.raises(signing.SigningKeyError, match="cannot be written"):
+        signing.Verifier(KEY, state_path=tmp_path / "no-such-dir" / "rx")
 
 
 # --------------------------------------------------------------------------------------------
 # timestamps ahead of the wall clock
 
 
-@pytest.mark.parametrize("ahead", [S.MAX_TIMESTAMP, 61 * U, 3 * U])
+@pytest.mark.parametrize("ahead", [signing.MAX_TIMESTAMP, 61 * U, 3 * U])
 def test_a_frame_far_ahead_is_refused_and_the_genuine_stream_goes_on(ahead):
     wall = Wall()
     dec = plant(wall)
     assert dec.decode(signed(wall.t))
-    ts = ahead if ahead == S.MAX_TIMESTAMP else wall.t + ahead
+    ts = ahead if ahead == signing.MAX_TIMESTAMP else wall.t + ahead
     for _ in range(100):
         assert dec.decode(signed(ts)) == []
-    assert dec.drops == {S.DROP_FUTURE: 100}
+    assert dec.drops == {signing.DROP_FUTURE: 100}
     ok = 0
     for _ in range(500):
         wall.t += TICK
@@ -174,7 +174,7 @@ def test_a_frame_1_5_s_ahead_is_accepted_once_and_locks_nobody_out():
         assert dec.decode(ahead) == []      # and the ahead frame stays a replay
     # one genuine frame is refused: the one at the ahead frame's very timestamp (1.5 s is a whole
     # number of ticks here), which cannot be told from a replay of it
-    assert ok == 4999 and dec.drops == {S.DROP_REPLAY: 5001}
+    assert ok == 4999 and dec.drops == {signing.DROP_REPLAY: 5001}
 
 
 @pytest.mark.parametrize("every_s, n", [(0.5, 10), (0.25, 40), (0.05, 200)])
@@ -223,7 +223,7 @@ def test_a_key_holders_frame_far_ahead_then_a_restart_locks_out_for_at_most_2_s(
     state = tmp_path / "rx"
     dec = plant(wall, state_path=state)
     assert dec.decode(signed(wall.t))
-    assert bool(dec.decode(signed(wall.t + int(ahead_s * U)))) == (ahead_s < S.MAX_FUTURE_S)
+    assert bool(dec.decode(signed(wall.t + int(ahead_s * U)))) == (ahead_s < signing.MAX_FUTURE_S)
     for _ in range(50):
         wall.t += TICK
         assert dec.decode(signed(wall.t))
@@ -235,7 +235,7 @@ def test_a_key_holders_frame_far_ahead_then_a_restart_locks_out_for_at_most_2_s(
         if d2.decode(signed(wall.t)) and first is None:
             first = k
     assert first is not None and first * TICK <= 2 * U
-    assert S.MAX_FUTURE_S == 2.0
+    assert signing.MAX_FUTURE_S == 2.0
 
 
 def test_a_sender_with_a_fast_clock_keeps_working_and_its_frames_stay_replays(tmp_path):
@@ -262,7 +262,7 @@ def test_a_flood_of_1000_new_streams_does_not_evict_the_wire_identities():
     wall = Wall()
     dec = plant(wall)
     old_u_a = signed(wall.t)
-    assert dec.decode(old_u_a) and dec.decode(signed(wall.t, C.GCS))
+    assert dec.decode(old_u_a) and dec.decode(signed(wall.t, codec.GCS))
     n = 0
     for comp in (1, 2, 3, 4):              # (255, c) are allowed ground stations, not reserved
         for link in range(250):
@@ -272,13 +272,13 @@ def test_a_flood_of_1000_new_streams_does_not_evict_the_wire_identities():
     assert n == 1000 and len(v.streams) == 64 and v.evicted == 1000 - 62
     assert (0, 1, 191) in v.streams and (0, 255, 190) in v.streams
     wall.t += TICK
-    assert dec.decode(signed(wall.t)) and dec.decode(signed(wall.t, C.GCS))
-    assert dec.decode(old_u_a) == [] and dec.drops[S.DROP_REPLAY] == 1
+    assert dec.decode(signed(wall.t)) and dec.decode(signed(wall.t, codec.GCS))
+    assert dec.decode(old_u_a) == [] and dec.drops[signing.DROP_REPLAY] == 1
     # a new stream of a reserved identity is not refused by the flood's evicted timestamps;
     # a new unreserved one is, until the wall clock passes them
-    assert dec.decode(signed(wall.t, C.GCS, link=5))
+    assert dec.decode(signed(wall.t, codec.GCS, link=5))
     assert dec.decode(signed(wall.t, (255, 9), link=5)) == []
-    assert dec.drops[S.DROP_OLD_STREAM] == 1
+    assert dec.drops[signing.DROP_OLD_STREAM] == 1
     # without reservation the same flood evicts the companion's stream
     plain = plant(Wall(), reserved=())
     plain.decode(signed(plain.verifier._wall()))
@@ -292,11 +292,11 @@ def test_a_reserved_identity_keeps_a_few_streams_then_its_others_are_ordinary():
     dec = plant(wall, links_per_reserved=4)
     for link in range(10):
         wall.t += 1
-        assert dec.decode(signed(wall.t, C.GCS, link))
+        assert dec.decode(signed(wall.t, codec.GCS, link))
     prot = [k for k, st in dec.verifier.streams.items() if st[4]]
     assert prot == [(link, 255, 190) for link in range(4)]
     with pytest.raises(ValueError, match="leave room"):
-        S.Verifier(KEY, reserved=S.RESERVED_IDENTITIES, links_per_reserved=16)
+        signing.Verifier(KEY, reserved=signing.RESERVED_IDENTITIES, links_per_reserved=16)
 
 
 # --------------------------------------------------------------------------------------------
@@ -330,8 +330,8 @@ def test_a_key_file_that_is_no_key_is_one_clear_error_at_once(tmp_path, kind, wh
     if kind == "big":
         p.write_bytes(KEY * 9 + KEY[:12])
         p.chmod(0o600)
-    exc = _within_a_second(lambda: S.load_key(p))
-    assert isinstance(exc, S.SigningKeyError), repr(exc)
+    exc = _within_a_second(lambda: signing.load_key(p))
+    assert isinstance(exc, signing.SigningKeyError), repr(exc)
     msg = str(exc)
     assert msg.startswith(f"signing key file {p}: ") and why in msg and "\n" not in msg
     assert KEY.hex() not in msg and repr(KEY) not in msg
@@ -340,18 +340,18 @@ def test_a_key_file_that_is_no_key_is_one_clear_error_at_once(tmp_path, kind, wh
 def test_a_key_file_others_may_read_is_a_warning_and_a_private_one_is_not(tmp_path):
     loose = key_file(tmp_path, "loose.key", 0o644)
     got = []
-    assert S.load_key(loose, on_warning=got.append) == KEY
+    assert signing.load_key(loose, on_warning=got.append) == KEY
     assert got == [f"signing key file {loose}: mode 0644 lets its group or others read or write "
                    "it (chmod 600 it)"]
-    with pytest.warns(S.KeyFileWarning, match="mode 0644"):
-        S.load_key(loose)
-    s = S.from_key_file(loose, *C.GCS)
+    with pytest.warns(signing.KeyFileWarning, match="mode 0644"):
+        signing.load_key(loose)
+    s = signing.from_key_file(loose, *codec.GCS)
     assert s.warnings == got
     s.close()
     tight = key_file(tmp_path, "tight.key", 0o600)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert S.load_key(tight) == KEY
+        assert signing.load_key(tight) == KEY
     assert stat.S_IMODE(tight.stat().st_mode) == 0o600
 
 

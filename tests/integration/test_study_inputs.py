@@ -19,7 +19,7 @@ import pytest
 from click.testing import CliRunner
 
 from mavaug import study
-from mavaug.analysis import tune as T
+from mavaug.analysis import tune
 from mavaug.cli import main
 from mavaug.config import (
     CONFIG_DIR,
@@ -131,21 +131,21 @@ def test_tune_takes_the_same_vocabulary(files, tmp_path):
                                   "--law-file", str(files[1])])
     assert r.exit_code == 2 and "--law mrac" in r.stderr
     k3 = load_law(files[1]).law.k_filter_x_act          # 3x the shipped knob
-    assert T.candidate_law("l1", 2.0, files[1]).law.k_filter_x_act == pytest.approx(2 * k3)
+    assert tune.candidate_law("l1", 2.0, files[1]).law.k_filter_x_act == pytest.approx(2 * k3)
 
 
 def test_tuned_mrac_file_keeps_its_bounds(tmp_path):
     """--out rewrites the adaptation bandwidths in [law.adaptation_x_act] alone: the MRAC's
     theta_ub bound of the same name stays a pair."""
-    lf = T.candidate_law("mrac", 2.0)
-    c = T.Candidate(scale=2.0, knob=2.0, preflight_ok=True, preflight_lines=(),
-                    discrete_spare=3.0, eq28_worst_1_s=float("nan"), margin_s=0.02,
-                    margin_ratio=0.8, error_cut={"load": 2.0, "thrust-loss": 2.0})
-    t = T.Tuning(law="mrac", vehicle=str(QUAD_450), knob_name=T.knob_name("mrac"),
-                 baseline_margin_s=0.025, off_error_deg={}, candidates=(c,), chosen=c,
-                 law_file=lf)
+    lf = tune.candidate_law("mrac", 2.0)
+    c = tune.Candidate(scale=2.0, knob=2.0, preflight_ok=True, preflight_lines=(),
+                       discrete_spare=3.0, eq28_worst_1_s=float("nan"), margin_s=0.02,
+                       margin_ratio=0.8, error_cut={"load": 2.0, "thrust-loss": 2.0})
+    t = tune.Tuning(law="mrac", vehicle=str(QUAD_450), knob_name=tune.knob_name("mrac"),
+                    baseline_margin_s=0.025, off_error_deg={}, candidates=(c,), chosen=c,
+                    law_file=lf)
     out = tmp_path / "mrac-tuned.toml"
-    out.write_text(T.law_file_text(t))
+    out.write_text(tune.law_file_text(t))
     raw = tomllib.loads(out.read_text())
     assert raw["law"]["bounds"]["theta_ub"] == [-0.5, 0.5]
     assert load_law(out) == lf

@@ -10,15 +10,15 @@ import threading
 
 import pytest
 
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 from mavaug.mavlink.links.base import monotonic
 from mavaug.mavlink.links.connect import open_link
 from mavaug.mavlink.links.tcp import TcpServerLink
 
 pytestmark = pytest.mark.integration
 
-PLANT_ENC, COMP_ENC = C.Encoder(*C.PLANT), C.Encoder(*C.COMPANION)
-IDS = {C.COMPANION}
+PLANT_ENC, COMP_ENC = codec.Encoder(*codec.PLANT), codec.Encoder(*codec.COMPANION)
+IDS = {codec.COMPANION}
 
 
 def _serve(srv: TcpServerLink, dec) -> None:
@@ -58,7 +58,7 @@ def test_idle_and_churning_connections_never_lock_the_companion_out():
     srv.hello_timeout_s = 0.3              # kept short for the test (3 s by default)
     srv.greet = lambda: PLANT_ENC.heartbeat(2, 0)
     port = srv.local_address[1]
-    dec = C.Decoder(C.plant_allow_list(companions=[C.COMPANION], ground=[(255, None)]))
+    dec = codec.Decoder(codec.plant_allow_list(companions=[codec.COMPANION], ground=[(255, None)]))
     idle = []
     for _ in range(200):                   # 200 idle connections, served as they come
         idle.append(socket.create_connection(("127.0.0.1", port)))
@@ -134,8 +134,8 @@ def test_the_vehicle_counts_a_tcp_clients_garbage_and_its_slot_refusals():
     end = monotonic() + 5.0
     while not srv.conns and monotonic() < end:
         ep._drain()
-    hello = C.Decoder(C.AllowList([C.PLANT])).decode(c.recv(4096))
-    assert [type(ev) for ev in hello] == [C.Heartbeat]
+    hello = codec.Decoder(codec.AllowList([codec.PLANT])).decode(c.recv(4096))
+    assert [type(ev) for ev in hello] == [codec.Heartbeat]
     c.sendall(bytes(b & 0xF0 for b in os.urandom(5000)))   # no 0xFD / 0xFE: no frame start
     while ep.stats.drops["stream_resync"] < 5000 and monotonic() < end:
         ep._drain()

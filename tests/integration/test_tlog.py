@@ -8,7 +8,7 @@ import os
 
 import pytest
 
-from mavaug.mavlink.logs import tlog as T
+from mavaug.mavlink.logs import tlog
 
 pytestmark = pytest.mark.integration
 
@@ -28,7 +28,7 @@ def _size(p):
 def test_a_record_is_in_the_file_within_flush_s_of_being_written(tmp_path):
     clk = Clock()
     p = tmp_path / "a.tlog"
-    w = T.TlogWriter(p, flush_s=0.2, clock=clk)
+    w = tlog.TlogWriter(p, flush_s=0.2, clock=clk)
     rec = b"\xfd" + bytes(20)                   # 29 bytes with its time stamp
     w.write(rec, 1.0)                            # after a quiet spell: out at once
     assert _size(p) == 29 and w.pending == 0
@@ -53,10 +53,10 @@ def test_a_record_is_in_the_file_within_flush_s_of_being_written(tmp_path):
 
 def test_a_big_backlog_is_flushed_before_the_interval(tmp_path):
     clk = Clock()
-    w = T.TlogWriter(tmp_path / "a.tlog", clock=clk)
+    w = tlog.TlogWriter(tmp_path / "a.tlog", clock=clk)
     rec = bytes(1000)
     w.write(rec, 1.0)                            # out at once; the next ones wait
-    for _ in range(T.MAX_BUFFER_BYTES // 1008 + 1):
+    for _ in range(tlog.MAX_BUFFER_BYTES // 1008 + 1):
         w.write(rec, 1.0)
     assert w.records > 1 and w.pending == 0 and clk.t == 0.0
     w.close()
@@ -71,9 +71,9 @@ def test_each_flush_is_one_write_of_whole_records(tmp_path, monkeypatch):
         return real(fd, data)
 
     clk = Clock()
-    w = T.CsvWriter(tmp_path / "a.csv", ["a", "b"], clock=clk)
+    w = tlog.CsvWriter(tmp_path / "a.csv", ["a", "b"], clock=clk)
     w.row([-1, 0.0])                             # the first goes out at once
-    monkeypatch.setattr(T.os, "write", spy)
+    monkeypatch.setattr(tlog.os, "write", spy)
     for i in range(100):
         w.row([i, 0.5 * i])
     clk.t = 1.0
@@ -87,7 +87,7 @@ def test_a_write_error_mid_run_keeps_whole_records_cuts_the_torn_one_and_counts(
     clk = Clock()
     msgs = []
     p = tmp_path / "a.csv"
-    w = T.CsvWriter(p, ["k", "x"], clock=clk, on_error=msgs.append)
+    w = tlog.CsvWriter(p, ["k", "x"], clock=clk, on_error=msgs.append)
     w.row([-1, 1.25])                            # out at once; the next ones wait
     head = _size(p)
     for i in range(10):
@@ -101,10 +101,10 @@ def test_a_write_error_mid_run_keeps_whole_records_cuts_the_torn_one_and_counts(
             return real(fd, bytes(data)[:24])
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(T.os, "write", disk_fills)
+    monkeypatch.setattr(tlog.os, "write", disk_fills)
     clk.t = 1.0
     w.row([10, 1.25])
-    monkeypatch.setattr(T.os, "write", real)
+    monkeypatch.setattr(tlog.os, "write", real)
     assert not w.ok and w.records == 4 and w.dropped == 8
     assert p.read_text().splitlines()[1:] == ["-1,1.25", "0,1.25", "1,1.25", "2,1.25"]
     assert _size(p) == head + 21            # the torn fourth row is cut off
@@ -112,9 +112,9 @@ def test_a_write_error_mid_run_keeps_whole_records_cuts_the_torn_one_and_counts(
     for i in range(5):                      # later records: counted, never raised
         w.row([i, 0.0])
     assert w.dropped == 13
-    assert T.log_status(w) == f"LOG STOPPED: {p}: No space left on device, 13 records dropped"
+    assert tlog.log_status(w) == f"LOG STOPPED: {p}: No space left on device, 13 records dropped"
     w.close()
-    assert T.log_status(None) == ""
+    assert tlog.log_status(None) == ""
 
 
 @pytest.mark.parametrize("make,reason", [
@@ -123,8 +123,8 @@ def test_a_write_error_mid_run_keeps_whole_records_cuts_the_torn_one_and_counts(
     (lambda d: "/dev/full", "No space left on device"),
 ])
 def test_an_unwritable_path_raises_log_error_with_the_reason(tmp_path, make, reason):
-    with pytest.raises(T.LogError) as ei:
-        T.TlogWriter(make(tmp_path))
+    with pytest.raises(tlog.LogError) as ei:
+        tlog.TlogWriter(make(tmp_path))
     assert reason in str(ei.value) and str(ei.value).startswith("cannot write log file ")
     assert "\n" not in str(ei.value)
 
@@ -136,18 +136,18 @@ def test_a_full_disk_at_start_raises_and_leaves_an_existing_log_alone(tmp_path, 
     def full(path, n):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(T, "_probe_space", full)
-    with pytest.raises(T.LogError, match="No space left on device .*probe failed at start"):
-        T.CsvWriter(p, ["a"])
+    monkeypatch.setattr(tlog, "_probe_space", full)
+    with pytest.raises(tlog.LogError, match="No space left on device .*probe failed at start"):
+        tlog.CsvWriter(p, ["a"])
     assert p.read_bytes() == b"previous run"
-    with pytest.raises(T.LogError):
-        T.TlogWriter(tmp_path / "new.tlog")
+    with pytest.raises(tlog.LogError):
+        tlog.TlogWriter(tmp_path / "new.tlog")
     assert not (tmp_path / "new.tlog").exists()
 
 
 def test_the_probe_leaves_no_file_behind_and_a_truncated_log(tmp_path):
     p = tmp_path / "a.tlog"
     p.write_bytes(b"x" * 100)
-    w = T.TlogWriter(p)
+    w = tlog.TlogWriter(p)
     assert _size(p) == 0 and sorted(os.listdir(tmp_path)) == ["a.tlog"]
     w.close()

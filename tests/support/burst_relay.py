@@ -308,11 +308,11 @@ def pause_fades(tlog_path, pauses, limit_nm: float = 2.0) -> list:
     the fade's, N m) and ``largest_step_pct`` (the fade's largest step, % of ``limit_nm``)."""
     import numpy as np
 
-    from mavaug.mavlink import codec as C
+    from mavaug.mavlink import codec
     from support.tlog_read import tlog_records
     recs = tlog_records(tlog_path)
-    rx = [(t, s) for t, s in recs if type(s) is C.Imu and (s.sysid, s.compid) == C.PLANT]
-    tx = [(t, s) for t, s in recs if type(s) is C.SetActuatorTarget]
+    rx = [(t, s) for t, s in recs if type(s) is codec.Imu and (s.sysid, s.compid) == codec.PLANT]
+    tx = [(t, s) for t, s in recs if type(s) is codec.SetActuatorTarget]
     t_rx = np.array([t for t, _ in rx])
     out = []
     for p in pauses:
@@ -338,10 +338,10 @@ def arrivals(tlog_path):
     (its .tlog) and the tick's own ``time_usec`` (s), as arrays in reading order."""
     import numpy as np
 
-    from mavaug.mavlink import codec as C
+    from mavaug.mavlink import codec
     from support.tlog_read import tlog_records
     rx = [(t, s.time_usec * 1e-6) for t, s in tlog_records(tlog_path)
-          if type(s) is C.Imu and (s.sysid, s.compid) == C.PLANT]
+          if type(s) is codec.Imu and (s.sysid, s.compid) == codec.PLANT]
     return np.array([t for t, _ in rx]), np.array([u for _, u in rx])
 
 

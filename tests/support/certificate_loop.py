@@ -17,10 +17,10 @@ import numpy as np
 from scipy import signal
 from scipy.interpolate import pade as scipy_pade
 
-from mavaug.analysis import certificate as C
+from mavaug.analysis import certificate
 
 
-def _delay_ss(delay_s: float, order: int = C.PADE):
+def _delay_ss(delay_s: float, order: int = certificate.PADE):
     """State space of the [order/order] Pade approximant of e^{-s delay}, from scipy's Pade of
     the Taylor series of e^{-x} (x = s delay; scaled afterwards, well conditioned)."""
     an = [(-1.0) ** k / math.factorial(k) for k in range(2 * order + 1)]
@@ -31,7 +31,7 @@ def _delay_ss(delay_s: float, order: int = C.PADE):
     return signal.tf2ss(num / den[0], den / den[0])
 
 
-def closed_loop(lp: C.Loop, k_1_s: float, lam: float, actuator: bool, stages: int = 1,
+def closed_loop(lp: certificate.Loop, k_1_s: float, lam: float, actuator: bool, stages: int = 1,
                 lead: tuple[float, float] | None = None):
     """(A, B, c_g3, c_g2): the loop of G3 = H M (output omega) and G2 = H M R (output the
     baseline's applied torque G R_PID omega), input the impulse w, block by block."""
@@ -100,7 +100,7 @@ def closed_loop(lp: C.Loop, k_1_s: float, lam: float, actuator: bool, stages: in
     return a, b, c3, c2
 
 
-def simulated_norms(lp: C.Loop, k_1_s: float, lam: float, actuator: bool,
+def simulated_norms(lp: certificate.Loop, k_1_s: float, lam: float, actuator: bool,
                     t_end_s: float | None = None, stages: int = 1,
                     lead: tuple[float, float] | None = None) -> tuple[float, float]:
     """(||G3||_1, ||G2||_1) from the impulse response of :func:`closed_loop` (lsim), to

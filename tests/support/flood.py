@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mavaug.mavlink.codec import signing as S
+from mavaug.mavlink.codec import signing
 from mavaug.mavlink.links.udp import free_udp_port
 
-from . import fuzz as F
+from . import fuzz
 
 from support.procenv import child_env
 
@@ -129,22 +129,22 @@ def indicators(plant_csv, companion_csv, duration_s) -> dict:
 def make_flood(flood: int, seed: int, key_path=None, recorded=None, weights=None):
     """The datagrams for each target (half each), what a reference decoder predicts for them,
     and the count per category."""
-    k = S.load_key(key_path) if key_path else None
-    cats = F.CATEGORIES + (F.SIGNING_CATEGORIES if k else ())
+    k = signing.load_key(key_path) if key_path else None
+    cats = fuzz.CATEGORIES + (fuzz.SIGNING_CATEGORIES if k else ())
     rec = recorded or {}
     per = {"companion": flood // 2, "plant": flood - flood // 2}
     datagrams, expected, categories = {}, {}, {}
-    now_ts = S.wall_timestamp()
+    now_ts = signing.wall_timestamp()
     for tgt, n in per.items():
-        h = F.Hostile(tgt, seed=seed * 7 + (tgt == "plant"), past_us=PAST_US, key=k,
-                      recorded=rec.get(tgt, ()))
+        h = fuzz.Hostile(tgt, seed=seed * 7 + (tgt == "plant"), past_us=PAST_US, key=k,
+                         recorded=rec.get(tgt, ()))
         c = [x for x in cats if x != "replay" or rec.get(tgt)]
         b = h.batch(n, c, weights)
         datagrams[tgt] = b
         # primed like a running target: its genuine stream already heard (with a key)
-        ver = S.Verifier(k) if k else None
+        ver = signing.Verifier(k) if k else None
         genuine = {(0, *((1, 191) if tgt == "plant" else (1, 1))): now_ts} if k else {}
-        expected[tgt] = F.expected_drops(tgt, [d for _, d in b], ver, genuine)
+        expected[tgt] = fuzz.expected_drops(tgt, [d for _, d in b], ver, genuine)
         categories[tgt] = dict(Counter(cat for cat, _ in b))
     return datagrams, expected, categories
 

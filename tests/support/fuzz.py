@@ -44,9 +44,9 @@ import random
 import struct
 from collections import Counter
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import signing as S
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink import codec
+from mavaug.mavlink.codec import signing
+from mavaug.mavlink import mavlink2
 
 from .fuzz_targets import (COMPANION_WANTED, GROUND, PLANT_WANTED, TARGETS,  # noqa: F401
                            expected_drops, target_decoder)
@@ -64,7 +64,7 @@ def _crc_frame(msgid: int, payload: bytes, sysid: int, compid: int, crc_extra: i
                incompat: int = 0, seq: int = 0, plen: int | None = None) -> bytes:
     n = len(payload) if plen is None else plen
     body = _H2.pack(0xFD, n, incompat, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16) + payload
-    return body + struct.pack("<H", C.crc16(body, len(body), crc_extra))
+    return body + struct.pack("<H", codec.crc16(body, len(body), crc_extra))
 
 
 def _split(frame: bytes):
@@ -104,17 +104,17 @@ class Hostile:
         self._seq = 0
         # the identities the target believes, and some it does not
         if target == "plant":
-            self.allowed = [C.COMPANION, C.GCS, (245, 190)]
+            self.allowed = [codec.COMPANION, codec.GCS, (245, 190)]
         else:
-            self.allowed = [C.PLANT, C.GCS, (245, 190)]
+            self.allowed = [codec.PLANT, codec.GCS, (245, 190)]
         if key is not None:
             wrong = bytes(b ^ 0x5A for b in key)
-            self._wrong = S.Signer(wrong, link_id=0, clock=S.TimestampClock(None))
+            self._wrong = signing.Signer(wrong, link_id=0, clock=signing.TimestampClock(None))
         self.made = Counter()
 
     # -- helpers --------------------------------------------------------------------------
-    def _enc(self, ident) -> C.Encoder:
-        e = C.Encoder(*ident)
+    def _enc(self, ident) -> codec.Encoder:
+        e = codec.Encoder(*ident)
         e._mav.seq = self._seq = (self._seq + 1) & 0xFF
         return e
 
@@ -130,20 +130,22 @@ class Hostile:
         if self.target == "plant":
             kind = r.choice(("set_act", "set_act", "param_set", "param_read", "heartbeat",
                              "debug"))
-            src = source or (C.COMPANION if kind in ("set_act", "heartbeat", "debug") else C.GCS)
+            src = source or (codec.COMPANION if kind in ("set_act", "heartbeat", "debug")
+                             else codec.GCS)
             e = self._enc(src)
             if kind == "set_act":
                 return e.set_actuator_control_target(r.randrange(1 << 40),
                                                      (self._f32(), self._f32(), self._f32()))
             if kind == "param_set":
-                return e.param_set(C.PLANT, r.choice(("MAVAUG_D2", "MAVAUG_LOAD3")), 0.0)
+                return e.param_set(codec.PLANT, r.choice(("MAVAUG_D2", "MAVAUG_LOAD3")), 0.0)
             if kind == "param_read":
-                return e.param_request_read(C.PLANT, "TRQ_LIM_P")
+                return e.param_request_read(codec.PLANT, "TRQ_LIM_P")
             if kind == "heartbeat":
-                return e.heartbeat(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID)
+                return e.heartbeat(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
+                                   mavlink2.MAV_AUTOPILOT_INVALID)
             return e.debug_vect("sigma", r.randrange(1 << 40), (0.0, 0.1, 0.0))
         kind = r.choice(("imu", "imu", "act", "act", "att", "param_value", "heartbeat", "cmd"))
-        src = source or (C.GCS if kind == "cmd" else C.PLANT)
+        src = source or (codec.GCS if kind == "cmd" else codec.PLANT)
         e = self._enc(src)
         t = r.randrange(1 << 40)
         if kind == "imu":
@@ -153,10 +155,10 @@ class Hostile:
         if kind == "att":
             return e.attitude(t // 1000, (0.0, self._f32(), 0.0), (0.0, 0.0, 0.0))
         if kind == "param_value":
-            return e.param_value("TRQ_LIM_P", 2.0, M.MAV_PARAM_TYPE_REAL32, 20, 5)
+            return e.param_value("TRQ_LIM_P", 2.0, mavlink2.MAV_PARAM_TYPE_REAL32, 20, 5)
         if kind == "heartbeat":
-            return e.heartbeat(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC)
-        return e.command_long(C.COMPANION, C.CMD_MAVAUG_ENGAGE, (1.0,))
+            return e.heartbeat(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_GENERIC)
+        return e.command_long(codec.COMPANION, codec.CMD_MAVAUG_ENGAGE, (1.0,))
 
     def _wrong_identity(self):
         r = self.rng
@@ -165,8 +167,8 @@ class Hostile:
                 ident = (r.randrange(256), r.randrange(256))
             else:
                 ident = (1, r.randrange(256))  # the vehicle's system, another component
-            allowed = C.plant_allow_list(ground=GROUND) if self.target == "plant" \
-                else C.companion_allow_list(ground=GROUND)
+            allowed = codec.plant_allow_list(ground=GROUND) if self.target == "plant" \
+                else codec.companion_allow_list(ground=GROUND)
             # wrong for every message id the target reads
             ids = PLANT_WANTED if self.target == "plant" else COMPANION_WANTED
             if not any(allowed.allows(i, *ident) for i in ids):
@@ -199,7 +201,7 @@ class Hostile:
     def bad_length(self) -> bytes:
         r = self.rng
         msgid, sysid, compid, payload = _split(self.valid_frame())
-        mt = M.mavlink_map[msgid]
+        mt = mavlink2.mavlink_map[msgid]
         if r.random() < 0.7:  # CRC-valid, longer than the message can be
             size = mt.unpacker.size
             extra = r.randint(1, max(1, min(40, 255 - size)))
@@ -216,7 +218,7 @@ class Hostile:
         r = self.rng
         while True:
             msgid = r.randrange(1 << 24)
-            if msgid not in M.mavlink_map:
+            if msgid not in mavlink2.mavlink_map:
                 break
         p = bytes(r.getrandbits(8) for _ in range(r.randint(1, 60)))
         sysid, compid = r.choice(self.allowed) if r.random() < 0.5 else (r.randrange(256),
@@ -227,8 +229,8 @@ class Hostile:
         r = self.rng
         msgid, sysid, compid, payload = _split(self.valid_frame())
         flags = r.randrange(2, 256)
-        return _crc_frame(msgid, payload, sysid, compid, M.mavlink_map[msgid].crc_extra,
-                          incompat=flags & ~S.IFLAG_SIGNED | (1 << r.randrange(1, 8)))
+        return _crc_frame(msgid, payload, sysid, compid, mavlink2.mavlink_map[msgid].crc_extra,
+                          incompat=flags & ~signing.IFLAG_SIGNED | (1 << r.randrange(1, 8)))
 
     def wrong_source(self) -> bytes:
         return (self.valid_frame(self._wrong_identity()))
@@ -239,11 +241,11 @@ class Hostile:
         r = self.rng
         bad = r.choice((NAN, INF, -INF, 1.0e9, -1.0e9))
         past = r.randrange(0, self.past_us)
-        mav = M.MAVLink(None, 0, 0)
+        mav = mavlink2.MAVLink(None, 0, 0)
         if self.target == "plant":
             kind = r.choice(("set_act", "set_act", "set_act", "param_set", "debug", "nvf"))
             if kind == "set_act":
-                mav.srcSystem, mav.srcComponent = C.COMPANION
+                mav.srcSystem, mav.srcComponent = codec.COMPANION
                 u = [0.0] * 8
                 how = r.randrange(4)
                 t = r.randrange(1 << 40)
@@ -258,21 +260,23 @@ class Hostile:
                 else:  # behind the run: a valid value with an old time stamp
                     t = past
                     u[1] = 0.1
-                msg = M.MAVLink_set_actuator_control_target_message(t, group, 1, 1, u)
+                msg = mavlink2.MAVLink_set_actuator_control_target_message(t, group, 1, 1, u)
             elif kind == "param_set":
                 # a non-finite PARAM_SET decodes (the vehicle refuses and answers it: see
                 # rejected_values); the companion's answer to a routed read does not
-                mav.srcSystem, mav.srcComponent = C.COMPANION
-                msg = M.MAVLink_param_value_message(b"MVG_K", r.choice((NAN, INF, -INF)),
-                                                    M.MAV_PARAM_TYPE_REAL32, 1, 0)
+                mav.srcSystem, mav.srcComponent = codec.COMPANION
+                msg = mavlink2.MAVLink_param_value_message(b"MVG_K", r.choice((NAN, INF, -INF)),
+                                                           mavlink2.MAV_PARAM_TYPE_REAL32, 1, 0)
             elif kind == "debug":
-                mav.srcSystem, mav.srcComponent = C.COMPANION
-                msg = M.MAVLink_debug_vect_message(b"sigma", 1, 0.0, r.choice((NAN, INF)), 0.0)
+                mav.srcSystem, mav.srcComponent = codec.COMPANION
+                msg = mavlink2.MAVLink_debug_vect_message(b"sigma", 1, 0.0, r.choice((NAN, INF)),
+                                                          0.0)
             else:
-                mav.srcSystem, mav.srcComponent = C.COMPANION
-                msg = M.MAVLink_named_value_float_message(1, b"mvg_gain", r.choice((NAN, -INF)))
+                mav.srcSystem, mav.srcComponent = codec.COMPANION
+                msg = mavlink2.MAVLink_named_value_float_message(1, b"mvg_gain",
+                                                                 r.choice((NAN, -INF)))
         else:
-            mav.srcSystem, mav.srcComponent = C.PLANT
+            mav.srcSystem, mav.srcComponent = codec.PLANT
             kind = r.choice(("imu", "imu", "act", "act", "att", "param_value"))
             t = r.randrange(1 << 40)
             if kind == "imu":
@@ -287,7 +291,8 @@ class Hostile:
                     a[r.randrange(3)] = r.choice((NAN, INF, 5.0e3))
                 else:
                     t = past
-                msg = M.MAVLink_highres_imu_message(t, *a, *g, 0, 0, 0, 0, 0, 0, 0, 0b111111, 0)
+                msg = mavlink2.MAVLink_highres_imu_message(t, *a, *g, 0, 0, 0, 0, 0, 0, 0, 0b111111,
+                                                           0)
             elif kind == "act":
                 u = [0.0] * 8
                 how = r.randrange(4)
@@ -300,7 +305,7 @@ class Hostile:
                     group = r.randrange(1, 4)
                 else:
                     t = past
-                msg = M.MAVLink_actuator_control_target_message(t, group, u)
+                msg = mavlink2.MAVLink_actuator_control_target_message(t, group, u)
             elif kind == "att":
                 e = [0.0, 0.0, 0.0]
                 rates = [0.0, 0.0, 0.0]
@@ -315,33 +320,34 @@ class Hostile:
                     rates[r.randrange(3)] = r.choice((NAN, 75.0))
                 else:
                     ms = past // 1000
-                msg = M.MAVLink_attitude_message(ms, *e, *rates)
+                msg = mavlink2.MAVLink_attitude_message(ms, *e, *rates)
             else:
-                msg = M.MAVLink_param_value_message(b"TRQ_LIM_P", r.choice((NAN, INF, -INF)),
-                                                    M.MAV_PARAM_TYPE_REAL32, 20, 5)
+                msg = mavlink2.MAVLink_param_value_message(b"TRQ_LIM_P", r.choice((NAN, INF, -INF)),
+                                                           mavlink2.MAV_PARAM_TYPE_REAL32, 20, 5)
         mav.seq = self._seq = (self._seq + 1) & 0xFF
         return (msg.pack(mav))
 
     def rejected_values(self) -> bytes:
         r = self.rng
         if self.target == "plant":
-            e = self._enc(C.GCS)
+            e = self._enc(codec.GCS)
             name, value = r.choice((("MAVAUG_D2", r.choice((250.0, -101.0, 1.0e30))),
                                     ("MAVAUG_LOAD3", r.choice((-5.0, 11.0))),
                                     ("SIM_ENGINE_MUL", 7.0), ("SIM_ENGINE_FAIL", 0.5),
                                     ("TRQ_LIM_P", 99.0), ("SIM_LOCKSTEP", 0.0),
                                     ("NO_SUCH_PARAM", 1.0), ("MAVAUG_D1", NAN)))
             if not math.isfinite(value):  # our encoder refuses it: pymavlink's own
-                mav = M.MAVLink(None, *C.GCS)
+                mav = mavlink2.MAVLink(None, *codec.GCS)
                 mav.seq = self._seq = (self._seq + 1) & 0xFF
-                return M.MAVLink_param_set_message(*C.PLANT, name.encode(), value,
-                                                   M.MAV_PARAM_TYPE_REAL32).pack(mav)
-            return (e.param_set(C.PLANT, name, value))
-        mav = M.MAVLink(None, *C.GCS)
+                return mavlink2.MAVLink_param_set_message(*codec.PLANT, name.encode(), value,
+                                                          mavlink2.MAV_PARAM_TYPE_REAL32).pack(mav)
+            return (e.param_set(codec.PLANT, name, value))
+        mav = mavlink2.MAVLink(None, *codec.GCS)
         mav.seq = self._seq = (self._seq + 1) & 0xFF
         p1 = r.choice((NAN, INF, 0.5, -1.0, 2.0))
-        msg = M.MAVLink_command_long_message(*C.COMPANION, C.CMD_MAVAUG_ENGAGE, 0, p1,
-                                             0, 0, 0, 0, 0, 0)
+        msg = mavlink2.MAVLink_command_long_message(*codec.COMPANION, codec.CMD_MAVAUG_ENGAGE, 0,
+                                                    p1,
+                                                    0, 0, 0, 0, 0, 0)
         return (msg.pack(mav))
 
     # -- signing categories ---------------------------------------------------------------
@@ -350,34 +356,35 @@ class Hostile:
 
     def mavlink1(self) -> bytes:
         msgid, sysid, compid, payload = _split(self.valid_frame())
-        mt = M.mavlink_map[msgid]
+        mt = mavlink2.mavlink_map[msgid]
         if msgid > 255:  # MAVLink 1 has 8-bit ids: use a HEARTBEAT / PARAM_SET instead
             e = self._enc(self.allowed[0])
-            f = e.heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID)
+            f = e.heartbeat(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID)
             msgid, sysid, compid, payload = _split(f)
-            mt = M.mavlink_map[msgid]
+            mt = mavlink2.mavlink_map[msgid]
         full = payload + bytes(mt.unpacker.size - len(payload))
         body = struct.pack("<BBBBBB", 0xFE, len(full), self._seq, sysid, compid, msgid) + full
-        return body + struct.pack("<H", C.crc16(body, len(body), mt.crc_extra))
+        return body + struct.pack("<H", codec.crc16(body, len(body), mt.crc_extra))
 
     def wrong_key(self) -> bytes:
         f = self.valid_frame()
-        return self._wrong.sign(f, M.mavlink_map[_split(f)[0]].crc_extra)
+        return self._wrong.sign(f, mavlink2.mavlink_map[_split(f)[0]].crc_extra)
 
     def _forge(self, link_id: int, ts: int, source=None) -> bytes:
         f = self.valid_frame(source)
         msgid = _split(f)[0]
-        signed = S.sign_frame(f, M.mavlink_map[msgid].crc_extra, bytes(32), link_id, ts)
+        signed = signing.sign_frame(f, mavlink2.mavlink_map[msgid].crc_extra, bytes(32), link_id,
+                                    ts)
         # a made-up signature (random bytes): what a forger without the key can do
         return signed[:-6] + bytes(self.rng.getrandbits(8) for _ in range(6))
 
     def forged_future(self) -> bytes:
         """On the genuine sender's stream (its id, link 0): what would block it in pymavlink."""
-        return self._forge(0, S.MAX_TIMESTAMP - self.rng.randrange(1 << 20), self.allowed[0])
+        return self._forge(0, signing.MAX_TIMESTAMP - self.rng.randrange(1 << 20), self.allowed[0])
 
     def forged_streams(self) -> bytes:
         r = self.rng
-        return self._forge(r.randrange(256), S.wall_timestamp() + r.randrange(1 << 20))
+        return self._forge(r.randrange(256), signing.wall_timestamp() + r.randrange(1 << 20))
 
     def replay(self) -> bytes:
         if not self.recorded:

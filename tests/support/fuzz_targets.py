@@ -8,37 +8,39 @@ benchmarks that compare a program's drop counters with :func:`expected_drops`.
 
 from __future__ import annotations
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink import codec, mavlink2
 
 TARGETS = ("plant", "companion")
 
 #: what the two programs decode (mavaug.companion.Companion with --csv, sitl_plant.endpoint)
-COMPANION_WANTED = (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_HIGHRES_IMU,
-                    M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
-                    M.MAVLINK_MSG_ID_PARAM_VALUE, M.MAVLINK_MSG_ID_COMMAND_LONG,
-                    M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_STATUSTEXT)
-PLANT_WANTED = (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
-                M.MAVLINK_MSG_ID_PARAM_SET, M.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
-                M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_COMMAND_LONG,
-                M.MAVLINK_MSG_ID_COMMAND_ACK, M.MAVLINK_MSG_ID_PARAM_VALUE,
-                M.MAVLINK_MSG_ID_STATUSTEXT, M.MAVLINK_MSG_ID_DEBUG_VECT,
-                M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT,
+COMPANION_WANTED = (mavlink2.MAVLINK_MSG_ID_HEARTBEAT, mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU,
+                    mavlink2.MAVLINK_MSG_ID_ATTITUDE,
+                    mavlink2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
+                    mavlink2.MAVLINK_MSG_ID_PARAM_VALUE, mavlink2.MAVLINK_MSG_ID_COMMAND_LONG,
+                    mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_STATUSTEXT)
+PLANT_WANTED = (mavlink2.MAVLINK_MSG_ID_HEARTBEAT,
+                mavlink2.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
+                mavlink2.MAVLINK_MSG_ID_PARAM_SET, mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mavlink2.MAVLINK_MSG_ID_COMMAND_LONG,
+                mavlink2.MAVLINK_MSG_ID_COMMAND_ACK, mavlink2.MAVLINK_MSG_ID_PARAM_VALUE,
+                mavlink2.MAVLINK_MSG_ID_STATUSTEXT, mavlink2.MAVLINK_MSG_ID_DEBUG_VECT,
+                mavlink2.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT,
                 # what ground stations send on connect (sitl_plant/gcs.py answers them)
-                M.MAVLINK_MSG_ID_COMMAND_INT, M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
-                M.MAVLINK_MSG_ID_MISSION_COUNT, M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
-                M.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL, M.MAVLINK_MSG_ID_TIMESYNC,
-                M.MAVLINK_MSG_ID_PING)
+                mavlink2.MAVLINK_MSG_ID_COMMAND_INT, mavlink2.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
+                mavlink2.MAVLINK_MSG_ID_MISSION_COUNT, mavlink2.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
+                mavlink2.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL, mavlink2.MAVLINK_MSG_ID_TIMESYNC,
+                mavlink2.MAVLINK_MSG_ID_PING)
 GROUND = ((255, None), (245, None))
 
 
-def target_decoder(target: str, verifier=None) -> C.Decoder:
+def target_decoder(target: str, verifier=None) -> codec.Decoder:
     """A decoder with the allow-list and wanted ids of ``target``."""
     if target == "plant":
-        return C.Decoder(C.plant_allow_list(ground=GROUND), wanted=PLANT_WANTED, verifier=verifier)
+        return codec.Decoder(codec.plant_allow_list(ground=GROUND), wanted=PLANT_WANTED,
+                             verifier=verifier)
     if target == "companion":
-        return C.Decoder(C.companion_allow_list(ground=GROUND), wanted=COMPANION_WANTED,
-                         verifier=verifier)
+        return codec.Decoder(codec.companion_allow_list(ground=GROUND), wanted=COMPANION_WANTED,
+                             verifier=verifier)
     raise ValueError(f"target {target!r}: expected one of {TARGETS}")
 
 
@@ -52,10 +54,12 @@ def expected_drops(target: str, datagrams, verifier=None, genuine_streams=()) ->
     """
     dec = target_decoder(target, verifier)
     big = 1 << 62
-    src = C.PLANT if target == "companion" else C.COMPANION
-    for msgid in (M.MAVLINK_MSG_ID_HIGHRES_IMU, M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
-                  M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, M.MAVLINK_MSG_ID_ATTITUDE,
-                  M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION):
+    src = codec.PLANT if target == "companion" else codec.COMPANION
+    for msgid in (mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU,
+                  mavlink2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
+                  mavlink2.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
+                  mavlink2.MAVLINK_MSG_ID_ATTITUDE,
+                  mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION):
         dec._last_time[(src[0], src[1], msgid)] = big
     if verifier is not None:
         for k, ts in dict(genuine_streams).items():

@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass, field
 
 os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as M  # noqa: E402
+from pymavlink.dialects.v20 import common  # noqa: E402
 
 QGC = (255, 190)
 VEHICLE = (1, 1)
@@ -61,7 +61,7 @@ class Client:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", port))
         self.sock.settimeout(0.05)
-        self.mav = M.MAVLink(None, *QGC)
+        self.mav = common.MAVLink(None, *QGC)
         self.mav.robust_parsing = True
         self.vehicle_addr = None
         self.raw: list = []  # datagrams that held a frame pymavlink could not parse
@@ -97,7 +97,7 @@ class Client:
 
 def _cmd(command, *params, target=VEHICLE):
     p = list(params) + [0.0] * (7 - len(params))
-    return M.MAVLink_command_long_message(target[0], target[1], command, 0, *p)
+    return common.MAVLink_command_long_message(target[0], target[1], command, 0, *p)
 
 
 def _ack_for(command):
@@ -115,7 +115,7 @@ def _msg(type_name, cond=lambda m: True):
 
 def _ftp_open(path: bytes):
     body = struct.pack("<HBBBBBBI", 0, 1, 4, len(path), 0, 0, 0, 0) + path
-    return M.MAVLink_file_transfer_protocol_message(0, *VEHICLE, body + bytes(251 - len(body)))
+    return common.MAVLink_file_transfer_protocol_message(0, *VEHICLE, body + bytes(251 - len(body)))
 
 
 def run(port: int, step_timeout_s: float = 30.0) -> list:
@@ -136,22 +136,22 @@ def run(port: int, step_timeout_s: float = 30.0) -> list:
     try:
         step("vehicle HEARTBEAT", None, _msg("HEARTBEAT", lambda m: m.get_srcComponent() == 1),
              base_mode=lambda m: m.base_mode)
-        c.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
-                                           M.MAV_STATE_ACTIVE, 3))
-        c.send(M.MAVLink_system_time_message(int(time.time() * 1e6), 0))  # never answered
-        step("AUTOPILOT_VERSION", _cmd(M.MAV_CMD_REQUEST_MESSAGE,
-                                       float(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)),
+        c.send(common.MAVLink_heartbeat_message(common.MAV_TYPE_GCS, common.MAV_AUTOPILOT_INVALID,
+                                                0, 0, common.MAV_STATE_ACTIVE, 3))
+        c.send(common.MAVLink_system_time_message(int(time.time() * 1e6), 0))  # never answered
+        step("AUTOPILOT_VERSION", _cmd(common.MAV_CMD_REQUEST_MESSAGE,
+                                       float(common.MAVLINK_MSG_ID_AUTOPILOT_VERSION)),
              _msg("AUTOPILOT_VERSION"), capabilities=lambda m: m.capabilities,
              uid=lambda m: m.uid)
-        step("PROTOCOL_VERSION", _cmd(M.MAV_CMD_REQUEST_MESSAGE, 300.0),
+        step("PROTOCOL_VERSION", _cmd(common.MAV_CMD_REQUEST_MESSAGE, 300.0),
              lambda data, _m: protocol_version_in(data), version=lambda v: v[0])
-        step("MAV_CMD_REQUEST_PROTOCOL_VERSION", _cmd(M.MAV_CMD_REQUEST_PROTOCOL_VERSION, 1.0),
+        step("MAV_CMD_REQUEST_PROTOCOL_VERSION", _cmd(common.MAV_CMD_REQUEST_PROTOCOL_VERSION, 1.0),
              lambda data, _m: protocol_version_in(data), version=lambda v: v[0])
         for name, msgid in (("COMPONENT_METADATA", COMPONENT_METADATA),
                             ("COMPONENT_INFORMATION", COMPONENT_INFORMATION),
                             ("AVAILABLE_MODES", AVAILABLE_MODES)):
-            step(f"REQUEST_MESSAGE {name}", _cmd(M.MAV_CMD_REQUEST_MESSAGE, float(msgid)),
-                 _ack_for(M.MAV_CMD_REQUEST_MESSAGE), result=lambda m: m.result)
+            step(f"REQUEST_MESSAGE {name}", _cmd(common.MAV_CMD_REQUEST_MESSAGE, float(msgid)),
+                 _ack_for(common.MAV_CMD_REQUEST_MESSAGE), result=lambda m: m.result)
         step("MAVFTP @PARAM/param.pack", _ftp_open(b"@PARAM/param.pack"),
              _msg("FILE_TRANSFER_PROTOCOL", lambda m: m.target_system == QGC[0]),
              opcode=lambda m: m.payload[3], error=lambda m: m.payload[12])
@@ -164,31 +164,32 @@ def run(port: int, step_timeout_s: float = 30.0) -> list:
             n = next(iter(seen.values())).param_count if seen else -1
             return len(seen) == n and n > 0 and seen
 
-        step("PARAM_REQUEST_LIST", M.MAVLink_param_request_list_message(*VEHICLE), all_params,
+        step("PARAM_REQUEST_LIST", common.MAVLink_param_request_list_message(*VEHICLE), all_params,
              count=len)
-        for mt, name in ((M.MAV_MISSION_TYPE_MISSION, "mission"),
-                         (M.MAV_MISSION_TYPE_FENCE, "fence"), (M.MAV_MISSION_TYPE_RALLY, "rally")):
+        for mt, name in ((common.MAV_MISSION_TYPE_MISSION, "mission"),
+                         (common.MAV_MISSION_TYPE_FENCE, "fence"),
+                         (common.MAV_MISSION_TYPE_RALLY, "rally")):
             step(f"MISSION_REQUEST_LIST {name}",
-                 M.MAVLink_mission_request_list_message(*VEHICLE, mt),
+                 common.MAVLink_mission_request_list_message(*VEHICLE, mt),
                  _msg("MISSION_COUNT", lambda m, mt=mt: m.mission_type == mt),
                  count=lambda m: m.count)
-            c.send(M.MAVLink_mission_ack_message(*VEHICLE, M.MAV_MISSION_ACCEPTED, mt))
+            c.send(common.MAVLink_mission_ack_message(*VEHICLE, common.MAV_MISSION_ACCEPTED, mt))
         step("SET_MESSAGE_INTERVAL ATTITUDE 10 Hz",
-             _cmd(M.MAV_CMD_SET_MESSAGE_INTERVAL, float(M.MAVLINK_MSG_ID_ATTITUDE), 1e5),
-             _ack_for(M.MAV_CMD_SET_MESSAGE_INTERVAL), result=lambda m: m.result)
+             _cmd(common.MAV_CMD_SET_MESSAGE_INTERVAL, float(common.MAVLINK_MSG_ID_ATTITUDE), 1e5),
+             _ack_for(common.MAV_CMD_SET_MESSAGE_INTERVAL), result=lambda m: m.result)
         step("GET_MESSAGE_INTERVAL ATTITUDE",
-             _cmd(M.MAV_CMD_GET_MESSAGE_INTERVAL, float(M.MAVLINK_MSG_ID_ATTITUDE)),
+             _cmd(common.MAV_CMD_GET_MESSAGE_INTERVAL, float(common.MAVLINK_MSG_ID_ATTITUDE)),
              _msg("MESSAGE_INTERVAL"), interval_us=lambda m: m.interval_us)
         ts1 = time.monotonic_ns()
-        step("TIMESYNC", M.MAVLink_timesync_message(0, ts1),
+        step("TIMESYNC", common.MAVLink_timesync_message(0, ts1),
              _msg("TIMESYNC", lambda m: m.ts1 == ts1 and m.tc1 != 0), tc1=lambda m: m.tc1)
         step("REQUEST_MESSAGE HOME_POSITION",
-             _cmd(M.MAV_CMD_REQUEST_MESSAGE, float(M.MAVLINK_MSG_ID_HOME_POSITION)),
-             _ack_for(M.MAV_CMD_REQUEST_MESSAGE), result=lambda m: m.result)
+             _cmd(common.MAV_CMD_REQUEST_MESSAGE, float(common.MAVLINK_MSG_ID_HOME_POSITION)),
+             _ack_for(common.MAV_CMD_REQUEST_MESSAGE), result=lambda m: m.result)
         step("COMMAND_INT DO_REPOSITION",
-             M.MAVLink_command_int_message(*VEHICLE, 0, M.MAV_CMD_DO_REPOSITION, 0, 0,
-                                           -1.0, 0.0, 0.0, 0.0, 0, 0, 10.0),
-             _ack_for(M.MAV_CMD_DO_REPOSITION), result=lambda m: m.result)
+             common.MAVLink_command_int_message(*VEHICLE, 0, common.MAV_CMD_DO_REPOSITION, 0, 0,
+                                                -1.0, 0.0, 0.0, 0.0, 0, 0, 10.0),
+             _ack_for(common.MAV_CMD_DO_REPOSITION), result=lambda m: m.result)
     finally:
         c.close()
     return steps

@@ -44,8 +44,8 @@ def free_tcp_port() -> int:
 
 
 def free_udp_port() -> int:
-    from mavaug.mavlink.links.udp import free_udp_port as f
-    return f()
+    from mavaug.mavlink.links import udp
+    return udp.free_udp_port()
 
 
 def scenario(path: Path, duration_s: float, load_at_s: float) -> Path:

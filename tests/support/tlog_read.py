@@ -5,14 +5,14 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 
 
 def tlog_records(path) -> list:
     """[(t_unix_s, sample)] of every MAVLink 2 frame in a .tlog that the codec can read (from
     system 1); stops at the first record that is not a MAVLink 2 frame."""
     data = Path(path).read_bytes()
-    dec = C.Decoder(C.AllowList([(1, None)]))
+    dec = codec.Decoder(codec.AllowList([(1, None)]))
     out, i, n = [], 0, len(data)
     while i + 8 < n:
         (t_us,) = struct.unpack_from(">Q", data, i)

@@ -126,9 +126,8 @@ def test_idle_and_churning_connections_and_a_cut_link_with_real_processes(procs,
 
 def test_a_right_key_frame_59_s_ahead_then_a_restart_locks_the_companion_out_at_most_2_s(
         procs, tmp_path):
-    from mavaug.mavlink import codec as C
-    from mavaug.mavlink import mavlink2 as M
-    from mavaug.mavlink.codec import signing as S
+    from mavaug.mavlink import codec, mavlink2
+    from mavaug.mavlink.codec import signing
     from mavaug.mavlink.links.udp import UdpLink
     key = tmp_path / "k.key"
     key.write_bytes(bytes(range(1, 33)))
@@ -146,9 +145,10 @@ def test_a_right_key_frame_59_s_ahead_then_a_restart_locks_the_companion_out_at_
     wait_for(lambda: _flying_since(tmp_path / "run0.csv", 0.0), 60, what="signed u_a applied")
     # the key holder: one u_a frame as the companion (1/191, link 0: the companion's stream),
     # stamped 59 s ahead of the clock
-    f = C.Encoder(*C.COMPANION).set_actuator_control_target(1, (0.5, 0.5, 0.0))
-    crc = M.mavlink_map[f[7] | (f[8] << 8) | (f[9] << 16)].crc_extra
-    ahead = S.sign_frame(f, crc, key.read_bytes(), 0, S.wall_timestamp() + 59 * S.UNITS_PER_S)
+    f = codec.Encoder(*codec.COMPANION).set_actuator_control_target(1, (0.5, 0.5, 0.0))
+    crc = mavlink2.mavlink_map[f[7] | (f[8] << 8) | (f[9] << 16)].crc_extra
+    ahead = signing.sign_frame(f, crc, key.read_bytes(), 0,
+                               signing.wall_timestamp() + 59 * signing.UNITS_PER_S)
     with UdpLink(f"udpout:127.0.0.1:{p_cmd}") as attacker:
         attacker.send(ahead)
     t_sent = _t_last(tmp_path / "run0.csv")

@@ -12,7 +12,7 @@ import time
 import pytest
 from conftest import free_port, wait_for
 
-from mavaug.companion import params as P
+from mavaug.companion import params
 from mavaug.config import law_for, load_vehicle
 from mavaug.mavlink import mavlink2  # noqa: F401  (MAVLINK20 before pymavlink's mavutil)
 
@@ -61,7 +61,7 @@ def test_a_ground_station_lists_the_companions_gains_and_cannot_set_them(procs):
         # a status line: the companion runs (the vehicle relays to it once it has heard it)
         wait_for(lambda: any(ln.startswith("mavaug: t=") and " att " in ln
                              for ln in m.out.splitlines()), 60, what="a status line")
-        rows = P.values(law_for("l1"), load_vehicle("vehicle"))   # the companion's: 500 Hz
+        rows = params.values(law_for("l1"), load_vehicle("vehicle"))   # the companion's: 500 Hz
         got = _collect(conn, len(rows), 30.0, lambda: conn.mav.param_request_list_send(1, 191))
         assert sorted(got) == sorted(r.name for r, _ in rows), sorted(got)
         for i, (r, v) in enumerate(rows):

@@ -10,11 +10,10 @@ import socket
 import pytest
 from conftest import SIGINT, csv_last, free_port, read_csv, wait_for
 
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec, mavlink2
 from support.flood import udp_sockets
 
 pytestmark = pytest.mark.system
-M = C.MSG
 
 
 def test_packed_and_garbage_floods_cost_a_bounded_amount_and_the_companion_flies_on(procs,
@@ -28,12 +27,12 @@ def test_packed_and_garbage_floods_cost_a_bounded_amount_and_the_companion_flies
                      "paper-load", "--quiet")
     csv = tmp_path / "plant.csv"
     wait_for(lambda: (csv_last(csv, "t_s") or 0) > 1.0, 60, what="the loop to fly")
-    hb = C.Encoder(255, 190).heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID)
+    hb = codec.Encoder(255, 190).heartbeat(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID)
     packed = hb * (60_000 // len(hb))                # ~2,800 valid frames a datagram
     # valid CRC, but from a system the vehicle does not talk to: the decoder drops every one
-    garbage = C.Encoder(77, 1).heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID)
-    plant_dec = C.Decoder(C.plant_allow_list(ground=[(255, None)]))
-    assert plant_dec.decode(garbage) == [] and plant_dec.drops == {C.DROP_SOURCE: 1}
+    garbage = codec.Encoder(77, 1).heartbeat(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID)
+    plant_dec = codec.Decoder(codec.plant_allow_list(ground=[(255, None)]))
+    assert plant_dec.decode(garbage) == [] and plant_dec.drops == {codec.DROP_SOURCE: 1}
     drops0 = udp_sockets()[p_gcs][1]
 
     def served():   # the vehicle's kernel queue is empty: it has read all that was sent
@@ -57,12 +56,12 @@ def test_packed_and_garbage_floods_cost_a_bounded_amount_and_the_companion_flies
     plant.signal(SIGINT)
     assert plant.wait(60) == 0, plant.err
     st = json.loads((tmp_path / "plant.json").read_text())
-    assert st["drops"].get(C.DROP_BUDGET, 0) == 20     # each packed datagram: 64 frames read
+    assert st["drops"].get(codec.DROP_BUDGET, 0) == 20     # each packed datagram: 64 frames read
     # the garbage source: decoded until the gate's 32 strikes, then turned away unread for 1 s,
     # then 32 more strikes, and so on
     assert st["sources_blocked"] >= 1 and st["turned_away"] > 1000
-    assert st["drops"].get(C.DROP_SOURCE, 0) + st["turned_away"] == 2000
-    assert st["drops"][C.DROP_SOURCE] <= 32 * st["sources_blocked"] + 31
+    assert st["drops"].get(codec.DROP_SOURCE, 0) + st["turned_away"] == 2000
+    assert st["drops"][codec.DROP_SOURCE] <= 32 * st["sources_blocked"] + 31
     p = read_csv(csv)
     after = p["t_s"] > t_flood + 1.0
     assert after.any() and p["u_a_valid"][after].mean() > 0.5   # the companion still flies it

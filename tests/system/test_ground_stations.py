@@ -17,13 +17,13 @@ from pathlib import Path
 import pytest
 from conftest import PLANT, PY, Proc, free_port, wait_for
 
-from mavaug.mavlink.codec import params as P
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink.codec import params
+from mavaug.mavlink import mavlink2
 
 pytestmark = pytest.mark.system
 
 SUPPORT = Path(__file__).resolve().parents[1] / "support"
-N_PARAMS = len(P.vehicle_params())
+N_PARAMS = len(params.vehicle_params())
 CLIENTS = ("mavsdk", "mavproxy", "qgc")
 
 
@@ -68,7 +68,7 @@ def test_mavsdk_reads_attitude_imu_identification_every_parameter_and_sets_a_fau
     from mavaug.config.cli_types import distribution_version
     major, minor = (int(x) for x in distribution_version().split(".")[:2])
     assert r["flight_sw"][:2] == [major, minor]
-    names = {s.name for s in P.vehicle_params()}
+    names = {s.name for s in params.vehicle_params()}
     assert set(r["params"]) == names and r["params"]["TRQ_LIM_P"] == pytest.approx(2.0)
     assert r["params"]["MAVAUG_D2"] == 0.0
     assert r["d2_read_back"] == -12.0 and r["params_after"]["MAVAUG_D2"] == -12.0
@@ -115,19 +115,19 @@ def test_a_qgroundcontrol_style_connect_gets_an_answer_at_every_step(vehicle):
     missing = [s.name for s in steps if not s.answered]
     assert not missing, f"no answer to {missing}"
     by = {s.name: s.detail for s in steps}
-    assert by["vehicle HEARTBEAT"]["base_mode"] & M.MAV_MODE_FLAG_HIL_ENABLED
-    assert by["AUTOPILOT_VERSION"]["capabilities"] & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert by["vehicle HEARTBEAT"]["base_mode"] & mavlink2.MAV_MODE_FLAG_HIL_ENABLED
+    assert by["AUTOPILOT_VERSION"]["capabilities"] & mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert by["PROTOCOL_VERSION"]["version"] == 200
     assert by["MAV_CMD_REQUEST_PROTOCOL_VERSION"]["version"] == 200
     for name in ("COMPONENT_METADATA", "COMPONENT_INFORMATION", "AVAILABLE_MODES"):
-        assert by[f"REQUEST_MESSAGE {name}"]["result"] == M.MAV_RESULT_DENIED   # QGC goes on
+        assert by[f"REQUEST_MESSAGE {name}"]["result"] == mavlink2.MAV_RESULT_DENIED   # QGC goes on
     assert by["MAVFTP @PARAM/param.pack"] == {"opcode": 129, "error": 7}
     assert by["PARAM_REQUEST_LIST"]["count"] == N_PARAMS
     assert [by[f"MISSION_REQUEST_LIST {t}"]["count"] for t in ("mission", "fence", "rally")] \
         == [0, 0, 0]
-    assert by["SET_MESSAGE_INTERVAL ATTITUDE 10 Hz"]["result"] == M.MAV_RESULT_DENIED
+    assert by["SET_MESSAGE_INTERVAL ATTITUDE 10 Hz"]["result"] == mavlink2.MAV_RESULT_DENIED
     # a ground station gets the per-tick streams at 50 Hz (the companion at 500), unchanged
     assert by["GET_MESSAGE_INTERVAL ATTITUDE"]["interval_us"] == 20000
     assert by["TIMESYNC"]["tc1"] > 0
-    assert by["REQUEST_MESSAGE HOME_POSITION"]["result"] == M.MAV_RESULT_DENIED
-    assert by["COMMAND_INT DO_REPOSITION"]["result"] == M.MAV_RESULT_UNSUPPORTED
+    assert by["REQUEST_MESSAGE HOME_POSITION"]["result"] == mavlink2.MAV_RESULT_DENIED
+    assert by["COMMAND_INT DO_REPOSITION"]["result"] == mavlink2.MAV_RESULT_UNSUPPORTED

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from conftest import SIGINT, csv_ends, free_port, load_scenario_file, read_csv, wait_for
 
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 from support.tlog_read import tlog_records
 
 pytestmark = pytest.mark.system
@@ -64,8 +64,8 @@ def test_stale_input_is_detected_and_u_a_fades_to_zero_rate_limited(procs, tmp_p
     assert "STALE" in m.out                                   # the status line says so
 
     recs = tlog_records(tlog)
-    rx = [(t, s) for t, s in recs if type(s) is C.Imu and (s.sysid, s.compid) == C.PLANT]
-    tx = [(t, s) for t, s in recs if type(s) is C.SetActuatorTarget]
+    rx = [(t, s) for t, s in recs if type(s) is codec.Imu and (s.sysid, s.compid) == codec.PLANT]
+    tx = [(t, s) for t, s in recs if type(s) is codec.SetActuatorTarget]
     t_rx = np.array([t for t, _ in rx])
     for t_cont in freezes:
         # the last input before the freeze: mavaug had read everything the plant sent before it

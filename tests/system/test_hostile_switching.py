@@ -24,7 +24,7 @@ from conftest import (
     wait_for,
 )
 
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 from mavaug.mavlink.links.client import GcsClient
 
 pytestmark = pytest.mark.system
@@ -64,11 +64,11 @@ def test_engage_disengage_and_stop_move_u_a_by_at_most_1_percent_per_step(procs,
                      "--csv", csv, "--quiet")
     gcs = GcsClient(f"udpout:127.0.0.1:{port}")
     try:
-        gcs.wait_heartbeat(C.COMPANION, 60)
+        gcs.wait_heartbeat(codec.COMPANION, 60)
         t = 2.0
         for on in (0.0, 1.0, 0.0, 1.0):        # disengage, engage, disengage, engage
             wait_for(lambda t=t: _t_last(csv) > t, 60, what=f"vehicle time {t}")
-            ack = gcs.command(C.COMPANION, C.CMD_MAVAUG_ENGAGE, (on,), 30.0)
+            ack = gcs.command(codec.COMPANION, codec.CMD_MAVAUG_ENGAGE, (on,), 30.0)
             assert ack.result == 0 and ack.result_param2 == int(on)
             t = _t_last(csv) + 2.5
         wait_for(lambda t=t: _t_last(csv) > t, 60, what="the last ramp in")
@@ -100,13 +100,13 @@ def test_engage_disengage_and_stop_move_u_a_by_at_most_1_percent_per_step(procs,
 
 def _nvf_from_tlog(path, name):
     data = open(path, "rb").read()
-    dec = C.Decoder(C.AllowList([(1, None)]))
+    dec = codec.Decoder(codec.AllowList([(1, None)]))
     out, i = [], 0
     while i + 8 < len(data):
         j = i + 8
         ln = 12 + data[j + 1] + (13 if data[j + 2] & 1 else 0)
         for s in dec.decode(data[j:j + ln]):
-            if type(s) is C.NamedValueFloat and s.name == name:
+            if type(s) is codec.NamedValueFloat and s.name == name:
                 out.append((s.time_boot_ms, s.value))
         i = j + ln
     return out

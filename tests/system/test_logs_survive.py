@@ -68,9 +68,9 @@ def test_sigkill_while_logging_leaves_logs_readable(sigkill_trials, victim, lock
 
 def test_pymavlink_reads_a_tlog_cut_at_any_byte_to_its_last_complete_record(tmp_path):
     os.environ.setdefault("MAVLINK20", "1")
-    from mavaug.mavlink import codec as C
+    from mavaug.mavlink import codec
     from mavaug.mavlink.logs.tlog import TlogWriter
-    enc = C.Encoder(*C.COMPANION)
+    enc = codec.Encoder(*codec.COMPANION)
     path = tmp_path / "a.tlog"
     with TlogWriter(path) as w:
         for k in range(40):

@@ -12,8 +12,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 from conftest import SIGINT, csv_last, free_port, load_scenario_file, read_csv, wait_for
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import signing as S
+from mavaug.mavlink import codec
+from mavaug.mavlink.codec import signing
 from mavaug.mavlink.links.client import GcsClient
 import pytest
 
@@ -32,7 +32,7 @@ def _answers(gcs, name, timeout_s=30.0):
     end = time.monotonic() + timeout_s
     got = []
     while not got and time.monotonic() < end:
-        got = [e for e in gcs.poll(0.1) if type(e) is C.ParamValue and e.param_id == name]
+        got = [e for e in gcs.poll(0.1) if type(e) is codec.ParamValue and e.param_id == name]
     return got
 
 
@@ -70,10 +70,10 @@ def test_signed_programs_fly_and_only_signed_commands_move_the_vehicle(procs, tm
             r = disengage.result()
             assert r.returncode != 0, (extra, r.stdout)
     # a replay of a genuine signed PARAM_SET is dropped
-    gcs = GcsClient(vehicle, signing=S.from_key_file(key, *C.GCS, link_id=5))
+    gcs = GcsClient(vehicle, signing=signing.from_key_file(key, *codec.GCS, link_id=5))
     try:
-        gcs.wait_heartbeat(C.PLANT, 5)
-        recorded = gcs.enc.param_set(C.PLANT, "MAVAUG_D3", -7.0)
+        gcs.wait_heartbeat(codec.PLANT, 5)
+        recorded = gcs.enc.param_set(codec.PLANT, "MAVAUG_D3", -7.0)
         gcs.link.send(recorded)
         got = _answers(gcs, "MAVAUG_D3")
         assert got and got[0].value == -7.0
@@ -81,7 +81,8 @@ def test_signed_programs_fly_and_only_signed_commands_move_the_vehicle(procs, tm
         assert pv.value == 0.0
         for _ in range(5):
             gcs.link.send(recorded)
-        late = [e for e in gcs.poll(0.5) if type(e) is C.ParamValue and e.param_id == "MAVAUG_D3"]
+        late = [e for e in gcs.poll(0.5) if type(e) is codec.ParamValue
+                and e.param_id == "MAVAUG_D3"]
         assert late == []
         assert gcs.get_param("MAVAUG_D3", 3.0).value == 0.0
         assert gcs.get_param("MAVAUG_LOAD3", 3.0).value == 0.5   # the scenario's, not the 2 kg
@@ -107,7 +108,7 @@ def test_signed_programs_fly_and_only_signed_commands_move_the_vehicle(procs, tm
     # the timestamps are persisted next to the key, per identity
     for ident in ("1-1-0", "1-191-0"):
         assert (int((tmp_path / f"k.key.ts-{ident}").read_text())
-                > S.wall_timestamp() - 60 * S.UNITS_PER_S)
+                > signing.wall_timestamp() - 60 * signing.UNITS_PER_S)
     assert not any(key.read_bytes().hex() in x for x in (m.out, m.err, plant.err))
 
 

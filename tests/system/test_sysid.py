@@ -22,7 +22,7 @@ from conftest import ROOT, Procs, csv_last, free_port, read_csv, wait_for
 
 from mavaug.companion.ticklog import csv_columns
 from mavaug.config import load_vehicle
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 from support.tlog_read import tlog_records
 
 pytestmark = pytest.mark.system
@@ -151,7 +151,7 @@ def test_sysid_injects_a_pitch_chirp_that_covers_the_band_within_the_limits(chir
     assert np.max(np.abs(p["pitch_rad"][idx])) > math.radians(0.1)  # and it moved
 
     # the tlog holds every answer
-    tx = [s for _, s in tlog_records(tlog) if type(s) is C.SetActuatorTarget]
+    tx = [s for _, s in tlog_records(tlog) if type(s) is codec.SetActuatorTarget]
     assert len(tx) == len(c)
 
 
@@ -193,7 +193,7 @@ def test_sysid_aborts_on_the_attitude_limit_ramps_u_a_out_and_completes_its_logs
     assert (len(c) - z) * DT_S >= 0.5 - 1e-9                    # then 0.5 s at 0 in the log
     assert np.all(c["u_a_roll_nm"] == 0.0) and np.all(c["u_a_yaw_nm"] == 0.0)
     # the tlog is complete too: every answer in the CSV is in it
-    tx = [s for _, s in tlog_records(tlog) if type(s) is C.SetActuatorTarget]
+    tx = [s for _, s in tlog_records(tlog) if type(s) is codec.SetActuatorTarget]
     assert len(tx) == len(c)
 
 
@@ -223,7 +223,7 @@ def test_sysid_aborts_when_the_link_goes_stale_and_fades_u_a_out_at_the_rate_lim
     t_law = (t_last_us - c["time_usec"][0]) * 1e-6 + DT_S
     assert abs(t_law - float(mt.group(1))) <= 0.05 + 1e-9
     # the tlog: the last tick's answer, then the stale fade echoing it, 1 % of the limit a step
-    tx = [s for _, s in tlog_records(tlog) if type(s) is C.SetActuatorTarget]
+    tx = [s for _, s in tlog_records(tlog) if type(s) is codec.SetActuatorTarget]
     echo = [s.torque_norm[1] * LIMIT_NM for s in tx if s.time_usec == t_last_us]
     assert echo[0] == pytest.approx(c["u_a_pitch_nm"][-1], abs=1e-6)    # float32 on the wire
     u = np.array(echo)

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from mavaug.analysis import certificate as C
+from mavaug.analysis import certificate
 from mavaug.config import law_for, load_scenario
 from support.certificate_loop import closed_loop, simulated_norms
 
@@ -48,31 +48,33 @@ def test_rate_p_baseline_matches_the_closed_form():
     """k_i = k_att = k_d = 0, no lag or delay: G3 = K0 s / ((s + a)(s + K)), a = K0 (k_p - A0).
     Its integral is 0 (G3(0) = 0) and h changes sign once, at t* = ln(K / a) / (K - a), so
     ||G3||_1 = 2 K0 (e^{-a t*} - e^{-K t*}) / (K - a); G2 = k_p G3."""
-    lp = C.Loop(k0=10.0, a0=-0.02, lag_s=0.0, delay_s=0.0, kp=0.5, ki=0.0, katt=0.0, kd=0.0,
-                tf_s=0.005)
+    lp = certificate.Loop(k0=10.0, a0=-0.02, lag_s=0.0, delay_s=0.0, kp=0.5, ki=0.0, katt=0.0,
+                          kd=0.0,
+                          tf_s=0.005)
     for k in (20.0, 2.0):      # the filter faster, then slower, than the loop (a = 5.2 1/s)
         a = lp.k0 * (lp.kp - lp.a0)
         ts = math.log(k / a) / (k - a)
         want = 2.0 * lp.k0 * (math.exp(-a * ts) - math.exp(-k * ts)) / (k - a)
-        (g2n, g2d), (g3n, g3d) = C.g2_g3(lp, k)
-        assert C.l1_norm(g3n, g3d) == pytest.approx(want, rel=1e-4)
-        assert C.l1_norm(g2n, g2d) == pytest.approx(lp.kp * want, rel=1e-4)
-        assert C.small_gain(lp, k, 0.5, 0.5) == pytest.approx(0.5 * want * (1 + lp.kp), rel=1e-4)
+        (g2n, g2d), (g3n, g3d) = certificate.g2_g3(lp, k)
+        assert certificate.l1_norm(g3n, g3d) == pytest.approx(want, rel=1e-4)
+        assert certificate.l1_norm(g2n, g2d) == pytest.approx(lp.kp * want, rel=1e-4)
+        assert certificate.small_gain(lp, k, 0.5, 0.5) == pytest.approx(0.5 * want * (1 + lp.kp),
+                                                                        rel=1e-4)
 
 
 @pytest.mark.parametrize("rate_i", [False, True], ids=["rate_i=0", "rate_i=default"])
 def test_certificate_matches_the_simulated_closed_loop(paper, rate_i):
     law, vehicle = paper
     v = vehicle if rate_i else _no_rate_i(vehicle)
-    lp = C.loop_for(law, v)
+    lp = certificate.loop_for(law, v)
     assert (lp.ki > 0.0) is rate_i
     for k, lam, act in ((20.0, 1.0, True), (20.0, 0.1, True), (20.0, 1.0, False)):
         g3_sim, g2_sim = simulated_norms(lp, k, lam, act)
-        (g2n, g2d), (g3n, g3d) = C.g2_g3(lp, k, lam, act)
-        assert math.isfinite(C.l1_norm(g3n, g3d))
-        assert C.l1_norm(g3n, g3d) == pytest.approx(g3_sim, rel=REL), (k, lam, act)
-        assert C.l1_norm(g2n, g2d) == pytest.approx(g2_sim, rel=REL), (k, lam, act)
-        assert C.small_gain(lp, k, 0.5, 0.5, lam, act) == pytest.approx(
+        (g2n, g2d), (g3n, g3d) = certificate.g2_g3(lp, k, lam, act)
+        assert math.isfinite(certificate.l1_norm(g3n, g3d))
+        assert certificate.l1_norm(g3n, g3d) == pytest.approx(g3_sim, rel=REL), (k, lam, act)
+        assert certificate.l1_norm(g2n, g2d) == pytest.approx(g2_sim, rel=REL), (k, lam, act)
+        assert certificate.small_gain(lp, k, 0.5, 0.5, lam, act) == pytest.approx(
             0.5 * (g3_sim + g2_sim), rel=REL)
 
 
@@ -84,44 +86,44 @@ def test_eq28_poles_are_the_assembled_loops(paper, rate_i):
     with k_d = 0 is in both). Without the fix the certificate had a pole at exactly 0 here."""
     law, vehicle = paper
     v = vehicle if rate_i else _no_rate_i(vehicle)
-    lp = C.loop_for(law, v)
+    lp = certificate.loop_for(law, v)
     for a1, a2, lam in ((0.5, 0.5, 0.1), (-0.5, 0.5, 1.0), (0.5, -0.5, 2.0)):
         a, b, c3, c2 = closed_loop(lp, 20.0, lam, True)
         # w = -(alpha2 G2 - alpha1 G3) feedback: G_d = (1 + alpha2 G2 - alpha1 G3)^-1
         ev = np.linalg.eigvals(a - np.outer(b, a2 * c2 - a1 * c3))
-        got = C.eq28_poles(lp, 20.0, a1, a2, lam, actuator=True)
+        got = certificate.eq28_poles(lp, 20.0, a1, a2, lam, actuator=True)
         keep = [e for e in ev if abs(e) > 1e-9]
         assert len(keep) == len(got) == len(ev) - (0 if rate_i else 1)
         for g in got:
             assert np.min(np.abs(np.array(keep) - g)) < 1e-6 * max(1.0, abs(g))
         assert max(g.real for g in got) < -0.1
-    c = C.certify(law, v)
+    c = certificate.certify(law, v)
     assert c.eq28_holds and c.eq28_max_real_1_s < -0.1
 
 
 def test_cancel_origin_and_the_l1_norm_of_a_cancelled_integrator():
-    n, d = C.cancel_origin([1.0, 0.0, 0.0], [1.0, 3.0, 2.0, 0.0])
+    n, d = certificate.cancel_origin([1.0, 0.0, 0.0], [1.0, 3.0, 2.0, 0.0])
     np.testing.assert_array_equal(n, [1.0, 0.0])
     np.testing.assert_array_equal(d, [1.0, 3.0, 2.0])
-    n, d = C.cancel_origin([0.0, 2.0], [1.0, 1.0])
+    n, d = certificate.cancel_origin([0.0, 2.0], [1.0, 1.0])
     np.testing.assert_array_equal(n, [2.0])
     np.testing.assert_array_equal(d, [1.0, 1.0])
     # s / (s (s + 1)) is 1 / (s + 1); a bare integrator still has no L1 norm
-    assert C.l1_norm([1.0, 0.0], [1.0, 1.0, 0.0]) == pytest.approx(1.0, rel=1e-4)
-    assert C.l1_norm([1.0], [1.0, 0.0]) == math.inf
+    assert certificate.l1_norm([1.0, 0.0], [1.0, 1.0, 0.0]) == pytest.approx(1.0, rel=1e-4)
+    assert certificate.l1_norm([1.0], [1.0, 0.0]) == math.inf
     # 0 / s: the zero system's norm is 0, not a division by nothing
-    assert C.l1_norm([0.0], [1.0, 0.0]) == 0.0
+    assert certificate.l1_norm([0.0], [1.0, 0.0]) == 0.0
 
 
 def test_no_attitude_loop_and_no_integrator_is_finite(paper):
     """A rate-only baseline (k_att = 0, k_i = 0) has no integrator at all: R_PID's s^2 cancels
     whole. With a rate integrator and no attitude loop, one s cancels."""
     law, vehicle = paper
-    base = C.loop_for(law, vehicle)
+    base = certificate.loop_for(law, vehicle)
     for ki in (0.0, 1.0):
         lp = dataclasses.replace(base, katt=0.0, ki=ki)
         g3_sim, g2_sim = simulated_norms(lp, 20.0, 1.0, True)
-        assert C.small_gain(lp, 20.0, 0.5, 0.5, actuator=True) == pytest.approx(
+        assert certificate.small_gain(lp, 20.0, 0.5, 0.5, actuator=True) == pytest.approx(
             0.5 * (g3_sim + g2_sim), rel=REL)
 
 
@@ -155,15 +157,16 @@ def test_baseline_kinds_reach_the_loop(paper):
     law, vehicle = paper
     pd = dataclasses.replace(vehicle, baseline=dataclasses.replace(vehicle.baseline, kind="pd"))
     assert pd.baseline.rate_i_nm_rad[1] > 0.0
-    assert C.certify(law, pd).as_dict() == C.certify(law, _no_rate_i(vehicle)).as_dict()
+    assert certificate.certify(law, pd).as_dict() == certificate.certify(law,
+                                                                         _no_rate_i(vehicle)).as_dict()
     # the cascade's rigid-body poles: k_R = rate_p attitude_p, k_Omega = rate_p
     geo = dataclasses.replace(vehicle, mode="attitude", baseline=dataclasses.replace(
         vehicle.baseline, kind="geometric", geometric_kr_nm_rad=(17.1, 17.1, 2.0),
         geometric_komega_nm_s_rad=(5.7, 5.7, 1.0)))
-    lp = C.loop_for(law, geo)
+    lp = certificate.loop_for(law, geo)
     assert (lp.kp, lp.ki, lp.katt, lp.kd) == (5.7, 17.1, 0.0, 0.0)
     g3_sim, g2_sim = simulated_norms(lp, 20.0, 1.0, True)
-    assert C.small_gain(lp, 20.0, 0.5, 0.5, actuator=True) == pytest.approx(
+    assert certificate.small_gain(lp, 20.0, 0.5, 0.5, actuator=True) == pytest.approx(
         0.5 * (g3_sim + g2_sim), rel=REL)
-    c = C.certify(law, geo)
+    c = certificate.certify(law, geo)
     assert math.isfinite(c.small_gain_actuator) and c.eq28_holds

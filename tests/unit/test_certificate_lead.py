@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mavaug.analysis import certificate as C
+from mavaug.analysis import certificate
 from mavaug.config import law_for, load_scenario
 from mavaug.laws.l1 import l1_params
 from support.certificate_loop import closed_loop, simulated_norms
@@ -34,13 +34,13 @@ def loop():
     law = dataclasses.replace(law_for("l1", sc).law, filter_shape="lead",
                               filter_lead_x_act=0.6, filter_tau_f_x_act=0.05)
     p = l1_params(law, v)
-    lead = C.Lead(p.tau_lead_s, p.tau_f_s)
-    return C.loop_for(law, v), law, v, lead
+    lead = certificate.Lead(p.tau_lead_s, p.tau_f_s)
+    return certificate.loop_for(law, v), law, v, lead
 
 
 def test_lead_c_is_strictly_proper_with_unit_dc_gain(loop):
     *_, lead = loop
-    cn, cd = C.c_filter(K_1_S, 0.7, lead)
+    cn, cd = certificate.c_filter(K_1_S, 0.7, lead)
     assert cd.size == cn.size + 1
     assert np.polyval(cn, 0.0) / np.polyval(cd, 0.0) == pytest.approx(1.0)
     # its zero is tau_l's, its poles K lam's and 1 / tau_f's
@@ -51,13 +51,13 @@ def test_lead_c_is_strictly_proper_with_unit_dc_gain(loop):
 @pytest.mark.parametrize("actuator", [False, True], ids=["no actuator", "actuator"])
 def test_lead_norms_match_the_simulated_loop(loop, actuator):
     lp, _, _, lead = loop
-    (g2n, g2d), (g3n, g3d) = C.g2_g3(lp, K_1_S, actuator=actuator, order=lead)
+    (g2n, g2d), (g3n, g3d) = certificate.g2_g3(lp, K_1_S, actuator=actuator, order=lead)
     g3, g2 = simulated_norms(lp, K_1_S, 1.0, actuator, lead=(lead.tau_l_s, lead.tau_f_s))
-    assert C.l1_norm(g3n, g3d) == pytest.approx(g3, rel=2e-3)
-    assert C.l1_norm(g2n, g2d) == pytest.approx(g2, rel=2e-3)
+    assert certificate.l1_norm(g3n, g3d) == pytest.approx(g3, rel=2e-3)
+    assert certificate.l1_norm(g2n, g2d) == pytest.approx(g2, rel=2e-3)
     # and it is not the paper's first-order filter's
-    (f2n, f2d), _ = C.g2_g3(lp, K_1_S, actuator=actuator)
-    assert abs(C.l1_norm(f2n, f2d) / g2 - 1.0) > 0.01
+    (f2n, f2d), _ = certificate.g2_g3(lp, K_1_S, actuator=actuator)
+    assert abs(certificate.l1_norm(f2n, f2d) / g2 - 1.0) > 0.01
 
 
 def test_lead_eq28_poles_are_the_closed_loops(loop):
@@ -67,14 +67,14 @@ def test_lead_eq28_poles_are_the_closed_loops(loop):
         a, b, c3, c2 = closed_loop(lp, K_1_S, lam, True, lead=(lead.tau_l_s, lead.tau_f_s))
         ev = np.linalg.eigvals(a + np.outer(b, a1 * c3 - a2 * c2))
         want = np.max(ev.real[np.abs(ev) > 1e-9])
-        got = C.eq28_max_real(lp, K_1_S, a1, a2, lam, actuator=True, order=lead)
+        got = certificate.eq28_max_real(lp, K_1_S, a1, a2, lam, actuator=True, order=lead)
         assert got == pytest.approx(want, rel=1e-5, abs=1e-6)
 
 
 def test_certify_reads_the_laws_lead(loop):
     _, law, v, lead = loop
-    c = C.certify(law, v)
-    c1 = C.certify(dataclasses.replace(law, filter_shape="poles"), v)
+    c = certificate.certify(law, v)
+    c1 = certificate.certify(dataclasses.replace(law, filter_shape="poles"), v)
     assert c.filter_lead_s == (lead.tau_l_s, lead.tau_f_s) and c.filter_order == 1
     assert c.as_dict()["filter_lead_s"] == [lead.tau_l_s, lead.tau_f_s]
     assert "filter_lead_s" not in c1.as_dict()

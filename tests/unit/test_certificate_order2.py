@@ -17,7 +17,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mavaug.analysis import certificate as C
+from mavaug.analysis import certificate
 from mavaug.config import law_for, load_scenario
 from support.certificate_loop import closed_loop, simulated_norms
 
@@ -31,7 +31,7 @@ def loop():
     v = dataclasses.replace(v, baseline=dataclasses.replace(v.baseline,
                                                             rate_i_nm_rad=(0.0, 0.0, 0.0)))
     law = dataclasses.replace(law_for("l1", sc).law, filter_order=2, filter_shape="poles")
-    return C.loop_for(law, v), law, v
+    return certificate.loop_for(law, v), law, v
 
 
 def _closed_loop(lp, k_1_s, lam, actuator):
@@ -48,13 +48,13 @@ def _norms(lp, k_1_s, lam, actuator):
 def test_order2_norms_match_the_simulated_loop(loop, actuator):
     lp, _, _ = loop
     k = 40.0
-    (g2n, g2d), (g3n, g3d) = C.g2_g3(lp, k, actuator=actuator, order=2)
+    (g2n, g2d), (g3n, g3d) = certificate.g2_g3(lp, k, actuator=actuator, order=2)
     g3, g2 = _norms(lp, k, 1.0, actuator)
-    assert C.l1_norm(g3n, g3d) == pytest.approx(g3, rel=2e-3)
-    assert C.l1_norm(g2n, g2d) == pytest.approx(g2, rel=2e-3)
+    assert certificate.l1_norm(g3n, g3d) == pytest.approx(g3, rel=2e-3)
+    assert certificate.l1_norm(g2n, g2d) == pytest.approx(g2, rel=2e-3)
     # and it is not the first-order filter's
-    (f2n, f2d), _ = C.g2_g3(lp, k, actuator=actuator)
-    assert abs(C.l1_norm(f2n, f2d) / g2 - 1.0) > 0.01
+    (f2n, f2d), _ = certificate.g2_g3(lp, k, actuator=actuator)
+    assert abs(certificate.l1_norm(f2n, f2d) / g2 - 1.0) > 0.01
 
 
 def test_order2_eq28_poles_are_the_closed_loops(loop):
@@ -65,17 +65,17 @@ def test_order2_eq28_poles_are_the_closed_loops(loop):
         ev = np.linalg.eigvals(a + np.outer(b, a1 * c3 - a2 * c2))
         # the rate integrator's state without k_i: a mode at 0 that w never reaches
         want = np.max(ev.real[np.abs(ev) > 1e-9])
-        got = C.eq28_max_real(lp, k, a1, a2, lam, actuator=True, order=2)
+        got = certificate.eq28_max_real(lp, k, a1, a2, lam, actuator=True, order=2)
         assert got == pytest.approx(want, rel=1e-5, abs=1e-6)
 
 
 def test_certify_reads_the_laws_filter_order(loop):
     _, law, v = loop
-    c2 = C.certify(law, v)
-    c1 = C.certify(dataclasses.replace(law, filter_order=1), v)
+    c2 = certificate.certify(law, v)
+    c1 = certificate.certify(dataclasses.replace(law, filter_order=1), v)
     assert c2.filter_order == 2 and c2.as_dict()["filter_order"] == 2
     assert "filter_order" not in c1.as_dict()
     assert c2.small_gain_actuator != pytest.approx(c1.small_gain_actuator, rel=1e-3)
     assert c2.eq28_holds
     with pytest.raises(ValueError, match="filter order 3"):
-        C.c_filter(40.0, 1.0, 3)
+        certificate.c_filter(40.0, 1.0, 3)

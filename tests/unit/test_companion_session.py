@@ -17,11 +17,10 @@ from mavaug.companion.ticklog import csv_columns
 from mavaug.companion.vehicle_info import vehicle_from_params
 from mavaug.companion.session import MAX_DEFER, CompanionSession
 from mavaug.config import law_for, load_scenario
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec, mavlink2
 
 pytestmark = pytest.mark.unit
 
-M = C.MSG
 PLANT_ADDR = ("127.0.0.1", 14580)
 GCS_ADDR = ("127.0.0.1", 14550)
 LIM = (1.0, 2.0, 0.5)            # the vehicle's TRQ_LIM_R/P/Y, N m
@@ -43,22 +42,22 @@ def _session(scenario, lockstep=False, engaged=True, params=None, **kw):
     assert info.torque_limit_nm == LIM
     if "SIM_LOCKSTEP" in params:
         assert info.lockstep is lockstep
-    ses = CompanionSession(info, law_for("l1", scenario), veh, C.Encoder(*C.COMPANION),
+    ses = CompanionSession(info, law_for("l1", scenario), veh, codec.Encoder(*codec.COMPANION),
                            engaged=engaged, **kw)
     return ses, veh
 
 
-_PLANT_ENC = C.Encoder(*C.PLANT)
-_GCS_ENC = C.Encoder(*C.GCS)
+_PLANT_ENC = codec.Encoder(*codec.PLANT)
+_GCS_ENC = codec.Encoder(*codec.GCS)
 
 
 def _decode_for_companion(datagram: bytes) -> list:
-    dec = C.Decoder(C.companion_allow_list(ground=[(255, None), (245, None)]))
+    dec = codec.Decoder(codec.companion_allow_list(ground=[(255, None), (245, None)]))
     return dec.decode(datagram)
 
 
 def _decode_sent(frames) -> list:
-    return C.Decoder(C.AllowList([C.COMPANION])).decode(b"".join(frames))
+    return codec.Decoder(codec.AllowList([codec.COMPANION])).decode(b"".join(frames))
 
 
 def _signal(k):
@@ -86,9 +85,9 @@ def _fly(ses, k0, n, now0=1.0):
     return answers, now0 + (n - 1) * DT_US * 1e-6
 
 
-def _set_act(outgoing) -> C.SetActuatorTarget:
+def _set_act(outgoing) -> codec.SetActuatorTarget:
     (ev,) = _decode_sent(outgoing.frames)
-    assert type(ev) is C.SetActuatorTarget
+    assert type(ev) is codec.SetActuatorTarget
     return ev
 
 
@@ -96,16 +95,17 @@ def test_a_tick_gets_exactly_one_answer_echoing_its_time_usec(scenario):
     ses, veh = _session(scenario)
     (hello,) = ses.open(0.0)
     (hb,) = _decode_sent(hello.frames)
-    assert type(hb) is C.Heartbeat and hb.system_status == M.MAV_STATE_ACTIVE
+    assert type(hb) is codec.Heartbeat and hb.system_status == mavlink2.MAV_STATE_ACTIVE
     ref = Augmenter(law_for("l1", scenario), veh, engaged=True)
     for k in range(1, 61):
         samples = _tick(k * DT_US, *_signal(k))
         out = ses.receive(samples, PLANT_ADDR, k * 0.002)
         assert len(out) == 1 and out[0].answer and out[0].log and out[0].to == PLANT_ADDR
         ev = _set_act(out[0])
-        assert ev.time_usec == k * DT_US and (ev.target_system, ev.target_component) == C.PLANT
+        assert ev.time_usec == k * DT_US and (ev.target_system, ev.target_component) == codec.PLANT
         # u_a as the augmenter computes it from the wire's values (u_b back in N m), normalised
-        imu, act = (next(s for s in samples if type(s) is tp) for tp in (C.Imu, C.ActuatorTarget))
+        imu, act = (next(s for s in samples if type(s) is tp)
+                    for tp in (codec.Imu, codec.ActuatorTarget))
         u_a = ref.step(k * DT_US * 1e-6, imu.gyro_rad_s,
                        tuple(u * li for u, li in zip(act.torque_norm, LIM)))
         assert ev.torque_norm == pytest.approx([u / li for u, li in zip(u_a, LIM)], abs=F32)
@@ -192,8 +192,8 @@ def test_engage_and_disengage_commands_are_acknowledged_with_the_result(scenario
     ses, _ = _session(scenario, engaged=False)
     ses.open(0.0)
 
-    def command(param1, command=C.CMD_MAVAUG_ENGAGE, addr=GCS_ADDR):
-        cmd = _GCS_ENC.command_long(C.COMPANION, command, (param1, 0, 0, 0, 0, 0, 0))
+    def command(param1, command=codec.CMD_MAVAUG_ENGAGE, addr=GCS_ADDR):
+        cmd = _GCS_ENC.command_long(codec.COMPANION, command, (param1, 0, 0, 0, 0, 0, 0))
         out = ses.receive(_decode_for_companion(cmd), addr, 0.1)
         reply = [o for o in out if o.to == addr and o.log]
         assert len(reply) == 1
@@ -201,22 +201,22 @@ def test_engage_and_disengage_commands_are_acknowledged_with_the_result(scenario
 
     out, (ack, text) = command(1.0)
     # a ground station heard directly first gets a heartbeat, then the acknowledgement
-    assert len(out) == 2 and type(_decode_sent(out[0].frames)[0]) is C.Heartbeat
-    assert (ack.command, ack.result, ack.result_param2) == (C.CMD_MAVAUG_ENGAGE,
-                                                            M.MAV_RESULT_ACCEPTED, 1)
-    assert (ack.target_system, ack.target_component) == C.GCS
+    assert len(out) == 2 and type(_decode_sent(out[0].frames)[0]) is codec.Heartbeat
+    assert (ack.command, ack.result, ack.result_param2) == (codec.CMD_MAVAUG_ENGAGE,
+                                                            mavlink2.MAV_RESULT_ACCEPTED, 1)
+    assert (ack.target_system, ack.target_component) == codec.GCS
     assert text.text == "mavaug: l1 engaged" and ses.aug.engaged
     out, (ack, text) = command(0.0)
     assert len(out) == 1                                   # known now: no second heartbeat
-    assert (ack.result, ack.result_param2) == (M.MAV_RESULT_ACCEPTED, 0)
+    assert (ack.result, ack.result_param2) == (mavlink2.MAV_RESULT_ACCEPTED, 0)
     assert text.text == "mavaug: l1 disengaged" and not ses.aug.engaged
     _, (ack, text) = command(0.5)
-    assert (ack.result, ack.result_param2) == (M.MAV_RESULT_DENIED, 0)
-    assert text.severity == M.MAV_SEVERITY_WARNING and not ses.aug.engaged
-    _, (ack,) = command(0.0, command=C.CMD_SIM_CLEAR_FAULTS)
-    assert ack.result == M.MAV_RESULT_UNSUPPORTED
+    assert (ack.result, ack.result_param2) == (mavlink2.MAV_RESULT_DENIED, 0)
+    assert text.severity == mavlink2.MAV_SEVERITY_WARNING and not ses.aug.engaged
+    _, (ack,) = command(0.0, command=codec.CMD_SIM_CLEAR_FAULTS)
+    assert ack.result == mavlink2.MAV_RESULT_UNSUPPORTED
     out, (ack, _) = command(1.0, addr=PLANT_ADDR)           # routed by the vehicle
-    assert len(out) == 1 and ack.result == M.MAV_RESULT_ACCEPTED and ses.aug.engaged
+    assert len(out) == 1 and ack.result == mavlink2.MAV_RESULT_ACCEPTED and ses.aug.engaged
     assert ses.stats.commands == 5
     assert ses.notes == ["mavaug: engaged by command from 255/190 (ramp 0.5 s)",
                          "mavaug: disengaged by command from 255/190 (ramp 0.5 s)",
@@ -260,9 +260,9 @@ def test_heartbeats_at_1_hz_and_telemetry_every_tenth_tick(scenario):
     ses, _ = _session(scenario, lockstep=True)
     ses.open(0.0)
     (hb,) = ses.poll(0.0)                       # the timer starts due, like the old loop
-    assert type(_decode_sent(hb.frames)[0]) is C.Heartbeat
+    assert type(_decode_sent(hb.frames)[0]) is codec.Heartbeat
     assert ses.poll(0.5) == ()
-    assert [type(e) for o in ses.poll(1.0) for e in _decode_sent(o.frames)] == [C.Heartbeat]
+    assert [type(e) for o in ses.poll(1.0) for e in _decode_sent(o.frames)] == [codec.Heartbeat]
     for k in range(1, 11):
         ses.receive(_tick(k * DT_US, *_signal(k)), PLANT_ADDR, 1.0 + k * 1e-4)
         sent = ses.poll(1.0 + k * 1e-4)
@@ -270,10 +270,10 @@ def test_heartbeats_at_1_hz_and_telemetry_every_tenth_tick(scenario):
             assert sent == ()
     (tel,) = sent
     evs = _decode_sent(tel.frames)
-    assert [e.name for e in evs if type(e) is C.DebugVect] == [
+    assert [e.name for e in evs if type(e) is codec.DebugVect] == [
         "alpha1", "alpha2", "lam", "sigma", "omega_hat", "e", "u_a"]
-    assert all(e.time_usec == 10 * DT_US for e in evs if type(e) is C.DebugVect)
-    nvf = {e.name: e.value for e in evs if type(e) is C.NamedValueFloat}
+    assert all(e.time_usec == 10 * DT_US for e in evs if type(e) is codec.DebugVect)
+    nvf = {e.name: e.value for e in evs if type(e) is codec.NamedValueFloat}
     assert nvf == {"mvg_gain": pytest.approx(ses.aug.gain), "mvg_eng": 1.0, "mvg_stale": 0.0,
                    "mvg_fault": 0.0}
 
@@ -425,7 +425,7 @@ def test_real_time_ticks_in_bursts_or_jittered_are_not_stale_and_a_stop_still_is
 def _set_acts(outgoing) -> list:
     """The SET_ACTUATOR_CONTROL_TARGETs among what the session sent (heartbeats aside)."""
     return [ev for o in outgoing for ev in _decode_sent(o.frames)
-            if type(ev) is C.SetActuatorTarget]
+            if type(ev) is codec.SetActuatorTarget]
 
 
 def test_the_old_arrival_gap_rule_would_have_gone_stale_on_these_bursts():
@@ -529,7 +529,7 @@ def test_without_sim_lockstep_a_vehicle_that_waits_for_the_held_answer_is_lockst
         while not sent:                       # held: the vehicle waits; poll until released
             now += 0.001
             sent = [o for o in ses.poll(now)
-                    if type(ev := _decode_sent(o.frames)[0]) is C.SetActuatorTarget
+                    if type(ev := _decode_sent(o.frames)[0]) is codec.SetActuatorTarget
                     and ev.time_usec == k * DT_US]
         assert _set_act(sent[0]).time_usec == k * DT_US
     assert ses.lockstep is True and ses.stats.stale_events == 0

@@ -92,29 +92,30 @@ def test_a_pipe_gets_one_line_per_status_period():
 
 
 def _target(enc, q, mask=0) -> list:
-    from mavaug.mavlink import codec as C
-    frame = enc.pack(C.MSG.MAVLink_attitude_target_message(10, mask, q, 0.0, 0.0, 0.0, 0.5))
-    return C.Decoder(C.companion_allow_list(ground=[(255, None)])).decode(frame)
+    from mavaug.mavlink import codec
+    frame = enc.pack(codec.MSG.MAVLink_attitude_target_message(10, mask, q, 0.0, 0.0, 0.0, 0.5))
+    return codec.Decoder(codec.companion_allow_list(ground=[(255, None)])).decode(frame)
 
 
 def test_the_session_shows_the_error_against_the_vehicles_attitude_target():
     from test_companion_session import GCS_ADDR, PLANT_ADDR, _session, _tick
 
     from mavaug.config import load_scenario
-    from mavaug.mavlink import codec as C
+    from mavaug.mavlink import codec
     ses, _ = _session(load_scenario("paper-load"))
     ses.open(0.0)
     ses.receive(_tick(2000), PLANT_ADDR, 0.002)    # its ATTITUDE: pitch 0.01 rad
     assert ses._status_numbers(0.01).euler_ref_rad is None    # none known: the attitude shown
     half = math.radians(5.0) / 2.0                 # a pitch of 5 deg asked
-    ses.receive(_target(C.Encoder(*C.GCS), (math.cos(half), 0.0, math.sin(half), 0.0)),
+    ses.receive(_target(codec.Encoder(*codec.GCS), (math.cos(half), 0.0, math.sin(half), 0.0)),
                 GCS_ADDR, 0.003)
     assert ses._status_numbers(0.01).euler_ref_rad is None    # not the vehicle's: ignored
-    ses.receive(_target(C.Encoder(*C.PLANT), (math.cos(half), 0.0, math.sin(half), 0.0)),
+    ses.receive(_target(codec.Encoder(*codec.PLANT), (math.cos(half), 0.0, math.sin(half), 0.0)),
                 PLANT_ADDR, 0.004)
     s = ses._status_numbers(0.5)
     assert s.euler_ref_rad == pytest.approx((0.0, math.radians(5.0), 0.0), abs=1e-6)
     assert "att err r+0.0 p+4.4 y+0.0 deg" in status_line(s, 1.0, 2.0, {})  # 5 - 0.573 deg
     assert ses._status_numbers(2.0).euler_ref_rad is None     # over 1 s old: no reference
-    ses.receive(_target(C.Encoder(*C.PLANT), (1.0, 0.0, 0.0, 0.0), mask=128), PLANT_ADDR, 2.1)
+    ses.receive(_target(codec.Encoder(*codec.PLANT), (1.0, 0.0, 0.0, 0.0), mask=128), PLANT_ADDR,
+                2.1)
     assert ses._status_numbers(2.2).euler_ref_rad is None     # attitude ignored in the target

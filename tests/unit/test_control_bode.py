@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from mavaug.analysis import bode
-from mavaug.analysis import certificate as C
+from mavaug.analysis import certificate
 from mavaug.config import law_for, load_scenario
 
 pytestmark = pytest.mark.unit
@@ -23,15 +23,15 @@ pytestmark = pytest.mark.unit
 @pytest.fixture(scope="module")
 def paper():
     sc = load_scenario("paper-load")
-    return C.l1_params_of(law_for("l1", sc).law, sc.nominal), sc.nominal
+    return certificate.l1_params_of(law_for("l1", sc).law, sc.nominal), sc.nominal
 
 
 def _blocks(p, vehicle, order):
     """G, R_PID P and C as python-control systems, from the loop's numbers (``order`` 1, 2, or
     "lead": K (tau_l s + 1) / ((s + K)(tau_f s + 1)))."""
-    lp = C.loop_for(p, vehicle, 1)
+    lp = certificate.loop_for(p, vehicle, 1)
     s = control.tf("s")
-    g = control.tf(*control.pade(lp.delay_s, C.PADE)) / (lp.lag_s * s + 1.0)
+    g = control.tf(*control.pade(lp.delay_s, certificate.PADE)) / (lp.lag_s * s + 1.0)
     r = (lp.kp + lp.ki / s) * (1.0 + lp.katt / s) + lp.kd * s / (lp.tf_s * s + 1.0)
     kl = p.k_filter_1_s
     if order == "lead":
@@ -89,7 +89,7 @@ def test_margins_mean_what_they_say(paper):
 def test_crossovers_above_the_pade_are_left_out(paper):
     p, vehicle = paper
     w_max = bode.valid_below_rad_s(p, vehicle)
-    assert w_max == pytest.approx(bode.PADE_VALID_W_TD / C.loop_for(p, vehicle).delay_s)
+    assert w_max == pytest.approx(bode.PADE_VALID_W_TD / certificate.loop_for(p, vehicle).delay_s)
     loop = bode.loops(p, vehicle)["l1"]
     every = bode.margins(loop).phase_crossovers
     kept = bode.margins(loop, w_max).phase_crossovers

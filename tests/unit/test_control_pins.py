@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from mavaug.analysis import certificate as C
+from mavaug.analysis import certificate
 from mavaug.analysis import linear
 from mavaug.config import law_for, load_scenario
 
@@ -56,16 +56,16 @@ def test_certificate_figures_as_before(name, k):
     law = law_for("l1", sc).law
     if sc.config.l1_law == "l1.toml":   # its figures were taken at 0.40 (shipped then)
         law = dataclasses.replace(law, filter_shape="poles", k_filter_x_act=0.40)
-    c = C.certify(law, sc.nominal, k).as_dict()
+    c = certificate.certify(law, sc.nominal, k).as_dict()
     assert [c[key] for key in KEYS] == pytest.approx(CERT[(name, k)], rel=1e-6)
 
 
 def test_pade_is_the_closed_form():
     """[6/6] at 21.5 ms: c_k = (2n-k)! n! / ((2n)! k! (n-k)!), num with (-T)^k, den with T^k."""
-    t, n = 0.0215, C.PADE
+    t, n = 0.0215, certificate.PADE
     f = math.factorial
     ck = [f(2 * n - k) * f(n) / (f(2 * n) * f(k) * f(n - k)) for k in range(n + 1)]
-    num, den = C.pade(t)
+    num, den = certificate.pade(t)
     assert num == pytest.approx([ck[k] * (-t) ** k / ck[n] / t ** n for k in range(n, -1, -1)],
                                 rel=1e-14)
     assert den == pytest.approx([ck[k] * t ** k / ck[n] / t ** n for k in range(n, -1, -1)],

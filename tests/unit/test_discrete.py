@@ -24,7 +24,7 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from mavaug.analysis import discrete as D
+from mavaug.analysis import discrete
 from mavaug.config import law_for, load_vehicle
 from mavaug.laws import ESTIMATES, GAINS, L1Law, LawInput, MracObserverLaw, make_law
 from mavaug.laws.mrac_observer import MracAdaptation, MracSettings
@@ -97,16 +97,16 @@ def fly(law, p, dt_s, n_ticks, d_nm, kp=0.5, w_ref=0.0):
 def test_l1_limit_is_the_closed_form():
     for a in (-5.0, -50.2, -300.0):
         for dt in (0.001, 0.002, 0.004, 0.01):
-            w2 = D.limit_omega2(a, dt)
-            assert w2 == pytest.approx(D.l1_limit_omega2(a, dt), rel=1e-8)
+            w2 = discrete.limit_omega2(a, dt)
+            assert w2 == pytest.approx(discrete.l1_limit_omega2(a, dt), rel=1e-8)
             phi = math.exp(a * dt)
             # below the limit: either two real roots (one above sqrt phi) or |z| = sqrt(phi)
             for f in (0.01, 0.3, 0.6, 0.9):
-                rho = D.spectral_radius(D.loop_matrix(a, dt, f * w2))
+                rho = discrete.spectral_radius(discrete.loop_matrix(a, dt, f * w2))
                 assert math.sqrt(phi) - 1e-12 <= rho < 1.0
-            assert D.spectral_radius(D.loop_matrix(a, dt, 1.001 * w2)) > 1.0
+            assert discrete.spectral_radius(discrete.loop_matrix(a, dt, 1.001 * w2)) > 1.0
     # the test-bed at 500 Hz: a = K0 A0 + L = -50.2 1/s, 1000.4 rad/s
-    assert math.sqrt(D.l1_limit_omega2(-50.2, 0.002)) == pytest.approx(1000.42, abs=0.01)
+    assert math.sqrt(discrete.l1_limit_omega2(-50.2, 0.002)) == pytest.approx(1000.42, abs=0.01)
 
 
 @pytest.mark.parametrize("delay_s", [0.0, 0.002, 0.006])
@@ -122,7 +122,7 @@ def test_mrac_limit_is_the_continuous_loops(delay_s):
     wc = brentq(phase, 1e-3, 1e4)
     want = wc * math.hypot(wc, a) * math.hypot(1.0, wc * tau)
     for dt in (0.001, 0.002, 0.004):
-        got = D.limit_omega2(a, dt, tau, delay_s, through_actuator=True)
+        got = discrete.limit_omega2(a, dt, tau, delay_s, through_actuator=True)
         assert got == pytest.approx(want, rel=2e-4)
     if delay_s == 0.0:   # Routh: |a| (1 + |a| tau) / tau
         assert want == pytest.approx(abs(a) * (1 + abs(a) * tau) / tau, rel=1e-9)
@@ -130,18 +130,18 @@ def test_mrac_limit_is_the_continuous_loops(delay_s):
 
 def test_loop_matrix_shapes_and_fractional_delay():
     # the delay line: u_{k-1} .. u_{k-n-2} for t_d = (n + f) dt
-    assert D.loop_matrix(-20.0, 0.002, 100.0, 0.015, 0.002, True).shape == (5, 5)
-    assert D.loop_matrix(-20.0, 0.004, 100.0, 0.015, 0.002, True).shape == (4, 4)
-    assert D.loop_matrix(-20.0, 0.002, 100.0, 0.0, 0.0, True).shape == (3, 3)
+    assert discrete.loop_matrix(-20.0, 0.002, 100.0, 0.015, 0.002, True).shape == (5, 5)
+    assert discrete.loop_matrix(-20.0, 0.004, 100.0, 0.015, 0.002, True).shape == (4, 4)
+    assert discrete.loop_matrix(-20.0, 0.002, 100.0, 0.0, 0.0, True).shape == (3, 3)
     # a fractional delay lies between the whole ones, on the limit
-    lims = [D.limit_omega2(-20.0, 0.002, 0.015, d, True) for d in (0.002, 0.003, 0.004)]
+    lims = [discrete.limit_omega2(-20.0, 0.002, 0.015, d, True) for d in (0.002, 0.003, 0.004)]
     assert lims[0] > lims[1] > lims[2]
     # no actuator, no delay: the MRAC form is the L1 form (e, u, and an unused u_{k-2})
     w2 = 5e4
-    m1 = D.loop_matrix(-50.0, 0.002, w2)
-    m2 = D.loop_matrix(-50.0, 0.002, w2, 0.0, 0.0, True)
+    m1 = discrete.loop_matrix(-50.0, 0.002, w2)
+    m2 = discrete.loop_matrix(-50.0, 0.002, w2, 0.0, 0.0, True)
     np.testing.assert_allclose(m2[:2, :2], m1, rtol=1e-12, atol=1e-15)
-    assert D.spectral_radius(m2) == pytest.approx(D.spectral_radius(m1), rel=1e-12)
+    assert discrete.spectral_radius(m2) == pytest.approx(discrete.spectral_radius(m1), rel=1e-12)
 
 
 @pytest.mark.parametrize("hz", [500.0, 250.0])
@@ -151,7 +151,7 @@ def test_l1_law_converges_below_its_limit_and_diverges_above(vehicle, hz):
     # output; a lead C(s)'s u_a answers within the tick (past the limit sigma then grows
     # slower than the check's rate: docs/PARETO.md)
     p0 = dataclasses.replace(params("l1", vehicle, hz), tau_f_s=0.0, tau_lead_s=0.0)
-    lim = D.adaptation_stability(p0, dt, axes=(PITCH,)).estimate("sigma", PITCH).gamma_limit
+    lim = discrete.adaptation_stability(p0, dt, axes=(PITCH,)).estimate("sigma", PITCH).gamma_limit
     d = 0.5
     below = only(p0, ESTIMATES, "sigma", 0.95 * lim)
     est = fly(L1Law(below), below, dt, int(1.0 / dt), d)
@@ -159,7 +159,7 @@ def test_l1_law_converges_below_its_limit_and_diverges_above(vehicle, hz):
     assert abs(sig[-1] - d) < 1e-4 and np.max(np.abs(sig)) < 10 * d
     for f in (1.01, 1.05):
         above = only(p0, ESTIMATES, "sigma", f * lim, wide=1e6)
-        rho = D.adaptation_stability(above, dt, axes=(PITCH,)).estimate(
+        rho = discrete.adaptation_stability(above, dt, axes=(PITCH,)).estimate(
             "sigma", PITCH).spectral_radius
         err = np.abs(np.array([x["sigma"][PITCH] for x in fly(L1Law(above), above, dt, 200,
                                                                      d)]) - d)
@@ -176,11 +176,11 @@ def test_mrac_law_grows_at_the_predicted_rate(vehicle, hz):
     ln(rho) / dt (1/s), within 10 % (the loop is slow near its limit: 4 s of flight)."""
     dt = 1.0 / hz
     p0 = params("mrac", vehicle, hz, EARLIER_MRAC)
-    lim = D.adaptation_stability(p0, dt, axes=(PITCH,)).estimate(
+    lim = discrete.adaptation_stability(p0, dt, axes=(PITCH,)).estimate(
         "theta_sigma", PITCH).gamma_limit
     for f in (0.9, 1.1):
         p = only(p0, GAINS, "theta_sigma", f * lim)
-        rho = D.adaptation_stability(p, dt, axes=(PITCH,)).estimate(
+        rho = discrete.adaptation_stability(p, dt, axes=(PITCH,)).estimate(
             "theta_sigma", PITCH).spectral_radius
         assert bool(rho < 1.0) is (f < 1.0)
         e = np.abs([x["e"][PITCH] for x in fly(MracObserverLaw(p), p, dt, int(4.0 / dt), 0.5)])
@@ -210,7 +210,7 @@ def test_l1_estimates_together_share_one_limit(vehicle):
     lo[j_s], hi[j_s], g[j_s] = (-1e3,) * 3, (1e3,) * 3, (1.0,) * 3
     base = dataclasses.replace(base, lo=tuple(lo), hi=tuple(hi), gamma=tuple(g))
     ws, w1 = 300.0, 200.0           # bandwidths, rad/s: sigma, alpha1
-    chk0 = D.adaptation_stability(base, dt, x_ref=x_ref, axes=(PITCH,))
+    chk0 = discrete.adaptation_stability(base, dt, x_ref=x_ref, axes=(PITCH,))
     per_s = ws ** 2 / chk0.estimate("sigma", PITCH).bandwidth_rad_s ** 2
     per_1 = w1 ** 2 / chk0.estimate("alpha1", PITCH).bandwidth_rad_s ** 2
 
@@ -219,7 +219,7 @@ def test_l1_estimates_together_share_one_limit(vehicle):
         gg[j_s], gg[j_1] = (scale * per_s,) * 3, (scale * per_1,) * 3
         return dataclasses.replace(base, gamma=tuple(gg))
 
-    chk = D.adaptation_stability(with_scale(1.0), dt, x_ref=x_ref, axes=(PITCH,))
+    chk = discrete.adaptation_stability(with_scale(1.0), dt, x_ref=x_ref, axes=(PITCH,))
     ax = chk.axes[0]
     assert ax.names == ("alpha1", "sigma")
     assert ax.bandwidth_rad_s == pytest.approx(math.hypot(ws, w1), rel=1e-9)
@@ -228,10 +228,11 @@ def test_l1_estimates_together_share_one_limit(vehicle):
     assert 1.8 < ax.scale_limit < 8.0
     for f, grows in ((0.95, False), (1.05, True)):
         p = with_scale(f * ax.scale_limit)
-        rho = D.adaptation_stability(p, dt, x_ref=x_ref, axes=(PITCH,)).axes[0].spectral_radius
+        rho = discrete.adaptation_stability(p, dt, x_ref=x_ref,
+                                            axes=(PITCH,)).axes[0].spectral_radius
         # each alone is stable at these gains; together they are stable iff f < 1
-        assert all(e.stable for e in D.adaptation_stability(p, dt, x_ref=x_ref,
-                                                            axes=(PITCH,)).estimates)
+        assert all(e.stable for e in discrete.adaptation_stability(p, dt, x_ref=x_ref,
+                                                                   axes=(PITCH,)).estimates)
         assert bool(rho > 1.0) is grows
         est = fly(L1Law(p), p, dt, int(1.0 / dt), 0.5, kp=kp, w_ref=w_ref)
         sig = np.array([x["sigma"][PITCH] for x in est])
@@ -250,26 +251,26 @@ def test_the_shipped_laws_on_the_test_bed(vehicle):
     4 on Gamma to spare on every axis; the test-bed's earlier MRAC had theta_sigma within the
     gain margin of its limit, and its gains together at the limit itself (scale < 1.1)."""
     for hz in (500.0, 250.0):
-        c = D.adaptation_stability(params("l1", vehicle, hz), 1.0 / hz)
+        c = discrete.adaptation_stability(params("l1", vehicle, hz), 1.0 / hz)
         assert c.ok and c.messages() == []
         assert {e.name for e in c.estimates} == {"alpha1", "alpha2", "lam", "sigma"}
-        shipped = D.adaptation_stability(params("mrac", vehicle, hz), 1.0 / hz)
+        shipped = discrete.adaptation_stability(params("mrac", vehicle, hz), 1.0 / hz)
         assert shipped.ok and shipped.messages() == []
         assert all(a.scale_limit > 4.0 for a in shipped.axes)
-        m = D.adaptation_stability(params("mrac", vehicle, hz, EARLIER_MRAC), 1.0 / hz)
+        m = discrete.adaptation_stability(params("mrac", vehicle, hz, EARLIER_MRAC), 1.0 / hz)
         ts = m.estimate("theta_sigma", PITCH)
         assert ts.stable and not ts.ok and 1.0 < ts.gamma_limit / ts.gamma < 2.0
         assert 1.0 < m.axes[PITCH].scale_limit < 1.1
         msgs = m.messages()
-        assert any(s.startswith(D.adaptation_key("mrac") + ".theta_sigma = ")
+        assert any(s.startswith(discrete.adaptation_key("mrac") + ".theta_sigma = ")
                    and "on pitch" in s and "passes" in s for s in msgs)
 
 
 def test_messages_name_the_key_the_value_and_what_passes(vehicle):
     p0 = params("l1", vehicle, 500.0)
-    lim = D.adaptation_stability(p0, 0.002).estimate("sigma", 0).gamma_limit
+    lim = discrete.adaptation_stability(p0, 0.002).estimate("sigma", 0).gamma_limit
     p = only(p0, ESTIMATES, "sigma", 5.0 * lim)
-    c = D.adaptation_stability(p, 0.002, axes=(0,))
+    c = discrete.adaptation_stability(p, 0.002, axes=(0,))
     e = c.estimate("sigma", 0)
     assert not e.stable and e.spectral_radius > 1.0 and not c.ok
     (line,) = c.messages(key="law.adaptation_rad_s")
@@ -290,26 +291,26 @@ def test_messages_name_the_key_the_value_and_what_passes(vehicle):
 
 
 def test_gamma_float_or_per_axis_and_bad_input(vehicle):
-    assert D._per_axis(3.0, 2) == 3.0 and D._per_axis((1.0, 2.0, 3.0), 2) == 3.0
+    assert discrete._per_axis(3.0, 2) == 3.0 and discrete._per_axis((1.0, 2.0, 3.0), 2) == 3.0
     p = params("l1", vehicle, 500.0)
     # a gain margin of 1 passes up to the limit itself
-    c1 = D.adaptation_stability(p, 0.002, gain_margin=1.0, axes=(1,))
+    c1 = discrete.adaptation_stability(p, 0.002, gain_margin=1.0, axes=(1,))
     assert c1.estimate("sigma", 1).gamma_max == c1.estimate("sigma", 1).gamma_limit
     with pytest.raises(TypeError, match="L1Params or an MracParams"):
-        D.adaptation_stability(object(), 0.002)
+        discrete.adaptation_stability(object(), 0.002)
     with pytest.raises(ValueError, match="dt_s = 0.0"):
-        D.adaptation_stability(p, 0.0)
+        discrete.adaptation_stability(p, 0.0)
     with pytest.raises(ValueError, match="gain_margin = 0.5"):
-        D.adaptation_stability(p, 0.002, gain_margin=0.5)
-    assert D.adaptation_key("l1").startswith("law.adaptation")
-    assert D.adaptation_key("no-such-law") == "law.adaptation"
+        discrete.adaptation_stability(p, 0.002, gain_margin=0.5)
+    assert discrete.adaptation_key("l1").startswith("law.adaptation")
+    assert discrete.adaptation_key("no-such-law") == "law.adaptation"
 
 
 def test_expm_matches_scipy():
     rng = np.random.default_rng(3)
     for scale in (1e-3, 0.5, 30.0):
         m = rng.normal(size=(4, 4)) * scale
-        np.testing.assert_allclose(D.expm(m), expm(m), rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(discrete.expm(m), expm(m), rtol=1e-10, atol=1e-12)
 
 
 def test_messages_of_the_estimates_together_and_in_file_units(vehicle):
@@ -317,7 +318,7 @@ def test_messages_of_the_estimates_together_and_in_file_units(vehicle):
     file's value (omega tau_act at the nominal tick), and the axis line, the three gains
     together near their common limit, the factor that would pass."""
     p = params("mrac", vehicle, 500.0, EARLIER_MRAC)
-    c = D.adaptation_stability(p, 0.004, nominal_dt_s=0.002, axes=(PITCH,))
+    c = discrete.adaptation_stability(p, 0.004, nominal_dt_s=0.002, axes=(PITCH,))
     assert c.actuator_time_s == pytest.approx(p.actuator_lag_s + p.actuator_delay_s + 0.001)
     ts = c.estimate("theta_sigma", PITCH)
     lines = c.messages(key="law.adaptation_x_act")

@@ -18,7 +18,7 @@ from mavaug.augmenter import Augmenter
 from mavaug.companion.sysid import excitation_law
 from mavaug.config import as_kind, law_for, load_vehicle
 from mavaug.laws import LawInput, law_names, make_law
-from mavaug.laws import excitation as E
+from mavaug.laws import excitation
 
 pytestmark = pytest.mark.unit
 
@@ -29,7 +29,7 @@ INP = LawInput((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
 def _play(plan, dt_s=DT_S, limit=LIMIT_NM):
     """(t_s, u_a (n, 3), f_hz (n, 3)) of the whole schedule, stepped at dt_s."""
-    law = E.ExcitationLaw(plan, limit)
+    law = excitation.ExcitationLaw(plan, limit)
     n = int(math.ceil(plan.total_s / dt_s)) + 5
     t, u, f = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
     for k in range(n):
@@ -40,8 +40,8 @@ def _play(plan, dt_s=DT_S, limit=LIMIT_NM):
     return t, u, f
 
 
-CHIRP = E.ExcitationPlan(axes=(1,), signal="chirp", amplitude_frac=0.2, f_min_hz=1.0,
-                         f_max_hz=8.0, duration_s=10.0, lead_s=1.0, tail_s=1.0)
+CHIRP = excitation.ExcitationPlan(axes=(1,), signal="chirp", amplitude_frac=0.2, f_min_hz=1.0,
+                                  f_max_hz=8.0, duration_s=10.0, lead_s=1.0, tail_s=1.0)
 
 
 def test_the_chirp_is_bounded_by_frac_times_the_limit_and_on_its_axis_only():
@@ -57,13 +57,13 @@ def test_the_chirp_is_scipys_logarithmic_chirp_times_the_taper():
     w = (t > 1.0) & (t < 11.0)
     tau = t[w] - 1.0
     ref = chirp(tau, 1.0, 10.0, 8.0, method="logarithmic", phi=-90)
-    taper = np.array([E.taper(x, 10.0, 1.0) for x in tau])
+    taper = np.array([excitation.taper(x, 10.0, 1.0) for x in tau])
     np.testing.assert_allclose(u[w, 1], 0.4 * taper * ref, rtol=0, atol=1e-12)
     # the taper: 0 at the ends, the cosine over the first second, 1 in the middle
-    assert E.taper(0.0, 10.0, 1.0) == 0.0 and E.taper(10.0, 10.0, 1.0) == 0.0
-    assert E.taper(0.5, 10.0, 1.0) == pytest.approx(0.5)
-    assert E.taper(9.75, 10.0, 1.0) == pytest.approx(0.5 * (1 - math.cos(math.pi * 0.25)))
-    assert E.taper(1.0, 10.0, 1.0) == 1.0 and E.taper(5.0, 10.0, 1.0) == 1.0
+    assert excitation.taper(0.0, 10.0, 1.0) == 0.0 and excitation.taper(10.0, 10.0, 1.0) == 0.0
+    assert excitation.taper(0.5, 10.0, 1.0) == pytest.approx(0.5)
+    assert excitation.taper(9.75, 10.0, 1.0) == pytest.approx(0.5 * (1 - math.cos(math.pi * 0.25)))
+    assert excitation.taper(1.0, 10.0, 1.0) == 1.0 and excitation.taper(5.0, 10.0, 1.0) == 1.0
 
 
 def test_zero_at_both_ends_of_the_window_and_at_rest():
@@ -86,11 +86,12 @@ def test_zero_at_both_ends_of_the_window_and_at_rest():
 def test_instantaneous_frequency_is_f0_k_to_the_tau_over_t(tau_s):
     f0, f1, big_t = 1.0, 8.0, 10.0
     want = f0 * (f1 / f0) ** (tau_s / big_t)
-    assert E.chirp_freq_hz(tau_s, f0, f1, big_t) == pytest.approx(want, rel=1e-12)
+    assert excitation.chirp_freq_hz(tau_s, f0, f1, big_t) == pytest.approx(want, rel=1e-12)
     # and it is d phase / dt / 2 pi
     h = 1e-6
     lo, hi = max(0.0, tau_s - h), min(big_t, tau_s + h)
-    num = (E.chirp_phase_rad(hi, f0, f1, big_t) - E.chirp_phase_rad(lo, f0, f1, big_t)) / (
+    num = (excitation.chirp_phase_rad(hi, f0, f1, big_t) - excitation.chirp_phase_rad(lo, f0, f1,
+                                                                                      big_t)) / (
         2 * math.pi * (hi - lo))
     assert num == pytest.approx(want, rel=1e-6)
 
@@ -116,14 +117,14 @@ def test_the_sweep_crosses_zero_at_the_rate_its_frequency_says():
 
 
 def test_the_law_counts_time_by_summing_dt():
-    law = E.ExcitationLaw(CHIRP, LIMIT_NM)
+    law = excitation.ExcitationLaw(CHIRP, LIMIT_NM)
     rng = np.random.default_rng(3)
     t = 0.0
     for dt in rng.uniform(0.0005, 0.02, 800):
         out = law.step(INP, float(dt)).u_a_nm
         t += float(dt)
         assert law.t_s == t
-        _, u, _ = E.excitation(CHIRP, t)
+        _, u, _ = excitation.excitation(CHIRP, t)
         assert out[1] == u * 0.4
     law.reset()
     assert law.t_s == 0.0 and law.estimates()["exc_nm"] == (0.0, 0.0, 0.0)
@@ -148,19 +149,21 @@ def test_all_axes_play_roll_pitch_yaw_in_turn_with_rest_between():
 
 
 @settings(max_examples=60, deadline=None)
-@given(frac=st.floats(1e-3, E.FRAC_MAX), f_min=st.floats(0.05, 5.0), ratio=st.floats(1.01, 100),
-       dur=st.floats(1.0, 8.0), dt=st.floats(1e-4, 0.02), signal=st.sampled_from(E.SIGNALS),
+@given(frac=st.floats(1e-3, excitation.FRAC_MAX), f_min=st.floats(0.05, 5.0),
+       ratio=st.floats(1.01, 100),
+       dur=st.floats(1.0, 8.0), dt=st.floats(1e-4, 0.02),
+       signal=st.sampled_from(excitation.SIGNALS),
        lim=st.tuples(*[st.floats(0.01, 50.0)] * 3))
 def test_bounded_by_frac_times_the_limit_for_any_plan(frac, f_min, ratio, dur, dt, signal, lim):
-    plan = E.ExcitationPlan(axes=(0, 1, 2), signal=signal, amplitude_frac=frac,
-                            f_min_hz=f_min, f_max_hz=f_min * ratio, duration_s=dur,
-                            rest_s=0.5, lead_s=0.2, tail_s=0.2)
+    plan = excitation.ExcitationPlan(axes=(0, 1, 2), signal=signal, amplitude_frac=frac,
+                                     f_min_hz=f_min, f_max_hz=f_min * ratio, duration_s=dur,
+                                     rest_s=0.5, lead_s=0.2, tail_s=0.2)
     try:
         plan.check()
-    except E.PlanError:
+    except excitation.PlanError:
         assert signal == "3211" and plan.repeats_3211 < 1
         return
-    law = E.ExcitationLaw(plan, lim)
+    law = excitation.ExcitationLaw(plan, lim)
     n = int(plan.total_s / dt) + 2
     for _ in range(min(n, 4000)):
         u = law.step(INP, dt).u_a_nm
@@ -170,17 +173,17 @@ def test_bounded_by_frac_times_the_limit_for_any_plan(frac, f_min, ratio, dur, d
 
 
 def test_3211_steps_are_3_2_1_1_units_of_d_with_alternating_repetitions():
-    plan = E.ExcitationPlan(axes=(1,), signal="3211", amplitude_frac=0.25, f_min_hz=1.0,
-                            f_max_hz=8.0, duration_s=10.0, lead_s=1.0, tail_s=1.0)
+    plan = excitation.ExcitationPlan(axes=(1,), signal="3211", amplitude_frac=0.25, f_min_hz=1.0,
+                                     f_max_hz=8.0, duration_s=10.0, lead_s=1.0, tail_s=1.0)
     d = plan.delta_3211_s
     assert d == pytest.approx(0.1373 / math.sqrt(8.0))
     assert plan.repeats_3211 == int(10.0 / (14 * d))
     a = 0.25 * LIMIT_NM[1]
-    law = E.ExcitationLaw(plan, LIMIT_NM)
+    law = excitation.ExcitationLaw(plan, LIMIT_NM)
     t0 = plan.windows[0][1]
 
     def at(t):
-        return E.excitation(plan, t)[1] * a
+        return excitation.excitation(plan, t)[1] * a
 
     for rep in range(plan.repeats_3211):
         sign = 1.0 if rep % 2 == 0 else -1.0
@@ -208,15 +211,15 @@ def test_3211_steps_are_3_2_1_1_units_of_d_with_alternating_repetitions():
 def test_3211_half_power_band_is_band_3211_over_d():
     fs = 1000.0                                           # samples per D
     x = np.arange(0.0, 8.0, 1 / fs)
-    u = np.array([E.multistep_3211(v) for v in x])
+    u = np.array([excitation.multistep_3211(v) for v in x])
     n = 2 ** 23                                           # 1.2e-4 / D apart
     p = np.abs(np.fft.rfft(u, n)) ** 2
     f = np.fft.rfftfreq(n, 1 / fs)                        # in units of 1 / D
     idx = np.nonzero(p >= 0.5 * p.max())[0]
     assert np.all(np.diff(idx) == 1)                      # one band
-    assert f[idx[0]] == pytest.approx(E.BAND_3211[0], rel=0.01)
-    assert f[idx[-1]] == pytest.approx(E.BAND_3211[1], rel=0.01)
-    plan = E.ExcitationPlan(signal="3211", f_min_hz=1.0, f_max_hz=8.0, duration_s=10.0)
+    assert f[idx[0]] == pytest.approx(excitation.BAND_3211[0], rel=0.01)
+    assert f[idx[-1]] == pytest.approx(excitation.BAND_3211[1], rel=0.01)
+    plan = excitation.ExcitationPlan(signal="3211", f_min_hz=1.0, f_max_hz=8.0, duration_s=10.0)
     lo, hi = plan.band_hz()
     assert math.sqrt(lo * hi) == pytest.approx(math.sqrt(8.0), rel=0.01)   # centred
 
@@ -233,7 +236,7 @@ def test_3211_half_power_band_is_band_3211_over_d():
     ("rest_s", -0.1, ">= 0 s"),
 ])
 def test_a_bad_plan_is_refused_in_one_line_naming_the_setting(field, value, words):
-    with pytest.raises(E.PlanError) as exc:
+    with pytest.raises(excitation.PlanError) as exc:
         dataclasses.replace(CHIRP, **{field: value}).check()
     msg = str(exc.value)
     assert msg.startswith(f"{field} = ") and words in msg and "\n" not in msg
@@ -241,7 +244,7 @@ def test_a_bad_plan_is_refused_in_one_line_naming_the_setting(field, value, word
 
 def test_a_3211_that_does_not_fit_its_window_is_refused():
     plan = dataclasses.replace(CHIRP, signal="3211", f_min_hz=0.1, f_max_hz=0.2, duration_s=5.0)
-    with pytest.raises(E.PlanError, match="at least one 3211 repetition"):
+    with pytest.raises(excitation.PlanError, match="at least one 3211 repetition"):
         plan.check()
 
 
@@ -249,18 +252,18 @@ def test_the_factory_plays_the_plan_set_for_it_on_the_vehicles_limits():
     vehicle = load_vehicle("vehicle")
     assert "sysid" not in law_names()          # not a control law: registered for a run only
     with excitation_law(CHIRP):
-        assert "sysid" in law_names() and E.current_plan() == CHIRP
+        assert "sysid" in law_names() and excitation.current_plan() == CHIRP
         lf = as_kind(law_for("off"), "sysid")
         law = make_law(lf.law, vehicle)
-        assert isinstance(law, E.ExcitationLaw) and law.kind == "sysid"
+        assert isinstance(law, excitation.ExcitationLaw) and law.kind == "sysid"
         assert law.plan == CHIRP
         assert law.amplitude_nm == tuple(0.2 * x for x in vehicle.torque_limit_nm)
-    assert "sysid" not in law_names() and E.current_plan() == E.DEFAULT_PLAN
-    assert E.ExcitationLaw.from_config(lf.law, vehicle).plan == E.DEFAULT_PLAN
-    with pytest.raises(E.PlanError):
+    assert "sysid" not in law_names() and excitation.current_plan() == excitation.DEFAULT_PLAN
+    assert excitation.ExcitationLaw.from_config(lf.law, vehicle).plan == excitation.DEFAULT_PLAN
+    with pytest.raises(excitation.PlanError):
         with excitation_law(dataclasses.replace(CHIRP, amplitude_frac=0.5)):
             pass
-    assert "sysid" not in law_names() and E.current_plan() == E.DEFAULT_PLAN
+    assert "sysid" not in law_names() and excitation.current_plan() == excitation.DEFAULT_PLAN
 
 
 def test_under_the_augmenter_u_a_is_the_excitation_once_the_engage_ramp_is_over():
@@ -276,7 +279,7 @@ def test_under_the_augmenter_u_a_is_the_excitation_once_the_engage_ramp_is_over(
 
 
 def test_the_law_module_imports_only_math_dataclasses_functools_and_the_law_types():
-    src = Path(E.__file__).read_text()
+    src = Path(excitation.__file__).read_text()
     mods = set()
     for node in ast.walk(ast.parse(src)):
         if isinstance(node, ast.Import):

@@ -12,17 +12,17 @@ import struct
 import pytest
 from support.fuzz import CATEGORIES, SIGNING_CATEGORIES, Hostile, target_decoder
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink import mavlink2 as M
-from mavaug.mavlink.codec import signing as S
+from mavaug.mavlink import codec, mavlink2
+from mavaug.mavlink.codec import signing
 
 pytestmark = pytest.mark.unit
 
 KEY = bytes(range(32))
-HOT_IDS = (M.MAVLINK_MSG_ID_HIGHRES_IMU, M.MAVLINK_MSG_ID_ATTITUDE,
-           M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
-           M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, M.MAVLINK_MSG_ID_DEBUG_VECT,
-           M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT)
+HOT_IDS = (mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU, mavlink2.MAVLINK_MSG_ID_ATTITUDE,
+           mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+           mavlink2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
+           mavlink2.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mavlink2.MAVLINK_MSG_ID_DEBUG_VECT,
+           mavlink2.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT)
 
 
 def _f(r: random.Random, scale: float = 1.0) -> float:
@@ -46,38 +46,39 @@ def _pair(r: random.Random):
     if kind == 0:
         g, a = [_f(r, 50) for _ in range(3)], [_f(r, 20) for _ in range(3)]
         return (lambda e: e.highres_imu(t_us, g, a),
-                M.MAVLink_highres_imu_message(t_us, *a, *g, 0, 0, 0, 0, 0, 0, 0, 0b111111, 0))
+                mavlink2.MAVLink_highres_imu_message(t_us, *a, *g, 0, 0, 0, 0, 0, 0, 0, 0b111111,
+                                                     0))
     if kind == 1:
         eu, w = [_f(r, 3) for _ in range(3)], [_f(r, 5) for _ in range(3)]
         return (lambda e: e.attitude(ms, eu, w),
-                M.MAVLink_attitude_message(ms & 0xFFFFFFFF, *eu, *w))
+                mavlink2.MAVLink_attitude_message(ms & 0xFFFFFFFF, *eu, *w))
     if kind == 2:
         q, w = [_f(r) for _ in range(4)], [_f(r, 5) for _ in range(3)]
         return (lambda e: e.attitude_quaternion(ms, q, w),
-                M.MAVLink_attitude_quaternion_message(ms & 0xFFFFFFFF, *q, *w, [0.0] * 4))
+                mavlink2.MAVLink_attitude_quaternion_message(ms & 0xFFFFFFFF, *q, *w, [0.0] * 4))
     if kind == 3:
         u, thr, a = [_f(r) for _ in range(3)], _f(r), [_f(r) for _ in range(3)]
-        applied = r.choice((0, C.APPLIED_COMPANION, C.APPLIED_DROPPED))
+        applied = r.choice((0, codec.APPLIED_COMPANION, codec.APPLIED_DROPPED))
         return (lambda e: e.actuator_control_target(t_us, u, thr, applied, a),
-                M.MAVLink_actuator_control_target_message(t_us, 0, u + [thr] + a
-                                                          + [float(applied)]))
+                mavlink2.MAVLink_actuator_control_target_message(t_us, 0, u + [thr] + a
+                                                                 + [float(applied)]))
     if kind == 4:
         u = [r.choice((0.0, 1.0, -1.0, r.uniform(-1.0, 1.0))) for _ in range(3)]
         tgt, tr = (r.randrange(256), r.randrange(256)), r.random() < 0.5
         return (lambda e: e.set_actuator_control_target(t_us, u, tgt, tr),
-                M.MAVLink_set_actuator_control_target_message(
+                mavlink2.MAVLink_set_actuator_control_target_message(
                     t_us, 0, *tgt, u + [0.0] * 4 + [1.0 if tr else 0.0]))
     if kind == 5:
         xyz, nm = [_f(r) for _ in range(3)], _name(r)
         return (lambda e: e.debug_vect(nm, t_us, xyz),
-                M.MAVLink_debug_vect_message(nm.encode()[:10], t_us, *xyz))
+                mavlink2.MAVLink_debug_vect_message(nm.encode()[:10], t_us, *xyz))
     if kind == 6:
         v, nm = _f(r), _name(r)
         return (lambda e: e.named_value_float(ms, nm, v),
-                M.MAVLink_named_value_float_message(ms & 0xFFFFFFFF, nm.encode()[:10], v))
+                mavlink2.MAVLink_named_value_float_message(ms & 0xFFFFFFFF, nm.encode()[:10], v))
     pwm = [r.choice((0.0, r.uniform(900.0, 2100.0), 70000.0, -5.0)) for _ in range(4)]
     return (lambda e: e.servo_output_raw(t_us, pwm),
-            M.MAVLink_servo_output_raw_message(t_us & 0xFFFFFFFF, 0, *[
+            mavlink2.MAVLink_servo_output_raw_message(t_us & 0xFFFFFFFF, 0, *[
                 int(min(max(x, 0), 0xFFFF)) for x in pwm], 0, 0, 0, 0))
 
 
@@ -86,9 +87,9 @@ def test_the_fast_encoder_writes_pymavlinks_bytes_for_random_finite_values():
     kinds = set()
     for _ in range(1500):
         ident = (r.randrange(256), r.randrange(256))
-        enc = C.Encoder(*ident)
+        enc = codec.Encoder(*ident)
         enc._mav.seq = r.randrange(256)
-        ref = M.MAVLink(None, *ident)
+        ref = mavlink2.MAVLink(None, *ident)
         ref.seq = enc._mav.seq
         ours, msg = _pair(r)
         kinds.add(msg.get_type())
@@ -101,19 +102,20 @@ def test_signed_fast_frames_are_pymavlinks_signed_frames():
     r = random.Random(6)
     for _ in range(300):
         link_id = r.randrange(256)
-        enc = C.Encoder(*C.PLANT, signer=S.Signer(KEY, link_id, S.TimestampClock(None)))
+        enc = codec.Encoder(*codec.PLANT,
+                            signer=signing.Signer(KEY, link_id, signing.TimestampClock(None)))
         ours, msg = _pair(r)
         frame = ours(enc)
-        assert frame[2] & S.IFLAG_SIGNED and frame[-13] == link_id
+        assert frame[2] & signing.IFLAG_SIGNED and frame[-13] == link_id
         lo, hi = struct.unpack_from("<IH", frame, len(frame) - 12)
-        ref = M.MAVLink(None, *C.PLANT)
+        ref = mavlink2.MAVLink(None, *codec.PLANT)
         ref.signing.secret_key, ref.signing.link_id = KEY, link_id
         ref.signing.timestamp, ref.signing.sign_outgoing = lo | (hi << 32), True
         assert frame == msg.pack(ref), msg.get_type()
 
 
 def test_the_encoder_still_refuses_non_finite_values_on_every_fast_path():
-    enc = C.Encoder(*C.PLANT)
+    enc = codec.Encoder(*codec.PLANT)
     nan, inf = float("nan"), float("inf")
     calls = [lambda v: enc.highres_imu(1, (0.0, v, 0.0), (0.0, 0.0, -9.8)),
              lambda v: enc.highres_imu(1, (0.0, 0.0, 0.0), (0.0, 0.0, v)),
@@ -126,13 +128,13 @@ def test_the_encoder_still_refuses_non_finite_values_on_every_fast_path():
              lambda v: enc.named_value_float(1, "x", v)]
     for call in calls:
         for v in (nan, inf, -inf):
-            with pytest.raises(C.CodecError, match="non-finite"):
+            with pytest.raises(codec.CodecError, match="non-finite"):
                 call(v)
     # finite values whose sum overflows a double are not refused as non-finite: they fail
     # where they always did, in the float32 packing
     with pytest.raises(OverflowError):
         enc.attitude(1, (1e308, 1e308, 0.0), (0.0, 0.0, 0.0))
-    with pytest.raises(C.CodecError, match="outside"):
+    with pytest.raises(codec.CodecError, match="outside"):
         enc.set_actuator_control_target(1, (0.0, 1.5, 0.0))
     assert enc.frames == 0   # nothing refused was numbered
 
@@ -149,11 +151,11 @@ def _same(fast, slow, datagrams):
 
 
 def _decoders(target, signed=False):
-    ver = (lambda: S.Verifier(KEY, unsigned_ok=())) if signed else (lambda: None)
+    ver = (lambda: signing.Verifier(KEY, unsigned_ok=())) if signed else (lambda: None)
     fast = target_decoder(target, ver())
     slow = target_decoder(target, ver())
     slow.__init__(slow.allow, slow.wanted, slow.verifier, fast=False)
-    assert set(fast._hot) == set(fast.wanted) & set(C.FAST_CONVERTERS) and fast._hot
+    assert set(fast._hot) == set(fast.wanted) & set(codec.FAST_CONVERTERS) and fast._hot
     assert slow._hot == {}
     return fast, slow
 
@@ -172,8 +174,8 @@ def test_fast_and_generic_decoders_agree_on_hostile_and_valid_datagrams(target):
 @pytest.mark.parametrize("target", ["plant", "companion"])
 def test_fast_and_generic_decoders_agree_on_signed_traffic(target):
     fast, slow = _decoders(target, signed=True)
-    genuine = C.Encoder(*(C.COMPANION if target == "plant" else C.PLANT),
-                        signer=S.Signer(KEY, 0, S.TimestampClock(None)))
+    genuine = codec.Encoder(*(codec.COMPANION if target == "plant" else codec.PLANT),
+                            signer=signing.Signer(KEY, 0, signing.TimestampClock(None)))
     rec = []
     for k in range(1, 60):
         t = 1000 * k
@@ -183,18 +185,18 @@ def test_fast_and_generic_decoders_agree_on_signed_traffic(target):
     h = Hostile(target, seed=4, key=KEY, recorded=rec[:20])
     data = rec + [d for _, d in h.batch(800, CATEGORIES + SIGNING_CATEGORIES)]
     _same(fast, slow, data)
-    assert fast.accepted >= 59 and fast.drops[S.DROP_BAD_SIGNATURE] > 0
-    assert fast.drops[S.DROP_REPLAY] > 0 and fast.drops[S.DROP_UNSIGNED] > 0
+    assert fast.accepted >= 59 and fast.drops[signing.DROP_BAD_SIGNATURE] > 0
+    assert fast.drops[signing.DROP_REPLAY] > 0 and fast.drops[signing.DROP_UNSIGNED] > 0
 
 
 def _frames_of_every_hot_id(r):
-    plant, comp = C.Encoder(*C.PLANT), C.Encoder(*C.COMPANION)
+    plant, comp = codec.Encoder(*codec.PLANT), codec.Encoder(*codec.COMPANION)
     t = r.randrange(1, 1 << 40)
     return [plant.highres_imu(t, (0.1, -0.2, 0.3), (0.0, 0.0, -9.8)),
             plant.attitude(t // 1000, (0.1, 0.2, -0.3), (0.0, 0.1, 0.0)),
             plant.attitude_quaternion(t // 1000, (1.0, 0.0, 0.0, 0.0), (0.0, 0.1, 0.0)),
             plant.actuator_control_target(t, (0.1, 0.2, 0.3), 0.25, 2, (0.01, 0.0, -0.01)),
-            comp.set_actuator_control_target(t, (0.1, 0.2, 0.3), C.PLANT, True),
+            comp.set_actuator_control_target(t, (0.1, 0.2, 0.3), codec.PLANT, True),
             comp.debug_vect("sigma", t, (0.0, 0.1, 0.0)),
             comp.named_value_float(t // 1000, "mvg_gain", 0.5)]
 
@@ -203,62 +205,64 @@ def _poison(frame: bytes, offset: int, fmt: str, value) -> bytes:
     """``frame`` with one payload field overwritten (``offset`` into the payload), CRC redone:
     a well-formed frame carrying a bad value."""
     msgid = frame[7] | frame[8] << 8 | frame[9] << 16
-    mt = M.mavlink_map[msgid]
+    mt = mavlink2.mavlink_map[msgid]
     payload = bytearray(frame[10:10 + frame[1]] + bytes(mt.unpacker.size - frame[1]))
     struct.pack_into(fmt, payload, offset, value)
     body = bytes((0xFD, len(payload))) + frame[2:10] + bytes(payload)
-    return body + struct.pack("<H", C.crc16(body, len(body), mt.crc_extra))
+    return body + struct.pack("<H", codec.crc16(body, len(body), mt.crc_extra))
 
 
 def test_every_drop_path_of_the_hot_ids_counts_the_same_reason_in_both_decoders():
     r = random.Random(8)
-    allow = C.AllowList([C.PLANT, C.COMPANION])
-    gcs = C.Encoder(*C.GCS)
+    allow = codec.AllowList([codec.PLANT, codec.COMPANION])
+    gcs = codec.Encoder(*codec.GCS)
     cases = []   # (datagram, the reason the generic decoder must count)
     for _ in range(20):
         for f in _frames_of_every_hot_id(r):
-            cases.append((f[:-1 - r.randrange(len(f) - 12)], C.DROP_TRUNCATED))
+            cases.append((f[:-1 - r.randrange(len(f) - 12)], codec.DROP_TRUNCATED))
             bad = bytearray(f)
             bad[10 + r.randrange(f[1])] ^= 1 << r.randrange(8)
-            cases.append((bytes(bad), C.DROP_BAD_CRC))
+            cases.append((bytes(bad), codec.DROP_BAD_CRC))
             first_float = 8 if f[7] in (105, 140, 139, 250) else 4
-            cases.append((_poison(f, first_float, "<f", float("nan")), C.DROP_FIELD))
+            cases.append((_poison(f, first_float, "<f", float("nan")), codec.DROP_FIELD))
             long = f[:1] + bytes((f[1] + 40,)) + f[2:-2] + bytes(40)   # CRC-valid, too long
-            cases.append((long + struct.pack("<H", C.crc16(
-                long, len(long), M.mavlink_map[f[7]].crc_extra)), C.DROP_BAD_LENGTH))
-    cases.append((gcs.set_actuator_control_target(1, (0.1, 0.0, 0.0)), C.DROP_SOURCE))
+            cases.append((long + struct.pack("<H", codec.crc16(
+                long, len(long), mavlink2.mavlink_map[f[7]].crc_extra)), codec.DROP_BAD_LENGTH))
+    cases.append((gcs.set_actuator_control_target(1, (0.1, 0.0, 0.0)), codec.DROP_SOURCE))
     for d, reason in cases:
-        fast = C.Decoder(allow, wanted=HOT_IDS)
-        slow = C.Decoder(allow, wanted=HOT_IDS, fast=False)
+        fast = codec.Decoder(allow, wanted=HOT_IDS)
+        slow = codec.Decoder(allow, wanted=HOT_IDS, fast=False)
         assert fast.decode(d) == slow.decode(d) == []
         assert dict(fast.drops) == dict(slow.drops) == {reason: 1}, (reason, d.hex())
     # time going backwards, per source and id, and the restart re-base after a run
-    fast, slow = C.Decoder(allow, wanted=HOT_IDS), C.Decoder(allow, wanted=HOT_IDS, fast=False)
-    plant = C.Encoder(*C.PLANT)
+    fast, slow = codec.Decoder(allow, wanted=HOT_IDS), codec.Decoder(allow, wanted=HOT_IDS,
+                                                                     fast=False)
+    plant = codec.Encoder(*codec.PLANT)
     stream = [plant.highres_imu(t, (0.0, 0.0, 0.0), (0.0, 0.0, -9.8))
               for t in [10_000, 20_000, 5_000] + list(range(100, 100 + 40 * 10, 10))]
     _same(fast, slow, stream)
-    assert fast.drops[C.DROP_TIME] == C.TIME_REBASE_AFTER and fast.rebased == 1
+    assert fast.drops[codec.DROP_TIME] == codec.TIME_REBASE_AFTER and fast.rebased == 1
 
 
 def test_decoded_hot_samples_carry_the_encoded_values():
     r = random.Random(9)
-    dec = C.Decoder(C.AllowList([C.PLANT, C.COMPANION]), wanted=HOT_IDS)
+    dec = codec.Decoder(codec.AllowList([codec.PLANT, codec.COMPANION]), wanted=HOT_IDS)
     t = 0
     for _ in range(200):
         g = tuple(r.uniform(-40.0, 40.0) for _ in range(3))
         u = tuple(r.uniform(-1.0, 1.0) for _ in range(3))
         t += r.randrange(1, 1 << 40)
-        imu, act = dec.decode(C.Encoder(*C.PLANT).highres_imu(t, g, (0.0, 0.0, -9.8))
-                              + C.Encoder(*C.PLANT).actuator_control_target(t, u, 0.25, 3, u))
+        imu, act = dec.decode(codec.Encoder(*codec.PLANT).highres_imu(t, g, (0.0, 0.0, -9.8))
+                              + codec.Encoder(*codec.PLANT).actuator_control_target(t, u, 0.25, 3,
+                                                                                    u))
         assert imu.time_usec == act.time_usec == t
         assert all(math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-6)
                    for a, b in zip(imu.gyro_rad_s + act.torque_norm, g + u))
-        assert act.applied == C.APPLIED_DROPPED and act.applied_norm == act.torque_norm
+        assert act.applied == codec.APPLIED_DROPPED and act.applied_norm == act.torque_norm
 
 
 def test_the_fast_samples_are_the_sample_classes_own_objects():
-    dec = C.Decoder(C.AllowList([C.PLANT, C.COMPANION]), wanted=HOT_IDS)
+    dec = codec.Decoder(codec.AllowList([codec.PLANT, codec.COMPANION]), wanted=HOT_IDS)
     samples = dec.decode(b"".join(_frames_of_every_hot_id(random.Random(10))))
     assert len(samples) == 7
     for s in samples:

@@ -7,40 +7,40 @@ import os
 
 import pytest
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import signing as S
+from mavaug.mavlink import codec, mavlink2
+from mavaug.mavlink.codec import signing
 from mavaug.mavlink.codec.gate import SourceGate
 
 pytestmark = pytest.mark.unit
-M = C.MSG
 
 
 def _plant_decoder(verifier=None):
-    return C.Decoder(C.plant_allow_list(ground=[(255, None)]),
-                     wanted=(M.MAVLINK_MSG_ID_HEARTBEAT,), verifier=verifier)
+    return codec.Decoder(codec.plant_allow_list(ground=[(255, None)]),
+                         wanted=(mavlink2.MAVLINK_MSG_ID_HEARTBEAT,), verifier=verifier)
 
 
 def test_a_datagram_of_2800_heartbeats_costs_64_frames_and_one_drop():
-    hb = C.Encoder(255, 190).heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID)
+    hb = codec.Encoder(255, 190).heartbeat(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID)
     big = hb * (60_000 // len(hb))
     assert len(big) // len(hb) > 2800
     dec = _plant_decoder()
     out = dec.decode(big)
-    assert len(out) == C.MAX_FRAMES_PER_DATAGRAM == 64
-    assert dec.drops == {C.DROP_BUDGET: 1}
-    assert len(dec.decode(hb * 64)) == 64 and dec.drops[C.DROP_BUDGET] == 1   # 64 fit exactly
-    assert len(dec.decode(hb * 65)) == 64 and dec.drops[C.DROP_BUDGET] == 2
+    assert len(out) == codec.MAX_FRAMES_PER_DATAGRAM == 64
+    assert dec.drops == {codec.DROP_BUDGET: 1}
+    assert len(dec.decode(hb * 64)) == 64 and dec.drops[codec.DROP_BUDGET] == 1   # 64 fit exactly
+    assert len(dec.decode(hb * 65)) == 64 and dec.drops[codec.DROP_BUDGET] == 2
 
 
 def test_wrong_key_frames_past_the_budget_are_not_even_verified():
     key = os.urandom(32)
-    wrong = S.Signer(os.urandom(32), link_id=3)
-    enc = C.Encoder(255, 190, signer=wrong)
-    data = b"".join(enc.heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID) for _ in range(500))
-    v = S.Verifier(key)
+    wrong = signing.Signer(os.urandom(32), link_id=3)
+    enc = codec.Encoder(255, 190, signer=wrong)
+    data = b"".join(enc.heartbeat(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID)
+                    for _ in range(500))
+    v = signing.Verifier(key)
     dec = _plant_decoder(v)
     assert dec.decode(data) == []
-    assert dec.drops[S.DROP_BAD_SIGNATURE] == 64 and dec.drops[C.DROP_BUDGET] == 1
+    assert dec.drops[signing.DROP_BAD_SIGNATURE] == 64 and dec.drops[codec.DROP_BUDGET] == 1
 
 
 def test_a_source_of_only_garbage_is_blocked_then_given_a_clean_slate():
@@ -67,13 +67,13 @@ def test_the_gate_table_is_bounded():
 
 def test_frames_signed_with_the_key_but_refused_count_as_authentic_not_garbage():
     key = os.urandom(32)
-    enc = C.Encoder(255, 190, signer=S.Signer(key, link_id=1))
-    frame = enc.heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID)
-    v = S.Verifier(key)
+    enc = codec.Encoder(255, 190, signer=signing.Signer(key, link_id=1))
+    frame = enc.heartbeat(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID)
+    v = signing.Verifier(key)
     dec = _plant_decoder(v)
     assert len(dec.decode(frame)) == 1 and v.authentic == 1
-    assert dec.decode(frame) == [] and dec.drops[S.DROP_REPLAY] == 1   # the same frame again
+    assert dec.decode(frame) == [] and dec.drops[signing.DROP_REPLAY] == 1   # the same frame again
     assert v.authentic == 2                   # a genuine signature: the gate must not block it
-    wrong = C.Encoder(255, 190, signer=S.Signer(os.urandom(32), link_id=1))
-    dec.decode(wrong.heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID))
-    assert v.authentic == 2 and dec.drops[S.DROP_BAD_SIGNATURE] == 1
+    wrong = codec.Encoder(255, 190, signer=signing.Signer(os.urandom(32), link_id=1))
+    dec.decode(wrong.heartbeat(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID))
+    assert v.authentic == 2 and dec.drops[signing.DROP_BAD_SIGNATURE] == 1

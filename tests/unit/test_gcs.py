@@ -9,11 +9,9 @@ import struct
 
 import pytest
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink import mavlink2
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink import codec, mavlink2
 from mavaug.mavlink.codec.framing import crc16
-from sitl_plant import gcs as G
+from sitl_plant import gcs
 from sitl_plant.session import EndpointConfig, PlantSession
 
 pytestmark = pytest.mark.unit
@@ -31,7 +29,7 @@ def _session():
 def _ask(s, msg, src=QGC, now=12.5):
     """Send pymavlink message ``msg`` from ``src`` through the session's decoder; the frames
     answered (all to the asker) joined."""
-    frame = msg.pack(M.MAVLink(None, *src))
+    frame = msg.pack(mavlink2.MAVLink(None, *src))
     items = s.decode(frame)
     assert items, f"the vehicle's decoder dropped {msg.get_type()}: {dict(s.dec.drops)}"
     sends = s.on_samples(PEER, items, now)
@@ -40,12 +38,12 @@ def _ask(s, msg, src=QGC, now=12.5):
 
 
 def _parse(data: bytes) -> list:
-    return M.MAVLink(None, *QGC).parse_buffer(data) or []
+    return mavlink2.MAVLink(None, *QGC).parse_buffer(data) or []
 
 
 def _cmd(s, command, *params, src=QGC):
     p = list(params) + [0.0] * (7 - len(params))
-    return _parse(_ask(s, M.MAVLink_command_long_message(1, 1, command, 0, *p), src))
+    return _parse(_ask(s, mavlink2.MAVLink_command_long_message(1, 1, command, 0, *p), src))
 
 
 def _protocol_version(data: bytes):
@@ -65,19 +63,21 @@ def _protocol_version(data: bytes):
 
 def test_autopilot_version_says_what_is_true():
     s = _session()
-    ack, ver = _cmd(s, M.MAV_CMD_REQUEST_MESSAGE, float(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
-    assert ack.result == M.MAV_RESULT_ACCEPTED and (ack.target_system, ack.target_component) == QGC
+    ack, ver = _cmd(s, mavlink2.MAV_CMD_REQUEST_MESSAGE,
+                    float(mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
+    assert ack.result == mavlink2.MAV_RESULT_ACCEPTED and (ack.target_system,
+                                                           ack.target_component) == QGC
     caps = ver.capabilities
     for name in ("MAVLINK2", "PARAM_FLOAT", "COMMAND_INT", "PARAM_ENCODE_C_CAST"):
-        assert caps & getattr(M, "MAV_PROTOCOL_CAPABILITY_" + name), name
+        assert caps & getattr(mavlink2, "MAV_PROTOCOL_CAPABILITY_" + name), name
     assert caps & 1024  # SET_ACTUATOR_TARGET in the MAVLink definition
     for name in ("FTP", "MISSION_INT", "MISSION_FENCE", "MISSION_RALLY", "TERRAIN",
                  "PARAM_ENCODE_BYTEWISE", "SET_ATTITUDE_TARGET"):
-        assert not caps & getattr(M, "MAV_PROTOCOL_CAPABILITY_" + name), name
+        assert not caps & getattr(mavlink2, "MAV_PROTOCOL_CAPABILITY_" + name), name
     from mavaug.config.cli_types import distribution_version
-    assert ver.flight_sw_version == G.flight_sw_version(distribution_version())
-    assert ver.uid == G.UID != 0 and bytes(ver.uid2) == G.UID2 and any(G.UID2)
-    (_, again) = _cmd(_session(), M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1.0)
+    assert ver.flight_sw_version == gcs.flight_sw_version(distribution_version())
+    assert ver.uid == gcs.UID != 0 and bytes(ver.uid2) == gcs.UID2 and any(gcs.UID2)
+    (_, again) = _cmd(_session(), mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1.0)
     assert again.uid == ver.uid and bytes(again.uid2) == bytes(ver.uid2)  # stable
 
 
@@ -85,39 +85,41 @@ def test_autopilot_version_says_what_is_true():
     ("1.2.3", 0x010203FF), ("0.1.0", 0x000100FF), ("0.2.0.dev3", 0x00020000),
     ("2.5", 0x020500FF), ("1.0+local", 0x01000000), ("unknown (not installed)", 0)])
 def test_flight_sw_version_packs_major_minor_patch_and_type(version, word):
-    assert G.flight_sw_version(version) == word
+    assert gcs.flight_sw_version(version) == word
 
 
 def test_protocol_version_by_command_and_by_request_message():
     s = _session()
-    for command, p1 in ((M.MAV_CMD_REQUEST_PROTOCOL_VERSION, 1.0),
-                        (M.MAV_CMD_REQUEST_MESSAGE, 300.0)):
-        data = _ask(s, M.MAVLink_command_long_message(1, 1, command, 0, p1, 0, 0, 0, 0, 0, 0))
+    for command, p1 in ((mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION, 1.0),
+                        (mavlink2.MAV_CMD_REQUEST_MESSAGE, 300.0)):
+        data = _ask(s,
+                    mavlink2.MAVLink_command_long_message(1, 1, command, 0, p1, 0, 0, 0, 0, 0, 0))
         ack = next(m for m in _parse(data) if m.get_type() == "COMMAND_ACK")
-        assert ack.command == command and ack.result == M.MAV_RESULT_ACCEPTED
+        assert ack.command == command and ack.result == mavlink2.MAV_RESULT_ACCEPTED
         assert _protocol_version(data) == (200, 200, 200)
 
 
-@pytest.mark.parametrize("mission_type", [M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE,
-                                          M.MAV_MISSION_TYPE_RALLY])
+@pytest.mark.parametrize("mission_type",
+                         [mavlink2.MAV_MISSION_TYPE_MISSION, mavlink2.MAV_MISSION_TYPE_FENCE,
+                          mavlink2.MAV_MISSION_TYPE_RALLY])
 def test_mission_download_counts_zero_of_the_type_asked(mission_type):
     s = _session()
-    (count,) = _parse(_ask(s, M.MAVLink_mission_request_list_message(1, 1, mission_type)))
+    (count,) = _parse(_ask(s, mavlink2.MAVLink_mission_request_list_message(1, 1, mission_type)))
     assert count.get_type() == "MISSION_COUNT" and count.count == 0
     assert count.mission_type == mission_type
     assert (count.target_system, count.target_component) == QGC
-    (ack,) = _parse(_ask(s, M.MAVLink_mission_count_message(1, 1, 3, mission_type)))
-    assert ack.get_type() == "MISSION_ACK" and ack.type == M.MAV_MISSION_UNSUPPORTED
+    (ack,) = _parse(_ask(s, mavlink2.MAVLink_mission_count_message(1, 1, 3, mission_type)))
+    assert ack.get_type() == "MISSION_ACK" and ack.type == mavlink2.MAV_MISSION_UNSUPPORTED
     assert ack.mission_type == mission_type
-    (ack,) = _parse(_ask(s, M.MAVLink_mission_clear_all_message(1, 1, mission_type)))
-    assert ack.type == M.MAV_MISSION_ACCEPTED
+    (ack,) = _parse(_ask(s, mavlink2.MAVLink_mission_clear_all_message(1, 1, mission_type)))
+    assert ack.type == mavlink2.MAV_MISSION_ACCEPTED
     # addressed to another vehicle: not ours to answer
-    assert _ask(s, M.MAVLink_mission_request_list_message(7, 1, mission_type)) == b""
+    assert _ask(s, mavlink2.MAVLink_mission_request_list_message(7, 1, mission_type)) == b""
 
 
 def _ftp(seq, session, opcode, data=b""):
     body = struct.pack("<HBBBBBBI", seq, session, opcode, len(data), 0, 0, 0, 0) + data
-    return M.MAVLink_file_transfer_protocol_message(0, 1, 1, body + bytes(251 - len(body)))
+    return mavlink2.MAVLink_file_transfer_protocol_message(0, 1, 1, body + bytes(251 - len(body)))
 
 
 def test_mavftp_is_nakked_so_clients_fall_back_to_the_parameter_protocol():
@@ -135,41 +137,43 @@ def test_mavftp_is_nakked_so_clients_fall_back_to_the_parameter_protocol():
 
 def test_timesync_and_ping_are_answered_and_answers_are_not():
     s = _session()
-    (ts,) = _parse(_ask(s, M.MAVLink_timesync_message(0, 123456789), now=12.5))
+    (ts,) = _parse(_ask(s, mavlink2.MAVLink_timesync_message(0, 123456789), now=12.5))
     assert ts.get_type() == "TIMESYNC" and ts.tc1 == 12_500_000_000 and ts.ts1 == 123456789
-    assert _ask(s, M.MAVLink_timesync_message(5, 123456789)) == b""
-    (pong,) = _parse(_ask(s, M.MAVLink_ping_message(777, 9, 0, 0)))
+    assert _ask(s, mavlink2.MAVLink_timesync_message(5, 123456789)) == b""
+    (pong,) = _parse(_ask(s, mavlink2.MAVLink_ping_message(777, 9, 0, 0)))
     assert (pong.time_usec, pong.seq, pong.target_system, pong.target_component) == \
         (777, 9, *QGC)
-    assert _ask(s, M.MAVLink_ping_message(777, 9, 1, 1)) == b""
+    assert _ask(s, mavlink2.MAVLink_ping_message(777, 9, 1, 1)) == b""
 
 
 def test_message_intervals_are_reported_and_the_companions_streams_cannot_be_slowed():
     s = _session()
     # a ground station gets the per-tick streams at gcs_stream_hz (50 Hz), the companion at 500
     dt_us = int(round(1e6 / s.cfg.gcs_stream_hz))
-    want = {M.MAVLINK_MSG_ID_HIGHRES_IMU: dt_us, M.MAVLINK_MSG_ID_ATTITUDE: dt_us,
-            M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: dt_us,
-            M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: dt_us,
-            M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: int(round(1e6 / s.cfg.servo_rate_hz)),
-            M.MAVLINK_MSG_ID_HEARTBEAT: int(round(s.cfg.heartbeat_period_s * 1e6)),
-            M.MAVLINK_MSG_ID_SYS_STATUS: int(round(s.cfg.heartbeat_period_s * 1e6)),
-            M.MAVLINK_MSG_ID_GPS_RAW_INT: 0}
+    want = {mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU: dt_us, mavlink2.MAVLINK_MSG_ID_ATTITUDE: dt_us,
+            mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: dt_us,
+            mavlink2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: dt_us,
+            mavlink2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: int(round(1e6 / s.cfg.servo_rate_hz)),
+            mavlink2.MAVLINK_MSG_ID_HEARTBEAT: int(round(s.cfg.heartbeat_period_s * 1e6)),
+            mavlink2.MAVLINK_MSG_ID_SYS_STATUS: int(round(s.cfg.heartbeat_period_s * 1e6)),
+            mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT: 0}
     for msgid, interval in want.items():
-        ack, mi = _cmd(s, M.MAV_CMD_GET_MESSAGE_INTERVAL, float(msgid))
-        assert ack.result == M.MAV_RESULT_ACCEPTED
+        ack, mi = _cmd(s, mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL, float(msgid))
+        assert ack.result == mavlink2.MAV_RESULT_ACCEPTED
         assert (mi.message_id, mi.interval_us) == (msgid, interval)
-    imu = float(M.MAVLINK_MSG_ID_HIGHRES_IMU)
-    assert _cmd(s, M.MAV_CMD_SET_MESSAGE_INTERVAL, imu, float(dt_us))[0].result == \
-        M.MAV_RESULT_ACCEPTED
-    assert _cmd(s, M.MAV_CMD_SET_MESSAGE_INTERVAL, imu, 0.0)[0].result == M.MAV_RESULT_ACCEPTED
+    imu = float(mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU)
+    assert _cmd(s, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, imu, float(dt_us))[0].result == \
+        mavlink2.MAV_RESULT_ACCEPTED
+    assert _cmd(s, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, imu,
+                0.0)[0].result == mavlink2.MAV_RESULT_ACCEPTED
     for interval in (100000.0, 2000.0, -1.0, float("nan")):
-        got = _cmd(s, M.MAV_CMD_SET_MESSAGE_INTERVAL, imu, interval)
-        assert got[0].result == M.MAV_RESULT_DENIED
+        got = _cmd(s, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, imu, interval)
+        assert got[0].result == mavlink2.MAV_RESULT_DENIED
         if interval == interval:
             assert got[1].get_type() == "STATUSTEXT" and "fixed" in got[1].text
-    assert _cmd(s, M.MAV_CMD_SET_MESSAGE_INTERVAL, float(M.MAVLINK_MSG_ID_GPS_RAW_INT),
-                1e5)[0].result == M.MAV_RESULT_DENIED
+    assert _cmd(s, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
+                float(mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT),
+                1e5)[0].result == mavlink2.MAV_RESULT_DENIED
     (send,) = s.begin_tick(0.0)  # the tick still carries every stream the companion needs
     types = [m.get_type() for m in _parse(b"".join(send.frames))]
     assert {"HIGHRES_IMU", "ATTITUDE", "ATTITUDE_QUATERNION",
@@ -181,38 +185,41 @@ def test_heartbeat_and_sys_status_describe_a_simulated_vehicle():
     s = _session()
     msgs = {m.get_type(): m for m in _parse(b"".join(s.periodic(0.0)))}
     hb, st = msgs["HEARTBEAT"], msgs["SYS_STATUS"]
-    assert hb.base_mode & M.MAV_MODE_FLAG_HIL_ENABLED
-    assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.custom_mode == 0
-    assert not hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert hb.base_mode & mavlink2.MAV_MODE_FLAG_HIL_ENABLED
+    assert hb.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED and hb.custom_mode == 0
+    assert not hb.base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     assert mavutil.mode_string_v10(hb) == "Mode(0x000000b0)"   # not an ArduCopter mode name
-    assert st.onboard_control_sensors_health & M.MAV_SYS_STATUS_GEOFENCE       # no breach
-    assert not st.onboard_control_sensors_present & M.MAV_SYS_STATUS_GEOFENCE  # no fence
-    gyro = M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    assert st.onboard_control_sensors_health & mavlink2.MAV_SYS_STATUS_GEOFENCE       # no breach
+    assert not st.onboard_control_sensors_present & mavlink2.MAV_SYS_STATUS_GEOFENCE  # no fence
+    gyro = mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO
     assert st.onboard_control_sensors_present & st.onboard_control_sensors_health & gyro
     (hello,) = _parse(s.hello())
     assert hello.base_mode == hb.base_mode
 
 
 def _handled():
-    return {C.CMD_SIM_CLEAR_FAULTS, C.CMD_MAVAUG_ENGAGE, M.MAV_CMD_REQUEST_MESSAGE,
-            M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, M.MAV_CMD_REQUEST_PROTOCOL_VERSION,
-            M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAV_CMD_SET_MESSAGE_INTERVAL}
+    return {codec.CMD_SIM_CLEAR_FAULTS, codec.CMD_MAVAUG_ENGAGE, mavlink2.MAV_CMD_REQUEST_MESSAGE,
+            mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+            mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION,
+            mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL}
 
 
 def test_every_other_command_of_the_dialect_is_unsupported_as_long_and_as_int():
     s = _session()
-    cmds = sorted(set(M.enums["MAV_CMD"]) - _handled() - {M.MAV_CMD_ENUM_END})
+    cmds = sorted(set(mavlink2.enums["MAV_CMD"]) - _handled() - {mavlink2.MAV_CMD_ENUM_END})
     assert len(cmds) > 100
     for cmd in cmds:
         (ack,) = _cmd(s, cmd, float("nan"), 1.0)
-        assert (ack.command, ack.result) == (cmd, M.MAV_RESULT_UNSUPPORTED), cmd
-        (ack,) = _parse(_ask(s, M.MAVLink_command_int_message(1, 1, 0, cmd, 0, 0, *([0.0] * 4),
-                                                              0, 0, 0.0)))
-        assert (ack.command, ack.result) == (cmd, M.MAV_RESULT_UNSUPPORTED), cmd
-    ack, ver = _parse(_ask(s, M.MAVLink_command_int_message(
-        1, 1, 0, M.MAV_CMD_REQUEST_MESSAGE, 0, 0, float(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
+        assert (ack.command, ack.result) == (cmd, mavlink2.MAV_RESULT_UNSUPPORTED), cmd
+        (ack,
+         ) = _parse(_ask(s, mavlink2.MAVLink_command_int_message(1, 1, 0, cmd, 0, 0, *([0.0] * 4),
+                                                                 0, 0, 0.0)))
+        assert (ack.command, ack.result) == (cmd, mavlink2.MAV_RESULT_UNSUPPORTED), cmd
+    ack, ver = _parse(_ask(s, mavlink2.MAVLink_command_int_message(
+        1, 1, 0, mavlink2.MAV_CMD_REQUEST_MESSAGE, 0, 0,
+        float(mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
         0.0, 0.0, 0.0, 0, 0, 0.0)))
-    assert ack.result == M.MAV_RESULT_ACCEPTED and ver.get_type() == "AUTOPILOT_VERSION"
+    assert ack.result == mavlink2.MAV_RESULT_ACCEPTED and ver.get_type() == "AUTOPILOT_VERSION"
 
 
 def test_the_fuzz_reference_decodes_what_the_vehicle_decodes():
@@ -230,27 +237,27 @@ def test_a_pymavlink_without_the_constants_still_answers(monkeypatch):
     """A release that drops names (as 2.4.50 dropped MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET
     and PROTOCOL_VERSION): the module falls back to the definition's values, the same answers
     go out, nothing raises."""
-    before = (G.CAPABILITIES, G.BASE_MODE, G.SENSORS_HEALTH, G.CMD_REQUEST_PROTOCOL_VERSION)
+    before = (gcs.CAPABILITIES, gcs.BASE_MODE, gcs.SENSORS_HEALTH, gcs.CMD_REQUEST_PROTOCOL_VERSION)
     assert not hasattr(mavlink2, "MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET")
     assert not hasattr(mavlink2, "MAVLink_protocol_version_message")
     try:
         for name in _DROPPED:
             monkeypatch.delattr(mavlink2, name)
-        importlib.reload(G)
-        assert (G.CAPABILITIES, G.BASE_MODE, G.SENSORS_HEALTH,
-                G.CMD_REQUEST_PROTOCOL_VERSION) == before
+        importlib.reload(gcs)
+        assert (gcs.CAPABILITIES, gcs.BASE_MODE, gcs.SENSORS_HEALTH,
+                gcs.CMD_REQUEST_PROTOCOL_VERSION) == before
         s = _session()
-        data = _ask(s, M.MAVLink_command_long_message(1, 1, 519, 0, 1, 0, 0, 0, 0, 0, 0))
+        data = _ask(s, mavlink2.MAVLink_command_long_message(1, 1, 519, 0, 1, 0, 0, 0, 0, 0, 0))
         assert _parse(data)[0].result == 0 and _protocol_version(data) == (200, 200, 200)
-        ack, mi = _cmd(s, 510, float(M.MAVLINK_MSG_ID_HIGHRES_IMU))
+        ack, mi = _cmd(s, 510, float(mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU))
         assert ack.result == 0 and mi.interval_us == int(round(1e6 / s.cfg.gcs_stream_hz))
-        ack, ver = _cmd(s, M.MAV_CMD_REQUEST_MESSAGE, 148.0)
+        ack, ver = _cmd(s, mavlink2.MAV_CMD_REQUEST_MESSAGE, 148.0)
         assert ver.capabilities == before[0] and ver.flight_sw_version != 0
-        (count,) = _parse(_ask(s, M.MAVLink_mission_count_message(1, 1, 2, 1)))
+        (count,) = _parse(_ask(s, mavlink2.MAVLink_mission_count_message(1, 1, 2, 1)))
         assert count.type == 3
         hb = {m.get_type(): m for m in _parse(b"".join(s.periodic(0.0)))}["HEARTBEAT"]
         assert hb.base_mode == before[1]
     finally:
         monkeypatch.undo()
-        importlib.reload(G)
-    assert math.isfinite(G.CAPABILITIES) and G.CAPABILITIES == before[0]
+        importlib.reload(gcs)
+    assert math.isfinite(gcs.CAPABILITIES) and gcs.CAPABILITIES == before[0]

@@ -10,7 +10,8 @@ import pytest
 from scipy import signal
 
 from mavaug.identify import RateModel, fit_axis, simulate
-from mavaug.identify import fit as F
+from mavaug.identify.fit import (_block_covariance, active_span, blocks_of, power_band,
+                                 white_noise_rms)
 from mavaug.identify.synthetic import chirp_excitation
 
 pytestmark = pytest.mark.unit
@@ -171,14 +172,14 @@ def test_the_excited_stretch_is_found_from_the_reference():
     ref = np.zeros_like(t)
     on = (t >= 20.0) & (t < 40.0)
     ref[on] = 0.15 * chirp_excitation(t[on], 0.5, 10.0)
-    i0, i1 = F.active_span(ref, rate)
+    i0, i1 = active_span(ref, rate)
     assert t[i0] == pytest.approx(20.0, abs=1.0) and t[i1 - 1] == pytest.approx(40.0, abs=1.0)
     # no such span: the whole log
-    assert F.active_span(np.sin(t), rate) == (0, len(t))
+    assert active_span(np.sin(t), rate) == (0, len(t))
 
 
 def test_held_out_blocks_are_three_of_ten():
-    train, held = F.blocks_of(1000)
+    train, held = blocks_of(1000)
     assert held == [(200, 300), (500, 600), (800, 900)]
     assert train == [(0, 200), (300, 500), (600, 800), (900, 1000)]
 
@@ -189,7 +190,7 @@ def test_an_undetermined_parameter_gets_an_infinite_interval():
     rng = np.random.default_rng(0)
     jac = np.column_stack([rng.standard_normal(500), np.zeros(500)])
     res = rng.standard_normal(500)
-    cov, k = F._block_covariance(jac, res, 50)
+    cov, k = _block_covariance(jac, res, 50)
     assert k == 10
     assert math.isfinite(cov[0, 0]) and cov[0, 0] > 0
     assert math.isinf(cov[1, 1])
@@ -199,6 +200,6 @@ def test_white_noise_floor_estimate():
     rng = np.random.default_rng(4)
     t = np.arange(20000) / 500.0
     x = np.sin(2 * np.pi * 1.0 * t) + 0.01 * rng.standard_normal(len(t))
-    assert F.white_noise_rms(x) == pytest.approx(0.01, rel=0.05)
-    assert F.power_band(signal.chirp(t, 1.0, t[-1], 10.0), 500.0, 0.1, 100.0)[1] \
+    assert white_noise_rms(x) == pytest.approx(0.01, rel=0.05)
+    assert power_band(signal.chirp(t, 1.0, t[-1], 10.0), 500.0, 0.1, 100.0)[1] \
         == pytest.approx(10.0, rel=0.1)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy import signal
-from support import pinned as P
+from support import pinned
 
 from mavaug.laws import Law
 
@@ -29,7 +29,7 @@ ALPHAS = (2000.0, 2000.0, 0.0, 2000.0, 0.0)      # Gamma: alpha1, alpha2, lambda
 
 
 def test_pinned_law_is_a_law():
-    assert isinstance(P.l1(), Law)
+    assert isinstance(pinned.l1(), Law)
 
 
 def test_alpha1_reaches_a_damping_offset():
@@ -39,7 +39,8 @@ def test_alpha1_reaches_a_damping_offset():
     alpha1 = dA = -0.1 N m s/rad, alpha2 = 0, lambda = 1. Measured here: within 0.01 from
     1.6 s on; asserted by 2.5 s, and alpha2, lambda within 0.02 of 0 and 1 at the end.
     """
-    h = P.run(P.l1(gamma=ALPHAS), P.Plant(damping_nm_s_rad=(-0.02, -0.12, -0.02)), 6.0)
+    h = pinned.run(pinned.l1(gamma=ALPHAS), pinned.Plant(damping_nm_s_rad=(-0.02, -0.12, -0.02)),
+                   6.0)
     assert h.settle_s("alpha1", PITCH, -0.1, 0.01) < 2.5
     assert abs(h.est["alpha1"][-1, PITCH] + 0.1) < 0.005
     assert abs(h.est["alpha2"][-1, PITCH]) < 0.02
@@ -57,9 +58,9 @@ def test_alpha2_and_lambda_reach_an_input_gain_error():
     g_b (tests/support/pinned.py). Measured: lambda within 0.02 of 0.7 from 2.4 s, alpha2
     within 0.02 of -0.3 from 3.8 s; asserted by 3.5 s and 5.5 s.
     """
-    plant = P.Plant(b_b=(1.0, 0.7, 1.0), b_a=(1.0, 0.7, 1.0),
-                    probe=((), ((0.3, 11.0), (0.2, 2.3)), ()))
-    h = P.run(P.l1(gamma=ALPHAS), plant, 8.0)
+    plant = pinned.Plant(b_b=(1.0, 0.7, 1.0), b_a=(1.0, 0.7, 1.0),
+                         probe=((), ((0.3, 11.0), (0.2, 2.3)), ()))
+    h = pinned.run(pinned.l1(gamma=ALPHAS), plant, 8.0)
     assert h.settle_s("lam", PITCH, 0.7, 0.02) < 3.5
     assert h.settle_s("alpha2", PITCH, -0.3, 0.02) < 5.5
     assert abs(h.est["alpha1"][-1, PITCH]) < 0.02
@@ -76,9 +77,9 @@ def test_alpha3_reaches_an_inertia_asymmetry():
     asserted by 1.2 s.
     """
     ref = (((0.5, 1.1), (0.3, 4.3)), ((0.6, 1.3), (0.3, 5.1)), ((0.5, 0.9), (0.3, 3.3)))
-    law = P.l1(gamma=(0.0, 0.0, 1e4, 0.0, 0.0))
+    law = pinned.l1(gamma=(0.0, 0.0, 1e4, 0.0, 0.0))
     assert law.estimates()["alpha3"][0] == pytest.approx(-0.08)
-    h = P.run(law, P.Plant(inertia_kg_m2=(0.1, 0.1, 0.22), ref=ref), 4.0)
+    h = pinned.run(law, pinned.Plant(inertia_kg_m2=(0.1, 0.1, 0.22), ref=ref), 4.0)
     assert h.settle_s("alpha3", 0, -0.12, 0.005) < 1.2
     assert h.settle_s("alpha3", 1, 0.12, 0.005) < 1.2
 
@@ -90,7 +91,7 @@ def test_sigma_reaches_a_constant_torque_and_u_a_cancels_it():
     steady state u_a = -sigma / lambda = -0.5 N m. All five gains as configured (alpha3 off).
     Measured: sigma within 0.01 of 0.5 from 0.15 s after the step; asserted by 0.25 s.
     """
-    h = P.run(P.l1(), P.Plant(d_nm=(0.0, 0.5, 0.0), d_on_s=1.0), 4.0)
+    h = pinned.run(pinned.l1(), pinned.Plant(d_nm=(0.0, 0.5, 0.0), d_on_s=1.0), 4.0)
     before = h.t_s < 1.0
     assert np.max(np.abs(h.est["sigma"][before, PITCH])) < 0.01
     assert h.settle_s("sigma", PITCH, 0.5, 0.01) - 1.0 < 0.25
@@ -110,9 +111,9 @@ def test_filter_time_constant_is_one_over_k_lambda(k_1_s, lam):
     """
     tau = 1.0 / (k_1_s * lam)
     d = 0.5
-    plant = P.Plant(b_a=(1.0, lam, 1.0), d_nm=(0.0, d, 0.0), d_on_s=1.0, ref=((), (), ()))
-    law = P.l1(gamma=(0.0, 0.0, 0.0, 0.0, 2e5), k_filter_1_s=k_1_s, lam0=lam)
-    h = P.run(law, plant, 1.0 + 6.0 * tau)
+    plant = pinned.Plant(b_a=(1.0, lam, 1.0), d_nm=(0.0, d, 0.0), d_on_s=1.0, ref=((), (), ()))
+    law = pinned.l1(gamma=(0.0, 0.0, 0.0, 0.0, 2e5), k_filter_1_s=k_1_s, lam0=lam)
+    h = pinned.run(law, plant, 1.0 + 6.0 * tau)
     t = h.t_s - 1.0
     ua = h.u_a_nm[:, PITCH]
     fin = -d / lam
@@ -135,15 +136,15 @@ def test_l1_is_the_direct_law_through_c_of_s():
     """
     k_1_s, lam = 20.0, 0.6
     kw = dict(gamma=(2000.0, 2000.0, 0.0, 0.0, 2e4), k_filter_1_s=k_1_s, lam0=lam)
-    l1 = P.open_loop(P.l1(**kw), 3.0)
-    direct = P.open_loop(P.l1(direct=True, **kw), 3.0)
+    l1 = pinned.open_loop(pinned.l1(**kw), 3.0)
+    direct = pinned.open_loop(pinned.l1(direct=True, **kw), 3.0)
     for name in ("alpha1", "alpha2", "sigma"):
         np.testing.assert_array_equal(l1.est[name], direct.est[name])
     u_star = direct.u_a_nm[:, PITCH]
     assert np.ptp(u_star) > 0.1
-    num, den, _ = signal.cont2discrete(([k_1_s * lam], [1.0, k_1_s * lam]), P.DT_S, "zoh")
+    num, den, _ = signal.cont2discrete(([k_1_s * lam], [1.0, k_1_s * lam]), pinned.DT_S, "zoh")
     num = np.squeeze(num)
-    assert num[0] == 0.0 and den[1] == pytest.approx(-np.exp(-k_1_s * lam * P.DT_S), rel=1e-12)
+    assert num[0] == 0.0 and den[1] == pytest.approx(-np.exp(-k_1_s * lam * pinned.DT_S), rel=1e-12)
     # ZOH: y_k = a y_(k-1) + (1 - a) u_(k-1); the law holds the step's own u*, so u* leads by
     # one step: y_k = a y_(k-1) + (1 - a) u*_k, from y = 0 before the first step
     y = signal.lfilter([num[1]], den, u_star)

@@ -173,11 +173,11 @@ def test_each_adaptive_law_steps_as_its_own_projection(side):
     what proj_step gives, with five different, asymmetric bounds, estimates placed in the
     projection band near one end and updates of either sign: every estimate j moves by
     proj_step(theta_j, Gamma_j x_j (-e PB), dt, lo_j, hi_j, eps), x = omega, g_b, f, g_a, 1."""
-    from support import pinned as P
+    from support import pinned
 
     from mavaug.laws.projection import proj_step
 
-    base = P.params(gamma=(300.0, 400.0, 500.0, 600.0, 700.0))
+    base = pinned.params(gamma=(300.0, 400.0, 500.0, 600.0, 700.0))
     a3 = base.init[2]
     lo = ((-0.3,) * 3, (-0.6,) * 3, tuple(a - 0.05 for a in a3), (0.2,) * 3, (-1.0,) * 3)
     hi = ((0.7,) * 3, (0.2,) * 3, tuple(a + 0.15 for a in a3), (1.9,) * 3, (2.5,) * 3)
@@ -213,9 +213,9 @@ def test_each_adaptive_law_steps_as_its_own_projection(side):
 def test_control_law_cancels_the_estimates_and_is_clamped():
     """Eq. 32, direct form: u_a = -(alpha1 omega + alpha2 g_b + sigma + alpha3 f) / lambda with
     the estimates held (Gamma = 0), every term present; then clamped to +-u_limit both ways."""
-    from support import pinned as P
+    from support import pinned
 
-    p = dataclasses.replace(P.params(gamma=(0.0,) * 5, direct=True), u_limit_nm=(50.0,) * 3)
+    p = dataclasses.replace(pinned.params(gamma=(0.0,) * 5, direct=True), u_limit_nm=(50.0,) * 3)
     law = L1Law(p)
     th = law.state.theta
     vals = (0.2, -0.3, None, 0.7, 0.4)
@@ -248,9 +248,9 @@ def test_an_overflowing_finite_input_gives_the_safe_u_a(direct):
     and 0 inf = NaN on yaw (alpha3_z starts at 0). The NaN guard then gives the safe value
     u_a = 0 on that axis (and C(s) turns the infinite u* of the other axes into NaN too:
     inf + (u_prev - inf) e); the direct form clamps the infinite ones to the limit."""
-    from support import pinned as P
+    from support import pinned
 
-    law = L1Law(P.params(gamma=(0.0,) * 5, direct=direct))
+    law = L1Law(pinned.params(gamma=(0.0,) * 5, direct=direct))
     lim = law.p.u_limit_nm
     big = (1e200, 1e200, 1e200)
     for _ in range(2):

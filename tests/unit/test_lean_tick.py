@@ -7,7 +7,7 @@ import time
 import pytest
 
 from mavaug.config import load_scenario
-from mavaug.mavlink.links import spin as S
+from mavaug.mavlink.links import spin
 from mavaug.mavlink.links.base import monotonic
 from mavaug.mavlink.links.udp import UdpLink
 from sitl_plant import dynamics as dyn
@@ -55,7 +55,7 @@ def test_pitch_advance_is_the_reference_step_bit_for_bit():
 
 
 def test_spinner_backs_off_on_empty_windows_and_starts_again_on_a_hit():
-    sp = S.Spinner(0.001, runnable=lambda: 1)
+    sp = spin.Spinner(0.001, runnable=lambda: 1)
     if sp.cpus < 2:
         pytest.skip("fewer than two usable CPUs: the spinner never polls")
     assert sp.window(10.0) == pytest.approx(10.001)
@@ -70,32 +70,32 @@ def test_spinner_backs_off_on_empty_windows_and_starts_again_on_a_hit():
     for _ in range(20):               # the back-off is bounded
         sp.window(30.0)
         sp.outcome(False)
-    assert sp._backoff == S.MAX_SKIP
+    assert sp._backoff == spin.MAX_SKIP
 
 
 def test_spinner_polls_only_while_the_machine_has_a_cpu_to_spare():
     n = [1]
-    sp = S.Spinner(0.001, runnable=lambda: n[0])
+    sp = spin.Spinner(0.001, runnable=lambda: n[0])
     if sp.cpus < 2:
         pytest.skip("fewer than two usable CPUs: the spinner never polls")
     assert sp.window(0.0) > 0.0       # the first wait looks
     n[0] = sp.cpus + 1                # busier than the CPUs: seen at the next look only
-    opened = [sp.window(1.0) > 1.0 for _ in range(S.CHECK_EVERY)]
-    assert opened == [True] * (S.CHECK_EVERY - 1) + [False]
+    opened = [sp.window(1.0) > 1.0 for _ in range(spin.CHECK_EVERY)]
+    assert opened == [True] * (spin.CHECK_EVERY - 1) + [False]
     assert sp.window(2.0) == 2.0
     n[0] = sp.cpus                    # spare again: polling from the next look on
-    opened = [sp.window(3.0) > 3.0 for _ in range(S.CHECK_EVERY)]
-    assert opened == [False] * (S.CHECK_EVERY - 2) + [True, True]
-    assert S.Spinner(0.0, runnable=lambda: 1).window(5.0) == 5.0   # 0: never
+    opened = [sp.window(3.0) > 3.0 for _ in range(spin.CHECK_EVERY)]
+    assert opened == [False] * (spin.CHECK_EVERY - 2) + [True, True]
+    assert spin.Spinner(0.0, runnable=lambda: 1).window(5.0) == 5.0   # 0: never
 
 
 def test_runnable_tasks_reads_the_kernel_and_says_none_without_it(tmp_path):
-    n = S.runnable_tasks()
+    n = spin.runnable_tasks()
     assert isinstance(n, int) and n >= 1          # this process is running
     bad = tmp_path / "loadavg"
     bad.write_text("0.5 0.4 0.3\n")
-    assert S.runnable_tasks(str(bad)) is None
-    assert S.runnable_tasks(str(tmp_path / "missing")) is None
+    assert spin.runnable_tasks(str(bad)) is None
+    assert spin.runnable_tasks(str(tmp_path / "missing")) is None
 
 
 def test_recv_polling_catches_a_datagram_and_gives_up_at_its_deadline():

@@ -10,8 +10,8 @@ from __future__ import annotations
 import pytest
 
 from mavaug.companion import session as companion_session
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import signing as S
+from mavaug.mavlink import codec
+from mavaug.mavlink.codec import signing
 from sitl_plant import session as plant_session
 from sitl_plant.session import HELD_BY, EndpointConfig, Others, PlantSession
 
@@ -32,13 +32,13 @@ def _session(lockstep=False, signing=None, **kw):
 
 
 def _u_a(t_us, u):
-    return C.SetActuatorTarget(*C.COMPANION, t_us, *C.PLANT, u), b""
+    return codec.SetActuatorTarget(*codec.COMPANION, t_us, *codec.PLANT, u), b""
 
 
 def _texts(sends, to) -> list:
-    dec = C.Decoder(C.AllowList([C.PLANT]))
+    dec = codec.Decoder(codec.AllowList([codec.PLANT]))
     return [ev.text for snd in sends if snd.to == to for ev in dec.decode(b"".join(snd.frames))
-            if type(ev) is C.StatusText]
+            if type(ev) is codec.StatusText]
 
 
 def _tick(s, now, items_by_peer=()):
@@ -69,7 +69,7 @@ def test_the_first_companion_holds_the_vehicle_and_a_second_is_refused_and_named
     # B again within 0.25 s: counted, not told again; the per-tick stream stays with A
     sends = s.begin_tick(2 * dt)
     assert s.on_samples(B, [_u_a(s.t_us, (-0.9, 0.0, 0.0))], 2 * dt) == []
-    out = s.on_samples(B, [(C.Heartbeat(*C.COMPANION, 18, 8, 0, 0, 4), b"")], 0.3)
+    out = s.on_samples(B, [(codec.Heartbeat(*codec.COMPANION, 18, 8, 0, 0, 4), b"")], 0.3)
     assert _texts(out, B) == [f"{HELD_BY}127.0.0.1:40001"] and _texts(out, Others(B)) == []
     assert s.stats.other_companions["127.0.0.1:40002"] == 3
     assert sends[0].to == A
@@ -89,8 +89,8 @@ def test_the_companions_line_names_the_holder_and_it_does_not_engage():
     from mavaug.config import load_scenario
     assert companion_session.HELD_BY == plant_session.HELD_BY
     ses, _ = comp_session(load_scenario("paper-load"))
-    enc = C.Encoder(*C.PLANT)
-    dec = C.Decoder(C.companion_allow_list(ground=[(255, None)]))
+    enc = codec.Encoder(*codec.PLANT)
+    dec = codec.Decoder(codec.companion_allow_list(ground=[(255, None)]))
     ses.receive(dec.decode(enc.statustext(4, f"{HELD_BY}127.0.0.1:40001")), PLANT_ADDR, 1.0)
     assert ses.notes == ["mavaug: another companion (127.0.0.1:40001) holds the vehicle; "
                          "not engaging"]
@@ -134,11 +134,13 @@ def test_a_spoofed_u_a_moves_the_applied_u_a_by_at_most_the_tracking_bound_per_t
 def test_signed_ticks_arrive_in_stamp_order_so_none_is_lost_to_replay():
     """16 s of signed ticks (HEARTBEAT and SYS_STATUS once a second among them): every frame
     is signed in the order it is sent, so the receiving verifier refuses none as a replay."""
-    signing = S.Signing(S.Signer(KEY, 0, S.TimestampClock(None)), S.Verifier(KEY))
-    s, _ = _session(lockstep=False, signing=signing, gcs_stream_hz=0.0, servo_rate_hz=0.0)
-    dec = C.Decoder(C.companion_allow_list(ground=[]),
-                    wanted=(C.MSG.MAVLINK_MSG_ID_HIGHRES_IMU, C.MSG.MAVLINK_MSG_ID_HEARTBEAT),
-                    verifier=S.Verifier(KEY))
+    signed = signing.Signing(signing.Signer(KEY, 0, signing.TimestampClock(None)),
+                             signing.Verifier(KEY))
+    s, _ = _session(lockstep=False, signing=signed, gcs_stream_hz=0.0, servo_rate_hz=0.0)
+    dec = codec.Decoder(codec.companion_allow_list(ground=[]),
+                        wanted=(codec.MSG.MAVLINK_MSG_ID_HIGHRES_IMU,
+                                codec.MSG.MAVLINK_MSG_ID_HEARTBEAT),
+                        verifier=signing.Verifier(KEY))
     dt = s.plant.dt_s
     n = int(round(16.0 / dt))
     imu = hb = 0
@@ -146,9 +148,9 @@ def test_signed_ticks_arrive_in_stamp_order_so_none_is_lost_to_replay():
         now = k * dt
         for snd in s.begin_tick(now):
             for ev in dec.decode(b"".join(snd.frames)):
-                if type(ev) is C.Imu:
+                if type(ev) is codec.Imu:
                     imu += 1
-                elif type(ev) is C.Heartbeat:
+                elif type(ev) is codec.Heartbeat:
                     hb += 1
         s.plant.advance((0.0, 0.0, 0.0))            # the session's end_tick, without u_a
     assert dec.drops.get("replay", 0) == 0 and sum(dec.drops.values()) == 0

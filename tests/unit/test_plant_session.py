@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import pytest
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import params as P
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink import codec
+from mavaug.mavlink.codec import params
+from mavaug.mavlink import mavlink2
 from sitl_plant.session import EVERYONE, EndpointConfig, Others, PlantSession, Send
 
 pytestmark = pytest.mark.unit
@@ -29,7 +29,7 @@ def _session(lockstep=True, **kw):
 
 
 def _parse(frames) -> list:
-    mav = M.MAVLink(None, *C.GCS)
+    mav = mavlink2.MAVLink(None, *codec.GCS)
     return mav.parse_buffer(b"".join(frames)) or []
 
 
@@ -38,11 +38,11 @@ def _types(frames) -> list:
 
 
 def _u_a(t_us, u=UA):
-    return C.SetActuatorTarget(*C.COMPANION, t_us, *C.PLANT, u), b""
+    return codec.SetActuatorTarget(*codec.COMPANION, t_us, *codec.PLANT, u), b""
 
 
-def _cmd(target, command, params=(0.0,) * 7, src=C.GCS):
-    return C.CommandLong(*src, *target, command, 0, tuple(params))
+def _cmd(target, command, params=(0.0,) * 7, src=codec.GCS):
+    return codec.CommandLong(*src, *target, command, 0, tuple(params))
 
 
 def test_each_tick_publishes_imu_attitude_quaternion_and_actuator_target_at_its_time():
@@ -61,7 +61,7 @@ def test_each_tick_publishes_imu_attitude_quaternion_and_actuator_target_at_its_
         assert msgs["ATTITUDE"].time_boot_ms == msgs["ATTITUDE_QUATERNION"].time_boot_ms \
             == t_us // 1000
         tel = s.plant.sense()
-        want = P.normalise_torque(tel.u_b_nm, s.lim)
+        want = params.normalise_torque(tel.u_b_nm, s.lim)
         assert list(msgs["ACTUATOR_CONTROL_TARGET"].controls[:3]) == pytest.approx(want, abs=1e-6)
         res = s.end_tick(now)
         assert res.tick == k and not res.u_a_applied
@@ -80,7 +80,7 @@ def test_lockstep_applies_the_echo_of_tick_k_to_tick_k_and_drops_a_late_one():
     t0 = s.t_us
     assert s.on_samples(COMP, [_u_a(t0)], 0.0) == [] and s.echo_ready
     res = s.end_tick(0.0, with_row=True)
-    assert res.echo_us == t0 and res.u_a_nm == P.denormalise_torque(UA, s.lim)
+    assert res.echo_us == t0 and res.u_a_nm == params.denormalise_torque(UA, s.lim)
     assert res.row[-2:] == (1, t0 * 1e-6) and res.row[14:17] == res.u_a_nm
     assert s.stats.lockstep_hits == 1 and s.stats.ua_applied_ticks == 1
 
@@ -157,7 +157,7 @@ def test_a_lockstep_miss_ramps_the_applied_u_a_to_zero_at_1_percent_a_tick():
 
 def test_a_param_set_out_of_range_is_answered_with_the_value_held_and_the_reason():
     s, lines = _session()
-    ev = C.ParamSet(*C.GCS, *C.PLANT, "MAVAUG_D2", 150.0, P.REAL32)
+    ev = codec.ParamSet(*codec.GCS, *codec.PLANT, "MAVAUG_D2", 150.0, params.REAL32)
     (send,) = s.on_samples(GCS, [(ev, b"")], 0.0)
     assert send.to == GCS and not send.relayed
     st, pv = _parse(send.frames)
@@ -167,60 +167,65 @@ def test_a_param_set_out_of_range_is_answered_with_the_value_held_and_the_reason
     assert s.stats.param_rejected == 1 and s.stats.param_sets == 1
     assert lines == ["sitl-plant: t=0.000 s PARAM_SET MAVAUG_D2=150 rejected: "
                      "allowed [-100, 100]"]
-    (send,) = s.on_samples(GCS, [(C.ParamSet(*C.GCS, *C.PLANT, "MAVAUG_D2", -12.0, P.REAL32),
-                                  b"")], 0.0)
+    (send,) = s.on_samples(GCS,
+                           [(codec.ParamSet(*codec.GCS, *codec.PLANT, "MAVAUG_D2", -12.0,
+                                            params.REAL32),
+                             b"")], 0.0)
     assert _types(send.frames) == ["PARAM_VALUE"] and s.plant.faults.d_pct[1] == -12.0
 
 
 def test_the_parameter_list_is_the_table_one_datagram_each():
     s, _ = _session()
-    sends = s.on_samples(GCS, [(C.ParamRequestList(*C.GCS, *C.PLANT), b"")], 0.0)
+    sends = s.on_samples(GCS, [(codec.ParamRequestList(*codec.GCS, *codec.PLANT), b"")], 0.0)
     assert all(x.to == GCS and len(x.frames) == 1 for x in sends)
     got = [_parse(x.frames)[0] for x in sends]
-    assert [m.param_id for m in got] == [p.name for p in P.vehicle_params(4)]
-    assert [m.param_type for m in got] == [p.mav_type for p in P.vehicle_params(4)]
+    assert [m.param_id for m in got] == [p.name for p in params.vehicle_params(4)]
+    assert [m.param_type for m in got] == [p.mav_type for p in params.vehicle_params(4)]
 
 
 def test_a_command_for_the_companion_is_routed_to_it_and_its_ack_back():
     s, _ = _session()
-    engage = _cmd(C.COMPANION, C.CMD_MAVAUG_ENGAGE, (1.0,) + (0.0,) * 6)
+    engage = _cmd(codec.COMPANION, codec.CMD_MAVAUG_ENGAGE, (1.0,) + (0.0,) * 6)
     sends = s.on_samples(GCS, [(engage, b"cmd")], 0.0)   # no companion yet: refused at once
     assert [(x.to, _types(x.frames)) for x in sends] == [(GCS, ["COMMAND_ACK"]),
                                                          (GCS, ["STATUSTEXT"])]
-    assert _parse(sends[0].frames)[0].result == M.MAV_RESULT_TEMPORARILY_REJECTED
+    assert _parse(sends[0].frames)[0].result == mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
 
-    hb = C.Heartbeat(*C.COMPANION, M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0,
-                     M.MAV_STATE_BOOT)
+    hb = codec.Heartbeat(*codec.COMPANION, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
+                         mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
+                         mavlink2.MAV_STATE_BOOT)
     assert s.on_samples(COMP, [(hb, b"hb")], 0.0) == [Send(Others(COMP), (b"hb",), True)]
     assert not s.companion_live()          # connecting (BOOT): lockstep does not wait for it
     assert s.on_samples(GCS, [(engage, b"cmd")], 0.0) == [Send(COMP, (b"cmd",), True)]
-    ack = C.CommandAck(*C.COMPANION, C.CMD_MAVAUG_ENGAGE, M.MAV_RESULT_ACCEPTED, 0, 1, *C.GCS)
+    ack = codec.CommandAck(*codec.COMPANION, codec.CMD_MAVAUG_ENGAGE, mavlink2.MAV_RESULT_ACCEPTED,
+                           0, 1, *codec.GCS)
     assert s.on_samples(COMP, [(ack, b"ack")], 0.0) == [Send(GCS, (b"ack",), True)]
     assert s.on_samples(COMP, [(ack, b"ack")], 0.0) == []   # answered once: the route is gone
-    s.on_samples(COMP, [(hb.__class__(*C.COMPANION, hb.type, hb.autopilot, 0, 0,
-                                      M.MAV_STATE_ACTIVE), b"hb")], 0.0)
+    s.on_samples(COMP, [(hb.__class__(*codec.COMPANION, hb.type, hb.autopilot, 0, 0,
+                                      mavlink2.MAV_STATE_ACTIVE), b"hb")], 0.0)
     assert s.companion_live()
 
 
 @pytest.mark.parametrize("command, params", [
-    (M.MAV_CMD_REQUEST_MESSAGE, (float(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION),) + (0.0,) * 6),
-    (M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1.0,) + (0.0,) * 6)])
+    (mavlink2.MAV_CMD_REQUEST_MESSAGE,
+     (float(mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION),) + (0.0,) * 6),
+    (mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1.0,) + (0.0,) * 6)])
 def test_autopilot_version_is_acknowledged_and_sent(command, params):
     s, _ = _session()
-    (send,) = s.on_samples(GCS, [(_cmd(C.PLANT, command, params), b"")], 0.0)
+    (send,) = s.on_samples(GCS, [(_cmd(codec.PLANT, command, params), b"")], 0.0)
     ack, ver = _parse(send.frames)
     assert ack.get_type() == "COMMAND_ACK" and ack.command == command
-    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert ack.result == mavlink2.MAV_RESULT_ACCEPTED
     assert ver.get_type() == "AUTOPILOT_VERSION"
-    assert ver.capabilities & 8 and ver.capabilities & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert ver.capabilities & 8 and ver.capabilities & mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
 
 
 def test_clear_faults_and_unknown_commands_are_answered():
     s, lines = _session()
     s.plant.set_motor_d(2, -12.0)
-    (send,) = s.on_samples(GCS, [(_cmd(C.PLANT, C.CMD_SIM_CLEAR_FAULTS), b"")], 0.0)
-    assert _parse(send.frames)[0].result == M.MAV_RESULT_ACCEPTED
+    (send,) = s.on_samples(GCS, [(_cmd(codec.PLANT, codec.CMD_SIM_CLEAR_FAULTS), b"")], 0.0)
+    assert _parse(send.frames)[0].result == mavlink2.MAV_RESULT_ACCEPTED
     assert s.plant.faults.d_pct == (0.0,) * 4 and lines[-1].endswith("faults cleared")
-    (send,) = s.on_samples(GCS, [(_cmd(C.PLANT, M.MAV_CMD_NAV_TAKEOFF), b"")], 0.0)
-    assert _parse(send.frames)[0].result == M.MAV_RESULT_UNSUPPORTED
-    assert s.on_samples(GCS, [(_cmd((7, 1), C.CMD_SIM_CLEAR_FAULTS), b"")], 0.0) == []
+    (send,) = s.on_samples(GCS, [(_cmd(codec.PLANT, mavlink2.MAV_CMD_NAV_TAKEOFF), b"")], 0.0)
+    assert _parse(send.frames)[0].result == mavlink2.MAV_RESULT_UNSUPPORTED
+    assert s.on_samples(GCS, [(_cmd((7, 1), codec.CMD_SIM_CLEAR_FAULTS), b"")], 0.0) == []

@@ -8,8 +8,7 @@ from __future__ import annotations
 import pytest
 
 from mavaug.config import load_scenario
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink import codec, mavlink2
 from sitl_plant.session import EVERYONE, EndpointConfig, Others, PlantSession
 from sitl_plant.sim import Plant
 
@@ -20,7 +19,8 @@ TICK = {"HIGHRES_IMU", "ATTITUDE", "ATTITUDE_QUATERNION", "ACTUATOR_CONTROL_TARG
 
 
 def _types(send) -> list:
-    return [m.get_type() for m in M.MAVLink(None, *C.GCS).parse_buffer(b"".join(send.frames))]
+    return [m.get_type()
+            for m in mavlink2.MAVLink(None, *codec.GCS).parse_buffer(b"".join(send.frames))]
 
 
 def _session(**kw):
@@ -29,10 +29,10 @@ def _session(**kw):
 
 
 def _interval(s, peer) -> int:
-    cmd = C.CommandLong(*C.GCS, *C.PLANT, M.MAV_CMD_GET_MESSAGE_INTERVAL, 0,
-                        (float(M.MAVLINK_MSG_ID_HIGHRES_IMU), 0, 0, 0, 0, 0, 0))
+    cmd = codec.CommandLong(*codec.GCS, *codec.PLANT, mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL, 0,
+                            (float(mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU), 0, 0, 0, 0, 0, 0))
     (send,) = s.on_samples(peer, [(cmd, b"")], 0.0)
-    (mi,) = [m for m in M.MAVLink(None, *C.GCS).parse_buffer(b"".join(send.frames))
+    (mi,) = [m for m in mavlink2.MAVLink(None, *codec.GCS).parse_buffer(b"".join(send.frames))
              if m.get_type() == "MESSAGE_INTERVAL"]
     return mi.interval_us
 
@@ -49,8 +49,9 @@ def test_a_ground_station_gets_every_tenth_tick_and_the_companion_every_tick():
     assert send.to is EVERYONE and TICK <= set(_types(send))
     s.end_tick(0.01)
     assert _interval(s, GCS) == 20000
-    hb = C.Heartbeat(*C.COMPANION, M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0,
-                     M.MAV_STATE_ACTIVE)
+    hb = codec.Heartbeat(*codec.COMPANION, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
+                         mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
+                         mavlink2.MAV_STATE_ACTIVE)
     s.on_samples(COMP, [(hb, b"")], 0.0)
     to_comp, to_gcs = 0, {}
     for k in range(11, 111):
@@ -73,8 +74,9 @@ def test_a_ground_station_gets_every_tenth_tick_and_the_companion_every_tick():
 
 def test_gcs_stream_hz_0_keeps_every_peer_on_every_tick():
     s = _session(gcs_stream_hz=0.0)
-    s.on_samples(COMP, [(C.Heartbeat(*C.COMPANION, M.MAV_TYPE_ONBOARD_CONTROLLER,
-                                     M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE), b"")],
+    s.on_samples(COMP, [(codec.Heartbeat(*codec.COMPANION, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
+                                         mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
+                                         mavlink2.MAV_STATE_ACTIVE), b"")],
                  0.0)
     for k in range(5):
         (send,) = s.begin_tick(0.001 * k)

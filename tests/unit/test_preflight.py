@@ -7,7 +7,7 @@ import re
 
 import pytest
 
-from mavaug import family as F
+from mavaug import family
 from mavaug.analysis.preflight import preflight, with_bandwidths_scaled
 from mavaug.config import law_for, load_vehicle
 from sitl_plant.baseline_rules import vehicle_with_baseline
@@ -21,7 +21,7 @@ VEHICLES = ("micro-30g", "quad-250", "quad-450", "heavy-8kg")
                          + [("quad-450", "pd"), ("quad-450", "geometric")])
 def test_the_shipped_laws_pass_on_every_vehicle_and_baseline(name, baseline):
     """(Every vehicle with every baseline: tests/family/test_preflight_family.py, opt-in.)"""
-    v = vehicle_with_baseline(load_vehicle(F.vehicle_path(name)), baseline)
+    v = vehicle_with_baseline(load_vehicle(family.vehicle_path(name)), baseline)
     got = {}
     for kind in ("l1", "mrac"):
         pf = got[kind] = preflight(law_for(kind), v)
@@ -31,7 +31,7 @@ def test_the_shipped_laws_pass_on_every_vehicle_and_baseline(name, baseline):
 
 
 def test_a_law_too_fast_names_the_key_and_the_value_that_passes():
-    v = load_vehicle(F.vehicle_path("micro-30g"))
+    v = load_vehicle(family.vehicle_path("micro-30g"))
     fast = with_bandwidths_scaled(law_for("l1"), 30.0)
     pf = preflight(fast, v)
     assert not pf.ok
@@ -61,7 +61,7 @@ def test_a_tick_slower_than_the_law_was_built_for_is_refused():
 def test_wide_damping_bounds_fail_the_certificate_on_the_heavy_lift_with_one_line():
     """alpha1 within +-5 1/s (the bound once tuned on the test-bed) is beyond what the 8 kg
     vehicle's baseline can be certified for: the line names the key, the pole and the fix."""
-    v = load_vehicle(F.vehicle_path("heavy-8kg"))
+    v = load_vehicle(family.vehicle_path("heavy-8kg"))
     lf = law_for("l1")
     wide = dataclasses.replace(lf.law, bounds=dataclasses.replace(lf.law.bounds,
                                                                   alpha1_1_s=(-5.0, 5.0)))
@@ -74,7 +74,7 @@ def test_wide_damping_bounds_fail_the_certificate_on_the_heavy_lift_with_one_lin
 
 
 def test_a_baseline_without_a_rate_integrator_gets_finite_certificates():
-    v = load_vehicle(F.vehicle_path("quad-450"))
+    v = load_vehicle(family.vehicle_path("quad-450"))
     v0 = dataclasses.replace(v, baseline=dataclasses.replace(v.baseline,
                                                              rate_i_nm_rad=(0.0, 0.0, 0.0)))
     pf = preflight(law_for("l1"), v0)

@@ -8,12 +8,10 @@ import pytest
 
 from mavaug.companion import session as companion_session
 from mavaug.config import load_scenario
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec, mavlink2
 from sitl_plant import session as plant_session
 
 pytestmark = pytest.mark.unit
-
-M = C.MSG
 
 
 @pytest.fixture(scope="module")
@@ -35,16 +33,17 @@ def _companion(scenario):
 
 
 def _decode(data: bytes) -> list:
-    return C.Decoder(C.companion_allow_list(ground=[(255, None)])).decode(data)
+    return codec.Decoder(codec.companion_allow_list(ground=[(255, None)])).decode(data)
 
 
 def test_the_vehicle_says_scenario_ended_and_poweroff(scenario):
     assert companion_session.SCENARIO_ENDED == plant_session.SCENARIO_ENDED
     evs = _decode(b"".join(_ended_frames(scenario)))
-    assert [type(e) for e in evs] == [C.StatusText, C.Heartbeat]
-    assert evs[0].text == "sitl-plant: scenario ended" and (evs[0].sysid, evs[0].compid) == C.PLANT
-    assert evs[1].system_status == M.MAV_STATE_POWEROFF
-    assert not evs[1].base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    assert [type(e) for e in evs] == [codec.StatusText, codec.Heartbeat]
+    assert evs[0].text == "sitl-plant: scenario ended" and (evs[0].sysid,
+                                                            evs[0].compid) == codec.PLANT
+    assert evs[1].system_status == mavlink2.MAV_STATE_POWEROFF
+    assert not evs[1].base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
 
 
 @pytest.mark.parametrize("which", ["both", "statustext", "heartbeat"])
@@ -63,14 +62,15 @@ def test_the_companion_ends_with_one_note(scenario, which):
 
 def test_an_active_heartbeat_or_another_text_is_not_an_end(scenario):
     from test_companion_session import PLANT_ADDR
-    enc = C.Encoder(*C.PLANT)
+    enc = codec.Encoder(*codec.PLANT)
     ses = _companion(scenario)
     ses.receive(_decode(enc.statustext(5, "sitl-plant: scenario") + enc.pack(
-        M.MAVLink_heartbeat_message(2, 0, 0, 0, M.MAV_STATE_ACTIVE, 3))), PLANT_ADDR, 1.0)
+        mavlink2.MAVLink_heartbeat_message(2, 0, 0, 0, mavlink2.MAV_STATE_ACTIVE, 3))), PLANT_ADDR,
+        1.0)
     assert not ses.done and ses.vehicle_ended == ""
-    gcs = C.Encoder(*C.GCS)     # a POWEROFF heartbeat from a ground station is not the vehicle's
-    ses.receive(_decode(gcs.pack(M.MAVLink_heartbeat_message(6, 8, 0, 0, M.MAV_STATE_POWEROFF,
-                                                             3))), ("127.0.0.1", 14550), 1.0)
+    gcs = codec.Encoder(*codec.GCS)  # a POWEROFF heartbeat from a ground station: not the vehicle
+    off = mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, mavlink2.MAV_STATE_POWEROFF, 3)
+    ses.receive(_decode(gcs.pack(off)), ("127.0.0.1", 14550), 1.0)
     assert not ses.done
 
 

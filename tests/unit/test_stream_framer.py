@@ -6,13 +6,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mavaug.mavlink import codec as C
+from mavaug.mavlink import codec
 from mavaug.mavlink.codec.stream_framer import (DROP_STREAM_OVERFLOW, DROP_STREAM_RESYNC,
                                                 MAX_FALSE_STARTS, StreamFramer, split_frames)
 
 pytestmark = pytest.mark.unit
 
-ENC = C.Encoder(*C.PLANT)
+ENC = codec.Encoder(*codec.PLANT)
 
 
 def _frames_pool():
@@ -87,7 +87,7 @@ def test_a_take_holds_each_message_once_like_one_tick():
 
 
 def test_frames_per_take_are_bounded():
-    hb = C.Encoder(1, 1).heartbeat(2, 12)
+    hb = codec.Encoder(1, 1).heartbeat(2, 12)
     many = [ENC.statustext(6, f"n{k}") for k in range(200)]  # same key: one per take
     fr = StreamFramer(max_frames=3)
     fr.feed(b"".join(many) + hb)
@@ -118,7 +118,7 @@ def test_a_false_length_never_swallows_the_next_frame():
 
 
 def test_frames_pass_the_decoder_unchanged():
-    dec = C.Decoder(C.companion_allow_list())
+    dec = codec.Decoder(codec.companion_allow_list())
     fr = StreamFramer(drops=dec.drops)
     fr.feed(b"\x01\x02" + b"".join(POOL[:4]))
     samples = dec.decode(b"".join(fr.take()))

@@ -18,8 +18,7 @@ from __future__ import annotations
 
 import math
 
-from mavaug.mavlink import codec as C
-from mavaug.mavlink.codec import MSG as M
+from mavaug.mavlink import codec, mavlink2
 from mavaug.mavlink.links.base import LinkError, monotonic, parse_url
 from mavaug.mavlink.links.connect import open_link
 from mavaug.mavlink.codec.peer_text import printable
@@ -54,7 +53,7 @@ class GcsClient:
         Sign what is sent; accept only answers signed with the same key.
     """
 
-    def __init__(self, url: str, retry_s: float = 0.5, identity=C.GCS, signing=None):
+    def __init__(self, url: str, retry_s: float = 0.5, identity=codec.GCS, signing=None):
         try:
             self.link = open_link(url)
         except LinkError as exc:
@@ -62,9 +61,9 @@ class GcsClient:
                 raise LinkError(held_port_text(url)) from None
             raise
         self.signing = signing
-        self.enc = C.Encoder(*identity, signer=signing.signer if signing else None)
-        self.dec = C.Decoder(C.AllowList([(1, None)]),  # anything from system 1
-                             verifier=signing.verifier if signing else None)
+        self.enc = codec.Encoder(*identity, signer=signing.signer if signing else None)
+        self.dec = codec.Decoder(codec.AllowList([(1, None)]),  # anything from system 1
+                                 verifier=signing.verifier if signing else None)
         self.retry_s = retry_s
         self.addr_of: dict = {}        # (sysid, compid) -> address its heartbeat came from
         self.heard: list = []          # everything decoded, in order (bounded)
@@ -97,7 +96,8 @@ class GcsClient:
         while True:
             now = monotonic()
             if not self.link.endpoint.binds and now >= self._next_hb:
-                self._send(self.enc.heartbeat(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID))
+                self._send(self.enc.heartbeat(mavlink2.MAV_TYPE_GCS,
+                                              mavlink2.MAV_AUTOPILOT_INVALID))
                 self._next_hb = now + 1.0
             left = end - now
             got = self.link.recv(max(0.0, min(left, 0.1)))
@@ -107,11 +107,11 @@ class GcsClient:
                 if evs:
                     self.link.note_peer(addr)
                 for ev in evs:
-                    if type(ev) is C.Heartbeat:
+                    if type(ev) is codec.Heartbeat:
                         self.addr_of[(ev.sysid, ev.compid)] = addr
-                    elif type(ev) is C.StatusText:
+                    elif type(ev) is codec.StatusText:
                         self.statustexts.append(ev)
-                    elif type(ev) is C.Imu and (ev.sysid, ev.compid) == C.PLANT:
+                    elif type(ev) is codec.Imu and (ev.sysid, ev.compid) == codec.PLANT:
                         self.last_time_usec = ev.time_usec
                 out += evs
                 continue
@@ -120,7 +120,7 @@ class GcsClient:
         self.heard = (self.heard + out)[-10000:]
         return out
 
-    def wait_heartbeat(self, who=C.PLANT, timeout_s: float = 5.0):
+    def wait_heartbeat(self, who=codec.PLANT, timeout_s: float = 5.0):
         """Wait for a HEARTBEAT from ``who``; return the address it came from."""
         end = monotonic() + timeout_s
         while who not in self.addr_of:
@@ -148,8 +148,8 @@ class GcsClient:
                 if match(ev):
                     return ev
 
-    def set_param(self, name: str, value: float, timeout_s: float = 5.0, target=C.PLANT,
-                  param_type: int = M.MAV_PARAM_TYPE_REAL32):
+    def set_param(self, name: str, value: float, timeout_s: float = 5.0, target=codec.PLANT,
+                  param_type: int = mavlink2.MAV_PARAM_TYPE_REAL32):
         """PARAM_SET and wait for the PARAM_VALUE of ``name`` (the value the vehicle now holds).
 
         Returns the PARAM_VALUE and the STATUSTEXTs that came with it (a refusal's reason),
@@ -157,7 +157,7 @@ class GcsClient:
         addr = self.addr_of.get(target)
         n0 = len(self.statustexts)
         ev = self._request(lambda _a: self.enc.param_set(target, name, value, param_type),
-                           lambda e: type(e) is C.ParamValue and e.param_id == name
+                           lambda e: type(e) is codec.ParamValue and e.param_id == name
                            and (e.sysid, e.compid) == target, timeout_s, addr)
         if ev is None:
             raise NoAnswer(f"no PARAM_VALUE for {printable(name)} from sysid {target[0]} compid "
@@ -171,10 +171,10 @@ class GcsClient:
         return [printable(s.text, TEXT_CHARS) for s in self.statustexts[start:]
                 if (s.sysid, s.compid) == tuple(who)]
 
-    def get_param(self, name: str, timeout_s: float = 5.0, target=C.PLANT):
+    def get_param(self, name: str, timeout_s: float = 5.0, target=codec.PLANT):
         addr = self.addr_of.get(target)
         ev = self._request(lambda _a: self.enc.param_request_read(target, name),
-                           lambda e: type(e) is C.ParamValue and e.param_id == name
+                           lambda e: type(e) is codec.ParamValue and e.param_id == name
                            and (e.sysid, e.compid) == target, timeout_s, addr)
         if ev is None:
             raise NoAnswer(f"no PARAM_VALUE for {printable(name)} within {timeout_s:g} s")
@@ -185,7 +185,7 @@ class GcsClient:
         addr = self.addr_of.get(target)
         p = list(params) + [0.0] * (7 - len(params))
         ev = self._request(lambda a: self.enc.command_long(target, command, p, min(a, 255)),
-                           lambda e: type(e) is C.CommandAck and e.command == command
+                           lambda e: type(e) is codec.CommandAck and e.command == command
                            and (e.sysid, e.compid) == target, timeout_s, addr)
         if ev is None:
             raise NoAnswer(f"no COMMAND_ACK for command {command} from sysid {target[0]} compid "

@@ -18,8 +18,27 @@ from mavaug.mavlink.links.udp import UdpLink
 
 def open_link(url, baud: int | None = None, **kw):
     """The link for a connection string: :class:`UdpLink`, or a stream link (TCP client or
-    server, serial port, pseudo-terminal); raises :class:`LinkError` with the reason.
-    ``kw`` goes to :class:`UdpLink`."""
+    server, serial port, pseudo-terminal).
+
+    Parameters
+    ----------
+    url : str or Endpoint
+        The connection string (:mod:`mavaug.mavlink.links.base`), or one parsed already.
+    baud : int, optional
+        A serial link's baud when the string names none (``--baud``).
+    **kw
+        Passed to :class:`UdpLink` (ignored by the stream links).
+
+    Returns
+    -------
+    UdpLink or StreamLink
+        The open link.
+
+    Raises
+    ------
+    LinkError
+        The string is malformed, or its socket, port or pseudo-terminal cannot be opened.
+    """
     ep = url if isinstance(url, Endpoint) else parse_url(url, baud)
     if not ep.stream:
         return UdpLink(ep, **kw)

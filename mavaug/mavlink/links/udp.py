@@ -165,7 +165,20 @@ class UdpLink:
         return True
 
     def send(self, data: bytes, now: float | None = None) -> int:
-        """Send one datagram to every peer (:meth:`peers`); returns how many it reached."""
+        """Send one datagram to every peer (:meth:`peers`).
+
+        Parameters
+        ----------
+        data : bytes
+            The datagram (whole MAVLink frames).
+        now : float, optional
+            The monotonic time, s, against which peers expire (default: now).
+
+        Returns
+        -------
+        int
+            How many peers it reached (0: none known yet, or the kernel refused it).
+        """
         k = 0
         for addr in self.peers(now):
             k += self.sendto(data, addr)
