@@ -78,6 +78,13 @@ class Point:
     small_gain: float | None = None      # with the actuator, worst of lam = 1 and its lower end
 
     def as_dict(self) -> dict:
+        """The point as plain types.
+
+        Returns
+        -------
+        dict
+            Every field by name (s, deg, 1/s).
+        """
         return dataclasses.asdict(self)
 
 
@@ -99,7 +106,18 @@ def _law_file(sc, family: str, knob: float | None):
 
 
 def l1_family(law) -> str:
-    """The family of an L1 law's C(s): ``l1-lead``, ``l1-order2`` or ``l1``."""
+    """The family of an L1 law's C(s): ``l1-lead``, ``l1-order2`` or ``l1``.
+
+    Parameters
+    ----------
+    law : L1Settings
+        The law's settings.
+
+    Returns
+    -------
+    str
+        The family's name.
+    """
     if law.filter_shape == "lead":
         return "l1-lead"
     return "l1-order2" if law.filter_order == 2 else "l1"
@@ -160,6 +178,14 @@ class Chart:
     source: ScenarioSource | None = None
 
     def as_dict(self) -> dict:
+        """The chart as ``mavaug pareto --json`` prints it.
+
+        Returns
+        -------
+        dict
+            The scenario (and the files that replaced its own), the points, the floor, the
+            baseline's margin (s), the knee rule, the knees and the paper's figures.
+        """
         extra = {} if self.source is None else {"inputs": self.source.inputs()}
         return {"scenario": SCENARIO, **extra, "points": self.points, "floor": self.floor,
                 "baseline_margin_s": self.baseline_margin_s,
@@ -171,13 +197,39 @@ class Chart:
 
 def label(ch: Chart) -> str:
     """What the chart was flown on: ``paper-load``, and the vehicle and law files that replaced
-    its own (file names)."""
+    its own (file names).
+
+    Parameters
+    ----------
+    ch : Chart
+        A flown chart.
+
+    Returns
+    -------
+    str
+        The label.
+    """
     return SCENARIO if ch.source is None else f"{SCENARIO}, {ch.source.label()}"
 
 
 def with_multiples(p: dict, floor: dict, baseline_margin_s: float) -> dict:
     """``p`` with its peak and average as multiples of the floor's and its margin as a fraction
-    of the baseline's."""
+    of the baseline's.
+
+    Parameters
+    ----------
+    p : dict
+        A point (``max_error_deg``, ``avg_error_deg``, ``delay_margin_s``).
+    floor : dict
+        The oracle's indicators.
+    baseline_margin_s : float
+        The baseline's delay margin, s.
+
+    Returns
+    -------
+    dict
+        ``p`` with ``peak_x_floor``, ``avg_x_floor`` and ``margin_x_baseline``.
+    """
     return {**p, "peak_x_floor": p["max_error_deg"] / floor["max_error_deg"],
             "avg_x_floor": p["avg_error_deg"] / floor["avg_error_deg"],
             "margin_x_baseline": p["delay_margin_s"] / baseline_margin_s}
@@ -185,7 +237,22 @@ def with_multiples(p: dict, floor: dict, baseline_margin_s: float) -> dict:
 
 def knee(points: list[dict], family: str, baseline_margin_s: float) -> dict | None:
     """The family's knee: of its points with delay margin >= KNEE_MARGIN of the baseline's and
-    (L1) Eq. 28 holding, the one of least peak error (ties: least average); None if none."""
+    (L1) Eq. 28 holding, the one of least peak error (ties: least average); None if none.
+
+    Parameters
+    ----------
+    points : list of dict
+        The chart's points.
+    family : str
+        A family of :data:`FAMILIES`.
+    baseline_margin_s : float
+        The baseline's delay margin, s.
+
+    Returns
+    -------
+    dict or None
+        The knee's point.
+    """
     ok = [p for p in points if p["family"] == family
           and p["delay_margin_s"] >= KNEE_MARGIN * baseline_margin_s - 1e-12
           and p["eq28_holds"] is not False]
@@ -196,7 +263,22 @@ def knee(points: list[dict], family: str, baseline_margin_s: float) -> dict | No
 
 def jobs(name: str | ScenarioSource = SCENARIO, ks1=KS_ORDER1, ks2=KS_ORDER2,
          mrac=MRAC_L_X_ACT, ks_lead=KS_LEAD) -> list:
-    """The point jobs: each family over its knob, and each at the law file's knob (None)."""
+    """The point jobs: each family over its knob, and each at the law file's knob (None).
+
+    Parameters
+    ----------
+    name : str or ScenarioSource
+        The scenario.
+    ks1, ks2, ks_lead : sequence of float
+        The K grid (1/s) of the first-order, second-order and lead C(s).
+    mrac : sequence of float
+        MRAC's ``l_gain_x_act`` grid (-1.8, the shipped value, is flown once).
+
+    Returns
+    -------
+    list of tuple
+        (scenario, family, knob or None) per point.
+    """
     out = [(name, f, None) for f in FAMILIES]
     out += [(name, "l1", k) for k in ks1] + [(name, "l1-order2", k) for k in ks2]
     out += [(name, "l1-lead", k) for k in ks_lead]
@@ -211,6 +293,22 @@ def chart(name: str | ScenarioSource = SCENARIO, workers: int = 2, progress=None
     files); the knees.
 
     ``progress`` is called once per finished job (``len(jobs(...)) + 2`` in all).
+
+    Parameters
+    ----------
+    name : str or ScenarioSource
+        The scenario.
+    workers : int
+        Processes.
+    progress : callable, optional
+        Called with 1 per finished job.
+    ks1, ks2, ks_lead, mrac : sequence of float
+        The grids, as :func:`jobs` takes them.
+
+    Returns
+    -------
+    Chart
+        The points with their multiples, the floor, the baseline's margin (s) and the knees.
     """
     refs = study._pool_map(_reference_job, [(name, "baseline"), (name, "floor")], workers,
                            progress)
@@ -226,7 +324,15 @@ def chart(name: str | ScenarioSource = SCENARIO, workers: int = 2, progress=None
 
 def plot(path, ch: Chart) -> None:
     """The two panels (peak, average, as multiples of the floor, against the margin as a
-    fraction of the baseline's) into ``path``."""
+    fraction of the baseline's) into ``path``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The figure to write.
+    ch : Chart
+        A flown chart.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -35,7 +35,18 @@ PLANT_COLUMNS = ("t_s", *COL.OMEGA, *COL.U_CMD, *COL.U_A)  # and "tick" (not rea
 
 def csv_kind(header) -> str | None:
     """``mavaug-companion-csv``, ``mavaug-plant-csv`` or None, from a CSV's header row (in this
-    scheme's names or the old ones)."""
+    scheme's names or the old ones).
+
+    Parameters
+    ----------
+    header : sequence of str
+        The CSV's first row.
+
+    Returns
+    -------
+    str or None
+        The kind, or None for another CSV.
+    """
     cols = set(COL.upgrade_header(header))
     if set(COMPANION_COLUMNS) <= cols:
         return "mavaug-companion-csv"
@@ -64,6 +75,12 @@ def read_mavaug_csv(path: str, torque_limit_nm=None) -> FlightLog:
         The CSV.
     torque_limit_nm : tuple of 3 float
         The vehicle's torque limit, N m (the CSV does not carry it).
+
+    Returns
+    -------
+    FlightLog
+        The log's best stretch on a uniform grid: times (s), the torque demand normalised by the
+        limit, body rates (rad/s).
 
     Raises
     ------
@@ -127,6 +144,12 @@ def read_tlog(path: str, torque_limit_nm=None) -> FlightLog:
         The .tlog.
     torque_limit_nm : tuple of 3 float, optional
         Overrides the limit the log's PARAM_VALUE messages give (only the inertia needs it).
+
+    Returns
+    -------
+    FlightLog
+        The log's best stretch on a uniform grid: times (s), the torque demand normalised by the
+        limit, body rates (rad/s).
 
     Raises
     ------

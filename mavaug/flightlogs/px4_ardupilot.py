@@ -50,6 +50,17 @@ def _fastest(found):
 def read_ulog(path: str) -> FlightLog:
     """Read a PX4 ULog (module docstring).
 
+    Parameters
+    ----------
+    path : str
+        The .ulg file.
+
+    Returns
+    -------
+    FlightLog
+        The log's best stretch on a uniform grid: times (s), the torque demand as the log
+        normalises it, body rates (rad/s); no torque limit.
+
     Raises
     ------
     FlightLogError
@@ -81,6 +92,17 @@ def read_ulog(path: str) -> FlightLog:
 
 def read_dataflash(path: str) -> FlightLog:
     """Read an ArduPilot dataflash ``.bin`` (module docstring).
+
+    Parameters
+    ----------
+    path : str
+        The .bin file.
+
+    Returns
+    -------
+    FlightLog
+        The log's best stretch on a uniform grid: times (s), the torque demand as the log
+        normalises it, body rates (rad/s); no torque limit.
 
     Raises
     ------

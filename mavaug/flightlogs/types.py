@@ -97,6 +97,13 @@ def dense_stretches(t_s, min_samples: int = MIN_STRETCH_SAMPLES):
     """Runs of a stream's samples without a gap: split where an interval exceeds eight times the
     stream's 10th-percentile interval (a log that drops from 400 Hz to 10 Hz splits there).
 
+    Parameters
+    ----------
+    t_s : array_like, shape (n,)
+        The stream's sample times, s (increasing).
+    min_samples : int
+        The shortest run kept.
+
     Returns
     -------
     list of (int, int)
