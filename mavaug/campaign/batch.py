@@ -88,7 +88,25 @@ def run_batch(scenarios: list[Scenario], law_file: LawFile, vehicles: list[Vehic
               extra_delay_s: list[float], delay_onset_s: list[float]) -> list[engine.RunResult]:
     """Fly episode b = (scenarios[b], vehicles[b], extra_delay_s[b] from delay_onset_s[b]) with
     ``law_file``, for every b at once; the same results as :func:`mavaug.engine.run` with
-    ``vehicle=vehicles[b], extra_delay_s=..., extra_delay_onset_s=...``."""
+    ``vehicle=vehicles[b], extra_delay_s=..., extra_delay_onset_s=...``.
+
+    Parameters
+    ----------
+    scenarios : list of Scenario
+        Each episode's scenario.
+    law_file : LawFile
+        The law all of them fly.
+    vehicles : list of VehicleConfig
+        Each episode's plant vehicle.
+    extra_delay_s, delay_onset_s : list of float
+        Each episode's extra input delay and its onset, s.
+
+    Returns
+    -------
+    list of engine.RunResult
+        One run per episode, in order (the scalar engine's where the compiled step does not
+        apply).
+    """
     B = len(scenarios)
     setups = [engine.setup(sc, law_file, sc.config, v) for sc, v in zip(scenarios, vehicles)]
     plants = [p for p, _ in setups]

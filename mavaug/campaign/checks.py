@@ -151,7 +151,22 @@ def projected_estimates(law_file: LawFile, vehicle: VehicleConfig, estimates) ->
     """``[(name, lo, hi), ...]``: the recorded estimates that a projection keeps inside
     [lo, hi] (per axis), for the laws that have them: L1's alpha1, alpha2, alpha3, lam, sigma
     (:func:`mavaug.laws.l1_params`), the observer MRAC's gains theta_* (:func:`mrac_params`);
-    [] for a law with none (off, or one whose estimates were not recorded)."""
+    [] for a law with none (off, or one whose estimates were not recorded).
+
+    Parameters
+    ----------
+    law_file : LawFile
+        The law flown.
+    vehicle : VehicleConfig
+        The law's nominal vehicle.
+    estimates : collection of str
+        The names the run recorded.
+
+    Returns
+    -------
+    list of (str, Vec3, Vec3)
+        Each projected estimate's name and bound, SI units.
+    """
     if all(name in estimates for name in ESTIMATES):
         p = l1_params(law_file.law, vehicle)
         return [(name, p.lo[j], p.hi[j]) for j, name in enumerate(ESTIMATES)]
@@ -162,7 +177,18 @@ def projected_estimates(law_file: LawFile, vehicle: VehicleConfig, estimates) ->
 
 
 def desired_response(spec: DrawSpec = DEFAULT_SPEC) -> np.ndarray:
-    """theta_desired (n,): the spec's reference, baseline alone, nominal vehicle, no faults."""
+    """theta_desired (n,): the spec's reference, baseline alone, nominal vehicle, no faults.
+
+    Parameters
+    ----------
+    spec : DrawSpec
+        The draw (its scenario, reference and duration).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The attitude on the scenario's axis per tick, rad.
+    """
     sc = base_scenario(spec)
     r = engine.run(sc, law_for(OFF_LAW, sc), events=False, record=False)
     return r.theta_rad.copy()

@@ -143,7 +143,18 @@ def draw_episode(index: int, rng: np.random.Generator,
 
 
 def base_scenario(spec: DrawSpec = DEFAULT_SPEC) -> Scenario:
-    """The spec's scenario with its reference and duration, and no events."""
+    """The spec's scenario with its reference and duration, and no events.
+
+    Parameters
+    ----------
+    spec : DrawSpec
+        The draw's scenario, reference and duration (s).
+
+    Returns
+    -------
+    Scenario
+        The scenario every episode starts from.
+    """
     sc = load_scenario(spec.scenario)
     cfg = dataclasses.replace(sc.config, name=f"{sc.config.name}-montecarlo",
                               duration_s=spec.duration_s, reference=spec.reference, events=(),
@@ -152,7 +163,22 @@ def base_scenario(spec: DrawSpec = DEFAULT_SPEC) -> Scenario:
 
 
 def episode_setup(base: Scenario, episode: Episode) -> tuple[Scenario, VehicleConfig]:
-    """The episode's scenario (its events) and vehicle (its sensor noise and noise seed)."""
+    """The episode's scenario (its events) and vehicle (its sensor noise and noise seed).
+
+    Parameters
+    ----------
+    base : Scenario
+        The scenario every episode starts from (:func:`base_scenario`).
+    episode : Episode
+        The draw.
+
+    Returns
+    -------
+    scenario : Scenario
+        ``base`` with the episode's events.
+    vehicle : VehicleConfig
+        The plant's vehicle with the episode's noise levels (rad/s, rad) and seed.
+    """
     cfg = dataclasses.replace(base.config, events=episode.events)
     veh = base.vehicle
     veh = dataclasses.replace(veh, sensors=dataclasses.replace(

@@ -44,7 +44,20 @@ class CampaignEpisode:
 
 
 def episode_rng(seed: int, index: int) -> np.random.Generator:
-    """The generator of episode ``index``: child ``index`` of ``SeedSequence(seed).spawn``."""
+    """The generator of episode ``index``: child ``index`` of ``SeedSequence(seed).spawn``.
+
+    Parameters
+    ----------
+    seed : int
+        The campaign's seed.
+    index : int
+        The episode's number, from 0.
+
+    Returns
+    -------
+    numpy.random.Generator
+        The episode's own generator.
+    """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
 
 
@@ -53,7 +66,21 @@ def _uniform(rng: np.random.Generator, pair) -> float:
 
 
 def draw(spec: CampaignSpec, index: int) -> CampaignEpisode:
-    """Draw episode ``index`` of ``spec`` (deterministic in the spec's seed and ``index``)."""
+    """Draw episode ``index`` of ``spec`` (deterministic in the spec's seed and ``index``).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    index : int
+        The episode's number, from 0.
+
+    Returns
+    -------
+    CampaignEpisode
+        The faults, the reference (kind, amplitude deg) and the mismatch (inertia factor, motor
+        lag s).
+    """
     rng = episode_rng(spec.campaign.seed, index)
     mc = draw_episode(index, rng, _mc_spec(spec))
     r = spec.reference
@@ -72,7 +99,20 @@ def _mc_spec(spec: CampaignSpec):
 
 
 def reference(spec: CampaignSpec, ep: CampaignEpisode) -> ReferenceConfig:
-    """The episode's attitude reference."""
+    """The episode's attitude reference.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    ep : CampaignEpisode
+        The episode.
+
+    Returns
+    -------
+    ReferenceConfig
+        Its kind and amplitude (deg) with the spec's axis, start (s), period (s) and duty.
+    """
     r = spec.reference
     return ReferenceConfig(kind=ep.ref_kind, axis=r.axis, amplitude_deg=ep.ref_amplitude_deg,
                            start_s=r.start_s, period_s=r.period_s, duty=r.duty)
@@ -106,14 +146,37 @@ class Context:
         self._desired: dict = {}
 
     def desired(self, ref: ReferenceConfig) -> np.ndarray:
-        """theta_desired (n,), rad: ``ref`` flown by the baseline alone, nominal, no faults."""
+        """theta_desired (n,), rad: ``ref`` flown by the baseline alone, nominal, no faults.
+
+        Parameters
+        ----------
+        ref : ReferenceConfig
+            The episode's reference.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            The attitude on the reference's axis per tick, rad (computed once per kind and
+            amplitude).
+        """
         key = (ref.kind, ref.amplitude_deg)
         if key not in self._desired:
             self._desired[key] = desired_response(dataclasses.replace(self.mc, reference=ref))
         return self._desired[key]
 
     def setup(self, ep: CampaignEpisode) -> Setup:
-        """The episode's scenario (reference, events) and plant vehicle (noise, mismatch)."""
+        """The episode's scenario (reference, events) and plant vehicle (noise, mismatch).
+
+        Parameters
+        ----------
+        ep : CampaignEpisode
+            The episode.
+
+        Returns
+        -------
+        Setup
+            The scenario, the plant's vehicle and the laws' files.
+        """
         base = dataclasses.replace(self.base, config=dataclasses.replace(
             self.base.config, reference=reference(self.spec, ep)))
         sc, veh = episode_setup(base, ep.mc)

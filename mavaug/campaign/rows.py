@@ -41,7 +41,23 @@ CHATTER_GUARD = "chatter guard:"
 
 
 def drawn(spec: CampaignSpec, ep: CampaignEpisode, arm_length_m: float) -> dict:
-    """The drawn parameters of ``ep`` as flat columns."""
+    """The drawn parameters of ``ep`` as flat columns.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    ep : CampaignEpisode
+        The episode.
+    arm_length_m : float
+        The vehicle's arm, m (for the loads' moment).
+
+    Returns
+    -------
+    dict
+        The seeds, reference, mismatch, delay, noise, each thrust loss and load (unused slots
+        0 or NaN), their counts, the summed d (%) and the loads' moment (N m).
+    """
     mc = ep.mc
     row = {"seed": spec.campaign.seed, "episode": ep.index, "sensor_seed": mc.sensor_seed,
            "ref_kind": ep.ref_kind, "ref_amplitude_deg": ep.ref_amplitude_deg,
@@ -76,6 +92,20 @@ def attitude_columns(run, theta_desired_rad: np.ndarray, spec: CampaignSpec) -> 
     ``campaign.loss_attitude_deg``, s (NaN if never); ``lost_control``: theta not finite, or
     abs(theta) above ``loss_attitude_deg`` at any tick, or abs(theta - theta_desired) above
     ``loss_error_deg`` at any tick.
+
+    Parameters
+    ----------
+    run : engine.RunResult
+        A run.
+    theta_desired_rad : numpy.ndarray, shape (n,)
+        The desired response, rad.
+    spec : CampaignSpec
+        The campaign (its loss thresholds, deg).
+
+    Returns
+    -------
+    dict
+        The four columns.
     """
     theta = np.asarray(run.theta_rad, float)
     t_s = np.asarray(run.t_s, float)
@@ -140,7 +170,22 @@ def flag_columns(run, law_file, vehicle, first_fault_s: float) -> dict:
 
 def outcome_columns(o, run_s: float, attitude: dict) -> dict:
     """The checks and indicators of one run (an :class:`mavaug.campaign.checks.Outcome`) and its
-    :func:`attitude_columns`."""
+    :func:`attitude_columns`.
+
+    Parameters
+    ----------
+    o : Outcome
+        The run's checks and indicators.
+    run_s : float
+        The run's wall time, s.
+    attitude : dict
+        Its :func:`attitude_columns`.
+
+    Returns
+    -------
+    dict
+        The table's per-run columns (docs/CAMPAIGNS.md).
+    """
     return {"law": o.law, "ticks": o.ticks, "lost_control": attitude["lost_control"],
             "max_abs_theta_deg": attitude["max_abs_theta_deg"],
             "max_error_deg": attitude["max_error_deg"],
@@ -158,7 +203,28 @@ def outcome_columns(o, run_s: float, attitude: dict) -> dict:
 
 def batch_rows(spec: CampaignSpec, lo: int, hi: int, core: str = "batch") -> list[dict]:
     """Episodes ``lo`` .. ``hi - 1`` of ``spec``, each with every law: the rows, in episode then
-    law order (the laws of ``spec.laws``)."""
+    law order (the laws of ``spec.laws``).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    lo, hi : int
+        The episodes [lo, hi).
+    core : {"batch", "scalar"}
+        The compiled batch core (the scalar engine where it does not apply), or the scalar
+        engine throughout.
+
+    Returns
+    -------
+    list of dict
+        One row per episode and law.
+
+    Raises
+    ------
+    ValueError
+        An unknown ``core``.
+    """
     ctx = context(spec)
     eps = [draw(spec, i) for i in range(lo, hi)]
     setups = [ctx.setup(ep) for ep in eps]
