@@ -303,107 +303,50 @@ class Companion:
 
     def run(self, duration_s: float | None = None, until=None,
             vehicle_timeout_s: float | None = None) -> CompanionStats:
-        """Serve ticks until ``duration_s`` of wall time, ``until()`` is true, a stop request,
-        or no tick from the vehicle for ``vehicle_timeout_s`` (``stats.vehicle_gone``; u_a has
-        faded to 0 long before, on the stale rule). Returns the counters (also :attr:`stats`).
-
-        Parameters
-        ----------
-        duration_s : float, optional
-            Wall seconds to run.
-        until : callable() -> bool, optional
-            Polled a few times a second; True ends the run (e.g. the SITL process exited).
-        """
+        """Serve ticks until ``duration_s`` of wall time, ``until()`` is true (polled a few
+        times a second), a stop request, or no tick from the vehicle for ``vehicle_timeout_s``
+        (``stats.vehicle_gone``; u_a has faded to 0 long before, on the stale rule). Returns
+        the counters (also :attr:`stats`). Each turn: the session's timers, the ends of the
+        run, the next datagram (:meth:`_wait_datagram`), the session's answer, sent at once."""
         ses = self.session
-        if ses is None:
-            raise RuntimeError("connect() first")
-        link, dec, st, tlog, csv, rec, esc = (self.link, self.dec, self.stats, self.tlog,
-                                              self.csv, self.recorder, self.esc)
-        want_log = csv is not None or rec is not None
-        link_rate = getattr(link, "rate_text", None)  # a stream link's; a serial one says
-        slow_said = not getattr(link, "capacity_bytes_s", None)  # when it is too slow
-        hist = st.latency_hist_us
+        link, dec, tlog = self.link, self.dec, self.tlog
         poll, receive, notes = ses.poll, ses.receive, ses.notes
         t_start = monotonic()
         end = None if duration_s is None else t_start + duration_s
         next_until = t_start + 0.2
-        win_lat = []
         ahead = t_ahead = None    # real time: the datagram read behind the one in hand
-        udp_fds = (link.fileno(),) if type(link) is UdpLink else None
-        spin = Spinner(self.lockstep_spin_s if udp_fds is not None else 0.0)
-        # what queued up while connecting is old: ticks the vehicle has flown already. Stepping
-        # the augmenter through that backlog would ramp its gain on answers nobody applies (in
-        # lockstep the vehicle waits only for the current tick), and the first applied answer
-        # would then be a torque step. Start from the present: skip it, then say ACTIVE (a
-        # lockstep vehicle waits for that before it waits for our answers again).
-        while (old := link.recv(0.0)) is not None:
-            st.backlog_skipped += 1
-            self._log_rx(old[0])  # not acted on, but received: the tlog has it
-        self._emit(ses.open(t_start))
+        self._start_run(t_start)
+        hist, win_lat, esc = self.stats.latency_hist_us, self._win_lat, self.esc
         while True:
-            # the session's mode: lockstep, real time, or not known yet (SIM_LOCKSTEP missing or
-            # implausible: it is probed, and every tick is answered meanwhile)
-            lockstep = ses.lockstep
-            udp_fd = udp_fds if lockstep else None
+            lockstep = ses.lockstep   # None: not known yet (probed; every tick answered)
             now = monotonic()
             waiting = ahead is not None
-            if not waiting and now >= ses.stale_due_s:
-                # a stale step is due: a datagram already waiting is read first (this process
-                # was late, not the vehicle; the session bounds how often)
+            if not waiting and now >= ses.stale_due_s:   # a due stale step reads what waits
                 ahead = link.recv(0.0)
                 if ahead is not None:
                     t_ahead, waiting = monotonic_ns(), True
             sends = poll(now, waiting)
             if sends:
-                self._emit(sends)
-                if want_log and any(o.answer for o in sends):   # a probe's held answer
-                    tick = ses.last_tick()
-                    if csv is not None:
-                        csv.row(tick.csv_row(ses.held_latency_us))
-                    if rec is not None:
-                        rec.add(tick)
-            status = ses.status
-            if status is not None:
-                win_lat.sort()
-                if not self.quiet:
-                    line = status_line(status, percentile(win_lat, 50), percentile(win_lat, 99),
-                                       self.dec.drops, log_status(self.tlog, self.csv), self.esc)
-                    if link_rate is not None:  # a stream link: bytes/s against its capacity
-                        line += "  " + link_rate()
-                    self._status_out(line)
-                    slow = None if slow_said else link.too_slow(status.missed)
-                    if slow:  # once: the status lines go on showing the rate
-                        slow_said = True
-                        self.out(slow)
-                win_lat = []
-                for w in (tlog, csv):
-                    if w is not None:
-                        w.flush()
+                self._sent_by_timers(sends)
+            if ses.status is not None:
+                self._show_status(ses.status)
+                win_lat = self._win_lat
             if notes:
                 self._print_notes()
             if ses.done or (end is not None and now >= end):
                 break
             if vehicle_timeout_s is not None and ses.silent_s(now) >= vehicle_timeout_s:
-                st.vehicle_gone = True
+                self.stats.vehicle_gone = True
                 break
             if until is not None and now >= next_until:
                 next_until = now + 0.2
                 if until():
                     break
-            # -- receive (what is already waiting is never stale) ----------------------------
-            if ahead is not None:
+            if ahead is not None:   # what is already waiting is never stale
                 got, t_rx, ahead = ahead, t_ahead, None
             else:
-                # lockstep on UDP: poll first (no wake-up on the path; mavaug.mavlink.links.spin)
-                got = None
-                if udp_fd is not None and (poll_end := spin.window(now)) > now:
-                    got = link.recv_polling(min(poll_end, now + ses.wait_s))
-                    spin.outcome(got is not None)
-                if got is None:
-                    if udp_fd is not None and not select.select(udp_fd, (), (), ses.wait_s)[0]:
-                        continue
-                    if (got := link.recv(0.0 if udp_fd is not None else ses.wait_s)) is None:
-                        continue
+                if (got := self._wait_datagram(now, lockstep)) is None:
+                    continue
                 t_rx = monotonic_ns()
             data, addr = got
             newer = False
@@ -418,13 +361,12 @@ class Companion:
             if not samples:
                 continue
             for o in receive(samples, addr, t_rx * 1e-9, newer):
-                frames, to, _, is_answer = o
-                if not is_answer:
+                if not o.answer:
                     self._emit((o,))
                     continue
-                answer = frames[0]
+                answer = o.frames[0]
                 t_tx = monotonic_ns()  # the answer is ready: latency up to the send call
-                sent = link.sendto(answer, to)
+                sent = link.sendto(answer, o.to)
                 lat_us = (t_tx - t_rx) / 1000.0
                 hist[int(lat_us) if lat_us < 20000.0 else 20000] += 1
                 win_lat.append(lat_us)
@@ -432,24 +374,96 @@ class Companion:
                     esc.poll(ses.last_t_us * 1e-6)
                 if tlog is not None and sent:
                     tlog.write(answer)
-                if want_log:
-                    tick = ses.last_tick()
-                    if csv is not None:
-                        csv.row(tick.csv_row(lat_us))
-                    if rec is not None:
-                        rec.add(tick)
+                if self._want_log:
+                    self._log_tick(lat_us)
             if notes:
                 self._print_notes()
-        # -- finish ----------------------------------------------------------------------------
-        st.wall_s = monotonic() - t_start
+        self._finish_run(t_start, ahead)
+        return self.stats
+
+    def _start_run(self, t_start: float) -> None:
+        """The loop's state, the backlog skipped, the session opened at ``t_start``.
+
+        What queued up while connecting is old: ticks the vehicle has flown already. Stepping
+        the augmenter through that backlog would ramp its gain on answers nobody applies (in
+        lockstep the vehicle waits only for the current tick), and the first applied answer
+        would then be a torque step. Start from the present: skip it, then say ACTIVE (a
+        lockstep vehicle waits for that before it waits for our answers again)."""
+        if self.session is None:
+            raise RuntimeError("connect() first")
+        link = self.link
+        self._want_log = self.csv is not None or self.recorder is not None
+        self._link_rate = getattr(link, "rate_text", None)  # a stream link's; a serial one
+        self._slow_said = not getattr(link, "capacity_bytes_s", None)  # says when too slow
+        self._win_lat = []        # the status period's latencies, us
+        self._udp_fds = (link.fileno(),) if type(link) is UdpLink else None
+        self._spin = Spinner(self.lockstep_spin_s if self._udp_fds is not None else 0.0)
+        while (old := link.recv(0.0)) is not None:
+            self.stats.backlog_skipped += 1
+            self._log_rx(old[0])  # not acted on, but received: the tlog has it
+        self._emit(self.session.open(t_start))
+
+    def _wait_datagram(self, now: float, lockstep):
+        """The next datagram ``(data, addr)``, or None within the session's ``wait_s``; in
+        lockstep on UDP polled first for the spinner's window (no wake-up on the path:
+        mavaug.mavlink.spin)."""
+        link, wait_s = self.link, self.session.wait_s
+        udp_fd = self._udp_fds if lockstep else None
+        if udp_fd is None:
+            return link.recv(wait_s)
+        if (poll_end := self._spin.window(now)) > now:
+            got = link.recv_polling(min(poll_end, now + wait_s))
+            self._spin.outcome(got is not None)
+            if got is not None:
+                return got
+        if not select.select(udp_fd, (), (), wait_s)[0]:
+            return None
+        return link.recv(0.0)
+
+    def _sent_by_timers(self, sends) -> None:
+        """Send what the session's timers returned; log a probe's held answer among them."""
+        self._emit(sends)
+        if self._want_log and any(o.answer for o in sends):
+            self._log_tick(self.session.held_latency_us)
+
+    def _show_status(self, status) -> None:
+        """The status line of the period just ended (unless quiet); the logs flushed."""
+        win_lat = self._win_lat
+        win_lat.sort()
+        if not self.quiet:
+            line = status_line(status, percentile(win_lat, 50), percentile(win_lat, 99),
+                               self.dec.drops, log_status(self.tlog, self.csv), self.esc)
+            if self._link_rate is not None:  # a stream link: bytes/s against its capacity
+                line += "  " + self._link_rate()
+            self._status_out(line)
+            slow = None if self._slow_said else self.link.too_slow(status.missed)
+            if slow:  # once: the status lines go on showing the rate
+                self._slow_said = True
+                self.out(slow)
+        self._win_lat = []
+        for w in (self.tlog, self.csv):
+            if w is not None:
+                w.flush()
+
+    def _log_tick(self, latency_us: float) -> None:
+        """The tick answered last, with its latency: a CSV row, a record."""
+        tick = self.session.last_tick()
+        if self.csv is not None:
+            self.csv.row(tick.csv_row(latency_us))
+        if self.recorder is not None:
+            self.recorder.add(tick)
+
+    def _finish_run(self, t_start: float, ahead) -> None:
+        """The run's wall time; the console's line ended, the logs flushed (``ahead``: a
+        datagram read ahead, never handled, still received)."""
+        self.stats.wall_s = monotonic() - t_start
         if self.console is not None:
             self.console.end()    # what is printed next starts on a line of its own
-        if ahead is not None:  # read ahead, never handled: still received
+        if ahead is not None:
             self._log_rx(ahead[0])
         for w in (self.tlog, self.csv):
             if w is not None:
                 w.flush()
-        return st
 
     def close(self) -> None:
         """Close the logs, the link, the ESC listener and the signing state."""

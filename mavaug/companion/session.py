@@ -244,21 +244,18 @@ class CompanionSession:
     def receive(self, samples, addr, now_s: float, newer_waiting: bool = False) -> list:
         """The samples of one datagram from ``addr``, arrived at ``now_s``; what to send back.
 
-        A tick completed by them is answered (the item with ``answer`` set, after any answers
-        to commands in the datagram); its telemetry follows at the next :meth:`poll`.
-
-        In real time only the newest tick is answered: with ``newer_waiting`` (the runner has
-        another datagram from the vehicle queued behind this one) a completed tick steps the
-        augmenter, so the law keeps up with vehicle time, but is not answered (counted in
-        ``backlog_skipped``): the vehicle has flown it already, on our last answer. A tick that
-        comes after a stall the timers did not see (the process was stopped: more than the
-        vehicle's u_a timeout, 20 ms, or the stale allowance if longer, of wall time since the
-        last fresh tick) or after a jump in vehicle time that long makes the session stale
-        first, so the augmenter freezes and moves u_a back at the rate limit instead of
-        replaying what it missed.
+        A tick completed by them (HIGHRES_IMU and ACTUATOR_CONTROL_TARGET of one
+        ``time_usec``, across datagrams) steps the augmenter and is answered (the item with
+        ``answer`` set, after any answers to commands in the datagram, :meth:`_answer`); its
+        telemetry follows at the next :meth:`poll`. Any other sample: :meth:`_on_sample`. A
+        tick that is not the next one (a duplicate, a restart, a gap) or comes in real time or
+        while the mode is probed: :meth:`_irregular_tick` first. In real time only the newest
+        tick is answered: with ``newer_waiting`` (the runner has another datagram from the
+        vehicle queued behind this one) a completed tick steps the augmenter, so the law keeps
+        up with vehicle time, but is not answered (counted in ``backlog_skipped``): the vehicle
+        has flown it already, on our last answer.
         """
         out = []
-        plant = self._plant
         pend_t, omega, ubn, act = self._pend
         for ev in samples:
             tp = type(ev)
@@ -274,71 +271,19 @@ class CompanionSession:
                     ubn, act = ev.torque_norm, ev
             elif tp is _Att:
                 self._euler = ev.euler_rad
-            elif tp is _Cmd:
-                if addr != plant:
-                    self._note_gcs(addr, now_s, out)
-                self._on_command(ev, addr, out)
-            elif tp is _SysStatus:
-                if (ev.sysid, ev.compid) == codec.PLANT:
-                    self.vehicle_status = ev
-            elif tp is _Heartbeat:
-                if (ev.sysid, ev.compid) == codec.PLANT:
-                    if ev.system_status == _POWEROFF:
-                        self._ended("HEARTBEAT MAV_STATE_POWEROFF")
-                    elif addr != plant:  # the vehicle moved (restarted on another port)
-                        plant = self._plant = addr
-                        self.info = dataclasses.replace(self.info, addr=addr)
-                elif addr != plant:
-                    self._note_gcs(addr, now_s, out)
-            elif tp is _StatusText:
-                if (ev.sysid, ev.compid) == codec.PLANT and ev.text.startswith(HELD_BY):
-                    self._held_elsewhere(ev.text[len(HELD_BY):])
-                elif (ev.sysid, ev.compid) == codec.PLANT and ev.text == SCENARIO_ENDED:
-                    self._ended(f"STATUSTEXT '{SCENARIO_ENDED}'")
-                elif (ev.sysid, ev.compid) == codec.PLANT and self.report_vehicle_text:
-                    self.notes.append(f"mavaug: vehicle says: {ev.text}")
-            elif tp in _PARAM_REQUESTS:
-                self._on_param(ev, addr, now_s, out)
-            elif tp is codec.AttitudeTarget:
-                if (ev.sysid, ev.compid) == codec.PLANT:    # shown, not used
-                    self._reference = (None if ev.q_wxyz is None else euler_of(ev.q_wxyz), now_s)
+            else:
+                self._on_sample(ev, tp, addr, now_s, out)
         if omega is None or ubn is None:
             self._pend = (pend_t, omega, ubn, act)
             return out
         t_us = pend_t
         self._pend = _NO_TICK
-        st, last = self.stats, self.last_t_us
-        if last is not None:
-            if t_us == last:       # the same tick again: the same answer, no new step
-                st.duplicates += 1
-                self._after_duplicate = True
-                if self._last_answer is not None:
-                    out.append(Outgoing((self._last_answer,), plant, False))
-                return out
-            if t_us < last:        # the vehicle restarted its clock
-                st.vehicle_restarts += 1
-                self.notes.append("mavaug: vehicle time went backwards: vehicle restarted; "
-                                  "resetting the augmenter")
-                self.aug = Augmenter(self.law_file, self.vehicle, engaged=self.aug.engaged)
-            elif t_us - last > self._gap_us:
-                n = int(round((t_us - last) / self._dt_us)) - 1
-                st.missed_ticks += n
-                if not self._rate_checked:
-                    self._missed_early += n   # recounted if the period turns out otherwise
-            if self.lockstep is False and self._stale_next_s is None:
-                # a stall (wall) or a jump in vehicle time longer than this makes the session
-                # stale first. Below the vehicle's u_a timeout it flew our last u_a meanwhile,
-                # so the law may step on as if it was applied; beyond it the vehicle dropped it.
-                stall_s = self.clock.allowance_s()
-                if stall_s < VEHICLE_UA_TIMEOUT_S:
-                    stall_s = VEHICLE_UA_TIMEOUT_S
-                if now_s - self._last_fresh_s >= stall_s or t_us - last > stall_s * 1e6:
-                    self._stale_step(now_s, None)
-            if t_us < last:
-                self.clock.reset()   # a new vehicle clock
-            if self._probe is not None and self._probe.held is not None:
-                self._probe.ticked()     # a newer tick while our answer was held: real time
-                self._probe_decided()
+        last = self.last_t_us
+        if last is not None and not (0 < t_us - last <= self._gap_us and self.lockstep
+                                     and self._probe is None):
+            if not self._irregular_tick(t_us, last, now_s, out):
+                return out         # the same tick again: the same answer, no new step
+        st = self.stats
         l0, l1, l2 = self._lim
         u_b = (ubn[0] * l0, ubn[1] * l1, ubn[2] * l2)
         watch = self.applied_watch
@@ -351,15 +296,12 @@ class CompanionSession:
             st.refused_ticks += 1
             u_a = self.aug.step_stale(t_us * 1e-6, force=True)
         else:
-            an = act.applied_norm
-            latched = self.aug.fault_latched
-            u_a = self.aug.step(t_us * 1e-6, omega, u_b, None if an is None else
-                                (an[0] * l0, an[1] * l1, an[2] * l2))
-            if self.aug.fault_latched and not latched:
-                # said once, when it happens (the status line keeps showing it)
-                self.notes.append(f"mavaug: fault at t = {t_us * 1e-6:.3f} s: "
-                                  f"{self.aug.fault_reason}; u_a fades out, the vehicle flies "
-                                  "its baseline (engage clears it)")
+            aug, an = self.aug, act.applied_norm
+            latched = aug.fault_latched
+            u_a = aug.step(t_us * 1e-6, omega, u_b, None if an is None else
+                           (an[0] * l0, an[1] * l1, an[2] * l2))
+            if aug.fault_latched and not latched:
+                self._fault_note(t_us)
         self.last_t_us = t_us
         self._last_fresh_s = now_s
         self._stale_next_s = None
@@ -375,6 +317,95 @@ class CompanionSession:
             # (so it keeps up with vehicle time) but only the newest tick is answered
             st.backlog_skipped += 1
             return out
+        self._answer(t_us, omega, u_b, u_a, now_s, out)
+        return out
+
+    def _on_sample(self, ev, tp, addr, now_s: float, out: list) -> None:
+        """A sample that is not half a tick: a command, SYS_STATUS, HEARTBEAT (the vehicle's end
+        of run, or its new address; a ground station), STATUSTEXT, PARAM_*, ATTITUDE_TARGET."""
+        plant = self._plant
+        if tp is _Cmd:
+            if addr != plant:
+                self._note_gcs(addr, now_s, out)
+            self._on_command(ev, addr, out)
+        elif tp is _SysStatus:
+            if (ev.sysid, ev.compid) == codec.PLANT:
+                self.vehicle_status = ev
+        elif tp is _Heartbeat:
+            if (ev.sysid, ev.compid) == codec.PLANT:
+                if ev.system_status == _POWEROFF:
+                    self._ended("HEARTBEAT MAV_STATE_POWEROFF")
+                elif addr != plant:  # the vehicle moved (restarted on another port)
+                    self._plant = addr
+                    self.info = dataclasses.replace(self.info, addr=addr)
+            elif addr != plant:
+                self._note_gcs(addr, now_s, out)
+        elif tp is _StatusText:
+            if (ev.sysid, ev.compid) == codec.PLANT and ev.text.startswith(HELD_BY):
+                self._held_elsewhere(ev.text[len(HELD_BY):])
+            elif (ev.sysid, ev.compid) == codec.PLANT and ev.text == SCENARIO_ENDED:
+                self._ended(f"STATUSTEXT '{SCENARIO_ENDED}'")
+            elif (ev.sysid, ev.compid) == codec.PLANT and self.report_vehicle_text:
+                self.notes.append(f"mavaug: vehicle says: {ev.text}")
+        elif tp in _PARAM_REQUESTS:
+            self._on_param(ev, addr, now_s, out)
+        elif tp is codec.AttitudeTarget:
+            if (ev.sysid, ev.compid) == codec.PLANT:    # shown, not used
+                self._reference = (None if ev.q_wxyz is None else euler_of(ev.q_wxyz), now_s)
+
+    def _irregular_tick(self, t_us: int, last: int, now_s: float, out: list) -> bool:
+        """Tick ``t_us`` after ``last``, when it is not simply the next lockstep tick: False for
+        a duplicate (answered again, no step). Time going backwards is a vehicle restart (the
+        augmenter and the clock start again); a gap counts the ticks between as missed. In real
+        time, a tick that comes after a stall the timers did not see (the process was stopped:
+        more than the vehicle's u_a timeout, 20 ms, or the stale allowance if longer, of wall
+        time since the last fresh tick) or after a jump in vehicle time that long makes the
+        session stale first, so the augmenter freezes and moves u_a back at the rate limit
+        instead of replaying what it missed. A newer tick while the probe holds our answer
+        says real time."""
+        st = self.stats
+        if t_us == last:       # the same tick again: the same answer, no new step
+            st.duplicates += 1
+            self._after_duplicate = True
+            if self._last_answer is not None:
+                out.append(Outgoing((self._last_answer,), self._plant, False))
+            return False
+        if t_us < last:        # the vehicle restarted its clock
+            st.vehicle_restarts += 1
+            self.notes.append("mavaug: vehicle time went backwards: vehicle restarted; "
+                              "resetting the augmenter")
+            self.aug = Augmenter(self.law_file, self.vehicle, engaged=self.aug.engaged)
+        elif t_us - last > self._gap_us:
+            n = int(round((t_us - last) / self._dt_us)) - 1
+            st.missed_ticks += n
+            if not self._rate_checked:
+                self._missed_early += n   # recounted if the period turns out otherwise
+        if self.lockstep is False and self._stale_next_s is None:
+            # below the vehicle's u_a timeout it flew our last u_a meanwhile, so the law may
+            # step on as if it was applied; beyond it the vehicle dropped it
+            stall_s = self.clock.allowance_s()
+            if stall_s < VEHICLE_UA_TIMEOUT_S:
+                stall_s = VEHICLE_UA_TIMEOUT_S
+            if now_s - self._last_fresh_s >= stall_s or t_us - last > stall_s * 1e6:
+                self._stale_step(now_s, None)
+        if t_us < last:
+            self.clock.reset()   # a new vehicle clock
+        if self._probe is not None and self._probe.held is not None:
+            self._probe.ticked()     # a newer tick while our answer was held: real time
+            self._probe_decided()
+        return True
+
+    def _fault_note(self, t_us: int) -> None:
+        """The augmenter latched a fault at tick ``t_us``: said once, when it happens (the status
+        line keeps showing it)."""
+        self.notes.append(f"mavaug: fault at t = {t_us * 1e-6:.3f} s: "
+                          f"{self.aug.fault_reason}; u_a fades out, the vehicle flies "
+                          "its baseline (engage clears it)")
+
+    def _answer(self, t_us: int, omega, u_b, u_a, now_s: float, out: list) -> None:
+        """SET_ACTUATOR_CONTROL_TARGET echoing ``t_us``, u_a over the torque limits: into
+        ``out`` as the answer, or held by the lockstep probe (:meth:`poll` sends it)."""
+        l0, l1, l2 = self._lim
         x, y, z = u_a[0] / l0, u_a[1] / l1, u_a[2] / l2     # params.normalise_torque, inline
         answer = self.enc.set_actuator_control_target(t_us, (
             1.0 if x > 1.0 else (-1.0 if x < -1.0 else x),
@@ -382,16 +413,16 @@ class CompanionSession:
             1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)), codec.PLANT, self.aug.transition)
         self._last_answer = answer
         self._last_io = (omega, u_b, u_a)
+        st = self.stats
         st.ticks += 1
         if st.ticks % self._est_every == 0:
             self._telemetry_t_us = t_us
         pr = self._probe
         if pr is not None and pr.should_hold(st.ticks):
             pr.hold(answer, t_us, now_s, st.ticks)   # poll sends it when the hold is over
-            return out
-        out.append(Outgoing((answer,), plant, True, True))
-        watch.answered(t_us)
-        return out
+            return
+        out.append(Outgoing((answer,), self._plant, True, True))
+        self.applied_watch.answered(t_us)
 
     def _ended(self, what: str) -> None:
         """The vehicle ended its run normally (``what`` said so): one note, and :attr:`done`."""
