@@ -40,7 +40,25 @@ from mavaug.config.loader import CONFIG_DIR, _build
 
 
 def spec_from_dict(d: dict, file: str) -> CampaignSpec:
-    """The spec a manifest holds (:meth:`CampaignSpec.as_dict`), checked like a spec file."""
+    """The spec a manifest holds (:meth:`CampaignSpec.as_dict`), checked like a spec file.
+
+    Parameters
+    ----------
+    d : dict
+        The manifest's ``spec``.
+    file : str
+        The manifest's path, named in an error.
+
+    Returns
+    -------
+    CampaignSpec
+        The spec.
+
+    Raises
+    ------
+    ConfigError
+        A key or value that is not allowed (one line).
+    """
     kw = {t: _build(file, t, d.get(t, {}), cls) for t, cls in (
         ("campaign", CampaignTable), ("reference", ReferenceTable), ("load", LoadTable),
         ("thrust_loss", ThrustLossTable), ("mismatch", MismatchTable))}
@@ -63,7 +81,20 @@ def _value(v) -> str:
 
 def toml_text(tables: dict, prefix: str = "") -> str:
     """A nested dict as TOML: scalars and lists first, then sub-tables (empty lists and None
-    left out: the schemas read an absent key as its default)."""
+    left out: the schemas read an absent key as its default).
+
+    Parameters
+    ----------
+    tables : dict
+        The tables: scalars, lists, nested dicts.
+    prefix : str
+        The dotted name of ``tables`` itself ("" at the top).
+
+    Returns
+    -------
+    str
+        The TOML text.
+    """
     lines, subs = [], []
     for k, v in tables.items():
         if isinstance(v, dict):
@@ -87,7 +118,20 @@ def _merge(a: dict, b: dict) -> dict:
 def portable(path: Path, out_dir: Path) -> str:
     """How a replay file in ``out_dir`` names ``path``: its name in the package's configs
     (``vehicle``, ``vehicles/quad-450.toml``) if it is one, else a path relative to
-    ``out_dir``."""
+    ``out_dir``.
+
+    Parameters
+    ----------
+    path : Path
+        The file named.
+    out_dir : Path
+        Where the replay file goes.
+
+    Returns
+    -------
+    str
+        The name to write.
+    """
     path = Path(path).resolve()
     cfg = Path(CONFIG_DIR).resolve()
     if path.is_relative_to(cfg):
@@ -117,7 +161,24 @@ def _row_comment(rows: list[dict]) -> str:
 def write_replay(spec: CampaignSpec, episode: int, out_dir: Path,
                  rows: list[dict] | None = None) -> Path:
     """Write the scenario file of ``episode`` (and its law files) into ``out_dir``; ``rows``
-    (the campaign's rows of the episode, one per law) go in its header as comments."""
+    (the campaign's rows of the episode, one per law) go in its header as comments.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    episode : int
+        The episode.
+    out_dir : Path
+        The folder (made if missing).
+    rows : list of dict, optional
+        The campaign's rows of the episode.
+
+    Returns
+    -------
+    Path
+        The scenario file written (``episode-NNNNNN.toml``).
+    """
     ctx = context(spec)
     ep: CampaignEpisode = draw(spec, episode)
     st = ctx.setup(ep)
@@ -189,7 +250,20 @@ class ReplayedRun:
 def replay_episode(spec: CampaignSpec, path: Path) -> list[ReplayedRun]:
     """Fly the replay file at ``path`` with every law of ``spec``; measure each run over the
     whole episode (:func:`mavaug.campaign.rows.attitude_columns`, against the desired response
-    the campaign used) and its average error after the first fault."""
+    the campaign used) and its average error after the first fault.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign (its laws and loss thresholds).
+    path : Path
+        A replay file (:func:`write_replay`).
+
+    Returns
+    -------
+    list of ReplayedRun
+        One per law: peaks and errors (deg), peak u_a (N m), loss of control.
+    """
     from mavaug import engine
     from mavaug.campaign.rows import RAD2DEG, attitude_columns
     from mavaug.config import law_for, load_scenario
@@ -216,7 +290,24 @@ def replay_episode(spec: CampaignSpec, path: Path) -> list[ReplayedRun]:
 def format_replay(episode: int, spec: CampaignSpec, runs: list[ReplayedRun],
                   rows: dict | None = None) -> str:
     """The replay's own figures, one line per law, and a line per loss of control; ``rows``
-    (law -> the campaign's row) adds whether the replay matches the campaign."""
+    (law -> the campaign's row) adds whether the replay matches the campaign.
+
+    Parameters
+    ----------
+    episode : int
+        The episode.
+    spec : CampaignSpec
+        The campaign.
+    runs : list of ReplayedRun
+        :func:`replay_episode`'s runs.
+    rows : dict, optional
+        Law -> the campaign's row of the episode.
+
+    Returns
+    -------
+    str
+        The lines (deg, N m, s).
+    """
     lim = spec.campaign.loss_attitude_deg
     L = [f"episode {episode} of campaign {spec.campaign.name} (seed {spec.campaign.seed}), "
          "over the whole episode:",

@@ -82,7 +82,21 @@ def load(out_dir: Path) -> tuple[dict, dict]:
 
 
 def summarise(cols: dict, laws: list[str]) -> dict:
-    """The summary (see the module docstring) of a table's columns."""
+    """The summary (see the module docstring) of a table's columns.
+
+    Parameters
+    ----------
+    cols : dict
+        The table's columns (:func:`load`).
+    laws : list of str
+        The campaign's laws, in its order.
+
+    Returns
+    -------
+    dict
+        ``episodes`` and per law its runs, losses of control with their 95 % Wilson interval, the
+        shares of runs whose bounds and limits held, the flags and the indicators' quantiles.
+    """
     from scipy.stats import binomtest
 
     out = {"episodes": int(len(np.unique(cols["episode"]))), "laws": {}}
@@ -116,7 +130,20 @@ def flag_counts(cols: dict, m: np.ndarray) -> dict:
     campaign resumed from a partition written before them has rows without), ``flagged`` (any
     flag), ``on_bound`` (some estimate on its bound above ``flags.SHARE_MAX`` of the window),
     ``ua_saturated``, ``chatter``, and ``estimates``: how many of the on-bound runs each
-    estimate was the worst in (``"sigma (pitch)"`` -> count, most first)."""
+    estimate was the worst in (``"sigma (pitch)"`` -> count, most first).
+
+    Parameters
+    ----------
+    cols : dict
+        The table's columns (:func:`load`).
+    m : numpy.ndarray of bool
+        The rows (one law's).
+
+    Returns
+    -------
+    dict
+        The counts named above.
+    """
     m = m & np.array([v is not None for v in cols["flag_text"]], dtype=bool)
     on = np.asarray(cols["bound_share"][m], dtype=float) > flags.SHARE_MAX
     sat = np.asarray(cols["ua_saturated_share"][m], dtype=float) > flags.SHARE_MAX
@@ -145,7 +172,18 @@ def _flag_lines(s: dict) -> list[str]:
 
 
 def format_summary(s: dict) -> str:
-    """The summary as text."""
+    """The summary as text.
+
+    Parameters
+    ----------
+    s : dict
+        A :func:`summarise` dict.
+
+    Returns
+    -------
+    str
+        ``mavaug campaign report``'s lines (%, deg, s).
+    """
     L = [f"{s['episodes']} episodes", "",
          "Loss of control (abs(theta) or abs(theta - theta_desired) above its limit at any "
          "tick of the episode), 95 % Wilson interval:"]
@@ -175,7 +213,18 @@ def criteria(s: dict) -> list[tuple[str, bool]]:
     """The pass criteria on a :func:`summarise` dict, as (statement, holds): for every law the
     bounds held (an adaptive law's), the limits held and no non-finite value, on every tick of
     every run; for each adaptive law a loss-of-control rate no higher than ``off``'s and a
-    median average error below it."""
+    median average error below it.
+
+    Parameters
+    ----------
+    s : dict
+        A :func:`summarise` dict.
+
+    Returns
+    -------
+    list of (str, bool)
+        Each criterion and whether it holds.
+    """
     laws = s["laws"]
     out = []
     for k, r in laws.items():
@@ -198,7 +247,22 @@ def criteria(s: dict) -> list[tuple[str, bool]]:
 
 
 def worst_episodes(cols: dict, laws: list[str], n: int = WORST) -> list[int]:
-    """The ``n`` episodes with the largest peak error of any adaptive law (off if alone)."""
+    """The ``n`` episodes with the largest peak error of any adaptive law (off if alone).
+
+    Parameters
+    ----------
+    cols : dict
+        The table's columns (:func:`load`).
+    laws : list of str
+        The campaign's laws, in its order.
+    n : int
+        How many.
+
+    Returns
+    -------
+    list of int
+        The episodes, worst first.
+    """
     adaptive = [k for k in laws if k != OFF_LAW] or [OFF_LAW]
     m = np.isin(cols["law"], adaptive)
     peak: dict = {}
@@ -209,7 +273,24 @@ def worst_episodes(cols: dict, laws: list[str], n: int = WORST) -> list[int]:
 
 
 def figures(cols: dict, laws: list[str], worst: list[int], out_dir: Path) -> list[Path]:
-    """Draw the three figures into ``out_dir``; return their paths."""
+    """Draw the three figures into ``out_dir``; return their paths.
+
+    Parameters
+    ----------
+    cols : dict
+        The table's columns (:func:`load`).
+    laws : list of str
+        The campaign's laws, in its order.
+    worst : list of int
+        The episodes to mark (:func:`worst_episodes`).
+    out_dir : Path
+        The campaign's directory.
+
+    Returns
+    -------
+    list of Path
+        The PNGs written.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -292,7 +373,25 @@ def figures(cols: dict, laws: list[str], worst: list[int], out_dir: Path) -> lis
 
 def report(out_dir: Path, plots: bool = True) -> dict:
     """Summarise ``out_dir``, draw its figures and write the worst episodes' scenario files
-    (into ``out_dir/worst/``); return the summary with the paths written."""
+    (into ``out_dir/worst/``); return the summary with the paths written.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory.
+    plots : bool
+        Draw the figures.
+
+    Returns
+    -------
+    dict
+        The :func:`summarise` dict with ``worst``, ``lost``, ``figures`` and ``replays``.
+
+    Raises
+    ------
+    mavaug.campaign.store.CampaignError
+        A damaged partition or manifest, or the earlier layout.
+    """
     out_dir = Path(out_dir)
     cols, man = load(out_dir)
     laws = man.get("laws") or sorted(set(cols["law"].tolist()))
@@ -310,7 +409,20 @@ def report(out_dir: Path, plots: bool = True) -> dict:
 
 
 def episode_rows(cols: dict, episode: int) -> list[dict]:
-    """The table's rows of ``episode`` (one per law) as dicts."""
+    """The table's rows of ``episode`` (one per law) as dicts.
+
+    Parameters
+    ----------
+    cols : dict
+        The table's columns (:func:`load`).
+    episode : int
+        The episode.
+
+    Returns
+    -------
+    list of dict
+        Column name -> plain value.
+    """
     idx = np.flatnonzero(cols["episode"] == episode)
     return [{k: v[i].item() if hasattr(v[i], "item") else v[i] for k, v in cols.items()}
             for i in idx]

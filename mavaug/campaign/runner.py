@@ -45,17 +45,61 @@ CampaignError = store.CampaignError
 
 
 def auto_batch(episodes: int, workers: int) -> int:
-    """Episodes per batch: about 8 tasks per worker, at most :data:`MAX_AUTO_BATCH`."""
+    """Episodes per batch: about 8 tasks per worker, at most :data:`MAX_AUTO_BATCH`.
+
+    Parameters
+    ----------
+    episodes : int
+        The campaign's episodes.
+    workers : int
+        The workers.
+
+    Returns
+    -------
+    int
+        The batch size, >= 1.
+    """
     return max(1, min(MAX_AUTO_BATCH, math.ceil(episodes / (8 * max(1, workers)))))
 
 
 def plan(episodes: int, batch: int) -> list[tuple[int, int, int]]:
-    """(batch index, first episode, end) of every batch."""
+    """(batch index, first episode, end) of every batch.
+
+    Parameters
+    ----------
+    episodes : int
+        The campaign's episodes.
+    batch : int
+        Episodes per batch.
+
+    Returns
+    -------
+    list of (int, int, int)
+        The batches in order; the last may be short.
+    """
     return [(b, lo, min(lo + batch, episodes)) for b, lo in enumerate(range(0, episodes, batch))]
 
 
 def run_task(spec: CampaignSpec, b: int, lo: int, hi: int, core: str) -> dict:
-    """One task: the rows of batch ``b`` and what it cost (runs on a worker)."""
+    """One task: the rows of batch ``b`` and what it cost (runs on a worker).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    b : int
+        The batch's number.
+    lo, hi : int
+        Its episodes [lo, hi).
+    core : {"batch", "scalar"}
+        The core that flies them (:func:`mavaug.campaign.rows.batch_rows`).
+
+    Returns
+    -------
+    dict
+        ``batch``, ``rows``, ``worker`` (its address), ``t0``/``t1`` (wall clock, s),
+        ``cpu_s`` and ``episodes``.
+    """
     t0, c0 = time.time(), time.process_time()
     rows = batch_rows(spec, lo, hi, core)
     try:
@@ -80,7 +124,13 @@ class Cost:
     tasks: list = field(default_factory=list)    # (worker, t0, t1, cpu_s, episodes)
 
     def overhead(self) -> tuple[float, float]:
-        """(the scheduler's share between tasks, the tail's share), of the workers' time."""
+        """(the scheduler's share between tasks, the tail's share), of the workers' time.
+
+        Returns
+        -------
+        gap_share, tail_share : float
+            Fractions in [0, 1] (NaN without tasks).
+        """
         by: dict = {}
         for w, t0, t1, _, _ in self.tasks:
             by.setdefault(w, []).append((t0, t1))
@@ -100,7 +150,13 @@ class Cost:
 
     def final_line(self) -> str:
         """Total CPU-seconds, episodes per CPU-second, and the projected wall time of
-        :data:`PROJECTED_EPISODES` episodes on this many workers."""
+        :data:`PROJECTED_EPISODES` episodes on this many workers.
+
+        Returns
+        -------
+        str
+            One line.
+        """
         rate = self.episodes / self.cpu_s if self.cpu_s > 0 else math.inf
         proj_s = PROJECTED_EPISODES / rate / max(1, self.workers)
         gap, _ = self.overhead()
@@ -120,7 +176,21 @@ def _hms(s: float) -> str:
 
 
 def precheck(out_dir: Path, resume: bool) -> None:
-    """Refuse now what :func:`prepare` would refuse for the directory alone."""
+    """Refuse now what :func:`prepare` would refuse for the directory alone.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign's directory (it may not exist yet).
+    resume : bool
+        A resume is asked for.
+
+    Raises
+    ------
+    CampaignError
+        The earlier layout, partitions without a manifest, or a campaign there without
+        ``resume``.
+    """
     out_dir = Path(out_dir)
     if not out_dir.is_dir():
         return
@@ -141,6 +211,31 @@ def prepare(spec: CampaignSpec, out_dir: Path, resume: bool, batch: int,
     On a resume every partition is checked (:func:`mavaug.campaign.store.check_partition`:
     its footer, its pages' CRCs, its row count against the batch); a damaged one is removed,
     so its batch runs again, and ``info`` gets one line naming it.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    out_dir : Path
+        Its directory (made if missing).
+    resume : bool
+        Finish the campaign there.
+    batch : int
+        Episodes per batch for a new campaign (a resume keeps the manifest's).
+    info : callable, optional
+        Called with each line to print.
+
+    Returns
+    -------
+    batch : int
+        The batch size.
+    done : set of int
+        The batches whose partition is whole.
+
+    Raises
+    ------
+    CampaignError
+        As :func:`precheck`, or a resume with another spec, episode count or laws.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -238,7 +333,20 @@ def connect(scheduler: str, timeout_s: float = CONNECT_TIMEOUT_S):
 
 def core_lines(spec: CampaignSpec, core: str) -> list[str]:
     """One line per law of ``spec`` the batch core leaves to the scalar engine, naming the law
-    and why (:func:`mavaug.campaign.batch.scalar_reason`); none for ``core='scalar'``."""
+    and why (:func:`mavaug.campaign.batch.scalar_reason`); none for ``core='scalar'``.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    core : {"batch", "scalar"}
+        The core asked for.
+
+    Returns
+    -------
+    list of str
+        The lines.
+    """
     if core != "batch":
         return []
     from mavaug.campaign import batch
@@ -258,6 +366,10 @@ def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
 
     Parameters
     ----------
+    spec : CampaignSpec
+        The campaign.
+    out_dir : Path
+        Its directory.
     workers : int
         Worker processes of the embedded cluster (0 = one per core); ignored with ``scheduler``.
     scheduler : str, optional
@@ -270,6 +382,18 @@ def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
         Called with each line to print (the dashboard, the plan, the overhead).
     progress : callable, optional
         Called with (episodes done, episodes to do, s since the first task was sent).
+    core : {"batch", "scalar"}
+        The core that flies the episodes (:func:`mavaug.campaign.rows.batch_rows`).
+
+    Returns
+    -------
+    Cost
+        The workers, episodes, CPU and wall time (s) and each task's span.
+
+    Raises
+    ------
+    CampaignError
+        The directory is refused (:func:`prepare`), or the scheduler does not answer.
     """
     import logging
 
