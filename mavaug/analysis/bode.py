@@ -63,7 +63,14 @@ class Margins:
         return 20.0 * math.log10(self.gain_margin) if self.gain_margin > 0.0 else -math.inf
 
     def as_dict(self) -> dict:
-        """The numbers, inf and nan as None (JSON has neither)."""
+        """The numbers, inf and nan as None (JSON has neither).
+
+        Returns
+        -------
+        dict
+            The margins (gain as a factor and dB, phase deg), the crossovers (rad/s) and the lists
+            of (rad/s, margin) pairs.
+        """
         def f(x):
             return float(x) if math.isfinite(x) else None
         return {"gain_margin": f(self.gain_margin), "gain_margin_db": f(self.gain_margin_db),
@@ -122,7 +129,22 @@ def loops(law, vehicle, k_1_s: float | None = None, axis: int = 1) -> dict:
 
 def valid_below_rad_s(law, vehicle, axis: int = 1) -> float:
     """The frequency (rad/s) below which the loops' Pade delay is the delay (PADE_VALID_W_TD /
-    t_d, t_d the loop's delay with the ZOH's half sample; the same arguments as :func:`loops`)."""
+    t_d, t_d the loop's delay with the ZOH's half sample; the same arguments as :func:`loops`).
+
+    Parameters
+    ----------
+    law : L1Settings or L1Params
+        The L1 law.
+    vehicle : VehicleConfig
+        The vehicle whose baseline and control rate close the loop.
+    axis : int
+        0, 1, 2: roll, pitch, yaw.
+
+    Returns
+    -------
+    float
+        The frequency, rad/s (inf without a delay).
+    """
     lp = cert.loop_for(cert.l1_params_of(law, vehicle), vehicle, axis)
     return PADE_VALID_W_TD / lp.delay_s if lp.delay_s > 0.0 else math.inf
 
@@ -167,6 +189,11 @@ def small_gain_functions(law, vehicle, c, axis: int = 1) -> dict:
         As for :func:`loops`.
     c : mavaug.analysis.certificate.Certificate
         The certificate whose K and bounds max|alpha1| (N m s/rad), max|alpha2| they use.
+
+    Returns
+    -------
+    dict
+        ``{"G3 max|alpha1|": ..., "G2 max|alpha2|": ...}``, each a ``control.TransferFunction``.
     """
     import control
 
@@ -179,7 +206,22 @@ def small_gain_functions(law, vehicle, c, axis: int = 1) -> dict:
 
 def phase_deg(loop, omega_rad_s, m: Margins) -> np.ndarray:
     """arg L(j w), deg, unwrapped along ``omega_rad_s`` and shifted by whole turns so that at
-    the gain crossover it is -180 + the phase margin (where the margins are read)."""
+    the gain crossover it is -180 + the phase margin (where the margins are read).
+
+    Parameters
+    ----------
+    loop : control.TransferFunction
+        The loop L(s).
+    omega_rad_s : numpy.ndarray
+        The frequencies, rad/s, increasing.
+    m : Margins
+        The loop's margins (:func:`margins`).
+
+    Returns
+    -------
+    numpy.ndarray
+        The phase at each frequency, deg.
+    """
     import control
 
     ph = np.degrees(np.unwrap(np.angle(control.frequency_response(loop, omega_rad_s).complex)))
@@ -193,7 +235,21 @@ def plot(path, title: str, systems: dict, found: dict, extra: dict | None = None
     """Write the Bode plot of ``systems`` (label -> loop) with each loop's margins ``found``
     (label -> :class:`Margins`) marked, and ``extra`` (label -> system, dimensionless) as
     magnitudes on a third panel, to ``path`` (matplotlib's Agg backend; its extension names
-    the format). Magnitude in dB, phase in deg, against rad/s."""
+    the format). Magnitude in dB, phase in deg, against rad/s.
+
+    Parameters
+    ----------
+    path : str or Path
+        The figure to write.
+    title : str
+        Its title.
+    systems : dict
+        Label -> loop (``control.TransferFunction``).
+    found : dict
+        Label -> its :class:`Margins`.
+    extra : dict, optional
+        Label -> a dimensionless system for the third panel.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import control

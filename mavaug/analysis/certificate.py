@@ -103,7 +103,20 @@ class Loop:
 def l1_params_of(law, vehicle):
     """The law's :class:`mavaug.laws.L1Params` (SI units per axis): ``law`` itself when it is
     one, else derived from the law's settings for ``vehicle`` (:func:`mavaug.laws.l1_params`,
-    the same conversion the flying law makes)."""
+    the same conversion the flying law makes).
+
+    Parameters
+    ----------
+    law : L1Settings or L1Params
+        The L1 law.
+    vehicle : VehicleConfig
+        The vehicle (its baseline and control rate; the law's nominal model for settings).
+
+    Returns
+    -------
+    L1Params
+        The law's parameters.
+    """
     return law if isinstance(law, L1Params) else l1_params(law, vehicle)
 
 
@@ -111,7 +124,23 @@ def loop_for(law, vehicle, axis: int = 1) -> Loop:
     """The :class:`Loop` of ``axis`` from the law (its settings, or its L1Params: the nominal
     model K0, A0 and the actuator model it flies with) and the VehicleConfig (the baseline of
     its ``baseline.kind`` in the rate domain, :func:`mavaug.analysis.linear.baseline_gains`;
-    the control rate)."""
+    the control rate).
+
+    Parameters
+    ----------
+    law : L1Settings or L1Params
+        The L1 law.
+    vehicle : VehicleConfig
+        The vehicle (its baseline and control rate; the law's nominal model for settings).
+    axis : int
+        0, 1, 2: roll, pitch, yaw.
+
+    Returns
+    -------
+    Loop
+        K0, A0, the actuator's lag and delay (with the ZOH's half sample), s, and the baseline's
+        rate-domain gains.
+    """
     p = l1_params_of(law, vehicle)
     g = baseline_gains(vehicle.baseline, axis)
     return Loop(k0=p.k0[axis], a0=p.a0[axis], lag_s=p.actuator_lag_s,
@@ -170,7 +199,27 @@ def filter_of(p: L1Params) -> int | Lead:
 
 def c_filter(k_1_s: float, lam: float, order: int | Lead = 1) -> tuple[np.ndarray, np.ndarray]:
     """(num, den) of C(s) = (K lam)^n / (s + K lam)^n, n = ``order`` (1 or 2), K in 1/s; of the
-    lead C(s) when ``order`` is a :class:`Lead`."""
+    lead C(s) when ``order`` is a :class:`Lead`.
+
+    Parameters
+    ----------
+    k_1_s : float
+        The filter gain K, 1/s.
+    lam : float
+        The estimate lam at which C is taken (1 = nominal).
+    order : int or Lead
+        1 or 2, or the lead.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        Polynomials in s, highest power first.
+
+    Raises
+    ------
+    ValueError
+        An order other than 1, 2 or a :class:`Lead`.
+    """
     if isinstance(order, Lead):
         return c_lead(k_1_s, lam, order)
     if order not in (1, 2):
@@ -212,7 +261,18 @@ def _tfs(lp: Loop, k_1_s: float, lam: float, actuator: bool, order: int = 1):
 
 def cancel_origin(num, den) -> tuple[np.ndarray, np.ndarray]:
     """(num, den) with their common factors s removed (the zero trailing coefficients both
-    share: poles at the origin cancelled by zeros there), highest power first."""
+    share: poles at the origin cancelled by zeros there), highest power first.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Polynomials in s, highest power first.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        The same without the shared factors s (leading zeros trimmed).
+    """
     num, den = _strip(num), _strip(den)
     n = 0
     while n < min(num.size, den.size) - 1 and num[-1 - n] == 0.0 and den[-1 - n] == 0.0:
@@ -226,7 +286,26 @@ def _strip(p):
 
 
 def g2_g3(lp: Loop, k_1_s: float, lam: float = 1.0, actuator: bool = False, order: int = 1):
-    """(num, den) of G2 = H M R and of G3 = H M (Eqs. 26-27); ``order`` is C(s)'s."""
+    """(num, den) of G2 = H M R and of G3 = H M (Eqs. 26-27); ``order`` is C(s)'s.
+
+    Parameters
+    ----------
+    lp : Loop
+        The axis's loop (:func:`loop_for`).
+    k_1_s : float
+        The filter gain K, 1/s.
+    lam : float
+        The estimate lam at which C is taken (1 = nominal).
+    actuator : bool
+        The actuator G(s) in the loop (M = 1 - G C) or not (M = 1 - C).
+    order : int or Lead
+        C(s)'s order, or its lead.
+
+    Returns
+    -------
+    g2, g3 : tuple of (numpy.ndarray, numpy.ndarray)
+        (num, den) of G2 (-) and of G3 (rad/(N m s)).
+    """
     r_n, r_d, mn, md = _tfs(lp, k_1_s, lam, actuator, order)
     # H = K0 r_d / (r_d (s - K0 A0) + K0 r_n)
     hd = np.polyadd(np.polymul(r_d, [1.0, -lp.k0 * lp.a0]), lp.k0 * r_n)
@@ -272,7 +351,18 @@ def tf2ss(num, den) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 
 def l1_norm(num, den) -> float:
-    """||num / den||_L1 = integral of |h(t)| dt (inf for an unstable or improper system)."""
+    """||num / den||_L1 = integral of |h(t)| dt (inf for an unstable or improper system).
+
+    Parameters
+    ----------
+    num, den : array_like
+        A transfer function's polynomials in s, highest power first.
+
+    Returns
+    -------
+    float
+        The norm, in the system's gain unit.
+    """
     num, den = cancel_origin(num, den)
     if not np.any(num):          # the zero system (whatever its denominator)
         return 0.0
@@ -297,7 +387,28 @@ def l1_norm(num, den) -> float:
 
 def eq28_poles(lp: Loop, k_1_s: float, alpha1: float, alpha2: float, lam: float,
                actuator: bool = False, order: int = 1) -> np.ndarray:
-    """The poles (1/s) of G_d (Eq. 28) at one point of the bounds."""
+    """The poles (1/s) of G_d (Eq. 28) at one point of the bounds.
+
+    Parameters
+    ----------
+    lp : Loop
+        The axis's loop (:func:`loop_for`).
+    k_1_s : float
+        The filter gain K, 1/s.
+    alpha1, alpha2 : float
+        The uncertainties at the point: alpha1 in N m s/rad, alpha2 dimensionless.
+    lam : float
+        The estimate lam at the point.
+    actuator : bool
+        The actuator G(s) in the loop (M = 1 - G C) or not (M = 1 - C).
+    order : int or Lead
+        C(s)'s order, or its lead.
+
+    Returns
+    -------
+    numpy.ndarray of complex
+        The poles, 1/s.
+    """
     (g2n, den), (g3n, _) = g2_g3(lp, k_1_s, lam, actuator, order)
     char = np.polyadd(den, np.polysub(alpha2 * g2n, alpha1 * g3n))
     return np.roots(_strip(char))
@@ -305,7 +416,28 @@ def eq28_poles(lp: Loop, k_1_s: float, alpha1: float, alpha2: float, lam: float,
 
 def eq28_max_real(lp: Loop, k_1_s: float, alpha1: float, alpha2: float, lam: float,
                   actuator: bool = False, order: int = 1) -> float:
-    """Largest real part (1/s) of the poles of G_d (Eq. 28) at one point of the bounds."""
+    """Largest real part (1/s) of the poles of G_d (Eq. 28) at one point of the bounds.
+
+    Parameters
+    ----------
+    lp : Loop
+        The axis's loop (:func:`loop_for`).
+    k_1_s : float
+        The filter gain K, 1/s.
+    alpha1, alpha2 : float
+        The uncertainties at the point: alpha1 in N m s/rad, alpha2 dimensionless.
+    lam : float
+        The estimate lam at the point.
+    actuator : bool
+        The actuator G(s) in the loop (M = 1 - G C) or not (M = 1 - C).
+    order : int or Lead
+        C(s)'s order, or its lead.
+
+    Returns
+    -------
+    float
+        The largest real part, 1/s (< 0: stable there).
+    """
     return float(np.max(eq28_poles(lp, k_1_s, alpha1, alpha2, lam, actuator, order).real))
 
 
@@ -335,6 +467,14 @@ class Certificate:
         return self.eq28_max_real_1_s < 0.0
 
     def as_dict(self) -> dict:
+        """The certificate as plain types (``--json``).
+
+        Returns
+        -------
+        dict
+            Every number (K 1/s, the bounds, the small-gain sums, Eq. 28's pole 1/s and its
+            corner) and both verdicts; C(s)'s order and lead only when not the paper's.
+        """
         return {"k_filter_1_s": self.k_filter_1_s, "alpha1_max": self.alpha1_max,
                 "alpha2_max": self.alpha2_max, "lam_lo": self.lam_lo,
                 "small_gain": self.small_gain, "small_gain_actuator": self.small_gain_actuator,
@@ -350,7 +490,28 @@ class Certificate:
 
 def small_gain(lp: Loop, k_1_s: float, a1_max: float, a2_max: float, lam: float = 1.0,
                actuator: bool = False, order: int = 1) -> float:
-    """||G3||_L1 max|alpha1| + ||G2||_L1 max|alpha2| (the condition holds when < 1)."""
+    """||G3||_L1 max|alpha1| + ||G2||_L1 max|alpha2| (the condition holds when < 1).
+
+    Parameters
+    ----------
+    lp : Loop
+        The axis's loop (:func:`loop_for`).
+    k_1_s : float
+        The filter gain K, 1/s.
+    a1_max, a2_max : float
+        max|alpha1| (N m s/rad) and max|alpha2| (-).
+    lam : float
+        The estimate lam at which C is taken.
+    actuator : bool
+        The actuator G(s) in the loop (M = 1 - G C) or not (M = 1 - C).
+    order : int or Lead
+        C(s)'s order, or its lead.
+
+    Returns
+    -------
+    float
+        The sum, dimensionless.
+    """
     (g2n, g2d), (g3n, g3d) = g2_g3(lp, k_1_s, lam, actuator, order)
     return l1_norm(g3n, g3d) * a1_max + l1_norm(g2n, g2d) * a2_max
 

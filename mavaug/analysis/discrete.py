@@ -77,7 +77,18 @@ _UNSTABLE = 1.0 + 1e-12
 
 
 def expm(m: np.ndarray) -> np.ndarray:
-    """e^M of a small square matrix: Taylor series after scaling to norm <= 1/8, then squared."""
+    """e^M of a small square matrix: Taylor series after scaling to norm <= 1/8, then squared.
+
+    Parameters
+    ----------
+    m : numpy.ndarray, shape (n, n)
+        The matrix.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n)
+        e^M.
+    """
     m = np.asarray(m, dtype=float)
     norm = float(np.max(np.sum(np.abs(m), axis=1))) if m.size else 0.0
     k = max(0, int(math.ceil(math.log2(norm * 8.0)))) if norm > 0.125 else 0
@@ -166,14 +177,42 @@ def loop_matrix(a_1_s: float, dt_s: float, omega2: float, lag_s: float = 0.0,
 
 
 def spectral_radius(mat: np.ndarray) -> float:
-    """max |eigenvalue|."""
+    """max |eigenvalue|.
+
+    Parameters
+    ----------
+    mat : numpy.ndarray, shape (n, n)
+        The matrix.
+
+    Returns
+    -------
+    float
+        The spectral radius (< 1: the iteration converges).
+    """
     return float(np.max(np.abs(np.linalg.eigvals(mat))))
 
 
 def limit_omega2(a_1_s: float, dt_s: float, lag_s: float = 0.0, delay_s: float = 0.0,
                  through_actuator: bool = False) -> float:
     """The smallest loop gain omega^2 ((rad/s)^2) at which the loop's spectral radius reaches 1
-    (inf if none up to (1e3 / dt)^2)."""
+    (inf if none up to (1e3 / dt)^2).
+
+    Parameters
+    ----------
+    a_1_s : float
+        The predictor's pole a, 1/s.
+    dt_s : float
+        The tick period, s.
+    lag_s, delay_s : float
+        The actuator G(s) between u and e, s (``through_actuator`` only).
+    through_actuator : bool
+        False: the L1 form; True: the MRAC form (:func:`loop_matrix`).
+
+    Returns
+    -------
+    float
+        The limit omega^2, (rad/s)^2.
+    """
     def rho(w2):
         return spectral_radius(loop_matrix(a_1_s, dt_s, w2, lag_s, delay_s, through_actuator))
 
@@ -198,7 +237,20 @@ def limit_omega2(a_1_s: float, dt_s: float, lag_s: float = 0.0, delay_s: float =
 
 
 def l1_limit_omega2(a_1_s: float, dt_s: float) -> float:
-    """The L1 loop's limit in closed form: omega^2 = 2 (1 + phi) / (dt psi)."""
+    """The L1 loop's limit in closed form: omega^2 = 2 (1 + phi) / (dt psi).
+
+    Parameters
+    ----------
+    a_1_s : float
+        The predictor's pole a, 1/s (< 0).
+    dt_s : float
+        The tick period, s.
+
+    Returns
+    -------
+    float
+        The limit omega^2, (rad/s)^2.
+    """
     phi = math.exp(a_1_s * dt_s)
     psi = (phi - 1.0) / a_1_s
     return 2.0 * (1.0 + phi) / (dt_s * psi)
@@ -228,6 +280,13 @@ class EstimateCheck:
         return self.gamma <= self.gamma_max
 
     def as_dict(self) -> dict:
+        """The check as plain types (``--json``).
+
+        Returns
+        -------
+        dict
+            Every field, the axis by name, ``stable`` and ``ok``.
+        """
         d = dict(self.__dict__)
         d.update(axis=AXES[self.axis], stable=self.stable, ok=self.ok)
         return d
@@ -249,9 +308,28 @@ class AxisCheck:
         return self.spectral_radius < 1.0
 
     def ok(self, gain_margin: float) -> bool:
+        """Every Gamma of the axis may grow by ``gain_margin`` before the loop turns unstable.
+
+        Parameters
+        ----------
+        gain_margin : float
+            The factor asked for, -.
+
+        Returns
+        -------
+        bool
+            ``scale_limit >= gain_margin``.
+        """
         return self.scale_limit >= gain_margin
 
     def as_dict(self) -> dict:
+        """The check as plain types (``--json``).
+
+        Returns
+        -------
+        dict
+            Every field, the axis by name, the names as a list, and ``stable``.
+        """
         d = dict(self.__dict__)
         d.update(axis=AXES[self.axis], names=list(self.names), stable=self.stable)
         return d
@@ -260,7 +338,18 @@ class AxisCheck:
 def adaptation_key(kind: str) -> str:
     """The law file's table of the adaptation bandwidths for the law ``kind`` ("l1", "mrac"):
     the field of the law's settings class whose name starts with "adaptation", as
-    ``law.<field>`` ("law.adaptation" if there is none)."""
+    ``law.<field>`` ("law.adaptation" if there is none).
+
+    Parameters
+    ----------
+    kind : str
+        A law name.
+
+    Returns
+    -------
+    str
+        The dotted key.
+    """
     import dataclasses
 
     from mavaug.laws.l1 import L1Law
@@ -294,7 +383,25 @@ class DiscreteCheck:
                                                          for a in self.axes)
 
     def estimate(self, name: str, axis: int) -> EstimateCheck:
-        """The check of estimate ``name`` on ``axis`` (KeyError if it is not adapted)."""
+        """The check of estimate ``name`` on ``axis`` (KeyError if it is not adapted).
+
+        Parameters
+        ----------
+        name : str
+            The estimate.
+        axis : int
+            0, 1, 2: roll, pitch, yaw.
+
+        Returns
+        -------
+        EstimateCheck
+            Its check.
+
+        Raises
+        ------
+        KeyError
+            It is not adapted on ``axis``.
+        """
         for e in self.estimates:
             if e.name == name and e.axis == axis:
                 return e
@@ -303,7 +410,20 @@ class DiscreteCheck:
     def in_file_units(self, key: str, omega_rad_s: float) -> str:
         """A bandwidth as the law file states it under ``key``: omega dt for ``*_x_tick``,
         omega tau_act for ``*_x_act`` (both at the nominal tick the file was converted at),
-        else rad/s."""
+        else rad/s.
+
+        Parameters
+        ----------
+        key : str
+            The law file's key.
+        omega_rad_s : float
+            The bandwidth, rad/s.
+
+        Returns
+        -------
+        str
+            The number with its unit.
+        """
         if key.endswith("_x_tick"):
             return f"{omega_rad_s * self.nominal_dt_s:.4g} (omega dt)"
         if key.endswith("_x_act"):
@@ -312,7 +432,18 @@ class DiscreteCheck:
 
     def messages(self, key: str | None = None) -> list[str]:
         """One line per estimate or axis that fails, empty if all pass. ``key`` is the law
-        file's table of the bandwidths (default :func:`adaptation_key` of the law)."""
+        file's table of the bandwidths (default :func:`adaptation_key` of the law).
+
+        Parameters
+        ----------
+        key : str, optional
+            The law file's table of the bandwidths.
+
+        Returns
+        -------
+        list of str
+            Each line names the key, the bandwidth, Gamma and the largest that passes.
+        """
         key = adaptation_key(self.law) if key is None else key
         out = []
         ms = f"{self.dt_s * 1e3:g} ms"
@@ -340,6 +471,14 @@ class DiscreteCheck:
         return out
 
     def as_dict(self) -> dict:
+        """The check as plain types (``--json``).
+
+        Returns
+        -------
+        dict
+            The law, dt (s), the gain margin, lam, the nominal tick and actuator time (s),
+            ``ok``, every estimate's and axis's check and the messages.
+        """
         return {"law": self.law, "dt_s": self.dt_s, "gain_margin": self.gain_margin,
                 "lam": self.lam, "nominal_dt_s": self.nominal_dt_s,
                 "actuator_time_s": self.actuator_time_s, "ok": self.ok,
@@ -356,7 +495,18 @@ def _per_axis(g, axis: int) -> float:
 
 def reference_regressors(params) -> tuple[tuple[float, float, float], ...]:
     """x_ref per estimate (the law's order) and axis: 1, u_max, 1, u_max, 1 for L1; 1, u_max,
-    1, 1 for the MRAC (module docstring), u_max the law's torque limit ``u_limit_nm``."""
+    1, 1 for the MRAC (module docstring), u_max the law's torque limit ``u_limit_nm``.
+
+    Parameters
+    ----------
+    params : L1Params or MracParams
+        The law's parameters.
+
+    Returns
+    -------
+    tuple of Vec3
+        x_ref per estimate: dimensionless or N m.
+    """
     one = (1.0, 1.0, 1.0)
     u = tuple(params.u_limit_nm)
     if isinstance(params, MracParams):

@@ -147,7 +147,27 @@ def linear_delay_margin_s(vehicle: VehicleConfig, axis: int = 1,
                           extra_inertia_kg_m2: float = 0.0) -> float:
     """The baseline's extra input delay at which the linear loop loses its phase margin, s:
     phi_m (rad) / w_c, with ``extra_inertia_kg_m2`` added on ``axis`` (a load's, for the loop
-    after the load event)."""
+    after the load event).
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle and its baseline.
+    axis : int
+        0, 1, 2: roll, pitch, yaw.
+    extra_inertia_kg_m2 : float
+        Inertia added on ``axis``, kg m^2.
+
+    Returns
+    -------
+    float
+        The margin, s.
+
+    Raises
+    ------
+    ValueError
+        The loop has no gain crossover.
+    """
     if extra_inertia_kg_m2:
         inertia = list(vehicle.inertia_kg_m2)
         inertia[axis] += extra_inertia_kg_m2
@@ -159,7 +179,18 @@ def linear_delay_margin_s(vehicle: VehicleConfig, axis: int = 1,
 def final_load_inertia_kg_m2(scenario) -> float:
     """Pitch inertia the scenario's load events leave on the test-bed at the end of the run,
     kg m^2: sum m_i x_i^2 over the arms (a ``clear`` event removes every load; the same
-    geometry as the plant's, sitl_plant/faults.py)."""
+    geometry as the plant's, sitl_plant/faults.py).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its vehicle's frame and arm, its events).
+
+    Returns
+    -------
+    float
+        The loads' pitch inertia, kg m^2.
+    """
     from sitl_plant.faults import pitch_load_inertia_kg_m2
     from sitl_plant.mixer import frame_geometry
 
@@ -175,7 +206,25 @@ def final_load_inertia_kg_m2(scenario) -> float:
 
 
 def min_phase_margin_vehicle(vehicle: VehicleConfig, axis: int = 1) -> VehicleConfig:
-    """The vehicle of UNCERTAINTY_GRID whose baseline loop has the smallest phase margin."""
+    """The vehicle of UNCERTAINTY_GRID whose baseline loop has the smallest phase margin.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The nominal vehicle; its inertia and motor lag are scaled over the grid.
+    axis : int
+        0, 1, 2: roll, pitch, yaw.
+
+    Returns
+    -------
+    VehicleConfig
+        The grid's vehicle of least phase margin.
+
+    Raises
+    ------
+    ValueError
+        A grid vehicle's loop has no gain crossover.
+    """
     best = None
     for si, sl in itertools.product(UNCERTAINTY_GRID["inertia_scale"],
                                     UNCERTAINTY_GRID["motor_lag_scale"]):
