@@ -72,7 +72,18 @@ RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 
 
 def throttle_to_raw(throttle_pct: float) -> int:
-    """``round(T / 100 * 8191)`` clamped to [0, 8191] (RawCommand element)."""
+    """``round(T / 100 * 8191)`` clamped to [0, 8191] (RawCommand element).
+
+    Parameters
+    ----------
+    throttle_pct : float
+        Throttle T, % (non-finite: 0).
+
+    Returns
+    -------
+    int
+        The raw value, 0..8191.
+    """
     if not math.isfinite(throttle_pct):
         return 0
     v = int(round(throttle_pct * (RAW_FULL_SCALE / 100.0)))
@@ -80,7 +91,18 @@ def throttle_to_raw(throttle_pct: float) -> int:
 
 
 def raw_to_throttle(raw: int) -> float:
-    """Inverse of :func:`throttle_to_raw`: RawCommand element -> throttle, % (negatives -> 0)."""
+    """Inverse of :func:`throttle_to_raw`: RawCommand element -> throttle, % (negatives -> 0).
+
+    Parameters
+    ----------
+    raw : int
+        A RawCommand element.
+
+    Returns
+    -------
+    float
+        Throttle, %.
+    """
     return max(raw, 0) * (100.0 / RAW_FULL_SCALE)
 
 
@@ -122,6 +144,13 @@ class CanBusStats:
     escs: list = field(default_factory=list)
 
     def as_dict(self) -> dict:
+        """The counters as plain types (the stats file).
+
+        Returns
+        -------
+        dict
+            The bus's counters and, under ``escs``, each node's.
+        """
         d = {k: v for k, v in self.__dict__.items() if k != "escs"}
         d["escs"] = [dict(e.__dict__) for e in self.escs]
         return d
@@ -194,12 +223,26 @@ class CanEscBus:
 
     # ------------------------------------------------------------------------------------------
     def silence(self, motor: int, silent: bool = True) -> None:
-        """Stop (or resume) every transmission of the ESC of ``motor`` (1-based): a dead node."""
+        """Stop (or resume) every transmission of the ESC of ``motor`` (1-based): a dead node.
+
+        Parameters
+        ----------
+        motor : int
+            The motor, 1-based.
+        silent : bool
+            Stop (True) or resume (False).
+        """
         self._silenced[motor - 1] = silent
         self.stats.escs[motor - 1].silenced = silent
 
     def commanded_throttle_pct(self) -> tuple:
-        """Throttle the mixer commanded for the period just flown (before delay and faults), %."""
+        """Throttle the mixer commanded for the period just flown (before delay and faults), %.
+
+        Returns
+        -------
+        tuple of float
+            Throttle per motor, %.
+        """
         return self.plant.motor_command_pct
 
     def service(self) -> None:

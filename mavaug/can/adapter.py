@@ -116,7 +116,18 @@ def parse_iface(spec: str) -> IfaceSpec:
 
 
 def open_bus(spec: str | IfaceSpec) -> can.BusABC:
-    """Open the python-can bus named by ``spec`` (see the module table)."""
+    """Open the python-can bus named by ``spec`` (see the module table).
+
+    Parameters
+    ----------
+    spec : str or IfaceSpec
+        ``virtual[:CHANNEL]``, ``udp_multicast[:GROUP][@PORT]`` or ``socketcan:IFACE``.
+
+    Returns
+    -------
+    can.BusABC
+        The open bus.
+    """
     p = spec if isinstance(spec, IfaceSpec) else parse_iface(spec)
     if p.interface == "udp_multicast":
         return can.Bus(interface="udp_multicast", channel=p.channel, port=p.port)
@@ -154,7 +165,13 @@ class PythonCanDriver(AbstractDriver):
 
     # -- clash 1 ---------------------------------------------------------------------------
     def send_frame(self, frame: CANFrame) -> None:
-        """Put ``frame`` on the bus now; flush only where the bus supports it."""
+        """Put ``frame`` on the bus now; flush only where the bus supports it.
+
+        Parameters
+        ----------
+        frame : CANFrame
+            The frame.
+        """
         self.bus.send(can.Message(arbitration_id=frame.id, is_extended_id=frame.extended,
                                   is_fd=bool(frame.canfd), data=bytes(frame.data)))
         if self.flush_supported:
@@ -170,6 +187,16 @@ class PythonCanDriver(AbstractDriver):
         """The next data frame, waiting at most ``timeout`` seconds (None: block; 0: poll).
 
         Remote and error frames are skipped and counted in ``skipped_non_data_frames``.
+
+        Parameters
+        ----------
+        timeout : float, optional
+            The wait, s.
+
+        Returns
+        -------
+        CANFrame or None
+            The frame, or None when none came in time.
         """
         msg = self.bus.recv(timeout=timeout)
         while msg is not None and (msg.is_remote_frame or msg.is_error_frame):
@@ -189,7 +216,18 @@ class PythonCanDriver(AbstractDriver):
 
 
 def make_driver(spec: str | IfaceSpec | can.BusABC) -> PythonCanDriver:
-    """A :class:`PythonCanDriver` on the bus named by ``spec``."""
+    """A :class:`PythonCanDriver` on the bus named by ``spec``.
+
+    Parameters
+    ----------
+    spec : str, IfaceSpec or can.BusABC
+        The bus, or its spec.
+
+    Returns
+    -------
+    PythonCanDriver
+        The driver.
+    """
     return PythonCanDriver(spec)
 
 
@@ -205,5 +243,10 @@ def make_node(spec: str | IfaceSpec | can.BusABC, node_id: int | None = None,
         1..127, or None for a passive (anonymous) node.
     **node_kwargs
         Passed to ``dronecan.node.Node``.
+
+    Returns
+    -------
+    dronecan.node.Node
+        The node.
     """
     return dronecan.node.Node(make_driver(spec), node_id=node_id, **node_kwargs)

@@ -106,7 +106,20 @@ class EstimatorParams:
 
     @classmethod
     def from_vehicle(cls, vehicle, **overrides) -> EstimatorParams:
-        """Parameters from a ``mavaug.config.VehicleConfig`` (map, lag, rate, input delay)."""
+        """Parameters from a ``mavaug.config.VehicleConfig`` (map, lag, rate, input delay).
+
+        Parameters
+        ----------
+        vehicle : VehicleConfig
+            The vehicle.
+        **overrides
+            Fields that replace the vehicle's.
+
+        Returns
+        -------
+        EstimatorParams
+            m (rad/s/%), q (rad/s), the lag (s), the command period and delay (s).
+        """
         mc = vehicle.motors
         kw = dict(slope_rad_s_pct=mc.throttle_slope_rad_s_pct,
                   offset_rad_s=mc.throttle_offset_rad_s, lag_s=mc.lag_s,
@@ -193,6 +206,13 @@ class ThrustLossEstimator:
         """A command period starts at ``t_s`` with per-motor throttle ``throttle_pct`` (%).
 
         Steps the model over that period, so it predicts the speed at the period's end.
+
+        Parameters
+        ----------
+        t_s : float
+            The period's start, s.
+        throttle_pct : sequence of float
+            Throttle per motor, %; a short or non-finite one is counted and skipped.
         """
         n = self.p.n_motors
         if len(throttle_pct) < n or not all(math.isfinite(x) for x in throttle_pct[:n]):
@@ -217,7 +237,17 @@ class ThrustLossEstimator:
         self.commands += 1
 
     def on_speed(self, t_s: float, motor: int, omega_rad_s: float) -> None:
-        """A speed sample of ``motor`` (1-based), rad/s, at ``t_s``."""
+        """A speed sample of ``motor`` (1-based), rad/s, at ``t_s``.
+
+        Parameters
+        ----------
+        t_s : float
+            The sample's time, s.
+        motor : int
+            The motor, 1-based.
+        omega_rad_s : float
+            Its speed, rad/s; an unknown motor or a non-finite speed is counted and skipped.
+        """
         i = motor - 1
         if not (0 <= i < self.p.n_motors) or not math.isfinite(omega_rad_s):
             self.rejected += 1
@@ -244,13 +274,35 @@ class ThrustLossEstimator:
             self._faulty[i] = False
 
     def silent_motors(self, now_s: float) -> tuple:
-        """1-based motors with no speed sample for longer than ``silent_after_s``."""
+        """1-based motors with no speed sample for longer than ``silent_after_s``.
+
+        Parameters
+        ----------
+        now_s : float
+            The time now, s.
+
+        Returns
+        -------
+        tuple of int
+            The silent motors.
+        """
         lim = self.p.silent_after_s
         return tuple(i + 1 for i, t in enumerate(self._last_speed_t)
                      if now_s - (self._start_s if t is None else t) > lim)
 
     def snapshot(self, now_s: float) -> EstimatorSnapshot:
-        """The estimate at ``now_s`` (see :class:`EstimatorSnapshot`)."""
+        """The estimate at ``now_s`` (see :class:`EstimatorSnapshot`).
+
+        Parameters
+        ----------
+        now_s : float
+            The time now, s.
+
+        Returns
+        -------
+        EstimatorSnapshot
+            d per motor (%), the faulty and silent motors, the counters.
+        """
         faulty = tuple(i + 1 for i, f in enumerate(self._faulty) if f)
         worst = max(faulty, key=lambda mo: abs(self._d_hat[mo - 1])) if faulty else None
         t_cmd = self._start_s if self._last_cmd_t is None else self._last_cmd_t

@@ -55,7 +55,35 @@ def _value_of(resp, dest: int) -> float:
 def get_esc_d(iface_spec: str, motor: int, timeout_s: float = 1.0, *,
               esc_node_id: int | None = None, client_node_id: int = INJECT_NODE_ID,
               pump: Callable[[], None] | None = None) -> float:
-    """Read the throttle offset d (%) the ESC of ``motor`` holds. See :func:`set_esc_d`."""
+    """Read the throttle offset d (%) the ESC of ``motor`` holds. See :func:`set_esc_d`.
+
+    Parameters
+    ----------
+    iface_spec : str
+        The bus (as :func:`set_esc_d` takes it).
+    motor : int
+        1-based motor.
+    timeout_s : float
+        Wall-clock budget for the exchange, s.
+    esc_node_id : int or None
+        Node id of that ESC; default ``ESC_NODE_BASE + motor``.
+    client_node_id : int
+        Our node id for the request.
+    pump : callable or None
+        Called while waiting.
+
+    Returns
+    -------
+    float
+        d, %.
+
+    Raises
+    ------
+    ValueError
+        ``motor`` < 1.
+    EscParamError
+        No answer within ``timeout_s``, or the ESC has no such parameter.
+    """
     return _set_or_get(iface_spec, motor, None, timeout_s, esc_node_id, client_node_id, pump)
 
 

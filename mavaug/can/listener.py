@@ -80,7 +80,16 @@ class EscBusMonitor:
         self._known = set(self.esc_node_ids) | {fc_node_id}
 
     def on_transfer(self, t_s: float, tr) -> None:
-        """One decoded transfer (``dronecan.transport.Transfer``) received at ``t_s``."""
+        """One decoded transfer (``dronecan.transport.Transfer``) received at ``t_s``.
+
+        Parameters
+        ----------
+        t_s : float
+            When it was received, s.
+        tr : dronecan.transport.Transfer
+            The transfer: an ESC command from the flight controller, an esc.Status or a NodeStatus
+            is used, anything else counted.
+        """
         c = self.counters
         src = tr.source_node_id
         if tr.service_not_message:
@@ -118,11 +127,29 @@ class EscBusMonitor:
             c.foreign += 1
 
     def snapshot(self, now_s: float) -> EstimatorSnapshot:
-        """The estimator's snapshot at ``now_s``."""
+        """The estimator's snapshot at ``now_s``.
+
+        Parameters
+        ----------
+        now_s : float
+            The time, s.
+
+        Returns
+        -------
+        EstimatorSnapshot
+            d per motor (%), the faulty and silent motors, the counters.
+        """
         return self.estimator.snapshot(now_s)
 
     def esc_telemetry(self) -> dict:
-        """Last esc.Status per 1-based motor as plain values (rpm, voltage_v, current_a, ...)."""
+        """Last esc.Status per 1-based motor as plain values (rpm, voltage_v, current_a, ...).
+
+        Returns
+        -------
+        dict
+            Motor -> its last status's time (s), rpm, voltage (V), current (A), temperature (K),
+            power rating (%) and error count.
+        """
         out = {}
         for motor, (t_s, s) in sorted(self.last_status.items()):
             out[motor] = {"t_s": t_s, "rpm": int(s.rpm), "voltage_v": float(s.voltage),
@@ -161,6 +188,13 @@ class EscBusListener:
     def poll(self, now_s: float, timeout_s: float = 0.0) -> int:
         """Read everything waiting (the first read may wait ``timeout_s``), stamped ``now_s``.
 
+        Parameters
+        ----------
+        now_s : float
+            The time, s.
+        timeout_s : float
+            How long the first read may wait, s.
+
         Returns
         -------
         int
@@ -174,7 +208,18 @@ class EscBusListener:
         return len(trs)
 
     def snapshot(self, now_s: float | None = None) -> EstimatorSnapshot:
-        """Estimator snapshot at ``now_s`` (default: the last poll's time)."""
+        """Estimator snapshot at ``now_s`` (default: the last poll's time).
+
+        Parameters
+        ----------
+        now_s : float, optional
+            The time, s (default: the last poll's).
+
+        Returns
+        -------
+        EstimatorSnapshot
+            d per motor (%), the faulty and silent motors, the counters.
+        """
         return self.monitor.snapshot(self._now_s if now_s is None else now_s)
 
     def status(self, now_s: float | None = None) -> dict:
@@ -184,6 +229,16 @@ class EscBusListener:
         ``faulty_motor`` (1-based or None), ``faulty_motors``, ``silent_motors``,
         ``command_silent``, ``commands``, ``statuses``, ``node_statuses``, ``other``,
         ``frames``, ``malformed``, ``foreign``, ``reasons`` (dict), ``esc`` (last Status per motor).
+
+        Parameters
+        ----------
+        now_s : float, optional
+            The time, s (default: the last poll's).
+
+        Returns
+        -------
+        dict
+            The keys above.
         """
         snap = self.snapshot(now_s)
         c = self.monitor.counters
@@ -207,7 +262,18 @@ class EscBusListener:
         }
 
     def status_line(self, now_s: float | None = None) -> str:
-        """One short line: ``can d_hat=[-12.0 0.0 0.0 0.0]% faulty=1 silent=- bad=0/0``."""
+        """One short line: ``can d_hat=[-12.0 0.0 0.0 0.0]% faulty=1 silent=- bad=0/0``.
+
+        Parameters
+        ----------
+        now_s : float, optional
+            The time, s (default: the last poll's).
+
+        Returns
+        -------
+        str
+            The line (d in %).
+        """
         s = self.status(now_s)
         d = " ".join("  -  " if x is None else f"{x:+.1f}" for x in s["d_hat_pct"])
         silent = ",".join(map(str, s["silent_motors"])) or "-"
@@ -215,6 +281,7 @@ class EscBusListener:
                 f"malformed={s['malformed']} foreign={s['foreign']}")
 
     def close(self) -> None:
+        """Close the bus."""
         self._ep.close()
 
     def __enter__(self):

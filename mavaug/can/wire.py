@@ -55,13 +55,39 @@ class RxCounters:
     reasons: dict = field(default_factory=dict)
 
     def count(self, kind: str, reason: str) -> None:
+        """Count one bad or skipped frame under ``kind`` and ``kind:reason``.
+
+        Parameters
+        ----------
+        kind : str
+            The counter (an attribute of this class).
+        reason : str
+            Why, a short phrase.
+        """
         setattr(self, kind, getattr(self, kind) + 1)
         key = f"{kind}:{reason}"
         self.reasons[key] = self.reasons.get(key, 0) + 1
 
 
 def can_id_fields(can_id: int) -> tuple[bool, int, int, int | None]:
-    """``(service, data_type_id, source_node_id, dest_node_id)`` from a 29-bit DroneCAN id."""
+    """``(service, data_type_id, source_node_id, dest_node_id)`` from a 29-bit DroneCAN id.
+
+    Parameters
+    ----------
+    can_id : int
+        The frame's extended id.
+
+    Returns
+    -------
+    service : bool
+        A service frame, not a message.
+    data_type_id : int
+        The data type id (its low 2 bits for an anonymous message).
+    source_node_id : int
+        The sender, 0 for an anonymous one.
+    dest_node_id : int or None
+        The receiver of a service frame.
+    """
     src = can_id & 0x7F
     if can_id & 0x80:
         return True, (can_id >> 16) & 0xFF, src, (can_id >> 8) & 0x7F
@@ -187,6 +213,18 @@ class TransferWriter:
         self._tid: dict = {}
 
     def next_transfer_id(self, key) -> int:
+        """The transfer id to use for ``key``, then the next one (mod 32).
+
+        Parameters
+        ----------
+        key : hashable
+            The session: (kind, data type id, node id).
+
+        Returns
+        -------
+        int
+            0..31.
+        """
         tid = self._tid.get(key, 0)
         self._tid[key] = (tid + 1) & 0x1F
         return tid
@@ -194,7 +232,26 @@ class TransferWriter:
     def broadcast(self, payload, priority: int = PRIORITY_TELEMETRY,
                   source_node_id: int | None = None,
                   transfer_id: int | None = None) -> tuple[int, list[tuple[int, bytes]]]:
-        """Frames of a message broadcast; returns ``(transfer_id, frames)``."""
+        """Frames of a message broadcast; returns ``(transfer_id, frames)``.
+
+        Parameters
+        ----------
+        payload : dronecan message
+            The message.
+        priority : int
+            The transfer priority, 0 (highest) to 31.
+        source_node_id : int, optional
+            The sender, default this writer's node.
+        transfer_id : int, optional
+            The transfer id, default the session's next.
+
+        Returns
+        -------
+        transfer_id : int
+            The id used.
+        frames : list of (int, bytes)
+            (CAN id, data) per frame.
+        """
         src = self.node_id if source_node_id is None else source_node_id
         dtid = dronecan.get_dronecan_data_type(payload).default_dtid
         tid = self.next_transfer_id(("msg", dtid, src)) if transfer_id is None else transfer_id
@@ -204,7 +261,24 @@ class TransferWriter:
 
     def request(self, payload, dest_node_id: int, priority: int = PRIORITY_SERVICE
                 ) -> tuple[int, list[tuple[int, bytes]]]:
-        """Frames of a service request to ``dest_node_id``; returns ``(transfer_id, frames)``."""
+        """Frames of a service request to ``dest_node_id``; returns ``(transfer_id, frames)``.
+
+        Parameters
+        ----------
+        payload : dronecan request
+            The request.
+        dest_node_id : int
+            The server's node id.
+        priority : int
+            The transfer priority, 0 (highest) to 31.
+
+        Returns
+        -------
+        transfer_id : int
+            The id used (the response carries it).
+        frames : list of (int, bytes)
+            (CAN id, data) per frame.
+        """
         dtid = dronecan.get_dronecan_data_type(payload).default_dtid
         tid = self.next_transfer_id(("req", dtid, dest_node_id))
         tr = transport.Transfer(payload=payload, source_node_id=self.node_id,
@@ -215,7 +289,26 @@ class TransferWriter:
 
     def response(self, payload, dest_node_id: int, transfer_id: int, priority: int,
                  source_node_id: int | None = None) -> list[tuple[int, bytes]]:
-        """Frames of a service response answering ``transfer_id``."""
+        """Frames of a service response answering ``transfer_id``.
+
+        Parameters
+        ----------
+        payload : dronecan response
+            The response.
+        dest_node_id : int
+            The client's node id.
+        transfer_id : int
+            The request's transfer id.
+        priority : int
+            The request's priority.
+        source_node_id : int, optional
+            The server, default this writer's node.
+
+        Returns
+        -------
+        list of (int, bytes)
+            (CAN id, data) per frame.
+        """
         src = self.node_id if source_node_id is None else source_node_id
         tr = transport.Transfer(payload=payload, source_node_id=src, dest_node_id=dest_node_id,
                                 transfer_id=transfer_id, transfer_priority=priority,
@@ -246,7 +339,13 @@ class CanEndpoint:
         self.data_bytes_sent = 0
 
     def send_frames(self, frames) -> None:
-        """Put ``(can_id, data)`` frames on the bus, in order."""
+        """Put ``(can_id, data)`` frames on the bus, in order.
+
+        Parameters
+        ----------
+        frames : list of (int, bytes)
+            (CAN id, data) per frame.
+        """
         send = self.driver.send
         for can_id, data in frames:
             send(can_id, data, extended=True)
@@ -256,7 +355,20 @@ class CanEndpoint:
     def receive(self, max_frames: int = 100_000,
                 timeout_s: float = 0.0) -> list[transport.Transfer]:
         """Read what is waiting (the first read may wait ``timeout_s``); return completed
-        transfers."""
+        transfers.
+
+        Parameters
+        ----------
+        max_frames : int
+            The most frames read.
+        timeout_s : float
+            How long the first read may wait, s.
+
+        Returns
+        -------
+        list of dronecan.transport.Transfer
+            The transfers completed, in order.
+        """
         out = []
         recv, feed = self.driver.receive, self.reader.feed
         frame = recv(timeout_s)
@@ -277,4 +389,5 @@ class CanEndpoint:
         return self.driver.skipped_non_data_frames
 
     def close(self) -> None:
+        """Close the bus."""
         self.driver.close()
