@@ -209,20 +209,20 @@ def _motor_rows(p) -> np.ndarray:
 
 def _events(plants):
     """The events of every episode, fired on its scalar plant: (ev_ptr (B + 1,), ev_step (E,),
-    ev_f (E, 3) I_yy, pendulum, load moment; ev_m (E, 2, nm) d, mul), the state after those
-    due at each physics step."""
+    ev (E, 3 + 2 nm): I_yy, the pendulum and load moments, then d and mul per motor), the state
+    after those due at each physics step."""
     nm = plants[0].n_motors
-    ev_ptr, ev_step, ev_f, ev_m = [0], [], [], []
+    ev_ptr, ev_step, ev = [0], [], []
     for p in plants:
         for j in sorted(set(p.timeline.steps)):
             p.fire_due(j)
             c = p.pitch_constants
             ev_step.append(j)
-            ev_f.append((c.iyy_kg_m2, c.pendulum_nm, c.load_pitch_nm))
-            ev_m.append((list(p.motors.d_pct), list(p.motors.mul)))
+            ev.append((c.iyy_kg_m2, c.pendulum_nm, c.load_pitch_nm, *p.motors.d_pct,
+                       *p.motors.mul))
         ev_ptr.append(len(ev_step))
     return (np.array(ev_ptr, dtype=np.int64), np.array(ev_step, dtype=np.int64),
-            np.array(ev_f, float).reshape(-1, 3), np.array(ev_m, float).reshape(-1, 2, nm))
+            np.array(ev, float).reshape(-1, 3 + 2 * nm))
 
 
 def _reference_and_noise(plants, n):

@@ -108,203 +108,233 @@ def _swings(gh, j0, n, i, edge, sw):
 
 
 @njit(cache=True)
-def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev_f, ev_m, tick, aug, law_kind, LP, LA,
-        guard, rec, est, redo):
+def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev, tick, aug, law_kind, LP, LA, guard, rec,
+        est, redo):
     """Fly every episode b of the batch; fill ``rec`` (6, B, n, 3), ``est`` (7, B, n, 3) and
     ``redo`` (B,) (True: the episode left the common path, to be flown by the scalar engine).
 
     P (B, P_MOTORS + 3 nm) per-episode scalars (the ``P_*`` columns), M (B, 6, nm) per-motor
     rows (k_pitch, the mixer's inverse rows, the FIFO fill), tlim (B, 3), ref (B, n),
-    noise (B, n, 2), the
-    events (ev_ptr (B + 1,), ev_step (E,), ev_f (E, 3): I_yy, pendulum, load moment; ev_m
-    (E, 2, nm): d, mul, the state after the events due at that physics step), tick (n, 13)
-    per-tick values shared by all episodes (t, dt, gain, dt_out, the actuator model's phi, n,
-    frac, the predictor's phi x3 and psi x3), aug (12,) the augmenter's u_a limit x3, rate
-    x3, torque limit x3, substeps, physics dt, explode limit; LP and LA the law's
-    (:func:`_law_step`); guard (7,) the chatter guard's settings (:func:`guard_trips`; on when
-    guard[0] > 0: an episode whose guard trips leaves the common path, the scalar augmenter
-    latches its fault).
+    noise (B, n, 2), the events (ev_ptr (B + 1,), ev_step (E,), ev (E, 3 + 2 nm): I_yy, the
+    pendulum and load moments, then d and mul per motor, the state after the events due at
+    that physics step), tick (n, 13) per-tick values shared by all episodes (t, dt, gain,
+    dt_out, the actuator model's phi, n, frac, the predictor's phi x3 and psi x3), aug (12,)
+    the augmenter's u_a limit x3, rate x3, torque limit x3, substeps, physics dt, explode
+    limit; law_kind the law step's CODE (0 none, 1 L1, 2 MRAC) and LP, LA its packed
+    parameters (mavaug/laws/l1_kernel.py); guard (7,) the chatter guard's settings
+    (:func:`guard_trips`; on when guard[0] > 0: an episode whose guard trips leaves the common
+    path, the scalar augmenter latches its fault).
     """
-    B, n = ref.shape
-    nm = M.shape[2]
-    subs = int(aug[9])
-    phys_dt = aug[10]
-    for b in range(B):
-        (a_s, asg, gs, k_att, rmax, bkp, ki_dt, kd_dt, i_max, u_max, d_gain, ayy, thrust,
-         k_inv, m_q, m_slope, t_lo, t_hi, m_gain, iyy, pend, loadm) = P[b, :P_FIFO0]
-        n_fifo0, n_new, k_delay = int(P[b, P_FIFO0]), int(P[b, P_FIFO_NEW]), int(P[b, P_K_DELAY])
-        kp, inv_a, inv_b, inv_c, inv_d, fill = M[b, 0], M[b, 1], M[b, 2], M[b, 3], M[b, 4], M[b, 5]
-        d_pct = np.zeros(nm)
-        mul = np.ones(nm)
+    for b in range(ref.shape[0]):
+        e0, e1 = ev_ptr[b], ev_ptr[b + 1]
+        redo[b] = not _episode(b, P[b], M[b], tlim[b], ref[b], noise[b], ev_step[e0:e1],
+                               ev[e0:e1], tick, aug, law_kind, LP, LA, guard, rec, est)
+
+
+@njit(cache=True)
+def _episode(b, c, mrow, tlim, ref, noise, ev_step, ev, tick, aug, law_kind, LP, LA, guard,
+             rec, est):
+    """Episode ``b`` (c its P row, mrow its M rows); False when it leaves the common path.
+    Per tick: the extra delay's switch, the sensors and the baseline (:func:`_sense_baseline`),
+    the augmenter (the u_a applied, the law's step, its checks, the chatter guard, the ramp
+    and limits of :func:`_ramp`), the record, the mixer (:func:`_throttle`) and the plant's
+    physics steps with the events due in them (:func:`_advance`). Arrays cross a call only
+    where they must: a step on scalars costs nothing, each array argument about 30 ns a call
+    (the record of the estimates, called per tick with four, cost 20 % of the L1 episode)."""
+    n, nm, subs = ref.shape[0], mrow.shape[1], int(aug[9])
+    (a_s, asg, gs, k_att, rmax, bkp, ki_dt, kd_dt, i_max, u_max, d_gain, ayy, thrust, k_inv,
+     m_q, m_slope, t_lo, t_hi, m_gain, iyy, pend, loadm) = c[:P_FIFO0]
+    n_fifo0, n_new, k_delay = int(c[P_FIFO0]), int(c[P_FIFO_NEW]), int(c[P_K_DELAY])
+    mot = _motor_state(c, mrow)
+    ring = _fifo(mrow[5], n_fifo0 + n_new + subs + 4)
+    wp, rp, ptr, head, trans = n_fifo0, 0, 0, 0, True
+    th = q = me = mo = integ = omf = sat = 0.0
+    theta = LP[4].copy()                     # the law's estimates from their initial values
+    wh, sua, wprev, ubprev = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+    gb, ga, fprev, ee = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+    hist, xa = np.zeros((32, 6)), np.zeros(6)
+    ua, ubp, applied = np.zeros(3), np.zeros(3), np.zeros(3)   # the augmenter's, N m
+    ub, w, raw = np.zeros(3), np.zeros(3), np.zeros(3)
+    use_guard = law_kind != 0 and guard[0] > 0.0
+    gh = np.zeros((n if use_guard else 1, 3))
+    for k in range(n):
+        if k == k_delay:
+            rp = _delay_switch(ring, wp, rp, n_new, mrow[5])
+        me, mo, integ, omf, sat, q_m, u = _sense_baseline(
+            k, th, q, me, mo, integ, omf, sat, ref[k], noise[k, 0], noise[k, 1], a_s, asg, gs,
+            k_att, rmax, d_gain, kd_dt, ki_dt, i_max, bkp, u_max)
+        ub[1], w[1] = u, q_m
+        if q_m - q_m != 0.0 or u - u != 0.0:
+            return False
+        for i in range(3):
+            applied[i] = _clamp(ubp[i] + ua[i], aug[6 + i]) - ubp[i]
+            ubp[i] = ub[i]
+        if law_kind == 1:
+            _law_step(k, w, ub, applied, tick[k, 1], tick, LP, LA, theta, wh, sua, wprev,
+                      ubprev, gb, ga, fprev, ee, hist, head, xa, raw)
+        elif law_kind == 2:
+            _obs_step(k, w, ub, applied, tick[k, 1], tick, LP, LA, theta, wh, sua, wprev,
+                      ubprev, gb, ga, ee, hist, head, xa, raw)
+        if law_kind != 0:
+            head = (head + 1) % 32
+            for i in range(3):
+                if raw[i] - raw[i] != 0.0 or not (-aug[11] <= wh[i] <= aug[11]):
+                    return False
+        if use_guard:
+            for i in range(3):
+                gh[k, i] = _clamp(raw[i], aug[i])
+            if (k + 1) % max(1, int(guard[6])) == 0 and guard_trips(gh, k, aug, guard):
+                return False
+        done = tick[k, 2] == 1.0
+        for i in range(3):
+            ua[i], ok = _ramp(raw[i], aug[i], aug[3 + i] * tick[k, 3], tick[k, 2], ua[i], trans)
+            done = done and ok
+        trans = trans and not done
+        rec[0, b, k, 1], rec[1, b, k, 1] = th, ref[k]
+        for i in range(3):
+            rec[2, b, k, i], rec[3, b, k, i], rec[4, b, k, i] = w[i], ub[i], ua[i]
+            rec[5, b, k, i] = _clamp(ub[i] + ua[i], tlim[i])
+        if law_kind != 0:
+            ne = est.shape[0] - 2
+            for j in range(ne):
+                est[j, b, k] = theta[j]
+            est[ne, b, k] = wh
+            est[ne + 1, b, k] = ee
         for m in range(nm):
-            d_pct[m] = P[b, P_MOTORS + m]
-            mul[m] = P[b, P_MOTORS + nm + m]
-        om = np.empty(nm)
-        for m in range(nm):
-            om[m] = P[b, P_MOTORS + 2 * nm + m]
-        R = 1
-        while R < n_fifo0 + n_new + subs + 4:
-            R *= 2
-        ring = np.empty((R, nm))
-        for r in range(R):
-            ring[r] = fill
-        wp, rp = n_fifo0, 0
-        th = q = me = mo = 0.0
-        integ = omf = 0.0
-        sat = 0
-        ptr, ptr_end = ev_ptr[b], ev_ptr[b + 1]
-        # law state
-        theta = LP[4].copy()          # init (5, 3)
-        wh = np.zeros(3)
-        sua = np.zeros(3)
-        wprev = np.zeros(3)
-        ubprev_l = np.zeros(3)
-        gb = np.zeros(3)
-        ga = np.zeros(3)
-        fprev = np.zeros(3)
-        ee = np.zeros(3)
-        hist = np.zeros((32, 6))
-        head = 0
-        xa = np.zeros(6)
-        # augmenter state
-        ua = np.zeros(3)
-        ubp = np.zeros(3)
-        trans = True
-        ub = np.zeros(3)
-        w = np.zeros(3)
-        raw = np.zeros(3)
-        thr = np.empty(nm)
-        use_guard = law_kind != 0 and guard[0] > 0.0
-        every = max(1, int(guard[6]))
-        gh = np.zeros((n if use_guard else 1, 3))
-        for k in range(n):
-            if k == k_delay:
-                cur = wp - rp
-                if n_new > cur:
-                    src = ring[rp % R].copy() if cur > 0 else fill.copy()
-                    for _ in range(n_new - cur):
-                        rp -= 1
-                        ring[rp % R] = src
-                elif n_new < cur:
-                    rp += cur - n_new
-            # sense
-            me += a_s * (th - me)
-            mo += a_s * (q - mo)
-            th_m, q_m = me, mo
-            if gs > 0.0 or asg > 0.0:
-                th_m += asg * noise[b, k, 0]
-                q_m += gs * noise[b, k, 1]
-            # baseline (pitch axis)
-            err = ref[b, k] - th_m
-            sp = _clamp(k_att * err, rmax)
-            e = sp - q_m
-            wf_old = q_m if k == 0 else omf
-            wf = wf_old + d_gain * (q_m - wf_old)
-            omf = wf
-            d_term = -kd_dt * (wf - wf_old)
-            if not (sat > 0 and e > 0.0) and not (sat < 0 and e < 0.0):
-                integ += ki_dt * e
-                integ = _clamp(integ, i_max)
-            u = bkp * e + integ + d_term
-            if u > u_max:
-                u, sat = u_max, 1
-            elif u < -u_max:
-                u, sat = -u_max, -1
-            else:
-                sat = 0
-            ub[0], ub[1], ub[2] = 0.0, u, 0.0
-            w[0], w[1], w[2] = 0.0, q_m, 0.0
-            if q_m - q_m != 0.0 or u - u != 0.0:
-                redo[b] = True
-                break
-            # augmenter.step
-            dt = tick[k, 1]
-            applied = np.empty(3)
-            for i in range(3):
-                v = _clamp(ubp[i] + ua[i], aug[6 + i])
-                applied[i] = v - ubp[i]
-            for i in range(3):
-                ubp[i] = ub[i]
-            if law_kind == 1:
-                _law_step(k, w, ub, applied, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev_l,
-                          gb, ga, fprev, ee, hist, head, xa, raw)
-            elif law_kind == 2:
-                _obs_step(k, w, ub, applied, dt, tick, LP, LA, theta, wh, sua, wprev, ubprev_l,
-                          gb, ga, ee, hist, head, xa, raw)
-            if law_kind != 0:
-                head = (head + 1) % 32
-                lim_e = aug[11]
-                ok = True
-                for i in range(3):
-                    if raw[i] - raw[i] != 0.0 or not (-lim_e <= wh[i] <= lim_e):
-                        ok = False
-                if not ok:
-                    redo[b] = True
-                    break
-            if use_guard:
-                for i in range(3):
-                    gh[k, i] = _clamp(raw[i], aug[i])
-                if (k + 1) % every == 0 and guard_trips(gh, k, aug, guard):
-                    redo[b] = True
-                    break
-            gain, dt_out = tick[k, 2], tick[k, 3]
-            done = gain == 1.0
-            for i in range(3):
-                tgt = gain * _clamp(raw[i], aug[i])
-                if trans:
-                    d_max = aug[3 + i] * dt_out
-                    prev = ua[i]
-                    if tgt > prev + d_max:
-                        tgt, done = prev + d_max, False
-                    elif tgt < prev - d_max:
-                        tgt, done = prev - d_max, False
-                if tgt - tgt != 0.0:
-                    tgt = 0.0
-                ua[i] = tgt
-            if done:
-                trans = False
-            # record
-            rec[0, b, k, 1] = th
-            rec[1, b, k, 1] = ref[b, k]
-            for i in range(3):
-                rec[2, b, k, i] = w[i]
-                rec[3, b, k, i] = ub[i]
-                rec[4, b, k, i] = ua[i]
-            if law_kind != 0:
-                ne = est.shape[0] - 2
-                for j in range(ne):
-                    est[j, b, k] = theta[j]
-                est[ne, b, k] = wh
-                est[ne + 1, b, k] = ee
-            # advance
-            for i in range(3):
-                rec[5, b, k, i] = _clamp(ub[i] + ua[i], tlim[b, i])
-            p_cmd = rec[5, b, k, 1]
+            mot[4, m] = _throttle(thrust * mrow[1, m] + 0.0 * mrow[2, m] + rec[5, b, k, 1]
+                                  * mrow[3, m] + 0.0 * mrow[4, m], k_inv, m_q, m_slope, t_lo,
+                                  t_hi)
+        th, q, wp, rp, ptr, iyy, pend, loadm = _advance(
+            k * subs, subs, aug[10], mot, ring, wp, rp, ptr, ev_step, ev, th, q, iyy, pend,
+            loadm, ayy, m_gain, m_slope, m_q, t_lo, t_hi)
+    return True
+
+
+@njit(cache=True)
+def _motor_state(c, mrow):
+    """(5, nm) per motor: d (%), multiplier, speed (rad/s) from the P row, the pitch moment
+    per Omega^2 (N m s^2) from the M rows, and this tick's throttle (%, set by the mixer)."""
+    nm = mrow.shape[1]
+    mot = np.zeros((5, nm))
+    for m in range(nm):
+        for r in range(3):
+            mot[r, m] = c[P_MOTORS + r * nm + m]
+        mot[3, m] = mrow[0, m]
+    return mot
+
+
+@njit(cache=True)
+def _fifo(fill, at_least):
+    """The torque FIFO's ring (R, nm), R a power of 2 >= ``at_least``, every entry ``fill``."""
+    R = 1
+    while R < at_least:
+        R *= 2
+    ring = np.empty((R, fill.shape[0]))
+    for r in range(R):
+        ring[r] = fill
+    return ring
+
+
+@njit(cache=True)
+def _delay_switch(ring, wp, rp, n_new, fill):
+    """Plant.extra_input_delay_s set: the FIFO (``ring``, counters wp, rp) holds ``n_new``
+    entries from now, grown by repeating its oldest (or ``fill`` when empty); returns rp."""
+    R = ring.shape[0]
+    cur = wp - rp
+    if n_new > cur:
+        src = ring[rp % R].copy() if cur > 0 else fill.copy()
+        for _ in range(n_new - cur):
+            rp -= 1
+            ring[rp % R] = src
+    elif n_new < cur:
+        rp += cur - n_new
+    return rp
+
+
+@njit(cache=True)
+def _sense_baseline(k, th, q, me, mo, integ, omf, sat, ref_k, n_att, n_gyro, a_s, asg, gs,
+                    k_att, rmax, d_gain, kd_dt, ki_dt, i_max, bkp, u_max):
+    """Plant.sense and the pitch baseline at tick ``k``: from the true theta (rad) and q
+    (rad/s), the lagged measurements me, mo, the integrator (N m), the D-filter state (rad/s),
+    the saturation side (-1, 0, 1), the noise draws and the ``P_*`` constants; returns those
+    five updated, the measured q (rad/s) and u_b (N m) on pitch."""
+    me += a_s * (th - me)
+    mo += a_s * (q - mo)
+    th_m, q_m = me, mo
+    if gs > 0.0 or asg > 0.0:
+        th_m += asg * n_att
+        q_m += gs * n_gyro
+    e = _clamp(k_att * (ref_k - th_m), rmax) - q_m
+    wf_old = q_m if k == 0 else omf
+    wf = wf_old + d_gain * (q_m - wf_old)
+    d_term = -kd_dt * (wf - wf_old)
+    if not (sat > 0 and e > 0.0) and not (sat < 0 and e < 0.0):
+        integ = _clamp(integ + ki_dt * e, i_max)
+    u = bkp * e + integ + d_term
+    if u > u_max:
+        u, sat = u_max, 1.0
+    elif u < -u_max:
+        u, sat = -u_max, -1.0
+    else:
+        sat = 0.0
+    return me, mo, integ, wf, sat, q_m, u
+
+
+@njit(cache=True)
+def _ramp(raw, lim, d_max, gain, prev, trans):
+    """Augmenter.step's output on one axis: the law's ``raw`` clamped to ``lim``, times the
+    engage ramp's gain, moved at most ``d_max`` from ``prev`` while ``trans``, NaN to 0 (N m);
+    returns it and False when the rate limit held it."""
+    tgt = gain * _clamp(raw, lim)
+    ok = True
+    if trans:
+        if tgt > prev + d_max:
+            tgt, ok = prev + d_max, False
+        elif tgt < prev - d_max:
+            tgt, ok = prev - d_max, False
+    if tgt - tgt != 0.0:
+        tgt = 0.0
+    return tgt, ok
+
+
+@njit(cache=True)
+def _throttle(f, k_inv, m_q, m_slope, t_lo, t_hi):
+    """Mixer.throttle_pct for one motor's thrust ``f`` (N): the throttle (%) within limits."""
+    t = (math.sqrt(f * k_inv) - m_q) * (1.0 / m_slope) if f > 0.0 else t_lo
+    return t_lo if t < t_lo else (t_hi if t > t_hi else t)
+
+
+@njit(cache=True)
+def _advance(j0, subs, phys_dt, mot, ring, wp, rp, ptr, ev_step, ev, th, q, iyy, pend, loadm,
+             ayy, m_gain, m_slope, m_q, t_lo, t_hi):
+    """Plant.advance's physics steps j0 .. j0 + subs - 1: the events due (from ``ptr``), the
+    torque FIFO (``ring``, counters wp, rp), the motors (``mot``, :func:`_motor_state`) and the
+    rigid body (theta rad, q rad/s, I_yy kg m^2, the pendulum and load moments N m). Returns
+    th, q, wp, rp, ptr, iyy, pend, loadm."""
+    R, nm = ring.shape[0], mot.shape[1]
+    for s in range(subs):
+        while ptr < ev_step.shape[0] and ev_step[ptr] <= j0 + s:
+            iyy, pend, loadm = ev[ptr, 0], ev[ptr, 1], ev[ptr, 2]
             for m in range(nm):
-                f = thrust * inv_a[m] + 0.0 * inv_b[m] + p_cmd * inv_c[m] + 0.0 * inv_d[m]
-                t = (math.sqrt(f * k_inv) - m_q) * (1.0 / m_slope) if f > 0.0 else t_lo
-                thr[m] = t_lo if t < t_lo else (t_hi if t > t_hi else t)
-            j0 = k * subs
-            for s in range(subs):
-                while ptr < ptr_end and ev_step[ptr] <= j0 + s:
-                    iyy, pend, loadm = ev_f[ptr, 0], ev_f[ptr, 1], ev_f[ptr, 2]
-                    for m in range(nm):
-                        d_pct[m] = ev_m[ptr, 0, m]
-                        mul[m] = ev_m[ptr, 1, m]
-                    ptr += 1
-                ring[wp % R] = thr
-                wp += 1
-                cmd = ring[rp % R]
-                rp += 1
-                tau = 0.0
-                for m in range(nm):
-                    t = mul[m] * cmd[m] + d_pct[m]
-                    t = t_lo if t < t_lo else (t_hi if t > t_hi else t)
-                    wm = om[m]
-                    om[m] = wm + m_gain * (m_slope * t + m_q - wm)
-                for m in range(nm):
-                    wm = om[m]
-                    tau += kp[m] * wm * wm
-                tau = tau + (-pend * math.sin(th) + loadm * math.cos(th))
-                q = q + phys_dt * (ayy * q + tau) / iyy
-                th = th + phys_dt * q
+                mot[0, m] = ev[ptr, 3 + m]
+                mot[1, m] = ev[ptr, 3 + nm + m]
+            ptr += 1
+        wi = wp % R
+        for m in range(nm):
+            ring[wi, m] = mot[4, m]
+        wp += 1
+        ri = rp % R
+        rp += 1
+        tau = 0.0
+        for m in range(nm):
+            t = mot[1, m] * ring[ri, m] + mot[0, m]
+            t = t_lo if t < t_lo else (t_hi if t > t_hi else t)
+            wm = mot[2, m]
+            mot[2, m] = wm + m_gain * (m_slope * t + m_q - wm)
+        for m in range(nm):
+            wm = mot[2, m]
+            tau += mot[3, m] * wm * wm
+        tau = tau + (-pend * math.sin(th) + loadm * math.cos(th))
+        q = q + phys_dt * (ayy * q + tau) / iyy
+        th = th + phys_dt * q
+    return th, q, wp, rp, ptr, iyy, pend, loadm
