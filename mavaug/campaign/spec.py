@@ -74,6 +74,22 @@ class CampaignTable:
     batch_episodes: int = _f(0, lo=0, hi=100_000)
 
     def validate(self, file, prefix):
+        """Check what the keys' ranges cannot; the config loader calls this on the table.
+
+        A non-empty list of distinct laws.
+
+        Parameters
+        ----------
+        file : str
+            The file, named in an error.
+        prefix : str
+            The table's dotted key, named in an error.
+
+        Raises
+        ------
+        ConfigError
+            One line naming the file, the key, the value and what is allowed.
+        """
         if not self.laws:
             raise ConfigError(file, f"{prefix}.laws", [], "allowed: a list of law names")
         if len(set(self.laws)) != len(self.laws):
@@ -90,6 +106,22 @@ class ReferenceTable:
     duty: float = _f(0.5, lo=0.0, hi=1.0, lo_open=True)
 
     def validate(self, file, prefix):
+        """Check what the keys' ranges cannot; the config loader calls this on the table.
+
+        Non-empty kinds and amplitudes.
+
+        Parameters
+        ----------
+        file : str
+            The file, named in an error.
+        prefix : str
+            The table's dotted key, named in an error.
+
+        Raises
+        ------
+        ConfigError
+            One line naming the file, the key, the value and what is allowed.
+        """
         for key in ("kinds", "amplitudes_deg"):
             if not getattr(self, key):
                 raise ConfigError(file, f"{prefix}.{key}", [], "allowed: a non-empty list")
@@ -103,6 +135,22 @@ class LoadTable:
     t_s: Range = _f((1.5, 6.0), lo=0.0)
 
     def validate(self, file, prefix):
+        """Check what the keys' ranges cannot; the config loader calls this on the table.
+
+        Each range ordered, the counts whole, arms to put loads on.
+
+        Parameters
+        ----------
+        file : str
+            The file, named in an error.
+        prefix : str
+            The table's dotted key, named in an error.
+
+        Raises
+        ------
+        ConfigError
+            One line naming the file, the key, the value and what is allowed.
+        """
         _range(file, f"{prefix}.count", self.count, integer=True)
         _range(file, f"{prefix}.mass_kg", self.mass_kg)
         _range(file, f"{prefix}.t_s", self.t_s)
@@ -118,6 +166,22 @@ class ThrustLossTable:
     t_s: Range = _f((1.5, 6.0), lo=0.0)
 
     def validate(self, file, prefix):
+        """Check what the keys' ranges cannot; the config loader calls this on the table.
+
+        Each range ordered, the counts whole, motors to fail.
+
+        Parameters
+        ----------
+        file : str
+            The file, named in an error.
+        prefix : str
+            The table's dotted key, named in an error.
+
+        Raises
+        ------
+        ConfigError
+            One line naming the file, the key, the value and what is allowed.
+        """
         _range(file, f"{prefix}.count", self.count, integer=True)
         _range(file, f"{prefix}.d_pct", self.d_pct)
         _range(file, f"{prefix}.t_s", self.t_s)
@@ -135,6 +199,22 @@ class MismatchTable:
     attitude_noise_rad: Range = _f((0.0, 0.004), lo=0.0, hi=0.5)
 
     def validate(self, file, prefix):
+        """Check what the keys' ranges cannot; the config loader calls this on the table.
+
+        Each range ordered.
+
+        Parameters
+        ----------
+        file : str
+            The file, named in an error.
+        prefix : str
+            The table's dotted key, named in an error.
+
+        Raises
+        ------
+        ConfigError
+            One line naming the file, the key, the value and what is allowed.
+        """
         for f in dataclasses.fields(self):
             _range(file, f"{prefix}.{f.name}", getattr(self, f.name))
 

@@ -35,7 +35,13 @@ SHOWN_CHARS = 80
 
 def distribution_version() -> str:
     """The installed "mavaug" distribution's version (both programs ship in it), or a plain
-    word when run from a checkout that was never installed."""
+    word when run from a checkout that was never installed.
+
+    Returns
+    -------
+    str
+        The version, or ``unknown (not installed)``.
+    """
     from importlib.metadata import PackageNotFoundError, version
     try:
         return version("mavaug")
@@ -64,6 +70,13 @@ class OneLineUsageError(click.UsageError):
     """A usage error shown as one line, ``<program>: error: <message>``, exit status 2."""
 
     def show(self, file=None) -> None:
+        """Print the error as one line (click's ``show``, without its usage block).
+
+        Parameters
+        ----------
+        file : file object, optional
+            Where to print; default stderr.
+        """
         _show(self, file)
 
 
@@ -72,6 +85,13 @@ class OneLineBadParameter(click.BadParameter):
     exit status 2."""
 
     def show(self, file=None) -> None:
+        """Print the error as one line (click's ``show``, without its usage block).
+
+        Parameters
+        ----------
+        file : file object, optional
+            Where to print; default stderr.
+        """
         _show(self, file)
 
 
@@ -79,6 +99,22 @@ class OneLine:
     """Mixin for a click parameter type: its errors are :class:`OneLineBadParameter`."""
 
     def fail(self, message, param=None, ctx=None):
+        """Refuse the value in one line (click's ``ParamType.fail``).
+
+        Parameters
+        ----------
+        message : str
+            What is wrong and what is allowed.
+        param : click.Parameter, optional
+            The option, named in the line.
+        ctx : click.Context, optional
+            The command's context.
+
+        Raises
+        ------
+        OneLineBadParameter
+            Always.
+        """
         raise OneLineBadParameter(message, ctx=ctx, param=param)
 
 
@@ -115,11 +151,28 @@ class FiniteFloat(OneLine, click.FloatRange):
     @classmethod
     def within(cls, rng) -> FiniteFloat:
         """The type of an option that sets a parameter whose range is ``rng`` (a
-        :class:`mavaug.mavlink.codec.params.Range`: ``lo``, ``hi``, ``lo_open``)."""
+        :class:`mavaug.mavlink.codec.params.Range`: ``lo``, ``hi``, ``lo_open``).
+
+        Parameters
+        ----------
+        rng : Range
+            The parameter's range.
+
+        Returns
+        -------
+        FiniteFloat
+            The type.
+        """
         return cls(rng.lo, rng.hi, lo_open=rng.lo_open)
 
     def allowed(self) -> str:
-        """The range in interval notation: ``[-100, 100]``, ``(0, 86400]``."""
+        """The range in interval notation: ``[-100, 100]``, ``(0, 86400]``.
+
+        Returns
+        -------
+        str
+            The interval.
+        """
         a = "-inf" if self.min is None else f"{self.min:g}"
         b = "inf" if self.max is None else f"{self.max:g}"
         left = "(" if self.min is None or self.min_open else "["
@@ -131,6 +184,27 @@ class FiniteFloat(OneLine, click.FloatRange):
                   param, ctx)
 
     def convert(self, value, param, ctx):
+        """The option's value as a finite float in the range (click's ``convert``).
+
+        Parameters
+        ----------
+        value : str or number
+            What was given.
+        param : click.Parameter or None
+            The option.
+        ctx : click.Context or None
+            The command's context.
+
+        Returns
+        -------
+        float
+            The value.
+
+        Raises
+        ------
+        OneLineBadParameter
+            Not a number, not finite, or outside the range.
+        """
         if isinstance(value, bool):
             self._refuse(value, "is not a number", param, ctx)
         if isinstance(value, (int, float)):
@@ -150,17 +224,49 @@ class FiniteFloat(OneLine, click.FloatRange):
 
 
 def wait_type(lo_open: bool = True) -> FiniteFloat:
-    """A wait or timeout in seconds: (0, 1 day] (``lo_open=False``: [0, 1 day])."""
+    """A wait or timeout in seconds: (0, 1 day] (``lo_open=False``: [0, 1 day]).
+
+    Parameters
+    ----------
+    lo_open : bool
+        0 is refused.
+
+    Returns
+    -------
+    FiniteFloat
+        The type.
+    """
     return FiniteFloat(0.0, MAX_WAIT_S, lo_open=lo_open)
 
 
 def duration_type() -> FiniteFloat:
-    """A run's duration in seconds: (0, 1e7]."""
+    """A run's duration in seconds: (0, 1e7].
+
+    Returns
+    -------
+    FiniteFloat
+        The type.
+    """
     return FiniteFloat(0.0, MAX_DURATION_S, lo_open=True)
 
 
 def refuse_path(option: str, path, why: str):
-    """Refuse the output ``path`` of ``option`` because of ``why``: one line, exit status 2."""
+    """Refuse the output ``path`` of ``option`` because of ``why``: one line, exit status 2.
+
+    Parameters
+    ----------
+    option : str
+        The option (``--log``).
+    path : str or path-like
+        The path given.
+    why : str
+        Why it cannot be written.
+
+    Raises
+    ------
+    OneLineUsageError
+        Always.
+    """
     raise OneLineUsageError(f"{option} {_shown(os.fspath(path))}: {why}",
                             ctx=click.get_current_context(silent=True))
 
@@ -179,6 +285,18 @@ def check_output(option: str, path) -> None:
 
     The check is :func:`mavaug.mavlink.logs.tlog.check_writable`, which leaves the file created and
     empty, to be written by the run.
+
+    Parameters
+    ----------
+    option : str
+        The option, named in the line.
+    path : str, path-like or None
+        The path given (None: nothing to check).
+
+    Raises
+    ------
+    OneLineUsageError
+        The file cannot be written.
     """
     if path is None:
         return
@@ -192,7 +310,20 @@ def check_output(option: str, path) -> None:
 def check_output_dir(option: str, path) -> None:
     """Refuse now (one line, exit status 2) an output directory ``path`` of ``option`` that
     could not be written. It is created (with its parents) as the run would create it, and a
-    probe file is written in it and removed."""
+    probe file is written in it and removed.
+
+    Parameters
+    ----------
+    option : str
+        The option, named in the line.
+    path : str, path-like or None
+        The path given (None: nothing to check).
+
+    Raises
+    ------
+    OneLineUsageError
+        The directory cannot be made or written.
+    """
     if path is None:
         return
     from mavaug.mavlink.logs.tlog import LogError, check_writable

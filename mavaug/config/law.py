@@ -119,6 +119,22 @@ class AugmenterConfig:
                                swing_ticks=self.chatter_swing_ticks)
 
     def validate(self, file, prefix):
+        """Check what the keys' ranges cannot; the config loader calls this on the table.
+
+        Here: dt_min_s below dt_max_s.
+
+        Parameters
+        ----------
+        file : str
+            The file, named in an error.
+        prefix : str
+            The table's dotted key, named in an error.
+
+        Raises
+        ------
+        ConfigError
+            One line naming the file, the key, the value and what is allowed.
+        """
         if not self.dt_min_s < self.dt_max_s:
             raise ConfigError(file, _k(prefix, "dt_max_s"), self.dt_max_s,
                               f"must be above dt_min_s = {self.dt_min_s}")

@@ -92,7 +92,20 @@ _REPR.maxstring = _REPR.maxother = VALUE_CHARS
 def shown(value, limit: int = VALUE_CHARS) -> str:
     """``value`` as an error message shows it: its repr (control characters escaped), cut to
     ``limit`` characters with ``... (N characters)`` (a string) or ``... (N items)`` (a list or
-    table) when longer. Never builds the full repr of a large or deeply nested value."""
+    table) when longer. Never builds the full repr of a large or deeply nested value.
+
+    Parameters
+    ----------
+    value : object
+        The value a file gave.
+    limit : int
+        The most characters shown.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     if isinstance(value, str):
         if len(value) <= limit:
             return repr(value)
@@ -384,7 +397,18 @@ def resolve(name_or_path: str | Path, base: Path | None = None) -> Path:
 
 def scenario_names(directory: Path | None = None) -> list[str]:
     """The scenarios in ``directory`` (default the bundled configs/): the names of its TOML files
-    that hold a ``[scenario]`` table (vehicle and law files do not), sorted."""
+    that hold a ``[scenario]`` table (vehicle and law files do not), sorted.
+
+    Parameters
+    ----------
+    directory : Path, optional
+        The folder searched.
+
+    Returns
+    -------
+    list of str
+        The names, without ``.toml``.
+    """
     import tomllib
     out = []
     for q in sorted((directory or CONFIG_DIR).glob("*.toml")):

@@ -70,6 +70,23 @@ class EventConfig:
     thrust_loss_pct: float = _f(0.0, lo=0.0, hi=100.0)
 
     def validate(self, file, prefix):
+        """Check what the keys' ranges cannot; the config loader calls this on the table.
+
+        Here: thrust_loss_pct only on a thrust_loss event and not with d_pct, arm_fraction only on
+        a load.
+
+        Parameters
+        ----------
+        file : str
+            The file, named in an error.
+        prefix : str
+            The table's dotted key, named in an error.
+
+        Raises
+        ------
+        ConfigError
+            One line naming the file, the key, the value and what is allowed.
+        """
         if self.thrust_loss_pct != 0.0:
             if self.kind != "thrust_loss":
                 raise ConfigError(file, _k(prefix, "thrust_loss_pct"), self.thrust_loss_pct,
@@ -107,7 +124,13 @@ class ScenarioConfig:
     vehicle_overrides: dict = _f({})
 
     def law_files(self) -> dict[str, str]:
-        """Law name -> the law file this scenario names for it (relative to the scenario)."""
+        """Law name -> the law file this scenario names for it (relative to the scenario).
+
+        Returns
+        -------
+        dict of str to str
+            ``l1`` and ``mrac`` -> the file names (``l1_law``, ``mrac_law``).
+        """
         return {"l1": self.l1_law, "mrac": self.mrac_law}
 
     @property
@@ -117,6 +140,22 @@ class ScenarioConfig:
         return min((e.t_s for e in self.events), default=0.0)
 
     def validate(self, file, prefix):
+        """Check what the keys' ranges cannot; the config loader calls this on the table.
+
+        Every event within the run.
+
+        Parameters
+        ----------
+        file : str
+            The file, named in an error.
+        prefix : str
+            The table's dotted key, named in an error.
+
+        Raises
+        ------
+        ConfigError
+            One line naming the file, the key, the value and what is allowed.
+        """
         for i, e in enumerate(self.events):
             if e.t_s > self.duration_s:
                 raise ConfigError(file, f"events[{i}].t_s", e.t_s,
@@ -156,7 +195,13 @@ class ScenarioSource:
 
     def label(self) -> str:
         """The replacing files by name, e.g. ``vehicle quad-450.toml, l1 law file k40.toml``
-        ("" when none)."""
+        ("" when none).
+
+        Returns
+        -------
+        str
+            The label.
+        """
         parts = [f"vehicle {Path(self.vehicle).name}"] if self.vehicle else []
         parts += [f"{kind} law file {Path(p).name}" for kind, p in self.law_files]
         return ", ".join(parts)
@@ -171,6 +216,13 @@ class StudyScenarioConfig(ScenarioConfig):
     replaced_law_files: tuple[tuple[str, str], ...] = ()
 
     def law_files(self) -> dict[str, str]:
+        """The scenario's law files with the replacing ones in their place.
+
+        Returns
+        -------
+        dict of str to str
+            Law name -> its file (absolute for a replacing one).
+        """
         return {**super().law_files(), **dict(self.replaced_law_files)}
 
 

@@ -39,6 +39,22 @@ class MotorConfig:
     throttle_max_pct: float = _f(100.0, lo=0.0, hi=100.0)
 
     def validate(self, file, prefix):
+        """Check what the keys' ranges cannot; the config loader calls this on the table.
+
+        Here: throttle_min_pct below throttle_max_pct.
+
+        Parameters
+        ----------
+        file : str
+            The file, named in an error.
+        prefix : str
+            The table's dotted key, named in an error.
+
+        Raises
+        ------
+        ConfigError
+            One line naming the file, the key, the value and what is allowed.
+        """
         if not self.throttle_min_pct < self.throttle_max_pct:
             raise ConfigError(file, _k(prefix, "throttle_max_pct"), self.throttle_max_pct,
                               f"must be above throttle_min_pct = {self.throttle_min_pct}")
@@ -123,6 +139,23 @@ class VehicleConfig:
         return int(round(self.physics_rate_hz / self.control_rate_hz))
 
     def validate(self, file, prefix):
+        """Check what the keys' ranges cannot; the config loader calls this on the table.
+
+        The geometric baseline in attitude mode only, physics_rate_hz a whole multiple of
+        control_rate_hz.
+
+        Parameters
+        ----------
+        file : str
+            The file, named in an error.
+        prefix : str
+            The table's dotted key, named in an error.
+
+        Raises
+        ------
+        ConfigError
+            One line naming the file, the key, the value and what is allowed.
+        """
         if self.baseline.kind == "geometric" and self.mode != "attitude":
             raise ConfigError(file, _k(prefix, "baseline.kind"), self.baseline.kind,
                               f"the geometric baseline needs mode = 'attitude' (mode is "
