@@ -58,6 +58,26 @@ def sitl_command(scenario: str, port: int, csv_path=None, stats_path=None, locks
     In lockstep the SITL waits up to ``LOCKSTEP_TIMEOUT_S`` of wall time for each tick's u_a: the
     demo compares the MAVLink loop with the in-process one, so a companion descheduled for a
     moment on a loaded machine must cost time, not a tick flown without it.
+
+    Parameters
+    ----------
+    scenario : str
+        The scenario's name or path.
+    port : int
+        The companion's UDP port on 127.0.0.1.
+    csv_path, stats_path : str or Path, optional
+        Where the SITL writes its tick CSV and its counters (JSON).
+    lockstep : bool
+        Lockstep, else real time.
+    duration_s : float, optional
+        The run's length, s (default the scenario's).
+    extra : sequence of str
+        More arguments.
+
+    Returns
+    -------
+    list of str
+        The argv.
     """
     cmd = [sys.executable, "-m", "sitl_plant.cli", "--scenario", scenario,
            "--lockstep" if lockstep else "--realtime", "--out", f"udpout:127.0.0.1:{port}",
@@ -80,6 +100,16 @@ def sitl_env(environ=None) -> dict:
     Only when this process runs from a source tree that is not installed (its root, which holds
     ``mavaug/``, also holds ``sitl_plant/`` and is not a site directory) is that root put first
     on PYTHONPATH, so the subprocess runs the same code from any working directory.
+
+    Parameters
+    ----------
+    environ : mapping, optional
+        The environment to start from (default ``os.environ``).
+
+    Returns
+    -------
+    dict
+        The environment.
     """
     import site
     import sysconfig
@@ -96,7 +126,31 @@ def sitl_env(environ=None) -> dict:
 
 def run_over_mavlink(scenario: Scenario, law: str, workdir, timeout_s: float = 120.0,
                      scenario_arg: str | None = None) -> MavlinkRun:
-    """Fly ``scenario`` with ``law`` (a registered law name) over MAVLink UDP in lockstep."""
+    """Fly ``scenario`` with ``law`` (a registered law name) over MAVLink UDP in lockstep.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The loaded scenario.
+    law : str
+        A registered law name.
+    workdir : str or Path
+        Where the SITL's CSV and counters go.
+    timeout_s : float
+        The flight's wall-clock budget, s.
+    scenario_arg : str, optional
+        The scenario as the SITL is given it (default its path).
+
+    Returns
+    -------
+    MavlinkRun
+        The rebuilt run, both ends' counters, the wall time (s) and the SITL's rows.
+
+    Raises
+    ------
+    DemoError
+        The SITL did not finish or exited with an error.
+    """
     import json
     workdir = Path(workdir)
     csv_path = workdir / f"sitl_{law}.csv"
@@ -134,12 +188,45 @@ def run_over_mavlink(scenario: Scenario, law: str, workdir, timeout_s: float = 1
 
 
 def rebuild_result(scenario: Scenario, law: str, csv_path, recorder) -> engine.RunResult:
-    """An :class:`engine.RunResult` from the SITL's tick CSV and the companion's records."""
+    """An :class:`engine.RunResult` from the SITL's tick CSV and the companion's records.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario flown.
+    law : str
+        The law flown.
+    csv_path : str or Path
+        The SITL's tick CSV.
+    recorder : Recorder
+        The companion's records (its estimates).
+
+    Returns
+    -------
+    engine.RunResult
+        The run, one row per tick.
+    """
     return pipe.result_from_rows(scenario, law, read_rows(csv_path), recorder)
 
 
 def read_rows(csv_path) -> np.ndarray:
-    """The SITL's per-tick CSV as rows (columns ``sitl_plant.session.TICK_COLUMNS``)."""
+    """The SITL's per-tick CSV as rows (columns ``sitl_plant.session.TICK_COLUMNS``).
+
+    Parameters
+    ----------
+    csv_path : str or Path
+        The CSV.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, len(TICK_COLUMNS))
+        The rows.
+
+    Raises
+    ------
+    DemoError
+        No ticks in it.
+    """
     pl = np.genfromtxt(csv_path, delimiter=",", names=True)
     if pl.size == 0:
         raise DemoError(f"{csv_path}: no ticks recorded")
@@ -152,7 +239,27 @@ def _rel(a: float, b: float) -> float:
 
 def run_demo(scenario_name: str = "paper-load", law: str = DEFAULT_LAW, plot_path=None,
              progress=None, workdir=None) -> dict:
-    """Off, then ``law``, over MAVLink in lockstep; the table, the in-process check, counters."""
+    """Off, then ``law``, over MAVLink in lockstep; the table, the in-process check, counters.
+
+    Parameters
+    ----------
+    scenario_name : str
+        The scenario.
+    law : str
+        A registered law name.
+    plot_path : str or Path, optional
+        A figure of the MAVLink runs.
+    progress : callable, optional
+        Called with each line to print.
+    workdir : str or Path, optional
+        Keep the SITL's files there (default a temporary directory).
+
+    Returns
+    -------
+    dict
+        The table over MAVLink, the in-process rows, the largest differences (relative, and
+        against the pipe per tick) and each run's counters (ticks, s, latency us).
+    """
     say = progress or (lambda s: None)
     sc = load_scenario(scenario_name)
     paper = study.paper_row(law)
@@ -209,6 +316,18 @@ def run_demo(scenario_name: str = "paper-load", law: str = DEFAULT_LAW, plot_pat
 
 
 def format_table(res: dict) -> str:
+    """``mavaug demo``'s text: the table over MAVLink, the in-process rows, the differences.
+
+    Parameters
+    ----------
+    res : dict
+        :func:`run_demo`'s result.
+
+    Returns
+    -------
+    str
+        The lines (s, deg).
+    """
     from mavaug import report
     law = res["law"].upper()
     t = res["table"]

@@ -116,7 +116,25 @@ def result_from_rows(scenario: Scenario, law: str, rows: np.ndarray,
                      recorder: Recorder | None) -> engine.RunResult:
     """An :class:`engine.RunResult` from the vehicle's per-tick rows (columns
     ``TICK_COLUMNS``, as the SITL's --csv writes them) and the companion's records (its
-    estimates; None: none)."""
+    estimates; None: none).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario flown (its name and axis).
+    law : str
+        The law flown.
+    rows : numpy.ndarray, shape (n, len(TICK_COLUMNS))
+        The vehicle's rows.
+    recorder : Recorder or None
+        The companion's records.
+
+    Returns
+    -------
+    engine.RunResult
+        One row per tick: times (s), attitude and reference (rad), rates (rad/s), torques (N m),
+        the estimates matched to their ticks.
+    """
     col = {name: i for i, name in enumerate(TICK_COLUMNS)}
 
     def cols(*names):

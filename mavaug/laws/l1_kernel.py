@@ -38,7 +38,18 @@ LA_K0, LA_PB, LA_U_LIMIT = 9, 12, 15
 
 
 def usable(law) -> str | None:
-    """None when :func:`step` flies ``law`` exactly, else why not (one phrase)."""
+    """None when :func:`step` flies ``law`` exactly, else why not (one phrase).
+
+    Parameters
+    ----------
+    law : Law
+        The law the batch core would fly.
+
+    Returns
+    -------
+    str or None
+        None, or the reason (the law is not the plain L1Law, or its C(s) is not first order).
+    """
     if not isinstance(law, L1Law) or type(law).step is not L1Law.step:
         return f"{type(law).__name__} is not L1Law's step"
     if law.p.filter_order != 1:
@@ -47,12 +58,34 @@ def usable(law) -> str | None:
 
 
 def estimate_names(law) -> tuple[str, ...]:
-    """The estimates the step records, in its order: ESTIMATES, omega_hat, e."""
+    """The estimates the step records, in its order: ESTIMATES, omega_hat, e.
+
+    Parameters
+    ----------
+    law : Law
+        The law.
+
+    Returns
+    -------
+    tuple of str
+        The names.
+    """
     return (*ESTIMATES, "omega_hat", "e")
 
 
 def pack(law) -> tuple[np.ndarray, np.ndarray]:
-    """(LP, LA) of ``law`` (module docstring), from its public params ``law.p``."""
+    """(LP, LA) of ``law`` (module docstring), from its public params ``law.p``.
+
+    Parameters
+    ----------
+    law : Law
+        The law.
+
+    Returns
+    -------
+    LP, LA : numpy.ndarray
+        The per-estimate and per-axis parameters, and the scalars.
+    """
     p = law.p
     LP = np.zeros((6, 7, 3))
     for i in range(3):

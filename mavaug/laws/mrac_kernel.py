@@ -31,19 +31,52 @@ CODE = 2
 
 
 def usable(law) -> str | None:
-    """None when :func:`step` flies ``law`` exactly, else why not (one phrase)."""
+    """None when :func:`step` flies ``law`` exactly, else why not (one phrase).
+
+    Parameters
+    ----------
+    law : Law
+        The law the batch core would fly.
+
+    Returns
+    -------
+    str or None
+        None, or the reason (the law is not the plain MracObserverLaw).
+    """
     if type(law) is not MracObserverLaw:
         return f"{type(law).__name__} is not MracObserverLaw"
     return None
 
 
 def estimate_names(law) -> tuple[str, ...]:
-    """The estimates the step records, in its order: GAINS, omega_hat, e."""
+    """The estimates the step records, in its order: GAINS, omega_hat, e.
+
+    Parameters
+    ----------
+    law : Law
+        The law.
+
+    Returns
+    -------
+    tuple of str
+        The names.
+    """
     return (*GAINS, "omega_hat", "e")
 
 
 def pack(law) -> tuple[np.ndarray, np.ndarray]:
-    """(LP, LA) of ``law`` (module docstring), from its public params ``law.p``."""
+    """(LP, LA) of ``law`` (module docstring), from its public params ``law.p``.
+
+    Parameters
+    ----------
+    law : Law
+        The law.
+
+    Returns
+    -------
+    LP, LA : numpy.ndarray
+        The per-estimate and per-axis parameters, and the scalars.
+    """
     p = law.p
     LP = np.zeros((6, 5, 3))
     for j in range(len(GAINS)):

@@ -14,17 +14,50 @@ CODE = 0
 
 
 def usable(law) -> str | None:
-    """None for the off law's own step, else why not (one phrase)."""
+    """None for the off law's own step, else why not (one phrase).
+
+    Parameters
+    ----------
+    law : Law
+        The law the batch core would fly.
+
+    Returns
+    -------
+    str or None
+        None, or the reason (the law is not the plain OffLaw).
+    """
     if not isinstance(law, OffLaw) or type(law).step is not OffLaw.step:
         return f"{type(law).__name__} is not OffLaw's step"
     return None
 
 
 def estimate_names(law) -> tuple[str, ...]:
-    """None recorded."""
+    """None recorded.
+
+    Parameters
+    ----------
+    law : Law
+        The law.
+
+    Returns
+    -------
+    tuple of str
+        The names.
+    """
     return ()
 
 
 def pack(law) -> tuple[np.ndarray, np.ndarray]:
-    """Zeros of the L1 kernel's shapes (mavaug/laws/l1_kernel.py): nothing is read."""
+    """Zeros of the L1 kernel's shapes (mavaug/laws/l1_kernel.py): nothing is read.
+
+    Parameters
+    ----------
+    law : Law
+        The law.
+
+    Returns
+    -------
+    LP, LA : numpy.ndarray
+        The per-estimate and per-axis parameters, and the scalars.
+    """
     return np.zeros((6, 5, 3)), np.zeros(18)
