@@ -1,20 +1,23 @@
-"""The batch core: many episodes of one law stepped at once, numpy arrays over the episode axis.
+"""The batch core: many episodes of one law, flown one after the other by a compiled loop.
 
 It flies exactly what :func:`mavaug.engine.run` flies, tick for tick, for the pitch test-bed:
 the plant of ``sitl_plant/sim.py`` (sensor lag and noise, the reference, the baseline, the
 saturation, the mixer, the torque-delay FIFO, the motors, the events, the rigid body with the
 loads' weight and inertia), the safety wrapper of ``mavaug/augmenter.py`` (dt clamp, ramp, rate
-limit, u_a limit, NaN guard, fault latch) and the law (L1, MRAC: :class:`mavaug.laws.l1.L1Law`;
-off). The same operations in the same order, elementwise over the episodes, so a test pins it
-to the scalar engine to 1e-9 (tests/unit/test_campaign_batch.py).
+limit, u_a limit, NaN guard, fault latch) and the law, through the compiled step registered
+with it (mavaug/laws/registry.py: ``l1``, ``mrac`` and ``off`` have theirs beside them,
+``mavaug/laws/*_kernel.py``). The same operations in the same order, so a test pins it to the
+scalar engine to 1e-9 (tests/unit/test_campaign_batch.py).
 
-One source of truth for the numbers: every parameter is read from the scalar objects
-(``engine.setup``'s Plant and Augmenter, the law's own derived constants, ``Reference``,
-``ActuatorModel._coeffs``, the events fired by ``Plant._fire``), the projection's slow path is
-the scalar :func:`mavaug.laws.projection.proj_step`, and whatever leaves the common path (a
-non-finite sample, a law state the augmenter would reset and latch, a law the batch form does not
-know) is flown again by the scalar engine for that episode. Shapes: (B,) per episode, (B, 3)
-per axis, (B, 4) per motor; units as in the scalar code (rad, rad/s, N m, %, s).
+One source of truth for the numbers: every parameter is read from public, named fields of the
+scalar objects (``engine.setup``'s Plant (``pitch_constants``, ``fire_due``), its mixer, motors
+and baseline, the Augmenter, the law's params packed by its kernel's ``pack``, ``Reference``,
+``ActuatorModel.coefficients``) into the ``P_*`` columns of :mod:`mavaug.campaign.kernel`, and
+whatever leaves the common path (a non-finite sample, a law state the augmenter would reset and
+latch, a chatter guard that trips) is flown again by the scalar engine for that episode. A law
+without a kernel, or a vehicle not in pitch mode, is flown by the scalar engine as a whole
+(:func:`scalar_reason` says why; the campaign's log prints it). Shapes: (B, .) per episode,
+(B, n, 3) per tick and axis; units as in the scalar code (rad, rad/s, N m, %, s).
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ on a step it is the step's own height at the step's tick whatever the law does.
 
 ``core="scalar"`` flies each run with :func:`mavaug.campaign.draws.run_episode` (the engine of
 :mod:`mavaug.engine`); ``core="batch"`` flies the whole batch at once with
-:mod:`mavaug.campaign.batch` (numpy over the episode axis; pinned to the scalar engine by a test).
+:mod:`mavaug.campaign.batch` (a compiled loop; pinned to the scalar engine by a test).
 Both check every run with the same :func:`mavaug.campaign.checks.check_run`.
 """
 

@@ -1,4 +1,4 @@
-"""The batch core (mavaug/campaign/kernel_laws.py) flies L1 with the lead C(s) (filter_shape =
+"""The batch core (mavaug/laws/l1_kernel.py) flies L1 with the lead C(s) (filter_shape =
 "lead"), pinned to the scalar engine: every recorded signal and estimate of every tick within
 1e-9 of mavaug.engine.run on the same seed (as tests/unit/test_campaign_batch.py does for the
 registered laws), over episodes with faults, an extra delay, noise and model mismatch."""
