@@ -45,6 +45,11 @@ def verdicts(c) -> dict[str, bool]:
     ----------
     c : mavaug.analysis.certificate.Certificate
         The certificate of one axis.
+
+    Returns
+    -------
+    dict of str to bool
+        The three small-gain forms and Eq. 28 by name.
     """
     return {"small_gain_c_alone": c.small_gain < 1.0,
             "small_gain_actuator": c.small_gain_actuator < 1.0,

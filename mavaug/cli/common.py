@@ -34,7 +34,18 @@ __all__ = ["Bar", "FiniteFloat", "LawChoice", "check_output", "check_output_dir"
 
 
 def config_errors(fn):
-    """Turn a ConfigError into one clear line and exit status 2."""
+    """Turn a ConfigError into one clear line and exit status 2.
+
+    Parameters
+    ----------
+    fn : callable
+        A command's function.
+
+    Returns
+    -------
+    callable
+        The wrapped function.
+    """
     @functools.wraps(fn)
     def wrapper(*a, **kw):
         try:
@@ -48,7 +59,15 @@ def config_errors(fn):
 def check_plot(option: str, path) -> None:
     """Refuse now (one line, exit status 2) a figure ``path`` that could not be written: as
     :func:`check_output`, and a file name extension matplotlib cannot write (``.png``, ``.pdf``,
-    ``.svg`` ... ; none means PNG)."""
+    ``.svg`` ... ; none means PNG).
+
+    Parameters
+    ----------
+    option : str
+        The option, named in the line.
+    path : str, path-like or None
+        The figure's path (None: nothing to check).
+    """
     if path is None:
         return
     import os
@@ -109,7 +128,15 @@ class LawChoice(cli_types.Choice):
 
 
 def fail(msg: str, code: int = 2):
-    """Print ``mavaug: error: msg`` on stderr and exit with ``code``."""
+    """Print ``mavaug: error: msg`` on stderr and exit with ``code``.
+
+    Parameters
+    ----------
+    msg : str
+        One line.
+    code : int
+        The exit status.
+    """
     click.echo(f"mavaug: error: {msg}", err=True)
     sys.exit(code)
 
@@ -131,7 +158,20 @@ signing_opt = click.option(
 def signing_for(identity, link_id: int = 0):
     """The Signing of ``--signing-key`` for ``identity`` (None without the option); a key file
     that is missing, unreadable, not a regular file or of the wrong size is a usage error (exit
-    2), its content is never shown; a key file others may read gives a one-line warning."""
+    2), its content is never shown; a key file others may read gives a one-line warning.
+
+    Parameters
+    ----------
+    identity : (int, int)
+        The (system id, component id) that signs.
+    link_id : int
+        The link id in the signature.
+
+    Returns
+    -------
+    Signing or None
+        The signing state.
+    """
     path = click.get_current_context().meta.get("mavaug_signing_key")
     if path is None:
         return None
@@ -147,7 +187,22 @@ def signing_for(identity, link_id: int = 0):
 
 
 def client(url, timeout_s, who):
-    """A ground-station client on ``url`` that has heard ``who``'s heartbeat (else exit 2)."""
+    """A ground-station client on ``url`` that has heard ``who``'s heartbeat (else exit 2).
+
+    Parameters
+    ----------
+    url : str
+        The connection string.
+    timeout_s : float
+        How long to wait for the heartbeat, s.
+    who : (int, int)
+        The (system id, component id) to hear.
+
+    Returns
+    -------
+    GcsClient
+        The connected client.
+    """
     from mavaug.mavlink import codec
     from mavaug.mavlink.links.client import GcsClient, NoAnswer
     from mavaug.mavlink.links.base import LinkError
@@ -169,7 +224,18 @@ _timeout_only = click.option("--timeout", "timeout_s", type=wait_type(), default
 
 
 def timeout_opt(f):
-    """--timeout and --signing-key: every command that talks to the vehicle or companion."""
+    """--timeout and --signing-key: every command that talks to the vehicle or companion.
+
+    Parameters
+    ----------
+    f : callable
+        The command's function.
+
+    Returns
+    -------
+    callable
+        The function with both options.
+    """
     return signing_opt(_timeout_only(f))
 
 
@@ -185,7 +251,18 @@ LAW_FILE_HELP = ("Law TOML flown in place of the scenario's file for the law of 
 
 
 def study_inputs_with(vehicle_help: str = VEHICLE_HELP, law_file_help: str = LAW_FILE_HELP):
-    """:func:`study_inputs` with a command's own help texts (the options' names stay)."""
+    """:func:`study_inputs` with a command's own help texts (the options' names stay).
+
+    Parameters
+    ----------
+    vehicle_help, law_file_help : str
+        The options' help texts.
+
+    Returns
+    -------
+    callable
+        The decorator.
+    """
     def deco(f):
         f = click.option("--law-file", "law_file_path", metavar="FILE", help=law_file_help)(f)
         return click.option("--vehicle", "vehicle_path", metavar="FILE", help=vehicle_help)(f)
@@ -195,7 +272,18 @@ def study_inputs_with(vehicle_help: str = VEHICLE_HELP, law_file_help: str = LAW
 def study_inputs(f):
     """``--vehicle FILE`` and ``--law-file FILE`` on a study command (passed as
     ``vehicle_path`` and ``law_file_path``; load with :func:`study_scenario`, then
-    :func:`study_law`)."""
+    :func:`study_law`).
+
+    Parameters
+    ----------
+    f : callable
+        The command's function.
+
+    Returns
+    -------
+    callable
+        The function with both options.
+    """
     return study_inputs_with()(f)
 
 
@@ -247,6 +335,11 @@ def study_law(ctx, law: str, sc, param: str = "law") -> str:
         From :func:`study_scenario`.
     param : str
         The name of the command's law parameter.
+
+    Returns
+    -------
+    str
+        The law's name.
     """
     files = _law_files(sc)
     if not files:
@@ -257,7 +350,26 @@ def study_law(ctx, law: str, sc, param: str = "law") -> str:
 def file_law(ctx, law: str, kind: str, path, param: str = "law") -> str:
     """The law beside a law file of ``[law] kind`` = ``kind`` at ``path``: ``law`` when
     ``--law`` was given (refused unless it is ``kind`` or ``off``: one line, exit 2), else
-    ``kind`` (refused when the command's ``--law`` does not offer it)."""
+    ``kind`` (refused when the command's ``--law`` does not offer it).
+
+    Parameters
+    ----------
+    ctx : click.Context
+        The command's context.
+    law : str
+        ``--law``'s value.
+    kind : str
+        The law file's ``[law] kind``.
+    path : str or Path
+        The law file, named in a refusal.
+    param : str
+        The name of the command's law parameter.
+
+    Returns
+    -------
+    str
+        The law's name.
+    """
     from click.core import ParameterSource
 
     from mavaug.laws import OFF_LAW
@@ -279,7 +391,20 @@ def file_law(ctx, law: str, kind: str, path, param: str = "law") -> str:
 def study_law_file(law: str, sc):
     """The law file a study flies for ``law`` on ``sc``: the scenario's (``--law-file`` in
     place), and with ``--law off`` beside a law file that file's augmenter with the law switched
-    off (as connect does: :func:`mavaug.config.as_off`)."""
+    off (as connect does: :func:`mavaug.config.as_off`).
+
+    Parameters
+    ----------
+    law : str
+        The law flown (:func:`study_law`).
+    sc : mavaug.config.Scenario
+        From :func:`study_scenario`.
+
+    Returns
+    -------
+    LawFile
+        The law and augmenter settings.
+    """
     from mavaug.config import as_off, law_for
     from mavaug.laws import OFF_LAW
     files = _law_files(sc)
@@ -290,12 +415,34 @@ def study_law_file(law: str, sc):
 
 def study_inputs_json(sc) -> dict:
     """``{"inputs": ...}`` for a study's JSON: the files that replaced ``sc``'s own (``{}`` when
-    none, so the output without ``--vehicle`` and ``--law-file`` is unchanged)."""
+    none, so the output without ``--vehicle`` and ``--law-file`` is unchanged).
+
+    Parameters
+    ----------
+    sc : mavaug.config.Scenario
+        From :func:`study_scenario`.
+
+    Returns
+    -------
+    dict
+        The key to merge into the JSON.
+    """
     return {"inputs": sc.source.inputs()} if sc.source and sc.source.replaced else {}
 
 
 def study_label(sc) -> str:
     """``sc``'s name, and the files that replaced its own: ``paper-load, vehicle
-    quad-450.toml``."""
+    quad-450.toml``.
+
+    Parameters
+    ----------
+    sc : mavaug.config.Scenario
+        From :func:`study_scenario`.
+
+    Returns
+    -------
+    str
+        The label.
+    """
     extra = sc.source.label() if sc.source is not None else ""
     return f"{sc.config.name}, {extra}" if extra else sc.config.name

@@ -42,7 +42,18 @@ def _num(x: float, fmt: str = "{:.3f}") -> str:
 
 
 def format_table(rows: list[family.FamilyRow]) -> str:
-    """The table of ``rows``: the off and on indicators, the ratios and PASS / FAIL."""
+    """The table of ``rows``: the off and on indicators, the ratios and PASS / FAIL.
+
+    Parameters
+    ----------
+    rows : list of FamilyRow
+        The rows flown.
+
+    Returns
+    -------
+    str
+        The table (errors deg, ratios, shares %).
+    """
     head = (f"{'vehicle':<11} {'baseline':<9} {'law':<5} {'fault':<11} "
             f"{'avg off':>8} {'avg on':>8} {'peak off':>8} {'peak on':>8} {'off/on':>7} "
             f"{'rms on/off':>10} {'step on/off':>11} {'ua sat':>6} {'bound':>6}  result")

@@ -25,6 +25,20 @@ def template_text(kind: str, law: str = "l1") -> tuple[str, str]:
 
     A scenario's vehicle and law files are named as in configs/; a name that is not next to the
     written file is found in the bundled configs/ (:func:`mavaug.config.loader.resolve`).
+
+    Parameters
+    ----------
+    kind : {"vehicle", "scenario", "law"}
+        The template.
+    law : str
+        The law of a law template.
+
+    Returns
+    -------
+    text : str
+        The file's text with its header.
+    source : str
+        The bundled file it is made from.
     """
     from mavaug.config import config_dir
     name = TEMPLATES[kind][law] if kind == "law" else TEMPLATES[kind]

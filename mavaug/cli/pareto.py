@@ -16,7 +16,18 @@ from mavaug.cli.common import Bar, check_plot, config_errors, study_inputs, stud
 
 
 def format_table(ch) -> str:
-    """The chart's points and knees as text: each family over its knob."""
+    """The chart's points and knees as text: each family over its knob.
+
+    Parameters
+    ----------
+    ch : Chart
+        A flown chart (:func:`mavaug.pareto.chart`).
+
+    Returns
+    -------
+    str
+        The lines (margins ms, multiples of the floor and of the baseline's margin).
+    """
     from mavaug.pareto import label
 
     f = ch.floor
