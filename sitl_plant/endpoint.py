@@ -69,10 +69,31 @@ class LockstepClock:
         self.spinner = Spinner(ep.cfg.lockstep_spin_s if udp else 0.0)
 
     def start(self, now: float, tick: int) -> None:
-        pass
+        """Nothing to set: lockstep does not pace by wall time.
+
+        Parameters
+        ----------
+        now : float
+            Monotonic time, s.
+        tick : int
+            The tick about to be flown.
+        """
 
     def wait(self, t0: float, tick: int) -> float:
-        """Wait for tick ``tick``, published at ``t0``; returns when the work resumed."""
+        """Wait for tick ``tick``, published at ``t0``; returns when the work resumed.
+
+        Parameters
+        ----------
+        t0 : float
+            When the tick was published, monotonic s.
+        tick : int
+            The tick.
+
+        Returns
+        -------
+        float
+            Monotonic time when the wait ended, s (``t0`` without a live companion).
+        """
         ep, s = self.ep, self.ep.session
         if not s.companion_live():
             ep._drain()        # a companion coming back; while live, the wait drains
@@ -114,9 +135,32 @@ class RealtimeClock:
         self.start(monotonic(), 0)
 
     def start(self, now: float, tick: int) -> None:
+        """Pace from ``tick`` on, starting at ``now``.
+
+        Parameters
+        ----------
+        now : float
+            Monotonic time, s.
+        tick : int
+            The tick about to be flown.
+        """
         self._start, self._tick0 = now, tick
 
     def wait(self, t0: float, tick: int) -> float:
+        """Serve the links until tick ``tick``'s end in wall time; count an overrun if late.
+
+        Parameters
+        ----------
+        t0 : float
+            When the tick's work started, monotonic s.
+        tick : int
+            The tick.
+
+        Returns
+        -------
+        float
+            Monotonic time when the wait ended, s.
+        """
         ep, s = self.ep, self.ep.session
         deadline = self._start + (tick - self._tick0 + 1) * self.dt_s
         s.add_busy(monotonic() - t0)
@@ -205,12 +249,36 @@ class PlantEndpoint:
         return self.session.params.params
 
     def param(self, name: str) -> float:
-        """The current value of parameter ``name``."""
+        """The current value of parameter ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A parameter of the vehicle (sitl_plant/vehicle_params.py).
+
+        Returns
+        -------
+        float
+            Its value, in its unit.
+        """
         return self.session.param(name)
 
     def set_param(self, name: str, value: float) -> str | None:
         """Set ``name``; returns None when accepted, else why it was rejected (fits a
-        STATUSTEXT)."""
+        STATUSTEXT).
+
+        Parameters
+        ----------
+        name : str
+            A parameter of the vehicle.
+        value : float
+            The new value, in its unit.
+
+        Returns
+        -------
+        str or None
+            None, or the reason.
+        """
         return self.session.set_param(name, value)
 
     # ------------------------------------------------------------------------------------------
@@ -331,15 +399,33 @@ class PlantEndpoint:
     # the loop
 
     def stop(self, *_args) -> None:
-        """Ask the loop to finish after the current tick (safe from a signal handler)."""
+        """Ask the loop to finish after the current tick (safe from a signal handler).
+
+        Parameters
+        ----------
+        *_args
+            A signal handler's (signum, frame), ignored.
+        """
         self._stop = True
 
     def install_signal_handlers(self) -> None:
+        """SIGINT and SIGTERM call :meth:`stop`: the run ends after its tick, logs closed."""
         signal.signal(signal.SIGINT, self.stop)
         signal.signal(signal.SIGTERM, self.stop)
 
     def wait_for_companion(self, timeout_s: float) -> bool:
-        """Before tick 0: publish heartbeats and serve requests until a companion heartbeat."""
+        """Before tick 0: publish heartbeats and serve requests until a companion heartbeat.
+
+        Parameters
+        ----------
+        timeout_s : float
+            The wall-clock wait, s.
+
+        Returns
+        -------
+        bool
+            A companion was heard in time (False also after :meth:`stop`).
+        """
         s = self.session
         end = monotonic() + timeout_s
         while not self._stop:
@@ -362,7 +448,14 @@ class PlantEndpoint:
 
     def run(self) -> EndpointStats:
         """Run until ``duration_s`` of vehicle time, or :meth:`stop`; at the end of
-        ``duration_s`` every peer is told (:meth:`sitl_plant.session.PlantSession.ended`)."""
+        ``duration_s`` every peer is told (:meth:`sitl_plant.session.PlantSession.ended`).
+
+        Returns
+        -------
+        EndpointStats
+            The counters: ticks, wall time (s), u_a applied and timed out, lockstep misses,
+            overruns, parameter sets, drops.
+        """
         cfg, plant, st = self.cfg, self.plant, self.stats
         if cfg.wait_companion_s > 0:
             if not self.wait_for_companion(cfg.wait_companion_s):
@@ -407,6 +500,13 @@ class PlantEndpoint:
         s.add_busy(monotonic() - resumed)
 
     def summary(self) -> str:
+        """The run's one line: mode, ticks, vehicle and wall time, the counters, each link.
+
+        Returns
+        -------
+        str
+            The line (s, ticks/s).
+        """
         s = self.stats
         rate = s.ticks / s.wall_s if s.wall_s > 0 else 0.0
         drops = ", ".join(f"{k} {v}" for k, v in sorted(s.drops.items()) if v) or "none"

@@ -118,7 +118,18 @@ def flight_sw_version(version: str) -> int:
     """AUTOPILOT_VERSION ``flight_sw_version`` of a package version ``"MAJOR.MINOR.PATCH..."``:
     major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE (OFFICIAL for a plain
     release, DEV for anything else, e.g. ``0.2.0.dev3`` or ``1.0+local``; 0 for an unparsable
-    version)."""
+    version).
+
+    Parameters
+    ----------
+    version : str
+        The package version.
+
+    Returns
+    -------
+    int
+        The 32-bit field.
+    """
     m = re.match(r"(\d+)\.(\d+)(?:\.(\d+))?(.*)$", version.strip())
     if m is None:
         return 0
@@ -160,6 +171,20 @@ class ProtocolVersionMessage(mavlink2.MAVLink_message):
         self.library_version_hash = library_version_hash
 
     def pack(self, mav, force_mavlink1: bool = False) -> bytes:
+        """The message's frame (pymavlink's ``MAVLink_message.pack``).
+
+        Parameters
+        ----------
+        mav : pymavlink MAVLink
+            The encoder state (sequence, ids, signing).
+        force_mavlink1 : bool
+            pymavlink's flag; the message is MAVLink 2 only.
+
+        Returns
+        -------
+        bytes
+            The frame.
+        """
         return self._pack(mav, self.crc_extra, self.unpacker.pack(
             self.version, self.min_version, self.max_version, bytes(self.spec_version_hash),
             bytes(self.library_version_hash)), force_mavlink1=force_mavlink1)
@@ -174,7 +199,18 @@ def _msg_class(name: str, fallback=None):
 
 
 def heartbeat(enc) -> bytes:
-    """The vehicle's HEARTBEAT (:data:`BASE_MODE`, custom_mode 0, MAV_STATE_ACTIVE)."""
+    """The vehicle's HEARTBEAT (:data:`BASE_MODE`, custom_mode 0, MAV_STATE_ACTIVE).
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+
+    Returns
+    -------
+    bytes
+        The frame.
+    """
     return enc.pack(mavlink2.MAVLink_heartbeat_message(MAV_TYPE, MAV_AUTOPILOT, BASE_MODE, 0,
                                                        MAV_STATE,
                                                        3))
@@ -184,7 +220,26 @@ def sys_status(enc, load_permille: int = 0, drop_rate_comm: int = 0, errors_comm
                errors_count=(0, 0, 0, 0)) -> bytes:
     """SYS_STATUS: :data:`SENSORS` present and enabled, :data:`SENSORS_HEALTH` healthy; load
     (permille), drop_rate_comm (c%), errors_comm and errors_count1..4 as given (each clipped to
-    its field); no battery (voltage 0xFFFF, current and remaining -1: not measured)."""
+    its field); no battery (voltage 0xFFFF, current and remaining -1: not measured).
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+    load_permille : int
+        The loop's load, permille.
+    drop_rate_comm : int
+        Datagrams dropped, in 1/100 %.
+    errors_comm : int
+        Frames refused.
+    errors_count : sequence of 4 int
+        errors_count1..4.
+
+    Returns
+    -------
+    bytes
+        The frame.
+    """
     ec = [max(0, min(int(x), 0xFFFF)) for x in errors_count]
     return enc.pack(mavlink2.MAVLink_sys_status_message(
         SENSORS, SENSORS, SENSORS_HEALTH, max(0, min(int(load_permille), 1000)), 0xFFFF, -1, -1,
@@ -194,7 +249,20 @@ def sys_status(enc, load_permille: int = 0, drop_rate_comm: int = 0, errors_comm
 def autopilot_version(enc, version: str | None = None) -> bytes:
     """AUTOPILOT_VERSION: :data:`CAPABILITIES`, ``flight_sw_version`` of the package version
     (``version``, default the installed one), :data:`UID` / :data:`UID2`; no vendor, product,
-    board or custom version (0)."""
+    board or custom version (0).
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+    version : str, optional
+        The package version to report.
+
+    Returns
+    -------
+    bytes
+        The frame.
+    """
     sw = flight_sw_version(_package_version() if version is None else version)
     return enc.pack(mavlink2.MAVLink_autopilot_version_message(
         CAPABILITIES, sw, 0, 0, 0, b"\x00" * 8, b"\x00" * 8, b"\x00" * 8, 0, 0, UID, UID2))
@@ -202,25 +270,83 @@ def autopilot_version(enc, version: str | None = None) -> bytes:
 
 def protocol_version(enc) -> bytes:
     """PROTOCOL_VERSION: version 200 and min = max = 200 (the vehicle sends MAVLink 2 only);
-    hashes 0 (not known to a pymavlink program)."""
+    hashes 0 (not known to a pymavlink program).
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+
+    Returns
+    -------
+    bytes
+        The frame.
+    """
     cls = _msg_class("MAVLink_protocol_version_message", ProtocolVersionMessage)
     return enc.pack(cls(200, 200, 200, b"\x00" * 8, b"\x00" * 8))
 
 
 def mission_count(enc, asker, mission_type: int) -> bytes:
-    """MISSION_COUNT 0 to ``asker`` (sysid, compid), ``mission_type`` echoed."""
+    """MISSION_COUNT 0 to ``asker`` (sysid, compid), ``mission_type`` echoed.
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+    asker : (int, int)
+        The asker's (system id, component id).
+    mission_type : int
+        MAV_MISSION_TYPE of the request.
+
+    Returns
+    -------
+    bytes
+        The frame.
+    """
     return enc.pack(mavlink2.MAVLink_mission_count_message(asker[0], asker[1], 0, mission_type))
 
 
 def mission_ack(enc, asker, mission_type: int, result: int) -> bytes:
-    """MISSION_ACK ``result`` (MAV_MISSION_RESULT) to ``asker``, ``mission_type`` echoed."""
+    """MISSION_ACK ``result`` (MAV_MISSION_RESULT) to ``asker``, ``mission_type`` echoed.
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+    asker : (int, int)
+        The asker's (system id, component id).
+    mission_type : int
+        MAV_MISSION_TYPE of the request.
+    result : int
+        MAV_MISSION_RESULT.
+
+    Returns
+    -------
+    bytes
+        The frame.
+    """
     return enc.pack(mavlink2.MAVLink_mission_ack_message(asker[0], asker[1], result, mission_type))
 
 
 def ftp_nak(enc, asker, request) -> bytes | None:
     """The NAK (ERR_UnknownCommand) answering the MAVFTP packet ``request`` (its payload bytes)
     from ``asker``, or None for a packet too short to hold a header, or one that is itself an
-    answer (ACK / NAK): seq = the request's + 1, its session and opcode (as req_opcode)."""
+    answer (ACK / NAK): seq = the request's + 1, its session and opcode (as req_opcode).
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+    asker : (int, int)
+        The asker's (system id, component id).
+    request : bytes
+        The FILE_TRANSFER_PROTOCOL payload.
+
+    Returns
+    -------
+    bytes or None
+        The frame.
+    """
     if len(request) < FTP_HEADER.size:
         return None
     seq, session, opcode, _size, _req, _burst, _pad, _ofs = FTP_HEADER.unpack_from(request)
@@ -233,18 +359,65 @@ def ftp_nak(enc, asker, request) -> bytes | None:
 
 
 def timesync(enc, now_ns: int, ts1_ns: int) -> bytes:
-    """TIMESYNC answer: tc1 = ``now_ns`` (at least 1, as 0 marks a request), ts1 echoed."""
+    """TIMESYNC answer: tc1 = ``now_ns`` (at least 1, as 0 marks a request), ts1 echoed.
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+    now_ns : int
+        The vehicle's time, ns.
+    ts1_ns : int
+        The request's ts1, ns.
+
+    Returns
+    -------
+    bytes
+        The frame.
+    """
     return enc.pack(mavlink2.MAVLink_timesync_message(max(1, int(now_ns)), int(ts1_ns)))
 
 
 def ping(enc, asker, time_usec: int, seq: int) -> bytes:
-    """PING answer to ``asker``: time_usec and seq echoed."""
+    """PING answer to ``asker``: time_usec and seq echoed.
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+    asker : (int, int)
+        The asker's (system id, component id).
+    time_usec : int
+        The request's time, us.
+    seq : int
+        The request's sequence number.
+
+    Returns
+    -------
+    bytes
+        The frame.
+    """
     return enc.pack(mavlink2.MAVLink_ping_message(time_usec, seq, asker[0], asker[1]))
 
 
 def message_interval(enc, msgid: int, interval_us: int) -> bytes:
     """MESSAGE_INTERVAL of ``msgid``: ``interval_us`` (> 0 sent at that interval, 0 not
-    available)."""
+    available).
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+    msgid : int
+        The message id.
+    interval_us : int
+        The interval, us.
+
+    Returns
+    -------
+    bytes
+        The frame.
+    """
     return enc.pack(mavlink2.MAVLink_message_interval_message(msgid, interval_us))
 
 
@@ -273,7 +446,18 @@ class Streams:
     tick_every: int = 1       # ticks between the per-tick streams (a ground station's, slower)
 
     def interval_us(self, msgid: int) -> int:
-        """The interval of ``msgid`` (us), 0 if the vehicle does not stream it."""
+        """The interval of ``msgid`` (us), 0 if the vehicle does not stream it.
+
+        Parameters
+        ----------
+        msgid : int
+            A message id.
+
+        Returns
+        -------
+        int
+            The interval, us.
+        """
         if msgid in TICK_STREAMS:
             return int(round(self.tick_every * self.dt_s * 1e6))
         if msgid in (ID_SERVO_OUTPUT_RAW, ID_ATTITUDE_TARGET):     # sent together
@@ -284,7 +468,23 @@ class Streams:
 
     def set_interval(self, msgid: int, requested_us: float) -> tuple:
         """(MAV_RESULT, reason or None) for MAV_CMD_SET_MESSAGE_INTERVAL(``msgid``,
-        ``requested_us``: -1 disable, 0 default, > 0 an interval)."""
+        ``requested_us``: -1 disable, 0 default, > 0 an interval).
+
+        Parameters
+        ----------
+        msgid : int
+            A message id.
+        requested_us : float
+            The interval asked for, us (-1, 0 or > 0).
+
+        Returns
+        -------
+        result : int
+            MAV_RESULT_ACCEPTED when it asks for the interval streamed (or the default), else
+            MAV_RESULT_DENIED: the intervals are fixed.
+        reason : str or None
+            Why it was denied.
+        """
         have = self.interval_us(msgid)
         if have == 0:
             return RESULT_DENIED, f"message {msgid} is not streamed"
@@ -305,7 +505,30 @@ def answer_command(enc, cmd: int, params, streams: Streams, requested) -> tuple:
     """The answer to a ground station's command ``cmd`` with ``params`` (7 floats): ``(result,
     frames, reason)``, frames to send after the COMMAND_ACK, reason (or None) for a STATUSTEXT.
     ``requested(msgid)`` builds a message the session holds (HEARTBEAT, SYS_STATUS, ...) or
-    returns None. A command not handled here is MAV_RESULT_UNSUPPORTED."""
+    returns None. A command not handled here is MAV_RESULT_UNSUPPORTED.
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+    cmd : int
+        MAV_CMD.
+    params : sequence of 7 float
+        param1..param7.
+    streams : Streams
+        The vehicle's streams.
+    requested : callable
+        ``requested(msgid) -> bytes or None``.
+
+    Returns
+    -------
+    result : int
+        MAV_RESULT.
+    frames : list of bytes
+        To send after the COMMAND_ACK.
+    reason : str or None
+        For a STATUSTEXT.
+    """
     if cmd == CMD_REQUEST_MESSAGE or cmd == CMD_REQUEST_AUTOPILOT_CAPABILITIES:
         want = ID_AUTOPILOT_VERSION if cmd == CMD_REQUEST_AUTOPILOT_CAPABILITIES \
             else _msgid(params[0])
@@ -331,7 +554,22 @@ def answer_command(enc, cmd: int, params, streams: Streams, requested) -> tuple:
 
 def requested_message(enc, msgid: int, sys_status_frame):
     """The frame MAV_CMD_REQUEST_MESSAGE(``msgid``) gets, or None: HEARTBEAT, SYS_STATUS
-    (``sys_status_frame()``), AUTOPILOT_VERSION, PROTOCOL_VERSION."""
+    (``sys_status_frame()``), AUTOPILOT_VERSION, PROTOCOL_VERSION.
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+    msgid : int
+        The message id asked for.
+    sys_status_frame : callable
+        Builds the session's SYS_STATUS frame.
+
+    Returns
+    -------
+    bytes or None
+        The frame.
+    """
     if msgid == ID_HEARTBEAT:
         return heartbeat(enc)
     if msgid == ID_SYS_STATUS:
@@ -359,7 +597,24 @@ def _for_vehicle(ev, plant=(1, 1)) -> bool:
 def answer_request(enc, ev, now_ns: int, plant=(1, 1)) -> list:
     """The frames answering the request sample ``ev`` (one of :data:`REQUESTS`) sent at the
     responder's time ``now_ns``; [] for one not addressed to the vehicle ``plant`` (sysid,
-    compid), a TIMESYNC or PING that is itself an answer, or a malformed FTP packet."""
+    compid), a TIMESYNC or PING that is itself an answer, or a malformed FTP packet.
+
+    Parameters
+    ----------
+    enc : Encoder
+        The vehicle's encoder (its system and component id, sequence, signing).
+    ev : event
+        The request (a codec event).
+    now_ns : int
+        The responder's time, ns.
+    plant : (int, int)
+        The vehicle's (system id, component id).
+
+    Returns
+    -------
+    list of bytes
+        The frames.
+    """
     asker = (ev.sysid, ev.compid)
     tp = type(ev)
     if tp is messages.Timesync:

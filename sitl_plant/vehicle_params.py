@@ -56,6 +56,20 @@ def _bindings(plant, cfg, limit_nm) -> dict:
 def bind(plant, cfg, limit_nm) -> list[BoundParam]:
     """The table's parameters for ``plant`` (its number of motors), in index order.
 
+    Parameters
+    ----------
+    plant : Plant
+        The vehicle.
+    cfg : EndpointConfig
+        The endpoint's settings the parameters read or set.
+    limit_nm : Vec3
+        The torque limit, N m (the wire's normalisation).
+
+    Returns
+    -------
+    list of BoundParam
+        Each parameter's spec with its getter and setter (None: read-only).
+
     Raises
     ------
     RuntimeError
@@ -86,13 +100,42 @@ class ParamStore:
         return len(self.params)
 
     def value(self, name: str) -> float:
-        """The current value of ``name`` (KeyError if unknown)."""
+        """The current value of ``name`` (KeyError if unknown).
+
+        Parameters
+        ----------
+        name : str
+            The parameter.
+
+        Returns
+        -------
+        float
+            Its value, in its unit.
+
+        Raises
+        ------
+        KeyError
+            An unknown name.
+        """
         return float(self.params[self.index[name]].get())
 
     def set(self, name: str, value: float) -> str | None:
         """Set ``name``; None when accepted, else why it was rejected (fits a STATUSTEXT; a
         received name is shown with its control characters escaped, a NaN or inf value is
-        refused as not finite)."""
+        refused as not finite).
+
+        Parameters
+        ----------
+        name : str
+            The parameter.
+        value : float
+            The new value, in its unit.
+
+        Returns
+        -------
+        str or None
+            None, or the reason.
+        """
         i = self.index.get(name)
         if i is None:
             return f"{printable(name, NAME_CHARS)} rejected: unknown parameter"
@@ -108,7 +151,20 @@ class ParamStore:
         return None
 
     def value_frame(self, enc, i: int) -> bytes:
-        """PARAM_VALUE of parameter ``i`` (its name, the value held, type, count, index)."""
+        """PARAM_VALUE of parameter ``i`` (its name, the value held, type, count, index).
+
+        Parameters
+        ----------
+        enc : Encoder
+            The vehicle's encoder.
+        i : int
+            The parameter's index.
+
+        Returns
+        -------
+        bytes
+            The frame.
+        """
         q = self.params[i]
         return enc.param_value(q.spec.name, float(q.get()), q.spec.mav_type, len(self.params), i)
 
@@ -117,7 +173,26 @@ class ParamStore:
         """The datagrams (tuples of frames) answering a PARAM_REQUEST_LIST (one PARAM_VALUE
         each), PARAM_REQUEST_READ (PARAM_VALUE, or a STATUSTEXT for an unknown one) or
         PARAM_SET (PARAM_VALUE of the value now held; a rejection also a STATUSTEXT, logged and
-        counted in ``stats``) addressed to the vehicle at vehicle time ``time_s``."""
+        counted in ``stats``) addressed to the vehicle at vehicle time ``time_s``.
+
+        Parameters
+        ----------
+        enc : Encoder
+            The vehicle's encoder.
+        ev : event
+            The PARAM_REQUEST_LIST, PARAM_REQUEST_READ or PARAM_SET event.
+        stats : EndpointStats
+            Counts the sets and rejections.
+        time_s : float
+            Vehicle time, s (for the log line).
+        log : callable
+            Called with each PARAM_SET's line (accepted or rejected).
+
+        Returns
+        -------
+        list of tuple of bytes
+            The datagrams, each a tuple of frames.
+        """
         tp = type(ev)
         if tp is codec.ParamRequestList:
             return [(self.value_frame(enc, i),) for i in range(len(self.params))]
