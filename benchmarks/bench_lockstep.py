@@ -126,12 +126,12 @@ def _wrap_recv(f):
             _ap((0, _ns()))
         return r
     return g
-def _sendto(self, data, addr, _f=_L.UdpLink.sendto):
+def _sendto(self, data, addr, _f=udp.UdpLink.sendto):
     _ap((1, _ns()))
     return _f(self, data, addr)
-_L.UdpLink.recv, _L.UdpLink.sendto = _wrap_recv(_L.UdpLink.recv), _sendto
-if hasattr(_L.UdpLink, "recv_polling"):
-    _L.UdpLink.recv_polling = _wrap_recv(_L.UdpLink.recv_polling)
+udp.UdpLink.recv, udp.UdpLink.sendto = _wrap_recv(udp.UdpLink.recv), _sendto
+if hasattr(udp.UdpLink, "recv_polling"):
+    udp.UdpLink.recv_polling = _wrap_recv(udp.UdpLink.recv_polling)
 atexit.register(lambda: json.dump(EV, open(os.environ["PATH_EVENTS"], "w")))
 """
 PATH_PLANT = PATH_PATCH + r"""

@@ -175,18 +175,22 @@ def one_round(ticks: int) -> tuple[dict, int]:
 
 CODEC_RUN = r"""
 import json, sys, time
-from mavaug.mavlink import codec
-M = C.MSG
+from mavaug.mavlink import codec, mavlink2
 N = int(sys.argv[1])
-pe, ce = C.Encoder(*C.PLANT), C.Encoder(*C.COMPANION)
-cdec = C.Decoder(C.companion_allow_list(ground=[(255, None), (245, None)]),
-                 wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_HIGHRES_IMU,
-                         M.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET, M.MAVLINK_MSG_ID_PARAM_VALUE,
-                         M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_SYS_STATUS,
-                         M.MAVLINK_MSG_ID_STATUSTEXT))
-pdec = C.Decoder(C.plant_allow_list(ground=[(255, None), (245, None)]),
-                 wanted=(M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
-                         M.MAVLINK_MSG_ID_DEBUG_VECT, M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT))
+pe, ce = codec.Encoder(*codec.PLANT), codec.Encoder(*codec.COMPANION)
+cdec = codec.Decoder(codec.companion_allow_list(ground=[(255, None), (245, None)]),
+                     wanted=(mavlink2.MAVLINK_MSG_ID_HEARTBEAT,
+                             mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU,
+                             mavlink2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
+                             mavlink2.MAVLINK_MSG_ID_PARAM_VALUE,
+                             mavlink2.MAVLINK_MSG_ID_COMMAND_LONG,
+                             mavlink2.MAVLINK_MSG_ID_SYS_STATUS,
+                             mavlink2.MAVLINK_MSG_ID_STATUSTEXT))
+pdec = codec.Decoder(codec.plant_allow_list(ground=[(255, None), (245, None)]),
+                     wanted=(mavlink2.MAVLINK_MSG_ID_HEARTBEAT,
+                             mavlink2.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
+                             mavlink2.MAVLINK_MSG_ID_DEBUG_VECT,
+                             mavlink2.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT))
 pc = time.perf_counter
 w, a, e, q = (0.01, -0.02, 0.03), (0.1, 0.2, -9.8), (0.0, 0.1, 0.0), (1.0, 0.0, 0.0, 0.0)
 t0 = pc()
@@ -198,7 +202,7 @@ t1 = pc()
 for d in ticks:
     cdec.decode(d)
 t2 = pc()
-answers = [ce.set_actuator_control_target(2000 * k, (0.1, -0.2, 0.3), C.PLANT)
+answers = [ce.set_actuator_control_target(2000 * k, (0.1, -0.2, 0.3), codec.PLANT)
            for k in range(1, N + 1)]
 t3 = pc()
 for d in answers:
