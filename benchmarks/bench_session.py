@@ -9,10 +9,10 @@ vehicle at 500 Hz, L1 engaged, no logs), in microseconds of this process's CPU t
    speed varies from hour to hour (the CPU is shared). Compare runs by the ``*_per_calib``
    ratios (tick cost / calibration), not by the raw microseconds.
 2. ``augmenter``: ``Augmenter.step`` alone, on the same inputs: the floor of any tick path.
-3. ``session``: :class:`mavaug.companion.session.CompanionSession` fed the decoded samples of
-   each tick with a fake clock, ``receive`` then ``poll`` (the protocol logic, the augmenter step,
-   the encoding of the answer and of the 50 Hz telemetry; no decoding). Skipped where the
-   session does not exist (the code before the split).
+3. ``session``: :class:`mavaug.companion.session.CompanionSession` fed each tick's datagram
+   with a fake clock, ``receive`` then ``poll`` (its decoding, as ``mavaug connect --quiet``
+   decodes, the protocol logic, the augmenter step, the encoding of the answer and of the
+   50 Hz telemetry). Skipped where the session does not exist (the code before the split).
 4. ``runner``: :class:`mavaug.companion.Companion` (``connect`` then ``run``) over an in-memory
    link whose far end answers like ``sitl-plant --lockstep``: each answer releases the next
    tick's datagram (HIGHRES_IMU, ATTITUDE, ATTITUDE_QUATERNION, ACTUATOR_CONTROL_TARGET). This is
@@ -159,28 +159,24 @@ def bench_augmenter(sc, n: int) -> float:
 def bench_session(sc, datagrams) -> float | None:
     try:
         from mavaug.companion.vehicle_info import VehicleInfo
-        from mavaug.companion.session import CompanionSession
+        from mavaug.companion.session import CompanionSession, companion_decoder
     except ImportError:
         return None
     lim = tuple(sc.vehicle.torque_limit_nm)
     info = VehicleInfo(PLANT_ADDR, lim, True, sc.vehicle.control_rate_hz, True)
     ses = CompanionSession(info, law_for("l1", sc), sc.vehicle, codec.Encoder(*codec.COMPANION),
-                           engaged=True)
-    dec = codec.Decoder(codec.companion_allow_list(),
-                        wanted=(mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU,
-                                mavlink2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET))
-    samples = [dec.decode(d) for d in datagrams]
+                           engaged=True, decoder=companion_decoder(attitude=False, reference=False))
     receive, poll = ses.receive, ses.poll
     ses.open(0.0)
     now = 0.0
     t0 = _clock()
-    for s in samples:
-        receive(s, PLANT_ADDR, now)
+    for d in datagrams:
+        receive(d, PLANT_ADDR, now)
         poll(now)
         now += 1e-4
     dt = _clock() - t0
-    assert ses.stats.ticks == len(samples), ses.stats
-    return dt / len(samples) * 1e6
+    assert ses.stats.ticks == len(datagrams), ses.stats
+    return dt / len(datagrams) * 1e6
 
 
 def bench_runner(sc, datagrams, companion=Companion) -> float:

@@ -5,7 +5,7 @@
 The vehicle's session (:class:`sitl_plant.session.PlantSession` around paper-load's
 :class:`sitl_plant.sim.Plant`) and the companion's (:class:`mavaug.companion.session.
 CompanionSession`, L1, engaged) are joined by an in-memory pipe: each tick's datagram is the
-bytes ``begin_tick`` publishes, decoded by the companion's decoder and answered; the answer is
+bytes ``begin_tick`` publishes, received (decoded by its own decoder) and answered; the answer is
 decoded by the vehicle's decoder, handed to ``on_samples`` and flown by ``end_tick``, exactly the
 calls the two runners make, with no socket. Each stage is timed with ``perf_counter_ns`` around
 the call that does it (a timing wrapper on the instance; its own cost, measured, is printed and
@@ -109,19 +109,12 @@ def one_round(ticks: int) -> tuple[dict, int]:
               "SIM_LOCKSTEP": 1.0, "SIM_RATE_HZ": 1.0 / plant.dt_s}
     info, veh, _ = vehicle_from_params(PEER, params, sc.vehicle)
     cs = CompanionSession(info, law_for("l1", sc), veh, codec.Encoder(*codec.COMPANION))
-    cdec = codec.Decoder(codec.companion_allow_list(ground=[(255, None), (245, None)]),
-                         wanted=(codec.MSG.MAVLINK_MSG_ID_HEARTBEAT,
-                                 codec.MSG.MAVLINK_MSG_ID_HIGHRES_IMU,
-                                 codec.MSG.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
-                                 codec.MSG.MAVLINK_MSG_ID_PARAM_VALUE,
-                                 codec.MSG.MAVLINK_MSG_ID_COMMAND_LONG,
-                                 codec.MSG.MAVLINK_MSG_ID_SYS_STATUS,
-                                 codec.MSG.MAVLINK_MSG_ID_STATUSTEXT))
     st = Stages()
     st.wrap(plant, "sense", "vehicle: plant.sense (physics)")
     st.wrap(plant, "advance", "vehicle: plant.advance (physics)")
     st.wrap(cs.aug, "step", "companion: Augmenter.step")
     st.wrap(cs.aug._law, "step", "companion: law step")
+    st.wrap(cs.dec, "decode", "companion: decode the tick")
     now = 1.0
     link = object()
     for out in (cs.open(now),):
@@ -135,9 +128,8 @@ def one_round(ticks: int) -> tuple[dict, int]:
         t1 = _ns()
         datagram = b"".join(sends[0].frames)
         t2 = _ns()
-        samples = cdec.decode(datagram)
-        t3 = _ns()
-        out = cs.receive(samples, PEER, now)
+        t3 = t2
+        out = cs.receive(datagram, PEER, now)      # the session decodes it (a wrapped stage)
         t4 = _ns()
         answer = b"".join(out[-1].frames)
         t5 = _ns()
@@ -158,7 +150,6 @@ def one_round(ticks: int) -> tuple[dict, int]:
         st.add("vehicle: on_samples", t7 - t6)
         st.add("vehicle: end_tick (the rest: guard, report)", t8 - t7)
         st.add("vehicle: telemetry in (decode, forward)", t10 - t9)
-        st.add("companion: decode the tick", t3 - t2)
         st.add("companion: receive (the rest: pairing, the answer's encode)", t4 - t3)
         st.add("companion: poll (telemetry, timers)", t9 - t8)
         n_calls += 4
@@ -169,7 +160,8 @@ def one_round(ticks: int) -> tuple[dict, int]:
     ns["vehicle: end_tick (the rest: guard, report)"] -= ns["vehicle: plant.advance (physics)"]
     ns["companion: Augmenter.step"] -= ns["companion: law step"]
     ns["companion: receive (the rest: pairing, the answer's encode)"] -= \
-        ns["companion: Augmenter.step"] + ns["companion: law step"]
+        ns["companion: Augmenter.step"] + ns["companion: law step"] \
+        + ns["companion: decode the tick"]
     return ns, n_calls
 
 

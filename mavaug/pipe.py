@@ -80,7 +80,6 @@ def fly_over_pipe(scenario: Scenario, law: str, duration_s: float | None = None)
     info, veh, _ = vehicle_from_params(VEHICLE_ADDR, params, scenario.nominal)
     cs = CompanionSession(info, law_for(law, scenario), veh, codec.Encoder(*codec.COMPANION),
                           engaged=True, report_vehicle_text=False)
-    dec = codec.Decoder(codec.companion_allow_list())
     recorder = Recorder()
     counted = [0]
 
@@ -94,7 +93,7 @@ def fly_over_pipe(scenario: Scenario, law: str, duration_s: float | None = None)
 
     def to_companion(frames, now_s) -> None:
         counted[0] += 1
-        out = cs.receive(dec.decode(b"".join(frames)), VEHICLE_ADDR, now_s)
+        out = cs.receive(b"".join(frames), VEHICLE_ADDR, now_s)
         if any(o.answer for o in out):
             recorder.add(cs.last_tick())
         to_vehicle(out, now_s)

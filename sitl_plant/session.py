@@ -458,12 +458,36 @@ class PlantSession:
     # what comes in
 
     def decode(self, datagram: bytes) -> list:
-        """Frame, check and decode one datagram: ``[(sample, frame), ...]`` (drops counted)."""
+        """Frame, check and decode one datagram with the session's decoder (drops counted).
+
+        Parameters
+        ----------
+        datagram : bytes
+
+        Returns
+        -------
+        list of (sample, bytes)
+            Each valid, wanted sample with its frame, in order (for :meth:`on_samples`).
+        """
         return self.dec.decode(datagram, with_frames=True)
 
     def on_samples(self, peer, items, now: float) -> list:
-        """Handle ``[(sample, frame), ...]`` received from ``peer`` at ``now`` (s); returns the
-        :class:`Send` list, in order."""
+        """Handle the samples of one datagram: answer, route, take u_a.
+
+        Parameters
+        ----------
+        peer : tuple
+            ``(link, address)`` it came from.
+        items : list of (sample, bytes)
+            What :meth:`decode` returned.
+        now : float
+            When it arrived, s.
+
+        Returns
+        -------
+        list of Send
+            What to send where, in order.
+        """
         out: list = []
         forward = []
         for ev, frame in items:

@@ -3,11 +3,11 @@
 A protocol session and a runner (h11's manner: the protocol knows no I/O):
 
 - :mod:`mavaug.companion.session`: :class:`~mavaug.companion.session.CompanionSession`, the
-  protocol. Typed samples and the time in, frames to send out: tick pairing (HIGHRES_IMU and
-  ACTUATOR_CONTROL_TARGET of one ``time_usec``), duplicate and missed ticks, vehicle restarts,
-  stale input, the augmenter step and its SET_ACTUATOR_CONTROL_TARGET answer, the engage
-  command, heartbeats and telemetry, the stop's ramp-out.
-- :mod:`mavaug.companion.runner`: :class:`Companion`, the I/O around it: the UDP link, decoding,
+  protocol. Datagrams (decoded by its own Decoder) and the time in, frames to send out: tick
+  pairing (HIGHRES_IMU and ACTUATOR_CONTROL_TARGET of one ``time_usec``), duplicate and missed
+  ticks, vehicle restarts, stale input, the augmenter step and its SET_ACTUATOR_CONTROL_TARGET
+  answer, the engage command, heartbeats and telemetry, the stop's ramp-out.
+- :mod:`mavaug.companion.runner`: :class:`Companion`, the I/O around it: the UDP link,
   the tlog and CSV, status lines, signal handlers, connect (heartbeat wait, parameter reads) and
   the loop.
 - :mod:`mavaug.companion.timing`: the vehicle's clock from its ticks' stamps (the period, the

@@ -1,13 +1,15 @@
 """The companion's runner: the link, the clock, the logs and the loop around the session.
 
-:class:`Companion` owns the I/O: the :class:`~mavaug.mavlink.links.udp.UdpLink`, the decoding of
-each datagram (:class:`~mavaug.mavlink.codec.Decoder`), the tlog and the tick CSV, the status
-lines, the signal handlers and :meth:`Companion.connect` (the heartbeat wait and the parameter
-reads). The protocol is :class:`~mavaug.companion.session.CompanionSession`'s. The loop::
+:class:`Companion` owns the I/O: the :class:`~mavaug.mavlink.links.udp.UdpLink`, the tlog and
+the tick CSV, the status lines, the signal handlers and :meth:`Companion.connect` (the
+heartbeat wait and the parameter reads, with the session's decoder,
+:func:`~mavaug.companion.session.companion_decoder`, before the session exists). The protocol,
+and the decoding of each datagram, are :class:`~mavaug.companion.session.CompanionSession`'s.
+The loop::
 
     poll the session (timers), send what it returns, print its status and notes
     wait on the socket (lockstep: poll it first, mavaug.mavlink.links.spin), until the next timer
-    decode the datagram, log it, hand the samples to the session, send what it returns
+    log the datagram, hand it to the session, send what it returns
 
 The receive-to-send latency runs from the return of ``recvfrom`` to the call of ``sendto`` of
 the tick's answer.
@@ -25,10 +27,10 @@ from mavaug.companion.status import status_line
 from mavaug.companion.ticklog import Recorder, csv_columns
 from mavaug.companion.vehicle_info import (CONNECT_PARAMS, PARAM_PLAUSIBLE, VehicleInfo,
                                            vehicle_from_params)
-from mavaug.companion.session import CompanionSession, Outgoing
+from mavaug.companion.session import CompanionSession, Outgoing, companion_decoder
 from mavaug.companion.timing import MIN_STEPS, median_period_us
 from mavaug.config import LawFile, VehicleConfig
-from mavaug.mavlink import codec, mavlink2
+from mavaug.mavlink import codec
 from mavaug.mavlink.links.base import monotonic, monotonic_ns
 from mavaug.mavlink.links.udp import UdpLink
 from mavaug.mavlink.links.spin import Spinner
@@ -101,22 +103,10 @@ class Companion:
         self.lockstep_stale_s = lockstep_stale_s
         self.lockstep_spin_s = lockstep_spin_s  # lockstep on UDP: poll this long, then select
         self.enc = codec.Encoder(*codec.COMPANION, signer=signing.signer if signing else None)
-        # ATTITUDE is decoded only to log and show it (the law needs the rate and u_b alone)
-        logging_attitude = bool(csv_path) or record or not quiet
-        attitude = (mavlink2.MAVLINK_MSG_ID_ATTITUDE,) if logging_attitude else ()
-        target = (mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET,) if not quiet else ()
-        self.dec = codec.Decoder(codec.companion_allow_list(ground=[(255, None), (245, None)]),
-                                 wanted=(mavlink2.MAVLINK_MSG_ID_HEARTBEAT,
-                                         mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU, *attitude, *target,
-                                         mavlink2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
-                                         mavlink2.MAVLINK_MSG_ID_PARAM_VALUE,
-                                         mavlink2.MAVLINK_MSG_ID_COMMAND_LONG,
-                                         mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
-                                         mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
-                                         mavlink2.MAVLINK_MSG_ID_PARAM_SET,
-                                         mavlink2.MAVLINK_MSG_ID_SYS_STATUS,
-                                         mavlink2.MAVLINK_MSG_ID_STATUSTEXT),
-                                 verifier=signing.verifier if signing else None)
+        # the session's decoder (its wanted list is the session's); connect reads with it too.
+        # ATTITUDE only to log and show it, ATTITUDE_TARGET only to show it
+        self.dec = companion_decoder(signing, attitude=bool(csv_path) or record or not quiet,
+                                     reference=not quiet)
         self.stats = CompanionStats(drops=self.dec.drops)
         if hasattr(link, "use_drops"):  # a stream link: stream_resync / stream_overflow bytes
             link.use_drops(self.dec.drops)
@@ -229,7 +219,7 @@ class Companion:
             estimates_hz=self.estimates_hz, lockstep_stale_s=self.lockstep_stale_s,
             status_period_s=self.status_period_s,
             esc_status=self.esc.status if self.esc is not None else None, stats=self.stats,
-            report_vehicle_text=not self.quiet, law_check=self.law_check)
+            report_vehicle_text=not self.quiet, law_check=self.law_check, decoder=self.dec)
         if self._stop_requested:  # asked while the parameters were read
             self.session.request_stop()
         self.dec.reset_time()
@@ -309,7 +299,7 @@ class Companion:
         the counters (also :attr:`stats`). Each turn: the session's timers, the ends of the
         run, the next datagram (:meth:`_wait_datagram`), the session's answer, sent at once."""
         ses = self.session
-        link, dec, tlog = self.link, self.dec, self.tlog
+        link, tlog = self.link, self.tlog
         poll, receive, notes = ses.poll, ses.receive, ses.notes
         t_start = monotonic()
         end = None if duration_s is None else t_start + duration_s
@@ -357,10 +347,7 @@ class Companion:
                     newer = ahead[1] == ses.info.addr
             if tlog is not None:
                 tlog.write_many(split_frames(data))
-            samples = dec.decode(data)
-            if not samples:
-                continue
-            for o in receive(samples, addr, t_rx * 1e-9, newer):
+            for o in receive(data, addr, t_rx * 1e-9, newer):
                 if not o.answer:
                     self._emit((o,))
                     continue

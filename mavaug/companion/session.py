@@ -1,10 +1,12 @@
-"""The companion's protocol session: typed samples and the time in, frames to send out.
+"""The companion's protocol session: datagrams and the time in, frames to send out.
 
-No socket, file, clock, signal or print. The runner reads the socket and the clock, decodes,
-and calls :meth:`CompanionSession.receive` with the samples of one datagram (where from, when),
-and :meth:`CompanionSession.poll` with the time once per turn of its loop; it sends the
-:class:`Outgoing` items they return, in order. What it logs or prints is read apart:
-:meth:`~CompanionSession.last_tick`, :attr:`~CompanionSession.status`,
+No socket, file, clock, signal or print. The runner reads the socket and the clock and calls
+:meth:`CompanionSession.receive` with each datagram (where from, when), which the session's own
+:class:`~mavaug.mavlink.codec.Decoder` (:func:`companion_decoder`) turns into typed samples, and
+:meth:`CompanionSession.poll` with the time once per
+turn of its loop; it sends the :class:`Outgoing` items they return, in order (the vehicle's
+session, sitl_plant/session.py, owns its decoder the same way). What it logs or prints is read
+apart: :meth:`~CompanionSession.last_tick`, :attr:`~CompanionSession.status`,
 :attr:`~CompanionSession.notes`. A unit test drives it the same way with a fake clock.
 
 The protocol (docs/DESIGN.md section 3): a tick is complete when HIGHRES_IMU and
@@ -25,6 +27,9 @@ input is stale after ``lockstep_stale_s`` of wall time with no tick. While stale
 ``step_stale`` runs once per period, echoing the last tick: adaptation freezes, u_a ramps to
 zero at the rate limit. A vehicle whose SIM_LOCKSTEP was missing or implausible is asked by its
 behaviour (:class:`~mavaug.companion.timing.LockstepProbe`: a few early answers are held).
+In real time only the newest tick is answered: one with another datagram from the vehicle
+queued behind it steps the augmenter, so the law keeps up with vehicle time, but is not
+answered (``backlog_skipped``): the vehicle flew it on our last answer.
 A stop request disengages with the ramp; the session is ``done`` when u_a is 0, or
 ``ramp_s`` + 1 s of vehicle time passed, or as much wall time with no tick for the last 1 s
 (at most ``ramp_s`` + 10 s of wall time in all).
@@ -56,7 +61,7 @@ from mavaug.companion.ticklog import TickLog
 from mavaug.companion.vehicle_info import RATE_TOLERANCE, VehicleInfo, rate_param_note
 from mavaug.companion.timing import LockstepProbe, TickClock
 from mavaug.config import LawFile, VehicleConfig
-from mavaug.mavlink import codec
+from mavaug.mavlink import codec, mavlink2
 
 #: the longest the runner waits on its socket before it polls again, s
 MAX_WAIT_S = 0.05
@@ -80,6 +85,40 @@ _SysStatus, _Heartbeat, _StatusText = codec.SysStatus, codec.Heartbeat, codec.St
 _PARAM_REQUESTS = (codec.ParamRequestList, codec.ParamRequestRead, codec.ParamSet)
 #: an ATTITUDE_TARGET older than this (wall s) is no reference for the status line any more
 REFERENCE_FRESH_S = 1.0
+
+
+def companion_decoder(signing=None, *, attitude: bool = True, reference: bool = True):
+    """The companion's :class:`~mavaug.mavlink.codec.Decoder`: the vehicle's and the ground
+    stations' frames (sysids 255 and 245), only the messages the session handles.
+
+    Parameters
+    ----------
+    signing : mavaug.mavlink.codec.signing.Signing, optional
+        Accept only frames signed with its key.
+    attitude : bool
+        Decode ATTITUDE too (only logged and shown: the law needs the rate and u_b alone).
+    reference : bool
+        Decode ATTITUDE_TARGET too (only shown: the status line's attitude error).
+
+    Returns
+    -------
+    mavaug.mavlink.codec.Decoder
+    """
+    return codec.Decoder(codec.companion_allow_list(ground=[(255, None), (245, None)]),
+                         wanted=(mavlink2.MAVLINK_MSG_ID_HEARTBEAT,
+                                 mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU,
+                                 *((mavlink2.MAVLINK_MSG_ID_ATTITUDE,) if attitude else ()),
+                                 *((mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET,) if reference
+                                   else ()),
+                                 mavlink2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
+                                 mavlink2.MAVLINK_MSG_ID_PARAM_VALUE,
+                                 mavlink2.MAVLINK_MSG_ID_COMMAND_LONG,
+                                 mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+                                 mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                                 mavlink2.MAVLINK_MSG_ID_PARAM_SET,
+                                 mavlink2.MAVLINK_MSG_ID_SYS_STATUS,
+                                 mavlink2.MAVLINK_MSG_ID_STATUSTEXT),
+                         verifier=signing.verifier if signing else None)
 
 
 def euler_of(q_wxyz) -> tuple:
@@ -137,13 +176,16 @@ class CompanionSession:
         Counters to add to (the runner's, which also holds the latency and the drops).
     report_vehicle_text : bool
         Put the vehicle's STATUSTEXT in :attr:`notes`.
+    decoder : mavaug.mavlink.codec.Decoder, optional
+        The one that decodes what :meth:`receive` is given (the runner's, which it also reads
+        the connect with); default :func:`companion_decoder`.
     """
 
     def __init__(self, info: VehicleInfo, law_file: LawFile, vehicle: VehicleConfig, encoder,
                  *, engaged: bool = True, estimates_hz: float = 50.0,
                  lockstep_stale_s: float = 1.0, status_period_s: float = 1.0,
                  esc_status=None, stats: CompanionStats | None = None,
-                 report_vehicle_text: bool = True, law_check=None):
+                 report_vehicle_text: bool = True, law_check=None, decoder=None):
         self.info = info
         #: ``law_check(law_file, vehicle) -> [lines]`` (the preflight), run when the law is
         #: rebuilt for the measured rate; a failure latches a fault (the vehicle keeps its
@@ -153,7 +195,9 @@ class CompanionSession:
         self.vehicle = vehicle
         self.enc = encoder
         self.aug = Augmenter(law_file, vehicle, engaged=engaged)
-        self.stats = stats if stats is not None else CompanionStats()
+        #: frames in: every datagram :meth:`receive` is given, checked and decoded
+        self.dec = decoder if decoder is not None else companion_decoder()
+        self.stats = stats if stats is not None else CompanionStats(drops=self.dec.drops)
         self.esc_status = esc_status
         self.report_vehicle_text = report_vehicle_text
         #: lines for the operator, oldest first; the runner prints and clears them
@@ -241,23 +285,27 @@ class CompanionSession:
         """Disengage with the ramp at the next :meth:`poll`, then be :attr:`done`."""
         self._stop_requested = True
 
-    def receive(self, samples, addr, now_s: float, newer_waiting: bool = False) -> list:
-        """The samples of one datagram from ``addr``, arrived at ``now_s``; what to send back.
+    def receive(self, datagram: bytes, addr, now_s: float, newer_waiting: bool = False) -> list:
+        """One datagram (decoded by :attr:`dec`); what to send back. A tick it completes is
+        answered (:meth:`_answer`); not the next lockstep tick: :meth:`_irregular_tick` first.
 
-        A tick completed by them (HIGHRES_IMU and ACTUATOR_CONTROL_TARGET of one
-        ``time_usec``, across datagrams) steps the augmenter and is answered (the item with
-        ``answer`` set, after any answers to commands in the datagram, :meth:`_answer`); its
-        telemetry follows at the next :meth:`poll`. Any other sample: :meth:`_on_sample`. A
-        tick that is not the next one (a duplicate, a restart, a gap) or comes in real time or
-        while the mode is probed: :meth:`_irregular_tick` first. In real time only the newest
-        tick is answered: with ``newer_waiting`` (the runner has another datagram from the
-        vehicle queued behind this one) a completed tick steps the augmenter, so the law keeps
-        up with vehicle time, but is not answered (counted in ``backlog_skipped``): the vehicle
-        has flown it already, on our last answer.
+        Parameters
+        ----------
+        datagram : bytes
+        addr : tuple
+            Where it came from.
+        now_s : float
+            When it arrived (local wall time), s.
+        newer_waiting : bool
+            Another datagram from the vehicle is queued: a tick is stepped, not answered.
+
+        Returns
+        -------
+        list of Outgoing
         """
         out = []
         pend_t, omega, ubn, act = self._pend
-        for ev in samples:
+        for ev in self.dec.decode(datagram):
             tp = type(ev)
             if tp is _Imu:
                 if ev.time_usec != pend_t:
@@ -289,9 +337,7 @@ class CompanionSession:
         watch = self.applied_watch
         note = watch.observe(t_us, act.applied)
         if note is not None:
-            self.notes.append(note)
-            if watch.refused:
-                st.refused_events += 1
+            self._applied_note(note)
         if watch.refused:    # stale by the vehicle's word: freeze, fade out, keep answering
             st.refused_ticks += 1
             u_a = self.aug.step_stale(t_us * 1e-6, force=True)
@@ -312,9 +358,7 @@ class CompanionSession:
         self._deferred = 0
         if not self._rate_checked and clock.measured:
             self._check_rate()
-        if newer_waiting and self.lockstep is False:
-            # an old tick, which the vehicle has flown on our last answer: the law steps on it
-            # (so it keeps up with vehicle time) but only the newest tick is answered
+        if newer_waiting and self.lockstep is False:   # flown on our last answer: stepped only
             st.backlog_skipped += 1
             return out
         self._answer(t_us, omega, u_b, u_a, now_s, out)
@@ -394,6 +438,13 @@ class CompanionSession:
             self._probe.ticked()     # a newer tick while our answer was held: real time
             self._probe_decided()
         return True
+
+    def _applied_note(self, note: str) -> None:
+        """What the vehicle's applied-u_a reports say changed (:mod:`mavaug.companion.applied`):
+        a note; a refusal that starts is counted."""
+        self.notes.append(note)
+        if self.applied_watch.refused:
+            self.stats.refused_events += 1
 
     def _fault_note(self, t_us: int) -> None:
         """The augmenter latched a fault at tick ``t_us``: said once, when it happens (the status

@@ -54,6 +54,11 @@ def excitation_law(plan: ExcitationPlan):
     The excitation is registered here and not in mavaug/laws/registry.py: every list of laws
     (``--law``, the Monte Carlo's laws and pass criteria, the campaign's choices) is the
     registry's, and an excitation is not a control law to be flown or compared as one.
+
+    Parameters
+    ----------
+    plan : mavaug.laws.excitation.ExcitationPlan
+        What the law plays.
     """
     set_plan(plan)
     own = ExcitationLaw.kind not in law_names()

@@ -23,6 +23,10 @@ def csv_columns(estimate_names, n_motors_esc: int | None) -> list:
         The law's estimates (one vector of 3 each).
     n_motors_esc : int, optional
         Motors of the DroneCAN ESC listener, or None without one.
+
+    Returns
+    -------
+    list of str
     """
     return companion_columns(estimate_names, n_motors_esc)
 

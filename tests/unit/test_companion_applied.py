@@ -44,7 +44,7 @@ def _tick(k, applied, applied_norm=(0.0, 0.0, 0.0)):
     e = _PLANT_ENC
     data = (e.highres_imu(t_us, omega, (0.0, 0.0, -9.81))
             + e.actuator_control_target(t_us, (0.0, -0.1, 0.0), 0.25, applied, applied_norm))
-    return codec.Decoder(codec.companion_allow_list()).decode(data)
+    return data          # the session decodes it
 
 
 def _answer(out) -> codec.SetActuatorTarget:
@@ -54,8 +54,8 @@ def _answer(out) -> codec.SetActuatorTarget:
 
 
 def test_the_report_round_trips_and_a_vehicle_without_it_decodes_as_none():
-    (act,) = [s for s in _tick(3, codec.APPLIED_DROPPED, (0.25, -0.5, 0.0))
-              if type(s) is codec.ActuatorTarget]
+    (act,) = [s for s in codec.Decoder(codec.companion_allow_list()).decode(
+        _tick(3, codec.APPLIED_DROPPED, (0.25, -0.5, 0.0))) if type(s) is codec.ActuatorTarget]
     assert act.applied == codec.APPLIED_DROPPED and act.applied_norm == (0.25, -0.5, 0.0)
     # what a stock autopilot sends in controls[4..7]: normalised outputs, no code
     plain = _PLANT_ENC.actuator_control_target(6000, (0.0, 0.1, 0.0), 0.5)

@@ -32,8 +32,8 @@ def scenario():
     return load_scenario("paper-load")
 
 
-def _request(frame: bytes) -> list:
-    return codec.Decoder(_ALLOW).decode(frame)
+def _request(frame: bytes) -> bytes:
+    return frame         # the session decodes what it receives
 
 
 def _f32(x: float) -> float:
@@ -112,7 +112,8 @@ def test_read_by_name_and_index_and_an_unknown_name(scenario):
 def test_a_param_set_is_refused_with_the_unchanged_value_a_text_and_a_note(scenario):
     ses, _ = _session(scenario)
     ses.open(0.0)
-    ses.receive(_request(_GCS.param_set(codec.COMPANION, "MAVAUG_L1_K_XACT", 2.0)), GCS_ADDR, 0.1)
+    ses.receive(_request(_GCS.param_set(codec.COMPANION, "MAVAUG_L1_K_XACT", 2.0)), GCS_ADDR,
+                   0.1)
     (text, _), (value, _) = _drain(ses, 0.1)
     assert type(text) is codec.StatusText and text.text == "MAVAUG_L1_K_XACT=2 rejected: read-only"
     shipped = law_for("l1").law.k_filter_x_act

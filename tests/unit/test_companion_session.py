@@ -18,6 +18,7 @@ from mavaug.companion.vehicle_info import vehicle_from_params
 from mavaug.companion.session import MAX_DEFER, CompanionSession
 from mavaug.config import law_for, load_scenario
 from mavaug.mavlink import codec, mavlink2
+from mavaug.mavlink.codec.decoder import TIME_REBASE_AFTER
 
 pytestmark = pytest.mark.unit
 
@@ -51,9 +52,8 @@ _PLANT_ENC = codec.Encoder(*codec.PLANT)
 _GCS_ENC = codec.Encoder(*codec.GCS)
 
 
-def _decode_for_companion(datagram: bytes) -> list:
-    dec = codec.Decoder(codec.companion_allow_list(ground=[(255, None), (245, None)]))
-    return dec.decode(datagram)
+def _decode_for_companion(datagram: bytes) -> bytes:
+    return datagram      # the session decodes what it receives (its own Decoder)
 
 
 def _decode_sent(frames) -> list:
@@ -66,7 +66,7 @@ def _signal(k):
 
 
 def _tick(t_us, omega=(0.0, 0.0, 0.0), u_b_nm=(0.0, 0.0, 0.0), parts=("imu", "att", "act")):
-    """The samples of a plant's tick datagram, through the codec."""
+    """A plant's tick datagram (the session decodes it)."""
     e = _PLANT_ENC
     frames = {"imu": e.highres_imu(t_us, omega, (0.0, 0.0, -9.81)),
               "att": e.attitude(t_us // 1000, (0.0, 0.01, 0.0), omega),
@@ -98,12 +98,13 @@ def test_a_tick_gets_exactly_one_answer_echoing_its_time_usec(scenario):
     assert type(hb) is codec.Heartbeat and hb.system_status == mavlink2.MAV_STATE_ACTIVE
     ref = Augmenter(law_for("l1", scenario), veh, engaged=True)
     for k in range(1, 61):
-        samples = _tick(k * DT_US, *_signal(k))
-        out = ses.receive(samples, PLANT_ADDR, k * 0.002)
+        datagram = _tick(k * DT_US, *_signal(k))
+        out = ses.receive(datagram, PLANT_ADDR, k * 0.002)
         assert len(out) == 1 and out[0].answer and out[0].log and out[0].to == PLANT_ADDR
         ev = _set_act(out[0])
         assert ev.time_usec == k * DT_US and (ev.target_system, ev.target_component) == codec.PLANT
         # u_a as the augmenter computes it from the wire's values (u_b back in N m), normalised
+        samples = codec.Decoder(codec.companion_allow_list()).decode(datagram)
         imu, act = (next(s for s in samples if type(s) is tp)
                     for tp in (codec.Imu, codec.ActuatorTarget))
         u_a = ref.step(k * DT_US * 1e-6, imu.gyro_rad_s,
@@ -121,6 +122,22 @@ def test_a_tick_split_over_datagrams_pairs_by_time_usec(scenario):
     assert ses.receive(_tick(4000, parts=("att",)), PLANT_ADDR, 0.0) == []
     (ans,) = ses.receive(_tick(4000, parts=("imu",)), PLANT_ADDR, 0.0)
     assert _set_act(ans).time_usec == 4000 and ses.stats.ticks == 1
+
+
+def test_the_session_decodes_its_datagrams_with_its_own_decoder(scenario):
+    # receive takes the datagram's bytes (as the vehicle's session does): a tick split over two
+    # datagrams is paired and answered, a corrupted datagram is dropped and counted, no sample
+    ses, _ = _session(scenario)
+    ses.open(0.0)
+    e = _PLANT_ENC
+    assert ses.receive(e.highres_imu(2000, (0.0, 0.1, 0.0), (0.0, 0.0, -9.81)), PLANT_ADDR,
+                       0.0) == []
+    bad = bytearray(e.actuator_control_target(2000, (0.0, -0.1, 0.0)))
+    bad[-1] ^= 0xFF                                  # its CRC no longer holds
+    assert ses.receive(bytes(bad), PLANT_ADDR, 0.0) == [] and ses.stats.ticks == 0
+    assert sum(ses.stats.drops.values()) == 1 and ses.stats.drops is ses.dec.drops
+    (ans,) = ses.receive(e.actuator_control_target(2000, (0.0, -0.1, 0.0)), PLANT_ADDR, 0.0)
+    assert ans.answer and _set_act(ans).time_usec == 2000 and ses.stats.ticks == 1
 
 
 def test_a_duplicate_tick_gets_the_same_answer_again_and_no_second_step(scenario):
@@ -151,8 +168,14 @@ def test_time_going_backwards_is_a_vehicle_restart_with_a_fresh_augmenter(scenar
     ses.open(0.0)
     _fly(ses, 1, 50, now0=0.0)
     old = ses.aug
-    (ans,) = ses.receive(_tick(2000), PLANT_ADDR, 0.2)
-    assert _set_act(ans).time_usec == 2000
+    # the session's decoder drops stamps that go backwards until TIME_REBASE_AFTER of them,
+    # each above the one before, say the vehicle's clock started again (and re-base it)
+    n = TIME_REBASE_AFTER
+    for k in range(1, n):
+        assert ses.receive(_tick(k * DT_US), PLANT_ADDR, 0.2) == []
+    assert ses.stats.drops["time_backwards"] == 3 * (n - 1) and ses.stats.ticks == 50
+    (ans,) = ses.receive(_tick(n * DT_US), PLANT_ADDR, 0.2)
+    assert _set_act(ans).time_usec == n * DT_US
     assert ses.stats.vehicle_restarts == 1 and ses.aug is not old and ses.aug.samples == 1
     assert ses.notes == ["mavaug: vehicle time went backwards: vehicle restarted; "
                          "resetting the augmenter"]

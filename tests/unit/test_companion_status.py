@@ -91,10 +91,10 @@ def test_a_pipe_gets_one_line_per_status_period():
     assert forced.getvalue() == "\rx" + ERASE_TO_EOL
 
 
-def _target(enc, q, mask=0) -> list:
+def _target(enc, q, mask=0) -> bytes:
     from mavaug.mavlink import codec
     frame = enc.pack(codec.MSG.MAVLink_attitude_target_message(10, mask, q, 0.0, 0.0, 0.0, 0.5))
-    return codec.Decoder(codec.companion_allow_list(ground=[(255, None)])).decode(frame)
+    return frame         # the session decodes it
 
 
 def test_the_session_shows_the_error_against_the_vehicles_attitude_target():

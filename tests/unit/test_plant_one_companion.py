@@ -90,8 +90,7 @@ def test_the_companions_line_names_the_holder_and_it_does_not_engage():
     assert companion_session.HELD_BY == plant_session.HELD_BY
     ses, _ = comp_session(load_scenario("paper-load"))
     enc = codec.Encoder(*codec.PLANT)
-    dec = codec.Decoder(codec.companion_allow_list(ground=[(255, None)]))
-    ses.receive(dec.decode(enc.statustext(4, f"{HELD_BY}127.0.0.1:40001")), PLANT_ADDR, 1.0)
+    ses.receive(enc.statustext(4, f"{HELD_BY}127.0.0.1:40001"), PLANT_ADDR, 1.0)
     assert ses.notes == ["mavaug: another companion (127.0.0.1:40001) holds the vehicle; "
                          "not engaging"]
     assert ses.done and ses.held_by == "127.0.0.1:40001"

@@ -53,7 +53,7 @@ def test_the_companion_ends_with_one_note(scenario, which):
     frames = {"both": frames, "statustext": frames[:1], "heartbeat": frames[1:]}[which]
     ses = _companion(scenario)
     assert not ses.done and ses.vehicle_ended == ""
-    ses.receive(_decode(b"".join(frames)), PLANT_ADDR, 1.0)
+    ses.receive(b"".join(frames), PLANT_ADDR, 1.0)
     assert ses.done
     assert len(ses.notes) == 1 and ses.notes[0].startswith("mavaug: the vehicle ended its run (")
     assert ses.vehicle_ended == ("HEARTBEAT MAV_STATE_POWEROFF" if which == "heartbeat"
@@ -64,13 +64,13 @@ def test_an_active_heartbeat_or_another_text_is_not_an_end(scenario):
     from test_companion_session import PLANT_ADDR
     enc = codec.Encoder(*codec.PLANT)
     ses = _companion(scenario)
-    ses.receive(_decode(enc.statustext(5, "sitl-plant: scenario") + enc.pack(
+    ses.receive((enc.statustext(5, "sitl-plant: scenario") + enc.pack(
         mavlink2.MAVLink_heartbeat_message(2, 0, 0, 0, mavlink2.MAV_STATE_ACTIVE, 3))), PLANT_ADDR,
         1.0)
     assert not ses.done and ses.vehicle_ended == ""
     gcs = codec.Encoder(*codec.GCS)  # a POWEROFF heartbeat from a ground station: not the vehicle
     off = mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, mavlink2.MAV_STATE_POWEROFF, 3)
-    ses.receive(_decode(gcs.pack(off)), ("127.0.0.1", 14550), 1.0)
+    ses.receive(gcs.pack(off), ("127.0.0.1", 14550), 1.0)
     assert not ses.done
 
 
