@@ -10,6 +10,12 @@ model's coefficients) is the same for every episode and is computed before, in P
 The law steps are beside their laws (:mod:`mavaug.laws.l1_kernel`,
 :mod:`mavaug.laws.mrac_kernel`). Symbols and units: ``sitl_plant/sim.py``,
 ``mavaug/augmenter.py``, ``mavaug/laws/l1.py``.
+
+The steps of an episode are named functions, and arrays cross a call only where they must: a
+step on scalars costs nothing once compiled, each array argument of a call in the per-tick loop
+about 30 ns (the record of the estimates as a function of four arrays cost 20 % of the L1
+episode, the physics steps as one function of four 25 % of the off law's), so the steps take
+and return scalars and those two stay in the loop.
 """
 
 from __future__ import annotations
@@ -18,6 +24,11 @@ import math
 
 import numpy as np
 from numba import njit
+
+# An episode's steps (_episode): per tick the extra delay's switch (_delay_switch), the sensors
+# and the baseline (_sense_baseline), the augmenter (the u_a applied, the law's step and its
+# checks, the chatter guard, the ramp and limits of _ramp), the record, the mixer (_throttle)
+# and the physics steps (the events due, _event; the torque FIFO; _motor; _rigid_body).
 
 from mavaug.laws.l1_kernel import step as _law_step
 from mavaug.laws.mrac_kernel import step as _obs_step
@@ -134,29 +145,22 @@ def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev, tick, aug, law_kind, LP, LA
 @njit(cache=True)
 def _episode(b, c, mrow, tlim, ref, noise, ev_step, ev, tick, aug, law_kind, LP, LA, guard,
              rec, est):
-    """Episode ``b`` (c its P row, mrow its M rows); False when it leaves the common path.
-    Per tick: the extra delay's switch, the sensors and the baseline (:func:`_sense_baseline`),
-    the augmenter (the u_a applied, the law's step, its checks, the chatter guard, the ramp
-    and limits of :func:`_ramp`), the record, the mixer (:func:`_throttle`) and the plant's
-    physics steps with the events due in them (:func:`_advance`). Arrays cross a call only
-    where they must: a step on scalars costs nothing, each array argument about 30 ns a call
-    (the record of the estimates, called per tick with four, cost 20 % of the L1 episode)."""
+    """Episode ``b`` (c its P row, mrow its M rows; its steps: the comment at the top of this
+    module); False when it leaves the common path."""
     n, nm, subs = ref.shape[0], mrow.shape[1], int(aug[9])
     (a_s, asg, gs, k_att, rmax, bkp, ki_dt, kd_dt, i_max, u_max, d_gain, ayy, thrust, k_inv,
      m_q, m_slope, t_lo, t_hi, m_gain, iyy, pend, loadm) = c[:P_FIFO0]
     n_fifo0, n_new, k_delay = int(c[P_FIFO0]), int(c[P_FIFO_NEW]), int(c[P_K_DELAY])
-    mot = _motor_state(c, mrow)
-    ring = _fifo(mrow[5], n_fifo0 + n_new + subs + 4)
+    mot, ring = _motor_state(c, mrow), _fifo(mrow[5], n_fifo0 + n_new + subs + 4)
     wp, rp, ptr, head, trans = n_fifo0, 0, 0, 0, True
     th = q = me = mo = integ = omf = sat = 0.0
-    theta = LP[4].copy()                     # the law's estimates from their initial values
+    theta, hist, xa = LP[4].copy(), np.zeros((32, 6)), np.zeros(6)    # the law's state
     wh, sua, wprev, ubprev = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
     gb, ga, fprev, ee = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
-    hist, xa = np.zeros((32, 6)), np.zeros(6)
     ua, ubp, applied = np.zeros(3), np.zeros(3), np.zeros(3)   # the augmenter's, N m
     ub, w, raw = np.zeros(3), np.zeros(3), np.zeros(3)
     use_guard = law_kind != 0 and guard[0] > 0.0
-    gh = np.zeros((n if use_guard else 1, 3))
+    gh, R = np.zeros((n if use_guard else 1, 3)), ring.shape[0]
     for k in range(n):
         if k == k_delay:
             rp = _delay_switch(ring, wp, rp, n_new, mrow[5])
@@ -196,17 +200,25 @@ def _episode(b, c, mrow, tlim, ref, noise, ev_step, ev, tick, aug, law_kind, LP,
             rec[5, b, k, i] = _clamp(ub[i] + ua[i], tlim[i])
         if law_kind != 0:
             ne = est.shape[0] - 2
-            for j in range(ne):
-                est[j, b, k] = theta[j]
-            est[ne, b, k] = wh
-            est[ne + 1, b, k] = ee
+            est[:ne, b, k], est[ne, b, k], est[ne + 1, b, k] = theta[:ne], wh, ee
         for m in range(nm):
             mot[4, m] = _throttle(thrust * mrow[1, m] + 0.0 * mrow[2, m] + rec[5, b, k, 1]
                                   * mrow[3, m] + 0.0 * mrow[4, m], k_inv, m_q, m_slope, t_lo,
                                   t_hi)
-        th, q, wp, rp, ptr, iyy, pend, loadm = _advance(
-            k * subs, subs, aug[10], mot, ring, wp, rp, ptr, ev_step, ev, th, q, iyy, pend,
-            loadm, ayy, m_gain, m_slope, m_q, t_lo, t_hi)
+        for j in range(k * subs, (k + 1) * subs):
+            while ptr < ev_step.shape[0] and ev_step[ptr] <= j:
+                iyy, pend, loadm = _event(ev[ptr], mot)
+                ptr += 1
+            wi, ri = wp % R, rp % R
+            wp, rp, tau = wp + 1, rp + 1, 0.0
+            for m in range(nm):
+                ring[wi, m] = mot[4, m]
+            for m in range(nm):
+                mot[2, m] = _motor(mot[2, m], mot[1, m] * ring[ri, m] + mot[0, m], t_lo, t_hi,
+                                   m_gain, m_slope, m_q)
+            for m in range(nm):
+                tau += mot[3, m] * mot[2, m] * mot[2, m]
+            th, q = _rigid_body(th, q, tau, pend, loadm, ayy, iyy, aug[10])
     return True
 
 
@@ -305,36 +317,30 @@ def _throttle(f, k_inv, m_q, m_slope, t_lo, t_hi):
 
 
 @njit(cache=True)
-def _advance(j0, subs, phys_dt, mot, ring, wp, rp, ptr, ev_step, ev, th, q, iyy, pend, loadm,
-             ayy, m_gain, m_slope, m_q, t_lo, t_hi):
-    """Plant.advance's physics steps j0 .. j0 + subs - 1: the events due (from ``ptr``), the
-    torque FIFO (``ring``, counters wp, rp), the motors (``mot``, :func:`_motor_state`) and the
-    rigid body (theta rad, q rad/s, I_yy kg m^2, the pendulum and load moments N m). Returns
-    th, q, wp, rp, ptr, iyy, pend, loadm."""
-    R, nm = ring.shape[0], mot.shape[1]
-    for s in range(subs):
-        while ptr < ev_step.shape[0] and ev_step[ptr] <= j0 + s:
-            iyy, pend, loadm = ev[ptr, 0], ev[ptr, 1], ev[ptr, 2]
-            for m in range(nm):
-                mot[0, m] = ev[ptr, 3 + m]
-                mot[1, m] = ev[ptr, 3 + nm + m]
-            ptr += 1
-        wi = wp % R
-        for m in range(nm):
-            ring[wi, m] = mot[4, m]
-        wp += 1
-        ri = rp % R
-        rp += 1
-        tau = 0.0
-        for m in range(nm):
-            t = mot[1, m] * ring[ri, m] + mot[0, m]
-            t = t_lo if t < t_lo else (t_hi if t > t_hi else t)
-            wm = mot[2, m]
-            mot[2, m] = wm + m_gain * (m_slope * t + m_q - wm)
-        for m in range(nm):
-            wm = mot[2, m]
-            tau += mot[3, m] * wm * wm
-        tau = tau + (-pend * math.sin(th) + loadm * math.cos(th))
-        q = q + phys_dt * (ayy * q + tau) / iyy
-        th = th + phys_dt * q
-    return th, q, wp, rp, ptr, iyy, pend, loadm
+def _event(row, mot):
+    """The state after the events due at a physics step: ``row`` (3 + 2 nm,) I_yy (kg m^2),
+    the pendulum and load moments (N m), then d (%) and mul per motor, into ``mot`` (d, mul);
+    returns I_yy, pendulum, load."""
+    nm = mot.shape[1]
+    for m in range(nm):
+        mot[0, m] = row[3 + m]
+        mot[1, m] = row[3 + nm + m]
+    return row[0], row[1], row[2]
+
+
+@njit(cache=True)
+def _motor(w_rad_s, t_pct, t_lo, t_hi, m_gain, m_slope, m_q):
+    """MotorBank.step for one motor: the throttle ``t_pct`` (after the fault's multiplier and d)
+    within its limits, Omega = m T + q, through the lag gain; returns the speed, rad/s."""
+    t = t_lo if t_pct < t_lo else (t_hi if t_pct > t_hi else t_pct)
+    return w_rad_s + m_gain * (m_slope * t + m_q - w_rad_s)
+
+
+@njit(cache=True)
+def _rigid_body(th, q, tau, pend, loadm, ayy, iyy, dt_s):
+    """dyn.pitch_step as Plant.advance inlines it: the rotors' moment ``tau`` plus the
+    pendulum's and the loads' (N m), damping ``ayy`` (N m s/rad), I_yy (kg m^2), over dt_s
+    (s); returns theta (rad) and q (rad/s)."""
+    tau = tau + (-pend * math.sin(th) + loadm * math.cos(th))
+    q = q + dt_s * (ayy * q + tau) / iyy
+    return th + dt_s * q, q
