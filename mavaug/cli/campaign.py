@@ -14,7 +14,7 @@ import time
 
 import click
 
-from mavaug.cli.common import config_errors
+from mavaug.cli.options import config_errors
 from mavaug.config import cli_types
 
 _SCHEDULER = re.compile(r"^tcp://[A-Za-z0-9.\-\[\]:]+:\d{1,5}$")

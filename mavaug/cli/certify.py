@@ -17,17 +17,9 @@ import sys
 
 import click
 
-from mavaug.cli.common import (
-    FiniteFloat,
-    check_plot,
-    config_errors,
-    study_inputs,
-    study_inputs_json,
-    study_label,
-    study_law,
-    study_law_file,
-    study_scenario,
-)
+from mavaug.cli.options import FiniteFloat, check_plot, config_errors
+from mavaug.cli.study_inputs import (study_inputs, study_inputs_json, study_label, study_law,
+                                     study_law_file, study_scenario)
 from mavaug.config import cli_types
 from mavaug.config.law import K_MAX_1_S
 

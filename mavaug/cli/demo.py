@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import click
 
-from mavaug.cli.common import LawChoice, check_plot, fail
+from mavaug.cli.options import LawChoice, check_plot, fail
 from mavaug.config import cli_types
 from mavaug.laws import DEFAULT_LAW, OFF_LAW
 

@@ -13,7 +13,7 @@ import sys
 import click
 
 from mavaug import family
-from mavaug.cli.common import config_errors
+from mavaug.cli.options import config_errors
 from mavaug.config import ConfigError
 from mavaug.report import finite_json
 

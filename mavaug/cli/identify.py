@@ -18,7 +18,7 @@ import sys
 
 import click
 
-from mavaug.cli.common import check_output, check_plot, config_errors, fail
+from mavaug.cli.options import check_output, check_plot, config_errors, fail
 
 
 def _limit_option(_ctx, _param, value):

@@ -12,7 +12,7 @@ import os
 
 import click
 
-from mavaug.cli.common import config_errors, fail
+from mavaug.cli.options import config_errors, fail
 from mavaug.config import cli_types
 
 #: what each kind copies from the bundled configs/

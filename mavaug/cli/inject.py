@@ -2,7 +2,7 @@
 
 PARAM_SET / COMMAND_LONG through :mod:`mavaug.mavlink.links.client` (or DroneCAN through
 :mod:`mavaug.can` with ``--via``), each waiting for the acknowledgement. Exit codes as in
-:mod:`mavaug.cli.common`.
+:mod:`mavaug.cli.options`.
 
 The motor and arm numbers and the ranges of d and of the mass are the vehicle's parameter table
 (:mod:`mavaug.mavlink.codec.params`): a value the vehicle would refuse, NaN and inf included, is
@@ -16,7 +16,7 @@ import sys
 
 import click
 
-from mavaug.cli.common import FiniteFloat, client, fail, timeout_opt, url_arg, wait_type
+from mavaug.cli.options import FiniteFloat, client, fail, timeout_opt, url_arg, wait_type
 from mavaug.config import cli_types
 from mavaug.mavlink.codec import params
 

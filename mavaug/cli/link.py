@@ -1,7 +1,7 @@
 """The companion commands of the ``mavaug`` CLI: connect, engage, disengage.
 
 Parsing and one call each; the work is in :mod:`mavaug.companion` and
-:mod:`mavaug.mavlink.links.client`. Exit codes as in :mod:`mavaug.cli.common`.
+:mod:`mavaug.mavlink.links.client`. Exit codes as in :mod:`mavaug.cli.options`.
 """
 
 from __future__ import annotations
@@ -11,18 +11,8 @@ import sys
 
 import click
 
-from mavaug.cli.common import (
-    LawChoice,
-    check_output,
-    client,
-    duration_type,
-    fail,
-    signing_for,
-    signing_opt,
-    timeout_opt,
-    url_arg,
-    wait_type,
-)
+from mavaug.cli.options import (LawChoice, check_output, client, duration_type, fail, signing_for,
+                                signing_opt, timeout_opt, url_arg, wait_type)
 from mavaug.config import cli_types
 from mavaug.laws import DEFAULT_LAW, OFF_LAW
 

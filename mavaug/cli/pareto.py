@@ -12,7 +12,8 @@ import json
 
 import click
 
-from mavaug.cli.common import Bar, check_plot, config_errors, study_inputs, study_scenario
+from mavaug.cli.options import Bar, check_plot, config_errors
+from mavaug.cli.study_inputs import study_inputs, study_scenario
 
 
 def format_table(ch) -> str:

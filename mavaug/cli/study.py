@@ -11,21 +11,10 @@ import json
 import click
 
 from mavaug import report, study
-from mavaug.cli.common import (
-    Bar,
-    LawChoice,
-    check_output,
-    check_output_dir,
-    check_plot,
-    config_errors,
-    fail,
-    study_inputs,
-    study_inputs_json,
-    study_label,
-    study_law,
-    study_law_file,
-    study_scenario,
-)
+from mavaug.cli.options import (Bar, LawChoice, check_output, check_output_dir, check_plot,
+                                config_errors, fail)
+from mavaug.cli.study_inputs import (study_inputs, study_inputs_json, study_label, study_law,
+                                     study_law_file, study_scenario)
 from mavaug.config import cli_types
 from mavaug.config import law_for
 from mavaug.laws import DEFAULT_LAW, OFF_LAW

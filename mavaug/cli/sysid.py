@@ -14,7 +14,7 @@ import time
 
 import click
 
-from mavaug.cli.common import check_output, fail, signing_for, signing_opt, wait_type
+from mavaug.cli.options import check_output, fail, signing_for, signing_opt, wait_type
 from mavaug.config import cli_types
 
 _AXES = {"roll": (0,), "pitch": (1,), "yaw": (2,), "all": (0, 1, 2)}

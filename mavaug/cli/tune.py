@@ -15,14 +15,8 @@ import sys
 
 import click
 
-from mavaug.cli.common import (
-    check_output,
-    check_plot,
-    config_errors,
-    fail,
-    file_law,
-    study_inputs_with,
-)
+from mavaug.cli.options import check_output, check_plot, config_errors, fail
+from mavaug.cli.study_inputs import file_law, study_inputs_with
 
 
 def _grid_option(_ctx, _param, value):

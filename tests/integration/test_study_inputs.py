@@ -1,4 +1,4 @@
-"""The study commands' ``--vehicle FILE`` and ``--law-file FILE`` (mavaug/cli/common.py
+"""The study commands' ``--vehicle FILE`` and ``--law-file FILE`` (mavaug/cli/study_inputs.py
 study_inputs; mavaug/config/scenario.py ScenarioSource), through click's runner on the real
 command objects: the vehicle file is the one flown, a law file with another K changes the
 adaptive run alone, a ``--law`` of another kind and a test-bed override on a 3-DOF vehicle are
