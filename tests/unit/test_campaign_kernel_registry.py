@@ -7,6 +7,8 @@ registered again under another name without its kernel."""
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -41,6 +43,14 @@ def test_the_built_in_laws_have_their_kernels_beside_them():
         mod, why = registry.kernel(name)
         assert why is None and mod.__name__ == f"mavaug.laws.{name}_kernel"
         assert mod.estimate_names is not None and isinstance(mod.CODE, int)
+
+
+def test_the_laws_package_imports_no_kernel_and_no_numba():
+    code = ("import sys, mavaug.laws, mavaug.laws.registry as r; "
+            "print(sorted(m for m in sys.modules if m == 'numba' or m.endswith('_kernel')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=60).stdout.strip()
+    assert out == "[]", out
 
 
 def test_a_law_without_a_kernel_is_named_in_the_log_and_flown_by_the_scalar_engine(laws, tmp_path):
