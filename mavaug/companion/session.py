@@ -104,7 +104,7 @@ def companion_decoder(signing=None, *, attitude: bool = True, reference: bool = 
     -------
     mavaug.mavlink.codec.Decoder
     """
-    return codec.Decoder(codec.companion_allow_list(ground=[(255, None), (245, None)]),
+    return codec.Decoder(codec.companion_allow_list(ground=codec.GROUND),
                          wanted=(mavlink2.MAVLINK_MSG_ID_HEARTBEAT,
                                  mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU,
                                  *((mavlink2.MAVLINK_MSG_ID_ATTITUDE,) if attitude else ()),
