@@ -369,17 +369,18 @@ class L1Law:
         self.p = params
         self._pb = params.pb
         self._a = tuple(k * a + params.l_gain_1_s for k, a in zip(params.k0, params.a0))
-        # per axis i: K0, P B, the u_a clamp, and per estimate j the bound's centre, the inner
-        # radius^2 h^2 / (1 + eps) inside which Proj(theta, y) = y, the bound itself and Gamma
+        # per axis i: P B, the u_a clamp, and per estimate j the bound's centre, the inner
+        # radius^2 h^2 / (1 + eps) inside which Proj(theta, y) = y, the bound itself, then
+        # Gamma_1..5 (flat: one unpacking a tick in the step)
         n_est = len(params.lo)
         self._axis = tuple(
-            (params.k0[i], self._pb[i], params.u_limit_nm[i],
+            (self._pb[i], params.u_limit_nm[i],
              tuple(0.5 * (params.lo[j][i] + params.hi[j][i]) for j in range(n_est)),
              tuple((0.5 * (params.hi[j][i] - params.lo[j][i])) ** 2 / (1.0 + params.eps)
                    for j in range(n_est)),
              tuple(params.lo[j][i] for j in range(n_est)),
-             tuple(params.hi[j][i] for j in range(n_est)),
-             tuple(params.gamma[j][i] for j in range(n_est)))
+             tuple(params.hi[j][i] for j in range(n_est)))
+            + tuple(params.gamma[j][i] for j in range(n_est))
             for i in range(3))
         # which C(s) the step takes: the lead, none (direct), order 2, else the paper's (last: the
         # default's branch placed last measured as fast as before the lead, first 2 % slower)
@@ -399,13 +400,14 @@ class L1Law:
     def step(self, inp: LawInput, dt_s: float) -> LawOutput:
         """Advance one control step of length ``dt_s`` (s) and return the output u_a (N m).
 
-        ``inp.u_a_applied_nm`` is the augmentation torque that was actually applied over the
-        previous step (after the augmenter's limits and the plant's saturation).
+        The steps in their order (module docstring): the actuator models, the predictor, then
+        :meth:`_adapt_and_filter` (the adaptive laws and the control law through C(s)).
 
         Parameters
         ----------
         inp : LawInput
-            omega (rad/s), u_b (N m) and the u_a applied over the previous step (N m).
+            omega (rad/s), u_b (N m) and the u_a actually applied over the previous step (after
+            the augmenter's limits and the plant's saturation), N m.
         dt_s : float
             The real time since the previous step, s.
 
@@ -415,109 +417,125 @@ class L1Law:
             u_a (roll, pitch, yaw), N m, finite.
         """
         s = self.state
-        p = self.p
         w = inp.omega_rad_s
         ub = inp.u_b_nm
         ua_prev = inp.u_a_applied_nm
         f = (w[1] * w[2], w[0] * w[2], w[0] * w[1])
-        th = s.theta
-        a1, a2, a3, lam, sig = th
         if not s.started:
-            # first sample: start the predictor on the measurement, actuators at rest on u_b
-            s.started = True
-            s.omega_hat[:] = w
-            s.act.reset((ub[0], ub[1], ub[2], 0.0, 0.0, 0.0))
-            s.g_b[:] = ub
-            s.omega_prev[:] = w
-            s.u_b_prev[:] = ub
-            s.f_prev[:] = f
+            self._start(w, ub, f)
         if dt_s != s._dt:
-            s._dt = dt_s
-            s._phi = [(math.exp(a * dt_s), (math.exp(a * dt_s) - 1.0) / a) for a in self._a]
+            self._set_dt(dt_s)
         gb_old = s.g_b
         ga_old = s.g_a
         ubp = s.u_b_prev
         g6 = s.act.step((ubp[0], ubp[1], ubp[2], ua_prev[0], ua_prev[1], ua_prev[2]), dt_s)
         s.g_b = gb = g6[0:3]
         s.g_a = ga = g6[3:6]
-        L = p.l_gain_1_s
+        # the predictor (Eq. 29) over [k-1, k]: d wh = a wh + c, c held at the inputs'
+        # trapezoidal mean (module docstring), its exact step; then e = wh - omega
+        a1, a2, a3, lam, sig = s.theta
+        k0 = self.p.k0
+        L = self.p.l_gain_1_s
         wh = s.omega_hat
         wp = s.omega_prev
         fp = s.f_prev
         e = s.e
-        sua = s.u_a
-        eps, kf = p.eps, p.k_filter_1_s
-        phis = s._phi
-        lead, direct, order2 = self._shape
-        suf = s.u_f
-        exp = math.exp
-        out = [0.0, 0.0, 0.0]
-        for i, (k0, pb, lim, C, R, LO, HI, GAM) in enumerate(self._axis):
-            gam1, gam2, gam3, gam4, gam5 = GAM
-            gbi = gb[i]
-            gbm = 0.5 * (gb_old[i] + gbi)
+        for i, (phi, psi) in enumerate(s._phi):
+            gbm = 0.5 * (gb_old[i] + gb[i])
             gam = 0.5 * (ga_old[i] + ga[i])
             wi = w[i]
-            fi = f[i]
-            # predictor over [k-1, k]: d wh = a wh + c, c held (exact exponential step)
             wm = 0.5 * (wp[i] + wi)
-            c = k0 * (gbm + a1[i] * wm + a2[i] * gbm + lam[i] * gam + sig[i]
-                      + a3[i] * 0.5 * (fp[i] + fi)) - L * wm
-            phi, psi = phis[i]
+            c = k0[i] * (gbm + a1[i] * wm + a2[i] * gbm + lam[i] * gam + sig[i]
+                         + a3[i] * 0.5 * (fp[i] + f[i])) - L * wm
             whi = phi * wh[i] + psi * c
             wh[i] = whi
-            ei = whi - wi
-            e[i] = ei
-            g = -ei * pb   # -e P B
-            # adaptive laws (Eqs. 33-37). Fast path: inside the inner set the projection is the
-            # identity; anything else (near or past the bound, non-finite) goes to proj_step.
+            e[i] = whi - wi
+        out = self._adapt_and_filter(w, f, gb, ga, e, dt_s)
+        wp[:] = w
+        ubp[:] = ub
+        fp[:] = f
+        return LawOutput(u_a_nm=(out[0], out[1], out[2]))
+
+    def _start(self, w: Vec3, ub: Vec3, f: Vec3) -> None:
+        """The first sample: the predictor starts on the measurement ``w`` (rad/s), the
+        actuator models at rest on u_b ``ub`` (N m), f(omega) ``f`` (rad^2/s^2) as the last."""
+        s = self.state
+        s.started = True
+        s.omega_hat[:] = w
+        s.act.reset((ub[0], ub[1], ub[2], 0.0, 0.0, 0.0))
+        s.g_b[:] = ub
+        s.omega_prev[:] = w
+        s.u_b_prev[:] = ub
+        s.f_prev[:] = f
+
+    def _set_dt(self, dt_s: float) -> None:
+        """The predictor's exact step for a new ``dt_s`` (s): per axis (exp(a dt), (exp(a dt) -
+        1) / a), a = K0 A0 + L (1/s)."""
+        s = self.state
+        s._dt = dt_s
+        s._phi = [(math.exp(a * dt_s), (math.exp(a * dt_s) - 1.0) / a) for a in self._a]
+
+    def _adapt_and_filter(self, w: Vec3, f: Vec3, gb: Vec3, ga: Vec3, e: Vec3,
+                          dt_s: float) -> list[float]:
+        """The adaptive laws (Eqs. 33-37), then the control law (Eq. 32) through C(s), per axis,
+        from omega_k ``w`` (rad/s), f(omega_k) ``f`` (rad^2/s^2), g_b ``gb`` and g_a ``ga`` (N m)
+        at k and e ``e`` (rad/s); ``dt_s`` the step (s). Returns u_a (N m), clamped, finite."""
+        s = self.state
+        a1, a2, a3, lam, sig = s.theta
+        sua = s.u_a
+        suf = s.u_f
+        eps, kf = self.p.eps, self.p.k_filter_1_s
+        lead, direct, order2 = self._shape
+        exp = math.exp
+        out = [0.0, 0.0, 0.0]
+        for i, (pb, lim, C, R, LO, HI, gam1, gam2, gam3, gam4, gam5) in enumerate(self._axis):
+            gbi = gb[i]
+            wi = w[i]
+            fi = f[i]
+            g = -e[i] * pb   # -e P B
+            # inside the inner set Proj is the identity; else (or non-finite) proj_step
             x = a1[i]
             y = gam1 * wi * g
             d = x - C[0]
             nx = x + dt_s * y
-            if d * d <= R[0] and LO[0] <= nx <= HI[0]:
-                a1[i] = nx
-            else:
-                a1[i] = proj_step(x, y, dt_s, LO[0], HI[0], eps)
+            if not (d * d <= R[0] and LO[0] <= nx <= HI[0]):
+                nx = proj_step(x, y, dt_s, LO[0], HI[0], eps)
+            a1[i] = nx
             x = a2[i]
             y = gam2 * gbi * g
             d = x - C[1]
             nx = x + dt_s * y
-            if d * d <= R[1] and LO[1] <= nx <= HI[1]:
-                a2[i] = nx
-            else:
-                a2[i] = proj_step(x, y, dt_s, LO[1], HI[1], eps)
+            if not (d * d <= R[1] and LO[1] <= nx <= HI[1]):
+                nx = proj_step(x, y, dt_s, LO[1], HI[1], eps)
+            a2[i] = nx
             if gam3:
                 x = a3[i]
                 y = gam3 * fi * g
                 d = x - C[2]
                 nx = x + dt_s * y
-                if d * d <= R[2] and LO[2] <= nx <= HI[2]:
-                    a3[i] = nx
-                else:
-                    a3[i] = proj_step(x, y, dt_s, LO[2], HI[2], eps)
+                if not (d * d <= R[2] and LO[2] <= nx <= HI[2]):
+                    nx = proj_step(x, y, dt_s, LO[2], HI[2], eps)
+                a3[i] = nx
             x = lam[i]
             y = gam4 * ga[i] * g
             d = x - C[3]
             nx = x + dt_s * y
-            if d * d <= R[3] and LO[3] <= nx <= HI[3]:
-                lam[i] = nx
-            else:
-                lam[i] = proj_step(x, y, dt_s, LO[3], HI[3], eps)
+            if not (d * d <= R[3] and LO[3] <= nx <= HI[3]):
+                nx = proj_step(x, y, dt_s, LO[3], HI[3], eps)
+            lam[i] = nx
             x = sig[i]
             y = gam5 * g
             d = x - C[4]
             nx = x + dt_s * y
-            if d * d <= R[4] and LO[4] <= nx <= HI[4]:
-                sig[i] = nx
-            else:
-                sig[i] = proj_step(x, y, dt_s, LO[4], HI[4], eps)
+            if not (d * d <= R[4] and LO[4] <= nx <= HI[4]):
+                nx = proj_step(x, y, dt_s, LO[4], HI[4], eps)
+            sig[i] = nx
             # control law (Eq. 32): u* cancels the estimated uncertainty
             li = lam[i]
             u_star = -(a1[i] * wi + a2[i] * gbi + sig[i] + a3[i] * fi) / li
             if direct:
                 ua = u_star
-            elif order2:
+            elif order2:   # two equal stages (module docstring), the first clamped too
                 r = kf * li * dt_s
                 er = exp(-r)
                 z1 = suf[i] - u_star
@@ -535,10 +553,7 @@ class L1Law:
             ua = lim if ua > lim else (-lim if ua < -lim else ua)
             sua[i] = ua
             out[i] = ua
-        wp[:] = w
-        s.u_b_prev[:] = ub
-        fp[:] = f
-        return LawOutput(u_a_nm=(out[0], out[1], out[2]))
+        return out
 
     def _lead(self, i: int, u_star: float, kl: float, dt_s: float, lim: float) -> float:
         """One exact step of the lead C(s) on axis ``i`` with u* (N m) and kl = K lam (1/s)
