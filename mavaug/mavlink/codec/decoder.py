@@ -201,8 +201,21 @@ class Decoder:
     def decode(self, datagram: bytes, with_frames: bool = False) -> list:
         """Every valid, wanted sample in one datagram, in order.
 
-        With ``with_frames`` the items are ``(sample, frame_bytes)`` pairs, so a router can
-        forward a frame unchanged (keeping its sender's identity and signature).
+        This is the framing (check 1 of the module docstring); each frame then goes to
+        :meth:`_fast` (a wanted per-tick message) or :meth:`_generic` (checks 2-7).
+
+        Parameters
+        ----------
+        datagram : bytes
+            One UDP datagram: MAVLink 1 or 2 frames back to back.
+        with_frames : bool
+            Items as ``(sample, frame_bytes)`` pairs, so a router can forward a frame unchanged
+            (keeping its sender's identity and signature).
+
+        Returns
+        -------
+        list
+            The samples (or pairs), in the datagram's order; drops counted in :attr:`drops`.
         """
         self.datagrams += 1
         if type(datagram) is not bytes:
@@ -214,8 +227,6 @@ class Decoder:
         budget = self.max_frames
         hot_table = self._hot
         allows = self.allow.allows
-        verifier = self.verifier
-        last_time = self._last_time
         known, wanted = _m.mavlink_map, self.wanted
         while i < n:
             if budget == 0:
@@ -242,6 +253,7 @@ class Decoder:
                 _, plen, _seq, sysid, compid, msgid = HEADER_V1.unpack_from(datagram, i)
                 hlen = 6
                 flen = hlen + plen + 2
+                incompat = 0
             else:
                 drops[DROP_BAD_MAGIC] += 1
                 return out
@@ -251,61 +263,69 @@ class Decoder:
             start = i
             i += flen
             hot = hot_table.get(msgid)
-            if hot is None:
-                if msgid not in wanted and msgid in known and allows(msgid, sysid, compid):
-                    self.ignored += 1   # known, allowed, not wanted: _generic's answer, inline
-                    continue
+            if hot is not None:
+                item = self._fast(hot, datagram, start, i, magic, hlen, plen, msgid, sysid,
+                                  compid, incompat, with_frames)
+            elif msgid not in wanted and msgid in known and allows(msgid, sysid, compid):
+                self.ignored += 1   # known, allowed, not wanted: _generic's answer, inline
+                continue
+            else:
                 item = self._generic(datagram, start, flen, magic, hlen, plen, msgid, sysid,
-                                     compid, incompat if magic == V2_MAGIC else 0, with_frames)
-                if item is not None:
-                    out.append(item)
-                continue
-            # a wanted per-tick message (so a known id): the generic checks, in their order
-            if not allows(msgid, sysid, compid):
-                drops[DROP_SOURCE] += 1
-                continue
-            frame = datagram[start:i]
-            crc_end = hlen + plen
-            if crc16_seeded(frame[1:crc_end] + hot.extra) != (frame[crc_end]
-                                                               | frame[crc_end + 1] << 8):
-                drops[DROP_BAD_CRC] += 1
-                continue
-            if verifier is not None:
-                v2 = magic == V2_MAGIC
-                why = verifier.check(frame, v2, incompat if v2 else 0, msgid, sysid, compid,
-                                     hlen, plen)
-                if why is not None:
-                    drops[why] += 1
-                    continue
-            size = hot.size
-            if plen > size:
-                drops[DROP_BAD_LENGTH] += 1
-                continue
-            payload = frame[hlen:crc_end]
-            try:
-                sample = hot.convert(sysid, compid, hot.unpack(
-                    payload if plen == size else payload + bytes(size - plen)))
-            except InvalidField:
-                drops[DROP_FIELD] += 1
-                continue
-            except Exception:  # the generic path's decode_error (a fast converter has none)
-                drops[DROP_DECODE] += 1
-                continue
-            tfield = hot.time_field
-            if tfield is not None:
-                t = getattr(sample, tfield)
-                key = (sysid, compid, msgid)
-                last = last_time.get(key)
-                if last is not None and t >= last and not self._backwards:
-                    last_time[key] = t       # _time_ok's common case, inline
-                elif not self._time_ok(sysid, compid, msgid, t):
-                    drops[DROP_TIME] += 1
-                    continue
-            if magic == V1_MAGIC:
-                self.mavlink1 += 1
-            self.accepted += 1
-            out.append((sample, frame) if with_frames else sample)
+                                     compid, incompat, with_frames)
+            if item is not None:
+                out.append(item)
         return out
+
+    def _fast(self, hot: _Hot, datagram: bytes, start: int, end: int, magic: int, hlen: int,
+              plen: int, msgid: int, sysid: int, compid: int, incompat: int, with_frames: bool):
+        """Checks 3-7 of one framed wanted per-tick message (``datagram[start:end]``), in the
+        generic order, with ``hot``'s precomputed CRC seed, struct and converter; the item, or
+        None (counted)."""
+        drops = self.drops
+        if not self.allow.allows(msgid, sysid, compid):
+            drops[DROP_SOURCE] += 1
+            return None
+        frame = datagram[start:end]
+        crc_end = hlen + plen
+        if crc16_seeded(frame[1:crc_end] + hot.extra) != (frame[crc_end]
+                                                           | frame[crc_end + 1] << 8):
+            drops[DROP_BAD_CRC] += 1
+            return None
+        verifier = self.verifier
+        if verifier is not None:
+            why = verifier.check(frame, magic == V2_MAGIC, incompat, msgid, sysid, compid, hlen,
+                                 plen)
+            if why is not None:
+                drops[why] += 1
+                return None
+        size = hot.size
+        if plen > size:
+            drops[DROP_BAD_LENGTH] += 1
+            return None
+        payload = frame[hlen:crc_end]
+        try:
+            sample = hot.convert(sysid, compid, hot.unpack(
+                payload if plen == size else payload + bytes(size - plen)))
+        except InvalidField:
+            drops[DROP_FIELD] += 1
+            return None
+        except Exception:  # the generic path's decode_error (a fast converter has none)
+            drops[DROP_DECODE] += 1
+            return None
+        tfield = hot.time_field
+        if tfield is not None:
+            t = getattr(sample, tfield)
+            key = (sysid, compid, msgid)
+            last = self._last_time.get(key)
+            if last is not None and t >= last and not self._backwards:
+                self._last_time[key] = t       # _time_ok's common case, inline
+            elif not self._time_ok(sysid, compid, msgid, t):
+                drops[DROP_TIME] += 1
+                return None
+        if magic == V1_MAGIC:
+            self.mavlink1 += 1
+        self.accepted += 1
+        return (sample, frame) if with_frames else sample
 
     def _generic(self, datagram, start, flen, magic, hlen, plen, msgid, sysid, compid, incompat,
                  with_frames):
