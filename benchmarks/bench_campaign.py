@@ -12,6 +12,11 @@ Usage::
 
     .venv/bin/python benchmarks/bench_campaign.py [--spec campaign-load] [--episodes 24]
                                                   [--batch 24] [--rounds 2] [--duration 8]
+                                                  [--mode attitude]
+
+``--mode attitude`` flies the spec's vehicle in 3-DOF (the batch core's kernel3.py): the
+episodes' vehicles are the base vehicle with ``mode = "attitude"``; the desired responses the
+rows compare against stay the test-bed's (the same for both cores).
 """
 
 from __future__ import annotations
@@ -26,6 +31,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/support
 from support.calibration import calibration_ns  # noqa: E402
 
+from mavaug.campaign import batch  # noqa: E402
+from mavaug.campaign.episodes import context  # noqa: E402
 from mavaug.campaign.rows import batch_rows  # noqa: E402
 from mavaug.campaign.spec import load_spec  # noqa: E402
 
@@ -54,11 +61,19 @@ def main(argv=None) -> int:
     ap.add_argument("--batch", type=int, default=24, help="episodes per batch-core call")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--duration", type=float, default=None, help="episode length, s")
+    ap.add_argument("--mode", choices=("pitch", "attitude"), default=None,
+                    help="fly the vehicle in this mode (default: the spec's)")
     a = ap.parse_args(argv)
     spec = load_spec(a.spec)
     if a.duration:
         spec = dataclasses.replace(spec, campaign=dataclasses.replace(
             spec.campaign, duration_s=a.duration))
+    if a.mode:
+        ctx = context(spec)       # the one the rows use (cached per spec)
+        ctx.base = dataclasses.replace(ctx.base, vehicle=dataclasses.replace(
+            ctx.base.vehicle, mode=a.mode))
+        print(f"vehicle mode: {a.mode}; the batch core's fallback: "
+              f"{[batch.scalar_reason(lf, ctx.base.vehicle) for lf in ctx.law_files.values()]}")
     n = a.episodes
     print(f"spec {spec.campaign.name} ({spec.path}): episodes of {spec.campaign.duration_s:g} s, "
           f"laws {', '.join(spec.laws)}; {n} episodes per core per round, {a.rounds} rounds")

@@ -96,6 +96,28 @@ class PitchConstants(NamedTuple):
     load_pitch_nm: float
 
 
+class AttitudeConstants(NamedTuple):
+    """What the 3-DOF step reads, now (the events change the last three): the sensor lag's gain
+    (-), attitude and gyro noise sigma (rad, rad/s), the principal inertia (kg m^2) and damping
+    (N m s/rad), per motor the roll, pitch and yaw moments per Omega^2 (N m s^2) and the FIFO's
+    fill (%), k_T (N s^2), and with loads c (m), J and J^-1 (row-major, kg m^2 and its
+    inverse; None unloaded)."""
+
+    sense_gain: float
+    attitude_sigma_rad: float
+    gyro_sigma_rad_s: float
+    inertia_kg_m2: Vec3
+    damping_nm_s_rad: Vec3
+    k_roll_nm_s2: tuple[float, ...]
+    k_pitch_nm_s2: tuple[float, ...]
+    k_yaw_nm_s2: tuple[float, ...]
+    fifo_fill_pct: tuple[float, ...]
+    k_thrust_n_s2: float
+    com_xy_m: tuple[float, float]
+    inertia_matrix: tuple[float, ...] | None
+    inertia_inv: tuple[float, ...] | None
+
+
 class Plant:
     """The SITL multirotor plant (docs/CONTRACTS.md "Plant").
 
@@ -217,6 +239,14 @@ class Plant:
         return PitchConstants(self._sense_gain, self._att_sigma, self._gyro_sigma, self._damping,
                               tuple(self._k_pitch), tuple(self._fifo_fill), self._iyy,
                               self._pendulum_nm, self._load_pitch_nm)
+
+    @property
+    def attitude_constants(self) -> AttitudeConstants:
+        """The constants of the 3-DOF step (for the campaign's batch core)."""
+        return AttitudeConstants(
+            self._sense_gain, self._att_sigma, self._gyro_sigma, self._inertia, self._damping,
+            tuple(self._k_roll), tuple(self._k_pitch), tuple(self._k_yaw),
+            tuple(self._fifo_fill), self.motor.k_thrust_n_s2, self._com_xy, self._j, self._j_inv)
 
     def fire_due(self, physics_step: int) -> None:
         """Apply the events due at ``physics_step`` (and those before), as advance does.

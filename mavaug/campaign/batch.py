@@ -14,10 +14,12 @@ scalar objects (``engine.setup``'s Plant (``pitch_constants``, ``fire_due``), it
 and baseline, the Augmenter, the law's params packed by its kernel's ``pack``, ``Reference``,
 ``ActuatorModel.coefficients``) into the ``P_*`` columns of :mod:`mavaug.campaign.kernel`, and
 whatever leaves the common path (a non-finite sample, a law state the augmenter would reset and
-latch, a chatter guard that trips) is flown again by the scalar engine for that episode. A law
-without a kernel, or a vehicle not in pitch mode, is flown by the scalar engine as a whole
-(:func:`scalar_reason` says why; the campaign's log prints it). Shapes: (B, .) per episode,
-(B, n, 3) per tick and axis; units as in the scalar code (rad, rad/s, N m, %, s).
+latch, a chatter guard that trips) is flown again by the scalar engine for that episode. A 3-DOF
+vehicle (``mode = "attitude"``) with the cascade baseline flies the same way through
+:mod:`mavaug.campaign.batch3` and :mod:`mavaug.campaign.kernel3`. A law without a kernel, or a
+3-DOF vehicle with a baseline kernel3 does not mirror (geometric), is flown by the scalar engine
+as a whole (:func:`scalar_reason` says why; the campaign's log prints it). Shapes: (B, .) per
+episode, (B, n, 3) per tick and axis; units as in the scalar code (rad, rad/s, N m, %, s).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import math
 import numpy as np
 
 from mavaug import engine
+from mavaug.campaign import batch3
 from mavaug.config import LawFile, Scenario, VehicleConfig
 from mavaug.laws import registry
 from mavaug.laws.actuator import ActuatorModel
@@ -81,9 +84,9 @@ def scalar_reason(law_file: LawFile, vehicle: VehicleConfig) -> str | None:
         law's kernel flies it (:func:`_kernel`).
     """
     name = law_file.law.kind
-    if vehicle.mode != "pitch":
-        return (f"law {name!r}: the {vehicle.mode!r} vehicle is not compiled (the batch core "
-                "flies the pitch test-bed)")
+    why = None if vehicle.mode == "pitch" else batch3.why_not(vehicle)
+    if why:
+        return f"law {name!r}: {why}"
     return _kernel(registry.make_law(law_file.law, vehicle), name)[1]
 
 
@@ -117,7 +120,8 @@ def run_batch(scenarios: list[Scenario], law_file: LawFile, vehicles: list[Vehic
     p0, a0 = plants[0], augs[0]
     name = law_file.law.kind
     mod, _ = _kernel(a0.law, name)
-    same = all(p.pitch_mode and p.dt_s == p0.dt_s and p.substeps == p0.substeps
+    same = all((p.pitch_mode or batch3.usable(p)) and p.pitch_mode == p0.pitch_mode
+               and p.dt_s == p0.dt_s and p.substeps == p0.substeps
                and p.n_motors == p0.n_motors and sc.config.duration_s ==
                scenarios[0].config.duration_s for p, sc in zip(plants, scenarios))
     if mod is not None and mod.CODE != 0:
@@ -129,8 +133,9 @@ def run_batch(scenarios: list[Scenario], law_file: LawFile, vehicles: list[Vehic
     res = []
     for lo in range(0, B, CHUNK):
         hi = min(B, lo + CHUNK)
-        res += _compiled(scenarios[lo:hi], plants[lo:hi], augs[lo:hi], mod,
-                         extra_delay_s[lo:hi], delay_onset_s[lo:hi])
+        res += (_compiled if p0.pitch_mode else _compiled3)(
+            scenarios[lo:hi], plants[lo:hi], augs[lo:hi], mod, extra_delay_s[lo:hi],
+            delay_onset_s[lo:hi])
     redo = [b for b, r in enumerate(res) if r is None]
     FLOWN["compiled"] += B - len(redo)
     for b in redo:
@@ -290,3 +295,20 @@ def _compiled(scenarios, plants, augs, mod, extra_delay_s, delay_onset_s):
             u_b_nm=rec[3, b], u_a_nm=rec[4, b], u_cmd_nm=rec[5, b],
             estimates={k: est[j, b] for j, k in enumerate(names)}, fault_latched=False))
     return out
+
+
+def _compiled3(scenarios, plants, augs, mod, extra_delay_s, delay_onset_s):
+    """Fly one chunk of 3-DOF episodes with :func:`mavaug.campaign.batch3.compiled` (the
+    augmenter's and the law's inputs prepared here, as :func:`_compiled` does)."""
+    a0, p0 = augs[0], plants[0]
+    law = a0.law if mod.CODE != 0 else None
+
+    def shared(n, dt_ctl):
+        aug = np.array([*a0.limit_nm, *a0.rate_nm_s, *a0.torque_limit_nm, p0.substeps,
+                        p0.physics_dt_s, a0.config.explode_limit])
+        key = ("tick", n, dt_ctl, a0.nominal_dt_s, a0.config, mod.CODE, law.p if law else None)
+        if key not in _CACHE:
+            _CACHE[key] = _ticks(n, dt_ctl, a0, law)
+        return (_CACHE[key], aug, *mod.pack(a0.law), _guard(a0.config), _CACHE)
+
+    return batch3.compiled(scenarios, plants, augs, mod, extra_delay_s, delay_onset_s, shared)
