@@ -200,6 +200,21 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
     override = controller(plant) if controller is not None else None
     n = int(round(cfg.duration_s / plant.dt_s))
     k_delay = max(0, int(math.ceil(extra_delay_onset_s / plant.dt_s - 1e-9)))
+    rows = _fly(plant, aug, n, override, (k_delay, extra_delay_s), record, progress)
+    return RunResult(scenario=cfg.name, law=law_file.law.kind, dt_s=plant.dt_s,
+                     axis=AXIS_INDEX[cfg.reference.axis], **rows,
+                     fault_latched=aug.fault_latched,
+                     fault_reason=aug.fault_reason if aug.fault_latched else "")
+
+
+def _fly(plant: Plant, aug: Augmenter, n: int, override, delay: tuple[int, float], record: bool,
+         progress) -> dict:
+    """The tick loop of :func:`run`: ``n`` control ticks of ``plant`` flown by ``aug`` (or by
+    ``override(telemetry)``, N m), the extra input delay ``delay[1]`` (s) from tick ``delay[0]``
+    on, ``progress(1000)`` every 1000 ticks. Returns :class:`RunResult`'s arrays by field name:
+    time (s), true attitude and reference (rad), rates (rad/s), u_b, u_a, the saturated command
+    (N m), and with ``record`` the estimates and the motor commands (%)."""
+    k_delay, extra_delay_s = delay
     t = np.empty(n)
     eul = np.empty((n, 3))
     ref = np.empty((n, 3))
@@ -235,9 +250,5 @@ def run(scenario: Scenario, law_file: LawFile, *, events: bool = True,
                 est[name][k] = e[name]
         if progress is not None and k % 1000 == 999:
             progress(1000)
-    axis = AXIS_INDEX[cfg.reference.axis]
-    return RunResult(scenario=cfg.name, law=law_file.law.kind, dt_s=plant.dt_s, axis=axis,
-                     t_s=t, euler_rad=eul, ref_rad=ref, omega_rad_s=om, u_b_nm=ub, u_a_nm=ua,
-                     u_cmd_nm=uc, estimates=est, fault_latched=aug.fault_latched,
-                     fault_reason=aug.fault_reason if aug.fault_latched else "",
-                     motor_command_pct=mc)
+    return dict(t_s=t, euler_rad=eul, ref_rad=ref, omega_rad_s=om, u_b_nm=ub, u_a_nm=ua,
+                u_cmd_nm=uc, estimates=est, motor_command_pct=mc)
