@@ -441,64 +441,80 @@ class Plant:
         u_cmd = (u[0], u[1], u[2])
         thr = self.mixer.throttle_pct(u_cmd, self.thrust_total_n)
         self._motor_command_pct = tuple(thr)
+        if self.pitch_mode:
+            self._pitch_substeps(thr)
+        else:
+            self._attitude_substeps(thr)
+        self.tick += 1
+        return StepInfo(u_cmd, (u_cmd[0] - ub[0], u_cmd[1] - ub[1], u_cmd[2] - ub[2]))
 
+    def _pitch_substeps(self, thr) -> None:
+        """The physics steps of one control period in pitch mode: the throttles ``thr`` (%)
+        through the FIFO and the motors, the pitch dynamics (theta rad, q rad/s) integrated,
+        the events fired at their physics step."""
         fifo = self._fifo
-        motors = self.motors
-        step_motors = motors.step
+        step_motors = self.motors.step
+        tl = self.timeline
+        j0 = self.tick * self.substeps
+        dt = self.physics_dt_s
+        kp = self._k_pitch
+        th, q = self._theta_rad, self._q_rad_s
+        iyy, ayy = self._iyy, self._damping[1]
+        pend, load = self._pendulum_nm, self._load_pitch_nm
+        sin, cos = math.sin, math.cos
+        nxt = tl.next_step           # changes only when an event fires
+        for s in range(self.substeps):
+            if j0 + s >= nxt:
+                self._theta_rad, self._q_rad_s = th, q
+                self._fire(j0 + s)
+                iyy, pend, load = self._iyy, self._pendulum_nm, self._load_pitch_nm
+                nxt = tl.next_step
+            fifo.append(thr)
+            om = step_motors(fifo.popleft())
+            tau = 0.0
+            for k, w in zip(kp, om):
+                tau += k * w * w
+            # dyn.pitch_step inline, the same operations in order (tests/unit/test_lean_tick)
+            tau = tau + (-pend * sin(th) + load * cos(th))
+            q = q + dt * (ayy * q + tau) / iyy
+            th = th + dt * q
+        self._theta_rad, self._q_rad_s = th, q
+
+    def _attitude_substeps(self, thr) -> None:
+        """The physics steps of one control period in attitude mode: the throttles ``thr`` (%)
+        through the FIFO and the motors, the rotor moments (N m; shifted with a load's centre
+        of mass), the 3-DOF rigid body (quaternion, omega rad/s) stepped, the events fired."""
+        fifo = self._fifo
+        step_motors = self.motors.step
         tl = self.timeline
         j0 = self.tick * self.substeps
         dt = self.physics_dt_s
         kp = self._k_pitch
         n = self.n_motors
-        if self.pitch_mode:
-            th, q = self._theta_rad, self._q_rad_s
-            iyy, ayy = self._iyy, self._damping[1]
-            pend, load = self._pendulum_nm, self._load_pitch_nm
-            sin, cos = math.sin, math.cos
-            nxt = tl.next_step           # changes only when an event fires
-            for s in range(self.substeps):
-                if j0 + s >= nxt:
-                    self._theta_rad, self._q_rad_s = th, q
-                    self._fire(j0 + s)
-                    iyy, pend, load = self._iyy, self._pendulum_nm, self._load_pitch_nm
-                    nxt = tl.next_step
-                fifo.append(thr)
-                om = step_motors(fifo.popleft())
-                tau = 0.0
-                for k, w in zip(kp, om):
-                    tau += k * w * w
-                # dyn.pitch_step inline, the same operations in order (tests/unit/test_lean_tick)
-                tau = tau + (-pend * sin(th) + load * cos(th))
-                q = q + dt * (ayy * q + tau) / iyy
-                th = th + dt * q
-            self._theta_rad, self._q_rad_s = th, q
-        else:
-            kr, ky = self._k_roll, self._k_yaw
-            quat, omega = self._quat, self._omega
-            inertia, damping = self._inertia, self._damping
-            nxt = tl.next_step
-            for s in range(self.substeps):
-                if j0 + s >= nxt:
-                    self._quat, self._omega = quat, omega
-                    self._fire(j0 + s)
-                    nxt = tl.next_step
-                fifo.append(thr)
-                om = step_motors(fifo.popleft())
-                tr = tp = ty = w2_sum = 0.0
-                for i in range(n):
-                    w2 = om[i] * om[i]
-                    tr += kr[i] * w2
-                    tp += kp[i] * w2
-                    ty += ky[i] * w2
-                    w2_sum += w2
-                if self._j is not None:  # rotor moments about the shifted centre of mass
-                    dr, dp = thrust_moment_shift_nm(self._com_xy, self.motor.k_thrust_n_s2 * w2_sum)
-                    tr, tp = tr + dr, tp + dp
-                quat, omega = dyn.attitude_step(quat, omega, (tr, tp, ty), dt, inertia, damping,
-                                                self._j, self._j_inv)
-            self._quat, self._omega = quat, omega
-        self.tick += 1
-        return StepInfo(u_cmd, (u_cmd[0] - ub[0], u_cmd[1] - ub[1], u_cmd[2] - ub[2]))
+        kr, ky = self._k_roll, self._k_yaw
+        quat, omega = self._quat, self._omega
+        inertia, damping = self._inertia, self._damping
+        nxt = tl.next_step
+        for s in range(self.substeps):
+            if j0 + s >= nxt:
+                self._quat, self._omega = quat, omega
+                self._fire(j0 + s)
+                nxt = tl.next_step
+            fifo.append(thr)
+            om = step_motors(fifo.popleft())
+            tr = tp = ty = w2_sum = 0.0
+            for i in range(n):
+                w2 = om[i] * om[i]
+                tr += kr[i] * w2
+                tp += kp[i] * w2
+                ty += ky[i] * w2
+                w2_sum += w2
+            if self._j is not None:  # rotor moments about the shifted centre of mass
+                dr, dp = thrust_moment_shift_nm(self._com_xy, self.motor.k_thrust_n_s2 * w2_sum)
+                tr, tp = tr + dr, tp + dp
+            quat, omega = dyn.attitude_step(quat, omega, (tr, tp, ty), dt, inertia, damping,
+                                            self._j, self._j_inv)
+        self._quat, self._omega = quat, omega
 
     def _fire(self, physics_step: int) -> None:
         for ev in self.timeline.pop_due(physics_step):
