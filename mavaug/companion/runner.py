@@ -25,8 +25,8 @@ from mavaug.companion.console import Console
 from mavaug.companion.stats import CompanionStats, percentile
 from mavaug.companion.status import status_line
 from mavaug.companion.ticklog import Recorder, csv_columns
-from mavaug.companion.vehicle_info import (CONNECT_PARAMS, PARAM_PLAUSIBLE, VehicleInfo,
-                                           vehicle_from_params)
+from mavaug.companion.vehicle_info import (CONNECT_PARAMS, PARAM_PLAUSIBLE, RATE_TOLERANCE,
+                                           VehicleInfo, vehicle_from_params)
 from mavaug.companion.session import CompanionSession, Outgoing, companion_decoder
 from mavaug.companion.timing import MIN_STEPS, median_period_us
 from mavaug.config import LawFile, VehicleConfig
@@ -423,7 +423,7 @@ class Companion:
             if self._link_rate is not None:  # a stream link: bytes/s against its capacity
                 line += "  " + self._link_rate()
             self._status_out(line)
-            slow = None if self._slow_said else self.link.too_slow(status.missed)
+            slow = None if self._slow_said else self.link.too_slow(self._lost_ticks(status))
             if slow:  # once: the status lines go on showing the rate
                 self._slow_said = True
                 self.out(slow)
@@ -431,6 +431,15 @@ class Companion:
         for w in (self.tlog, self.csv):
             if w is not None:
                 w.flush()
+
+    def _lost_ticks(self, status) -> int:
+        """The vehicle's ticks lost in the status period: the missed ones, or, where a link
+        dropping whole ticks evenly makes the vehicle look slower than its SIM_RATE_HZ (the
+        measured period then is the link's), the ticks that rate promised and did not come."""
+        param_hz = self.session.info.rate_param_hz
+        if status.missed or not param_hz or status.rate_hz >= (1.0 - RATE_TOLERANCE) * param_hz:
+            return status.missed
+        return int(round((param_hz - status.rate_hz) * self.status_period_s))
 
     def _log_tick(self, latency_us: float) -> None:
         """The tick answered last, with its latency: a CSV row, a record."""

@@ -119,3 +119,22 @@ def test_the_session_shows_the_error_against_the_vehicles_attitude_target():
     ses.receive(_target(codec.Encoder(*codec.PLANT), (1.0, 0.0, 0.0, 0.0), mask=128), PLANT_ADDR,
                 2.1)
     assert ses._status_numbers(2.2).euler_ref_rad is None     # attitude ignored in the target
+
+
+def test_a_link_that_drops_whole_ticks_evenly_counts_them_lost_for_the_too_slow_line():
+    """A 57,600 baud pty passes one tick in 8.5: the stamps step 17 ms, the companion measures
+    58.8 Hz and sees no gap, but SIM_RATE_HZ said 500 Hz; the ticks it promised and did not come
+    are the lost ones (mavaug.companion.runner.Companion._lost_ticks)."""
+    from types import SimpleNamespace
+
+    from mavaug.companion.runner import Companion
+
+    def lost(param_hz, rate_hz, missed):
+        me = SimpleNamespace(session=SimpleNamespace(info=SimpleNamespace(rate_param_hz=param_hz)),
+                             status_period_s=1.0)
+        return Companion._lost_ticks(me, SimpleNamespace(missed=missed, rate_hz=rate_hz))
+
+    assert lost(500.0, 58.8, 0) == 441
+    assert lost(500.0, 58.8, 7) == 7            # gaps seen: those
+    assert lost(500.0, 490.0, 0) == 0           # within the rate tolerance
+    assert lost(None, 58.8, 0) == 0             # no SIM_RATE_HZ: nothing to go by
