@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from scipy import optimize, signal, stats
@@ -523,8 +524,23 @@ def _take(x, ranges):
     return np.concatenate([x[i0:i1] for i0, i1 in ranges])
 
 
+class _Response(NamedTuple):
+    """What :func:`_excitation` measured: the band-pass (second-order sections), u and omega
+    through it, and the frequency response H (frequencies Hz, coherence, H in rad/s per unit
+    u) from the excitation, the log's u_a when ``use_ref`` else u."""
+
+    sos: np.ndarray
+    uf: np.ndarray
+    wf: np.ndarray
+    f_hz: np.ndarray
+    coherence: np.ndarray
+    h_meas: np.ndarray
+    use_ref: bool
+
+
 def fit_axis(axis: str, u, omega, rate_hz: float, t_s=None, u_ref=None) -> AxisFit:
-    """Fit one axis (module docstring).
+    """Fit one axis (module docstring): the stretch here, then :func:`_excitation` (steps 2-3),
+    :func:`_start` (4), :func:`_fit` (5-6), :func:`_held_out` (7) and :func:`_verdict`.
 
     Parameters
     ----------
@@ -569,13 +585,26 @@ def fit_axis(axis: str, u, omega, rate_hz: float, t_s=None, u_ref=None) -> AxisF
         reasons.append(f"only {n} samples in the stretch (at least {MIN_SAMPLES} needed)")
         return fit
     dt = 1.0 / rate_hz
-    nyq = 0.5 * rate_hz
     saturated = float(np.mean(np.abs(u) >= 0.999))
     u = signal.detrend(u)
     omega = signal.detrend(omega)
     train, held = blocks_of(n)
+    r = _excitation(fit, u, omega, ref, rate_hz, saturated)
+    deflate = Deflation(_segments(train, rate_hz))
+    x0 = _start(u, omega, r, train, dt, deflate)
+    _fit(fit, u, omega, x0, deflate, rate_hz)
+    _held_out(fit, u, r, t_s, train, held, dt)
+    _verdict(fit, rate_hz)
+    return fit
 
-    # -- the excitation, the band, the frequency response
+
+def _excitation(fit: AxisFit, u, omega, ref, rate_hz: float, saturated: float) -> _Response:
+    """Steps 2-3 of the module docstring on the detrended stretch (u normalised, omega rad/s,
+    ref the log's u_a or None; ``saturated`` the fraction of u at its limit): sets
+    ``fit.fit_band_hz`` and ``fit.excitation``, adds the excitation's reasons."""
+    reasons = fit.reasons
+    n = len(u)
+    dt = 1.0 / rate_hz
     f_lo = max(0.1, 5.0 / (n * dt))
     f_top = 0.45 * rate_hz
     nper = _welch_seg(n, rate_hz)
@@ -617,18 +646,15 @@ def fit_axis(axis: str, u, omega, rate_hz: float, t_s=None, u_ref=None) -> AxisF
         what = "the added excitation (u_a)" if use_ref else "the torque demand"
         reasons.append(f"coherence from {what} to the rate {coh_med:.2f} (median over "
                        f"{band[0]:.2g}-{band[1]:.3g} Hz), below {MIN_COHERENCE:g}")
+    return _Response(sos, uf, wf, f_c, coh, h_meas, use_ref)
 
-    # -- the start: equation error, then the lag / delay split in output error
+
+def _start(u, omega, r: _Response, train, dt: float, deflate: Deflation) -> list[float]:
+    """Step 4 of the module docstring: equation error on the band-passed training blocks, then
+    the splits of its tau + T (s) between lag and delay, b by linear least squares on the
+    simulated rate; the best start (b, a 1/s, tau s, T s)."""
+    uf, wf = r.uf, r.wf
     b0, a0, tau0, td0 = equation_error([(uf[b0_:b1_], wf[b0_:b1_]) for b0_, b1_ in train], dt)
-    deflate = Deflation(_segments(train, rate_hz))
-    lo = [-np.inf, A_MIN_1_S, 0.0, 0.0]
-    hi = [np.inf, 0.0, TAU_MAX_S, DELAY_MAX_S]
-
-    def resid(p):
-        # output error on the unfiltered signals (module docstring, step 5)
-        y = simulate(RateModel(p[0], p[1], p[2], p[3]), u, dt)
-        return deflate(omega - y)
-
     lag_sum = min(max(tau0 + td0, 2.0 * dt), 0.5 * (TAU_MAX_S + DELAY_MAX_S))
     a_start = min(-1e-3, max(A_MIN_1_S, a0))
     w_d = deflate(omega)
@@ -645,9 +671,21 @@ def fit_axis(axis: str, u, omega, rate_hz: float, t_s=None, u_ref=None) -> AxisF
             ssr = float(np.sum((w_d - b_i * y1) ** 2))
             if best is None or ssr < best[0]:
                 best = (ssr, [b_i, a_start, tau_i, td_i])
-    x0 = best[1] if best is not None else [b0 if b0 != 0 else 1.0, a_start, 0.01, 0.001]
+    return best[1] if best is not None else [b0 if b0 != 0 else 1.0, a_start, 0.01, 0.001]
 
-    # -- the fit and its intervals
+
+def _fit(fit: AxisFit, u, omega, x0, deflate: Deflation, rate_hz: float) -> None:
+    """Steps 5-6 of the module docstring from the start ``x0``, on the grid of ``rate_hz``
+    (Hz): sets ``fit.b``, ``fit.a``, ``fit.tau_s`` and ``fit.delay_s`` (value, 95 % interval)."""
+    dt = 1.0 / rate_hz
+    lo = [-np.inf, A_MIN_1_S, 0.0, 0.0]
+    hi = [np.inf, 0.0, TAU_MAX_S, DELAY_MAX_S]
+
+    def resid(p):
+        # output error on the unfiltered signals (module docstring, step 5)
+        y = simulate(RateModel(p[0], p[1], p[2], p[3]), u, dt)
+        return deflate(omega - y)
+
     sol = optimize.least_squares(resid, x0, bounds=(lo, hi), x_scale="jac", method="trf",
                                  diff_step=1e-4, max_nfev=400)
     p = sol.x
@@ -662,15 +700,24 @@ def fit_axis(axis: str, u, omega, rate_hz: float, t_s=None, u_ref=None) -> AxisF
             lo_i = max(0.0, lo_i)
         setattr(fit, name, Interval(float(p[i]), float(lo_i), float(hi_i)))
 
-    # -- held out
-    w_sim = signal.sosfiltfilt(sos, simulate(fit.model, u, dt))
-    fit.vaf_train = vaf(_take(wf, train), _take(w_sim, train))
-    fit.vaf_heldout = vaf(_take(wf, held), _take(w_sim, held))
-    fit.traces = AxisTraces(t_s=t_s, omega_meas_rad_s=wf, omega_model_rad_s=w_sim,
-                            held_out=held, f_hz=f_c, h_meas=h_meas, coherence=coh,
-                            has_reference=use_ref)
 
-    # -- the verdict on the fit
+def _held_out(fit: AxisFit, u, r: _Response, t_s, train, held, dt: float) -> None:
+    """Step 7 of the module docstring: the fitted model simulated from u, band-passed; sets
+    the variance explained on the training and held-out blocks and ``fit.traces``."""
+    w_sim = signal.sosfiltfilt(r.sos, simulate(fit.model, u, dt))
+    fit.vaf_train = vaf(_take(r.wf, train), _take(w_sim, train))
+    fit.vaf_heldout = vaf(_take(r.wf, held), _take(w_sim, held))
+    fit.traces = AxisTraces(t_s=t_s, omega_meas_rad_s=r.wf, omega_model_rad_s=w_sim,
+                            held_out=held, f_hz=r.f_hz, h_meas=r.h_meas,
+                            coherence=r.coherence, has_reference=r.use_ref)
+
+
+def _verdict(fit: AxisFit, rate_hz: float) -> None:
+    """The refusals of the module docstring that judge the fit itself (the grid's rate
+    ``rate_hz``, Hz): b's sign and interval, the held-out variance explained, Nyquist against
+    the corner, a lag or delay on its bound."""
+    reasons = fit.reasons
+    nyq = 0.5 * rate_hz
     if not fit.b.value > 0:
         reasons.append(f"b = {fit.b.value:.3g} is not positive: the torque demand does not "
                        "accelerate the axis (wrong signals, or no control in the log)")
@@ -688,4 +735,3 @@ def fit_axis(axis: str, u, omega, rate_hz: float, t_s=None, u_ref=None) -> AxisF
     if fit.tau_s.value >= 0.99 * TAU_MAX_S or fit.delay_s.value >= 0.99 * DELAY_MAX_S:
         reasons.append("the lag or the delay ran to its search bound "
                        f"(tau {fit.tau_s.value:.3g} s, T {fit.delay_s.value:.3g} s)")
-    return fit
