@@ -71,76 +71,21 @@ DEFAULT_OUTS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_path, wait_s,
          ua_timeout_s, ls_timeout_s, stats_path, can_spec, key_path, quiet):
     """Run the SITL plant and serve it over MAVLink 2 (sysid 1, compid 1)."""
-    from mavaug.config import ConfigError, load_scenario, load_vehicle
-    from mavaug.mavlink.links.base import LinkError
-    from mavaug.mavlink.links.connect import open_link
-    from mavaug.mavlink.logs.tlog import CsvWriter, LogError, TlogWriter
     from sitl_plant.endpoint import PlantEndpoint
     from sitl_plant.session import EndpointConfig
     from sitl_plant.sim import Plant
 
-    def fail(msg):
-        click.echo(f"sitl-plant: error: {msg}", err=True)
-        sys.exit(2)
-
-    try:
-        scenario = load_scenario(scenario_name) if scenario_name else None
-        if config_path:
-            vehicle = load_vehicle(config_path,
-                                   scenario.config.vehicle_overrides if scenario else None)
-        else:
-            vehicle = scenario.vehicle if scenario else load_vehicle("vehicle")
-    except ConfigError as exc:
-        fail(str(exc))
+    scenario, vehicle = _vehicle(config_path, scenario_name)
     if duration_s is None and scenario is not None:
         duration_s = scenario.config.duration_s
     cli_types.check_output("--stats-json", stats_path)  # written at exit: checked before the run
     cli_types.check_output("--log", tlog_path)
     cli_types.check_output("--csv", csv_path)
-    signing = None
-    if key_path:
-        from mavaug.mavlink import codec
-        from mavaug.mavlink.codec.signing import RESERVED_IDENTITIES, SigningKeyError, from_key_file
-        try:
-            signing = from_key_file(key_path, *codec.PLANT, link_id=0, reserved=RESERVED_IDENTITIES)
-        except SigningKeyError as exc:
-            fail(str(exc))
-        for w in signing.warnings:
-            click.echo(f"sitl-plant: warning: {w}", err=True)
-    links = []
-    try:
-        for url in outs or DEFAULT_OUTS:
-            links.append(open_link(url))
-    except LinkError as exc:
-        for ln in links:
-            ln.close()
-        fail(str(exc))
-    for ln in links:  # even with --quiet: the companion needs the device to open
-        if ln.endpoint.scheme == "pty":
-            click.echo(f"sitl-plant: pty {ln.slave_path} ({ln.baud} baud): connect with "
-                       f"serial:{ln.slave_path}:{ln.baud}", err=True)
-    tlog = csv = None
-
-    def log_failed(msg):  # even with --quiet: the run goes on without that log
-        click.echo(f"sitl-plant: {msg}", err=True)
-
-    try:
-        if tlog_path:
-            tlog = TlogWriter(tlog_path, on_error=log_failed)
-        if csv_path:
-            csv = CsvWriter(csv_path, PlantEndpoint.CSV_COLUMNS, on_error=log_failed)
-    except LogError as exc:
-        fail(str(exc))
-
+    signing = _signing(key_path) if key_path else None
+    links = _open_links(outs or DEFAULT_OUTS)
+    tlog, csv = _open_logs(tlog_path, csv_path, PlantEndpoint.CSV_COLUMNS)
     plant = Plant(vehicle, scenario.config if scenario else None)
-    can_bus = None
-    if can_spec:
-        from mavaug.can import CanIfaceError
-        from sitl_plant.can_bus import CanEscBus
-        try:
-            can_bus = CanEscBus(plant, can_spec)
-        except (CanIfaceError, OSError) as exc:
-            fail(f"--can {can_spec!r}: {exc}")
+    can_bus = _can_bus(plant, can_spec) if can_spec else None
     cfg = EndpointConfig(lockstep=lockstep, duration_s=duration_s, ua_timeout_s=ua_timeout_s,
                          lockstep_timeout_s=ls_timeout_s, wait_companion_s=wait_s)
     log = (lambda s: None) if quiet else (lambda s: click.echo(s, err=True))
@@ -156,18 +101,7 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
     try:
         ep.run()
     finally:
-        for w in (tlog, csv):
-            if w is not None:
-                w.close()
-                if w.error:
-                    click.echo(f"sitl-plant: log error: {w.error} ({w.dropped} records dropped)",
-                               err=True)
-        for ln in links:
-            ln.close()
-        if can_bus is not None:
-            can_bus.close()
-        if signing is not None:
-            signing.close()
+        _close(tlog, csv, links, can_bus, signing)
     click.echo(ep.summary(), err=True)
     if stats_path:
         d = ep.stats.as_dict()
@@ -176,6 +110,104 @@ def main(config_path, scenario_name, outs, lockstep, duration_s, tlog_path, csv_
         with open(stats_path, "w") as fh:
             json.dump(d, fh)
     sys.exit(0)
+
+
+def _fail(msg: str):
+    """Bad input: one line on stderr, exit status 2."""
+    click.echo(f"sitl-plant: error: {msg}", err=True)
+    sys.exit(2)
+
+
+def _vehicle(config_path, scenario_name):
+    """The scenario (or None) and the vehicle of ``--config`` / ``--scenario`` (the scenario's
+    vehicle overrides applied to ``--config``; else the scenario's, else configs/vehicle.toml)."""
+    from mavaug.config import ConfigError, load_scenario, load_vehicle
+    try:
+        scenario = load_scenario(scenario_name) if scenario_name else None
+        if config_path:
+            vehicle = load_vehicle(config_path,
+                                   scenario.config.vehicle_overrides if scenario else None)
+        else:
+            vehicle = scenario.vehicle if scenario else load_vehicle("vehicle")
+    except ConfigError as exc:
+        _fail(str(exc))
+    return scenario, vehicle
+
+
+def _signing(key_path):
+    """The plant's signing of ``--signing-key`` (link 0); its warnings on stderr."""
+    from mavaug.mavlink import codec
+    from mavaug.mavlink.codec.signing import RESERVED_IDENTITIES, SigningKeyError, from_key_file
+    try:
+        signing = from_key_file(key_path, *codec.PLANT, link_id=0, reserved=RESERVED_IDENTITIES)
+    except SigningKeyError as exc:
+        _fail(str(exc))
+    for w in signing.warnings:
+        click.echo(f"sitl-plant: warning: {w}", err=True)
+    return signing
+
+
+def _open_links(urls) -> list:
+    """The ``--out`` links, opened (all closed again if one fails); a pty's device printed."""
+    from mavaug.mavlink.links.base import LinkError
+    from mavaug.mavlink.links.connect import open_link
+    links = []
+    try:
+        for url in urls:
+            links.append(open_link(url))
+    except LinkError as exc:
+        for ln in links:
+            ln.close()
+        _fail(str(exc))
+    for ln in links:  # even with --quiet: the companion needs the device to open
+        if ln.endpoint.scheme == "pty":
+            click.echo(f"sitl-plant: pty {ln.slave_path} ({ln.baud} baud): connect with "
+                       f"serial:{ln.slave_path}:{ln.baud}", err=True)
+    return links
+
+
+def _open_logs(tlog_path, csv_path, csv_columns):
+    """The ``--log`` and ``--csv`` writers (each None when not asked for)."""
+    from mavaug.mavlink.logs.tlog import CsvWriter, LogError, TlogWriter
+    tlog = csv = None
+
+    def log_failed(msg):  # even with --quiet: the run goes on without that log
+        click.echo(f"sitl-plant: {msg}", err=True)
+
+    try:
+        if tlog_path:
+            tlog = TlogWriter(tlog_path, on_error=log_failed)
+        if csv_path:
+            csv = CsvWriter(csv_path, csv_columns, on_error=log_failed)
+    except LogError as exc:
+        _fail(str(exc))
+    return tlog, csv
+
+
+def _can_bus(plant, can_spec: str):
+    """The motors on the DroneCAN bus of ``--can``."""
+    from mavaug.can import CanIfaceError
+    from sitl_plant.can_bus import CanEscBus
+    try:
+        return CanEscBus(plant, can_spec)
+    except (CanIfaceError, OSError) as exc:
+        _fail(f"--can {can_spec!r}: {exc}")
+
+
+def _close(tlog, csv, links, can_bus, signing) -> None:
+    """At exit: the logs (a log's error reported), the links, the CAN bus, the signing."""
+    for w in (tlog, csv):
+        if w is not None:
+            w.close()
+            if w.error:
+                click.echo(f"sitl-plant: log error: {w.error} ({w.dropped} records dropped)",
+                           err=True)
+    for ln in links:
+        ln.close()
+    if can_bus is not None:
+        can_bus.close()
+    if signing is not None:
+        signing.close()
 
 
 if __name__ == "__main__":
