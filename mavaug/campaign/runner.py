@@ -395,20 +395,9 @@ def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
     CampaignError
         The directory is refused (:func:`prepare`), or the scheduler does not answer.
     """
-    import logging
-
-    from distributed import Client, LocalCluster, as_completed
-
     t_start = time.perf_counter()
     precheck(out_dir, resume)                 # refuse before any cluster starts
-    cluster = None
-    if scheduler:
-        client = connect(scheduler, connect_timeout_s)
-    else:
-        n = workers or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
-        client = Client(cluster)
+    client, cluster = _client(scheduler, workers, connect_timeout_s)
     try:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
         info(f"dask: scheduler {client.scheduler.address}, {n_workers} worker(s), "
@@ -425,33 +414,63 @@ def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,
             info(line)
         cost = Cost(workers=n_workers, episodes=n_todo, laws=len(spec.laws))
         cost.startup_s = time.perf_counter() - t_start
-        hold = int(os.environ.get(HOLD_ENV, "0") or 0)
-        t0 = time.perf_counter()
-        futures = [client.submit(run_task, spec, b, lo, hi, core, key=f"campaign-batch-{b}",
-                                 pure=False) for b, lo, hi in todo]
-        finished = written = 0
-        for fut in as_completed(futures):
-            res = fut.result()
-            store.write_partition(out_dir, res["batch"], res["rows"])
-            fut.release()
-            written += 1
-            finished += res["episodes"]
-            cost.cpu_s += res["cpu_s"]
-            cost.tasks.append((res["worker"], res["t0"], res["t1"], res["cpu_s"],
-                               res["episodes"]))
-            if progress:
-                progress(finished, n_todo, time.perf_counter() - t0)
-            if hold and written >= hold:
-                info(f"holding after {written} partition(s) ({HOLD_ENV})")
-                while True:
-                    time.sleep(3600)
-        cost.wall_s = time.perf_counter() - t0
+        _run_batches(client, spec, out_dir, todo, core, cost, info, progress)
     finally:
-        if cluster is not None:     # ours: stop the scheduler and workers with the client
-            t_close = time.perf_counter()
-            client.shutdown()
-            cluster.close(timeout=30)
-            info(f"dask: cluster closed in {time.perf_counter() - t_close:.1f} s")
-        else:
-            client.close()
+        _close(client, cluster, info)
     return cost
+
+
+def _client(scheduler: str | None, workers: int, connect_timeout_s: float):
+    """The Dask client of :func:`run_campaign`: connected to ``scheduler``, or to an embedded
+    cluster of ``workers`` processes (0 = one per core). Returns (client, cluster or None)."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        return connect(scheduler, connect_timeout_s), None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def _run_batches(client, spec: CampaignSpec, out_dir: Path, todo, core: str, cost: Cost,
+                 info: Callable[[str], None], progress) -> None:
+    """Submit the batches ``todo`` ((batch, lo, hi) each) and write each partition as it
+    comes back; ``cost`` takes each task's CPU time (s) and span, and the wall time (s)."""
+    from distributed import as_completed
+
+    n_todo = cost.episodes
+    hold = int(os.environ.get(HOLD_ENV, "0") or 0)
+    t0 = time.perf_counter()
+    futures = [client.submit(run_task, spec, b, lo, hi, core, key=f"campaign-batch-{b}",
+                             pure=False) for b, lo, hi in todo]
+    finished = written = 0
+    for fut in as_completed(futures):
+        res = fut.result()
+        store.write_partition(out_dir, res["batch"], res["rows"])
+        fut.release()
+        written += 1
+        finished += res["episodes"]
+        cost.cpu_s += res["cpu_s"]
+        cost.tasks.append((res["worker"], res["t0"], res["t1"], res["cpu_s"],
+                           res["episodes"]))
+        if progress:
+            progress(finished, n_todo, time.perf_counter() - t0)
+        if hold and written >= hold:
+            info(f"holding after {written} partition(s) ({HOLD_ENV})")
+            while True:
+                time.sleep(3600)
+    cost.wall_s = time.perf_counter() - t0
+
+
+def _close(client, cluster, info: Callable[[str], None]) -> None:
+    """Close the client; an embedded cluster (ours) is shut down with it, its time printed."""
+    if cluster is not None:     # ours: stop the scheduler and workers with the client
+        t_close = time.perf_counter()
+        client.shutdown()
+        cluster.close(timeout=30)
+        info(f"dask: cluster closed in {time.perf_counter() - t_close:.1f} s")
+    else:
+        client.close()
