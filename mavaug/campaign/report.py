@@ -296,7 +296,18 @@ def figures(cols: dict, laws: list[str], worst: list[int], out_dir: Path) -> lis
     import matplotlib.pyplot as plt
 
     out_dir = Path(out_dir)
-    paths = []
+    paths = [out_dir / "cdf_avg_error.png", out_dir / "loss_vs_fault.png",
+             out_dir / "worst_episodes.png"]
+    for draw, path in zip((_cdf_figure, _loss_figure, _worst_figure), paths):
+        fig = draw(plt, cols, laws, worst)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return paths
+
+
+def _cdf_figure(plt, cols: dict, laws: list[str], worst: list[int]):
+    """The CDF of the average error (deg) per law; the figure."""
     fig, ax = plt.subplots(figsize=(6, 4))
     for k in laws:
         x = np.sort(cols["avg_error_deg"][cols["law"] == k])
@@ -306,13 +317,27 @@ def figures(cols: dict, laws: list[str], worst: list[int], out_dir: Path) -> lis
     ax.set_title("CDF of the average error")
     ax.grid(True, alpha=0.3)
     ax.legend()
-    paths.append(out_dir / "cdf_avg_error.png")
-    fig.tight_layout()
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    return fig
 
+
+def _loss_rates(lost, idx, n_bins: int):
+    """The loss-of-control rate per bin (``idx`` each episode's bin, ``lost`` whether it lost
+    control) and its 95 % Wilson interval: (rate, lo, hi), NaN in an empty bin."""
     from scipy.stats import binomtest
 
+    rate, lo, hi = (np.full(n_bins, np.nan) for _ in range(3))
+    for b in range(n_bins):
+        nb = int(np.sum(idx == b))
+        if nb:
+            kb = int(np.sum(lost[idx == b]))
+            ci = binomtest(kb, nb).proportion_ci(0.95, method="wilson")
+            rate[b], lo[b], hi[b] = kb / nb, ci.low, ci.high
+    return rate, lo, hi
+
+
+def _loss_figure(plt, cols: dict, laws: list[str], worst: list[int]):
+    """Loss of control (% of episodes) per law against the thrust losses (%) and the loads'
+    moment (N m), in bins of equal counts; the figure."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
     for ax, col, label in ((axes[0], "thrust_loss_pct", "summed abs(d) of the thrust losses, %"),
                            (axes[1], "load_moment_nm", "moment of the loads, N m")):
@@ -326,13 +351,7 @@ def figures(cols: dict, laws: list[str], worst: list[int], out_dir: Path) -> lis
             m = cols["law"] == k
             idx = np.clip(np.searchsorted(edges, x[m], side="right") - 1, 0, len(edges) - 2)
             lost = cols["lost_control"][m].astype(bool)
-            rate, lo, hi = (np.full(len(mid), np.nan) for _ in range(3))
-            for b in range(len(mid)):
-                nb = int(np.sum(idx == b))
-                if nb:
-                    kb = int(np.sum(lost[idx == b]))
-                    ci = binomtest(kb, nb).proportion_ci(0.95, method="wilson")
-                    rate[b], lo[b], hi[b] = kb / nb, ci.low, ci.high
+            rate, lo, hi = _loss_rates(lost, idx, len(mid))
             marker, ls = STYLES[j % len(STYLES)]
             xs = mid + (j - (len(laws) - 1) / 2) * shift
             ax.errorbar(xs, 100 * rate, yerr=[100 * (rate - lo), 100 * (hi - rate)],
@@ -343,11 +362,12 @@ def figures(cols: dict, laws: list[str], worst: list[int], out_dir: Path) -> lis
     axes[0].set_ylabel("loss of control, % of episodes")
     axes[0].legend(title="law")
     fig.suptitle("Loss of control against fault size (bars: 95 % Wilson interval per bin)")
-    paths.append(out_dir / "loss_vs_fault.png")
-    fig.tight_layout()
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    return fig
 
+
+def _worst_figure(plt, cols: dict, laws: list[str], worst: list[int]):
+    """The peak and the average error (deg) of each law on the ``worst`` episodes; the
+    figure."""
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     w = 0.8 / max(1, len(laws))
     xs = np.arange(len(worst))
@@ -364,11 +384,7 @@ def figures(cols: dict, laws: list[str], worst: list[int], out_dir: Path) -> lis
     axes[1].set_xlabel("episode")
     axes[0].legend()
     axes[0].set_title(f"The {len(worst)} worst episodes")
-    paths.append(out_dir / "worst_episodes.png")
-    fig.tight_layout()
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-    return paths
+    return fig
 
 
 def report(out_dir: Path, plots: bool = True) -> dict:
