@@ -573,39 +573,52 @@ def adaptation_stability(law_params, dt_s: float, *, x_ref=None, lam: float = 1.
     gain = lam if mrac else 1.0
     ests, axchecks = [], []
     for i in axes:
-        k0 = p.k0[i]
-        a = k0 * p.a0[i] + p.l_gain_1_s
-        if not a < 0.0:
-            raise ValueError(f"adaptation_stability: the predictor pole K0 A0 + L = {a!r} 1/s on "
-                             f"{AXES[i]} must be negative")
-        pb = k0 / (2.0 * -a)
-        lim2 = limit_omega2(a, dt_s, p.actuator_lag_s, p.actuator_delay_s, mrac) / gain
-
-        def rho(w2, a=a):
-            return spectral_radius(loop_matrix(a, dt_s, gain * w2, p.actuator_lag_s,
-                                               p.actuator_delay_s, mrac))
-
-        total2, adapted = 0.0, []
-        for j, name in enumerate(names):
-            g = _per_axis(p.gamma[j], i)
-            if g <= 0.0:
-                continue
-            x = _per_axis(refs[j], i)
-            per = x * x * k0 * pb           # omega^2 = Gamma per
-            w2 = g * per
-            total2 += w2
-            adapted.append(name)
-            ests.append(EstimateCheck(
-                axis=i, name=name, gamma=g, x_ref=x, bandwidth_rad_s=math.sqrt(w2),
-                spectral_radius=rho(w2), gamma_limit=lim2 / per,
-                gamma_max=lim2 / per / gain_margin, bandwidth_limit_rad_s=math.sqrt(lim2),
-                bandwidth_max_rad_s=math.sqrt(lim2 / gain_margin)))
-        if adapted:
-            axchecks.append(AxisCheck(
-                axis=i, names=tuple(adapted), bandwidth_rad_s=math.sqrt(total2),
-                spectral_radius=rho(total2), bandwidth_limit_rad_s=math.sqrt(lim2),
-                scale_limit=lim2 / total2))
+        e, ax = _axis_check(p, i, names, refs, dt_s, gain, mrac, gain_margin)
+        ests.extend(e)
+        if ax is not None:
+            axchecks.append(ax)
     return DiscreteCheck(law=kind, dt_s=dt_s, gain_margin=gain_margin, lam=lam,
                          nominal_dt_s=ndt,
                          actuator_time_s=p.actuator_lag_s + p.actuator_delay_s + 0.5 * ndt,
                          estimates=tuple(ests), axes=tuple(axchecks))
+
+
+def _axis_check(p, i: int, names, refs, dt_s: float, gain: float, mrac: bool,
+                gain_margin: float) -> tuple[list[EstimateCheck], AxisCheck | None]:
+    """:func:`adaptation_stability` on axis ``i`` of the law's parameters ``p``: each adapted
+    estimate's check, then theirs together (None when none adapts). ``gain`` is lam for the
+    MRAC, 1 for L1; ``dt_s`` the tick (s)."""
+    k0 = p.k0[i]
+    a = k0 * p.a0[i] + p.l_gain_1_s
+    if not a < 0.0:
+        raise ValueError(f"adaptation_stability: the predictor pole K0 A0 + L = {a!r} 1/s on "
+                         f"{AXES[i]} must be negative")
+    pb = k0 / (2.0 * -a)
+    lim2 = limit_omega2(a, dt_s, p.actuator_lag_s, p.actuator_delay_s, mrac) / gain
+
+    def rho(w2):
+        return spectral_radius(loop_matrix(a, dt_s, gain * w2, p.actuator_lag_s,
+                                           p.actuator_delay_s, mrac))
+
+    ests = []
+    total2, adapted = 0.0, []
+    for j, name in enumerate(names):
+        g = _per_axis(p.gamma[j], i)
+        if g <= 0.0:
+            continue
+        x = _per_axis(refs[j], i)
+        per = x * x * k0 * pb           # omega^2 = Gamma per
+        w2 = g * per
+        total2 += w2
+        adapted.append(name)
+        ests.append(EstimateCheck(
+            axis=i, name=name, gamma=g, x_ref=x, bandwidth_rad_s=math.sqrt(w2),
+            spectral_radius=rho(w2), gamma_limit=lim2 / per,
+            gamma_max=lim2 / per / gain_margin, bandwidth_limit_rad_s=math.sqrt(lim2),
+            bandwidth_max_rad_s=math.sqrt(lim2 / gain_margin)))
+    if not adapted:
+        return ests, None
+    return ests, AxisCheck(
+        axis=i, names=tuple(adapted), bandwidth_rad_s=math.sqrt(total2),
+        spectral_radius=rho(total2), bandwidth_limit_rad_s=math.sqrt(lim2),
+        scale_limit=lim2 / total2)
