@@ -170,35 +170,13 @@ def assemble(source: str, kind: str, t_u, u, t_w, w, *, torque_limit_nm=None, t_
     notes = list(notes)
     streams = dict(streams or {})
     if len(t_u) and len(t_w) and min(t_u[0], t_w[0]) > UNIX_TIME_S:
-        # stamps in Unix time (a SITL's): count from the log's first sample instead
-        t0_abs = float(min(t_u[0], t_w[0]))
-        t_u, t_w = t_u - t0_abs, t_w - t0_abs
-        t_ref = None if t_ref is None else np.asarray(t_ref, float) - t0_abs
-        streams["time_origin_unix_s"] = t0_abs
-        notes.append(f"times counted from the first sample (the log stamps Unix time, "
-                     f"{t0_abs:.0f} s)")
+        t_u, t_w, t_ref = _from_first_sample(t_u, t_w, t_ref, streams, notes)
     if len(t_u) < MIN_STRETCH_SAMPLES or len(t_w) < MIN_STRETCH_SAMPLES:
         raise FlightLogError(f"{source}: too few samples to identify anything (torque demand "
                              f"{len(t_u)}, body rate {len(t_w)}; at least {MIN_STRETCH_SAMPLES} "
                              "of each needed)")
     runs = dense_stretches(t_u) or [(0, len(t_u))]
-    best = None
-    for i0, i1 in runs:
-        t0, t1 = t_u[i0], t_u[i1 - 1]
-        wi = _in(t_w, t0, t1)
-        if wi.sum() < MIN_STRETCH_SAMPLES or t1 <= t0:
-            continue
-        rate = min(stream_rate_hz(t_u[i0:i1]), stream_rate_hz(t_w[wi]))
-        score = float(np.sum(np.var(u[i0:i1], axis=0)) * (t1 - t0))
-        cand = (rate, score, i0, i1, t0, t1)
-        if best is None or rate > 1.1 * best[0] or (rate > best[0] / 1.1 and score > best[1]):
-            best = cand
-    if best is None:
-        raise FlightLogError(f"{source}: the torque demand and the body rate never overlap in "
-                             "a stretch of at least "
-                             f"{MIN_STRETCH_SAMPLES} samples")
-    rate, _, i0, i1, t0, t1 = best
-    rate = float(f"{rate:.9g}")      # 500 Hz, not 499.99999999999994 from float time stamps
+    rate, i0, i1, t0, t1 = _best_run(source, runs, t_u, u, t_w)
     whole = float(max(t_u[-1], t_w[-1]) - min(t_u[0], t_w[0]))
     if len(runs) > 1 or (t1 - t0) < 0.9 * whole:
         notes.append(f"stretch {t0:.2f}..{t1:.2f} s ({t1 - t0:.1f} s of a {whole:.1f} s log) "
@@ -220,6 +198,43 @@ def assemble(source: str, kind: str, t_u, u, t_w, w, *, torque_limit_nm=None, t_
                      kind=kind, torque_limit_nm=None if torque_limit_nm is None
                      else tuple(float(x) for x in torque_limit_nm),
                      u_ref_norm=rg, streams=streams, notes=tuple(notes))
+
+
+def _from_first_sample(t_u, t_w, t_ref, streams: dict, notes: list):
+    """Stamps in Unix time (a SITL's): the times (s) counted from the log's first sample
+    instead, the origin kept in ``streams`` and said in ``notes``. Returns (t_u, t_w, t_ref)."""
+    t0_abs = float(min(t_u[0], t_w[0]))
+    t_u, t_w = t_u - t0_abs, t_w - t0_abs
+    t_ref = None if t_ref is None else np.asarray(t_ref, float) - t0_abs
+    streams["time_origin_unix_s"] = t0_abs
+    notes.append(f"times counted from the first sample (the log stamps Unix time, "
+                 f"{t0_abs:.0f} s)")
+    return t_u, t_w, t_ref
+
+
+def _best_run(source: str, runs, t_u, u, t_w):
+    """The stretch of :func:`assemble`: among the torque stream's dense ``runs`` ([i0, i1)
+    index ranges), the one of the highest rate (the slower stream's inside it, Hz), or within
+    10 % of it with more excitation. Returns (rate Hz, i0, i1, t0 s, t1 s); FlightLogError
+    when none overlaps the rate stream (times ``t_w``, s) in enough samples."""
+    best = None
+    for i0, i1 in runs:
+        t0, t1 = t_u[i0], t_u[i1 - 1]
+        wi = _in(t_w, t0, t1)
+        if wi.sum() < MIN_STRETCH_SAMPLES or t1 <= t0:
+            continue
+        rate = min(stream_rate_hz(t_u[i0:i1]), stream_rate_hz(t_w[wi]))
+        score = float(np.sum(np.var(u[i0:i1], axis=0)) * (t1 - t0))
+        cand = (rate, score, i0, i1, t0, t1)
+        if best is None or rate > 1.1 * best[0] or (rate > best[0] / 1.1 and score > best[1]):
+            best = cand
+    if best is None:
+        raise FlightLogError(f"{source}: the torque demand and the body rate never overlap in "
+                             "a stretch of at least "
+                             f"{MIN_STRETCH_SAMPLES} samples")
+    rate, _, i0, i1, t0, t1 = best
+    rate = float(f"{rate:.9g}")      # 500 Hz, not 499.99999999999994 from float time stamps
+    return rate, i0, i1, t0, t1
 
 
 def _sorted(t, x):
