@@ -84,28 +84,15 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     Exit status: 0 at the vehicle's end of run or a stop; 2 for bad input, no vehicle, a law
     the preflight refuses, or another companion holding the vehicle (one line, never
     engaged); 3 once the vehicle is gone (--vehicle-timeout)."""
-    from mavaug.companion import Companion, Interrupted, VehicleNotFound
+    from mavaug.companion import Companion
     from mavaug.mavlink import codec
-    from mavaug.mavlink.links.base import LinkError
-    from mavaug.mavlink.links.connect import open_link
     from mavaug.mavlink.logs.tlog import LogError
 
     vehicle, lf = _load_config(config_path, law, law_file_path)
     check_output("--log", tlog_path)  # before the link is bound
     check_output("--csv", csv_path)
     signing = signing_for(codec.COMPANION)
-    try:
-        link = open_link(url, baud=baud)
-    except LinkError as exc:
-        fail(str(exc))
-    esc = None
-    if can_spec:
-        from mavaug.can import CanIfaceError, EscBusListener, EstimatorParams
-        try:
-            esc = EscBusListener(can_spec, EstimatorParams.from_vehicle(vehicle))
-        except (CanIfaceError, OSError) as exc:
-            link.close()
-            fail(f"--can {can_spec!r}: {exc}")
+    link, esc = _open(url, baud, can_spec, vehicle)
     try:
         comp = Companion(link, lf, vehicle, engaged=not disengaged, tlog_path=tlog_path,
                          csv_path=csv_path, status_period_s=status_period, quiet=quiet,
@@ -120,18 +107,7 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
     click.echo(f"mavaug: {law} on {link.url} (local {link.local_address[0]}:"
                f"{link.local_address[1]}): waiting for the vehicle's heartbeat "
                f"(up to {hb_timeout_s:g} s)")
-    try:
-        info = comp.connect(hb_timeout_s)
-    except VehicleNotFound as exc:
-        comp.close()
-        fail(str(exc))
-    except LogError as exc:
-        comp.close()
-        fail(str(exc))
-    except Interrupted:
-        comp.close()
-        click.echo("mavaug: stopped before the vehicle was found")
-        sys.exit(0)
+    info = _find_vehicle(comp, hb_timeout_s)
     click.echo(f"mavaug: vehicle at {info.addr[0]}:{info.addr[1]}, "
                f"{'lockstep' if info.lockstep else 'real time'}"
                f"{'' if info.lockstep_known else ' (SIM_LOCKSTEP unknown: probing)'}, "
@@ -148,6 +124,58 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
     finally:
         comp.close()
+    _summary(comp, st)
+    if st.vehicle_gone:
+        click.echo(f"mavaug: error: no tick from the vehicle for {vehicle_timeout_s:g} s: it is "
+                   "gone (u_a had faded to 0)", err=True)
+        sys.exit(3)
+    # another companion holds the vehicle: this one never flew (its one line is out already)
+    sys.exit(2 if comp.session is not None and comp.session.held_by is not None else 0)
+
+
+def _open(url: str, baud, can_spec, vehicle):
+    """The link to ``url`` and, with ``--can``, the ESC bus listener (else None); a failure
+    is one line and exit 2 (the link closed again)."""
+    from mavaug.mavlink.links.base import LinkError
+    from mavaug.mavlink.links.connect import open_link
+
+    try:
+        link = open_link(url, baud=baud)
+    except LinkError as exc:
+        fail(str(exc))
+    esc = None
+    if can_spec:
+        from mavaug.can import CanIfaceError, EscBusListener, EstimatorParams
+        try:
+            esc = EscBusListener(can_spec, EstimatorParams.from_vehicle(vehicle))
+        except (CanIfaceError, OSError) as exc:
+            link.close()
+            fail(f"--can {can_spec!r}: {exc}")
+    return link, esc
+
+
+def _find_vehicle(comp, hb_timeout_s: float):
+    """The vehicle's :meth:`~mavaug.companion.Companion.connect` answer; no vehicle (or a
+    log that cannot be written) is one line and exit 2, a stop before it exit 0."""
+    from mavaug.companion import Interrupted, VehicleNotFound
+    from mavaug.mavlink.logs.tlog import LogError
+
+    try:
+        return comp.connect(hb_timeout_s)
+    except VehicleNotFound as exc:
+        comp.close()
+        fail(str(exc))
+    except LogError as exc:
+        comp.close()
+        fail(str(exc))
+    except Interrupted:
+        comp.close()
+        click.echo("mavaug: stopped before the vehicle was found")
+        sys.exit(0)
+
+
+def _summary(comp, st) -> None:
+    """The run's last lines: a log's error, then the ticks, latency, misses and drops."""
     for w in (comp.tlog, comp.csv):
         if w is not None and w.error:
             click.echo(f"mavaug: log error: {w.error} ({w.dropped} records dropped)", err=True)
@@ -159,12 +187,6 @@ def connect_cmd(url, law, config_path, law_file_path, tlog_path, csv_path, durat
                f"{sum(st.drops.values())}" + (f" ({drops})" if drops else "")
                + (f", datagrams {comp.dec.datagrams}" if drops else "")
                + (f", signing {comp.signing.stats()}" if comp.signing is not None else ""))
-    if st.vehicle_gone:
-        click.echo(f"mavaug: error: no tick from the vehicle for {vehicle_timeout_s:g} s: it is "
-                   "gone (u_a had faded to 0)", err=True)
-        sys.exit(3)
-    # another companion holds the vehicle: this one never flew (its one line is out already)
-    sys.exit(2 if comp.session is not None and comp.session.held_by is not None else 0)
 
 
 def _law_check(law_file, vehicle) -> list:
