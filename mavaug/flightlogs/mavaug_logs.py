@@ -135,27 +135,10 @@ def read_mavaug_csv(path: str, torque_limit_nm=None) -> FlightLog:
                                      "rate": "omega_<axis>_rad_s (gyro)"})
 
 
-def read_tlog(path: str, torque_limit_nm=None) -> FlightLog:
-    """Read a ``.tlog`` of mavaug's link with pymavlink (module docstring).
-
-    Parameters
-    ----------
-    path : str
-        The .tlog.
-    torque_limit_nm : tuple of 3 float, optional
-        Overrides the limit the log's PARAM_VALUE messages give (only the inertia needs it).
-
-    Returns
-    -------
-    FlightLog
-        The log's best stretch on a uniform grid: times (s), the torque demand normalised by the
-        limit, body rates (rad/s).
-
-    Raises
-    ------
-    FlightLogError
-        pymavlink cannot open it, or it has no HIGHRES_IMU and ACTUATOR_CONTROL_TARGET pairs.
-    """
+def _tlog_messages(path: str):
+    """The messages of a .tlog that :func:`read_tlog` reads, by time_usec: HIGHRES_IMU gyro
+    (rad/s), ACTUATOR_CONTROL_TARGET and SET_ACTUATOR_CONTROL_TARGET controls of group 0, and
+    every PARAM_VALUE by name. Returns (imu, act, setact, params)."""
     from pymavlink import mavutil  # after mavaug.mavlink set MAVLINK20 and the dialect
 
     try:
@@ -182,18 +165,16 @@ def read_tlog(path: str, torque_limit_nm=None) -> FlightLog:
                 params[pid.rstrip("\x00")] = float(m.param_value)
     finally:
         conn.close()
-    keys = sorted(set(imu) & set(act))
-    if len(keys) < 2:
-        raise FlightLogError(f"{path}: no ticks: a mavaug tlog needs HIGHRES_IMU and "
-                             "ACTUATOR_CONTROL_TARGET with the same time_usec (found "
-                             f"{len(imu)} and {len(act)})")
-    t = np.array(keys, float) * 1e-6
-    w = np.array([imu[k] for k in keys], float)
-    ub = np.array([act[k][:3] for k in keys], float)
+    return imu, act, setact, params
+
+
+def _tlog_u_a(keys, act, setact, ub, notes: list):
+    """u_a (normalised, shaped as u_b ``ub``) per tick ``keys``: from the vehicle's applied
+    report where the log has one (tick k+1 reports tick k), else the companion's
+    SET_ACTUATOR_CONTROL_TARGET (else 0, said in ``notes``). Returns (u_a, where from)."""
     code = np.array([act[k][7] for k in keys], float)
     reported = np.isin(code, (codec.APPLIED_COMPANION, codec.APPLIED_DROPPED))
     ua = np.zeros_like(ub)
-    notes = []
     if reported[1:].any():
         # tick k+1 reports the augmentation applied over tick k
         applied = np.array([act[k][4:7] for k in keys], float)
@@ -204,6 +185,41 @@ def read_tlog(path: str, torque_limit_nm=None) -> FlightLog:
         where = "SET_ACTUATOR_CONTROL_TARGET controls[0..2]"
         if not setact:
             notes.append("no u_a in the log: the torque is u_b alone")
+    return ua, where
+
+
+def read_tlog(path: str, torque_limit_nm=None) -> FlightLog:
+    """Read a ``.tlog`` of mavaug's link with pymavlink (module docstring).
+
+    Parameters
+    ----------
+    path : str
+        The .tlog.
+    torque_limit_nm : tuple of 3 float, optional
+        Overrides the limit the log's PARAM_VALUE messages give (only the inertia needs it).
+
+    Returns
+    -------
+    FlightLog
+        The log's best stretch on a uniform grid: times (s), the torque demand normalised by the
+        limit, body rates (rad/s).
+
+    Raises
+    ------
+    FlightLogError
+        pymavlink cannot open it, or it has no HIGHRES_IMU and ACTUATOR_CONTROL_TARGET pairs.
+    """
+    imu, act, setact, params = _tlog_messages(path)
+    keys = sorted(set(imu) & set(act))
+    if len(keys) < 2:
+        raise FlightLogError(f"{path}: no ticks: a mavaug tlog needs HIGHRES_IMU and "
+                             "ACTUATOR_CONTROL_TARGET with the same time_usec (found "
+                             f"{len(imu)} and {len(act)})")
+    t = np.array(keys, float) * 1e-6
+    w = np.array([imu[k] for k in keys], float)
+    ub = np.array([act[k][:3] for k in keys], float)
+    notes = []
+    ua, where = _tlog_u_a(keys, act, setact, ub, notes)
     u = np.clip(ub + ua, -1.0, 1.0)
     lim = None
     if torque_limit_nm is not None:
