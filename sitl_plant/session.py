@@ -171,6 +171,13 @@ class EndpointStats:
     links: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
+        """The counters as plain types (``--stats-json``).
+
+        Returns
+        -------
+        dict
+            Every counter, ``drops`` and ``other_companions`` as dicts, and ``ticks_per_s``.
+        """
         d = {k: v for k, v in self.__dict__.items() if k not in ("drops", "other_companions")}
         d["other_companions"] = dict(self.other_companions)
         d["drops"] = dict(self.drops)
@@ -228,7 +235,18 @@ class TickResult(NamedTuple):
 
 def peer_text(peer) -> str:
     """A peer ``(link, address)`` as text: ``host:port`` for an IP address (at most 40
-    characters, so it fits a STATUSTEXT with :data:`HELD_BY`)."""
+    characters, so it fits a STATUSTEXT with :data:`HELD_BY`).
+
+    Parameters
+    ----------
+    peer : tuple or None
+        ``(link, address)``, an address, or None.
+
+    Returns
+    -------
+    str
+        The text (``none`` for None).
+    """
     if peer is None:
         return "none"
     addr = peer[1] if isinstance(peer, tuple) and len(peer) == 2 else peer
@@ -310,7 +328,13 @@ class PlantSession:
     # state
 
     def companion_live(self) -> bool:
-        """Lockstep waits for the companion: it was heard answering and has not missed since."""
+        """Lockstep waits for the companion: it was heard answering and has not missed since.
+
+        Returns
+        -------
+        bool
+            Live.
+        """
         return self._companion_at is not None and not self._companion_lost
 
     @property
@@ -324,28 +348,75 @@ class PlantSession:
         return self._t_us
 
     def add_busy(self, seconds: float) -> None:
-        """Time the loop spent working (not waiting), for SYS_STATUS load."""
+        """Time the loop spent working (not waiting), for SYS_STATUS load.
+
+        Parameters
+        ----------
+        seconds : float
+            Wall time, s.
+        """
         self._window_busy += seconds
 
     def param(self, name: str) -> float:
-        """The current value of parameter ``name``."""
+        """The current value of parameter ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A parameter of the vehicle.
+
+        Returns
+        -------
+        float
+            Its value, in its unit.
+
+        Raises
+        ------
+        KeyError
+            An unknown name.
+        """
         return self.params.value(name)
 
     def set_param(self, name: str, value: float) -> str | None:
-        """Set ``name``; None when accepted, else why it was rejected (fits a STATUSTEXT)."""
+        """Set ``name``; None when accepted, else why it was rejected (fits a STATUSTEXT).
+
+        Parameters
+        ----------
+        name : str
+            A parameter of the vehicle.
+        value : float
+            The new value, in its unit.
+
+        Returns
+        -------
+        str or None
+            None, or the reason.
+        """
         return self.params.set(name, value)
 
     # ------------------------------------------------------------------------------------------
     # what goes out on its own
 
     def hello(self) -> bytes:
-        """The HEARTBEAT that introduces the vehicle to a new peer at once."""
+        """The HEARTBEAT that introduces the vehicle to a new peer at once.
+
+        Returns
+        -------
+        bytes
+            The frame.
+        """
         return gcs.heartbeat(self.enc)
 
     def ended(self) -> list[bytes]:
         """What tells every peer that the run has ended normally: the STATUSTEXT
         :data:`SCENARIO_ENDED` (MAV_SEVERITY_NOTICE) and a HEARTBEAT with MAV_STATE_POWEROFF,
-        disarmed."""
+        disarmed.
+
+        Returns
+        -------
+        list of bytes
+            The two frames, in order.
+        """
         armed = codec.mav_const("MAV_MODE_FLAG_SAFETY_ARMED", 128)
         return [self.enc.statustext(codec.mav_const("MAV_SEVERITY_NOTICE", 5), SCENARIO_ENDED),
                 self.enc.pack(mavlink2.MAVLink_heartbeat_message(
@@ -353,7 +424,18 @@ class PlantSession:
                     codec.mav_const("MAV_STATE_POWEROFF", 7), 3))]
 
     def periodic(self, now: float) -> list:
-        """HEARTBEAT and SYS_STATUS if their period has come at ``now`` (s), else []."""
+        """HEARTBEAT and SYS_STATUS if their period has come at ``now`` (s), else [].
+
+        Parameters
+        ----------
+        now : float
+            Monotonic time, s.
+
+        Returns
+        -------
+        list of bytes
+            The frames.
+        """
         if now < self.next_heartbeat_s:
             return []
         self.next_heartbeat_s = now + self.cfg.heartbeat_period_s
@@ -372,7 +454,18 @@ class PlantSession:
     def begin_tick(self, now: float) -> list:
         """Sense tick k and publish it, with the heartbeat and SERVO_OUTPUT_RAW if due: to the
         companion every tick, to the other peers (all peers while no companion has been heard)
-        every ``_gcs_every``-th tick's streams (``gcs_stream_hz``; 0: every tick to all)."""
+        every ``_gcs_every``-th tick's streams (``gcs_stream_hz``; 0: every tick to all).
+
+        Parameters
+        ----------
+        now : float
+            Monotonic time, s.
+
+        Returns
+        -------
+        list of Send
+            The datagrams and their destinations.
+        """
         tel = self._tel = self.plant.sense()
         self._t_us = t_us = int(round(tel.time_s * 1.0e6))
         self._echo_this_tick = None
@@ -407,7 +500,20 @@ class PlantSession:
     def end_tick(self, now: float, with_row: bool = False) -> TickResult:
         """Choose u_a and advance the plant one tick. Call after the clock waited: lockstep,
         until the echo or ``lockstep_timeout_s`` (a live companion without an echo is a miss);
-        real time, until the tick's end."""
+        real time, until the tick's end.
+
+        Parameters
+        ----------
+        now : float
+            Monotonic time, s.
+        with_row : bool
+            Return the tick's CSV row too.
+
+        Returns
+        -------
+        TickResult
+            The tick, its time (s), u_a (N m), the echo answered (-1: none) and the row.
+        """
         cfg, st, tel, t_us = self.cfg, self.stats, self._tel, self._t_us
         u_norm, echo_us = None, -1
         if cfg.lockstep:
@@ -536,7 +642,18 @@ class PlantSession:
     def is_companion_frame(self, items) -> bool:
         """``items`` hold a frame of the companion's identity (sysid/compid; a HEARTBEAT must
         also be of its type: an onboard controller, or a GCS while mavaug connects): the
-        endpoint keeps it a TCP slot."""
+        endpoint keeps it a TCP slot.
+
+        Parameters
+        ----------
+        items : iterable of (event, bytes)
+            A datagram's decoded samples with their frames.
+
+        Returns
+        -------
+        bool
+            One is the companion's.
+        """
         ids = self._companion_ids
         for ev, _ in items:
             if (ev.sysid, ev.compid) in ids and (type(ev) is not codec.Heartbeat
@@ -556,7 +673,13 @@ class PlantSession:
     def release_holder(self, why: str) -> None:
         """The holder can send nothing more (``why``: its TCP connection closed): the next
         companion heard holds, without waiting for ``ua_timeout_s`` (a reconnect is not
-        refused as another companion)."""
+        refused as another companion).
+
+        Parameters
+        ----------
+        why : str
+            For the log line.
+        """
         if self._holder is not None:
             self.log(f"sitl-plant: t={self.plant.time_s:.3f} s companion at "
                      f"{peer_text(self._holder)}: {why}; the next one heard holds")

@@ -48,12 +48,32 @@ class AppliedWatch:
         self._heard_us = None                # the last tick observed, us
 
     def answered(self, t_us: int) -> None:
-        """We sent the answer to the tick at ``t_us``."""
+        """We sent the answer to the tick at ``t_us``.
+
+        Parameters
+        ----------
+        t_us : int
+            The tick's ``time_usec``.
+        """
         self._answered_us = t_us
 
     def observe(self, t_us: int, applied: int | None) -> str | None:
         """The report carried by the tick at ``t_us``; returns a line for the operator when a
-        refusal starts or ends, else None."""
+        refusal starts or ends, else None.
+
+        Parameters
+        ----------
+        t_us : int
+            The tick's ``time_usec``.
+        applied : int or None
+            Its ACTUATOR_CONTROL_TARGET's report (APPLIED_COMPANION, APPLIED_DROPPED), or None
+            from a vehicle that does not report.
+
+        Returns
+        -------
+        str or None
+            The line.
+        """
         before, self._heard_us = self._heard_us, t_us
         if applied is None:
             return None

@@ -41,7 +41,13 @@ class Console:
         return self._stream if self._stream is not None else sys.stdout
 
     def status(self, line: str) -> None:
-        """Show a status line: in place on a terminal, else as a line of its own."""
+        """Show a status line: in place on a terminal, else as a line of its own.
+
+        Parameters
+        ----------
+        line : str
+            The line (cut at the terminal's width).
+        """
         s = self.stream
         if not self.tty:
             s.write(line + "\n")
@@ -54,7 +60,13 @@ class Console:
         s.flush()
 
     def message(self, line: str) -> None:
-        """A line that stays: after the status line (ended with a newline first)."""
+        """A line that stays: after the status line (ended with a newline first).
+
+        Parameters
+        ----------
+        line : str
+            The line.
+        """
         self.end()
         s = self.stream
         s.write(line + "\n")

@@ -22,7 +22,20 @@ ESTIMATE_VECTS = ("alpha1", "alpha2", "lam", "sigma", "omega_hat", "e")
 
 
 def heartbeat(enc, active: bool = True) -> bytes:
-    """The companion's HEARTBEAT (MAV_STATE_ACTIVE, or MAV_STATE_BOOT while connecting)."""
+    """The companion's HEARTBEAT (MAV_STATE_ACTIVE, or MAV_STATE_BOOT while connecting).
+
+    Parameters
+    ----------
+    enc : Encoder
+        The companion's encoder.
+    active : bool
+        Connected (False: MAV_STATE_BOOT).
+
+    Returns
+    -------
+    bytes
+        The frame.
+    """
     return enc.heartbeat(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
                          mavlink2.MAV_STATE_ACTIVE if active else mavlink2.MAV_STATE_BOOT)
 
@@ -32,7 +45,24 @@ normalised = normalise_torque
 
 
 def telemetry(enc, aug, t_us: int, esc_status=None) -> tuple:
-    """The estimates telemetry of the tick at ``t_us`` (``esc_status``: the ESC listener's)."""
+    """The estimates telemetry of the tick at ``t_us`` (``esc_status``: the ESC listener's).
+
+    Parameters
+    ----------
+    enc : Encoder
+        The companion's encoder.
+    aug : Augmenter
+        The augmenter (its estimates, u_a in N m, gain, flags).
+    t_us : int
+        The tick's ``time_usec``.
+    esc_status : callable, optional
+        The ESC listener's ``status`` (d per motor %, the faulty motor).
+
+    Returns
+    -------
+    tuple of bytes
+        DEBUG_VECT per estimate and u_a, NAMED_VALUE_FLOAT per flag and ESC value.
+    """
     est = aug.estimates()
     frames = []
     for name in ESTIMATE_VECTS:
@@ -54,7 +84,18 @@ def telemetry(enc, aug, t_us: int, esc_status=None) -> tuple:
 
 
 def for_companion(ev: codec.CommandLong) -> bool:
-    """Addressed to the companion: to 1/191, or the engage command to its system (or all)."""
+    """Addressed to the companion: to 1/191, or the engage command to its system (or all).
+
+    Parameters
+    ----------
+    ev : CommandLong
+        The command.
+
+    Returns
+    -------
+    bool
+        The companion carries it out.
+    """
     ts, tc = ev.target_system, ev.target_component
     return (ts, tc) == codec.COMPANION or (ts in (0, codec.COMPANION[0]) and tc == 0
                                            and ev.command == codec.CMD_MAVAUG_ENGAGE)
@@ -62,6 +103,15 @@ def for_companion(ev: codec.CommandLong) -> bool:
 
 def engage_command(enc, aug, ev: codec.CommandLong):
     """Carry out a command :func:`for_companion` on ``aug``.
+
+    Parameters
+    ----------
+    enc : Encoder
+        The companion's encoder.
+    aug : Augmenter
+        The augmenter (engaged or disengaged by the command).
+    ev : CommandLong
+        The command.
 
     Returns
     -------

@@ -144,18 +144,53 @@ COMPANION_PARAMS = COMMON + L1 + MRAC
 
 
 def rows_for(kind: str) -> tuple:
-    """The parameters a companion flying the law ``kind`` serves, in PARAM_VALUE index order."""
+    """The parameters a companion flying the law ``kind`` serves, in PARAM_VALUE index order.
+
+    Parameters
+    ----------
+    kind : str
+        A law name.
+
+    Returns
+    -------
+    tuple of ParamRow
+        The rows.
+    """
     return COMMON + BY_LAW.get(kind, ())
 
 
 def values(law_file, vehicle) -> tuple:
-    """``((row, value), ...)`` for ``law_file`` flown on ``vehicle`` (the session's)."""
+    """``((row, value), ...)`` for ``law_file`` flown on ``vehicle`` (the session's).
+
+    Parameters
+    ----------
+    law_file : LawFile
+        The law flown.
+    vehicle : VehicleConfig
+        The vehicle it is built for.
+
+    Returns
+    -------
+    tuple of (ParamRow, float)
+        Each row with its value, in its unit.
+    """
     return tuple((r, r.get(law_file, vehicle)) for r in rows_for(law_file.law.kind))
 
 
 def for_companion(ev) -> bool:
     """A PARAM_* request addressed to the companion: to 1/191, or to component 0 (all) of its
-    system or of every system."""
+    system or of every system.
+
+    Parameters
+    ----------
+    ev : ParamRequestList, ParamRequestRead or ParamSet
+        The request.
+
+    Returns
+    -------
+    bool
+        The companion answers it.
+    """
     ts, tc = ev.target_system, ev.target_component
     return (ts, tc) == codec.COMPANION or (ts in (0, codec.COMPANION[0]) and tc == 0)
 
@@ -177,7 +212,15 @@ class ParamServer:
         self.refused = self.overflow = 0
 
     def update(self, law_file, vehicle) -> None:
-        """The law the session flies now (its values are read again)."""
+        """The law the session flies now (its values are read again).
+
+        Parameters
+        ----------
+        law_file : LawFile
+            The law flown.
+        vehicle : VehicleConfig
+            The vehicle it is built for.
+        """
         self._values = values(law_file, vehicle)
         self._index = {r.name: i for i, (r, _) in enumerate(self._values)}
 
@@ -187,12 +230,41 @@ class ParamServer:
         return bool(self._queue)
 
     def value(self, name: str) -> float:
-        """The value served for ``name`` (KeyError if the companion has no such parameter)."""
+        """The value served for ``name`` (KeyError if the companion has no such parameter).
+
+        Parameters
+        ----------
+        name : str
+            The parameter.
+
+        Returns
+        -------
+        float
+            Its value, in its unit.
+
+        Raises
+        ------
+        KeyError
+            No such parameter.
+        """
         return self._values[self._index[name]][1]
 
     def request(self, ev, to) -> str | None:
         """Queue the answers to the request ``ev`` (a ParamRequestList, ParamRequestRead or
-        ParamSet) from ``to``; a line for the operator when a PARAM_SET is refused."""
+        ParamSet) from ``to``; a line for the operator when a PARAM_SET is refused.
+
+        Parameters
+        ----------
+        ev : ParamRequestList, ParamRequestRead or ParamSet
+            The request.
+        to : tuple
+            The asker's (system id, component id).
+
+        Returns
+        -------
+        str or None
+            The line.
+        """
         tp = type(ev)
         if tp is codec.ParamSet:
             return self._set(ev, to)
@@ -227,7 +299,20 @@ class ParamServer:
         self._queue.extend(items)
 
     def take(self, enc, n: int = BURST) -> list:
-        """Up to ``n`` queued answers, encoded: ``[(frames, to), ...]``, one datagram each."""
+        """Up to ``n`` queued answers, encoded: ``[(frames, to), ...]``, one datagram each.
+
+        Parameters
+        ----------
+        enc : Encoder
+            The companion's encoder.
+        n : int
+            The most answers taken.
+
+        Returns
+        -------
+        list of (tuple of bytes, tuple)
+            Each answer's frames and its receiver.
+        """
         out = []
         q = self._queue
         count = len(self._values)

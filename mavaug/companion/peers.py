@@ -21,7 +21,20 @@ class GroundStations:
         self._heard: dict = {}
 
     def note(self, addr, now_s: float) -> bool:
-        """``addr`` was heard at ``now_s``; True if it is new (answer it at once)."""
+        """``addr`` was heard at ``now_s``; True if it is new (answer it at once).
+
+        Parameters
+        ----------
+        addr : tuple
+            The station's address.
+        now_s : float
+            Monotonic time, s.
+
+        Returns
+        -------
+        bool
+            It is new (the longest unheard goes when ``max_peers`` are held).
+        """
         new = addr not in self._heard
         if new and len(self._heard) >= self.max_peers:
             del self._heard[min(self._heard, key=self._heard.get)]
@@ -29,7 +42,18 @@ class GroundStations:
         return new
 
     def live(self, now_s: float) -> list:
-        """The stations heard within ``timeout_s`` of ``now_s`` (the others are forgotten)."""
+        """The stations heard within ``timeout_s`` of ``now_s`` (the others are forgotten).
+
+        Parameters
+        ----------
+        now_s : float
+            Monotonic time, s.
+
+        Returns
+        -------
+        list of tuple
+            Their addresses.
+        """
         for a in [a for a, t in self._heard.items() if now_s - t > self.timeout_s]:
             del self._heard[a]
         return list(self._heard)

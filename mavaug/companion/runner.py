@@ -172,6 +172,16 @@ class Companion:
         """Wait for the vehicle's HEARTBEAT, read its torque limits and mode, measure its tick
         period from the ticks that come meanwhile; build the session.
 
+        Parameters
+        ----------
+        timeout_s : float
+            The wait, s.
+
+        Returns
+        -------
+        VehicleInfo
+            Its address, torque limits (N m), mode, lockstep and control rate (Hz).
+
         Raises
         ------
         VehicleNotFound
@@ -273,7 +283,13 @@ class Companion:
                     stamps.append(ev.time_usec)
 
     def csv_columns(self) -> list:
-        """The columns of the tick CSV (known from connect() on)."""
+        """The columns of the tick CSV (known from connect() on).
+
+        Returns
+        -------
+        list of str
+            The column names.
+        """
         n_esc = len(self.esc.status()["d_hat_pct"]) if self.esc is not None else None
         return csv_columns(self.session.estimate_names(), n_esc)
 
@@ -281,7 +297,13 @@ class Companion:
     # run
 
     def request_stop(self, *_args) -> None:
-        """Disengage with the ramp and finish (safe from a signal handler)."""
+        """Disengage with the ramp and finish (safe from a signal handler).
+
+        Parameters
+        ----------
+        *_args
+            A signal handler's (signum, frame), ignored.
+        """
         self._stop_requested = True
         if self.session is not None:
             self.session.request_stop()
@@ -297,7 +319,22 @@ class Companion:
         times a second), a stop request, or no tick from the vehicle for ``vehicle_timeout_s``
         (``stats.vehicle_gone``; u_a has faded to 0 long before, on the stale rule). Returns
         the counters (also :attr:`stats`). Each turn: the session's timers, the ends of the
-        run, the next datagram (:meth:`_wait_datagram`), the session's answer, sent at once."""
+        run, the next datagram (:meth:`_wait_datagram`), the session's answer, sent at once.
+
+        Parameters
+        ----------
+        duration_s : float, optional
+            Wall time to serve, s.
+        until : callable, optional
+            Ends the run when it returns True.
+        vehicle_timeout_s : float, optional
+            Silence from the vehicle that ends the run, s.
+
+        Returns
+        -------
+        CompanionStats
+            The counters.
+        """
         ses = self.session
         link, tlog = self.link, self.tlog
         poll, receive, notes = ses.poll, ses.receive, ses.notes

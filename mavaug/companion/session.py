@@ -122,7 +122,18 @@ def companion_decoder(signing=None, *, attitude: bool = True, reference: bool = 
 
 
 def euler_of(q_wxyz) -> tuple:
-    """Roll, pitch, yaw (rad; ZYX, as ATTITUDE reports them) of a unit quaternion (w, x, y, z)."""
+    """Roll, pitch, yaw (rad; ZYX, as ATTITUDE reports them) of a unit quaternion (w, x, y, z).
+
+    Parameters
+    ----------
+    q_wxyz : sequence of 4 float
+        The quaternion.
+
+    Returns
+    -------
+    tuple of 3 float
+        (roll, pitch, yaw), rad.
+    """
     w, x, y, z = q_wxyz
     sp = 2.0 * (w * y - z * x)
     return (math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)),
@@ -263,14 +274,36 @@ class CompanionSession:
     # the runner's calls
 
     def open(self, now_s: float) -> list:
-        """Start the run at ``now_s``: the timers start, and the HEARTBEAT that says ACTIVE."""
+        """Start the run at ``now_s``: the timers start, and the HEARTBEAT that says ACTIVE.
+
+        Parameters
+        ----------
+        now_s : float
+            Local monotonic time, s.
+
+        Returns
+        -------
+        list of Outgoing
+            The HEARTBEAT, to the vehicle.
+        """
         self._last_fresh_s = self._next_hb_s = self._next_timer_s = now_s
         self._next_status_s = now_s + self.status_period_s
         self._win = (now_s, self.stats.ticks, self.stats.missed_ticks)
         return [Outgoing((frames.heartbeat(self.enc),), self._plant)]
 
     def silent_s(self, now_s: float) -> float:
-        """Wall time since the last fresh tick (or since :meth:`open`), s."""
+        """Wall time since the last fresh tick (or since :meth:`open`), s.
+
+        Parameters
+        ----------
+        now_s : float
+            Local monotonic time, s.
+
+        Returns
+        -------
+        float
+            The silence, s.
+        """
         return now_s - self._last_fresh_s
 
     @property
@@ -507,6 +540,18 @@ class CompanionSession:
         before it polls again. With ``input_waiting`` (a datagram is already queued: the
         companion, not the vehicle, was late) a due stale step waits until it has been read, for
         at most :data:`MAX_DEFER` datagrams after the last fresh tick.
+
+        Parameters
+        ----------
+        now_s : float
+            Local monotonic time, s.
+        input_waiting : bool
+            A datagram is queued.
+
+        Returns
+        -------
+        list of Outgoing
+            What to send (an empty tuple when nothing).
         """
         out = None
         self.status = None
@@ -564,7 +609,13 @@ class CompanionSession:
     # what the runner logs
 
     def last_tick(self) -> TickLog:
-        """The tick answered last (call it right after the :meth:`receive` that answered it)."""
+        """The tick answered last (call it right after the :meth:`receive` that answered it).
+
+        Returns
+        -------
+        TickLog
+            Its time, rates (rad/s), torques (N m), attitude (rad), flags and estimates.
+        """
         aug = self.aug
         omega, u_b, u_a = self._last_io
         return TickLog(self.last_t_us, omega, u_b, u_a, self._euler,
@@ -573,7 +624,13 @@ class CompanionSession:
                        self.esc_status() if self.esc_status is not None else None)
 
     def estimate_names(self) -> list:
-        """The law's estimates, in the order of the CSV columns."""
+        """The law's estimates, in the order of the CSV columns.
+
+        Returns
+        -------
+        list of str
+            The names.
+        """
         return list(self.aug.estimates())
 
     # ------------------------------------------------------------------------------------------

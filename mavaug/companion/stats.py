@@ -36,11 +36,29 @@ class CompanionStats:
     drops: Counter = field(default_factory=Counter)
 
     def latency_percentile_us(self, p: float) -> float:
-        """The ``p``-th percentile of the receive-to-send latency, us (NaN before a tick)."""
+        """The ``p``-th percentile of the receive-to-send latency, us (NaN before a tick).
+
+        Parameters
+        ----------
+        p : float
+            The percentile, 0..100.
+
+        Returns
+        -------
+        float
+            The latency, us.
+        """
         return hist_percentile(self.latency_hist_us, p)
 
     def as_dict(self) -> dict:
-        """The counters, the drops and the latency p50 / p99 and tick rate, as plain types."""
+        """The counters, the drops and the latency p50 / p99 and tick rate, as plain types.
+
+        Returns
+        -------
+        dict
+            Every counter, ``drops`` by reason, ``latency_p50_us``, ``latency_p99_us`` and
+            ``ticks_per_s``.
+        """
         d = {k: v for k, v in self.__dict__.items() if k not in ("latency_hist_us", "drops")}
         d["drops"] = dict(self.drops)
         d["latency_p50_us"] = self.latency_percentile_us(50)
@@ -50,7 +68,20 @@ class CompanionStats:
 
 
 def hist_percentile(hist, p) -> float:
-    """The ``p``-th percentile of a histogram of 1-wide bins (NaN if empty)."""
+    """The ``p``-th percentile of a histogram of 1-wide bins (NaN if empty).
+
+    Parameters
+    ----------
+    hist : sequence of int
+        Counts per bin (bin i holds the value i).
+    p : float
+        The percentile, 0..100.
+
+    Returns
+    -------
+    float
+        The bin's value.
+    """
     total = sum(hist)
     if total == 0:
         return float("nan")
@@ -64,7 +95,20 @@ def hist_percentile(hist, p) -> float:
 
 
 def percentile(sorted_vals, p) -> float:
-    """The ``p``-th percentile (nearest rank) of sorted values (NaN if empty)."""
+    """The ``p``-th percentile (nearest rank) of sorted values (NaN if empty).
+
+    Parameters
+    ----------
+    sorted_vals : sequence of float
+        The values, increasing.
+    p : float
+        The percentile, 0..100.
+
+    Returns
+    -------
+    float
+        The value.
+    """
     if not sorted_vals:
         return float("nan")
     k = min(len(sorted_vals) - 1, max(0, int(math.ceil(p / 100.0 * len(sorted_vals))) - 1))

@@ -91,6 +91,11 @@ def status_line(s: StatusNumbers, p50_us: float, p99_us: float, drops, log_text:
         What the log writers report (empty when all is well).
     esc : mavaug.can.EscBusListener, optional
         Its own short status is appended.
+
+    Returns
+    -------
+    str
+        The line.
     """
     parts = [f"mavaug: t={s.t_s:.1f} s", f"rate {s.rate_hz:.0f} Hz",
              f"p50/p99 {p50_us:.0f}/{p99_us:.0f} us", _attitude_text(s), _u_a_text(s),

@@ -87,6 +87,11 @@ def plan_errors(plan: ExcitationPlan, rate_hz: float, limit_nm, u_a_limit_nm) ->
     u_a_limit_nm : Vec3
         The augmenter's |u_a| limit per axis, N m: the amplitude must fit under it (it would be
         clipped, not injected as asked).
+
+    Returns
+    -------
+    str or None
+        The line.
     """
     f_cap = F_MAX_RATE_FRAC * rate_hz
     if plan.f_max_hz > f_cap:
@@ -186,7 +191,13 @@ class SysidWatch:
 
     # -- the companion's hooks ----------------------------------------------------------------
     def add(self, tick) -> None:
-        """After each answered tick (the companion's recorder hook)."""
+        """After each answered tick (the companion's recorder hook).
+
+        Parameters
+        ----------
+        tick : TickLog
+            The tick answered.
+        """
         res, ses = self.result, self.comp.session
         aug = ses.aug
         u = tick.u_a_nm
@@ -247,7 +258,13 @@ class SysidWatch:
             self._zero_since_us = None
 
     def until(self) -> bool:
-        """Polled by ``Companion.run`` a few times a second, ticks or not: True ends the run."""
+        """Polled by ``Companion.run`` a few times a second, ticks or not: True ends the run.
+
+        Returns
+        -------
+        bool
+            The run is over (the schedule done, or an abort that has faded out).
+        """
         ses = self.comp.session
         aug = ses.aug
         if self._ended:
@@ -261,13 +278,25 @@ class SysidWatch:
         return aug.u_a_nm == _ZERO3 and ses.silent_s(monotonic()) >= SILENT_END_S
 
     def stop_requested(self, *_args) -> None:
-        """A signal handler: abort at the next tick or poll (the companion ramps out too)."""
+        """A signal handler: abort at the next tick or poll (the companion ramps out too).
+
+        Parameters
+        ----------
+        *_args
+            The signal handler's (signum, frame), ignored.
+        """
         self._interrupted = True
         self.comp.request_stop()
 
     # -- inside -------------------------------------------------------------------------------
     def abort(self, reason: str) -> None:
-        """Abort now: latch the fault (u_a fades out at the rate limit) and say why."""
+        """Abort now: latch the fault (u_a fades out at the rate limit) and say why.
+
+        Parameters
+        ----------
+        reason : str
+            Why, for the line (and the fault's reason).
+        """
         res = self.result
         if res.aborted:
             return
@@ -284,7 +313,18 @@ class SysidWatch:
         return f"the link went stale: {why}"
 
     def where(self, t_s: float) -> str:
-        """The part of the schedule at law time ``t_s``: an axis name, or the rest around it."""
+        """The part of the schedule at law time ``t_s``: an axis name, or the rest around it.
+
+        Parameters
+        ----------
+        t_s : float
+            Law time, s.
+
+        Returns
+        -------
+        str
+            ``roll`` / ``pitch`` / ``yaw``, or ``rest before ...`` / ``rest after ...``.
+        """
         last = None
         for a, start, end in self.plan.windows:
             if t_s < start:
@@ -339,7 +379,20 @@ def run_sysid(comp, max_attitude_deg: float = MAX_ATTITUDE_DEG,
 
 
 def abort_line(res: SysidResult, log_text: str) -> str:
-    """The one line an aborted run prints."""
+    """The one line an aborted run prints.
+
+    Parameters
+    ----------
+    res : SysidResult
+        The aborted run.
+    log_text : str
+        What the logs say.
+
+    Returns
+    -------
+    str
+        The line (s, N m).
+    """
     u = res.final_u_a_nm
     out = "u_a ramped out" if u == _ZERO3 else (
         "u_a was fading out (last " + "/".join(f"{x:+.3g}" for x in u) + " N m)")
@@ -348,7 +401,20 @@ def abort_line(res: SysidResult, log_text: str) -> str:
 
 
 def axis_line(r: AxisReport, limit_nm: float) -> str:
-    """The line an axis gets when the run completed: what was injected on it."""
+    """The line an axis gets when the run completed: what was injected on it.
+
+    Parameters
+    ----------
+    r : AxisReport
+        The axis's report.
+    limit_nm : float
+        Its torque limit, N m.
+
+    Returns
+    -------
+    str
+        The line (Hz, N m, %, s).
+    """
     lo, hi = r.band_hz
     what = "chirp" if r.signal == "chirp" else "3211 multistep"
     return (f"sysid: {AXES[r.axis]}: {what} {lo:.3g}-{hi:.3g} Hz, {r.amplitude_nm:.4g} N m "

@@ -49,7 +49,18 @@ class TickLog:
     esc: dict | None         # the ESC listener's status(), or None without one
 
     def csv_row(self, latency_us: float) -> list:
-        """The values of :func:`csv_columns`, with the receive-to-send ``latency_us``."""
+        """The values of :func:`csv_columns`, with the receive-to-send ``latency_us``.
+
+        Parameters
+        ----------
+        latency_us : float
+            Receive-to-send latency, us.
+
+        Returns
+        -------
+        list
+            One value per column (times us and s, rates rad/s, torques N m, angles rad).
+        """
         t_us = self.time_usec
         row = [t_us, t_us * 1e-6, latency_us, *self.omega_rad_s, *self.u_b_nm, *self.u_a_nm,
                *self.euler_rad, 1 if self.engaged else 0, self.gain, 1 if self.stale else 0,
@@ -70,7 +81,13 @@ class Recorder:
         self.gain, self.estimates = [], {}
 
     def add(self, tick: TickLog) -> None:
-        """Append one tick."""
+        """Append one tick.
+
+        Parameters
+        ----------
+        tick : TickLog
+            The tick's record.
+        """
         self.time_usec.append(tick.time_usec)
         self.omega.append(tick.omega_rad_s)
         self.u_b.append(tick.u_b_nm)

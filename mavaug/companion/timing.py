@@ -98,17 +98,37 @@ class TickClock:
         self._due_rel_s = 0.0
 
     def cap_s(self) -> float:
-        """The largest burst allowance, s: :data:`BURST_CAP_PERIODS` periods."""
+        """The largest burst allowance, s: :data:`BURST_CAP_PERIODS` periods.
+
+        Returns
+        -------
+        float
+            The cap, s.
+        """
         return BURST_CAP_PERIODS * self.period_us * 1e-6
 
     def allowance_s(self) -> float:
         """How old the newest stamp may get against the extrapolated vehicle clock before the
-        input is stale, s: ``stale_periods`` periods plus the burst allowance."""
+        input is stale, s: ``stale_periods`` periods plus the burst allowance.
+
+        Returns
+        -------
+        float
+            The allowance, s.
+        """
         return self.stale_periods * self.period_us * 1e-6 + self.burst_s
 
     def observe(self, t_us: int, now_s: float) -> None:
         """A fresh tick stamped ``t_us`` (vehicle us, newer than the last) arrived at ``now_s``
-        (local monotonic s)."""
+        (local monotonic s).
+
+        Parameters
+        ----------
+        t_us : int
+            The tick's ``time_usec``, vehicle us.
+        now_s : float
+            Local monotonic time, s.
+        """
         t_s = t_us * 1e-6
         last = self._last_us
         self._last_us, self.last_s = t_us, t_s
@@ -161,23 +181,64 @@ class TickClock:
             self.measured = True
 
     def vehicle_now_s(self, now_s: float) -> float:
-        """The vehicle clock extrapolated to local time ``now_s``, vehicle s (call after a tick)."""
+        """The vehicle clock extrapolated to local time ``now_s``, vehicle s (call after a tick).
+
+        Parameters
+        ----------
+        now_s : float
+            Local monotonic time, s.
+
+        Returns
+        -------
+        float
+            Vehicle time, s.
+        """
         return now_s - self.offset_s
 
     def age_s(self, now_s: float) -> float:
         """The newest stamp's age at local time ``now_s`` against the extrapolated vehicle clock,
-        s; never less than the time since that tick arrived."""
+        s; never less than the time since that tick arrived.
+
+        Parameters
+        ----------
+        now_s : float
+            Local monotonic time, s.
+
+        Returns
+        -------
+        float
+            The age, s.
+        """
         return now_s - self.offset_s - self.last_s
 
     def due_s(self) -> float:
-        """The local time at which the newest stamp's age reaches :meth:`allowance_s`, s."""
+        """The local time at which the newest stamp's age reaches :meth:`allowance_s`, s.
+
+        Returns
+        -------
+        float
+            Local monotonic time, s.
+        """
         return self.offset_s + self.last_s + self._due_rel_s
 
 
 def median_period_us(stamps_us, skip: int = 2) -> tuple | None:
     """``(period_us, steps)``: the median step of a run of tick stamps (us, in arrival order),
     leaving out the first ``skip`` steps (a vehicle may stream to a companion it has not heard
-    yet at a lower rate) and steps that do not advance; None with fewer than :data:`MIN_STEPS`."""
+    yet at a lower rate) and steps that do not advance; None with fewer than :data:`MIN_STEPS`.
+
+    Parameters
+    ----------
+    stamps_us : sequence of int
+        The ticks' ``time_usec``, in arrival order.
+    skip : int
+        The first stamps left out.
+
+    Returns
+    -------
+    (float, int) or None
+        The period (us) and the steps it is the median of.
+    """
     diffs = [b - a for a, b in zip(stamps_us, stamps_us[1:])][skip:]
     steps = sorted(d for d in diffs if d > 0)
     n = len(steps)
@@ -223,11 +284,34 @@ class LockstepProbe:
         self.reason = ""
 
     def should_hold(self, answered: int) -> bool:
-        """Hold the answer to the ``answered``-th tick?"""
+        """Hold the answer to the ``answered``-th tick?
+
+        Parameters
+        ----------
+        answered : int
+            The ticks answered so far.
+
+        Returns
+        -------
+        bool
+            Hold it (a probe's tick, before the verdict).
+        """
         return self.held is None and self.decided is None and answered >= self.next_at
 
     def hold(self, frame: bytes, t_us: int, now_s: float, answered: int) -> None:
-        """Hold ``frame``, the answer to the tick at ``t_us``, from ``now_s``."""
+        """Hold ``frame``, the answer to the tick at ``t_us``, from ``now_s``.
+
+        Parameters
+        ----------
+        frame : bytes
+            The answer (SET_ACTUATOR_CONTROL_TARGET).
+        t_us : int
+            The tick's ``time_usec``.
+        now_s : float
+            Local monotonic time, s.
+        answered : int
+            The ticks answered so far.
+        """
         self.held = (frame, t_us, now_s + self.hold_s)
         self.tries_left -= 1
         self.next_at = answered + self.every
@@ -240,7 +324,18 @@ class LockstepProbe:
         self._decide()
 
     def hold_over(self, now_s: float) -> bytes:
-        """The hold ended at ``now_s`` with no newer tick; returns the held answer to send."""
+        """The hold ended at ``now_s`` with no newer tick; returns the held answer to send.
+
+        Parameters
+        ----------
+        now_s : float
+            Local monotonic time, s.
+
+        Returns
+        -------
+        bytes
+            The held frame.
+        """
         frame, _, due_s = self.held
         self.held = None
         if now_s - due_s <= PROBE_SLACK_S:

@@ -54,7 +54,22 @@ RATE_TOLERANCE = 0.05
 
 def rate_param_note(param_hz: float, period_us: float, steps: int) -> str:
     """The line that says the vehicle's SIM_RATE_HZ disagrees with its ticks and is ignored
-    (``period_us``: the median of ``steps`` steps of their ``time_usec``)."""
+    (``period_us``: the median of ``steps`` steps of their ``time_usec``).
+
+    Parameters
+    ----------
+    param_hz : float
+        SIM_RATE_HZ as the vehicle reports it, Hz.
+    period_us : float
+        The measured tick period, us.
+    steps : int
+        The steps it is the median of.
+
+    Returns
+    -------
+    str
+        The line.
+    """
     return (f"mavaug: note: the vehicle's SIM_RATE_HZ reads {param_hz:g} Hz, but its ticks' "
             f"time_usec step by {period_us:.0f} us ({1e6 / period_us:.1f} Hz, the median of "
             f"{steps} steps); ignoring SIM_RATE_HZ, using the measured rate")
@@ -70,7 +85,18 @@ def _int_bits(value: float) -> int | None:
 
 def lockstep_param_note(value: float | None) -> str:
     """The line that says SIM_LOCKSTEP was missing (``value`` None) or implausible, and what the
-    companion does instead of taking it as real time."""
+    companion does instead of taking it as real time.
+
+    Parameters
+    ----------
+    value : float or None
+        SIM_LOCKSTEP as the vehicle reports it.
+
+    Returns
+    -------
+    str
+        The line.
+    """
     if value is None:
         what = "the vehicle did not report SIM_LOCKSTEP"
     else:

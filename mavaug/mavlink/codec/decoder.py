@@ -196,6 +196,13 @@ class Decoder:
         self._backwards: dict = {}
 
     def drop_total(self) -> int:
+        """Frames dropped so far, every reason together.
+
+        Returns
+        -------
+        int
+            The sum of ``drops``.
+        """
         return sum(self.drops.values())
 
     def decode(self, datagram: bytes, with_frames: bool = False) -> list:
@@ -403,7 +410,15 @@ class Decoder:
         return False
 
     def reset_time(self, sysid: int | None = None, compid: int | None = None) -> None:
-        """Forget the time stamps seen (all, or those of one source): e.g. after a reconnect."""
+        """Forget the time stamps seen (all, or those of one source): e.g. after a reconnect.
+
+        Parameters
+        ----------
+        sysid : int, optional
+            The source's system id (None: all sources).
+        compid : int, optional
+            Its component id (None: every component of ``sysid``).
+        """
         if sysid is None:
             self._last_time.clear()
             self._backwards.clear()

@@ -57,7 +57,20 @@ class SourceGate:
         self.blocks = 0
 
     def admit(self, addr, now_s: float) -> bool:
-        """False if datagrams from ``addr`` are to be dropped unread (counted)."""
+        """False if datagrams from ``addr`` are to be dropped unread (counted).
+
+        Parameters
+        ----------
+        addr : tuple
+            The datagram's source address.
+        now_s : float
+            Monotonic time, s.
+
+        Returns
+        -------
+        bool
+            Read it.
+        """
         until = self._until.get(addr)
         if until is None:
             return True
@@ -70,7 +83,17 @@ class SourceGate:
 
     def report(self, addr, good: bool, now_s: float) -> None:
         """What the decoder made of one datagram from ``addr``: ``good`` if it held a frame that
-        was accepted or validly ignored, False if it held only drops."""
+        was accepted or validly ignored, False if it held only drops.
+
+        Parameters
+        ----------
+        addr : tuple
+            The datagram's source address.
+        good : bool
+            The datagram held a frame taken or validly ignored.
+        now_s : float
+            Monotonic time, s (a block lasts from here).
+        """
         if good:
             if addr not in self._good:
                 self._good.add(addr)

@@ -82,6 +82,20 @@ class AllowList:
         return exact, anycomp
 
     def allows(self, msgid: int, sysid: int, compid: int) -> bool:
+        """Whether a message ``msgid`` from (``sysid``, ``compid``) is taken.
+
+        Parameters
+        ----------
+        msgid : int
+            The message id.
+        sysid, compid : int
+            The sender.
+
+        Returns
+        -------
+        bool
+            The sender is allowed for that message (its own list, else the default one).
+        """
         exact, anycomp = self._per.get(msgid, self._default)
         return (sysid, compid) in exact or sysid in anycomp
 
@@ -89,14 +103,40 @@ class AllowList:
 def plant_allow_list(companions=(COMPANION,), ground=GROUND) -> AllowList:
     """The plant's policy: u_a only from the companion; other messages from the companion,
     ground stations (:data:`GROUND`: sysids 255 and 245, any component) and the plant's own
-    system's components."""
+    system's components.
+
+    Parameters
+    ----------
+    companions : sequence of (int, int or None)
+        The companions' identities.
+    ground : sequence of (int, int or None)
+        The ground stations' identities (compid None: any component).
+
+    Returns
+    -------
+    AllowList
+        The policy.
+    """
     return AllowList(list(companions) + list(ground),
                      {_m.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: companions})
 
 
 def companion_allow_list(vehicle=PLANT, ground=GROUND) -> AllowList:
     """The companion's policy: telemetry only from the vehicle; commands from the vehicle (a
-    relay) and ground stations."""
+    relay) and ground stations.
+
+    Parameters
+    ----------
+    vehicle : (int, int)
+        The vehicle's identity.
+    ground : sequence of (int, int or None)
+        The ground stations' identities (compid None: any component).
+
+    Returns
+    -------
+    AllowList
+        The policy.
+    """
     telemetry = (vehicle,)
     tel_ids = (_m.MAVLINK_MSG_ID_HIGHRES_IMU, _m.MAVLINK_MSG_ID_ATTITUDE,
                _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, _m.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,

@@ -74,6 +74,18 @@ class ParamDef:
         return "{i}" in self.name
 
     def range_for(self, n_motors: int = N_MOTORS) -> Range:
+        """The row's range on a vehicle with ``n_motors`` motors.
+
+        Parameters
+        ----------
+        n_motors : int
+            The vehicle's motors (a range such as a motor mask's depends on it).
+
+        Returns
+        -------
+        Range
+            The allowed values, in the parameter's unit.
+        """
         r = self.range
         return r if isinstance(r, Range) else r(n_motors)
 
@@ -96,7 +108,18 @@ class ParamSpec:
 
     def refusal(self, value: float) -> str | None:
         """Why a PARAM_SET of ``value`` must be refused (read-only, not finite, out of range,
-        not an integer for INT32), or None if it may be applied."""
+        not an integer for INT32), or None if it may be applied.
+
+        Parameters
+        ----------
+        value : float
+            The value asked for, in the parameter's unit.
+
+        Returns
+        -------
+        str or None
+            The reason, or None.
+        """
         if self.read_only:
             return "read-only"
         if not math.isfinite(value):
@@ -145,7 +168,18 @@ def _spec(d: ParamDef, n_motors: int, motor: int | None) -> ParamSpec:
 
 
 def vehicle_params(n_motors: int = N_MOTORS) -> tuple[ParamSpec, ...]:
-    """Every parameter of a vehicle with ``n_motors`` motors, in PARAM_VALUE index order."""
+    """Every parameter of a vehicle with ``n_motors`` motors, in PARAM_VALUE index order.
+
+    Parameters
+    ----------
+    n_motors : int
+        The vehicle's motors.
+
+    Returns
+    -------
+    tuple of ParamSpec
+        The parameters.
+    """
     out = []
     for d in PARAM_TABLE:
         if d.per_motor:
@@ -157,7 +191,20 @@ def vehicle_params(n_motors: int = N_MOTORS) -> tuple[ParamSpec, ...]:
 
 def find(name: str, n_motors: int = N_MOTORS) -> ParamSpec | None:
     """The parameter called ``name`` (a concrete name, ``MAVAUG_D2``, or a table row's,
-    ``MAVAUG_D{i}``), or None if a vehicle with ``n_motors`` motors has none by that name."""
+    ``MAVAUG_D{i}``), or None if a vehicle with ``n_motors`` motors has none by that name.
+
+    Parameters
+    ----------
+    name : str
+        A parameter's name (``MAVAUG_D2``) or a table row's (``MAVAUG_D{i}``).
+    n_motors : int
+        The vehicle's motors.
+
+    Returns
+    -------
+    ParamSpec or None
+        The parameter (motor 1 for a row's name).
+    """
     d = _BY_KEY.get(name)
     if d is not None:
         return _spec(d, n_motors, None) if not d.per_motor else _spec(d, n_motors, 1)
@@ -169,14 +216,42 @@ def find(name: str, n_motors: int = N_MOTORS) -> ParamSpec | None:
 
 
 def plausible_range(name: str, n_motors: int = N_MOTORS) -> Range | None:
-    """The values a vehicle can hold for ``name`` (None: not a parameter of the table)."""
+    """The values a vehicle can hold for ``name`` (None: not a parameter of the table).
+
+    Parameters
+    ----------
+    name : str
+        A parameter's name (``MAVAUG_D2``) or a table row's (``MAVAUG_D{i}``).
+    n_motors : int
+        The vehicle's motors.
+
+    Returns
+    -------
+    Range or None
+        The range, in the parameter's unit.
+    """
     s = find(name, n_motors)
     return None if s is None else s.range
 
 
 def is_plausible(name: str, value: float, n_motors: int = N_MOTORS) -> bool:
     """False if ``value`` is one no vehicle holds for ``name``: not finite, outside its range,
-    or not an integer for an INT32. A name the table does not have is not judged (True)."""
+    or not an integer for an INT32. A name the table does not have is not judged (True).
+
+    Parameters
+    ----------
+    name : str
+        A parameter's name (``MAVAUG_D2``) or a table row's (``MAVAUG_D{i}``).
+    value : float
+        The value heard.
+    n_motors : int
+        The vehicle's motors.
+
+    Returns
+    -------
+    bool
+        True unless no vehicle holds it.
+    """
     s = find(name, n_motors)
     if s is None:
         return True
@@ -187,6 +262,18 @@ def is_plausible(name: str, value: float, n_motors: int = N_MOTORS) -> bool:
 
 def settable_range(name: str, n_motors: int = N_MOTORS) -> Range:
     """The range a PARAM_SET of ``name`` must respect (for a command line's range check).
+
+    Parameters
+    ----------
+    name : str
+        A parameter's name (``MAVAUG_D2``) or a table row's (``MAVAUG_D{i}``).
+    n_motors : int
+        The vehicle's motors.
+
+    Returns
+    -------
+    Range
+        The range, in the parameter's unit.
 
     Raises
     ------
@@ -209,11 +296,37 @@ def _clip1(x: float) -> float:
 
 def normalise_torque(u_nm, limit_nm) -> tuple:
     """A torque (N m, roll/pitch/yaw) as it goes on the wire: divided per axis by the
-    vehicle's ``TRQ_LIM_*`` (``limit_nm``) and clipped to [-1, 1]."""
+    vehicle's ``TRQ_LIM_*`` (``limit_nm``) and clipped to [-1, 1].
+
+    Parameters
+    ----------
+    u_nm : sequence of 3 float
+        The torque, N m.
+    limit_nm : sequence of 3 float
+        The vehicle's torque limit, N m (> 0).
+
+    Returns
+    -------
+    tuple of 3 float
+        The normalised torque, in [-1, 1].
+    """
     return (_clip1(u_nm[0] / limit_nm[0]), _clip1(u_nm[1] / limit_nm[1]),
             _clip1(u_nm[2] / limit_nm[2]))
 
 
 def denormalise_torque(u_norm, limit_nm) -> tuple:
-    """A normalised wire torque (controls[0..2]) back in N m: times the per-axis limit."""
+    """A normalised wire torque (controls[0..2]) back in N m: times the per-axis limit.
+
+    Parameters
+    ----------
+    u_norm : sequence of 3 float
+        The normalised torque.
+    limit_nm : sequence of 3 float
+        The vehicle's torque limit, N m.
+
+    Returns
+    -------
+    tuple of 3 float
+        The torque, N m.
+    """
     return (u_norm[0] * limit_nm[0], u_norm[1] * limit_nm[1], u_norm[2] * limit_nm[2])

@@ -63,13 +63,52 @@ _TS6 = struct.Struct("<IH")  # a 48-bit little-endian integer as low 32 + high 1
 
 
 def signature(key: bytes, signed_part) -> bytes:
-    """The 6-byte MAVLink signature of ``signed_part`` (everything before the signature)."""
+    """The 6-byte MAVLink signature of ``signed_part`` (everything before the signature).
+
+    Parameters
+    ----------
+    key : bytes
+        The 32-byte secret.
+    signed_part : bytes-like
+        The frame up to and with the timestamp.
+
+    Returns
+    -------
+    bytes
+        SHA-256(key + signed_part)[:6].
+    """
     return hashlib.sha256(key + bytes(signed_part)).digest()[:6]
 
 
 def sign_frame(frame: bytes, crc_extra: int, key: bytes, link_id: int, timestamp: int,
                crc_fn=None) -> bytes:
-    """Sign an unsigned MAVLink 2 frame: set the signed flag, redo the CRC, append the block."""
+    """Sign an unsigned MAVLink 2 frame: set the signed flag, redo the CRC, append the block.
+
+    Parameters
+    ----------
+    frame : bytes
+        An unsigned MAVLink 2 frame.
+    crc_extra : int
+        Its message's CRC_EXTRA.
+    key : bytes
+        The 32-byte secret.
+    link_id : int
+        The link id, 0..255.
+    timestamp : int
+        The signature's timestamp, 10 us since 2015-01-01 (48 bits).
+    crc_fn : callable, optional
+        ``crc_fn(buf, n, crc_extra)``; default the codec's CRC.
+
+    Returns
+    -------
+    bytes
+        The signed frame (13 bytes longer).
+
+    Raises
+    ------
+    ValueError
+        Not a MAVLink 2 frame, or signed already.
+    """
     if frame[0] != 0xFD:
         raise ValueError("only MAVLink 2 frames can be signed")
     if frame[2] & IFLAG_SIGNED:
@@ -109,11 +148,25 @@ class Signer:
         self._crc = crc16
 
     def sign(self, frame: bytes, crc_extra: int) -> bytes:
-        """``frame`` (an unsigned MAVLink 2 frame of a message with ``crc_extra``), signed."""
+        """``frame`` (an unsigned MAVLink 2 frame of a message with ``crc_extra``), signed.
+
+        Parameters
+        ----------
+        frame : bytes
+            The unsigned frame.
+        crc_extra : int
+            Its message's CRC_EXTRA.
+
+        Returns
+        -------
+        bytes
+            The signed frame, with the clock's next timestamp.
+        """
         self.signed += 1
         return sign_frame(frame, crc_extra, self.key, self.link_id, self.clock.next(), self._crc)
 
     def close(self) -> None:
+        """Write back the clock's last timestamp (the next run starts above it)."""
         self.clock.close()
 
     def __repr__(self) -> str:  # never show the key
@@ -134,6 +187,14 @@ class Signing:
         self.warnings = list(warnings)
 
     def stats(self) -> dict:
+        """The signing counters (for a program's stats).
+
+        Returns
+        -------
+        dict
+            Frames signed and verified, streams held and evicted, and the persists of both
+            state files with their errors.
+        """
         v = self.verifier
         return {"signed": self.signer.signed, "verified": v.accepted, "streams": len(v.streams),
                 "streams_evicted": v.evicted, "timestamp_persists": self.signer.clock.persists,
@@ -141,6 +202,7 @@ class Signing:
                 "stream_persists": v.persists, "stream_persist_errors": v.persist_errors}
 
     def close(self) -> None:
+        """Close both halves (their state files written)."""
         self.signer.close()
         self.verifier.close()
 
@@ -154,6 +216,31 @@ def from_key_file(path, sysid: int, compid: int, link_id: int = 0, state_path=No
     ``reserved``: identities whose streams no flood can evict (the programs pass
     :data:`RESERVED_IDENTITIES`). Raises :class:`SigningKeyError` with a clear message; a key
     file its group or others may read or write is a line in ``Signing.warnings``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The key file.
+    sysid, compid : int
+        The program's identity.
+    link_id : int
+        The link id its frames carry.
+    state_path, rx_state_path : str or Path, optional
+        The sender's timestamp state and the verifier's stream table.
+    unsigned_ok : iterable of int
+        Message ids accepted unsigned.
+    reserved : iterable of (int, int)
+        Identities whose streams are never evicted.
+
+    Returns
+    -------
+    Signing
+        The signer and the verifier.
+
+    Raises
+    ------
+    SigningKeyError
+        The key file is missing, unreadable, not a regular file or of the wrong size.
     """
     warned: list = []
     key = load_key(path, on_warning=warned.append)

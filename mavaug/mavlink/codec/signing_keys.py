@@ -71,6 +71,22 @@ def read_small_file(path, what: str, limit: int) -> tuple[bytes, int]:
     device or a directory is refused at once, and a file larger than ``limit`` is refused
     unread. Raises :class:`SigningKeyError` naming ``what`` (e.g. "signing key file") and the
     path, never the content; :class:`FileNotFoundError` is passed on for the caller to word.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        What it is, for the message.
+    limit : int
+        The most bytes read.
+
+    Returns
+    -------
+    data : bytes
+        Its content.
+    mode : int
+        Its ``st_mode``.
     """
     p = Path(path)
     try:
@@ -112,7 +128,17 @@ def read_small_file(path, what: str, limit: int) -> tuple[bytes, int]:
 
 def atomic_write(path, text: str, fsync: bool = False) -> None:
     """Replace ``path`` with ``text`` atomically: a temporary file beside it, then ``os.replace``
-    (a reader sees the old content or the new one, never a torn file). Raises OSError."""
+    (a reader sees the old content or the new one, never a torn file). Raises OSError.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    text : str
+        The new content.
+    fsync : bool
+        Flush to the disk before the replace.
+    """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
@@ -132,7 +158,27 @@ def atomic_write(path, text: str, fsync: bool = False) -> None:
 
 def write_state_file(path, text: str, strict: bool) -> bool:
     """Write a signing state file with :func:`atomic_write` (fsync'd when ``strict``); False if
-    it could not be written, or, when ``strict``, SigningKeyError naming the file and why."""
+    it could not be written, or, when ``strict``, SigningKeyError naming the file and why.
+
+    Parameters
+    ----------
+    path : str or Path
+        The state file.
+    text : str
+        Its content.
+    strict : bool
+        A failure raises (and the write is fsync'd).
+
+    Returns
+    -------
+    bool
+        Written.
+
+    Raises
+    ------
+    SigningKeyError
+        With ``strict``, the file could not be written.
+    """
     try:
         atomic_write(path, text, fsync=strict)
     except OSError as exc:
@@ -145,7 +191,25 @@ def write_state_file(path, text: str, strict: bool) -> bool:
 
 def read_state_file(path, limit: int = 1 << 16) -> str | None:
     """The text of a signing state file, or None when there is none yet (SigningKeyError when
-    it cannot be read, is not a regular file, or is larger than ``limit``)."""
+    it cannot be read, is not a regular file, or is larger than ``limit``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The state file.
+    limit : int
+        The most bytes read.
+
+    Returns
+    -------
+    str or None
+        Its text ("\\0" for one that is not ASCII: the caller's parser refuses it).
+
+    Raises
+    ------
+    SigningKeyError
+        It cannot be read, is not a regular file, or is too large.
+    """
     try:
         data, _ = read_small_file(path, "signing state file", limit)
     except FileNotFoundError:
@@ -170,6 +234,11 @@ def load_key(path, on_warning=None) -> bytes:
     on_warning : callable(str), optional
         Called with a one-line warning when the file's mode lets its group or others read or
         write it (``mode & 0o077``). Default: :func:`warnings.warn` with :class:`KeyFileWarning`.
+
+    Returns
+    -------
+    bytes
+        The 32-byte secret.
 
     Raises
     ------
@@ -208,20 +277,59 @@ def load_key(path, on_warning=None) -> bytes:
 
 
 def wall_timestamp(t_unix_s: float | None = None) -> int:
-    """The MAVLink signing timestamp of a wall-clock time (default now): 10 us since 2015."""
+    """The MAVLink signing timestamp of a wall-clock time (default now): 10 us since 2015.
+
+    Parameters
+    ----------
+    t_unix_s : float, optional
+        Unix time, s.
+
+    Returns
+    -------
+    int
+        The timestamp, 10 us units (0 before 2015).
+    """
     t = time.time() if t_unix_s is None else t_unix_s
     return max(0, int((t - EPOCH_UNIX_S) * UNITS_PER_S))
 
 
 def default_state_path(key_path, sysid: int, compid: int, link_id: int) -> Path:
-    """Where a sender's timestamp state lives by default: next to the key file."""
+    """Where a sender's timestamp state lives by default: next to the key file.
+
+    Parameters
+    ----------
+    key_path : str or Path
+        The key file.
+    sysid, compid : int
+        The sender's identity.
+    link_id : int
+        Its link id.
+
+    Returns
+    -------
+    Path
+        ``<key file>.ts-<sysid>-<compid>-<link_id>``.
+    """
     p = Path(key_path)
     return p.with_name(f"{p.name}.ts-{sysid}-{compid}-{link_id}")
 
 
 def default_rx_state_path(key_path, sysid: int, compid: int) -> Path:
     """Where a receiving program's stream table is persisted by default: next to the key file,
-    one file per receiving identity (all the streams it hears)."""
+    one file per receiving identity (all the streams it hears).
+
+    Parameters
+    ----------
+    key_path : str or Path
+        The key file.
+    sysid, compid : int
+        The receiver's identity.
+
+    Returns
+    -------
+    Path
+        ``<key file>.rx-<sysid>-<compid>``.
+    """
     p = Path(key_path)
     return p.with_name(f"{p.name}.rx-{sysid}-{compid}")
 
@@ -285,7 +393,13 @@ class TimestampClock:
         return True
 
     def next(self) -> int:
-        """The next timestamp (strictly above every one returned before)."""
+        """The next timestamp (strictly above every one returned before).
+
+        Returns
+        -------
+        int
+            The timestamp, 10 us units since 2015.
+        """
         t = self._wall()
         last = self.last
         if t <= last:
@@ -311,7 +425,26 @@ RX_FORMAT = "mavaug-signing-rx 1"
 
 def format_rx_state(clean: bool, newest: int, floor: int, floors, streams) -> str:
     """The text of a receiver state file. ``floors``: ((sysid, compid or None), floor) pairs;
-    ``streams``: ((link_id, sysid, compid), floor, mark) triples, in table order."""
+    ``streams``: ((link_id, sysid, compid), floor, mark) triples, in table order.
+
+    Parameters
+    ----------
+    clean : bool
+        The table was written at a clean close.
+    newest : int
+        The newest timestamp accepted.
+    floor : int
+        A new stream's floor for an unreserved identity (timestamps at or below it refused).
+    floors : iterable
+        ((sysid, compid or None), floor) pairs: the same for each reserved identity.
+    streams : iterable
+        ((link_id, sysid, compid), floor, mark) triples.
+
+    Returns
+    -------
+    str
+        One line of JSON.
+    """
     import json
     return json.dumps({"format": RX_FORMAT, "clean": bool(clean), "newest": newest,
                        "floor": floor, "floors": [[s, c, f] for (s, c), f in floors],
@@ -322,7 +455,25 @@ def format_rx_state(clean: bool, newest: int, floor: int, floors, streams) -> st
 def parse_rx_state(path, text: str) -> dict:
     """A receiver state file's content (:func:`format_rx_state`), checked; SigningKeyError when
     it is not one. Keys: clean, newest, floor, floors {(sysid, compid or None): floor},
-    streams [((link_id, sysid, compid), floor, mark), ...]."""
+    streams [((link_id, sysid, compid), floor, mark), ...].
+
+    Parameters
+    ----------
+    path : str or Path
+        The file, named in an error.
+    text : str
+        Its content.
+
+    Returns
+    -------
+    dict
+        The keys above.
+
+    Raises
+    ------
+    SigningKeyError
+        Not a receiver state file of this format.
+    """
     import json
 
     def ts(v):

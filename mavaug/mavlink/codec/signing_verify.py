@@ -215,6 +215,24 @@ class Verifier:
 
         ``frame`` is the whole frame (CRC already checked); for a signed frame it ends with
         the 13-byte signature block.
+
+        Parameters
+        ----------
+        frame : bytes-like
+            The frame.
+        v2 : bool
+            A MAVLink 2 frame.
+        incompat : int
+            Its incompat flags.
+        msgid, sysid, compid : int
+            Its header's message id and sender.
+        hlen, plen : int
+            The header's and the payload's lengths, bytes.
+
+        Returns
+        -------
+        str or None
+            None, or one of the ``DROP_*`` reasons.
         """
         if not v2:
             return None if msgid in self.unsigned_ok else DROP_UNSIGNED_V1

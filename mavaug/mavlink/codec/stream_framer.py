@@ -62,6 +62,15 @@ _MAGICS = (V2_MAGIC, V1_MAGIC)
 def frame_at(buf, i: int, n: int):
     """The frame starting at ``buf[i]`` if it is one (rule of the module docstring).
 
+    Parameters
+    ----------
+    buf : bytes-like
+        The bytes.
+    i : int
+        Where a magic byte is.
+    n : int
+        The end of the bytes to look at.
+
     Returns
     -------
     tuple
@@ -102,7 +111,22 @@ def split_frames(datagram, max_frames: int = MAX_FRAMES_PER_TAKE,
                  max_false: int = MAX_FALSE_STARTS) -> list:
     """The valid frames of one datagram (known id, good CRC), found with the stream rule, as
     ``bytes``; garbage between them is skipped. At most ``max_frames`` frames, and the search
-    ends after ``max_false`` false starts."""
+    ends after ``max_false`` false starts.
+
+    Parameters
+    ----------
+    datagram : bytes-like
+        The bytes.
+    max_frames : int
+        The most frames returned.
+    max_false : int
+        False starts after which the search ends.
+
+    Returns
+    -------
+    list of bytes
+        The frames, in order.
+    """
     out = []
     n = len(datagram)
     i = 0
@@ -171,13 +195,25 @@ class StreamFramer:
         return len(self._buf) - self._pos + sum(len(f) for f, _ in self._ready)
 
     def has_frames(self) -> bool:
-        """A frame is ready for :meth:`take` (no more bytes needed)."""
+        """A frame is ready for :meth:`take` (no more bytes needed).
+
+        Returns
+        -------
+        bool
+            A whole, valid frame is buffered.
+        """
         if not self._ready:
             self._scan()
         return bool(self._ready)
 
     def feed(self, data) -> None:
-        """Append bytes read from the stream."""
+        """Append bytes read from the stream.
+
+        Parameters
+        ----------
+        data : bytes-like
+            The bytes (the buffer keeps at most ``max_buffer_bytes``; the oldest go, counted).
+        """
         if not data:
             return
         self.bytes_in += len(data)
@@ -221,7 +257,13 @@ class StreamFramer:
 
     def take(self) -> list:
         """The next frames (``bytes`` each, in stream order): at most ``max_frames``, and none
-        whose (sysid, compid, msgid) is already among them; empty when no whole frame waits."""
+        whose (sysid, compid, msgid) is already among them; empty when no whole frame waits.
+
+        Returns
+        -------
+        list of bytes
+            The frames.
+        """
         self._scan(self.max_frames + 1)
         ready = self._ready
         out, keys = [], set()

@@ -84,8 +84,15 @@ def parse_url(url: str, baud: int | None = None) -> Endpoint:
 
     Parameters
     ----------
+    url : str
+        The connection string.
     baud : int, optional
         A serial link's baud when the string names none (``--baud``); default 921600.
+
+    Returns
+    -------
+    Endpoint
+        The scheme, host (a serial link's device) and port (a serial link's baud).
 
     Raises
     ------
@@ -131,7 +138,15 @@ def parse_url(url: str, baud: int | None = None) -> Endpoint:
 
 
 def sleep_until(deadline_s: float, clock=monotonic) -> None:
-    """Sleep until the monotonic clock reaches ``deadline_s`` (coarse sleep, then a short spin)."""
+    """Sleep until the monotonic clock reaches ``deadline_s`` (coarse sleep, then a short spin).
+
+    Parameters
+    ----------
+    deadline_s : float
+        The deadline on ``clock``, s.
+    clock : callable
+        The clock, s.
+    """
     while True:
         left = deadline_s - clock()
         if left <= 0.0:

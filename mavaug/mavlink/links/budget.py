@@ -29,7 +29,18 @@ SHARE = 0.85
 
 
 def msgid_of(frame) -> int:
-    """The message id in a frame's header (MAVLink 2 or 1)."""
+    """The message id in a frame's header (MAVLink 2 or 1).
+
+    Parameters
+    ----------
+    frame : bytes-like
+        A whole frame.
+
+    Returns
+    -------
+    int
+        The message id.
+    """
     if frame[0] == V2_MAGIC:
         return frame[7] | (frame[8] << 8) | (frame[9] << 16)
     return frame[5]
@@ -71,13 +82,34 @@ class TelemetryBudget:
         self._t = now
 
     def charge(self, nbytes: int, now: float) -> None:
-        """Count bytes that go out whatever the budget (answers, the control pair)."""
+        """Count bytes that go out whatever the budget (answers, the control pair).
+
+        Parameters
+        ----------
+        nbytes : int
+            Bytes sent.
+        now : float
+            Monotonic time, s.
+        """
         self._fill(now)
         self._tokens -= nbytes
 
     def select(self, frames, now: float) -> list:
         """The frames of one write this link sends: all but the decimable ones the bucket has
-        no room for (those come after the others are paid for)."""
+        no room for (those come after the others are paid for).
+
+        Parameters
+        ----------
+        frames : list of bytes
+            The write's frames, in order.
+        now : float
+            Monotonic time, s.
+
+        Returns
+        -------
+        list of bytes
+            The frames kept, in order.
+        """
         self._fill(now)
         dec = self.decimable
         keep = [msgid_of(f) not in dec for f in frames]
@@ -95,7 +127,13 @@ class TelemetryBudget:
         return [f for f, k in zip(frames, keep) if k]
 
     def text(self) -> str:
-        """``ATTITUDE 1/6 ATTITUDE_QUATERNION 1/6``: the share of each decimable stream sent."""
+        """``ATTITUDE 1/6 ATTITUDE_QUATERNION 1/6``: the share of each decimable stream sent.
+
+        Returns
+        -------
+        str
+            The shares, % ("" before any decimable frame).
+        """
         parts = []
         for mid in sorted(set(self.sent) | set(self.skipped)):
             n = self.sent[mid] + self.skipped[mid]

@@ -33,7 +33,23 @@ class NoAnswer(TimeoutError):
 
 def held_port_text(url: str) -> str:
     """The line for a ``udp:HOST:PORT`` that another program (a ground station, MAVProxy) holds:
-    how to reach the vehicle from an ephemeral port instead."""
+    how to reach the vehicle from an ephemeral port instead.
+
+    Parameters
+    ----------
+    url : str
+        The connection string that could not be bound.
+
+    Returns
+    -------
+    str
+        The line.
+
+    Raises
+    ------
+    LinkError
+        ``url`` is malformed.
+    """
     ep = parse_url(url)
     return (f"{ep}: port {ep.port} is held by another program (a ground station or MAVProxy?); "
             "send to the vehicle from an ephemeral port instead: udpout:HOST:PORT of a port it "
@@ -72,6 +88,7 @@ class GcsClient:
         self.last_time_usec: int | None = None
 
     def close(self) -> None:
+        """Close the link and the signing state files."""
         self.link.close()
         if self.signing is not None:
             self.signing.close()
@@ -90,7 +107,18 @@ class GcsClient:
             self.link.send(frame)
 
     def poll(self, timeout_s: float) -> list:
-        """Receive for up to ``timeout_s``; return the samples decoded (also kept in ``heard``)."""
+        """Receive for up to ``timeout_s``; return the samples decoded (also kept in ``heard``).
+
+        Parameters
+        ----------
+        timeout_s : float
+            The wait, s.
+
+        Returns
+        -------
+        list
+            The samples, in order.
+        """
         end = monotonic() + timeout_s
         out = []
         while True:
@@ -121,7 +149,25 @@ class GcsClient:
         return out
 
     def wait_heartbeat(self, who=codec.PLANT, timeout_s: float = 5.0):
-        """Wait for a HEARTBEAT from ``who``; return the address it came from."""
+        """Wait for a HEARTBEAT from ``who``; return the address it came from.
+
+        Parameters
+        ----------
+        who : (int, int)
+            The (system id, component id).
+        timeout_s : float
+            The wait, s.
+
+        Returns
+        -------
+        tuple
+            The address.
+
+        Raises
+        ------
+        NoAnswer
+            None within ``timeout_s``.
+        """
         end = monotonic() + timeout_s
         while who not in self.addr_of:
             left = end - monotonic()
@@ -153,7 +199,33 @@ class GcsClient:
         """PARAM_SET and wait for the PARAM_VALUE of ``name`` (the value the vehicle now holds).
 
         Returns the PARAM_VALUE and the STATUSTEXTs that came with it (a refusal's reason),
-        made printable."""
+        made printable.
+
+        Parameters
+        ----------
+        name : str
+            The parameter.
+        value : float
+            The value asked for, in its unit.
+        timeout_s : float
+            The wait, s (the request is resent every ``retry_s``).
+        target : (int, int)
+            The receiver's (system id, component id).
+        param_type : int
+            MAV_PARAM_TYPE.
+
+        Returns
+        -------
+        value : ParamValue
+            The PARAM_VALUE.
+        texts : list of str
+            The STATUSTEXTs.
+
+        Raises
+        ------
+        NoAnswer
+            No PARAM_VALUE within ``timeout_s``.
+        """
         addr = self.addr_of.get(target)
         n0 = len(self.statustexts)
         ev = self._request(lambda _a: self.enc.param_set(target, name, value, param_type),
@@ -167,11 +239,45 @@ class GcsClient:
 
     def texts_from(self, who, start: int = 0) -> list[str]:
         """The STATUSTEXTs heard from ``who`` (sysid, compid) since index ``start`` of
-        ``statustexts``, made printable for display."""
+        ``statustexts``, made printable for display.
+
+        Parameters
+        ----------
+        who : (int, int)
+            The sender.
+        start : int
+            The first index of ``statustexts`` looked at.
+
+        Returns
+        -------
+        list of str
+            The texts.
+        """
         return [printable(s.text, TEXT_CHARS) for s in self.statustexts[start:]
                 if (s.sysid, s.compid) == tuple(who)]
 
     def get_param(self, name: str, timeout_s: float = 5.0, target=codec.PLANT):
+        """PARAM_REQUEST_READ ``name`` and wait for its PARAM_VALUE.
+
+        Parameters
+        ----------
+        name : str
+            The parameter.
+        timeout_s : float
+            The wait, s (the request is resent every ``retry_s``).
+        target : (int, int)
+            The receiver's (system id, component id).
+
+        Returns
+        -------
+        ParamValue
+            The PARAM_VALUE.
+
+        Raises
+        ------
+        NoAnswer
+            None within ``timeout_s``.
+        """
         addr = self.addr_of.get(target)
         ev = self._request(lambda _a: self.enc.param_request_read(target, name),
                            lambda e: type(e) is codec.ParamValue and e.param_id == name
@@ -181,7 +287,29 @@ class GcsClient:
         return ev
 
     def command(self, target, command: int, params=(), timeout_s: float = 5.0):
-        """COMMAND_LONG to ``target`` and wait for its COMMAND_ACK (returned)."""
+        """COMMAND_LONG to ``target`` and wait for its COMMAND_ACK (returned).
+
+        Parameters
+        ----------
+        target : (int, int)
+            The receiver's (system id, component id).
+        command : int
+            MAV_CMD.
+        params : sequence of float
+            param1.. (up to 7; the rest 0).
+        timeout_s : float
+            The wait, s (the command is resent every ``retry_s``, its confirmation counting).
+
+        Returns
+        -------
+        CommandAck
+            The COMMAND_ACK.
+
+        Raises
+        ------
+        NoAnswer
+            None within ``timeout_s``.
+        """
         addr = self.addr_of.get(target)
         p = list(params) + [0.0] * (7 - len(params))
         ev = self._request(lambda a: self.enc.command_long(target, command, p, min(a, 255)),
@@ -195,7 +323,20 @@ class GcsClient:
     def wait_vehicle_time(self, seconds: float, wall_timeout_s: float) -> bool:
         """Wait until the vehicle's clock (HIGHRES_IMU time_usec) advanced ``seconds``; if no
         telemetry reaches this client, fall back to the wall clock. True if vehicle time was
-        used."""
+        used.
+
+        Parameters
+        ----------
+        seconds : float
+            The vehicle time to wait, s.
+        wall_timeout_s : float
+            The most wall time waited, s.
+
+        Returns
+        -------
+        bool
+            Vehicle time was used.
+        """
         self.poll(0.05)
         start_us = self.last_time_usec
         end_wall = monotonic() + wall_timeout_s
@@ -214,4 +355,16 @@ class GcsClient:
 
 
 def finite(x: float) -> bool:
+    """Whether ``x`` is finite.
+
+    Parameters
+    ----------
+    x : float
+        A value heard.
+
+    Returns
+    -------
+    bool
+        Neither NaN nor infinite.
+    """
     return math.isfinite(x)

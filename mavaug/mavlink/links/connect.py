@@ -63,7 +63,18 @@ class Poller:
     def wait(self, timeout_s: float | None) -> list:
         """The links with something to read (empty list on timeout); sub-millisecond timeouts
         are honoured (select, not poll). A stream link with whole frames in user space is
-        ready at once; one with a TX queue to pace out wakes the wait every millisecond."""
+        ready at once; one with a TX queue to pace out wakes the wait every millisecond.
+
+        Parameters
+        ----------
+        timeout_s : float or None
+            The wait, s (None: forever).
+
+        Returns
+        -------
+        list
+            The links ready.
+        """
         if timeout_s is not None and timeout_s < 0.0:
             timeout_s = 0.0
         if self._static:

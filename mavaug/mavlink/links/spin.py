@@ -34,7 +34,18 @@ LOADAVG = "/proc/loadavg"
 
 
 def runnable_tasks(path: str = LOADAVG) -> int | None:
-    """Tasks runnable now, this one included (None where the OS does not say)."""
+    """Tasks runnable now, this one included (None where the OS does not say).
+
+    Parameters
+    ----------
+    path : str
+        The load-average file (``/proc/loadavg``).
+
+    Returns
+    -------
+    int or None
+        The count.
+    """
     try:
         with open(path, "rb") as fh:
             return int(fh.read().split()[3].split(b"/")[0])
@@ -43,7 +54,13 @@ def runnable_tasks(path: str = LOADAVG) -> int | None:
 
 
 def usable_cpus() -> int:
-    """CPUs this process may run on (its affinity mask where the OS has one)."""
+    """CPUs this process may run on (its affinity mask where the OS has one).
+
+    Returns
+    -------
+    int
+        The count, >= 1.
+    """
     if hasattr(os, "sched_getaffinity"):
         return len(os.sched_getaffinity(0))
     return os.cpu_count() or 1
@@ -77,7 +94,18 @@ class Spinner:
         self.hits = 0
 
     def window(self, now: float) -> float:
-        """Until when this wait may poll, monotonic s (``now`` or earlier: do not poll)."""
+        """Until when this wait may poll, monotonic s (``now`` or earlier: do not poll).
+
+        Parameters
+        ----------
+        now : float
+            Monotonic time, s.
+
+        Returns
+        -------
+        float
+            The deadline, monotonic s.
+        """
         if self.spin_s == 0.0:
             return now
         if self._check:
@@ -95,7 +123,13 @@ class Spinner:
         return now + self.spin_s
 
     def outcome(self, hit: bool) -> None:
-        """Whether the window just opened caught what the wait was for."""
+        """Whether the window just opened caught what the wait was for.
+
+        Parameters
+        ----------
+        hit : bool
+            It did (a miss skips the next windows, twice as many each time, up to MAX_SKIP).
+        """
         if hit:
             self.hits += 1
             self._backoff = 0

@@ -65,7 +65,13 @@ class StreamConn:
         self.closed = False
 
     def rx_allowance(self) -> int:
-        """Bytes a read may take now (a paced link's bucket; else :data:`READ_BYTES`)."""
+        """Bytes a read may take now (a paced link's bucket; else :data:`READ_BYTES`).
+
+        Returns
+        -------
+        int
+            Bytes.
+        """
         if self._rx_depth is None:
             return READ_BYTES
         now = monotonic()
@@ -75,7 +81,18 @@ class StreamConn:
         return int(self._rx_tokens)
 
     def read(self, stats: dict) -> bool:
-        """Take what the kernel has into the framer; False once the peer has gone (EOF, EIO)."""
+        """Take what the kernel has into the framer; False once the peer has gone (EOF, EIO).
+
+        Parameters
+        ----------
+        stats : dict
+            The link's counters, updated.
+
+        Returns
+        -------
+        bool
+            The connection is still up.
+        """
         n = self.rx_allowance()
         if n <= 0:
             return True
@@ -96,7 +113,20 @@ class StreamConn:
         return True
 
     def write(self, data: bytes, stats: dict) -> bool:
-        """Queue ``data`` whole, or drop it whole if the queue has no room; then flush."""
+        """Queue ``data`` whole, or drop it whole if the queue has no room; then flush.
+
+        Parameters
+        ----------
+        data : bytes
+            Whole frames.
+        stats : dict
+            The link's counters, updated.
+
+        Returns
+        -------
+        bool
+            Queued (False: dropped, counted in ``tx_dropped``).
+        """
         if len(self.out) + len(data) > self.tx_queue_bytes:
             stats["tx_dropped"] += 1
             stats["tx_dropped_bytes"] += len(data)
@@ -109,7 +139,18 @@ class StreamConn:
 
     def flush(self, stats: dict) -> bool:
         """Hand the queue to the kernel (as far as it and the pacing allow); False when the
-        connection failed."""
+        connection failed.
+
+        Parameters
+        ----------
+        stats : dict
+            The link's counters, updated.
+
+        Returns
+        -------
+        bool
+            The connection is still up.
+        """
         out = self.out
         if not out:
             return True
@@ -173,7 +214,13 @@ class StreamLink:
 
     # -- what subclasses provide
     def service(self, now: float | None = None) -> None:
-        """Accept, reconnect, flush the TX queues (called by every I/O method)."""
+        """Accept, reconnect, flush the TX queues (called by every I/O method).
+
+        Parameters
+        ----------
+        now : float, optional
+            Monotonic time, s.
+        """
         self._flush_all()
 
     def _extra_wait(self) -> list:
@@ -194,16 +241,48 @@ class StreamLink:
         return (str(self.endpoint), 0)
 
     def use_drops(self, drops: Counter) -> None:
-        """Count the framing drops in ``drops`` (e.g. the decoder's) from now on."""
+        """Count the framing drops in ``drops`` (e.g. the decoder's) from now on.
+
+        Parameters
+        ----------
+        drops : collections.Counter
+            The counter (what this link counted so far is added to it).
+        """
         drops.update(self.drops)
         self.drops = drops
         for c in self.conns:
             c.framer.drops = drops
 
     def peers(self, now: float | None = None) -> list:
+        """The open connections' addresses (a stream link sends to each).
+
+        Parameters
+        ----------
+        now : float, optional
+            Monotonic time, s (not used: a connection does not expire).
+
+        Returns
+        -------
+        list
+            The addresses.
+        """
         return [c.addr for c in self.conns if not c.closed]
 
     def note_peer(self, addr, now: float | None = None) -> bool:
+        """Note that ``addr`` sent something valid (a connection is a peer already).
+
+        Parameters
+        ----------
+        addr : tuple or None
+            The connection's address.
+        now : float, optional
+            Monotonic time, s (not used).
+
+        Returns
+        -------
+        bool
+            The first valid frame from that connection.
+        """
         if addr is None or addr in self._noted or addr not in self.peers():
             return False
         self._noted.add(addr)
@@ -211,20 +290,44 @@ class StreamLink:
 
     def wait_fds(self) -> list:
         """What a poller waits on for this link (not a paced connection whose read bucket is
-        empty: it would be ready at once and read nothing)."""
+        empty: it would be ready at once and read nothing).
+
+        Returns
+        -------
+        list of int
+            File descriptors.
+        """
         return [c.fd for c in self.conns
                 if not c.closed and c.rx_allowance() > 0] + self._extra_wait()
 
     def has_pending(self) -> bool:
-        """A whole frame waits in user space (a poller must not sleep on the descriptors)."""
+        """A whole frame waits in user space (a poller must not sleep on the descriptors).
+
+        Returns
+        -------
+        bool
+            A frame is buffered.
+        """
         return any(c.framer.has_frames() for c in self.conns)
 
     def wants_flush(self) -> bool:
-        """A TX queue waits, or a paced read bucket is empty: wake again within 1 ms."""
+        """A TX queue waits, or a paced read bucket is empty: wake again within 1 ms.
+
+        Returns
+        -------
+        bool
+            Wake within 1 ms.
+        """
         return any(c.out or c.rx_allowance() <= 0 for c in self.conns)
 
     def rate(self) -> tuple:
-        """``(rx_bytes_s, tx_bytes_s)`` since the last call."""
+        """``(rx_bytes_s, tx_bytes_s)`` since the last call.
+
+        Returns
+        -------
+        rx_bytes_s, tx_bytes_s : float
+            The rates, bytes/s.
+        """
         t0, rx0, tx0 = self._rate_mark
         now = monotonic()
         rx, tx = self.stats["rx_bytes"], self.stats["tx_bytes"]
@@ -233,7 +336,13 @@ class StreamLink:
         return (rx - rx0) / dt, (tx - tx0) / dt
 
     def rate_text(self) -> str:
-        """``link rx 113.9 kB/s tx 31.0 kB/s of 92.2 kB/s (124 %)``, the status line's part."""
+        """``link rx 113.9 kB/s tx 31.0 kB/s of 92.2 kB/s (124 %)``, the status line's part.
+
+        Returns
+        -------
+        str
+            The text (the capacity's share when the link has one, and the TX drops).
+        """
         rx, tx = self.rate()
         s = f"link rx {rx / 1000:.1f} kB/s tx {tx / 1000:.1f} kB/s"
         cap = self.capacity_bytes_s
@@ -246,7 +355,18 @@ class StreamLink:
 
     def too_slow(self, missed: int) -> str | None:
         """The line the companion prints once when this link is too slow: 95 % of the capacity
-        in use at the last :meth:`rate_text` and ``missed`` vehicle ticks lost; else None."""
+        in use at the last :meth:`rate_text` and ``missed`` vehicle ticks lost; else None.
+
+        Parameters
+        ----------
+        missed : int
+            Vehicle ticks missed in the period.
+
+        Returns
+        -------
+        str or None
+            The line.
+        """
         if not self.capacity_bytes_s or self.last_use < 0.95 or missed <= 0:
             return None
         return (f"mavaug: the link is too slow: {self.last_use:.0%} of {self.url}'s capacity in "
@@ -297,7 +417,18 @@ class StreamLink:
 
     def recv(self, timeout_s: float | None = 0.0):
         """Whole frames as ``(bytes, addr)``, or None if none came within ``timeout_s``
-        (0 = do not wait, None = wait forever)."""
+        (0 = do not wait, None = wait forever).
+
+        Parameters
+        ----------
+        timeout_s : float or None
+            The wait, s.
+
+        Returns
+        -------
+        (bytes, tuple) or None
+            The frames of one connection (a round robin over them) and its address.
+        """
         end = None if timeout_s is None else monotonic() + max(0.0, timeout_s)
         while True:
             self.service()
@@ -322,6 +453,20 @@ class StreamLink:
                 return None
 
     def sendto(self, data: bytes, addr) -> bool:
+        """Queue ``data`` on the connection ``addr``.
+
+        Parameters
+        ----------
+        data : bytes
+            Whole frames.
+        addr : tuple
+            The connection's address.
+
+        Returns
+        -------
+        bool
+            Queued (False: no such connection, or its queue is full).
+        """
         self.service()
         for c in self.conns:
             if c.addr == addr:
@@ -330,6 +475,20 @@ class StreamLink:
         return False
 
     def send(self, data: bytes, now: float | None = None) -> int:
+        """Queue ``data`` on every connection.
+
+        Parameters
+        ----------
+        data : bytes
+            Whole frames.
+        now : float, optional
+            Monotonic time, s (not used).
+
+        Returns
+        -------
+        int
+            The connections that queued it.
+        """
         self.service()
         return sum(c.write(data, self.stats) for c in tuple(self.conns))
 
@@ -342,6 +501,7 @@ class StreamLink:
                 time.sleep(self.flush_poll_s)
 
     def close(self) -> None:
+        """Flush what is queued (up to LINGER_S for a paced link), then close every connection."""
         self._linger(monotonic() + LINGER_S)
         for c in tuple(self.conns):
             self._drop_conn(c)

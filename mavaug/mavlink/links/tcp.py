@@ -183,7 +183,13 @@ class TcpServerLink(StreamLink):
         super()._drop_conn(conn)
 
     def note_companion(self, addr) -> None:
-        """The peer at ``addr`` is the companion (its HEARTBEAT): it may take the kept slot."""
+        """The peer at ``addr`` is the companion (its HEARTBEAT): it may take the kept slot.
+
+        Parameters
+        ----------
+        addr : tuple
+            The connection's address.
+        """
         if len(self._companion) > 64:
             self._companion.clear()
         self._companion.add(addr)

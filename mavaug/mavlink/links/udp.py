@@ -86,10 +86,28 @@ class UdpLink:
         return self.sock.getsockname()
 
     def fileno(self) -> int:
+        """The socket's file descriptor (for select).
+
+        Returns
+        -------
+        int
+            The descriptor.
+        """
         return self.sock.fileno()
 
     def peers(self, now: float | None = None) -> list:
-        """Addresses this link sends to: the fixed one (udpout), or the live learned ones."""
+        """Addresses this link sends to: the fixed one (udpout), or the live learned ones.
+
+        Parameters
+        ----------
+        now : float, optional
+            Monotonic time, s (default: now).
+
+        Returns
+        -------
+        list of tuple
+            The addresses (learned ones unheard for ``peer_ttl_s`` dropped).
+        """
         if self._fixed is not None:
             return [self._fixed]
         now = monotonic() if now is None else now
@@ -100,7 +118,20 @@ class UdpLink:
 
     def note_peer(self, addr, now: float | None = None) -> bool:
         """Tell a bound link that ``addr`` sent something valid: answer it from now on.
-        True if ``addr`` is a new peer."""
+        True if ``addr`` is a new peer.
+
+        Parameters
+        ----------
+        addr : tuple or None
+            The sender's address.
+        now : float, optional
+            Monotonic time, s (default: now).
+
+        Returns
+        -------
+        bool
+            ``addr`` is new (the oldest peer goes when ``max_peers`` are held).
+        """
         if self._fixed is not None or addr is None:
             return False
         now = monotonic() if now is None else now
@@ -114,7 +145,18 @@ class UdpLink:
     # -- I/O
     def recv(self, timeout_s: float | None = 0.0):
         """One datagram as ``(bytes, addr)``, or None if none came within ``timeout_s``
-        (0 = do not wait, None = wait forever)."""
+        (0 = do not wait, None = wait forever).
+
+        Parameters
+        ----------
+        timeout_s : float or None
+            The wait, s.
+
+        Returns
+        -------
+        (bytes, tuple) or None
+            The datagram and its sender.
+        """
         try:
             data, addr = self.sock.recvfrom(MAX_DATAGRAM)
         except BlockingIOError:
@@ -137,7 +179,18 @@ class UdpLink:
     def recv_polling(self, until_s: float):
         """One datagram as ``(bytes, addr)``, polling the socket without sleeping until the
         monotonic clock reaches ``until_s`` (:mod:`mavaug.mavlink.links.spin`); None if none
-        came."""
+        came.
+
+        Parameters
+        ----------
+        until_s : float
+            Monotonic deadline, s.
+
+        Returns
+        -------
+        (bytes, tuple) or None
+            The datagram and its sender.
+        """
         recvfrom, stats = self.sock.recvfrom, self.stats
         while True:
             try:
@@ -151,7 +204,26 @@ class UdpLink:
             return data, addr
 
     def sendto(self, data: bytes, addr) -> bool:
-        """Send one datagram to ``addr``; False (counted) if the kernel refused it."""
+        """Send one datagram to ``addr``; False (counted) if the kernel refused it.
+
+        Parameters
+        ----------
+        data : bytes
+            The datagram.
+        addr : tuple
+            The receiver.
+
+        Returns
+        -------
+        bool
+            Sent.
+
+        Raises
+        ------
+        OSError
+            A send error other than the kernel refusing (ECONNREFUSED, EAGAIN, ENOBUFS, unreachable,
+            EPERM).
+        """
         try:
             self.sock.sendto(data, addr)
         except OSError as exc:
@@ -185,6 +257,7 @@ class UdpLink:
         return k
 
     def close(self) -> None:
+        """Close the socket."""
         self.sock.close()
 
     def __enter__(self):
@@ -197,20 +270,58 @@ class UdpLink:
         return f"UdpLink({self.url!s}, local={self.local_address})"
 
     def wait_fds(self) -> list:
+        """What to select on for input.
+
+        Returns
+        -------
+        list
+            The socket.
+        """
         return [self.sock]
 
     def has_pending(self) -> bool:
+        """Whether input is buffered in the link beyond its socket's (never, for UDP).
+
+        Returns
+        -------
+        bool
+            False.
+        """
         return False
 
     def wants_flush(self) -> bool:
+        """Whether output waits in the link for :meth:`service` (never, for UDP).
+
+        Returns
+        -------
+        bool
+            False.
+        """
         return False
 
     def service(self, now: float | None = None) -> None:
-        pass
+        """Nothing to do: a datagram leaves at :meth:`sendto`.
+
+        Parameters
+        ----------
+        now : float, optional
+            Monotonic time, s.
+        """
 
 
 def free_udp_port(host: str = "127.0.0.1") -> int:
-    """A UDP port that was free a moment ago (for tests and the demo)."""
+    """A UDP port that was free a moment ago (for tests and the demo).
+
+    Parameters
+    ----------
+    host : str
+        The address to bind.
+
+    Returns
+    -------
+    int
+        The port.
+    """
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         s.bind((host, 0))

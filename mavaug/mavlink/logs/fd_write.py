@@ -62,13 +62,35 @@ def write_all(fd: int, data) -> None:
 
 
 def reason(exc) -> str:
-    """The one-line reason of an error: its ``strerror`` if it has one, else ``str(exc)``."""
+    """The one-line reason of an error: its ``strerror`` if it has one, else ``str(exc)``.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error.
+
+    Returns
+    -------
+    str
+        The reason.
+    """
     return getattr(exc, "strerror", None) or str(exc)
 
 
 def free_space_text(path: str) -> str:
     """``"; N KiB free"`` on the file system of ``path`` when under 1 GiB is free, else ``""``
-    (also when it cannot be told): the hint a full-disk error at start carries."""
+    (also when it cannot be told): the hint a full-disk error at start carries.
+
+    Parameters
+    ----------
+    path : str
+        A file's path.
+
+    Returns
+    -------
+    str
+        The hint.
+    """
     try:
         sv = os.statvfs(os.path.dirname(os.path.abspath(path)) or ".")
     except OSError:

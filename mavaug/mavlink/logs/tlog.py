@@ -86,6 +86,13 @@ def _probe_space(path: str, probe_bytes: int) -> None:
 def open_log(path, probe_bytes: int = PROBE_BYTES) -> int:
     """Open ``path`` for a log (created or truncated, ``O_APPEND``) and check it can be written.
 
+    Parameters
+    ----------
+    path : str or path-like
+        The log file.
+    probe_bytes : int
+        Bytes the disk must take (written and removed).
+
     Returns
     -------
     int
@@ -138,7 +145,20 @@ def open_log(path, probe_bytes: int = PROBE_BYTES) -> int:
 
 def check_writable(path, probe_bytes: int = PROBE_BYTES) -> None:
     """Raise :class:`LogError` now if ``path`` could not be a log (see :func:`open_log`); for a
-    log that is opened later. Leaves an empty file."""
+    log that is opened later. Leaves an empty file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The log file.
+    probe_bytes : int
+        Bytes the disk must take.
+
+    Raises
+    ------
+    LogError
+        As :func:`open_log`.
+    """
     os.close(open_log(path, probe_bytes))
 
 
@@ -310,12 +330,28 @@ class TlogWriter(_Buffered):
         super().__init__(path, flush_s, clock=clock, on_error=on_error, probe_bytes=probe_bytes)
 
     def write(self, frame: bytes, t_unix_s: float | None = None) -> None:
-        """One frame, stamped ``t_unix_s`` (default now)."""
+        """One frame, stamped ``t_unix_s`` (default now).
+
+        Parameters
+        ----------
+        frame : bytes
+            A whole frame.
+        t_unix_s : float, optional
+            Unix time, s.
+        """
         t = time.time() if t_unix_s is None else t_unix_s
         self._write(_TS.pack(int(t * 1.0e6)) + frame)
 
     def write_many(self, frames, t_unix_s: float | None = None) -> None:
-        """Several frames with one time stamp."""
+        """Several frames with one time stamp.
+
+        Parameters
+        ----------
+        frames : iterable of bytes
+            Whole frames.
+        t_unix_s : float, optional
+            Unix time, s.
+        """
         t = time.time() if t_unix_s is None else t_unix_s
         ts = _TS.pack(int(t * 1.0e6))
         self._write_recs([ts + f for f in frames])
@@ -344,13 +380,30 @@ class CsvWriter(_Buffered):
         self._size = len(head)
 
     def row(self, values) -> None:
-        """One row (floats with ``repr``, bools as 0/1)."""
+        """One row (floats with ``repr``, bools as 0/1).
+
+        Parameters
+        ----------
+        values : sequence
+            One value per column.
+        """
         self._write((",".join([_fmt(v) for v in values]) + "\n").encode())
 
 
 def log_status(*writers) -> str:
     """``""`` while every writer logs; else ``"LOG STOPPED: <reason>, N records dropped"``
-    for the status line and the summary."""
+    for the status line and the summary.
+
+    Parameters
+    ----------
+    *writers : TlogWriter, CsvWriter or None
+        The logs.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     bad = [w for w in writers if w is not None and (w.error or w.dropped)]
     if not bad:
         return ""
