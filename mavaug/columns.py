@@ -66,7 +66,7 @@ U_CMD = per_axis("u_cmd", "nm")                  # sat(u_b + u_a), what the mixe
 #: the vehicle's per-tick row (``sitl-plant --csv``; sitl_plant.session.TICK_COLUMNS)
 VEHICLE_COLUMNS = ("tick", "t_s", *EULER, *REF_EULER, *OMEGA, *U_B, *U_A, *U_CMD, "u_a_valid",
                    "u_a_echo_s")
-#: the companion's per-tick row before the estimates (mavaug.companion.records.csv_columns)
+#: the companion's per-tick row before the estimates (mavaug.companion.ticklog.csv_columns)
 COMPANION_FIXED = ("time_usec", "t_s", "latency_us", *OMEGA, *U_B, *U_A, *EULER, "engaged",
                    "gain", "stale", "fault", "stale_events")
 #: ``mavaug simulate --log`` before the estimates (mavaug.report.write_csv)

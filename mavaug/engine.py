@@ -9,7 +9,7 @@ Nominal model and true vehicle are kept apart: the plant flies the true vehicle 
 vehicle with its overrides, or the ``vehicle`` argument); the law is built from the nominal
 vehicle (the vehicle file alone, ``Scenario.nominal``), of which only what the companion learns
 from the vehicle over the wire is replaced by the true vehicle's: the torque limits and the
-control rate (:func:`law_vehicle`, as ``mavaug.companion.records.vehicle_from_params`` does).
+control rate (:func:`law_vehicle`, as ``mavaug.companion.vehicle_info.vehicle_from_params`` does).
 """
 
 from __future__ import annotations
