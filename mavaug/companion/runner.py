@@ -315,35 +315,33 @@ class Companion:
 
     def run(self, duration_s: float | None = None, until=None,
             vehicle_timeout_s: float | None = None) -> CompanionStats:
-        """Serve ticks until ``duration_s`` of wall time, ``until()`` is true (polled a few
-        times a second), a stop request, or no tick from the vehicle for ``vehicle_timeout_s``
-        (``stats.vehicle_gone``; u_a has faded to 0 long before, on the stale rule). Returns
-        the counters (also :attr:`stats`). Each turn: the session's timers, the ends of the
-        run, the next datagram (:meth:`_wait_datagram`), the session's answer, sent at once.
+        """Serve ticks until ``duration_s`` of wall time, ``until()``, a stop request, or no
+        tick for ``vehicle_timeout_s``; each turn the session's timers, the run's ends, the next
+        datagram (:meth:`_wait_datagram`) and the session's answer, sent at once.
 
         Parameters
         ----------
         duration_s : float, optional
             Wall time to serve, s.
         until : callable, optional
-            Ends the run when it returns True.
+            Polled a few times a second: True ends the run.
         vehicle_timeout_s : float, optional
-            Silence from the vehicle that ends the run, s.
+            Vehicle silence that ends the run, s (``stats.vehicle_gone``; u_a has faded out).
 
         Returns
         -------
         CompanionStats
-            The counters.
+            The counters (also :attr:`stats`).
         """
-        ses = self.session
-        link, tlog = self.link, self.tlog
+        ses, link, tlog = self.session, self.link, self.tlog
         poll, receive, notes = ses.poll, ses.receive, ses.notes
         t_start = monotonic()
         end = None if duration_s is None else t_start + duration_s
         next_until = t_start + 0.2
         ahead = t_ahead = None    # real time: the datagram read behind the one in hand
         self._start_run(t_start)
-        hist, win_lat, esc = self.stats.latency_hist_us, self._win_lat, self.esc
+        hist, win_lat = self.stats.latency_hist_us, self._win_lat
+        extras = self.esc is not None or tlog is not None or self._want_log  # per answer
         while True:
             lockstep = ses.lockstep   # None: not known yet (probed; every tick answered)
             now = monotonic()
@@ -352,14 +350,8 @@ class Companion:
                 ahead = link.recv(0.0)
                 if ahead is not None:
                     t_ahead, waiting = monotonic_ns(), True
-            sends = poll(now, waiting)
-            if sends:
-                self._sent_by_timers(sends)
-            if ses.status is not None:
-                self._show_status(ses.status)
-                win_lat = self._win_lat
-            if notes:
-                self._print_notes()
+            if self._turn_timers(poll(now, waiting)):
+                win_lat = self._win_lat   # a status period ended: a new window
             if ses.done or (end is not None and now >= end):
                 break
             if vehicle_timeout_s is not None and ses.silent_s(now) >= vehicle_timeout_s:
@@ -394,16 +386,34 @@ class Companion:
                 lat_us = (t_tx - t_rx) / 1000.0
                 hist[int(lat_us) if lat_us < 20000.0 else 20000] += 1
                 win_lat.append(lat_us)
-                if esc is not None:
-                    esc.poll(ses.last_t_us * 1e-6)
-                if tlog is not None and sent:
-                    tlog.write(answer)
-                if self._want_log:
-                    self._log_tick(lat_us)
+                if extras:
+                    self._logged(answer, sent, lat_us)
             if notes:
                 self._print_notes()
         self._finish_run(t_start, ahead)
         return self.stats
+
+    def _turn_timers(self, sends) -> bool:
+        """A turn's timers: what they return sent, a status line if a period ended (True then),
+        the session's notes printed."""
+        if sends:
+            self._sent_by_timers(sends)
+        ses, shown = self.session, False
+        if ses.status is not None:
+            self._show_status(ses.status)
+            shown = True
+        if ses.notes:
+            self._print_notes()
+        return shown
+
+    def _logged(self, answer: bytes, sent: bool, latency_us: float) -> None:
+        """An answer's records: the ESC listener polled at its tick, the .tlog, the CSV row."""
+        if self.esc is not None:
+            self.esc.poll(self.session.last_t_us * 1e-6)
+        if self.tlog is not None and sent:
+            self.tlog.write(answer)
+        if self._want_log:
+            self._log_tick(latency_us)
 
     def _start_run(self, t_start: float) -> None:
         """The loop's state, the backlog skipped, the session opened at ``t_start``.
