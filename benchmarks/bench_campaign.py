@@ -12,11 +12,12 @@ Usage::
 
     .venv/bin/python benchmarks/bench_campaign.py [--spec campaign-load] [--episodes 24]
                                                   [--batch 24] [--rounds 2] [--duration 8]
-                                                  [--mode attitude]
+                                                  [--mode attitude] [--baseline geometric]
 
 ``--mode attitude`` flies the spec's vehicle in 3-DOF (the batch core's kernel3.py): the
 episodes' vehicles are the base vehicle with ``mode = "attitude"``; the desired responses the
-rows compare against stay the test-bed's (the same for both cores).
+rows compare against stay the test-bed's (the same for both cores). ``--baseline`` replaces the
+vehicle's baseline kind (``geometric``: 3-DOF only).
 """
 
 from __future__ import annotations
@@ -63,16 +64,20 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="episode length, s")
     ap.add_argument("--mode", choices=("pitch", "attitude"), default=None,
                     help="fly the vehicle in this mode (default: the spec's)")
+    ap.add_argument("--baseline", choices=("pid", "pd", "geometric"), default=None,
+                    help="fly the vehicle with this baseline kind (default: its file's)")
     a = ap.parse_args(argv)
     spec = load_spec(a.spec)
     if a.duration:
         spec = dataclasses.replace(spec, campaign=dataclasses.replace(
             spec.campaign, duration_s=a.duration))
-    if a.mode:
+    if a.mode or a.baseline:
         ctx = context(spec)       # the one the rows use (cached per spec)
-        ctx.base = dataclasses.replace(ctx.base, vehicle=dataclasses.replace(
-            ctx.base.vehicle, mode=a.mode))
-        print(f"vehicle mode: {a.mode}; the batch core's fallback: "
+        v = ctx.base.vehicle
+        v = dataclasses.replace(v, mode=a.mode or v.mode, baseline=dataclasses.replace(
+            v.baseline, kind=a.baseline or v.baseline.kind))
+        ctx.base = dataclasses.replace(ctx.base, vehicle=v)
+        print(f"vehicle mode: {v.mode}, baseline {v.baseline.kind}; the batch core's fallback: "
               f"{[batch.scalar_reason(lf, ctx.base.vehicle) for lf in ctx.law_files.values()]}")
     n = a.episodes
     print(f"spec {spec.campaign.name} ({spec.path}): episodes of {spec.campaign.duration_s:g} s, "

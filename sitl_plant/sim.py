@@ -248,15 +248,21 @@ class Plant:
             tuple(self._k_roll), tuple(self._k_pitch), tuple(self._k_yaw),
             tuple(self._fifo_fill), self.motor.k_thrust_n_s2, self._com_xy, self._j, self._j_inv)
 
-    def fire_due(self, physics_step: int) -> None:
+    def fire_due(self, physics_step: int) -> list:
         """Apply the events due at ``physics_step`` (and those before), as advance does.
 
         Parameters
         ----------
         physics_step : int
             The physics step counted from t = 0.
+
+        Returns
+        -------
+        list of EventConfig
+            The events fired now, in time order (a ``"delay"`` one has resized the torque
+            FIFO to ``input_delay_steps``).
         """
-        self._fire(physics_step)
+        return self._fire(physics_step)
 
     @property
     def faults(self) -> FaultState:
@@ -516,11 +522,13 @@ class Plant:
                                             self._j, self._j_inv)
         self._quat, self._omega = quat, omega
 
-    def _fire(self, physics_step: int) -> None:
-        for ev in self.timeline.pop_due(physics_step):
+    def _fire(self, physics_step: int) -> list:
+        due = self.timeline.pop_due(physics_step)
+        for ev in due:
             if ev.kind == "delay":           # the torque FIFO grows (or shrinks) from here
                 self.extra_input_delay_s = ev.delay_s
             else:
                 self._faults = apply_event(self._faults, ev)
             self.fired_events.append((physics_step * self.physics_dt_s, ev))
         self._apply_faults()
+        return due

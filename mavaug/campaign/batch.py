@@ -15,10 +15,12 @@ and baseline, the Augmenter, the law's params packed by its kernel's ``pack``, `
 ``ActuatorModel.coefficients``) into the ``P_*`` columns of :mod:`mavaug.campaign.kernel`, and
 whatever leaves the common path (a non-finite sample, a law state the augmenter would reset and
 latch, a chatter guard that trips) is flown again by the scalar engine for that episode. A 3-DOF
-vehicle (``mode = "attitude"``) with the cascade baseline flies the same way through
-:mod:`mavaug.campaign.batch3` and :mod:`mavaug.campaign.kernel3`. A law without a kernel, or a
-3-DOF vehicle with a baseline kernel3 does not mirror (geometric), is flown by the scalar engine
-as a whole (:func:`scalar_reason` says why; the campaign's log prints it). Shapes: (B, .) per
+vehicle (``mode = "attitude"``) with any of its baselines (the pid and pd cascade, the
+geometric controller) flies the same way through :mod:`mavaug.campaign.batch3` and
+:mod:`mavaug.campaign.kernel3`. A delay event of the scenario resizes both kernels' FIFO at its
+physics step. A law without a kernel, or a 3-DOF vehicle with a baseline kind kernel3 does not
+list, is flown by the scalar engine as a whole (:func:`scalar_reason` says why; the campaign's
+log prints it). Shapes: (B, .) per
 episode, (B, n, 3) per tick and axis; units as in the scalar code (rad, rad/s, N m, %, s).
 """
 
@@ -217,20 +219,21 @@ def _motor_rows(p) -> np.ndarray:
 
 def _events(plants):
     """The events of every episode, fired on its scalar plant: (ev_ptr (B + 1,), ev_step (E,),
-    ev (E, 3 + 2 nm): I_yy, the pendulum and load moments, then d and mul per motor), the state
-    after those due at each physics step."""
+    ev (E, 4 + 2 nm): I_yy, the pendulum and load moments, then d and mul per motor, and the
+    FIFO's length after a delay event (-1: none)), the state after those due at each physics
+    step."""
     nm = plants[0].n_motors
     ev_ptr, ev_step, ev = [0], [], []
     for p in plants:
         for j in sorted(set(p.timeline.steps)):
-            p.fire_due(j)
+            fired = p.fire_due(j)
             c = p.pitch_constants
             ev_step.append(j)
             ev.append((c.iyy_kg_m2, c.pendulum_nm, c.load_pitch_nm, *p.motors.d_pct,
-                       *p.motors.mul))
+                       *p.motors.mul, batch3.fifo_after(p, fired)))
         ev_ptr.append(len(ev_step))
     return (np.array(ev_ptr, dtype=np.int64), np.array(ev_step, dtype=np.int64),
-            np.array(ev, float).reshape(-1, 3 + 2 * nm))
+            np.array(ev, float).reshape(-1, 4 + 2 * nm))
 
 
 def _reference_and_noise(plants, n):

@@ -16,7 +16,10 @@ import numpy as np
 
 from mavaug import engine
 from sitl_plant.baseline import Baseline
+from sitl_plant.baseline_geometric import GeometricBaseline
 
+#: the baselines :mod:`mavaug.campaign.kernel3` mirrors (``BaselineConfig.kind``)
+COMPILED_BASELINES = ("pid", "pd", "geometric")
 #: the plant's noise block (sitl_plant/sim.py draws standard normals 4096 at a time)
 NOISE_BLOCK = 4096
 
@@ -32,12 +35,13 @@ def why_not(vehicle) -> str | None:
     Returns
     -------
     str or None
-        One phrase naming its baseline, or None when kernel3 flies it (pid, pd).
+        One phrase naming its baseline, or None when kernel3 flies it (pid, pd, geometric:
+        every baseline a vehicle file may name today).
     """
     kind = vehicle.baseline.kind
-    if kind not in ("pid", "pd"):
+    if kind not in COMPILED_BASELINES:
         return (f"the {vehicle.mode!r} vehicle's {kind!r} baseline is not compiled (the 3-DOF "
-                "batch core flies the 'pid' and 'pd' baselines)")
+                f"batch core flies {', '.join(map(repr, COMPILED_BASELINES))})")
     return None
 
 
@@ -52,25 +56,51 @@ def usable(plant) -> bool:
     Returns
     -------
     bool
-        True for a 3-DOF plant with the cascade baseline and no delay event (the FIFO's resize
-        mid-run is the extra delay's alone).
+        True for a 3-DOF plant with the cascade or the geometric baseline.
     """
-    return (not plant.pitch_mode and type(plant.baseline) is Baseline
-            and all(e.kind != "delay" for e in plant.timeline.events))
+    return not plant.pitch_mode and type(plant.baseline) in (Baseline, GeometricBaseline)
+
+
+def fifo_after(plant, fired) -> float:
+    """The torque FIFO's length after events ``fired`` at one physics step, or -1.0 when none
+    of them is a delay event (the last column of both kernels' event rows).
+
+    Parameters
+    ----------
+    plant : sitl_plant.sim.Plant
+        The scalar plant the packer fires the events on.
+    fired : list of EventConfig
+        What ``plant.fire_due`` returned for that step.
+
+    Returns
+    -------
+    float
+        ``plant.input_delay_steps`` (physics steps) after a delay event, else -1.0.
+    """
+    return float(plant.input_delay_steps) if any(e.kind == "delay" for e in fired) else -1.0
 
 
 def _plant_row(p, kernel3) -> np.ndarray:
     """One episode's row of P (kernel3's ``Q_*`` layout), from the plant's public fields
     before any event."""
     c, bl, m, nm = p.attitude_constants, p.baseline, p.motor, p.n_motors
+    geo = isinstance(bl, GeometricBaseline)
     row = np.zeros(kernel3.Q_MOTORS + 3 * nm)
     row[:kernel3.Q_FIFO_NEW] = (
-        c.sense_gain, c.attitude_sigma_rad, c.gyro_sigma_rad_s, bl.d_gain, p.thrust_total_n,
-        p.mixer.k_thrust_inv, m.offset_rad_s, m.slope_rad_s_pct, m.throttle_min_pct,
-        m.throttle_max_pct, p.motors.gain, c.k_thrust_n_s2, p.input_delay_steps)
-    row[kernel3.Q_AXES:kernel3.Q_MOTORS] = np.array(
-        [bl.k_att, bl.rate_max, bl.kp, bl.ki_dt, bl.kd_dt, bl.i_max, bl.u_max,
-         c.inertia_kg_m2, c.damping_nm_s_rad], dtype=float).ravel()
+        c.sense_gain, c.attitude_sigma_rad, c.gyro_sigma_rad_s, 0.0 if geo else bl.d_gain,
+        p.thrust_total_n, p.mixer.k_thrust_inv, m.offset_rad_s, m.slope_rad_s_pct,
+        m.throttle_min_pct, m.throttle_max_pct, p.motors.gain, c.k_thrust_n_s2,
+        p.input_delay_steps)
+    row[kernel3.Q_GEOMETRIC] = 1.0 if geo else 0.0
+    rows = np.zeros((kernel3.B_ROWS, 3))
+    if geo:
+        rows[kernel3.B_K_R], rows[kernel3.B_K_OMEGA], rows[kernel3.B_J] = (
+            bl.k_r, bl.k_omega, bl.inertia)
+    else:
+        rows[:kernel3.B_U_MAX] = (bl.k_att, bl.rate_max, bl.kp, bl.ki_dt, bl.kd_dt, bl.i_max)
+    rows[kernel3.B_U_MAX], rows[kernel3.B_INERTIA] = bl.u_max, c.inertia_kg_m2
+    rows[kernel3.B_DAMPING] = c.damping_nm_s_rad
+    row[kernel3.Q_AXES:kernel3.Q_MOTORS] = rows.ravel()
     row[kernel3.Q_MOTORS:kernel3.Q_MOTORS + nm] = p.motors.d_pct
     row[kernel3.Q_MOTORS + nm:kernel3.Q_MOTORS + 2 * nm] = p.motors.mul
     row[kernel3.Q_MOTORS + 2 * nm:] = p.motors.omega_rad_s
@@ -87,23 +117,23 @@ def _motor_rows(p) -> np.ndarray:
 
 def _events(plants, kernel3):
     """The events of every episode, fired on its scalar plant: (ev_ptr (B + 1,), ev_step (E,),
-    ev (E, 21 + 2 nm): loaded, c, J, J^-1, then d and mul per motor), the state after those
-    due at each physics step."""
+    ev (E, 22 + 2 nm): loaded, c, J, J^-1, then d and mul per motor, and the FIFO's length
+    after a delay event (-1: none)), the state after those due at each physics step."""
     nm = plants[0].n_motors
     ev_ptr, ev_step, ev = [0], [], []
     for p in plants:
         for j in sorted(set(p.timeline.steps)):
-            p.fire_due(j)
+            fired = p.fire_due(j)
             c = p.attitude_constants
             loaded = c.inertia_matrix is not None
             ev_step.append(j)
             ev.append((1.0 if loaded else 0.0, *c.com_xy_m,
                        *(c.inertia_matrix if loaded else (0.0,) * 9),
                        *(c.inertia_inv if loaded else (0.0,) * 9), *p.motors.d_pct,
-                       *p.motors.mul))
+                       *p.motors.mul, fifo_after(p, fired)))
         ev_ptr.append(len(ev_step))
     return (np.array(ev_ptr, dtype=np.int64), np.array(ev_step, dtype=np.int64),
-            np.array(ev, float).reshape(-1, kernel3.EV_MOTORS + 2 * nm))
+            np.array(ev, float).reshape(-1, kernel3.EV_MOTORS + 2 * nm + 1))
 
 
 def _reference_and_noise(plants, n, cache):

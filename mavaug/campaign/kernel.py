@@ -28,7 +28,8 @@ from numba import njit
 # An episode's steps (_episode): per tick the extra delay's switch (_delay_switch), the sensors
 # and the baseline (_sense_baseline), the augmenter (the u_a applied, the law's step and its
 # checks, the chatter guard, the ramp and limits of _ramp), the record, the mixer (_throttle)
-# and the physics steps (the events due, _event; the torque FIFO; _motor; _rigid_body).
+# and the physics steps (the events due, _event, and a delay event's _delay_switch; the torque
+# FIFO; _motor; _rigid_body).
 
 from mavaug.laws.l1_kernel import step as _law_step
 from mavaug.laws.mrac_kernel import step as _obs_step
@@ -126,10 +127,11 @@ def fly(P, M, tlim, ref, noise, ev_ptr, ev_step, ev, tick, aug, law_kind, LP, LA
 
     P (B, P_MOTORS + 3 nm) per-episode scalars (the ``P_*`` columns), M (B, 6, nm) per-motor
     rows (k_pitch, the mixer's inverse rows, the FIFO fill), tlim (B, 3), ref (B, n),
-    noise (B, n, 2), the events (ev_ptr (B + 1,), ev_step (E,), ev (E, 3 + 2 nm): I_yy, the
+    noise (B, n, 2), the events (ev_ptr (B + 1,), ev_step (E,), ev (E, 4 + 2 nm): I_yy, the
     pendulum and load moments, then d and mul per motor, the state after the events due at
-    that physics step), tick (n, 13) per-tick values shared by all episodes (t, dt, gain,
-    dt_out, the actuator model's phi, n, frac, the predictor's phi x3 and psi x3), aug (12,)
+    that physics step, and last the FIFO's length after a delay event there (-1: none)),
+    tick (n, 13) per-tick values shared by all episodes (t, dt, gain, dt_out, the actuator
+    model's phi, n, frac, the predictor's phi x3 and psi x3), aug (12,)
     the augmenter's u_a limit x3, rate x3, torque limit x3, substeps, physics dt, explode
     limit; law_kind the law step's CODE (0 none, 1 L1, 2 MRAC) and LP, LA its packed
     parameters (mavaug/laws/l1_kernel.py); guard (7,) the chatter guard's settings
@@ -151,7 +153,7 @@ def _episode(b, c, mrow, tlim, ref, noise, ev_step, ev, tick, aug, law_kind, LP,
     (a_s, asg, gs, k_att, rmax, bkp, ki_dt, kd_dt, i_max, u_max, d_gain, ayy, thrust, k_inv,
      m_q, m_slope, t_lo, t_hi, m_gain, iyy, pend, loadm) = c[:P_FIFO0]
     n_fifo0, n_new, k_delay = int(c[P_FIFO0]), int(c[P_FIFO_NEW]), int(c[P_K_DELAY])
-    mot, ring = _motor_state(c, mrow), _fifo(mrow[5], n_fifo0 + n_new + subs + 4)
+    mot, ring = _motor_state(c, mrow), _fifo(mrow[5], fifo_most(n_fifo0, n_new, ev) + subs + 4)
     wp, rp, ptr, head, trans = n_fifo0, 0, 0, 0, True
     th = q = me = mo = integ = omf = sat = 0.0
     theta, hist, xa = LP[4].copy(), np.zeros((32, 6)), np.zeros(6)    # the law's state
@@ -208,6 +210,8 @@ def _episode(b, c, mrow, tlim, ref, noise, ev_step, ev, tick, aug, law_kind, LP,
         for j in range(k * subs, (k + 1) * subs):
             while ptr < ev_step.shape[0] and ev_step[ptr] <= j:
                 iyy, pend, loadm = _event(ev[ptr], mot)
+                if ev[ptr, -1] >= 0.0:
+                    rp = _delay_switch(ring, wp, rp, int(ev[ptr, -1]), mrow[5])
                 ptr += 1
             wi, ri = wp % R, rp % R
             wp, rp, tau = wp + 1, rp + 1, 0.0
@@ -245,6 +249,16 @@ def _fifo(fill, at_least):
     for r in range(R):
         ring[r] = fill
     return ring
+
+
+@njit(cache=True)
+def fifo_most(n_fifo0, n_new, ev):
+    """The FIFO's greatest length in an episode, physics steps: at the start (``n_fifo0``),
+    after the extra delay (``n_new``) and after each delay event (``ev[:, -1]``, -1: none)."""
+    most = max(n_fifo0, n_new)
+    for r in range(ev.shape[0]):
+        most = max(most, int(ev[r, -1]))
+    return most
 
 
 @njit(cache=True)
@@ -318,9 +332,9 @@ def _throttle(f, k_inv, m_q, m_slope, t_lo, t_hi):
 
 @njit(cache=True)
 def _event(row, mot):
-    """The state after the events due at a physics step: ``row`` (3 + 2 nm,) I_yy (kg m^2),
+    """The state after the events due at a physics step: ``row`` (4 + 2 nm,) I_yy (kg m^2),
     the pendulum and load moments (N m), then d (%) and mul per motor, into ``mot`` (d, mul);
-    returns I_yy, pendulum, load."""
+    returns I_yy, pendulum, load (the FIFO's length, last, is the episode loop's)."""
     nm = mot.shape[1]
     for m in range(nm):
         mot[0, m] = row[3 + m]

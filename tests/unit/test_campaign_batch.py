@@ -1,8 +1,9 @@
 """The batch core (mavaug/campaign/batch.py, kernel.py) pinned to the scalar engine: every
 recorded signal and estimate of every tick within 1e-9 of mavaug.engine.run on the same seed, for
 every registered law, over episodes with thrust losses, loads, an extra delay switched on
-mid-run, sensor noise, an inertia and a motor-lag mismatch; and the safety wrapper's fault latch
-(an episode the compiled path leaves is flown by the scalar engine)."""
+mid-run, sensor noise, an inertia and a motor-lag mismatch, and the scenario's own delay events
+(the FIFO grown and shrunk at their physics step); and the safety wrapper's fault latch (an
+episode the compiled path leaves is flown by the scalar engine)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from support.campaign import write_spec
 from mavaug import engine
 from mavaug.campaign import batch, kernel, rows
 from mavaug.chatter import ChatterGuard, ChatterSettings
-from mavaug.config import law_for
+from mavaug.config import EventConfig, law_for
 from mavaug.flags import SHARE_MAX
 from mavaug.campaign.episodes import context, draw
 from mavaug.campaign.spec import load_spec
@@ -53,6 +54,27 @@ def _worst(fast, slow) -> float:
         for k in b.estimates:
             worst = max(worst, float(np.max(np.abs(a.estimates[k] - b.estimates[k]))))
     return worst
+
+
+def with_delay_events(scenario, grow=(0.3, 0.012), shrink=(0.6, 0.002)):
+    """``scenario`` with two delay events of its own: the extra delay set to grow[1] s at
+    grow[0] s, then to shrink[1] s at shrink[0] s (the campaign's onset may fall between)."""
+    evs = (*scenario.config.events, EventConfig(t_s=grow[0], kind="delay", delay_s=grow[1]),
+           EventConfig(t_s=shrink[0], kind="delay", delay_s=shrink[1]))
+    return dataclasses.replace(scenario, config=dataclasses.replace(scenario.config, events=evs))
+
+
+def test_a_scenarios_delay_events_resize_the_kernels_fifo(tmp_path):
+    ctx, eps, setups = _episodes(tmp_path, n=3)
+    lf = ctx.law_files["l1"]
+    plain, _ = _both(ctx, eps, setups, lf)
+    setups = [dataclasses.replace(s, scenario=with_delay_events(s.scenario)) for s in setups]
+    before = dict(batch.FLOWN)
+    fast, slow = _both(ctx, eps, setups, lf)
+    assert batch.FLOWN["compiled"] - before["compiled"] == len(eps)
+    assert _worst(fast, slow) <= 1e-9
+    assert max(float(np.max(np.abs(a.euler_rad - b.euler_rad)))
+               for a, b in zip(plain, slow)) > 1e-4          # the delay events act
 
 
 def test_the_episodes_hold_every_fault_kind(tmp_path):
