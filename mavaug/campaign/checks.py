@@ -24,13 +24,14 @@ so, torques in N m.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from mavaug import engine
-from mavaug.config import LawFile, VehicleConfig, law_for
+from mavaug.config import LawFile, Scenario, VehicleConfig, law_for
 from mavaug.laws import ESTIMATES, OFF_LAW, l1_params
 from mavaug.laws.mrac_observer import GAINS as MRAC_GAINS
 from mavaug.laws.mrac_observer import mrac_params
@@ -176,19 +177,26 @@ def projected_estimates(law_file: LawFile, vehicle: VehicleConfig, estimates) ->
     return []
 
 
-def desired_response(spec: DrawSpec = DEFAULT_SPEC) -> np.ndarray:
+def desired_response(spec: DrawSpec = DEFAULT_SPEC, base: Scenario | None = None) -> np.ndarray:
     """theta_desired (n,): the spec's reference, baseline alone, nominal vehicle, no faults.
 
     Parameters
     ----------
     spec : DrawSpec
         The draw (its scenario, reference and duration).
+    base : Scenario, optional
+        The scenario to fly instead of the spec's (a campaign's vehicle of its fleet), with the
+        spec's reference.
 
     Returns
     -------
     numpy.ndarray, shape (n,)
         The attitude on the scenario's axis per tick, rad.
     """
-    sc = base_scenario(spec)
+    if base is None:
+        sc = base_scenario(spec)
+    else:
+        sc = dataclasses.replace(base, config=dataclasses.replace(base.config,
+                                                                  reference=spec.reference))
     r = engine.run(sc, law_for(OFF_LAW, sc), events=False, record=False)
     return r.theta_rad.copy()

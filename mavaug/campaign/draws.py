@@ -7,7 +7,8 @@ state; :mod:`mavaug.campaign.episodes` gives each episode its own generator):
 - sensor noise from t = 0: gyro and attitude noise levels drawn uniformly, with a fresh noise
   seed per episode (``dataclasses.replace`` on ``vehicle.sensors``);
 - timed events, each at a time drawn uniformly in its window, so their order is random: thrust
-  losses (d uniform in its range, on distinct motors drawn from ``motors``), load steps (a mass
+  losses (d uniform in its range, or the share of hover thrust lost uniform in
+  ``thrust_loss_pct``, on distinct motors drawn from ``motors``), load steps (a mass
   uniform in its range, on distinct arms drawn from ``arms``) and the onset of an extra input
   delay (uniform in its range). On the plus frame, motors and arms 2 and 3 act on pitch; 1 and 4
   sit on the roll axis, which the test-bed does not have, so a fault there is a no-op.
@@ -51,6 +52,8 @@ class DrawSpec:
     loads: tuple[int, int] = (1, 2)
     d_pct: tuple[float, float] = (-20.0, 0.0)
     mass_kg: tuple[float, float] = (0.0, 0.6)
+    #: a thrust loss as the share of the motor's hover thrust lost, % (None: d from d_pct)
+    thrust_loss_pct: tuple[float, float] | None = None
     #: motors and arms drawn from (plus frame: 2 front, 3 rear act on pitch)
     motors: tuple[int, ...] = (2, 3)
     arms: tuple[int, ...] = (2, 3)
@@ -123,9 +126,16 @@ def draw_episode(index: int, rng: np.random.Generator,
     lo_t, hi_t = _window(spec, spec.thrust_window_s)
     events = []
     n_thrust = int(rng.integers(spec.thrust_losses[0], spec.thrust_losses[1] + 1))
+    share = spec.thrust_loss_pct
     for m in rng.choice(spec.motors, size=min(n_thrust, len(spec.motors)), replace=False):
-        events.append(EventConfig(t_s=float(rng.uniform(lo_t, hi_t)), kind="thrust_loss",
-                                  motor=int(m), d_pct=float(rng.uniform(*spec.d_pct))))
+        t_s = float(rng.uniform(lo_t, hi_t))
+        if share is None:
+            ev = EventConfig(t_s=t_s, kind="thrust_loss", motor=int(m),
+                             d_pct=float(rng.uniform(*spec.d_pct)))
+        else:
+            ev = EventConfig(t_s=t_s, kind="thrust_loss", motor=int(m),
+                             thrust_loss_pct=float(rng.uniform(*share)))
+        events.append(ev)
     lo_t, hi_t = _window(spec, spec.load_window_s)
     n_load = int(rng.integers(spec.loads[0], spec.loads[1] + 1))
     for a in rng.choice(spec.arms, size=min(n_load, len(spec.arms)), replace=False):

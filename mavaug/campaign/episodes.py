@@ -5,11 +5,17 @@ Episode i is drawn from its own generator,
 ``SeedSequence(seed).spawn``), so it is the same whatever batch, worker or order runs it. The
 draw is :func:`mavaug.campaign.draws.draw_episode` (the thrust losses, loads, sensor noise and noise
 seed, extra delay and its onset), followed by what a campaign adds: the reference kind and
-amplitude, the inertia scale and the plant's motor lag.
+amplitude, the inertia scale and the plant's motor lag. A campaign over vehicles
+(``campaign.vehicles``, ``campaign.baselines``) draws the episode's vehicle and baseline first,
+from the same generator; its loads may be shares of that vehicle's mass
+(``load.mass_share``), its thrust losses shares of a motor's hover thrust
+(``thrust_loss.share_pct``, turned into d by the vehicle's throttle map) and its motor lag a
+multiple of the vehicle's (``mismatch.motor_lag_scale``). A spec without those keys draws
+exactly as before.
 
 Mismatch: the plant flies inertia I0 * inertia_scale and its motors lag ``motor_lag_s``; the laws
-keep the base vehicle's nominal inertia I0 and their own actuator model (their law files). Times
-in s, angles in deg, masses in kg, inertia in kg m^2.
+keep the episode's vehicle's nominal inertia I0 and their own actuator model (their law files).
+Times in s, angles in deg, masses in kg, inertia in kg m^2.
 """
 
 from __future__ import annotations
@@ -21,9 +27,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from mavaug.campaign.spec import CampaignSpec
-from mavaug.config import LawFile, ReferenceConfig, Scenario, VehicleConfig, law_for
+from mavaug.config import LawFile, ReferenceConfig, Scenario, VehicleConfig, law_for, load_vehicle
 from mavaug.campaign.checks import desired_response
 from mavaug.campaign.draws import Episode, base_scenario, draw_episode, episode_setup
+from sitl_plant.baseline_rules import vehicle_with_baseline
+from sitl_plant.faults import resolved_event
+from sitl_plant.motors import motor_params
 
 
 @dataclass(frozen=True)
@@ -36,6 +45,10 @@ class CampaignEpisode:
     ref_amplitude_deg: float
     inertia_scale: float
     motor_lag_s: float
+    #: the vehicle drawn from ``campaign.vehicles`` ("" = the base scenario's) and the baseline
+    #: drawn from ``campaign.baselines`` ("" = the vehicle file's own)
+    vehicle: str = ""
+    baseline: str = ""
 
     @property
     def first_fault_s(self) -> float:
@@ -78,24 +91,76 @@ def draw(spec: CampaignSpec, index: int) -> CampaignEpisode:
     Returns
     -------
     CampaignEpisode
-        The faults, the reference (kind, amplitude deg) and the mismatch (inertia factor, motor
-        lag s).
+        The vehicle and baseline (a campaign over vehicles), the faults (loads in kg, thrust
+        losses as d in %), the reference (kind, amplitude deg) and the mismatch (inertia
+        factor, motor lag s).
     """
     rng = episode_rng(spec.campaign.seed, index)
-    mc = draw_episode(index, rng, _mc_spec(spec))
+    c = spec.campaign
+    vehicle = c.vehicles[int(rng.integers(0, len(c.vehicles)))] if c.vehicles else ""
+    baseline = c.baselines[int(rng.integers(0, len(c.baselines)))] if c.baselines else ""
+    veh = fleet_vehicle(spec, vehicle, baseline)
+    mc = draw_episode(index, rng, _mc_spec(spec, veh.mass_kg))
+    if spec.thrust_loss.share_pct is not None:
+        motor = motor_params(veh)
+        mc = dataclasses.replace(mc, events=tuple(resolved_event(e, motor) for e in mc.events))
     r = spec.reference
     kind = r.kinds[int(rng.integers(0, len(r.kinds)))]
     amp = float(r.amplitudes_deg[int(rng.integers(0, len(r.amplitudes_deg)))])
     if kind == "zero":
         amp = 0.0
+    inertia_scale = _uniform(rng, spec.mismatch.inertia_scale)
+    m = spec.mismatch
+    lag_s = (_uniform(rng, m.motor_lag_s) if m.motor_lag_scale is None
+             else _uniform(rng, m.motor_lag_scale) * veh.motors.lag_s)
     return CampaignEpisode(index=index, mc=mc, ref_kind=kind, ref_amplitude_deg=amp,
-                           inertia_scale=_uniform(rng, spec.mismatch.inertia_scale),
-                           motor_lag_s=_uniform(rng, spec.mismatch.motor_lag_s))
+                           inertia_scale=inertia_scale, motor_lag_s=lag_s, vehicle=vehicle,
+                           baseline=baseline)
 
 
-@functools.lru_cache(maxsize=8)
-def _mc_spec(spec: CampaignSpec):
-    return spec.draw_spec()
+@functools.lru_cache(maxsize=64)
+def _mc_spec(spec: CampaignSpec, mass_kg: float):
+    """The draw's ranges for a vehicle of ``mass_kg`` (the loads' shares turned into kg)."""
+    d = spec.draw_spec()
+    share = spec.load.mass_share
+    if share is None:
+        return d
+    return dataclasses.replace(d, mass_kg=(share[0] * mass_kg, share[1] * mass_kg))
+
+
+@functools.lru_cache(maxsize=64)
+def fleet_vehicle(spec: CampaignSpec, vehicle: str = "", baseline: str = "") -> VehicleConfig:
+    """The vehicle an episode of ``spec`` flies before its draw's noise and mismatch.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    vehicle : str
+        One of ``campaign.vehicles`` (a family name or a vehicle file), or "" for the base
+        scenario's vehicle.
+    baseline : str
+        One of ``campaign.baselines``, or "" for the vehicle file's own baseline.
+
+    Returns
+    -------
+    VehicleConfig
+        The vehicle, with the rule's gains (sitl_plant/baseline_rules.py) for ``baseline``.
+
+    Raises
+    ------
+    ConfigError
+        The vehicle does not load, or is not 3-DOF where a vehicle or a baseline is drawn.
+    """
+    from mavaug.family import family_vehicle, vehicle_path
+
+    if vehicle:
+        v = family_vehicle(vehicle, baseline) if baseline else load_vehicle(vehicle_path(vehicle))
+        if not baseline and v.mode != "attitude":
+            family_vehicle(vehicle, "pid")          # its one-line error: not a 3-DOF vehicle
+        return v
+    v = base_scenario(spec.draw_spec()).vehicle
+    return vehicle_with_baseline(v, baseline) if baseline else v
 
 
 def reference(spec: CampaignSpec, ep: CampaignEpisode) -> ReferenceConfig:
@@ -129,39 +194,74 @@ class Setup:
 
 class Context:
     """What every episode of one spec shares (loaded once per process): the base scenario, the
-    laws' files with the nominal inertia pinned, and the desired responses per reference."""
+    laws' files with the nominal inertia pinned, and the desired responses per reference; for a
+    campaign over vehicles, the same per vehicle and baseline (:meth:`fleet`)."""
 
     def __init__(self, spec: CampaignSpec):
         self.spec = spec
         self.mc = spec.draw_spec()
         self.base = base_scenario(self.mc)
-        nominal = tuple(self.base.vehicle.inertia_kg_m2)
-        self.law_files: dict[str, LawFile] = {}
-        for k in spec.laws:
-            lf = law_for(k, self.base)
+        self.law_files = self._law_files(self.base)
+        self._fleet: dict = {}
+        self._desired: dict = {}
+
+    def _law_files(self, base: Scenario) -> dict[str, LawFile]:
+        """Each law's file for ``base``, the nominal inertia pinned to its vehicle's."""
+        nominal = tuple(base.vehicle.inertia_kg_m2)
+        out: dict[str, LawFile] = {}
+        for k in self.spec.laws:
+            lf = law_for(k, base)
             law = lf.law
             if not law.inertia_kg_m2:
                 law = dataclasses.replace(law, inertia_kg_m2=nominal)
-            self.law_files[k] = dataclasses.replace(lf, law=law)
-        self._desired: dict = {}
+            out[k] = dataclasses.replace(lf, law=law)
+        return out
 
-    def desired(self, ref: ReferenceConfig) -> np.ndarray:
+    def fleet(self, ep: CampaignEpisode) -> tuple[Scenario, dict]:
+        """The base scenario and the laws' files of ``ep``'s vehicle and baseline.
+
+        Parameters
+        ----------
+        ep : CampaignEpisode
+            The episode.
+
+        Returns
+        -------
+        tuple of (Scenario, dict)
+            The scenario every episode on that vehicle starts from (its nominal model the
+            vehicle itself) and each law's file, by law name.
+        """
+        key = (ep.vehicle, ep.baseline)
+        if key == ("", ""):
+            return self.base, self.law_files
+        if key not in self._fleet:
+            v = fleet_vehicle(self.spec, *key)
+            base = dataclasses.replace(self.base, vehicle=v, nominal_vehicle=None)
+            self._fleet[key] = (base, self._law_files(base))
+        return self._fleet[key]
+
+    def desired(self, ref: ReferenceConfig, ep: CampaignEpisode | None = None) -> np.ndarray:
         """theta_desired (n,), rad: ``ref`` flown by the baseline alone, nominal, no faults.
 
         Parameters
         ----------
         ref : ReferenceConfig
             The episode's reference.
+        ep : CampaignEpisode, optional
+            The episode, for its vehicle and baseline (default: the base scenario's).
 
         Returns
         -------
         numpy.ndarray, shape (n,)
-            The attitude on the reference's axis per tick, rad (computed once per kind and
-            amplitude).
+            The attitude on the reference's axis per tick, rad (computed once per vehicle,
+            baseline, kind and amplitude).
         """
-        key = (ref.kind, ref.amplitude_deg)
+        fleet = ("", "") if ep is None else (ep.vehicle, ep.baseline)
+        key = (ref.kind, ref.amplitude_deg, *fleet)
         if key not in self._desired:
-            self._desired[key] = desired_response(dataclasses.replace(self.mc, reference=ref))
+            base = None if fleet == ("", "") else self.fleet(ep)[0]
+            self._desired[key] = desired_response(dataclasses.replace(self.mc, reference=ref),
+                                                  base)
         return self._desired[key]
 
     def setup(self, ep: CampaignEpisode) -> Setup:
@@ -177,13 +277,14 @@ class Context:
         Setup
             The scenario, the plant's vehicle and the laws' files.
         """
-        base = dataclasses.replace(self.base, config=dataclasses.replace(
-            self.base.config, reference=reference(self.spec, ep)))
+        fleet, law_files = self.fleet(ep)
+        base = dataclasses.replace(fleet, config=dataclasses.replace(
+            fleet.config, reference=reference(self.spec, ep)))
         sc, veh = episode_setup(base, ep.mc)
         veh = dataclasses.replace(
             veh, inertia_kg_m2=tuple(i * ep.inertia_scale for i in veh.inertia_kg_m2),
             motors=dataclasses.replace(veh.motors, lag_s=ep.motor_lag_s))
-        return Setup(scenario=sc, vehicle=veh, law_files=self.law_files)
+        return Setup(scenario=sc, vehicle=veh, law_files=law_files)
 
 
 @functools.lru_cache(maxsize=4)

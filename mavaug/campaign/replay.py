@@ -187,7 +187,7 @@ def write_replay(spec: CampaignSpec, episode: int, out_dir: Path,
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = f"episode-{episode:06d}"
     names = {}
-    for law, lf in ctx.law_files.items():
+    for law, lf in st.law_files.items():
         if law in ("l1", "mrac"):
             p = out_dir / f"{stem}-{law}.toml"
             p.write_text(f"# law file of {stem} (campaign {spec.campaign.name})\n"
@@ -195,7 +195,8 @@ def write_replay(spec: CampaignSpec, episode: int, out_dir: Path,
             names[f"{law}_law"] = p.name
     veh = st.vehicle
     extra = ep.mc.extra_delay_s
-    over = _merge(dict(base.config.vehicle_overrides), {
+    vehicle_file, own = _vehicle_file(ep, base, veh)
+    over = _merge(own, {
         "inertia_kg_m2": list(veh.inertia_kg_m2),
         "motors": {"lag_s": veh.motors.lag_s},
         "sensors": {"gyro_noise_rad_s": veh.sensors.gyro_noise_rad_s,
@@ -207,7 +208,7 @@ def write_replay(spec: CampaignSpec, episode: int, out_dir: Path,
                                      f"seed {spec.campaign.seed}",
         "duration_s": cfg.duration_s, "kind": "sim", "t0_s": ep.first_fault_s,
         "window_s": max(1e-3, cfg.duration_s - ep.first_fault_s),
-        "vehicle": portable(resolve(base.config.vehicle, base.path.parent), out_dir),
+        "vehicle": portable(vehicle_file, out_dir),
         "l1_law": names.get("l1_law", portable(resolve(base.config.l1_law, base.path.parent),
                                                out_dir)),
         "mrac_law": names.get("mrac_law", portable(resolve(base.config.mrac_law,
@@ -232,6 +233,21 @@ def write_replay(spec: CampaignSpec, episode: int, out_dir: Path,
     return path
 
 
+def _vehicle_file(ep: CampaignEpisode, base, veh) -> tuple[Path, dict]:
+    """The vehicle file a replay of ``ep`` names and the overrides it starts from: the base
+    scenario's file and overrides, or the episode's drawn vehicle with its drawn baseline's
+    gains (``veh.baseline``, the rule's) as a ``baseline`` table."""
+    if not ep.vehicle:
+        own = dict(base.config.vehicle_overrides)
+        if ep.baseline:
+            own["baseline"] = dataclasses.asdict(veh.baseline)
+        return resolve(base.config.vehicle, base.path.parent), own
+    from mavaug.family import vehicle_path
+
+    return vehicle_path(ep.vehicle), ({"baseline": dataclasses.asdict(veh.baseline)}
+                                      if ep.baseline else {})
+
+
 @dataclasses.dataclass
 class ReplayedRun:
     """One law's replay of an episode, measured as the campaign measures it."""
@@ -247,7 +263,8 @@ class ReplayedRun:
     final_theta_deg: float
 
 
-def replay_episode(spec: CampaignSpec, path: Path) -> list[ReplayedRun]:
+def replay_episode(spec: CampaignSpec, path: Path,
+                   episode: int | None = None) -> list[ReplayedRun]:
     """Fly the replay file at ``path`` with every law of ``spec``; measure each run over the
     whole episode (:func:`mavaug.campaign.rows.attitude_columns`, against the desired response
     the campaign used) and its average error after the first fault.
@@ -258,6 +275,9 @@ def replay_episode(spec: CampaignSpec, path: Path) -> list[ReplayedRun]:
         The campaign (its laws and loss thresholds).
     path : Path
         A replay file (:func:`write_replay`).
+    episode : int, optional
+        The episode it replays, for the desired response of its vehicle and baseline (a
+        campaign over vehicles); default: the base scenario's.
 
     Returns
     -------
@@ -270,7 +290,8 @@ def replay_episode(spec: CampaignSpec, path: Path) -> list[ReplayedRun]:
     from mavaug.campaign.checks import check_run
 
     sc = load_scenario(path)
-    des = context(spec).desired(sc.config.reference)
+    des = context(spec).desired(sc.config.reference,
+                                None if episode is None else draw(spec, episode))
     out = []
     for law in spec.laws:
         lf = law_for(law, sc)

@@ -122,7 +122,57 @@ def summarise(cols: dict, laws: list[str]) -> dict:
             assert np.array_equal(cols["episode"][m], ep_off)   # sorted by episode, then law
             row["vs_off"] = {c: _q(cols[c][m] - cols[c][sel[OFF_LAW]]) for c in INDICATORS}
         out["laws"][k] = row
+    if "vehicle" in cols:
+        out["fleet"] = fleet_summary(cols, laws)
     return out
+
+
+def fleet_summary(cols: dict, laws: list[str]) -> dict:
+    """A campaign over vehicles, per vehicle and baseline: per law its runs, losses of
+    control, flagged runs and the average error's p50 and p95 (deg).
+
+    Parameters
+    ----------
+    cols : dict
+        The table's columns (:func:`load`), with ``vehicle`` and ``baseline``.
+    laws : list of str
+        The campaign's laws, in its order.
+
+    Returns
+    -------
+    dict
+        ``"vehicle baseline"`` -> law -> {runs, lost_control, flagged, avg_p50, avg_p95}.
+    """
+    out: dict = {}
+    pairs = sorted(set(zip(cols["vehicle"].tolist(), cols["baseline"].tolist())))
+    for v, b in pairs:
+        g = (cols["vehicle"] == v) & (cols["baseline"] == b)
+        per = {}
+        for k in laws:
+            m = g & (cols["law"] == k)
+            avg = cols["avg_error_deg"][m]
+            per[k] = {"runs": int(m.sum()), "lost_control": int(cols["lost_control"][m].sum()),
+                      "flagged": int((cols["flag_text"][m] != "").sum())
+                      if "flag_text" in cols else 0,
+                      "avg_p50": float(np.percentile(avg, 50)) if len(avg) else math.nan,
+                      "avg_p95": float(np.percentile(avg, 95)) if len(avg) else math.nan}
+        out[f"{v} {b}"] = per
+    return out
+
+
+def _fleet_lines(s: dict) -> list[str]:
+    """The per-vehicle-and-baseline lines of a campaign over vehicles (none otherwise)."""
+    if "fleet" not in s:
+        return []
+    L = ["By vehicle and baseline: avg_error_deg p50 / p95 (deg), losses of control, flagged "
+         "runs:"]
+    for name, per in s["fleet"].items():
+        n = next(iter(per.values()))["runs"]
+        cells = "  |  ".join(f"{k} {r['avg_p50']:.3f} / {r['avg_p95']:.3f}, lost "
+                             f"{r['lost_control']}, flagged {r['flagged']}"
+                             for k, r in per.items())
+        L.append(f"  {name:<20} {n:>6} ep.  {cells}")
+    return L + [""]
 
 
 def flag_counts(cols: dict, m: np.ndarray) -> dict:
@@ -195,6 +245,7 @@ def format_summary(s: dict) -> str:
                  f"limits held {lh:.2f} %, latched {r['faults_latched']}")
     L.append("")
     L += _flag_lines(s)
+    L += _fleet_lines(s)
     hdr = "".join(f"{'p' + str(p):>9}" for p in QUANTILES)
     for c, (what, unit) in INDICATORS.items():
         L.append(f"{c}: {what}, {unit}")

@@ -59,7 +59,10 @@ def drawn(spec: CampaignSpec, ep: CampaignEpisode, arm_length_m: float) -> dict:
         0 or NaN), their counts, the summed d (%) and the loads' moment (N m).
     """
     mc = ep.mc
-    row = {"seed": spec.campaign.seed, "episode": ep.index, "sensor_seed": mc.sensor_seed,
+    fleet = {}
+    if spec.campaign.vehicles or spec.campaign.baselines:
+        fleet = {"vehicle": ep.vehicle or "(scenario's)", "baseline": ep.baseline or "(file's)"}
+    row = {**fleet, "seed": spec.campaign.seed, "episode": ep.index, "sensor_seed": mc.sensor_seed,
            "ref_kind": ep.ref_kind, "ref_amplitude_deg": ep.ref_amplitude_deg,
            "inertia_scale": ep.inertia_scale, "motor_lag_s": ep.motor_lag_s,
            "extra_delay_s": mc.extra_delay_s, "delay_onset_s": mc.delay_onset_s,
@@ -228,40 +231,51 @@ def batch_rows(spec: CampaignSpec, lo: int, hi: int, core: str = "batch") -> lis
     ctx = context(spec)
     eps = [draw(spec, i) for i in range(lo, hi)]
     setups = [ctx.setup(ep) for ep in eps]
-    arm = ctx.base.vehicle.arm_length_m
     rows = []
     if core == "batch":
-        from mavaug.campaign import batch
-        per_law = {}
-        for law in spec.laws:         # checked law by law: the runs of one law in memory at once
-            lf = ctx.law_files[law]
-            t0 = time.perf_counter()
-            runs = batch.run_batch([s.scenario for s in setups], lf, [s.vehicle for s in setups],
-                                   [ep.mc.extra_delay_s for ep in eps],
-                                   [ep.mc.delay_onset_s for ep in eps])
-            run_s = (time.perf_counter() - t0) / max(1, len(eps))
-            per_law[law] = [_columns(r, lf, st, ep, ctx, spec, run_s)
-                            for r, ep, st in zip(runs, eps, setups)]
-            del runs
-        for j, ep in enumerate(eps):
-            base = drawn(spec, ep, arm)
+        per_law = {law: _batch_columns(law, eps, setups, ctx, spec) for law in spec.laws}
+        for j, (ep, st) in enumerate(zip(eps, setups)):
+            base = drawn(spec, ep, st.scenario.vehicle.arm_length_m)
             rows += [{**base, **per_law[law][j]} for law in spec.laws]
         return rows
     if core != "scalar":
         raise ValueError(f"core {core!r}: allowed one of {CORES}")
     for ep, st in zip(eps, setups):
-        base = drawn(spec, ep, arm)
+        base = drawn(spec, ep, st.scenario.vehicle.arm_length_m)
         for law in spec.laws:
-            lf = ctx.law_files[law]
+            lf = st.law_files[law]
             t0 = time.perf_counter()
             r = run_episode(st.scenario, lf, st.vehicle, ep.mc.extra_delay_s, ep.mc.delay_onset_s)
             rows.append({**base, **_columns(r, lf, st, ep, ctx, spec, time.perf_counter() - t0)})
     return rows
 
 
+def _batch_columns(law: str, eps, setups, ctx, spec: CampaignSpec) -> list[dict]:
+    """The columns of ``law``'s runs of the episodes ``eps`` (their ``setups``), flown by the
+    batch core one vehicle and baseline at a time (a batch flies one law file), checked law by
+    law so that only one law's runs are in memory at once."""
+    from mavaug.campaign import batch
+
+    groups: dict = {}
+    for j, ep in enumerate(eps):
+        groups.setdefault((ep.vehicle, ep.baseline), []).append(j)
+    out: list = [None] * len(eps)
+    for idx in groups.values():
+        sub = [setups[j] for j in idx]
+        lf = sub[0].law_files[law]
+        t0 = time.perf_counter()
+        runs = batch.run_batch([s.scenario for s in sub], lf, [s.vehicle for s in sub],
+                               [eps[j].mc.extra_delay_s for j in idx],
+                               [eps[j].mc.delay_onset_s for j in idx])
+        run_s = (time.perf_counter() - t0) / max(1, len(idx))
+        for j, r in zip(idx, runs):
+            out[j] = _columns(r, lf, setups[j], eps[j], ctx, spec, run_s)
+    return out
+
+
 def _columns(run, lf, st, ep: CampaignEpisode, ctx, spec: CampaignSpec, run_s: float) -> dict:
     """One run's columns: its checks, indicators and attitude, its flags and ``run_s``."""
-    des = ctx.desired(st.scenario.config.reference)
+    des = ctx.desired(st.scenario.config.reference, ep)
     o = check_run(run, lf, st.vehicle, des, ep.first_fault_s, ep.index,
                   spec.campaign.loss_error_deg)
     cols = outcome_columns(o, run_s, attitude_columns(run, des, spec))

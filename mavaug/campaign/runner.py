@@ -350,11 +350,19 @@ def core_lines(spec: CampaignSpec, core: str) -> list[str]:
     if core != "batch":
         return []
     from mavaug.campaign import batch
-    from mavaug.campaign.episodes import context
+    from mavaug.campaign.episodes import CampaignEpisode, context
 
     ctx = context(spec)
-    whys = (batch.scalar_reason(ctx.law_files[k], ctx.base.vehicle) for k in spec.laws)
-    return [f"{why}: flown by the scalar engine, at its speed" for why in whys if why]
+    c = spec.campaign
+    fleet = [(v, b) for v in (c.vehicles or ("",)) for b in (c.baselines or ("",))]
+    whys = []
+    for v, b in fleet:
+        base, law_files = ctx.fleet(CampaignEpisode(-1, None, "", 0.0, 1.0, 0.0, v, b))
+        for k in spec.laws:
+            why = batch.scalar_reason(law_files[k], base.vehicle)
+            if why and why not in whys:
+                whys.append(why)
+    return [f"{why}: flown by the scalar engine, at its speed" for why in whys]
 
 
 def run_campaign(spec: CampaignSpec, out_dir: Path, *, workers: int = 0,

@@ -16,16 +16,25 @@ campaign.laws                   laws compared; ``off`` (the baseline alone) is a
 campaign.loss_attitude_deg      loss of control: abs(theta) above this at any tick, deg
 campaign.loss_error_deg         loss of control: abs(theta - theta_desired) above this, deg
 campaign.batch_episodes         episodes per task and per Parquet partition (0 = automatic)
+campaign.vehicles               3-DOF vehicles drawn from, each episode one (a family name in
+                                configs/vehicles/ or a vehicle file); empty: the scenario's
+campaign.baselines              baseline kinds drawn from (pid, pd, geometric: the rule of
+                                sitl_plant/baseline_rules.py gives the gains); empty: the file's
 reference.kinds                 reference kinds drawn from (zero, step, pulse)
 reference.amplitudes_deg        amplitudes drawn from, deg
 reference.start_s / period_s    pulse start and period, s; ``duty`` its duty cycle
 load.count                      loads per episode, [lo, hi] (distinct arms)
 load.mass_kg / arms / t_s       mass (kg), the arms drawn from, the time window (s)
+load.mass_share                 mass as a share of the episode's vehicle's mass (-); replaces
+                                mass_kg (for a campaign over vehicles of different sizes)
 thrust_loss.count               thrust losses per episode, [lo, hi] (distinct motors)
 thrust_loss.d_pct / motors      throttle offset d (%), the motors drawn from
 thrust_loss.t_s                 time window, s
+thrust_loss.share_pct           the motor's thrust lost at hover, % of its hover thrust;
+                                replaces d_pct (d from the vehicle's throttle map)
 mismatch.inertia_scale          plant inertia / the laws' nominal inertia (-)
 mismatch.motor_lag_s            the plant's motor lag, s (the laws keep their model's)
+mismatch.motor_lag_scale        the plant's motor lag / the vehicle's (-); replaces motor_lag_s
 mismatch.extra_delay_s          extra input delay, s, from an onset drawn in ``delay_onset_s``
 mismatch.gyro_noise_rad_s       gyro noise sigma, rad/s
 mismatch.attitude_noise_rad     attitude noise sigma, rad
@@ -42,6 +51,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mavaug.config import ConfigError, ReferenceConfig, load_scenario, resolve
+from mavaug.config.vehicle import BASELINE_KINDS
 from mavaug.config.loader import _build, _f, _only, _read_toml
 from mavaug.laws import OFF_LAW, law_names
 from mavaug.campaign.draws import DrawSpec
@@ -72,6 +82,8 @@ class CampaignTable:
     loss_attitude_deg: float = _f(45.0, lo=0.0, lo_open=True, hi=180.0)
     loss_error_deg: float = _f(45.0, lo=0.0, lo_open=True, hi=180.0)
     batch_episodes: int = _f(0, lo=0, hi=100_000)
+    vehicles: tuple[str, ...] = _f(())
+    baselines: tuple[str, ...] = _f((), choices=BASELINE_KINDS)
 
     def validate(self, file, prefix):
         """Check what the keys' ranges cannot; the config loader calls this on the table.
@@ -94,6 +106,10 @@ class CampaignTable:
             raise ConfigError(file, f"{prefix}.laws", [], "allowed: a list of law names")
         if len(set(self.laws)) != len(self.laws):
             raise ConfigError(file, f"{prefix}.laws", list(self.laws), "allowed: distinct names")
+        for key in ("vehicles", "baselines"):
+            items = getattr(self, key)
+            if len(set(items)) != len(items):
+                raise ConfigError(file, f"{prefix}.{key}", list(items), "allowed: distinct names")
 
 
 @dataclass(frozen=True)
@@ -131,6 +147,7 @@ class ReferenceTable:
 class LoadTable:
     count: Range = _f((1.0, 2.0), lo=0.0, hi=8.0)
     mass_kg: Range = _f((0.0, 0.6), lo=0.0, hi=10.0)
+    mass_share: Range | None = _f(None, lo=0.0, hi=1.0)
     arms: tuple[int, ...] = _f((2, 3), lo=1, hi=8)
     t_s: Range = _f((1.5, 6.0), lo=0.0)
 
@@ -153,6 +170,8 @@ class LoadTable:
         """
         _range(file, f"{prefix}.count", self.count, integer=True)
         _range(file, f"{prefix}.mass_kg", self.mass_kg)
+        if self.mass_share is not None:
+            _range(file, f"{prefix}.mass_share", self.mass_share)
         _range(file, f"{prefix}.t_s", self.t_s)
         if self.count[1] > 0 and not self.arms:
             raise ConfigError(file, f"{prefix}.arms", [], "allowed: a non-empty list of arms")
@@ -162,6 +181,7 @@ class LoadTable:
 class ThrustLossTable:
     count: Range = _f((1.0, 2.0), lo=0.0, hi=8.0)
     d_pct: Range = _f((-20.0, 0.0), lo=-100.0, hi=100.0)
+    share_pct: Range | None = _f(None, lo=0.0, hi=100.0)
     motors: tuple[int, ...] = _f((2, 3), lo=1, hi=8)
     t_s: Range = _f((1.5, 6.0), lo=0.0)
 
@@ -184,6 +204,8 @@ class ThrustLossTable:
         """
         _range(file, f"{prefix}.count", self.count, integer=True)
         _range(file, f"{prefix}.d_pct", self.d_pct)
+        if self.share_pct is not None:
+            _range(file, f"{prefix}.share_pct", self.share_pct)
         _range(file, f"{prefix}.t_s", self.t_s)
         if self.count[1] > 0 and not self.motors:
             raise ConfigError(file, f"{prefix}.motors", [], "allowed: a non-empty list of motors")
@@ -193,6 +215,7 @@ class ThrustLossTable:
 class MismatchTable:
     inertia_scale: Range = _f((1.0, 1.0), lo=0.1, hi=10.0)
     motor_lag_s: Range = _f((0.015, 0.015), lo=0.0, hi=1.0)
+    motor_lag_scale: Range | None = _f(None, lo=0.0, hi=10.0)
     extra_delay_s: Range = _f((0.0, 0.006), lo=0.0, hi=0.05)
     delay_onset_s: Range = _f((1.5, 6.0), lo=0.0)
     gyro_noise_rad_s: Range = _f((0.0, 0.02), lo=0.0, hi=1.0)
@@ -216,7 +239,8 @@ class MismatchTable:
             One line naming the file, the key, the value and what is allowed.
         """
         for f in dataclasses.fields(self):
-            _range(file, f"{prefix}.{f.name}", getattr(self, f.name))
+            if getattr(self, f.name) is not None:
+                _range(file, f"{prefix}.{f.name}", getattr(self, f.name))
 
 
 @dataclass(frozen=True)
@@ -270,6 +294,7 @@ class CampaignSpec:
             thrust_losses=(int(self.thrust_loss.count[0]), int(self.thrust_loss.count[1])),
             loads=(int(self.load.count[0]), int(self.load.count[1])),
             d_pct=self.thrust_loss.d_pct, mass_kg=self.load.mass_kg,
+            thrust_loss_pct=self.thrust_loss.share_pct,
             motors=self.thrust_loss.motors, arms=self.load.arms,
             gyro_noise_rad_s=self.mismatch.gyro_noise_rad_s,
             attitude_noise_rad=self.mismatch.attitude_noise_rad,
@@ -284,11 +309,12 @@ class CampaignSpec:
         Returns
         -------
         dict
-            Every table's keys, without the file's path.
+            Every table's keys, without the file's path; a key left at None (absent from the
+            file: TOML has no null) is left out, so an older manifest reads the same.
         """
         d = dataclasses.asdict(self)
         d.pop("path")
-        return d
+        return {t: {k: v for k, v in tbl.items() if v is not None} for t, tbl in d.items()}
 
 
 def _check_vehicle(file: str, spec: CampaignSpec) -> None:
@@ -305,12 +331,31 @@ def _check_vehicle(file: str, spec: CampaignSpec) -> None:
         if bad or len(set(items)) != len(items):
             raise ConfigError(file, key, list(items),
                               f"allowed: distinct numbers in [1, {n}] ({sc.vehicle.frame} frame)")
+    _check_fleet(file, spec, sc)
     dur = spec.campaign.duration_s
     for key, pair in (("load.t_s", spec.load.t_s), ("thrust_loss.t_s", spec.thrust_loss.t_s),
                       ("mismatch.delay_onset_s", spec.mismatch.delay_onset_s)):
         if pair[1] > dur:
             raise ConfigError(file, key, list(pair),
                               f"must be within the episode: [0, duration_s = {dur}]")
+
+
+def _check_fleet(file: str, spec: CampaignSpec, sc) -> None:
+    """Every vehicle of ``campaign.vehicles`` loads as a 3-DOF vehicle; baselines drawn without
+    vehicles need a 3-DOF base scenario."""
+    from mavaug.campaign.episodes import fleet_vehicle
+
+    c = spec.campaign
+    if c.baselines and not c.vehicles and sc.vehicle.mode != "attitude":
+        raise ConfigError(file, "campaign.baselines", list(c.baselines),
+                          f"the scenario's vehicle is {sc.vehicle.mode!r}: baselines are drawn "
+                          "for 3-DOF vehicles; allowed: give campaign.vehicles, or no baselines")
+    for name in c.vehicles:
+        try:
+            fleet_vehicle(spec, name, c.baselines[0] if c.baselines else "")
+        except ConfigError as exc:
+            raise ConfigError(file, "campaign.vehicles", name,
+                              f"the vehicle does not load ({exc})") from None
 
 
 def load_spec(name_or_path: str | Path) -> CampaignSpec:

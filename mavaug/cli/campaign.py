@@ -189,7 +189,7 @@ def replay_cmd(out_dir, episode):
         path = Path(out_dir) / "worst" / f"episode-{episode:06d}.toml"
         if not path.is_file():
             path = write_replay(spec, episode, path.parent, list(rows.values()))
-        runs = replay_episode(spec, path)
+        runs = replay_episode(spec, path, episode)
     except store.CampaignError as exc:
         click.echo(f"mavaug: error: {exc}", err=True)
         sys.exit(2)
