@@ -217,13 +217,14 @@ class Context:
             out[k] = dataclasses.replace(lf, law=law)
         return out
 
-    def fleet(self, ep: CampaignEpisode) -> tuple[Scenario, dict]:
-        """The base scenario and the laws' files of ``ep``'s vehicle and baseline.
+    def fleet(self, vehicle: str = "", baseline: str = "") -> tuple[Scenario, dict]:
+        """The base scenario and the laws' files of a vehicle and baseline of the spec.
 
         Parameters
         ----------
-        ep : CampaignEpisode
-            The episode.
+        vehicle, baseline : str
+            An episode's ``vehicle`` and ``baseline`` (:class:`CampaignEpisode`; "" the base
+            scenario's vehicle, the vehicle file's baseline).
 
         Returns
         -------
@@ -231,7 +232,7 @@ class Context:
             The scenario every episode on that vehicle starts from (its nominal model the
             vehicle itself) and each law's file, by law name.
         """
-        key = (ep.vehicle, ep.baseline)
+        key = (vehicle, baseline)
         if key == ("", ""):
             return self.base, self.law_files
         if key not in self._fleet:
@@ -259,7 +260,7 @@ class Context:
         fleet = ("", "") if ep is None else (ep.vehicle, ep.baseline)
         key = (ref.kind, ref.amplitude_deg, *fleet)
         if key not in self._desired:
-            base = None if fleet == ("", "") else self.fleet(ep)[0]
+            base = None if fleet == ("", "") else self.fleet(*fleet)[0]
             self._desired[key] = desired_response(dataclasses.replace(self.mc, reference=ref),
                                                   base)
         return self._desired[key]
@@ -277,7 +278,7 @@ class Context:
         Setup
             The scenario, the plant's vehicle and the laws' files.
         """
-        fleet, law_files = self.fleet(ep)
+        fleet, law_files = self.fleet(ep.vehicle, ep.baseline)
         base = dataclasses.replace(fleet, config=dataclasses.replace(
             fleet.config, reference=reference(self.spec, ep)))
         sc, veh = episode_setup(base, ep.mc)

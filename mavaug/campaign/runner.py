@@ -350,14 +350,14 @@ def core_lines(spec: CampaignSpec, core: str) -> list[str]:
     if core != "batch":
         return []
     from mavaug.campaign import batch
-    from mavaug.campaign.episodes import CampaignEpisode, context
+    from mavaug.campaign.episodes import context
 
     ctx = context(spec)
     c = spec.campaign
     fleet = [(v, b) for v in (c.vehicles or ("",)) for b in (c.baselines or ("",))]
     whys = []
     for v, b in fleet:
-        base, law_files = ctx.fleet(CampaignEpisode(-1, None, "", 0.0, 1.0, 0.0, v, b))
+        base, law_files = ctx.fleet(v, b)
         for k in spec.laws:
             why = batch.scalar_reason(law_files[k], base.vehicle)
             if why and why not in whys:

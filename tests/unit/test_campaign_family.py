@@ -136,7 +136,7 @@ def test_a_spec_without_the_keys_draws_and_flies_as_before(tmp_path):
     e = draw(spec, 5)
     assert (e.vehicle, e.baseline) == ("", "")
     ctx = context(spec)
-    assert ctx.fleet(e) == (ctx.base, ctx.law_files)
+    assert ctx.fleet(e.vehicle, e.baseline) == (ctx.base, ctx.law_files)
     assert "vehicle" not in batch_rows(spec, 5, 6, core="scalar")[0]
 
 
