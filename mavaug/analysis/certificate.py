@@ -48,35 +48,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mavaug.analysis.linear import baseline_gains
+from mavaug.analysis.linear import PADE, baseline_gains, pade  # noqa: F401 (certificate.pade)
 from mavaug.laws.l1 import ESTIMATES, L1Params, l1_params
-
-#: order of the Pade approximant of the delay
-PADE = 6
-
-
-def pade(delay_s: float, order: int = PADE) -> tuple[np.ndarray, np.ndarray]:
-    """(num, den) of the [order/order] Pade approximant of e^{-s delay_s}, highest power first.
-
-    Parameters
-    ----------
-    delay_s : float
-        The delay, s (<= 0: no delay, 1 / 1).
-    order : int
-        Degree of both polynomials.
-
-    Returns
-    -------
-    num, den : numpy.ndarray
-        python-control's ``control.pade(delay_s, order)``, den[0] = 1.
-    """
-    if delay_s <= 0.0:
-        return np.array([1.0]), np.array([1.0])
-    import control
-
-    num, den = control.pade(delay_s, order)
-    return np.asarray(num, dtype=float), np.asarray(den, dtype=float)
-
 
 def _mul(*polys):
     out = np.array([1.0])

@@ -31,6 +31,33 @@ import numpy as np
 
 from mavaug.config import VehicleConfig
 
+#: order of the Pade approximant of the delay
+PADE = 6
+
+
+def pade(delay_s: float, order: int = PADE) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of the [order/order] Pade approximant of e^{-s delay_s}, highest power first.
+
+    Parameters
+    ----------
+    delay_s : float
+        The delay, s (<= 0: no delay, 1 / 1).
+    order : int
+        Degree of both polynomials.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        python-control's ``control.pade(delay_s, order)``, den[0] = 1.
+    """
+    if delay_s <= 0.0:
+        return np.array([1.0]), np.array([1.0])
+    import control
+
+    num, den = control.pade(delay_s, order)
+    return np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+
+
 UNCERTAINTY_GRID = {"inertia_scale": (0.9, 1.0, 1.1), "motor_lag_scale": (1.0, 1.25, 1.5)}
 
 
@@ -82,7 +109,7 @@ def baseline_gains(baseline, axis: int = 1) -> BaselineGains:
 
 def loop_tf(vehicle: VehicleConfig, axis: int = 1):
     """L(s) = C(s) G(s) P(s) of the module docstring on ``axis``, the delay as its Pade
-    approximant (:func:`mavaug.analysis.certificate.pade`, order 6).
+    approximant (:func:`pade`, order PADE = 6).
 
     Parameters
     ----------
@@ -99,7 +126,6 @@ def loop_tf(vehicle: VehicleConfig, axis: int = 1):
     """
     import control
 
-    from mavaug.analysis.certificate import pade
 
     bg = baseline_gains(vehicle.baseline, axis)
     s = control.tf("s")

@@ -26,11 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mavaug.campaign.spec import CampaignSpec
-from mavaug.config import LawFile, ReferenceConfig, Scenario, VehicleConfig, law_for, load_vehicle
+from mavaug.campaign.spec import CampaignSpec, fleet_vehicle
+from mavaug.config import LawFile, ReferenceConfig, Scenario, VehicleConfig, law_for
 from mavaug.campaign.checks import desired_response
 from mavaug.campaign.draws import Episode, base_scenario, draw_episode, episode_setup
-from sitl_plant.baseline_rules import vehicle_with_baseline
 from sitl_plant.faults import resolved_event
 from sitl_plant.motors import motor_params
 
@@ -126,41 +125,6 @@ def _mc_spec(spec: CampaignSpec, mass_kg: float):
     if share is None:
         return d
     return dataclasses.replace(d, mass_kg=(share[0] * mass_kg, share[1] * mass_kg))
-
-
-@functools.lru_cache(maxsize=64)
-def fleet_vehicle(spec: CampaignSpec, vehicle: str = "", baseline: str = "") -> VehicleConfig:
-    """The vehicle an episode of ``spec`` flies before its draw's noise and mismatch.
-
-    Parameters
-    ----------
-    spec : CampaignSpec
-        The campaign.
-    vehicle : str
-        One of ``campaign.vehicles`` (a family name or a vehicle file), or "" for the base
-        scenario's vehicle.
-    baseline : str
-        One of ``campaign.baselines``, or "" for the vehicle file's own baseline.
-
-    Returns
-    -------
-    VehicleConfig
-        The vehicle, with the rule's gains (sitl_plant/baseline_rules.py) for ``baseline``.
-
-    Raises
-    ------
-    ConfigError
-        The vehicle does not load, or is not 3-DOF where a vehicle or a baseline is drawn.
-    """
-    from mavaug.family import family_vehicle, vehicle_path
-
-    if vehicle:
-        v = family_vehicle(vehicle, baseline) if baseline else load_vehicle(vehicle_path(vehicle))
-        if not baseline and v.mode != "attitude":
-            family_vehicle(vehicle, "pid")          # its one-line error: not a 3-DOF vehicle
-        return v
-    v = base_scenario(spec.draw_spec()).vehicle
-    return vehicle_with_baseline(v, baseline) if baseline else v
 
 
 def reference(spec: CampaignSpec, ep: CampaignEpisode) -> ReferenceConfig:

@@ -47,14 +47,23 @@ what is allowed (the CLI prints it and exits with status 2).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mavaug.config import ConfigError, ReferenceConfig, load_scenario, resolve
+from mavaug.config import (
+    ConfigError,
+    ReferenceConfig,
+    VehicleConfig,
+    load_scenario,
+    load_vehicle,
+    resolve,
+)
 from mavaug.config.vehicle import BASELINE_KINDS
 from mavaug.config.loader import _build, _f, _only, _read_toml
 from mavaug.laws import OFF_LAW, law_names
-from mavaug.campaign.draws import DrawSpec
+from mavaug.campaign.draws import DrawSpec, base_scenario
+from sitl_plant.baseline_rules import vehicle_with_baseline
 
 Range = tuple[float, float]
 #: episodes a campaign may hold at most
@@ -340,11 +349,44 @@ def _check_vehicle(file: str, spec: CampaignSpec) -> None:
                               f"must be within the episode: [0, duration_s = {dur}]")
 
 
+@functools.lru_cache(maxsize=64)
+def fleet_vehicle(spec: CampaignSpec, vehicle: str = "", baseline: str = "") -> VehicleConfig:
+    """The vehicle an episode of ``spec`` flies before its draw's noise and mismatch.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    vehicle : str
+        One of ``campaign.vehicles`` (a family name or a vehicle file), or "" for the base
+        scenario's vehicle.
+    baseline : str
+        One of ``campaign.baselines``, or "" for the vehicle file's own baseline.
+
+    Returns
+    -------
+    VehicleConfig
+        The vehicle, with the rule's gains (sitl_plant/baseline_rules.py) for ``baseline``.
+
+    Raises
+    ------
+    ConfigError
+        The vehicle does not load, or is not 3-DOF where a vehicle or a baseline is drawn.
+    """
+    from mavaug.family import family_vehicle, vehicle_path
+
+    if vehicle:
+        v = family_vehicle(vehicle, baseline) if baseline else load_vehicle(vehicle_path(vehicle))
+        if not baseline and v.mode != "attitude":
+            family_vehicle(vehicle, "pid")          # its one-line error: not a 3-DOF vehicle
+        return v
+    v = base_scenario(spec.draw_spec()).vehicle
+    return vehicle_with_baseline(v, baseline) if baseline else v
+
+
 def _check_fleet(file: str, spec: CampaignSpec, sc) -> None:
     """Every vehicle of ``campaign.vehicles`` loads as a 3-DOF vehicle; baselines drawn without
     vehicles need a 3-DOF base scenario."""
-    from mavaug.campaign.episodes import fleet_vehicle
-
     c = spec.campaign
     if c.baselines and not c.vehicles and sc.vehicle.mode != "attitude":
         raise ConfigError(file, "campaign.baselines", list(c.baselines),
