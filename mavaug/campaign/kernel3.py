@@ -1,7 +1,7 @@
 """The batch core's compiled loop for the 3-DOF vehicle (``mode = "attitude"``, numba).
 
-:func:`fly` is ``mavaug.engine.run``'s loop for a 3-DOF vehicle with the cascade baseline
-(``pid`` or ``pd``) written once more in plain scalar code, beside the pitch test-bed's
+:func:`fly` is ``mavaug.engine.run``'s loop for a 3-DOF vehicle with any of its baselines
+(``pid``, ``pd``, ``geometric``) written once more in plain scalar code, beside the pitch test-bed's
 :mod:`mavaug.campaign.kernel`, whose augmenter, motor, FIFO and chatter-guard steps it shares.
 What it adds is the plant of ``sitl_plant/sim.py``'s 3-DOF branch: the true attitude
 (quaternion to ZYX Euler), the sensor lag and noise on three axes (six draws a tick), either
@@ -36,7 +36,7 @@ from mavaug.laws.l1_kernel import step as _law_step
 from mavaug.laws.mrac_kernel import step as _obs_step
 from mavaug.laws.proj_kernel import clamp as _clamp
 
-#: P's columns, per episode (filled by mavaug.campaign.batch._plant_row3): the sensor lag's
+#: P's columns, per episode (filled by mavaug.campaign.batch3._plant_row): the sensor lag's
 #: gain, attitude and gyro noise sigma (rad, rad/s), the D-filter gain, the total thrust (N),
 #: 1 / k_T (s^2/N), the throttle map's offset (rad/s), slope (rad/s/%), limits (%), the motors'
 #: lag gain, k_T (N s^2), the FIFO's length at the start and after the extra delay, the tick
