@@ -24,8 +24,11 @@ grid whose baseline loop has the smallest phase margin.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import importlib.util
 import itertools
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -52,10 +55,29 @@ def pade(delay_s: float, order: int = PADE) -> tuple[np.ndarray, np.ndarray]:
     """
     if delay_s <= 0.0:
         return np.array([1.0]), np.array([1.0])
-    import control
-
-    num, den = control.pade(delay_s, order)
+    num, den = _control_pade()(delay_s, order)
     return np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+
+
+@functools.cache
+def _control_pade():
+    """python-control's ``pade``, from its own module ``control/delay.py`` loaded alone.
+
+    That module imports nothing; the package's ``__init__`` imports all of python-control,
+    scipy.signal and matplotlib's setup, about 0.8 s here, and the preflight of every
+    ``mavaug connect`` needs only this function. Falls back to ``import control`` where the
+    module is not a file of its own."""
+    spec = importlib.util.find_spec("control")
+    where = spec.submodule_search_locations if spec else None
+    path = Path(where[0]) / "delay.py" if where else None
+    if path is None or not path.is_file():
+        import control
+
+        return control.pade
+    one = importlib.util.spec_from_file_location("mavaug_control_delay", path)
+    mod = importlib.util.module_from_spec(one)
+    one.loader.exec_module(mod)
+    return mod.pade
 
 
 UNCERTAINTY_GRID = {"inertia_scale": (0.9, 1.0, 1.1), "motor_lag_scale": (1.0, 1.25, 1.5)}

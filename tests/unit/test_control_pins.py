@@ -72,6 +72,18 @@ def test_pade_is_the_closed_form():
                                 rel=1e-14)
 
 
+def test_pade_is_python_controls_bit_for_bit():
+    """linear.pade takes control.pade from control/delay.py loaded alone: the same numbers."""
+    import control
+
+    for t in (1e-4, 0.0035, 0.0215, 0.08):
+        for n in (1, 3, certificate.PADE):
+            num, den = certificate.pade(t, n)
+            cn, cd = control.pade(t, n)
+            assert np.array_equal(num, np.asarray(cn, float))
+            assert np.array_equal(den, np.asarray(cd, float))
+
+
 def _exact(v, axis=1):
     """(phase margin deg, crossover rad/s) of linear.py's loop with the delay e^{-s t_d}."""
     bg = linear.baseline_gains(v.baseline, axis)
