@@ -40,7 +40,7 @@ CORES = ("batch", "scalar")
 CHATTER_GUARD = "chatter guard:"
 
 
-def drawn(spec: CampaignSpec, ep: CampaignEpisode, arm_length_m: float) -> dict:
+def drawn(spec: CampaignSpec, ep: CampaignEpisode, vehicle) -> dict:
     """The drawn parameters of ``ep`` as flat columns.
 
     Parameters
@@ -49,15 +49,19 @@ def drawn(spec: CampaignSpec, ep: CampaignEpisode, arm_length_m: float) -> dict:
         The campaign.
     ep : CampaignEpisode
         The episode.
-    arm_length_m : float
-        The vehicle's arm, m (for the loads' moment).
+    vehicle : mavaug.config.VehicleConfig
+        The episode's vehicle before its mismatch: its arm (m) for the loads' moment, and in a
+        campaign over vehicles its roll and pitch torque limits (N m).
 
     Returns
     -------
     dict
         The seeds, reference, mismatch, delay, noise, each thrust loss and load (unused slots
-        0 or NaN), their counts, the summed d (%) and the loads' moment (N m).
+        0 or NaN), their counts, the summed d (%) and the loads' moment (N m); in a campaign over
+        vehicles also its vehicle and baseline, and ``load_moment_share``, the loads' moment over
+        the smaller of the vehicle's roll and pitch torque limits (-).
     """
+    arm_length_m = vehicle.arm_length_m
     mc = ep.mc
     fleet = {}
     if spec.campaign.vehicles or spec.campaign.baselines:
@@ -84,6 +88,8 @@ def drawn(spec: CampaignSpec, ep: CampaignEpisode, arm_length_m: float) -> dict:
     row["n_loads"] = len(loads)
     row["thrust_loss_pct"] = float(sum(abs(e.d_pct) for e in thrust))
     row["load_moment_nm"] = float(sum(GRAVITY_M_S2 * e.mass_kg * arm_length_m for e in loads))
+    if fleet:
+        row["load_moment_share"] = row["load_moment_nm"] / min(vehicle.torque_limit_nm[:2])
     return row
 
 
@@ -235,13 +241,13 @@ def batch_rows(spec: CampaignSpec, lo: int, hi: int, core: str = "batch") -> lis
     if core == "batch":
         per_law = {law: _batch_columns(law, eps, setups, ctx, spec) for law in spec.laws}
         for j, (ep, st) in enumerate(zip(eps, setups)):
-            base = drawn(spec, ep, st.scenario.vehicle.arm_length_m)
+            base = drawn(spec, ep, st.scenario.vehicle)
             rows += [{**base, **per_law[law][j]} for law in spec.laws]
         return rows
     if core != "scalar":
         raise ValueError(f"core {core!r}: allowed one of {CORES}")
     for ep, st in zip(eps, setups):
-        base = drawn(spec, ep, st.scenario.vehicle.arm_length_m)
+        base = drawn(spec, ep, st.scenario.vehicle)
         for law in spec.laws:
             lf = st.law_files[law]
             t0 = time.perf_counter()

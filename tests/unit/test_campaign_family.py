@@ -111,6 +111,11 @@ def test_the_batch_core_gives_the_scalar_engines_rows_over_the_family(tmp_path):
             if not (isinstance(x, float) and math.isnan(x) and math.isnan(y)):
                 worst = max(worst, abs(float(x) - float(y)))
     assert worst <= 1e-9
+    for r in slow:                                  # the loads' moment, sized by the vehicle
+        tlim = fleet_vehicle(spec, r["vehicle"], r["baseline"]).torque_limit_nm
+        assert r["load_moment_share"] == pytest.approx(r["load_moment_nm"] / min(tlim[:2]))
+    assert max(r["load_moment_nm"] for r in slow) / min(
+        r["load_moment_nm"] for r in slow) > 100       # in N m the sizes differ 100-fold
     off = [r for r in slow if r["law"] == "off"]
     l1 = [r for r in slow if r["law"] == "l1"]
     assert np.median([r["avg_error_deg"] for r in off]) > 1.5 * np.median(
