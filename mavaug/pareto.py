@@ -52,8 +52,11 @@ SHAPES = {"l1": {"filter_shape": "poles", "filter_order": 1},
           "l1-lead": {"filter_shape": "lead", "filter_order": 1}}
 #: the MRAC's observer gain L tau_act (the shipped -1.8 among them)
 MRAC_L_X_ACT = (-0.36, -0.9, -1.8, -3.6, -7.2)
-#: largest extra delay the bisection tries, s (the baseline's margin is 24.5 ms on paper-load)
+#: largest extra delay the bisection tries first, s (the baseline's margin is 24.5 ms on
+#: paper-load), and how far the bracket may double while that is stable (quad-450's baseline:
+#: 52.5 ms), s
 HI_S = 0.05
+HI_MAX_S = 0.4
 #: the knee's margin, a fraction of the baseline's
 KNEE_MARGIN = 2.0 / 3.0
 #: the aims at the knee, multiples of the floor
@@ -133,7 +136,7 @@ def _point_job(args) -> dict:
     r = engine.run(sc, lf, record=False)
     c = sc.config
     row = metrics.indicators(r.t_s, r.theta_rad, des.theta_rad, c.disturbance_t_s, c.window_s)
-    dm = delay_margin(sc, lf, hi_s=HI_S)
+    dm = delay_margin(sc, lf, hi_s=HI_S, hi_max_s=HI_MAX_S)
     cert = {}
     if family != "mrac":
         from mavaug.analysis.certificate import certify   # scipy.signal: imported when needed
@@ -157,7 +160,8 @@ def _reference_job(args) -> dict:
     sc = load_scenario(name)
     off = law_for(OFF_LAW, sc)
     if what == "baseline":
-        return {"baseline_margin_s": delay_margin(sc, off, hi_s=HI_S).margin_s}
+        return {"baseline_margin_s": delay_margin(sc, off, hi_s=HI_S,
+                                                  hi_max_s=HI_MAX_S).margin_s}
     des = engine.run(sc, off, events=False, record=False)
     o = oracle.run(sc, off, record=False)
     c = sc.config

@@ -222,8 +222,8 @@ def _judge(res, ref0, test) -> tuple[bool, float]:
 
 
 def delay_margin(scenario: Scenario, law_file: LawFile, *, hi_s: float = 0.2,
-                 test: InstabilityTest = InstabilityTest(), vehicle=None,
-                 progress=None) -> DelayMargin:
+                 hi_max_s: float | None = None, test: InstabilityTest = InstabilityTest(),
+                 vehicle=None, progress=None) -> DelayMargin:
     """Bisect, in whole physics steps, the extra input delay at which the loop turns unstable.
 
     Parameters
@@ -231,8 +231,11 @@ def delay_margin(scenario: Scenario, law_file: LawFile, *, hi_s: float = 0.2,
     scenario, law_file
         What to run (the scenario's events are kept: the margin is of the disturbed loop).
     hi_s : float
-        Largest delay tried, s (rounded down to a whole step). If that is stable the result is
-        ``capped``.
+        Largest delay tried first, s (rounded down to a whole step). If that is stable the
+        result is ``capped``, unless ``hi_max_s`` lets the bracket grow.
+    hi_max_s : float, optional
+        While ``hi_s`` is stable, double it up to this, s, the stable end becoming the bracket's
+        low end; capped only when this is stable too (default: ``hi_s``, no growth).
     test : InstabilityTest
         The growth test's thresholds (angles deg, rates rad/s, times s).
     vehicle : VehicleConfig, optional
@@ -271,9 +274,12 @@ def delay_margin(scenario: Scenario, law_file: LawFile, *, hi_s: float = 0.2,
     if unstable(0):
         return DelayMargin(0.0, 0.0, step_s, evals, kind, False, rates[0], math.nan)
     lo, hi = 0, max(1, int(math.floor(hi_s / step_s + 1e-9)))
-    if not unstable(hi):
-        return DelayMargin(hi * step_s, hi * step_s, step_s, evals, kind, True, math.nan,
-                           rates[hi])
+    top = max(hi, int(math.floor((hi_max_s or hi_s) / step_s + 1e-9)))
+    while not unstable(hi):
+        if hi >= top:
+            return DelayMargin(hi * step_s, hi * step_s, step_s, evals, kind, True, math.nan,
+                               rates[hi])
+        lo, hi = hi, min(2 * hi, top)
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if unstable(mid):

@@ -28,6 +28,12 @@ def paper_load():
     return load_scenario("paper-load")
 
 
+@pytest.fixture(scope="module")
+def baseline_margin(paper_load):
+    """The baseline's margin on paper-load, bisected from 30 ms."""
+    return delay_margin(paper_load, law_for("off", paper_load), hi_s=0.030)
+
+
 def test_small_delay_rings_but_is_stable_and_large_delay_is_unstable(paper_load):
     sc = paper_load
     lf = law_for("l1", sc)
@@ -40,10 +46,10 @@ def test_small_delay_rings_but_is_stable_and_large_delay_is_unstable(paper_load)
     assert not is_unstable(ref0, ref0)
 
 
-def test_baseline_margin_is_sound_and_matches_the_linear_estimate(paper_load):
+def test_baseline_margin_is_sound_and_matches_the_linear_estimate(paper_load, baseline_margin):
     sc = paper_load
     off = law_for("off", sc)
-    dm = delay_margin(sc, off, hi_s=0.030)   # 60 steps: not a power of two
+    dm = baseline_margin                     # 60 steps: not a power of two
     step = 1.0 / sc.vehicle.physics_rate_hz
     assert dm.capped is False and dm.tol_s == step and dm.law == "off"
     n = dm.margin_s / step
@@ -64,6 +70,20 @@ def test_baseline_margin_is_sound_and_matches_the_linear_estimate(paper_load):
     assert ratio[dm.stable_s] < 0.85 < ratio[dm.margin_s]
     lin = linear_delay_margin_s(sc.vehicle, 1, final_load_inertia_kg_m2(sc))
     assert dm.margin_s == pytest.approx(lin, rel=0.15)
+
+
+def test_a_stable_top_doubles_the_bracket_up_to_hi_max(paper_load, baseline_margin):
+    """hi_s below the margin: capped, unless hi_max_s lets the bracket double (15 -> 30 ms);
+    then the margin of a bracket that held it from the start, and not capped."""
+    sc = paper_load
+    off = law_for("off", sc)
+    capped = delay_margin(sc, off, hi_s=0.015)
+    assert capped.capped and capped.margin_s == pytest.approx(0.015, abs=1e-12)
+    grown = delay_margin(sc, off, hi_s=0.015, hi_max_s=0.06)
+    whole = baseline_margin
+    assert not grown.capped and 0.015 < grown.margin_s <= 0.030
+    assert (grown.margin_s, grown.stable_s) == (whole.margin_s, whole.stable_s)
+    assert delay_margin(sc, off, hi_s=0.010, hi_max_s=0.015).capped   # hi_max stable: capped
 
 
 def test_small_delay_on_the_pulse_experiment_is_stable():
