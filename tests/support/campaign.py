@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import socket
 import subprocess
@@ -101,3 +102,13 @@ def wait_for(pred, timeout_s: float, what: str, proc: subprocess.Popen | None = 
             raise AssertionError(f"{what}: the process exited with {proc.returncode} first")
         time.sleep(poll_s)
     raise AssertionError(f"{what}: not within {timeout_s} s")
+
+
+def with_delay_events(scenario, grow=(0.3, 0.012), shrink=(0.6, 0.002)):
+    """``scenario`` with two delay events of its own: the extra delay set to grow[1] s at
+    grow[0] s, then to shrink[1] s at shrink[0] s (the campaign's onset may fall between)."""
+    from mavaug.config import EventConfig
+
+    evs = (*scenario.config.events, EventConfig(t_s=grow[0], kind="delay", delay_s=grow[1]),
+           EventConfig(t_s=shrink[0], kind="delay", delay_s=shrink[1]))
+    return dataclasses.replace(scenario, config=dataclasses.replace(scenario.config, events=evs))

@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support.campaign import write_spec
+from support.campaign import with_delay_events, write_spec
 
 from mavaug import engine
 from mavaug.campaign import batch, kernel, rows
 from mavaug.chatter import ChatterGuard, ChatterSettings
-from mavaug.config import EventConfig, law_for
+from mavaug.config import law_for
 from mavaug.flags import SHARE_MAX
 from mavaug.campaign.episodes import context, draw
 from mavaug.campaign.spec import load_spec
@@ -54,14 +54,6 @@ def _worst(fast, slow) -> float:
         for k in b.estimates:
             worst = max(worst, float(np.max(np.abs(a.estimates[k] - b.estimates[k]))))
     return worst
-
-
-def with_delay_events(scenario, grow=(0.3, 0.012), shrink=(0.6, 0.002)):
-    """``scenario`` with two delay events of its own: the extra delay set to grow[1] s at
-    grow[0] s, then to shrink[1] s at shrink[0] s (the campaign's onset may fall between)."""
-    evs = (*scenario.config.events, EventConfig(t_s=grow[0], kind="delay", delay_s=grow[1]),
-           EventConfig(t_s=shrink[0], kind="delay", delay_s=shrink[1]))
-    return dataclasses.replace(scenario, config=dataclasses.replace(scenario.config, events=evs))
 
 
 def test_a_scenarios_delay_events_resize_the_kernels_fifo(tmp_path):

@@ -14,8 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support.campaign import write_spec
-from test_campaign_batch import with_delay_events
+from support.campaign import with_delay_events, write_spec
 
 from mavaug import engine
 from mavaug.campaign import batch
